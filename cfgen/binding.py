@@ -1,0 +1,152 @@
+"""Python binding of a generated folder: compile it with the system C compiler, load it with ctypes.
+
+    ctrl = CController("generated/paper")
+    u = ctrl.output(state, x, y_r); ds = ctrl.derivative(state, x, y_r)
+    u, next_state = ctrl.step(state, x, y_r); dx = ctrl.plant(x, u)
+
+States are flat NumPy vectors in the layout of the generated header (4n+1 reals).
+`step` runs the real `NAME_step` on one persistent `NAME_state`, so anything the
+struct keeps beyond the 4n+1 reals carries over from call to call, as on a target.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import itertools
+import json
+import os
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from .errors import SpecError
+from .render import environment
+from .spec import Spec, from_dict
+
+CFLAGS = ["-std=c99", "-O2", "-ffp-contract=off", "-fPIC", "-shared"]
+_counter = itertools.count()
+
+
+class CompileError(RuntimeError):
+    pass
+
+
+def load_spec(folder: Path) -> Spec:
+    path = Path(folder) / "spec.json"
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise SpecError(str(path), f"not a cfgen generated folder ({exc})") from None
+    return from_dict(data, source=str(path))
+
+
+def compiler() -> str:
+    cc = os.environ.get("CC", "cc")
+    if shutil.which(cc) is None:
+        raise CompileError(f"C compiler '{cc}' not found (set CC)")
+    return cc
+
+
+def compile_library(folder: Path, spec: Spec, workdir: Path, extra_flags: list[str] = ()) -> Path:
+    """Compile the folder's controller and plant with the shim into a uniquely named shared library."""
+    folder = Path(folder).resolve()
+    p = spec.name
+    shim = workdir / f"{p}_shim.c"
+    shim.write_text(environment().get_template("binding_shim.c.j2").render(p=p))
+    lib = workdir / f"lib{p}_{os.getpid()}_{next(_counter)}.so"
+    cmd = [compiler(), *CFLAGS, *extra_flags, f"-I{folder}", "-o", str(lib),
+           str(folder / f"{p}.c"), str(folder / f"{p}_plant.c"), str(shim), "-lm"]
+    res = subprocess.run(cmd, capture_output=True, text=True)
+    if res.returncode != 0:
+        raise CompileError(f"compiling {folder} failed:\n{' '.join(cmd)}\n{res.stderr}")
+    return lib
+
+
+class CController:
+    """A generated controller compiled and loaded into this process."""
+
+    def __init__(self, folder: str | Path, workdir: str | Path | None = None):
+        self.folder = Path(folder)
+        self.spec = load_spec(self.folder)
+        self._tmp = None
+        if workdir is None:
+            self._tmp = tempfile.TemporaryDirectory(prefix="cfgen-")
+            workdir = self._tmp.name
+        self.lib_path = compile_library(self.folder, self.spec, Path(workdir))
+        self.lib = ctypes.CDLL(str(self.lib_path))
+        self.n = self.spec.n
+        self.nw = 4 * self.n + 1
+        self.real = ctypes.c_float if self.spec.codegen.real == "float" else ctypes.c_double
+        self.dtype = np.float32 if self.spec.codegen.real == "float" else np.float64
+        self.dt = self.spec.codegen.dt
+        p = self.spec.name
+        rp = ctypes.POINTER(self.real)
+        size = self.lib.cfgen_shim_state_size
+        size.restype = ctypes.c_size_t
+        self._state = ctypes.create_string_buffer(int(size()))
+        self._scratch = ctypes.create_string_buffer(int(size()))
+        self._set, self._get = self.lib.cfgen_shim_set, self.lib.cfgen_shim_get
+        self._set.argtypes = self._get.argtypes = [ctypes.c_void_p, rp]
+        self._init = getattr(self.lib, f"{p}_init")
+        self._init.argtypes = [ctypes.c_void_p]
+        self._output = getattr(self.lib, f"{p}_output")
+        self._derivative = getattr(self.lib, f"{p}_derivative")
+        self._step = getattr(self.lib, f"{p}_step")
+        for fn in (self._output, self._step):
+            fn.argtypes = [ctypes.c_void_p, rp, self.real, rp]
+        self._derivative.argtypes = [ctypes.c_void_p, rp, self.real, rp]
+        self._plant = getattr(self.lib, f"{p}_plant")
+        self._plant.argtypes = [rp, self.real, rp]
+        self._plant.restype = None
+        self._init(self._state)
+        self.status = 0
+
+    def _vec(self, v, size: int):
+        a = np.ascontiguousarray(v, dtype=self.dtype).reshape(-1)
+        if a.size != size:
+            raise ValueError(f"expected {size} values, got {a.size}")
+        return a, a.ctypes.data_as(ctypes.POINTER(self.real))
+
+    def initial_state(self) -> np.ndarray:
+        out = np.empty(self.nw, dtype=self.dtype)
+        self._init(self._scratch)
+        self._get(self._scratch, out.ctypes.data_as(ctypes.POINTER(self.real)))
+        return out.astype(np.float64)
+
+    def output(self, state, x, y_r) -> float:
+        _, sp = self._vec(state, self.nw)
+        _, xp = self._vec(x, self.n)
+        self._init(self._scratch)
+        self._set(self._scratch, sp)
+        u = self.real()
+        self.status = self._output(self._scratch, xp, self.real(y_r), ctypes.byref(u))
+        return float(u.value)
+
+    def derivative(self, state, x, y_r) -> np.ndarray:
+        _, sp = self._vec(state, self.nw)
+        _, xp = self._vec(x, self.n)
+        self._init(self._scratch)
+        self._set(self._scratch, sp)
+        out = np.empty(self.nw, dtype=self.dtype)
+        self.status = self._derivative(self._scratch, xp, self.real(y_r), out.ctypes.data_as(ctypes.POINTER(self.real)))
+        return out.astype(np.float64)
+
+    def step(self, state, x, y_r) -> tuple[float, np.ndarray]:
+        """u and the next state, by NAME_step on the persistent struct (loaded from `state`)."""
+        a, sp = self._vec(state, self.nw)
+        _, xp = self._vec(x, self.n)
+        self._set(self._state, sp)
+        u = self.real()
+        self.status = self._step(self._state, xp, self.real(y_r), ctypes.byref(u))
+        out = np.empty(self.nw, dtype=self.dtype)
+        self._get(self._state, out.ctypes.data_as(ctypes.POINTER(self.real)))
+        return float(u.value), out.astype(np.float64)
+
+    def plant(self, x, u) -> np.ndarray:
+        _, xp = self._vec(x, self.n)
+        out = np.empty(self.n, dtype=self.dtype)
+        self._plant(xp, self.real(u), out.ctypes.data_as(ctypes.POINTER(self.real)))
+        return out.astype(np.float64)

@@ -1,0 +1,87 @@
+"""The command line: `cfgen build`, `cfgen verify`.
+
+User errors print one line on stderr and exit with status 2, with nothing written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from . import __version__, family, generate, spec as specmod
+from .errors import SpecError
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # one line, status 2, like every other user error
+        raise SpecError(self.prog, message)
+
+
+def _parser() -> argparse.ArgumentParser:
+    ap = _Parser(prog="cfgen", description="Embeddable C for the adaptive command-filtered "
+                 "backstepping controller of H. Li (2025).")
+    ap.add_argument("--version", action="version", version=f"cfgen {__version__}")
+    sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    b = sub.add_parser("build", help="generate the C of a controller")
+    src = b.add_mutually_exclusive_group(required=True)
+    src.add_argument("--order", type=int, metavar="N",
+                     help="the built-in order-N plant (N = 2 is the paper's example)")
+    src.add_argument("--spec", type=Path, metavar="FILE", help="a TOML spec file")
+    b.add_argument("--name", help="C prefix and folder name (default: the spec's name)")
+    b.add_argument("--out", type=Path, metavar="DIR", help="output folder (default: generated/NAME)")
+    b.add_argument("--real", choices=specmod.REALS, help="C real type (default: the spec's)")
+    b.add_argument("--dt", type=float, metavar="T", help="sample time in seconds (default: the spec's)")
+    b.add_argument("--integrator", choices=specmod.INTEGRATORS, help="default: the spec's")
+    v = sub.add_parser("verify", help="compile a generated folder and compare it with the Python reference")
+    v.add_argument("folder", type=Path)
+    v.add_argument("--points", type=int, default=1000, help="random evaluation points (default 1000)")
+    v.add_argument("--duration", type=float, default=20.0, help="closed-loop run, seconds (default 20)")
+    return ap
+
+
+def cmd_build(args) -> int:
+    sp = family.spec(args.order) if args.order is not None else specmod.load(args.spec)
+    if args.name:
+        sp = sp.renamed(args.name)
+    if args.real or args.dt is not None or args.integrator:
+        sp = sp.with_codegen(real=args.real, dt=args.dt, integrator=args.integrator)
+    out = args.out if args.out is not None else Path("generated") / sp.name
+    gen, files = generate.build(sp, out)
+    print(f"cfgen: built controller '{sp.name}' (order {sp.n}, {sp.codegen.real}, dt = {sp.codegen.dt} s, "
+          f"{sp.codegen.integrator}) in {out}")
+    for f in files:
+        print(f"  wrote {f}")
+    ops = gen.operations
+    print(f"  state: {gen.state_size} reals; operations: output {ops['output']}, derivative {ops['derivative']}, "
+          f"step {ops['step']}, plant {ops['plant']}")
+    return 0
+
+
+def cmd_verify(args) -> int:
+    from . import verify  # imports the reference and the C binding only when needed
+
+    if args.points < 1 or not args.duration > 0:
+        raise SpecError("verify", "--points must be >= 1 and --duration > 0")
+    report = verify.verify(args.folder, points=args.points, duration=args.duration)
+    print(report.table())
+    return 0 if report.ok else 1
+
+
+def main(argv: list[str] | None = None) -> int:
+    try:
+        args = _parser().parse_args(argv)
+        return {"build": cmd_build, "verify": cmd_verify}[args.command](args)
+    except SpecError as exc:
+        print(f"cfgen: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"cfgen: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("cfgen: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,151 @@
+"""The symbolic controller: the paper's blocks, in CasADi SX, assembled for any order n.
+
+Each block is a small function of SX values with the paper's equation number;
+`Design` holds one choice of each block, so a variant of the controller (another
+compensation, another network) is a `Design` with one field replaced.
+
+Controller state (4n+1 reals, in this order):
+    z[i][0], z[i][1]  i = 1..n     command filter i           (eq. 3)
+    phi[i]            i = 1..n+1   compensation signals       (eq. 23)
+    theta[i]          i = 1..n     adaptive estimates          (eq. 16)
+
+One evaluation, for i = 1..n in order (causal: v_i needs alpha_{i-1} only):
+    v_i     = y_r (i = 1) or alpha_{i-1}
+    dphi_i  = a*phi_{i+1} + b*(z_{i,1} - v_i) - a*phi_{i-1} - c*phi_i,   phi_0 = 0
+    S_i     = x_i - z_{i,1} - phi_i
+    Psi_i   = sum_j exp(-2 |xbar_i - mu_ij|^2 / w^2)
+    alpha_i = (-k_i S_i - S_i theta_i Psi_i / (2 eps_i^2) - S_i/2 + beta_i z_{i,2} + dphi_i) / g_i
+    u = alpha_n
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import casadi as ca
+import numpy as np
+
+from .model import Model
+
+
+# -- the blocks ------------------------------------------------------------------------------
+def command_filter(z1, z2, v, beta, gamma):
+    """Eq. 3: second-order command filter with input v; returns (z1', z2')."""
+    return beta * z2, -2.0 * gamma * beta * z2 - beta * (z1 - v)
+
+
+def compensation_rate(phi_prev, phi_i, phi_next, z1, v, a, b, c):
+    """Eq. 23, rows 1..n: dphi_i = a phi_{i+1} + b (z_{i,1} - v_i) - a phi_{i-1} - c phi_i."""
+    return a * phi_next + b * (z1 - v) - a * phi_prev - c * phi_i
+
+
+def compensation_last(phi_n, phi_last, a, c):
+    """Eq. 23, last row: phi_{n+1}' = -c phi_{n+1} - a phi_n."""
+    return -c * phi_last - a * phi_n
+
+
+def rbf_energy(xbar, centers, width):
+    """Lemma 1: Psi = xi^T xi = sum_j exp(-2 |xbar - mu_j|^2 / w^2), centers: (N, i) array."""
+    total = 0
+    for mu in centers:
+        d2 = 0
+        for xk, mk in zip(xbar, mu):
+            d2 = d2 + (xk - float(mk)) ** 2
+        total = total + ca.exp(-2.0 / width**2 * d2)
+    return total
+
+
+def virtual_law(S, theta, Psi, z2, dphi, g, k, eps, beta):
+    """Eq. 14 (and 19 for i = n): alpha_i, with z_{i,1}' = beta_i z_{i,2} from the filter."""
+    return (-k * S - S * theta * Psi / (2.0 * eps**2) - S / 2.0 + beta * z2 + dphi) / g
+
+
+def adaptive_law(S, Psi, theta, h, eps, sigma):
+    """Eq. 16: theta_i' = h_i S_i^2 Psi_i / (2 eps_i^2) - sigma_i theta_i."""
+    return h * S**2 * Psi / (2.0 * eps**2) - sigma * theta
+
+
+@dataclass(frozen=True)
+class Design:
+    """One choice of each block; the paper's design is `PAPER`."""
+
+    command_filter: Callable = command_filter
+    compensation_rate: Callable = compensation_rate
+    compensation_last: Callable = compensation_last
+    rbf_energy: Callable = rbf_energy
+    virtual_law: Callable = virtual_law
+    adaptive_law: Callable = adaptive_law
+
+
+PAPER = Design()
+
+
+# -- assembly --------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Controller:
+    model: Model
+    state: ca.SX  # 4n+1 symbols, the layout above
+    x: ca.SX
+    y_r: ca.SX
+    u: ca.SX  # symbol for the plant input
+    output: ca.Function  # (state, x, y_r) -> u
+    derivative: ca.Function  # (state, x, y_r) -> state'
+    signals: ca.Function  # (state, x, y_r) -> (v, dphi, S, Psi, alpha): for inspection and tests
+    plant: ca.Function  # (x, u) -> x'
+
+    @property
+    def n(self) -> int:
+        return self.model.n
+
+    @property
+    def nw(self) -> int:
+        return 4 * self.model.n + 1
+
+
+def state_labels(n: int) -> list[str]:
+    """Names of the controller state entries, in layout order (for comments and reports)."""
+    z = [f"z_{{{i},{j}}}" for i in range(1, n + 1) for j in (1, 2)]
+    return z + [f"phi_{i}" for i in range(1, n + 2)] + [f"theta_{i}" for i in range(1, n + 1)]
+
+
+def build(model: Model, design: Design = PAPER) -> Controller:
+    """Assemble the controller of order n from the blocks of `design`."""
+    spec, n = model.spec, model.n
+    fp, cp, kp, rb = spec.filter, spec.compensation, spec.control, spec.rbf
+    s = ca.SX.sym("s", 4 * n + 1)
+    x, y_r = model.x, ca.SX.sym("y_r")
+    z1 = [s[2 * i] for i in range(n)]
+    z2 = [s[2 * i + 1] for i in range(n)]
+    phi = [s[2 * n + i] for i in range(n + 1)]
+    theta = [s[3 * n + 1 + i] for i in range(n)]
+    centers = np.asarray(rb.centers, dtype=float)
+    # g is a function of the plant states; the controller evaluates it at the measured x.
+    v, dphi, S, Psi, alpha = [], [], [], [], []
+    for i in range(n):
+        vi = y_r if i == 0 else alpha[i - 1]
+        prev = phi[i - 1] if i > 0 else 0.0
+        dphi_i = design.compensation_rate(prev, phi[i], phi[i + 1], z1[i], vi, cp.a, cp.b, cp.c)
+        Si = x[i] - z1[i] - phi[i]
+        Psi_i = design.rbf_energy([x[k] for k in range(i + 1)], centers[:, : i + 1], rb.width)
+        alpha_i = design.virtual_law(Si, theta[i], Psi_i, z2[i], dphi_i, model.g[i],
+                                     kp.k[i], kp.eps[i], fp.beta[i])
+        v.append(vi), dphi.append(dphi_i), S.append(Si), Psi.append(Psi_i), alpha.append(alpha_i)
+    dphi.append(design.compensation_last(phi[n - 1], phi[n], cp.a, cp.c))
+    dz = []
+    for i in range(n):
+        dz.extend(design.command_filter(z1[i], z2[i], v[i], fp.beta[i], fp.gamma[i]))
+    dtheta = [design.adaptive_law(S[i], Psi[i], theta[i], kp.h[i], kp.eps[i], kp.sigma[i]) for i in range(n)]
+    u_expr = alpha[-1]
+    deriv = ca.vertcat(*dz, *dphi, *dtheta)
+    opts = {"cse": True}
+    ins, names = [s, x, y_r], ["state", "x", "y_r"]
+    output = ca.Function("output", ins, [u_expr], names, ["u"], opts)
+    derivative = ca.Function("derivative", ins, [deriv], names, ["dstate"], opts)
+    signals = ca.Function("signals", ins, [ca.vertcat(*v), ca.vertcat(*dphi), ca.vertcat(*S),
+                                           ca.vertcat(*Psi), ca.vertcat(*alpha)],
+                          names, ["v", "dphi", "S", "Psi", "alpha"], opts)
+    u = ca.SX.sym("u")
+    rates = [model.g[i] * (x[i + 1] if i < n - 1 else u) + model.f[i] for i in range(n)]  # eq. 1
+    plant = ca.Function("plant", [x, u], [ca.vertcat(*rates)], ["x", "u"], ["dx"], opts)
+    return Controller(model, s, x, y_r, u, output, derivative, signals, plant)

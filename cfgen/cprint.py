@@ -1,0 +1,152 @@
+"""A C printer for CasADi SX functions, over the function's instruction list.
+
+CasADi's own code generator writes double literals and double math calls even
+with `casadi_real=float`, and leaves unused parameters; this printer writes
+exactly the C cfgen wants: one `static` function, locals for the work vector,
+literals and math calls in the chosen precision (`1.5f`, `expf`), inputs read
+and outputs written through C expressions the caller chooses (`s->z[0][1]`,
+`*u`), and a comment on each output naming what it is.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import casadi as ca
+import numpy as np
+
+_OPS = {getattr(ca, k): k[3:] for k in dir(ca) if k.startswith("OP_")}
+
+# CasADi op name -> C template over the operands a, b (double spelling; float adds 'f' to calls)
+_UNARY_CALL = {
+    "EXP": "exp", "LOG": "log", "SQRT": "sqrt", "SIN": "sin", "COS": "cos", "TAN": "tan",
+    "ASIN": "asin", "ACOS": "acos", "ATAN": "atan", "SINH": "sinh", "COSH": "cosh", "TANH": "tanh",
+    "ASINH": "asinh", "ACOSH": "acosh", "ATANH": "atanh", "FABS": "fabs", "FLOOR": "floor", "CEIL": "ceil",
+    "ERF": "erf", "LOG1P": "log1p", "EXPM1": "expm1",
+}
+_BINARY_CALL = {"POW": "pow", "CONSTPOW": "pow", "ATAN2": "atan2", "FMIN": "fmin", "FMAX": "fmax",
+                "FMOD": "fmod", "HYPOT": "hypot", "COPYSIGN": "copysign"}
+_INFIX = {"ADD": "+", "SUB": "-", "MUL": "*", "DIV": "/"}
+_COMPARE = {"LT": "<", "LE": "<=", "EQ": "==", "NE": "!=", "AND": "&&", "OR": "||"}
+
+
+@dataclass(frozen=True)
+class Kernel:
+    """A printed function: its C text and how many arithmetic operations it performs."""
+
+    text: str
+    operations: int
+
+
+def literal(value: float, real: str) -> str:
+    """A C literal of `value` in precision `real` that reads back exactly (shortest form)."""
+    if not math.isfinite(value):
+        raise ValueError(f"non-finite constant {value!r} in a kernel")
+    if real == "float":
+        s = str(np.float32(value))
+        if "inf" in s:
+            raise ValueError(f"constant {value!r} overflows float")
+    else:
+        s = repr(float(value))
+    if "e" not in s and "." not in s:
+        s += ".0"
+    return s + ("f" if real == "float" else "")
+
+
+def print_function(
+    fn: ca.Function,
+    c_name: str,
+    signature: str,
+    real_type: str,
+    real: str,
+    inputs: list[Callable[[int], str]],
+    outputs: list[Callable[[int], str]],
+    comments: list[Callable[[int], str]] | None = None,
+    input_names: tuple[str, ...] = (),
+) -> Kernel:
+    """Print `fn` as `static void c_name(signature)`.
+
+    inputs[i](k) / outputs[i](k) give the C lvalue/rvalue of non-zero k of input / output i;
+    comments[i](k) an optional comment for that output; input_names[i] is the C parameter of
+    input i, cast to void when the function never reads it.
+    """
+    if not fn.is_a("SXFunction"):
+        raise TypeError("print_function needs an SX Function")
+    suffix = "f" if real == "float" else ""
+    lines: list[str] = []
+    used: set[int] = set()
+    read: set[int] = set()
+    ops = 0
+
+    def w(i: int) -> str:
+        used.add(i)
+        return f"w{i}"
+
+    for k in range(fn.n_instructions()):
+        op = _OPS.get(fn.instruction_id(k), str(fn.instruction_id(k)))
+        o, a = fn.instruction_output(k), fn.instruction_input(k)
+        if op == "INPUT":
+            read.add(a[0])
+            lines.append(f"{w(o[0])} = {inputs[a[0]](a[1])};")
+            continue
+        if op == "OUTPUT":
+            note = comments[o[0]](o[1]) if comments else ""
+            code = f"{outputs[o[0]](o[1])} = {w(a[0])};"
+            lines.append(f"{code:<40} /* {note} */" if note else code)
+            continue
+        if op == "CONST":
+            lines.append(f"{w(o[0])} = {literal(fn.instruction_constant(k), real)};")
+            continue
+        ops += 1
+        A = w(a[0]) if a else ""
+        B = w(a[1]) if len(a) > 1 else ""
+        if op in _INFIX:
+            rhs = f"{A} {_INFIX[op]} {B}"
+        elif op in _UNARY_CALL:
+            rhs = f"{_UNARY_CALL[op]}{suffix}({A})"
+        elif op in _BINARY_CALL:
+            rhs = f"{_BINARY_CALL[op]}{suffix}({A}, {B})"
+        elif op == "ASSIGN":
+            rhs = A
+        elif op == "NEG":
+            rhs = f"-{A}"
+        elif op == "SQ":
+            rhs = f"{A} * {A}"
+        elif op == "TWICE":
+            rhs = f"{A} + {A}"
+        elif op == "INV":
+            rhs = f"{literal(1.0, real)} / {A}"
+        elif op == "SIGN":
+            one, zero = literal(1.0, real), literal(0.0, real)
+            rhs = f"({A} > {zero} ? {one} : ({A} < {zero} ? -{one} : {A}))"
+        elif op in _COMPARE:
+            rhs = f"(({A} != 0) {_COMPARE[op]} ({B} != 0) ? {literal(1.0, real)} : {literal(0.0, real)})" \
+                if op in ("AND", "OR") else f"({A} {_COMPARE[op]} {B} ? {literal(1.0, real)} : {literal(0.0, real)})"
+        elif op == "NOT":
+            rhs = f"({A} == 0 ? {literal(1.0, real)} : {literal(0.0, real)})"
+        elif op == "IF_ELSE_ZERO":
+            rhs = f"({A} != 0 ? {B} : {literal(0.0, real)})"
+        else:
+            raise ValueError(f"CasADi operation {op} is not supported by the C printer")
+        lines.append(f"{w(o[0])} = {rhs};")
+    decl = _declarations(real_type, sorted(used))
+    unused = [p for i, p in enumerate(input_names) if i not in read]
+    body = ["    " + d for d in decl] + [f"    (void){p};" for p in unused] + ["    " + ln for ln in lines]
+    text = f"static void {c_name}({signature})\n{{\n" + "\n".join(body) + "\n}\n"
+    return Kernel(text, ops)
+
+
+def _declarations(real_type: str, used: list[int], width: int = 96) -> list[str]:
+    """`real w0, w1, ...;` wrapped to `width` columns."""
+    out, cur = [], ""
+    for i in used:
+        item = f"w{i}"
+        if cur and len(cur) + len(item) + 2 > width - len(real_type) - 2:
+            out.append(f"{real_type} {cur};")
+            cur = ""
+        cur = f"{cur}, {item}" if cur else item
+    if cur:
+        out.append(f"{real_type} {cur};")
+    return out

@@ -1,0 +1,65 @@
+"""Discretized kernels: the controller's SX functions printed as C, ready for the templates.
+
+Four kernels per controller: output (u = alpha_n), derivative (state'), step
+(u and the next state over one sample) and plant (x'). Inputs are read straight
+from the caller's struct and arrays, so the C reads `s->theta[1]` rather than
+an index into a flat vector.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from . import cprint, discretize
+from .controller import Controller, state_labels
+
+_EQ = {"z": "eq. 3", "phi": "eq. 23", "theta": "eq. 16"}
+
+
+@dataclass(frozen=True)
+class Kernels:
+    output: cprint.Kernel
+    derivative: cprint.Kernel
+    step: cprint.Kernel
+    plant: cprint.Kernel
+
+
+def state_field(n: int, k: int, ptr: str) -> str:
+    """C lvalue of entry k of the flat controller state, through struct pointer `ptr`."""
+    if k < 2 * n:
+        return f"{ptr}->z[{k // 2}][{k % 2}]"
+    if k < 3 * n + 1:
+        return f"{ptr}->phi[{k - 2 * n}]"
+    return f"{ptr}->theta[{k - 3 * n - 1}]"
+
+
+def build(ctrl: Controller, prefix: str, real: str, dt: float, integrator: str) -> Kernels:
+    n = ctrl.n
+    rt = f"{prefix}_real"
+    st = f"{prefix}_state"
+    labels = state_labels(n)
+    read_state = lambda k: state_field(n, k, "s")  # noqa: E731
+    read_x = lambda k: f"x[{k}]"  # noqa: E731
+    read_yr = lambda k: "y_r"  # noqa: E731
+    ins = f"const {st} *s, const {rt} *x, {rt} y_r"
+
+    def rate_note(k: int) -> str:
+        return f"{labels[k]}' ({_EQ[labels[k].split('_')[0]]})"
+
+    u_note = lambda k: f"u = alpha_{n} (eq. 14, 19)"  # noqa: E731
+
+    def kernel(fn, what, sig, outs, notes):
+        return cprint.print_function(fn, f"{prefix}_{what}_kernel", sig, rt, real,
+                                     [read_state, read_x, read_yr], outs, notes, ("s", "x", "y_r"))
+
+    output = kernel(ctrl.output, "output", f"{ins}, {rt} *u", [lambda k: "*u"], [u_note])
+    derivative = kernel(ctrl.derivative, "derivative", f"{ins}, {rt} *dstate",
+                        [lambda k: f"dstate[{k}]"], [rate_note])
+    step_fn = discretize.step_function(ctrl, dt, integrator)
+    step = kernel(step_fn, "step", f"{ins}, {rt} *u, {st} *next",
+                  [lambda k: "*u", lambda k: state_field(n, k, "next")],
+                  [u_note, lambda k: f"{labels[k]} at the next sample"])
+    plant = cprint.print_function(
+        ctrl.plant, f"{prefix}_plant_kernel", f"const {rt} *x, {rt} u, {rt} *dx", rt, real,
+        [read_x, lambda k: "u"], [lambda k: f"dx[{k}]"], [lambda k: f"x_{k + 1}' (eq. 1)"], ("x", "u"))
+    return Kernels(output, derivative, step, plant)

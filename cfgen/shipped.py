@@ -1,0 +1,48 @@
+"""The examples whose generated C is committed under generated/, and how each is built.
+
+`python -m cfgen.shipped` regenerates them all; a test checks that generated/ equals a
+fresh regeneration byte for byte.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from . import family, generate, spec as specmod
+
+ROOT = Path(__file__).resolve().parent.parent
+
+# folder name under generated/ -> where its spec comes from
+SHIPPED: dict[str, str] = {
+    "paper": "examples/paper.toml",
+    "paper_float": "examples/paper.toml:float",
+    "varying_gain": "examples/varying_gain.toml",
+    "order1": "order:1",
+    "order3": "order:3",
+    "order5": "order:5",
+}
+
+
+def spec_of(source: str, root: Path = ROOT) -> specmod.Spec:
+    if source.startswith("order:"):
+        return family.spec(int(source.split(":")[1]))
+    path, _, real = source.partition(":")
+    sp = specmod.load(root / path)
+    if real:
+        sp = sp.renamed(f"{sp.name}_{real}").with_codegen(real=real)
+    return sp
+
+
+def regenerate(out: Path, root: Path = ROOT) -> list[Path]:
+    written = []
+    for folder, source in SHIPPED.items():
+        _, files = generate.build(spec_of(source, root), Path(out) / folder)
+        written += files
+    return written
+
+
+if __name__ == "__main__":
+    for f in regenerate(ROOT / "generated"):
+        print(f"wrote {f.relative_to(ROOT)}")
+    sys.exit(0)

@@ -1,0 +1,399 @@
+"""The spec: a plant and its controller's parameters, from TOML or from Python.
+
+`load(path)` reads a TOML file, `from_dict(d)` takes the same content as a
+dict; both return a validated, immutable `Spec` in which every per-index
+parameter is a tuple of length n and every expression is parsed. A key cfgen
+does not know, a list of the wrong length or a parameter out of range raises
+`SpecError` naming the key. `Spec.to_dict()` gives the normalized content
+back, which `from_dict` reads unchanged (that is how a generated folder keeps
+the spec it was made from).
+
+The structure checks that need the symbolic functions (f_i and g_i depend on
+x_1..x_i only, g_i not identically zero) live in `model.py`.
+"""
+
+from __future__ import annotations
+
+import keyword
+import math
+import re
+import tomllib
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+from . import expr
+from .errors import SpecError
+
+INTEGRATORS = ("euler", "rk4")
+REALS = ("double", "float")
+C_KEYWORDS = frozenset(
+    "auto break case char const continue default do double else enum extern float for goto if inline int "
+    "long register restrict return short signed sizeof static struct switch typedef union unsigned void "
+    "volatile while _Bool _Complex _Imaginary".split()
+)
+_IDENT = re.compile(r"[A-Za-z][A-Za-z0-9_]*\Z")
+MAX_ORDER = 32
+MAX_NODES = 1000
+
+
+@dataclass(frozen=True)
+class Plant:
+    order: int
+    states: tuple[str, ...]
+    g: tuple[expr.Expr, ...]
+    f: tuple[expr.Expr, ...]
+    units: tuple[str, ...] | None = None
+    input_unit: str | None = None
+
+
+@dataclass(frozen=True)
+class Filter:  # eq. 3, one per step
+    beta: tuple[float, ...]
+    gamma: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class Compensation:  # eq. 23
+    a: float
+    b: float
+    c: float
+
+
+@dataclass(frozen=True)
+class Control:  # eq. 14, 16, one value per step
+    k: tuple[float, ...]
+    eps: tuple[float, ...]
+    sigma: tuple[float, ...]
+    h: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class Rbf:  # Lemma 1
+    nodes: int
+    width: float
+    centers: tuple[tuple[float, ...], ...]  # nodes rows of n coordinates; step i uses the first i
+    range: tuple[float, float] | None = None  # where the centers came from, if from a range
+
+
+@dataclass(frozen=True)
+class Initial:
+    x: tuple[float, ...]
+    z: tuple[tuple[float, float], ...]
+    phi: tuple[float, ...]
+    theta: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class Codegen:
+    real: str = "double"
+    dt: float = 0.001
+    integrator: str = "euler"
+
+
+@dataclass(frozen=True)
+class Spec:
+    name: str
+    plant: Plant
+    y_r: expr.Expr
+    filter: Filter
+    compensation: Compensation
+    control: Control
+    rbf: Rbf
+    initial: Initial
+    codegen: Codegen = field(default_factory=Codegen)
+
+    @property
+    def n(self) -> int:
+        return self.plant.order
+
+    def with_codegen(self, **changes: Any) -> "Spec":
+        """A copy with codegen settings changed (validated like the file's)."""
+        d = self.to_dict()
+        d["codegen"].update({k: v for k, v in changes.items() if v is not None})
+        return from_dict(d)
+
+    def renamed(self, name: str) -> "Spec":
+        _check_name(name, "name")
+        return replace(self, name=name)
+
+    def to_dict(self) -> dict[str, Any]:
+        p = self.plant
+        plant: dict[str, Any] = {
+            "order": p.order,
+            "states": list(p.states),
+            "g": [e.text for e in p.g],
+            "f": [e.text for e in p.f],
+        }
+        if p.units is not None:
+            plant["units"] = list(p.units)
+        if p.input_unit is not None:
+            plant["input_unit"] = p.input_unit
+        rbf: dict[str, Any] = {"nodes": self.rbf.nodes, "width": self.rbf.width}
+        if self.rbf.range is not None:
+            rbf["range"] = list(self.rbf.range)
+        else:
+            rbf["centers"] = [list(c) for c in self.rbf.centers]
+        return {
+            "name": self.name,
+            "plant": plant,
+            "reference": {"y_r": self.y_r.text},
+            "filter": {"beta": list(self.filter.beta), "gamma": list(self.filter.gamma)},
+            "compensation": {"a": self.compensation.a, "b": self.compensation.b, "c": self.compensation.c},
+            "control": {
+                "k": list(self.control.k),
+                "eps": list(self.control.eps),
+                "sigma": list(self.control.sigma),
+                "h": list(self.control.h),
+            },
+            "rbf": rbf,
+            "initial": {
+                "x": list(self.initial.x),
+                "z": [list(z) for z in self.initial.z],
+                "phi": list(self.initial.phi),
+                "theta": list(self.initial.theta),
+            },
+            "codegen": {"real": self.codegen.real, "dt": self.codegen.dt, "integrator": self.codegen.integrator},
+        }
+
+
+def load(path: str | Path) -> Spec:
+    """Read and validate a TOML spec file."""
+    path = Path(path)
+    where = str(path)
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise SpecError(where, f"cannot read spec file ({exc.strerror or exc})") from None
+    try:
+        data = tomllib.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError:
+        raise SpecError(where, "spec file is not UTF-8 text") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise SpecError(where, f"invalid TOML ({exc})") from None
+    return from_dict(data, source=where)
+
+
+def from_dict(data: dict[str, Any], source: str = "") -> Spec:
+    """Validate spec content given as a dict (the TOML file's structure)."""
+    r = _Reader(data, source)
+    spec = r.spec()
+    return spec
+
+
+class _Reader:
+    """Walks the raw dict, section by section, with `where` strings for errors."""
+
+    SECTIONS = ("name", "plant", "reference", "filter", "compensation", "control", "rbf", "initial", "codegen")
+
+    def __init__(self, data: Any, source: str):
+        self.source = source
+        if not isinstance(data, dict):
+            raise SpecError(source, "spec must be a table")
+        self.data = data
+
+    def where(self, key: str) -> str:
+        return f"{self.source}: {key}" if self.source else key
+
+    def table(self, d: dict, name: str, allowed: tuple[str, ...], required: bool = True) -> dict:
+        t = d.get(name)
+        if t is None:
+            if required:
+                raise SpecError(self.where(name), "missing section" if name != "name" else "missing key")
+            return {}
+        if not isinstance(t, dict):
+            raise SpecError(self.where(name), "expected a table")
+        self.known(t, allowed, name)
+        return t
+
+    def known(self, t: dict, allowed: tuple[str, ...], prefix: str) -> None:
+        for key in t:
+            if key not in allowed:
+                full = f"{prefix}.{key}" if prefix else key
+                raise SpecError(self.where(full), f"unknown key (expected one of: {', '.join(allowed)})")
+
+    def spec(self) -> Spec:
+        d = self.data
+        self.known(d, self.SECTIONS, "")
+        if "name" not in d:
+            raise SpecError(self.where("name"), "missing key")
+        name = d["name"]
+        _check_name(name, self.where("name"))
+        p = self.table(d, "plant", ("order", "states", "g", "f", "units", "input_unit"))
+        n = self.integer(p, "plant.order", "order", lo=1, hi=MAX_ORDER)
+        plant = self.plant(p, n)
+        ref = self.table(d, "reference", ("y_r",))
+        if "y_r" not in ref:
+            raise SpecError(self.where("reference.y_r"), "missing key")
+        y_r = expr.parse(ref["y_r"], {"t"}, self.where("reference.y_r"))
+        ft = self.table(d, "filter", ("beta", "gamma"))
+        filt = Filter(self.per_step(ft, "filter", "beta", n, positive=True),
+                      self.per_step(ft, "filter", "gamma", n, positive=True))
+        ct = self.table(d, "compensation", ("a", "b", "c"))
+        comp = Compensation(self.number(ct, "compensation", "a"), self.number(ct, "compensation", "b"),
+                            self.number(ct, "compensation", "c", positive=True))
+        kt = self.table(d, "control", ("k", "eps", "sigma", "h"))
+        eps = self.per_step(kt, "control", "eps", n)
+        if any(e == 0 for e in eps):
+            raise SpecError(self.where("control.eps"), "must be non-zero (it divides the adaptive terms)")
+        control = Control(self.per_step(kt, "control", "k", n, positive=True), eps,
+                          self.per_step(kt, "control", "sigma", n, nonneg=True),
+                          self.per_step(kt, "control", "h", n, positive=True))
+        rbf = self.rbf(self.table(d, "rbf", ("nodes", "width", "range", "centers")), n)
+        initial = self.initial(self.table(d, "initial", ("x", "z", "phi", "theta"), required=False), n)
+        codegen = self.codegen(self.table(d, "codegen", ("real", "dt", "integrator"), required=False))
+        return Spec(name, plant, y_r, filt, comp, control, rbf, initial, codegen)
+
+    # -- sections ---------------------------------------------------------------------------
+    def plant(self, p: dict, n: int) -> Plant:
+        states = tuple(f"x{i + 1}" for i in range(n))
+        if "states" in p:
+            states = tuple(self.strings(p, "plant.states", "states", n))
+            seen: set[str] = set()
+            for s in states:
+                if not _IDENT.match(s) or s in expr.RESERVED or keyword.iskeyword(s) or s in C_KEYWORDS:
+                    raise SpecError(self.where("plant.states"),
+                                    f"'{s}' is not usable as a state name (a plain identifier, not t, pi or a function)")
+                if s in seen:
+                    raise SpecError(self.where("plant.states"), f"state name '{s}' appears twice")
+                seen.add(s)
+        for key in ("g", "f"):
+            if key not in p:
+                raise SpecError(self.where(f"plant.{key}"), "missing key")
+        g = tuple(expr.parse(t, set(states), self.where(f"plant.g[{i + 1}]"))
+                  for i, t in enumerate(self.items(p, "plant.g", "g", n)))
+        f = tuple(expr.parse(t, set(states), self.where(f"plant.f[{i + 1}]"))
+                  for i, t in enumerate(self.items(p, "plant.f", "f", n)))
+        units = tuple(self.strings(p, "plant.units", "units", n)) if "units" in p else None
+        input_unit = None
+        if "input_unit" in p:
+            if not isinstance(p["input_unit"], str):
+                raise SpecError(self.where("plant.input_unit"), "expected a string")
+            input_unit = p["input_unit"]
+        return Plant(n, states, g, f, units, input_unit)
+
+    def rbf(self, t: dict, n: int) -> Rbf:
+        nodes = self.integer(t, "rbf.nodes", "nodes", lo=1, hi=MAX_NODES)
+        width = self.number(t, "rbf", "width", positive=True)
+        if "range" in t and "centers" in t:
+            raise SpecError(self.where("rbf.centers"), "give either range or centers, not both")
+        if "centers" in t:
+            raw = t["centers"]
+            if not isinstance(raw, list) or len(raw) != nodes:
+                raise SpecError(self.where("rbf.centers"), f"expected a list of {nodes} centers (one per node)")
+            centers = []
+            for j, c in enumerate(raw):
+                w = self.where(f"rbf.centers[{j + 1}]")
+                if isinstance(c, list):
+                    if len(c) != n:
+                        raise SpecError(w, f"expected {n} coordinates, got {len(c)}")
+                    centers.append(tuple(_finite(v, w) for v in c))
+                else:
+                    centers.append((_finite(c, w),) * n)
+            return Rbf(nodes, width, tuple(centers), None)
+        lo, hi = -3.0, 3.0
+        if "range" in t:
+            rg = t["range"]
+            if not isinstance(rg, list) or len(rg) != 2:
+                raise SpecError(self.where("rbf.range"), "expected [low, high]")
+            lo, hi = (_finite(v, self.where("rbf.range")) for v in rg)
+            if not lo <= hi or (nodes > 1 and lo == hi):
+                raise SpecError(self.where("rbf.range"), "expected low < high")
+        values = [lo + (hi - lo) * j / (nodes - 1) for j in range(nodes)] if nodes > 1 else [(lo + hi) / 2]
+        return Rbf(nodes, width, tuple((v,) * n for v in values), (lo, hi))
+
+    def initial(self, t: dict, n: int) -> Initial:
+        x = self.per_step(t, "initial", "x", n) if "x" in t else (0.0,) * n
+        phi = self.per_step(t, "initial", "phi", n + 1) if "phi" in t else (0.0,) * (n + 1)
+        theta = self.per_step(t, "initial", "theta", n) if "theta" in t else (0.0,) * n
+        z = ((0.0, 0.0),) * n
+        if "z" in t:
+            raw = t["z"]
+            w = self.where("initial.z")
+            if not isinstance(raw, list) or len(raw) != n or not all(isinstance(r, list) and len(r) == 2 for r in raw):
+                raise SpecError(w, f"expected {n} pairs [z_i1, z_i2]")
+            z = tuple((_finite(a, w), _finite(b, w)) for a, b in raw)
+        return Initial(x, z, phi, theta)
+
+    def codegen(self, t: dict) -> Codegen:
+        real = t.get("real", "double")
+        if real not in REALS:
+            raise SpecError(self.where("codegen.real"), f"expected one of {', '.join(REALS)}, got {real!r}")
+        integrator = t.get("integrator", "euler")
+        if integrator not in INTEGRATORS:
+            raise SpecError(self.where("codegen.integrator"),
+                            f"expected one of {', '.join(INTEGRATORS)}, got {integrator!r}")
+        dt = self.number(t, "codegen", "dt", positive=True) if "dt" in t else 0.001
+        return Codegen(real, dt, integrator)
+
+    # -- values -----------------------------------------------------------------------------
+    def items(self, t: dict, where: str, key: str, n: int) -> list:
+        v = t[key]
+        if not isinstance(v, list):
+            v = [v] if n == 1 else None
+        if v is None or len(v) != n:
+            got = f"{len(t[key])} items" if isinstance(t[key], list) else "one value"
+            raise SpecError(self.where(where), f"expected a list of {n} items (one per state), got {got}")
+        return v
+
+    def strings(self, t: dict, where: str, key: str, n: int) -> list[str]:
+        v = self.items(t, where, key, n)
+        if not all(isinstance(s, str) for s in v):
+            raise SpecError(self.where(where), "expected strings")
+        return v
+
+    def integer(self, t: dict, where: str, key: str, lo: int, hi: int) -> int:
+        if key not in t:
+            raise SpecError(self.where(where), "missing key")
+        v = t[key]
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise SpecError(self.where(where), f"expected an integer, got {v!r}")
+        if not lo <= v <= hi:
+            raise SpecError(self.where(where), f"must be between {lo} and {hi}, got {v}")
+        return v
+
+    def number(self, t: dict, section: str, key: str, positive: bool = False) -> float:
+        w = self.where(f"{section}.{key}")
+        if key not in t:
+            raise SpecError(w, "missing key")
+        v = _finite(t[key], w)
+        if positive and not v > 0:
+            raise SpecError(w, f"must be > 0, got {_fmt(v)}")
+        return v
+
+    def per_step(self, t: dict, section: str, key: str, n: int, positive: bool = False,
+                 nonneg: bool = False) -> tuple[float, ...]:
+        w = self.where(f"{section}.{key}")
+        if key not in t:
+            raise SpecError(w, "missing key")
+        raw = t[key]
+        if isinstance(raw, list):
+            if len(raw) != n:
+                raise SpecError(w, f"expected one value or a list of {n}, got a list of {len(raw)}")
+            vals = tuple(_finite(v, w) for v in raw)
+        else:
+            vals = (_finite(raw, w),) * n
+        for i, v in enumerate(vals):
+            if positive and not v > 0:
+                raise SpecError(w, f"must be > 0, got {_fmt(v)} (index {i + 1})")
+            if nonneg and not v >= 0:
+                raise SpecError(w, f"must be >= 0, got {_fmt(v)} (index {i + 1})")
+        return vals
+
+
+def _finite(v: Any, where: str) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise SpecError(where, f"expected a number, got {v!r}")
+    f = float(v)
+    if not math.isfinite(f):
+        raise SpecError(where, f"expected a finite number, got {v!r}")
+    return f
+
+
+def _fmt(v: float) -> str:
+    return repr(int(v)) if v == int(v) and abs(v) < 1e15 else repr(v)
+
+
+def _check_name(name: Any, where: str) -> None:
+    if not isinstance(name, str) or not _IDENT.match(name) or name in C_KEYWORDS or len(name) > 40:
+        raise SpecError(where, f"{name!r} is not a plain C identifier (letters, digits, _; starting with a letter)")
