@@ -96,8 +96,10 @@ def parse(text: object, names: set[str] | frozenset[str], where: str) -> Expr:
     try:
         tree = ast.parse(py, mode="eval").body
     except SyntaxError as exc:
-        offset = (exc.offset or 1) - 1
-        raise fail(offset, f"invalid syntax ({exc.msg})") from None
+        if not exc.offset or exc.offset > len(py):
+            raise fail(len(py), "unexpected end of expression (expected a number, a name or '(')") from None
+        what = "invalid syntax" if exc.msg == "invalid syntax" else f"invalid syntax ({exc.msg})"
+        raise fail(exc.offset - 1, what) from None
     except (RecursionError, MemoryError, ValueError):
         raise SpecError(where, f"expression '{_short(src)}' is nested too deeply") from None
     used: set[str] = set()

@@ -87,7 +87,7 @@ class Reference:
         Psi = self._psi(x)
         # eq. 14/19 without dphi_i: -k S - S theta Psi/(2 eps^2) - S/2 + z_{i,1}' (= beta z_{i,2}, eq. 3)
         part = (-self.k * S - S * theta * Psi * self.inv_2eps2 - 0.5 * S + self.beta * z2).tolist()
-        # causal chain i = 1..n: v_i -> dphi_i (eq. 23) -> alpha_i -> v_{i+1}; plain floats (n small)
+        # causal chain i = 1..n: v_i -> dphi_i (eq. 23) -> alpha_i -> v_{i+1}; scalars (n is small)
         z1l, phil, gl = z1.tolist(), phi.tolist(), list(g)  # g_i as np.float64: 1/0 -> inf
         v, dphi, alpha = [0.0] * n, [0.0] * (n + 1), [0.0] * n
         for i in range(n):
@@ -146,7 +146,7 @@ class Reference:
         return [g(*xs) * w + f(*xs) for g, f, w in zip(self._g, self._f, nxt)]
 
     def plant_rk4(self, x, u, dt: float, substeps: int) -> np.ndarray:
-        """The plant over dt with u held: classic RK4, `substeps` equal sub-steps (plain floats)."""
+        """The plant over dt with u held: classic RK4, `substeps` equal sub-steps (on lists, fast)."""
         xs, u, h, fp = list(np.asarray(x, dtype=float)), np.float64(u), dt / substeps, self._plant
         for _ in range(substeps):
             k1 = fp(xs, u)
@@ -225,7 +225,7 @@ def simulate_sampled(spec: Spec, duration: float, controller=None, plant=None, d
                 break
             if k == K:
                 break
-            if plant is None:  # the spec's plant: same RK4, on plain floats (faster)
+            if plant is None:  # the spec's plant: the same RK4, on lists (faster)
                 x = ref.plant_rk4(x, u, dt, substeps)
             else:
                 for _ in range(substeps):  # classic RK4, u held

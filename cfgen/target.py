@@ -213,11 +213,11 @@ def cross_compile(folder: Path | str, name: str, workdir: Path | str) -> SizeRep
     gcc = _tool("arm-none-eabi-gcc")
     inc = ["-I", str(folder)]
 
-    def compile_(src: Path, obj: Path, extra: list[str] = []) -> Path:
+    def compile_(src: Path, obj: Path, extra: tuple[str, ...] = ()) -> Path:
         _run([gcc, *C_FLAGS, *extra, *inc, "-c", str(src), "-o", str(obj)], cwd=workdir)
         return obj
 
-    ctl = compile_(folder / f"{name}.c", workdir / f"{name}.o", ["-fcallgraph-info=su"])
+    ctl = compile_(folder / f"{name}.c", workdir / f"{name}.o", ("-fcallgraph-info=su",))
     plant = compile_(folder / f"{name}_plant.c", workdir / f"{name}_plant.o")
     probe_src = workdir / "cfgen_sizeof_state.c"
     probe_src.write_text(f'#include "{name}.h"\n{name}_state cfgen_sizeof_state;\n')

@@ -1,0 +1,123 @@
+"""`cfgen verify`: a generated folder, compiled, against the independent Python reference.
+
+Two checks, each reported with its largest difference:
+  - pointwise: output, derivative and plant at random states and inputs, error relative
+    to max(1, |reference value|) per component;
+  - closed loop: the sampled-data run over `duration` seconds at the folder's dt, C step
+    and C plant against the reference's step and plant, same loop, error relative to
+    max(1, peak |reference signal|) per signal.
+Tolerances depend on the folder's precision (double: 1e-12 pointwise, 1e-9 closed loop).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .binding import CController
+from .reference import Reference, simulate_sampled
+from .spec import Spec
+
+TOLERANCE = {
+    # precision: (pointwise, closed loop)
+    "double": (1e-12, 1e-9),
+    # float32 rounding (6e-8 relative) of terms that cancel: z_{i,2}' = -2 gamma beta z_{i,2}
+    # - beta (z_{i,1} - v_i) subtracts terms up to ~1e3 times the result. Measured on the paper
+    # example: 9e-5 pointwise (derivative), 6e-6 over the 20 s closed loop.
+    "float": (1e-3, 1e-3),
+}
+
+
+@dataclass(frozen=True)
+class Row:
+    check: str
+    count: int
+    error: float
+    tolerance: float
+
+    @property
+    def ok(self) -> bool:
+        return bool(self.error <= self.tolerance)
+
+
+@dataclass(frozen=True)
+class Report:
+    folder: Path
+    spec: Spec
+    rows: list[Row]
+
+    @property
+    def ok(self) -> bool:
+        return all(r.ok for r in self.rows)
+
+    def table(self) -> str:
+        head = (f"cfgen verify {self.folder}: '{self.spec.name}', order {self.spec.n}, "
+                f"{self.spec.codegen.real}, dt = {self.spec.codegen.dt} s, {self.spec.codegen.integrator}")
+        lines = [head, f"  {'check':<34} {'count':>7} {'max rel. error':>15} {'tolerance':>10}  result"]
+        for r in self.rows:
+            lines.append(f"  {r.check:<34} {r.count:>7} {r.error:>15.3e} {r.tolerance:>10.0e}  "
+                         f"{'ok' if r.ok else 'FAIL'}")
+        lines.append(f"  verdict: {'PASS' if self.ok else 'FAIL'}")
+        return "\n".join(lines)
+
+
+def random_points(spec: Spec, count: int, seed: int = 0):
+    """Random controller states, plant states and references, in ranges the loop visits."""
+    rng = np.random.default_rng(seed)
+    n = spec.n
+    z = rng.uniform(-1.0, 1.0, (count, 2 * n))
+    phi = rng.uniform(-0.5, 0.5, (count, n + 1))
+    theta = rng.uniform(0.0, 5.0, (count, n))
+    states = np.hstack([z, phi, theta])
+    xs = rng.uniform(-1.5, 1.5, (count, n))
+    y_r = rng.uniform(-1.0, 1.0, count)
+    u = rng.uniform(-10.0, 10.0, count)
+    return states, xs, y_r, u
+
+
+def relative(c: np.ndarray, r: np.ndarray) -> float:
+    c, r = np.asarray(c, float), np.asarray(r, float)
+    if not np.all(np.isfinite(c)):
+        return float("inf")
+    return float(np.max(np.abs(c - r) / np.maximum(1.0, np.abs(r)))) if r.size else 0.0
+
+
+def pointwise(c: CController, ref: Reference, count: int, seed: int = 0) -> dict[str, float]:
+    states, xs, yrs, us = random_points(c.spec, count, seed)
+    err = {"output": 0.0, "derivative": 0.0, "plant": 0.0}
+    for s, x, yr, u in zip(states, xs, yrs, us):
+        if c.dtype == np.float32:  # compare at the inputs the float build actually sees
+            s, x, yr, u = (np.float32(v).astype(np.float64) for v in (s, x, yr, u))
+        err["output"] = max(err["output"], relative(c.output(s, x, yr), ref.output(s, x, yr)))
+        err["derivative"] = max(err["derivative"], relative(c.derivative(s, x, yr), ref.derivative(s, x, yr)))
+        err["plant"] = max(err["plant"], relative(c.plant(x, u), ref.plant(x, u)))
+    return err
+
+
+def closed_loop(c: CController, duration: float):
+    """Largest scaled differences of x, u and controller state between the C and the reference loops."""
+    spec = c.spec
+    ref_traj = simulate_sampled(spec, duration)
+    c_traj = simulate_sampled(spec, duration, controller=c, plant=c.plant)
+    if c_traj.diverged or len(c_traj.t) != len(ref_traj.t):
+        return {"x": float("inf"), "u": float("inf"), "state": float("inf")}, ref_traj, c_traj
+    out = {}
+    for key in ("x", "u", "state"):
+        r, cv = np.asarray(getattr(ref_traj, key)), np.asarray(getattr(c_traj, key))
+        scale = np.maximum(1.0, np.max(np.abs(r), axis=0))
+        out[key] = float(np.max(np.abs(cv - r) / scale))
+    return out, ref_traj, c_traj
+
+
+def verify(folder: str | Path, points: int = 1000, duration: float = 20.0, seed: int = 0) -> Report:
+    folder = Path(folder)
+    c = CController(folder)
+    ref = Reference(c.spec)
+    tol_point, tol_loop = TOLERANCE[c.spec.codegen.real]
+    rows = [Row(f"{k} at random points", points, e, tol_point) for k, e in pointwise(c, ref, points, seed).items()]
+    loop, _, _ = closed_loop(c, duration)
+    steps = int(round(duration / c.spec.codegen.dt))
+    rows += [Row(f"closed loop {duration:g} s: {k}", steps, e, tol_loop) for k, e in loop.items()]
+    return Report(folder, c.spec, rows)

@@ -1,0 +1,55 @@
+"""Shared fixtures: the paper's spec as a dict, building into a temporary folder, compiling C."""
+
+from __future__ import annotations
+
+import copy
+import os
+import shutil
+import subprocess
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from cfgen import generate, spec as specmod
+
+ROOT = Path(__file__).resolve().parent.parent
+STRICT = ["-std=c99", "-Wall", "-Wextra", "-pedantic", "-Werror", "-Wshadow", "-Wstrict-prototypes",
+          "-Wmissing-prototypes", "-Wcast-qual", "-Wundef"]
+STRICT_FLOAT = STRICT + ["-Wdouble-promotion", "-Wconversion", "-Wfloat-conversion"]
+
+
+@pytest.fixture
+def paper_dict():
+    with open(ROOT / "examples" / "paper.toml", "rb") as fh:
+        return copy.deepcopy(tomllib.load(fh))
+
+
+@pytest.fixture
+def paper_spec():
+    return specmod.load(ROOT / "examples" / "paper.toml")
+
+
+def cc() -> str:
+    path = shutil.which("cc") or shutil.which("gcc")
+    assert path, "no C compiler on PATH: CI must install gcc"
+    return path
+
+
+def compile_c(args: list[str], cwd: Path | None = None) -> subprocess.CompletedProcess:
+    res = subprocess.run([cc(), *args], capture_output=True, text=True, cwd=cwd)
+    assert res.returncode == 0, f"{' '.join(args)}\n{res.stdout}\n{res.stderr}"
+    return res
+
+
+def build(spec, tmp_path: Path) -> Path:
+    out = tmp_path / spec.name
+    generate.build(spec, out)
+    return out
+
+
+def pytest_sessionfinish(session, exitstatus):
+    """In CI a skipped test is a failed test: every tool a test needs must be installed."""
+    reporter = session.config.pluginmanager.get_plugin("terminalreporter")
+    if os.environ.get("CI") and reporter is not None and reporter.stats.get("skipped"):
+        session.exitstatus = 1

@@ -1,0 +1,79 @@
+"""The command line, as a user runs it: exit codes, one-line errors, nothing half-written."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+from conftest import ROOT
+
+
+def cfgen(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "cfgen", *map(str, args)], capture_output=True, text=True,
+                          cwd=cwd or ROOT)
+
+
+def test_build_order3_and_verify(tmp_path):
+    out = tmp_path / "o3"
+    res = cfgen("build", "--order", 3, "--out", out)
+    assert res.returncode == 0, res.stderr
+    for name in ("order3.h", "order3.c", "order3_plant.h", "order3_plant.c", "spec.json", "README.md"):
+        assert (out / name).is_file() and f"wrote {out / name}" in res.stdout
+    assert "state: 13 reals" in res.stdout and "operations: output" in res.stdout
+    res = cfgen("verify", out, "--points", 200, "--duration", 2)
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert "verdict: PASS" in res.stdout and "closed loop 2 s: u" in res.stdout
+
+
+def test_build_default_folder_and_options(tmp_path):
+    res = cfgen("build", "--spec", ROOT / "examples" / "paper.toml", "--name", "mine", "--real", "float",
+                "--dt", 0.002, cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    h = (tmp_path / "generated" / "mine" / "mine.h").read_text()
+    assert "typedef float mine_real;" in h and "#define mine_DT 0.002f" in h
+
+
+def test_verify_fails_on_a_wrong_controller(tmp_path):
+    out = tmp_path / "p"
+    assert cfgen("build", "--order", 2, "--out", out).returncode == 0
+    c = (out / "order2.c").read_text()
+    assert "w0 = -20.0;" in c  # -k_2, the first constant of the output kernel
+    (out / "order2.c").write_text(c.replace("w0 = -20.0;", "w0 = -20.000001;", 1))
+    res = cfgen("verify", out, "--points", 50, "--duration", 1)
+    assert res.returncode == 1 and "FAIL" in res.stdout
+
+
+BAD = [
+    (["build"], "one of the arguments --order --spec is required"),
+    (["build", "--order", "0"], "--order: must be an integer from 1 to 32, got 0"),
+    (["build", "--order", "x"], "invalid int value: 'x'"),
+    (["build", "--spec", "missing.toml"], "missing.toml: cannot read spec file"),
+    (["build", "--order", "2", "--name", "a-b"], "'a-b' is not a plain C identifier"),
+    (["build", "--order", "2", "--dt", "-1"], "codegen.dt: must be > 0"),
+    (["frobnicate"], "invalid choice: 'frobnicate'"),
+    (["verify", "nowhere"], "not a cfgen generated folder"),
+]
+
+
+@pytest.mark.parametrize("args,message", BAD, ids=[" ".join(a) for a, _ in BAD])
+def test_user_errors_are_one_line_and_status_2(tmp_path, args, message):
+    res = cfgen(*args, "--out", tmp_path / "out") if args[:1] == ["build"] and len(args) > 1 else cfgen(*args, cwd=tmp_path)
+    assert res.returncode == 2, (res.stdout, res.stderr)
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("cfgen: error: ") and message in lines[0], res.stderr
+    assert "Traceback" not in res.stderr
+    assert not (tmp_path / "out").exists() and not (tmp_path / "generated").exists()
+
+
+def test_bad_spec_file_writes_nothing(tmp_path):
+    spec = (ROOT / "examples" / "paper.toml").read_text().replace('f = ["2*x1^2", "x1 + cos(x2)"]',
+                                                                   'f = ["2*x1^2 + x2", "x1 + cos(x2)"]')
+    p = tmp_path / "bad.toml"
+    p.write_text(spec)
+    res = cfgen("build", "--spec", p, "--out", tmp_path / "out")
+    assert res.returncode == 2
+    assert res.stderr.strip() == ("cfgen: error: plant.f[1]: f_1 = '2*x1^2 + x2' depends on x2, "
+                                  "but strict-feedback form allows only x1")
+    assert not (tmp_path / "out").exists()

@@ -1,0 +1,122 @@
+"""Generated C: strict compiles, true single precision, determinism, generated/ in sync, linkage."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+
+import pytest
+
+from cfgen import family, generate, shipped
+from conftest import ROOT, STRICT, STRICT_FLOAT, build, cc, compile_c
+
+FOLDERS = sorted(shipped.SHIPPED)
+
+
+def sources(folder):
+    name = folder.name if (folder / f"{folder.name}.c").exists() else None
+    assert name, f"{folder} has no {folder.name}.c"
+    return folder / f"{name}.c", folder / f"{name}_plant.c"
+
+
+@pytest.mark.parametrize("folder", FOLDERS)
+def test_strict_compile(folder, tmp_path):
+    d = ROOT / "generated" / folder
+    real = shipped.spec_of(shipped.SHIPPED[folder]).codegen.real
+    flags = STRICT_FLOAT if real == "float" else STRICT
+    for opt in ("-O0", "-O2"):
+        compile_c([*flags, opt, "-c", *map(str, sources(d)), f"-I{d}"], cwd=tmp_path)
+
+
+def test_float_build_has_no_double(tmp_path, paper_spec):
+    d = build(paper_spec.renamed("pf").with_codegen(real="float"), tmp_path)
+    code = (d / "pf.c").read_text() + (d / "pf_plant.c").read_text()
+    code = re.sub(r"/\*.*?\*/", "", code, flags=re.S)
+    assert "double" not in code
+    calls = set(re.findall(r"\b([a-z][a-z0-9]*)\s*\(", code))
+    doubles = calls & {"exp", "log", "sqrt", "sin", "cos", "tan", "tanh", "pow", "fabs", "atan2", "fmin", "fmax"}
+    assert not doubles, doubles
+    assert {"expf", "cosf"} <= calls
+    lits = re.findall(r"(?<![\w.])(\d+\.\d*(?:e[-+]?\d+)?|\d+e[-+]?\d+)(f?)", code)
+    assert lits and all(suffix == "f" for _, suffix in lits), [x for x in lits if not x[1]][:5]
+    # and the compiler agrees: any double promotion or narrowing is an error
+    compile_c([*STRICT_FLOAT, "-c", str(d / "pf.c"), str(d / "pf_plant.c")], cwd=tmp_path)
+
+
+def test_same_spec_same_bytes(paper_spec):
+    a = generate.generate(paper_spec).rendered.files
+    b = generate.generate(paper_spec).rendered.files
+    assert a == b and "paper.c" in a
+
+
+def test_generated_folder_is_in_sync(tmp_path):
+    shipped.regenerate(tmp_path)
+    for folder in FOLDERS:
+        fresh = sorted(p.name for p in (tmp_path / folder).iterdir())
+        committed = sorted(p.name for p in (ROOT / "generated" / folder).iterdir())
+        assert fresh == committed, folder
+        for name in fresh:
+            assert (tmp_path / folder / name).read_bytes() == (ROOT / "generated" / folder / name).read_bytes(), \
+                f"generated/{folder}/{name} is stale: run `python -m cfgen.shipped`"
+
+
+def exported(obj) -> list[tuple[str, str]]:
+    out = subprocess.run(["nm", str(obj)], capture_output=True, text=True, check=True).stdout
+    return [(ln.split()[-2], ln.split()[-1]) for ln in out.splitlines() if len(ln.split()) >= 2]
+
+
+@pytest.mark.parametrize("folder", ["paper", "order3"])
+def test_no_globals_and_prefixed_symbols(folder, tmp_path):
+    d = ROOT / "generated" / folder
+    for src in sources(d):
+        obj = tmp_path / (src.stem + ".o")
+        compile_c(["-std=c99", "-O2", "-c", str(src), f"-I{d}", "-o", str(obj)])
+        syms = exported(obj)
+        defined = [(t, s) for t, s in syms if t not in "Uuw"]
+        # no mutable data at all (no .data/.bss/common), exported text symbols all prefixed
+        assert not [s for t, s in defined if t in "BbDdCcGgSs"], defined
+        assert all(s.startswith(f"{folder}_") for t, s in defined if t == "T"), defined
+        undefined = {s for t, s in syms if t == "U"}
+        assert not undefined & {"malloc", "calloc", "realloc", "free"}, undefined
+
+
+MAIN = r"""
+#include <stdio.h>
+#include "paper.h"
+#include "order3.h"
+int main(void)
+{
+    paper_state a; order3_state b;
+    paper_real xa[paper_N] = {0.1, -0.2};
+    order3_real xb[order3_N] = {0.1, -0.2, 0.3};
+    paper_real ua; order3_real ub;
+    int k, rc = 0;
+    paper_init(&a);
+    order3_init(&b);
+    for (k = 0; k < 100; k++) {
+        rc |= paper_step(&a, xa, 0.5, &ua);
+        rc |= order3_step(&b, xb, 0.5, &ub);
+    }
+    printf("%.17g %.17g %d\n", ua, ub, rc);
+    return rc;
+}
+"""
+
+
+def test_two_controllers_link_into_one_program(tmp_path):
+    (tmp_path / "main.c").write_text(MAIN)
+    g = ROOT / "generated"
+    exe = tmp_path / "both"
+    compile_c([*STRICT, "-O2", f"-I{g / 'paper'}", f"-I{g / 'order3'}", "main.c",
+               str(g / "paper" / "paper.c"), str(g / "order3" / "order3.c"), "-lm", "-o", str(exe)], cwd=tmp_path)
+    res = subprocess.run([str(exe)], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    ua, ub, rc = res.stdout.split()
+    assert rc == "0" and float(ua) != 0.0 and float(ub) != 0.0
+
+
+def test_order_n_builds_for_large_n(tmp_path):
+    d = build(family.spec(8), tmp_path)
+    compile_c([*STRICT, "-c", str(d / "order8.c"), str(d / "order8_plant.c")], cwd=tmp_path)
+    assert "#define order8_NW 33" in (d / "order8.h").read_text()
+    assert cc()

@@ -1,0 +1,118 @@
+"""The spec: every refused spec gives the right one-line error; the API round-trips."""
+
+from __future__ import annotations
+
+import pytest
+
+from cfgen import model, spec as specmod
+from cfgen.errors import SpecError
+
+
+def refused(d) -> str:
+    with pytest.raises(SpecError) as info:
+        model.build(specmod.from_dict(d))
+    msg = str(info.value)
+    assert "\n" not in msg
+    return msg
+
+
+def test_paper_example_is_the_paper(paper_spec):
+    s = paper_spec
+    assert s.n == 2 and s.plant.states == ("x1", "x2")
+    assert [e.text for e in s.plant.f] == ["2*x1^2", "x1 + cos(x2)"]
+    assert s.filter.beta == (50.0, 50.0) and s.filter.gamma == (2.0, 2.0)
+    assert (s.compensation.a, s.compensation.b, s.compensation.c) == (3.0, 3.0, 5.0)
+    assert s.control.k == (5.0, 20.0) and s.control.eps == (1.0, 1.0)
+    assert s.control.sigma == (0.1, 0.1) and s.control.h == (20.0, 20.0)
+    assert s.rbf.nodes == 30 and s.rbf.width == 3.0
+    assert s.rbf.centers[0] == (-3.0, -3.0) and s.rbf.centers[-1] == (3.0, 3.0)
+    assert s.initial.x == (0.0, 0.0) and s.initial.theta == (0.0, 0.0)
+    assert s.codegen.dt == 0.001 and s.codegen.integrator == "euler"
+
+
+def test_round_trip(paper_spec):
+    assert specmod.from_dict(paper_spec.to_dict()) == paper_spec
+
+
+def test_explicit_centers(paper_dict):
+    paper_dict["rbf"] = {"nodes": 2, "width": 1, "centers": [0.5, [1, 2]]}
+    s = specmod.from_dict(paper_dict)
+    assert s.rbf.centers == ((0.5, 0.5), (1.0, 2.0))
+
+
+CASES = [
+    # (path to set, value, expected fragment of the error)
+    ("plant.f", ["2*x1^2 + x2", "x1"], "plant.f[1]: f_1 = '2*x1^2 + x2' depends on x2, but strict-feedback form allows only x1"),
+    ("plant.g", ["1 + x2", "1"], "plant.g[1]: g_1 = '1 + x2' depends on x2"),
+    ("plant.g", ["1", "0"], "plant.g[2]: g_2 = '0' is identically zero"),
+    ("plant.g", ["x1 - x1", "1"], "plant.g[1]: g_1 = 'x1 - x1' is identically zero"),
+    ("plant.g", ["sin(x1)^2 + cos(x1)^2 - 1", "1"], "is identically zero"),
+    ("plant.f", ["2*x1^2"], "plant.f: expected a list of 2 items (one per state), got 1 items"),
+    ("control.k", [5, 20, 3], "control.k: expected one value or a list of 2, got a list of 3"),
+    ("filter.beta", 0, "filter.beta: must be > 0, got 0"),
+    ("filter.gamma", -1, "filter.gamma: must be > 0, got -1"),
+    ("rbf.width", 0, "rbf.width: must be > 0, got 0"),
+    ("codegen.dt", 0, "codegen.dt: must be > 0, got 0"),
+    ("control.h", [20, -1], "control.h: must be > 0, got -1 (index 2)"),
+    ("control.k", [0, 20], "control.k: must be > 0, got 0 (index 1)"),
+    ("control.sigma", -0.1, "control.sigma: must be >= 0, got -0.1"),
+    ("control.eps", 0, "control.eps: must be non-zero"),
+    ("rbf.nodes", 0, "rbf.nodes: must be between 1 and"),
+    ("plant.order", 0, "plant.order: must be between 1 and"),
+    ("compensation.c", 0, "compensation.c: must be > 0"),
+    ("plant.colour", "red", "plant.colour: unknown key (expected one of: order, states, g, f, units, input_unit)"),
+    ("codegen.real", "half", "codegen.real: expected one of double, float, got 'half'"),
+    ("codegen.integrator", "leapfrog", "codegen.integrator: expected one of"),
+    ("name", "9lives", "name: '9lives' is not a plain C identifier"),
+    ("name", "int", "is not a plain C identifier"),
+    ("filter.beta", "fast", "filter.beta: expected a number, got 'fast'"),
+    ("filter.beta", True, "filter.beta: expected a number, got True"),
+    ("plant.states", ["x1", "x1"], "state name 'x1' appears twice"),
+    ("plant.states", ["t", "x2"], "'t' is not usable as a state name"),
+    ("plant.f", ["2*x1^^2", "x1"], "plant.f[1]: in '2*x1^^2' at column 6: invalid syntax"),
+    ("plant.f", ["2*x1^2", "x1 + coz(x2)"], "plant.f[2]: in 'x1 + coz(x2)' at column 6: unknown function 'coz'"),
+    ("plant.f", ["2*x1^2", "x1 + y"], "plant.f[2]: in 'x1 + y' at column 6: unknown name 'y'"),
+    ("plant.f", ["__import__('os')", "x1"], "unknown function '__import__'"),
+    ("plant.f", ["x1.real", "x1"], "unsupported syntax (Attribute)"),
+    ("reference.y_r", "sin(x1)", "reference.y_r: in 'sin(x1)' at column 5: unknown name 'x1' (expected one of: pi, t)"),
+    ("plant.g", ["1", "sin(x1, x2)"], "'sin' takes 1 argument, got 2"),
+    ("initial.x", [0], "initial.x: expected one value or a list of 2, got a list of 1"),
+    ("rbf.range", [3, -3], "rbf.range: expected low < high"),
+]
+
+
+@pytest.mark.parametrize("path,value,expected", CASES, ids=[f"{c[0]}={c[1]!r}" for c in CASES])
+def test_refused(paper_dict, path, value, expected):
+    keys = path.split(".")
+    d = paper_dict
+    for k in keys[:-1]:
+        d = d[k]
+    d[keys[-1]] = value
+    assert expected in refused(paper_dict)
+
+
+def test_missing_section(paper_dict):
+    del paper_dict["filter"]
+    assert "filter: missing section" in refused(paper_dict)
+
+
+def test_unknown_top_level_key(paper_dict):
+    paper_dict["plnat"] = {}
+    assert "plnat: unknown key" in refused(paper_dict)
+
+
+def test_load_names_the_file(tmp_path):
+    p = tmp_path / "bad.toml"
+    p.write_text("name = 'x'\n[plant\n")
+    with pytest.raises(SpecError) as info:
+        specmod.load(p)
+    assert str(p) in str(info.value) and "invalid TOML" in str(info.value)
+
+
+def test_deep_nesting_is_an_error_not_a_crash(paper_dict):
+    paper_dict["plant"]["f"] = ["(" * 1500 + "x1" + ")" * 1500, "x1"]
+    msg = refused(paper_dict)
+    assert msg.startswith("plant.f[1]: ") and ("nested" in msg or "invalid syntax" in msg)
+    paper_dict["plant"]["f"] = ["-" * 3000 + "x1", "x1"]
+    msg = refused(paper_dict)
+    assert msg.startswith("plant.f[1]: ")
