@@ -33,6 +33,10 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--real", choices=specmod.REALS, help="C real type (default: the spec's)")
     b.add_argument("--dt", type=float, metavar="T", help="sample time in seconds (default: the spec's)")
     b.add_argument("--integrator", choices=specmod.INTEGRATORS, help="default: the spec's")
+    b.add_argument("--allow-unstable-dt", action="store_true",
+                   help="warn instead of refusing a dt beyond the integrator's stability limit")
+    b.add_argument("--target", choices=generate.TARGETS,
+                   help="also cross-compile for this target and report flash, RAM and stack")
     v = sub.add_parser("verify", help="compile a generated folder and compare it with the Python reference")
     v.add_argument("folder", type=Path)
     v.add_argument("--points", type=int, default=1000, help="random evaluation points (default 1000)")
@@ -44,10 +48,11 @@ def cmd_build(args) -> int:
     sp = family.spec(args.order) if args.order is not None else specmod.load(args.spec)
     if args.name:
         sp = sp.renamed(args.name)
-    if args.real or args.dt is not None or args.integrator:
-        sp = sp.with_codegen(real=args.real, dt=args.dt, integrator=args.integrator)
+    if args.real or args.dt is not None or args.integrator or args.allow_unstable_dt:
+        sp = sp.with_codegen(real=args.real, dt=args.dt, integrator=args.integrator,
+                             allow_unstable_dt=args.allow_unstable_dt or None)
     out = args.out if args.out is not None else Path("generated") / sp.name
-    gen, files = generate.build(sp, out)
+    gen, files = generate.build(sp, out, target=args.target)
     print(f"cfgen: built controller '{sp.name}' (order {sp.n}, {sp.codegen.real}, dt = {sp.codegen.dt} s, "
           f"{sp.codegen.integrator}) in {out}")
     for f in files:
@@ -55,6 +60,14 @@ def cmd_build(args) -> int:
     ops = gen.operations
     print(f"  state: {gen.state_size} reals; operations: output {ops['output']}, derivative {ops['derivative']}, "
           f"step {ops['step']}, plant {ops['plant']}")
+    if gen.sizes is not None:
+        from . import target
+
+        print(target.format_size_report(gen.sizes))
+        leaks = target.double_precision_symbols(gen.sizes.undefined)
+        if sp.codegen.real == "float" and leaks:
+            print(f"cfgen: error: the float build uses double precision: {', '.join(leaks)}", file=sys.stderr)
+            return 1
     return 0
 
 

@@ -1,35 +1,54 @@
-"""The pipeline: spec -> validated model -> symbolic controller -> kernels -> rendered files."""
+"""The pipeline: spec -> validated model -> symbolic controller -> kernels -> rendered files.
+
+With a target (`cortex-m4`), the rendered C is also cross-compiled and the size
+figures (flash, RAM, stack) go into the generated README.
+"""
 
 from __future__ import annotations
 
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 from . import controller, kernels, model, render
 from .spec import Spec
 
+TARGETS = ("cortex-m4",)
+
 
 @dataclass(frozen=True)
 class Generated:
     spec: Spec
+    kernels: kernels.Kernels
     rendered: render.Rendered
-    operations: dict[str, int]
+    sizes: object | None = None  # target.SizeReport when built for a target
 
     @property
     def state_size(self) -> int:
         return 4 * self.spec.n + 1
 
+    @property
+    def operations(self) -> dict[str, int]:
+        return {k: getattr(self.kernels, k).operations for k in ("output", "derivative", "step", "plant")}
 
-def generate(spec: Spec) -> Generated:
-    """Everything for one spec, in memory (nothing is written)."""
+
+def generate(spec: Spec, target: str | None = None) -> Generated:
+    """Everything for one spec, in memory (nothing is written to the output folder)."""
     ctrl = controller.build(model.build(spec))
     cg = spec.codegen
     ks = kernels.build(ctrl, spec.name, cg.real, cg.dt, cg.integrator)
-    ops = {k: getattr(ks, k).operations for k in ("output", "derivative", "step", "plant")}
-    return Generated(spec, render.render(spec, ks), ops)
+    rendered = render.render(spec, ks)
+    if target is None:
+        return Generated(spec, ks, rendered)
+    from . import target as tgt  # the cross toolchain is needed only here
+
+    with tempfile.TemporaryDirectory(prefix="cfgen-size-") as tmp:
+        render.write(rendered, Path(tmp))
+        sizes = tgt.cross_compile(Path(tmp), spec.name, Path(tmp))
+    return Generated(spec, ks, render.render(spec, ks, sizes), sizes)
 
 
-def build(spec: Spec, out_dir: Path) -> tuple[Generated, list[Path]]:
+def build(spec: Spec, out_dir: Path, target: str | None = None) -> tuple[Generated, list[Path]]:
     """Generate and write the folder for `spec` into out_dir."""
-    gen = generate(spec)
+    gen = generate(spec, target)
     return gen, render.write(gen.rendered, Path(out_dir))

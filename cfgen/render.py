@@ -58,7 +58,7 @@ def per_step(vals) -> str:
     return num(vals[0]) if len(set(vals)) == 1 else "[" + ", ".join(num(v) for v in vals) + "]"
 
 
-def context(spec: Spec, kernels: Kernels) -> dict:
+def context(spec: Spec, kernels: Kernels, sizes=None) -> dict:
     n, real = spec.n, spec.codegen.real
     p = spec.name
     fp, cp, kp, rb = spec.filter, spec.compensation, spec.control, spec.rbf
@@ -90,6 +90,7 @@ def context(spec: Spec, kernels: Kernels) -> dict:
         "kernels": {k: getattr(kernels, k).text for k in ("output", "derivative", "step", "plant")},
         "ops": {k: getattr(kernels, k).operations for k in ("output", "derivative", "step", "plant")},
         "init": init,
+        "sizes": sizes,
     }
 
 
@@ -98,9 +99,10 @@ class Rendered:
     files: dict[str, bytes]  # file name -> content, in a fixed order
 
 
-def render(spec: Spec, kernels: Kernels) -> Rendered:
+def render(spec: Spec, kernels: Kernels, sizes=None) -> Rendered:
+    """All files of the folder; `sizes` (a target.SizeReport) adds the target figures to the README."""
     env = environment()
-    ctx = context(spec, kernels)
+    ctx = context(spec, kernels, sizes)
     files = {}
     for pattern, tpl in TEMPLATES.items():
         files[pattern.format(p=spec.name)] = env.get_template(tpl).render(ctx).encode()

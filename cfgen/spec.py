@@ -25,7 +25,8 @@ from typing import Any
 from . import expr
 from .errors import SpecError
 
-INTEGRATORS = ("euler", "rk4")
+INTEGRATORS = ("euler", "rk4", "zoh-euler", "zoh-rk4")
+SAFE_U = ("zero", "hold")
 REALS = ("double", "float")
 C_KEYWORDS = frozenset(
     "auto break case char const continue default do double else enum extern float for goto if inline int "
@@ -89,6 +90,23 @@ class Codegen:
     real: str = "double"
     dt: float = 0.001
     integrator: str = "euler"
+    allow_unstable_dt: bool = False  # a dt beyond the integrator's stability limit warns instead
+
+
+@dataclass(frozen=True)
+class Actuator:  # optional limits: u is clamped to [u_min, u_max] and the status reports it
+    u_min: float = -math.inf
+    u_max: float = math.inf
+
+    @property
+    def limited(self) -> bool:
+        return math.isfinite(self.u_min) or math.isfinite(self.u_max)
+
+
+@dataclass(frozen=True)
+class Guard:  # runtime input checks of NAME_step and NAME_output
+    g_floor: float = 1e-6  # |g_i(x)| below this refuses the sample (the laws divide by g_i)
+    safe_u: str = "zero"  # u on a refused sample: "zero" or "hold" (the last good u)
 
 
 @dataclass(frozen=True)
@@ -102,6 +120,8 @@ class Spec:
     rbf: Rbf
     initial: Initial
     codegen: Codegen = field(default_factory=Codegen)
+    actuator: Actuator = field(default_factory=Actuator)
+    guard: Guard = field(default_factory=Guard)
 
     @property
     def n(self) -> int:
@@ -153,7 +173,11 @@ class Spec:
                 "phi": list(self.initial.phi),
                 "theta": list(self.initial.theta),
             },
-            "codegen": {"real": self.codegen.real, "dt": self.codegen.dt, "integrator": self.codegen.integrator},
+            "codegen": {"real": self.codegen.real, "dt": self.codegen.dt, "integrator": self.codegen.integrator,
+                        "allow_unstable_dt": self.codegen.allow_unstable_dt},
+            "actuator": {k: v for k, v in (("u_min", self.actuator.u_min), ("u_max", self.actuator.u_max))
+                         if math.isfinite(v)},
+            "guard": {"g_floor": self.guard.g_floor, "safe_u": self.guard.safe_u},
         }
 
 
@@ -184,7 +208,8 @@ def from_dict(data: dict[str, Any], source: str = "") -> Spec:
 class _Reader:
     """Walks the raw dict, section by section, with `where` strings for errors."""
 
-    SECTIONS = ("name", "plant", "reference", "filter", "compensation", "control", "rbf", "initial", "codegen")
+    SECTIONS = ("name", "plant", "reference", "filter", "compensation", "control", "rbf", "initial", "codegen",
+                "actuator", "guard")
 
     def __init__(self, data: Any, source: str):
         self.source = source
@@ -241,8 +266,11 @@ class _Reader:
                           self.per_step(kt, "control", "h", n, positive=True))
         rbf = self.rbf(self.table(d, "rbf", ("nodes", "width", "range", "centers")), n)
         initial = self.initial(self.table(d, "initial", ("x", "z", "phi", "theta"), required=False), n)
-        codegen = self.codegen(self.table(d, "codegen", ("real", "dt", "integrator"), required=False))
-        return Spec(name, plant, y_r, filt, comp, control, rbf, initial, codegen)
+        codegen = self.codegen(self.table(d, "codegen", ("real", "dt", "integrator", "allow_unstable_dt"),
+                                          required=False))
+        actuator = self.actuator(self.table(d, "actuator", ("u_min", "u_max"), required=False))
+        guard = self.guard(self.table(d, "guard", ("g_floor", "safe_u"), required=False))
+        return Spec(name, plant, y_r, filt, comp, control, rbf, initial, codegen, actuator, guard)
 
     # -- sections ---------------------------------------------------------------------------
     def plant(self, p: dict, n: int) -> Plant:
@@ -324,7 +352,26 @@ class _Reader:
             raise SpecError(self.where("codegen.integrator"),
                             f"expected one of {', '.join(INTEGRATORS)}, got {integrator!r}")
         dt = self.number(t, "codegen", "dt", positive=True) if "dt" in t else 0.001
-        return Codegen(real, dt, integrator)
+        allow = t.get("allow_unstable_dt", False)
+        if not isinstance(allow, bool):
+            raise SpecError(self.where("codegen.allow_unstable_dt"), f"expected true or false, got {allow!r}")
+        return Codegen(real, dt, integrator, allow)
+
+    def actuator(self, t: dict) -> Actuator:
+        lo = self.number(t, "actuator", "u_min") if "u_min" in t else -math.inf
+        hi = self.number(t, "actuator", "u_max") if "u_max" in t else math.inf
+        if not lo < hi:
+            raise SpecError(self.where("actuator"), f"expected u_min < u_max, got {_fmt(lo)} and {_fmt(hi)}")
+        return Actuator(lo, hi)
+
+    def guard(self, t: dict) -> Guard:
+        floor = self.number(t, "guard", "g_floor") if "g_floor" in t else Guard.g_floor
+        if floor < 0:
+            raise SpecError(self.where("guard.g_floor"), f"must be >= 0, got {_fmt(floor)}")
+        safe = t.get("safe_u", Guard.safe_u)
+        if safe not in SAFE_U:
+            raise SpecError(self.where("guard.safe_u"), f"expected one of {', '.join(SAFE_U)}, got {safe!r}")
+        return Guard(floor, safe)
 
     # -- values -----------------------------------------------------------------------------
     def items(self, t: dict, where: str, key: str, n: int) -> list:
