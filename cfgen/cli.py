@@ -53,6 +53,8 @@ def cmd_build(args) -> int:
                              allow_unstable_dt=args.allow_unstable_dt or None)
     out = args.out if args.out is not None else Path("generated") / sp.name
     gen, files = generate.build(sp, out, target=args.target)
+    for w in gen.warnings:
+        print(f"cfgen: warning: {w}", file=sys.stderr)
     print(f"cfgen: built controller '{sp.name}' (order {sp.n}, {sp.codegen.real}, dt = {sp.codegen.dt} s, "
           f"{sp.codegen.integrator}) in {out}")
     for f in files:

@@ -93,6 +93,10 @@ class Controller:
     derivative: ca.Function  # (state, x, y_r) -> state'
     signals: ca.Function  # (state, x, y_r) -> (v, dphi, S, Psi, alpha): for inspection and tests
     plant: ca.Function  # (x, u) -> x'
+    # The same derivative split for the sampled-data forms: with the filter inputs v held, the
+    # filters and the compensation are one linear block in lin = state[0 : 3n+1] = (z, phi).
+    linear: ca.Function  # (lin, v) -> lin'            eq. 3, 23
+    adaptive: ca.Function  # (lin, theta, x) -> theta'  eq. 16
 
     @property
     def n(self) -> int:
@@ -109,43 +113,81 @@ def state_labels(n: int) -> list[str]:
     return z + [f"phi_{i}" for i in range(1, n + 2)] + [f"theta_{i}" for i in range(1, n + 1)]
 
 
+def _split(s, n: int):
+    """(z1, z2, phi) lists of a vector holding at least the 3n+1 linear-block entries."""
+    return ([s[2 * i] for i in range(n)], [s[2 * i + 1] for i in range(n)],
+            [s[2 * n + i] for i in range(n + 1)])
+
+
+class _Blocks:
+    """The design's blocks bound to one spec's parameters."""
+
+    def __init__(self, model: Model, design: Design):
+        self.d, self.m = design, model
+        sp = model.spec
+        self.fp, self.cp, self.kp, self.rb = sp.filter, sp.compensation, sp.control, sp.rbf
+        self.centers = np.asarray(self.rb.centers, dtype=float)
+
+    def dphi(self, i, phi, z1, v):  # eq. 23, row i (0-based), phi_0 = 0
+        prev = phi[i - 1] if i > 0 else 0.0
+        return self.d.compensation_rate(prev, phi[i], phi[i + 1], z1[i], v, self.cp.a, self.cp.b, self.cp.c)
+
+    def linear_rates(self, z1, z2, phi, v, dphi=None):
+        """(z, phi)' given the filter inputs v; dphi_1..n may be passed when already computed."""
+        n = len(z1)
+        dz = []
+        for i in range(n):
+            dz.extend(self.d.command_filter(z1[i], z2[i], v[i], self.fp.beta[i], self.fp.gamma[i]))
+        rows = list(dphi) if dphi is not None else [self.dphi(i, phi, z1, v[i]) for i in range(n)]
+        return dz + rows + [self.d.compensation_last(phi[n - 1], phi[n], self.cp.a, self.cp.c)]
+
+    def S(self, i, x, z1, phi):
+        return x[i] - z1[i] - phi[i]
+
+    def Psi(self, i, x):  # Lemma 1, on xbar_i = (x_1..x_i)
+        return self.d.rbf_energy([x[k] for k in range(i + 1)], self.centers[:, : i + 1], self.rb.width)
+
+    def theta_rates(self, S, Psi, theta):  # eq. 16
+        kp = self.kp
+        return [self.d.adaptive_law(S[i], Psi[i], theta[i], kp.h[i], kp.eps[i], kp.sigma[i])
+                for i in range(len(S))]
+
+
 def build(model: Model, design: Design = PAPER) -> Controller:
     """Assemble the controller of order n from the blocks of `design`."""
-    spec, n = model.spec, model.n
-    fp, cp, kp, rb = spec.filter, spec.compensation, spec.control, spec.rbf
+    n = model.n
+    blk = _Blocks(model, design)
     s = ca.SX.sym("s", 4 * n + 1)
     x, y_r = model.x, ca.SX.sym("y_r")
-    z1 = [s[2 * i] for i in range(n)]
-    z2 = [s[2 * i + 1] for i in range(n)]
-    phi = [s[2 * n + i] for i in range(n + 1)]
+    z1, z2, phi = _split(s, n)
     theta = [s[3 * n + 1 + i] for i in range(n)]
-    centers = np.asarray(rb.centers, dtype=float)
-    # g is a function of the plant states; the controller evaluates it at the measured x.
+    # the causal chain, i = 1..n: v_i -> dphi_i -> alpha_i -> v_{i+1}
     v, dphi, S, Psi, alpha = [], [], [], [], []
     for i in range(n):
-        vi = y_r if i == 0 else alpha[i - 1]
-        prev = phi[i - 1] if i > 0 else 0.0
-        dphi_i = design.compensation_rate(prev, phi[i], phi[i + 1], z1[i], vi, cp.a, cp.b, cp.c)
-        Si = x[i] - z1[i] - phi[i]
-        Psi_i = design.rbf_energy([x[k] for k in range(i + 1)], centers[:, : i + 1], rb.width)
-        alpha_i = design.virtual_law(Si, theta[i], Psi_i, z2[i], dphi_i, model.g[i],
-                                     kp.k[i], kp.eps[i], fp.beta[i])
-        v.append(vi), dphi.append(dphi_i), S.append(Si), Psi.append(Psi_i), alpha.append(alpha_i)
-    dphi.append(design.compensation_last(phi[n - 1], phi[n], cp.a, cp.c))
-    dz = []
-    for i in range(n):
-        dz.extend(design.command_filter(z1[i], z2[i], v[i], fp.beta[i], fp.gamma[i]))
-    dtheta = [design.adaptive_law(S[i], Psi[i], theta[i], kp.h[i], kp.eps[i], kp.sigma[i]) for i in range(n)]
-    u_expr = alpha[-1]
-    deriv = ca.vertcat(*dz, *dphi, *dtheta)
+        v.append(y_r if i == 0 else alpha[i - 1])
+        dphi.append(blk.dphi(i, phi, z1, v[i]))
+        S.append(blk.S(i, x, z1, phi))
+        Psi.append(blk.Psi(i, x))
+        alpha.append(design.virtual_law(S[i], theta[i], Psi[i], z2[i], dphi[i], model.g[i],
+                                        blk.kp.k[i], blk.kp.eps[i], blk.fp.beta[i]))
+    lin_rates = blk.linear_rates(z1, z2, phi, v, dphi)
+    deriv = ca.vertcat(*lin_rates, *blk.theta_rates(S, Psi, theta))
     opts = {"cse": True}
     ins, names = [s, x, y_r], ["state", "x", "y_r"]
-    output = ca.Function("output", ins, [u_expr], names, ["u"], opts)
+    output = ca.Function("output", ins, [alpha[-1]], names, ["u"], opts)
     derivative = ca.Function("derivative", ins, [deriv], names, ["dstate"], opts)
-    signals = ca.Function("signals", ins, [ca.vertcat(*v), ca.vertcat(*dphi), ca.vertcat(*S),
+    signals = ca.Function("signals", ins, [ca.vertcat(*v), ca.vertcat(*lin_rates[2 * n:]), ca.vertcat(*S),
                                            ca.vertcat(*Psi), ca.vertcat(*alpha)],
                           names, ["v", "dphi", "S", "Psi", "alpha"], opts)
+    # the split used by the zero-order-hold forms
+    lin, vs, th = ca.SX.sym("lin", 3 * n + 1), ca.SX.sym("v", n), ca.SX.sym("theta", n)
+    lz1, lz2, lphi = _split(lin, n)
+    linear = ca.Function("linear", [lin, vs], [ca.vertcat(*blk.linear_rates(lz1, lz2, lphi, [vs[i] for i in range(n)]))],
+                         ["lin", "v"], ["dlin"], opts)
+    lS = [blk.S(i, x, lz1, lphi) for i in range(n)]
+    adaptive = ca.Function("adaptive", [lin, th, x], [ca.vertcat(*blk.theta_rates(lS, Psi, [th[i] for i in range(n)]))],
+                           ["lin", "theta", "x"], ["dtheta"], opts)
     u = ca.SX.sym("u")
     rates = [model.g[i] * (x[i + 1] if i < n - 1 else u) + model.f[i] for i in range(n)]  # eq. 1
     plant = ca.Function("plant", [x, u], [ca.vertcat(*rates)], ["x", "u"], ["dx"], opts)
-    return Controller(model, s, x, y_r, u, output, derivative, signals, plant)
+    return Controller(model, s, x, y_r, u, output, derivative, signals, plant, linear, adaptive)

@@ -1,18 +1,34 @@
-"""Sampled-data form: one sample of the controller as an SX function.
+"""Sampled-data form: one sample of the controller as an SX function, and its stability limit.
 
     step(state_k, x_k, y_r(k)) -> (u_k, state_{k+1})
 
 u_k is the output at the state before the update; the state is then integrated
-over one sample time dt with x and y_r held (zero-order hold). Integrators are
-small functions of (derivative Function, state, x, y_r, dt) -> next state, kept
-in `INTEGRATORS` so another can be added by name.
+over one sample time dt with x and y_r held (zero-order hold). Integrators:
+
+  euler      forward Euler on the whole state
+  rk4        classic Runge-Kutta on the whole state (v_i = alpha_{i-1} re-evaluated per stage)
+  zoh-euler  the linear block (filters, eq. 3, and compensation, eq. 23) solved exactly over
+             the sample with its inputs v held; theta (eq. 16) by forward Euler
+  zoh-rk4    the same linear block exact; theta by RK4, its stages seeing the linear block's
+             exact solution at t_k + dt/2 and t_k + dt
+
+With v held, lin = (z, phi) obeys lin' = A lin + B v, so over a time tau
+    lin(tau) = lin + (A G(tau)) lin + (G(tau) B) v,   G(tau) = integral_0^tau e^{A s} ds,
+computed at generation time (scipy's expm of an augmented matrix). Storing A G = e^{A tau} - I
+rather than e^{A tau} keeps the small increments exact in float.
 """
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
+
 import casadi as ca
+import numpy as np
+from scipy.linalg import expm
 
 from .controller import Controller
+from .errors import SpecError
 
 
 def euler(F: ca.Function, s, x, y_r, dt: float):
@@ -29,12 +45,145 @@ def rk4(F: ca.Function, s, x, y_r, dt: float):
     return s + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
 
 
-INTEGRATORS = {"euler": euler, "rk4": rk4}
+def linear_block(ctrl: Controller) -> tuple[np.ndarray, np.ndarray]:
+    """A (3n+1 square) and B (3n+1 by n) of lin' = A lin + B v, from the SX linear block."""
+    n = ctrl.n
+    lin, v = ca.SX.sym("lin", 3 * n + 1), ca.SX.sym("v", n)
+    rate = ctrl.linear(lin, v)
+    jac = ca.Function("linear_jacobian", [lin, v], [ca.jacobian(rate, lin), ca.jacobian(rate, v)])
+    A, B = jac(np.zeros(3 * n + 1), np.zeros(n))
+    return np.array(A), np.array(B)
+
+
+def zoh_matrices(A: np.ndarray, B: np.ndarray, tau: float) -> tuple[np.ndarray, np.ndarray]:
+    """(e^{A tau} - I, G(tau) B) with G(tau) = integral_0^tau e^{A s} ds."""
+    m = A.shape[0]
+    aug = np.zeros((2 * m, 2 * m))
+    aug[:m, :m], aug[:m, m:] = A * tau, np.eye(m) * tau
+    G = expm(aug)[:m, m:]
+    return A @ G, G @ B
+
+
+def _zoh(ctrl: Controller, s, x, y_r, dt: float, theta_rk4: bool):
+    n = ctrl.n
+    m = 3 * n + 1
+    A, B = linear_block(ctrl)
+    lin, theta = s[:m], s[m:]
+    v = ctrl.signals(s, x, y_r)[0]
+
+    def lin_at(tau: float):
+        P, Q = zoh_matrices(A, B, tau)
+        return lin + ca.mtimes(ca.sparsify(ca.DM(P)), lin) + ca.mtimes(ca.sparsify(ca.DM(Q)), v)
+
+    lin_end = lin_at(dt)
+    F = ctrl.adaptive
+    if not theta_rk4:
+        return ca.vertcat(lin_end, theta + dt * F(lin, theta, x))
+    lin_mid = lin_at(dt / 2)
+    k1 = F(lin, theta, x)
+    k2 = F(lin_mid, theta + dt / 2 * k1, x)
+    k3 = F(lin_mid, theta + dt / 2 * k2, x)
+    k4 = F(lin_end, theta + dt * k3, x)
+    return ca.vertcat(lin_end, theta + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4))
 
 
 def step_function(ctrl: Controller, dt: float, integrator: str) -> ca.Function:
     """The SX Function (state, x, y_r) -> (u, next state) for one sample of length dt."""
     s, x, y_r = ctrl.state, ctrl.x, ctrl.y_r
     u = ctrl.output(s, x, y_r)
-    nxt = INTEGRATORS[integrator](ctrl.derivative, s, x, y_r, dt)
+    if integrator == "euler":
+        nxt = euler(ctrl.derivative, s, x, y_r, dt)
+    elif integrator == "rk4":
+        nxt = rk4(ctrl.derivative, s, x, y_r, dt)
+    elif integrator in ("zoh-euler", "zoh-rk4"):
+        nxt = _zoh(ctrl, s, x, y_r, dt, theta_rk4=integrator == "zoh-rk4")
+    else:
+        raise ValueError(f"unknown integrator {integrator!r}")
     return ca.Function("step", [s, x, y_r], [u, nxt], ["state", "x", "y_r"], ["u", "next"], {"cse": True})
+
+
+# -- stability limit -------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Limit:
+    """The largest stable dt of an integrator on the linear parts of the controller."""
+
+    integrator: str
+    dt_max: float  # inf: unconditionally stable
+    block: str  # which block sets the limit
+    eigenvalue: complex
+
+    def allows(self, dt: float) -> bool:
+        return dt < self.dt_max
+
+
+def _rk4_gain(z: complex) -> float:
+    return abs(1 + z + z**2 / 2 + z**3 / 6 + z**4 / 24)
+
+
+def _dt_max(lam: complex, method: str) -> float:
+    """Largest dt with |R(dt*lam)| <= 1 for Euler (R = 1 + z) or RK4, lam in the left half-plane."""
+    if lam == 0:
+        return math.inf
+    if lam.real >= 0:
+        return 0.0
+    if method == "euler":
+        return -2 * lam.real / abs(lam) ** 2
+    # RK4: walk out along the ray until |R| > 1 (the region reaches at most |z| = 2.83), then bisect
+    lo, hi = 0.0, 3.0 / abs(lam)
+    steps = 600
+    for k in range(1, steps + 1):
+        if _rk4_gain(hi * k / steps * lam) > 1 + 1e-12:
+            lo, hi = hi * (k - 1) / steps, hi * k / steps
+            break
+    else:
+        return math.inf
+    for _ in range(60):
+        mid = (lo + hi) / 2
+        lo, hi = (mid, hi) if _rk4_gain(mid * lam) <= 1 + 1e-12 else (lo, mid)
+    return lo
+
+
+def blocks(ctrl: Controller) -> list[tuple[str, list[complex]]]:
+    """The linear parts and their eigenvalues: filters, compensation, and theta's -sigma_i."""
+    n = ctrl.n
+    A, _ = linear_block(ctrl)
+    out = [(f"command filter {i + 1} (eq. 3)", list(np.linalg.eigvals(A[2 * i:2 * i + 2, 2 * i:2 * i + 2])))
+           for i in range(n)]
+    out.append(("compensation (eq. 23)", list(np.linalg.eigvals(A[2 * n:, 2 * n:]))))
+    out += [(f"adaptive law {i + 1} (eq. 16)", [complex(-s)]) for i, s in enumerate(ctrl.model.spec.control.sigma)]
+    return out
+
+
+def stability_limit(spec, integrator: str | None = None) -> Limit:
+    """The dt limit of `integrator` (default: the spec's) on the spec's linear blocks."""
+    from . import controller, model
+
+    return limit_of(controller.build(model.build(spec)), integrator or spec.codegen.integrator)
+
+
+def limit_of(ctrl: Controller, integrator: str) -> Limit:
+    """The integrator's dt limit on the linear blocks (exact ZOH parts have none)."""
+    best = Limit(integrator, math.inf, "none", 0j)
+    for name, eigs in blocks(ctrl):
+        exact = integrator.startswith("zoh-") and not name.startswith("adaptive")
+        method = "euler" if integrator in ("euler", "zoh-euler") else "rk4"
+        for lam in eigs:
+            lim = math.inf if exact else _dt_max(complex(lam), method)
+            if lim < best.dt_max:
+                best = Limit(integrator, lim, name, complex(lam))
+    return best
+
+
+def check_dt(ctrl: Controller) -> str | None:
+    """Refuse the spec's dt beyond the limit (SpecError), or return a warning when allowed."""
+    cg = ctrl.model.spec.codegen
+    lim = limit_of(ctrl, cg.integrator)
+    if lim.allows(cg.dt):
+        return None
+    lam = lim.eigenvalue
+    msg = (f"dt = {cg.dt:g} s is beyond the stability limit {lim.dt_max:.4g} s of {cg.integrator} on the "
+           f"{lim.block} (eigenvalue {lam.real:.4g}{lam.imag:+.4g}j)")
+    if cg.allow_unstable_dt:
+        return msg
+    raise SpecError("codegen.dt", f"{msg}; use dt < {lim.dt_max:.4g}, integrator = \"zoh-euler\" or "
+                    "\"zoh-rk4\", or allow_unstable_dt = true (--allow-unstable-dt)")

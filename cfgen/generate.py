@@ -10,7 +10,7 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from . import controller, kernels, model, render
+from . import controller, discretize, kernels, model, render
 from .spec import Spec
 
 TARGETS = ("cortex-m4",)
@@ -22,6 +22,7 @@ class Generated:
     kernels: kernels.Kernels
     rendered: render.Rendered
     sizes: object | None = None  # target.SizeReport when built for a target
+    warnings: tuple[str, ...] = ()
 
     @property
     def state_size(self) -> int:
@@ -35,17 +36,19 @@ class Generated:
 def generate(spec: Spec, target: str | None = None) -> Generated:
     """Everything for one spec, in memory (nothing is written to the output folder)."""
     ctrl = controller.build(model.build(spec))
+    warning = discretize.check_dt(ctrl)  # refuses an unstable dt unless the spec allows it
+    warnings = (warning,) if warning else ()
     cg = spec.codegen
     ks = kernels.build(ctrl, spec.name, cg.real, cg.dt, cg.integrator)
     rendered = render.render(spec, ks)
     if target is None:
-        return Generated(spec, ks, rendered)
+        return Generated(spec, ks, rendered, None, warnings)
     from . import target as tgt  # the cross toolchain is needed only here
 
     with tempfile.TemporaryDirectory(prefix="cfgen-size-") as tmp:
         render.write(rendered, Path(tmp))
         sizes = tgt.cross_compile(Path(tmp), spec.name, Path(tmp))
-    return Generated(spec, ks, render.render(spec, ks, sizes), sizes)
+    return Generated(spec, ks, render.render(spec, ks, sizes), sizes, warnings)
 
 
 def build(spec: Spec, out_dir: Path, target: str | None = None) -> tuple[Generated, list[Path]]:

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.integrate import solve_ivp
+from scipy.linalg import expm
 
 from .spec import Spec
 
@@ -129,11 +130,68 @@ class Reference:
         u, k1, dt = float(sig["u"]), self._deriv(s, sig), self.dt
         if self.integrator == "euler":
             return u, s + dt * k1
+        if self.integrator.startswith("zoh-"):
+            return u, self._zoh_step(s, x, sig)
         f = lambda q: self._deriv(q, self._eval(q, x, y_r))
         k2 = f(s + 0.5 * dt * k1)
         k3 = f(s + 0.5 * dt * k2)
         k4 = f(s + dt * k3)
         return u, s + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+    # -- zero-order hold of the linear block ----------------------------------------------
+    def _linear_block(self) -> tuple[np.ndarray, np.ndarray]:
+        """A, B of lin' = A lin + B v for lin = (z_11, z_12, ..., z_n2, phi_1..phi_{n+1}), from eq. 3, 23."""
+        n, a, b, c = self.n, self.a, self.b, self.c
+        m = 3 * n + 1
+        A, B = np.zeros((m, m)), np.zeros((m, n))
+        for i in range(n):
+            z1, z2, p = 2 * i, 2 * i + 1, 2 * n + i
+            A[z1, z2] = self.beta[i]                                       # z_{i,1}' = beta z_{i,2}
+            A[z2, z2], A[z2, z1] = -2.0 * self.gamma[i] * self.beta[i], -self.beta[i]
+            B[z2, i] = self.beta[i]                                        # ... - beta (z_{i,1} - v_i)
+            A[p, p + 1], A[p, p], A[p, z1] = a, -c, b                      # eq. 23, row i
+            if i > 0:
+                A[p, p - 1] = -a
+            B[p, i] = -b
+        A[m - 1, m - 1], A[m - 1, m - 2] = -c, -a                          # phi_{n+1}'
+        return A, B
+
+    def _propagators(self, tau: float) -> tuple[np.ndarray, np.ndarray]:
+        """lin(tau) = E lin + F v exactly, with v held: E = expm(A tau), F = int_0^tau expm(A s) ds B."""
+        A, B = self._linear_block()
+        m, n = A.shape[0], self.n
+        big = np.zeros((m + n, m + n))
+        big[:m, :m], big[:m, m:] = A * tau, B * tau
+        M = expm(big)
+        return M[:m, :m], M[:m, m:]
+
+    def _zoh_step(self, s: np.ndarray, x, sig: dict) -> np.ndarray:
+        """zoh-euler / zoh-rk4: linear block exact over dt; theta by Euler, or RK4 whose stages
+        see the linear block's exact solution at dt/2 and dt."""
+        if not hasattr(self, "_zoh_cache"):
+            self._zoh_cache = (self._propagators(self.dt / 2), self._propagators(self.dt))
+        (Eh, Fh), (E, F) = self._zoh_cache
+        n, m, v = self.n, 3 * self.n + 1, sig["v"]
+        lin, theta = s[:m], s[m:]
+        lin_end = E @ lin + F @ v
+        x = np.asarray(x, dtype=float).reshape(n)
+        Psi = sig["Psi"]  # depends on x only: held
+
+        def rate(lin_t, th):  # eq. 16 with S_i = x_i - z_{i,1} - phi_i at that time
+            S = x - lin_t[0:2 * n:2] - lin_t[2 * n:3 * n]
+            return self.h * S * S * Psi * self.inv_2eps2 - self.sigma * th
+
+        dt = self.dt
+        if self.integrator == "zoh-euler":
+            theta_end = theta + dt * rate(lin, theta)
+        else:
+            lin_mid = Eh @ lin + Fh @ v
+            k1 = rate(lin, theta)
+            k2 = rate(lin_mid, theta + 0.5 * dt * k1)
+            k3 = rate(lin_mid, theta + 0.5 * dt * k2)
+            k4 = rate(lin_end, theta + dt * k3)
+            theta_end = theta + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        return np.concatenate([lin_end, theta_end])
 
     # -- plant and reference ---------------------------------------------------------------
     def plant(self, x, u) -> np.ndarray:

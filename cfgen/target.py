@@ -29,7 +29,6 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import jinja2
 import numpy as np
 
 CPU_FLAGS = ["-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16"]
@@ -263,18 +262,15 @@ def format_size_report(r: SizeReport) -> str:
 # ---------------------------------------------------------------- closed-loop images
 
 def _template_dir() -> Path:
-    here = Path(__file__).resolve().parent
-    for cand in (here.parent / "templates" / "cortex_m", here / "templates" / "cortex_m"):
-        if cand.is_dir():
-            return cand
-    raise TargetError("templates/cortex_m not found")
+    from .render import template_dir  # render imports this module's flags
+
+    return template_dir() / "cortex_m"
 
 
 def _render(template: str, **params) -> str:
-    env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(_template_dir())),
-                             undefined=jinja2.StrictUndefined, keep_trailing_newline=True,
-                             trim_blocks=True, lstrip_blocks=True)
-    return env.get_template(template).render(**params)
+    from .render import environment
+
+    return environment().get_template(f"cortex_m/{template}").render(**params)
 
 
 def _c_literal(v: float) -> str:

@@ -14,7 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cfgen import target
+from cfgen import family, generate, shipped, target
+from cfgen.reference import simulate_sampled
 
 STEPS = 20_000     # 20 s at dt = 1 ms
 
@@ -136,13 +137,13 @@ class Controller:
     x0: tuple        # the plant's initial state
 
 
+ROOT = Path(__file__).resolve().parents[1]
+
+
 @pytest.fixture(scope="module")
-def controller(tmp_path_factory) -> Controller:
-    """The controller under test (a float build, order 2). For the paper example, e.g.
-    Controller(Path(__file__).parents[1] / "generated" / "paper_float", "paper_float", "sinf(t)", (0.0, 0.0))
-    (checked: all tests pass with it)."""
-    root = tmp_path_factory.mktemp("standin")
-    return Controller(write_standin(root, "toy"), "toy", "sinf(t)", (0.0, 0.0))
+def controller() -> Controller:
+    """The controller under test: the paper example's float build, as committed in generated/."""
+    return Controller(ROOT / "generated" / "paper_float", "paper_float", "sinf(t)", (0.0, 0.0))
 
 
 @pytest.fixture(scope="module")
@@ -262,3 +263,38 @@ def test_fault_is_reported(controller, tmp_path):
     elf = target.build_firmware(c.folder, c.name, tmp_path, 10, c.x0, c.y_r, enable_fpu=False)
     with pytest.raises(target.TargetError, match=r"CFGEN FAULT ipsr=00000003 .*cfsr=00080000"):
         target.run_qemu(elf, timeout=20)
+
+
+def test_qemu_run_matches_double_reference(controller, tmp_path):
+    """The emulated float run against cfgen's double-precision reference, same loop (RK4 plant with
+    4 sub-steps, u held), 20 s at 1 ms.
+
+    Tolerance: 1e-3 of each signal's range (max |.|, at least 1), the float tolerance of
+    `cfgen verify`'s closed loop. Float rounding (6e-8) enters at each sample and the stable
+    loop keeps its effect bounded; measured on the host float build against the reference:
+    about 6e-6 of the range."""
+    c = controller
+    elf = target.build_firmware(c.folder, c.name, tmp_path / "fw", STEPS, c.x0, c.y_r)
+    out, seconds = target.run_qemu(elf, timeout=120)
+    q = target.parse_trajectory(out)
+    spec = shipped.spec_of(shipped.SHIPPED[c.name])
+    ref = simulate_sampled(spec.with_codegen(real="double"), STEPS * spec.codegen.dt, substeps=4)
+    assert not ref.diverged and len(q.k) == STEPS
+    worst = 0.0
+    for a, b in [*zip(q.x.T, ref.x[:STEPS].T), (q.u, ref.u[:STEPS])]:
+        worst = max(worst, float(np.max(np.abs(a - b))) / max(1.0, float(np.max(np.abs(b)))))
+    print(f"\nQEMU {STEPS} steps in {seconds:.2f} s; largest deviation from the double reference "
+          f"{worst:.2g} of range")
+    assert worst < 1e-3
+
+
+@pytest.mark.parametrize("order", [2, 3, 5])
+def test_float_builds_use_no_double_precision(order, tmp_path):
+    """What `cfgen build --real float --target cortex-m4` checks, for the family's orders 2, 3, 5."""
+    sp = family.spec(order).with_codegen(real="float")
+    gen, _ = generate.build(sp, tmp_path / sp.name, target="cortex-m4")
+    r = gen.sizes
+    assert r.real == "float" and r.flash > 0 and r.stack > 0 and r.stack_bounded
+    assert target.double_precision_symbols(r.undefined) == [], r.undefined
+    assert target.double_precision_symbols(r.plant_undefined) == [], r.plant_undefined
+    assert f"| {r.flash} B |" in (tmp_path / sp.name / "README.md").read_text()

@@ -1,0 +1,56 @@
+"""Flash, RAM and stack on a Cortex-M4F, and instructions per step in QEMU.
+
+For the paper example and the family's orders 3 and 5, in float and in double:
+`cfgen build --target cortex-m4` figures (flash = text + rodata of NAME.c, RAM = sizeof
+state + data + bss, worst-case static stack of NAME_step without libm), and the average
+instruction count of NAME_step over a 2 s closed-loop run in QEMU (-icount, SysTick in
+40-instruction ticks). Writes benchmarks/results/sizes.md.
+
+    .venv/bin/python benchmarks/sizes.py
+"""
+
+from __future__ import annotations
+
+import sys
+import tempfile
+from pathlib import Path
+
+from cfgen import family, generate, spec as specmod, target
+
+ROOT = Path(__file__).resolve().parent.parent
+STEPS = 2000
+
+
+def main() -> int:
+    cases = [("paper", specmod.load(ROOT / "examples" / "paper.toml")), ("order3", family.spec(3)),
+             ("order5", family.spec(5))]
+    lines = ["| controller | real | flash (B) | RAM (B) | stack of step (B) | instructions per step (QEMU) "
+             "| double-precision symbols |", "|---|---|---|---|---|---|---|"]
+    with tempfile.TemporaryDirectory() as tmp:
+        for label, base in cases:
+            for real in ("float", "double"):
+                sp = base.with_codegen(real=real)
+                folder = Path(tmp) / f"{sp.name}_{real}"
+                gen, _ = generate.build(sp, folder, target="cortex-m4")
+                r = gen.sizes
+                elf = target.build_firmware(folder, sp.name, folder / "count", STEPS, sp.initial.x,
+                                            "sinf(t)" if real == "float" else "sin(t)", every=STEPS,
+                                            count_instructions=True)
+                out, _ = target.run_qemu(elf, timeout=300, icount=True)
+                ips = target.parse_trajectory(out).extra["instructions_per_step"]
+                dbl = target.double_precision_symbols(r.undefined)
+                extra = f" + {', '.join(r.external_calls)}" if r.external_calls else ""
+                lines.append(f"| {label} | {real} | {r.flash} | {r.ram} | {r.stack}{extra} | {ips:,.0f} | "
+                             f"{', '.join(dbl) if dbl else 'none'} |")
+                print(lines[-1], flush=True)
+    out = ROOT / "benchmarks" / "results" / "sizes.md"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text("Cortex-M4F (arm-none-eabi-gcc -mcpu=cortex-m4 -mthumb -mfloat-abi=hard "
+                   "-mfpu=fpv4-sp-d16 -O2), Euler integrator, dt = 1 ms. Made by `benchmarks/sizes.py`.\n\n"
+                   + "\n".join(lines) + "\n")
+    print(f"wrote {out.relative_to(ROOT)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
