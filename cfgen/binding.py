@@ -6,7 +6,9 @@
 
 States are flat NumPy vectors in the layout of the generated header (4n+1 reals).
 `step` runs the real `NAME_step` on one persistent `NAME_state`, so anything the
-struct keeps beyond the 4n+1 reals carries over from call to call, as on a target.
+struct keeps beyond the 4n+1 reals (`u_last`, the safe u of the "hold" guard)
+carries over from call to call, as on a target. `status` is the return value of
+the last call (`STATUS` names the codes: 0 good, 1 saturated, 2, 4, 8 refused).
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import SpecError
-from .render import environment
+from .render import STATUS, environment
 from .spec import Spec, from_dict
 
 CFLAGS = ["-std=c99", "-O2", "-ffp-contract=off", "-fPIC", "-shared"]
@@ -101,8 +103,25 @@ class CController:
         self._plant = getattr(self.lib, f"{p}_plant")
         self._plant.argtypes = [rp, self.real, rp]
         self._plant.restype = None
+        self._u_last = self.lib.cfgen_shim_u_last
+        self._u_last.argtypes = [ctypes.c_void_p]
+        self._u_last.restype = self.real
         self._init(self._state)
-        self.status = 0
+        self.status = STATUS["OK"]  # of the last output, derivative or step call
+
+    @property
+    def refused(self) -> bool:
+        """Whether the last call refused its sample (an NAME_ERR_* status)."""
+        return bool(self.status & (STATUS["ERR_INPUT"] | STATUS["ERR_GAIN"] | STATUS["ERR_NONFINITE"]))
+
+    @property
+    def u_last(self) -> float:
+        """u_last of the persistent struct `step` runs on: the u of its last good sample."""
+        return float(self._u_last(self._state))
+
+    def reset(self) -> None:
+        """NAME_init on the persistent struct (u_last back to its initial value)."""
+        self._init(self._state)
 
     def _vec(self, v, size: int):
         a = np.ascontiguousarray(v, dtype=self.dtype).reshape(-1)

@@ -32,6 +32,10 @@ _INFIX = {"ADD": "+", "SUB": "-", "MUL": "*", "DIV": "/"}
 _COMPARE = {"LT": "<", "LE": "<=", "EQ": "==", "NE": "!=", "AND": "&&", "OR": "||"}
 
 
+class LiteralError(ValueError):
+    """A constant that the chosen C type cannot hold."""
+
+
 @dataclass(frozen=True)
 class Kernel:
     """A printed function: its C text and how many arithmetic operations it performs."""
@@ -43,11 +47,11 @@ class Kernel:
 def literal(value: float, real: str) -> str:
     """A C literal of `value` in precision `real` that reads back exactly (shortest form)."""
     if not math.isfinite(value):
-        raise ValueError(f"non-finite constant {value!r} in a kernel")
+        raise LiteralError(f"constant {value!r} is not finite")
     if real == "float":
+        if abs(value) > float(np.finfo(np.float32).max):
+            raise LiteralError(f"constant {value!r} does not fit in float")
         s = str(np.float32(value))
-        if "inf" in s:
-            raise ValueError(f"constant {value!r} overflows float")
     else:
         s = repr(float(value))
     if "e" not in s and "." not in s:

@@ -10,7 +10,8 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from . import controller, discretize, kernels, model, render
+from . import controller, cprint, discretize, kernels, model, render
+from .errors import SpecError
 from .spec import Spec
 
 TARGETS = ("cortex-m4",)
@@ -35,6 +36,13 @@ class Generated:
 
 def generate(spec: Spec, target: str | None = None) -> Generated:
     """Everything for one spec, in memory (nothing is written to the output folder)."""
+    try:
+        return _generate(spec, target)
+    except cprint.LiteralError as exc:  # e.g. a parameter of 1e39 in a float build
+        raise SpecError("codegen.real", f"{exc}: the spec's numbers must fit in {spec.codegen.real}") from None
+
+
+def _generate(spec: Spec, target: str | None) -> Generated:
     ctrl = controller.build(model.build(spec))
     warning = discretize.check_dt(ctrl)  # refuses an unstable dt unless the spec allows it
     warnings = (warning,) if warning else ()

@@ -1,14 +1,17 @@
 """Discretized kernels: the controller's SX functions printed as C, ready for the templates.
 
-Four kernels per controller: output (u = alpha_n), derivative (state'), step
-(u and the next state over one sample) and plant (x'). Inputs are read straight
-from the caller's struct and arrays, so the C reads `s->theta[1]` rather than
-an index into a flat vector.
+Kernels per controller: output (u = alpha_n), derivative (state'), step (u and
+the next state over one sample), gains (g_i(x), for the runtime guard of NAME_step
+and NAME_output: the laws divide by them), plant (x') and reference (y_r(t), for
+the embedding example). Inputs are read straight from the caller's struct and
+arrays, so the C reads `s->theta[1]` rather than an index into a flat vector.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+
+import casadi as ca
 
 from . import cprint, discretize
 from .controller import Controller, state_labels
@@ -21,7 +24,9 @@ class Kernels:
     output: cprint.Kernel
     derivative: cprint.Kernel
     step: cprint.Kernel
+    gains: cprint.Kernel
     plant: cprint.Kernel
+    reference: cprint.Kernel
 
 
 def state_field(n: int, k: int, ptr: str) -> str:
@@ -59,7 +64,16 @@ def build(ctrl: Controller, prefix: str, real: str, dt: float, integrator: str) 
     step = kernel(step_fn, "step", f"{ins}, {rt} *u, {st} *next",
                   [lambda k: "*u", lambda k: state_field(n, k, "next")],
                   [u_note, lambda k: f"{labels[k]} at the next sample"])
+    m = ctrl.model
+    gains_fn = ca.Function("gains", [m.x], [ca.vertcat(*m.g)], ["x"], ["g"], {"cse": True})
+    gains = cprint.print_function(
+        gains_fn, f"{prefix}_gains_kernel", f"const {rt} *x, {rt} *g", rt, real, [read_x],
+        [lambda k: f"g[{k}]"], [lambda k: f"g_{k + 1}(xbar_{k + 1}) (eq. 1)"], ("x",))
     plant = cprint.print_function(
         ctrl.plant, f"{prefix}_plant_kernel", f"const {rt} *x, {rt} u, {rt} *dx", rt, real,
         [read_x, lambda k: "u"], [lambda k: f"dx[{k}]"], [lambda k: f"x_{k + 1}' (eq. 1)"], ("x", "u"))
-    return Kernels(output, derivative, step, plant)
+    ref_fn = ca.Function("reference", [m.t], [m.y_r], ["t"], ["y_r"], {"cse": True})
+    reference = cprint.print_function(
+        ref_fn, "reference_kernel", f"{rt} t, {rt} *y_r", rt, real, [lambda k: "t"], [lambda k: "*y_r"],
+        [lambda k: f"y_r(t) = {m.spec.y_r.text}"], ("t",))
+    return Kernels(output, derivative, step, gains, plant, reference)

@@ -41,6 +41,7 @@ class Reference:
         ctl = spec.control
         self.k, self.sigma, self.h = vec(ctl.k), vec(ctl.sigma), vec(ctl.h)
         self.inv_2eps2 = 1.0 / (2.0 * vec(ctl.eps) ** 2)  # 1/(2 eps_i^2), eq. 14 and 16
+        self.u_min, self.u_max = float(spec.actuator.u_min), float(spec.actuator.u_max)  # u = clamp(alpha_n)
         # RBF (Lemma 1): centers as an (N, n) array; step i uses its first i columns.
         self.mu = vec(spec.rbf.centers).reshape(spec.rbf.nodes, n)
         self.psi_scale = -2.0 / float(spec.rbf.width) ** 2  # xi^T xi has exponent -2|.|^2/w^2
@@ -98,7 +99,8 @@ class Reference:
             alpha[i] = (part[i] + dphi[i]) / gl[i]
         dphi[n] = -c * phil[n] - a * phil[n - 1]  # phi_{n+1}' (eq. 23, last line)
         return {"v": np.array(v), "dphi": np.array(dphi), "S": S, "e": e, "Psi": Psi,
-                "alpha": np.array(alpha), "g": g, "u": alpha[n - 1]}
+                "alpha": np.array(alpha), "g": g,
+                "u": min(max(alpha[n - 1], self.u_min), self.u_max)}  # actuator limits, if any
 
     def _deriv(self, s: np.ndarray, sig: dict) -> np.ndarray:
         s = np.asarray(s, dtype=float)
@@ -112,7 +114,7 @@ class Reference:
         return ds
 
     def signals(self, state, x, y_r) -> dict[str, np.ndarray]:
-        """v, dphi (n+1), S, e, Psi, alpha, g (n each) and u = alpha_n, for one evaluation."""
+        """v, dphi (n+1), S, e, Psi, alpha, g (n each) and u = alpha_n (clamped to the actuator limits)."""
         sig = self._eval(state, x, y_r)
         sig["u"] = np.float64(sig["u"])
         return sig

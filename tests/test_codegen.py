@@ -49,11 +49,14 @@ def test_same_spec_same_bytes(paper_spec):
     assert a == b and "paper.c" in a
 
 
+def files(d):
+    return sorted(p.relative_to(d).as_posix() for p in d.rglob("*") if p.is_file())
+
+
 def test_generated_folder_is_in_sync(tmp_path):
     shipped.regenerate(tmp_path)
     for folder in FOLDERS:
-        fresh = sorted(p.name for p in (tmp_path / folder).iterdir())
-        committed = sorted(p.name for p in (ROOT / "generated" / folder).iterdir())
+        fresh, committed = files(tmp_path / folder), files(ROOT / "generated" / folder)
         assert fresh == committed, folder
         for name in fresh:
             assert (tmp_path / folder / name).read_bytes() == (ROOT / "generated" / folder / name).read_bytes(), \

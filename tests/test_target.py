@@ -27,6 +27,7 @@ _H = """\
 #define {N}_H
 #define {N}_N 2
 #define {N}_NW (4 * {N}_N + 1)
+#define {N}_ERR_MASK 14
 typedef {R} {N}_real;
 #define {N}_DT (({N}_real)0.001{F})
 typedef struct {{

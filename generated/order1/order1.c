@@ -16,11 +16,20 @@
  *
  * The kernels below are printed from the CasADi expression graph of these equations
  * (common subexpressions shared); w0, w1, ... are its work registers.
- * Operations: output 167, derivative 170, step 189.
+ * Operations: output 167, derivative 170, step 189, gains 0.
+ *
+ * Runtime guard of order1_step and order1_output (status codes in order1.h): finite x and y_r,
+ * |g_i(x)| >= order1_G_FLOOR for every i (eq. 14 divides by g_i), a finite result.
  */
 #include "order1.h"
 
 #include <math.h>
+
+#ifdef __FINITE_MATH_ONLY__
+#if __FINITE_MATH_ONLY__
+#error "order1.c: the runtime guards test for NaN and infinity: compile without -ffast-math / -ffinite-math-only"
+#endif
+#endif
 
 /* u = alpha_n: eq. 14 for i = 1..n-1 feeding eq. 19. */
 static void order1_output_kernel(const order1_state *s, const order1_real *x, order1_real y_r, order1_real *u)
@@ -712,6 +721,61 @@ static void order1_step_kernel(const order1_state *s, const order1_real *x, orde
     next->theta[0] = w6;                     /* theta_1 at the next sample */
 }
 
+/* The known gains g_i(xbar_i) of eq. 1, for the guard. */
+static void order1_gains_kernel(const order1_real *x, order1_real *g)
+{
+    order1_real w0;
+    (void)x;
+    w0 = 1.0;
+    g[0] = w0;                               /* g_1(xbar_1) (eq. 1) */
+}
+
+/* order1_OK, or order1_ERR_INPUT (x or y_r not finite), or order1_ERR_GAIN (some g_i(x) not
+ * finite or |g_i(x)| < order1_G_FLOOR). */
+static int order1_check_inputs(const order1_real x[order1_N], order1_real y_r)
+{
+    order1_real g[order1_N];
+    int i;
+
+    if (!isfinite(y_r))
+        return order1_ERR_INPUT;
+    for (i = 0; i < order1_N; i++)
+        if (!isfinite(x[i]))
+            return order1_ERR_INPUT;
+    order1_gains_kernel(x, g);
+    for (i = 0; i < order1_N; i++)
+        if (!isfinite(g[i]) || (g[i] < order1_G_FLOOR && g[i] > -order1_G_FLOOR))
+            return order1_ERR_GAIN;
+    return order1_OK;
+}
+
+/* 1 if the first order1_NW reals of s (z, phi, theta) are all finite, else 0. */
+static int order1_state_is_finite(const order1_state *s)
+{
+    int i;
+
+    for (i = 0; i < order1_N; i++)
+        if (!isfinite(s->z[i][0]) || !isfinite(s->z[i][1]) || !isfinite(s->theta[i]))
+            return 0;
+    for (i = 0; i <= order1_N; i++)
+        if (!isfinite(s->phi[i]))
+            return 0;
+    return 1;
+}
+
+/* The end of a sample: a refused one (status != order1_OK) gets the safe u, 0;
+ * a good one gets u = v. */
+static int order1_finish(const order1_state *s, int status, order1_real v, order1_real *u)
+{
+    (void)s;
+    if (status != order1_OK) {
+        *u = 0.0;
+        return status;
+    }
+    *u = v;
+    return order1_OK;
+}
+
 void order1_init(order1_state *s)
 {
     s->z[0][0] = 0.0;
@@ -719,12 +783,20 @@ void order1_init(order1_state *s)
     s->phi[0] = 0.0;
     s->phi[1] = 0.0;
     s->theta[0] = 0.0;
+    s->u_last = 0.0;
 }
 
 int order1_output(const order1_state *s, const order1_real x[order1_N], order1_real y_r, order1_real *u)
 {
-    order1_output_kernel(s, x, y_r, u);
-    return order1_OK;
+    order1_real v = 0.0;
+    int status = order1_check_inputs(x, y_r);
+
+    if (status == order1_OK) {
+        order1_output_kernel(s, x, y_r, &v);
+        if (!isfinite(v))
+            status = order1_ERR_NONFINITE;
+    }
+    return order1_finish(s, status, v, u);
 }
 
 int order1_derivative(const order1_state *s, const order1_real x[order1_N], order1_real y_r,
@@ -737,8 +809,18 @@ int order1_derivative(const order1_state *s, const order1_real x[order1_N], orde
 int order1_step(order1_state *s, const order1_real x[order1_N], order1_real y_r, order1_real *u)
 {
     order1_state next = *s;
+    order1_real v = 0.0;
+    int status = order1_check_inputs(x, y_r);
 
-    order1_step_kernel(s, x, y_r, u, &next);
-    *s = next;
-    return order1_OK;
+    if (status == order1_OK) {
+        order1_step_kernel(s, x, y_r, &v, &next);
+        if (!isfinite(v) || !order1_state_is_finite(&next))
+            status = order1_ERR_NONFINITE;
+    }
+    status = order1_finish(s, status, v, u);
+    if ((status & order1_ERR_MASK) == 0) {  /* a good sample: advance; a refused one leaves *s alone */
+        next.u_last = *u;
+        *s = next;
+    }
+    return status;
 }

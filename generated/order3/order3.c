@@ -16,11 +16,20 @@
  *
  * The kernels below are printed from the CasADi expression graph of these equations
  * (common subexpressions shared); w0, w1, ... are its work registers.
- * Operations: output 564, derivative 584, step 619.
+ * Operations: output 564, derivative 584, step 619, gains 0.
+ *
+ * Runtime guard of order3_step and order3_output (status codes in order3.h): finite x and y_r,
+ * |g_i(x)| >= order3_G_FLOOR for every i (eq. 14 divides by g_i), a finite result.
  */
 #include "order3.h"
 
 #include <math.h>
+
+#ifdef __FINITE_MATH_ONLY__
+#if __FINITE_MATH_ONLY__
+#error "order3.c: the runtime guards test for NaN and infinity: compile without -ffast-math / -ffinite-math-only"
+#endif
+#endif
 
 /* u = alpha_n: eq. 14 for i = 1..n-1 feeding eq. 19. */
 static void order3_output_kernel(const order3_state *s, const order3_real *x, order3_real y_r, order3_real *u)
@@ -2013,6 +2022,63 @@ static void order3_step_kernel(const order3_state *s, const order3_real *x, orde
     next->theta[2] = w6;                     /* theta_3 at the next sample */
 }
 
+/* The known gains g_i(xbar_i) of eq. 1, for the guard. */
+static void order3_gains_kernel(const order3_real *x, order3_real *g)
+{
+    order3_real w0;
+    (void)x;
+    w0 = 1.0;
+    g[0] = w0;                               /* g_1(xbar_1) (eq. 1) */
+    g[1] = w0;                               /* g_2(xbar_2) (eq. 1) */
+    g[2] = w0;                               /* g_3(xbar_3) (eq. 1) */
+}
+
+/* order3_OK, or order3_ERR_INPUT (x or y_r not finite), or order3_ERR_GAIN (some g_i(x) not
+ * finite or |g_i(x)| < order3_G_FLOOR). */
+static int order3_check_inputs(const order3_real x[order3_N], order3_real y_r)
+{
+    order3_real g[order3_N];
+    int i;
+
+    if (!isfinite(y_r))
+        return order3_ERR_INPUT;
+    for (i = 0; i < order3_N; i++)
+        if (!isfinite(x[i]))
+            return order3_ERR_INPUT;
+    order3_gains_kernel(x, g);
+    for (i = 0; i < order3_N; i++)
+        if (!isfinite(g[i]) || (g[i] < order3_G_FLOOR && g[i] > -order3_G_FLOOR))
+            return order3_ERR_GAIN;
+    return order3_OK;
+}
+
+/* 1 if the first order3_NW reals of s (z, phi, theta) are all finite, else 0. */
+static int order3_state_is_finite(const order3_state *s)
+{
+    int i;
+
+    for (i = 0; i < order3_N; i++)
+        if (!isfinite(s->z[i][0]) || !isfinite(s->z[i][1]) || !isfinite(s->theta[i]))
+            return 0;
+    for (i = 0; i <= order3_N; i++)
+        if (!isfinite(s->phi[i]))
+            return 0;
+    return 1;
+}
+
+/* The end of a sample: a refused one (status != order3_OK) gets the safe u, 0;
+ * a good one gets u = v. */
+static int order3_finish(const order3_state *s, int status, order3_real v, order3_real *u)
+{
+    (void)s;
+    if (status != order3_OK) {
+        *u = 0.0;
+        return status;
+    }
+    *u = v;
+    return order3_OK;
+}
+
 void order3_init(order3_state *s)
 {
     s->z[0][0] = 0.0;
@@ -2028,12 +2094,20 @@ void order3_init(order3_state *s)
     s->theta[0] = 0.0;
     s->theta[1] = 0.0;
     s->theta[2] = 0.0;
+    s->u_last = 0.0;
 }
 
 int order3_output(const order3_state *s, const order3_real x[order3_N], order3_real y_r, order3_real *u)
 {
-    order3_output_kernel(s, x, y_r, u);
-    return order3_OK;
+    order3_real v = 0.0;
+    int status = order3_check_inputs(x, y_r);
+
+    if (status == order3_OK) {
+        order3_output_kernel(s, x, y_r, &v);
+        if (!isfinite(v))
+            status = order3_ERR_NONFINITE;
+    }
+    return order3_finish(s, status, v, u);
 }
 
 int order3_derivative(const order3_state *s, const order3_real x[order3_N], order3_real y_r,
@@ -2046,8 +2120,18 @@ int order3_derivative(const order3_state *s, const order3_real x[order3_N], orde
 int order3_step(order3_state *s, const order3_real x[order3_N], order3_real y_r, order3_real *u)
 {
     order3_state next = *s;
+    order3_real v = 0.0;
+    int status = order3_check_inputs(x, y_r);
 
-    order3_step_kernel(s, x, y_r, u, &next);
-    *s = next;
-    return order3_OK;
+    if (status == order3_OK) {
+        order3_step_kernel(s, x, y_r, &v, &next);
+        if (!isfinite(v) || !order3_state_is_finite(&next))
+            status = order3_ERR_NONFINITE;
+    }
+    status = order3_finish(s, status, v, u);
+    if ((status & order3_ERR_MASK) == 0) {  /* a good sample: advance; a refused one leaves *s alone */
+        next.u_last = *u;
+        *s = next;
+    }
+    return status;
 }

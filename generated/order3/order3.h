@@ -20,6 +20,7 @@
  *   adaptive laws (eq. 16)       h = 20, sigma = 0.1
  *   RBF network (Lemma 1)        30 nodes, width 3, centers evenly spaced on [-3, 3] in every coordinate
  *   sampling                     dt = 0.001 s, euler integrator, double precision
+ *   runtime guard                |g_i| >= 1e-06, safe u = 0
  */
 #ifndef order3_H_INCLUDED
 #define order3_H_INCLUDED
@@ -28,10 +29,35 @@
 extern "C" {
 #endif
 
-#define order3_N 3                 /* plant order n */
-#define order3_NW 13                /* controller state size, 4n+1 reals */
-#define order3_DT 0.001        /* sample time of order3_step, seconds */
-#define order3_OK 0                /* status: success */
+#define order3_N 3                   /* plant order n */
+#define order3_NW 13                 /* controller state size, 4n+1 reals */
+#define order3_DT 0.001              /* sample time of order3_step, seconds */
+#define order3_G_FLOOR 1e-06         /* runtime guard: |g_i(x)| below this refuses a sample */
+
+/* Status of order3_step and order3_output. Exactly one of these values is returned; they are
+ * distinct bits, so "was the sample refused?" is (status & order3_ERR_MASK) != 0.
+ *
+ * order3_OK (0): the sample is good. u is the control law (eq. 19); order3_step advanced the
+ *     state by order3_DT and set u_last = u.
+ * order3_SATURATED (1): the sample is good but u was clamped to the actuator limits
+ *     (never returned here: the spec sets no actuator limits).
+ * order3_ERR_INPUT (2): refused: some x[i] or y_r is NaN or infinite.
+ * order3_ERR_GAIN (4): refused: x and y_r are finite, but for some i g_i(x) is not finite or
+ *     |g_i(x)| < order3_G_FLOOR = 1e-06 (the laws divide by g_i, eq. 14).
+ * order3_ERR_NONFINITE (8): refused: the inputs passed, but the computed u or next state is
+ *     not finite (an overflow: the loop is diverging, or the inputs are absurd).
+ *
+ * The checks run in this order and the first that fails gives the status. On a refused
+ * sample the state is left untouched (not one byte of *s is written, u_last included)
+ * and *u is the safe value: 0 (safe_u = "zero").
+ * The checks need IEEE NaN and infinity: order3.c stops with an #error under -ffast-math
+ * or -ffinite-math-only. */
+#define order3_OK 0
+#define order3_SATURATED 1
+#define order3_ERR_INPUT 2
+#define order3_ERR_GAIN 4
+#define order3_ERR_NONFINITE 8
+#define order3_ERR_MASK (order3_ERR_INPUT | order3_ERR_GAIN | order3_ERR_NONFINITE)
 
 typedef double order3_real;
 
@@ -39,25 +65,34 @@ typedef double order3_real;
  *   z[i][0], z[i][1]  i = 1..n     command filter i, eq. 3 (z[i][0] = z_{i,1} tracks its input)
  *   phi[i]            i = 1..n+1   filtering-error compensation signals, eq. 23
  *   theta[i]          i = 1..n     adaptive estimates, eq. 16
+ * then u_last, the u of the last good sample of order3_step (after clamping; 0 after
+ * order3_init).
  * All state lives here: the functions below keep none of their own (reentrant). */
 typedef struct {
     order3_real z[order3_N][2];
     order3_real phi[order3_N + 1];
     order3_real theta[order3_N];
+    order3_real u_last;
 } order3_state;
 
-/* Set the state to the spec's initial values (the paper: all zero). */
+/* Set the state to the spec's initial values (the paper: all zero) and u_last to 0. */
 void order3_init(order3_state *s);
 
-/* Control u = alpha_n (eq. 14, 19) at state s, measured plant state x and reference y_r. */
+/* Control u = alpha_n (eq. 14, 19) at state s, measured plant state x and reference y_r,
+ * unclamped (no actuator limits). Same checks and status as order3_step; s is not
+ * changed, so on a refused sample *u = 0. */
 int order3_output(const order3_state *s, const order3_real x[order3_N], order3_real y_r, order3_real *u);
 
-/* Time derivative of the controller state (eq. 3, 23, 16), same order as the state. */
+/* Time derivative of the controller state (eq. 3, 23, 16), same order as the state. A plain
+ * evaluation for simulation and analysis: no runtime guard (a non-finite input or a vanishing
+ * g_i gives non-finite or huge values in dstate), u_last not used; always returns order3_OK. */
 int order3_derivative(const order3_state *s, const order3_real x[order3_N], order3_real y_r,
                  order3_real dstate[order3_NW]);
 
 /* One sample: u from the state before the update, then the state advanced by order3_DT
- * with x and y_r held (euler). Call once per sample period. */
+ * with x and y_r held (euler). Call once per sample period. Returns a
+ * status above: order3_OK or order3_SATURATED (state advanced, u_last = *u), or an error
+ * (state untouched, *u = 0). *u is always written. */
 int order3_step(order3_state *s, const order3_real x[order3_N], order3_real y_r, order3_real *u);
 
 #ifdef __cplusplus

@@ -16,11 +16,20 @@
  *
  * The kernels below are printed from the CasADi expression graph of these equations
  * (common subexpressions shared); w0, w1, ... are its work registers.
- * Operations: output 960, derivative 998, step 1049.
+ * Operations: output 960, derivative 998, step 1049, gains 0.
+ *
+ * Runtime guard of order5_step and order5_output (status codes in order5.h): finite x and y_r,
+ * |g_i(x)| >= order5_G_FLOOR for every i (eq. 14 divides by g_i), a finite result.
  */
 #include "order5.h"
 
 #include <math.h>
+
+#ifdef __FINITE_MATH_ONLY__
+#if __FINITE_MATH_ONLY__
+#error "order5.c: the runtime guards test for NaN and infinity: compile without -ffast-math / -ffinite-math-only"
+#endif
+#endif
 
 /* u = alpha_n: eq. 14 for i = 1..n-1 feeding eq. 19. */
 static void order5_output_kernel(const order5_state *s, const order5_real *x, order5_real y_r, order5_real *u)
@@ -3309,6 +3318,65 @@ static void order5_step_kernel(const order5_state *s, const order5_real *x, orde
     next->theta[4] = w6;                     /* theta_5 at the next sample */
 }
 
+/* The known gains g_i(xbar_i) of eq. 1, for the guard. */
+static void order5_gains_kernel(const order5_real *x, order5_real *g)
+{
+    order5_real w0;
+    (void)x;
+    w0 = 1.0;
+    g[0] = w0;                               /* g_1(xbar_1) (eq. 1) */
+    g[1] = w0;                               /* g_2(xbar_2) (eq. 1) */
+    g[2] = w0;                               /* g_3(xbar_3) (eq. 1) */
+    g[3] = w0;                               /* g_4(xbar_4) (eq. 1) */
+    g[4] = w0;                               /* g_5(xbar_5) (eq. 1) */
+}
+
+/* order5_OK, or order5_ERR_INPUT (x or y_r not finite), or order5_ERR_GAIN (some g_i(x) not
+ * finite or |g_i(x)| < order5_G_FLOOR). */
+static int order5_check_inputs(const order5_real x[order5_N], order5_real y_r)
+{
+    order5_real g[order5_N];
+    int i;
+
+    if (!isfinite(y_r))
+        return order5_ERR_INPUT;
+    for (i = 0; i < order5_N; i++)
+        if (!isfinite(x[i]))
+            return order5_ERR_INPUT;
+    order5_gains_kernel(x, g);
+    for (i = 0; i < order5_N; i++)
+        if (!isfinite(g[i]) || (g[i] < order5_G_FLOOR && g[i] > -order5_G_FLOOR))
+            return order5_ERR_GAIN;
+    return order5_OK;
+}
+
+/* 1 if the first order5_NW reals of s (z, phi, theta) are all finite, else 0. */
+static int order5_state_is_finite(const order5_state *s)
+{
+    int i;
+
+    for (i = 0; i < order5_N; i++)
+        if (!isfinite(s->z[i][0]) || !isfinite(s->z[i][1]) || !isfinite(s->theta[i]))
+            return 0;
+    for (i = 0; i <= order5_N; i++)
+        if (!isfinite(s->phi[i]))
+            return 0;
+    return 1;
+}
+
+/* The end of a sample: a refused one (status != order5_OK) gets the safe u, 0;
+ * a good one gets u = v. */
+static int order5_finish(const order5_state *s, int status, order5_real v, order5_real *u)
+{
+    (void)s;
+    if (status != order5_OK) {
+        *u = 0.0;
+        return status;
+    }
+    *u = v;
+    return order5_OK;
+}
+
 void order5_init(order5_state *s)
 {
     s->z[0][0] = 0.0;
@@ -3332,12 +3400,20 @@ void order5_init(order5_state *s)
     s->theta[2] = 0.0;
     s->theta[3] = 0.0;
     s->theta[4] = 0.0;
+    s->u_last = 0.0;
 }
 
 int order5_output(const order5_state *s, const order5_real x[order5_N], order5_real y_r, order5_real *u)
 {
-    order5_output_kernel(s, x, y_r, u);
-    return order5_OK;
+    order5_real v = 0.0;
+    int status = order5_check_inputs(x, y_r);
+
+    if (status == order5_OK) {
+        order5_output_kernel(s, x, y_r, &v);
+        if (!isfinite(v))
+            status = order5_ERR_NONFINITE;
+    }
+    return order5_finish(s, status, v, u);
 }
 
 int order5_derivative(const order5_state *s, const order5_real x[order5_N], order5_real y_r,
@@ -3350,8 +3426,18 @@ int order5_derivative(const order5_state *s, const order5_real x[order5_N], orde
 int order5_step(order5_state *s, const order5_real x[order5_N], order5_real y_r, order5_real *u)
 {
     order5_state next = *s;
+    order5_real v = 0.0;
+    int status = order5_check_inputs(x, y_r);
 
-    order5_step_kernel(s, x, y_r, u, &next);
-    *s = next;
-    return order5_OK;
+    if (status == order5_OK) {
+        order5_step_kernel(s, x, y_r, &v, &next);
+        if (!isfinite(v) || !order5_state_is_finite(&next))
+            status = order5_ERR_NONFINITE;
+    }
+    status = order5_finish(s, status, v, u);
+    if ((status & order5_ERR_MASK) == 0) {  /* a good sample: advance; a refused one leaves *s alone */
+        next.u_last = *u;
+        *s = next;
+    }
+    return status;
 }

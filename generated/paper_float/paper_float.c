@@ -16,11 +16,20 @@
  *
  * The kernels below are printed from the CasADi expression graph of these equations
  * (common subexpressions shared); w0, w1, ... are its work registers.
- * Operations: output 366, derivative 377, step 404.
+ * Operations: output 366, derivative 377, step 404, gains 0.
+ *
+ * Runtime guard of paper_float_step and paper_float_output (status codes in paper_float.h): finite x and y_r,
+ * |g_i(x)| >= paper_float_G_FLOOR for every i (eq. 14 divides by g_i), a finite result.
  */
 #include "paper_float.h"
 
 #include <math.h>
+
+#ifdef __FINITE_MATH_ONLY__
+#if __FINITE_MATH_ONLY__
+#error "paper_float.c: the runtime guards test for NaN and infinity: compile without -ffast-math / -ffinite-math-only"
+#endif
+#endif
 
 /* u = alpha_n: eq. 14 for i = 1..n-1 feeding eq. 19. */
 static void paper_float_output_kernel(const paper_float_state *s, const paper_float_real *x, paper_float_real y_r, paper_float_real *u)
@@ -1366,6 +1375,62 @@ static void paper_float_step_kernel(const paper_float_state *s, const paper_floa
     next->theta[1] = w5;                     /* theta_2 at the next sample */
 }
 
+/* The known gains g_i(xbar_i) of eq. 1, for the guard. */
+static void paper_float_gains_kernel(const paper_float_real *x, paper_float_real *g)
+{
+    paper_float_real w0;
+    (void)x;
+    w0 = 1.0f;
+    g[0] = w0;                               /* g_1(xbar_1) (eq. 1) */
+    g[1] = w0;                               /* g_2(xbar_2) (eq. 1) */
+}
+
+/* paper_float_OK, or paper_float_ERR_INPUT (x or y_r not finite), or paper_float_ERR_GAIN (some g_i(x) not
+ * finite or |g_i(x)| < paper_float_G_FLOOR). */
+static int paper_float_check_inputs(const paper_float_real x[paper_float_N], paper_float_real y_r)
+{
+    paper_float_real g[paper_float_N];
+    int i;
+
+    if (!isfinite(y_r))
+        return paper_float_ERR_INPUT;
+    for (i = 0; i < paper_float_N; i++)
+        if (!isfinite(x[i]))
+            return paper_float_ERR_INPUT;
+    paper_float_gains_kernel(x, g);
+    for (i = 0; i < paper_float_N; i++)
+        if (!isfinite(g[i]) || (g[i] < paper_float_G_FLOOR && g[i] > -paper_float_G_FLOOR))
+            return paper_float_ERR_GAIN;
+    return paper_float_OK;
+}
+
+/* 1 if the first paper_float_NW reals of s (z, phi, theta) are all finite, else 0. */
+static int paper_float_state_is_finite(const paper_float_state *s)
+{
+    int i;
+
+    for (i = 0; i < paper_float_N; i++)
+        if (!isfinite(s->z[i][0]) || !isfinite(s->z[i][1]) || !isfinite(s->theta[i]))
+            return 0;
+    for (i = 0; i <= paper_float_N; i++)
+        if (!isfinite(s->phi[i]))
+            return 0;
+    return 1;
+}
+
+/* The end of a sample: a refused one (status != paper_float_OK) gets the safe u, 0;
+ * a good one gets u = v. */
+static int paper_float_finish(const paper_float_state *s, int status, paper_float_real v, paper_float_real *u)
+{
+    (void)s;
+    if (status != paper_float_OK) {
+        *u = 0.0f;
+        return status;
+    }
+    *u = v;
+    return paper_float_OK;
+}
+
 void paper_float_init(paper_float_state *s)
 {
     s->z[0][0] = 0.0f;
@@ -1377,12 +1442,20 @@ void paper_float_init(paper_float_state *s)
     s->phi[2] = 0.0f;
     s->theta[0] = 0.0f;
     s->theta[1] = 0.0f;
+    s->u_last = 0.0f;
 }
 
 int paper_float_output(const paper_float_state *s, const paper_float_real x[paper_float_N], paper_float_real y_r, paper_float_real *u)
 {
-    paper_float_output_kernel(s, x, y_r, u);
-    return paper_float_OK;
+    paper_float_real v = 0.0f;
+    int status = paper_float_check_inputs(x, y_r);
+
+    if (status == paper_float_OK) {
+        paper_float_output_kernel(s, x, y_r, &v);
+        if (!isfinite(v))
+            status = paper_float_ERR_NONFINITE;
+    }
+    return paper_float_finish(s, status, v, u);
 }
 
 int paper_float_derivative(const paper_float_state *s, const paper_float_real x[paper_float_N], paper_float_real y_r,
@@ -1395,8 +1468,18 @@ int paper_float_derivative(const paper_float_state *s, const paper_float_real x[
 int paper_float_step(paper_float_state *s, const paper_float_real x[paper_float_N], paper_float_real y_r, paper_float_real *u)
 {
     paper_float_state next = *s;
+    paper_float_real v = 0.0f;
+    int status = paper_float_check_inputs(x, y_r);
 
-    paper_float_step_kernel(s, x, y_r, u, &next);
-    *s = next;
-    return paper_float_OK;
+    if (status == paper_float_OK) {
+        paper_float_step_kernel(s, x, y_r, &v, &next);
+        if (!isfinite(v) || !paper_float_state_is_finite(&next))
+            status = paper_float_ERR_NONFINITE;
+    }
+    status = paper_float_finish(s, status, v, u);
+    if ((status & paper_float_ERR_MASK) == 0) {  /* a good sample: advance; a refused one leaves *s alone */
+        next.u_last = *u;
+        *s = next;
+    }
+    return status;
 }

@@ -19,6 +19,7 @@
  *   adaptive laws (eq. 16)       h = 20, sigma = 0.1
  *   RBF network (Lemma 1)        30 nodes, width 3, centers evenly spaced on [-3, 3] in every coordinate
  *   sampling                     dt = 0.001 s, euler integrator, float precision
+ *   runtime guard                |g_i| >= 1e-06, safe u = 0
  */
 #ifndef paper_float_H_INCLUDED
 #define paper_float_H_INCLUDED
@@ -27,10 +28,35 @@
 extern "C" {
 #endif
 
-#define paper_float_N 2                 /* plant order n */
-#define paper_float_NW 9                /* controller state size, 4n+1 reals */
+#define paper_float_N 2              /* plant order n */
+#define paper_float_NW 9             /* controller state size, 4n+1 reals */
 #define paper_float_DT 0.001f        /* sample time of paper_float_step, seconds */
-#define paper_float_OK 0                /* status: success */
+#define paper_float_G_FLOOR 1e-06f   /* runtime guard: |g_i(x)| below this refuses a sample */
+
+/* Status of paper_float_step and paper_float_output. Exactly one of these values is returned; they are
+ * distinct bits, so "was the sample refused?" is (status & paper_float_ERR_MASK) != 0.
+ *
+ * paper_float_OK (0): the sample is good. u is the control law (eq. 19); paper_float_step advanced the
+ *     state by paper_float_DT and set u_last = u.
+ * paper_float_SATURATED (1): the sample is good but u was clamped to the actuator limits
+ *     (never returned here: the spec sets no actuator limits).
+ * paper_float_ERR_INPUT (2): refused: some x[i] or y_r is NaN or infinite.
+ * paper_float_ERR_GAIN (4): refused: x and y_r are finite, but for some i g_i(x) is not finite or
+ *     |g_i(x)| < paper_float_G_FLOOR = 1e-06 (the laws divide by g_i, eq. 14).
+ * paper_float_ERR_NONFINITE (8): refused: the inputs passed, but the computed u or next state is
+ *     not finite (an overflow: the loop is diverging, or the inputs are absurd).
+ *
+ * The checks run in this order and the first that fails gives the status. On a refused
+ * sample the state is left untouched (not one byte of *s is written, u_last included)
+ * and *u is the safe value: 0 (safe_u = "zero").
+ * The checks need IEEE NaN and infinity: paper_float.c stops with an #error under -ffast-math
+ * or -ffinite-math-only. */
+#define paper_float_OK 0
+#define paper_float_SATURATED 1
+#define paper_float_ERR_INPUT 2
+#define paper_float_ERR_GAIN 4
+#define paper_float_ERR_NONFINITE 8
+#define paper_float_ERR_MASK (paper_float_ERR_INPUT | paper_float_ERR_GAIN | paper_float_ERR_NONFINITE)
 
 typedef float paper_float_real;
 
@@ -38,25 +64,34 @@ typedef float paper_float_real;
  *   z[i][0], z[i][1]  i = 1..n     command filter i, eq. 3 (z[i][0] = z_{i,1} tracks its input)
  *   phi[i]            i = 1..n+1   filtering-error compensation signals, eq. 23
  *   theta[i]          i = 1..n     adaptive estimates, eq. 16
+ * then u_last, the u of the last good sample of paper_float_step (after clamping; 0 after
+ * paper_float_init).
  * All state lives here: the functions below keep none of their own (reentrant). */
 typedef struct {
     paper_float_real z[paper_float_N][2];
     paper_float_real phi[paper_float_N + 1];
     paper_float_real theta[paper_float_N];
+    paper_float_real u_last;
 } paper_float_state;
 
-/* Set the state to the spec's initial values (the paper: all zero). */
+/* Set the state to the spec's initial values (the paper: all zero) and u_last to 0. */
 void paper_float_init(paper_float_state *s);
 
-/* Control u = alpha_n (eq. 14, 19) at state s, measured plant state x and reference y_r. */
+/* Control u = alpha_n (eq. 14, 19) at state s, measured plant state x and reference y_r,
+ * unclamped (no actuator limits). Same checks and status as paper_float_step; s is not
+ * changed, so on a refused sample *u = 0. */
 int paper_float_output(const paper_float_state *s, const paper_float_real x[paper_float_N], paper_float_real y_r, paper_float_real *u);
 
-/* Time derivative of the controller state (eq. 3, 23, 16), same order as the state. */
+/* Time derivative of the controller state (eq. 3, 23, 16), same order as the state. A plain
+ * evaluation for simulation and analysis: no runtime guard (a non-finite input or a vanishing
+ * g_i gives non-finite or huge values in dstate), u_last not used; always returns paper_float_OK. */
 int paper_float_derivative(const paper_float_state *s, const paper_float_real x[paper_float_N], paper_float_real y_r,
                  paper_float_real dstate[paper_float_NW]);
 
 /* One sample: u from the state before the update, then the state advanced by paper_float_DT
- * with x and y_r held (euler). Call once per sample period. */
+ * with x and y_r held (euler). Call once per sample period. Returns a
+ * status above: paper_float_OK or paper_float_SATURATED (state advanced, u_last = *u), or an error
+ * (state untouched, *u = 0). *u is always written. */
 int paper_float_step(paper_float_state *s, const paper_float_real x[paper_float_N], paper_float_real y_r, paper_float_real *u);
 
 #ifdef __cplusplus

@@ -16,11 +16,20 @@
  *
  * The kernels below are printed from the CasADi expression graph of these equations
  * (common subexpressions shared); w0, w1, ... are its work registers.
- * Operations: output 374, derivative 380, step 412.
+ * Operations: output 374, derivative 380, step 412, gains 6.
+ *
+ * Runtime guard of varying_gain_step and varying_gain_output (status codes in varying_gain.h): finite x and y_r,
+ * |g_i(x)| >= varying_gain_G_FLOOR for every i (eq. 14 divides by g_i), a finite result.
  */
 #include "varying_gain.h"
 
 #include <math.h>
+
+#ifdef __FINITE_MATH_ONLY__
+#if __FINITE_MATH_ONLY__
+#error "varying_gain.c: the runtime guards test for NaN and infinity: compile without -ffast-math / -ffinite-math-only"
+#endif
+#endif
 
 /* u = alpha_n: eq. 14 for i = 1..n-1 feeding eq. 19. */
 static void varying_gain_output_kernel(const varying_gain_state *s, const varying_gain_real *x, varying_gain_real y_r, varying_gain_real *u)
@@ -1390,6 +1399,71 @@ static void varying_gain_step_kernel(const varying_gain_state *s, const varying_
     next->theta[1] = w5;                     /* theta_2 at the next sample */
 }
 
+/* The known gains g_i(xbar_i) of eq. 1, for the guard. */
+static void varying_gain_gains_kernel(const varying_gain_real *x, varying_gain_real *g)
+{
+    varying_gain_real w0, w1, w2, w3;
+    w0 = 2.0;
+    w1 = x[0];
+    w2 = sin(w1);
+    w0 = w0 + w2;
+    g[0] = w0;                               /* g_1(xbar_1) (eq. 1) */
+    w0 = 1.0;
+    w2 = 0.5;
+    w3 = x[1];
+    w1 = w1 * w3;
+    w1 = cos(w1);
+    w2 = w2 * w1;
+    w0 = w0 + w2;
+    g[1] = w0;                               /* g_2(xbar_2) (eq. 1) */
+}
+
+/* varying_gain_OK, or varying_gain_ERR_INPUT (x or y_r not finite), or varying_gain_ERR_GAIN (some g_i(x) not
+ * finite or |g_i(x)| < varying_gain_G_FLOOR). */
+static int varying_gain_check_inputs(const varying_gain_real x[varying_gain_N], varying_gain_real y_r)
+{
+    varying_gain_real g[varying_gain_N];
+    int i;
+
+    if (!isfinite(y_r))
+        return varying_gain_ERR_INPUT;
+    for (i = 0; i < varying_gain_N; i++)
+        if (!isfinite(x[i]))
+            return varying_gain_ERR_INPUT;
+    varying_gain_gains_kernel(x, g);
+    for (i = 0; i < varying_gain_N; i++)
+        if (!isfinite(g[i]) || (g[i] < varying_gain_G_FLOOR && g[i] > -varying_gain_G_FLOOR))
+            return varying_gain_ERR_GAIN;
+    return varying_gain_OK;
+}
+
+/* 1 if the first varying_gain_NW reals of s (z, phi, theta) are all finite, else 0. */
+static int varying_gain_state_is_finite(const varying_gain_state *s)
+{
+    int i;
+
+    for (i = 0; i < varying_gain_N; i++)
+        if (!isfinite(s->z[i][0]) || !isfinite(s->z[i][1]) || !isfinite(s->theta[i]))
+            return 0;
+    for (i = 0; i <= varying_gain_N; i++)
+        if (!isfinite(s->phi[i]))
+            return 0;
+    return 1;
+}
+
+/* The end of a sample: a refused one (status != varying_gain_OK) gets the safe u, 0;
+ * a good one gets u = v. */
+static int varying_gain_finish(const varying_gain_state *s, int status, varying_gain_real v, varying_gain_real *u)
+{
+    (void)s;
+    if (status != varying_gain_OK) {
+        *u = 0.0;
+        return status;
+    }
+    *u = v;
+    return varying_gain_OK;
+}
+
 void varying_gain_init(varying_gain_state *s)
 {
     s->z[0][0] = 0.0;
@@ -1401,12 +1475,20 @@ void varying_gain_init(varying_gain_state *s)
     s->phi[2] = 0.0;
     s->theta[0] = 0.0;
     s->theta[1] = 0.0;
+    s->u_last = 0.0;
 }
 
 int varying_gain_output(const varying_gain_state *s, const varying_gain_real x[varying_gain_N], varying_gain_real y_r, varying_gain_real *u)
 {
-    varying_gain_output_kernel(s, x, y_r, u);
-    return varying_gain_OK;
+    varying_gain_real v = 0.0;
+    int status = varying_gain_check_inputs(x, y_r);
+
+    if (status == varying_gain_OK) {
+        varying_gain_output_kernel(s, x, y_r, &v);
+        if (!isfinite(v))
+            status = varying_gain_ERR_NONFINITE;
+    }
+    return varying_gain_finish(s, status, v, u);
 }
 
 int varying_gain_derivative(const varying_gain_state *s, const varying_gain_real x[varying_gain_N], varying_gain_real y_r,
@@ -1419,8 +1501,18 @@ int varying_gain_derivative(const varying_gain_state *s, const varying_gain_real
 int varying_gain_step(varying_gain_state *s, const varying_gain_real x[varying_gain_N], varying_gain_real y_r, varying_gain_real *u)
 {
     varying_gain_state next = *s;
+    varying_gain_real v = 0.0;
+    int status = varying_gain_check_inputs(x, y_r);
 
-    varying_gain_step_kernel(s, x, y_r, u, &next);
-    *s = next;
-    return varying_gain_OK;
+    if (status == varying_gain_OK) {
+        varying_gain_step_kernel(s, x, y_r, &v, &next);
+        if (!isfinite(v) || !varying_gain_state_is_finite(&next))
+            status = varying_gain_ERR_NONFINITE;
+    }
+    status = varying_gain_finish(s, status, v, u);
+    if ((status & varying_gain_ERR_MASK) == 0) {  /* a good sample: advance; a refused one leaves *s alone */
+        next.u_last = *u;
+        *s = next;
+    }
+    return status;
 }

@@ -19,6 +19,7 @@
  *   adaptive laws (eq. 16)       h = 20, sigma = 0.1
  *   RBF network (Lemma 1)        30 nodes, width 3, centers evenly spaced on [-3, 3] in every coordinate
  *   sampling                     dt = 0.001 s, euler integrator, double precision
+ *   runtime guard                |g_i| >= 1e-06, safe u = 0
  */
 #ifndef varying_gain_H_INCLUDED
 #define varying_gain_H_INCLUDED
@@ -27,10 +28,35 @@
 extern "C" {
 #endif
 
-#define varying_gain_N 2                 /* plant order n */
-#define varying_gain_NW 9                /* controller state size, 4n+1 reals */
+#define varying_gain_N 2             /* plant order n */
+#define varying_gain_NW 9            /* controller state size, 4n+1 reals */
 #define varying_gain_DT 0.001        /* sample time of varying_gain_step, seconds */
-#define varying_gain_OK 0                /* status: success */
+#define varying_gain_G_FLOOR 1e-06   /* runtime guard: |g_i(x)| below this refuses a sample */
+
+/* Status of varying_gain_step and varying_gain_output. Exactly one of these values is returned; they are
+ * distinct bits, so "was the sample refused?" is (status & varying_gain_ERR_MASK) != 0.
+ *
+ * varying_gain_OK (0): the sample is good. u is the control law (eq. 19); varying_gain_step advanced the
+ *     state by varying_gain_DT and set u_last = u.
+ * varying_gain_SATURATED (1): the sample is good but u was clamped to the actuator limits
+ *     (never returned here: the spec sets no actuator limits).
+ * varying_gain_ERR_INPUT (2): refused: some x[i] or y_r is NaN or infinite.
+ * varying_gain_ERR_GAIN (4): refused: x and y_r are finite, but for some i g_i(x) is not finite or
+ *     |g_i(x)| < varying_gain_G_FLOOR = 1e-06 (the laws divide by g_i, eq. 14).
+ * varying_gain_ERR_NONFINITE (8): refused: the inputs passed, but the computed u or next state is
+ *     not finite (an overflow: the loop is diverging, or the inputs are absurd).
+ *
+ * The checks run in this order and the first that fails gives the status. On a refused
+ * sample the state is left untouched (not one byte of *s is written, u_last included)
+ * and *u is the safe value: 0 (safe_u = "zero").
+ * The checks need IEEE NaN and infinity: varying_gain.c stops with an #error under -ffast-math
+ * or -ffinite-math-only. */
+#define varying_gain_OK 0
+#define varying_gain_SATURATED 1
+#define varying_gain_ERR_INPUT 2
+#define varying_gain_ERR_GAIN 4
+#define varying_gain_ERR_NONFINITE 8
+#define varying_gain_ERR_MASK (varying_gain_ERR_INPUT | varying_gain_ERR_GAIN | varying_gain_ERR_NONFINITE)
 
 typedef double varying_gain_real;
 
@@ -38,25 +64,34 @@ typedef double varying_gain_real;
  *   z[i][0], z[i][1]  i = 1..n     command filter i, eq. 3 (z[i][0] = z_{i,1} tracks its input)
  *   phi[i]            i = 1..n+1   filtering-error compensation signals, eq. 23
  *   theta[i]          i = 1..n     adaptive estimates, eq. 16
+ * then u_last, the u of the last good sample of varying_gain_step (after clamping; 0 after
+ * varying_gain_init).
  * All state lives here: the functions below keep none of their own (reentrant). */
 typedef struct {
     varying_gain_real z[varying_gain_N][2];
     varying_gain_real phi[varying_gain_N + 1];
     varying_gain_real theta[varying_gain_N];
+    varying_gain_real u_last;
 } varying_gain_state;
 
-/* Set the state to the spec's initial values (the paper: all zero). */
+/* Set the state to the spec's initial values (the paper: all zero) and u_last to 0. */
 void varying_gain_init(varying_gain_state *s);
 
-/* Control u = alpha_n (eq. 14, 19) at state s, measured plant state x and reference y_r. */
+/* Control u = alpha_n (eq. 14, 19) at state s, measured plant state x and reference y_r,
+ * unclamped (no actuator limits). Same checks and status as varying_gain_step; s is not
+ * changed, so on a refused sample *u = 0. */
 int varying_gain_output(const varying_gain_state *s, const varying_gain_real x[varying_gain_N], varying_gain_real y_r, varying_gain_real *u);
 
-/* Time derivative of the controller state (eq. 3, 23, 16), same order as the state. */
+/* Time derivative of the controller state (eq. 3, 23, 16), same order as the state. A plain
+ * evaluation for simulation and analysis: no runtime guard (a non-finite input or a vanishing
+ * g_i gives non-finite or huge values in dstate), u_last not used; always returns varying_gain_OK. */
 int varying_gain_derivative(const varying_gain_state *s, const varying_gain_real x[varying_gain_N], varying_gain_real y_r,
                  varying_gain_real dstate[varying_gain_NW]);
 
 /* One sample: u from the state before the update, then the state advanced by varying_gain_DT
- * with x and y_r held (euler). Call once per sample period. */
+ * with x and y_r held (euler). Call once per sample period. Returns a
+ * status above: varying_gain_OK or varying_gain_SATURATED (state advanced, u_last = *u), or an error
+ * (state untouched, *u = 0). *u is always written. */
 int varying_gain_step(varying_gain_state *s, const varying_gain_real x[varying_gain_N], varying_gain_real y_r, varying_gain_real *u);
 
 #ifdef __cplusplus
