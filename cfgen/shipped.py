@@ -37,7 +37,7 @@ def spec_of(source: str, root: Path = ROOT) -> specmod.Spec:
 def regenerate(out: Path, root: Path = ROOT) -> list[Path]:
     written = []
     for folder, source in SHIPPED.items():
-        _, files = generate.build(spec_of(source, root), Path(out) / folder)
+        _, files = generate.build(spec_of(source, root), Path(out) / folder, target="cortex-m4")
         written += files
     return written
 

@@ -91,7 +91,7 @@ class Trajectory:
     x: np.ndarray        # (rows, n): plant state at sample k, before the step
     u: np.ndarray        # (rows,): control computed at sample k
     x_final: np.ndarray  # (n,): plant state after the last sample
-    failures: int        # number of samples where NAME_step returned non-zero
+    failures: int        # number of samples NAME_step refused (status & NAME_ERR_MASK)
     extra: dict = field(default_factory=dict)  # "stack": bytes, "instructions_per_step": float
 
 
@@ -382,6 +382,14 @@ def _reals(words: list[str]) -> np.ndarray:
         raise TargetError(f"unexpected real encoding in {words[:4]}")
     bits = np.array([int(w, 16) for w in words], dtype=np.uint32 if width == 8 else np.uint64)
     return bits.view(np.float32 if width == 8 else np.float64).astype(np.float64)
+
+
+def deviation(x, u, x_ref, u_ref) -> float:
+    """Largest |a - b| of the x columns and u, each relative to max(1, max |reference signal|)."""
+    worst = 0.0
+    for a, b in [*zip(np.asarray(x).T, np.asarray(x_ref).T), (u, u_ref)]:
+        worst = max(worst, float(np.max(np.abs(np.asarray(a) - b))) / max(1.0, float(np.max(np.abs(b)))))
+    return worst
 
 
 def parse_trajectory(text: str) -> Trajectory:

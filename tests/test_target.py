@@ -281,9 +281,7 @@ def test_qemu_run_matches_double_reference(controller, tmp_path):
     spec = shipped.spec_of(shipped.SHIPPED[c.name])
     ref = simulate_sampled(spec.with_codegen(real="double"), STEPS * spec.codegen.dt, substeps=4)
     assert not ref.diverged and len(q.k) == STEPS
-    worst = 0.0
-    for a, b in [*zip(q.x.T, ref.x[:STEPS].T), (q.u, ref.u[:STEPS])]:
-        worst = max(worst, float(np.max(np.abs(a - b))) / max(1.0, float(np.max(np.abs(b)))))
+    worst = target.deviation(q.x, q.u, ref.x[:STEPS], ref.u[:STEPS])
     print(f"\nQEMU {STEPS} steps in {seconds:.2f} s; largest deviation from the double reference "
           f"{worst:.2g} of range")
     assert worst < 1e-3

@@ -1,0 +1,25 @@
+"""The README's figures are the ones the benchmark scripts wrote (scripts/update-readme)."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+
+from conftest import ROOT
+
+
+def test_readme_tables_match_benchmark_results():
+    res = subprocess.run([sys.executable, str(ROOT / "scripts" / "update-readme"), "--check"],
+                         capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+
+
+def test_readme_starts_with_the_two_commands():
+    text = (ROOT / "README.md").read_text()
+    cmds = re.findall(r"^    (scripts/setup && .+)$", text, re.M)
+    assert cmds[:2] == [
+        "scripts/setup && .venv/bin/cfgen build --order 3 && .venv/bin/cfgen verify generated/order3",
+        "scripts/setup && .venv/bin/python -m pytest -q",
+    ]
+    assert ".venv/bin/python -m pytest -q" in (ROOT / ".ci" / "run").read_text()
