@@ -1,4 +1,4 @@
-"""The command line: `cfgen build`, `cfgen verify`.
+"""The command line: `cfgen build`, `cfgen verify`, `cfgen simulate`, `cfgen check`.
 
 User errors print one line on stderr and exit with status 2, with nothing written.
 """
@@ -41,6 +41,33 @@ def _parser() -> argparse.ArgumentParser:
     v.add_argument("folder", type=Path)
     v.add_argument("--points", type=int, default=1000, help="random evaluation points (default 1000)")
     v.add_argument("--duration", type=float, default=20.0, help="closed-loop run, seconds (default 20)")
+    sets = dict(action="append", default=[], metavar="KEY=VALUE ...",
+                help="override spec values, e.g. --set k=[5,30] --set \"beta=100 rbf.nodes=20\" (keys: "
+                     "section.key as in the TOML file, or a key only one section has; values: TOML values; "
+                     "k[2]=30 sets one entry)")
+    m = sub.add_parser("simulate", help="run the closed loop of a spec; write figures and metrics",
+                       description="Run the closed loop of SPEC (continuous-time reference; with --c also "
+                       "the generated C, sampled at the spec's dt) and write fig1..fig5 PNGs and metrics.json. "
+                       "Every --set is applied to the spec, in order; with --compare the spec itself and "
+                       "each --set applied to it separately are run and overlaid in one figure set.")
+    m.add_argument("spec", type=Path, metavar="SPEC", help="a TOML spec file")
+    m.add_argument("--duration", type=float, default=20.0, help="seconds (default 20)")
+    m.add_argument("--dt", type=float, metavar="T", help="sample time of the C loop (default: the spec's)")
+    m.add_argument("--out", type=Path, metavar="DIR", help="output folder (default: out/NAME)")
+    m.add_argument("--no-plots", action="store_true", help="metrics only, no figures")
+    m.add_argument("--c", action="store_true", dest="with_c",
+                   help="also generate, compile and run the C controller in the sampled-data loop")
+    m.add_argument("--set", dest="sets", **sets)
+    m.add_argument("--compare", action="store_true",
+                   help="overlay the spec and each --set variant (one run each) instead of applying all")
+    k = sub.add_parser("check", help="structure, sample-time limit, linearized stability, short simulation",
+                       description="One report on SPEC: structure checks, the integrator's dt limit on the "
+                       "linear blocks, the eigenvalues of the loop linearized at the initial state with "
+                       "the adaptive estimates frozen, and a short simulation. Exit status 0 when the "
+                       "verdict is OK, 1 when it is UNSTABLE or a WARNING, 2 on a user error.")
+    k.add_argument("spec", type=Path, metavar="SPEC", help="a TOML spec file")
+    k.add_argument("--duration", type=float, default=5.0, help="simulation, seconds (default 5)")
+    k.add_argument("--set", dest="sets", **sets)
     return ap
 
 
@@ -55,6 +82,11 @@ def cmd_build(args) -> int:
     gen, files = generate.build(sp, out, target=args.target)
     for w in gen.warnings:
         print(f"cfgen: warning: {w}", file=sys.stderr)
+    from . import check  # the linearized loop at the initial state
+
+    unstable = check.build_warning(sp)
+    if unstable:
+        print(f"cfgen: warning: {unstable}", file=sys.stderr)
     print(f"cfgen: built controller '{sp.name}' (order {sp.n}, {sp.codegen.real}, dt = {sp.codegen.dt} s, "
           f"{sp.codegen.integrator}) in {out}")
     for f in files:
@@ -83,10 +115,37 @@ def cmd_verify(args) -> int:
     return 0 if report.ok else 1
 
 
+def cmd_simulate(args) -> int:
+    from . import simulate
+
+    base = specmod.load(args.spec)
+    if args.dt is not None:
+        base = base.with_codegen(dt=args.dt)
+    res = simulate.simulate(base, args.duration, args.out, args.sets, compare=args.compare, with_c=args.with_c,
+                            plots=not args.no_plots)
+    print(res.table())
+    for f in res.files:
+        print(f"  wrote {f}")
+    return 0
+
+
+def cmd_check(args) -> int:
+    from . import check
+
+    if not args.duration > 0:
+        raise SpecError("--duration", f"must be > 0, got {args.duration:g}")
+    from . import overrides
+
+    report = check.check(overrides.apply(specmod.load(args.spec), args.sets), args.duration)
+    print(report.text())
+    return 0 if report.ok else 1
+
+
 def main(argv: list[str] | None = None) -> int:
     try:
         args = _parser().parse_args(argv)
-        return {"build": cmd_build, "verify": cmd_verify}[args.command](args)
+        return {"build": cmd_build, "verify": cmd_verify, "simulate": cmd_simulate,
+                "check": cmd_check}[args.command](args)
     except SpecError as exc:
         print(f"cfgen: error: {exc}", file=sys.stderr)
         return 2

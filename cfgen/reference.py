@@ -23,6 +23,7 @@ from scipy.linalg import expm
 from .spec import Spec
 
 X_LIMIT = 1e6  # |x| above this counts as divergence
+STATE_LIMIT = 1e6  # and, in the continuous run, a controller state above this (the solver would crawl)
 
 
 class Reference:
@@ -322,8 +323,10 @@ def simulate_continuous(spec: Spec, duration: float, t_eval=None, rtol: float = 
         sig = ref._eval(s, x, ref.reference(t))
         return np.concatenate((ref.plant(x, sig["u"]), ref._deriv(s, sig)))
 
-    def escape(t, y):  # crosses zero when max|x| reaches the limit
-        return X_LIMIT - np.max(np.abs(y[:n])) if np.all(np.isfinite(y)) else -1.0
+    def escape(t, y):  # crosses zero when max|x| or the controller state reaches its limit
+        if not np.all(np.isfinite(y)):
+            return -1.0
+        return min(X_LIMIT - np.max(np.abs(y[:n])), STATE_LIMIT - np.max(np.abs(y[n:])))
     escape.terminal = True
 
     y0 = np.concatenate((ref.initial_x(), ref.initial_state()))
@@ -335,7 +338,7 @@ def simulate_continuous(spec: Spec, duration: float, t_eval=None, rtol: float = 
     if sol.status == 1 and len(sol.t_events[0]):
         t = np.append(t, sol.t_events[0][0])
         Y = np.vstack((Y, sol.y_events[0][0]))
-        msg = f"|x| reached {X_LIMIT:g} at t = {t[-1]:g}"
+        msg = f"|x| reached {X_LIMIT:g} or the controller state {STATE_LIMIT:g} at t = {t[-1]:g}"
     X, ST = Y[:, :n], Y[:, n:]
     YR = ref.reference_array(t)
     with np.errstate(all="ignore"):

@@ -18,6 +18,8 @@ SHIPPED: dict[str, str] = {
     "paper": "examples/paper.toml",
     "paper_float": "examples/paper.toml:float",
     "varying_gain": "examples/varying_gain.toml",
+    "arm": "examples/arm.toml",
+    "compressor": "examples/compressor.toml",
     "order1": "order:1",
     "order3": "order:3",
     "order5": "order:5",

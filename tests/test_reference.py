@@ -349,3 +349,21 @@ def test_divergence_continuous_and_sampled_finite_escape():
     ts = simulate_sampled(sp, 1.0, dt=0.0005)
     assert ts.diverged and len(ts.t) < 2001 and ts.t[-1] < 0.01
     assert not simulate_sampled(paper_spec(), 0.1).diverged
+
+
+
+def test_continuous_run_stops_when_only_the_controller_state_explodes():
+    """The compressor example with a = +3 (wrong sign for g_1 = -1) diverges in its controller
+    state while |x| stays near 1e3: the run must end with diverged set, not crawl for minutes."""
+    import time as _time
+    from pathlib import Path
+
+    from cfgen import spec as _spec
+    from cfgen.reference import simulate_continuous as _sim
+
+    d = _spec.load(Path(__file__).parent.parent / "examples" / "compressor.toml").to_dict()
+    d["compensation"]["a"] = 3
+    d["control"]["k"] = [5, 10]
+    t0 = _time.time()
+    tr = _sim(_spec.from_dict(d), 20.0)
+    assert tr.diverged and _time.time() - t0 < 10, (tr.message, _time.time() - t0)

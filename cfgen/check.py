@@ -1,0 +1,197 @@
+"""`cfgen check`: what to know about a spec before a controller built from it is flashed.
+
+One report, five parts:
+  1. structure: the strict-feedback checks of `model.build` (a failure is a user error);
+  2. sample time: the spec's dt against the stability limit of its integrator on the linear
+     blocks (`discretize.stability_limit`);
+  3. the continuous closed loop (plant and controller, u = alpha_n) linearized at the spec's
+     initial state, y_r held at y_r(0), the adaptive estimates theta frozen at their initial
+     values: the Jacobian over w = [x; z; phi] (4n+1 variables) of [x'; z'; phi'], by CasADi
+     from the same SX functions the C is generated from, and its eigenvalues. One with a
+     positive real part means the loop leaves that state: the design (or its tuning) is
+     locally unstable there, whatever the adaptation does later;
+  4. the same for the sampled-data loop: one sample of the controller's step (the spec's dt
+     and integrator, as generated) and of the plant (RK4, u held), linearized the same way;
+     stable when every eigenvalue is inside the unit circle. This also sees what the limit of
+     part 2 does not: the feedback through alpha_{i-1} into filter i, held over the sample;
+  5. a short simulation (default 5 s) of the sampled-data loop and its metrics (`metrics`).
+
+The verdict is OK when every part passes; UNSTABLE when a linearized loop is unstable, else
+WARNING (dt beyond the limit, a marginal loop, divergence), each with its reason.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from . import controller, discretize, metrics, model
+from .reference import simulate_sampled
+from .spec import Spec
+
+MARGIN = 1e-9  # within MARGIN * max(1, |eigenvalue|) of the stability boundary counts as marginal
+SHOWN = 8  # eigenvalues listed in the report (the least stable)
+SUBSTEPS = 10  # RK4 sub-steps of the plant over one sample, as in reference.simulate_sampled
+
+
+@dataclass(frozen=True)
+class Linearization:
+    """The loop linearized at the initial state: continuous (x' = A x) or sampled (x_{k+1} = A x_k)."""
+
+    variables: tuple[str, ...]  # names of w = [x; z; phi]
+    A: np.ndarray
+    eigenvalues: np.ndarray  # least stable first
+    sampled: bool = False
+
+    def _distance(self, lam: complex) -> float:
+        """Signed distance from the stability boundary, positive outside (unstable)."""
+        return abs(lam) - 1.0 if self.sampled else lam.real
+
+    @property
+    def worst(self) -> complex:
+        return complex(self.eigenvalues[0])
+
+    @property
+    def stable(self) -> bool:
+        lam = self.worst
+        return self._distance(lam) < -MARGIN * max(1.0, abs(lam))
+
+    @property
+    def unstable(self) -> bool:
+        lam = self.worst
+        return not self._distance(lam) <= MARGIN * max(1.0, abs(lam))  # NaN counts as unstable
+
+    def describe(self) -> str:
+        lam = self.worst
+        if self.sampled:
+            return f"spectral radius {abs(lam):.6g} (eigenvalue {_fmt(lam)})"
+        return f"rightmost eigenvalue {_fmt(lam)}"
+
+
+def _fmt(lam: complex) -> str:
+    if abs(lam.imag) < 1e-12 * max(1.0, abs(lam)):
+        return f"{lam.real:.4g}"
+    return f"{lam.real:.4g}{lam.imag:+.4g}j"
+
+
+def _linearization(spec: Spec, ctrl: controller.Controller, sampled: bool) -> Linearization:
+    n, m = spec.n, 3 * spec.n + 1
+    s, x = ctrl.state, ctrl.x
+    yr0 = float(ca.Function("y_r", [ctrl.model.t], [ctrl.model.y_r])(0.0))
+    if not sampled:  # [x'; z'; phi'] with u = alpha_n, theta held
+        out = ca.vertcat(ctrl.plant(x, ctrl.output(s, x, yr0)), ctrl.derivative(s, x, yr0)[:m])
+    else:  # one sample: the controller's step, the plant by RK4 with u held
+        cg = spec.codegen
+        u, s_next = discretize.step_function(ctrl, cg.dt, cg.integrator)(s, x, yr0)
+        h, xk = cg.dt / SUBSTEPS, x
+        for _ in range(SUBSTEPS):
+            k1 = ctrl.plant(xk, u)
+            k2 = ctrl.plant(xk + h / 2 * k1, u)
+            k3 = ctrl.plant(xk + h / 2 * k2, u)
+            k4 = ctrl.plant(xk + h * k3, u)
+            xk = xk + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        out = ca.vertcat(xk, s_next[:m])
+    jac = ca.Function("loop_jacobian", [x, s], [ca.jacobian(out, ca.vertcat(x, s[:m]))])
+    ini = spec.initial
+    s0 = [v for z in ini.z for v in z] + list(ini.phi) + list(ini.theta)
+    A = np.array(jac(np.array(ini.x, dtype=float), np.array(s0, dtype=float)))
+    eig = np.linalg.eigvals(A) if np.all(np.isfinite(A)) else np.array([complex(math.nan)])
+    key = np.abs(eig) if sampled else eig.real
+    eig = eig[np.lexsort((-eig.imag, -key))]
+    names = list(spec.plant.states) + [f"z{i},{j}" for i in range(1, n + 1) for j in (1, 2)]
+    names += [f"phi{i}" for i in range(1, n + 2)]
+    return Linearization(tuple(names), A, eig, sampled)
+
+
+def linearize(spec: Spec, ctrl: controller.Controller | None = None) -> Linearization:
+    """The continuous-time loop linearized at the spec's initial state, theta frozen."""
+    return _linearization(spec, ctrl or controller.build(model.build(spec)), sampled=False)
+
+
+def linearize_sampled(spec: Spec, ctrl: controller.Controller | None = None) -> Linearization:
+    """The sampled-data loop (the spec's dt and integrator) linearized at the initial state, theta frozen."""
+    return _linearization(spec, ctrl or controller.build(model.build(spec)), sampled=True)
+
+
+@dataclass
+class Report:
+    spec: Spec
+    limit: discretize.Limit
+    linear: Linearization
+    sampled: Linearization
+    duration: float
+    sim: dict[str, Any]
+    problems: list[str] = field(default_factory=list)
+    unstable: bool = False  # a linearized loop is unstable (else the problems are warnings)
+
+    @property
+    def ok(self) -> bool:
+        return not self.problems
+
+    @property
+    def verdict(self) -> str:
+        if self.ok:
+            return "verdict: OK"
+        return f"verdict: {'UNSTABLE' if self.unstable else 'WARNING'}: " + "; ".join(self.problems)
+
+    def text(self) -> str:
+        sp, lim = self.spec, self.limit
+        cg = sp.codegen
+        lines = [f"cfgen check '{sp.name}': order {sp.n}, dt = {cg.dt:g} s, {cg.integrator}",
+                 "  structure: strict-feedback form, g_i not identically zero: ok"]
+        if math.isinf(lim.dt_max):
+            lines.append(f"  sample time: {cg.integrator} is unconditionally stable on the linear blocks: ok")
+        else:
+            ok = "ok" if lim.allows(cg.dt) else "BEYOND THE LIMIT"
+            lines.append(f"  sample time: dt = {cg.dt:g} s, limit of {cg.integrator} on the linear blocks "
+                         f"{lim.dt_max:.4g} s (set by the {lim.block}, eigenvalue {_fmt(lim.eigenvalue)}): {ok}")
+        for lin, what in ((self.linear, "continuous loop"), (self.sampled, f"sampled loop at dt = {cg.dt:g} s")):
+            state = "stable" if lin.stable else ("UNSTABLE" if lin.unstable else "marginal")
+            lines.append(f"  {what} linearized at the initial state (theta frozen, {len(lin.variables)} states): "
+                         f"{state}, {lin.describe()}")
+        shown = self.linear.eigenvalues[:SHOWN]
+        more = f" (+{len(self.linear.eigenvalues) - SHOWN} further left)" if len(self.linear.eigenvalues) > SHOWN else ""
+        lines.append("    continuous eigenvalues: " + ", ".join(_fmt(complex(e)) for e in shown) + more)
+        lines.append(f"  simulation, {self.duration:g} s, sampled loop (reference controller at dt): "
+                     + (f"DIVERGED ({self.sim['message']})" if self.sim["diverged"] else "bounded"))
+        lines += ["    " + row for row in metrics.table([("value", self.sim)]).splitlines()[1:]]
+        lines.append(f"  {self.verdict}")
+        return "\n".join(lines)
+
+
+def _loop_problem(lin: Linearization, what: str) -> str | None:
+    if lin.stable:
+        return None
+    kind = "unstable" if lin.unstable else "marginally stable"
+    return f"the {what} linearized at the initial state is {kind} ({lin.describe()})"
+
+
+def check(spec: Spec, duration: float = 5.0) -> Report:
+    """The whole report for `spec` (a structure error raises SpecError, as in `cfgen build`).
+
+    The simulation is the sampled-data loop with the reference controller at the spec's dt and
+    integrator (`reference.simulate_sampled`): what the target will run, and a fixed amount of
+    work even when the loop diverges.
+    """
+    ctrl = controller.build(model.build(spec))
+    limit = discretize.stability_limit(spec)
+    lin, lin_s = linearize(spec, ctrl), linearize_sampled(spec, ctrl)
+    traj = simulate_sampled(spec, duration)
+    sim = metrics.compute(spec, traj, duration)
+    problems = [p for p in (_loop_problem(lin, "continuous loop"), _loop_problem(lin_s, "sampled loop")) if p]
+    unstable = lin.unstable or lin_s.unstable
+    if not limit.allows(spec.codegen.dt):
+        problems.append(f"dt = {spec.codegen.dt:g} s is beyond the {spec.codegen.integrator} limit "
+                        f"{limit.dt_max:.4g} s on the linear blocks")
+    if sim["diverged"]:
+        problems.append(f"the simulation diverged ({sim['message']})")
+    return Report(spec, limit, lin, lin_s, duration, sim, problems, unstable)
+
+
+def build_warning(spec: Spec) -> str | None:
+    """For `cfgen build`: a one-line warning when the linearized loop is not stable, else None."""
+    return _loop_problem(linearize(spec), "continuous loop")

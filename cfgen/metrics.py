@@ -1,0 +1,110 @@
+"""Numbers that summarize one closed-loop run, for the metrics file and the printed table.
+
+All from a `reference.Trajectory` and its spec:
+
+    peak_abs_error, rms_error                    |y - y_r| over the whole run
+    peak_abs_error_2nd_half, rms_error_2nd_half  the same on t >= duration/2 (after start-up)
+    peak_abs_u                                   max |u|
+    peak_filter_error                            per i: max |z_{i,1} - v_i| (filter output vs input)
+    final_theta                                  per i: theta_i at the end of the run
+    peak_abs_x                                   per i: max |x_i|; largest_abs_x = their max
+    diverged, message, t_end                     whether the run stopped early, why, and where
+
+A value that cannot be computed (a second half the run never reached) is None (JSON null).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from .reference import Reference, Trajectory
+from .spec import Spec
+
+FIELDS = ("diverged", "message", "t_end", "peak_abs_error", "rms_error", "peak_abs_error_2nd_half",
+          "rms_error_2nd_half", "peak_abs_u", "peak_filter_error", "final_theta", "peak_abs_x", "largest_abs_x")
+
+
+def filter_inputs(spec: Spec, traj: Trajectory) -> np.ndarray:
+    """v_i along the run, shape (K, n): the input of command filter i (v_1 = y_r, v_i = alpha_{i-1})."""
+    ref = Reference(spec)
+    with np.errstate(all="ignore"):
+        return np.array([ref.signals(s, x, y)["v"] for s, x, y in zip(traj.state, traj.x, traj.y_r)])
+
+
+def _num(v: float) -> float | None:
+    return float(v) if math.isfinite(v) else None
+
+
+def _peak(a: np.ndarray) -> float | None:
+    return _num(float(np.max(np.abs(a)))) if a.size else None
+
+
+def _rms(a: np.ndarray) -> float | None:
+    return _num(float(np.sqrt(np.mean(a * a)))) if a.size else None
+
+
+def compute(spec: Spec, traj: Trajectory, duration: float, v: np.ndarray | None = None) -> dict[str, Any]:
+    """The metrics of one run of `duration` seconds (v: filter_inputs, computed if not given)."""
+    n = spec.n
+    if v is None:
+        v = filter_inputs(spec, traj)
+    err = traj.y - traj.y_r
+    late = traj.t >= duration / 2
+    z1 = traj.state[:, 0:2 * n:2]
+    theta = traj.state[-1, 3 * n + 1:] if len(traj.t) else np.full(n, np.nan)
+    with np.errstate(all="ignore"):
+        peak_x = [_peak(traj.x[:, i]) for i in range(n)]
+        out = {
+            "diverged": bool(traj.diverged),
+            "message": traj.message,
+            "t_end": float(traj.t[-1]) if len(traj.t) else 0.0,
+            "peak_abs_error": _peak(err),
+            "rms_error": _rms(err),
+            "peak_abs_error_2nd_half": _peak(err[late]),
+            "rms_error_2nd_half": _rms(err[late]),
+            "peak_abs_u": _peak(traj.u),
+            "peak_filter_error": [_peak(z1[:, i] - v[:, i]) for i in range(n)],
+            "final_theta": [_num(float(t)) for t in theta],
+            "peak_abs_x": peak_x,
+            "largest_abs_x": None if None in peak_x else max(peak_x),
+        }
+    return out
+
+
+def _cell(v: Any) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    return str(v)
+
+
+def rows(m: dict[str, Any]) -> list[tuple[str, str]]:
+    """(label, formatted value) pairs, list-valued metrics one row per index."""
+    out = [("diverged", _cell(m["diverged"])), ("t_end", _cell(m["t_end"]))]
+    for key in FIELDS[3:]:
+        v = m[key]
+        if isinstance(v, list):
+            out += [(f"{key}[{i + 1}]", _cell(e)) for i, e in enumerate(v)]
+        else:
+            out.append((key, _cell(v)))
+    return out
+
+
+def table(columns: list[tuple[str, dict[str, Any]]]) -> str:
+    """Metrics of several runs side by side: columns of (label, metrics)."""
+    cols = [(label, dict(rows(m))) for label, m in columns]
+    names = [name for name, _ in rows(columns[0][1])]
+    for _, r in cols[1:]:
+        names += [k for k in r if k not in names]
+    w0 = max(len(s) for s in names + ["metric"])
+    widths = [max(len(label), *(len(r.get(k, "-")) for k in names)) for label, r in cols]
+    lines = ["  ".join([f"{'metric':<{w0}}", *(f"{label:>{w}}" for (label, _), w in zip(cols, widths))])]
+    for k in names:
+        lines.append("  ".join([f"{k:<{w0}}", *(f"{r.get(k, '-'):>{w}}" for (_, r), w in zip(cols, widths))]))
+    return "\n".join(lines)

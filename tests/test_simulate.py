@@ -1,0 +1,143 @@
+"""`cfgen simulate`: every example runs bounded, the metrics have every field, the figures are
+real pictures, and the generated C follows the reference in the same sampled-data loop."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from matplotlib.image import imread
+
+from cfgen import metrics, plots, simulate, spec as specmod
+from cfgen.reference import simulate_sampled
+
+from conftest import ROOT
+
+# example -> (seconds to run in the test, bound on max |x_i| for "bounded")
+EXAMPLES = {"paper": (4.0, 5.0), "varying_gain": (4.0, 5.0), "arm": (4.0, 5.0), "compressor": (30.0, 5.0)}
+
+
+def test_every_example_is_listed():
+    assert {p.stem for p in (ROOT / "examples").glob("*.toml")} == set(EXAMPLES)
+
+
+@pytest.mark.parametrize("name", sorted(EXAMPLES))
+def test_example_runs_bounded_and_metrics_have_every_field(tmp_path, name):
+    duration, bound = EXAMPLES[name]
+    sp = specmod.load(ROOT / "examples" / f"{name}.toml")
+    res = simulate.simulate(sp, duration, tmp_path, plots=False)
+    data = json.loads((tmp_path / "metrics.json").read_text())
+    assert data["spec"] == name and data["duration"] == duration and len(data["runs"]) == 1
+    m = data["runs"][0]["metrics"]
+    assert set(m) == set(metrics.FIELDS)
+    assert m["diverged"] is False and m["t_end"] == pytest.approx(duration)
+    for key in ("peak_filter_error", "final_theta", "peak_abs_x"):
+        assert len(m[key]) == sp.n and all(isinstance(v, float) for v in m[key])
+    assert 0 < m["largest_abs_x"] < bound and m["largest_abs_x"] == max(m["peak_abs_x"])
+    assert 0 < m["rms_error_2nd_half"] <= m["peak_abs_error_2nd_half"] <= m["peak_abs_error"]
+    assert np.isfinite(m["peak_abs_u"]) and not list(tmp_path.glob("*.png"))
+    # the numbers are those of the trajectory
+    traj = res.runs[0].traj
+    assert m["peak_abs_u"] == pytest.approx(np.max(np.abs(traj.u)))
+    assert m["peak_abs_error"] == pytest.approx(np.max(np.abs(traj.y - traj.y_r)))
+
+
+def test_metrics_by_hand(paper_spec):
+    """A trajectory with known numbers: the metrics are what the definitions say."""
+    from cfgen.reference import Trajectory
+
+    t = np.linspace(0.0, 2.0, 5)  # second half: t >= 1, the last three points
+    n = paper_spec.n
+    x = np.array([[0.0, 1.0], [0.5, -3.0], [0.1, 0.0], [-0.2, 0.0], [0.3, 0.0]])
+    state = np.zeros((5, 4 * n + 1))
+    state[:, 0] = [0.0, 0.1, 0.2, 0.3, 0.4]  # z_{1,1}
+    state[-1, 3 * n + 1:] = [1.5, 2.5]  # final theta
+    traj = Trajectory(t, x, state, np.array([1.0, -4.0, 2.0, 0.0, 0.0]), np.zeros(5))
+    m = metrics.compute(paper_spec, traj, 2.0)
+    assert m["peak_abs_error"] == 0.5 and m["peak_abs_error_2nd_half"] == pytest.approx(0.3)
+    assert m["rms_error_2nd_half"] == pytest.approx(np.sqrt((0.01 + 0.04 + 0.09) / 3))
+    assert m["peak_abs_u"] == 4.0 and m["final_theta"] == [1.5, 2.5]
+    assert m["peak_abs_x"] == [0.5, 3.0] and m["largest_abs_x"] == 3.0
+    assert m["peak_filter_error"][0] == pytest.approx(0.4)  # z_{1,1} - y_r, y_r = 0
+
+
+def _image_is_a_picture(path):
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    img = imread(path)
+    assert img.ndim == 3 and img.shape[0] >= 300 and img.shape[1] >= 600
+    rgb = img[..., :3].reshape(-1, 3)
+    colours = np.unique(np.round(rgb * 255).astype(np.uint8), axis=0)
+    assert len(colours) > 50, f"{path.name}: {len(colours)} colours"
+    white = np.all(rgb > 0.98, axis=1).mean()
+    assert 0.3 < white < 0.995, f"{path.name}: white fraction {white}"  # mostly background, not blank
+    assert rgb.std() > 0.05
+
+
+def test_cli_compare_with_c_writes_figures_and_metrics(tmp_path):
+    """--c --compare --set: both variants, reference and C each, on one figure set."""
+    out = tmp_path / "sim"
+    res = subprocess.run([sys.executable, "-m", "cfgen", "simulate", str(ROOT / "examples" / "paper.toml"),
+                          "--duration", "1.5", "--c", "--compare", "--set", "k=[5,30] beta=100", "--out", str(out)],
+                         capture_output=True, text=True, cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    data = json.loads((out / "metrics.json").read_text())
+    runs = {r["label"]: r for r in data["runs"]}
+    assert list(runs) == ["base, reference", "base, C, dt = 0.001", "k=[5,30] beta=100, reference",
+                          "k=[5,30] beta=100, C, dt = 0.001"]
+    variant = runs["k=[5,30] beta=100, reference"]["spec"]
+    assert variant["control"]["k"] == [5.0, 30.0] and variant["filter"]["beta"] == [100.0, 100.0]
+    assert runs["base, reference"]["spec"]["control"]["k"] == [5.0, 20.0]
+    for label in runs:
+        assert label in res.stdout and runs[label]["metrics"]["diverged"] is False
+    # the C loop at 1 kHz and the continuous reference are close (the difference is the sampling)
+    for v in ("base", "k=[5,30] beta=100"):
+        a, b = runs[f"{v}, reference"]["metrics"], runs[f"{v}, C, dt = 0.001"]["metrics"]
+        assert b["peak_abs_error"] == pytest.approx(a["peak_abs_error"], rel=0.02)
+    for name in plots.FILES:
+        assert f"wrote {out / name}" in res.stdout
+        _image_is_a_picture(out / name)
+
+
+def test_sets_without_compare_are_applied_together(tmp_path, paper_spec):
+    res = simulate.simulate(paper_spec, 0.5, tmp_path, ["k=[5,30]", "beta=100 b=0"], plots=False)
+    (run,) = res.runs
+    assert run.spec.control.k == (5.0, 30.0) and run.spec.filter.beta == (100.0, 100.0)
+    assert run.spec.compensation.b == 0.0 and run.variant == "k=[5,30] beta=100 b=0"
+    assert np.all(run.traj.state[:, 2 * 2:3 * 2 + 1] == 0.0)  # b = 0, phi(0) = 0: no compensation
+
+
+def test_c_and_reference_agree_in_the_sampled_loop(paper_spec):
+    """The C run of `cfgen simulate --c` against the reference controller in the same loop: 1e-9."""
+    duration = 5.0
+    c = simulate.c_run(paper_spec, duration)
+    ref = simulate_sampled(paper_spec, duration)
+    assert not c.traj.diverged and len(c.traj.t) == len(ref.t) == 5001
+    for key in ("x", "u", "state"):
+        r, cv = getattr(ref, key), getattr(c.traj, key)
+        scale = np.maximum(1.0, np.max(np.abs(r), axis=0))
+        assert np.max(np.abs(cv - r) / scale) < 1e-9, key
+    # and the sampled loop is near the continuous reference (1 kHz: a small sampling error)
+    cont = simulate.reference_run(paper_spec, duration)
+    assert np.max(np.abs(np.interp(c.traj.t, cont.traj.t, cont.traj.y) - c.traj.y)) < 0.01
+
+
+def test_figures_overlay_runs_and_are_deterministic(tmp_path, paper_spec):
+    run = simulate.reference_run(paper_spec, 1.0)
+    a = plots.write([run], tmp_path / "a", "paper")
+    b = plots.write([run], tmp_path / "b", "paper")
+    assert [p.name for p in a] == list(plots.FILES)
+    assert all(p.read_bytes() == q.read_bytes() for p, q in zip(a, b))
+    _image_is_a_picture(a[0])
+
+
+@pytest.mark.parametrize("name", ["arm", "compressor"])
+def test_shipped_example_c_matches_the_reference(name):
+    """generated/NAME (committed, in sync: test_codegen) against the reference, as `cfgen verify` does."""
+    from cfgen import verify
+
+    rep = verify.verify(ROOT / "generated" / name, points=200, duration=2.0)
+    assert rep.ok, rep.table()
+    assert rep.spec == specmod.load(ROOT / "examples" / f"{name}.toml")
