@@ -55,6 +55,9 @@ class Reference:
         self._z2 = slice(1, 2 * n, 2)
         self._phi = slice(2 * n, 3 * n + 1)
         self._theta = slice(3 * n + 1, 4 * n + 1)
+        # zoh-*: exact propagators of the linear block over dt/2 and dt, computed once
+        self._zoh = ((self._propagators(self.dt / 2), self._propagators(self.dt))
+                     if self.integrator.startswith("zoh-") else None)
 
     # -- state -----------------------------------------------------------------------------
     def initial_state(self) -> np.ndarray:
@@ -171,9 +174,7 @@ class Reference:
     def _zoh_step(self, s: np.ndarray, x, sig: dict) -> np.ndarray:
         """zoh-euler / zoh-rk4: linear block exact over dt; theta by Euler, or RK4 whose stages
         see the linear block's exact solution at dt/2 and dt."""
-        if not hasattr(self, "_zoh_cache"):
-            self._zoh_cache = (self._propagators(self.dt / 2), self._propagators(self.dt))
-        (Eh, Fh), (E, F) = self._zoh_cache
+        (Eh, Fh), (E, F) = self._zoh
         n, m, v = self.n, 3 * self.n + 1, sig["v"]
         lin, theta = s[:m], s[m:]
         lin_end = E @ lin + F @ v

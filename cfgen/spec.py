@@ -200,9 +200,7 @@ def load(path: str | Path) -> Spec:
 
 def from_dict(data: dict[str, Any], source: str = "") -> Spec:
     """Validate spec content given as a dict (the TOML file's structure)."""
-    r = _Reader(data, source)
-    spec = r.spec()
-    return spec
+    return _Reader(data, source).spec()
 
 
 class _Reader:
