@@ -6,10 +6,19 @@ exits with status 2; anything else escaping the CLI is a bug in cfgen.
 """
 
 
+def one_line(text: str) -> str:
+    """`text` with line breaks and other control characters escaped (\\n, \\x1b, \\u2028): one line."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in str(text))
+
+
 class SpecError(Exception):
-    """A user error: `where` names the place (file, key), the message says what and why."""
+    """A user error: `where` names the place (file, key), the message says what and why.
+
+    Both are made one line here (every control character escaped), whatever a
+    caller puts in them, so a value echoed in a message can never span lines.
+    """
 
     def __init__(self, where: str, message: str):
-        self.where = where
-        self.message = message
-        super().__init__(f"{where}: {message}" if where else message)
+        self.where = one_line(where)
+        self.message = one_line(message)
+        super().__init__(f"{self.where}: {self.message}" if self.where else self.message)

@@ -10,12 +10,26 @@ wrote is ever run as Python.
 
 `^` means power, as in MATLAB (it is replaced by `**` before parsing, with
 columns in error messages mapped back to the user's text).
+
+Before `ast` sees it, the text is scanned character by character: only ASCII
+letters, digits, `_`, spaces and `. + - * / ^ ( ) ,` are allowed, numbers must
+be plain decimals (`12`, `1.5`, `.5`, `2e-3`), and a `.` outside a number is
+refused as attribute access. So `#` (which `ast` would drop as a comment),
+Python-only literals (`0x10`, `1_000`, `1j`) and Unicode look-alikes (`ｘ1`,
+which `ast` would NFKC-normalize to `x1`) never reach it. Every constant
+subexpression is folded at parse time in floats, and one that overflows,
+divides by zero or has no real value is refused with the expression's key.
+
+`Expr.canonical` prints the checked tree back in one canonical form (minimal
+parentheses, `^` for power, numbers as Python's shortest repr): that text, not
+the user's, is what generated files carry. See docs/expressions.md.
 """
 
 from __future__ import annotations
 
 import ast
 import math
+import re
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
@@ -67,6 +81,11 @@ class Expr:
     tree: ast.expr = field(compare=False, repr=False)
     names: frozenset[str] = field(compare=False)
 
+    @property
+    def canonical(self) -> str:
+        """The expression printed from its tree (what generated files show; never the user's text)."""
+        return canonical(self.tree)
+
     def lower(self, env: dict[str, Any], library: str = "sx") -> Any:
         """Value of the expression with names bound by `env`, on library 'sx' or 'np'."""
         return _lower(self.tree, env, 1 if library == "sx" else 2)
@@ -88,6 +107,7 @@ def parse(text: object, names: set[str] | frozenset[str], where: str) -> Expr:
         raise SpecError(where, f"expression longer than {MAX_LENGTH} characters")
     if "\n" in src or "\r" in src:
         raise SpecError(where, f"expression '{_short(src)}' spans several lines")
+    _scan(src, lambda col, what: SpecError(where, f"in '{_short(src)}' at column {col + 1}: {what}"))
     py = src.replace("^", "**")
 
     def fail(node_col: int, what: str) -> SpecError:
@@ -105,9 +125,138 @@ def parse(text: object, names: set[str] | frozenset[str], where: str) -> Expr:
     used: set[str] = set()
     try:
         _check(tree, names, used, fail)
+        _fold(tree, fail)
     except RecursionError:
         raise SpecError(where, f"expression '{_short(src)}' is nested too deeply") from None
     return Expr(src, tree, frozenset(used))
+
+
+_NUMBER = re.compile(r"([0-9]+\.?[0-9]*|\.[0-9]+)([eE][+-]?[0-9]+)?")
+_WORD = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+_PUNCT = frozenset(" +-*/^(),")
+_WORD_CHARS = frozenset("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_.")
+
+
+def _scan(src: str, fail: Callable[[int, str], SpecError]) -> None:
+    """Refuse any character or token outside the expression language, naming its 0-based column."""
+    i = 0
+    while i < len(src):
+        c = src[i]
+        if c in _PUNCT:
+            i += 1
+        elif m := _NUMBER.match(src, i):
+            j = m.end()
+            if j < len(src) and src[j] in _WORD_CHARS:
+                k = j
+                while k < len(src) and src[k] in _WORD_CHARS:
+                    k += 1
+                raise fail(i, f"malformed number '{src[i:k]}' (numbers are decimal: 12, 1.5, .5, 2e-3)")
+            i = j
+        elif m := _WORD.match(src, i):
+            i = m.end()
+            if i < len(src) and src[i] == ".":
+                raise fail(i, f"attribute access ('{m.group()}.') is not allowed: call a function by its "
+                              "name alone, as in cos(x)")
+        elif c == "#":
+            raise fail(i, "'#' is not allowed (an expression has no comments)")
+        else:
+            shown = repr(c) if " " < c < "\x7f" else f"U+{ord(c):04X}"
+            raise fail(i, f"character {shown} is not allowed (only ASCII letters, digits, _, spaces "
+                          "and . + - * / ^ ( ) ,)")
+
+
+def _fold(node: ast.AST, fail) -> float | None:
+    """The value of a constant subtree in floats (None if it depends on a variable).
+
+    Raises `fail` where a constant part overflows, divides by zero or has no real value,
+    and on division by a constant zero: lowering does the same float arithmetic, which
+    would otherwise raise OverflowError or ZeroDivisionError or give a complex number.
+    """
+    if isinstance(node, ast.Constant):
+        return float(node.value)
+    if isinstance(node, ast.Name):
+        return CONSTANTS.get(node.id)
+    if isinstance(node, ast.UnaryOp):
+        v = _fold(node.operand, fail)
+        return None if v is None else (-v if isinstance(node.op, ast.USub) else v)
+    if isinstance(node, ast.BinOp):
+        args = [_fold(node.left, fail), _fold(node.right, fail)]
+        if isinstance(node.op, ast.Div) and args[1] == 0.0:
+            raise fail(node.col_offset, f"'{canonical(node)}' divides by zero")
+        fn: Callable[..., Any] = _BINOPS[type(node.op)]
+    else:
+        assert isinstance(node, ast.Call) and isinstance(node.func, ast.Name)
+        args = [_fold(a, fail) for a in node.args]
+        fn = _MATH[node.func.id]
+    if any(a is None for a in args):
+        return None
+    try:
+        v = fn(*args)
+    except (OverflowError, ZeroDivisionError, ValueError) as exc:
+        why = {OverflowError: "overflows", ZeroDivisionError: "divides by zero"}.get(type(exc), "has no real value")
+        raise fail(node.col_offset, f"the constant '{canonical(node)}' {why}") from None
+    if isinstance(v, complex):
+        raise fail(node.col_offset, f"the constant '{canonical(node)}' has no real value")
+    if not math.isfinite(v):
+        raise fail(node.col_offset, f"the constant '{canonical(node)}' folds to a non-finite value ({v!r})")
+    return float(v)
+
+
+_MATH: dict[str, Callable[..., Any]] = {  # the FUNCTIONS on Python floats, for constant folding
+    "sin": math.sin, "cos": math.cos, "tan": math.tan, "asin": math.asin, "acos": math.acos,
+    "atan": math.atan, "sinh": math.sinh, "cosh": math.cosh, "tanh": math.tanh, "exp": math.exp,
+    "log": math.log, "sqrt": math.sqrt, "abs": abs, "sign": lambda a: float((a > 0) - (a < 0)),
+    "atan2": math.atan2, "min": min, "max": max, "pow": lambda a, b: a**b,
+}
+assert set(_MATH) == set(FUNCTIONS)
+
+# canonical printing: precedence of each node kind (higher binds tighter)
+_PREC = {ast.Add: 1, ast.Sub: 1, ast.Mult: 2, ast.Div: 2, ast.Pow: 4}
+_SYMBOL = {ast.Add: " + ", ast.Sub: " - ", ast.Mult: "*", ast.Div: "/", ast.Pow: "^"}
+_IDENT = re.compile(r"[A-Za-z][A-Za-z0-9_]*\Z")
+
+
+def number(v: float) -> str:
+    """A number as the canonical printer writes it: an integer if whole and small, else repr."""
+    v = float(v)
+    if not math.isfinite(v):
+        raise ValueError(f"not a finite number: {v!r}")
+    return str(int(v)) if v.is_integer() and abs(v) < 1e15 else repr(v)
+
+
+def _prec(node: ast.AST) -> int:
+    if isinstance(node, ast.BinOp):
+        return _PREC[type(node.op)]
+    return 3 if isinstance(node, ast.UnaryOp) else 5
+
+
+def canonical(node: ast.AST) -> str:
+    """Print a checked tree: minimal parentheses (and around a signed exponent), `^` for power.
+
+    Only what the checker admits is printed (numbers, identifiers, the operators and
+    the FUNCTIONS), so the result never holds a character outside the expression
+    language, nor a comment marker: it is safe in a C comment and parses back to
+    the same tree.
+    """
+    if isinstance(node, ast.Constant) and not isinstance(node.value, bool) and isinstance(node.value, (int, float)):
+        return number(node.value)
+    if isinstance(node, ast.Name) and _IDENT.match(node.id):
+        return node.id
+    if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.USub, ast.UAdd)):
+        inner = canonical(node.operand)
+        sign = "-" if isinstance(node.op, ast.USub) else "+"
+        return sign + (f"({inner})" if _prec(node.operand) <= 3 else inner)
+    if isinstance(node, ast.BinOp) and type(node.op) in _PREC:
+        p = _PREC[type(node.op)]
+        left, right = canonical(node.left), canonical(node.right)
+        if _prec(node.left) < p or (p == 4 and _prec(node.left) <= p):  # ^ is right-associative
+            left = f"({left})"
+        if _prec(node.right) < p or (p < 4 and _prec(node.right) <= p) or (p == 4 and _prec(node.right) == 3):
+            right = f"({right})"
+        return left + _SYMBOL[type(node.op)] + right
+    if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id in FUNCTIONS:
+        return node.func.id + "(" + ", ".join(canonical(a) for a in node.args) + ")"
+    raise ValueError(f"not a checked expression node: {type(node).__name__}")
 
 
 def _src_col(src: str, pycol: int) -> int:
@@ -128,6 +277,8 @@ def _check(node: ast.AST, names, used: set[str], fail) -> None:
     if isinstance(node, ast.Constant):
         if isinstance(node.value, bool) or not isinstance(node.value, (int, float)):
             raise fail(c, f"expected a number, a name or a function call, found {node.value!r}")
+        if isinstance(node.value, int) and abs(node.value) > 10**308:
+            raise fail(c, "number is too large (beyond the range of a double)")
         if not math.isfinite(float(node.value)):
             raise fail(c, "number is not finite")
     elif isinstance(node, ast.Name):
@@ -148,10 +299,13 @@ def _check(node: ast.AST, names, used: set[str], fail) -> None:
             raise fail(c, "unsupported unary operator (expected - or +)")
         _check(node.operand, names, used, fail)
     elif isinstance(node, ast.Call):
-        if not isinstance(node.func, ast.Name) or node.func.id not in FUNCTIONS:
-            known = ", ".join(sorted(FUNCTIONS))
-            got = node.func.id if isinstance(node.func, ast.Name) else "expression"
-            raise fail(c, f"unknown function '{got}' (expected one of: {known})")
+        known = ", ".join(sorted(FUNCTIONS))
+        if isinstance(node.func, ast.Attribute):
+            raise fail(c, f"attribute access is not allowed (expected one of: {known})")
+        if not isinstance(node.func, ast.Name):
+            raise fail(c, f"only a function's name can be called (expected one of: {known})")
+        if node.func.id not in FUNCTIONS:
+            raise fail(c, f"unknown function '{node.func.id}' (expected one of: {known})")
         if node.keywords:
             raise fail(c, f"'{node.func.id}' takes positional arguments only")
         arity = FUNCTIONS[node.func.id][0]

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import casadi as ca
 
-from . import cprint, discretize
+from . import cprint, discretize, text
 from .controller import Controller, state_labels
 
 _EQ = {"z": "eq. 3", "phi": "eq. 23", "theta": "eq. 16"}
@@ -75,5 +75,5 @@ def build(ctrl: Controller, prefix: str, real: str, dt: float, integrator: str) 
     ref_fn = ca.Function("reference", [m.t], [m.y_r], ["t"], ["y_r"], {"cse": True})
     reference = cprint.print_function(
         ref_fn, "reference_kernel", f"{rt} t, {rt} *y_r", rt, real, [lambda k: "t"], [lambda k: "*y_r"],
-        [lambda k: f"y_r(t) = {m.spec.y_r.text}"], ("t",))
+        [lambda k: f"y_r(t) = {text.c_comment(m.spec.y_r.canonical)}"], ("t",))
     return Kernels(output, derivative, step, gains, plant, reference)

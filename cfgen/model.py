@@ -41,6 +41,13 @@ def build(spec: Spec) -> Model:
     f = tuple(ca.SX(e.lower(env)) for e in spec.plant.f)
     g = tuple(ca.SX(e.lower(env)) for e in spec.plant.g)
     y_r = ca.SX(spec.y_r.lower({"t": t}))
+    for key, e, v, sx in ([(f"plant.f[{i + 1}]", spec.plant.f[i], x, fi) for i, fi in enumerate(f)]
+                          + [(f"plant.g[{i + 1}]", spec.plant.g[i], x, gi) for i, gi in enumerate(g)]
+                          + [("reference.y_r", spec.y_r, t, y_r)]):
+        bad = _nonfinite_constant(sx, v)
+        if bad is not None:
+            raise SpecError(key, f"'{e.canonical[:60]}' simplifies to a non-finite constant ({bad!r}); "
+                                 "a part of it divides by zero or leaves the domain of a function")
     for kind, funcs in (("f", f), ("g", g)):
         for i, fn in enumerate(funcs):
             for j in range(i + 1, n):
@@ -57,6 +64,17 @@ def build(spec: Spec) -> Model:
                 f"g_{i + 1} = '{spec.plant.g[i].text}' is identically zero (the controller divides by it)",
             )
     return Model(spec, x, t, f, g, y_r)
+
+
+def _nonfinite_constant(expr: ca.SX, x: ca.SX) -> float | None:
+    """A non-finite constant in `expr` after CasADi's simplification (log(x1 - x1) gives -inf), or None."""
+    fn = ca.Function("c", [x], [expr])
+    for k in range(fn.n_instructions()):
+        if fn.instruction_id(k) == ca.OP_CONST:
+            v = float(fn.instruction_constant(k))
+            if not np.isfinite(v):
+                return v
+    return None
 
 
 def _span(states: tuple[str, ...], i: int) -> str:

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import jinja2
 
-from . import __version__, cprint
+from . import __version__, cprint, text
 from .kernels import Kernels, state_field
 from .spec import Spec
 from .target import CPU_FLAGS
@@ -47,7 +47,8 @@ def template_dir() -> Path:
 
 
 def environment() -> jinja2.Environment:
-    return jinja2.Environment(
+    """Templates with filters c_comment, c_string and markdown: every free-text value goes through one."""
+    env = jinja2.Environment(
         loader=jinja2.FileSystemLoader(str(template_dir())),
         undefined=jinja2.StrictUndefined,
         keep_trailing_newline=True,
@@ -55,6 +56,8 @@ def environment() -> jinja2.Environment:
         lstrip_blocks=True,
         autoescape=False,
     )
+    env.filters.update(c_comment=text.c_comment, c_string=text.c_string, markdown=text.markdown)
+    return env
 
 
 def num(v: float) -> str:
@@ -87,8 +90,8 @@ def context(spec: Spec, kernels: Kernels, sizes=None) -> dict:
         "version": __version__,
         "dt_literal": cprint.literal(spec.codegen.dt, real),
         "states": list(spec.plant.states),
-        "gains": [e.text for e in spec.plant.g],
-        "f": [e.text for e in spec.plant.f],
+        "gains": [e.canonical for e in spec.plant.g],  # printed from the tree, never the user's text
+        "f": [e.canonical for e in spec.plant.f],
         "params": {
             "beta": per_step(fp.beta), "gamma": per_step(fp.gamma),
             "a": num(cp.a), "b": num(cp.b), "c": num(cp.c),
@@ -112,7 +115,7 @@ def context(spec: Spec, kernels: Kernels, sizes=None) -> dict:
         "sensors": [f"x[{i}] = {s}" + (f" ({spec.plant.units[i]})" if spec.plant.units else "")
                     for i, s in enumerate(spec.plant.states)],
         "input_unit": spec.plant.input_unit,
-        "y_r": spec.y_r.text,
+        "y_r": spec.y_r.canonical,
     }
 
 

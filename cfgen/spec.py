@@ -16,24 +16,17 @@ from __future__ import annotations
 
 import keyword
 import math
-import re
 import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from . import expr
+from . import expr, text
 from .errors import SpecError
 
 INTEGRATORS = ("euler", "rk4", "zoh-euler", "zoh-rk4")
 SAFE_U = ("zero", "hold")
 REALS = ("double", "float")
-C_KEYWORDS = frozenset(
-    "auto break case char const continue default do double else enum extern float for goto if inline int "
-    "long register restrict return short signed sizeof static struct switch typedef union unsigned void "
-    "volatile while _Bool _Complex _Imaginary".split()
-)
-_IDENT = re.compile(r"[A-Za-z][A-Za-z0-9_]*\Z")
 MAX_ORDER = 32
 MAX_NODES = 1000
 
@@ -277,7 +270,8 @@ class _Reader:
             states = tuple(self.strings(p, "plant.states", "states", n))
             seen: set[str] = set()
             for s in states:
-                if not _IDENT.match(s) or s in expr.RESERVED or keyword.iskeyword(s) or s in C_KEYWORDS:
+                text.check_name(s, self.where("plant.states"), "state name", text.MAX_STATE)
+                if s in expr.RESERVED or keyword.iskeyword(s):
                     raise SpecError(self.where("plant.states"),
                                     f"'{s}' is not usable as a state name (a plain identifier, not t, pi or a function)")
                 if s in seen:
@@ -290,12 +284,11 @@ class _Reader:
                   for i, t in enumerate(self.items(p, "plant.g", "g", n)))
         f = tuple(expr.parse(t, set(states), self.where(f"plant.f[{i + 1}]"))
                   for i, t in enumerate(self.items(p, "plant.f", "f", n)))
-        units = tuple(self.strings(p, "plant.units", "units", n)) if "units" in p else None
-        input_unit = None
-        if "input_unit" in p:
-            if not isinstance(p["input_unit"], str):
-                raise SpecError(self.where("plant.input_unit"), "expected a string")
-            input_unit = p["input_unit"]
+        units = None
+        if "units" in p:
+            units = tuple(text.check_text(u, self.where(f"plant.units[{i + 1}]"))
+                          for i, u in enumerate(self.strings(p, "plant.units", "units", n)))
+        input_unit = text.check_text(p["input_unit"], self.where("plant.input_unit")) if "input_unit" in p else None
         return Plant(n, states, g, f, units, input_unit)
 
     def rbf(self, t: dict, n: int) -> Rbf:
@@ -440,5 +433,4 @@ def _fmt(v: float) -> str:
 
 
 def _check_name(name: Any, where: str) -> None:
-    if not isinstance(name, str) or not _IDENT.match(name) or name in C_KEYWORDS or len(name) > 40:
-        raise SpecError(where, f"{name!r} is not a plain C identifier (letters, digits, _; starting with a letter)")
+    text.check_name(name, where, "name", text.MAX_NAME)

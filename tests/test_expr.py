@@ -40,15 +40,45 @@ def test_names_used():
     ("x * * 2", "at column 5: invalid syntax"),
     ("sin(x", "'(' was never closed"),
     ("x ^ ", "at column 5: unexpected end of expression"),
-    ("lambda: 1", "unsupported syntax"),
-    ("x[0]", "unsupported syntax (Subscript)"),
-    ("'abc'", "expected a number, a name or a function call"),
+    ("lambda: 1", "at column 7: character ':' is not allowed"),
+    ("x[0]", "at column 2: character '[' is not allowed"),
+    ("'abc'", "at column 1: character \"'\" is not allowed"),
     ("sin", "'sin' is a function: expected 'sin(...)'"),
-    ("sin(x=1)", "positional arguments only"),
-    ("x % 2", "unsupported operator"),
-    ("x < 2", "unsupported syntax (Compare)"),
-    ("open('f')", "unknown function 'open'"),
+    ("sin(x=1)", "at column 6: character '=' is not allowed"),
+    ("x % 2", "at column 3: character '%' is not allowed"),
+    ("x < 2", "at column 3: character '<' is not allowed"),
+    ("open(x)", "unknown function 'open'"),
+    ("x if x else 1", "unsupported syntax (IfExp)"),
+    ("x, 1", "unsupported syntax (Tuple)"),
+    ("sin(x)(1)", "only a function's name can be called"),
     ("1e400", "number is not finite"),
+    ("1" * 400, "at column 1: number is too large"),
+    ("2*x # */ evil /*", "at column 5: '#' is not allowed (an expression has no comments)"),
+    ("np.cos(x)", "at column 3: attribute access ('np.') is not allowed"),
+    ("x.real", "at column 2: attribute access ('x.') is not allowed"),
+    ("(x).real", "at column 4: character"),
+    ("0x10", "at column 1: malformed number '0x10'"),
+    ("1_000", "at column 1: malformed number '1_000'"),
+    ("x + 1j", "at column 5: malformed number '1j'"),
+    ("0o17", "malformed number '0o17'"),
+    ("0b101", "malformed number '0b101'"),
+    ("1.5.2", "malformed number '1.5.2'"),
+    ("\uff58", "at column 1: character U+FF58 is not allowed"),  # fullwidth x, NFKC-normalized to x by ast
+    ("\uff53\uff49\uff4e(x)", "at column 1: character U+FF53"),  # fullwidth sin
+    ("x\u00b2", "at column 2: character U+00B2"),  # superscript two
+    ("\u0661 + x", "character U+0661"),  # Arabic-Indic digit one
+    ("x\t+ 1", "character U+0009"),
+    ("exp(1000)", "at column 1: the constant 'exp(1000)' overflows"),
+    ("sqrt(-1) + x", "the constant 'sqrt(-1)' has no real value"),
+    ("log(0)*x", "the constant 'log(0)' has no real value"),
+    ("9^9^9^9", "at column 3: the constant '9^9^9' overflows"),
+    ("x + 10.0**400", "the constant '10^400' overflows"),
+    ("1/0", "'1/0' divides by zero"),
+    ("x/(1 - 1)", "'x/(1 - 1)' divides by zero"),
+    ("0^-1", "the constant '0^(-1)' divides by zero"),
+    ("(-8)^(1/3)", "the constant '(-8)^(1/3)' has no real value"),
+    ("pow(-8, 1/3)", "the constant 'pow(-8, 1/3)' has no real value"),
+    ("1e308*10 + x", "folds to a non-finite value (inf)"),
     ("x\n+1", "spans several lines"),
     ("x" * 5000, "longer than"),
 ])
@@ -63,3 +93,45 @@ def test_column_maps_back_through_caret():
     with pytest.raises(SpecError) as info:
         expr.parse("x^2^2 + q", {"x"}, "w")
     assert "at column 9: unknown name 'q'" in str(info.value)
+
+
+@pytest.mark.parametrize("text,printed", [
+    ("2*x1^2", "2*x1^2"),
+    ("2 * x1 ** 2", "2*x1^2"),
+    ("((x1))+(2)", "x1 + 2"),
+    ("x1 - (x2 - 1)", "x1 - (x2 - 1)"),
+    ("(x1 - x2) - 1", "x1 - x2 - 1"),
+    ("x1 + (x2 + 1)", "x1 + (x2 + 1)"),  # floats are not associative: the tree is kept
+    ("x1/(x2*3)", "x1/(x2*3)"),
+    ("(x1/x2)*3", "x1/x2*3"),
+    ("2^3^2", "2^3^2"),
+    ("(2^3)^2", "(2^3)^2"),
+    ("-x1^2", "-x1^2"),
+    ("(-x1)^2", "(-x1)^2"),
+    ("x1^-2", "x1^(-2)"),
+    ("- -x1", "-(-x1)"),
+    ("+x1 - -x2", "+x1 - -x2"),
+    ("-(x1 + x2)", "-(x1 + x2)"),
+    ("x1*-x2", "x1*-x2"),
+    ("1.50", "1.5"),
+    ("1e-3 + 2E5 + .5 + 3.", "0.001 + 200000 + 0.5 + 3"),
+    ("1e20*x1", "1e+20*x1"),
+    ("atan2( x1,x2 ) + max(0,x1)", "atan2(x1, x2) + max(0, x1)"),
+    ("sin(pi*x1)", "sin(pi*x1)"),
+])
+def test_canonical_form(text, printed):
+    names = {"x1", "x2"}
+    e = expr.parse(text, names, "w")
+    assert e.canonical == printed
+    again = expr.parse(printed, names, "w")
+    assert again.canonical == printed
+    f, g = e.numpy(["x1", "x2"]), again.numpy(["x1", "x2"])
+    assert f(0.7, -1.3) == g(0.7, -1.3)  # same tree, same float operations
+
+
+def test_canonical_refuses_unchecked_trees():
+    import ast
+    with pytest.raises(ValueError):
+        expr.canonical(ast.Name(id="x */ system"))
+    with pytest.raises(ValueError):
+        expr.canonical(ast.Constant(value=float("nan")))

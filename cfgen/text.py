@@ -1,0 +1,130 @@
+"""Rules for the spec's free text and names, and escapers for where text lands.
+
+Nothing a user types reaches a generated file verbatim: expressions are printed
+from their parsed tree (`expr.Expr.canonical`), names are plain identifiers, and
+free text (units) must be made of `SAFE_TEXT` characters, without the sequences
+in `FORBIDDEN_SEQUENCES`, and at most `MAX_UNIT` characters long. The escapers
+below are a second line of defence: templates pass every free-text value
+through the one for its context (`c_comment`, `c_string`, `markdown`), so even a
+`Spec` built by hand in Python, past the reader's checks, cannot break a file.
+
+Names (the spec's `name`, which prefixes every C symbol and names the files,
+and the state names) must be ASCII identifiers, no C keyword, no C standard
+header's name (`math` would make `math.h`, shadowing the system header through
+the folder's include path) and no CMake reserved target name, compared
+case-insensitively because file systems may be. See docs/expressions.md.
+"""
+
+from __future__ import annotations
+
+import re
+import string
+
+from .errors import SpecError
+
+# Free text: printable ASCII except \ (line splices), ? (trigraphs), " (string literals),
+# # (preprocessor, Markdown headings), $ ` { } | < > & (Make, Markdown, Jinja, HTML).
+SAFE_TEXT = frozenset(string.ascii_letters + string.digits + " _.,:;+-*/^()[]%'~=!@")
+FORBIDDEN_SEQUENCES = ("/*", "*/", "//")  # open or close a C comment
+MAX_UNIT = 32
+MAX_NAME = 20  # the longest external symbol is NAME_derivative: 20 + 11 = 31 (C99's portable limit)
+MAX_STATE = 16
+
+# C99, C11 and C23 standard headers (without .h): a generated NAME.h must not shadow one.
+C_HEADERS = frozenset(
+    "assert complex ctype errno fenv float inttypes iso646 limits locale math setjmp signal stdalign "
+    "stdarg stdatomic stdbit stdbool stdckdint stddef stdint stdio stdlib stdnoreturn string tgmath "
+    "threads time uchar wchar wctype".split()
+)
+# Target names CMake reserves (policy CMP0037 and the generators' own targets), lower case.
+CMAKE_RESERVED = frozenset(
+    "all all_build clean depend edit_cache help install install_build list_install_components package "
+    "package_source preinstall rebuild_cache run_tests test zero_check continuous experimental nightly "
+    "nightlymemorycheck".split()
+)
+C_KEYWORDS = frozenset(
+    "auto break case char const continue default do double else enum extern float for goto if inline int "
+    "long register restrict return short signed sizeof static struct switch typedef union unsigned void "
+    "volatile while _Bool _Complex _Imaginary".split()
+)
+_IDENT = re.compile(r"[A-Za-z][A-Za-z0-9_]*\Z")
+
+
+def show(value: object, limit: int = 40) -> str:
+    """A short, one-line, ASCII rendering of a user's value for an error message."""
+    if not isinstance(value, str):
+        return repr(value)[:limit]
+    s = "".join(c if " " <= c <= "~" else repr(c)[1:-1] for c in value)
+    return "'" + (s if len(s) <= limit else s[: limit - 3] + "...") + "'"
+
+
+def check_text(value: object, where: str, limit: int = MAX_UNIT) -> str:
+    """Free text (a unit): a string of SAFE_TEXT characters, no comment marker, at most `limit` long."""
+    if not isinstance(value, str):
+        raise SpecError(where, f"expected a string, got {type(value).__name__}")
+    if len(value) > limit:
+        raise SpecError(where, f"{show(value)} is longer than {limit} characters")
+    for i, c in enumerate(value):
+        if c not in SAFE_TEXT:
+            what = f"character {c!r}" if c.isprintable() and ord(c) < 128 else f"character U+{ord(c):04X}"
+            raise SpecError(where, f"{show(value)}: {what} at column {i + 1} is not allowed in free text "
+                                   "(letters, digits, space and _.,:;+-*/^()[]%'~=!@ only)")
+    found = sorted((value.index(seq), seq) for seq in FORBIDDEN_SEQUENCES if seq in value)
+    if found:
+        col, seq = found[0]
+        raise SpecError(where, f"{show(value)}: '{seq}' at column {col + 1} is not allowed in free text "
+                               "(it opens or closes a C comment)")
+    return value
+
+
+def check_name(value: object, where: str, what: str = "name", limit: int = MAX_NAME) -> str:
+    """A spec name or state name: an ASCII identifier, no C keyword, header or CMake target name."""
+    if not isinstance(value, str) or not _IDENT.match(value):
+        raise SpecError(where, f"{show(value)} is not a plain C identifier (ASCII letters, digits and _, "
+                               f"starting with a letter), as a {what} must be")
+    if len(value) > limit:
+        raise SpecError(where, f"{show(value)} is longer than {limit} characters (the limit for a {what})")
+    low = value.lower()
+    if value in C_KEYWORDS:
+        raise SpecError(where, f"{show(value)} is not a plain C identifier: it is a C keyword")
+    if low in C_HEADERS:
+        raise SpecError(where, f"{show(value)} is not usable as a {what}: {low}.h is a C standard header "
+                               "and a generated file of that name would shadow it")
+    if low in CMAKE_RESERVED:
+        raise SpecError(where, f"{show(value)} is not usable as a {what}: it is a reserved CMake target name")
+    return value
+
+
+# -- escapers: each makes any string safe in its context (valid spec text passes unchanged) --
+def _unicode(c: str) -> str:
+    return f"U+{ord(c):04X}"
+
+
+def c_comment(s: str) -> str:
+    """Text safe inside a C block comment on one line: no */, /*, //, ??, backslash or control."""
+    out = "".join(c if " " <= c <= "~" and c != "\\" else _unicode(c) for c in str(s))
+    for seq, rep in (("*/", "* /"), ("/*", "/ *"), ("//", "/ /"), ("??", "? ?")):
+        while seq in out:
+            out = out.replace(seq, rep)
+    return out
+
+
+def c_string(s: str) -> str:
+    """The body of a C string literal (without the quotes) that reads back as `s`'s ASCII text."""
+    out = []
+    for c in str(s):
+        if c in '"\\?':
+            out.append("\\" + c)  # \? also defuses trigraphs
+        elif " " <= c <= "~":
+            out.append(c)
+        else:
+            out.extend(f"\\{b:03o}" for b in c.encode("utf-8"))
+    return "".join(out)
+
+
+_MD_SPECIAL = set("\\`*_{}[]()<>#+-.!|$&~")
+
+
+def markdown(s: str) -> str:
+    """Text safe in Markdown prose or a table cell: punctuation backslash-escaped, controls shown."""
+    return "".join("\\" + c if c in _MD_SPECIAL else c if c.isprintable() else _unicode(c) for c in str(s))
