@@ -270,7 +270,7 @@ class _Reader:
             states = tuple(self.strings(p, "plant.states", "states", n))
             seen: set[str] = set()
             for s in states:
-                text.check_name(s, self.where("plant.states"), "state name", text.MAX_STATE)
+                text.check_name(s, self.where("plant.states"), "state name", text.MAX_STATE, file_name=False)
                 if s in expr.RESERVED or keyword.iskeyword(s):
                     raise SpecError(self.where("plant.states"),
                                     f"'{s}' is not usable as a state name (a plain identifier, not t, pi or a function)")

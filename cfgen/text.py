@@ -77,8 +77,10 @@ def check_text(value: object, where: str, limit: int = MAX_UNIT) -> str:
     return value
 
 
-def check_name(value: object, where: str, what: str = "name", limit: int = MAX_NAME) -> str:
-    """A spec name or state name: an ASCII identifier, no C keyword, header or CMake target name."""
+def check_name(value: object, where: str, what: str = "name", limit: int = MAX_NAME,
+               file_name: bool = True) -> str:
+    """A spec name or state name: an ASCII identifier, no C keyword; a name that also names files and
+    build targets (`file_name`: the spec's name) is no C standard header or reserved CMake target."""
     if not isinstance(value, str) or not _IDENT.match(value):
         raise SpecError(where, f"{show(value)} is not a plain C identifier (ASCII letters, digits and _, "
                                f"starting with a letter), as a {what} must be")
@@ -87,6 +89,8 @@ def check_name(value: object, where: str, what: str = "name", limit: int = MAX_N
     low = value.lower()
     if value in C_KEYWORDS:
         raise SpecError(where, f"{show(value)} is not a plain C identifier: it is a C keyword")
+    if not file_name:
+        return value
     if low in C_HEADERS:
         raise SpecError(where, f"{show(value)} is not usable as a {what}: {low}.h is a C standard header "
                                "and a generated file of that name would shadow it")

@@ -209,3 +209,10 @@ def test_templates_escape_free_text_even_past_the_spec_checks(paper_spec, tmp_pa
     assert b"system" in files["example/main.c"]  # the text is there, but only inside a comment
     compile_c([*STRICT, "-Wcomment", "-I", str(tmp_path), "-c", str(tmp_path / "example" / "main.c"), "-o",
                str(tmp_path / "main.o")])
+
+
+def test_state_names_may_be_header_or_target_names(paper_dict):
+    """State names only reach comments, never file or target names: `time` or `test` is a fine state."""
+    paper_dict["plant"]["states"] = ["time", "test"]
+    paper_dict["plant"]["f"] = ["2*time^2", "time + cos(test)"]
+    assert specmod.from_dict(paper_dict).plant.states == ("time", "test")
