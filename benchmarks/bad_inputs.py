@@ -114,13 +114,13 @@ def constant_folding() -> Iterable[Mutation]:
 
 
 def header_names() -> Iterable[Mutation]:
-    for key in NAME_FIELDS:
+    for key in ("name",):  # the name names files and targets; state names only reach comments
         for h in sorted(text.C_HEADERS):
             yield from ((key, h), (key, h.upper()), (key, h.capitalize()))
 
 
 def cmake_names() -> Iterable[Mutation]:
-    for key in NAME_FIELDS:
+    for key in ("name",):
         for t in sorted(text.CMAKE_RESERVED):
             yield from ((key, t), (key, t.upper()), (key, t.capitalize()))
 

@@ -88,7 +88,6 @@ CASES = [
     ("name", "caf\u00e9", "is not a plain C identifier"),
     ("plant.states", ["x1", "q" * 17], "plant.states: 'qqqqqqqqqqqqqqqqq' is longer than 16 characters"),
     ("plant.states", ["x1", "\uff58"], "is not a plain C identifier"),
-    ("plant.states", ["x1", "errno"], "errno.h is a C standard header"),
     ("plant.units", ["m", "m */ x /*"], "plant.units[2]: 'm */ x /*': '*/' at column 3 is not allowed"),
     ("plant.units", ["m", "a\nb"], "plant.units[2]: 'a\\nb': character U+000A at column 2 is not allowed"),
     ("plant.units", ["m", "u" * 33], "plant.units[2]: 'uuuuuuuuuuuuuuuuuuuuuuuuuuuuuuuuu' is longer than 32"),
