@@ -33,7 +33,12 @@ _COMPARE = {"LT": "<", "LE": "<=", "EQ": "==", "NE": "!=", "AND": "&&", "OR": "|
 
 
 class LiteralError(ValueError):
-    """A constant that the chosen C type cannot hold."""
+    """A constant that the chosen C type cannot hold: not finite, overflowing, or underflowing
+    (a non-zero value that would become 0 or a subnormal number)."""
+
+    def __init__(self, value: float, real: str, why: str):
+        self.value, self.real, self.why = value, real, why
+        super().__init__(f"constant {value!r} {why}")
 
 
 @dataclass(frozen=True)
@@ -44,16 +49,36 @@ class Kernel:
     operations: int
 
 
+_FINFO = {"float": np.finfo(np.float32), "double": np.finfo(np.float64)}
+
+
+def smallest_normal(real: str) -> float:
+    """FLT_MIN or DBL_MIN: below this a C literal of `real` loses precision or flushes to 0."""
+    return float(_FINFO[real].tiny)
+
+
+def largest(real: str) -> float:
+    """FLT_MAX or DBL_MAX."""
+    return float(_FINFO[real].max)
+
+
 def literal(value: float, real: str) -> str:
-    """A C literal of `value` in precision `real` that reads back exactly (shortest form)."""
+    """A C literal of `value` in precision `real` that reads back exactly (shortest form).
+
+    Refuses (LiteralError) a constant that is not finite, that overflows `real`, or that is
+    non-zero but below its smallest normal number (FLT_MIN, DBL_MIN): such a constant would
+    silently become 0 or a subnormal (flushed to 0 by many FPUs) in the C.
+    """
+    value = float(value)
     if not math.isfinite(value):
-        raise LiteralError(f"constant {value!r} is not finite")
-    if real == "float":
-        if abs(value) > float(np.finfo(np.float32).max):
-            raise LiteralError(f"constant {value!r} does not fit in float")
-        s = str(np.float32(value))
-    else:
-        s = repr(float(value))
+        raise LiteralError(value, real, f"is not finite (no {real} holds it)")
+    info = _FINFO[real]
+    if abs(value) > float(info.max):
+        raise LiteralError(value, real, f"overflows {real} (largest {float(info.max):.6g})")
+    if value != 0.0 and abs(value) < float(info.tiny):
+        raise LiteralError(value, real, f"is too small for {real}: it would become 0 or a subnormal "
+                                        f"(smallest normal {real}: {float(info.tiny):.6g})")
+    s = str(np.float32(value)) if real == "float" else repr(value)
     if "e" not in s and "." not in s:
         s += ".0"
     return s + ("f" if real == "float" else "")

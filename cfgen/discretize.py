@@ -14,8 +14,14 @@ over one sample time dt with x and y_r held (zero-order hold). Integrators:
 
 With v held, lin = (z, phi) obeys lin' = A lin + B v, so over a time tau
     lin(tau) = lin + (A G(tau)) lin + (G(tau) B) v,   G(tau) = integral_0^tau e^{A s} ds,
-computed at generation time (scipy's expm of an augmented matrix). Storing A G = e^{A tau} - I
+computed at generation time from the exponential of an augmented matrix. Storing A G = e^{A tau} - I
 rather than e^{A tau} keeps the small increments exact in float.
+
+Every constant that reaches the C must be the same on every machine, so these matrices are
+computed in mpmath at ZOH_DIGITS significant digits (pure integer arithmetic: no BLAS, no
+CPU-specific kernels) and rounded to double once. A LAPACK/BLAS expm differs in the last bits
+between OpenBLAS core types, which changed the generated C. The eigenvalues behind the dt
+limit are computed the same way, so the refusal of a dt never depends on the machine either.
 """
 
 from __future__ import annotations
@@ -24,10 +30,11 @@ import math
 from dataclasses import dataclass
 
 import casadi as ca
+import mpmath
 import numpy as np
-from scipy.linalg import expm
 
 from .controller import Controller
+from .cprint import smallest_normal
 from .errors import SpecError
 
 
@@ -55,13 +62,69 @@ def linear_block(ctrl: Controller) -> tuple[np.ndarray, np.ndarray]:
     return np.array(A), np.array(B)
 
 
-def zoh_matrices(A: np.ndarray, B: np.ndarray, tau: float) -> tuple[np.ndarray, np.ndarray]:
-    """(e^{A tau} - I, G(tau) B) with G(tau) = integral_0^tau e^{A s} ds."""
+ZOH_DIGITS = 40  # least working precision of the ZOH matrices (a double holds ~16 digits)
+_MAX_DIGITS = 400
+
+
+def _mp_matrix(M: np.ndarray, scale: float = 1.0) -> mpmath.matrix:
+    """M * scale in mpmath, each double entry taken exactly."""
+    out = mpmath.matrix(*M.shape)
+    for i in range(M.shape[0]):
+        for j in range(M.shape[1]):
+            out[i, j] = mpmath.mpf(float(M[i, j])) * mpmath.mpf(scale)
+    return out
+
+
+def _to_double(M: mpmath.matrix, tiny: float) -> np.ndarray:
+    """Every entry rounded to the nearest double once; entries below `tiny` in magnitude are 0."""
+    out = np.array([[float(M[i, j]) for j in range(M.cols)] for i in range(M.rows)], dtype=float)
+    out[np.abs(out) < tiny] = 0.0
+    return out
+
+
+def _zoh_at(A: np.ndarray, B: np.ndarray, tau: float, digits: int, tiny: float) -> tuple[np.ndarray, np.ndarray]:
     m = A.shape[0]
-    aug = np.zeros((2 * m, 2 * m))
-    aug[:m, :m], aug[:m, m:] = A * tau, np.eye(m) * tau
-    G = expm(aug)[:m, m:]
-    return A @ G, G @ B
+    with mpmath.workdps(digits):
+        aug = mpmath.zeros(2 * m, 2 * m)
+        At = _mp_matrix(A, tau)
+        for i in range(m):
+            for j in range(m):
+                aug[i, j] = At[i, j]
+            aug[i, m + i] = mpmath.mpf(tau)
+        G = mpmath.expm(aug)[:m, m:]
+        return _to_double(_mp_matrix(A) * G, tiny), _to_double(G * _mp_matrix(B), tiny)
+
+
+def zoh_matrices(A: np.ndarray, B: np.ndarray, tau: float, tiny: float = 0.0,
+                 digits: int = ZOH_DIGITS) -> tuple[np.ndarray, np.ndarray]:
+    """(e^{A tau} - I, G(tau) B) with G(tau) = integral_0^tau e^{A s} ds, rounded to double once.
+
+    Computed in mpmath (the same bits on every machine: no BLAS), at a precision raised with
+    the norm of A tau (the cancellation of scaling and squaring) until two precisions round to
+    the same doubles. Entries below `tiny` (the real type's smallest normal number: transients
+    that decayed within tau) are exactly 0.
+    """
+    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(B)) and math.isfinite(tau)):
+        raise SpecError("filter", "the command filter / compensation parameters give a non-finite "
+                        "linear block (eq. 3, 23): use smaller beta, gamma, a, b, c")
+    norm = float(np.max(np.sum(np.abs(A), axis=1))) * tau if A.size else 0.0
+    d = min(_MAX_DIGITS, digits + math.ceil(norm / math.log(10)))
+    prev = _zoh_at(A, B, tau, d, tiny)
+    while d < _MAX_DIGITS:
+        d = min(_MAX_DIGITS, d + max(20, d // 2))
+        cur = _zoh_at(A, B, tau, d, tiny)
+        if all(np.array_equal(a, b) for a, b in zip(prev, cur)):
+            break
+        prev = cur
+    return prev
+
+
+def eigenvalues(M: np.ndarray) -> list[complex]:
+    """Eigenvalues of a small matrix, machine-independent (mpmath, then rounded to complex)."""
+    with mpmath.workdps(40):
+        ev = [complex(e) for e in mpmath.eig(_mp_matrix(M), left=False, right=False)]
+    ev = [complex(z.real, 0.0) if abs(z.imag) <= 1e-30 * abs(z) else z for z in ev]
+    return sorted(ev, key=lambda z: (z.real, z.imag))
 
 
 def _zoh(ctrl: Controller, s, x, y_r, dt: float, theta_rk4: bool):
@@ -71,8 +134,10 @@ def _zoh(ctrl: Controller, s, x, y_r, dt: float, theta_rk4: bool):
     lin, theta = s[:m], s[m:]
     v = ctrl.signals(s, x, y_r)[0]
 
+    tiny = smallest_normal(ctrl.model.spec.codegen.real)
+
     def lin_at(tau: float):
-        P, Q = zoh_matrices(A, B, tau)
+        P, Q = zoh_matrices(A, B, tau, tiny)
         return lin + ca.mtimes(ca.sparsify(ca.DM(P)), lin) + ca.mtimes(ca.sparsify(ca.DM(Q)), v)
 
     lin_end = lin_at(dt)
@@ -147,9 +212,9 @@ def blocks(ctrl: Controller) -> list[tuple[str, list[complex]]]:
     """The linear parts and their eigenvalues: filters, compensation, and theta's -sigma_i."""
     n = ctrl.n
     A, _ = linear_block(ctrl)
-    out = [(f"command filter {i + 1} (eq. 3)", list(np.linalg.eigvals(A[2 * i:2 * i + 2, 2 * i:2 * i + 2])))
+    out = [(f"command filter {i + 1} (eq. 3)", eigenvalues(A[2 * i:2 * i + 2, 2 * i:2 * i + 2]))
            for i in range(n)]
-    out.append(("compensation (eq. 23)", list(np.linalg.eigvals(A[2 * n:, 2 * n:]))))
+    out.append(("compensation (eq. 23)", eigenvalues(A[2 * n:, 2 * n:])))
     out += [(f"adaptive law {i + 1} (eq. 16)", [complex(-s)]) for i, s in enumerate(ctrl.model.spec.control.sigma)]
     return out
 

@@ -6,6 +6,8 @@ figures (flash, RAM, stack) go into the generated README.
 
 from __future__ import annotations
 
+import math
+import re
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -38,14 +40,58 @@ def generate(spec: Spec, target: str | None = None) -> Generated:
     """Everything for one spec, in memory (nothing is written to the output folder)."""
     try:
         return _generate(spec, target)
-    except cprint.LiteralError as exc:  # e.g. a parameter of 1e39 in a float build
-        raise SpecError("codegen.real", f"{exc}: the spec's numbers must fit in {spec.codegen.real}") from None
+    except cprint.LiteralError as exc:  # e.g. a parameter of 1e39 or 1e-50 in a float build
+        key = blame(spec, exc.value)
+        what = "" if key != "codegen.real" else " (derived from the spec's numbers)"
+        raise SpecError(key, f"{exc}{what}: a {spec.codegen.real} build needs every non-zero constant "
+                        f"between {cprint.smallest_normal(spec.codegen.real):.6g} and "
+                        f"{cprint.largest(spec.codegen.real):.6g} in magnitude") from None
+
+
+_NUMBER = re.compile(r"(?<![\w.])(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
+_EXPRESSIONS = ("plant.f[", "plant.g[", "reference.y_r")
+
+
+def spec_numbers(spec: Spec):
+    """(key, value) of every number the spec gives, including the literals in its expressions."""
+
+    def walk(node, key: str):
+        if isinstance(node, dict):
+            for k, v in node.items():
+                yield from walk(v, f"{key}.{k}" if key else k)
+        elif isinstance(node, list):
+            for i, v in enumerate(node):
+                yield from walk(v, f"{key}[{i + 1}]")
+        elif isinstance(node, (int, float)) and not isinstance(node, bool):
+            yield key, float(node)
+        elif isinstance(node, str) and key.startswith(_EXPRESSIONS):
+            for tok in _NUMBER.findall(node):
+                try:
+                    yield key, float(tok)
+                except OverflowError:  # pragma: no cover - refused by the parser
+                    pass
+
+    yield from walk(spec.to_dict(), "")
+
+
+def blame(spec: Spec, value: float) -> str:
+    """The spec key holding `value` (a number, or a literal in an expression), else codegen.real."""
+    return next((k for k, v in spec_numbers(spec) if abs(v) == abs(value)), "codegen.real")
+
+
+def check_numbers(spec: Spec) -> None:
+    """Every number the spec gives must be a C literal of its real type (LiteralError if not)."""
+    for _, v in spec_numbers(spec):
+        if math.isfinite(v):
+            cprint.literal(v, spec.codegen.real)
 
 
 def _generate(spec: Spec, target: str | None) -> Generated:
-    ctrl = controller.build(model.build(spec))
+    check_numbers(spec)  # the spec's own numbers first, so the error names their key
+    mdl = model.build(spec)  # refuses a g_i that is zero; warns where it cannot decide
+    ctrl = controller.build(mdl)
     warning = discretize.check_dt(ctrl)  # refuses an unstable dt unless the spec allows it
-    warnings = (warning,) if warning else ()
+    warnings = mdl.warnings + ((warning,) if warning else ())
     cg = spec.codegen
     ks = kernels.build(ctrl, spec.name, cg.real, cg.dt, cg.integrator)
     rendered = render.render(spec, ks)

@@ -4,6 +4,18 @@ Strict-feedback form (eq. 1) requires f_i and g_i to depend on x_1..x_i only,
 and the controller divides by g_i, so g_i must not vanish identically. These
 are checked here on the symbolic functions (after CasADi's simplification, so
 `x2 - x2` does not count as depending on x2).
+
+The gain check (gain_check) decides "g_i is zero" symbolically where it can
+(CasADi simplification; a constant below the guard floor), else by evaluating
+g_i over the RBF range (where the controller is meant to work) against a bound
+on its own rounding error (running error analysis, error_bound): g_i is
+numerically zero at a point when |g_i| <= ZERO_TOL x that bound, so residues
+such as (x+1)^2 - x^2 - 2x - 1 or cosh(x)^2 - sinh(x)^2 - 1 count as zero while
+a genuinely small gain such as 1e-10*x1 does not. An
+analytic g_i (no abs, min, max, sign, ...) that is zero on the whole range is
+zero everywhere: refused. A piecewise one may vanish on the range and not
+elsewhere (max(0, x1 - 5.5)): only a warning, like a g_i that is below the guard
+floor on part of the range.
 """
 
 from __future__ import annotations
@@ -25,6 +37,7 @@ class Model:
     f: tuple[ca.SX, ...]  # unknown to the controller: plant model only
     g: tuple[ca.SX, ...]  # known gains
     y_r: ca.SX  # reference as a function of t
+    warnings: tuple[str, ...] = ()  # from the gain check: cfgen could not decide, or g_i is small somewhere
 
     @property
     def n(self) -> int:
@@ -50,25 +63,116 @@ def build(spec: Spec) -> Model:
                         f"{kind}_{i + 1} = '{getattr(spec.plant, kind)[i].text}' depends on {states[j]}, "
                         f"but strict-feedback form allows only {_span(states, i)}",
                     )
-    for i, gi in enumerate(g):
-        if _identically_zero(gi, x):
-            raise SpecError(
-                f"plant.g[{i + 1}]",
-                f"g_{i + 1} = '{spec.plant.g[i].text}' is identically zero (the controller divides by it)",
-            )
-    return Model(spec, x, t, f, g, y_r)
+    warnings = tuple(w for i, gi in enumerate(g) if (w := gain_check(spec, i, gi, x)))
+    return Model(spec, x, t, f, g, y_r, warnings)
 
 
 def _span(states: tuple[str, ...], i: int) -> str:
     return states[0] if i == 0 else f"{states[0]}..{states[i]}"
 
 
-def _identically_zero(expr: ca.SX, x: ca.SX) -> bool:
-    """Zero symbolically, or zero at every one of 256 random points of [-5, 5]^n and at 0."""
-    if expr.is_zero():
-        return True
-    fn = ca.Function("g", [x], [expr])
-    pts = np.random.default_rng(12345).uniform(-5.0, 5.0, size=(x.numel(), 256))
-    pts = np.hstack([np.zeros((x.numel(), 1)), pts])
-    vals = np.asarray(fn.map(pts.shape[1])(pts)).ravel()
-    return bool(np.all(vals == 0.0))
+U = 2.0**-53  # unit roundoff of double
+ZERO_TOL = 8.0  # |g| <= ZERO_TOL x (its rounding error bound) counts as zero at a point
+SAMPLES = 512
+# CasADi operations that make an expression non-analytic (piecewise): it may vanish on a box only
+_PIECEWISE = {getattr(ca, f"OP_{k}") for k in ("FABS", "SIGN", "FMIN", "FMAX", "FLOOR", "CEIL", "FMOD", "COPYSIGN",
+                                               "IF_ELSE_ZERO", "LT", "LE", "EQ", "NE", "NOT", "AND", "OR")
+              if hasattr(ca, f"OP_{k}")}
+
+
+def error_bound(expr: ca.SX) -> tuple[ca.SX, bool]:
+    """A first-order bound on the rounding error of evaluating `expr` in double, as an SX expression,
+    and whether any operation is piecewise.
+
+    Running error analysis over the graph: a constant carries U |c| (a decimal is not exact), a
+    state none, and each operation e = op(a, b) adds |de/da| err(a) + |de/db| err(b) + 2 U |e|.
+    """
+    err: dict[int, ca.SX] = {}
+    piecewise, stack = False, [(expr, False)]
+    while stack:
+        e, ready = stack.pop()
+        h = e.element_hash()
+        if h in err:
+            continue
+        if e.is_leaf():
+            err[h] = U * ca.fabs(e) if e.is_constant() else ca.SX(0)
+            continue
+        deps = [e.dep(k) for k in range(e.n_dep())]
+        if not ready:
+            stack.append((e, True))
+            stack.extend((d, False) for d in deps if d.element_hash() not in err)
+            continue
+        piecewise |= e.op() in _PIECEWISE
+        y = ca.SX.sym("y", len(deps))
+        local = ca.SX.unary(e.op(), y[0]) if len(deps) == 1 else ca.SX.binary(e.op(), y[0], y[1])
+        grad = ca.substitute(ca.jacobian(local, y), y, ca.vertcat(*deps))
+        err[h] = 2 * U * ca.fabs(e) + sum(ca.fabs(grad[k]) * err[d.element_hash()] for k, d in enumerate(deps))
+    return err[expr.element_hash()], piecewise
+
+
+def _box(spec: Spec) -> np.ndarray:
+    """Per coordinate, the span of the RBF centers: [[lo_1, hi_1], ...] (widened when a point)."""
+    c = np.asarray(spec.rbf.centers, dtype=float)
+    lo, hi = c.min(axis=0), c.max(axis=0)
+    pad = np.where(hi > lo, 0.0, np.maximum(1.0, np.abs(lo)))
+    return np.stack([lo - pad, hi + pad], axis=1)
+
+
+def _samples(box: np.ndarray, spread: float = 1.0) -> np.ndarray:
+    """SAMPLES points (columns) of the box scaled by `spread` about its middle, with its middle first."""
+    mid, half = box.mean(axis=1), (box[:, 1] - box[:, 0]) / 2 * spread
+    u = np.random.default_rng(20250).uniform(-1.0, 1.0, size=(box.shape[0], SAMPLES - 1))
+    return np.hstack([mid[:, None], mid[:, None] + half[:, None] * u])
+
+
+def _zero_at(fn: ca.Function, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per point: finite?, numerically zero (within ZERO_TOL x its error bound)?, and |g|."""
+    g, bound = np.asarray(fn.map(pts.shape[1])(pts))
+    finite = np.isfinite(g) & np.isfinite(bound)
+    with np.errstate(invalid="ignore"):
+        zero = finite & (np.abs(g) <= ZERO_TOL * bound)
+    return finite, zero, np.abs(g)
+
+
+def gain_check(spec: Spec, i: int, gi: ca.SX, x: ca.SX) -> str | None:
+    """Refuse g_i (SpecError) when it is zero, symbolically or numerically; return a warning when
+    cfgen cannot decide or g_i is zero or below the guard floor on part of the RBF range."""
+    key, text = f"plant.g[{i + 1}]", f"g_{i + 1} = '{spec.plant.g[i].text}'"
+    floor = spec.guard.g_floor
+    simple = ca.simplify(gi)
+    if gi.is_zero() or simple.is_zero():
+        raise SpecError(key, f"{text} is identically zero (the controller divides by it)")
+    if simple.is_constant():
+        c = float(ca.evalf(simple))
+        if not np.isfinite(c):
+            raise SpecError(key, f"{text} is the constant {c}: not finite (the controller divides by it)")
+        if abs(c) < floor:
+            raise SpecError(key, f"{text} is the constant {c:.6g}, {'numerically zero and ' if abs(c) < 1e-9 else ''}"
+                            f"below the guard floor g_floor = {floor:g}: the controller would refuse every sample "
+                            "(fix g or lower guard.g_floor)")
+        return None
+    bound, piecewise = error_bound(simple)
+    fn = ca.Function("gain_error", [x], [ca.vertcat(simple, bound)])
+    box = _box(spec)
+    where = "the RBF range " + " x ".join(f"[{lo:g}, {hi:g}]" for lo, hi in box[: i + 1])
+    finite, zero, mag = _zero_at(fn, _samples(box))
+    if not finite.any():
+        return f"{key}: {text} is not finite anywhere on {where}: the controller would refuse every sample"
+    if zero[finite].all():
+        if not piecewise:
+            raise SpecError(key, f"{text} is numerically zero: within its rounding error at all "
+                                 f"{int(finite.sum())} sample points of {where}, and an analytic expression "
+                                 "that vanishes there vanishes everywhere (the controller divides by it)")
+        wide_finite, wide_zero, _ = _zero_at(fn, _samples(box, 1e3))
+        if wide_zero[wide_finite].all():
+            return (f"{key}: {text} vanishes at every sample point, inside {where} and far outside it; it is "
+                    "piecewise (abs, min, max, sign, ...), so cfgen cannot decide whether it is identically zero")
+        return (f"{key}: {text} vanishes on the whole of {where}: the controller refuses every sample there "
+                "(ERR_GAIN)")
+    low = finite & (mag < floor)
+    share = low.sum() / finite.sum()
+    if share >= 0.01:
+        part = "all" if share == 1 else f"part ({100 * share:.0f}% of sample points)"
+        return (f"{key}: {text} is zero or below the guard floor g_floor = {floor:g} on {part} of {where}: "
+                "the controller refuses those samples (ERR_GAIN)")
+    return None
