@@ -72,6 +72,7 @@ class SizeReport:
     undefined: tuple[str, ...]    # arm-none-eabi-nm -u NAME.o
     plant_flash: int              # NAME_plant.o text + rodata (simulation only)
     plant_undefined: tuple[str, ...]
+    compiler: str = ""            # `arm-none-eabi-gcc --version`, first line: the figures depend on it
 
     @property
     def flash(self) -> int:
@@ -103,6 +104,12 @@ def _tool(name: str) -> str:
         raise TargetError(f"{name} not found on PATH (Debian: apt-get install gcc-arm-none-eabi "
                           "libnewlib-arm-none-eabi qemu-system-arm)")
     return path
+
+
+def compiler_version() -> str:
+    """The first line of `arm-none-eabi-gcc --version`: every size figure is of this compiler."""
+    line = _run([_tool("arm-none-eabi-gcc"), "--version"]).splitlines()[0]
+    return re.sub(r"-{2,}", "-", re.sub(r"[^\w .,()+:~/-]", "", line)).strip()  # safe in Markdown and <!-- -->
 
 
 def _run(cmd: list[str], cwd: Path | None = None, timeout: float = 120) -> str:
@@ -233,7 +240,8 @@ def cross_compile(folder: Path | str, name: str, workdir: Path | str) -> SizeRep
         text=sec["text"], rodata=sec["rodata"], data=sec["data"], bss=sec["bss"],
         state=int(m.group(1), 16), stack=stack, stack_path=chain, stack_bounded=bounded,
         external_calls=external, undefined=_undefined(ctl),
-        plant_flash=psec["text"] + psec["rodata"], plant_undefined=_undefined(plant))
+        plant_flash=psec["text"] + psec["rodata"], plant_undefined=_undefined(plant),
+        compiler=compiler_version())
 
 
 def double_precision_symbols(undefined) -> list[str]:

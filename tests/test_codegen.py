@@ -7,7 +7,7 @@ import subprocess
 
 import pytest
 
-from cfgen import family, generate, shipped
+from cfgen import family, generate, shipped, target
 from conftest import ROOT, STRICT, STRICT_FLOAT, build, cc, compile_c
 
 FOLDERS = sorted(shipped.SHIPPED)
@@ -53,14 +53,43 @@ def files(d):
     return sorted(p.relative_to(d).as_posix() for p in d.rglob("*") if p.is_file())
 
 
+SIZES = re.compile(r"<!-- cfgen:sizes begin \(compiler: (.*?)\) -->\n.*?<!-- cfgen:sizes end -->\n", re.S)
+
+
+def comparable(name: str, data: bytes, compiler: str) -> bytes:
+    """The bytes to compare: all of them, except the Cortex-M4F figures of a README stamped with
+    another arm-none-eabi-gcc than the local one (they are the compiler's, not cfgen's)."""
+    if name != "README.md":
+        return data
+    text = data.decode()
+    m = SIZES.search(text)
+    return data if m is None or m.group(1) == compiler else SIZES.sub("", text).encode()
+
+
 def test_generated_folder_is_in_sync(tmp_path):
     shipped.regenerate(tmp_path)
+    compiler = target.compiler_version()
     for folder in FOLDERS:
         fresh, committed = files(tmp_path / folder), files(ROOT / "generated" / folder)
         assert fresh == committed, folder
         for name in fresh:
-            assert (tmp_path / folder / name).read_bytes() == (ROOT / "generated" / folder / name).read_bytes(), \
+            new, old = (tmp_path / folder / name).read_bytes(), (ROOT / "generated" / folder / name).read_bytes()
+            if name == "README.md":  # the fresh README is stamped with the local compiler
+                assert SIZES.search(new.decode()).group(1) == compiler
+            assert comparable(name, new, compiler) == comparable(name, old, compiler), \
                 f"generated/{folder}/{name} is stale: run `python -m cfgen.shipped`"
+
+
+def test_size_figures_are_compared_only_under_their_compiler():
+    readme = (ROOT / "generated" / "compressor" / "README.md").read_bytes()
+    stamped = SIZES.search(readme.decode()).group(1)
+    assert stamped.startswith("arm-none-eabi-gcc")
+    changed = re.sub(rb"\| (\d+) B \|", lambda m: b"| " + str(int(m.group(1)) + 8).encode() + b" B |", readme, 1)
+    assert changed != readme
+    assert comparable("README.md", changed, stamped) != comparable("README.md", readme, stamped)
+    assert comparable("README.md", changed, "gcc 99") == comparable("README.md", readme, "gcc 99")
+    outside = readme.replace(b"Use: call", b"Use: cal")
+    assert comparable("README.md", outside, "gcc 99") != comparable("README.md", readme, "gcc 99")
 
 
 def exported(obj) -> list[tuple[str, str]]:
