@@ -1,0 +1,167 @@
+"""Reproducible output: machine-independent constants, literals that never flush to zero, a gain
+check that decides or warns instead of guessing."""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import sys
+
+import numpy as np
+import pytest
+from scipy.linalg import expm
+
+from cfgen import controller, cprint, discretize, generate, model, shipped, spec as specmod
+from cfgen.errors import SpecError
+from conftest import ROOT, STRICT_FLOAT, build, compile_c
+
+
+def _blas_repro():
+    spec = importlib.util.spec_from_file_location("blas_repro", ROOT / "benchmarks" / "blas_repro.py")
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules["blas_repro"] = mod  # dataclasses look their module up
+    spec.loader.exec_module(mod)
+    return mod
+
+
+# -- the same C under every OpenBLAS core type -------------------------------------------------
+def test_zoh_builds_are_identical_across_blas_core_types():
+    br = _blas_repro()
+    runs = br.runs(cases=("compressor (zoh-euler, double)", "paper (zoh-rk4, float)"))
+    same = br.identical(runs)
+    assert len(same) >= 2 * 8 and all(same.values()), [n for n, ok in same.items() if not ok]
+    assert all(len(r.files) == len(same) for r in runs)
+    # the comparison means something: the core types really ran, and really change BLAS's bits
+    assert {r.core_type for r in runs} == set(br.CORE_TYPES)
+    cores = {c for r in runs for c in r.cores}
+    assert len(cores) >= 3, f"OPENBLAS_CORETYPE had no effect (cores run: {cores})"
+    assert len({r.expm_bits for r in runs}) >= 2, "scipy's expm gave the same bits under every core type"
+    assert {"compressor (zoh-euler, double)/compressor.c", "paper (zoh-rk4, float)/paper.c"} <= set(same)
+    assert "zoh-rk4" in br.report(runs) and "5 builds: all identical" in br.report(runs)
+
+
+def ctrl_of(source: str):
+    return controller.build(model.build(shipped.spec_of(source)))
+
+
+@pytest.mark.parametrize("tau", [0.02, 1e-4, 0.5])
+def test_zoh_matrices_are_the_exact_values_rounded_once(tau):
+    A, B = discretize.linear_block(ctrl_of("examples/compressor.toml"))
+    P, Q = discretize.zoh_matrices(A, B, tau)
+    P2, Q2 = discretize.zoh_matrices(A, B, tau, digits=150)
+    assert np.array_equal(P, P2) and np.array_equal(Q, Q2)  # more digits: the same doubles
+    m = A.shape[0]
+    aug = np.zeros((2 * m, 2 * m))
+    aug[:m, :m], aug[:m, m:] = A * tau, np.eye(m) * tau
+    G = expm(aug)[:m, m:]
+    assert np.allclose(P, A @ G, rtol=1e-13, atol=1e-15) and np.allclose(Q, G @ B, rtol=1e-13, atol=1e-15)
+
+
+def test_zoh_entries_below_the_smallest_normal_are_zero():
+    """A stiff filter block: e^{A tau}'s corner entry tau e^{-b tau} = 3.7e-45 is a subnormal float."""
+    b, tau = 1000.0, 0.1
+    A, B = np.array([[0.0, 1.0], [-b * b, -2 * b]]), np.array([[0.0], [b * b]])
+    exact = tau * math.exp(-b * tau)
+    P_double, _ = discretize.zoh_matrices(A, B, tau, cprint.smallest_normal("double"))
+    P_float, _ = discretize.zoh_matrices(A, B, tau, cprint.smallest_normal("float"))
+    assert P_double[0, 1] == pytest.approx(exact, rel=1e-15)
+    assert P_float[0, 1] == 0.0 and P_float[0, 0] == P_double[0, 0] == pytest.approx(-1.0)
+
+
+def test_dt_limit_eigenvalues_are_machine_independent(paper_spec):
+    for name, eigs in discretize.blocks(controller.build(model.build(paper_spec))):
+        if name.startswith("command filter"):  # beta = 50, gamma = 2: -beta (gamma -+ sqrt(gamma^2 - 1))
+            assert eigs == pytest.approx([-50 * (2 + math.sqrt(3)), -50 * (2 - math.sqrt(3))], rel=1e-15)
+            assert all(e.imag == 0.0 for e in eigs)
+
+
+# -- literals that the real type cannot hold ---------------------------------------------------
+@pytest.mark.parametrize("value,real,why", [
+    (1e-50, "float", "too small for float"), (-1e-46, "float", "too small for float"),
+    (1e-39, "float", "too small for float"), (1e-320, "double", "too small for double"),
+    (1e39, "float", "overflows float"), (math.inf, "double", "not finite"), (math.nan, "float", "not finite"),
+])
+def test_literal_refuses_what_the_type_cannot_hold(value, real, why):
+    with pytest.raises(cprint.LiteralError, match=why):
+        cprint.literal(value, real)
+
+
+@pytest.mark.parametrize("value,real,text", [
+    (0.0, "float", "0.0f"), (1.2e-38, "float", "1.2e-38f"), (-2.5e-300, "double", "-2.5e-300"),
+    (3.4e38, "float", "3.4e+38f"), (1e-30, "float", "1e-30f"),
+])
+def test_literal_keeps_what_the_type_can_hold(value, real, text):
+    assert cprint.literal(value, real) == text
+
+
+def _float_spec(paper_dict, **changes):
+    d = paper_dict
+    d["codegen"]["real"] = "float"
+    for path, v in changes.items():
+        sec, key = path.split("__")
+        d[sec][key] = v
+    return specmod.from_dict(d)
+
+
+@pytest.mark.parametrize("changes,key,value", [
+    ({"plant__g": ["1e-50", "1"]}, "plant.g[1]", "1e-50"),
+    ({"codegen__dt": 1e-46}, "codegen.dt", "1e-46"),
+    ({"plant__f": ["2*x1^2 + 1e-45*x1", "x1 + cos(x2)"]}, "plant.f[1]", "1e-45"),
+    ({"guard__g_floor": 1e-40}, "guard.g_floor", "1e-40"),
+])
+def test_float_build_refuses_an_underflowing_constant_naming_its_key(paper_dict, changes, key, value):
+    paper_dict.setdefault("guard", {})
+    with pytest.raises(SpecError) as exc:
+        generate.generate(_float_spec(paper_dict, **changes))
+    assert exc.value.where == key
+    assert f"constant {value} is too small for float" in exc.value.message and "\n" not in str(exc.value)
+
+
+def test_small_constants_that_fit_compile_strictly_in_float(paper_dict, tmp_path):
+    sp = _float_spec(paper_dict, plant__f=["2*x1^2 + 1e-30*x1", "x1 + cos(x2)"]).renamed("tiny")
+    d = build(sp, tmp_path)
+    code = (d / "tiny_plant.c").read_text()
+    assert "1e-30f" in code and " 0.0f;" not in code.split("tiny_plant_kernel")[1].split("}")[0]
+    compile_c([*STRICT_FLOAT, "-c", str(d / "tiny.c"), str(d / "tiny_plant.c")], cwd=tmp_path)
+
+
+# -- the gain check -----------------------------------------------------------------------------
+def _with_g1(paper_dict, g1: str):
+    paper_dict["plant"]["g"] = [g1, "1"]
+    return specmod.from_dict(paper_dict)
+
+
+@pytest.mark.parametrize("g1,why", [
+    ("(x1+1)**2 - x1**2 - 2*x1 - 1", "numerically zero"),
+    ("cosh(x1)^2 - sinh(x1)^2 - 1", "numerically zero"),
+    ("(x1+0.1)^2 - x1^2 - 0.2*x1 - 0.01", "numerically zero"),
+    ("exp(x1)*exp(-x1) - 1", "numerically zero"),
+    ("sin(pi)", "numerically zero and below the guard floor"),
+    ("x1 - x1", "identically zero"),
+    ("1e-7", "below the guard floor"),
+])
+def test_gain_that_is_zero_is_refused(paper_dict, g1, why):
+    with pytest.raises(SpecError) as exc:
+        model.build(_with_g1(paper_dict, g1))
+    assert exc.value.where == "plant.g[1]" and why in exc.value.message
+
+
+@pytest.mark.parametrize("g1,warning", [
+    ("max(0, x1 - 5.5)", "vanishes on the whole of the RBF range [-3, 3]"),
+    ("max(x1, 0) + min(x1, 0) - x1", "cannot decide"),
+    ("1e-10*x1", "below the guard floor"),
+    ("max(0, x1)", "on part ("),
+    ("2 + sin(x1)", None), ("x1", None), ("abs(x1) + 1e-3", None),
+])
+def test_gain_that_cfgen_cannot_refuse_is_accepted_with_a_warning(paper_dict, g1, warning):
+    m = model.build(_with_g1(paper_dict, g1))
+    if warning is None:
+        assert m.warnings == ()
+    else:
+        assert len(m.warnings) == 1 and warning in m.warnings[0], m.warnings
+        assert m.warnings[0].startswith("plant.g[1]: ")
+
+
+def test_gain_warnings_reach_generate(paper_dict):
+    gen = generate.generate(_with_g1(paper_dict, "max(0, x1 - 5.5)"))
+    assert any("vanishes" in w for w in gen.warnings)
