@@ -6,9 +6,13 @@ from __future__ import annotations
 import importlib.util
 import math
 import sys
+import tomllib
+from importlib import metadata
 
 import numpy as np
 import pytest
+from packaging.requirements import Requirement
+from packaging.utils import canonicalize_name
 from scipy.linalg import expm
 
 from cfgen import controller, cprint, discretize, generate, model, shipped, spec as specmod
@@ -165,3 +169,28 @@ def test_gain_that_cfgen_cannot_refuse_is_accepted_with_a_warning(paper_dict, g1
 def test_gain_warnings_reach_generate(paper_dict):
     gen = generate.generate(_with_g1(paper_dict, "max(0, x1 - 5.5)"))
     assert any("vanishes" in w for w in gen.warnings)
+
+
+# -- pinned dependencies --------------------------------------------------------------------------
+def _pins() -> dict[str, str]:
+    lines = (ROOT / "constraints.txt").read_text().splitlines()
+    pins = dict(ln.split("==") for ln in lines if ln and not ln.startswith("#"))
+    return {canonicalize_name(k): v for k, v in pins.items()}
+
+
+def test_constraints_pin_every_dependency_to_the_installed_version():
+    pins = _pins()
+    assert "cfgen" not in pins
+    with open(ROOT / "pyproject.toml", "rb") as fh:
+        project = tomllib.load(fh)["project"]
+    direct = project["dependencies"] + project["optional-dependencies"]["test"]
+    for req in map(Requirement, direct):
+        assert canonicalize_name(req.name) in pins, f"{req.name} is not pinned: run scripts/freeze-constraints"
+    # and, transitively, whatever each pinned distribution needs (outside its extras)
+    for name, version in pins.items():
+        assert metadata.version(name) == version, f"{name}: installed {metadata.version(name)}, pinned {version}"
+        for dep in map(Requirement, metadata.requires(name) or []):
+            if dep.marker is None or dep.marker.evaluate({"extra": ""}):
+                assert canonicalize_name(dep.name) in pins, f"{dep.name} (needed by {name}) is not pinned"
+    for script in ("scripts/setup", ".ci/run"):
+        assert "constraints.txt" in (ROOT / script).read_text(), script
