@@ -8,7 +8,7 @@ States are flat NumPy vectors in the layout of the generated header (4n+1 reals)
 `step` runs the real `NAME_step` on one persistent `NAME_state`, so anything the
 struct keeps beyond the 4n+1 reals (`u_last`, the safe u of the "hold" guard)
 carries over from call to call, as on a target. `status` is the return value of
-the last call (`STATUS` names the codes: 0 good, 1 saturated, 2, 4, 8 refused).
+the last call (`STATUS` names the codes: 0 good, 1 saturated, 2, 4, 8, 16 refused).
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import SpecError
-from .render import STATUS, environment
+from .render import ERR_MASK, STATUS, environment
 from .spec import Spec, from_dict
 
 CFLAGS = ["-std=c99", "-O2", "-ffp-contract=off", "-fPIC", "-shared"]
@@ -112,7 +112,7 @@ class CController:
     @property
     def refused(self) -> bool:
         """Whether the last call refused its sample (an NAME_ERR_* status)."""
-        return bool(self.status & (STATUS["ERR_INPUT"] | STATUS["ERR_GAIN"] | STATUS["ERR_NONFINITE"]))
+        return bool(self.status & ERR_MASK)
 
     @property
     def u_last(self) -> float:

@@ -14,6 +14,7 @@ Controller state, 4n+1 reals, in this order:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,6 +22,11 @@ from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 
 from .spec import Spec
+
+# Statuses of NAME_step / NAME_output, as the generated header documents them (written from
+# docs/faults.md, not taken from the templates): 0 good, 1 good but clamped, the rest refused.
+OK, SATURATED, ERR_INPUT, ERR_GAIN, ERR_NONFINITE, ERR_U_RANGE = 0, 1, 2, 4, 8, 16
+REFUSED = ERR_INPUT | ERR_GAIN | ERR_NONFINITE | ERR_U_RANGE
 
 X_LIMIT = 1e6  # |x| above this counts as divergence
 STATE_LIMIT = 1e6  # and, in the continuous run, a controller state above this (the solver would crawl)
@@ -43,6 +49,13 @@ class Reference:
         self.k, self.sigma, self.h = vec(ctl.k), vec(ctl.sigma), vec(ctl.h)
         self.inv_2eps2 = 1.0 / (2.0 * vec(ctl.eps) ** 2)  # 1/(2 eps_i^2), eq. 14 and 16
         self.u_min, self.u_max = float(spec.actuator.u_min), float(spec.actuator.u_max)  # u = clamp(alpha_n)
+        gd = spec.guard  # the runtime guard of step and output
+        self.g_floor, self.hold, self.u_abs_max = float(gd.g_floor), gd.safe_u == "hold", float(gd.u_abs_max)
+        self.x_lo = vec(gd.x_min) if gd.x_min is not None else np.full(n, -np.inf)
+        self.x_hi = vec(gd.x_max) if gd.x_max is not None else np.full(n, np.inf)
+        self.u_zero = min(max(0.0, self.u_min), self.u_max)  # u_last after init: 0, or the limit nearest it
+        self.u_last = self.u_zero  # u of the last good step (the safe u of "hold")
+        self.status = OK  # of the last output or step call
         # RBF (Lemma 1): centers as an (N, n) array; step i uses its first i columns.
         self.mu = vec(spec.rbf.centers).reshape(spec.rbf.nodes, n)
         self.psi_scale = -2.0 / float(spec.rbf.width) ** 2  # xi^T xi has exponent -2|.|^2/w^2
@@ -117,6 +130,36 @@ class Reference:
         ds[self._theta] = self.h * S * S * Psi * self.inv_2eps2 - self.sigma * theta  # eq. 16
         return ds
 
+    # -- runtime guard ---------------------------------------------------------------------
+    def reset(self) -> None:
+        """Like NAME_init for the guard's memory: u_last back to its initial value."""
+        self.u_last, self.status = self.u_zero, OK
+
+    def _input_status(self, x, y_r) -> int:
+        """ERR_INPUT: y_r or some x_i NaN/infinite or outside [x_min_i, x_max_i];
+        ERR_GAIN: some g_i(x) not finite or |g_i(x)| < g_floor; else OK."""
+        xa = np.asarray(x, dtype=float).reshape(self.n)
+        if not math.isfinite(float(y_r)) or not np.isfinite(xa).all():
+            return ERR_INPUT
+        if (xa < self.x_lo).any() or (xa > self.x_hi).any():
+            return ERR_INPUT
+        g = self._gains(xa)
+        if not np.isfinite(g).all() or (np.abs(g) < self.g_floor).any():
+            return ERR_GAIN
+        return OK
+
+    def _u_status(self, alpha_n: float) -> int:
+        if not math.isfinite(alpha_n):
+            return ERR_NONFINITE
+        return ERR_U_RANGE if abs(alpha_n) > self.u_abs_max else OK
+
+    def _deliver(self, status: int, alpha_n: float, u_last: float) -> tuple[int, float]:
+        """The status and u of a sample: the safe u if refused, else alpha_n clamped (SATURATED)."""
+        if status != OK:
+            return status, (u_last if self.hold else self.u_zero)
+        u = min(max(alpha_n, self.u_min), self.u_max)
+        return (SATURATED if u != alpha_n else OK), u
+
     def signals(self, state, x, y_r) -> dict[str, np.ndarray]:
         """v, dphi (n+1), S, e, Psi, alpha, g (n each) and u = alpha_n (clamped to the actuator limits)."""
         sig = self._eval(state, x, y_r)
@@ -124,14 +167,39 @@ class Reference:
         return sig
 
     def output(self, state, x, y_r) -> float:
-        return float(self._eval(state, x, y_r)["u"])
+        """u with the guard, as NAME_output on a fresh state (u_last initial); sets `status`."""
+        status, alpha = self._input_status(x, y_r), math.nan
+        if status == OK:
+            with np.errstate(all="ignore"):
+                alpha = float(self._eval(state, x, y_r)["alpha"][-1])
+            status = self._u_status(alpha)
+        self.status, u = self._deliver(status, alpha, self.u_zero)
+        return float(u)
 
     def derivative(self, state, x, y_r) -> np.ndarray:
         return self._deriv(state, self._eval(state, x, y_r))
 
     def step(self, state, x, y_r) -> tuple[float, np.ndarray]:
-        """u_k from the state before the update, and the state one sample dt later (x, y_r held)."""
+        """u_k from the state before the update, and the state one sample dt later (x, y_r held),
+        with the guard as NAME_step: a refused sample (`status` & REFUSED) gives the safe u and
+        the state unchanged; u_last carries over from call to call like the C struct's."""
         s = np.asarray(state, dtype=float)
+        status, alpha, nxt = self._input_status(x, y_r), math.nan, s
+        if status == OK:
+            with np.errstate(all="ignore"):
+                _, nxt = self._step(s, x, y_r)
+                alpha = float(self._eval(s, x, y_r)["alpha"][-1])
+            status = self._u_status(alpha)
+            if status == OK and not np.isfinite(nxt).all():
+                status = ERR_NONFINITE
+        self.status, u = self._deliver(status, alpha, self.u_last)
+        if status != OK:
+            return float(u), s.copy()
+        self.u_last = float(u)
+        return float(u), nxt
+
+    def _step(self, s: np.ndarray, x, y_r) -> tuple[float, np.ndarray]:
+        """The unguarded step: eq. 3, 16, 23 integrated over dt by the spec's integrator."""
         sig = self._eval(s, x, y_r)
         u, k1, dt = float(sig["u"]), self._deriv(s, sig), self.dt
         if self.integrator == "euler":
@@ -235,6 +303,7 @@ class Trajectory:
     y_r: np.ndarray     # (K+1,)
     diverged: bool = False
     message: str = ""   # why the run stopped early, if it did
+    evaluations: int = 0  # right-hand side evaluations of the continuous run's solver
 
     @property
     def y(self) -> np.ndarray:
@@ -346,4 +415,4 @@ def simulate_continuous(spec: Spec, duration: float, t_eval=None, rtol: float = 
         U = np.array([ref.output(s, x, y) for s, x, y in zip(ST, X, YR)])
     if not diverged and _bad(X, ST, U):
         diverged, msg = True, "non-finite value or |x| > limit in the solution"
-    return Trajectory(t, X, ST, U, YR, diverged, msg)
+    return Trajectory(t, X, ST, U, YR, diverged, msg, int(sol.nfev))

@@ -35,7 +35,8 @@ TEMPLATES = {  # file in the generated folder (p: the prefix) -> template
 }
 KERNELS = ("output", "derivative", "step", "gains", "plant", "reference")
 # status codes of NAME_step and NAME_output (NAME_OK, ...; documented in controller.h.j2)
-STATUS = {"OK": 0, "SATURATED": 1, "ERR_INPUT": 2, "ERR_GAIN": 4, "ERR_NONFINITE": 8}
+STATUS = {"OK": 0, "SATURATED": 1, "ERR_INPUT": 2, "ERR_GAIN": 4, "ERR_NONFINITE": 8, "ERR_U_RANGE": 16}
+ERR_MASK = sum(v for k, v in STATUS.items() if k.startswith("ERR_"))
 
 
 def template_dir() -> Path:
@@ -134,10 +135,19 @@ def _guard(spec: Spec, u_zero: float) -> dict:
         doc = '0 (safe_u = "zero")'
     else:
         doc = f'{num(u_zero)}, the actuator limit nearest to 0 (safe_u = "zero"; 0 is outside the limits)'
+    limits = {}
+    for key in ("x_min", "x_max"):
+        vals = getattr(gd, key)
+        limits[key] = None if vals is None else {"c": ", ".join(cprint.literal(v, real) for v in vals),
+                                                 "text": per_step(vals)}
+    u_abs = gd.u_abs_max
     return {"floor": cprint.literal(gd.g_floor, real), "floor_text": num(gd.g_floor), "hold": hold,
             "safe_c": "s->u_last" if hold else cprint.literal(u_zero, real),
             "safe_short": "s->u_last" if hold else num(u_zero), "safe_doc": doc,
-            "safe_name": "the last good u (hold)" if hold else num(u_zero)}
+            "safe_name": "the last good u (hold)" if hold else num(u_zero),
+            "x_min": limits["x_min"], "x_max": limits["x_max"], "x_limited": gd.x_limited,
+            "u_abs_max": cprint.literal(u_abs, real) if math.isfinite(u_abs) else None,
+            "u_abs_max_text": num(u_abs) if math.isfinite(u_abs) else None}
 
 
 def _rate(dt: float) -> int | None:

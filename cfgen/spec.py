@@ -107,6 +107,15 @@ class Actuator:  # optional limits: u is clamped to [u_min, u_max] and the statu
 class Guard:  # runtime input checks of NAME_step and NAME_output
     g_floor: float = 1e-6  # |g_i(x)| below this refuses the sample (the laws divide by g_i)
     safe_u: str = "zero"  # u on a refused sample: "zero" or "hold" (the last good u)
+    # plausibility limits per state: x_i outside [x_min_i, x_max_i] refuses the sample (ERR_INPUT);
+    # None: no limits (only finiteness)
+    x_min: tuple[float, ...] | None = None
+    x_max: tuple[float, ...] | None = None
+    u_abs_max: float = math.inf  # a computed |u| (before actuator clamping) above this refuses (ERR_U_RANGE)
+
+    @property
+    def x_limited(self) -> bool:
+        return self.x_min is not None or self.x_max is not None
 
 
 @dataclass(frozen=True)
@@ -177,8 +186,18 @@ class Spec:
                         "allow_unstable_dt": self.codegen.allow_unstable_dt},
             "actuator": {k: v for k, v in (("u_min", self.actuator.u_min), ("u_max", self.actuator.u_max))
                          if math.isfinite(v)},
-            "guard": {"g_floor": self.guard.g_floor, "safe_u": self.guard.safe_u},
+            "guard": self._guard_dict(),
         }
+
+    def _guard_dict(self) -> dict[str, Any]:
+        gd = self.guard
+        out: dict[str, Any] = {"g_floor": gd.g_floor, "safe_u": gd.safe_u}
+        for key in ("x_min", "x_max"):
+            if getattr(gd, key) is not None:
+                out[key] = list(getattr(gd, key))
+        if math.isfinite(gd.u_abs_max):
+            out["u_abs_max"] = gd.u_abs_max
+        return out
 
 
 def load(path: str | Path) -> Spec:
@@ -267,7 +286,8 @@ class _Reader:
         codegen = self.codegen(self.table(d, "codegen", ("real", "dt", "integrator", "allow_unstable_dt"),
                                           required=False))
         actuator = self.actuator(self.table(d, "actuator", ("u_min", "u_max"), required=False))
-        guard = self.guard(self.table(d, "guard", ("g_floor", "safe_u"), required=False))
+        guard = self.guard(self.table(d, "guard", ("g_floor", "safe_u", "x_min", "x_max", "u_abs_max"),
+                                      required=False), n)
         return Spec(name, plant, y_r, filt, comp, control, rbf, initial, codegen, actuator, guard)
 
     # -- sections ---------------------------------------------------------------------------
@@ -362,14 +382,22 @@ class _Reader:
             raise SpecError(self.where("actuator"), f"expected u_min < u_max, got {_fmt(lo)} and {_fmt(hi)}")
         return Actuator(lo, hi)
 
-    def guard(self, t: dict) -> Guard:
+    def guard(self, t: dict, n: int) -> Guard:
         floor = self.number(t, "guard", "g_floor") if "g_floor" in t else Guard.g_floor
         if floor < 0:
             raise SpecError(self.where("guard.g_floor"), f"must be >= 0, got {_fmt(floor)}")
         safe = t.get("safe_u", Guard.safe_u)
         if safe not in SAFE_U:
             raise SpecError(self.where("guard.safe_u"), f"expected one of {', '.join(SAFE_U)}, got {safe!r}")
-        return Guard(floor, safe)
+        x_min = self.per_step(t, "guard", "x_min", n) if "x_min" in t else None
+        x_max = self.per_step(t, "guard", "x_max", n) if "x_max" in t else None
+        if x_min is not None and x_max is not None:
+            for i, (lo, hi) in enumerate(zip(x_min, x_max)):
+                if not lo < hi:
+                    raise SpecError(self.where("guard.x_max"),
+                                    f"expected x_min < x_max, got {_fmt(lo)} and {_fmt(hi)} (index {i + 1})")
+        u_abs_max = self.number(t, "guard", "u_abs_max", positive=True) if "u_abs_max" in t else math.inf
+        return Guard(floor, safe, x_min, x_max, u_abs_max)
 
     # -- values -----------------------------------------------------------------------------
     def items(self, t: dict, where: str, key: str, n: int) -> list:

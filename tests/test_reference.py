@@ -354,8 +354,9 @@ def test_divergence_continuous_and_sampled_finite_escape():
 
 def test_continuous_run_stops_when_only_the_controller_state_explodes():
     """The compressor example with a = +3 (wrong sign for g_1 = -1) diverges in its controller
-    state while |x| stays near 1e3: the run must end with diverged set, not crawl for minutes."""
-    import time as _time
+    state while |x| stays near 1e3: the run must end with diverged set, not crawl for minutes.
+    Measured deterministically: the solver stops at t = 3.47 s after ~10^4 right-hand side
+    evaluations (without the controller-state event it crawls on for millions)."""
     from pathlib import Path
 
     from cfgen import spec as _spec
@@ -364,6 +365,7 @@ def test_continuous_run_stops_when_only_the_controller_state_explodes():
     d = _spec.load(Path(__file__).parent.parent / "examples" / "compressor.toml").to_dict()
     d["compensation"]["a"] = 3
     d["control"]["k"] = [5, 10]
-    t0 = _time.time()
     tr = _sim(_spec.from_dict(d), 20.0)
-    assert tr.diverged and _time.time() - t0 < 10, (tr.message, _time.time() - t0)
+    assert tr.diverged and "controller state" in tr.message, tr.message
+    assert tr.t[-1] < 5.0 and np.abs(tr.x[-1]).max() < 1e6
+    assert 0 < tr.evaluations < 50_000, tr.evaluations
