@@ -18,9 +18,8 @@
  * (common subexpressions shared); w0, w1, ... are its work registers.
  * Operations: output 566, derivative 585, step 621, gains 0.
  *
- * Runtime guard of arm_step and arm_output (status codes in arm.h): finite x and y_r,
- * |g_i(x)| >= arm_G_FLOOR for every i (eq. 14 divides by g_i), a finite result,
- * then u clamped to the actuator limits.
+ * Runtime guard of arm_step and arm_output (status codes in arm.h): finite x and y_r, |g_i(x)| >= arm_G_FLOOR for every i (eq. 14 divides by g_i),
+ * a finite result, then u clamped to the actuator limits.
  */
 #include "arm.h"
 
@@ -2048,8 +2047,8 @@ static void arm_gains_kernel(const arm_real *x, arm_real *g)
     g[2] = w0;                               /* g_3(xbar_3) (eq. 1) */
 }
 
-/* arm_OK, or arm_ERR_INPUT (x or y_r not finite), or arm_ERR_GAIN (some g_i(x) not
- * finite or |g_i(x)| < arm_G_FLOOR). */
+/* arm_OK, or arm_ERR_INPUT (x or y_r not finite),
+ * or arm_ERR_GAIN (some g_i(x) not finite or |g_i(x)| < arm_G_FLOOR). */
 static int arm_check_inputs(const arm_real x[arm_N], arm_real y_r)
 {
     arm_real g[arm_N];
@@ -2079,6 +2078,14 @@ static int arm_state_is_finite(const arm_state *s)
         if (!isfinite(s->phi[i]))
             return 0;
     return 1;
+}
+
+/* arm_OK, or arm_ERR_NONFINITE (the computed u = alpha_n is not finite). */
+static int arm_check_u(arm_real v)
+{
+    if (!isfinite(v))
+        return arm_ERR_NONFINITE;
+    return arm_OK;
 }
 
 /* The end of a sample: a refused one (status != arm_OK) gets the safe u, 0;
@@ -2127,8 +2134,7 @@ int arm_output(const arm_state *s, const arm_real x[arm_N], arm_real y_r, arm_re
 
     if (status == arm_OK) {
         arm_output_kernel(s, x, y_r, &v);
-        if (!isfinite(v))
-            status = arm_ERR_NONFINITE;
+        status = arm_check_u(v);
     }
     return arm_finish(s, status, v, u);
 }
@@ -2148,7 +2154,8 @@ int arm_step(arm_state *s, const arm_real x[arm_N], arm_real y_r, arm_real *u)
 
     if (status == arm_OK) {
         arm_step_kernel(s, x, y_r, &v, &next);
-        if (!isfinite(v) || !arm_state_is_finite(&next))
+        status = arm_check_u(v);
+        if (status == arm_OK && !arm_state_is_finite(&next))
             status = arm_ERR_NONFINITE;
     }
     status = arm_finish(s, status, v, u);

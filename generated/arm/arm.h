@@ -50,8 +50,10 @@ extern "C" {
  *     |g_i(x)| < arm_G_FLOOR = 1e-06 (the laws divide by g_i, eq. 14).
  * arm_ERR_NONFINITE (8): refused: the inputs passed, but the computed u or next state is
  *     not finite (an overflow: the loop is diverging, or the inputs are absurd).
+ * arm_ERR_U_RANGE (16): refused: the computed u is finite but |u| > arm_U_ABS_MAX *     (never returned here: the spec sets no [guard] u_abs_max).
  *
- * The checks run in this order and the first that fails gives the status. On a refused
+ * The checks run in this order and the first that fails gives the status (arm_step checks the
+ * next state after u). On a refused
  * sample the state is left untouched (not one byte of *s is written, u_last included)
  * and *u is the safe value: 0 (safe_u = "zero").
  * The checks need IEEE NaN and infinity: arm.c stops with an #error under -ffast-math
@@ -61,7 +63,8 @@ extern "C" {
 #define arm_ERR_INPUT 2
 #define arm_ERR_GAIN 4
 #define arm_ERR_NONFINITE 8
-#define arm_ERR_MASK (arm_ERR_INPUT | arm_ERR_GAIN | arm_ERR_NONFINITE)
+#define arm_ERR_U_RANGE 16
+#define arm_ERR_MASK (arm_ERR_INPUT | arm_ERR_GAIN | arm_ERR_NONFINITE | arm_ERR_U_RANGE)
 
 typedef double arm_real;
 

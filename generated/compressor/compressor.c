@@ -18,8 +18,8 @@
  * (common subexpressions shared); w0, w1, ... are its work registers.
  * Operations: output 366, derivative 377, step 460, gains 0.
  *
- * Runtime guard of compressor_step and compressor_output (status codes in compressor.h): finite x and y_r,
- * |g_i(x)| >= compressor_G_FLOOR for every i (eq. 14 divides by g_i), a finite result.
+ * Runtime guard of compressor_step and compressor_output (status codes in compressor.h): finite x and y_r, |g_i(x)| >= compressor_G_FLOOR for every i (eq. 14 divides by g_i),
+ * a finite result.
  */
 #include "compressor.h"
 
@@ -1466,8 +1466,8 @@ static void compressor_gains_kernel(const compressor_real *x, compressor_real *g
     g[1] = w0;                               /* g_2(xbar_2) (eq. 1) */
 }
 
-/* compressor_OK, or compressor_ERR_INPUT (x or y_r not finite), or compressor_ERR_GAIN (some g_i(x) not
- * finite or |g_i(x)| < compressor_G_FLOOR). */
+/* compressor_OK, or compressor_ERR_INPUT (x or y_r not finite),
+ * or compressor_ERR_GAIN (some g_i(x) not finite or |g_i(x)| < compressor_G_FLOOR). */
 static int compressor_check_inputs(const compressor_real x[compressor_N], compressor_real y_r)
 {
     compressor_real g[compressor_N];
@@ -1497,6 +1497,14 @@ static int compressor_state_is_finite(const compressor_state *s)
         if (!isfinite(s->phi[i]))
             return 0;
     return 1;
+}
+
+/* compressor_OK, or compressor_ERR_NONFINITE (the computed u = alpha_n is not finite). */
+static int compressor_check_u(compressor_real v)
+{
+    if (!isfinite(v))
+        return compressor_ERR_NONFINITE;
+    return compressor_OK;
 }
 
 /* The end of a sample: a refused one (status != compressor_OK) gets the safe u, 0;
@@ -1533,8 +1541,7 @@ int compressor_output(const compressor_state *s, const compressor_real x[compres
 
     if (status == compressor_OK) {
         compressor_output_kernel(s, x, y_r, &v);
-        if (!isfinite(v))
-            status = compressor_ERR_NONFINITE;
+        status = compressor_check_u(v);
     }
     return compressor_finish(s, status, v, u);
 }
@@ -1554,7 +1561,8 @@ int compressor_step(compressor_state *s, const compressor_real x[compressor_N], 
 
     if (status == compressor_OK) {
         compressor_step_kernel(s, x, y_r, &v, &next);
-        if (!isfinite(v) || !compressor_state_is_finite(&next))
+        status = compressor_check_u(v);
+        if (status == compressor_OK && !compressor_state_is_finite(&next))
             status = compressor_ERR_NONFINITE;
     }
     status = compressor_finish(s, status, v, u);

@@ -45,8 +45,10 @@ extern "C" {
  *     |g_i(x)| < compressor_G_FLOOR = 1e-06 (the laws divide by g_i, eq. 14).
  * compressor_ERR_NONFINITE (8): refused: the inputs passed, but the computed u or next state is
  *     not finite (an overflow: the loop is diverging, or the inputs are absurd).
+ * compressor_ERR_U_RANGE (16): refused: the computed u is finite but |u| > compressor_U_ABS_MAX *     (never returned here: the spec sets no [guard] u_abs_max).
  *
- * The checks run in this order and the first that fails gives the status. On a refused
+ * The checks run in this order and the first that fails gives the status (compressor_step checks the
+ * next state after u). On a refused
  * sample the state is left untouched (not one byte of *s is written, u_last included)
  * and *u is the safe value: 0 (safe_u = "zero").
  * The checks need IEEE NaN and infinity: compressor.c stops with an #error under -ffast-math
@@ -56,7 +58,8 @@ extern "C" {
 #define compressor_ERR_INPUT 2
 #define compressor_ERR_GAIN 4
 #define compressor_ERR_NONFINITE 8
-#define compressor_ERR_MASK (compressor_ERR_INPUT | compressor_ERR_GAIN | compressor_ERR_NONFINITE)
+#define compressor_ERR_U_RANGE 16
+#define compressor_ERR_MASK (compressor_ERR_INPUT | compressor_ERR_GAIN | compressor_ERR_NONFINITE | compressor_ERR_U_RANGE)
 
 typedef double compressor_real;
 

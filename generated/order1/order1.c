@@ -18,8 +18,8 @@
  * (common subexpressions shared); w0, w1, ... are its work registers.
  * Operations: output 167, derivative 170, step 189, gains 0.
  *
- * Runtime guard of order1_step and order1_output (status codes in order1.h): finite x and y_r,
- * |g_i(x)| >= order1_G_FLOOR for every i (eq. 14 divides by g_i), a finite result.
+ * Runtime guard of order1_step and order1_output (status codes in order1.h): finite x and y_r, |g_i(x)| >= order1_G_FLOOR for every i (eq. 14 divides by g_i),
+ * a finite result.
  */
 #include "order1.h"
 
@@ -730,8 +730,8 @@ static void order1_gains_kernel(const order1_real *x, order1_real *g)
     g[0] = w0;                               /* g_1(xbar_1) (eq. 1) */
 }
 
-/* order1_OK, or order1_ERR_INPUT (x or y_r not finite), or order1_ERR_GAIN (some g_i(x) not
- * finite or |g_i(x)| < order1_G_FLOOR). */
+/* order1_OK, or order1_ERR_INPUT (x or y_r not finite),
+ * or order1_ERR_GAIN (some g_i(x) not finite or |g_i(x)| < order1_G_FLOOR). */
 static int order1_check_inputs(const order1_real x[order1_N], order1_real y_r)
 {
     order1_real g[order1_N];
@@ -761,6 +761,14 @@ static int order1_state_is_finite(const order1_state *s)
         if (!isfinite(s->phi[i]))
             return 0;
     return 1;
+}
+
+/* order1_OK, or order1_ERR_NONFINITE (the computed u = alpha_n is not finite). */
+static int order1_check_u(order1_real v)
+{
+    if (!isfinite(v))
+        return order1_ERR_NONFINITE;
+    return order1_OK;
 }
 
 /* The end of a sample: a refused one (status != order1_OK) gets the safe u, 0;
@@ -793,8 +801,7 @@ int order1_output(const order1_state *s, const order1_real x[order1_N], order1_r
 
     if (status == order1_OK) {
         order1_output_kernel(s, x, y_r, &v);
-        if (!isfinite(v))
-            status = order1_ERR_NONFINITE;
+        status = order1_check_u(v);
     }
     return order1_finish(s, status, v, u);
 }
@@ -814,7 +821,8 @@ int order1_step(order1_state *s, const order1_real x[order1_N], order1_real y_r,
 
     if (status == order1_OK) {
         order1_step_kernel(s, x, y_r, &v, &next);
-        if (!isfinite(v) || !order1_state_is_finite(&next))
+        status = order1_check_u(v);
+        if (status == order1_OK && !order1_state_is_finite(&next))
             status = order1_ERR_NONFINITE;
     }
     status = order1_finish(s, status, v, u);

@@ -44,8 +44,10 @@ extern "C" {
  *     |g_i(x)| < order1_G_FLOOR = 1e-06 (the laws divide by g_i, eq. 14).
  * order1_ERR_NONFINITE (8): refused: the inputs passed, but the computed u or next state is
  *     not finite (an overflow: the loop is diverging, or the inputs are absurd).
+ * order1_ERR_U_RANGE (16): refused: the computed u is finite but |u| > order1_U_ABS_MAX *     (never returned here: the spec sets no [guard] u_abs_max).
  *
- * The checks run in this order and the first that fails gives the status. On a refused
+ * The checks run in this order and the first that fails gives the status (order1_step checks the
+ * next state after u). On a refused
  * sample the state is left untouched (not one byte of *s is written, u_last included)
  * and *u is the safe value: 0 (safe_u = "zero").
  * The checks need IEEE NaN and infinity: order1.c stops with an #error under -ffast-math
@@ -55,7 +57,8 @@ extern "C" {
 #define order1_ERR_INPUT 2
 #define order1_ERR_GAIN 4
 #define order1_ERR_NONFINITE 8
-#define order1_ERR_MASK (order1_ERR_INPUT | order1_ERR_GAIN | order1_ERR_NONFINITE)
+#define order1_ERR_U_RANGE 16
+#define order1_ERR_MASK (order1_ERR_INPUT | order1_ERR_GAIN | order1_ERR_NONFINITE | order1_ERR_U_RANGE)
 
 typedef double order1_real;
 

@@ -18,8 +18,8 @@
  * (common subexpressions shared); w0, w1, ... are its work registers.
  * Operations: output 564, derivative 584, step 619, gains 0.
  *
- * Runtime guard of order3_step and order3_output (status codes in order3.h): finite x and y_r,
- * |g_i(x)| >= order3_G_FLOOR for every i (eq. 14 divides by g_i), a finite result.
+ * Runtime guard of order3_step and order3_output (status codes in order3.h): finite x and y_r, |g_i(x)| >= order3_G_FLOOR for every i (eq. 14 divides by g_i),
+ * a finite result.
  */
 #include "order3.h"
 
@@ -2033,8 +2033,8 @@ static void order3_gains_kernel(const order3_real *x, order3_real *g)
     g[2] = w0;                               /* g_3(xbar_3) (eq. 1) */
 }
 
-/* order3_OK, or order3_ERR_INPUT (x or y_r not finite), or order3_ERR_GAIN (some g_i(x) not
- * finite or |g_i(x)| < order3_G_FLOOR). */
+/* order3_OK, or order3_ERR_INPUT (x or y_r not finite),
+ * or order3_ERR_GAIN (some g_i(x) not finite or |g_i(x)| < order3_G_FLOOR). */
 static int order3_check_inputs(const order3_real x[order3_N], order3_real y_r)
 {
     order3_real g[order3_N];
@@ -2064,6 +2064,14 @@ static int order3_state_is_finite(const order3_state *s)
         if (!isfinite(s->phi[i]))
             return 0;
     return 1;
+}
+
+/* order3_OK, or order3_ERR_NONFINITE (the computed u = alpha_n is not finite). */
+static int order3_check_u(order3_real v)
+{
+    if (!isfinite(v))
+        return order3_ERR_NONFINITE;
+    return order3_OK;
 }
 
 /* The end of a sample: a refused one (status != order3_OK) gets the safe u, 0;
@@ -2104,8 +2112,7 @@ int order3_output(const order3_state *s, const order3_real x[order3_N], order3_r
 
     if (status == order3_OK) {
         order3_output_kernel(s, x, y_r, &v);
-        if (!isfinite(v))
-            status = order3_ERR_NONFINITE;
+        status = order3_check_u(v);
     }
     return order3_finish(s, status, v, u);
 }
@@ -2125,7 +2132,8 @@ int order3_step(order3_state *s, const order3_real x[order3_N], order3_real y_r,
 
     if (status == order3_OK) {
         order3_step_kernel(s, x, y_r, &v, &next);
-        if (!isfinite(v) || !order3_state_is_finite(&next))
+        status = order3_check_u(v);
+        if (status == order3_OK && !order3_state_is_finite(&next))
             status = order3_ERR_NONFINITE;
     }
     status = order3_finish(s, status, v, u);

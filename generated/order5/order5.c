@@ -18,8 +18,8 @@
  * (common subexpressions shared); w0, w1, ... are its work registers.
  * Operations: output 960, derivative 998, step 1049, gains 0.
  *
- * Runtime guard of order5_step and order5_output (status codes in order5.h): finite x and y_r,
- * |g_i(x)| >= order5_G_FLOOR for every i (eq. 14 divides by g_i), a finite result.
+ * Runtime guard of order5_step and order5_output (status codes in order5.h): finite x and y_r, |g_i(x)| >= order5_G_FLOOR for every i (eq. 14 divides by g_i),
+ * a finite result.
  */
 #include "order5.h"
 
@@ -3331,8 +3331,8 @@ static void order5_gains_kernel(const order5_real *x, order5_real *g)
     g[4] = w0;                               /* g_5(xbar_5) (eq. 1) */
 }
 
-/* order5_OK, or order5_ERR_INPUT (x or y_r not finite), or order5_ERR_GAIN (some g_i(x) not
- * finite or |g_i(x)| < order5_G_FLOOR). */
+/* order5_OK, or order5_ERR_INPUT (x or y_r not finite),
+ * or order5_ERR_GAIN (some g_i(x) not finite or |g_i(x)| < order5_G_FLOOR). */
 static int order5_check_inputs(const order5_real x[order5_N], order5_real y_r)
 {
     order5_real g[order5_N];
@@ -3362,6 +3362,14 @@ static int order5_state_is_finite(const order5_state *s)
         if (!isfinite(s->phi[i]))
             return 0;
     return 1;
+}
+
+/* order5_OK, or order5_ERR_NONFINITE (the computed u = alpha_n is not finite). */
+static int order5_check_u(order5_real v)
+{
+    if (!isfinite(v))
+        return order5_ERR_NONFINITE;
+    return order5_OK;
 }
 
 /* The end of a sample: a refused one (status != order5_OK) gets the safe u, 0;
@@ -3410,8 +3418,7 @@ int order5_output(const order5_state *s, const order5_real x[order5_N], order5_r
 
     if (status == order5_OK) {
         order5_output_kernel(s, x, y_r, &v);
-        if (!isfinite(v))
-            status = order5_ERR_NONFINITE;
+        status = order5_check_u(v);
     }
     return order5_finish(s, status, v, u);
 }
@@ -3431,7 +3438,8 @@ int order5_step(order5_state *s, const order5_real x[order5_N], order5_real y_r,
 
     if (status == order5_OK) {
         order5_step_kernel(s, x, y_r, &v, &next);
-        if (!isfinite(v) || !order5_state_is_finite(&next))
+        status = order5_check_u(v);
+        if (status == order5_OK && !order5_state_is_finite(&next))
             status = order5_ERR_NONFINITE;
     }
     status = order5_finish(s, status, v, u);

@@ -48,8 +48,10 @@ extern "C" {
  *     |g_i(x)| < order5_G_FLOOR = 1e-06 (the laws divide by g_i, eq. 14).
  * order5_ERR_NONFINITE (8): refused: the inputs passed, but the computed u or next state is
  *     not finite (an overflow: the loop is diverging, or the inputs are absurd).
+ * order5_ERR_U_RANGE (16): refused: the computed u is finite but |u| > order5_U_ABS_MAX *     (never returned here: the spec sets no [guard] u_abs_max).
  *
- * The checks run in this order and the first that fails gives the status. On a refused
+ * The checks run in this order and the first that fails gives the status (order5_step checks the
+ * next state after u). On a refused
  * sample the state is left untouched (not one byte of *s is written, u_last included)
  * and *u is the safe value: 0 (safe_u = "zero").
  * The checks need IEEE NaN and infinity: order5.c stops with an #error under -ffast-math
@@ -59,7 +61,8 @@ extern "C" {
 #define order5_ERR_INPUT 2
 #define order5_ERR_GAIN 4
 #define order5_ERR_NONFINITE 8
-#define order5_ERR_MASK (order5_ERR_INPUT | order5_ERR_GAIN | order5_ERR_NONFINITE)
+#define order5_ERR_U_RANGE 16
+#define order5_ERR_MASK (order5_ERR_INPUT | order5_ERR_GAIN | order5_ERR_NONFINITE | order5_ERR_U_RANGE)
 
 typedef double order5_real;
 

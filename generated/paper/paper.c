@@ -18,8 +18,8 @@
  * (common subexpressions shared); w0, w1, ... are its work registers.
  * Operations: output 366, derivative 377, step 404, gains 0.
  *
- * Runtime guard of paper_step and paper_output (status codes in paper.h): finite x and y_r,
- * |g_i(x)| >= paper_G_FLOOR for every i (eq. 14 divides by g_i), a finite result.
+ * Runtime guard of paper_step and paper_output (status codes in paper.h): finite x and y_r, |g_i(x)| >= paper_G_FLOOR for every i (eq. 14 divides by g_i),
+ * a finite result.
  */
 #include "paper.h"
 
@@ -1385,8 +1385,8 @@ static void paper_gains_kernel(const paper_real *x, paper_real *g)
     g[1] = w0;                               /* g_2(xbar_2) (eq. 1) */
 }
 
-/* paper_OK, or paper_ERR_INPUT (x or y_r not finite), or paper_ERR_GAIN (some g_i(x) not
- * finite or |g_i(x)| < paper_G_FLOOR). */
+/* paper_OK, or paper_ERR_INPUT (x or y_r not finite),
+ * or paper_ERR_GAIN (some g_i(x) not finite or |g_i(x)| < paper_G_FLOOR). */
 static int paper_check_inputs(const paper_real x[paper_N], paper_real y_r)
 {
     paper_real g[paper_N];
@@ -1416,6 +1416,14 @@ static int paper_state_is_finite(const paper_state *s)
         if (!isfinite(s->phi[i]))
             return 0;
     return 1;
+}
+
+/* paper_OK, or paper_ERR_NONFINITE (the computed u = alpha_n is not finite). */
+static int paper_check_u(paper_real v)
+{
+    if (!isfinite(v))
+        return paper_ERR_NONFINITE;
+    return paper_OK;
 }
 
 /* The end of a sample: a refused one (status != paper_OK) gets the safe u, 0;
@@ -1452,8 +1460,7 @@ int paper_output(const paper_state *s, const paper_real x[paper_N], paper_real y
 
     if (status == paper_OK) {
         paper_output_kernel(s, x, y_r, &v);
-        if (!isfinite(v))
-            status = paper_ERR_NONFINITE;
+        status = paper_check_u(v);
     }
     return paper_finish(s, status, v, u);
 }
@@ -1473,7 +1480,8 @@ int paper_step(paper_state *s, const paper_real x[paper_N], paper_real y_r, pape
 
     if (status == paper_OK) {
         paper_step_kernel(s, x, y_r, &v, &next);
-        if (!isfinite(v) || !paper_state_is_finite(&next))
+        status = paper_check_u(v);
+        if (status == paper_OK && !paper_state_is_finite(&next))
             status = paper_ERR_NONFINITE;
     }
     status = paper_finish(s, status, v, u);

@@ -45,8 +45,10 @@ extern "C" {
  *     |g_i(x)| < paper_G_FLOOR = 1e-06 (the laws divide by g_i, eq. 14).
  * paper_ERR_NONFINITE (8): refused: the inputs passed, but the computed u or next state is
  *     not finite (an overflow: the loop is diverging, or the inputs are absurd).
+ * paper_ERR_U_RANGE (16): refused: the computed u is finite but |u| > paper_U_ABS_MAX *     (never returned here: the spec sets no [guard] u_abs_max).
  *
- * The checks run in this order and the first that fails gives the status. On a refused
+ * The checks run in this order and the first that fails gives the status (paper_step checks the
+ * next state after u). On a refused
  * sample the state is left untouched (not one byte of *s is written, u_last included)
  * and *u is the safe value: 0 (safe_u = "zero").
  * The checks need IEEE NaN and infinity: paper.c stops with an #error under -ffast-math
@@ -56,7 +58,8 @@ extern "C" {
 #define paper_ERR_INPUT 2
 #define paper_ERR_GAIN 4
 #define paper_ERR_NONFINITE 8
-#define paper_ERR_MASK (paper_ERR_INPUT | paper_ERR_GAIN | paper_ERR_NONFINITE)
+#define paper_ERR_U_RANGE 16
+#define paper_ERR_MASK (paper_ERR_INPUT | paper_ERR_GAIN | paper_ERR_NONFINITE | paper_ERR_U_RANGE)
 
 typedef double paper_real;
 

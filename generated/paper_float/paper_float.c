@@ -18,8 +18,8 @@
  * (common subexpressions shared); w0, w1, ... are its work registers.
  * Operations: output 366, derivative 377, step 404, gains 0.
  *
- * Runtime guard of paper_float_step and paper_float_output (status codes in paper_float.h): finite x and y_r,
- * |g_i(x)| >= paper_float_G_FLOOR for every i (eq. 14 divides by g_i), a finite result.
+ * Runtime guard of paper_float_step and paper_float_output (status codes in paper_float.h): finite x and y_r, |g_i(x)| >= paper_float_G_FLOOR for every i (eq. 14 divides by g_i),
+ * a finite result.
  */
 #include "paper_float.h"
 
@@ -1385,8 +1385,8 @@ static void paper_float_gains_kernel(const paper_float_real *x, paper_float_real
     g[1] = w0;                               /* g_2(xbar_2) (eq. 1) */
 }
 
-/* paper_float_OK, or paper_float_ERR_INPUT (x or y_r not finite), or paper_float_ERR_GAIN (some g_i(x) not
- * finite or |g_i(x)| < paper_float_G_FLOOR). */
+/* paper_float_OK, or paper_float_ERR_INPUT (x or y_r not finite),
+ * or paper_float_ERR_GAIN (some g_i(x) not finite or |g_i(x)| < paper_float_G_FLOOR). */
 static int paper_float_check_inputs(const paper_float_real x[paper_float_N], paper_float_real y_r)
 {
     paper_float_real g[paper_float_N];
@@ -1416,6 +1416,14 @@ static int paper_float_state_is_finite(const paper_float_state *s)
         if (!isfinite(s->phi[i]))
             return 0;
     return 1;
+}
+
+/* paper_float_OK, or paper_float_ERR_NONFINITE (the computed u = alpha_n is not finite). */
+static int paper_float_check_u(paper_float_real v)
+{
+    if (!isfinite(v))
+        return paper_float_ERR_NONFINITE;
+    return paper_float_OK;
 }
 
 /* The end of a sample: a refused one (status != paper_float_OK) gets the safe u, 0;
@@ -1452,8 +1460,7 @@ int paper_float_output(const paper_float_state *s, const paper_float_real x[pape
 
     if (status == paper_float_OK) {
         paper_float_output_kernel(s, x, y_r, &v);
-        if (!isfinite(v))
-            status = paper_float_ERR_NONFINITE;
+        status = paper_float_check_u(v);
     }
     return paper_float_finish(s, status, v, u);
 }
@@ -1473,7 +1480,8 @@ int paper_float_step(paper_float_state *s, const paper_float_real x[paper_float_
 
     if (status == paper_float_OK) {
         paper_float_step_kernel(s, x, y_r, &v, &next);
-        if (!isfinite(v) || !paper_float_state_is_finite(&next))
+        status = paper_float_check_u(v);
+        if (status == paper_float_OK && !paper_float_state_is_finite(&next))
             status = paper_float_ERR_NONFINITE;
     }
     status = paper_float_finish(s, status, v, u);

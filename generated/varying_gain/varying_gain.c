@@ -18,8 +18,8 @@
  * (common subexpressions shared); w0, w1, ... are its work registers.
  * Operations: output 374, derivative 380, step 412, gains 6.
  *
- * Runtime guard of varying_gain_step and varying_gain_output (status codes in varying_gain.h): finite x and y_r,
- * |g_i(x)| >= varying_gain_G_FLOOR for every i (eq. 14 divides by g_i), a finite result.
+ * Runtime guard of varying_gain_step and varying_gain_output (status codes in varying_gain.h): finite x and y_r, |g_i(x)| >= varying_gain_G_FLOOR for every i (eq. 14 divides by g_i),
+ * a finite result.
  */
 #include "varying_gain.h"
 
@@ -1418,8 +1418,8 @@ static void varying_gain_gains_kernel(const varying_gain_real *x, varying_gain_r
     g[1] = w0;                               /* g_2(xbar_2) (eq. 1) */
 }
 
-/* varying_gain_OK, or varying_gain_ERR_INPUT (x or y_r not finite), or varying_gain_ERR_GAIN (some g_i(x) not
- * finite or |g_i(x)| < varying_gain_G_FLOOR). */
+/* varying_gain_OK, or varying_gain_ERR_INPUT (x or y_r not finite),
+ * or varying_gain_ERR_GAIN (some g_i(x) not finite or |g_i(x)| < varying_gain_G_FLOOR). */
 static int varying_gain_check_inputs(const varying_gain_real x[varying_gain_N], varying_gain_real y_r)
 {
     varying_gain_real g[varying_gain_N];
@@ -1449,6 +1449,14 @@ static int varying_gain_state_is_finite(const varying_gain_state *s)
         if (!isfinite(s->phi[i]))
             return 0;
     return 1;
+}
+
+/* varying_gain_OK, or varying_gain_ERR_NONFINITE (the computed u = alpha_n is not finite). */
+static int varying_gain_check_u(varying_gain_real v)
+{
+    if (!isfinite(v))
+        return varying_gain_ERR_NONFINITE;
+    return varying_gain_OK;
 }
 
 /* The end of a sample: a refused one (status != varying_gain_OK) gets the safe u, 0;
@@ -1485,8 +1493,7 @@ int varying_gain_output(const varying_gain_state *s, const varying_gain_real x[v
 
     if (status == varying_gain_OK) {
         varying_gain_output_kernel(s, x, y_r, &v);
-        if (!isfinite(v))
-            status = varying_gain_ERR_NONFINITE;
+        status = varying_gain_check_u(v);
     }
     return varying_gain_finish(s, status, v, u);
 }
@@ -1506,7 +1513,8 @@ int varying_gain_step(varying_gain_state *s, const varying_gain_real x[varying_g
 
     if (status == varying_gain_OK) {
         varying_gain_step_kernel(s, x, y_r, &v, &next);
-        if (!isfinite(v) || !varying_gain_state_is_finite(&next))
+        status = varying_gain_check_u(v);
+        if (status == varying_gain_OK && !varying_gain_state_is_finite(&next))
             status = varying_gain_ERR_NONFINITE;
     }
     status = varying_gain_finish(s, status, v, u);

@@ -45,8 +45,10 @@ extern "C" {
  *     |g_i(x)| < varying_gain_G_FLOOR = 1e-06 (the laws divide by g_i, eq. 14).
  * varying_gain_ERR_NONFINITE (8): refused: the inputs passed, but the computed u or next state is
  *     not finite (an overflow: the loop is diverging, or the inputs are absurd).
+ * varying_gain_ERR_U_RANGE (16): refused: the computed u is finite but |u| > varying_gain_U_ABS_MAX *     (never returned here: the spec sets no [guard] u_abs_max).
  *
- * The checks run in this order and the first that fails gives the status. On a refused
+ * The checks run in this order and the first that fails gives the status (varying_gain_step checks the
+ * next state after u). On a refused
  * sample the state is left untouched (not one byte of *s is written, u_last included)
  * and *u is the safe value: 0 (safe_u = "zero").
  * The checks need IEEE NaN and infinity: varying_gain.c stops with an #error under -ffast-math
@@ -56,7 +58,8 @@ extern "C" {
 #define varying_gain_ERR_INPUT 2
 #define varying_gain_ERR_GAIN 4
 #define varying_gain_ERR_NONFINITE 8
-#define varying_gain_ERR_MASK (varying_gain_ERR_INPUT | varying_gain_ERR_GAIN | varying_gain_ERR_NONFINITE)
+#define varying_gain_ERR_U_RANGE 16
+#define varying_gain_ERR_MASK (varying_gain_ERR_INPUT | varying_gain_ERR_GAIN | varying_gain_ERR_NONFINITE | varying_gain_ERR_U_RANGE)
 
 typedef double varying_gain_real;
 

@@ -1,0 +1,83 @@
+"""A compiled C closed loop of a generated folder, for fault tests, sanitizers and long runs.
+
+    exe = harness.compile_loop(folder, workdir)            # NAME.c + NAME_plant.c + the harness
+    r = harness.run(exe, steps=10**6, fault="set", at=5000, len=1, idx=0, val=1e30)
+    r.bounded, r.tail_rms, r.counts["err_input"]
+
+The harness (templates/closed_loop.c.j2) runs NAME_step against NAME_plant: the plant in
+double by RK4, u held over the sample, with optional model error (f_i scaled), measurement
+noise, an input disturbance and one injected sensor fault. It is a test and benchmark tool:
+nothing of it goes into a generated folder.
+"""
+
+from __future__ import annotations
+
+import subprocess
+from dataclasses import dataclass
+from pathlib import Path
+
+import casadi as ca
+
+from . import cprint, model
+from .binding import compiler, load_spec
+from .render import environment
+
+STATUS_KEYS = ("ok", "saturated", "err_input", "err_gain", "err_nonfinite", "err_u_range")
+
+
+@dataclass(frozen=True)
+class Result:
+    values: dict[str, float]
+
+    def __getattr__(self, key: str) -> float:
+        try:
+            return self.values[key]
+        except KeyError:
+            raise AttributeError(key) from None
+
+    @property
+    def bounded(self) -> bool:
+        return bool(self.values["bounded"])
+
+    @property
+    def counts(self) -> dict[str, int]:
+        return {k: int(self.values[k]) for k in STATUS_KEYS}
+
+
+def source(folder: str | Path) -> str:
+    """The harness C for the folder's spec (its reference y_r(t) printed in double)."""
+    spec = load_spec(Path(folder))
+    m = model.build(spec)
+    ref_fn = ca.Function("reference", [m.t], [m.y_r], ["t"], ["y_r"], {"cse": True})
+    reference = cprint.print_function(
+        ref_fn, "reference_kernel", "double t, double *y_r", "double", "double", [lambda k: "t"],
+        [lambda k: "*y_r"], [lambda k: "y_r(t)"], ("t",))
+    return environment().get_template("closed_loop.c.j2").render(
+        p=spec.name, x0=", ".join(repr(float(v)) for v in spec.initial.x),
+        dt=repr(float(spec.codegen.dt)), reference=reference.text)
+
+
+def compile_loop(folder: str | Path, workdir: str | Path, flags: tuple[str, ...] = ("-O2",),
+                 cc: str | None = None, name: str | None = None) -> Path:
+    """Compile the folder's controller and plant with the harness into an executable."""
+    folder, workdir = Path(folder).resolve(), Path(workdir)
+    p = load_spec(folder).name
+    exe = workdir / (name or f"loop_{p}")
+    src = workdir / f"{exe.name}.c"
+    src.write_text(source(folder))
+    cmd = [cc or compiler(), "-std=c99", *flags, f"-I{folder}", str(src), str(folder / f"{p}.c"),
+           str(folder / f"{p}_plant.c"), "-lm", "-o", str(exe)]
+    res = subprocess.run(cmd, capture_output=True, text=True)
+    if res.returncode != 0:
+        raise RuntimeError(f"compiling the closed loop of {folder} failed:\n{' '.join(cmd)}\n{res.stderr}")
+    return exe
+
+
+def run(exe: str | Path, prefix: tuple[str, ...] = (), env: dict | None = None, **args: float | str) -> Result:
+    """Run the harness with key=value arguments; `prefix` is a wrapper command (valgrind ...)."""
+    cmd = [*prefix, str(exe), *(f"{k}={v}" for k, v in args.items())]
+    res = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600)
+    if res.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)} exited {res.returncode}:\n{res.stdout}\n{res.stderr}")
+    line = res.stdout.strip().splitlines()[-1]
+    return Result({k: float(v) for k, v in (item.split("=") for item in line.split())})
