@@ -1,8 +1,11 @@
 """`cfgen verify`: a generated folder, compiled, against the independent Python reference.
 
-Two checks, each reported with its largest difference:
+Three checks, each reported with its largest difference (or count of disagreements):
   - pointwise: output, derivative and plant at random states and inputs, error relative
     to max(1, |reference value|) per component;
+  - guard: the status (and safe u) of NAME_output and NAME_step at random points with one
+    input made hostile (NaN, infinity, huge, beyond a plausibility limit), against the
+    reference's own model of the guard: the count of disagreements, tolerance 0;
   - closed loop: the sampled-data run over `duration` seconds at the folder's dt, C step
     and C plant against the reference's step and plant, same loop, error relative to
     max(1, peak |reference signal|) per signal.
@@ -96,6 +99,46 @@ def pointwise(c: CController, ref: Reference, count: int, seed: int = 0) -> dict
     return err
 
 
+def hostile_points(spec: Spec, count: int, seed: int = 0):
+    """Random points with one input made hostile: NaN, +-inf, a huge value, or (if the spec has
+    them) just outside a plausibility limit; every fifth point is left good."""
+    states, xs, yrs, _ = random_points(spec, count, seed)
+    rng = np.random.default_rng(seed + 1)
+    huge = 1e30 if spec.codegen.real == "double" else 1e12  # float: no overflow the double reference misses
+    gd = spec.guard
+    for k in range(count):
+        i, kind = int(rng.integers(spec.n)), int(rng.integers(6))
+        if kind == 0:
+            xs[k, i] = np.nan
+        elif kind == 1:
+            xs[k, i] = np.inf * (1 if rng.random() < 0.5 else -1)
+        elif kind == 2:
+            xs[k, i] = huge * (1 if rng.random() < 0.5 else -1)
+        elif kind == 3:
+            yrs[k] = np.nan
+        elif kind == 4 and gd.x_max is not None:
+            xs[k, i] = gd.x_max[i] * 1.01 + 0.01
+    return states, xs, yrs
+
+
+def statuses(c: CController, ref: Reference, count: int, seed: int = 0) -> int:
+    """Points where NAME_output or NAME_step (from init) and the reference disagree on the status
+    or on the safe u of a refused sample."""
+    bad = 0
+    for s, x, yr in zip(*hostile_points(c.spec, count, seed)):
+        if c.dtype == np.float32:
+            s, x, yr = (np.float32(v).astype(np.float64) for v in (s, x, yr))
+        u_c, u_r = c.output(s, x, yr), ref.output(s, x, yr)
+        same = c.status == ref.status and (not c.refused or u_c == u_r)
+        c.reset()
+        ref.reset()
+        uc2, _ = c.step(s, x, yr)
+        ur2, _ = ref.step(s, x, yr)
+        same = same and c.status == ref.status and (not c.refused or uc2 == ur2)
+        bad += not same
+    return bad
+
+
 def closed_loop(c: CController, duration: float):
     """Largest scaled differences of x, u and controller state between the C and the reference loops."""
     spec = c.spec
@@ -117,6 +160,7 @@ def verify(folder: str | Path, points: int = 1000, duration: float = 20.0, seed:
     ref = Reference(c.spec)
     tol_point, tol_loop = TOLERANCE[c.spec.codegen.real]
     rows = [Row(f"{k} at random points", points, e, tol_point) for k, e in pointwise(c, ref, points, seed).items()]
+    rows.append(Row("guard statuses at hostile points", points, statuses(c, ref, points, seed), 0))
     loop, _, _ = closed_loop(c, duration)
     steps = int(round(duration / c.spec.codegen.dt))
     rows += [Row(f"closed loop {duration:g} s: {k}", steps, e, tol_loop) for k, e in loop.items()]

@@ -1,0 +1,128 @@
+"""Faults at run time, in the compiled C closed loop (cfgen.harness): bad values, glitches,
+dropouts, a gain near zero, saturation; the [guard] plausibility limits and u bound; and the
+reference's model of the guard agreeing with the C on every status.
+
+Runs are 40 s of the paper's example (dt = 1 ms) with the fault at t = 10 s; "survived" means
+bounded, no refused sample in the last 4 s and a final tracking error within twice the
+fault-free run's (plus 1e-3).
+"""
+
+from __future__ import annotations
+
+import tomllib
+
+import pytest
+
+from cfgen import harness, spec as specmod, verify
+from cfgen.binding import CController
+from cfgen.errors import SpecError
+from conftest import ROOT, build
+
+STEPS, AT = 40_000, 10_000
+LIMITS = {"x_min": -10, "x_max": [10, 20], "u_abs_max": 1e3}
+
+
+def paper(name: str, **sections) -> specmod.Spec:
+    with open(ROOT / "examples" / "paper.toml", "rb") as fh:
+        d = tomllib.load(fh)
+    for k, v in sections.items():
+        d.setdefault(k, {}).update(v)
+    d["name"] = name
+    return specmod.from_dict(d)
+
+
+@pytest.fixture(scope="module")
+def loops(tmp_path_factory):
+    work = tmp_path_factory.mktemp("faults")
+    specs = {
+        "plain": paper("fplain"),
+        "limits": paper("flimits", guard=LIMITS),
+        # g_1 = x1 + 2 vanishes at x1 = -2, out of the loop's way unless a sample puts it there
+        "gain": paper("fgain", plant={"g": ["x1 + 2", "1"]}, guard={"u_abs_max": 1e3}),
+        "sat": paper("fsat", actuator={"u_min": -12, "u_max": 12}),  # the start-up peak is |u| = 14.8
+        "sat_tight": paper("fsat8", actuator={"u_min": -8, "u_max": 8}),
+    }
+    return {k: (harness.compile_loop(build(sp, work), work), sp) for k, sp in specs.items()}
+
+
+def survived(r: harness.Result, nominal: harness.Result) -> bool:
+    return r.bounded and r.tail_refused == 0 and r.tail_max <= 2 * nominal.tail_max + 1e-3
+
+
+def run(loops, which: str, **fault) -> tuple[harness.Result, harness.Result]:
+    exe = loops[which][0]
+    return harness.run(exe, steps=STEPS, **fault), harness.run(exe, steps=STEPS)
+
+
+@pytest.mark.parametrize("value,status", [("nan", "err_input"), ("inf", "err_input"), ("-inf", "err_input")])
+def test_nonfinite_sample_refused_and_survived(loops, value, status):
+    r, nominal = run(loops, "plain", fault="set", at=AT, len=1, idx=1, val=value)
+    assert r.counts[status] == 1 and r.refused == 1 and survived(r, nominal)
+
+
+def test_huge_value_passes_without_limits_and_is_refused_with_them(loops):
+    r, _ = run(loops, "plain", fault="set", at=AT, len=1, idx=0, val=1e30)
+    assert r.refused == 0 and r.max_u > 1e30  # the issue's finding: status OK, u = 1.65e31
+    r, nominal = run(loops, "limits", fault="set", at=AT, len=1, idx=0, val=1e30)
+    assert r.counts["err_input"] == 1 and r.max_u < 100 and survived(r, nominal)
+
+
+def test_glitch_survived(loops):
+    for idx, val in ((0, 3.0), (1, 3.0), (0, -3.0)):
+        r, nominal = run(loops, "plain", fault="add", at=AT, len=1, idx=idx, val=val)
+        assert r.refused == 0 and survived(r, nominal), (idx, val, r.values)
+
+
+@pytest.mark.parametrize("length", [1, 10, 100, 500])
+def test_dropouts_survived(loops, length):
+    r, nominal = run(loops, "plain", fault="nan", at=AT, len=length)
+    assert r.counts["err_input"] == length and r.longest_refused == length and survived(r, nominal)
+    r, nominal = run(loops, "plain", fault="freeze", at=AT, len=length)
+    assert r.refused == 0 and survived(r, nominal)
+
+
+def test_gain_near_zero(loops):
+    """|g_1| below the floor: ERR_GAIN; just above it (|g| = 1.001e-6) u would be ~1e7: ERR_U_RANGE."""
+    r, nominal = run(loops, "gain", fault="set", at=AT, len=1, idx=0, val=-2 + 5e-7)
+    assert r.counts["err_gain"] == 1 and survived(r, nominal)
+    r, nominal = run(loops, "gain", fault="set", at=AT, len=1, idx=0, val=-2 + 1.001e-6)
+    assert r.counts["err_u_range"] == 1 and r.max_u < 1e3 and survived(r, nominal)
+
+
+def test_saturation(loops):
+    """Limits of +-12 clip the start-up peak (248 samples) and the loop tracks as without them;
+    +-8 cannot hold f_1 = 2 x1^2 against the reference: it escapes (no anti-windup in this
+    design), which the test records so that a change either way is noticed."""
+    r, nominal = run(loops, "sat")
+    plain = harness.run(loops["plain"][0], steps=STEPS)
+    assert r.saturated > 0 and r.max_u == 12 and r.bounded and r.refused == 0
+    assert r.tail_max <= plain.tail_max + 1e-4
+    r, _ = run(loops, "sat_tight")
+    assert r.saturated > 0 and not r.bounded
+
+
+def test_reference_guard_agrees_with_c(loops):
+    """The reference's own model of the guard (limits, u bound, gain floor) gives the C's statuses."""
+    for which in ("limits", "gain"):
+        folder = loops[which][0].parent / loops[which][1].name
+        c = CController(folder)
+        from cfgen.reference import Reference
+        assert verify.statuses(c, Reference(c.spec), 300, seed=3) == 0
+
+
+def test_guard_spec_keys():
+    sp = paper("g", guard=LIMITS)
+    assert sp.guard.x_min == (-10.0, -10.0) and sp.guard.x_max == (10.0, 20.0) and sp.guard.u_abs_max == 1e3
+    assert specmod.from_dict(sp.to_dict()) == sp
+    for bad, key in (({"x_min": 5, "x_max": 1}, "guard.x_max"), ({"u_abs_max": 0}, "guard.u_abs_max"),
+                     ({"x_min": [1, 2, 3]}, "guard.x_min"), ({"x_max": "a"}, "guard.x_max")):
+        with pytest.raises(SpecError) as exc:
+            paper("g", guard=bad)
+        assert key in str(exc.value)
+
+
+def test_header_documents_guard(loops):
+    folder = loops["limits"][0].parent / "flimits"
+    h = (folder / "flimits.h").read_text()
+    assert "#define flimits_ERR_U_RANGE 16" in h and "#define flimits_U_ABS_MAX 1000.0" in h
+    assert "x_max = [10, 20]" in h and "ERR_U_RANGE)" in h
