@@ -109,6 +109,7 @@ def context(spec: Spec, kernels: Kernels, sizes=None) -> dict:
         "guard": _guard(spec, u_zero),
         "actuator": _actuator(spec),
         "rate_hz": _rate(spec.codegen.dt),
+        **_clock(spec),
         "cpu_flags": " ".join(CPU_FLAGS),
         "sensors": [f"x[{i}] = {s}" + (f" ({spec.plant.units[i]})" if spec.plant.units else "")
                     for i, s in enumerate(spec.plant.states)],
@@ -148,6 +149,17 @@ def _guard(spec: Spec, u_zero: float) -> dict:
             "x_min": limits["x_min"], "x_max": limits["x_max"], "x_limited": gd.x_limited,
             "u_abs_max": cprint.literal(u_abs, real) if math.isfinite(u_abs) else None,
             "u_abs_max_text": num(u_abs) if math.isfinite(u_abs) else None}
+
+
+def _clock(spec: Spec) -> dict:
+    """example/main.c keeps time as (blocks, ticks within a block): a block is one second when
+    1/dt is a whole number of Hz, else 1000 samples."""
+    dt = spec.codegen.dt
+    ticks = _rate(dt) or 1000
+    block = 1.0 if _rate(dt) else ticks * dt
+    years = 2.0 ** 32 * block / 3.15576e7
+    return {"block_ticks": ticks, "block_s": num(block), "block_literal": cprint.literal(block, spec.codegen.real),
+            "wrap_text": f"{years:.3g} years"}
 
 
 def _rate(dt: float) -> int | None:

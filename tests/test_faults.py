@@ -126,3 +126,14 @@ def test_header_documents_guard(loops):
     h = (folder / "flimits.h").read_text()
     assert "#define flimits_ERR_U_RANGE 16" in h and "#define flimits_U_ABS_MAX 1000.0" in h
     assert "x_max = [10, 20]" in h and "ERR_U_RANGE)" in h
+
+
+def test_robustness_benchmark_quick_mode():
+    """benchmarks/robustness.py --quick (10^4 steps) runs and reports every example and build."""
+    import subprocess
+    import sys
+
+    res = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "robustness.py"), "--quick"],
+                         capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr
+    assert "| paper | float | nominal | yes |" in res.stdout and "Fault scenarios:" in res.stdout

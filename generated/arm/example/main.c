@@ -18,8 +18,15 @@
 void SysTick_Handler(void);   /* the timer interrupt, in the vector table of your startup code */
 
 static arm_state controller;  /* all of the controller's memory (112 bytes) */
-static unsigned long tick;         /* samples since start: t = tick * arm_DT */
+/* Time as two integers, never a float sum: t = sec * 1 + tick * arm_DT, with tick wrapping at
+ * TICKS_PER_BLOCK (2000 samples = 1 s). Both stay exact: sec wraps after 2^32 blocks
+ * (136 years), and the time passed to the reference never stalls (a float t = tick * DT
+ * would stop advancing after 2^24 samples). */
+#define TICKS_PER_BLOCK 2000u
+static unsigned long sec;          /* whole blocks of TICKS_PER_BLOCK samples since start */
+static unsigned long tick;         /* samples within the current block, 0 .. TICKS_PER_BLOCK - 1 */
 static unsigned long refused;      /* samples arm_step refused */
+static unsigned long refused_run;  /* refused samples in a row */
 
 /* ---- STUB: sensor read. Replace with your ADC, encoder or observer reads, in the units of
  * the spec, and return within the sample period:
@@ -41,14 +48,17 @@ static void write_actuator(arm_real u)
     (void)u;
 }
 
-/* ---- STUB: a refused sample. status has arm_ERR_INPUT (a sensor gave NaN or infinity),
- * arm_ERR_GAIN (|g_i(x)| < arm_G_FLOOR) or arm_ERR_NONFINITE (overflow); the controller
- * kept its state and gave the safe u, 0. Count and log it, and after too many in a
- * row bring the plant to a safe state (for example, disable the drive). */
+/* ---- STUB: a refused sample. status has arm_ERR_INPUT (a sensor gave NaN or infinity, or a
+ * value outside the [guard] plausibility limits), arm_ERR_GAIN (|g_i(x)| < arm_G_FLOOR),
+ * arm_ERR_NONFINITE (overflow) or arm_ERR_U_RANGE (|u| beyond [guard] u_abs_max); the
+ * controller kept its state and gave the safe u, 0. Count and log it, and after
+ * too many in a row bring the plant to a safe state (for example, disable the drive) and
+ * re-initialise with arm_init before restarting: see docs/faults.md of cfgen. */
 static void on_refused(int status)
 {
     (void)status;
     refused++;
+    refused_run++;
 }
 
 /* The spec's reference, y_r(t) = 0.5*sin(t), printed by cfgen. Replace it with your own
@@ -70,11 +80,16 @@ void SysTick_Handler(void)
     int status;
 
     read_sensors(x);                                 /* STUB */
-    reference_kernel((arm_real)tick * arm_DT, &y_r);  /* time as a tick count: no drift */
-    tick++;
+    reference_kernel((arm_real)sec * 1.0 + (arm_real)tick * arm_DT, &y_r);
+    if (++tick == TICKS_PER_BLOCK) {                 /* wrap-safe: no float accumulation */
+        tick = 0;
+        sec++;
+    }
     status = arm_step(&controller, x, y_r, &u);
     if (status & arm_ERR_MASK)
         on_refused(status);                          /* STUB */
+    else
+        refused_run = 0;
     /* u is always defined: the control law (clamped to [-12, 12]: status arm_SATURATED)
      * or, on a refused sample, the safe value. */
     write_actuator(u);                               /* STUB */
@@ -85,8 +100,7 @@ int main(void)
     arm_init(&controller);  /* before the timer starts */
     /* STUB: set up clocks, sensors and actuator, then start the timer at 2000 Hz. With CMSIS:
      *     SysTick_Config(SystemCoreClock / 2000u);
-     * The
-     * controller runs in the interrupt; main only waits. */
+     * The controller runs in the interrupt; main only waits. */
     for (;;) {
         /* on a Cortex-M: __WFI(); */
     }

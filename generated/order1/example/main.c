@@ -18,8 +18,15 @@
 void SysTick_Handler(void);   /* the timer interrupt, in the vector table of your startup code */
 
 static order1_state controller;  /* all of the controller's memory (48 bytes) */
-static unsigned long tick;         /* samples since start: t = tick * order1_DT */
+/* Time as two integers, never a float sum: t = sec * 1 + tick * order1_DT, with tick wrapping at
+ * TICKS_PER_BLOCK (1000 samples = 1 s). Both stay exact: sec wraps after 2^32 blocks
+ * (136 years), and the time passed to the reference never stalls (a float t = tick * DT
+ * would stop advancing after 2^24 samples). */
+#define TICKS_PER_BLOCK 1000u
+static unsigned long sec;          /* whole blocks of TICKS_PER_BLOCK samples since start */
+static unsigned long tick;         /* samples within the current block, 0 .. TICKS_PER_BLOCK - 1 */
 static unsigned long refused;      /* samples order1_step refused */
+static unsigned long refused_run;  /* refused samples in a row */
 
 /* ---- STUB: sensor read. Replace with your ADC, encoder or observer reads, in the units of
  * the spec, and return within the sample period:
@@ -39,14 +46,17 @@ static void write_actuator(order1_real u)
     (void)u;
 }
 
-/* ---- STUB: a refused sample. status has order1_ERR_INPUT (a sensor gave NaN or infinity),
- * order1_ERR_GAIN (|g_i(x)| < order1_G_FLOOR) or order1_ERR_NONFINITE (overflow); the controller
- * kept its state and gave the safe u, 0. Count and log it, and after too many in a
- * row bring the plant to a safe state (for example, disable the drive). */
+/* ---- STUB: a refused sample. status has order1_ERR_INPUT (a sensor gave NaN or infinity, or a
+ * value outside the [guard] plausibility limits), order1_ERR_GAIN (|g_i(x)| < order1_G_FLOOR),
+ * order1_ERR_NONFINITE (overflow) or order1_ERR_U_RANGE (|u| beyond [guard] u_abs_max); the
+ * controller kept its state and gave the safe u, 0. Count and log it, and after
+ * too many in a row bring the plant to a safe state (for example, disable the drive) and
+ * re-initialise with order1_init before restarting: see docs/faults.md of cfgen. */
 static void on_refused(int status)
 {
     (void)status;
     refused++;
+    refused_run++;
 }
 
 /* The spec's reference, y_r(t) = sin(t), printed by cfgen. Replace it with your own
@@ -66,11 +76,16 @@ void SysTick_Handler(void)
     int status;
 
     read_sensors(x);                                 /* STUB */
-    reference_kernel((order1_real)tick * order1_DT, &y_r);  /* time as a tick count: no drift */
-    tick++;
+    reference_kernel((order1_real)sec * 1.0 + (order1_real)tick * order1_DT, &y_r);
+    if (++tick == TICKS_PER_BLOCK) {                 /* wrap-safe: no float accumulation */
+        tick = 0;
+        sec++;
+    }
     status = order1_step(&controller, x, y_r, &u);
     if (status & order1_ERR_MASK)
         on_refused(status);                          /* STUB */
+    else
+        refused_run = 0;
     /* u is always defined: the control law or, on a refused sample, the safe value. */
     write_actuator(u);                               /* STUB */
 }
@@ -80,8 +95,7 @@ int main(void)
     order1_init(&controller);  /* before the timer starts */
     /* STUB: set up clocks, sensors and actuator, then start the timer at 1000 Hz. With CMSIS:
      *     SysTick_Config(SystemCoreClock / 1000u);
-     * The
-     * controller runs in the interrupt; main only waits. */
+     * The controller runs in the interrupt; main only waits. */
     for (;;) {
         /* on a Cortex-M: __WFI(); */
     }

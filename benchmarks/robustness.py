@@ -1,0 +1,130 @@
+"""Long runs, model error and run-time faults of the shipped examples, in the compiled C loop.
+
+    .venv/bin/python benchmarks/robustness.py            # 10^6 steps: writes benchmarks/results/
+    .venv/bin/python benchmarks/robustness.py --quick    # 10^4 steps, prints only (the CI test)
+
+Every shipped example is built in double and in float and run with cfgen.harness (NAME_step
+against NAME_plant, the plant in double by RK4 with 4 sub-steps, u held). robustness.md:
+nominal, f_i scaled by 0.5 and by 2, measurement noise (uniform +-0.01 on every state) and an
+input disturbance (0.5 (0.5 + sin 2t) added to u at the plant); for each, bounded or not and the
+tracking error over the last 10 % of the run (RMS, and its ratio to the nominal run's).
+faults.md: one sensor fault at t = 10 s of a 40 s run (double builds): NaN, infinity or 1e30 on
+x_1 for one sample, a one-sample glitch on x_1, dropouts of 1 to 500 samples (sensor frozen, or
+NaN: refused by the guard). Survived: bounded, no refused sample in the last 4 s and a final
+tracking error within twice the fault-free run's plus 1e-3.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from cfgen import generate, harness, shipped  # noqa: E402
+
+EXAMPLES = [f for f, src in shipped.SHIPPED.items() if not src.endswith(":float")]
+MODEL_ERROR = {"nominal": {}, "f x 0.5": {"fscale": 0.5}, "f x 2": {"fscale": 2.0},
+               "noise 0.01": {"noise": 0.01}, "disturbance 0.5": {"dist": 0.5}}
+GLITCH = {"compressor": 0.5, "arm": 1.5, "order3": 3.0}  # the issue's amplitudes; others +1
+
+
+def faults(folder: str) -> dict[str, dict]:
+    g = GLITCH.get(folder, 1.0)
+    out = {"NaN x1, 1 sample": {"fault": "set", "val": "nan", "len": 1},
+           "inf x1, 1 sample": {"fault": "set", "val": "inf", "len": 1},
+           "1e30 x1, 1 sample": {"fault": "set", "val": 1e30, "len": 1},
+           f"glitch x1 +{g:g}, 1 sample": {"fault": "add", "val": g, "len": 1}}
+    for n in (1, 10, 100, 500):
+        out[f"frozen {n}"] = {"fault": "freeze", "len": n}
+        out[f"refused (NaN) {n}"] = {"fault": "nan", "len": n}
+    return out
+
+
+def build(folder: str, real: str, work: Path) -> Path:
+    sp = shipped.spec_of(shipped.SHIPPED[folder])
+    sp = sp.renamed(f"{folder}_{real}").with_codegen(real=real)
+    out = work / sp.name
+    generate.build(sp, out)
+    return harness.compile_loop(out, work)
+
+
+def survived(r: harness.Result, nominal: harness.Result) -> bool:
+    return r.bounded and r.tail_refused == 0 and r.tail_max <= 2 * nominal.tail_max + 1e-3
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--quick", action="store_true", help="10^4 steps, print only")
+    ap.add_argument("--steps", type=int, default=None)
+    args = ap.parse_args()
+    steps = args.steps or (10_000 if args.quick else 1_000_000)
+    with tempfile.TemporaryDirectory(prefix="cfgen-robust-") as tmp, ThreadPoolExecutor(2) as pool:
+        work = Path(tmp)
+        exes = {(f, r): pool.submit(build, f, r, work) for f in EXAMPLES for r in ("double", "float")}
+        exes = {k: v.result() for k, v in exes.items()}
+        runs = {(f, r, name): pool.submit(harness.run, exes[f, r], steps=steps, **kw)
+                for (f, r) in exes for name, kw in MODEL_ERROR.items()}
+        fault_runs = {}
+        for f in EXAMPLES:
+            dt = shipped.spec_of(shipped.SHIPPED[f]).codegen.dt
+            k40, k10 = int(round(40 / dt)), int(round(10 / dt))
+            fault_runs[f, "none"] = pool.submit(harness.run, exes[f, "double"], steps=k40)
+            for name, kw in faults(f).items():
+                fault_runs[f, name] = pool.submit(harness.run, exes[f, "double"], steps=k40, at=k10, **kw)
+        res = {k: v.result() for k, v in runs.items()}
+        fres = {k: v.result() for k, v in fault_runs.items()}
+    robust = [f"# Long runs and model error ({steps:,} steps per run)", "",
+              "Made by `.venv/bin/python benchmarks/robustness.py`: each shipped example in double and float,",
+              "C closed loop (cfgen.harness). Tail: the last 10 % of the run; ratio: tail RMS over the",
+              "nominal run's of the same build.", "",
+              "| example | real | scenario | bounded | tail RMS error | ratio | tail max error |",
+              "|---|---|---|---|---|---|---|"]
+    longest = 0
+    for f in EXAMPLES:
+        for r in ("double", "float"):
+            nom = res[f, r, "nominal"]
+            for name in MODEL_ERROR:
+                x = res[f, r, name]
+                ok = x.bounded and x.steps == steps
+                if ok:
+                    longest = max(longest, int(x.steps))
+                ratio = f"{x.tail_rms / nom.tail_rms:.2f}" if ok and nom.bounded and nom.tail_rms > 0 else "-"
+                robust.append(f"| {f} | {r} | {name} | {'yes' if ok else f'no (step {int(x.steps):,})'} | "
+                              f"{x.tail_rms:.4g} | {ratio} | {x.tail_max:.4g} |" if ok else
+                              f"| {f} | {r} | {name} | no (step {int(x.steps):,}) | - | - | - |")
+    robust += ["", f"Longest bounded run: {longest:,} steps."]
+    stable = [f for f in EXAMPLES if fres[f, "none"].bounded]  # order5 is unstable without faults
+    total = sum(1 for (f, name) in fres if name != "none" and f in stable)
+    ok_count = sum(1 for (f, name), x in fres.items()
+                   if name != "none" and f in stable and survived(x, fres[f, "none"]))
+    fl = [f"# Fault scenarios: {ok_count} of {total} survived", "",
+          "Made by `.venv/bin/python benchmarks/robustness.py` (double builds, fault at t = 10 s of 40 s).",
+          "Survived: bounded, nothing refused in the last 4 s, final error within 2x the fault-free run + 1e-3.",
+          "", "| example | fault | survived | refused samples | tail max error |", "|---|---|---|---|---|"]
+    fl += [f"| {f} | (none: unbounded without a fault, not counted) | - | - | - |"
+           for f in EXAMPLES if f not in stable]
+    for f in stable:
+        nom = fres[f, "none"]
+        for name in faults(f):
+            x = fres[f, name]
+            fl.append(f"| {f} | {name} | {'yes' if survived(x, nom) else 'no'} | {int(x.refused)} | "
+                      f"{x.tail_max:.4g} |" if x.bounded else f"| {f} | {name} | no (unbounded) | "
+                      f"{int(x.refused)} | - |")
+    text_r, text_f = "\n".join(robust) + "\n", "\n".join(fl) + "\n"
+    if args.quick:
+        print(text_r + "\n" + text_f)
+        return 0
+    out = ROOT / "benchmarks" / "results"
+    (out / "robustness.md").write_text(text_r)
+    (out / "faults.md").write_text(text_f)
+    print(f"wrote benchmarks/results/robustness.md and faults.md ({ok_count}/{total} fault scenarios survived)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
