@@ -25,6 +25,7 @@ LIMITS = {"x_min": -10, "x_max": [10, 20], "u_abs_max": 1e3}
 def paper(name: str, **sections) -> specmod.Spec:
     with open(ROOT / "examples" / "paper.toml", "rb") as fh:
         d = tomllib.load(fh)
+    d["guard"] = {}  # the example's plausibility limits off: each test sets its own
     for k, v in sections.items():
         d.setdefault(k, {}).update(v)
     d["name"] = name

@@ -285,6 +285,7 @@ CASES = [(f, c) for f, (_, _, _, _, extra) in FOLDERS.items() for c in COMMON + 
 
 def make_spec(paper_dict, name: str, changes: dict, real: str) -> specmod.Spec:
     d = {k: (dict(v) if isinstance(v, dict) else v) for k, v in paper_dict.items()}
+    d["guard"] = {}  # without the example's plausibility limits: the cases reach the other checks
     for section, values in changes.items():
         d.setdefault(section, {}).update(values)
     d["name"] = name

@@ -18,7 +18,8 @@
  * (common subexpressions shared); w0, w1, ... are its work registers.
  * Operations: output 566, derivative 585, step 621, gains 0.
  *
- * Runtime guard of arm_step and arm_output (status codes in arm.h): finite x and y_r, |g_i(x)| >= arm_G_FLOOR for every i (eq. 14 divides by g_i),
+ * Runtime guard of arm_step and arm_output (status codes in arm.h): finite x and y_r,
+ * x within the plausibility limits, |g_i(x)| >= arm_G_FLOOR for every i (eq. 14 divides by g_i),
  * a finite result, then u clamped to the actuator limits.
  */
 #include "arm.h"
@@ -2047,7 +2048,11 @@ static void arm_gains_kernel(const arm_real *x, arm_real *g)
     g[2] = w0;                               /* g_3(xbar_3) (eq. 1) */
 }
 
-/* arm_OK, or arm_ERR_INPUT (x or y_r not finite),
+/* Plausibility limits of the guard: x[i] below arm_x_min[i] is refused. */
+static const arm_real arm_x_min[arm_N] = { -3.2, -50.0, -20.0 };
+/* Plausibility limits of the guard: x[i] above arm_x_max[i] is refused. */
+static const arm_real arm_x_max[arm_N] = { 3.2, 50.0, 20.0 };
+/* arm_OK, or arm_ERR_INPUT (x or y_r not finite, or x outside the plausibility limits),
  * or arm_ERR_GAIN (some g_i(x) not finite or |g_i(x)| < arm_G_FLOOR). */
 static int arm_check_inputs(const arm_real x[arm_N], arm_real y_r)
 {
@@ -2058,6 +2063,12 @@ static int arm_check_inputs(const arm_real x[arm_N], arm_real y_r)
         return arm_ERR_INPUT;
     for (i = 0; i < arm_N; i++)
         if (!isfinite(x[i]))
+            return arm_ERR_INPUT;
+    for (i = 0; i < arm_N; i++)
+        if (x[i] < arm_x_min[i])
+            return arm_ERR_INPUT;
+    for (i = 0; i < arm_N; i++)
+        if (x[i] > arm_x_max[i])
             return arm_ERR_INPUT;
     arm_gains_kernel(x, g);
     for (i = 0; i < arm_N; i++)

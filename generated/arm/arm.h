@@ -20,7 +20,8 @@
  *   adaptive laws (eq. 16)       h = 20, sigma = 0.1
  *   RBF network (Lemma 1)        30 nodes, width 3, centers evenly spaced on [-3, 3] in every coordinate
  *   sampling                     dt = 0.0005 s, euler integrator, double precision
- *   runtime guard                |g_i| >= 1e-06, safe u = 0; actuator limits [-12, 12]
+ *   runtime guard                |g_i| >= 1e-06, safe u = 0; actuator limits [-12, 12] *   plausible x                  x >= [-3.2, -50, -20], x <= [3.2, 50, 20] (per state, in the order above)
+
  */
 #ifndef arm_H_INCLUDED
 #define arm_H_INCLUDED
@@ -45,7 +46,8 @@ extern "C" {
  *     [-12, 12]: u is the limit. arm_step advanced the state exactly as with an
  *     unclamped u (the state's update does not use u = alpha_n, only alpha_1..alpha_{n-1}:
  *     this design has no anti-windup) and set u_last = u.
- * arm_ERR_INPUT (2): refused: some x[i] or y_r is NaN or infinite.
+ * arm_ERR_INPUT (2): refused: some x[i] or y_r is NaN or infinite, or some x[i] is outside
+ *     its plausibility limit ([guard] x_min = [-3.2, -50, -20], x_max = [3.2, 50, 20]).
  * arm_ERR_GAIN (4): refused: x and y_r are finite, but for some i g_i(x) is not finite or
  *     |g_i(x)| < arm_G_FLOOR = 1e-06 (the laws divide by g_i, eq. 14).
  * arm_ERR_NONFINITE (8): refused: the inputs passed, but the computed u or next state is

@@ -18,7 +18,8 @@
  * (common subexpressions shared); w0, w1, ... are its work registers.
  * Operations: output 366, derivative 377, step 460, gains 0.
  *
- * Runtime guard of compressor_step and compressor_output (status codes in compressor.h): finite x and y_r, |g_i(x)| >= compressor_G_FLOOR for every i (eq. 14 divides by g_i),
+ * Runtime guard of compressor_step and compressor_output (status codes in compressor.h): finite x and y_r,
+ * x within the plausibility limits, |g_i(x)| >= compressor_G_FLOOR for every i (eq. 14 divides by g_i),
  * a finite result.
  */
 #include "compressor.h"
@@ -1466,7 +1467,11 @@ static void compressor_gains_kernel(const compressor_real *x, compressor_real *g
     g[1] = w0;                               /* g_2(xbar_2) (eq. 1) */
 }
 
-/* compressor_OK, or compressor_ERR_INPUT (x or y_r not finite),
+/* Plausibility limits of the guard: x[i] below compressor_x_min[i] is refused. */
+static const compressor_real compressor_x_min[compressor_N] = { -3.0, -3.0 };
+/* Plausibility limits of the guard: x[i] above compressor_x_max[i] is refused. */
+static const compressor_real compressor_x_max[compressor_N] = { 3.0, 3.0 };
+/* compressor_OK, or compressor_ERR_INPUT (x or y_r not finite, or x outside the plausibility limits),
  * or compressor_ERR_GAIN (some g_i(x) not finite or |g_i(x)| < compressor_G_FLOOR). */
 static int compressor_check_inputs(const compressor_real x[compressor_N], compressor_real y_r)
 {
@@ -1477,6 +1482,12 @@ static int compressor_check_inputs(const compressor_real x[compressor_N], compre
         return compressor_ERR_INPUT;
     for (i = 0; i < compressor_N; i++)
         if (!isfinite(x[i]))
+            return compressor_ERR_INPUT;
+    for (i = 0; i < compressor_N; i++)
+        if (x[i] < compressor_x_min[i])
+            return compressor_ERR_INPUT;
+    for (i = 0; i < compressor_N; i++)
+        if (x[i] > compressor_x_max[i])
             return compressor_ERR_INPUT;
     compressor_gains_kernel(x, g);
     for (i = 0; i < compressor_N; i++)

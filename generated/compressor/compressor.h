@@ -19,7 +19,8 @@
  *   adaptive laws (eq. 16)       h = 20, sigma = 0.1
  *   RBF network (Lemma 1)        30 nodes, width 3, centers evenly spaced on [-3, 3] in every coordinate
  *   sampling                     dt = 0.02 s, zoh-euler integrator, double precision
- *   runtime guard                |g_i| >= 1e-06, safe u = 0
+ *   runtime guard                |g_i| >= 1e-06, safe u = 0 *   plausible x                  x >= -3, x <= 3 (per state, in the order above)
+
  */
 #ifndef compressor_H_INCLUDED
 #define compressor_H_INCLUDED
@@ -40,7 +41,8 @@ extern "C" {
  *     state by compressor_DT and set u_last = u.
  * compressor_SATURATED (1): the sample is good but u was clamped to the actuator limits
  *     (never returned here: the spec sets no actuator limits).
- * compressor_ERR_INPUT (2): refused: some x[i] or y_r is NaN or infinite.
+ * compressor_ERR_INPUT (2): refused: some x[i] or y_r is NaN or infinite, or some x[i] is outside
+ *     its plausibility limit ([guard] x_min = -3, x_max = 3).
  * compressor_ERR_GAIN (4): refused: x and y_r are finite, but for some i g_i(x) is not finite or
  *     |g_i(x)| < compressor_G_FLOOR = 1e-06 (the laws divide by g_i, eq. 14).
  * compressor_ERR_NONFINITE (8): refused: the inputs passed, but the computed u or next state is

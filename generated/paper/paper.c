@@ -18,7 +18,8 @@
  * (common subexpressions shared); w0, w1, ... are its work registers.
  * Operations: output 366, derivative 377, step 404, gains 0.
  *
- * Runtime guard of paper_step and paper_output (status codes in paper.h): finite x and y_r, |g_i(x)| >= paper_G_FLOOR for every i (eq. 14 divides by g_i),
+ * Runtime guard of paper_step and paper_output (status codes in paper.h): finite x and y_r,
+ * x within the plausibility limits, |g_i(x)| >= paper_G_FLOOR for every i (eq. 14 divides by g_i),
  * a finite result.
  */
 #include "paper.h"
@@ -1385,7 +1386,11 @@ static void paper_gains_kernel(const paper_real *x, paper_real *g)
     g[1] = w0;                               /* g_2(xbar_2) (eq. 1) */
 }
 
-/* paper_OK, or paper_ERR_INPUT (x or y_r not finite),
+/* Plausibility limits of the guard: x[i] below paper_x_min[i] is refused. */
+static const paper_real paper_x_min[paper_N] = { -10000.0, -10000.0 };
+/* Plausibility limits of the guard: x[i] above paper_x_max[i] is refused. */
+static const paper_real paper_x_max[paper_N] = { 10000.0, 10000.0 };
+/* paper_OK, or paper_ERR_INPUT (x or y_r not finite, or x outside the plausibility limits),
  * or paper_ERR_GAIN (some g_i(x) not finite or |g_i(x)| < paper_G_FLOOR). */
 static int paper_check_inputs(const paper_real x[paper_N], paper_real y_r)
 {
@@ -1396,6 +1401,12 @@ static int paper_check_inputs(const paper_real x[paper_N], paper_real y_r)
         return paper_ERR_INPUT;
     for (i = 0; i < paper_N; i++)
         if (!isfinite(x[i]))
+            return paper_ERR_INPUT;
+    for (i = 0; i < paper_N; i++)
+        if (x[i] < paper_x_min[i])
+            return paper_ERR_INPUT;
+    for (i = 0; i < paper_N; i++)
+        if (x[i] > paper_x_max[i])
             return paper_ERR_INPUT;
     paper_gains_kernel(x, g);
     for (i = 0; i < paper_N; i++)

@@ -18,7 +18,8 @@
  * (common subexpressions shared); w0, w1, ... are its work registers.
  * Operations: output 366, derivative 377, step 404, gains 0.
  *
- * Runtime guard of paper_float_step and paper_float_output (status codes in paper_float.h): finite x and y_r, |g_i(x)| >= paper_float_G_FLOOR for every i (eq. 14 divides by g_i),
+ * Runtime guard of paper_float_step and paper_float_output (status codes in paper_float.h): finite x and y_r,
+ * x within the plausibility limits, |g_i(x)| >= paper_float_G_FLOOR for every i (eq. 14 divides by g_i),
  * a finite result.
  */
 #include "paper_float.h"
@@ -1385,7 +1386,11 @@ static void paper_float_gains_kernel(const paper_float_real *x, paper_float_real
     g[1] = w0;                               /* g_2(xbar_2) (eq. 1) */
 }
 
-/* paper_float_OK, or paper_float_ERR_INPUT (x or y_r not finite),
+/* Plausibility limits of the guard: x[i] below paper_float_x_min[i] is refused. */
+static const paper_float_real paper_float_x_min[paper_float_N] = { -10000.0f, -10000.0f };
+/* Plausibility limits of the guard: x[i] above paper_float_x_max[i] is refused. */
+static const paper_float_real paper_float_x_max[paper_float_N] = { 10000.0f, 10000.0f };
+/* paper_float_OK, or paper_float_ERR_INPUT (x or y_r not finite, or x outside the plausibility limits),
  * or paper_float_ERR_GAIN (some g_i(x) not finite or |g_i(x)| < paper_float_G_FLOOR). */
 static int paper_float_check_inputs(const paper_float_real x[paper_float_N], paper_float_real y_r)
 {
@@ -1396,6 +1401,12 @@ static int paper_float_check_inputs(const paper_float_real x[paper_float_N], pap
         return paper_float_ERR_INPUT;
     for (i = 0; i < paper_float_N; i++)
         if (!isfinite(x[i]))
+            return paper_float_ERR_INPUT;
+    for (i = 0; i < paper_float_N; i++)
+        if (x[i] < paper_float_x_min[i])
+            return paper_float_ERR_INPUT;
+    for (i = 0; i < paper_float_N; i++)
+        if (x[i] > paper_float_x_max[i])
             return paper_float_ERR_INPUT;
     paper_float_gains_kernel(x, g);
     for (i = 0; i < paper_float_N; i++)

@@ -19,7 +19,8 @@
  *   adaptive laws (eq. 16)       h = 20, sigma = 0.1
  *   RBF network (Lemma 1)        30 nodes, width 3, centers evenly spaced on [-3, 3] in every coordinate
  *   sampling                     dt = 0.001 s, euler integrator, float precision
- *   runtime guard                |g_i| >= 1e-06, safe u = 0
+ *   runtime guard                |g_i| >= 1e-06, safe u = 0 *   plausible x                  x >= -10000, x <= 10000 (per state, in the order above)
+
  */
 #ifndef paper_float_H_INCLUDED
 #define paper_float_H_INCLUDED
@@ -40,7 +41,8 @@ extern "C" {
  *     state by paper_float_DT and set u_last = u.
  * paper_float_SATURATED (1): the sample is good but u was clamped to the actuator limits
  *     (never returned here: the spec sets no actuator limits).
- * paper_float_ERR_INPUT (2): refused: some x[i] or y_r is NaN or infinite.
+ * paper_float_ERR_INPUT (2): refused: some x[i] or y_r is NaN or infinite, or some x[i] is outside
+ *     its plausibility limit ([guard] x_min = -10000, x_max = 10000).
  * paper_float_ERR_GAIN (4): refused: x and y_r are finite, but for some i g_i(x) is not finite or
  *     |g_i(x)| < paper_float_G_FLOOR = 1e-06 (the laws divide by g_i, eq. 14).
  * paper_float_ERR_NONFINITE (8): refused: the inputs passed, but the computed u or next state is

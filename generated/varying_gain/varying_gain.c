@@ -18,7 +18,8 @@
  * (common subexpressions shared); w0, w1, ... are its work registers.
  * Operations: output 374, derivative 380, step 412, gains 6.
  *
- * Runtime guard of varying_gain_step and varying_gain_output (status codes in varying_gain.h): finite x and y_r, |g_i(x)| >= varying_gain_G_FLOOR for every i (eq. 14 divides by g_i),
+ * Runtime guard of varying_gain_step and varying_gain_output (status codes in varying_gain.h): finite x and y_r,
+ * x within the plausibility limits, |g_i(x)| >= varying_gain_G_FLOOR for every i (eq. 14 divides by g_i),
  * a finite result.
  */
 #include "varying_gain.h"
@@ -1418,7 +1419,11 @@ static void varying_gain_gains_kernel(const varying_gain_real *x, varying_gain_r
     g[1] = w0;                               /* g_2(xbar_2) (eq. 1) */
 }
 
-/* varying_gain_OK, or varying_gain_ERR_INPUT (x or y_r not finite),
+/* Plausibility limits of the guard: x[i] below varying_gain_x_min[i] is refused. */
+static const varying_gain_real varying_gain_x_min[varying_gain_N] = { -10000.0, -10000.0 };
+/* Plausibility limits of the guard: x[i] above varying_gain_x_max[i] is refused. */
+static const varying_gain_real varying_gain_x_max[varying_gain_N] = { 10000.0, 10000.0 };
+/* varying_gain_OK, or varying_gain_ERR_INPUT (x or y_r not finite, or x outside the plausibility limits),
  * or varying_gain_ERR_GAIN (some g_i(x) not finite or |g_i(x)| < varying_gain_G_FLOOR). */
 static int varying_gain_check_inputs(const varying_gain_real x[varying_gain_N], varying_gain_real y_r)
 {
@@ -1429,6 +1434,12 @@ static int varying_gain_check_inputs(const varying_gain_real x[varying_gain_N], 
         return varying_gain_ERR_INPUT;
     for (i = 0; i < varying_gain_N; i++)
         if (!isfinite(x[i]))
+            return varying_gain_ERR_INPUT;
+    for (i = 0; i < varying_gain_N; i++)
+        if (x[i] < varying_gain_x_min[i])
+            return varying_gain_ERR_INPUT;
+    for (i = 0; i < varying_gain_N; i++)
+        if (x[i] > varying_gain_x_max[i])
             return varying_gain_ERR_INPUT;
     varying_gain_gains_kernel(x, g);
     for (i = 0; i < varying_gain_N; i++)
