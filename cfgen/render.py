@@ -35,7 +35,8 @@ TEMPLATES = {  # file in the generated folder (p: the prefix) -> template
 }
 KERNELS = ("output", "derivative", "step", "gains", "plant", "reference")
 # status codes of NAME_step and NAME_output (NAME_OK, ...; documented in controller.h.j2)
-STATUS = {"OK": 0, "SATURATED": 1, "ERR_INPUT": 2, "ERR_GAIN": 4, "ERR_NONFINITE": 8}
+STATUS = {"OK": 0, "SATURATED": 1, "ERR_INPUT": 2, "ERR_GAIN": 4, "ERR_NONFINITE": 8, "ERR_U_RANGE": 16}
+ERR_MASK = sum(v for k, v in STATUS.items() if k.startswith("ERR_"))
 
 
 def template_dir() -> Path:
@@ -111,6 +112,7 @@ def context(spec: Spec, kernels: Kernels, sizes=None) -> dict:
         "guard": _guard(spec, u_zero),
         "actuator": _actuator(spec),
         "rate_hz": _rate(spec.codegen.dt),
+        **_clock(spec),
         "cpu_flags": " ".join(CPU_FLAGS),
         "sensors": [f"x[{i}] = {s}" + (f" ({spec.plant.units[i]})" if spec.plant.units else "")
                     for i, s in enumerate(spec.plant.states)],
@@ -137,10 +139,30 @@ def _guard(spec: Spec, u_zero: float) -> dict:
         doc = '0 (safe_u = "zero")'
     else:
         doc = f'{num(u_zero)}, the actuator limit nearest to 0 (safe_u = "zero"; 0 is outside the limits)'
+    limits = {}
+    for key in ("x_min", "x_max"):
+        vals = getattr(gd, key)
+        limits[key] = None if vals is None else {"c": ", ".join(cprint.literal(v, real) for v in vals),
+                                                 "text": per_step(vals)}
+    u_abs = gd.u_abs_max
     return {"floor": cprint.literal(gd.g_floor, real), "floor_text": num(gd.g_floor), "hold": hold,
             "safe_c": "s->u_last" if hold else cprint.literal(u_zero, real),
             "safe_short": "s->u_last" if hold else num(u_zero), "safe_doc": doc,
-            "safe_name": "the last good u (hold)" if hold else num(u_zero)}
+            "safe_name": "the last good u (hold)" if hold else num(u_zero),
+            "x_min": limits["x_min"], "x_max": limits["x_max"], "x_limited": gd.x_limited,
+            "u_abs_max": cprint.literal(u_abs, real) if math.isfinite(u_abs) else None,
+            "u_abs_max_text": num(u_abs) if math.isfinite(u_abs) else None}
+
+
+def _clock(spec: Spec) -> dict:
+    """example/main.c keeps time as (blocks, ticks within a block): a block is one second when
+    1/dt is a whole number of Hz, else 1000 samples."""
+    dt = spec.codegen.dt
+    ticks = _rate(dt) or 1000
+    block = 1.0 if _rate(dt) else ticks * dt
+    years = 2.0 ** 32 * block / 3.15576e7
+    return {"block_ticks": ticks, "block_s": num(block), "block_literal": cprint.literal(block, spec.codegen.real),
+            "wrap_text": f"{years:.3g} years"}
 
 
 def _rate(dt: float) -> int | None:
