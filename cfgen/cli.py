@@ -1,16 +1,23 @@
 """The command line: `cfgen build`, `cfgen verify`, `cfgen simulate`, `cfgen check`.
 
-User errors print one line on stderr and exit with status 2, with nothing written.
+User errors print one line on stderr and exit with status 2, with nothing written;
+SIGINT exits with 130 (the handler is installed by cfgen/__main__.py, the entry point);
+any other exception is a bug in cfgen: one line saying so, exit status 1 (CFGEN_DEBUG=1
+prints the traceback too).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+import traceback
 from pathlib import Path
 
-from . import __version__, family, generate, spec as specmod
-from .errors import SpecError
+from . import __version__, family, generate, output, spec as specmod
+from .errors import Interrupted, SpecError
+
+DEBUG_ENV = "CFGEN_DEBUG"
 
 
 class _Parser(argparse.ArgumentParser):
@@ -35,6 +42,9 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--integrator", choices=specmod.INTEGRATORS, help="default: the spec's")
     b.add_argument("--allow-unstable-dt", action="store_true",
                    help="warn instead of refusing a dt beyond the integrator's stability limit")
+    b.add_argument("--force", action="store_true",
+                   help="if DIR holds anything cfgen did not write (or changed since), move it aside whole "
+                        "to DIR.cfgen-kept-N instead of refusing (docs/output.md)")
     b.add_argument("--target", choices=generate.TARGETS,
                    help="also cross-compile for this target and report flash, RAM and stack")
     v = sub.add_parser("verify", help="compile a generated folder and compare it with the Python reference")
@@ -79,17 +89,24 @@ def cmd_build(args) -> int:
         sp = sp.with_codegen(real=args.real, dt=args.dt, integrator=args.integrator,
                              allow_unstable_dt=args.allow_unstable_dt or None)
     out = args.out if args.out is not None else Path("generated") / sp.name
-    gen, files = generate.build(sp, out, target=args.target)
-    for w in gen.warnings:
-        print(f"cfgen: warning: {w}", file=sys.stderr)
-    from . import check  # the linearized loop at the initial state
+    notes = output.prepare(out, args.force)  # refuse the folder before any work
+    try:
+        gen = generate.generate(sp, target=args.target)
+        from . import check  # the linearized loop at the initial state
 
-    unstable = check.build_warning(sp)
-    if unstable:
-        print(f"cfgen: warning: {unstable}", file=sys.stderr)
+        unstable = check.build_warning(sp)
+        written = output.write_folder(gen.rendered.files, out, args.force)
+    except Interrupted:
+        raise
+    except KeyboardInterrupt:
+        raise Interrupted(f"{out} was left as it was") from None
+    for note in notes + written.notes:
+        print(f"cfgen: note: {note}", file=sys.stderr)
+    for w in gen.warnings + ((unstable,) if unstable else ()):
+        print(f"cfgen: warning: {w}", file=sys.stderr)
     print(f"cfgen: built controller '{sp.name}' (order {sp.n}, {sp.codegen.real}, dt = {sp.codegen.dt} s, "
           f"{sp.codegen.integrator}) in {out}")
-    for f in files:
+    for f in written.files:
         print(f"  wrote {f}")
     ops = gen.operations
     print(f"  state: {gen.state_size} reals; operations: output {ops['output']}, derivative {ops['derivative']}, "
@@ -147,14 +164,36 @@ def main(argv: list[str] | None = None) -> int:
         return {"build": cmd_build, "verify": cmd_verify, "simulate": cmd_simulate,
                 "check": cmd_check}[args.command](args)
     except SpecError as exc:
-        print(f"cfgen: error: {exc}", file=sys.stderr)
+        print(f"cfgen: error: {_one_line(str(exc))}", file=sys.stderr)
         return 2
-    except OSError as exc:
-        print(f"cfgen: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("cfgen: interrupted", file=sys.stderr)
+    except KeyboardInterrupt as exc:
+        print(f"cfgen: interrupted{'; ' + str(exc) if str(exc) else ''}", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # stdout closed early, e.g. `cfgen build ... | head`
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
+    except OSError as exc:
+        if exc.filename is None:  # not about a file the user named: e.g. jinja2.TemplateNotFound
+            return _internal(exc)
+        print(f"cfgen: error: {exc.filename}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
+    except Exception as exc:
+        return _internal(exc)
+
+
+def _one_line(text: str, limit: int | None = None) -> str:
+    text = text.replace("\r", " ").replace("\n", " ")
+    return text if limit is None or len(text) <= limit else text[:limit - 3] + "..."
+
+
+def _internal(exc: Exception) -> int:
+    """A bug in cfgen: one line on stderr (the traceback too with CFGEN_DEBUG=1), exit status 1."""
+    if os.environ.get(DEBUG_ENV):
+        traceback.print_exception(exc, file=sys.stderr)
+    print(f"cfgen: internal error (a bug in cfgen): {type(exc).__name__}: {_one_line(str(exc), 300)}"
+          f"{'' if os.environ.get(DEBUG_ENV) else f' (rerun with {DEBUG_ENV}=1 for the traceback)'}",
+          file=sys.stderr)
+    return 1
 
 
 if __name__ == "__main__":

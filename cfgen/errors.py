@@ -1,8 +1,10 @@
-"""The one exception type for user errors.
+"""The exception types the CLI reports as such.
 
 A `SpecError` is something the user can fix: a bad key, a malformed expression,
-a parameter out of range. The CLI prints its message as one line on stderr and
-exits with status 2; anything else escaping the CLI is a bug in cfgen.
+a parameter out of range, an output folder that is not cfgen's. The CLI prints its
+message as one line on stderr and exits with status 2. `Interrupted` (SIGINT) exits
+with 130. Anything else escaping a command is a bug in cfgen: exit status 1, one line
+saying so (CFGEN_DEBUG=1 prints the traceback).
 """
 
 
@@ -13,3 +15,7 @@ class SpecError(Exception):
         self.where = where
         self.message = message
         super().__init__(f"{where}: {message}" if where else message)
+
+
+class Interrupted(KeyboardInterrupt):
+    """SIGINT stopped cfgen; the message says what became of the output folder."""

@@ -10,7 +10,7 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from . import controller, cprint, discretize, kernels, model, render
+from . import controller, cprint, discretize, kernels, model, output, render
 from .errors import SpecError
 from .spec import Spec
 
@@ -54,12 +54,19 @@ def _generate(spec: Spec, target: str | None) -> Generated:
     from . import target as tgt  # the cross toolchain is needed only here
 
     with tempfile.TemporaryDirectory(prefix="cfgen-size-") as tmp:
-        render.write(rendered, Path(tmp))
+        output.write_files(rendered.files, Path(tmp))
         sizes = tgt.cross_compile(Path(tmp), spec.name, Path(tmp))
     return Generated(spec, ks, render.render(spec, ks, sizes), sizes, warnings)
 
 
-def build(spec: Spec, out_dir: Path, target: str | None = None) -> tuple[Generated, list[Path]]:
-    """Generate and write the folder for `spec` into out_dir."""
+def build(spec: Spec, out_dir: Path | str, target: str | None = None,
+          force: bool = False) -> tuple[Generated, output.Written]:
+    """Generate the folder for `spec` and put it at out_dir, whole (the rules: cfgen.output).
+
+    A folder at out_dir that cfgen did not make, or that was changed since, is refused
+    (SpecError) before any work, unless force: then it is moved aside and kept."""
+    notes = output.prepare(out_dir, force)
     gen = generate(spec, target)
-    return gen, render.write(gen.rendered, Path(out_dir))
+    written = output.write_folder(gen.rendered.files, out_dir, force)
+    written.notes[:0] = notes
+    return gen, written

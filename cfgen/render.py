@@ -1,20 +1,17 @@
-"""Rendering: templates + kernels -> the files of a generated folder, and writing them.
+"""Rendering: templates + kernels -> the files of a generated folder (as bytes).
 
 Every file is rendered whole from a Jinja2 template (StrictUndefined: a missing
-value is an error, never an empty string). All files are rendered in memory
-before any is written, and each is written atomically (temporary file, then
-rename), so an error never leaves a half-written folder.
+value is an error, never an empty string), in memory; cfgen.output writes them.
+The templates are the package cfgen.templates (templates/ in the source tree,
+cfgen/templates/ in a wheel), read through importlib, installed or editable.
 """
 
 from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 from dataclasses import dataclass
 from importlib import resources
-from pathlib import Path
 
 import jinja2
 
@@ -38,17 +35,17 @@ KERNELS = ("output", "derivative", "step", "gains", "plant", "reference")
 STATUS = {"OK": 0, "SATURATED": 1, "ERR_INPUT": 2, "ERR_GAIN": 4, "ERR_NONFINITE": 8}
 
 
-def template_dir() -> Path:
-    """The templates: beside the package in a source tree, else the installed copy."""
-    here = Path(__file__).resolve().parent.parent / "templates"
-    if here.is_dir():
-        return here
-    return Path(str(resources.files("cfgen.templates")))
+TEMPLATE_PACKAGE = "cfgen.templates"  # templates/ in the source tree, cfgen/templates/ when installed
+
+
+def template_bytes(name: str) -> bytes:
+    """A file of the templates package that is used as is (e.g. cortex_m/link.ld)."""
+    return resources.files(TEMPLATE_PACKAGE).joinpath(*name.split("/")).read_bytes()
 
 
 def environment() -> jinja2.Environment:
     return jinja2.Environment(
-        loader=jinja2.FileSystemLoader(str(template_dir())),
+        loader=jinja2.PackageLoader(TEMPLATE_PACKAGE, ""),
         undefined=jinja2.StrictUndefined,
         keep_trailing_newline=True,
         trim_blocks=True,
@@ -160,22 +157,3 @@ def render(spec: Spec, kernels: Kernels, sizes=None) -> Rendered:
         files[pattern.format(p=spec.name)] = env.get_template(tpl).render(ctx).encode()
     files["spec.json"] = (json.dumps(spec.to_dict(), indent=2, sort_keys=True) + "\n").encode()
     return Rendered(files)
-
-
-def write(rendered: Rendered, out_dir: Path) -> list[Path]:
-    """Write every file atomically into out_dir (created if needed); other files are left alone."""
-    out_dir.mkdir(parents=True, exist_ok=True)
-    written = []
-    for name, data in rendered.files.items():
-        target = out_dir / name
-        target.parent.mkdir(parents=True, exist_ok=True)  # example/main.c
-        fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                fh.write(data)
-            os.replace(tmp, target)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
-        written.append(target)
-    return written

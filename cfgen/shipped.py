@@ -6,10 +6,11 @@ fresh regeneration byte for byte.
 
 from __future__ import annotations
 
+import shutil
 import sys
 from pathlib import Path
 
-from . import family, generate, spec as specmod
+from . import family, generate, output, spec as specmod
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -36,15 +37,20 @@ def spec_of(source: str, root: Path = ROOT) -> specmod.Spec:
     return sp
 
 
-def regenerate(out: Path, root: Path = ROOT) -> list[Path]:
+def regenerate(out: Path, root: Path = ROOT, discard: bool = False) -> list[Path]:
+    """Build every shipped folder into out/; discard: first delete a folder there that cfgen would
+    refuse (for generated/ itself, whose every file git keeps, e.g. after a merge)."""
     written = []
     for folder, source in SHIPPED.items():
-        _, files = generate.build(spec_of(source, root), Path(out) / folder, target="cortex-m4")
-        written += files
+        path = Path(out) / folder
+        if discard and path.is_dir() and not path.is_symlink() and output.inspect(path)[0] == "foreign":
+            shutil.rmtree(path)
+        _, files = generate.build(spec_of(source, root), path, target="cortex-m4")
+        written += files.files
     return written
 
 
 if __name__ == "__main__":
-    for f in regenerate(ROOT / "generated"):
+    for f in regenerate(ROOT / "generated", discard=True):
         print(f"wrote {f.relative_to(ROOT)}")
     sys.exit(0)

@@ -261,10 +261,13 @@ def format_size_report(r: SizeReport) -> str:
 
 # ---------------------------------------------------------------- closed-loop images
 
-def _template_dir() -> Path:
-    from .render import template_dir  # render imports this module's flags
+def _copy_template(name: str, workdir: Path) -> Path:
+    """A harness file used as is (templates/cortex_m/NAME), copied into workdir for the compiler."""
+    from .render import template_bytes  # render imports this module's flags
 
-    return template_dir() / "cortex_m"
+    path = workdir / name
+    path.write_bytes(template_bytes(f"cortex_m/{name}"))
+    return path
 
 
 def _render(template: str, **params) -> str:
@@ -314,15 +317,15 @@ def build_firmware(folder: Path | str, name: str, workdir: Path | str, steps: in
     if measure_stack and count_instructions:
         raise ValueError("measure_stack and count_instructions are separate runs")
     gcc = _tool("arm-none-eabi-gcc")
-    tdir = _template_dir()
+    link, fault = _copy_template("link.ld", workdir), _copy_template("fault.c", workdir)
     (workdir / "startup.S").write_text(_render("startup.S.j2", enable_fpu=enable_fpu))
     main = write_main(folder, name, workdir / "main.c", steps, x0, y_r, every=every, substeps=substeps,
                       measure_stack=measure_stack, count_instructions=count_instructions)
     elf = workdir / f"{name}_qemu.elf"
     flags = [f for f in C_FLAGS if f != "-fstack-usage"]
-    _run([gcc, *flags, "--specs=rdimon.specs", "-nostartfiles", "-T", str(tdir / "link.ld"),
+    _run([gcc, *flags, "--specs=rdimon.specs", "-nostartfiles", "-T", str(link),
           f"-Wl,-Map={workdir / (name + '_qemu.map')}", "-I", str(folder),
-          str(workdir / "startup.S"), str(tdir / "fault.c"), str(main),
+          str(workdir / "startup.S"), str(fault), str(main),
           str(folder / f"{name}.c"), str(folder / f"{name}_plant.c"), "-lm", "-o", str(elf)], cwd=workdir)
     return elf
 
