@@ -2,9 +2,10 @@
 
 The SIGINT handler goes in before anything else is imported: cfgen.cli pulls in NumPy,
 SciPy and CasADi (most of a build's time), and a Ctrl-C during those imports must end
-like any other, with exit status 130 and one line.
+like any other, with exit status 130 and one line (cfgen.interrupt).
 """
 
+import signal
 import sys
 
 from . import interrupt
@@ -13,11 +14,15 @@ from . import interrupt
 def main(argv: list[str] | None = None) -> int:
     interrupt.install()
     try:
-        from .cli import main as cli_main
-    except KeyboardInterrupt:
-        print("cfgen: interrupted", file=sys.stderr)
-        return 130
-    return cli_main(argv)
+        from .cli import main as cli_main  # a SIGINT meanwhile is recorded, not raised
+
+        if interrupt.seen():
+            print("cfgen: interrupted", file=sys.stderr)
+            return 130
+        interrupt.start()
+        return cli_main(argv)
+    finally:  # cfgen is done: a late SIGINT must not kill the interpreter on its way out
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 if __name__ == "__main__":

@@ -96,8 +96,6 @@ def cmd_build(args) -> int:
 
         unstable = check.build_warning(sp)
         written = output.write_folder(gen.rendered.files, out, args.force)
-    except Interrupted:
-        raise
     except KeyboardInterrupt:
         raise Interrupted(f"{out} was left as it was") from None
     for note in notes + written.notes:

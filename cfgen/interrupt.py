@@ -1,8 +1,15 @@
 """SIGINT for the command line: installed first, before any heavy import, by cfgen/__main__.py.
 
-The handler raises KeyboardInterrupt as Python's own does, and also records that a SIGINT
-came. A build checks the record at its commit point (cfgen.output), so a SIGINT that some
-library caught and dropped still stops it there, with the previous output left as it was.
+Three phases, so that Ctrl-C always ends cfgen with one line and exit status 130, and a build
+leaves either the previous output or the new one:
+- while NumPy, SciPy and CasADi load, a SIGINT is only recorded (an exception raised inside an
+  extension's initialisation can leave the interpreter to die by SIGINT at exit); cfgen stops
+  as soon as the imports are done;
+- then the handler raises KeyboardInterrupt, as Python's own does, and records it: a build
+  checks the record at its commit point (cfgen.output), so a SIGINT that a library caught
+  and dropped still stops it there;
+- from the commit point on (the new folder is being put in place) a SIGINT is recorded and
+  ignored: the build is done, cfgen finishes and exits 0.
 This module imports nothing but `signal`: it must load in milliseconds.
 """
 
@@ -11,24 +18,42 @@ from __future__ import annotations
 import signal
 
 _seen = False
+_raising = False
+_installed = False
 
 
 def _handler(signum: int, frame: object) -> None:
     global _seen
     _seen = True
-    raise KeyboardInterrupt
+    if _raising:
+        raise KeyboardInterrupt
 
 
 def install() -> None:
-    signal.signal(signal.SIGINT, _handler)
+    """Take over SIGINT, recording only (unless SIGINT is ignored, e.g. in a background job)."""
+    global _installed, _raising
+    if signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:
+        signal.signal(signal.SIGINT, _handler)
+        _installed, _raising = True, False
+
+
+def start() -> None:
+    """From now on a SIGINT raises KeyboardInterrupt."""
+    global _raising
+    _raising = _installed
+
+
+def commit() -> None:
+    """The point of no return of a build: from now on a SIGINT is recorded and ignored."""
+    global _raising
+    _raising = False
 
 
 def record() -> None:
-    """Note a SIGINT that was held off (cfgen.output holds SIGINT during the folder swap)."""
     global _seen
     _seen = True
 
 
 def seen() -> bool:
-    """True once a SIGINT has arrived (cleared only by a new process)."""
+    """True once a SIGINT has arrived (never cleared)."""
     return _seen

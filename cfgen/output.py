@@ -16,8 +16,9 @@ The rules (user documentation: docs/output.md):
   the fresh folder, with mode 0666 & ~umask (folders 0777 & ~umask). A target that is a
   symbolic link or not a folder, the home folder, the current folder (or one holding it) and
   a mount point are refused, force or not.
-- SIGINT is held during the swap; one that came during it is raised after it (Interrupted),
-  and one that came earlier but was swallowed by a library stops the build at the swap.
+- SIGINT is held during the swap and handed on after it (the command line ignores it from the
+  commit point on: the build is done); one that came earlier but was swallowed by a library
+  stops the build at the swap (cfgen.interrupt).
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from . import interrupt
-from .errors import Interrupted, SpecError
+from .errors import SpecError
 
 MANIFEST = ".cfgen-manifest.json"
 GENERATOR = "cfgen"
@@ -252,8 +253,8 @@ def prepare(target: Path | str, force: bool = False) -> list[str]:
 # ---------------------------------------------------------------- the build
 
 @contextmanager
-def _sigint_held(after: str | None) -> Iterator[None]:
-    """Hold SIGINT off in the block; one that came is raised once it is done (Interrupted(after))."""
+def _sigint_held(redeliver: bool) -> Iterator[None]:
+    """Hold SIGINT off in the block; with redeliver, one that came goes to the previous handler after."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
@@ -265,8 +266,8 @@ def _sigint_held(after: str | None) -> Iterator[None]:
         signal.signal(signal.SIGINT, signal.SIG_DFL if previous is None else previous)
         if got:
             interrupt.record()
-    if got and after is not None and previous is not signal.SIG_IGN:
-        raise Interrupted(after)
+    if got and redeliver and callable(previous):
+        previous(signal.SIGINT, None)  # KeyboardInterrupt for Python's handler; cfgen's ignores it now
 
 
 def write_folder(files: Mapping[str, bytes], target: Path | str, force: bool = False) -> Written:
@@ -289,12 +290,13 @@ def write_folder(files: Mapping[str, bytes], target: Path | str, force: bool = F
         except OSError as exc:
             raise SpecError(str(target), f"cannot write the new files ({exc.strerror}); "
                             "the folder is left as it was") from None
-        with _sigint_held(f"the new build was already in place in {target}"):
+        with _sigint_held(redeliver=True):
             if interrupt.seen():  # a SIGINT that a library caught still stops the build here
                 raise KeyboardInterrupt
+            interrupt.commit()
             notes += _swap(tmp, target, force)
     except BaseException:
-        with _sigint_held(None):
+        with _sigint_held(redeliver=False):
             shutil.rmtree(tmp, ignore_errors=True)
         raise
     finally:
