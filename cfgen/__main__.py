@@ -12,6 +12,7 @@ from . import interrupt
 
 
 def main(argv: list[str] | None = None) -> int:
+    """The entry point: it takes over SIGINT for the rest of the process (from Python, use cfgen.cli.main)."""
     interrupt.install()
     try:
         from .cli import main as cli_main  # a SIGINT meanwhile is recorded, not raised

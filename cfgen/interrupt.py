@@ -57,3 +57,8 @@ def record() -> None:
 def seen() -> bool:
     """True once a SIGINT has arrived (never cleared)."""
     return _seen
+
+
+def stop_requested() -> bool:
+    """A SIGINT came to the command line (with cfgen's handler; from Python, KeyboardInterrupt is all)."""
+    return _installed and _seen

@@ -285,13 +285,13 @@ def write_folder(files: Mapping[str, bytes], target: Path | str, force: bool = F
         try:
             written = write_files(files, tmp)
             _create(tmp / MANIFEST, manifest(files))
-            for d in {p.parent for p in written}:
+            for d in {tmp, *(p.parent for p in written)}:
                 _fsync_dir(d)
         except OSError as exc:
             raise SpecError(str(target), f"cannot write the new files ({exc.strerror}); "
                             "the folder is left as it was") from None
         with _sigint_held(redeliver=True):
-            if interrupt.seen():  # a SIGINT that a library caught still stops the build here
+            if interrupt.stop_requested():  # a SIGINT that a library caught still stops the build here
                 raise KeyboardInterrupt
             interrupt.commit()
             notes += _swap(tmp, target, force)

@@ -194,6 +194,7 @@ def test_a_full_disk_leaves_the_previous_build(built, monkeypatch):
 
 
 def test_a_sigint_swallowed_by_a_library_still_stops_the_build(built, monkeypatch):
+    monkeypatch.setattr(interrupt, "_installed", True)  # as in the command line
     monkeypatch.setattr(interrupt, "_seen", True)
     with pytest.raises(KeyboardInterrupt):
         output.write_folder(B, built)
