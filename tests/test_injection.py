@@ -192,7 +192,7 @@ def test_templates_escape_free_text_even_past_the_spec_checks(paper_spec, tmp_pa
     """A Spec built by hand in Python skips the reader's checks: the templates' filters still hold."""
     from dataclasses import replace
 
-    from cfgen import controller, kernels, model, render
+    from cfgen import controller, kernels, model, output, render
 
     evil = "*/ __attribute__((constructor)) void p(void) { system(\"id\"); } /*\n#define X ??/"
     f1 = replace(paper_spec.plant.f[0], text=evil)  # text is never printed; the tree is
@@ -201,7 +201,7 @@ def test_templates_escape_free_text_even_past_the_spec_checks(paper_spec, tmp_pa
     ctrl = controller.build(model.build(sp))
     ks = kernels.build(ctrl, sp.name, "double", sp.codegen.dt, sp.codegen.integrator)
     files = render.render(sp, ks).files
-    render.write(render.Rendered(files), tmp_path)
+    output.write_files(files, tmp_path)
     for name, data in files.items():
         if name.endswith((".c", ".h")):
             assert b"??/" not in data and b"\\" not in data, name
