@@ -126,8 +126,9 @@ def _dt_max(lam: complex, method: str) -> float:
         return math.inf
     if lam.real >= 0:
         return 0.0
+    r = abs(lam)  # no overflow or underflow of |lam|^2 for any finite lam
     if method == "euler":
-        return -2 * lam.real / abs(lam) ** 2
+        return -2 * (lam.real / r) / r
     # RK4: walk out along the ray until |R| > 1 (the region reaches at most |z| = 2.83), then bisect
     lo, hi = 0.0, 3.0 / abs(lam)
     steps = 600
@@ -147,11 +148,21 @@ def blocks(ctrl: Controller) -> list[tuple[str, list[complex]]]:
     """The linear parts and their eigenvalues: filters, compensation, and theta's -sigma_i."""
     n = ctrl.n
     A, _ = linear_block(ctrl)
-    out = [(f"command filter {i + 1} (eq. 3)", list(np.linalg.eigvals(A[2 * i:2 * i + 2, 2 * i:2 * i + 2])))
+    out = [(f"command filter {i + 1} (eq. 3)", _eigvals(A[2 * i:2 * i + 2, 2 * i:2 * i + 2], "filter.beta"))
            for i in range(n)]
-    out.append(("compensation (eq. 23)", list(np.linalg.eigvals(A[2 * n:, 2 * n:]))))
+    out.append(("compensation (eq. 23)", _eigvals(A[2 * n:, 2 * n:], "compensation.a")))
     out += [(f"adaptive law {i + 1} (eq. 16)", [complex(-s)]) for i, s in enumerate(ctrl.model.spec.control.sigma)]
     return out
+
+
+def _eigvals(M: np.ndarray, key: str) -> list[complex]:
+    """Eigenvalues of a block, or a SpecError naming the parameter behind it (never LinAlgError)."""
+    try:
+        if not np.all(np.isfinite(M)):
+            raise np.linalg.LinAlgError("non-finite entries")
+        return list(np.linalg.eigvals(M))
+    except np.linalg.LinAlgError as exc:
+        raise SpecError(key, f"the linear block's eigenvalues cannot be computed ({exc})") from None
 
 
 def stability_limit(spec, integrator: str | None = None) -> Limit:

@@ -39,7 +39,17 @@ def generate(spec: Spec, target: str | None = None) -> Generated:
     try:
         return _generate(spec, target)
     except cprint.LiteralError as exc:  # e.g. a parameter of 1e39 in a float build
-        raise SpecError("codegen.real", f"{exc}: the spec's numbers must fit in {spec.codegen.real}") from None
+        raise located(spec, SpecError("codegen.real", f"{exc}: the spec's numbers must fit in {spec.codegen.real}"))
+    except SpecError as exc:
+        raise located(spec, exc) from None
+
+
+def located(spec: Spec, exc: SpecError) -> SpecError:
+    """The error with the spec's file in front of its key (the checks after spec.py know only the key)."""
+    src = spec.source
+    if not src or exc.where == src or exc.where.startswith(f"{src}: "):
+        return exc
+    return SpecError(f"{src}: {exc.where}" if exc.where else src, exc.message)
 
 
 def _generate(spec: Spec, target: str | None) -> Generated:

@@ -39,6 +39,55 @@ MAX_NODES = 1000
 
 
 @dataclass(frozen=True)
+class Range:
+    """Accepted values of one number: lo <= v <= hi (of |v| when `magnitude`), or exactly 0 when `zero`."""
+
+    lo: float
+    hi: float
+    magnitude: bool = False  # the bounds apply to |v|; v may have either sign
+    zero: bool = False  # 0 is accepted besides [lo, hi]
+
+    def check(self, v: float, where: str, index: int | None = None) -> None:
+        a = abs(v) if self.magnitude else v
+        if (self.zero and v == 0) or self.lo <= a <= self.hi:
+            return
+        at = f" (index {index})" if index is not None else ""
+        what = "|value|" if self.magnitude else "value"
+        lo = f"0 or {self.lo:g}" if self.zero else f"{self.lo:g}"
+        raise SpecError(where, f"{what} must be in [{lo}, {self.hi:g}], got {_fmt(v)}{at} (cfgen's accepted range)")
+
+
+# Every number of a spec and its accepted range, in one place (docs/limits.md says why). The
+# ranges are physically generous, and small enough that no product cfgen forms from them
+# (2 beta gamma, dt beta gamma, 2/width^2, h/(2 eps^2), the ZOH matrices, the dt limit) overflows
+# or underflows a float: every such product stays within [1e-30, 1e30].
+RANGES: dict[str, Range] = {
+    "filter.beta": Range(1e-6, 1e7),
+    "filter.gamma": Range(1e-6, 1e7),
+    "compensation.a": Range(-1e9, 1e9),
+    "compensation.b": Range(-1e9, 1e9),
+    "compensation.c": Range(1e-9, 1e9),
+    "control.k": Range(1e-9, 1e9),
+    "control.eps": Range(1e-9, 1e9, magnitude=True),
+    "control.sigma": Range(0.0, 1e9),
+    "control.h": Range(1e-9, 1e9),
+    "rbf.width": Range(1e-6, 1e6),
+    "rbf.range": Range(-1e6, 1e6),
+    "rbf.centers": Range(-1e6, 1e6),
+    "initial.x": Range(-1e9, 1e9),
+    "initial.z": Range(-1e9, 1e9),
+    "initial.phi": Range(-1e9, 1e9),
+    "initial.theta": Range(-1e9, 1e9),
+    "codegen.dt": Range(1e-7, 10.0),
+    "actuator.u_min": Range(-1e12, 1e12),
+    "actuator.u_max": Range(-1e12, 1e12),
+    "guard.g_floor": Range(1e-30, 1e6, zero=True),
+}
+WIDTH_PER_SPACING = 0.01  # rbf.width below this fraction of the center spacing: the kernels would not overlap
+SHOWN = 60  # characters of a bad value echoed in an error message
+
+
+@dataclass(frozen=True)
 class Plant:
     order: int
     states: tuple[str, ...]
@@ -122,6 +171,7 @@ class Spec:
     codegen: Codegen = field(default_factory=Codegen)
     actuator: Actuator = field(default_factory=Actuator)
     guard: Guard = field(default_factory=Guard)
+    source: str = field(default="", compare=False, repr=False)  # the file it came from, for error messages
 
     @property
     def n(self) -> int:
@@ -131,7 +181,7 @@ class Spec:
         """A copy with codegen settings changed (validated like the file's)."""
         d = self.to_dict()
         d["codegen"].update({k: v for k, v in changes.items() if v is not None})
-        return from_dict(d)
+        return from_dict(d, source=self.source)
 
     def renamed(self, name: str) -> "Spec":
         _check_name(name, "name")
@@ -256,9 +306,7 @@ class _Reader:
         comp = Compensation(self.number(ct, "compensation", "a"), self.number(ct, "compensation", "b"),
                             self.number(ct, "compensation", "c", positive=True))
         kt = self.table(d, "control", ("k", "eps", "sigma", "h"))
-        eps = self.per_step(kt, "control", "eps", n)
-        if any(e == 0 for e in eps):
-            raise SpecError(self.where("control.eps"), "must be non-zero (it divides the adaptive terms)")
+        eps = self.per_step(kt, "control", "eps", n, nonzero=True)
         control = Control(self.per_step(kt, "control", "k", n, positive=True), eps,
                           self.per_step(kt, "control", "sigma", n, nonneg=True),
                           self.per_step(kt, "control", "h", n, positive=True))
@@ -268,7 +316,7 @@ class _Reader:
                                           required=False))
         actuator = self.actuator(self.table(d, "actuator", ("u_min", "u_max"), required=False))
         guard = self.guard(self.table(d, "guard", ("g_floor", "safe_u"), required=False))
-        return Spec(name, plant, y_r, filt, comp, control, rbf, initial, codegen, actuator, guard)
+        return Spec(name, plant, y_r, filt, comp, control, rbf, initial, codegen, actuator, guard, self.source)
 
     # -- sections ---------------------------------------------------------------------------
     def plant(self, p: dict, n: int) -> Plant:
@@ -313,20 +361,32 @@ class _Reader:
                 if isinstance(c, list):
                     if len(c) != n:
                         raise SpecError(w, f"expected {n} coordinates, got {len(c)}")
-                    centers.append(tuple(_finite(v, w) for v in c))
+                    centers.append(tuple(_finite(v, w, "rbf.centers") for v in c))
                 else:
-                    centers.append((_finite(c, w),) * n)
+                    centers.append((_finite(c, w, "rbf.centers"),) * n)
+            self.overlap(width, nodes, centers)
             return Rbf(nodes, width, tuple(centers), None)
         lo, hi = -3.0, 3.0
         if "range" in t:
             rg = t["range"]
             if not isinstance(rg, list) or len(rg) != 2:
                 raise SpecError(self.where("rbf.range"), "expected [low, high]")
-            lo, hi = (_finite(v, self.where("rbf.range")) for v in rg)
+            lo, hi = (_finite(v, self.where("rbf.range"), "rbf.range") for v in rg)
             if not lo <= hi or (nodes > 1 and lo == hi):
                 raise SpecError(self.where("rbf.range"), "expected low < high")
         values = [lo + (hi - lo) * j / (nodes - 1) for j in range(nodes)] if nodes > 1 else [(lo + hi) / 2]
+        self.overlap(width, nodes, [(v,) for v in values])
         return Rbf(nodes, width, tuple((v,) * n for v in values), (lo, hi))
+
+    def overlap(self, width: float, nodes: int, centers: list[tuple[float, ...]]) -> None:
+        """Refuse a width so small against the center spacing that neighbouring kernels do not overlap."""
+        if nodes < 2:
+            return
+        span = max(max(c[k] for c in centers) - min(c[k] for c in centers) for k in range(len(centers[0])))
+        spacing = span / (nodes - 1)
+        if width < WIDTH_PER_SPACING * spacing:
+            raise SpecError(self.where("rbf.width"), f"{_fmt(width)} is less than {WIDTH_PER_SPACING:g} times the "
+                            f"center spacing {spacing:.4g}: the kernels would not overlap")
 
     def initial(self, t: dict, n: int) -> Initial:
         x = self.per_step(t, "initial", "x", n) if "x" in t else (0.0,) * n
@@ -338,37 +398,39 @@ class _Reader:
             w = self.where("initial.z")
             if not isinstance(raw, list) or len(raw) != n or not all(isinstance(r, list) and len(r) == 2 for r in raw):
                 raise SpecError(w, f"expected {n} pairs [z_i1, z_i2]")
-            z = tuple((_finite(a, w), _finite(b, w)) for a, b in raw)
+            z = tuple((_finite(a, w, "initial.z"), _finite(b, w, "initial.z")) for a, b in raw)
         return Initial(x, z, phi, theta)
 
     def codegen(self, t: dict) -> Codegen:
         real = t.get("real", "double")
         if real not in REALS:
-            raise SpecError(self.where("codegen.real"), f"expected one of {', '.join(REALS)}, got {real!r}")
+            raise SpecError(self.where("codegen.real"), f"expected one of {', '.join(REALS)}, got {_show(real)}")
         integrator = t.get("integrator", "euler")
         if integrator not in INTEGRATORS:
             raise SpecError(self.where("codegen.integrator"),
-                            f"expected one of {', '.join(INTEGRATORS)}, got {integrator!r}")
+                            f"expected one of {', '.join(INTEGRATORS)}, got {_show(integrator)}")
         dt = self.number(t, "codegen", "dt", positive=True) if "dt" in t else 0.001
         allow = t.get("allow_unstable_dt", False)
         if not isinstance(allow, bool):
-            raise SpecError(self.where("codegen.allow_unstable_dt"), f"expected true or false, got {allow!r}")
+            raise SpecError(self.where("codegen.allow_unstable_dt"), f"expected true or false, got {_show(allow)}")
         return Codegen(real, dt, integrator, allow)
 
     def actuator(self, t: dict) -> Actuator:
         lo = self.number(t, "actuator", "u_min") if "u_min" in t else -math.inf
         hi = self.number(t, "actuator", "u_max") if "u_max" in t else math.inf
         if not lo < hi:
-            raise SpecError(self.where("actuator"), f"expected u_min < u_max, got {_fmt(lo)} and {_fmt(hi)}")
+            raise SpecError(self.where("actuator.u_max"), f"expected u_min < u_max, got {_fmt(lo)} and {_fmt(hi)}")
         return Actuator(lo, hi)
 
     def guard(self, t: dict) -> Guard:
-        floor = self.number(t, "guard", "g_floor") if "g_floor" in t else Guard.g_floor
+        w = self.where("guard.g_floor")
+        floor = _finite(t["g_floor"], w) if "g_floor" in t else Guard.g_floor
         if floor < 0:
-            raise SpecError(self.where("guard.g_floor"), f"must be >= 0, got {_fmt(floor)}")
+            raise SpecError(w, f"must be >= 0, got {_fmt(floor)}")
+        _in_range(floor, "guard.g_floor", w)
         safe = t.get("safe_u", Guard.safe_u)
         if safe not in SAFE_U:
-            raise SpecError(self.where("guard.safe_u"), f"expected one of {', '.join(SAFE_U)}, got {safe!r}")
+            raise SpecError(self.where("guard.safe_u"), f"expected one of {', '.join(SAFE_U)}, got {_show(safe)}")
         return Guard(floor, safe)
 
     # -- values -----------------------------------------------------------------------------
@@ -392,7 +454,7 @@ class _Reader:
             raise SpecError(self.where(where), "missing key")
         v = t[key]
         if isinstance(v, bool) or not isinstance(v, int):
-            raise SpecError(self.where(where), f"expected an integer, got {v!r}")
+            raise SpecError(self.where(where), f"expected an integer, got {_show(v)}")
         if not lo <= v <= hi:
             raise SpecError(self.where(where), f"must be between {lo} and {hi}, got {v}")
         return v
@@ -404,10 +466,11 @@ class _Reader:
         v = _finite(t[key], w)
         if positive and not v > 0:
             raise SpecError(w, f"must be > 0, got {_fmt(v)}")
+        _in_range(v, f"{section}.{key}", w)
         return v
 
     def per_step(self, t: dict, section: str, key: str, n: int, positive: bool = False,
-                 nonneg: bool = False) -> tuple[float, ...]:
+                 nonneg: bool = False, nonzero: bool = False) -> tuple[float, ...]:
         w = self.where(f"{section}.{key}")
         if key not in t:
             raise SpecError(w, "missing key")
@@ -423,16 +486,39 @@ class _Reader:
                 raise SpecError(w, f"must be > 0, got {_fmt(v)} (index {i + 1})")
             if nonneg and not v >= 0:
                 raise SpecError(w, f"must be >= 0, got {_fmt(v)} (index {i + 1})")
+            if nonzero and v == 0:
+                raise SpecError(w, f"must be non-zero (it divides the adaptive terms), got 0 (index {i + 1})")
+            _in_range(v, f"{section}.{key}", w, i + 1 if n > 1 else None)
         return vals
 
 
-def _finite(v: Any, where: str) -> float:
+def _finite(v: Any, where: str, key: str | None = None) -> float:
+    """v as a float; with `key`, also within RANGES[key]."""
     if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise SpecError(where, f"expected a number, got {v!r}")
-    f = float(v)
+        raise SpecError(where, f"expected a number, got {_show(v)}")
+    try:
+        f = float(v)
+    except OverflowError:  # an integer beyond any float
+        raise SpecError(where, f"expected a finite number, got an integer of {len(str(abs(v)))} digits") from None
     if not math.isfinite(f):
-        raise SpecError(where, f"expected a finite number, got {v!r}")
+        raise SpecError(where, f"expected a finite number, got {_show(v)}")
+    if key is not None:
+        _in_range(f, key, where)
     return f
+
+
+def _in_range(v: float, key: str, where: str, index: int | None = None) -> None:
+    rg = RANGES.get(key)
+    if rg is not None:
+        rg.check(v, where, index)
+
+
+def _show(v: Any) -> str:
+    """repr(v) for an error message: one line, at most SHOWN characters."""
+    if isinstance(v, (list, dict)) and len(v) > 8:
+        return f"a {type(v).__name__} of {len(v)} items"
+    r = repr(v)
+    return r if len(r) <= SHOWN else r[:SHOWN - 3] + "..."
 
 
 def _fmt(v: float) -> str:

@@ -74,6 +74,6 @@ def test_bad_spec_file_writes_nothing(tmp_path):
     p.write_text(spec)
     res = cfgen("build", "--spec", p, "--out", tmp_path / "out")
     assert res.returncode == 2
-    assert res.stderr.strip() == ("cfgen: error: plant.f[1]: f_1 = '2*x1^2 + x2' depends on x2, "
+    assert res.stderr.strip() == (f"cfgen: error: {p}: plant.f[1]: f_1 = '2*x1^2 + x2' depends on x2, "
                                   "but strict-feedback form allows only x1")
     assert not (tmp_path / "out").exists()

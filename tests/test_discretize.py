@@ -55,7 +55,8 @@ def test_unstable_dt_is_refused_with_the_limit(paper_spec):
     with pytest.raises(SpecError) as info:
         generate.generate(sp)
     msg = str(info.value)
-    assert msg.startswith("codegen.dt: dt = 0.011 s is beyond the stability limit 0.01072 s of euler")
+    assert info.value.where.endswith("paper.toml: codegen.dt")
+    assert info.value.message.startswith("dt = 0.011 s is beyond the stability limit 0.01072 s of euler")
     assert "zoh-euler" in msg and "allow_unstable_dt" in msg
 
 
