@@ -83,6 +83,13 @@ RANGES: dict[str, Range] = {
     "actuator.u_max": Range(-1e12, 1e12),
     "guard.g_floor": Range(1e-30, 1e6, zero=True),
 }
+# The generation budget: the RBF sums (n*N*(n+1)/2 Gaussian terms, step i sums over x_1..x_i for
+# each of N nodes) times the integrator's cost. Measured (benchmarks/budget.py): per estimated
+# operation about 0.2-0.4 ms of generation, 50 bytes of C and, near the budget, 2 ms of gcc -O2;
+# so a build within the budget takes seconds and its C (under about 3 MB) compiles in a minute or
+# two. Past the budget a spec is refused unless [codegen] max_operations raises it.
+MAX_OPERATIONS = 50_000
+INTEGRATOR_COST = {"euler": 1.0, "zoh-euler": 1.0, "rk4": 1.2, "zoh-rk4": 1.2}
 WIDTH_PER_SPACING = 0.01  # rbf.width below this fraction of the center spacing: the kernels would not overlap
 SHOWN = 60  # characters of a bad value echoed in an error message
 
@@ -140,6 +147,7 @@ class Codegen:
     dt: float = 0.001
     integrator: str = "euler"
     allow_unstable_dt: bool = False  # a dt beyond the integrator's stability limit warns instead
+    max_operations: int = MAX_OPERATIONS  # the generation budget (see operations_estimate)
 
 
 @dataclass(frozen=True)
@@ -224,7 +232,9 @@ class Spec:
                 "theta": list(self.initial.theta),
             },
             "codegen": {"real": self.codegen.real, "dt": self.codegen.dt, "integrator": self.codegen.integrator,
-                        "allow_unstable_dt": self.codegen.allow_unstable_dt},
+                        "allow_unstable_dt": self.codegen.allow_unstable_dt,
+                        **({"max_operations": self.codegen.max_operations}
+                           if self.codegen.max_operations != MAX_OPERATIONS else {})},
             "actuator": {k: v for k, v in (("u_min", self.actuator.u_min), ("u_max", self.actuator.u_max))
                          if math.isfinite(v)},
             "guard": {"g_floor": self.guard.g_floor, "safe_u": self.guard.safe_u},
@@ -312,8 +322,9 @@ class _Reader:
                           self.per_step(kt, "control", "h", n, positive=True))
         rbf = self.rbf(self.table(d, "rbf", ("nodes", "width", "range", "centers")), n)
         initial = self.initial(self.table(d, "initial", ("x", "z", "phi", "theta"), required=False), n)
-        codegen = self.codegen(self.table(d, "codegen", ("real", "dt", "integrator", "allow_unstable_dt"),
-                                          required=False))
+        codegen = self.codegen(self.table(d, "codegen", ("real", "dt", "integrator", "allow_unstable_dt",
+                                                         "max_operations"), required=False))
+        self.budget(n, rbf.nodes, codegen)
         actuator = self.actuator(self.table(d, "actuator", ("u_min", "u_max"), required=False))
         guard = self.guard(self.table(d, "guard", ("g_floor", "safe_u"), required=False))
         return Spec(name, plant, y_r, filt, comp, control, rbf, initial, codegen, actuator, guard, self.source)
@@ -413,7 +424,18 @@ class _Reader:
         allow = t.get("allow_unstable_dt", False)
         if not isinstance(allow, bool):
             raise SpecError(self.where("codegen.allow_unstable_dt"), f"expected true or false, got {_show(allow)}")
-        return Codegen(real, dt, integrator, allow)
+        budget = (self.integer(t, "codegen.max_operations", "max_operations", lo=1, hi=10**9)
+                  if "max_operations" in t else MAX_OPERATIONS)
+        return Codegen(real, dt, integrator, allow, budget)
+
+    def budget(self, n: int, nodes: int, cg: Codegen) -> None:
+        est = operations_estimate(n, nodes, cg.integrator)
+        if est > cg.max_operations:
+            raise SpecError(self.where("rbf.nodes"), (
+                f"order {n} with {nodes} nodes and {cg.integrator} is about {est:,} operations to generate "
+                f"(n*N*(n+1)/2 RBF terms x {INTEGRATOR_COST[cg.integrator]:g} for {cg.integrator}), beyond the "
+                f"budget of {cg.max_operations:,}: lower plant.order or rbf.nodes, change codegen.integrator, "
+                "or raise codegen.max_operations"))
 
     def actuator(self, t: dict) -> Actuator:
         lo = self.number(t, "actuator", "u_min") if "u_min" in t else -math.inf
@@ -490,6 +512,11 @@ class _Reader:
                 raise SpecError(w, f"must be non-zero (it divides the adaptive terms), got 0 (index {i + 1})")
             _in_range(v, f"{section}.{key}", w, i + 1 if n > 1 else None)
         return vals
+
+
+def operations_estimate(n: int, nodes: int, integrator: str) -> int:
+    """Estimated size of the generation for order n, `nodes` RBF nodes and the integrator."""
+    return round(n * nodes * (n + 1) / 2 * INTEGRATOR_COST[integrator])
 
 
 def _finite(v: Any, where: str, key: str | None = None) -> float:

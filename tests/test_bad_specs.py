@@ -1,0 +1,399 @@
+"""Hand-made bad specs, one table: each is refused with one line naming the file and the right key.
+
+Every case changes the paper's spec (examples/paper.toml) and names the key the error must
+blame. Each is checked twice:
+  - through the Python API (`spec.from_dict` with a source, then `generate.generate`):
+    a SpecError, one line, `where` = "FILE: KEY";
+  - through the CLI in-process (`cfgen build --spec FILE --out DIR`, from a TOML file): exit 2,
+    exactly one line on stderr, "cfgen: error: FILE: KEY: ...", nothing on stdout, nothing in DIR.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from cfgen import cli, generate, spec as specmod
+from cfgen.errors import SpecError
+
+DELETE = object()  # remove the key
+NAN, INF = math.nan, math.inf
+N30 = [0.1 * j for j in range(30)]  # 30 explicit centers
+HUGE = [1.0] * 100_000
+
+# (changes: {dotted path: value or DELETE}, the key the error must name)
+CASES: list[tuple[dict[str, Any], str]] = [
+    # -- top level and sections
+    ({"bogus": 1}, "bogus"),
+    ({"name": DELETE}, "name"),
+    ({"name": 5}, "name"),
+    ({"name": ""}, "name"),
+    ({"name": "1abc"}, "name"),
+    ({"name": "a b"}, "name"),
+    ({"name": "int"}, "name"),
+    ({"name": "x" * 41}, "name"),
+    ({"name": True}, "name"),
+    ({"name": ["paper"]}, "name"),
+    ({"name": {"a": 1}}, "name"),
+    ({"plant": DELETE}, "plant"),
+    ({"plant": [1, 2]}, "plant"),
+    ({"plant": "x"}, "plant"),
+    ({"reference": DELETE}, "reference"),
+    ({"filter": 3}, "filter"),
+    ({"filter": DELETE}, "filter"),
+    ({"compensation": DELETE}, "compensation"),
+    ({"control": [1]}, "control"),
+    ({"rbf": DELETE}, "rbf"),
+    ({"codegen": []}, "codegen"),
+    ({"guard": "x"}, "guard"),
+    ({"actuator": 1}, "actuator"),
+    ({"initial": True}, "initial"),
+    # -- plant
+    ({"plant.bogus": 1}, "plant.bogus"),
+    ({"plant.order": DELETE}, "plant.order"),
+    ({"plant.order": 0}, "plant.order"),
+    ({"plant.order": 33}, "plant.order"),
+    ({"plant.order": -1}, "plant.order"),
+    ({"plant.order": 2.0}, "plant.order"),
+    ({"plant.order": "2"}, "plant.order"),
+    ({"plant.order": True}, "plant.order"),
+    ({"plant.order": 10**30}, "plant.order"),
+    ({"plant.order": [2]}, "plant.order"),
+    ({"plant.order": 3}, "plant.states"),
+    ({"plant.states": ["x1"]}, "plant.states"),
+    ({"plant.states": ["x1", "x1"]}, "plant.states"),
+    ({"plant.states": ["x1", "t"]}, "plant.states"),
+    ({"plant.states": ["x1", "sin"]}, "plant.states"),
+    ({"plant.states": ["x1", "int"]}, "plant.states"),
+    ({"plant.states": ["x1", "for"]}, "plant.states"),
+    ({"plant.states": ["x1", "2a"]}, "plant.states"),
+    ({"plant.states": ["x1", ""]}, "plant.states"),
+    ({"plant.states": ["x1", 5]}, "plant.states"),
+    ({"plant.states": "x1"}, "plant.states"),
+    ({"plant.states": [["x1"], ["x2"]]}, "plant.states"),
+    ({"plant.states": {"a": "x1"}}, "plant.states"),
+    ({"plant.g": DELETE}, "plant.g"),
+    ({"plant.g": ["1"]}, "plant.g"),
+    ({"plant.g": ["1", "1", "1"]}, "plant.g"),
+    ({"plant.g": "1"}, "plant.g"),
+    ({"plant.g": {"a": "1"}}, "plant.g"),
+    ({"plant.g": [{"a": 1}, "1"]}, "plant.g[1]"),
+    ({"plant.g": [True, "1"]}, "plant.g[1]"),
+    ({"plant.g": [["1"], "1"]}, "plant.g[1]"),
+    ({"plant.g": ["1", ""]}, "plant.g[2]"),
+    ({"plant.g": ["x2", "1"]}, "plant.g[1]"),
+    ({"plant.g": ["0", "1"]}, "plant.g[1]"),
+    ({"plant.g": ["1", "x1 - x1"]}, "plant.g[2]"),
+    ({"plant.g": ["1", "import os"]}, "plant.g[2]"),
+    ({"plant.g": ["1", "__import__('os')"]}, "plant.g[2]"),
+    ({"plant.g": ["1", "y"]}, "plant.g[2]"),
+    ({"plant.g": ["1", "x1.real"]}, "plant.g[2]"),
+    ({"plant.f": DELETE}, "plant.f"),
+    ({"plant.f": ["2*x1^2"]}, "plant.f"),
+    ({"plant.f": ["2*x1^2 + x2", "x1"]}, "plant.f[1]"),
+    ({"plant.f": ["x1", "sin("]}, "plant.f[2]"),
+    ({"plant.f": ["x1", "x1 +"]}, "plant.f[2]"),
+    ({"plant.f": ["x1", "lambda: 1"]}, "plant.f[2]"),
+    ({"plant.f": ["x1", "[1, 2]"]}, "plant.f[2]"),
+    ({"plant.f": ["x1", "x1 if x1 else 1"]}, "plant.f[2]"),
+    ({"plant.f": ["x1", "foo(x1)"]}, "plant.f[2]"),
+    ({"plant.f": ["x1", NAN]}, "plant.f[2]"),
+    ({"plant.f": ["x1", "x" * 100_000]}, "plant.f[2]"),
+    ({"plant.units": ["m"]}, "plant.units"),
+    ({"plant.units": 5}, "plant.units"),
+    ({"plant.units": ["m", 3]}, "plant.units"),
+    ({"plant.input_unit": 5}, "plant.input_unit"),
+    ({"plant.input_unit": ["V"]}, "plant.input_unit"),
+    # -- reference
+    ({"reference.y_r": DELETE}, "reference.y_r"),
+    ({"reference.y_r": True}, "reference.y_r"),
+    ({"reference.y_r": ""}, "reference.y_r"),
+    ({"reference.y_r": "x1"}, "reference.y_r"),
+    ({"reference.y_r": "sin("}, "reference.y_r"),
+    ({"reference.y_r": ["sin(t)"]}, "reference.y_r"),
+    ({"reference.bogus": "t"}, "reference.bogus"),
+    # -- filter
+    ({"filter.beta": DELETE}, "filter.beta"),
+    ({"filter.beta": 0}, "filter.beta"),
+    ({"filter.beta": -1}, "filter.beta"),
+    ({"filter.beta": 1e308}, "filter.beta"),
+    ({"filter.beta": 1e-308}, "filter.beta"),
+    ({"filter.beta": 1e8}, "filter.beta"),
+    ({"filter.beta": "50"}, "filter.beta"),
+    ({"filter.beta": True}, "filter.beta"),
+    ({"filter.beta": [50]}, "filter.beta"),
+    ({"filter.beta": [50, 50, 50]}, "filter.beta"),
+    ({"filter.beta": [[50], [50]]}, "filter.beta"),
+    ({"filter.beta": {"a": 1}}, "filter.beta"),
+    ({"filter.beta": NAN}, "filter.beta"),
+    ({"filter.beta": INF}, "filter.beta"),
+    ({"filter.beta": 10**400}, "filter.beta"),
+    ({"filter.beta": [50, "x"]}, "filter.beta"),
+    ({"filter.beta": HUGE}, "filter.beta"),
+    ({"filter.gamma": DELETE}, "filter.gamma"),
+    ({"filter.gamma": 0}, "filter.gamma"),
+    ({"filter.gamma": 1e308}, "filter.gamma"),
+    ({"filter.gamma": 1e-7}, "filter.gamma"),
+    ({"filter.gamma": []}, "filter.gamma"),
+    ({"filter.bogus": 1}, "filter.bogus"),
+    # -- compensation
+    ({"compensation.a": DELETE}, "compensation.a"),
+    ({"compensation.a": "3"}, "compensation.a"),
+    ({"compensation.a": 1e10}, "compensation.a"),
+    ({"compensation.a": -1e10}, "compensation.a"),
+    ({"compensation.a": True}, "compensation.a"),
+    ({"compensation.b": [3]}, "compensation.b"),
+    ({"compensation.b": 1e308}, "compensation.b"),
+    ({"compensation.c": 0}, "compensation.c"),
+    ({"compensation.c": -5}, "compensation.c"),
+    ({"compensation.c": 1e308}, "compensation.c"),
+    ({"compensation.c": DELETE}, "compensation.c"),
+    ({"compensation.bogus": 1}, "compensation.bogus"),
+    # -- control
+    ({"control.k": DELETE}, "control.k"),
+    ({"control.k": 0}, "control.k"),
+    ({"control.k": -5}, "control.k"),
+    ({"control.k": [5]}, "control.k"),
+    ({"control.k": 1e10}, "control.k"),
+    ({"control.k": "5"}, "control.k"),
+    ({"control.k": [5, NAN]}, "control.k"),
+    ({"control.eps": 0}, "control.eps"),
+    ({"control.eps": [1, 0]}, "control.eps"),
+    ({"control.eps": 1e308}, "control.eps"),
+    ({"control.eps": 1e-10}, "control.eps"),
+    ({"control.eps": -1e-10}, "control.eps"),
+    ({"control.eps": -1e10}, "control.eps"),
+    ({"control.sigma": -0.1}, "control.sigma"),
+    ({"control.sigma": 1e10}, "control.sigma"),
+    ({"control.sigma": "0.1"}, "control.sigma"),
+    ({"control.h": 0}, "control.h"),
+    ({"control.h": 1e308}, "control.h"),
+    ({"control.h": -20}, "control.h"),
+    ({"control.h": DELETE}, "control.h"),
+    ({"control.bogus": 1}, "control.bogus"),
+    # -- rbf
+    ({"rbf.nodes": 0}, "rbf.nodes"),
+    ({"rbf.nodes": 1001}, "rbf.nodes"),
+    ({"rbf.nodes": 30.0}, "rbf.nodes"),
+    ({"rbf.nodes": "30"}, "rbf.nodes"),
+    ({"rbf.nodes": True}, "rbf.nodes"),
+    ({"rbf.nodes": DELETE}, "rbf.nodes"),
+    ({"rbf.nodes": -5}, "rbf.nodes"),
+    ({"rbf.width": 0}, "rbf.width"),
+    ({"rbf.width": -3}, "rbf.width"),
+    ({"rbf.width": 1e-200}, "rbf.width"),
+    ({"rbf.width": 1e308}, "rbf.width"),
+    ({"rbf.width": 1e-7}, "rbf.width"),
+    ({"rbf.width": 1e7}, "rbf.width"),
+    ({"rbf.width": 0.001}, "rbf.width"),  # below 1/100 of the center spacing 0.207
+    ({"rbf.width": DELETE}, "rbf.width"),
+    ({"rbf.width": "3"}, "rbf.width"),
+    ({"rbf.range": [3, -3]}, "rbf.range"),
+    ({"rbf.range": [1]}, "rbf.range"),
+    ({"rbf.range": [0, 0]}, "rbf.range"),
+    ({"rbf.range": ["a", "b"]}, "rbf.range"),
+    ({"rbf.range": 5}, "rbf.range"),
+    ({"rbf.range": [-1e7, 1e7]}, "rbf.range"),
+    ({"rbf.range": [-3, NAN]}, "rbf.range"),
+    ({"rbf.centers": N30}, "rbf.centers"),
+    ({"rbf.range": DELETE, "rbf.centers": [0.5]}, "rbf.centers"),
+    ({"rbf.range": DELETE, "rbf.centers": 0.5}, "rbf.centers"),
+    ({"rbf.range": DELETE, "rbf.centers": [[1, 2, 3]] + N30[1:]}, "rbf.centers[1]"),
+    ({"rbf.range": DELETE, "rbf.centers": N30[:29] + [1e7]}, "rbf.centers[30]"),
+    ({"rbf.range": DELETE, "rbf.centers": ["a"] + N30[1:]}, "rbf.centers[1]"),
+    ({"rbf.range": DELETE, "rbf.centers": [{"x": 1}] + N30[1:]}, "rbf.centers[1]"),
+    ({"rbf.bogus": 1}, "rbf.bogus"),
+    # -- initial
+    ({"initial.x": [0]}, "initial.x"),
+    ({"initial.x": [0, 1e10]}, "initial.x"),
+    ({"initial.x": "0"}, "initial.x"),
+    ({"initial.x": [0, NAN]}, "initial.x"),
+    ({"initial.z": [[0, 0]]}, "initial.z"),
+    ({"initial.z": [[0], [0]]}, "initial.z"),
+    ({"initial.z": [[0, 0], [0, "a"]]}, "initial.z"),
+    ({"initial.z": 5}, "initial.z"),
+    ({"initial.z": [[0, 0], [0, 1e10]]}, "initial.z"),
+    ({"initial.phi": [0, 0]}, "initial.phi"),
+    ({"initial.phi": 1e10}, "initial.phi"),
+    ({"initial.theta": [0, 0, 0]}, "initial.theta"),
+    ({"initial.theta": "a"}, "initial.theta"),
+    ({"initial.bogus": 1}, "initial.bogus"),
+    # -- codegen
+    ({"codegen.real": "single"}, "codegen.real"),
+    ({"codegen.real": 5}, "codegen.real"),
+    ({"codegen.real": ["double"]}, "codegen.real"),
+    ({"codegen.dt": 0}, "codegen.dt"),
+    ({"codegen.dt": -1}, "codegen.dt"),
+    ({"codegen.dt": 1e-320}, "codegen.dt"),
+    ({"codegen.dt": 1e-8}, "codegen.dt"),
+    ({"codegen.dt": 11}, "codegen.dt"),
+    ({"codegen.dt": "0.001"}, "codegen.dt"),
+    ({"codegen.dt": True}, "codegen.dt"),
+    ({"codegen.dt": 0.011}, "codegen.dt"),  # beyond euler's stability limit 0.01072 s
+    ({"codegen.integrator": "rk5"}, "codegen.integrator"),
+    ({"codegen.integrator": 4}, "codegen.integrator"),
+    ({"codegen.integrator": ["euler"]}, "codegen.integrator"),
+    ({"codegen.allow_unstable_dt": "yes"}, "codegen.allow_unstable_dt"),
+    ({"codegen.allow_unstable_dt": 1}, "codegen.allow_unstable_dt"),
+    ({"codegen.max_operations": 50}, "rbf.nodes"),  # the paper's estimate is 90
+    ({"codegen.max_operations": 0}, "codegen.max_operations"),
+    ({"codegen.max_operations": 1.5}, "codegen.max_operations"),
+    ({"codegen.max_operations": "many"}, "codegen.max_operations"),
+    ({"codegen.bogus": 1}, "codegen.bogus"),
+    # -- actuator
+    ({"actuator.u_min": 10, "actuator.u_max": 5}, "actuator.u_max"),
+    ({"actuator.u_min": "x"}, "actuator.u_min"),
+    ({"actuator.u_min": 1e13}, "actuator.u_min"),
+    ({"actuator.u_min": NAN}, "actuator.u_min"),
+    ({"actuator.u_max": [1]}, "actuator.u_max"),
+    ({"actuator.u_max": -1e300}, "actuator.u_max"),
+    ({"actuator.bogus": 1}, "actuator.bogus"),
+    # -- guard
+    ({"guard.g_floor": -1}, "guard.g_floor"),
+    ({"guard.g_floor": 1e7}, "guard.g_floor"),
+    ({"guard.g_floor": 1e-40}, "guard.g_floor"),
+    ({"guard.g_floor": "1e-6"}, "guard.g_floor"),
+    ({"guard.g_floor": True}, "guard.g_floor"),
+    ({"guard.safe_u": "none"}, "guard.safe_u"),
+    ({"guard.safe_u": 0}, "guard.safe_u"),
+    ({"guard.bogus": 1}, "guard.bogus"),
+]
+
+
+def apply(base: dict, changes: dict[str, Any]) -> dict:
+    d = copy.deepcopy(base)
+    for path, value in changes.items():
+        *parents, last = path.split(".")
+        t = d
+        for p in parents:
+            t = t.setdefault(p, {})
+        if value is DELETE:
+            t.pop(last, None)
+        else:
+            t[last] = value
+    return d
+
+
+def toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        return "nan" if math.isnan(v) else ("inf" if v > 0 else "-inf") if math.isinf(v) else repr(v)
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, list):
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{json.dumps(k)} = {toml_value(x)}" for k, x in v.items()) + "}"
+    raise TypeError(v)
+
+
+def to_toml(d: dict) -> str:
+    """TOML text of a spec dict (top-level values first, then one [section] per table)."""
+    lines = [f"{json.dumps(k)} = {toml_value(v)}" for k, v in d.items() if not isinstance(v, dict)]
+    for k, v in d.items():
+        if isinstance(v, dict):
+            lines.append(f"[{json.dumps(k)}]")
+            lines += [f"{json.dumps(kk)} = {toml_value(vv)}" for kk, vv in v.items()]
+    return "\n".join(lines) + "\n"
+
+
+def case_id(case: tuple[dict[str, Any], str]) -> str:
+    changes, _ = case
+    parts = []
+    for k, v in changes.items():
+        r = "DELETE" if v is DELETE else (f"list{len(v)}" if isinstance(v, list) and len(v) > 5 else repr(v))
+        parts.append(f"{k}={r[:24]}")
+    return ",".join(parts)
+
+
+def test_the_table_covers_every_section_and_100_cases():
+    keys = {key.split(".")[0].split("[")[0] for _, key in CASES}
+    assert set(specmod._Reader.SECTIONS) <= keys
+    assert len(CASES) >= 100
+
+
+def test_the_unchanged_paper_spec_is_accepted_by_both_routes(paper_dict, tmp_path, capsys):
+    f = tmp_path / "good.toml"
+    f.write_text(to_toml(paper_dict))
+    assert cli.main(["build", "--spec", str(f), "--out", str(tmp_path / "out")]) == 0
+    assert (tmp_path / "out" / "paper.c").exists()
+
+
+@pytest.mark.parametrize("case", CASES, ids=[case_id(c) for c in CASES])
+def test_bad_spec_is_refused_in_one_line_naming_the_key(case, paper_dict, tmp_path, capsys):
+    changes, key = case
+    d = apply(paper_dict, changes)
+    f = tmp_path / "bad.toml"
+    # the Python API
+    with pytest.raises(SpecError) as info:
+        generate.generate(specmod.from_dict(d, source=str(f)))
+    err = info.value
+    assert "\n" not in str(err) and "\r" not in str(err)
+    assert err.where == f"{f}: {key}", str(err)
+    # the command line, from a file
+    f.write_text(to_toml(d))
+    out = tmp_path / "out"
+    assert cli.main(["build", "--spec", str(f), "--out", str(out)]) == 2
+    cap = capsys.readouterr()
+    lines = cap.err.splitlines()
+    assert len(lines) == 1 and cap.err.endswith("\n"), cap.err
+    assert lines[0].startswith(f"cfgen: error: {f}: {key}: "), lines[0]
+    assert cap.out == ""
+    assert not out.exists()
+
+
+def test_a_build_beyond_the_budget_is_refused_naming_the_keys(tmp_path, capsys):
+    """Order 32 with 1,000 nodes and rk4 (the audit's 243 s, 742 MB build) is refused at once."""
+    from cfgen import family
+
+    d = family.spec(32).to_dict()
+    d["rbf"]["nodes"] = 1000
+    d["codegen"]["integrator"] = "rk4"
+    f = tmp_path / "big.toml"
+    f.write_text(to_toml(d))
+    assert cli.main(["build", "--spec", str(f), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith(f"cfgen: error: {f}: rbf.nodes: ")
+    for word in ("plant.order", "rbf.nodes", "codegen.integrator", "633,600", f"{specmod.MAX_OPERATIONS:,}", "max_operations"):
+        assert word in err
+    assert not (tmp_path / "out").exists()
+    # the budget can be raised in the spec (validated only: generating it is what the budget prevents)
+    d["codegen"]["max_operations"] = 1_000_000
+    assert specmod.from_dict(d).codegen.max_operations == 1_000_000
+    assert specmod.from_dict(specmod.from_dict(d).to_dict()) == specmod.from_dict(d)
+
+
+def test_every_range_is_stated_and_its_ends_are_accepted(paper_dict):
+    """Each RANGES entry: both ends accepted by spec.from_dict, just outside refused naming the key."""
+    for key, rg in specmod.RANGES.items():
+        section, name = key.split(".")
+        for v, ok in ((rg.lo, True), (rg.hi, True), (rg.hi * 1.5 if rg.hi > 0 else rg.hi / 1.5 + 1, False)):
+            d = copy.deepcopy(paper_dict)
+            if key == "rbf.centers":
+                d["rbf"].pop("range")
+                d["rbf"].update(nodes=1, centers=[v])
+            elif key == "rbf.range":
+                d["rbf"]["range"] = [min(v, 0.0) - 1.0, v] if v > 0 else [v, v + 1.0]
+                d["rbf"]["width"] = 1e6 if ok else 3
+            elif key == "initial.z":
+                d["initial"]["z"] = [[v, 0], [0, 0]]
+            elif key == "rbf.width":
+                d["rbf"].update(nodes=1, width=v)
+            elif key.startswith("actuator."):
+                d["actuator"] = {name: v}
+            else:
+                d.setdefault(section, {})[name] = v
+            if ok:
+                specmod.from_dict(d)
+            else:
+                with pytest.raises(SpecError) as info:
+                    specmod.from_dict(d, source="r.toml")
+                assert info.value.where in (f"r.toml: {key}", f"r.toml: {key}[1]"), (key, v, str(info.value))
