@@ -49,7 +49,7 @@ class Linearization:
 
     def _distance(self, lam: complex) -> float:
         """Signed distance from the stability boundary, positive outside (unstable)."""
-        return abs(lam) - 1.0 if self.sampled else lam.real
+        return _mag(lam) - 1.0 if self.sampled else lam.real
 
     @property
     def worst(self) -> complex:
@@ -58,22 +58,27 @@ class Linearization:
     @property
     def stable(self) -> bool:
         lam = self.worst
-        return self._distance(lam) < -MARGIN * max(1.0, abs(lam))
+        return self._distance(lam) < -MARGIN * max(1.0, _mag(lam))
 
     @property
     def unstable(self) -> bool:
         lam = self.worst
-        return not self._distance(lam) <= MARGIN * max(1.0, abs(lam))  # NaN counts as unstable
+        return not self._distance(lam) <= MARGIN * max(1.0, _mag(lam))  # NaN counts as unstable
 
     def describe(self) -> str:
         lam = self.worst
         if self.sampled:
-            return f"spectral radius {abs(lam):.6g} (eigenvalue {_fmt(lam)})"
+            return f"spectral radius {_mag(lam):.6g} (eigenvalue {_fmt(lam)})"
         return f"rightmost eigenvalue {_fmt(lam)}"
 
 
+def _mag(lam: complex) -> float:
+    """|lam| without OverflowError (abs() of a complex raises near 1e308; hypot gives inf)."""
+    return math.hypot(lam.real, lam.imag)
+
+
 def _fmt(lam: complex) -> str:
-    if abs(lam.imag) < 1e-12 * max(1.0, abs(lam)):
+    if abs(lam.imag) < 1e-12 * max(1.0, _mag(lam)):
         return f"{lam.real:.4g}"
     return f"{lam.real:.4g}{lam.imag:+.4g}j"
 

@@ -8,6 +8,7 @@ rename), so an error never leaves a half-written folder.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -46,7 +47,9 @@ def template_dir() -> Path:
     return Path(str(resources.files("cfgen.templates")))
 
 
+@functools.lru_cache(maxsize=1)
 def environment() -> jinja2.Environment:
+    """One environment per process, so its templates are compiled once (it reloads edited files)."""
     return jinja2.Environment(
         loader=jinja2.FileSystemLoader(str(template_dir())),
         undefined=jinja2.StrictUndefined,
