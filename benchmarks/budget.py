@@ -19,8 +19,8 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-CASES = ((2, 30, "euler"), (4, 100, "rk4"), (8, 100, "euler"), (8, 100, "rk4"), (8, 100, "zoh-euler"),
-         (8, 100, "zoh-rk4"), (16, 200, "euler"), (16, 200, "zoh-rk4"))
+CASES = ((2, 30, "euler"), (8, 100, "euler"), (8, 100, "rk4"), (8, 100, "zoh-euler"),
+         (8, 100, "zoh-rk4"), (16, 200, "euler"), (16, 200, "rk4"), (16, 200, "zoh-rk4"), (16, 300, "euler"))
 
 CHILD = r"""
 import json, resource, sys, time

@@ -4,7 +4,7 @@
 dict; both return a validated, immutable `Spec` in which every per-index
 parameter is a tuple of length n and every expression is parsed. A key cfgen
 does not know, a list of the wrong length or a parameter out of range raises
-`SpecError` naming the key. `Spec.to_dict()` gives the normalized content
+`SpecError` naming the key (the ranges and the generation budget are in `limits.py`). `Spec.to_dict()` gives the normalized content
 back, which `from_dict` reads unchanged (that is how a generated folder keeps
 the spec it was made from).
 
@@ -24,6 +24,8 @@ from typing import Any
 
 from . import expr
 from .errors import SpecError
+from .limits import (INTEGRATOR_COST, MAX_OPERATIONS, RANGES, WIDTH_PER_SPACING,  # noqa: F401
+                     Range, operations_estimate)
 
 INTEGRATORS = ("euler", "rk4", "zoh-euler", "zoh-rk4")
 SAFE_U = ("zero", "hold")
@@ -38,59 +40,6 @@ MAX_ORDER = 32
 MAX_NODES = 1000
 
 
-@dataclass(frozen=True)
-class Range:
-    """Accepted values of one number: lo <= v <= hi (of |v| when `magnitude`), or exactly 0 when `zero`."""
-
-    lo: float
-    hi: float
-    magnitude: bool = False  # the bounds apply to |v|; v may have either sign
-    zero: bool = False  # 0 is accepted besides [lo, hi]
-
-    def check(self, v: float, where: str, index: int | None = None) -> None:
-        a = abs(v) if self.magnitude else v
-        if (self.zero and v == 0) or self.lo <= a <= self.hi:
-            return
-        at = f" (index {index})" if index is not None else ""
-        what = "|value|" if self.magnitude else "value"
-        lo = f"0 or {self.lo:g}" if self.zero else f"{self.lo:g}"
-        raise SpecError(where, f"{what} must be in [{lo}, {self.hi:g}], got {_fmt(v)}{at} (cfgen's accepted range)")
-
-
-# Every number of a spec and its accepted range, in one place (docs/limits.md says why). The
-# ranges are physically generous, and small enough that no product cfgen forms from them
-# (2 beta gamma, dt beta gamma, 2/width^2, h/(2 eps^2), the ZOH matrices, the dt limit) overflows
-# or underflows a float: every such product stays within [1e-30, 1e30].
-RANGES: dict[str, Range] = {
-    "filter.beta": Range(1e-6, 1e7),
-    "filter.gamma": Range(1e-6, 1e7),
-    "compensation.a": Range(-1e9, 1e9),
-    "compensation.b": Range(-1e9, 1e9),
-    "compensation.c": Range(1e-9, 1e9),
-    "control.k": Range(1e-9, 1e9),
-    "control.eps": Range(1e-9, 1e9, magnitude=True),
-    "control.sigma": Range(0.0, 1e9),
-    "control.h": Range(1e-9, 1e9),
-    "rbf.width": Range(1e-6, 1e6),
-    "rbf.range": Range(-1e6, 1e6),
-    "rbf.centers": Range(-1e6, 1e6),
-    "initial.x": Range(-1e9, 1e9),
-    "initial.z": Range(-1e9, 1e9),
-    "initial.phi": Range(-1e9, 1e9),
-    "initial.theta": Range(-1e9, 1e9),
-    "codegen.dt": Range(1e-7, 10.0),
-    "actuator.u_min": Range(-1e12, 1e12),
-    "actuator.u_max": Range(-1e12, 1e12),
-    "guard.g_floor": Range(1e-30, 1e6, zero=True),
-}
-# The generation budget: the RBF sums (n*N*(n+1)/2 Gaussian terms, step i sums over x_1..x_i for
-# each of N nodes) times the integrator's cost. Measured (benchmarks/budget.py): per estimated
-# operation about 0.2-0.4 ms of generation, 50 bytes of C and, near the budget, 2 ms of gcc -O2;
-# so a build within the budget takes seconds and its C (under about 3 MB) compiles in a minute or
-# two. Past the budget a spec is refused unless [codegen] max_operations raises it.
-MAX_OPERATIONS = 50_000
-INTEGRATOR_COST = {"euler": 1.0, "zoh-euler": 1.0, "rk4": 1.2, "zoh-rk4": 1.2}
-WIDTH_PER_SPACING = 0.01  # rbf.width below this fraction of the center spacing: the kernels would not overlap
 SHOWN = 60  # characters of a bad value echoed in an error message
 
 
@@ -512,11 +461,6 @@ class _Reader:
                 raise SpecError(w, f"must be non-zero (it divides the adaptive terms), got 0 (index {i + 1})")
             _in_range(v, f"{section}.{key}", w, i + 1 if n > 1 else None)
         return vals
-
-
-def operations_estimate(n: int, nodes: int, integrator: str) -> int:
-    """Estimated size of the generation for order n, `nodes` RBF nodes and the integrator."""
-    return round(n * nodes * (n + 1) / 2 * INTEGRATOR_COST[integrator])
 
 
 def _finite(v: Any, where: str, key: str | None = None) -> float:

@@ -77,14 +77,16 @@ def log_uniform(lo: float, hi: float) -> st.SearchStrategy[float]:
 
 @functools.lru_cache(maxsize=None)
 def in_range(key: str) -> st.SearchStrategy[float]:
-    """A value inside RANGES[key] (log-uniform over the positive part, with either sign if allowed)."""
+    """A value inside RANGES[key]: one of its ends, or log-uniform within (either sign if allowed)."""
     rg = specmod.RANGES[key]
+    ends = st.sampled_from([rg.lo, rg.hi] + ([-rg.lo, -rg.hi] if rg.magnitude else []))
     if rg.magnitude:
-        return st.tuples(log_uniform(rg.lo, rg.hi), st.booleans()).map(lambda t: -t[0] if t[1] else t[0])
+        inside = st.tuples(log_uniform(rg.lo, rg.hi), st.booleans()).map(lambda t: -t[0] if t[1] else t[0])
+        return st.one_of(ends, inside, inside)
     if rg.lo > 0:
-        return log_uniform(rg.lo, rg.hi)
+        return st.one_of(ends, log_uniform(rg.lo, rg.hi), log_uniform(rg.lo, rg.hi))
     hi = rg.hi
-    options = [st.just(0.0), log_uniform(1e-9 * hi, hi)]
+    options = [ends, st.just(0.0), log_uniform(1e-9 * hi, hi)]
     if rg.lo < 0:
         options.append(log_uniform(1e-9 * hi, -rg.lo).map(lambda v: -v))
     return st.one_of(*options)

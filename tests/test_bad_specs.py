@@ -397,3 +397,16 @@ def test_every_range_is_stated_and_its_ends_are_accepted(paper_dict):
                 with pytest.raises(SpecError) as info:
                     specmod.from_dict(d, source="r.toml")
                 assert info.value.where in (f"r.toml: {key}", f"r.toml: {key}[1]"), (key, v, str(info.value))
+
+
+def test_the_ranges_are_documented():
+    """docs/limits.md has one row per RANGES entry, with its bounds."""
+    from conftest import ROOT
+
+    doc = (ROOT / "docs" / "limits.md").read_text()
+    for key, rg in specmod.RANGES.items():
+        lo = "0" if rg.lo == 0 else f"{rg.lo:g}"
+        assert f"| `{key}` | {lo} | {rg.hi:g} |" in doc, key
+    assert f"**{specmod.MAX_OPERATIONS:,}**" in doc
+    for integ, cost in specmod.INTEGRATOR_COST.items():
+        assert f"{integ} {cost:g}" in doc

@@ -1,0 +1,73 @@
+"""The limits of a spec: the accepted range of every number, and the generation budget.
+
+One table (RANGES) holds every numeric key's range; `spec.py` checks each value against it as
+it reads the spec (a SpecError names the key), and docs/limits.md documents it (a test keeps the
+two in step). The budget refuses, before anything is built, a spec whose generation would take
+minutes and whose C a compiler would hardly finish.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .errors import SpecError
+
+
+@dataclass(frozen=True)
+class Range:
+    """Accepted values of one number: lo <= v <= hi (of |v| when `magnitude`), or exactly 0 when `zero`."""
+
+    lo: float
+    hi: float
+    magnitude: bool = False  # the bounds apply to |v|; v may have either sign
+    zero: bool = False  # 0 is accepted besides [lo, hi]
+
+    def check(self, v: float, where: str, index: int | None = None) -> None:
+        a = abs(v) if self.magnitude else v
+        if (self.zero and v == 0) or self.lo <= a <= self.hi:
+            return
+        at = f" (index {index})" if index is not None else ""
+        what = "|value|" if self.magnitude else "value"
+        lo = f"0 or {self.lo:g}" if self.zero else f"{self.lo:g}"
+        raise SpecError(where, f"{what} must be in [{lo}, {self.hi:g}], got {v:g}{at} (cfgen's accepted range)")
+
+
+# Every number of a spec and its accepted range, in one place (docs/limits.md says why). The
+# ranges are physically generous, and small enough that no product cfgen forms from them
+# (2 beta gamma, dt beta gamma, 2/width^2, h/(2 eps^2), the ZOH matrices, the dt limit) overflows
+# or underflows a float: every such product stays within [1e-30, 1e30].
+RANGES: dict[str, Range] = {
+    "filter.beta": Range(1e-6, 1e7),
+    "filter.gamma": Range(1e-6, 1e7),
+    "compensation.a": Range(-1e9, 1e9),
+    "compensation.b": Range(-1e9, 1e9),
+    "compensation.c": Range(1e-9, 1e9),
+    "control.k": Range(1e-9, 1e9),
+    "control.eps": Range(1e-9, 1e9, magnitude=True),
+    "control.sigma": Range(0.0, 1e9),
+    "control.h": Range(1e-9, 1e9),
+    "rbf.width": Range(1e-6, 1e6),
+    "rbf.range": Range(-1e6, 1e6),
+    "rbf.centers": Range(-1e6, 1e6),
+    "initial.x": Range(-1e9, 1e9),
+    "initial.z": Range(-1e9, 1e9),
+    "initial.phi": Range(-1e9, 1e9),
+    "initial.theta": Range(-1e9, 1e9),
+    "codegen.dt": Range(1e-7, 10.0),
+    "actuator.u_min": Range(-1e12, 1e12),
+    "actuator.u_max": Range(-1e12, 1e12),
+    "guard.g_floor": Range(1e-30, 1e6, zero=True),
+}
+# The generation budget: the RBF sums (n*N*(n+1)/2 Gaussian terms, step i sums over x_1..x_i for
+# each of N nodes) times the integrator's cost. Measured (benchmarks/budget.py): per estimated
+# operation about 0.2-0.4 ms of generation, 50 bytes of C and, near the budget, 2 ms of gcc -O2;
+# so a build within the budget takes seconds and its C (under about 3 MB) compiles in a minute or
+# two. Past the budget a spec is refused unless [codegen] max_operations raises it.
+MAX_OPERATIONS = 50_000
+INTEGRATOR_COST = {"euler": 1.0, "zoh-euler": 1.2, "rk4": 1.2, "zoh-rk4": 2.0}
+WIDTH_PER_SPACING = 0.01  # rbf.width below this fraction of the center spacing: the kernels would not overlap
+
+
+def operations_estimate(n: int, nodes: int, integrator: str) -> int:
+    """Estimated size of the generation for order n, `nodes` RBF nodes and the integrator."""
+    return round(n * nodes * (n + 1) / 2 * INTEGRATOR_COST[integrator])
