@@ -59,10 +59,11 @@ RANGES: dict[str, Range] = {
     "guard.g_floor": Range(1e-30, 1e6, zero=True),
 }
 # The generation budget: the RBF sums (n*N*(n+1)/2 Gaussian terms, step i sums over x_1..x_i for
-# each of N nodes) times the integrator's cost. Measured (benchmarks/budget.py): per estimated
-# operation about 0.2-0.4 ms of generation, 50 bytes of C and, near the budget, 2 ms of gcc -O2;
-# so a build within the budget takes seconds and its C (under about 3 MB) compiles in a minute or
-# two. Past the budget a spec is refused unless [codegen] max_operations raises it.
+# each of N nodes) times the integrator's cost. Measured (benchmarks/results/budget.md): per
+# estimated operation 0.1-0.2 ms of generation, 50 bytes of C and about 1 ms of gcc -O2, growing
+# faster than linearly with size (order 32, 1,000 nodes, rk4: 243 s and 742 MB to generate, its C
+# not compiled after 900 s). Within the budget a build takes seconds and its C (under 3 MB) compiles
+# in about a minute. Past the budget a spec is refused unless [codegen] max_operations raises it.
 MAX_OPERATIONS = 50_000
 INTEGRATOR_COST = {"euler": 1.0, "zoh-euler": 1.2, "rk4": 1.2, "zoh-rk4": 2.0}
 WIDTH_PER_SPACING = 0.01  # rbf.width below this fraction of the center spacing: the kernels would not overlap
