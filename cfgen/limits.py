@@ -13,6 +13,11 @@ from dataclasses import dataclass
 from .errors import SpecError
 
 
+def fmt(v: float) -> str:
+    """A number as the user would write it: 30, 0.5, 1e-320."""
+    return repr(int(v)) if v == int(v) and abs(v) < 1e15 else repr(v)
+
+
 @dataclass(frozen=True)
 class Range:
     """Accepted values of one number: lo <= v <= hi (of |v| when `magnitude`), or exactly 0 when `zero`."""
@@ -29,23 +34,23 @@ class Range:
         at = f" (index {index})" if index is not None else ""
         what = "|value|" if self.magnitude else "value"
         lo = f"0 or {self.lo:g}" if self.zero else f"{self.lo:g}"
-        raise SpecError(where, f"{what} must be in [{lo}, {self.hi:g}], got {v:g}{at} (cfgen's accepted range)")
+        raise SpecError(where, f"{what} must be in [{lo}, {self.hi:g}], got {fmt(v)}{at} (cfgen's accepted range)")
 
 
 # Every number of a spec and its accepted range, in one place (docs/limits.md says why). The
 # ranges are physically generous, and small enough that no product cfgen forms from them
 # (2 beta gamma, dt beta gamma, 2/width^2, h/(2 eps^2), the ZOH matrices, the dt limit) overflows
-# or underflows a float: every such product stays within [1e-30, 1e30].
+# or underflows a float: every such product stays far inside [1.2e-38, 3.4e38].
 RANGES: dict[str, Range] = {
     "filter.beta": Range(1e-6, 1e7),
     "filter.gamma": Range(1e-6, 1e7),
     "compensation.a": Range(-1e9, 1e9),
     "compensation.b": Range(-1e9, 1e9),
     "compensation.c": Range(1e-9, 1e9),
-    "control.k": Range(1e-9, 1e9),
+    "control.k": Range(1e-12, 1e9),
     "control.eps": Range(1e-9, 1e9, magnitude=True),
     "control.sigma": Range(0.0, 1e9),
-    "control.h": Range(1e-9, 1e9),
+    "control.h": Range(1e-12, 1e9),
     "rbf.width": Range(1e-6, 1e6),
     "rbf.range": Range(-1e6, 1e6),
     "rbf.centers": Range(-1e6, 1e6),

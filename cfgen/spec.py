@@ -26,6 +26,7 @@ from . import expr
 from .errors import SpecError
 from .limits import (INTEGRATOR_COST, MAX_OPERATIONS, RANGES, WIDTH_PER_SPACING,  # noqa: F401
                      Range, operations_estimate)
+from .limits import fmt as _fmt
 
 INTEGRATORS = ("euler", "rk4", "zoh-euler", "zoh-rk4")
 SAFE_U = ("zero", "hold")
@@ -490,10 +491,6 @@ def _show(v: Any) -> str:
         return f"a {type(v).__name__} of {len(v)} items"
     r = repr(v)
     return r if len(r) <= SHOWN else r[:SHOWN - 3] + "..."
-
-
-def _fmt(v: float) -> str:
-    return repr(int(v)) if v == int(v) and abs(v) < 1e15 else repr(v)
 
 
 def _check_name(name: Any, where: str) -> None:

@@ -210,7 +210,7 @@ def test_rk4_step_n2_holds_x_and_yr_across_stages():
     """n = 2 with theta frozen: the block is affine, so RK4 must equal its Taylor polynomial,
     which holds only if alpha_1 (= v_2) is recomputed at each stage with x and y_r held."""
     d = paper_spec().to_dict()
-    d["control"].update(h=[1e-300, 1e-300], sigma=[0, 0])
+    d["control"].update(h=[1e-12, 1e-12], sigma=[0, 0])  # the least h a spec accepts: theta moves by ~1e-14
     d["initial"]["theta"] = [0.8, 1.3]
     d["codegen"].update(dt=0.004, integrator="rk4")
     ref = Reference(specmod.from_dict(d))
@@ -225,7 +225,7 @@ def test_rk4_step_n2_holds_x_and_yr_across_stages():
     poly = np.eye(8) + T + T @ T / 2 + T @ T @ T / 6 + T @ T @ T @ T / 24
     _, s1 = ref.step(s0, x, yr)
     assert s1[:7] == pytest.approx((poly @ np.append(s0[:7], 1))[:7], rel=1e-9, abs=1e-12)
-    assert s1[7:].tolist() == s0[7:].tolist()
+    assert s1[7:] == pytest.approx(s0[7:], rel=0, abs=1e-12)
 
 
 # -- sampled simulation ------------------------------------------------------------------------
