@@ -43,9 +43,19 @@ def generate(spec: Spec, target: str | None = None) -> Generated:
     except cprint.LiteralError as exc:  # e.g. a parameter of 1e39 or 1e-50 in a float build
         key = blame(spec, exc.value)
         what = "" if key != "codegen.real" else " (derived from the spec's numbers)"
-        raise SpecError(key, f"{exc}{what}: a {spec.codegen.real} build needs every non-zero constant "
+        raise located(spec, SpecError(key, f"{exc}{what}: a {spec.codegen.real} build needs every non-zero constant "
                         f"between {cprint.smallest_normal(spec.codegen.real):.6g} and "
-                        f"{cprint.largest(spec.codegen.real):.6g} in magnitude") from None
+                        f"{cprint.largest(spec.codegen.real):.6g} in magnitude")) from None
+    except SpecError as exc:
+        raise located(spec, exc) from None
+
+
+def located(spec: Spec, exc: SpecError) -> SpecError:
+    """The error with the spec's file in front of its key (the checks after spec.py know only the key)."""
+    src = spec.source
+    if not src or exc.where == src or exc.where.startswith(f"{src}: "):
+        return exc
+    return SpecError(f"{src}: {exc.where}" if exc.where else src, exc.message)
 
 
 _NUMBER = re.compile(r"(?<![\w.])(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")

@@ -8,6 +8,7 @@ cfgen/templates/ in a wheel), read through importlib, installed or editable.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 from dataclasses import dataclass
@@ -44,8 +45,10 @@ def template_bytes(name: str) -> bytes:
     return resources.files(TEMPLATE_PACKAGE).joinpath(*name.split("/")).read_bytes()
 
 
+@functools.lru_cache(maxsize=1)
 def environment() -> jinja2.Environment:
-    """Templates with filters c_comment, c_string and markdown: every free-text value goes through one."""
+    """One environment per process, so its templates are compiled once; filters c_comment, c_string and
+    markdown: every free-text value goes through one."""
     env = jinja2.Environment(
         loader=jinja2.PackageLoader(TEMPLATE_PACKAGE, ""),
         undefined=jinja2.StrictUndefined,

@@ -4,7 +4,7 @@
 dict; both return a validated, immutable `Spec` in which every per-index
 parameter is a tuple of length n and every expression is parsed. A key cfgen
 does not know, a list of the wrong length or a parameter out of range raises
-`SpecError` naming the key. `Spec.to_dict()` gives the normalized content
+`SpecError` naming the key (the ranges and the generation budget are in `limits.py`). `Spec.to_dict()` gives the normalized content
 back, which `from_dict` reads unchanged (that is how a generated folder keeps
 the spec it was made from).
 
@@ -23,12 +23,18 @@ from typing import Any
 
 from . import expr, text
 from .errors import SpecError
+from .limits import (INTEGRATOR_COST, MAX_OPERATIONS, RANGES, WIDTH_PER_SPACING,  # noqa: F401
+                     Range, operations_estimate)
+from .limits import fmt as _fmt
 
 INTEGRATORS = ("euler", "rk4", "zoh-euler", "zoh-rk4")
 SAFE_U = ("zero", "hold")
 REALS = ("double", "float")
 MAX_ORDER = 32
 MAX_NODES = 1000
+
+
+SHOWN = 60  # characters of a bad value echoed in an error message
 
 
 @dataclass(frozen=True)
@@ -84,6 +90,7 @@ class Codegen:
     dt: float = 0.001
     integrator: str = "euler"
     allow_unstable_dt: bool = False  # a dt beyond the integrator's stability limit warns instead
+    max_operations: int = MAX_OPERATIONS  # the generation budget (see operations_estimate)
 
 
 @dataclass(frozen=True)
@@ -124,6 +131,7 @@ class Spec:
     codegen: Codegen = field(default_factory=Codegen)
     actuator: Actuator = field(default_factory=Actuator)
     guard: Guard = field(default_factory=Guard)
+    source: str = field(default="", compare=False, repr=False)  # the file it came from, for error messages
 
     @property
     def n(self) -> int:
@@ -133,7 +141,7 @@ class Spec:
         """A copy with codegen settings changed (validated like the file's)."""
         d = self.to_dict()
         d["codegen"].update({k: v for k, v in changes.items() if v is not None})
-        return from_dict(d)
+        return from_dict(d, source=self.source)
 
     def renamed(self, name: str) -> "Spec":
         _check_name(name, "name")
@@ -176,7 +184,9 @@ class Spec:
                 "theta": list(self.initial.theta),
             },
             "codegen": {"real": self.codegen.real, "dt": self.codegen.dt, "integrator": self.codegen.integrator,
-                        "allow_unstable_dt": self.codegen.allow_unstable_dt},
+                        "allow_unstable_dt": self.codegen.allow_unstable_dt,
+                        **({"max_operations": self.codegen.max_operations}
+                           if self.codegen.max_operations != MAX_OPERATIONS else {})},
             "actuator": {k: v for k, v in (("u_min", self.actuator.u_min), ("u_max", self.actuator.u_max))
                          if math.isfinite(v)},
             "guard": self._guard_dict(),
@@ -268,20 +278,19 @@ class _Reader:
         comp = Compensation(self.number(ct, "compensation", "a"), self.number(ct, "compensation", "b"),
                             self.number(ct, "compensation", "c", positive=True))
         kt = self.table(d, "control", ("k", "eps", "sigma", "h"))
-        eps = self.per_step(kt, "control", "eps", n)
-        if any(e == 0 for e in eps):
-            raise SpecError(self.where("control.eps"), "must be non-zero (it divides the adaptive terms)")
+        eps = self.per_step(kt, "control", "eps", n, nonzero=True)
         control = Control(self.per_step(kt, "control", "k", n, positive=True), eps,
                           self.per_step(kt, "control", "sigma", n, nonneg=True),
                           self.per_step(kt, "control", "h", n, positive=True))
         rbf = self.rbf(self.table(d, "rbf", ("nodes", "width", "range", "centers")), n)
         initial = self.initial(self.table(d, "initial", ("x", "z", "phi", "theta"), required=False), n)
-        codegen = self.codegen(self.table(d, "codegen", ("real", "dt", "integrator", "allow_unstable_dt"),
-                                          required=False))
+        codegen = self.codegen(self.table(d, "codegen", ("real", "dt", "integrator", "allow_unstable_dt",
+                                                         "max_operations"), required=False))
+        self.budget(n, rbf.nodes, codegen)
         actuator = self.actuator(self.table(d, "actuator", ("u_min", "u_max"), required=False))
         guard = self.guard(self.table(d, "guard", ("g_floor", "safe_u", "x_min", "x_max", "u_abs_max"),
                                       required=False), n)
-        return Spec(name, plant, y_r, filt, comp, control, rbf, initial, codegen, actuator, guard)
+        return Spec(name, plant, y_r, filt, comp, control, rbf, initial, codegen, actuator, guard, self.source)
 
     # -- sections ---------------------------------------------------------------------------
     def plant(self, p: dict, n: int) -> Plant:
@@ -326,20 +335,32 @@ class _Reader:
                 if isinstance(c, list):
                     if len(c) != n:
                         raise SpecError(w, f"expected {n} coordinates, got {len(c)}")
-                    centers.append(tuple(_finite(v, w) for v in c))
+                    centers.append(tuple(_finite(v, w, "rbf.centers") for v in c))
                 else:
-                    centers.append((_finite(c, w),) * n)
+                    centers.append((_finite(c, w, "rbf.centers"),) * n)
+            self.overlap(width, nodes, centers)
             return Rbf(nodes, width, tuple(centers), None)
         lo, hi = -3.0, 3.0
         if "range" in t:
             rg = t["range"]
             if not isinstance(rg, list) or len(rg) != 2:
                 raise SpecError(self.where("rbf.range"), "expected [low, high]")
-            lo, hi = (_finite(v, self.where("rbf.range")) for v in rg)
+            lo, hi = (_finite(v, self.where("rbf.range"), "rbf.range") for v in rg)
             if not lo <= hi or (nodes > 1 and lo == hi):
                 raise SpecError(self.where("rbf.range"), "expected low < high")
         values = [lo + (hi - lo) * j / (nodes - 1) for j in range(nodes)] if nodes > 1 else [(lo + hi) / 2]
+        self.overlap(width, nodes, [(v,) for v in values])
         return Rbf(nodes, width, tuple((v,) * n for v in values), (lo, hi))
+
+    def overlap(self, width: float, nodes: int, centers: list[tuple[float, ...]]) -> None:
+        """Refuse a width so small against the center spacing that neighbouring kernels do not overlap."""
+        if nodes < 2:
+            return
+        span = max(max(c[k] for c in centers) - min(c[k] for c in centers) for k in range(len(centers[0])))
+        spacing = span / (nodes - 1)
+        if width < WIDTH_PER_SPACING * spacing:
+            raise SpecError(self.where("rbf.width"), f"{_fmt(width)} is less than {WIDTH_PER_SPACING:g} times the "
+                            f"center spacing {spacing:.4g}: the kernels would not overlap")
 
     def initial(self, t: dict, n: int) -> Initial:
         x = self.per_step(t, "initial", "x", n) if "x" in t else (0.0,) * n
@@ -351,41 +372,54 @@ class _Reader:
             w = self.where("initial.z")
             if not isinstance(raw, list) or len(raw) != n or not all(isinstance(r, list) and len(r) == 2 for r in raw):
                 raise SpecError(w, f"expected {n} pairs [z_i1, z_i2]")
-            z = tuple((_finite(a, w), _finite(b, w)) for a, b in raw)
+            z = tuple((_finite(a, w, "initial.z"), _finite(b, w, "initial.z")) for a, b in raw)
         return Initial(x, z, phi, theta)
 
     def codegen(self, t: dict) -> Codegen:
         real = t.get("real", "double")
         if real not in REALS:
-            raise SpecError(self.where("codegen.real"), f"expected one of {', '.join(REALS)}, got {real!r}")
+            raise SpecError(self.where("codegen.real"), f"expected one of {', '.join(REALS)}, got {_show(real)}")
         integrator = t.get("integrator", "euler")
         if integrator not in INTEGRATORS:
             raise SpecError(self.where("codegen.integrator"),
-                            f"expected one of {', '.join(INTEGRATORS)}, got {integrator!r}")
+                            f"expected one of {', '.join(INTEGRATORS)}, got {_show(integrator)}")
         dt = self.number(t, "codegen", "dt", positive=True) if "dt" in t else 0.001
         allow = t.get("allow_unstable_dt", False)
         if not isinstance(allow, bool):
-            raise SpecError(self.where("codegen.allow_unstable_dt"), f"expected true or false, got {allow!r}")
-        return Codegen(real, dt, integrator, allow)
+            raise SpecError(self.where("codegen.allow_unstable_dt"), f"expected true or false, got {_show(allow)}")
+        budget = (self.integer(t, "codegen.max_operations", "max_operations", lo=1, hi=10**9)
+                  if "max_operations" in t else MAX_OPERATIONS)
+        return Codegen(real, dt, integrator, allow, budget)
+
+    def budget(self, n: int, nodes: int, cg: Codegen) -> None:
+        est = operations_estimate(n, nodes, cg.integrator)
+        if est > cg.max_operations:
+            raise SpecError(self.where("rbf.nodes"), (
+                f"order {n} with {nodes} nodes and {cg.integrator} is about {est:,} operations to generate "
+                f"(n*N*(n+1)/2 RBF terms x {INTEGRATOR_COST[cg.integrator]:g} for {cg.integrator}), beyond the "
+                f"budget of {cg.max_operations:,}: lower plant.order or rbf.nodes, change codegen.integrator, "
+                "or raise codegen.max_operations"))
 
     def actuator(self, t: dict) -> Actuator:
         lo = self.number(t, "actuator", "u_min") if "u_min" in t else -math.inf
         hi = self.number(t, "actuator", "u_max") if "u_max" in t else math.inf
         if not lo < hi:
-            raise SpecError(self.where("actuator"), f"expected u_min < u_max, got {_fmt(lo)} and {_fmt(hi)}")
+            raise SpecError(self.where("actuator.u_max"), f"expected u_min < u_max, got {_fmt(lo)} and {_fmt(hi)}")
         return Actuator(lo, hi)
 
     def guard(self, t: dict, n: int) -> Guard:
-        floor = self.number(t, "guard", "g_floor") if "g_floor" in t else Guard.g_floor
+        w = self.where("guard.g_floor")
+        floor = _finite(t["g_floor"], w) if "g_floor" in t else Guard.g_floor
         if floor < 0:
-            raise SpecError(self.where("guard.g_floor"), f"must be >= 0, got {_fmt(floor)}")
+            raise SpecError(w, f"must be >= 0, got {_fmt(floor)}")
+        _in_range(floor, "guard.g_floor", w)
         safe = t.get("safe_u", Guard.safe_u)
         if safe not in SAFE_U:
-            raise SpecError(self.where("guard.safe_u"), f"expected one of {', '.join(SAFE_U)}, got {safe!r}")
+            raise SpecError(self.where("guard.safe_u"), f"expected one of {', '.join(SAFE_U)}, got {_show(safe)}")
         x_min = self.per_step(t, "guard", "x_min", n) if "x_min" in t else None
         x_max = self.per_step(t, "guard", "x_max", n) if "x_max" in t else None
         if x_min is not None and x_max is not None:
-            for i, (lo, hi) in enumerate(zip(x_min, x_max)):
+            for i, (lo, hi) in enumerate(zip(x_min, x_max, strict=True)):
                 if not lo < hi:
                     raise SpecError(self.where("guard.x_max"),
                                     f"expected x_min < x_max, got {_fmt(lo)} and {_fmt(hi)} (index {i + 1})")
@@ -413,7 +447,7 @@ class _Reader:
             raise SpecError(self.where(where), "missing key")
         v = t[key]
         if isinstance(v, bool) or not isinstance(v, int):
-            raise SpecError(self.where(where), f"expected an integer, got {v!r}")
+            raise SpecError(self.where(where), f"expected an integer, got {_show(v)}")
         if not lo <= v <= hi:
             raise SpecError(self.where(where), f"must be between {lo} and {hi}, got {v}")
         return v
@@ -425,10 +459,11 @@ class _Reader:
         v = _finite(t[key], w)
         if positive and not v > 0:
             raise SpecError(w, f"must be > 0, got {_fmt(v)}")
+        _in_range(v, f"{section}.{key}", w)
         return v
 
     def per_step(self, t: dict, section: str, key: str, n: int, positive: bool = False,
-                 nonneg: bool = False) -> tuple[float, ...]:
+                 nonneg: bool = False, nonzero: bool = False) -> tuple[float, ...]:
         w = self.where(f"{section}.{key}")
         if key not in t:
             raise SpecError(w, "missing key")
@@ -444,20 +479,39 @@ class _Reader:
                 raise SpecError(w, f"must be > 0, got {_fmt(v)} (index {i + 1})")
             if nonneg and not v >= 0:
                 raise SpecError(w, f"must be >= 0, got {_fmt(v)} (index {i + 1})")
+            if nonzero and v == 0:
+                raise SpecError(w, f"must be non-zero (it divides the adaptive terms), got 0 (index {i + 1})")
+            _in_range(v, f"{section}.{key}", w, i + 1 if n > 1 else None)
         return vals
 
 
-def _finite(v: Any, where: str) -> float:
+def _finite(v: Any, where: str, key: str | None = None) -> float:
+    """v as a float; with `key`, also within RANGES[key]."""
     if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise SpecError(where, f"expected a number, got {v!r}")
-    f = float(v)
+        raise SpecError(where, f"expected a number, got {_show(v)}")
+    try:
+        f = float(v)
+    except OverflowError:  # an integer beyond any float
+        raise SpecError(where, f"expected a finite number, got an integer of {len(str(abs(v)))} digits") from None
     if not math.isfinite(f):
-        raise SpecError(where, f"expected a finite number, got {v!r}")
+        raise SpecError(where, f"expected a finite number, got {_show(v)}")
+    if key is not None:
+        _in_range(f, key, where)
     return f
 
 
-def _fmt(v: float) -> str:
-    return repr(int(v)) if v == int(v) and abs(v) < 1e15 else repr(v)
+def _in_range(v: float, key: str, where: str, index: int | None = None) -> None:
+    rg = RANGES.get(key)
+    if rg is not None:
+        rg.check(v, where, index)
+
+
+def _show(v: Any) -> str:
+    """repr(v) for an error message: one line, at most SHOWN characters."""
+    if isinstance(v, (list, dict)) and len(v) > 8:
+        return f"a {type(v).__name__} of {len(v)} items"
+    r = repr(v)
+    return r if len(r) <= SHOWN else r[:SHOWN - 3] + "..."
 
 
 def _check_name(name: Any, where: str) -> None:
