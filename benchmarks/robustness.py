@@ -80,41 +80,45 @@ def main() -> int:
         fres = {k: v.result() for k, v in fault_runs.items()}
     robust = [f"# Long runs and model error ({steps:,} steps per run)", "",
               "Made by `.venv/bin/python benchmarks/robustness.py`: each shipped example in double and float,",
-              "C closed loop (cfgen.harness). Tail: the last 10 % of the run; ratio: tail RMS over the",
-              "nominal run's of the same build.", "",
-              "| example | real | scenario | bounded | tail RMS error | ratio | tail max error |",
-              "|---|---|---|---|---|---|---|"]
+              "C closed loop (cfgen.harness). Each cell: bounded or not, and the RMS tracking error over the",
+              "last 10 % of the run with, in brackets, its ratio to the nominal run's of the same build.", "",
+              "| example | real | " + " | ".join(MODEL_ERROR) + " |", "|---|---|" + "---|" * len(MODEL_ERROR)]
     longest = 0
     for f in EXAMPLES:
         for r in ("double", "float"):
             nom = res[f, r, "nominal"]
+            cells = []
             for name in MODEL_ERROR:
                 x = res[f, r, name]
-                ok = x.bounded and x.steps == steps
-                if ok:
-                    longest = max(longest, int(x.steps))
-                ratio = f"{x.tail_rms / nom.tail_rms:.2f}" if ok and nom.bounded and nom.tail_rms > 0 else "-"
-                robust.append(f"| {f} | {r} | {name} | {'yes' if ok else f'no (step {int(x.steps):,})'} | "
-                              f"{x.tail_rms:.4g} | {ratio} | {x.tail_max:.4g} |" if ok else
-                              f"| {f} | {r} | {name} | no (step {int(x.steps):,}) | - | - | - |")
+                if not (x.bounded and x.steps == steps):
+                    cells.append(f"no (step {int(x.steps):,})")
+                    continue
+                longest = max(longest, int(x.steps))
+                ratio = f" ({x.tail_rms / nom.tail_rms:.2f})" if nom.bounded and nom.tail_rms > 0 else ""
+                cells.append(f"yes, {x.tail_rms:.3g}{ratio}")
+            robust.append(f"| {f} | {r} | " + " | ".join(cells) + " |")
     robust += ["", f"Longest bounded run: {longest:,} steps."]
     stable = [f for f in EXAMPLES if fres[f, "none"].bounded]  # order5 is unstable without faults
     total = sum(1 for (f, name) in fres if name != "none" and f in stable)
     ok_count = sum(1 for (f, name), x in fres.items()
                    if name != "none" and f in stable and survived(x, fres[f, "none"]))
+    kinds = list(faults(EXAMPLES[0]))
     fl = [f"# Fault scenarios: {ok_count} of {total} survived", "",
-          "Made by `.venv/bin/python benchmarks/robustness.py` (double builds, fault at t = 10 s of 40 s).",
-          "Survived: bounded, nothing refused in the last 4 s, final error within 2x the fault-free run + 1e-3.",
-          "", "| example | fault | survived | refused samples | tail max error |", "|---|---|---|---|---|"]
-    fl += [f"| {f} | (none: unbounded without a fault, not counted) | - | - | - |"
-           for f in EXAMPLES if f not in stable]
+          "Made by `.venv/bin/python benchmarks/robustness.py` (double builds, one sensor fault on x1 at",
+          "t = 10 s of a 40 s run). Survived (yes): bounded, nothing refused in the last 4 s, final error",
+          "within 2x the fault-free run + 1e-3; no: it ends refusing samples or tracking worse; unbounded:",
+          "it diverges. Glitch amplitudes: +1, except compressor +0.5, arm +1.5 rad, order3 +3.", "",
+          "| example | " + " | ".join(k.replace("glitch x1 +1", "glitch x1") for k in kinds) + " |",
+          "|---|" + "---|" * len(kinds)]
+    fl += [f"| {f} | " + " | ".join("(unbounded without a fault)" if j == 0 else "-" for j in range(len(kinds)))
+           + " |" for f in EXAMPLES if f not in stable]
     for f in stable:
         nom = fres[f, "none"]
+        cells = []
         for name in faults(f):
             x = fres[f, name]
-            fl.append(f"| {f} | {name} | {'yes' if survived(x, nom) else 'no'} | {int(x.refused)} | "
-                      f"{x.tail_max:.4g} |" if x.bounded else f"| {f} | {name} | no (unbounded) | "
-                      f"{int(x.refused)} | - |")
+            cells.append(("yes" if survived(x, nom) else "no") if x.bounded else "unbounded")
+        fl.append(f"| {f} | " + " | ".join(cells) + " |")
     text_r, text_f = "\n".join(robust) + "\n", "\n".join(fl) + "\n"
     if args.quick:
         print(text_r + "\n" + text_f)

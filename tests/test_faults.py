@@ -137,4 +137,4 @@ def test_robustness_benchmark_quick_mode():
     res = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "robustness.py"), "--quick"],
                          capture_output=True, text=True, timeout=600)
     assert res.returncode == 0, res.stderr
-    assert "| paper | float | nominal | yes |" in res.stdout and "Fault scenarios:" in res.stdout
+    assert "| paper | float | yes, " in res.stdout and "Fault scenarios:" in res.stdout

@@ -109,9 +109,7 @@ def _float_spec(paper_dict, **changes):
 
 @pytest.mark.parametrize("changes,key,value", [
     ({"plant__g": ["1e-50", "1"]}, "plant.g[1]", "1e-50"),
-    ({"codegen__dt": 1e-46}, "codegen.dt", "1e-46"),
     ({"plant__f": ["2*x1^2 + 1e-45*x1", "x1 + cos(x2)"]}, "plant.f[1]", "1e-45"),
-    ({"guard__g_floor": 1e-40}, "guard.g_floor", "1e-40"),
 ])
 def test_float_build_refuses_an_underflowing_constant_naming_its_key(paper_dict, changes, key, value):
     paper_dict.setdefault("guard", {})
@@ -119,6 +117,16 @@ def test_float_build_refuses_an_underflowing_constant_naming_its_key(paper_dict,
         generate.generate(_float_spec(paper_dict, **changes))
     assert exc.value.where == key
     assert f"constant {value} is too small for float" in exc.value.message and "\n" not in str(exc.value)
+
+
+@pytest.mark.parametrize("changes,key", [({"codegen__dt": 1e-46}, "codegen.dt"),
+                                         ({"guard__g_floor": 1e-40}, "guard.g_floor")])
+def test_numbers_that_would_underflow_are_outside_their_stated_range(paper_dict, changes, key):
+    """dt = 1e-46 would become 0.0f and a floor of 1e-40 a subnormal: their ranges refuse both first."""
+    paper_dict.setdefault("guard", {})
+    with pytest.raises(SpecError) as exc:
+        _float_spec(paper_dict, **changes)
+    assert exc.value.where == key and "accepted range" in exc.value.message
 
 
 def test_small_constants_that_fit_compile_strictly_in_float(paper_dict, tmp_path):
