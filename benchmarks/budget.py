@@ -11,12 +11,13 @@ to benchmarks/results/budget.md (figures depend on the machine; the estimate doe
 from __future__ import annotations
 
 import json
-import shutil
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
+
+from cfgen import toolchain
 
 ROOT = Path(__file__).resolve().parent.parent
 CASES = ((2, 30, "euler"), (8, 100, "euler"), (8, 100, "rk4"), (8, 100, "zoh-euler"),
@@ -48,7 +49,7 @@ def measure(n: int, nodes: int, integ: str, tmp: Path) -> dict:
     row = json.loads(res.stdout.strip().splitlines()[-1])
     c = out / f"{row['name']}.c"
     row["kb"] = c.stat().st_size / 1024
-    cc = shutil.which("cc") or shutil.which("gcc")
+    cc = toolchain.host_cc()
     t = time.perf_counter()
     subprocess.run([cc, "-std=c99", "-O2", "-c", str(c), "-o", str(tmp / "k.o")], check=True, cwd=out)
     row["cc"] = time.perf_counter() - t
@@ -68,7 +69,8 @@ def main() -> int:
         for n, nodes, integ in CASES:
             r = measure(n, nodes, integ, Path(tmp))
             lines.append(f"| {n} | {nodes} | {integ} | {r['estimate']:,} | {r['seconds']:.2f} | {r['mb']:.0f} | "
-                         f"{r['kb']:.0f} | {r['step_ops']:,} | {r['cc']:.2f} | {1000 * r['seconds'] / r['estimate']:.3f} |")
+                         f"{r['kb']:.0f} | {r['step_ops']:,} | {r['cc']:.2f} | "
+                         f"{1000 * r['seconds'] / r['estimate']:.3f} |")
             print(lines[-1], flush=True)
     from cfgen import spec
 

@@ -17,8 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
-from cfgen import shipped, target
+from cfgen import shipped, targets
 from cfgen.reference import simulate_sampled
+from cfgen.targets import firmware, trace
 
 ROOT = Path(__file__).resolve().parent.parent
 NAME, STEPS = "paper_float", 20_000
@@ -27,18 +28,19 @@ NAME, STEPS = "paper_float", 20_000
 def main() -> int:
     folder = ROOT / "generated" / NAME
     spec = shipped.spec_of(shipped.SHIPPED[NAME])
+    target = targets.get("cortex-m4")
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.time()
-        elf = target.build_firmware(folder, NAME, Path(tmp) / "fw", STEPS, (0.0, 0.0), "sinf(t)")
+        elf = target.build_firmware(folder, Path(tmp) / "fw", STEPS, (0.0, 0.0), "sinf(t)")
         build_s = time.time() - t0
-        out, run_s = target.run_qemu(elf, timeout=300)
-        exe = target.build_host(folder, NAME, Path(tmp) / "host", STEPS, (0.0, 0.0), "sinf(t)")
-        host_out, _ = target.run_host(exe)
-    q, h = target.parse_trajectory(out), target.parse_trajectory(host_out)
+        out, run_s = target.run(elf, timeout=300)
+        exe = firmware.build_host(folder, Path(tmp) / "host", STEPS, (0.0, 0.0), "sinf(t)")
+        host_out, _ = firmware.run_host(exe)
+    q, h = trace.parse(out), trace.parse(host_out)
     ref = simulate_sampled(spec.with_codegen(real="double"), STEPS * spec.codegen.dt, substeps=4)
-    vs_host = target.deviation(q.x, q.u, h.x, h.u)
+    vs_host = q.deviation(h.x, h.u)
     same = float(np.mean(np.all(q.x == h.x, axis=1) & (q.u == h.u)))
-    vs_ref = target.deviation(q.x, q.u, ref.x[:STEPS], ref.u[:STEPS])
+    vs_ref = q.deviation(ref.x[:STEPS], ref.u[:STEPS])
     text = (f"`{NAME}` closed loop, {STEPS} samples (20 s at 1 ms), qemu-system-arm -M mps2-an386. "
             "Made by `benchmarks/qemu.py`.\n\n"
             "| build + link | QEMU run | vs host float build | bit-identical samples | vs double reference |\n"

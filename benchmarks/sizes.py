@@ -15,13 +15,16 @@ import sys
 import tempfile
 from pathlib import Path
 
-from cfgen import family, generate, spec as specmod, target
+from cfgen import family, generate, sizes, targets
+from cfgen import spec as specmod
+from cfgen.targets import trace
 
 ROOT = Path(__file__).resolve().parent.parent
 STEPS = 2000  # 2 s; shorter for a loop that diverges (order 5), see below
 
 
 def main() -> int:
+    target = targets.get("cortex-m4")
     cases = [("paper", specmod.load(ROOT / "examples" / "paper.toml")), ("order3", family.spec(3)),
              ("order5", family.spec(5))]
     lines = ["| controller | real | flash (B) | RAM (B) | stack of step, own code (B) | instructions per step (QEMU) "
@@ -36,22 +39,21 @@ def main() -> int:
                 # the count must cover good samples only (a refused one skips the kernel): the
                 # family's order 5 diverges after about 0.1 s, so it is counted over its first 50 ms
                 steps = STEPS if sp.n < 4 else 50
-                elf = target.build_firmware(folder, sp.name, folder / "count", steps, sp.initial.x,
+                elf = target.build_firmware(folder, folder / "count", steps, sp.initial.x,
                                             "sinf(t)" if real == "float" else "sin(t)", every=steps,
                                             count_instructions=True)
-                out, _ = target.run_qemu(elf, timeout=300, icount=True)
-                run = target.parse_trajectory(out)
+                out, _ = target.run(elf, timeout=300, icount=True)
+                run = trace.parse(out)
                 if run.failures:
                     raise SystemExit(f"{label} {real}: {run.failures} refused samples in the counted run")
                 ips = run.extra["instructions_per_step"]
-                dbl = target.double_precision_symbols(r.undefined)
+                dbl = sizes.double_precision_symbols(r.undefined)
                 lines.append(f"| {label} | {real} | {r.flash} | {r.ram} | {r.stack} | {ips:,.0f} | "
                              f"{', '.join(dbl) if dbl else 'none'} |")
                 print(lines[-1], flush=True)
     out = ROOT / "benchmarks" / "results" / "sizes.md"
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text("Cortex-M4F (arm-none-eabi-gcc -mcpu=cortex-m4 -mthumb -mfloat-abi=hard "
-                   "-mfpu=fpv4-sp-d16 -O2), Euler integrator, dt = 1 ms. Made by `benchmarks/sizes.py`.\n"
+    out.write_text(f"{target.title} ({target.command}), Euler integrator, dt = 1 ms. Made by `benchmarks/sizes.py`.\n"
                    "Stack: NAME_step's worst call chain within NAME.c; the C library's expf (float) or its\n"
                    "software double routines (double) add their own.\n\n"
                    + "\n".join(lines) + "\n")

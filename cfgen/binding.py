@@ -15,51 +15,36 @@ from __future__ import annotations
 
 import ctypes
 import itertools
-import json
 import os
-import shutil
 import subprocess
 import tempfile
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
-from .errors import SpecError
-from .render import ERR_MASK, STATUS, environment
-from .spec import Spec, from_dict
+from .folder import load_spec
+from .render import ERR_MASK, STATUS
+from .spec import Spec
+from .templating import environment
+from .toolchain import ToolError, host_cc
 
 CFLAGS = ["-std=c99", "-O2", "-ffp-contract=off", "-fPIC", "-shared"]
 _counter = itertools.count()
 
 
-class CompileError(RuntimeError):
-    pass
+class CompileError(ToolError):
+    """The folder's C did not compile with the host compiler."""
 
 
-def load_spec(folder: Path) -> Spec:
-    path = Path(folder) / "spec.json"
-    try:
-        data = json.loads(path.read_text())
-    except (OSError, ValueError) as exc:
-        raise SpecError(str(path), f"not a cfgen generated folder ({exc})") from None
-    return from_dict(data, source=str(path))
-
-
-def compiler() -> str:
-    cc = os.environ.get("CC", "cc")
-    if shutil.which(cc) is None:
-        raise CompileError(f"C compiler '{cc}' not found (set CC)")
-    return cc
-
-
-def compile_library(folder: Path, spec: Spec, workdir: Path, extra_flags: list[str] = ()) -> Path:
+def compile_library(folder: Path, spec: Spec, workdir: Path, extra_flags: Sequence[str] = ()) -> Path:
     """Compile the folder's controller and plant with the shim into a uniquely named shared library."""
     folder = Path(folder).resolve()
     p = spec.name
     shim = workdir / f"{p}_shim.c"
     shim.write_text(environment().get_template("binding_shim.c.j2").render(p=p))
     lib = workdir / f"lib{p}_{os.getpid()}_{next(_counter)}.so"
-    cmd = [compiler(), *CFLAGS, *extra_flags, f"-I{folder}", "-o", str(lib),
+    cmd = [host_cc(), *CFLAGS, *extra_flags, f"-I{folder}", "-o", str(lib),
            str(folder / f"{p}.c"), str(folder / f"{p}_plant.c"), str(shim), "-lm"]
     res = subprocess.run(cmd, capture_output=True, text=True)
     if res.returncode != 0:

@@ -123,7 +123,7 @@ def linearize_sampled(spec: Spec, ctrl: controller.Controller | None = None) -> 
 
 
 @dataclass
-class Report:
+class CheckReport:
     spec: Spec
     limit: discretize.Limit
     linear: Linearization
@@ -159,7 +159,8 @@ class Report:
             lines.append(f"  {what} linearized at the initial state (theta frozen, {len(lin.variables)} states): "
                          f"{state}, {lin.describe()}")
         shown = self.linear.eigenvalues[:SHOWN]
-        more = f" (+{len(self.linear.eigenvalues) - SHOWN} further left)" if len(self.linear.eigenvalues) > SHOWN else ""
+        hidden = len(self.linear.eigenvalues) - SHOWN
+        more = f" (+{hidden} further left)" if hidden > 0 else ""
         lines.append("    continuous eigenvalues: " + ", ".join(_fmt(complex(e)) for e in shown) + more)
         lines.append(f"  simulation, {self.duration:g} s, sampled loop (reference controller at dt): "
                      + (f"DIVERGED ({self.sim['message']})" if self.sim["diverged"] else "bounded"))
@@ -175,7 +176,7 @@ def _loop_problem(lin: Linearization, what: str) -> str | None:
     return f"the {what} linearized at the initial state is {kind} ({lin.describe()})"
 
 
-def check(spec: Spec, duration: float = 5.0) -> Report:
+def check(spec: Spec, duration: float = 5.0) -> CheckReport:
     """The whole report for `spec` (a structure error raises SpecError, as in `cfgen build`).
 
     The simulation is the sampled-data loop with the reference controller at the spec's dt and
@@ -194,7 +195,7 @@ def check(spec: Spec, duration: float = 5.0) -> Report:
                         f"{limit.dt_max:.4g} s on the linear blocks")
     if sim["diverged"]:
         problems.append(f"the simulation diverged ({sim['message']})")
-    return Report(spec, limit, lin, lin_s, duration, sim, problems, unstable)
+    return CheckReport(spec, limit, lin, lin_s, duration, sim, problems, unstable)
 
 
 def build_warning(spec: Spec) -> str | None:

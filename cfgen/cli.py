@@ -13,8 +13,10 @@ import os
 import sys
 import traceback
 from pathlib import Path
+from typing import Any
 
-from . import __version__, family, generate, output, spec as specmod
+from . import __version__, family, generate, output
+from . import spec as specmod
 from .errors import Interrupted, SpecError
 
 DEBUG_ENV = "CFGEN_DEBUG"
@@ -51,7 +53,7 @@ def _parser() -> argparse.ArgumentParser:
     v.add_argument("folder", type=Path)
     v.add_argument("--points", type=int, default=1000, help="random evaluation points (default 1000)")
     v.add_argument("--duration", type=float, default=20.0, help="closed-loop run, seconds (default 20)")
-    sets = dict(action="append", default=[], metavar="KEY=VALUE ...",
+    sets: dict[str, Any] = dict(action="append", default=[], metavar="KEY=VALUE ...",
                 help="override spec values, e.g. --set k=[5,30] --set \"beta=100 rbf.nodes=20\" (keys: "
                      "section.key as in the TOML file, or a key only one section has; values: TOML values; "
                      "k[2]=30 sets one entry)")
@@ -110,10 +112,10 @@ def cmd_build(args) -> int:
     print(f"  state: {gen.state_size} reals; operations: output {ops['output']}, derivative {ops['derivative']}, "
           f"step {ops['step']}, plant {ops['plant']}")
     if gen.sizes is not None:
-        from . import target
+        from . import sizes
 
-        print(target.format_size_report(gen.sizes))
-        leaks = target.double_precision_symbols(gen.sizes.undefined)
+        print(sizes.format_size_report(gen.sizes))
+        leaks = sizes.double_precision_symbols(gen.sizes.undefined)
         if sp.codegen.real == "float" and leaks:
             print(f"cfgen: error: the float build uses double precision: {', '.join(leaks)}", file=sys.stderr)
             return 1

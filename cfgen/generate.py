@@ -1,7 +1,7 @@
 """The pipeline: spec -> validated model -> symbolic controller -> kernels -> rendered files.
 
-With a target (`cortex-m4`), the rendered C is also cross-compiled and the size
-figures (flash, RAM, stack) go into the generated README.
+With a target (one of `TARGETS`, the modules of cfgen/targets/), the rendered C is also
+cross-compiled and the size figures (flash, RAM, stack) go into the generated README.
 """
 
 from __future__ import annotations
@@ -12,11 +12,12 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from . import controller, cprint, discretize, kernels, model, output, render
+from . import controller, cprint, discretize, kernels, model, output, render, targets
 from .errors import SpecError
+from .sizes import SizeReport
 from .spec import Spec
 
-TARGETS = ("cortex-m4",)
+TARGETS = targets.names()
 
 
 @dataclass(frozen=True)
@@ -24,7 +25,7 @@ class Generated:
     spec: Spec
     kernels: kernels.Kernels
     rendered: render.Rendered
-    sizes: object | None = None  # target.SizeReport when built for a target
+    sizes: SizeReport | None = None  # when built for a target
     warnings: tuple[str, ...] = ()
 
     @property
@@ -107,11 +108,9 @@ def _generate(spec: Spec, target: str | None) -> Generated:
     rendered = render.render(spec, ks)
     if target is None:
         return Generated(spec, ks, rendered, None, warnings)
-    from . import target as tgt  # the cross toolchain is needed only here
-
     with tempfile.TemporaryDirectory(prefix="cfgen-size-") as tmp:
         output.write_files(rendered.files, Path(tmp))
-        sizes = tgt.cross_compile(Path(tmp), spec.name, Path(tmp))
+        sizes = targets.get(target).measure(Path(tmp), Path(tmp))
     return Generated(spec, ks, render.render(spec, ks, sizes), sizes, warnings)
 
 

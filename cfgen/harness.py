@@ -19,8 +19,9 @@ from pathlib import Path
 import casadi as ca
 
 from . import cprint, model
-from .binding import compiler, load_spec
-from .render import environment
+from .folder import load_spec
+from .templating import environment
+from .toolchain import host_cc
 
 STATUS_KEYS = ("ok", "saturated", "err_input", "err_gain", "err_nonfinite", "err_u_range")
 
@@ -65,7 +66,7 @@ def compile_loop(folder: str | Path, workdir: str | Path, flags: tuple[str, ...]
     exe = workdir / (name or f"loop_{p}")
     src = workdir / f"{exe.name}.c"
     src.write_text(source(folder))
-    cmd = [cc or compiler(), "-std=c99", *flags, f"-I{folder}", str(src), str(folder / f"{p}.c"),
+    cmd = [cc or host_cc(), "-std=c99", *flags, f"-I{folder}", str(src), str(folder / f"{p}.c"),
            str(folder / f"{p}_plant.c"), "-lm", "-o", str(exe)]
     res = subprocess.run(cmd, capture_output=True, text=True)
     if res.returncode != 0:

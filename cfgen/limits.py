@@ -11,11 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from .errors import SpecError
-
-
-def fmt(v: float) -> str:
-    """A number as the user would write it: 30, 0.5, 1e-320."""
-    return repr(int(v)) if v == int(v) and abs(v) < 1e15 else repr(v)
+from .numbers import fmt
 
 
 @dataclass(frozen=True)

@@ -9,18 +9,53 @@
 These match the paper's Figures 1-5. Several runs (a comparison, or the C controller next to
 the reference) are overlaid: one colour per run, the sampled C loop dashed. The files are
 written without a timestamp or version, so the same runs give the same bytes.
+
+A run is any record with the fields of `Series` (simulate.Run is one): plots reads arrays and
+labels only, and imports nothing of the simulation.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from pathlib import Path
-from typing import TYPE_CHECKING, Iterable
+from typing import Protocol
 
 import numpy as np
 from matplotlib.figure import Figure
 
-if TYPE_CHECKING:
-    from .simulate import Run
+from .spec import Spec
+
+
+class Signals(Protocol):
+    """The sampled signals of one run (reference.Trajectory is one)."""
+
+    @property
+    def t(self) -> np.ndarray: ...     # (K,) seconds
+    @property
+    def y(self) -> np.ndarray: ...     # (K,) output x_1
+    @property
+    def y_r(self) -> np.ndarray: ...   # (K,) reference
+    @property
+    def u(self) -> np.ndarray: ...     # (K,) control
+    @property
+    def state(self) -> np.ndarray: ...  # (K, 4n+1) controller state
+
+
+class Series(Protocol):
+    """One run as the figures read it: its signals, filter inputs, labels and spec (names, units)."""
+
+    @property
+    def variant(self) -> str: ...      # runs of one variant share a colour
+    @property
+    def label(self) -> str: ...        # legend
+    @property
+    def sampled(self) -> bool: ...     # the sampled C loop: dashed
+    @property
+    def spec(self) -> Spec: ...
+    @property
+    def traj(self) -> Signals: ...
+    @property
+    def v(self) -> np.ndarray: ...     # (K, n) filter inputs
 
 FILES = ("fig1_tracking.png", "fig2_filters.png", "fig3_control.png", "fig4_compensation.png",
          "fig5_estimates.png")
@@ -40,7 +75,7 @@ def _state_label(spec, i: int, symbol: str | None = None) -> str:
 class _Style:
     """Colour per spec variant (one variant: per run), dashed for the sampled C loop."""
 
-    def __init__(self, runs: list["Run"]):
+    def __init__(self, runs: list[Series]):
         variants: list[str] = []
         for r in runs:
             if r.variant not in variants:
@@ -48,7 +83,7 @@ class _Style:
         self._colour = {v: _COLOURS[j % len(_COLOURS)] for j, v in enumerate(variants)}
         self._single = len(variants) == 1  # then the C run gets a colour of its own, to be seen
 
-    def __call__(self, run: "Run") -> dict:
+    def __call__(self, run: Series) -> dict:
         colour = _COLOURS[1] if self._single and run.sampled else self._colour[run.variant]
         return {"color": colour, "linestyle": "--" if run.sampled else "-", "linewidth": 1.2}
 
@@ -78,11 +113,11 @@ def _save(fig: Figure, path: Path) -> Path:
     return path
 
 
-def _one_reference(runs: list["Run"]) -> bool:
+def _one_reference(runs: list[Series]) -> bool:
     return len({r.spec.y_r.text for r in runs}) == 1
 
 
-def tracking(runs: list["Run"], title: str, path: Path) -> Path:
+def tracking(runs: list[Series], title: str, path: Path) -> Path:
     spec0 = runs[0].spec
     fig, (ax, ax_err) = _figure(2, f"{title}: output and reference")
     style = _Style(runs)
@@ -98,7 +133,7 @@ def tracking(runs: list["Run"], title: str, path: Path) -> Path:
     return _save(fig, path)
 
 
-def filters(runs: list["Run"], title: str, path: Path) -> Path:
+def filters(runs: list[Series], title: str, path: Path) -> Path:
     spec0, n = runs[0].spec, runs[0].spec.n
     fig, axes = _figure(n, f"{title}: command filters, output $z_{{i,1}}$ and input $v_i$")
     style = _Style(runs)
@@ -113,7 +148,7 @@ def filters(runs: list["Run"], title: str, path: Path) -> Path:
     return _save(fig, path)
 
 
-def control(runs: list["Run"], title: str, path: Path) -> Path:
+def control(runs: list[Series], title: str, path: Path) -> Path:
     spec0 = runs[0].spec
     fig, (ax,) = _figure(1, f"{title}: control signal")
     style = _Style(runs)
@@ -124,7 +159,7 @@ def control(runs: list["Run"], title: str, path: Path) -> Path:
     return _save(fig, path)
 
 
-def compensation(runs: list["Run"], title: str, path: Path) -> Path:
+def compensation(runs: list[Series], title: str, path: Path) -> Path:
     spec0, n = runs[0].spec, runs[0].spec.n
     fig, axes = _figure(n + 1, f"{title}: compensation signals")
     style = _Style(runs)
@@ -135,7 +170,7 @@ def compensation(runs: list["Run"], title: str, path: Path) -> Path:
     return _save(fig, path)
 
 
-def estimates(runs: list["Run"], title: str, path: Path) -> Path:
+def estimates(runs: list[Series], title: str, path: Path) -> Path:
     n = runs[0].spec.n
     fig, axes = _figure(n, rf"{title}: adaptive estimates $\theta_i$ (the paper: neural-network norms)")
     style = _Style(runs)
@@ -146,7 +181,7 @@ def estimates(runs: list["Run"], title: str, path: Path) -> Path:
     return _save(fig, path)
 
 
-def write(runs: Iterable["Run"], out_dir: Path, title: str) -> list[Path]:
+def write(runs: Iterable[Series], out_dir: Path, title: str) -> list[Path]:
     """All five figures of `runs` (same plant order) into out_dir; returns the paths, in FILES order."""
     runs = list(runs)
     if len({r.spec.n for r in runs}) != 1:
@@ -155,4 +190,4 @@ def write(runs: Iterable["Run"], out_dir: Path, title: str) -> list[Path]:
     out_dir.mkdir(parents=True, exist_ok=True)
     makers = (tracking, filters, control, compensation, estimates)
     with np.errstate(all="ignore"):
-        return [make(runs, title, out_dir / name) for make, name in zip(makers, FILES)]
+        return [make(runs, title, out_dir / name) for make, name in zip(makers, FILES, strict=True)]

@@ -8,18 +8,17 @@ cfgen/templates/ in a wheel), read through importlib, installed or editable.
 
 from __future__ import annotations
 
-import functools
 import json
 import math
 from dataclasses import dataclass
-from importlib import resources
 
-import jinja2
-
-from . import __version__, cprint, text
+from . import __version__, cprint
 from .kernels import Kernels, state_field
+from .numbers import fmt
+from .sizes import SizeReport
 from .spec import Spec
-from .target import CPU_FLAGS
+from .targets.cortex_m4 import TARGET as CORTEX_M4  # the generated build files name its flags
+from .templating import environment
 
 TEMPLATES = {  # file in the generated folder (p: the prefix) -> template
     "{p}.h": "controller.h.j2",
@@ -37,46 +36,19 @@ STATUS = {"OK": 0, "SATURATED": 1, "ERR_INPUT": 2, "ERR_GAIN": 4, "ERR_NONFINITE
 ERR_MASK = sum(v for k, v in STATUS.items() if k.startswith("ERR_"))
 
 
-TEMPLATE_PACKAGE = "cfgen.templates"  # templates/ in the source tree, cfgen/templates/ when installed
-
-
-def template_bytes(name: str) -> bytes:
-    """A file of the templates package that is used as is (e.g. cortex_m/link.ld)."""
-    return resources.files(TEMPLATE_PACKAGE).joinpath(*name.split("/")).read_bytes()
-
-
-@functools.lru_cache(maxsize=1)
-def environment() -> jinja2.Environment:
-    """One environment per process, so its templates are compiled once; filters c_comment, c_string and
-    markdown: every free-text value goes through one."""
-    env = jinja2.Environment(
-        loader=jinja2.PackageLoader(TEMPLATE_PACKAGE, ""),
-        undefined=jinja2.StrictUndefined,
-        keep_trailing_newline=True,
-        trim_blocks=True,
-        lstrip_blocks=True,
-        autoescape=False,
-    )
-    env.filters.update(c_comment=text.c_comment, c_string=text.c_string, markdown=text.markdown)
-    return env
-
-
-def num(v: float) -> str:
-    return str(int(v)) if float(v).is_integer() and abs(v) < 1e15 else repr(float(v))
-
-
-def per_step(vals) -> str:
+def per_step_text(vals) -> str:
+    """A per-step parameter as the comments show it: one number when all are equal, else a list."""
     vals = list(vals)
-    return num(vals[0]) if len(set(vals)) == 1 else "[" + ", ".join(num(v) for v in vals) + "]"
+    return fmt(vals[0]) if len(set(vals)) == 1 else "[" + ", ".join(fmt(v) for v in vals) + "]"
 
 
-def context(spec: Spec, kernels: Kernels, sizes=None) -> dict:
+def context(spec: Spec, kernels: Kernels, sizes: SizeReport | None = None) -> dict:
     n, real = spec.n, spec.codegen.real
     p = spec.name
     u_zero = min(max(0.0, spec.actuator.u_min), spec.actuator.u_max)  # 0, or the limit nearest to it
     fp, cp, kp, rb = spec.filter, spec.compensation, spec.control, spec.rbf
     if rb.range is not None:
-        centers = f"evenly spaced on [{num(rb.range[0])}, {num(rb.range[1])}] in every coordinate"
+        centers = f"evenly spaced on [{fmt(rb.range[0])}, {fmt(rb.range[1])}] in every coordinate"
     else:
         centers = "as given in the spec"
     init = []
@@ -94,11 +66,12 @@ def context(spec: Spec, kernels: Kernels, sizes=None) -> dict:
         "gains": [e.canonical for e in spec.plant.g],  # printed from the tree, never the user's text
         "f": [e.canonical for e in spec.plant.f],
         "params": {
-            "beta": per_step(fp.beta), "gamma": per_step(fp.gamma),
-            "a": num(cp.a), "b": num(cp.b), "c": num(cp.c),
-            "k": per_step(kp.k), "eps": per_step(kp.eps), "h": per_step(kp.h), "sigma": per_step(kp.sigma),
-            "nodes": rb.nodes, "width": num(rb.width), "centers": centers,
-            "dt": num(spec.codegen.dt), "integrator": spec.codegen.integrator,
+            "beta": per_step_text(fp.beta), "gamma": per_step_text(fp.gamma),
+            "a": fmt(cp.a), "b": fmt(cp.b), "c": fmt(cp.c),
+            "k": per_step_text(kp.k), "eps": per_step_text(kp.eps), "h": per_step_text(kp.h),
+            "sigma": per_step_text(kp.sigma),
+            "nodes": rb.nodes, "width": fmt(rb.width), "centers": centers,
+            "dt": fmt(spec.codegen.dt), "integrator": spec.codegen.integrator,
         },
         "kernels": {k: getattr(kernels, k).text for k in KERNELS},
         "ops": {k: getattr(kernels, k).operations for k in KERNELS},
@@ -108,12 +81,13 @@ def context(spec: Spec, kernels: Kernels, sizes=None) -> dict:
         "state_bytes": (4 * n + 2) * (4 if real == "float" else 8),
         "zero": cprint.literal(0.0, real),
         "u_zero": cprint.literal(u_zero, real),
-        "u_zero_text": num(u_zero),
+        "u_zero_text": fmt(u_zero),
         "guard": _guard(spec, u_zero),
         "actuator": _actuator(spec),
         "rate_hz": _rate(spec.codegen.dt),
         **_clock(spec),
-        "cpu_flags": " ".join(CPU_FLAGS),
+        "cpu_flags": " ".join(CORTEX_M4.cpu_flags),
+        "default_target": CORTEX_M4,
         "sensors": [f"x[{i}] = {s}" + (f" ({spec.plant.units[i]})" if spec.plant.units else "")
                     for i, s in enumerate(spec.plant.states)],
         "input_unit": spec.plant.input_unit,
@@ -125,7 +99,7 @@ def _actuator(spec: Spec) -> dict:
     """The actuator limits as C literals (None: no limit on that side) and as text."""
     act, real = spec.actuator, spec.codegen.real
     lo, hi = (cprint.literal(v, real) if math.isfinite(v) else None for v in (act.u_min, act.u_max))
-    text = f"{'[' + num(act.u_min) if lo else '(-inf'}, {num(act.u_max) + ']' if hi else '+inf)'}"
+    text = f"{'[' + fmt(act.u_min) if lo else '(-inf'}, {fmt(act.u_max) + ']' if hi else '+inf)'}"
     return {"limited": act.limited, "u_min": lo, "u_max": hi, "range": text}
 
 
@@ -138,20 +112,20 @@ def _guard(spec: Spec, u_zero: float) -> dict:
     elif u_zero == 0.0:
         doc = '0 (safe_u = "zero")'
     else:
-        doc = f'{num(u_zero)}, the actuator limit nearest to 0 (safe_u = "zero"; 0 is outside the limits)'
+        doc = f'{fmt(u_zero)}, the actuator limit nearest to 0 (safe_u = "zero"; 0 is outside the limits)'
     limits = {}
     for key in ("x_min", "x_max"):
         vals = getattr(gd, key)
         limits[key] = None if vals is None else {"c": ", ".join(cprint.literal(v, real) for v in vals),
-                                                 "text": per_step(vals)}
+                                                 "text": per_step_text(vals)}
     u_abs = gd.u_abs_max
-    return {"floor": cprint.literal(gd.g_floor, real), "floor_text": num(gd.g_floor), "hold": hold,
+    return {"floor": cprint.literal(gd.g_floor, real), "floor_text": fmt(gd.g_floor), "hold": hold,
             "safe_c": "s->u_last" if hold else cprint.literal(u_zero, real),
-            "safe_short": "s->u_last" if hold else num(u_zero), "safe_doc": doc,
-            "safe_name": "the last good u (hold)" if hold else num(u_zero),
+            "safe_short": "s->u_last" if hold else fmt(u_zero), "safe_doc": doc,
+            "safe_name": "the last good u (hold)" if hold else fmt(u_zero),
             "x_min": limits["x_min"], "x_max": limits["x_max"], "x_limited": gd.x_limited,
             "u_abs_max": cprint.literal(u_abs, real) if math.isfinite(u_abs) else None,
-            "u_abs_max_text": num(u_abs) if math.isfinite(u_abs) else None}
+            "u_abs_max_text": fmt(u_abs) if math.isfinite(u_abs) else None}
 
 
 def _clock(spec: Spec) -> dict:
@@ -161,7 +135,7 @@ def _clock(spec: Spec) -> dict:
     ticks = _rate(dt) or 1000
     block = 1.0 if _rate(dt) else ticks * dt
     years = 2.0 ** 32 * block / 3.15576e7
-    return {"block_ticks": ticks, "block_s": num(block), "block_literal": cprint.literal(block, spec.codegen.real),
+    return {"block_ticks": ticks, "block_s": fmt(block), "block_literal": cprint.literal(block, spec.codegen.real),
             "wrap_text": f"{years:.3g} years"}
 
 
@@ -176,8 +150,8 @@ class Rendered:
     files: dict[str, bytes]  # file name -> content, in a fixed order
 
 
-def render(spec: Spec, kernels: Kernels, sizes=None) -> Rendered:
-    """All files of the folder; `sizes` (a target.SizeReport) adds the target figures to the README."""
+def render(spec: Spec, kernels: Kernels, sizes: SizeReport | None = None) -> Rendered:
+    """All files of the folder; `sizes` (a target's size report) adds the target figures to the README."""
     env = environment()
     ctx = context(spec, kernels, sizes)
     files = {}

@@ -18,8 +18,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .binding import CController
+from .numbers import relative_error
 from .reference import Reference, simulate_sampled
 from .spec import Spec
 
@@ -46,7 +48,7 @@ class Row:
 
 
 @dataclass(frozen=True)
-class Report:
+class VerifyReport:
     folder: Path
     spec: Spec
     rows: list[Row]
@@ -80,22 +82,18 @@ def random_points(spec: Spec, count: int, seed: int = 0):
     return states, xs, y_r, u
 
 
-def relative(c: np.ndarray, r: np.ndarray) -> float:
-    c, r = np.asarray(c, float), np.asarray(r, float)
-    if not np.all(np.isfinite(c)):
-        return float("inf")
-    return float(np.max(np.abs(c - r) / np.maximum(1.0, np.abs(r)))) if r.size else 0.0
-
-
 def pointwise(c: CController, ref: Reference, count: int, seed: int = 0) -> dict[str, float]:
     states, xs, yrs, us = random_points(c.spec, count, seed)
     err = {"output": 0.0, "derivative": 0.0, "plant": 0.0}
-    for s, x, yr, u in zip(states, xs, yrs, us):
+    for s, x, yr, u in zip(states, xs, yrs, us, strict=True):
         if c.dtype == np.float32:  # compare at the inputs the float build actually sees
             s, x, yr, u = (np.float32(v).astype(np.float64) for v in (s, x, yr, u))
-        err["output"] = max(err["output"], relative(c.output(s, x, yr), ref.output(s, x, yr)))
-        err["derivative"] = max(err["derivative"], relative(c.derivative(s, x, yr), ref.derivative(s, x, yr)))
-        err["plant"] = max(err["plant"], relative(c.plant(x, u), ref.plant(x, u)))
+        pairs: dict[str, tuple[ArrayLike, ArrayLike]] = {
+            "output": (c.output(s, x, yr), ref.output(s, x, yr)),
+            "derivative": (c.derivative(s, x, yr), ref.derivative(s, x, yr)),
+            "plant": (c.plant(x, u), ref.plant(x, u))}
+        for key, (cv, rv) in pairs.items():
+            err[key] = max(err[key], relative_error(cv, rv, per="value"))
     return err
 
 
@@ -125,7 +123,7 @@ def statuses(c: CController, ref: Reference, count: int, seed: int = 0) -> int:
     """Points where NAME_output or NAME_step (from init) and the reference disagree on the status
     or on the safe u of a refused sample."""
     bad = 0
-    for s, x, yr in zip(*hostile_points(c.spec, count, seed)):
+    for s, x, yr in zip(*hostile_points(c.spec, count, seed), strict=True):
         if c.dtype == np.float32:
             s, x, yr = (np.float32(v).astype(np.float64) for v in (s, x, yr))
         u_c, u_r = c.output(s, x, yr), ref.output(s, x, yr)
@@ -146,15 +144,11 @@ def closed_loop(c: CController, duration: float):
     c_traj = simulate_sampled(spec, duration, controller=c, plant=c.plant)
     if c_traj.diverged or len(c_traj.t) != len(ref_traj.t):
         return {"x": float("inf"), "u": float("inf"), "state": float("inf")}, ref_traj, c_traj
-    out = {}
-    for key in ("x", "u", "state"):
-        r, cv = np.asarray(getattr(ref_traj, key)), np.asarray(getattr(c_traj, key))
-        scale = np.maximum(1.0, np.max(np.abs(r), axis=0))
-        out[key] = float(np.max(np.abs(cv - r) / scale))
+    out = {key: relative_error(getattr(c_traj, key), getattr(ref_traj, key)) for key in ("x", "u", "state")}
     return out, ref_traj, c_traj
 
 
-def verify(folder: str | Path, points: int = 1000, duration: float = 20.0, seed: int = 0) -> Report:
+def verify(folder: str | Path, points: int = 1000, duration: float = 20.0, seed: int = 0) -> VerifyReport:
     folder = Path(folder)
     c = CController(folder)
     ref = Reference(c.spec)
@@ -164,4 +158,4 @@ def verify(folder: str | Path, points: int = 1000, duration: float = 20.0, seed:
     loop, _, _ = closed_loop(c, duration)
     steps = int(round(duration / c.spec.codegen.dt))
     rows += [Row(f"closed loop {duration:g} s: {k}", steps, e, tol_loop) for k, e in loop.items()]
-    return Report(folder, c.spec, rows)
+    return VerifyReport(folder, c.spec, rows)

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import copy
 import os
-import shutil
 import subprocess
 import sys
 import tomllib
@@ -12,7 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from cfgen import generate, spec as specmod
+from cfgen import generate, toolchain
+from cfgen import spec as specmod
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "benchmarks"))  # the benchmark scripts double as test helpers
@@ -33,9 +33,8 @@ def paper_spec():
 
 
 def cc() -> str:
-    path = shutil.which("cc") or shutil.which("gcc")
-    assert path, "no C compiler on PATH: CI must install gcc"
-    return path
+    """The host C compiler, by cfgen's one policy (toolchain.host_cc: $CC, else cc, else gcc)."""
+    return toolchain.host_cc()
 
 
 def compile_c(args: list[str], cwd: Path | None = None) -> subprocess.CompletedProcess:

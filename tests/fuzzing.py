@@ -32,7 +32,8 @@ from typing import Any
 from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
 
-from cfgen import check, expr, generate, output, render, spec as specmod
+from cfgen import check, expr, generate, output, toolchain
+from cfgen import spec as specmod
 from cfgen.errors import SpecError
 
 STRICT = ["-std=c99", "-Wall", "-Wextra", "-pedantic", "-Werror", "-Wshadow", "-Wstrict-prototypes",
@@ -70,12 +71,12 @@ WRONG = [None, True, False, "1", "", "x", "nan", [], [1], [[1, 2]], {}, {"a": 1}
          [1.0] * 5000, [[0.0] * 3] * 3]
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def log_uniform(lo: float, hi: float) -> st.SearchStrategy[float]:
     return st.floats(math.log10(lo), math.log10(hi)).map(lambda e: float(10**e))
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def in_range(key: str) -> st.SearchStrategy[float]:
     """A value inside RANGES[key]: one of its ends, or log-uniform within (either sign if allowed)."""
     rg = specmod.RANGES[key]
@@ -92,7 +93,7 @@ def in_range(key: str) -> st.SearchStrategy[float]:
     return st.one_of(*options)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def weird() -> st.SearchStrategy[Any]:
     return st.one_of(st.sampled_from(EXTREMES), st.sampled_from(WRONG),
                      st.floats(allow_nan=True, allow_infinity=True), st.integers(-(10**20), 10**20))
@@ -109,7 +110,7 @@ FOREIGN = ["y", "foo(x1)", "x1.real", "__import__('os')", "lambda: 1", "[1]", "x
            "x1 @ x1", "(", ")", "", " ", "x1\n+1", "x1;", "*/", "/*", "??/", "\\"]
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def expressions(names: tuple[str, ...]) -> st.SearchStrategy[str]:
     """Random expression text over `names` from the grammar (and now and then outside it)."""
     leaf = st.one_of(st.sampled_from(NUMBER_TEXTS), st.sampled_from([*names, "pi"]),
@@ -292,7 +293,7 @@ class Fuzzer:
             out = self.tmp / f"{kind}{self.counts[kind, 'compiled']}{real}"
             output.write_folder(g.rendered.files, out)
             p = g.spec.name
-            res = subprocess.run([shutil.which("cc") or "gcc", *flags, "-c", f"{p}.c", f"{p}_plant.c",
+            res = subprocess.run([toolchain.host_cc(), *flags, "-c", f"{p}.c", f"{p}_plant.c",
                                   "example/main.c", "-I."], cwd=out, capture_output=True, text=True)
             if res.returncode != 0:
                 self.counts[kind, "escapes"] += 1

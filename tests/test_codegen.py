@@ -6,9 +6,9 @@ import re
 import subprocess
 
 import pytest
-
-from cfgen import family, generate, shipped, target
 from conftest import ROOT, STRICT, STRICT_FLOAT, build, cc, compile_c
+
+from cfgen import family, generate, shipped, targets
 
 FOLDERS = sorted(shipped.SHIPPED)
 
@@ -68,7 +68,7 @@ def comparable(name: str, data: bytes, compiler: str) -> bytes:
 
 def test_generated_folder_is_in_sync(tmp_path):
     shipped.regenerate(tmp_path)
-    compiler = target.compiler_version()
+    compiler = targets.get("cortex-m4").compiler_version()
     for folder in FOLDERS:
         fresh, committed = files(tmp_path / folder), files(ROOT / "generated" / folder)
         assert fresh == committed, folder
@@ -84,7 +84,7 @@ def test_size_figures_are_compared_only_under_their_compiler():
     readme = (ROOT / "generated" / "compressor" / "README.md").read_bytes()
     stamped = SIZES.search(readme.decode()).group(1)
     assert stamped.startswith("arm-none-eabi-gcc")
-    changed = re.sub(rb"\| (\d+) B \|", lambda m: b"| " + str(int(m.group(1)) + 8).encode() + b" B |", readme, 1)
+    changed = re.sub(rb"\| (\d+) B \|", lambda m: b"| " + str(int(m.group(1)) + 8).encode() + b" B |", readme, count=1)
     assert changed != readme
     assert comparable("README.md", changed, stamped) != comparable("README.md", readme, stamped)
     assert comparable("README.md", changed, "gcc 99") == comparable("README.md", readme, "gcc 99")

@@ -17,9 +17,9 @@ import subprocess
 from pathlib import Path
 
 import pytest
-
-from cfgen import generate, render, shipped, target
 from conftest import ROOT, STRICT, STRICT_FLOAT, compile_c
+
+from cfgen import generate, render, shipped, sizes, targets
 
 FOLDERS = sorted(shipped.SHIPPED)
 WARNINGS = "-Wall -Wextra -pedantic -Werror"
@@ -115,14 +115,14 @@ def test_cmake_cross_build_for_cortex_m4(tmp_path):
     toolchain.write_text(
         "set(CMAKE_SYSTEM_NAME Generic)\nset(CMAKE_SYSTEM_PROCESSOR arm)\n"
         "set(CMAKE_C_COMPILER arm-none-eabi-gcc)\nset(CMAKE_TRY_COMPILE_TARGET_TYPE STATIC_LIBRARY)\n"
-        f'set(CMAKE_C_FLAGS_INIT "{" ".join(target.CPU_FLAGS)}")\n')
+        f'set(CMAKE_C_FLAGS_INIT "{" ".join(targets.get("cortex-m4").cpu_flags)}")\n')
     build = tmp_path / "build"
     run(["cmake", "-S", str(ROOT / "generated" / name), "-B", str(build), "-G", "Unix Makefiles",
          f"-DCMAKE_TOOLCHAIN_FILE={toolchain}", "-DCMAKE_BUILD_TYPE=Release",
          f"-DCMAKE_C_FLAGS=-Wdouble-promotion -Wconversion {WARNINGS}"])
     run(["cmake", "--build", str(build), "-j", "2"])
     undefined = run(["arm-none-eabi-nm", "-u", str(build / f"lib{name}.a")]).split()
-    assert "expf" in undefined and not target.double_precision_symbols(undefined), undefined
+    assert "expf" in undefined and not sizes.double_precision_symbols(undefined), undefined
 
 
 MAKEFILE = """\
@@ -156,7 +156,8 @@ def test_example_main_compiles(folder, tmp_path):
                str(tmp_path / "example")], cwd=tmp_path)
     arm = shutil.which("arm-none-eabi-gcc")
     assert arm, "arm-none-eabi-gcc not on PATH: CI must install gcc-arm-none-eabi"
-    run([arm, *flags, *target.CPU_FLAGS, "-O2", f"-I{d}", "-c", str(example), "-o", str(tmp_path / "main.o")])
+    cpu = targets.get("cortex-m4").cpu_flags
+    run([arm, *flags, *cpu, "-O2", f"-I{d}", "-c", str(example), "-o", str(tmp_path / "main.o")])
 
 
 def test_readme_lists_every_file(paper_spec):

@@ -9,12 +9,13 @@ import sys
 
 import numpy as np
 import pytest
+from conftest import ROOT
 from matplotlib.image import imread
 
-from cfgen import metrics, plots, simulate, spec as specmod
+from cfgen import metrics, plots, simulate
+from cfgen import spec as specmod
+from cfgen.numbers import relative_error
 from cfgen.reference import simulate_sampled
-
-from conftest import ROOT
 
 # example -> (seconds to run in the test, bound on max |x_i| for "bounded")
 EXAMPLES = {"paper": (4.0, 5.0), "varying_gain": (4.0, 5.0), "arm": (4.0, 5.0), "compressor": (30.0, 5.0)}
@@ -116,9 +117,7 @@ def test_c_and_reference_agree_in_the_sampled_loop(paper_spec):
     ref = simulate_sampled(paper_spec, duration)
     assert not c.traj.diverged and len(c.traj.t) == len(ref.t) == 5001
     for key in ("x", "u", "state"):
-        r, cv = getattr(ref, key), getattr(c.traj, key)
-        scale = np.maximum(1.0, np.max(np.abs(r), axis=0))
-        assert np.max(np.abs(cv - r) / scale) < 1e-9, key
+        assert relative_error(getattr(c.traj, key), getattr(ref, key)) < 1e-9, key
     # and the sampled loop is near the continuous reference (1 kHz: a small sampling error)
     cont = simulate.reference_run(paper_spec, duration)
     assert np.max(np.abs(np.interp(c.traj.t, cont.traj.t, cont.traj.y) - c.traj.y)) < 0.01
@@ -129,7 +128,7 @@ def test_figures_overlay_runs_and_are_deterministic(tmp_path, paper_spec):
     a = plots.write([run], tmp_path / "a", "paper")
     b = plots.write([run], tmp_path / "b", "paper")
     assert [p.name for p in a] == list(plots.FILES)
-    assert all(p.read_bytes() == q.read_bytes() for p, q in zip(a, b))
+    assert all(p.read_bytes() == q.read_bytes() for p, q in zip(a, b, strict=True))
     _image_is_a_picture(a[0])
 
 

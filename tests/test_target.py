@@ -7,6 +7,7 @@ them these tests fail (they do not skip). The controller under test is the
 
 from __future__ import annotations
 
+import json
 import shutil
 from dataclasses import dataclass
 from pathlib import Path
@@ -14,8 +15,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cfgen import family, generate, shipped, target
+from cfgen import family, generate, shipped, sizes, targets, toolchain
+from cfgen.numbers import relative_error
 from cfgen.reference import simulate_sampled
+from cfgen.targets import firmware, trace
+
+M4 = targets.get("cortex-m4")
 
 STEPS = 20_000     # 20 s at dt = 1 ms
 
@@ -112,7 +117,8 @@ void {N}_plant(const {N}_real x[{N}_N], {N}_real u, {N}_real dx[{N}_N])
 
 def write_standin(root: Path, name: str, real: str = "float", *, transcendental: bool = True,
                   leak_double: bool = False) -> Path:
-    """Write the stand-in to root/name/ and return that folder.
+    """Write the stand-in to root/name/ and return that folder (with the spec.json of an order-2
+    spec of that name and real type, where the tools read the folder's facts).
 
     transcendental=False replaces exp/cos by expressions in + - * / sqrt only;
     leak_double=True leaves one unsuffixed literal in a float build (the
@@ -127,6 +133,8 @@ def write_standin(root: Path, name: str, real: str = "float", *, transcendental:
     out.mkdir(parents=True, exist_ok=True)
     for fname, text in ((f"{name}.h", _H), (f"{name}.c", _C), (f"{name}_plant.h", _PH), (f"{name}_plant.c", _PC)):
         (out / fname).write_text(text.format(**sub))
+    spec = family.spec(2).renamed(name).with_codegen(real=real)
+    (out / "spec.json").write_text(json.dumps(spec.to_dict()))
     return out
 
 
@@ -148,18 +156,18 @@ def controller() -> Controller:
 
 
 @pytest.fixture(scope="module")
-def size_report(controller, tmp_path_factory) -> target.SizeReport:
-    return target.cross_compile(controller.folder, controller.name, tmp_path_factory.mktemp("cc"))
+def size_report(controller, tmp_path_factory) -> sizes.SizeReport:
+    return M4.measure(controller.folder, tmp_path_factory.mktemp("cc"))
 
 
 def test_toolchain_is_installed():
     for tool in ("arm-none-eabi-gcc", "arm-none-eabi-size", "arm-none-eabi-nm", "qemu-system-arm", "gcc"):
-        assert shutil.which(tool), f"{tool} not on PATH: install gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm"
+        assert shutil.which(tool), f"{tool} not on PATH ({toolchain.INSTALL_HINT})"
 
 
 def test_size_report(controller, size_report):
     r = size_report
-    print("\n" + target.format_size_report(r))
+    print("\n" + sizes.format_size_report(r))
     assert r.real == "float"
     assert r.text > 0 and r.flash >= r.text
     assert r.state >= 4 * (2 * 2 + 3 + 2)          # at least z, phi, theta in float
@@ -167,35 +175,34 @@ def test_size_report(controller, size_report):
     assert r.stack > 0 and r.stack_bounded
     assert r.stack_path[0] == f"{controller.name}_step"
     assert r.plant_flash > 0
-    assert target.double_precision_symbols(r.undefined) == []
-    assert target.double_precision_symbols(r.plant_undefined) == []
+    assert sizes.double_precision_symbols(r.undefined) == []
+    assert sizes.double_precision_symbols(r.plant_undefined) == []
+    assert (r.target, r.title) == ("cortex-m4", "Cortex-M4F")
 
 
 def test_double_symbol_detector(tmp_path):
     ok = ["expf", "sqrtf", "cosf", "__aeabi_fmul", "__aeabi_f2iz", "memcpy", "isfinite"]
     bad = ["exp", "sqrt", "cos", "atan2", "fabs", "__aeabi_dmul", "__aeabi_d2f", "__aeabi_f2d",
            "__aeabi_i2d", "__aeabi_ui2d", "__adddf3", "__extendsfdf2", "__floatsidf"]
-    assert target.double_precision_symbols(ok + bad) == sorted(bad)
+    assert sizes.double_precision_symbols(ok + bad) == sorted(bad)
     builds = {
         "double": write_standin(tmp_path / "d", "toy", "double"),
         "leak": write_standin(tmp_path / "l", "toy", "float", leak_double=True),
         "float": write_standin(tmp_path / "f", "toy", "float"),
     }
-    found = {k: target.double_precision_symbols(target.cross_compile(f, "toy", tmp_path / k).undefined)
+    found = {k: sizes.double_precision_symbols(M4.measure(f, tmp_path / k).undefined)
              for k, f in builds.items()}
     assert {"exp", "cos", "__aeabi_dmul", "__aeabi_dadd"} <= set(found["double"])
     assert {"__aeabi_f2d", "__aeabi_dmul", "__aeabi_d2f"} <= set(found["leak"])
     assert found["float"] == []
 
 
-def _compare(q: target.Trajectory, h: target.Trajectory, rtol: float) -> float:
+def _compare(q: trace.FirmwareTrace, h: trace.FirmwareTrace, rtol: float) -> float:
     """Largest difference relative to each signal's range; asserts the runs line up."""
     assert np.array_equal(q.k, h.k) and q.failures == h.failures == 0
     assert np.all(q.status == 0) and np.all(h.status == 0)
-    worst = 0.0
-    for a, b in [*zip(q.x.T, h.x.T), (q.u, h.u), (q.x_final, h.x_final)]:
-        assert np.all(np.isfinite(a)) and np.all(np.isfinite(b))
-        worst = max(worst, float(np.max(np.abs(a - b))) / max(1.0, float(np.max(np.abs(b)))))
+    assert all(np.all(np.isfinite(a)) for a in (q.x, q.u, q.x_final, h.x, h.u, h.x_final))
+    worst = max(q.deviation(h.x, h.u), relative_error(q.x_final, h.x_final))
     assert worst <= rtol, f"QEMU and host differ by {worst:.3g} of the signal range (tolerance {rtol:.3g})"
     return worst
 
@@ -213,11 +220,11 @@ def test_qemu_run_matches_host(controller, tmp_path):
     5e-6 (about 40 ulp), an error in the build (FMA, a double routine, a
     different algorithm) would show 1e-3 or more."""
     c = controller
-    elf = target.build_firmware(c.folder, c.name, tmp_path / "fw", STEPS, c.x0, c.y_r)
-    out, seconds = target.run_qemu(elf, timeout=60)
-    exe = target.build_host(c.folder, c.name, tmp_path / "host", STEPS, c.x0, c.y_r)
-    host_out, _ = target.run_host(exe)
-    q, h = target.parse_trajectory(out), target.parse_trajectory(host_out)
+    elf = M4.build_firmware(c.folder, tmp_path / "fw", STEPS, c.x0, c.y_r)
+    out, seconds = M4.run(elf, timeout=60)
+    exe = firmware.build_host(c.folder, tmp_path / "host", STEPS, c.x0, c.y_r)
+    host_out, _ = firmware.run_host(exe)
+    q, h = trace.parse(out), trace.parse(host_out)
     assert len(q.k) == STEPS and q.x.shape == (STEPS, 2) == h.x.shape
     worst = _compare(q, h, rtol=1024 * float(np.finfo(np.float32).eps))
     same = np.mean(np.all(q.x == h.x, axis=1) & (q.u == h.u))
@@ -232,9 +239,9 @@ def test_bit_identical_without_transcendentals(real, tmp_path):
     y_r = "sqrtf(t) / (1.0f + t)" if real == "float" else "sqrt(t) / (1.0 + t)"
     steps = STEPS if real == "float" else 2_000    # soft double is slow on the M4F
     runs = []
-    for build, run in ((target.build_firmware, target.run_qemu), (target.build_host, target.run_host)):
-        exe = build(f, "toy", tmp_path / build.__name__, steps, (0.1, -0.2), y_r, every=7)
-        runs.append(target.parse_trajectory(run(exe)[0]))
+    for build, run in ((M4.build_firmware, M4.run), (firmware.build_host, firmware.run_host)):
+        exe = build(f, tmp_path / build.__name__, steps, (0.1, -0.2), y_r, every=7)
+        runs.append(trace.parse(run(exe)[0]))
     q, h = runs
     assert len(q.k) == len(range(0, steps, 7))
     assert np.array_equal(q.x, h.x) and np.array_equal(q.u, h.u) and np.array_equal(q.x_final, h.x_final)
@@ -244,13 +251,11 @@ def test_stack_and_instruction_count(controller, size_report, tmp_path):
     """Stack high-water mark of NAME_step in QEMU (includes libm, which the static
     figure leaves out) and instructions per step (-icount shift=0, SysTick)."""
     c = controller
-    elf = target.build_firmware(c.folder, c.name, tmp_path / "stack", STEPS, c.x0, c.y_r,
-                                every=1000, measure_stack=True)
-    stack = target.parse_trajectory(target.run_qemu(elf, timeout=60)[0]).extra
+    elf = M4.build_firmware(c.folder, tmp_path / "stack", STEPS, c.x0, c.y_r, every=1000, measure_stack=True)
+    stack = trace.parse(M4.run(elf, timeout=60)[0]).extra
     assert 0 < stack["stack"] < stack["stack_window"]
-    elf = target.build_firmware(c.folder, c.name, tmp_path / "count", STEPS, c.x0, c.y_r,
-                                every=1000, count_instructions=True)
-    count = target.parse_trajectory(target.run_qemu(elf, timeout=60, icount=True)[0]).extra
+    elf = M4.build_firmware(c.folder, tmp_path / "count", STEPS, c.x0, c.y_r, every=1000, count_instructions=True)
+    count = trace.parse(M4.run(elf, timeout=60, icount=True)[0]).extra
     assert count["instructions_per_tick"] == 40.0      # 25 MHz SysTick, 1 instruction per ns
     assert 10 < count["instructions_per_step"] < 1e6
     print(f"\n{c.name}_step: stack {size_report.stack} B static (own code), {stack['stack']} B measured; "
@@ -261,9 +266,9 @@ def test_fault_is_reported(controller, tmp_path):
     """With the FPU left disabled the first float instruction faults: the run
     must end with a clear error, not hang."""
     c = controller
-    elf = target.build_firmware(c.folder, c.name, tmp_path, 10, c.x0, c.y_r, enable_fpu=False)
-    with pytest.raises(target.TargetError, match=r"CFGEN FAULT ipsr=00000003 .*cfsr=00080000"):
-        target.run_qemu(elf, timeout=20)
+    elf = M4.build_firmware(c.folder, tmp_path, 10, c.x0, c.y_r, enable_fpu=False)
+    with pytest.raises(toolchain.ToolError, match=r"CFGEN FAULT ipsr=00000003 .*cfsr=00080000"):
+        M4.run(elf, timeout=20)
 
 
 def test_qemu_run_matches_double_reference(controller, tmp_path):
@@ -275,13 +280,13 @@ def test_qemu_run_matches_double_reference(controller, tmp_path):
     loop keeps its effect bounded; measured on the host float build against the reference:
     about 6e-6 of the range."""
     c = controller
-    elf = target.build_firmware(c.folder, c.name, tmp_path / "fw", STEPS, c.x0, c.y_r)
-    out, seconds = target.run_qemu(elf, timeout=120)
-    q = target.parse_trajectory(out)
+    elf = M4.build_firmware(c.folder, tmp_path / "fw", STEPS, c.x0, c.y_r)
+    out, seconds = M4.run(elf, timeout=120)
+    q = trace.parse(out)
     spec = shipped.spec_of(shipped.SHIPPED[c.name])
     ref = simulate_sampled(spec.with_codegen(real="double"), STEPS * spec.codegen.dt, substeps=4)
     assert not ref.diverged and len(q.k) == STEPS
-    worst = target.deviation(q.x, q.u, ref.x[:STEPS], ref.u[:STEPS])
+    worst = q.deviation(ref.x[:STEPS], ref.u[:STEPS])
     print(f"\nQEMU {STEPS} steps in {seconds:.2f} s; largest deviation from the double reference "
           f"{worst:.2g} of range")
     assert worst < 1e-3
@@ -294,6 +299,6 @@ def test_float_builds_use_no_double_precision(order, tmp_path):
     gen, _ = generate.build(sp, tmp_path / sp.name, target="cortex-m4")
     r = gen.sizes
     assert r.real == "float" and r.flash > 0 and r.stack > 0 and r.stack_bounded
-    assert target.double_precision_symbols(r.undefined) == [], r.undefined
-    assert target.double_precision_symbols(r.plant_undefined) == [], r.plant_undefined
+    assert sizes.double_precision_symbols(r.undefined) == [], r.undefined
+    assert sizes.double_precision_symbols(r.plant_undefined) == [], r.plant_undefined
     assert f"| {r.flash} B |" in (tmp_path / sp.name / "README.md").read_text()

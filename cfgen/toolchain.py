@@ -1,0 +1,85 @@
+"""Running the C tools: find one on PATH, run it, time it; and the one policy for the host C compiler.
+
+    cc = host_cc()                       # $CC if set, else cc, else gcc; ToolError if none is found
+    out = run([cc, "--version"])         # stdout; ToolError with the command and its output on failure
+    out, seconds = run_timed([exe], 60, "host program")
+
+Every tool failure (missing, non-zero exit, timeout) raises `ToolError`, whose message holds
+the command line and the tool's output. Cross toolchains are named by the targets
+(cfgen.targets); the host compiler is chosen here only, for the binding, the harnesses, the
+host build of the firmware main and the tests.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+import time
+from pathlib import Path
+
+CC_ENV = "CC"
+HOST_CANDIDATES = ("cc", "gcc")
+INSTALL_HINT = "Debian: apt-get install gcc gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm"
+
+
+class ToolError(RuntimeError):
+    """A compiler, binary utility or emulator is missing, failed or did not finish."""
+
+
+def tool(name: str) -> str:
+    """The path of `name` on PATH, or ToolError."""
+    path = shutil.which(name)
+    if path is None:
+        raise ToolError(f"{name} not found on PATH ({INSTALL_HINT})")
+    return path
+
+
+def host_cc() -> str:
+    """The host C compiler: $CC when set (it must be found), else cc, else gcc; its path."""
+    wanted = os.environ.get(CC_ENV)
+    if wanted:
+        path = shutil.which(wanted)
+        if path is None:
+            raise ToolError(f"C compiler '{wanted}' not found (set {CC_ENV})")
+        return path
+    for name in HOST_CANDIDATES:
+        path = shutil.which(name)
+        if path is not None:
+            return path
+    raise ToolError(f"no C compiler on PATH (tried {', '.join(HOST_CANDIDATES)}; set {CC_ENV}; {INSTALL_HINT})")
+
+
+def run(cmd: list[str], cwd: Path | None = None, timeout: float = 120) -> str:
+    """Run a tool to completion; its stdout, or ToolError with the command and all its output."""
+    try:
+        res = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, timeout=timeout)
+    except subprocess.TimeoutExpired as e:
+        raise ToolError(f"timed out after {timeout} s: {' '.join(cmd)}") from e
+    if res.returncode != 0:
+        raise ToolError(f"failed (exit {res.returncode}): {' '.join(cmd)}\n{res.stdout}{res.stderr}")
+    return res.stdout
+
+
+def run_timed(cmd: list[str], timeout: float, what: str) -> tuple[str, float]:
+    """Run a program (an emulator, a test executable); (stdout + stderr, wall-clock seconds).
+
+    A non-zero exit raises ToolError with the last 20 lines of the output."""
+    t0 = time.monotonic()
+    try:
+        res = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+    except subprocess.TimeoutExpired as e:
+        raise ToolError(f"{what} did not finish within {timeout} s: {' '.join(cmd)}") from e
+    seconds = time.monotonic() - t0
+    out = res.stdout + res.stderr    # semihosting output may arrive on either
+    if res.returncode != 0:
+        tail = "\n".join(out.splitlines()[-20:])
+        raise ToolError(f"{what} exited with status {res.returncode}: {' '.join(cmd)}\n{tail}")
+    return out, seconds
+
+
+def version(name: str) -> str:
+    """The first line of `NAME --version`, made safe for Markdown and <!-- -->."""
+    line = run([tool(name), "--version"]).splitlines()[0]
+    return re.sub(r"-{2,}", "-", re.sub(r"[^\w .,()+:~/-]", "", line)).strip()
