@@ -28,7 +28,7 @@ NAME, STEPS = "paper_float", 20_000
 def main() -> int:
     folder = ROOT / "generated" / NAME
     spec = shipped.spec_of(shipped.SHIPPED[NAME])
-    target = targets.get("cortex-m4")
+    target = targets.get(targets.DEFAULT)
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.time()
         elf = target.build_firmware(folder, Path(tmp) / "fw", STEPS, (0.0, 0.0), "sinf(t)")

@@ -24,7 +24,7 @@ STEPS = 2000  # 2 s; shorter for a loop that diverges (order 5), see below
 
 
 def main() -> int:
-    target = targets.get("cortex-m4")
+    target = targets.get(targets.DEFAULT)
     cases = [("paper", specmod.load(ROOT / "examples" / "paper.toml")), ("order3", family.spec(3)),
              ("order5", family.spec(5))]
     lines = ["| controller | real | flash (B) | RAM (B) | stack of step, own code (B) | instructions per step (QEMU) "
@@ -34,7 +34,7 @@ def main() -> int:
             for real in ("float", "double"):
                 sp = base.with_codegen(real=real)
                 folder = Path(tmp) / f"{sp.name}_{real}"
-                gen, _ = generate.build(sp, folder, target="cortex-m4")
+                gen, _ = generate.build(sp, folder, target=target.name)
                 r = gen.sizes
                 # the count must cover good samples only (a refused one skips the kernel): the
                 # family's order 5 diverges after about 0.1 s, so it is counted over its first 50 ms

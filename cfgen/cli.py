@@ -15,7 +15,7 @@ import traceback
 from pathlib import Path
 from typing import Any
 
-from . import __version__, family, generate, output
+from . import __version__, family, generate, output, targets
 from . import spec as specmod
 from .errors import Interrupted, SpecError
 
@@ -47,7 +47,7 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--force", action="store_true",
                    help="if DIR holds anything cfgen did not write (or changed since), move it aside whole "
                         "to DIR.cfgen-kept-N instead of refusing (docs/output.md)")
-    b.add_argument("--target", choices=generate.TARGETS,
+    b.add_argument("--target", choices=targets.names(),
                    help="also cross-compile for this target and report flash, RAM and stack")
     v = sub.add_parser("verify", help="compile a generated folder and compare it with the Python reference")
     v.add_argument("folder", type=Path)

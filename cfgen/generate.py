@@ -1,6 +1,6 @@
 """The pipeline: spec -> validated model -> symbolic controller -> kernels -> rendered files.
 
-With a target (one of `TARGETS`, the modules of cfgen/targets/), the rendered C is also
+With a target (a name of `targets.names()`: the modules of cfgen/targets/), the rendered C is also
 cross-compiled and the size figures (flash, RAM, stack) go into the generated README.
 """
 
@@ -16,8 +16,6 @@ from . import controller, cprint, discretize, kernels, model, output, render, ta
 from .errors import SpecError
 from .sizes import SizeReport
 from .spec import Spec
-
-TARGETS = targets.names()
 
 
 @dataclass(frozen=True)

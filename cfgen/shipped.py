@@ -10,7 +10,8 @@ import shutil
 import sys
 from pathlib import Path
 
-from . import family, generate, output, spec as specmod
+from . import family, generate, output, targets
+from . import spec as specmod
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -45,7 +46,7 @@ def regenerate(out: Path, root: Path = ROOT, discard: bool = False) -> list[Path
         path = Path(out) / folder
         if discard and path.is_dir() and not path.is_symlink() and output.inspect(path)[0] == "foreign":
             shutil.rmtree(path)
-        _, files = generate.build(spec_of(source, root), path, target="cortex-m4")
+        _, files = generate.build(spec_of(source, root), path, target=targets.DEFAULT)
         written += files.files
     return written
 

@@ -8,14 +8,16 @@ them these tests fail (they do not skip). The controller under test is the
 from __future__ import annotations
 
 import json
+import re
 import shutil
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from cfgen import family, generate, shipped, sizes, targets, toolchain
+from cfgen import cli, family, generate, shipped, sizes, targets, toolchain
 from cfgen.numbers import relative_error
 from cfgen.reference import simulate_sampled
 from cfgen.targets import firmware, trace
@@ -292,13 +294,63 @@ def test_qemu_run_matches_double_reference(controller, tmp_path):
     assert worst < 1e-3
 
 
+@pytest.mark.parametrize("target", targets.names())
 @pytest.mark.parametrize("order", [2, 3, 5])
-def test_float_builds_use_no_double_precision(order, tmp_path):
-    """What `cfgen build --real float --target cortex-m4` checks, for the family's orders 2, 3, 5."""
+def test_float_builds_use_no_double_precision(order, target, tmp_path):
+    """What `cfgen build --real float --target T` checks, for every target and the family's orders 2, 3, 5."""
     sp = family.spec(order).with_codegen(real="float")
-    gen, _ = generate.build(sp, tmp_path / sp.name, target="cortex-m4")
+    gen, _ = generate.build(sp, tmp_path / sp.name, target=target)
     r = gen.sizes
     assert r.real == "float" and r.flash > 0 and r.stack > 0 and r.stack_bounded
     assert sizes.double_precision_symbols(r.undefined) == [], r.undefined
     assert sizes.double_precision_symbols(r.plant_undefined) == [], r.plant_undefined
     assert f"| {r.flash} B |" in (tmp_path / sp.name / "README.md").read_text()
+
+
+# A new target is one new module of cfgen/targets/ holding a TARGET record. This one (a
+# Cortex-M7 with the double-precision FPv5-D16, emulated by QEMU's mps2-an500) is written into
+# a folder added to the package's path, as if it were cfgen/targets/cortex_m7.py.
+CORTEX_M7 = '''\
+"""Cortex-M7: hard float, FPv5-D16 (single and double precision), emulated by QEMU's mps2-an500."""
+from cfgen.targets.base import Target
+
+TARGET = Target(name="cortex-m7", title="Cortex-M7",
+                cpu_flags=("-mcpu=cortex-m7", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv5-d16"),
+                qemu_machine="mps2-an500")
+'''
+
+
+@pytest.fixture
+def cortex_m7(tmp_path, monkeypatch):
+    extra = tmp_path / "more_targets"
+    extra.mkdir()
+    (extra / "cortex_m7.py").write_text(CORTEX_M7)
+    monkeypatch.setattr(targets, "__path__", [*targets.__path__, str(extra)])
+    targets.reset()
+    yield targets.get("cortex-m7")
+    sys.modules.pop("cfgen.targets.cortex_m7", None)
+    targets.reset()
+
+
+def test_a_new_target_is_one_file(cortex_m7, tmp_path, capsys):
+    """The toy Cortex-M7: found by the registry, accepted by `cfgen build --target`, measured and
+    reported under its own name and flags, its image built for FPv5 (the M4F's is not), and its
+    closed loop run in QEMU (mps2-an500) agrees with the M4F's."""
+    assert targets.names() == ("cortex-m4", "cortex-m7")
+    out = tmp_path / "order2"
+    assert cli.main(["build", "--order", "2", "--real", "float", "--target", "cortex-m7", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "order2 for cortex-m7 (float):" in printed and "double-precision symbols: none" in printed
+    readme = (out / "README.md").read_text()
+    assert ("Cortex-M7, compiled by `arm-none-eabi-gcc" in readme
+            and "(`arm-none-eabi-gcc -mcpu=cortex-m7 -mthumb -mfloat-abi=hard -mfpu=fpv5-d16 -O2`)" in readme
+            and "`cfgen build --target cortex-m7` measures yours" in readme)
+    spec = family.spec(2)
+    elfs = [t.build_firmware(out, tmp_path / f"fw_{t.name}", 500, spec.initial.x, "sinf(t)") for t in (cortex_m7, M4)]
+    readelf = M4.tool("readelf")
+    fp_arch = [re.search(r"Tag_FP_arch: (.*)", toolchain.run([readelf, "-A", str(e)])).group(1) for e in elfs]
+    assert fp_arch[0].startswith("FPv5") and not fp_arch[1].startswith("FPv5"), fp_arch
+    runs = [trace.parse(t.run(e, timeout=30)[0]) for t, e in zip((cortex_m7, M4), elfs, strict=True)]
+    m7, m4 = runs
+    assert len(m7.k) == 500 and m7.failures == 0
+    assert m7.deviation(m4.x, m4.u) <= 1024 * float(np.finfo(np.float32).eps)
