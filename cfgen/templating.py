@@ -41,6 +41,6 @@ def environment() -> jinja2.Environment:
     return env
 
 
-def render(template: str, **params: object) -> str:
+def render_template(template: str, **params: object) -> str:
     """Render one template of the package with `params`."""
     return environment().get_template(template).render(**params)

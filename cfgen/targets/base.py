@@ -20,7 +20,7 @@ from pathlib import Path
 
 from .. import sizes, toolchain
 from ..folder import load_spec
-from ..templating import render, template_bytes
+from ..templating import render_template, template_bytes
 from .firmware import HARNESS, write_main
 
 WARNINGS = ("-Wall", "-Wextra", "-Werror")
@@ -108,7 +108,7 @@ class Target:
             raise ValueError("measure_stack and count_instructions are separate runs")
         name = load_spec(folder).name
         link, fault = self._harness_file("link.ld", workdir), self._harness_file("fault.c", workdir)
-        (workdir / "startup.S").write_text(render(f"{self.harness}/startup.S.j2", enable_fpu=enable_fpu))
+        (workdir / "startup.S").write_text(render_template(f"{self.harness}/startup.S.j2", enable_fpu=enable_fpu))
         main = write_main(folder, workdir / "main.c", steps, x0, y_r, every=every, substeps=substeps,
                           measure_stack=measure_stack, count_instructions=count_instructions, harness=self.harness)
         elf = workdir / f"{name}_qemu.elf"

@@ -20,7 +20,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from ..folder import load_spec
-from ..templating import render
+from ..templating import render_template
 from ..toolchain import host_cc, run, run_timed
 
 HOST_FLAGS = ["-std=c99", "-O2", "-ffp-contract=off", "-Wall", "-Wextra", "-Werror"]
@@ -44,7 +44,7 @@ def write_main(folder: Path | str, path: Path | str, steps: int, x0: Sequence[fl
         raise ValueError(f"x0 has {len(x0)} entries, the plant order is {spec.n}")
     if steps < 1 or every < 1 or substeps < 1:
         raise ValueError("steps, every and substeps must be positive")
-    text = render(f"{harness}/main.c.j2", name=spec.name, steps=int(steps), every=int(every),
+    text = render_template(f"{harness}/main.c.j2", name=spec.name, steps=int(steps), every=int(every),
                   substeps=int(substeps), x0=[_c_literal(v) for v in x0], y_r=y_r, measure_stack=measure_stack,
                   count_instructions=count_instructions, stack_window=int(stack_window))
     path = Path(path)
