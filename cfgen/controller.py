@@ -51,7 +51,7 @@ def rbf_energy(xbar, centers, width):
     for mu in centers:
         d2 = 0
         for xk, mk in zip(xbar, mu):
-            d2 = d2 + (xk - float(mk)) ** 2
+            d2 = d2 + (xk - (mk if isinstance(mk, ca.SX) else float(mk))) ** 2  # SX: cfgen.parametric
         total = total + ca.exp(-2.0 / width**2 * d2)
     return total
 
@@ -153,6 +153,15 @@ class _Blocks:
                 for i in range(len(S))]
 
 
+def _options(model: Model) -> dict:
+    """CasADi options of the Functions. A spec whose parameters are SX symbols (the parametric
+    build of cfgen.parametric, one compiled loop for every candidate of `cfgen tune`) leaves them free."""
+    sp = model.spec
+    values = (*sp.filter.beta, *sp.filter.gamma, sp.compensation.a, sp.compensation.b, sp.compensation.c,
+              *sp.control.k, *sp.control.eps, *sp.control.sigma, *sp.control.h, sp.rbf.width)
+    return {"cse": True, "allow_free": True} if any(isinstance(v, ca.SX) for v in values) else {"cse": True}
+
+
 def build(model: Model, design: Design = PAPER) -> Controller:
     """Assemble the controller of order n from the blocks of `design`."""
     n = model.n
@@ -172,7 +181,7 @@ def build(model: Model, design: Design = PAPER) -> Controller:
                                         blk.kp.k[i], blk.kp.eps[i], blk.fp.beta[i]))
     lin_rates = blk.linear_rates(z1, z2, phi, v, dphi)
     deriv = ca.vertcat(*lin_rates, *blk.theta_rates(S, Psi, theta))
-    opts = {"cse": True}
+    opts = _options(model)
     ins, names = [s, x, y_r], ["state", "x", "y_r"]
     output = ca.Function("output", ins, [alpha[-1]], names, ["u"], opts)
     derivative = ca.Function("derivative", ins, [deriv], names, ["dstate"], opts)

@@ -1,0 +1,258 @@
+"""The parametric closed loop behind `cfgen tune`: one C compile for every candidate.
+
+The controller's SX is built by `controller.build` from a copy of the spec whose tunable
+parameters are SX symbols p (the spec's dataclasses hold them where they hold numbers; CasADi
+arithmetic takes either), so the printed C reads them from an array at run time. One call of
+the compiled `cfgen_tune_run(p, ...)` (templates/tune_loop.c.j2) runs a whole sampled-data
+closed loop in C: the controller's step (euler or rk4), the runtime guard, the actuator clamp,
+and the plant by RK4, and returns the metrics the tuner's cost needs.
+
+    loop = Loop(spec, "euler")
+    r = loop.run(loop.layout.values(spec), steps=20000)      # a Run: r.rms, r.peak_u, ...
+    loop.jacobian(p)       # the continuous loop linearized at the initial state (theta frozen)
+    loop.linear_block(p)   # A of the filters and the compensation, for the dt limit
+
+The parameter vector (Layout): beta[n], gamma[n], a, b, c, k[n], eps[n], sigma[n], h[n],
+width, and, when the RBF centers come from a range, its low and high ends (centers
+lo + (hi - lo) j / (N - 1), as spec.py computes them). Only the ZOH forms need numeric matrices;
+the tuner uses euler or rk4 here and confirms the result with the spec's own integrator.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import math
+import subprocess
+import tempfile
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from . import controller, cprint, discretize, model
+from .binding import CFLAGS, compiler
+from .render import environment
+from .spec import Compensation, Control, Filter, Spec, from_dict
+
+PER_STEP = ("filter.beta", "filter.gamma")
+CONTROL = ("control.k", "control.eps", "control.sigma", "control.h")
+METRICS = 9  # entries of cfgen_tune_run's out[]
+STATUS = {0: "completed", 1: "diverged", 2: "refused", 3: "u beyond bound"}
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Where each tunable parameter sits in p, for a spec of order n."""
+
+    n: int
+    ranged: bool  # RBF centers from [rbf] range (lo, hi tunable) rather than listed
+
+    @property
+    def keys(self) -> list[tuple[str, int]]:
+        """(key, index) per entry of p: ("filter.beta", 0), ..., ("rbf.range", 1)."""
+        n = self.n
+        out = [(k, i) for k in PER_STEP for i in range(n)]
+        out += [("compensation.a", 0), ("compensation.b", 0), ("compensation.c", 0)]
+        out += [(k, i) for k in CONTROL for i in range(n)]
+        out.append(("rbf.width", 0))
+        if self.ranged:
+            out += [("rbf.range", 0), ("rbf.range", 1)]
+        return out
+
+    @property
+    def size(self) -> int:
+        return len(self.keys)
+
+    def index(self, key: str) -> list[int]:
+        return [j for j, (k, _) in enumerate(self.keys) if k == key]
+
+    def values(self, spec: Spec) -> np.ndarray:
+        """p of the spec's own parameters."""
+        d = _flat(spec)
+        return np.array([d[k][i] for k, i in self.keys], dtype=float)
+
+    def spec_dict(self, spec: Spec, p: np.ndarray) -> dict:
+        """The spec's content (Spec.to_dict) with the parameters p."""
+        d = spec.to_dict()
+        vals: dict[str, list[float]] = {}
+        for (k, _), v in zip(self.keys, p):
+            vals.setdefault(k, []).append(float(v))
+        for key, v in vals.items():
+            section, name = key.split(".")
+            d[section][name] = v[0] if key in ("compensation.a", "compensation.b", "compensation.c",
+                                               "rbf.width") else v
+        return d
+
+    def apply(self, spec: Spec, p: np.ndarray) -> Spec:
+        """A validated spec with the parameters p (a SpecError when they are out of range)."""
+        return from_dict(self.spec_dict(spec, p), source=spec.source)
+
+
+def layout_of(spec: Spec) -> Layout:
+    return Layout(spec.n, spec.rbf.range is not None)
+
+
+def _flat(spec: Spec) -> dict[str, list[float]]:
+    fp, cp, kp, rb = spec.filter, spec.compensation, spec.control, spec.rbf
+    d = {"filter.beta": list(fp.beta), "filter.gamma": list(fp.gamma), "compensation.a": [cp.a],
+         "compensation.b": [cp.b], "compensation.c": [cp.c], "control.k": list(kp.k), "control.eps": list(kp.eps),
+         "control.sigma": list(kp.sigma), "control.h": list(kp.h), "rbf.width": [rb.width]}
+    if rb.range is not None:
+        d["rbf.range"] = list(rb.range)
+    return d
+
+
+def symbolic(spec: Spec, p: ca.SX, design: controller.Design = controller.PAPER) -> tuple[Spec, controller.Design]:
+    """A copy of the spec whose tunable parameters are the entries of p, and the design to build it with
+    (with a range, the centers are the node indices j and the design's RBF maps them to lo + (hi - lo) j/(N-1))."""
+    lay = layout_of(spec)
+    get = lambda key: tuple(p[j] for j in lay.index(key))  # noqa: E731
+    sym = replace(spec, filter=Filter(get("filter.beta"), get("filter.gamma")),
+                  compensation=Compensation(get("compensation.a")[0], get("compensation.b")[0],
+                                            get("compensation.c")[0]),
+                  control=Control(get("control.k"), get("control.eps"), get("control.sigma"), get("control.h")))
+    width = get("rbf.width")[0]
+    if not lay.ranged:
+        return replace(sym, rbf=replace(spec.rbf, width=width)), design
+    nodes = spec.rbf.nodes
+    lo, hi = get("rbf.range")
+    base = design.rbf_energy
+
+    def center(j: float):
+        return lo + (hi - lo) * j / (nodes - 1) if nodes > 1 else (lo + hi) / 2
+
+    def energy(xbar, centers, w):  # the design's own RBF block, on the mapped centers
+        return base(xbar, [[center(float(j)) for j in row] for row in centers], w)
+
+    idx = tuple((float(j),) * spec.n for j in range(nodes))
+    return replace(sym, rbf=replace(spec.rbf, width=width, centers=idx, range=None)), replace(design, rbf_energy=energy)
+
+
+@dataclass(frozen=True)
+class Run:
+    """One closed loop of the parametric C."""
+
+    status: int  # 0 completed, 1 diverged, 2 refused, 3 |u| beyond the bound
+    samples: int  # samples reached (steps + 1 when completed)
+    rms: float  # RMS of y - y_r over t >= t_half
+    peak: float  # peak |y - y_r| over t >= t_half
+    peak_u: float  # peak |u| applied (after the actuator clamp), whole run
+    u_max: float  # largest alpha_n (commanded, before the clamp)
+    u_min: float  # smallest alpha_n
+    peak_x: float
+    saturated: int
+    traj: np.ndarray | None = None  # (samples, n + 1): x and u per sample, when asked for
+
+    @property
+    def completed(self) -> bool:
+        return self.status == 0
+
+    @property
+    def what(self) -> str:
+        return STATUS.get(self.status, f"status {self.status}")
+
+
+_LIBS: dict[str, ctypes.CDLL] = {}  # compiled libraries of this process, by source hash
+_TMP = tempfile.TemporaryDirectory(prefix="cfgen-tune-")
+
+
+class Loop:
+    """The parametric controller of a spec compiled with its plant into a closed loop."""
+
+    def __init__(self, spec: Spec, integrator: str, design: controller.Design = controller.PAPER):
+        if integrator not in ("euler", "rk4"):
+            raise ValueError(f"the parametric loop integrates by euler or rk4, not {integrator!r}")
+        self.spec, self.integrator, self.layout = spec, integrator, layout_of(spec)
+        n, dt = spec.n, float(spec.codegen.dt)
+        p = ca.SX.sym("p", self.layout.size)
+        sym, des = symbolic(spec, p, design)
+        numeric = model.build(spec)
+        ctrl = controller.build(replace(numeric, spec=sym), des)
+        s, x, yr = ctrl.state, ctrl.x, ctrl.y_r
+        u = ctrl.output(s, x, yr)
+        nxt = (discretize.euler if integrator == "euler" else discretize.rk4)(ctrl.derivative, s, x, yr, dt)
+        opts = {"cse": True}
+        step = ca.Function("step", [p, s, x, yr], [u, nxt], opts)
+        output = ca.Function("output", [p, s, x, yr], [u], opts)
+        yr0 = float(ca.Function("y_r", [numeric.t], [numeric.y_r])(0.0))
+        m = 3 * n + 1  # the loop over w = [x; z; phi] with u = alpha_n, theta frozen (as cfgen.check)
+        rates = ca.vertcat(ctrl.plant(x, ctrl.output(s, x, yr0)), ctrl.derivative(s, x, yr0)[:m])
+        self._jac = ca.Function("loop_jacobian", [p, x, s], [ca.jacobian(rates, ca.vertcat(x, s[:m]))])
+        lin, v = ca.SX.sym("lin", m), ca.SX.sym("v", n)
+        self._lin = ca.Function("linear_block", [p, lin, v], [ca.jacobian(ctrl.linear(lin, v), lin)])
+        ini = spec.initial
+        self.x0 = np.array(ini.x, dtype=float)
+        self.s0 = np.array([c for z in ini.z for c in z] + list(ini.phi) + list(ini.theta), dtype=float)
+        self.source = self._source(spec, ctrl, numeric, step, output)
+        self._run = self._load()
+
+    def _source(self, spec: Spec, ctrl, numeric, step, output) -> str:
+        n, real = spec.n, "double"
+        rd = [lambda k: f"p[{k}]", lambda k: f"s[{k}]", lambda k: f"x[{k}]", lambda k: "y_r"]
+        names = ("p", "s", "x", "y_r")
+        kern = lambda fn, name, sig, outs, ins=rd, nm=names: cprint.print_function(  # noqa: E731
+            fn, name, sig, "double", real, ins, outs, None, nm).text
+        sig = "const double *p, const double *s, const double *x, double y_r"
+        gains = ca.Function("gains", [numeric.x], [ca.vertcat(*numeric.g)], {"cse": True})
+        ref = ca.Function("reference", [numeric.t], [numeric.y_r], {"cse": True})
+        gd, act = spec.guard, spec.actuator
+        lit = lambda v: "INFINITY" if v == math.inf else "-INFINITY" if v == -math.inf else repr(float(v))  # noqa: E731
+        x_lo = gd.x_min if gd.x_min is not None else (-math.inf,) * n
+        x_hi = gd.x_max if gd.x_max is not None else (math.inf,) * n
+        return environment().get_template("tune_loop.c.j2").render(
+            name=spec.name, integrator=self.integrator, dt=repr(float(spec.codegen.dt)), np=self.layout.size,
+            n=n, nw=4 * n + 1, x0=", ".join(map(lit, self.x0)), s0=", ".join(map(lit, self.s0)),
+            x_lo=", ".join(map(lit, x_lo)), x_hi=", ".join(map(lit, x_hi)), g_floor=lit(gd.g_floor),
+            u_abs_max=lit(gd.u_abs_max), u_min=lit(act.u_min), u_max=lit(act.u_max),
+            step=kern(step, "step_kernel", f"{sig}, double *u, double *next", [lambda k: "*u", lambda k: f"next[{k}]"]),
+            output=kern(output, "output_kernel", f"{sig}, double *u", [lambda k: "*u"]),
+            gains=kern(gains, "gains_kernel", "const double *x, double *g", [lambda k: f"g[{k}]"],
+                       [lambda k: f"x[{k}]"], ("x",)),
+            plant=kern(ctrl.plant, "plant_kernel", "const double *x, double u, double *dx", [lambda k: f"dx[{k}]"],
+                       [lambda k: f"x[{k}]", lambda k: "u"], ("x", "u")),
+            reference=kern(ref, "reference_kernel", "double t, double *y_r", [lambda k: "*y_r"],
+                           [lambda k: "t"], ("t",)))
+
+    def _load(self):
+        key = hashlib.sha256(self.source.encode()).hexdigest()[:16]
+        if key not in _LIBS:
+            work = Path(_TMP.name)
+            src, lib = work / f"tune_{key}.c", work / f"libtune_{key}.so"
+            src.write_text(self.source)
+            cmd = [compiler(), *CFLAGS, "-o", str(lib), str(src), "-lm"]
+            res = subprocess.run(cmd, capture_output=True, text=True)
+            if res.returncode != 0:
+                raise RuntimeError(f"compiling the parametric loop failed:\n{' '.join(cmd)}\n{res.stderr}")
+            _LIBS[key] = ctypes.CDLL(str(lib))
+        fn = _LIBS[key].cfgen_tune_run
+        dp = ctypes.POINTER(ctypes.c_double)
+        fn.argtypes = [dp, ctypes.c_long, ctypes.c_double, ctypes.c_int, ctypes.c_double, ctypes.c_double, dp, dp]
+        fn.restype = ctypes.c_int
+        return fn
+
+    def run(self, p: np.ndarray, duration: float, substeps: int = 10, x_bound: float = 1e6,
+            u_bound: float = math.inf, trajectory: bool = False) -> Run:
+        """The closed loop over `duration` s with parameters p (steps = round(duration / dt))."""
+        steps = int(round(duration / float(self.spec.codegen.dt)))
+        pa = np.ascontiguousarray(p, dtype=np.float64)
+        if pa.shape != (self.layout.size,):
+            raise ValueError(f"expected {self.layout.size} parameters, got shape {pa.shape}")
+        out = np.zeros(METRICS)
+        traj = np.full((steps + 1, self.spec.n + 1), np.nan) if trajectory else None
+        dp = ctypes.POINTER(ctypes.c_double)
+        self._run(pa.ctypes.data_as(dp), steps, duration / 2, substeps, x_bound, u_bound, out.ctypes.data_as(dp),
+                  traj.ctypes.data_as(dp) if traj is not None else None)
+        done = int(out[1])
+        return Run(int(out[0]), done, *map(float, out[2:8]), int(out[8]),
+                   traj[:done] if traj is not None else None)
+
+    def jacobian(self, p: np.ndarray) -> np.ndarray:
+        """The continuous loop linearized at the initial state over [x; z; phi], theta frozen."""
+        return np.array(self._jac(p, self.x0, self.s0))
+
+    def linear_block(self, p: np.ndarray) -> np.ndarray:
+        """A of lin' = A lin + B v (filters, eq. 3, and compensation, eq. 23)."""
+        m = 3 * self.spec.n + 1
+        return np.array(self._lin(p, np.zeros(m), np.zeros(self.spec.n)))
