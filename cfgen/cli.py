@@ -1,4 +1,4 @@
-"""The command line: `cfgen build`, `cfgen verify`, `cfgen simulate`, `cfgen check`.
+"""The command line: `cfgen build`, `cfgen verify`, `cfgen simulate`, `cfgen check`, `cfgen tune`.
 
 User errors print one line on stderr and exit with status 2, with nothing written;
 SIGINT exits with 130 (the handler is installed by cfgen/__main__.py, the entry point);
@@ -78,6 +78,26 @@ def _parser() -> argparse.ArgumentParser:
     k.add_argument("spec", type=Path, metavar="SPEC", help="a TOML spec file")
     k.add_argument("--duration", type=float, default=5.0, help="simulation, seconds (default 5)")
     k.add_argument("--set", dest="sets", **sets)
+    t = sub.add_parser("tune", help="search the parameters of a spec; write the tuned spec",
+                       description="Search the controller parameters of SPEC for the least cost (RMS tracking "
+                       "error on the second half plus a weighted peak |u|) subject to |u| within the actuator "
+                       "limits or --u-max, the integrator's dt limit, linearized stability and bounded signals, "
+                       "with a closed loop compiled in C; confirm the result with the Python reference and write "
+                       "it as a complete spec (docs/tuning.md).")
+    t.add_argument("spec", type=Path, metavar="SPEC", help="a TOML spec file")
+    t.add_argument("--out", type=Path, required=True, metavar="TUNED.toml", help="the tuned spec to write")
+    t.add_argument("--u-max", type=float, metavar="U", help="bound |u| <= U (with the spec's actuator limits, if any)")
+    t.add_argument("--budget", type=float, default=120.0, metavar="SECONDS",
+                   help="stop after this much time at the latest (default 120)")
+    t.add_argument("--evaluations", type=int, default=1500, metavar="N",
+                   help="closed-loop evaluations (default 1500): the budget that makes a run reproducible")
+    t.add_argument("--seed", type=int, default=1, help="seed of the search (default 1)")
+    t.add_argument("--starts", type=int, default=3, help="starts of the search (default 3)")
+    t.add_argument("--duration", type=float, default=20.0, help="closed-loop run, seconds (default 20)")
+    t.add_argument("--u-weight", type=float, default=1e-3, metavar="W", help="weight of peak|u| (default 0.001)")
+    t.add_argument("--keep-design", action="store_true", help="keep the spec's design options; tune numbers only")
+    t.add_argument("--jobs", type=int, metavar="J", help="parallel C loops (default: 2 or the CPU count)")
+    t.add_argument("--force", action="store_true", help="overwrite --out if it exists")
     return ap
 
 
@@ -156,11 +176,29 @@ def cmd_check(args) -> int:
     return 0 if report.ok else 1
 
 
+def cmd_tune(args) -> int:
+    from . import tune
+
+    out, conf, prob = tune.tune_file(args.spec, args.out, args.u_max, args.budget, args.evaluations, args.seed,
+                                     args.starts, args.duration, args.keep_design, args.u_weight, args.force,
+                                     args.jobs)
+    r, ref = conf.evaluation.run, conf.reference
+    assert r is not None
+    print(f"cfgen: tuned {args.spec} -> {args.out} ({out.evaluations} evaluations, stopped by {out.stopped_by})")
+    print(f"  {tune.cost_text(prob)}")
+    print(f"  the spec's own: {out.own.summary()}")
+    print(f"  tuned:          {conf.evaluation.summary()}; {conf.rightmost}")
+    print(f"  reference:      rms {ref['rms_error_2nd_half']:.4g}, peak {ref['peak_abs_error_2nd_half']:.4g}, "
+          f"peak|u| {ref['peak_abs_u']:.4g} ({conf.spec.codegen.integrator}, sampled at dt)")
+    print(f"  wrote {args.out}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     try:
         args = _parser().parse_args(argv)
         return {"build": cmd_build, "verify": cmd_verify, "simulate": cmd_simulate,
-                "check": cmd_check}[args.command](args)
+                "check": cmd_check, "tune": cmd_tune}[args.command](args)
     except SpecError as exc:
         print(f"cfgen: error: {_one_line(str(exc))}", file=sys.stderr)
         return 2

@@ -1,0 +1,492 @@
+"""`cfgen tune`: search a spec's parameters for a closed loop that tracks within its actuator.
+
+The cost of a candidate (stated in the output file, docs/tuning.md):
+
+    cost = rms_2nd_half + w_u * peak|u| / u_ref
+
+rms_2nd_half: RMS of y - y_r over the samples t_k >= duration/2 of the sampled-data loop at the
+spec's dt; peak|u|: the largest |u| over the whole run; u_ref: the actuator bound max(|u_min|,
+|u_max|) when there is one, else the spec's own peak |u| (1 if its run fails). A candidate is
+feasible when (checked in this order, the first failure ranks it):
+
+    1. the integrator is stable at dt on the linear blocks (|R(dt lambda)| < 1 for the filters'
+       and compensation's eigenvalues and -sigma_i; cost 1e4 + ...);
+    2. the continuous loop linearized at the initial state, theta frozen (as `cfgen check`),
+       has every eigenvalue in the open left half-plane (cost 1e3 + ...);
+    3. the C loop completes: no refused sample, |x_i| < x_bound, all finite (cost 1e2 + the
+       fraction of the run not reached);
+    4. u_min <= alpha_n <= u_max at every sample (commanded, before any clamp; cost + 1 + 10 x
+       the relative excess).
+
+The search (CMA-ES, pycma, fixed seeds) runs from several starts (the spec's own values, then
+seeded random points), in scaled coordinates: decades for the positive parameters, a zero
+plateau then decades for a and b (so a = 0 or b = 0 is reachable), the RBF range as a center
+and a half-span. Every candidate's numbers are rounded to 6 significant digits before it is
+evaluated, so the file holds exactly what was measured. The budget counts evaluations (the
+result is a function of spec, seed and evaluations); --budget seconds only stops it early.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from . import parametric
+from .controller import PAPER, Design
+from .errors import SpecError
+from .limits import RANGES, WIDTH_PER_SPACING
+from .spec import Spec
+
+W_U = 1e-3  # default weight of peak|u| / u_ref in the cost
+DIGITS = 6  # significant digits of every tuned number
+SIGMA0 = 0.3  # CMA-ES initial step, in scaled units (decades)
+X_BOUND = 1e4  # |x_i| above X_BOUND * max(1, |x0|, |rbf range|) counts as diverged
+MARGIN = 1e-9  # an eigenvalue with real part above -MARGIN * max(1, |lambda|) is not stable
+DESIGNS: list[tuple[str, Design]] = [("paper", PAPER)]  # the categorical dimension; one choice today
+
+
+def design_choices(keep_design: bool) -> list[tuple[str, Design]]:
+    """The design options the starts cycle through (the spec's own only, with --keep-design)."""
+    return DESIGNS[:1] if keep_design else list(DESIGNS)
+
+
+def round_sig(v: float, digits: int = DIGITS) -> float:
+    return 0.0 if v == 0 else float(f"{v:.{digits}g}")
+
+
+# -- the search space ------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Coordinate:
+    key: str
+    kind: str  # "log": v0 10^y; "zero-log": 0 for y <= 0, else s (10^y - 1); "shift": m0 + r0 y
+    base: float
+    lo: float
+    hi: float
+
+
+class Space:
+    """Scaled search coordinates y <-> the parameter vector p of a Layout."""
+
+    def __init__(self, spec: Spec, layout: parametric.Layout):
+        self.layout = layout
+        p0 = layout.values(spec)
+        coords: list[Coordinate] = []
+        ranged = layout.ranged
+        r0 = (p0[-1] - p0[-2]) / 2 if ranged else 0.0
+        for (key, i), v in zip(layout.keys, p0):
+            if key in ("compensation.a", "compensation.b"):
+                coords.append(Coordinate(key, "zero-log", -1.0 if v < 0 else 1.0, -0.5, 3.0))
+            elif key == "rbf.range" and i == 0:  # the center (lo + hi) / 2
+                coords.append(Coordinate(key, "shift", (p0[-1] + p0[-2]) / 2, -1.0, 1.0))
+            elif key == "rbf.range":  # the half-span
+                coords.append(Coordinate(key, "log", max(r0, 1e-6), -1.0, 1.0))
+            else:
+                base = abs(v) if v != 0 else 0.1
+                rg = RANGES[key]
+                lo = max(-2.0, math.log10(max(rg.lo, 1e-300) / base))
+                hi = min(2.0, math.log10(rg.hi / base))
+                coords.append(Coordinate(key, "log", math.copysign(base, v) if v else base, lo, hi))
+        self.coords, self.r0 = coords, r0
+        self.y0 = np.clip(self.to_y(p0), self.lower, self.upper)
+
+    @property
+    def lower(self) -> np.ndarray:
+        return np.array([c.lo for c in self.coords])
+
+    @property
+    def upper(self) -> np.ndarray:
+        return np.array([c.hi for c in self.coords])
+
+    def to_p(self, y: np.ndarray) -> np.ndarray:
+        y = np.clip(np.asarray(y, dtype=float), self.lower, self.upper)
+        out = []
+        for c, v in zip(self.coords, y):
+            if c.kind == "log":
+                out.append(c.base * 10.0 ** v)
+            elif c.kind == "zero-log":
+                out.append(0.0 if v <= 0 else c.base * (10.0 ** v - 1.0))
+            else:
+                out.append(c.base + self.r0 * v)
+        if self.layout.ranged:  # (center, half-span) -> (lo, hi)
+            m, r = out[-2], out[-1]
+            out[-2], out[-1] = m - r, m + r
+        return np.array([round_sig(v) for v in out])
+
+    def to_y(self, p: np.ndarray) -> np.ndarray:
+        p = np.array(p, dtype=float)
+        if self.layout.ranged:
+            p[-2], p[-1] = (p[-2] + p[-1]) / 2, (p[-1] - p[-2]) / 2
+        y = []
+        for c, v in zip(self.coords, p):
+            if c.kind == "log":
+                y.append(math.log10(v / c.base) if v / c.base > 0 else c.lo)
+            elif c.kind == "zero-log":
+                y.append(math.log10(1.0 + v / c.base) if v / c.base > 0 else 0.0)
+            else:
+                y.append((v - c.base) / self.r0 if self.r0 else 0.0)
+        return np.array(y)
+
+
+# -- one candidate -----------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Evaluation:
+    p: np.ndarray
+    cost: float
+    feasible: bool
+    reason: str  # "" when feasible, else the first failed constraint
+    run: parametric.Run | None = None
+    rightmost: float = math.nan  # largest real part of the linearized loop
+
+    def summary(self) -> str:
+        if self.run is None or not self.run.completed:
+            return f"cost {self.cost:.6g} ({self.reason})"
+        r = self.run
+        tail = "" if self.feasible else f"; {self.reason}"
+        return f"cost {self.cost:.6g} (rms {r.rms:.4g}, peak {r.peak:.4g}, peak|u| {r.peak_u:.4g}{tail})"
+
+
+def _amplification(z: np.ndarray, method: str) -> np.ndarray:
+    return np.abs(1 + z) if method == "euler" else np.abs(1 + z + z**2 / 2 + z**3 / 6 + z**4 / 24)
+
+
+def dt_failure(eigs: np.ndarray, sigma: np.ndarray, dt: float, integrators: tuple[str, ...]) -> float:
+    """0 when every integrator is stable at dt, else the worst |R(dt lambda)| - 1 (> 0)."""
+    worst = 0.0
+    for integ in integrators:
+        method = "euler" if integ in ("euler", "zoh-euler") else "rk4"
+        lam = -np.asarray(sigma, dtype=complex) if integ.startswith("zoh-") else np.concatenate([eigs, -sigma])
+        lam = lam[lam != 0]
+        if lam.size:
+            worst = max(worst, float(np.max(_amplification(dt * lam, method))) - 1.0 + 1e-15)
+    return max(worst, 0.0) if worst > 0 else 0.0
+
+
+@dataclass
+class Problem:
+    """A spec, its parametric loop and the cost's settings."""
+
+    spec: Spec
+    loop: parametric.Loop
+    duration: float
+    u_lo: float  # bounds of alpha_n; -inf / inf when none
+    u_hi: float
+    w_u: float = W_U
+    u_ref: float = 1.0
+    x_bound: float = 1e6
+    integrators: tuple[str, ...] = ()
+
+    @property
+    def bounded(self) -> bool:
+        return math.isfinite(self.u_lo) or math.isfinite(self.u_hi)
+
+    def screen(self, p: np.ndarray) -> Evaluation | None:
+        """The cheap checks (dt, linearization) in Python; None when the C loop should run."""
+        layout, n = self.loop.layout, self.spec.n
+        sigma = p[layout.index("control.sigma")]
+        fail = dt_failure(np.linalg.eigvals(self.loop.linear_block(p)), sigma, float(self.spec.codegen.dt),
+                          self.integrators)
+        if fail > 0:
+            return Evaluation(p, 1e4 + min(fail, 1e3), False, "dt beyond the integrator's stability limit")
+        if layout.ranged and self.spec.rbf.nodes > 1:
+            spacing = (p[-1] - p[-2]) / (self.spec.rbf.nodes - 1)
+            if p[layout.index("rbf.width")[0]] < WIDTH_PER_SPACING * spacing or not p[-1] > p[-2]:
+                return Evaluation(p, 2e4, False, "rbf width below the accepted fraction of the center spacing")
+        J = self.loop.jacobian(p)
+        eig = np.linalg.eigvals(J) if np.all(np.isfinite(J)) else np.array([complex(math.inf)])
+        worst = eig[np.argmax(eig.real)]
+        right = float(worst.real)
+        if not right < -MARGIN * max(1.0, abs(worst)):
+            return Evaluation(p, 1e3 + right / (1 + abs(right)) if math.isfinite(right) else 1e3 + 1, False,
+                              f"linearized loop unstable (eigenvalue real part {right:.4g})", None, right)
+        del n
+        return Evaluation(p, math.nan, True, "", None, right)
+
+    def finish(self, pre: Evaluation, run: parametric.Run) -> Evaluation:
+        """The cost of a candidate that passed `screen`, from its C run."""
+        p, steps = pre.p, int(round(self.duration / float(self.spec.codegen.dt)))
+        if not run.completed:
+            return Evaluation(p, 1e2 + 1.0 - run.samples / (steps + 1), False, f"C loop {run.what}", run,
+                              pre.rightmost)
+        cost = run.rms + self.w_u * run.peak_u / self.u_ref
+        excess = max(0.0, run.u_max - self.u_hi, self.u_lo - run.u_min) / self.u_ref if self.bounded else 0.0
+        if excess > 0:
+            return Evaluation(p, cost + 1.0 + 10.0 * excess, False,
+                              f"u beyond [{self.u_lo:g}, {self.u_hi:g}] (commanded {run.u_min:.4g}..{run.u_max:.4g})",
+                              run, pre.rightmost)
+        return Evaluation(p, cost, True, "", run, pre.rightmost)
+
+    def u_stop(self) -> float:
+        """|alpha_n| at which a run is stopped (hopelessly infeasible)."""
+        return 100.0 * max(abs(self.u_lo), abs(self.u_hi)) if self.bounded else 1e12
+
+    def evaluate_many(self, ps: list[np.ndarray], pool: ThreadPoolExecutor) -> list[Evaluation]:
+        """Screen in order, run the C loops in parallel (ctypes releases the GIL); same results at any pool size."""
+        pre = [self.screen(p) for p in ps]
+        todo = [i for i, e in enumerate(pre) if e is not None and e.feasible]
+        runs = pool.map(lambda i: self.loop.run(ps[i], self.duration, x_bound=self.x_bound, u_bound=self.u_stop()),
+                        todo)
+        out = list(pre)
+        for i, run in zip(todo, runs):
+            out[i] = self.finish(pre[i], run)  # type: ignore[arg-type]
+        return out  # type: ignore[return-value]
+
+
+def problem(spec: Spec, duration: float, u_max: float | None, w_u: float = W_U,
+            design: Design = PAPER) -> Problem:
+    """The tuning problem of a spec: its loop (euler or rk4, the spec's or rk4 for zoh-*) and cost."""
+    integ = spec.codegen.integrator
+    tuning = integ if integ in ("euler", "rk4") else "rk4"
+    loop = parametric.Loop(spec, tuning, design)
+    lo, hi = spec.actuator.u_min, spec.actuator.u_max
+    if u_max is not None:
+        lo, hi = max(lo, -u_max), min(hi, u_max)
+    rb = spec.rbf.range or (0.0, 0.0)
+    scale = max(1.0, *(abs(v) for v in spec.initial.x), *(abs(v) for v in rb))
+    prob = Problem(spec, loop, duration, lo, hi, w_u, 1.0, X_BOUND * scale, tuple(dict.fromkeys((integ, tuning))))
+    if prob.bounded:
+        prob.u_ref = max(abs(v) for v in (lo, hi) if math.isfinite(v))
+    else:
+        run = loop.run(loop.layout.values(spec), duration, x_bound=prob.x_bound, u_bound=prob.u_stop())
+        prob.u_ref = run.peak_u if run.completed and run.peak_u > 0 else 1.0
+    return prob
+
+
+# -- the search --------------------------------------------------------------------------------
+@dataclass
+class Outcome:
+    best: Evaluation
+    own: Evaluation  # the spec's own parameters
+    design: str
+    evaluations: int
+    stopped_by: str
+    starts: int
+    seed: int
+    feasible: list[tuple[float, int, Evaluation, str]] = field(default_factory=list)  # (cost, order, ...)
+
+
+def search(spec: Spec, duration: float = 20.0, u_max: float | None = None, evaluations: int = 1500,
+           seconds: float = 120.0, seed: int = 1, starts: int = 3, keep_design: bool = False, w_u: float = W_U,
+           jobs: int | None = None, log: Callable[[str], None] | None = None) -> tuple[Outcome, dict[str, Problem]]:
+    """Minimize the cost over the starts; stop at `evaluations` (deterministic) or `seconds`."""
+    import cma
+
+    say = log or (lambda s: print(f"cfgen: tune: {s}", file=sys.stderr, flush=True))
+    t0 = time.monotonic()
+    choices = design_choices(keep_design)
+    problems = {name: problem(spec, duration, u_max, w_u, d) for name, d in choices}
+    first = problems[choices[0][0]]
+    space = Space(spec, first.loop.layout)
+    pool = ThreadPoolExecutor(max_workers=max(1, jobs or min(2, os.cpu_count() or 1)))
+    own = first.evaluate_many([first.loop.layout.values(spec)], pool)[0]
+    say(f"the spec's own parameters: {own.summary()}")
+    used, stopped, order = 1, "", 0
+    best: tuple[Evaluation, str] | None = (own, choices[0][0]) if own.feasible else None
+    feasible: list[tuple[float, int, Evaluation, str]] = [(own.cost, 0, own, choices[0][0])] if own.feasible else []
+    rng = np.random.default_rng(seed)
+    lo, hi = space.lower, space.upper
+    per_start = max(1, (evaluations - 1) // max(1, starts))
+    for s in range(starts):
+        name, _ = choices[s % len(choices)]
+        prob = problems[name]
+        y0 = space.y0 if s == 0 else rng.uniform(lo + (hi - lo) / 4, hi - (hi - lo) / 4)
+        y0 = np.clip(y0, lo, hi)
+        allot = per_start if s < starts - 1 else evaluations - used
+        say(f"start {s + 1}/{starts} (design {name}, {'the spec' if s == 0 else 'a seeded random point'}, "
+            f"{allot} evaluations)")
+        es = cma.CMAEvolutionStrategy(list(y0), SIGMA0, {"bounds": [list(lo), list(hi)], "seed": seed * 1000 + s + 1,
+                                                         "verbose": -9, "maxfevals": 10**9})
+        spent = 0
+        while spent < allot and not stopped:
+            if time.monotonic() - t0 > seconds:
+                stopped = f"the time budget ({seconds:g} s)"
+                break
+            ys = es.ask()
+            ys = ys[: allot - spent]
+            ps = [space.to_p(y) for y in ys]
+            evs = prob.evaluate_many(ps, pool)
+            for e in evs:
+                order += 1
+                if e.feasible:
+                    feasible.append((e.cost, order, e, name))
+                    if best is None or e.cost < best[0].cost:
+                        best = (e, name)
+                        say(f"  evaluation {order + 1}: {e.summary()}")
+            spent += len(evs)
+            used += len(evs)
+            if len(ys) < es.popsize:
+                break
+            es.tell(ys, [e.cost for e in evs])
+            if es.stop():
+                break
+        if stopped:
+            break
+    pool.shutdown()
+    if not stopped:
+        stopped = f"the evaluation budget ({evaluations} evaluations)"
+    if best is None:
+        raise SpecError(str(spec.source or spec.name), f"cfgen tune found no feasible candidate in {used} "
+                        f"evaluations (the spec's own: {own.reason}); raise --evaluations, relax --u-max, or "
+                        "start from a spec whose loop is stable")
+    feasible.sort(key=lambda t: (t[0], t[1]))
+    return Outcome(best[0], own, best[1], used, stopped, starts, seed, feasible), problems
+
+
+def report_values(out: Outcome) -> dict[str, Any]:
+    r = out.best.run
+    assert r is not None
+    return {"cost": out.best.cost, "rms_2nd_half": r.rms, "peak_2nd_half": r.peak, "peak_abs_u": r.peak_u,
+            "rightmost_eigenvalue": out.best.rightmost, "evaluations": out.evaluations, "seed": out.seed}
+
+
+# -- confirmation and the tuned file ---------------------------------------------------------
+@dataclass(frozen=True)
+class Confirmation:
+    """The chosen candidate as a validated spec, run by the Python reference at the spec's dt."""
+
+    spec: Spec
+    evaluation: Evaluation
+    design: str
+    reference: dict[str, Any]  # metrics.compute of the reference's sampled loop
+    rightmost: str  # check.linearize's description
+    dt_limit: float
+
+
+def confirm(prob: Problem, ev: Evaluation, design: str) -> Confirmation | str:
+    """Validate, check (public dt limit and linearization) and simulate one candidate with the
+    reference and the spec's own integrator; the reason as a string when it fails."""
+    from . import check, discretize, metrics
+    from .reference import simulate_sampled
+
+    try:
+        tuned = prob.loop.layout.apply(prob.spec, ev.p)
+    except SpecError as exc:
+        return f"not a valid spec: {exc}"
+    lim = discretize.stability_limit(tuned)
+    if not lim.allows(float(tuned.codegen.dt)):
+        return f"dt beyond the {tuned.codegen.integrator} limit {lim.dt_max:.4g} s"
+    lin = check.linearize(tuned)
+    if not lin.stable:
+        return f"linearized loop not stable ({lin.describe()})"
+    traj = simulate_sampled(tuned, prob.duration)
+    m = metrics.compute(tuned, traj, prob.duration)
+    if m["diverged"]:
+        return f"the reference loop diverged ({m['message']})"
+    u = traj.u
+    if prob.bounded and (u.max() > prob.u_hi or u.min() < prob.u_lo):
+        return f"the reference's u leaves [{prob.u_lo:g}, {prob.u_hi:g}]"
+    return Confirmation(tuned, ev, design, m, lin.describe(), lim.dt_max)
+
+
+def confirm_best(problems: dict[str, Problem], out: Outcome, tries: int = 3) -> Confirmation:
+    """The best feasible candidate that the reference confirms (the next best when it does not)."""
+    reasons = []
+    for cost, _, ev, design in out.feasible[:tries]:
+        res = confirm(problems[design], ev, design)
+        if isinstance(res, Confirmation):
+            return res
+        reasons.append(f"cost {cost:.4g}: {res}")
+    spec = next(iter(problems.values())).spec
+    raise SpecError(str(spec.source or spec.name),
+                    "the reference confirmed none of the best candidates (" + "; ".join(reasons) + ")")
+
+
+def cost_text(prob: Problem) -> str:
+    return (f"cost = rms_2nd_half + {prob.w_u:g} * peak|u| / {prob.u_ref:.6g}, rms_2nd_half = RMS of y - y_r "
+            f"over t >= {prob.duration / 2:g} s of a {prob.duration:g} s run (sampled loop, dt = "
+            f"{prob.spec.codegen.dt:g} s), peak|u| over the whole run")
+
+
+def constraints_text(prob: Problem) -> str:
+    u = f"{prob.u_lo:g} <= u <= {prob.u_hi:g} at every sample (commanded, before clamping)" if prob.bounded \
+        else "no bound on u (only its weight)"
+    return (f"{u}; {' and '.join(prob.integrators)} stable at dt on the linear blocks; the loop linearized at "
+            f"the initial state stable; no refused sample; |x| < {prob.x_bound:g}")
+
+
+def _m(v: Any) -> str:
+    return "-" if v is None else f"{v:.6g}"
+
+
+def render(source: str, prob: Problem, out: Outcome, conf: Confirmation) -> str:
+    """The tuned spec as TOML, the cost and the metrics as comments at the top."""
+    import tomli_w
+
+    r, ref, own = conf.evaluation.run, conf.reference, out.own
+    assert r is not None
+    spec = conf.spec
+    lines = [
+        f"# Tuned by cfgen tune from {source}: seed {out.seed}, {out.evaluations} evaluations in {out.starts} "
+        f"starts, stopped by {out.stopped_by}.",
+        f"# {cost_text(prob)}.",
+        f"# Constraints: {constraints_text(prob)}.",
+        f"# Tuned: cost {conf.evaluation.cost:.6g}; rms_2nd_half {r.rms:.6g}, peak_2nd_half {r.peak:.6g}, "
+        f"peak|u| {r.peak_u:.6g} (C loop, {prob.loop.integrator}); design {conf.design}; linearized loop's "
+        f"{conf.rightmost}.",
+        f"# Reference (cfgen.reference, sampled at dt, {spec.codegen.integrator}): rms_2nd_half "
+        f"{_m(ref['rms_error_2nd_half'])}, peak_2nd_half {_m(ref['peak_abs_error_2nd_half'])}, "
+        f"peak|u| {_m(ref['peak_abs_u'])}; {spec.codegen.integrator} dt limit {conf.dt_limit:.4g} s.",
+        f"# The spec's own parameters: {own.summary()}.",
+    ]
+    if prob.bounded and not spec.actuator.limited:
+        lines.append(f"# The bound on u came from --u-max; the spec has no [actuator] section, so the generated C "
+                     "does not clamp u (add one to clamp it).")
+    return "\n".join(lines) + "\n\n" + tomli_w.dumps(spec.to_dict())
+
+
+def check_out(path: Path, force: bool) -> None:
+    """Refuse an --out that exists (unless force) or whose folder does not, before any work."""
+    if path.exists() and not force:
+        raise SpecError(str(path), "exists; cfgen tune overwrites it only with --force")
+    if path.is_dir():
+        raise SpecError(str(path), "is a folder; --out names the tuned TOML file")
+    if not path.parent.is_dir():
+        raise SpecError(str(path), f"folder {path.parent} does not exist")
+
+
+def write_atomic(path: Path, text: str, force: bool) -> None:
+    """Write through a temporary file in the same folder and a rename: a reader sees the old file or the new."""
+    check_out(path, force)
+    tmp = path.with_name(f".{path.name}.cfgen-{os.getpid()}.tmp")
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def tune_file(spec_path: Path, out_path: Path, u_max: float | None = None, seconds: float = 120.0,
+              evaluations: int = 1500, seed: int = 1, starts: int = 3, duration: float = 20.0,
+              keep_design: bool = False, w_u: float = W_U, force: bool = False, jobs: int | None = None,
+              log: Callable[[str], None] | None = None) -> tuple[Outcome, Confirmation, Problem]:
+    """`cfgen tune`: search, confirm, write the tuned spec to out_path (atomically)."""
+    from . import spec as specmod
+
+    if u_max is not None and not (math.isfinite(u_max) and u_max > 0):
+        raise SpecError("--u-max", f"must be a positive number, got {u_max:g}")
+    for key, v in (("--budget", seconds), ("--duration", duration)):
+        if not (math.isfinite(v) and v > 0):
+            raise SpecError(key, f"must be > 0, got {v:g}")
+    if evaluations < 2 or starts < 1:
+        raise SpecError("--evaluations", "needs at least 2 evaluations and 1 start")
+    if not (math.isfinite(w_u) and w_u >= 0):
+        raise SpecError("--u-weight", f"must be >= 0, got {w_u:g}")
+    check_out(out_path, force)
+    sp = specmod.load(spec_path)
+    out, problems = search(sp, duration, u_max, evaluations, seconds, seed, starts, keep_design, w_u, jobs, log)
+    conf = confirm_best(problems, out)
+    prob = problems[conf.design]
+    write_atomic(out_path, render(str(spec_path), prob, out, conf), force)
+    return out, conf, prob
