@@ -1,0 +1,95 @@
+"""What `cfgen tune` reaches, and how fast its parametric C loop is: writes benchmarks/results/tune.md.
+
+    .venv/bin/python benchmarks/tune.py [--budget SECONDS] [--evaluations N]
+
+1. Evaluations per second of the parametric C loop (one compile, one call per candidate) against
+   the Python reference's sampled loop (reference.simulate_sampled), on examples/paper.toml, 20 s.
+2. `cfgen tune` (the defaults: 1500 evaluations, 3 starts, seed 1) on examples/paper.toml with
+   --u-max 15, and on the order-3 and order-4 members of `cfgen build --order N` (cfgen/family.py)
+   with --u-max 100; the tuned specs go to benchmarks/results/tuned/.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import tomli_w
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from cfgen import family, parametric, spec as specmod, tune  # noqa: E402
+from cfgen.reference import simulate_sampled  # noqa: E402
+
+OUT = ROOT / "benchmarks" / "results"
+
+
+def speed(sp) -> tuple[float, float]:
+    loop = parametric.Loop(sp, sp.codegen.integrator)
+    p = loop.layout.values(sp)
+    t = time.perf_counter()
+    for _ in range(10):
+        loop.run(p, 20.0)
+    c = 10 / (time.perf_counter() - t)
+    t = time.perf_counter()
+    simulate_sampled(sp, 20.0)
+    return c, 1 / (time.perf_counter() - t)
+
+
+def params(conf: tune.Confirmation) -> str:
+    d = conf.spec.to_dict()
+    keys = [("filter", "beta"), ("filter", "gamma"), ("compensation", "a"), ("compensation", "b"),
+            ("compensation", "c"), ("control", "k"), ("control", "eps"), ("control", "sigma"), ("control", "h"),
+            ("rbf", "width"), ("rbf", "range")]
+    return ", ".join(f"{k} = {d[s][k]}" for s, k in keys if k in d[s])
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--budget", type=float, default=120.0)
+    ap.add_argument("--evaluations", type=int, default=1500)
+    args = ap.parse_args()
+    paper = ROOT / "examples" / "paper.toml"
+    c, py = speed(specmod.load(paper))
+    lines = ["# cfgen tune", "", f"Written by `.venv/bin/python benchmarks/tune.py` ({os.cpu_count()} cores; "
+             f"budget {args.evaluations} evaluations, at most {args.budget:g} s each).", "",
+             "## Speed of one evaluation (examples/paper.toml, 20 s closed loop, euler, dt = 1 ms)", "",
+             "| loop | evaluations per second |", "|---|---|",
+             f"| parametric C (one compile for all candidates, one ctypes call per run) | {c:.3g} |",
+             f"| Python reference, sampled (`reference.simulate_sampled`) | {py:.3g} |",
+             f"| ratio | {c / py:.0f} |", "",
+             "## What tune reaches", "",
+             "cost = rms_2nd_half + 0.001 peak|u| / u_max; errors on [10, 20] s of a 20 s run, peak |u| over "
+             "the whole run, by the reference (sampled at dt) confirming the tuned spec.", "",
+             "| spec | u bound | own: peak / RMS err, peak abs(u) | tuned: peak / RMS err, peak abs(u) | evaluations, "
+             "stopped by | time | chosen parameters |", "|---|---|---|---|---|---|---|"]
+    (OUT / "tuned").mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        cases = [("examples/paper.toml", paper, 15.0)]
+        for n in (3, 4):
+            path = Path(tmp) / f"order{n}.toml"
+            path.write_text(tomli_w.dumps(family.member(n)))
+            cases.append((f"--order {n}", path, 100.0))
+        for label, path, u in cases:
+            t = time.perf_counter()
+            target = OUT / "tuned" / f"{specmod.load(path).name}.toml"
+            out, conf, prob = tune.tune_file(path, target, u, args.budget, args.evaluations, force=True)
+            secs = time.perf_counter() - t
+            ref, own = conf.reference, out.own
+            own_txt = (f"{own.run.peak:.4g} / {own.run.rms:.4g}, {own.run.peak_u:.4g}" if own.feasible
+                       else own.reason)
+            lines.append(f"| {label} | {u:g} | {own_txt} | {ref['peak_abs_error_2nd_half']:.4g} / "
+                         f"{ref['rms_error_2nd_half']:.4g}, {ref['peak_abs_u']:.4g} | {out.evaluations}, "
+                         f"{out.stopped_by} | {secs:.0f} s | {params(conf)} |")
+            print(lines[-1], flush=True)
+    (OUT / "tune.md").write_text("\n".join(lines) + "\n")
+    print(f"wrote {OUT / 'tune.md'}")
+
+
+if __name__ == "__main__":
+    main()
