@@ -23,7 +23,8 @@ import tomli_w
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from cfgen import family, parametric, spec as specmod, tune  # noqa: E402
+from cfgen import family, parametric, tune  # noqa: E402
+from cfgen import spec as specmod  # noqa: E402
 from cfgen.reference import simulate_sampled  # noqa: E402
 
 OUT = ROOT / "benchmarks" / "results"

@@ -27,6 +27,7 @@ import subprocess
 import tempfile
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -77,7 +78,7 @@ class Layout:
         """The spec's content (Spec.to_dict) with the parameters p."""
         d = spec.to_dict()
         vals: dict[str, list[float]] = {}
-        for (k, _), v in zip(self.keys, p):
+        for (k, _), v in zip(self.keys, p, strict=True):
             vals.setdefault(k, []).append(float(v))
         for key, v in vals.items():
             section, name = key.split(".")
@@ -108,7 +109,10 @@ def symbolic(spec: Spec, p: ca.SX, design: controller.Design = controller.PAPER)
     """A copy of the spec whose tunable parameters are the entries of p, and the design to build it with
     (with a range, the centers are the node indices j and the design's RBF maps them to lo + (hi - lo) j/(N-1))."""
     lay = layout_of(spec)
-    get = lambda key: tuple(p[j] for j in lay.index(key))  # noqa: E731
+
+    def get(key: str) -> tuple[Any, ...]:  # SX entries where the spec holds floats
+        return tuple(p[j] for j in lay.index(key))
+
     sym = replace(spec, filter=Filter(get("filter.beta"), get("filter.gamma")),
                   compensation=Compensation(get("compensation.a")[0], get("compensation.b")[0],
                                             get("compensation.c")[0]),
@@ -245,8 +249,8 @@ class Loop:
         self._run(pa.ctypes.data_as(dp), steps, duration / 2, substeps, x_bound, u_bound, out.ctypes.data_as(dp),
                   traj.ctypes.data_as(dp) if traj is not None else None)
         done = int(out[1])
-        return Run(int(out[0]), done, *map(float, out[2:8]), int(out[8]),
-                   traj[:done] if traj is not None else None)
+        return Run(int(out[0]), done, float(out[2]), float(out[3]), float(out[4]), float(out[5]), float(out[6]),
+                   float(out[7]), int(out[8]), traj[:done] if traj is not None else None)
 
     def jacobian(self, p: np.ndarray) -> np.ndarray:
         """The continuous loop linearized at the initial state over [x; z; phi], theta frozen."""

@@ -32,10 +32,11 @@ import math
 import os
 import sys
 import time
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -81,7 +82,7 @@ class Space:
         coords: list[Coordinate] = []
         ranged = layout.ranged
         r0 = (p0[-1] - p0[-2]) / 2 if ranged else 0.0
-        for (key, i), v in zip(layout.keys, p0):
+        for (key, i), v in zip(layout.keys, p0, strict=True):
             if key in ("compensation.a", "compensation.b"):
                 coords.append(Coordinate(key, "zero-log", -1.0 if v < 0 else 1.0, -0.5, 3.0))
             elif key == "rbf.range" and i == 0:  # the center (lo + hi) / 2
@@ -108,7 +109,7 @@ class Space:
     def to_p(self, y: np.ndarray) -> np.ndarray:
         y = np.clip(np.asarray(y, dtype=float), self.lower, self.upper)
         out = []
-        for c, v in zip(self.coords, y):
+        for c, v in zip(self.coords, y, strict=True):
             if c.kind == "log":
                 out.append(c.base * 10.0 ** v)
             elif c.kind == "zero-log":
@@ -125,7 +126,7 @@ class Space:
         if self.layout.ranged:
             p[-2], p[-1] = (p[-2] + p[-1]) / 2, (p[-1] - p[-2]) / 2
         y = []
-        for c, v in zip(self.coords, p):
+        for c, v in zip(self.coords, p, strict=True):
             if c.kind == "log":
                 y.append(math.log10(v / c.base) if v / c.base > 0 else c.lo)
             elif c.kind == "zero-log":
@@ -234,7 +235,7 @@ class Problem:
         runs = pool.map(lambda i: self.loop.run(ps[i], self.duration, x_bound=self.x_bound, u_bound=self.u_stop()),
                         todo)
         out = list(pre)
-        for i, run in zip(todo, runs):
+        for i, run in zip(todo, runs, strict=True):
             out[i] = self.finish(pre[i], run)  # type: ignore[arg-type]
         return out  # type: ignore[return-value]
 
@@ -436,7 +437,7 @@ def render(source: str, prob: Problem, out: Outcome, conf: Confirmation) -> str:
         f"# The spec's own parameters: {own.summary()}.",
     ]
     if prob.bounded and not spec.actuator.limited:
-        lines.append(f"# The bound on u came from --u-max; the spec has no [actuator] section, so the generated C "
+        lines.append("# The bound on u came from --u-max; the spec has no [actuator] section, so the generated C "
                      "does not clamp u (add one to clamp it).")
     return "\n".join(lines) + "\n\n" + tomli_w.dumps(spec.to_dict())
 

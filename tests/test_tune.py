@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 from conftest import ROOT, build, compile_c
 
-from cfgen import cli, parametric, spec as specmod, tune
+from cfgen import cli, parametric, tune
+from cfgen import spec as specmod
 from cfgen.binding import CController
 from cfgen.reference import simulate_sampled
 
