@@ -33,8 +33,9 @@ import casadi as ca
 import numpy as np
 
 from . import controller, cprint, discretize, model
-from .binding import CFLAGS, compiler
-from .render import environment
+from .binding import CFLAGS
+from .toolchain import host_cc
+from .templating import environment
 from .spec import Compensation, Control, Filter, Spec, from_dict
 
 PER_STEP = ("filter.beta", "filter.gamma")
@@ -225,7 +226,7 @@ class Loop:
             work = Path(_TMP.name)
             src, lib = work / f"tune_{key}.c", work / f"libtune_{key}.so"
             src.write_text(self.source)
-            cmd = [compiler(), *CFLAGS, "-o", str(lib), str(src), "-lm"]
+            cmd = [host_cc(), *CFLAGS, "-o", str(lib), str(src), "-lm"]
             res = subprocess.run(cmd, capture_output=True, text=True)
             if res.returncode != 0:
                 raise RuntimeError(f"compiling the parametric loop failed:\n{' '.join(cmd)}\n{res.stderr}")
