@@ -21,7 +21,7 @@ import numpy as np
 
 from cfgen import discretize, generate, spec as specmod
 from cfgen.binding import CController
-from cfgen.reference import simulate_continuous, simulate_sampled
+from cfgen.simulation import simulate_continuous, simulate_sampled
 
 ROOT = Path(__file__).resolve().parent.parent
 DTS = (0.0001, 0.001, 0.005, 0.01)

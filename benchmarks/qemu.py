@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from cfgen import shipped, target
-from cfgen.reference import simulate_sampled
+from cfgen.simulation import simulate_sampled
 
 ROOT = Path(__file__).resolve().parent.parent
 NAME, STEPS = "paper_float", 20_000

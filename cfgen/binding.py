@@ -4,9 +4,9 @@
     u = ctrl.output(state, x, y_r); ds = ctrl.derivative(state, x, y_r)
     u, next_state = ctrl.step(state, x, y_r); dx = ctrl.plant(x, u)
 
-States are flat NumPy vectors in the layout of the generated header (4n+1 reals).
-`step` runs the real `NAME_step` on one persistent `NAME_state`, so anything the
-struct keeps beyond the 4n+1 reals (`u_last`, the safe u of the "hold" guard)
+States are flat NumPy vectors in the layout of the generated header (the spec's
+design's `StateLayout`: 4n+1 reals for the paper's). `step` runs the real `NAME_step`
+on one persistent `NAME_state`, so anything the struct keeps beyond those reals (`u_last`, the safe u of the "hold" guard)
 carries over from call to call, as on a target. `status` is the return value of
 the last call (`STATUS` names the codes: 0 good, 1 saturated, 2, 4, 8, 16 refused).
 """
@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import SpecError
+from .layout import StateLayout
 from .render import ERR_MASK, STATUS, environment
 from .spec import Spec, from_dict
 
@@ -52,12 +53,15 @@ def compiler() -> str:
     return cc
 
 
-def compile_library(folder: Path, spec: Spec, workdir: Path, extra_flags: list[str] = ()) -> Path:
+def compile_library(folder: Path, spec: Spec, workdir: Path, extra_flags: list[str] = (),
+                    layout: StateLayout | None = None) -> Path:
     """Compile the folder's controller and plant with the shim into a uniquely named shared library."""
     folder = Path(folder).resolve()
     p = spec.name
+    lay = layout or StateLayout(spec.n)
     shim = workdir / f"{p}_shim.c"
-    shim.write_text(environment().get_template("binding_shim.c.j2").render(p=p))
+    shim.write_text(environment().get_template("binding_shim.c.j2").render(
+        p=p, fields=[e.element for e in lay.entries]))
     lib = workdir / f"lib{p}_{os.getpid()}_{next(_counter)}.so"
     cmd = [compiler(), *CFLAGS, *extra_flags, f"-I{folder}", "-o", str(lib),
            str(folder / f"{p}.c"), str(folder / f"{p}_plant.c"), str(shim), "-lm"]
@@ -77,10 +81,11 @@ class CController:
         if workdir is None:
             self._tmp = tempfile.TemporaryDirectory(prefix="cfgen-")
             workdir = self._tmp.name
-        self.lib_path = compile_library(self.folder, self.spec, Path(workdir))
+        self.layout = StateLayout(self.spec.n)
+        self.lib_path = compile_library(self.folder, self.spec, Path(workdir), layout=self.layout)
         self.lib = ctypes.CDLL(str(self.lib_path))
         self.n = self.spec.n
-        self.nw = 4 * self.n + 1
+        self.nw = self.layout.size
         self.real = ctypes.c_float if self.spec.codegen.real == "float" else ctypes.c_double
         self.dtype = np.float32 if self.spec.codegen.real == "float" else np.float64
         self.dt = self.spec.codegen.dt

@@ -29,13 +29,13 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from . import controller, discretize, metrics, model
-from .reference import simulate_sampled
+from . import controller, discretize, integrators, metrics, model
+from .simulation import simulate_sampled
 from .spec import Spec
 
 MARGIN = 1e-9  # within MARGIN * max(1, |eigenvalue|) of the stability boundary counts as marginal
 SHOWN = 8  # eigenvalues listed in the report (the least stable)
-SUBSTEPS = 10  # RK4 sub-steps of the plant over one sample, as in reference.simulate_sampled
+SUBSTEPS = 10  # RK4 sub-steps of the plant over one sample, as in simulation.simulate_sampled
 
 
 @dataclass(frozen=True)
@@ -84,7 +84,8 @@ def _fmt(lam: complex) -> str:
 
 
 def _linearization(spec: Spec, ctrl: controller.Controller, sampled: bool) -> Linearization:
-    n, m = spec.n, 3 * spec.n + 1
+    lay = ctrl.layout
+    m = lay.linear_size
     s, x = ctrl.state, ctrl.x
     yr0 = float(ca.Function("y_r", [ctrl.model.t], [ctrl.model.y_r])(0.0))
     if not sampled:  # [x'; z'; phi'] with u = alpha_n, theta held
@@ -94,21 +95,14 @@ def _linearization(spec: Spec, ctrl: controller.Controller, sampled: bool) -> Li
         u, s_next = discretize.step_function(ctrl, cg.dt, cg.integrator)(s, x, yr0)
         h, xk = cg.dt / SUBSTEPS, x
         for _ in range(SUBSTEPS):
-            k1 = ctrl.plant(xk, u)
-            k2 = ctrl.plant(xk + h / 2 * k1, u)
-            k3 = ctrl.plant(xk + h / 2 * k2, u)
-            k4 = ctrl.plant(xk + h * k3, u)
-            xk = xk + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+            xk = integrators.explicit_rk(lambda c, q: ctrl.plant(q, u), xk, h, integrators.RK4)
         out = ca.vertcat(xk, s_next[:m])
     jac = ca.Function("loop_jacobian", [x, s], [ca.jacobian(out, ca.vertcat(x, s[:m]))])
-    ini = spec.initial
-    s0 = [v for z in ini.z for v in z] + list(ini.phi) + list(ini.theta)
-    A = np.array(jac(np.array(ini.x, dtype=float), np.array(s0, dtype=float)))
+    A = np.array(jac(np.array(spec.initial.x, dtype=float), np.array(lay.initial(spec), dtype=float)))
     eig = np.linalg.eigvals(A) if np.all(np.isfinite(A)) else np.array([complex(math.nan)])
     key = np.abs(eig) if sampled else eig.real
     eig = eig[np.lexsort((-eig.imag, -key))]
-    names = list(spec.plant.states) + [f"z{i},{j}" for i in range(1, n + 1) for j in (1, 2)]
-    names += [f"phi{i}" for i in range(1, n + 2)]
+    names = list(spec.plant.states) + lay.labels(compact=True)[:m]
     return Linearization(tuple(names), A, eig, sampled)
 
 
@@ -179,7 +173,7 @@ def check(spec: Spec, duration: float = 5.0) -> Report:
     """The whole report for `spec` (a structure error raises SpecError, as in `cfgen build`).
 
     The simulation is the sampled-data loop with the reference controller at the spec's dt and
-    integrator (`reference.simulate_sampled`): what the target will run, and a fixed amount of
+    integrator (`simulation.simulate_sampled`): what the target will run, and a fixed amount of
     work even when the loop diverges.
     """
     ctrl = controller.build(model.build(spec))

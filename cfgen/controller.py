@@ -4,10 +4,7 @@ Each block is a small function of SX values with the paper's equation number;
 `Design` holds one choice of each block, so a variant of the controller (another
 compensation, another network) is a `Design` with one field replaced.
 
-Controller state (4n+1 reals, in this order):
-    z[i][0], z[i][1]  i = 1..n     command filter i           (eq. 3)
-    phi[i]            i = 1..n+1   compensation signals       (eq. 23)
-    theta[i]          i = 1..n     adaptive estimates          (eq. 16)
+Controller state: the blocks of a `layout.StateLayout` (the paper's: z, phi, theta, 4n+1 reals).
 
 One evaluation, for i = 1..n in order (causal: v_i needs alpha_{i-1} only):
     v_i     = y_r (i = 1) or alpha_{i-1}
@@ -26,6 +23,7 @@ from typing import Callable
 import casadi as ca
 import numpy as np
 
+from .layout import StateLayout
 from .model import Model
 
 
@@ -85,7 +83,7 @@ PAPER = Design()
 @dataclass(frozen=True)
 class Controller:
     model: Model
-    state: ca.SX  # 4n+1 symbols, the layout above
+    state: ca.SX  # layout.size symbols, in the layout's order
     x: ca.SX
     y_r: ca.SX
     u: ca.SX  # symbol for the plant input
@@ -97,6 +95,7 @@ class Controller:
     # filters and the compensation are one linear block in lin = state[0 : 3n+1] = (z, phi).
     linear: ca.Function  # (lin, v) -> lin'            eq. 3, 23
     adaptive: ca.Function  # (lin, theta, x) -> theta'  eq. 16
+    layout: StateLayout
 
     @property
     def n(self) -> int:
@@ -104,19 +103,12 @@ class Controller:
 
     @property
     def nw(self) -> int:
-        return 4 * self.model.n + 1
+        return self.layout.size
 
 
-def state_labels(n: int) -> list[str]:
-    """Names of the controller state entries, in layout order (for comments and reports)."""
-    z = [f"z_{{{i},{j}}}" for i in range(1, n + 1) for j in (1, 2)]
-    return z + [f"phi_{i}" for i in range(1, n + 2)] + [f"theta_{i}" for i in range(1, n + 1)]
-
-
-def _split(s, n: int):
-    """(z1, z2, phi) lists of a vector holding at least the 3n+1 linear-block entries."""
-    return ([s[2 * i] for i in range(n)], [s[2 * i + 1] for i in range(n)],
-            [s[2 * n + i] for i in range(n + 1)])
+def _split(s, layout: StateLayout):
+    """(z1, z2, phi) lists of a vector holding at least the linear-block entries."""
+    return layout.take(s, "z", 0), layout.take(s, "z", 1), layout.take(s, "phi")
 
 
 class _Blocks:
@@ -153,14 +145,16 @@ class _Blocks:
                 for i in range(len(S))]
 
 
-def build(model: Model, design: Design = PAPER) -> Controller:
-    """Assemble the controller of order n from the blocks of `design`."""
+def build(model: Model, design: Design = PAPER, layout: StateLayout | None = None) -> Controller:
+    """Assemble the controller of order n from the blocks of `design`, its state in `layout`
+    (default: the paper's)."""
     n = model.n
+    lay = layout or StateLayout(n)
     blk = _Blocks(model, design)
-    s = ca.SX.sym("s", 4 * n + 1)
+    s = ca.SX.sym("s", lay.size)
     x, y_r = model.x, ca.SX.sym("y_r")
-    z1, z2, phi = _split(s, n)
-    theta = [s[3 * n + 1 + i] for i in range(n)]
+    z1, z2, phi = _split(s, lay)
+    theta = lay.take(s, "theta")
     # the causal chain, i = 1..n: v_i -> dphi_i -> alpha_i -> v_{i+1}
     v, dphi, S, Psi, alpha = [], [], [], [], []
     for i in range(n):
@@ -176,12 +170,12 @@ def build(model: Model, design: Design = PAPER) -> Controller:
     ins, names = [s, x, y_r], ["state", "x", "y_r"]
     output = ca.Function("output", ins, [alpha[-1]], names, ["u"], opts)
     derivative = ca.Function("derivative", ins, [deriv], names, ["dstate"], opts)
-    signals = ca.Function("signals", ins, [ca.vertcat(*v), ca.vertcat(*lin_rates[2 * n:]), ca.vertcat(*S),
+    signals = ca.Function("signals", ins, [ca.vertcat(*v), ca.vertcat(*lin_rates[lay.slice("phi")]), ca.vertcat(*S),
                                            ca.vertcat(*Psi), ca.vertcat(*alpha)],
                           names, ["v", "dphi", "S", "Psi", "alpha"], opts)
     # the split used by the zero-order-hold forms
-    lin, vs, th = ca.SX.sym("lin", 3 * n + 1), ca.SX.sym("v", n), ca.SX.sym("theta", n)
-    lz1, lz2, lphi = _split(lin, n)
+    lin, vs, th = ca.SX.sym("lin", lay.linear_size), ca.SX.sym("v", n), ca.SX.sym("theta", n)
+    lz1, lz2, lphi = _split(lin, lay)
     linear = ca.Function("linear", [lin, vs], [ca.vertcat(*blk.linear_rates(lz1, lz2, lphi, [vs[i] for i in range(n)]))],
                          ["lin", "v"], ["dlin"], opts)
     lS = [blk.S(i, x, lz1, lphi) for i in range(n)]
@@ -190,4 +184,4 @@ def build(model: Model, design: Design = PAPER) -> Controller:
     u = ca.SX.sym("u")
     rates = [model.g[i] * (x[i + 1] if i < n - 1 else u) + model.f[i] for i in range(n)]  # eq. 1
     plant = ca.Function("plant", [x, u], [ca.vertcat(*rates)], ["x", "u"], ["dx"], opts)
-    return Controller(model, s, x, y_r, u, output, derivative, signals, plant, linear, adaptive)
+    return Controller(model, s, x, y_r, u, output, derivative, signals, plant, linear, adaptive, lay)

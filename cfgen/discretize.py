@@ -3,14 +3,11 @@
     step(state_k, x_k, y_r(k)) -> (u_k, state_{k+1})
 
 u_k is the output at the state before the update; the state is then integrated
-over one sample time dt with x and y_r held (zero-order hold). Integrators:
-
-  euler      forward Euler on the whole state
-  rk4        classic Runge-Kutta on the whole state (v_i = alpha_{i-1} re-evaluated per stage)
-  zoh-euler  the linear block (filters, eq. 3, and compensation, eq. 23) solved exactly over
-             the sample with its inputs v held; theta (eq. 16) by forward Euler
-  zoh-rk4    the same linear block exact; theta by RK4, its stages seeing the linear block's
-             exact solution at t_k + dt/2 and t_k + dt
+over one sample time dt with x and y_r held (zero-order hold), by one of the integrators of
+`cfgen.integrators` (euler, rk4, zoh-euler, zoh-rk4, and any registered there): this module
+gives them the controller as an `integrators.Problem` in SX (`SXProblem`). For zoh-*, the
+linear block (filters, eq. 3, and compensation, eq. 23) is solved exactly over the sample
+with its inputs v held; theta (eq. 16) by the integrator's Runge-Kutta stages.
 
 With v held, lin = (z, phi) obeys lin' = A lin + B v, so over a time tau
     lin(tau) = lin + (A G(tau)) lin + (G(tau) B) v,   G(tau) = integral_0^tau e^{A s} ds,
@@ -33,32 +30,19 @@ import casadi as ca
 import mpmath
 import numpy as np
 
+from . import integrators
 from .controller import Controller
 from .cprint import smallest_normal
 from .errors import SpecError
 
 
-def euler(F: ca.Function, s, x, y_r, dt: float):
-    """Forward Euler: s + dt F(s)."""
-    return s + dt * F(s, x, y_r)
-
-
-def rk4(F: ca.Function, s, x, y_r, dt: float):
-    """Classic fourth-order Runge-Kutta with x and y_r held over the sample."""
-    k1 = F(s, x, y_r)
-    k2 = F(s + dt / 2 * k1, x, y_r)
-    k3 = F(s + dt / 2 * k2, x, y_r)
-    k4 = F(s + dt * k3, x, y_r)
-    return s + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-
-
 def linear_block(ctrl: Controller) -> tuple[np.ndarray, np.ndarray]:
     """A (3n+1 square) and B (3n+1 by n) of lin' = A lin + B v, from the SX linear block."""
-    n = ctrl.n
-    lin, v = ca.SX.sym("lin", 3 * n + 1), ca.SX.sym("v", n)
+    n, m = ctrl.n, ctrl.layout.linear_size
+    lin, v = ca.SX.sym("lin", m), ca.SX.sym("v", n)
     rate = ctrl.linear(lin, v)
     jac = ca.Function("linear_jacobian", [lin, v], [ca.jacobian(rate, lin), ca.jacobian(rate, v)])
-    A, B = jac(np.zeros(3 * n + 1), np.zeros(n))
+    A, B = jac(np.zeros(m), np.zeros(n))
     return np.array(A), np.array(B)
 
 
@@ -127,43 +111,42 @@ def eigenvalues(M: np.ndarray) -> list[complex]:
     return sorted(ev, key=lambda z: (z.real, z.imag))
 
 
-def _zoh(ctrl: Controller, s, x, y_r, dt: float, theta_rk4: bool):
-    n = ctrl.n
-    m = 3 * n + 1
-    A, B = linear_block(ctrl)
-    lin, theta = s[:m], s[m:]
-    v = ctrl.signals(s, x, y_r)[0]
+class SXProblem:
+    """One sample of the controller in SX, for an `integrators.Integrator`: the whole state's
+    derivative, and for the exact linear block its zero-order-hold solution (matrices in mpmath)."""
 
-    tiny = smallest_normal(ctrl.model.spec.codegen.real)
+    def __init__(self, ctrl: Controller, s, x, y_r):
+        self.ctrl, self.x, self.y_r, self.m = ctrl, x, y_r, ctrl.layout.linear_size
+        self.s0 = s
+        self._AB: tuple[np.ndarray, np.ndarray] | None = None
 
-    def lin_at(tau: float):
-        P, Q = zoh_matrices(A, B, tau, tiny)
-        return lin + ca.mtimes(ca.sparsify(ca.DM(P)), lin) + ca.mtimes(ca.sparsify(ca.DM(Q)), v)
+    def rate(self, s):
+        return self.ctrl.derivative(s, self.x, self.y_r)
 
-    lin_end = lin_at(dt)
-    F = ctrl.adaptive
-    if not theta_rk4:
-        return ca.vertcat(lin_end, theta + dt * F(lin, theta, x))
-    lin_mid = lin_at(dt / 2)
-    k1 = F(lin, theta, x)
-    k2 = F(lin_mid, theta + dt / 2 * k1, x)
-    k3 = F(lin_mid, theta + dt / 2 * k2, x)
-    k4 = F(lin_end, theta + dt * k3, x)
-    return ca.vertcat(lin_end, theta + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4))
+    def split(self, s):
+        return s[:self.m], s[self.m:]
+
+    def join(self, lin, rest):
+        return ca.vertcat(lin, rest)
+
+    def linear_exact(self, tau: float):
+        if self._AB is None:
+            self._AB = linear_block(self.ctrl)
+            self._v = self.ctrl.signals(self.s0, self.x, self.y_r)[0]
+        A, B = self._AB
+        lin = self.s0[:self.m]
+        P, Q = zoh_matrices(A, B, tau, smallest_normal(self.ctrl.model.spec.codegen.real))
+        return lin + ca.mtimes(ca.sparsify(ca.DM(P)), lin) + ca.mtimes(ca.sparsify(ca.DM(Q)), self._v)
+
+    def rest_rate(self, lin, rest):
+        return self.ctrl.adaptive(lin, rest, self.x)
 
 
 def step_function(ctrl: Controller, dt: float, integrator: str) -> ca.Function:
     """The SX Function (state, x, y_r) -> (u, next state) for one sample of length dt."""
     s, x, y_r = ctrl.state, ctrl.x, ctrl.y_r
     u = ctrl.output(s, x, y_r)
-    if integrator == "euler":
-        nxt = euler(ctrl.derivative, s, x, y_r, dt)
-    elif integrator == "rk4":
-        nxt = rk4(ctrl.derivative, s, x, y_r, dt)
-    elif integrator in ("zoh-euler", "zoh-rk4"):
-        nxt = _zoh(ctrl, s, x, y_r, dt, theta_rk4=integrator == "zoh-rk4")
-    else:
-        raise ValueError(f"unknown integrator {integrator!r}")
+    nxt = integrators.get(integrator).step(SXProblem(ctrl, s, x, y_r), s, dt)
     return ca.Function("step", [s, x, y_r], [u, nxt], ["state", "x", "y_r"], ["u", "next"], {"cse": True})
 
 
@@ -181,41 +164,13 @@ class Limit:
         return dt < self.dt_max
 
 
-def _rk4_gain(z: complex) -> float:
-    return abs(1 + z + z**2 / 2 + z**3 / 6 + z**4 / 24)
-
-
-def _dt_max(lam: complex, method: str) -> float:
-    """Largest dt with |R(dt*lam)| <= 1 for Euler (R = 1 + z) or RK4, lam in the left half-plane."""
-    if lam == 0:
-        return math.inf
-    if lam.real >= 0:
-        return 0.0
-    r = abs(lam)  # no overflow or underflow of |lam|^2 for any finite lam
-    if method == "euler":
-        return -2 * (lam.real / r) / r
-    # RK4: walk out along the ray until |R| > 1 (the region reaches at most |z| = 2.83), then bisect
-    lo, hi = 0.0, 3.0 / abs(lam)
-    steps = 600
-    for k in range(1, steps + 1):
-        if _rk4_gain(hi * k / steps * lam) > 1 + 1e-12:
-            lo, hi = hi * (k - 1) / steps, hi * k / steps
-            break
-    else:
-        return math.inf
-    for _ in range(60):
-        mid = (lo + hi) / 2
-        lo, hi = (mid, hi) if _rk4_gain(mid * lam) <= 1 + 1e-12 else (lo, mid)
-    return lo
-
-
 def blocks(ctrl: Controller) -> list[tuple[str, list[complex]]]:
     """The linear parts and their eigenvalues: filters, compensation, and theta's -sigma_i."""
-    n = ctrl.n
+    n, lay = ctrl.n, ctrl.layout
     A, _ = linear_block(ctrl)
-    out = [(f"command filter {i + 1} (eq. 3)", _eigvals(A[2 * i:2 * i + 2, 2 * i:2 * i + 2], "filter.beta"))
-           for i in range(n)]
-    out.append(("compensation (eq. 23)", _eigvals(A[2 * n:, 2 * n:], "compensation.a")))
+    zi, p = [slice(lay.index("z", i, 0), lay.index("z", i, 1) + 1) for i in range(n)], lay.slice("phi")
+    out = [(f"command filter {i + 1} (eq. 3)", _eigvals(A[zi[i], zi[i]], "filter.beta")) for i in range(n)]
+    out.append(("compensation (eq. 23)", _eigvals(A[p, p], "compensation.a")))
     out += [(f"adaptive law {i + 1} (eq. 16)", [complex(-s)]) for i, s in enumerate(ctrl.model.spec.control.sigma)]
     return out
 
@@ -239,12 +194,12 @@ def stability_limit(spec, integrator: str | None = None) -> Limit:
 
 def limit_of(ctrl: Controller, integrator: str) -> Limit:
     """The integrator's dt limit on the linear blocks (exact ZOH parts have none)."""
+    integ = integrators.get(integrator)
     best = Limit(integrator, math.inf, "none", 0j)
     for name, eigs in blocks(ctrl):
-        exact = integrator.startswith("zoh-") and not name.startswith("adaptive")
-        method = "euler" if integrator in ("euler", "zoh-euler") else "rk4"
+        linear = not name.startswith("adaptive")
         for lam in eigs:
-            lim = math.inf if exact else _dt_max(complex(lam), method)
+            lim = integ.dt_max(complex(lam), linear)
             if lim < best.dt_max:
                 best = Limit(integrator, lim, name, complex(lam))
     return best

@@ -14,9 +14,8 @@ from dataclasses import dataclass
 import casadi as ca
 
 from . import cprint, discretize, text
-from .controller import Controller, state_labels
-
-_EQ = {"z": "eq. 3", "phi": "eq. 23", "theta": "eq. 16"}
+from .controller import Controller
+from .layout import StateLayout
 
 
 @dataclass(frozen=True)
@@ -27,29 +26,22 @@ class Kernels:
     gains: cprint.Kernel
     plant: cprint.Kernel
     reference: cprint.Kernel
-
-
-def state_field(n: int, k: int, ptr: str) -> str:
-    """C lvalue of entry k of the flat controller state, through struct pointer `ptr`."""
-    if k < 2 * n:
-        return f"{ptr}->z[{k // 2}][{k % 2}]"
-    if k < 3 * n + 1:
-        return f"{ptr}->phi[{k - 2 * n}]"
-    return f"{ptr}->theta[{k - 3 * n - 1}]"
+    layout: StateLayout  # the state the kernels read and write
 
 
 def build(ctrl: Controller, prefix: str, real: str, dt: float, integrator: str) -> Kernels:
     n = ctrl.n
     rt = f"{prefix}_real"
     st = f"{prefix}_state"
-    labels = state_labels(n)
-    read_state = lambda k: state_field(n, k, "s")  # noqa: E731
+    lay = ctrl.layout
+    labels, equations = lay.labels(), lay.equations()
+    read_state = lambda k: lay.lvalue(k, "s")  # noqa: E731
     read_x = lambda k: f"x[{k}]"  # noqa: E731
     read_yr = lambda k: "y_r"  # noqa: E731
     ins = f"const {st} *s, const {rt} *x, {rt} y_r"
 
     def rate_note(k: int) -> str:
-        return f"{labels[k]}' ({_EQ[labels[k].split('_')[0]]})"
+        return f"{labels[k]}' ({equations[k]})"
 
     u_note = lambda k: f"u = alpha_{n} (eq. 14, 19)"  # noqa: E731
 
@@ -62,7 +54,7 @@ def build(ctrl: Controller, prefix: str, real: str, dt: float, integrator: str) 
                         [lambda k: f"dstate[{k}]"], [rate_note])
     step_fn = discretize.step_function(ctrl, dt, integrator)
     step = kernel(step_fn, "step", f"{ins}, {rt} *u, {st} *next",
-                  [lambda k: "*u", lambda k: state_field(n, k, "next")],
+                  [lambda k: "*u", lambda k: lay.lvalue(k, "next")],
                   [u_note, lambda k: f"{labels[k]} at the next sample"])
     m = ctrl.model
     gains_fn = ca.Function("gains", [m.x], [ca.vertcat(*m.g)], ["x"], ["g"], {"cse": True})
@@ -76,4 +68,4 @@ def build(ctrl: Controller, prefix: str, real: str, dt: float, integrator: str) 
     reference = cprint.print_function(
         ref_fn, "reference_kernel", f"{rt} t, {rt} *y_r", rt, real, [lambda k: "t"], [lambda k: "*y_r"],
         [lambda k: f"y_r(t) = {text.c_comment(m.spec.y_r.canonical)}"], ("t",))
-    return Kernels(output, derivative, step, gains, plant, reference)
+    return Kernels(output, derivative, step, gains, plant, reference, lay)

@@ -8,8 +8,10 @@ minutes and whose C a compiler would hardly finish.
 
 from __future__ import annotations
 
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 
+from . import integrators
 from .errors import SpecError
 
 
@@ -73,7 +75,24 @@ RANGES: dict[str, Range] = {
 # not compiled after 900 s). Within the budget a build takes seconds and its C (under 3 MB) compiles
 # in about a minute. Past the budget a spec is refused unless [codegen] max_operations raises it.
 MAX_OPERATIONS = 50_000
-INTEGRATOR_COST = {"euler": 1.0, "zoh-euler": 1.2, "rk4": 1.2, "zoh-rk4": 2.0}
+
+
+class _Costs(Mapping[str, float]):
+    """integrator name -> its cost factor (euler 1), read from the integrator registry."""
+
+    def __getitem__(self, name: str) -> float:
+        if name not in integrators.names():
+            raise KeyError(name)
+        return integrators.get(name).cost
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(integrators.names())
+
+    def __len__(self) -> int:
+        return len(integrators.names())
+
+
+INTEGRATOR_COST: Mapping[str, float] = _Costs()
 WIDTH_PER_SPACING = 0.01  # rbf.width below this fraction of the center spacing: the kernels would not overlap
 
 

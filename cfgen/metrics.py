@@ -1,6 +1,6 @@
 """Numbers that summarize one closed-loop run, for the metrics file and the printed table.
 
-All from a `reference.Trajectory` and its spec:
+All from a `simulation.Trajectory` and its spec:
 
     peak_abs_error, rms_error                    |y - y_r| over the whole run
     peak_abs_error_2nd_half, rms_error_2nd_half  the same on t >= duration/2 (after start-up)
@@ -20,7 +20,9 @@ from typing import Any
 
 import numpy as np
 
-from .reference import Reference, Trajectory
+from .layout import StateLayout
+from .reference import Reference
+from .simulation import Trajectory
 from .spec import Spec
 
 FIELDS = ("diverged", "message", "t_end", "peak_abs_error", "rms_error", "peak_abs_error_2nd_half",
@@ -53,8 +55,9 @@ def compute(spec: Spec, traj: Trajectory, duration: float, v: np.ndarray | None 
         v = filter_inputs(spec, traj)
     err = traj.y - traj.y_r
     late = traj.t >= duration / 2
-    z1 = traj.state[:, 0:2 * n:2]
-    theta = traj.state[-1, 3 * n + 1:] if len(traj.t) else np.full(n, np.nan)
+    lay = StateLayout(n)
+    z1 = traj.state[:, lay.slice("z", 0)]
+    theta = traj.state[-1, lay.slice("theta")] if len(traj.t) else np.full(n, np.nan)
     with np.errstate(all="ignore"):
         peak_x = [_peak(traj.x[:, i]) for i in range(n)]
         out = {

@@ -1,26 +1,27 @@
-"""Independent NumPy reference of the controller, and closed-loop simulations.
+"""Independent NumPy reference of the controller: the oracle the generated C is checked against.
 
-Written from the equations of H. Li (2025) (numbers below are the paper's) as
-the project's controller document states them, without the symbolic (CasADi)
-construction: the tests compare this module with the generated C, so the two
-must not share code. Only the spec and the NumPy lowering of its expressions
-are shared.
+Written from the equations of H. Li (2025) (numbers below are the paper's) as the project's
+own documentation states them (README.md, "The equations"; docs/paper-reproduction.md), without
+the symbolic (CasADi) construction: the tests compare this module with the generated C, so the
+two must not share equations. Shared are only the spec, the NumPy lowering of its expressions,
+the state layout (`cfgen.layout`, which is API: names and offsets, no equations) and the
+integrators' algorithms (`cfgen.integrators`, run here on NumPy through `NumpyProblem`).
 
-Controller state, 4n+1 reals, in this order:
-    z[1][0], z[1][1], ..., z[n][0], z[n][1]   command filters (eq. 3)
-    phi[1], ..., phi[n+1]                     compensation signals (eq. 23)
-    theta[1], ..., theta[n]                   adaptive estimates (eq. 16)
+One `Reference` evaluates the controller (`signals`, `output`, `derivative`), steps it over one
+sample with the runtime guard (`step`), and evaluates the plant and y_r. The closed-loop
+drivers that use it are in `cfgen.simulation`.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
-from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 
+from . import integrators
+from .layout import StateLayout
 from .spec import Spec
 
 # Statuses of NAME_step / NAME_output, as the generated header documents them (written from
@@ -28,19 +29,18 @@ from .spec import Spec
 OK, SATURATED, ERR_INPUT, ERR_GAIN, ERR_NONFINITE, ERR_U_RANGE = 0, 1, 2, 4, 8, 16
 REFUSED = ERR_INPUT | ERR_GAIN | ERR_NONFINITE | ERR_U_RANGE
 
-X_LIMIT = 1e6  # |x| above this counts as divergence
-STATE_LIMIT = 1e6  # and, in the continuous run, a controller state above this (the solver would crawl)
-
 
 class Reference:
     """The controller of eq. 3, 14, 16, 19, 23 and the plant of eq. 1, in NumPy."""
 
-    def __init__(self, spec: Spec):
+    def __init__(self, spec: Spec, layout: StateLayout | None = None):
         self.spec = spec
         n = self.n = spec.n
-        self.size = 4 * n + 1
+        self.layout = layout or StateLayout(n)
+        self.size = self.layout.size
         self.dt = float(spec.codegen.dt)
         self.integrator = spec.codegen.integrator
+        self._method = integrators.get(self.integrator)
         vec = lambda v: np.array(v, dtype=float)
         self.beta, self.gamma = vec(spec.filter.beta), vec(spec.filter.gamma)
         self.a, self.b, self.c = (float(spec.compensation.a), float(spec.compensation.b),
@@ -64,23 +64,15 @@ class Reference:
         self._g = [e.numpy(states) for e in spec.plant.g]
         self._yr = spec.y_r.numpy(["t"])
         # views into the flat state
-        self._z1 = slice(0, 2 * n, 2)
-        self._z2 = slice(1, 2 * n, 2)
-        self._phi = slice(2 * n, 3 * n + 1)
-        self._theta = slice(3 * n + 1, 4 * n + 1)
-        # zoh-*: exact propagators of the linear block over dt/2 and dt, computed once
-        self._zoh = ((self._propagators(self.dt / 2), self._propagators(self.dt))
-                     if self.integrator.startswith("zoh-") else None)
+        lay = self.layout
+        self._z1, self._z2 = lay.slice("z", 0), lay.slice("z", 1)
+        self._phi, self._theta = lay.slice("phi"), lay.slice("theta")
+        self.linear_size = lay.linear_size  # lin = s[:linear_size] = (z, phi)
+        self._zoh: dict[float, tuple[np.ndarray, np.ndarray]] = {}  # tau -> exact propagators, computed once
 
     # -- state -----------------------------------------------------------------------------
     def initial_state(self) -> np.ndarray:
-        ini = self.spec.initial
-        s = np.empty(self.size)
-        s[self._z1] = [z[0] for z in ini.z]
-        s[self._z2] = [z[1] for z in ini.z]
-        s[self._phi] = ini.phi
-        s[self._theta] = ini.theta
-        return s
+        return np.array(self.layout.initial(self.spec), dtype=float)
 
     def initial_x(self) -> np.ndarray:
         return np.array(self.spec.initial.x, dtype=float)
@@ -95,7 +87,8 @@ class Reference:
         xs = list(x)  # np.float64 items, see _plant
         return np.array([g(*xs) for g in self._g], dtype=float)
 
-    def _eval(self, s: np.ndarray, x, y_r: float) -> dict[str, np.ndarray]:
+    def evaluate(self, s: np.ndarray, x, y_r: float) -> dict[str, Any]:
+        """One evaluation at (s, x, y_r): v, dphi, S, e, Psi, alpha, g and u (alpha_n clamped)."""
         n, a, b, c = self.n, self.a, self.b, self.c
         s = np.asarray(s, dtype=float)
         x = np.asarray(x, dtype=float).reshape(n)
@@ -119,7 +112,8 @@ class Reference:
                 "alpha": np.array(alpha), "g": g,
                 "u": min(max(alpha[n - 1], self.u_min), self.u_max)}  # actuator limits, if any
 
-    def _deriv(self, s: np.ndarray, sig: dict) -> np.ndarray:
+    def rates(self, s: np.ndarray, sig: dict) -> np.ndarray:
+        """The controller state's derivative at s, given its evaluation `sig` (eq. 3, 23, 16)."""
         s = np.asarray(s, dtype=float)
         z1, z2, theta = s[self._z1], s[self._z2], s[self._theta]
         S, Psi = sig["S"], sig["Psi"]
@@ -162,7 +156,7 @@ class Reference:
 
     def signals(self, state, x, y_r) -> dict[str, np.ndarray]:
         """v, dphi (n+1), S, e, Psi, alpha, g (n each) and u = alpha_n (clamped to the actuator limits)."""
-        sig = self._eval(state, x, y_r)
+        sig = self.evaluate(state, x, y_r)
         sig["u"] = np.float64(sig["u"])
         return sig
 
@@ -171,13 +165,13 @@ class Reference:
         status, alpha = self._input_status(x, y_r), math.nan
         if status == OK:
             with np.errstate(all="ignore"):
-                alpha = float(self._eval(state, x, y_r)["alpha"][-1])
+                alpha = float(self.evaluate(state, x, y_r)["alpha"][-1])
             status = self._u_status(alpha)
         self.status, u = self._deliver(status, alpha, self.u_zero)
         return float(u)
 
     def derivative(self, state, x, y_r) -> np.ndarray:
-        return self._deriv(state, self._eval(state, x, y_r))
+        return self.rates(state, self.evaluate(state, x, y_r))
 
     def step(self, state, x, y_r) -> tuple[float, np.ndarray]:
         """u_k from the state before the update, and the state one sample dt later (x, y_r held),
@@ -188,7 +182,7 @@ class Reference:
         if status == OK:
             with np.errstate(all="ignore"):
                 _, nxt = self._step(s, x, y_r)
-                alpha = float(self._eval(s, x, y_r)["alpha"][-1])
+                alpha = float(self.evaluate(s, x, y_r)["alpha"][-1])
             status = self._u_status(alpha)
             if status == OK and not np.isfinite(nxt).all():
                 status = ERR_NONFINITE
@@ -200,26 +194,17 @@ class Reference:
 
     def _step(self, s: np.ndarray, x, y_r) -> tuple[float, np.ndarray]:
         """The unguarded step: eq. 3, 16, 23 integrated over dt by the spec's integrator."""
-        sig = self._eval(s, x, y_r)
-        u, k1, dt = float(sig["u"]), self._deriv(s, sig), self.dt
-        if self.integrator == "euler":
-            return u, s + dt * k1
-        if self.integrator.startswith("zoh-"):
-            return u, self._zoh_step(s, x, sig)
-        f = lambda q: self._deriv(q, self._eval(q, x, y_r))
-        k2 = f(s + 0.5 * dt * k1)
-        k3 = f(s + 0.5 * dt * k2)
-        k4 = f(s + dt * k3)
-        return u, s + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        sig = self.evaluate(s, x, y_r)
+        return float(sig["u"]), self._method.step(NumpyProblem(self, s, x, y_r, sig), s, self.dt)
 
     # -- zero-order hold of the linear block ----------------------------------------------
-    def _linear_block(self) -> tuple[np.ndarray, np.ndarray]:
+    def linear_block(self) -> tuple[np.ndarray, np.ndarray]:
         """A, B of lin' = A lin + B v for lin = (z_11, z_12, ..., z_n2, phi_1..phi_{n+1}), from eq. 3, 23."""
         n, a, b, c = self.n, self.a, self.b, self.c
-        m = 3 * n + 1
+        m, lay = self.linear_size, self.layout
         A, B = np.zeros((m, m)), np.zeros((m, n))
         for i in range(n):
-            z1, z2, p = 2 * i, 2 * i + 1, 2 * n + i
+            z1, z2, p = lay.index("z", i, 0), lay.index("z", i, 1), lay.index("phi", i)
             A[z1, z2] = self.beta[i]                                       # z_{i,1}' = beta z_{i,2}
             A[z2, z2], A[z2, z1] = -2.0 * self.gamma[i] * self.beta[i], -self.beta[i]
             B[z2, i] = self.beta[i]                                        # ... - beta (z_{i,1} - v_i)
@@ -227,43 +212,26 @@ class Reference:
             if i > 0:
                 A[p, p - 1] = -a
             B[p, i] = -b
-        A[m - 1, m - 1], A[m - 1, m - 2] = -c, -a                          # phi_{n+1}'
+        last, prev = lay.index("phi", n), lay.index("phi", n - 1)
+        A[last, last], A[last, prev] = -c, -a                              # phi_{n+1}'
         return A, B
 
-    def _propagators(self, tau: float) -> tuple[np.ndarray, np.ndarray]:
+    def propagators(self, tau: float) -> tuple[np.ndarray, np.ndarray]:
         """lin(tau) = E lin + F v exactly, with v held: E = expm(A tau), F = int_0^tau expm(A s) ds B."""
-        A, B = self._linear_block()
-        m, n = A.shape[0], self.n
-        big = np.zeros((m + n, m + n))
-        big[:m, :m], big[:m, m:] = A * tau, B * tau
-        M = expm(big)
-        return M[:m, :m], M[:m, m:]
+        if tau not in self._zoh:
+            A, B = self.linear_block()
+            m, n = A.shape[0], self.n
+            big = np.zeros((m + n, m + n))
+            big[:m, :m], big[:m, m:] = A * tau, B * tau
+            M = expm(big)
+            self._zoh[tau] = (M[:m, :m], M[:m, m:])
+        return self._zoh[tau]
 
-    def _zoh_step(self, s: np.ndarray, x, sig: dict) -> np.ndarray:
-        """zoh-euler / zoh-rk4: linear block exact over dt; theta by Euler, or RK4 whose stages
-        see the linear block's exact solution at dt/2 and dt."""
-        (Eh, Fh), (E, F) = self._zoh
-        n, m, v = self.n, 3 * self.n + 1, sig["v"]
-        lin, theta = s[:m], s[m:]
-        lin_end = E @ lin + F @ v
-        x = np.asarray(x, dtype=float).reshape(n)
-        Psi = sig["Psi"]  # depends on x only: held
-
-        def rate(lin_t, th):  # eq. 16 with S_i = x_i - z_{i,1} - phi_i at that time
-            S = x - lin_t[0:2 * n:2] - lin_t[2 * n:3 * n]
-            return self.h * S * S * Psi * self.inv_2eps2 - self.sigma * th
-
-        dt = self.dt
-        if self.integrator == "zoh-euler":
-            theta_end = theta + dt * rate(lin, theta)
-        else:
-            lin_mid = Eh @ lin + Fh @ v
-            k1 = rate(lin, theta)
-            k2 = rate(lin_mid, theta + 0.5 * dt * k1)
-            k3 = rate(lin_mid, theta + 0.5 * dt * k2)
-            k4 = rate(lin_end, theta + dt * k3)
-            theta_end = theta + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        return np.concatenate([lin_end, theta_end])
+    def adaptive_rate(self, lin: np.ndarray, theta: np.ndarray, x, Psi: np.ndarray) -> np.ndarray:
+        """eq. 16 with S_i = x_i - z_{i,1} - phi_i from the linear block's value lin, x held."""
+        n = self.n
+        S = np.asarray(x, dtype=float).reshape(n) - lin[self._z1] - lin[self._phi][:n]
+        return self.h * S * S * Psi * self.inv_2eps2 - self.sigma * theta
 
     # -- plant and reference ---------------------------------------------------------------
     def plant(self, x, u) -> np.ndarray:
@@ -275,17 +243,6 @@ class Reference:
         nxt = xs[1:] + [u]
         return [g(*xs) * w + f(*xs) for g, f, w in zip(self._g, self._f, nxt)]
 
-    def plant_rk4(self, x, u, dt: float, substeps: int) -> np.ndarray:
-        """The plant over dt with u held: classic RK4, `substeps` equal sub-steps (on lists, fast)."""
-        xs, u, h, fp = list(np.asarray(x, dtype=float)), np.float64(u), dt / substeps, self._plant
-        for _ in range(substeps):
-            k1 = fp(xs, u)
-            k2 = fp([p + 0.5 * h * q for p, q in zip(xs, k1)], u)
-            k3 = fp([p + 0.5 * h * q for p, q in zip(xs, k2)], u)
-            k4 = fp([p + h * q for p, q in zip(xs, k3)], u)
-            xs = [p + (h / 6.0) * (q1 + 2.0 * q2 + 2.0 * q3 + q4) for p, q1, q2, q3, q4 in zip(xs, k1, k2, k3, k4)]
-        return np.array(xs)
-
     def reference(self, t) -> float:
         return float(self._yr(np.float64(t)))
 
@@ -294,125 +251,26 @@ class Reference:
         return np.broadcast_to(np.asarray(self._yr(t), dtype=float), t.shape).copy()
 
 
-@dataclass
-class Trajectory:
-    t: np.ndarray       # (K+1,)
-    x: np.ndarray       # (K+1, n)
-    state: np.ndarray   # (K+1, 4n+1)
-    u: np.ndarray       # (K+1,) sampled: u[k] applied over [t_k, t_k+dt), u[K] = output at t_K
-    y_r: np.ndarray     # (K+1,)
-    diverged: bool = False
-    message: str = ""   # why the run stopped early, if it did
-    evaluations: int = 0  # right-hand side evaluations of the continuous run's solver
+class NumpyProblem:
+    """One sample of the reference controller, x and y_r held, for an `integrators.Integrator`."""
 
-    @property
-    def y(self) -> np.ndarray:
-        return self.x[:, 0]
+    def __init__(self, ref: Reference, s: np.ndarray, x, y_r: float, sig: dict[str, Any]):
+        self.ref, self.s0, self.x, self.y_r, self.sig = ref, s, x, y_r, sig
 
+    def rate(self, s: np.ndarray) -> np.ndarray:
+        if s is self.s0:  # the first stage: the evaluation the step already made
+            return self.ref.rates(s, self.sig)
+        return self.ref.rates(s, self.ref.evaluate(s, self.x, self.y_r))
 
-def _bad(*arrays) -> bool:
-    """Non-finite anywhere, or |x| (the first array) above X_LIMIT."""
-    if any(not np.all(np.isfinite(a)) for a in arrays):
-        return True
-    return bool(np.max(np.abs(arrays[0])) > X_LIMIT)
+    def split(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return s[:self.ref.linear_size], s[self.ref.linear_size:]
 
+    def join(self, lin: np.ndarray, rest: np.ndarray) -> np.ndarray:
+        return np.concatenate([lin, rest])
 
-def simulate_sampled(spec: Spec, duration: float, controller=None, plant=None, dt: float | None = None,
-                     substeps: int = 10) -> Trajectory:
-    """Sampled-data closed loop: the controller steps once per sample, u held over the sample,
-    the plant integrated by classic RK4 with `substeps` sub-steps per sample.
+    def linear_exact(self, tau: float) -> np.ndarray:
+        E, F = self.ref.propagators(tau)
+        return E @ self.s0[:self.ref.linear_size] + F @ self.sig["v"]
 
-    If any value becomes non-finite or |x| > 1e6, the run stops: the arrays end at the first
-    sample k where x_k, state_k or u_k failed that check (that row included), diverged=True.
-    """
-    dt = float(spec.codegen.dt if dt is None else dt)
-    if controller is None:
-        ref = Reference(spec if dt == spec.codegen.dt else spec.with_codegen(dt=dt))
-        controller = ref
-    else:
-        ref = Reference(spec)
-        cdt = getattr(controller, "dt", None)
-        if isinstance(cdt, (int, float)) and abs(cdt - dt) > 1e-12 * dt:
-            raise ValueError(f"controller samples at dt={cdt}, simulation asked for dt={dt}")
-    K = int(round(duration / dt))
-    n, h = spec.n, dt / substeps
-    t = np.arange(K + 1) * dt  # t_k = k*dt, never accumulated
-    X, ST = np.full((K + 1, n), np.nan), np.full((K + 1, ref.size), np.nan)
-    U, YR = np.full(K + 1, np.nan), np.full(K + 1, np.nan)
-    x, s = ref.initial_x(), ref.initial_state()
-    diverged, msg, last = False, "", K
-    with np.errstate(all="ignore"):
-        for k in range(K + 1):
-            y = ref.reference(t[k])
-            X[k], ST[k], YR[k] = x, s, y
-            if k == K:
-                U[k] = controller.output(s, x, y)
-            else:
-                u, s_next = controller.step(s, x, y)
-                U[k] = u
-            if _bad(X[k], ST[k], U[k:k + 1]):
-                diverged, last = True, k
-                msg = f"non-finite value or |x| > {X_LIMIT:g} at t = {t[k]:g}"
-                break
-            if k == K:
-                break
-            if plant is None:  # the spec's plant: the same RK4, on lists (faster)
-                x = ref.plant_rk4(x, u, dt, substeps)
-            else:
-                for _ in range(substeps):  # classic RK4, u held
-                    k1 = np.asarray(plant(x, u), dtype=float)
-                    k2 = np.asarray(plant(x + 0.5 * h * k1, u), dtype=float)
-                    k3 = np.asarray(plant(x + 0.5 * h * k2, u), dtype=float)
-                    k4 = np.asarray(plant(x + h * k3, u), dtype=float)
-                    x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-            s = np.asarray(s_next, dtype=float)
-    m = last + 1
-    return Trajectory(t[:m], X[:m], ST[:m], U[:m], YR[:m], diverged, msg)
-
-
-def simulate_continuous(spec: Spec, duration: float, t_eval=None, rtol: float = 1e-10,
-                        atol: float = 1e-12, method: str = "LSODA") -> Trajectory:
-    """Continuous-time closed loop [x; controller state] with u = alpha_n, by solve_ivp.
-
-    LSODA by default: the loop is stiff (filters at -beta*(gamma +- sqrt(gamma^2-1)), high-gain
-    adaptive terms); on the paper's example over 20 s it needs ~6k evaluations where DOP853
-    needs ~150k (20x slower) for the same result to ~1e-10 in x_1.
-
-    t_eval defaults to a 1 ms grid on [0, duration]. On divergence (|x| > 1e6, or the solver
-    failing) the arrays hold the t_eval points reached, plus the point where the event fired.
-    """
-    ref = Reference(spec)
-    n = spec.n
-    if t_eval is None:
-        t_eval = np.arange(int(round(duration / 1e-3)) + 1) * 1e-3
-    t_eval = np.asarray(t_eval, dtype=float)
-    t_end = max(float(duration), float(t_eval[-1]))
-
-    def rhs(t, y):
-        x, s = y[:n], y[n:]
-        sig = ref._eval(s, x, ref.reference(t))
-        return np.concatenate((ref.plant(x, sig["u"]), ref._deriv(s, sig)))
-
-    def escape(t, y):  # crosses zero when max|x| or the controller state reaches its limit
-        if not np.all(np.isfinite(y)):
-            return -1.0
-        return min(X_LIMIT - np.max(np.abs(y[:n])), STATE_LIMIT - np.max(np.abs(y[n:])))
-    escape.terminal = True
-
-    y0 = np.concatenate((ref.initial_x(), ref.initial_state()))
-    with np.errstate(all="ignore"):
-        sol = solve_ivp(rhs, (0.0, t_end), y0, method=method, t_eval=t_eval, rtol=rtol, atol=atol,
-                        events=escape)
-    t, Y = sol.t, sol.y.T
-    diverged, msg = sol.status != 0, "" if sol.status == 0 else sol.message
-    if sol.status == 1 and len(sol.t_events[0]):
-        t = np.append(t, sol.t_events[0][0])
-        Y = np.vstack((Y, sol.y_events[0][0]))
-        msg = f"|x| reached {X_LIMIT:g} or the controller state {STATE_LIMIT:g} at t = {t[-1]:g}"
-    X, ST = Y[:, :n], Y[:, n:]
-    YR = ref.reference_array(t)
-    with np.errstate(all="ignore"):
-        U = np.array([ref.output(s, x, y) for s, x, y in zip(ST, X, YR)])
-    if not diverged and _bad(X, ST, U):
-        diverged, msg = True, "non-finite value or |x| > limit in the solution"
-    return Trajectory(t, X, ST, U, YR, diverged, msg, int(sol.nfev))
+    def rest_rate(self, lin: np.ndarray, rest: np.ndarray) -> np.ndarray:
+        return self.ref.adaptive_rate(lin, rest, self.x, self.sig["Psi"])  # Psi depends on x only: held

@@ -17,7 +17,7 @@ from importlib import resources
 import jinja2
 
 from . import __version__, cprint, text
-from .kernels import Kernels, state_field
+from .kernels import Kernels
 from .spec import Spec
 from .target import CPU_FLAGS
 
@@ -79,14 +79,14 @@ def context(spec: Spec, kernels: Kernels, sizes=None) -> dict:
         centers = f"evenly spaced on [{num(rb.range[0])}, {num(rb.range[1])}] in every coordinate"
     else:
         centers = "as given in the spec"
-    init = []
-    flat = [v for pair in spec.initial.z for v in pair] + list(spec.initial.phi) + list(spec.initial.theta)
-    for k, v in enumerate(flat):
-        init.append(f"{state_field(n, k, 's')} = {cprint.literal(v, real)};")
+    lay = kernels.layout
+    init = [f"{lay.lvalue(k, 's')} = {cprint.literal(v, real)};" for k, v in enumerate(lay.initial(spec))]
     return {
         "p": p,
         "n": n,
-        "nw": 4 * n + 1,
+        "nw": lay.size,
+        "state": {"fields": lay.c_fields(p), "doc": lay.c_doc(), "finite": lay.c_finite_loops(p, "s"),
+                  "names": ", ".join(b.name for b in lay.blocks), "formula": lay.size_formula},
         "real": real,
         "version": __version__,
         "dt_literal": cprint.literal(spec.codegen.dt, real),
@@ -105,7 +105,7 @@ def context(spec: Spec, kernels: Kernels, sizes=None) -> dict:
         "init": init,
         "sizes": sizes,
         "status": STATUS,
-        "state_bytes": (4 * n + 2) * (4 if real == "float" else 8),
+        "state_bytes": (lay.size + 1) * (4 if real == "float" else 8),  # and u_last
         "zero": cprint.literal(0.0, real),
         "u_zero": cprint.literal(u_zero, real),
         "u_zero_text": num(u_zero),

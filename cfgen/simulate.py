@@ -1,11 +1,11 @@
 """`cfgen simulate`: run the closed loop of a spec, write its figures and metrics.
 
 Each run is one of
-  - the continuous-time reference: `reference.simulate_continuous` (solve_ivp, tight
+  - the continuous-time reference: `simulation.simulate_continuous` (solve_ivp, tight
     tolerances), reported on a 1 ms grid (or 20,000 points for runs longer than 20 s);
   - the generated C in sampled-data form (`with_c`): the spec's C generated into a temporary
     folder, compiled and loaded (`binding.CController`) and run by
-    `reference.simulate_sampled` with the C step and the C plant, at the spec's dt.
+    `simulation.simulate_sampled` with the C step and the C plant, at the spec's dt.
 
 Variants: `groups` are `--set` groups (see `overrides`). Without `compare` they are all applied
 to the spec, one variant; with `compare` the spec itself and each group applied to it
@@ -27,7 +27,7 @@ import numpy as np
 
 from . import metrics, overrides
 from .errors import SpecError
-from .reference import Trajectory, simulate_continuous, simulate_sampled
+from .simulation import Trajectory, simulate_continuous, simulate_sampled
 from .spec import Spec
 
 GRID_POINTS = 20000  # reporting points of a continuous run longer than 20 s

@@ -21,13 +21,13 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from . import expr, text
+from . import expr, integrators, text
 from .errors import SpecError
 from .limits import (INTEGRATOR_COST, MAX_OPERATIONS, RANGES, WIDTH_PER_SPACING,  # noqa: F401
                      Range, operations_estimate)
 from .limits import fmt as _fmt
 
-INTEGRATORS = ("euler", "rk4", "zoh-euler", "zoh-rk4")
+INTEGRATORS = integrators.names()  # the built-ins; the spec accepts any registered one
 SAFE_U = ("zero", "hold")
 REALS = ("double", "float")
 MAX_ORDER = 32
@@ -380,9 +380,9 @@ class _Reader:
         if real not in REALS:
             raise SpecError(self.where("codegen.real"), f"expected one of {', '.join(REALS)}, got {_show(real)}")
         integrator = t.get("integrator", "euler")
-        if integrator not in INTEGRATORS:
+        if not isinstance(integrator, str) or integrator not in integrators.names():
             raise SpecError(self.where("codegen.integrator"),
-                            f"expected one of {', '.join(INTEGRATORS)}, got {_show(integrator)}")
+                            f"expected one of {', '.join(integrators.names())}, got {_show(integrator)}")
         dt = self.number(t, "codegen", "dt", positive=True) if "dt" in t else 0.001
         allow = t.get("allow_unstable_dt", False)
         if not isinstance(allow, bool):

@@ -20,7 +20,9 @@ from pathlib import Path
 import numpy as np
 
 from .binding import CController
-from .reference import Reference, simulate_sampled
+from .layout import StateLayout
+from .reference import Reference
+from .simulation import simulate_sampled
 from .spec import Spec
 
 TOLERANCE = {
@@ -31,6 +33,11 @@ TOLERANCE = {
     # example: 9e-5 pointwise (derivative), 6e-6 over the 20 s closed loop.
     "float": (1e-3, 1e-3),
 }
+
+
+# random_points: the range of each state block (None: a block of another design)
+RANGES: dict[str | None, tuple[float, float]] = {"z": (-1.0, 1.0), "phi": (-0.5, 0.5), "theta": (0.0, 5.0),
+                                                 None: (-1.0, 1.0)}
 
 
 @dataclass(frozen=True)
@@ -69,11 +76,11 @@ class Report:
 def random_points(spec: Spec, count: int, seed: int = 0):
     """Random controller states, plant states and references, in ranges the loop visits."""
     rng = np.random.default_rng(seed)
-    n = spec.n
-    z = rng.uniform(-1.0, 1.0, (count, 2 * n))
-    phi = rng.uniform(-0.5, 0.5, (count, n + 1))
-    theta = rng.uniform(0.0, 5.0, (count, n))
-    states = np.hstack([z, phi, theta])
+    n, lay = spec.n, StateLayout(spec.n)
+    states = np.empty((count, lay.size))
+    for b in lay.blocks:  # drawn block by block, in this order (the same points for a given seed)
+        lo, hi = RANGES.get(b.name, RANGES[None])
+        states[:, lay.slice(b.name)] = rng.uniform(lo, hi, (count, b.size(n)))
     xs = rng.uniform(-1.5, 1.5, (count, n))
     y_r = rng.uniform(-1.0, 1.0, count)
     u = rng.uniform(-10.0, 10.0, count)

@@ -7,7 +7,8 @@ import pytest
 
 from cfgen import family, verify
 from cfgen.binding import CController
-from cfgen.reference import Reference, simulate_continuous, simulate_sampled
+from cfgen.reference import Reference
+from cfgen.simulation import simulate_continuous, simulate_sampled
 from conftest import ROOT, build
 
 POINTWISE = ["paper", "varying_gain", "order1", "order3", "order5"]

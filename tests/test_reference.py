@@ -12,7 +12,8 @@ import pytest
 from scipy.linalg import expm
 
 from cfgen import spec as specmod
-from cfgen.reference import Reference, Trajectory, simulate_continuous, simulate_sampled
+from cfgen.reference import Reference
+from cfgen.simulation import Trajectory, simulate_continuous, simulate_sampled
 
 PAPER = "examples/paper.toml"
 
@@ -360,7 +361,7 @@ def test_continuous_run_stops_when_only_the_controller_state_explodes():
     from pathlib import Path
 
     from cfgen import spec as _spec
-    from cfgen.reference import simulate_continuous as _sim
+    from cfgen.simulation import simulate_continuous as _sim
 
     d = _spec.load(Path(__file__).parent.parent / "examples" / "compressor.toml").to_dict()
     d["compensation"]["a"] = 3

@@ -12,7 +12,7 @@ import pytest
 from matplotlib.image import imread
 
 from cfgen import metrics, plots, simulate, spec as specmod
-from cfgen.reference import simulate_sampled
+from cfgen.simulation import simulate_sampled
 
 from conftest import ROOT
 
@@ -47,7 +47,7 @@ def test_example_runs_bounded_and_metrics_have_every_field(tmp_path, name):
 
 def test_metrics_by_hand(paper_spec):
     """A trajectory with known numbers: the metrics are what the definitions say."""
-    from cfgen.reference import Trajectory
+    from cfgen.simulation import Trajectory
 
     t = np.linspace(0.0, 2.0, 5)  # second half: t >= 1, the last three points
     n = paper_spec.n

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from cfgen import family, generate, shipped, target
-from cfgen.reference import simulate_sampled
+from cfgen.simulation import simulate_sampled
 
 STEPS = 20_000     # 20 s at dt = 1 ms
 

@@ -1,0 +1,201 @@
+"""The controller state's layout: which reals, in which order, under which C names.
+
+The flat controller state of order n is a list of named blocks, each an array with
+n + `extra` rows and `cols` columns (cols = 0: a vector). The paper's design (H. Li 2025):
+
+    z[i][0], z[i][1]  i = 1..n     command filter i          (eq. 3)
+    phi[i]            i = 1..n+1   compensation signals      (eq. 23)
+    theta[i]          i = 1..n     adaptive estimates         (eq. 16)
+
+4n+1 reals. The layout is API, not equations: the symbolic controller, the C printer and
+templates, the Python binding, the NumPy reference, the metrics, plots and reports all take
+their offsets, C lvalues (`s->z[1][0]`), labels and initial values from one `StateLayout`.
+A design with more state (a weight vector per step, another compensation signal) gives its
+own tuple of `Block`s; nothing else in cfgen spells out the layout.
+
+The blocks marked `linear` (the filters and the compensation: one linear system in the
+filter inputs v, which the zero-order-hold integrators solve exactly) come first.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+
+@dataclass(frozen=True)
+class Block:
+    """One named array of the state, independent of n."""
+
+    name: str  # C struct field, and the stem of its labels
+    extra: int  # rows = n + extra
+    cols: int  # 0: a vector s->name[i]; else a matrix s->name[i][j], j < cols
+    equation: str  # where its rate comes from, for comments: "eq. 3"
+    what: str  # for the header's comment: "command filter i"
+    note: str = ""  # appended to the header's comment
+    linear: bool = False  # part of the linear block (filters and compensation), solved exactly by zoh-*
+    initial: str | None = None  # field of spec.initial holding its initial values (None: zeros)
+
+    def rows(self, n: int) -> int:
+        return n + self.extra
+
+    def size(self, n: int) -> int:
+        return self.rows(n) * max(1, self.cols)
+
+    def element(self, r: int, c: int | None) -> str:
+        """`name[r][c]` or `name[r]` (r, c: C indices or index expressions)."""
+        return f"{self.name}[{r}]" + (f"[{c}]" if c is not None else "")
+
+    def label(self, r: int, c: int | None, compact: bool = False) -> str:
+        """z_{1,2} / phi_1 (compact: z1,2 / phi1), 1-based, for comments, plots and reports."""
+        if c is None:
+            return f"{self.name}{r + 1}" if compact else f"{self.name}_{r + 1}"
+        return f"{self.name}{r + 1},{c + 1}" if compact else f"{self.name}_{{{r + 1},{c + 1}}}"
+
+
+PAPER_BLOCKS: tuple[Block, ...] = (
+    Block("z", 0, 2, "eq. 3", "command filter i", " (z[i][0] = z_{i,1} tracks its input)", linear=True, initial="z"),
+    Block("phi", 1, 0, "eq. 23", "filtering-error compensation signals", linear=True, initial="phi"),
+    Block("theta", 0, 0, "eq. 16", "adaptive estimates", initial="theta"),
+)
+
+
+@dataclass(frozen=True)
+class Entry:
+    """One real of the flat state."""
+
+    block: Block
+    row: int
+    col: int | None  # None for a vector block
+
+    @property
+    def element(self) -> str:
+        return self.block.element(self.row, self.col)
+
+
+@dataclass(frozen=True)
+class StateLayout:
+    """The flat controller state of order n: blocks in order, row-major within a block."""
+
+    n: int
+    blocks: tuple[Block, ...] = PAPER_BLOCKS
+
+    def __post_init__(self) -> None:
+        flags = [b.linear for b in self.blocks]
+        if flags != sorted(flags, reverse=True):
+            raise ValueError("the linear blocks must come first in the layout")
+        if len({b.name for b in self.blocks}) != len(self.blocks):
+            raise ValueError("block names must differ")
+
+    # -- sizes and offsets -----------------------------------------------------------------
+    @property
+    def size(self) -> int:
+        """Reals in the flat state (the C's NAME_NW)."""
+        return sum(b.size(self.n) for b in self.blocks)
+
+    @property
+    def linear_size(self) -> int:
+        """Reals of the linear block, state[0 : linear_size]."""
+        return sum(b.size(self.n) for b in self.blocks if b.linear)
+
+    @property
+    def size_formula(self) -> str:
+        """The size in n, for comments: '4n+1'."""
+        a = sum(max(1, b.cols) for b in self.blocks)
+        c = sum(max(1, b.cols) * b.extra for b in self.blocks)
+        return f"{a}n" + (f"{c:+d}" if c else "")
+
+    def block(self, name: str) -> Block:
+        for b in self.blocks:
+            if b.name == name:
+                return b
+        raise KeyError(name)
+
+    def offset(self, name: str) -> int:
+        k = 0
+        for b in self.blocks:
+            if b.name == name:
+                return k
+            k += b.size(self.n)
+        raise KeyError(name)
+
+    def slice(self, name: str, col: int | None = None) -> slice:
+        """The block's entries in the flat state; with col, only that column of a matrix block."""
+        b, k = self.block(name), self.offset(name)
+        if col is None:
+            return slice(k, k + b.size(self.n))
+        return slice(k + col, k + b.size(self.n), b.cols)
+
+    def index(self, name: str, row: int, col: int | None = None) -> int:
+        """Flat index of name[row] or name[row][col] (0-based C indices)."""
+        b = self.block(name)
+        return self.offset(name) + (row * b.cols + col if b.cols else row)
+
+    def take(self, s: Any, name: str, col: int | None = None) -> list:
+        """The entries of `s` (an SX vector, a NumPy array, ...) of a block (or one column), as a list."""
+        sl = self.slice(name, col)
+        return [s[k] for k in range(sl.start, sl.stop, sl.step or 1)]
+
+    @property
+    def entries(self) -> list[Entry]:
+        out = []
+        for b in self.blocks:
+            for r in range(b.rows(self.n)):
+                out += [Entry(b, r, c) for c in range(b.cols)] if b.cols else [Entry(b, r, None)]
+        return out
+
+    # -- names -----------------------------------------------------------------------------
+    def lvalue(self, k: int, ptr: str) -> str:
+        """C lvalue of flat entry k through struct pointer `ptr`: s->z[1][0]."""
+        return f"{ptr}->{self.entries[k].element}"
+
+    def labels(self, compact: bool = False) -> list[str]:
+        """z_{1,1}, ..., phi_1, ..., theta_1, ... in layout order (compact: z1,1, phi1)."""
+        return [e.block.label(e.row, e.col, compact) for e in self.entries]
+
+    def equations(self) -> list[str]:
+        """The equation each entry's rate comes from, in layout order."""
+        return [e.block.equation for e in self.entries]
+
+    # -- C text for the templates ----------------------------------------------------------
+    def _dim(self, b: Block, p: str) -> str:
+        return f"{p}_N" + (f" + {b.extra}" if b.extra else "")
+
+    def c_fields(self, p: str) -> list[str]:
+        """The struct's declarators, without the type: 'z[NAME_N][2]', 'phi[NAME_N + 1]'."""
+        return [f"{b.name}[{self._dim(b, p)}]" + (f"[{b.cols}]" if b.cols else "") for b in self.blocks]
+
+    def c_doc(self) -> list[str]:
+        """One comment line per block: element, index range, what it is and its equation."""
+        out = []
+        for b in self.blocks:
+            elems = ", ".join(f"{b.name}[i][{j}]" for j in range(b.cols)) if b.cols else f"{b.name}[i]"
+            rng = "i = 1..n" + (f"+{b.extra}" if b.extra else "")
+            out.append(f"{elems:<16}  {rng:<11}  {b.what}, {b.equation}{b.note}")
+        return out
+
+    def c_finite_loops(self, p: str, ptr: str) -> list[tuple[str, str]]:
+        """(loop condition on i, disjunction of !isfinite) covering every entry, one loop per row count."""
+        groups: dict[int, list[Block]] = {}
+        for b in self.blocks:
+            groups.setdefault(b.extra, []).append(b)
+        out = []
+        for extra, blocks in groups.items():
+            cond = {0: f"i < {p}_N", 1: f"i <= {p}_N"}.get(extra, f"i < {p}_N + {extra}")
+            tests = [f"!isfinite({ptr}->{b.element('i', j)})" for b in blocks
+                     for j in (range(b.cols) if b.cols else [None])]
+            out.append((cond, " || ".join(tests)))
+        return out
+
+    # -- values ----------------------------------------------------------------------------
+    def initial(self, spec: Any) -> list[float]:
+        """The spec's initial controller state, flat (blocks without initial values in the spec: 0)."""
+        out: list[float] = []
+        for b in self.blocks:
+            vals: Sequence[Any] | None = getattr(spec.initial, b.initial) if b.initial else None
+            if vals is None:
+                out += [0.0] * b.size(self.n)
+                continue
+            for v in vals:
+                out += [float(e) for e in v] if b.cols else [float(v)]
+        return out

@@ -1,0 +1,149 @@
+"""Closed-loop simulations of a spec: the sampled-data loop and the continuous-time loop.
+
+    simulate_sampled(spec, duration)              the reference controller stepped at dt
+    simulate_sampled(spec, T, controller=c, plant=c.plant)   any controller with .step/.output
+    simulate_continuous(spec, duration)           [x; controller state] by solve_ivp, u = alpha_n
+
+Both drive a `reference.Reference` (the spec's design's, from `cfgen.designs`) through its
+public methods only, and return a `Trajectory`. Between samples the plant is integrated by
+classic RK4 (`integrators.explicit_rk`), u held.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from . import integrators
+from .reference import Reference
+from .spec import Spec
+
+X_LIMIT = 1e6  # |x| above this counts as divergence
+STATE_LIMIT = 1e6  # and, in the continuous run, a controller state above this (the solver would crawl)
+
+
+def plant_rk4(plant, x: np.ndarray, u: float, dt: float, substeps: int) -> np.ndarray:
+    """x after dt with u held: classic RK4 in `substeps` equal sub-steps of plant(x, u) -> x'."""
+    h, u = dt / substeps, np.float64(u)
+    x = np.asarray(x, dtype=float)
+    for _ in range(substeps):
+        x = integrators.explicit_rk(lambda c, q: np.asarray(plant(q, u), dtype=float), x, h, integrators.RK4)
+    return x
+
+
+@dataclass
+class Trajectory:
+    t: np.ndarray       # (K+1,)
+    x: np.ndarray       # (K+1, n)
+    state: np.ndarray   # (K+1, 4n+1)
+    u: np.ndarray       # (K+1,) sampled: u[k] applied over [t_k, t_k+dt), u[K] = output at t_K
+    y_r: np.ndarray     # (K+1,)
+    diverged: bool = False
+    message: str = ""   # why the run stopped early, if it did
+    evaluations: int = 0  # right-hand side evaluations of the continuous run's solver
+
+    @property
+    def y(self) -> np.ndarray:
+        return self.x[:, 0]
+
+
+def _bad(*arrays) -> bool:
+    """Non-finite anywhere, or |x| (the first array) above X_LIMIT."""
+    if any(not np.all(np.isfinite(a)) for a in arrays):
+        return True
+    return bool(np.max(np.abs(arrays[0])) > X_LIMIT)
+
+
+def simulate_sampled(spec: Spec, duration: float, controller=None, plant=None, dt: float | None = None,
+                     substeps: int = 10) -> Trajectory:
+    """Sampled-data closed loop: the controller steps once per sample, u held over the sample,
+    the plant integrated by classic RK4 with `substeps` sub-steps per sample.
+
+    If any value becomes non-finite or |x| > 1e6, the run stops: the arrays end at the first
+    sample k where x_k, state_k or u_k failed that check (that row included), diverged=True.
+    """
+    dt = float(spec.codegen.dt if dt is None else dt)
+    if controller is None:
+        ref = Reference(spec if dt == spec.codegen.dt else spec.with_codegen(dt=dt))
+        controller = ref
+    else:
+        ref = Reference(spec)
+        cdt = getattr(controller, "dt", None)
+        if isinstance(cdt, (int, float)) and abs(cdt - dt) > 1e-12 * dt:
+            raise ValueError(f"controller samples at dt={cdt}, simulation asked for dt={dt}")
+    K = int(round(duration / dt))
+    n = spec.n
+    t = np.arange(K + 1) * dt  # t_k = k*dt, never accumulated
+    X, ST = np.full((K + 1, n), np.nan), np.full((K + 1, ref.size), np.nan)
+    U, YR = np.full(K + 1, np.nan), np.full(K + 1, np.nan)
+    x, s = ref.initial_x(), ref.initial_state()
+    diverged, msg, last = False, "", K
+    with np.errstate(all="ignore"):
+        for k in range(K + 1):
+            y = ref.reference(t[k])
+            X[k], ST[k], YR[k] = x, s, y
+            if k == K:
+                U[k] = controller.output(s, x, y)
+            else:
+                u, s_next = controller.step(s, x, y)
+                U[k] = u
+            if _bad(X[k], ST[k], U[k:k + 1]):
+                diverged, last = True, k
+                msg = f"non-finite value or |x| > {X_LIMIT:g} at t = {t[k]:g}"
+                break
+            if k == K:
+                break
+            x = plant_rk4(ref.plant if plant is None else plant, x, u, dt, substeps)
+            s = np.asarray(s_next, dtype=float)
+    m = last + 1
+    return Trajectory(t[:m], X[:m], ST[:m], U[:m], YR[:m], diverged, msg)
+
+
+def simulate_continuous(spec: Spec, duration: float, t_eval=None, rtol: float = 1e-10,
+                        atol: float = 1e-12, method: str = "LSODA") -> Trajectory:
+    """Continuous-time closed loop [x; controller state] with u = alpha_n, by solve_ivp.
+
+    LSODA by default: the loop is stiff (filters at -beta*(gamma +- sqrt(gamma^2-1)), high-gain
+    adaptive terms); on the paper's example over 20 s it needs ~6k evaluations where DOP853
+    needs ~150k (20x slower) for the same result to ~1e-10 in x_1.
+
+    t_eval defaults to a 1 ms grid on [0, duration]. On divergence (|x| > 1e6, or the solver
+    failing) the arrays hold the t_eval points reached, plus the point where the event fired.
+    """
+    ref = Reference(spec)
+    n = spec.n
+    if t_eval is None:
+        t_eval = np.arange(int(round(duration / 1e-3)) + 1) * 1e-3
+    t_eval = np.asarray(t_eval, dtype=float)
+    t_end = max(float(duration), float(t_eval[-1]))
+
+    def rhs(t, y):
+        x, s = y[:n], y[n:]
+        sig = ref.evaluate(s, x, ref.reference(t))
+        return np.concatenate((ref.plant(x, sig["u"]), ref.rates(s, sig)))
+
+    def escape(t, y):  # crosses zero when max|x| or the controller state reaches its limit
+        if not np.all(np.isfinite(y)):
+            return -1.0
+        return min(X_LIMIT - np.max(np.abs(y[:n])), STATE_LIMIT - np.max(np.abs(y[n:])))
+    escape.terminal = True
+
+    y0 = np.concatenate((ref.initial_x(), ref.initial_state()))
+    with np.errstate(all="ignore"):
+        sol = solve_ivp(rhs, (0.0, t_end), y0, method=method, t_eval=t_eval, rtol=rtol, atol=atol,
+                        events=escape)
+    t, Y = sol.t, sol.y.T
+    diverged, msg = sol.status != 0, "" if sol.status == 0 else sol.message
+    if sol.status == 1 and len(sol.t_events[0]):
+        t = np.append(t, sol.t_events[0][0])
+        Y = np.vstack((Y, sol.y_events[0][0]))
+        msg = f"|x| reached {X_LIMIT:g} or the controller state {STATE_LIMIT:g} at t = {t[-1]:g}"
+    X, ST = Y[:, :n], Y[:, n:]
+    YR = ref.reference_array(t)
+    with np.errstate(all="ignore"):
+        U = np.array([ref.output(s, x, y) for s, x, y in zip(ST, X, YR)])
+    if not diverged and _bad(X, ST, U):
+        diverged, msg = True, "non-finite value or |x| > limit in the solution"
+    return Trajectory(t, X, ST, U, YR, diverged, msg, int(sol.nfev))
