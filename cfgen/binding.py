@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import SpecError
+from . import designs
 from .layout import StateLayout
 from .render import ERR_MASK, STATUS, environment
 from .spec import Spec, from_dict
@@ -58,7 +59,7 @@ def compile_library(folder: Path, spec: Spec, workdir: Path, extra_flags: list[s
     """Compile the folder's controller and plant with the shim into a uniquely named shared library."""
     folder = Path(folder).resolve()
     p = spec.name
-    lay = layout or StateLayout(spec.n)
+    lay = layout or designs.layout(spec)
     shim = workdir / f"{p}_shim.c"
     shim.write_text(environment().get_template("binding_shim.c.j2").render(
         p=p, fields=[e.element for e in lay.entries]))
@@ -81,7 +82,7 @@ class CController:
         if workdir is None:
             self._tmp = tempfile.TemporaryDirectory(prefix="cfgen-")
             workdir = self._tmp.name
-        self.layout = StateLayout(self.spec.n)
+        self.layout = designs.layout(self.spec)
         self.lib_path = compile_library(self.folder, self.spec, Path(workdir), layout=self.layout)
         self.lib = ctypes.CDLL(str(self.lib_path))
         self.n = self.spec.n

@@ -29,7 +29,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from . import controller, discretize, integrators, metrics, model
+from . import controller, designs, discretize, integrators, metrics
 from .simulation import simulate_sampled
 from .spec import Spec
 
@@ -108,12 +108,12 @@ def _linearization(spec: Spec, ctrl: controller.Controller, sampled: bool) -> Li
 
 def linearize(spec: Spec, ctrl: controller.Controller | None = None) -> Linearization:
     """The continuous-time loop linearized at the spec's initial state, theta frozen."""
-    return _linearization(spec, ctrl or controller.build(model.build(spec)), sampled=False)
+    return _linearization(spec, ctrl or designs.build_controller(spec), sampled=False)
 
 
 def linearize_sampled(spec: Spec, ctrl: controller.Controller | None = None) -> Linearization:
     """The sampled-data loop (the spec's dt and integrator) linearized at the initial state, theta frozen."""
-    return _linearization(spec, ctrl or controller.build(model.build(spec)), sampled=True)
+    return _linearization(spec, ctrl or designs.build_controller(spec), sampled=True)
 
 
 @dataclass
@@ -176,7 +176,7 @@ def check(spec: Spec, duration: float = 5.0) -> Report:
     integrator (`simulation.simulate_sampled`): what the target will run, and a fixed amount of
     work even when the loop diverges.
     """
-    ctrl = controller.build(model.build(spec))
+    ctrl = designs.build_controller(spec)
     limit = discretize.stability_limit(spec)
     lin, lin_s = linearize(spec, ctrl), linearize_sampled(spec, ctrl)
     traj = simulate_sampled(spec, duration)

@@ -30,7 +30,7 @@ import casadi as ca
 import mpmath
 import numpy as np
 
-from . import integrators
+from . import designs, integrators
 from .controller import Controller
 from .cprint import smallest_normal
 from .errors import SpecError
@@ -187,9 +187,7 @@ def _eigvals(M: np.ndarray, key: str) -> list[complex]:
 
 def stability_limit(spec, integrator: str | None = None) -> Limit:
     """The dt limit of `integrator` (default: the spec's) on the spec's linear blocks."""
-    from . import controller, model
-
-    return limit_of(controller.build(model.build(spec)), integrator or spec.codegen.integrator)
+    return limit_of(designs.build_controller(spec), integrator or spec.codegen.integrator)
 
 
 def limit_of(ctrl: Controller, integrator: str) -> Limit:

@@ -12,7 +12,7 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from . import controller, cprint, discretize, kernels, model, output, render
+from . import cprint, designs, discretize, kernels, model, output, render
 from .errors import SpecError
 from .spec import Spec
 
@@ -29,7 +29,7 @@ class Generated:
 
     @property
     def state_size(self) -> int:
-        return 4 * self.spec.n + 1
+        return self.kernels.layout.size
 
     @property
     def operations(self) -> dict[str, int]:
@@ -99,7 +99,7 @@ def check_numbers(spec: Spec) -> None:
 def _generate(spec: Spec, target: str | None) -> Generated:
     check_numbers(spec)  # the spec's own numbers first, so the error names their key
     mdl = model.build(spec)  # refuses a g_i that is zero; warns where it cannot decide
-    ctrl = controller.build(mdl)
+    ctrl = designs.build_controller(spec, mdl)  # the spec's [design]
     warning = discretize.check_dt(ctrl)  # refuses an unstable dt unless the spec allows it
     warnings = mdl.warnings + ((warning,) if warning else ())
     cg = spec.codegen

@@ -20,8 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from .layout import StateLayout
-from .reference import Reference
+from . import designs
 from .simulation import Trajectory
 from .spec import Spec
 
@@ -31,7 +30,7 @@ FIELDS = ("diverged", "message", "t_end", "peak_abs_error", "rms_error", "peak_a
 
 def filter_inputs(spec: Spec, traj: Trajectory) -> np.ndarray:
     """v_i along the run, shape (K, n): the input of command filter i (v_1 = y_r, v_i = alpha_{i-1})."""
-    ref = Reference(spec)
+    ref = designs.reference(spec)
     with np.errstate(all="ignore"):
         return np.array([ref.signals(s, x, y)["v"] for s, x, y in zip(traj.state, traj.x, traj.y_r)])
 
@@ -55,7 +54,7 @@ def compute(spec: Spec, traj: Trajectory, duration: float, v: np.ndarray | None 
         v = filter_inputs(spec, traj)
     err = traj.y - traj.y_r
     late = traj.t >= duration / 2
-    lay = StateLayout(n)
+    lay = designs.layout(spec)
     z1 = traj.state[:, lay.slice("z", 0)]
     theta = traj.state[-1, lay.slice("theta")] if len(traj.t) else np.full(n, np.nan)
     with np.errstate(all="ignore"):

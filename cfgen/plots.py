@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Iterable
 import numpy as np
 from matplotlib.figure import Figure
 
-from .layout import StateLayout
+from . import designs
 
 if TYPE_CHECKING:
     from .simulate import Run
@@ -108,7 +108,7 @@ def filters(runs: list["Run"], title: str, path: Path) -> Path:
         source = "y_r" if i == 0 else rf"\alpha_{{{i}}}"
         for r in runs:
             st = style(r)
-            ax.plot(r.traj.t, r.traj.state[:, StateLayout(n).index("z", i, 0)], label=f"$z_{{{i + 1},1}}$ ({r.label})", **st)
+            ax.plot(r.traj.t, r.traj.state[:, designs.layout(r.spec).index("z", i, 0)], label=f"$z_{{{i + 1},1}}$ ({r.label})", **st)
             ax.plot(r.traj.t, r.v[:, i], color=st["color"], linestyle=":", linewidth=1.5, alpha=0.8,
                     label=f"$v_{{{i + 1}}} = {source}$ ({r.label})")
         ax.set_ylabel(_state_label(spec0, i, f"filter {i + 1}"))
@@ -132,7 +132,7 @@ def compensation(runs: list["Run"], title: str, path: Path) -> Path:
     style = _Style(runs)
     for i, ax in enumerate(axes):
         for r in runs:
-            ax.plot(r.traj.t, r.traj.state[:, StateLayout(n).index("phi", i)], label=rf"$\phi_{{{i + 1}}}$ ({r.label})", **style(r))
+            ax.plot(r.traj.t, r.traj.state[:, designs.layout(r.spec).index("phi", i)], label=rf"$\phi_{{{i + 1}}}$ ({r.label})", **style(r))
         ax.set_ylabel(rf"$\phi_{{{i + 1}}}${_unit(spec0.plant.units, i) if i < n else ''}")
     return _save(fig, path)
 
@@ -143,7 +143,7 @@ def estimates(runs: list["Run"], title: str, path: Path) -> Path:
     style = _Style(runs)
     for i, ax in enumerate(axes):
         for r in runs:
-            ax.plot(r.traj.t, r.traj.state[:, StateLayout(n).index("theta", i)], label=rf"$\theta_{{{i + 1}}}$ ({r.label})", **style(r))
+            ax.plot(r.traj.t, r.traj.state[:, designs.layout(r.spec).index("theta", i)], label=rf"$\theta_{{{i + 1}}}$ ({r.label})", **style(r))
         ax.set_ylabel(rf"$\theta_{{{i + 1}}}$")
     return _save(fig, path)
 

@@ -89,7 +89,7 @@ class Reference:
 
     def evaluate(self, s: np.ndarray, x, y_r: float) -> dict[str, Any]:
         """One evaluation at (s, x, y_r): v, dphi, S, e, Psi, alpha, g and u (alpha_n clamped)."""
-        n, a, b, c = self.n, self.a, self.b, self.c
+        n, a, c = self.n, self.a, self.c
         s = np.asarray(s, dtype=float)
         x = np.asarray(x, dtype=float).reshape(n)
         z1, z2, phi, theta = s[self._z1], s[self._z2], s[self._phi], s[self._theta]
@@ -104,13 +104,18 @@ class Reference:
         v, dphi, alpha = [0.0] * n, [0.0] * (n + 1), [0.0] * n
         for i in range(n):
             v[i] = float(y_r) if i == 0 else alpha[i - 1]
-            prev = phil[i - 1] if i > 0 else 0.0  # phi_0 = 0
-            dphi[i] = a * phil[i + 1] + b * (z1l[i] - v[i]) - a * prev - c * phil[i]
+            dphi[i] = self.compensation_rate(i, phil, z1l[i], v[i])
             alpha[i] = (part[i] + dphi[i]) / gl[i]
         dphi[n] = -c * phil[n] - a * phil[n - 1]  # phi_{n+1}' (eq. 23, last line)
         return {"v": np.array(v), "dphi": np.array(dphi), "S": S, "e": e, "Psi": Psi,
                 "alpha": np.array(alpha), "g": g,
                 "u": min(max(alpha[n - 1], self.u_min), self.u_max)}  # actuator limits, if any
+
+    def compensation_rate(self, i: int, phi: list, z1_i: float, v_i: float) -> float:
+        """eq. 23, row i (0-based): dphi_i = a phi_{i+1} + b (z_{i,1} - v_i) - a phi_{i-1} - c phi_i, phi_0 = 0."""
+        a, b, c = self.a, self.b, self.c
+        prev = phi[i - 1] if i > 0 else 0.0
+        return a * phi[i + 1] + b * (z1_i - v_i) - a * prev - c * phi[i]
 
     def rates(self, s: np.ndarray, sig: dict) -> np.ndarray:
         """The controller state's derivative at s, given its evaluation `sig` (eq. 3, 23, 16)."""

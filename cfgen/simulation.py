@@ -17,7 +17,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from . import integrators
-from .reference import Reference
+from . import designs
 from .spec import Spec
 
 X_LIMIT = 1e6  # |x| above this counts as divergence
@@ -66,10 +66,10 @@ def simulate_sampled(spec: Spec, duration: float, controller=None, plant=None, d
     """
     dt = float(spec.codegen.dt if dt is None else dt)
     if controller is None:
-        ref = Reference(spec if dt == spec.codegen.dt else spec.with_codegen(dt=dt))
+        ref = designs.reference(spec if dt == spec.codegen.dt else spec.with_codegen(dt=dt))
         controller = ref
     else:
-        ref = Reference(spec)
+        ref = designs.reference(spec)
         cdt = getattr(controller, "dt", None)
         if isinstance(cdt, (int, float)) and abs(cdt - dt) > 1e-12 * dt:
             raise ValueError(f"controller samples at dt={cdt}, simulation asked for dt={dt}")
@@ -112,7 +112,7 @@ def simulate_continuous(spec: Spec, duration: float, t_eval=None, rtol: float = 
     t_eval defaults to a 1 ms grid on [0, duration]. On divergence (|x| > 1e6, or the solver
     failing) the arrays hold the t_eval points reached, plus the point where the event fired.
     """
-    ref = Reference(spec)
+    ref = designs.reference(spec)
     n = spec.n
     if t_eval is None:
         t_eval = np.arange(int(round(duration / 1e-3)) + 1) * 1e-3

@@ -131,6 +131,7 @@ class Spec:
     codegen: Codegen = field(default_factory=Codegen)
     actuator: Actuator = field(default_factory=Actuator)
     guard: Guard = field(default_factory=Guard)
+    design: str = "paper"  # [design] name: a cfgen.designs entry (checked there, where the registry is)
     source: str = field(default="", compare=False, repr=False)  # the file it came from, for error messages
 
     @property
@@ -190,6 +191,7 @@ class Spec:
             "actuator": {k: v for k, v in (("u_min", self.actuator.u_min), ("u_max", self.actuator.u_max))
                          if math.isfinite(v)},
             "guard": self._guard_dict(),
+            **({"design": {"name": self.design}} if self.design != "paper" else {}),
         }
 
     def _guard_dict(self) -> dict[str, Any]:
@@ -229,7 +231,7 @@ class _Reader:
     """Walks the raw dict, section by section, with `where` strings for errors."""
 
     SECTIONS = ("name", "plant", "reference", "filter", "compensation", "control", "rbf", "initial", "codegen",
-                "actuator", "guard")
+                "actuator", "guard", "design")
 
     def __init__(self, data: Any, source: str):
         self.source = source
@@ -290,7 +292,11 @@ class _Reader:
         actuator = self.actuator(self.table(d, "actuator", ("u_min", "u_max"), required=False))
         guard = self.guard(self.table(d, "guard", ("g_floor", "safe_u", "x_min", "x_max", "u_abs_max"),
                                       required=False), n)
-        return Spec(name, plant, y_r, filt, comp, control, rbf, initial, codegen, actuator, guard, self.source)
+        design = self.table(d, "design", ("name",), required=False).get("name", "paper")
+        if not isinstance(design, str) or not design:
+            raise SpecError(self.where("design.name"), f"expected a design name, got {_show(design)}")
+        return Spec(name, plant, y_r, filt, comp, control, rbf, initial, codegen, actuator, guard, design,
+                    self.source)
 
     # -- sections ---------------------------------------------------------------------------
     def plant(self, p: dict, n: int) -> Plant:

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from .binding import CController
-from .layout import StateLayout
+from . import designs
 from .reference import Reference
 from .simulation import simulate_sampled
 from .spec import Spec
@@ -76,7 +76,7 @@ class Report:
 def random_points(spec: Spec, count: int, seed: int = 0):
     """Random controller states, plant states and references, in ranges the loop visits."""
     rng = np.random.default_rng(seed)
-    n, lay = spec.n, StateLayout(spec.n)
+    n, lay = spec.n, designs.layout(spec)
     states = np.empty((count, lay.size))
     for b in lay.blocks:  # drawn block by block, in this order (the same points for a given seed)
         lo, hi = RANGES.get(b.name, RANGES[None])
@@ -164,7 +164,7 @@ def closed_loop(c: CController, duration: float):
 def verify(folder: str | Path, points: int = 1000, duration: float = 20.0, seed: int = 0) -> Report:
     folder = Path(folder)
     c = CController(folder)
-    ref = Reference(c.spec)
+    ref = designs.reference(c.spec)
     tol_point, tol_loop = TOLERANCE[c.spec.codegen.real]
     rows = [Row(f"{k} at random points", points, e, tol_point) for k, e in pointwise(c, ref, points, seed).items()]
     rows.append(Row("guard statuses at hostile points", points, statuses(c, ref, points, seed), 0))

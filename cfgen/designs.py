@@ -1,0 +1,87 @@
+"""Designs: the controller variants cfgen generates, by name (the spec's `[design] name`).
+
+A `Variant` is everything that makes one: the symbolic blocks (`controller.Design`), the
+state layout (`layout.StateLayout` factory), how the blocks are assembled
+(`controller.build` unless the variant's state differs), its independent NumPy reference
+(a `reference.Reference` class) and where its equations are documented. Everything that
+builds a controller, a reference or a layout for a spec goes through here, so a new design
+is one `register` call:
+
+    designs.register(designs.Variant("mine", controller.Design(compensation_rate=my_rate),
+                                     reference=MyReference, doc="docs/mine.md"))
+
+"paper" (H. Li 2025, the README's equations) is the default and the only built-in design.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from . import controller, model
+from .errors import SpecError
+from .layout import StateLayout
+from .reference import Reference
+from .spec import Spec
+
+DEFAULT = "paper"
+
+
+@dataclass(frozen=True)
+class Variant:
+    name: str
+    design: controller.Design = field(default_factory=controller.Design)
+    layout: Callable[[int], StateLayout] = StateLayout  # n -> the state layout
+    reference: type[Reference] = Reference  # called as reference(spec, layout)
+    doc: str = "README.md#the-equations"  # where its equations are written down (in this project)
+    assemble: Callable[..., controller.Controller] = controller.build  # (model, design, layout)
+
+
+_REGISTRY: dict[str, Variant] = {}
+
+
+def register(variant: Variant) -> Variant:
+    """Add a design (its name must be new); returns it."""
+    if variant.name in _REGISTRY:
+        raise ValueError(f"design {variant.name!r} is already registered")
+    _REGISTRY[variant.name] = variant
+    return variant
+
+
+def unregister(name: str) -> None:
+    """Remove a design added by `register` (for tests); "paper" stays."""
+    if name == DEFAULT:
+        raise ValueError(f"{DEFAULT!r} is built in")
+    del _REGISTRY[name]
+
+
+def names() -> tuple[str, ...]:
+    return tuple(_REGISTRY)
+
+
+def variant(spec: Spec) -> Variant:
+    """The spec's design, or a SpecError naming [design] name."""
+    try:
+        return _REGISTRY[spec.design]
+    except KeyError:
+        where = f"{spec.source}: design.name" if spec.source else "design.name"
+        raise SpecError(where, f"unknown design {spec.design!r} (expected one of: {', '.join(names())})") from None
+
+
+def layout(spec: Spec) -> StateLayout:
+    return variant(spec).layout(spec.n)
+
+
+def build_controller(spec: Spec, mdl: model.Model | None = None) -> controller.Controller:
+    """The spec's symbolic controller (`mdl`: its model, when already built)."""
+    v = variant(spec)
+    return v.assemble(mdl or model.build(spec), v.design, v.layout(spec.n))
+
+
+def reference(spec: Spec) -> Reference:
+    """The spec's independent NumPy reference."""
+    v = variant(spec)
+    return v.reference(spec, v.layout(spec.n))
+
+
+register(Variant(DEFAULT))
