@@ -1,0 +1,82 @@
+"""cfgen.designs: the spec's [design] name, and a toy design added at test time, end to end
+(generate, compile, verify against its own reference)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from cfgen import controller, designs, generate, spec as specmod, verify
+from cfgen.binding import CController
+from cfgen.errors import SpecError
+from cfgen.reference import Reference
+
+from conftest import ROOT
+
+
+def toy_compensation_rate(phi_prev, phi_i, phi_next, z1, v, a, b, c):
+    """eq. 23 with the damping of phi_i doubled (rows 1..n)."""
+    return a * phi_next + b * (z1 - v) - a * phi_prev - 2.0 * c * phi_i
+
+
+class ToyReference(Reference):
+    """The toy's own NumPy reference: only its compensation row differs, written out here."""
+
+    def compensation_rate(self, i, phi, z1_i, v_i):
+        below = 0.0 if i == 0 else phi[i - 1]
+        return self.a * (phi[i + 1] - below) + self.b * (z1_i - v_i) - 2.0 * self.c * phi[i]
+
+
+@pytest.fixture
+def toy():
+    v = designs.register(designs.Variant("toy", controller.Design(compensation_rate=toy_compensation_rate),
+                                         reference=ToyReference, doc="tests/test_designs.py"))
+    yield v
+    designs.unregister("toy")
+
+
+def _toy_spec(paper_dict, name="toy"):
+    d = paper_dict
+    d["design"] = {"name": name}
+    d["rbf"]["nodes"] = 5  # small and fast
+    d["codegen"] = {"integrator": "rk4", "dt": 0.001}
+    return specmod.from_dict(d, source="toy.toml")
+
+
+def test_design_key_defaults_to_paper_and_is_left_out_of_spec_json(paper_spec, paper_dict):
+    assert paper_spec.design == "paper" and "design" not in paper_spec.to_dict()
+    sp = _toy_spec(paper_dict, "other")
+    assert sp.design == "other" and specmod.from_dict(sp.to_dict()).design == "other"
+    with pytest.raises(SpecError, match="design.name"):
+        specmod.from_dict({**paper_spec.to_dict(), "design": {"name": 3}})
+
+
+def test_unknown_design_is_one_line_exit_2_and_writes_nothing(tmp_path):
+    p = tmp_path / "bad.toml"
+    p.write_text((ROOT / "examples" / "paper.toml").read_text() + '\n[design]\nname = "nope"\n')
+    res = subprocess.run([sys.executable, "-m", "cfgen", "build", "--spec", str(p), "--out", str(tmp_path / "out")],
+                         capture_output=True, text=True)
+    assert res.returncode == 2
+    assert res.stderr.strip() == f"cfgen: error: {p}: design.name: unknown design 'nope' (expected one of: paper)"
+    assert not (tmp_path / "out").exists()
+
+
+def test_toy_design_generates_compiles_and_verifies(toy, paper_dict, tmp_path):
+    sp = _toy_spec(paper_dict)
+    folder = tmp_path / "toy"
+    generate.build(sp, folder)
+    assert '"design"' in (folder / "spec.json").read_text()
+    rep = verify.verify(folder, points=50, duration=0.2)
+    assert rep.ok, rep.table()
+    # the C really is the toy: against the paper's reference its phi rates disagree
+    c = CController(folder, workdir=tmp_path)
+    paper = Reference(sp)
+    states, xs, yrs, _ = verify.random_points(sp, 20)
+    lay = c.layout
+    diff = max(np.max(np.abs(c.derivative(s, x, y) - paper.derivative(s, x, y))[lay.slice("phi")])
+               for s, x, y in zip(states, xs, yrs))
+    assert diff > 1e-3
+    assert verify.pointwise(c, designs.reference(sp), 20)["derivative"] < 1e-12
