@@ -22,6 +22,7 @@ from . import controller, model
 from .errors import SpecError
 from .layout import StateLayout
 from .reference import Reference
+from .registry import Registry
 from .spec import Spec
 
 DEFAULT = "paper"
@@ -37,32 +38,27 @@ class Variant:
     assemble: Callable[..., controller.Controller] = controller.build  # (model, design, layout)
 
 
-_REGISTRY: dict[str, Variant] = {}
+_REGISTRY: Registry[Variant] = Registry("design")
 
 
 def register(variant: Variant) -> Variant:
     """Add a design (its name must be new); returns it."""
-    if variant.name in _REGISTRY:
-        raise ValueError(f"design {variant.name!r} is already registered")
-    _REGISTRY[variant.name] = variant
-    return variant
+    return _REGISTRY.add(variant.name, variant)
 
 
 def unregister(name: str) -> None:
     """Remove a design added by `register` (for tests); "paper" stays."""
-    if name == DEFAULT:
-        raise ValueError(f"{DEFAULT!r} is built in")
-    del _REGISTRY[name]
+    _REGISTRY.remove(name)
 
 
 def names() -> tuple[str, ...]:
-    return tuple(_REGISTRY)
+    return _REGISTRY.names()
 
 
 def variant(spec: Spec) -> Variant:
     """The spec's design, or a SpecError naming [design] name."""
     try:
-        return _REGISTRY[spec.design]
+        return _REGISTRY.get(spec.design)
     except KeyError:
         where = f"{spec.source}: design.name" if spec.source else "design.name"
         raise SpecError(where, f"unknown design {spec.design!r} (expected one of: {', '.join(names())})") from None
@@ -85,3 +81,4 @@ def reference(spec: Spec) -> Reference:
 
 
 register(Variant(DEFAULT))
+_REGISTRY.seal()

@@ -19,9 +19,12 @@ simulations and in `cfgen check`.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
-from typing import Any, Callable, Protocol, Sequence
+from typing import Any, Protocol
+
+from .registry import Registry
 
 
 # -- explicit Runge-Kutta ------------------------------------------------------------------
@@ -33,7 +36,7 @@ class Tableau:
     b: tuple[Fraction, ...]
 
     @staticmethod
-    def of(a: Sequence[Sequence[int | str]], b: Sequence[int | str]) -> "Tableau":
+    def of(a: Sequence[Sequence[int | str]], b: Sequence[int | str]) -> Tableau:
         """Tableau.of([[], ["1/2"]], [0, 1]): entries as ints or fraction strings."""
         return Tableau(tuple(tuple(Fraction(v) for v in row) for row in a), tuple(Fraction(v) for v in b))
 
@@ -53,7 +56,7 @@ class Tableau:
         vec = [Fraction(1)] * s
         out = [Fraction(1)]
         for _ in range(s):
-            out.append(sum((bi * vi for bi, vi in zip(self.b, vec)), Fraction(0)))
+            out.append(sum((bi * vi for bi, vi in zip(self.b, vec, strict=True)), Fraction(0)))
             vec = [sum((self.a[i][j] * vec[j] for j in range(i)), Fraction(0)) for i in range(s)]
         while len(out) > 1 and out[-1] == 0:
             out.pop()
@@ -63,11 +66,11 @@ class Tableau:
 def _combine(y: Any, h: float, coeffs: Sequence[Fraction], ks: Sequence[Any]) -> Any:
     """y + (h / d) * (w_1 k_1 + w_2 k_2 + ...), the coefficients over their common denominator d
     (weight 0 left out, weight 1 not multiplied): for RK4 exactly y + h/6 * (k1 + 2 k2 + 2 k3 + k4)."""
-    terms = [(c, k) for c, k in zip(coeffs, ks) if c != 0]
+    terms = [(c, k) for c, k in zip(coeffs, ks, strict=False) if c != 0]
     if not terms:
         return y
     d = math.lcm(*(c.denominator for c, _ in terms))
-    total = None
+    total: Any = None
     for c, k in terms:
         w = int(c * d)
         term = k if w == 1 else w * k
@@ -79,7 +82,7 @@ def explicit_rk(f: Callable[[Fraction, Any], Any], y: Any, h: float, tableau: Ta
     """One step of length h: f(c, q) is the rate at stage node c (a fraction of the step) and
     state q. Only + and * on the states: works on CasADi SX and NumPy arrays alike."""
     ks: list[Any] = []
-    for c, row in zip(tableau.c, tableau.a):
+    for c, row in zip(tableau.c, tableau.a, strict=True):
         ks.append(f(c, _combine(y, h, row, ks)))
     return _combine(y, h, tableau.b, ks)
 
@@ -105,7 +108,7 @@ def rk_dt_max(tableau: Tableau, lam: complex) -> float:
     if lam.real >= 0:
         return 0.0
     r = abs(lam)  # no overflow or underflow of |lam|^2 for any finite lam
-    if tableau.stability == (1, 1):  # forward Euler: the circle |1 + z| <= 1, in closed form
+    if tableau.stability == (Fraction(1), Fraction(1)):  # forward Euler: the circle |1 + z| <= 1, in closed form
         return -2 * (lam.real / r) / r
     # walk out along the ray until |R| > 1 (RK4's region reaches |z| = 2.83), then bisect
     degree = len(tableau.stability) - 1
@@ -192,33 +195,28 @@ class ExactLinear(Integrator):
         return math.inf if linear else rk_dt_max(self.tableau, lam)
 
 
-_REGISTRY: dict[str, Integrator] = {}
+_REGISTRY: Registry[Integrator] = Registry("integrator")
 
 
 def register(integrator: Integrator) -> Integrator:
     """Add an integrator (its name must be new); returns it."""
-    if integrator.name in _REGISTRY:
-        raise ValueError(f"integrator {integrator.name!r} is already registered")
-    _REGISTRY[integrator.name] = integrator
-    return integrator
+    return _REGISTRY.add(integrator.name, integrator)
 
 
 def unregister(name: str) -> None:
     """Remove an integrator added by `register` (for tests); the built-ins stay."""
-    if name in BUILTIN:
-        raise ValueError(f"{name!r} is built in")
-    del _REGISTRY[name]
+    _REGISTRY.remove(name)
 
 
 def get(name: str) -> Integrator:
     try:
-        return _REGISTRY[name]
+        return _REGISTRY.get(name)
     except KeyError:
         raise ValueError(f"unknown integrator {name!r}") from None
 
 
 def names() -> tuple[str, ...]:
-    return tuple(_REGISTRY)
+    return _REGISTRY.names()
 
 
 for _i in (ExplicitRK("euler", "forward Euler on the whole state", 1.0, EULER),
@@ -226,4 +224,4 @@ for _i in (ExplicitRK("euler", "forward Euler on the whole state", 1.0, EULER),
            ExactLinear("zoh-euler", "linear block exact, theta by forward Euler", 1.2, EULER),
            ExactLinear("zoh-rk4", "linear block exact, theta by RK4", 2.0, RK4)):
     register(_i)
-BUILTIN = names()
+BUILTIN = _REGISTRY.seal()

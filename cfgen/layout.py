@@ -19,8 +19,9 @@ filter inputs v, which the zero-order-hold integrators solve exactly) come first
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any
 
 
 @dataclass(frozen=True)
@@ -42,7 +43,7 @@ class Block:
     def size(self, n: int) -> int:
         return self.rows(n) * max(1, self.cols)
 
-    def element(self, r: int, c: int | None) -> str:
+    def element(self, r: int | str, c: int | str | None) -> str:
         """`name[r][c]` or `name[r]` (r, c: C indices or index expressions)."""
         return f"{self.name}[{r}]" + (f"[{c}]" if c is not None else "")
 
@@ -129,7 +130,9 @@ class StateLayout:
     def index(self, name: str, row: int, col: int | None = None) -> int:
         """Flat index of name[row] or name[row][col] (0-based C indices)."""
         b = self.block(name)
-        return self.offset(name) + (row * b.cols + col if b.cols else row)
+        if b.cols and col is None:
+            raise ValueError(f"{name} is a matrix block: give its column")
+        return self.offset(name) + (row * b.cols + (col or 0) if b.cols else row)
 
     def take(self, s: Any, name: str, col: int | None = None) -> list:
         """The entries of `s` (an SX vector, a NumPy array, ...) of a block (or one column), as a list."""

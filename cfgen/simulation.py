@@ -16,8 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from . import integrators
-from . import designs
+from . import designs, integrators
 from .spec import Spec
 
 X_LIMIT = 1e6  # |x| above this counts as divergence
@@ -143,7 +142,7 @@ def simulate_continuous(spec: Spec, duration: float, t_eval=None, rtol: float = 
     X, ST = Y[:, :n], Y[:, n:]
     YR = ref.reference_array(t)
     with np.errstate(all="ignore"):
-        U = np.array([ref.output(s, x, y) for s, x, y in zip(ST, X, YR)])
+        U = np.array([ref.output(s, x, y) for s, x, y in zip(ST, X, YR, strict=True)])
     if not diverged and _bad(X, ST, U):
         diverged, msg = True, "non-finite value or |x| > limit in the solution"
     return Trajectory(t, X, ST, U, YR, diverged, msg, int(sol.nfev))

@@ -223,6 +223,11 @@ CASES: list[tuple[dict[str, Any], str]] = [
     ({"initial.theta": [0, 0, 0]}, "initial.theta"),
     ({"initial.theta": "a"}, "initial.theta"),
     ({"initial.bogus": 1}, "initial.bogus"),
+    # -- design
+    ({"design.name": "nope"}, "design.name"),
+    ({"design.name": 3}, "design.name"),
+    ({"design.name": ""}, "design.name"),
+    ({"design.bogus": 1}, "design.bogus"),
     # -- codegen
     ({"codegen.real": "single"}, "codegen.real"),
     ({"codegen.real": 5}, "codegen.real"),

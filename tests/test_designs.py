@@ -8,13 +8,13 @@ import sys
 
 import numpy as np
 import pytest
+from conftest import ROOT
 
-from cfgen import controller, designs, generate, spec as specmod, verify
+from cfgen import controller, designs, generate, verify
+from cfgen import spec as specmod
 from cfgen.binding import CController
 from cfgen.errors import SpecError
 from cfgen.reference import Reference
-
-from conftest import ROOT
 
 
 def toy_compensation_rate(phi_prev, phi_i, phi_next, z1, v, a, b, c):
@@ -77,6 +77,6 @@ def test_toy_design_generates_compiles_and_verifies(toy, paper_dict, tmp_path):
     states, xs, yrs, _ = verify.random_points(sp, 20)
     lay = c.layout
     diff = max(np.max(np.abs(c.derivative(s, x, y) - paper.derivative(s, x, y))[lay.slice("phi")])
-               for s, x, y in zip(states, xs, yrs))
+               for s, x, y in zip(states, xs, yrs, strict=True))
     assert diff > 1e-3
     assert verify.pointwise(c, designs.reference(sp), 20)["derivative"] < 1e-12

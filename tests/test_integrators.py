@@ -10,7 +10,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from cfgen import discretize, generate, integrators, spec as specmod, verify
+from cfgen import discretize, generate, integrators, verify
+from cfgen import spec as specmod
 from cfgen.binding import CController
 from cfgen.integrators import RK4, ExplicitRK, Tableau, explicit_rk, rk_dt_max
 from cfgen.reference import Reference
@@ -52,7 +53,7 @@ def test_toy_integrator_builds_and_verifies(heun, paper_dict, tmp_path):
     # the C step against Heun written out by hand on the reference's derivative
     c, ref = CController(folder, workdir=tmp_path), Reference(sp)
     states, xs, yrs, _ = verify.random_points(sp, 10)
-    for s, x, y in zip(states, xs, yrs):
+    for s, x, y in zip(states, xs, yrs, strict=True):
         k1 = ref.derivative(s, x, y)
         k2 = ref.derivative(s + sp.codegen.dt * k1, x, y)
         want = s + sp.codegen.dt / 2 * (k1 + k2)

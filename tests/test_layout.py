@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 
@@ -46,7 +48,7 @@ def test_a_layout_with_extra_state_changes_in_one_place():
     assert lay.c_doc()[-1] == "w[i][0], w[i][1], w[i][2]  i = 1..n     weights of step i, eq. W"
     cond, test = lay.c_finite_loops("p", "s")[0]
     assert cond == "i < p_N" and test.endswith("!isfinite(s->w[i][1]) || !isfinite(s->w[i][2])")
-    assert lay.initial(type("S", (), {"initial": type("I", (), {"z": [(0, 0)] * 2, "phi": [0] * 3,
-                                                                "theta": [1, 1]})})()) == [0.0] * 7 + [1.0] * 2 + [0.0] * 6
+    spec = SimpleNamespace(initial=SimpleNamespace(z=[(0, 0)] * 2, phi=[0] * 3, theta=[1, 1]))
+    assert lay.initial(spec) == [0.0] * 7 + [1.0] * 2 + [0.0] * 6  # w: not in the spec, zeros
     with pytest.raises(ValueError, match="linear blocks must come first"):
         StateLayout(1, (PAPER_BLOCKS[2], PAPER_BLOCKS[0]))
