@@ -6,9 +6,9 @@
 
 States are flat NumPy vectors in the layout of the generated header (the spec's
 design's `StateLayout`: 4n+1 reals for the paper's). `step` runs the real `NAME_step`
-on one persistent `NAME_state`, so anything the struct keeps beyond those reals (`u_last`, the safe u of the "hold" guard)
-carries over from call to call, as on a target. `status` is the return value of
-the last call (`STATUS` names the codes: 0 good, 1 saturated, 2, 4, 8, 16 refused).
+on one persistent `NAME_state`, so anything the struct keeps beyond those reals
+(`u_last`, the safe u of the "hold" guard) carries over from call to call, as on a target.
+`status` is the return value of the last call (`STATUS` names the codes: 0 good, 1 saturated, 2, 4, 8, 16 refused).
 """
 
 from __future__ import annotations
@@ -24,8 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import SpecError
 from . import designs
+from .errors import SpecError
 from .layout import StateLayout
 from .render import ERR_MASK, STATUS, environment
 from .spec import Spec, from_dict

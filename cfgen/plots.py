@@ -20,6 +20,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from . import designs
+from .layout import StateLayout
 
 if TYPE_CHECKING:
     from .simulate import Run
@@ -80,6 +81,11 @@ def _save(fig: Figure, path: Path) -> Path:
     return path
 
 
+def lay(run: "Run") -> StateLayout:
+    """The state layout of a run's spec (its design's)."""
+    return designs.layout(run.spec)
+
+
 def _one_reference(runs: list["Run"]) -> bool:
     return len({r.spec.y_r.text for r in runs}) == 1
 
@@ -108,7 +114,7 @@ def filters(runs: list["Run"], title: str, path: Path) -> Path:
         source = "y_r" if i == 0 else rf"\alpha_{{{i}}}"
         for r in runs:
             st = style(r)
-            ax.plot(r.traj.t, r.traj.state[:, designs.layout(r.spec).index("z", i, 0)], label=f"$z_{{{i + 1},1}}$ ({r.label})", **st)
+            ax.plot(r.traj.t, r.traj.state[:, lay(r).index("z", i, 0)], label=f"$z_{{{i + 1},1}}$ ({r.label})", **st)
             ax.plot(r.traj.t, r.v[:, i], color=st["color"], linestyle=":", linewidth=1.5, alpha=0.8,
                     label=f"$v_{{{i + 1}}} = {source}$ ({r.label})")
         ax.set_ylabel(_state_label(spec0, i, f"filter {i + 1}"))
@@ -132,7 +138,8 @@ def compensation(runs: list["Run"], title: str, path: Path) -> Path:
     style = _Style(runs)
     for i, ax in enumerate(axes):
         for r in runs:
-            ax.plot(r.traj.t, r.traj.state[:, designs.layout(r.spec).index("phi", i)], label=rf"$\phi_{{{i + 1}}}$ ({r.label})", **style(r))
+            k = lay(r).index("phi", i)
+            ax.plot(r.traj.t, r.traj.state[:, k], label=rf"$\phi_{{{i + 1}}}$ ({r.label})", **style(r))
         ax.set_ylabel(rf"$\phi_{{{i + 1}}}${_unit(spec0.plant.units, i) if i < n else ''}")
     return _save(fig, path)
 
@@ -143,7 +150,8 @@ def estimates(runs: list["Run"], title: str, path: Path) -> Path:
     style = _Style(runs)
     for i, ax in enumerate(axes):
         for r in runs:
-            ax.plot(r.traj.t, r.traj.state[:, designs.layout(r.spec).index("theta", i)], label=rf"$\theta_{{{i + 1}}}$ ({r.label})", **style(r))
+            k = lay(r).index("theta", i)
+            ax.plot(r.traj.t, r.traj.state[:, k], label=rf"$\theta_{{{i + 1}}}$ ({r.label})", **style(r))
         ax.set_ylabel(rf"$\theta_{{{i + 1}}}$")
     return _save(fig, path)
 
