@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from cfgen import shipped, targets
-from cfgen.reference import simulate_sampled
+from cfgen.simulation import simulate_sampled
 from cfgen.targets import firmware, trace
 
 ROOT = Path(__file__).resolve().parent.parent

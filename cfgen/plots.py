@@ -23,6 +23,8 @@ from typing import Protocol
 import numpy as np
 from matplotlib.figure import Figure
 
+from . import designs
+from .layout import StateLayout
 from .spec import Spec
 
 
@@ -113,6 +115,11 @@ def _save(fig: Figure, path: Path) -> Path:
     return path
 
 
+def lay(run: Series) -> StateLayout:
+    """The state layout of a run's spec (its design's)."""
+    return designs.layout(run.spec)
+
+
 def _one_reference(runs: list[Series]) -> bool:
     return len({r.spec.y_r.text for r in runs}) == 1
 
@@ -141,7 +148,7 @@ def filters(runs: list[Series], title: str, path: Path) -> Path:
         source = "y_r" if i == 0 else rf"\alpha_{{{i}}}"
         for r in runs:
             st = style(r)
-            ax.plot(r.traj.t, r.traj.state[:, 2 * i], label=f"$z_{{{i + 1},1}}$ ({r.label})", **st)
+            ax.plot(r.traj.t, r.traj.state[:, lay(r).index("z", i, 0)], label=f"$z_{{{i + 1},1}}$ ({r.label})", **st)
             ax.plot(r.traj.t, r.v[:, i], color=st["color"], linestyle=":", linewidth=1.5, alpha=0.8,
                     label=f"$v_{{{i + 1}}} = {source}$ ({r.label})")
         ax.set_ylabel(_state_label(spec0, i, f"filter {i + 1}"))
@@ -165,7 +172,8 @@ def compensation(runs: list[Series], title: str, path: Path) -> Path:
     style = _Style(runs)
     for i, ax in enumerate(axes):
         for r in runs:
-            ax.plot(r.traj.t, r.traj.state[:, 2 * n + i], label=rf"$\phi_{{{i + 1}}}$ ({r.label})", **style(r))
+            k = lay(r).index("phi", i)
+            ax.plot(r.traj.t, r.traj.state[:, k], label=rf"$\phi_{{{i + 1}}}$ ({r.label})", **style(r))
         ax.set_ylabel(rf"$\phi_{{{i + 1}}}${_unit(spec0.plant.units, i) if i < n else ''}")
     return _save(fig, path)
 
@@ -176,7 +184,8 @@ def estimates(runs: list[Series], title: str, path: Path) -> Path:
     style = _Style(runs)
     for i, ax in enumerate(axes):
         for r in runs:
-            ax.plot(r.traj.t, r.traj.state[:, 3 * n + 1 + i], label=rf"$\theta_{{{i + 1}}}$ ({r.label})", **style(r))
+            k = lay(r).index("theta", i)
+            ax.plot(r.traj.t, r.traj.state[:, k], label=rf"$\theta_{{{i + 1}}}$ ({r.label})", **style(r))
         ax.set_ylabel(rf"$\theta_{{{i + 1}}}$")
     return _save(fig, path)
 

@@ -21,13 +21,13 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from . import expr, text
+from . import expr, integrators, text
 from .errors import SpecError
 from .limits import (INTEGRATOR_COST, MAX_OPERATIONS, RANGES, WIDTH_PER_SPACING,  # noqa: F401
                      Range, operations_estimate)
 from .limits import fmt as _fmt
 
-INTEGRATORS = ("euler", "rk4", "zoh-euler", "zoh-rk4")
+INTEGRATORS = integrators.names()  # the built-ins; the spec accepts any registered one
 SAFE_U = ("zero", "hold")
 REALS = ("double", "float")
 MAX_ORDER = 32
@@ -131,6 +131,7 @@ class Spec:
     codegen: Codegen = field(default_factory=Codegen)
     actuator: Actuator = field(default_factory=Actuator)
     guard: Guard = field(default_factory=Guard)
+    design: str = "paper"  # [design] name: a cfgen.designs entry (checked there, where the registry is)
     source: str = field(default="", compare=False, repr=False)  # the file it came from, for error messages
 
     @property
@@ -190,6 +191,7 @@ class Spec:
             "actuator": {k: v for k, v in (("u_min", self.actuator.u_min), ("u_max", self.actuator.u_max))
                          if math.isfinite(v)},
             "guard": self._guard_dict(),
+            **({"design": {"name": self.design}} if self.design != "paper" else {}),
         }
 
     def _guard_dict(self) -> dict[str, Any]:
@@ -229,7 +231,7 @@ class _Reader:
     """Walks the raw dict, section by section, with `where` strings for errors."""
 
     SECTIONS = ("name", "plant", "reference", "filter", "compensation", "control", "rbf", "initial", "codegen",
-                "actuator", "guard")
+                "actuator", "guard", "design")
 
     def __init__(self, data: Any, source: str):
         self.source = source
@@ -290,7 +292,11 @@ class _Reader:
         actuator = self.actuator(self.table(d, "actuator", ("u_min", "u_max"), required=False))
         guard = self.guard(self.table(d, "guard", ("g_floor", "safe_u", "x_min", "x_max", "u_abs_max"),
                                       required=False), n)
-        return Spec(name, plant, y_r, filt, comp, control, rbf, initial, codegen, actuator, guard, self.source)
+        design = self.table(d, "design", ("name",), required=False).get("name", "paper")
+        if not isinstance(design, str) or not design:
+            raise SpecError(self.where("design.name"), f"expected a design name, got {_show(design)}")
+        return Spec(name, plant, y_r, filt, comp, control, rbf, initial, codegen, actuator, guard, design,
+                    self.source)
 
     # -- sections ---------------------------------------------------------------------------
     def plant(self, p: dict, n: int) -> Plant:
@@ -380,9 +386,9 @@ class _Reader:
         if real not in REALS:
             raise SpecError(self.where("codegen.real"), f"expected one of {', '.join(REALS)}, got {_show(real)}")
         integrator = t.get("integrator", "euler")
-        if integrator not in INTEGRATORS:
+        if not isinstance(integrator, str) or integrator not in integrators.names():
             raise SpecError(self.where("codegen.integrator"),
-                            f"expected one of {', '.join(INTEGRATORS)}, got {_show(integrator)}")
+                            f"expected one of {', '.join(integrators.names())}, got {_show(integrator)}")
         dt = self.number(t, "codegen", "dt", positive=True) if "dt" in t else 0.001
         allow = t.get("allow_unstable_dt", False)
         if not isinstance(allow, bool):

@@ -21,8 +21,10 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .binding import CController
+from . import designs
 from .numbers import relative_error
-from .reference import Reference, simulate_sampled
+from .reference import Reference
+from .simulation import simulate_sampled
 from .spec import Spec
 
 TOLERANCE = {
@@ -33,6 +35,11 @@ TOLERANCE = {
     # example: 9e-5 pointwise (derivative), 6e-6 over the 20 s closed loop.
     "float": (1e-3, 1e-3),
 }
+
+
+# random_points: the range of each state block (None: a block of another design)
+RANGES: dict[str | None, tuple[float, float]] = {"z": (-1.0, 1.0), "phi": (-0.5, 0.5), "theta": (0.0, 5.0),
+                                                 None: (-1.0, 1.0)}
 
 
 @dataclass(frozen=True)
@@ -71,11 +78,11 @@ class VerifyReport:
 def random_points(spec: Spec, count: int, seed: int = 0):
     """Random controller states, plant states and references, in ranges the loop visits."""
     rng = np.random.default_rng(seed)
-    n = spec.n
-    z = rng.uniform(-1.0, 1.0, (count, 2 * n))
-    phi = rng.uniform(-0.5, 0.5, (count, n + 1))
-    theta = rng.uniform(0.0, 5.0, (count, n))
-    states = np.hstack([z, phi, theta])
+    n, lay = spec.n, designs.layout(spec)
+    states = np.empty((count, lay.size))
+    for b in lay.blocks:  # drawn block by block, in this order (the same points for a given seed)
+        lo, hi = RANGES.get(b.name, RANGES[None])
+        states[:, lay.slice(b.name)] = rng.uniform(lo, hi, (count, b.size(n)))
     xs = rng.uniform(-1.5, 1.5, (count, n))
     y_r = rng.uniform(-1.0, 1.0, count)
     u = rng.uniform(-10.0, 10.0, count)
@@ -151,7 +158,7 @@ def closed_loop(c: CController, duration: float):
 def verify(folder: str | Path, points: int = 1000, duration: float = 20.0, seed: int = 0) -> VerifyReport:
     folder = Path(folder)
     c = CController(folder)
-    ref = Reference(c.spec)
+    ref = designs.reference(c.spec)
     tol_point, tol_loop = TOLERANCE[c.spec.codegen.real]
     rows = [Row(f"{k} at random points", points, e, tol_point) for k, e in pointwise(c, ref, points, seed).items()]
     rows.append(Row("guard statuses at hostile points", points, statuses(c, ref, points, seed), 0))

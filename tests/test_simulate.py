@@ -15,7 +15,7 @@ from matplotlib.image import imread
 from cfgen import metrics, plots, simulate
 from cfgen import spec as specmod
 from cfgen.numbers import relative_error
-from cfgen.reference import simulate_sampled
+from cfgen.simulation import simulate_sampled
 
 # example -> (seconds to run in the test, bound on max |x_i| for "bounded")
 EXAMPLES = {"paper": (4.0, 5.0), "varying_gain": (4.0, 5.0), "arm": (4.0, 5.0), "compressor": (30.0, 5.0)}
@@ -48,7 +48,7 @@ def test_example_runs_bounded_and_metrics_have_every_field(tmp_path, name):
 
 def test_metrics_by_hand(paper_spec):
     """A trajectory with known numbers: the metrics are what the definitions say."""
-    from cfgen.reference import Trajectory
+    from cfgen.simulation import Trajectory
 
     t = np.linspace(0.0, 2.0, 5)  # second half: t >= 1, the last three points
     n = paper_spec.n

@@ -19,7 +19,7 @@ import pytest
 
 from cfgen import cli, family, generate, shipped, sizes, targets, toolchain
 from cfgen.numbers import relative_error
-from cfgen.reference import simulate_sampled
+from cfgen.simulation import simulate_sampled
 from cfgen.targets import firmware, trace
 
 M4 = targets.get("cortex-m4")
