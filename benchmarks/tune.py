@@ -25,7 +25,7 @@ sys.path.insert(0, str(ROOT))
 
 from cfgen import family, parametric, tune  # noqa: E402
 from cfgen import spec as specmod  # noqa: E402
-from cfgen.reference import simulate_sampled  # noqa: E402
+from cfgen.simulation import simulate_sampled  # noqa: E402
 
 OUT = ROOT / "benchmarks" / "results"
 

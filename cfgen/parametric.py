@@ -32,7 +32,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from . import controller, cprint, discretize, model
+from . import controller, cprint, discretize, integrators, model
 from .binding import CFLAGS
 from .toolchain import host_cc
 from .templating import environment
@@ -177,19 +177,19 @@ class Loop:
         ctrl = controller.build(replace(numeric, spec=sym), des)
         s, x, yr = ctrl.state, ctrl.x, ctrl.y_r
         u = ctrl.output(s, x, yr)
-        nxt = (discretize.euler if integrator == "euler" else discretize.rk4)(ctrl.derivative, s, x, yr, dt)
+        nxt = integrators.get(integrator).step(discretize.SXProblem(ctrl, s, x, yr), s, dt)
         opts = {"cse": True}
         step = ca.Function("step", [p, s, x, yr], [u, nxt], opts)
         output = ca.Function("output", [p, s, x, yr], [u], opts)
         yr0 = float(ca.Function("y_r", [numeric.t], [numeric.y_r])(0.0))
-        m = 3 * n + 1  # the loop over w = [x; z; phi] with u = alpha_n, theta frozen (as cfgen.check)
+        m = ctrl.layout.linear_size  # the loop over w = [x; z; phi] with u = alpha_n, theta frozen (as cfgen.check)
         rates = ca.vertcat(ctrl.plant(x, ctrl.output(s, x, yr0)), ctrl.derivative(s, x, yr0)[:m])
         self._jac = ca.Function("loop_jacobian", [p, x, s], [ca.jacobian(rates, ca.vertcat(x, s[:m]))])
         lin, v = ca.SX.sym("lin", m), ca.SX.sym("v", n)
         self._lin = ca.Function("linear_block", [p, lin, v], [ca.jacobian(ctrl.linear(lin, v), lin)])
         ini = spec.initial
         self.x0 = np.array(ini.x, dtype=float)
-        self.s0 = np.array([c for z in ini.z for c in z] + list(ini.phi) + list(ini.theta), dtype=float)
+        self.s0 = np.array(ctrl.layout.initial(spec), dtype=float)
         self.source = self._source(spec, ctrl, numeric, step, output)
         self._run = self._load()
 
@@ -208,7 +208,7 @@ class Loop:
         x_hi = gd.x_max if gd.x_max is not None else (math.inf,) * n
         return environment().get_template("tune_loop.c.j2").render(
             name=spec.name, integrator=self.integrator, dt=repr(float(spec.codegen.dt)), np=self.layout.size,
-            n=n, nw=4 * n + 1, x0=", ".join(map(lit, self.x0)), s0=", ".join(map(lit, self.s0)),
+            n=n, nw=ctrl.layout.size, x0=", ".join(map(lit, self.x0)), s0=", ".join(map(lit, self.s0)),
             x_lo=", ".join(map(lit, x_lo)), x_hi=", ".join(map(lit, x_hi)), g_floor=lit(gd.g_floor),
             u_abs_max=lit(gd.u_abs_max), u_min=lit(act.u_min), u_max=lit(act.u_max),
             step=kern(step, "step_kernel", f"{sig}, double *u, double *next", [lambda k: "*u", lambda k: f"next[{k}]"]),
