@@ -103,6 +103,7 @@ def context(spec: Spec, kernels: Kernels, sizes=None) -> dict:
         "kernels": {k: getattr(kernels, k).text for k in KERNELS},
         "ops": {k: getattr(kernels, k).operations for k in KERNELS},
         "init": init,
+        "init_zero": all(v == 0.0 for v in flat),  # the paper's initial state
         "sizes": sizes,
         "status": STATUS,
         "state_bytes": (4 * n + 2) * (4 if real == "float" else 8),

@@ -4,9 +4,11 @@
 dict; both return a validated, immutable `Spec` in which every per-index
 parameter is a tuple of length n and every expression is parsed. A key cfgen
 does not know, a list of the wrong length or a parameter out of range raises
-`SpecError` naming the key (the ranges and the generation budget are in `limits.py`). `Spec.to_dict()` gives the normalized content
-back, which `from_dict` reads unchanged (that is how a generated folder keeps
-the spec it was made from).
+`SpecError` naming the key (the ranges and the generation budget are in
+`limits.py`). Each default is written once, as the dataclass field's default,
+and the reader takes it from there (`default`). `Spec.to_dict()` gives the
+normalized content back, which `from_dict` reads unchanged (that is how a
+generated folder keeps the spec it was made from).
 
 The structure checks that need the symbolic functions (f_i and g_i depend on
 x_1..x_i only, g_i not identically zero) live in `model.py`.
@@ -17,14 +19,14 @@ from __future__ import annotations
 import keyword
 import math
 import tomllib
-from dataclasses import dataclass, field, replace
+from collections.abc import Iterator
+from dataclasses import MISSING, Field, dataclass, field, fields, is_dataclass, replace
 from pathlib import Path
 from typing import Any
 
 from . import expr, text
 from .errors import SpecError
-from .limits import (INTEGRATOR_COST, MAX_OPERATIONS, RANGES, WIDTH_PER_SPACING,  # noqa: F401
-                     Range, operations_estimate)
+from .limits import INTEGRATOR_COST, MAX_OPERATIONS, RANGES, WIDTH_PER_SPACING, Range, operations_estimate  # noqa: F401
 from .limits import fmt as _fmt
 
 INTEGRATORS = ("euler", "rk4", "zoh-euler", "zoh-rk4")
@@ -35,6 +37,10 @@ MAX_NODES = 1000
 
 
 SHOWN = 60  # characters of a bad value echoed in an error message
+DEFAULT_RANGE = (-3.0, 3.0)  # rbf.range when the spec gives neither range nor centers
+
+# Field metadata read by `Spec.to_dict` and the reader (every other key maps to itself):
+OMIT_DEFAULT = {"omit_default": True}  # to_dict leaves the key out while it has its default
 
 
 @dataclass(frozen=True)
@@ -72,8 +78,10 @@ class Control:  # eq. 14, 16, one value per step
 class Rbf:  # Lemma 1
     nodes: int
     width: float
-    centers: tuple[tuple[float, ...], ...]  # nodes rows of n coordinates; step i uses the first i
-    range: tuple[float, float] | None = None  # where the centers came from, if from a range
+    range: tuple[float, float] | None  # where the centers came from, if from a range
+    # nodes rows of n coordinates; step i uses the first i. Written by to_dict only when they
+    # are not derived from a range.
+    centers: tuple[tuple[float, ...], ...] = field(metadata={"derived_from": "range"})
 
 
 @dataclass(frozen=True)
@@ -90,7 +98,7 @@ class Codegen:
     dt: float = 0.001
     integrator: str = "euler"
     allow_unstable_dt: bool = False  # a dt beyond the integrator's stability limit warns instead
-    max_operations: int = MAX_OPERATIONS  # the generation budget (see operations_estimate)
+    max_operations: int = field(default=MAX_OPERATIONS, metadata=OMIT_DEFAULT)  # the generation budget
 
 
 @dataclass(frozen=True)
@@ -122,7 +130,7 @@ class Guard:  # runtime input checks of NAME_step and NAME_output
 class Spec:
     name: str
     plant: Plant
-    y_r: expr.Expr
+    y_r: expr.Expr = field(metadata={"section": "reference"})  # [reference] y_r
     filter: Filter
     compensation: Compensation
     control: Control
@@ -131,76 +139,74 @@ class Spec:
     codegen: Codegen = field(default_factory=Codegen)
     actuator: Actuator = field(default_factory=Actuator)
     guard: Guard = field(default_factory=Guard)
-    source: str = field(default="", compare=False, repr=False)  # the file it came from, for error messages
+    # the file it came from, for error messages; not part of the content
+    source: str = field(default="", compare=False, repr=False, metadata={"toml": False})
 
     @property
     def n(self) -> int:
         return self.plant.order
 
-    def with_codegen(self, **changes: Any) -> "Spec":
+    def with_codegen(self, **changes: Any) -> Spec:
         """A copy with codegen settings changed (validated like the file's)."""
         d = self.to_dict()
         d["codegen"].update({k: v for k, v in changes.items() if v is not None})
         return from_dict(d, source=self.source)
 
-    def renamed(self, name: str) -> "Spec":
+    def renamed(self, name: str) -> Spec:
         _check_name(name, "name")
         return replace(self, name=name)
 
     def to_dict(self) -> dict[str, Any]:
-        p = self.plant
-        plant: dict[str, Any] = {
-            "order": p.order,
-            "states": list(p.states),
-            "g": [e.text for e in p.g],
-            "f": [e.text for e in p.f],
-        }
-        if p.units is not None:
-            plant["units"] = list(p.units)
-        if p.input_unit is not None:
-            plant["input_unit"] = p.input_unit
-        rbf: dict[str, Any] = {"nodes": self.rbf.nodes, "width": self.rbf.width}
-        if self.rbf.range is not None:
-            rbf["range"] = list(self.rbf.range)
-        else:
-            rbf["centers"] = [list(c) for c in self.rbf.centers]
-        return {
-            "name": self.name,
-            "plant": plant,
-            "reference": {"y_r": self.y_r.text},
-            "filter": {"beta": list(self.filter.beta), "gamma": list(self.filter.gamma)},
-            "compensation": {"a": self.compensation.a, "b": self.compensation.b, "c": self.compensation.c},
-            "control": {
-                "k": list(self.control.k),
-                "eps": list(self.control.eps),
-                "sigma": list(self.control.sigma),
-                "h": list(self.control.h),
-            },
-            "rbf": rbf,
-            "initial": {
-                "x": list(self.initial.x),
-                "z": [list(z) for z in self.initial.z],
-                "phi": list(self.initial.phi),
-                "theta": list(self.initial.theta),
-            },
-            "codegen": {"real": self.codegen.real, "dt": self.codegen.dt, "integrator": self.codegen.integrator,
-                        "allow_unstable_dt": self.codegen.allow_unstable_dt,
-                        **({"max_operations": self.codegen.max_operations}
-                           if self.codegen.max_operations != MAX_OPERATIONS else {})},
-            "actuator": {k: v for k, v in (("u_min", self.actuator.u_min), ("u_max", self.actuator.u_max))
-                         if math.isfinite(v)},
-            "guard": self._guard_dict(),
-        }
+        """The normalized content as the TOML file's structure, which `from_dict` reads back unchanged.
 
-    def _guard_dict(self) -> dict[str, Any]:
-        gd = self.guard
-        out: dict[str, Any] = {"g_floor": gd.g_floor, "safe_u": gd.safe_u}
-        for key in ("x_min", "x_max"):
-            if getattr(gd, key) is not None:
-                out[key] = list(getattr(gd, key))
-        if math.isfinite(gd.u_abs_max):
-            out["u_abs_max"] = gd.u_abs_max
+        A walk over the dataclasses: a dataclass field is a section, any other field a top-level
+        key or, with metadata `section`, a key of that section; keys are the field names. Left out
+        is what the reader treats as absent: None, an infinite number (no limit), a key marked
+        OMIT_DEFAULT at its default, and a key `derived_from` another that is set.
+        """
+        out: dict[str, Any] = {}
+        for f, v in _content(self):
+            if "section" in f.metadata:
+                out.setdefault(f.metadata["section"], {})[f.name] = _toml(v)
+            elif is_dataclass(v):
+                out[f.name] = {g.name: _toml(w) for g, w in _content(v)}
+            else:
+                out[f.name] = _toml(v)
         return out
+
+
+def _content(obj: Any) -> Iterator[tuple[Field, Any]]:
+    """(field, value) of each key of dataclass `obj` that to_dict writes."""
+    for f in fields(obj):
+        v = getattr(obj, f.name)
+        derived = f.metadata.get("derived_from")
+        if (not f.metadata.get("toml", True) or v is None or (isinstance(v, float) and not math.isfinite(v))
+                or (f.metadata.get("omit_default") and v == f.default)
+                or (derived is not None and getattr(obj, derived) is not None)):
+            continue
+        yield f, v
+
+
+def _toml(v: Any) -> Any:
+    """A field's value as TOML content: tuples as lists, an expression as its text."""
+    if isinstance(v, tuple):
+        return [_toml(x) for x in v]
+    return v.text if isinstance(v, expr.Expr) else v
+
+
+def default(cls: type, name: str) -> Any:
+    """The default of field `name` of dataclass `cls` (the one place each default is written)."""
+    f = cls.__dataclass_fields__[name]  # type: ignore[attr-defined]
+    if f.default is not MISSING:
+        return f.default
+    if f.default_factory is not MISSING:
+        return f.default_factory()
+    raise KeyError(f"{cls.__name__}.{name} has no default")
+
+
+def keys(cls: type, section: str | None = None) -> tuple[str, ...]:
+    """The keys of a section: the fields of its dataclass, or of Spec with metadata `section`."""
+    return tuple(f.name for f in fields(cls) if section is None or f.metadata.get("section") == section)
 
 
 def load(path: str | Path) -> Spec:
@@ -228,8 +234,8 @@ def from_dict(data: dict[str, Any], source: str = "") -> Spec:
 class _Reader:
     """Walks the raw dict, section by section, with `where` strings for errors."""
 
-    SECTIONS = ("name", "plant", "reference", "filter", "compensation", "control", "rbf", "initial", "codegen",
-                "actuator", "guard")
+    SECTIONS = tuple(dict.fromkeys(f.metadata.get("section", f.name) for f in fields(Spec)
+                                   if f.metadata.get("toml", True)))  # name, plant, reference, filter, ...
 
     def __init__(self, data: Any, source: str):
         self.source = source
@@ -264,32 +270,30 @@ class _Reader:
             raise SpecError(self.where("name"), "missing key")
         name = d["name"]
         _check_name(name, self.where("name"))
-        p = self.table(d, "plant", ("order", "states", "g", "f", "units", "input_unit"))
+        p = self.table(d, "plant", keys(Plant))
         n = self.integer(p, "plant.order", "order", lo=1, hi=MAX_ORDER)
         plant = self.plant(p, n)
-        ref = self.table(d, "reference", ("y_r",))
+        ref = self.table(d, "reference", keys(Spec, "reference"))
         if "y_r" not in ref:
             raise SpecError(self.where("reference.y_r"), "missing key")
         y_r = expr.parse(ref["y_r"], {"t"}, self.where("reference.y_r"))
-        ft = self.table(d, "filter", ("beta", "gamma"))
+        ft = self.table(d, "filter", keys(Filter))
         filt = Filter(self.per_step(ft, "filter", "beta", n, positive=True),
                       self.per_step(ft, "filter", "gamma", n, positive=True))
-        ct = self.table(d, "compensation", ("a", "b", "c"))
+        ct = self.table(d, "compensation", keys(Compensation))
         comp = Compensation(self.number(ct, "compensation", "a"), self.number(ct, "compensation", "b"),
                             self.number(ct, "compensation", "c", positive=True))
-        kt = self.table(d, "control", ("k", "eps", "sigma", "h"))
+        kt = self.table(d, "control", keys(Control))
         eps = self.per_step(kt, "control", "eps", n, nonzero=True)
         control = Control(self.per_step(kt, "control", "k", n, positive=True), eps,
                           self.per_step(kt, "control", "sigma", n, nonneg=True),
                           self.per_step(kt, "control", "h", n, positive=True))
-        rbf = self.rbf(self.table(d, "rbf", ("nodes", "width", "range", "centers")), n)
-        initial = self.initial(self.table(d, "initial", ("x", "z", "phi", "theta"), required=False), n)
-        codegen = self.codegen(self.table(d, "codegen", ("real", "dt", "integrator", "allow_unstable_dt",
-                                                         "max_operations"), required=False))
+        rbf = self.rbf(self.table(d, "rbf", keys(Rbf)), n)
+        initial = self.initial(self.table(d, "initial", keys(Initial), required=False), n)
+        codegen = self.codegen(self.table(d, "codegen", keys(Codegen), required=False))
         self.budget(n, rbf.nodes, codegen)
-        actuator = self.actuator(self.table(d, "actuator", ("u_min", "u_max"), required=False))
-        guard = self.guard(self.table(d, "guard", ("g_floor", "safe_u", "x_min", "x_max", "u_abs_max"),
-                                      required=False), n)
+        actuator = self.actuator(self.table(d, "actuator", keys(Actuator), required=False))
+        guard = self.guard(self.table(d, "guard", keys(Guard), required=False), n)
         return Spec(name, plant, y_r, filt, comp, control, rbf, initial, codegen, actuator, guard, self.source)
 
     # -- sections ---------------------------------------------------------------------------
@@ -301,8 +305,8 @@ class _Reader:
             for s in states:
                 text.check_name(s, self.where("plant.states"), "state name", text.MAX_STATE, file_name=False)
                 if s in expr.RESERVED or keyword.iskeyword(s):
-                    raise SpecError(self.where("plant.states"),
-                                    f"'{s}' is not usable as a state name (a plain identifier, not t, pi or a function)")
+                    raise SpecError(self.where("plant.states"), f"'{s}' is not usable as a state name "
+                                    "(a plain identifier, not t, pi or a function)")
                 if s in seen:
                     raise SpecError(self.where("plant.states"), f"state name '{s}' appears twice")
                 seen.add(s)
@@ -313,11 +317,12 @@ class _Reader:
                   for i, t in enumerate(self.items(p, "plant.g", "g", n)))
         f = tuple(expr.parse(t, set(states), self.where(f"plant.f[{i + 1}]"))
                   for i, t in enumerate(self.items(p, "plant.f", "f", n)))
-        units = None
+        units = default(Plant, "units")
         if "units" in p:
             units = tuple(text.check_text(u, self.where(f"plant.units[{i + 1}]"))
                           for i, u in enumerate(self.strings(p, "plant.units", "units", n)))
-        input_unit = text.check_text(p["input_unit"], self.where("plant.input_unit")) if "input_unit" in p else None
+        input_unit = (text.check_text(p["input_unit"], self.where("plant.input_unit")) if "input_unit" in p
+                      else default(Plant, "input_unit"))
         return Plant(n, states, g, f, units, input_unit)
 
     def rbf(self, t: dict, n: int) -> Rbf:
@@ -339,8 +344,8 @@ class _Reader:
                 else:
                     centers.append((_finite(c, w, "rbf.centers"),) * n)
             self.overlap(width, nodes, centers)
-            return Rbf(nodes, width, tuple(centers), None)
-        lo, hi = -3.0, 3.0
+            return Rbf(nodes, width, None, tuple(centers))
+        lo, hi = DEFAULT_RANGE
         if "range" in t:
             rg = t["range"]
             if not isinstance(rg, list) or len(rg) != 2:
@@ -350,7 +355,7 @@ class _Reader:
                 raise SpecError(self.where("rbf.range"), "expected low < high")
         values = [lo + (hi - lo) * j / (nodes - 1) for j in range(nodes)] if nodes > 1 else [(lo + hi) / 2]
         self.overlap(width, nodes, [(v,) for v in values])
-        return Rbf(nodes, width, tuple((v,) * n for v in values), (lo, hi))
+        return Rbf(nodes, width, (lo, hi), tuple((v,) * n for v in values))
 
     def overlap(self, width: float, nodes: int, centers: list[tuple[float, ...]]) -> None:
         """Refuse a width so small against the center spacing that neighbouring kernels do not overlap."""
@@ -376,19 +381,19 @@ class _Reader:
         return Initial(x, z, phi, theta)
 
     def codegen(self, t: dict) -> Codegen:
-        real = t.get("real", "double")
+        real = t.get("real", default(Codegen, "real"))
         if real not in REALS:
             raise SpecError(self.where("codegen.real"), f"expected one of {', '.join(REALS)}, got {_show(real)}")
-        integrator = t.get("integrator", "euler")
+        integrator = t.get("integrator", default(Codegen, "integrator"))
         if integrator not in INTEGRATORS:
             raise SpecError(self.where("codegen.integrator"),
                             f"expected one of {', '.join(INTEGRATORS)}, got {_show(integrator)}")
-        dt = self.number(t, "codegen", "dt", positive=True) if "dt" in t else 0.001
-        allow = t.get("allow_unstable_dt", False)
+        dt = self.number(t, "codegen", "dt", positive=True) if "dt" in t else default(Codegen, "dt")
+        allow = t.get("allow_unstable_dt", default(Codegen, "allow_unstable_dt"))
         if not isinstance(allow, bool):
             raise SpecError(self.where("codegen.allow_unstable_dt"), f"expected true or false, got {_show(allow)}")
         budget = (self.integer(t, "codegen.max_operations", "max_operations", lo=1, hi=10**9)
-                  if "max_operations" in t else MAX_OPERATIONS)
+                  if "max_operations" in t else default(Codegen, "max_operations"))
         return Codegen(real, dt, integrator, allow, budget)
 
     def budget(self, n: int, nodes: int, cg: Codegen) -> None:
@@ -401,29 +406,30 @@ class _Reader:
                 "or raise codegen.max_operations"))
 
     def actuator(self, t: dict) -> Actuator:
-        lo = self.number(t, "actuator", "u_min") if "u_min" in t else -math.inf
-        hi = self.number(t, "actuator", "u_max") if "u_max" in t else math.inf
+        lo = self.number(t, "actuator", "u_min") if "u_min" in t else default(Actuator, "u_min")
+        hi = self.number(t, "actuator", "u_max") if "u_max" in t else default(Actuator, "u_max")
         if not lo < hi:
             raise SpecError(self.where("actuator.u_max"), f"expected u_min < u_max, got {_fmt(lo)} and {_fmt(hi)}")
         return Actuator(lo, hi)
 
     def guard(self, t: dict, n: int) -> Guard:
         w = self.where("guard.g_floor")
-        floor = _finite(t["g_floor"], w) if "g_floor" in t else Guard.g_floor
+        floor = _finite(t["g_floor"], w) if "g_floor" in t else default(Guard, "g_floor")
         if floor < 0:
             raise SpecError(w, f"must be >= 0, got {_fmt(floor)}")
         _in_range(floor, "guard.g_floor", w)
-        safe = t.get("safe_u", Guard.safe_u)
+        safe = t.get("safe_u", default(Guard, "safe_u"))
         if safe not in SAFE_U:
             raise SpecError(self.where("guard.safe_u"), f"expected one of {', '.join(SAFE_U)}, got {_show(safe)}")
-        x_min = self.per_step(t, "guard", "x_min", n) if "x_min" in t else None
-        x_max = self.per_step(t, "guard", "x_max", n) if "x_max" in t else None
+        x_min = self.per_step(t, "guard", "x_min", n) if "x_min" in t else default(Guard, "x_min")
+        x_max = self.per_step(t, "guard", "x_max", n) if "x_max" in t else default(Guard, "x_max")
         if x_min is not None and x_max is not None:
             for i, (lo, hi) in enumerate(zip(x_min, x_max, strict=True)):
                 if not lo < hi:
                     raise SpecError(self.where("guard.x_max"),
                                     f"expected x_min < x_max, got {_fmt(lo)} and {_fmt(hi)} (index {i + 1})")
-        u_abs_max = self.number(t, "guard", "u_abs_max", positive=True) if "u_abs_max" in t else math.inf
+        u_abs_max = (self.number(t, "guard", "u_abs_max", positive=True) if "u_abs_max" in t
+                     else default(Guard, "u_abs_max"))
         return Guard(floor, safe, x_min, x_max, u_abs_max)
 
     # -- values -----------------------------------------------------------------------------

@@ -20,6 +20,7 @@ Used by tests/test_fuzz.py (the properties, quick in CI) and benchmarks/fuzz.py 
 from __future__ import annotations
 
 import functools
+import keyword
 import math
 import os
 import shutil
@@ -32,7 +33,8 @@ from typing import Any
 from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
 
-from cfgen import check, expr, generate, output, render, spec as specmod
+from cfgen import check, expr, generate, output
+from cfgen import spec as specmod
 from cfgen.errors import SpecError
 
 STRICT = ["-std=c99", "-Wall", "-Wextra", "-pedantic", "-Werror", "-Wshadow", "-Wstrict-prototypes",
@@ -70,12 +72,12 @@ WRONG = [None, True, False, "1", "", "x", "nan", [], [1], [[1, 2]], {}, {"a": 1}
          [1.0] * 5000, [[0.0] * 3] * 3]
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def log_uniform(lo: float, hi: float) -> st.SearchStrategy[float]:
     return st.floats(math.log10(lo), math.log10(hi)).map(lambda e: float(10**e))
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def in_range(key: str) -> st.SearchStrategy[float]:
     """A value inside RANGES[key]: one of its ends, or log-uniform within (either sign if allowed)."""
     rg = specmod.RANGES[key]
@@ -92,7 +94,7 @@ def in_range(key: str) -> st.SearchStrategy[float]:
     return st.one_of(*options)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def weird() -> st.SearchStrategy[Any]:
     return st.one_of(st.sampled_from(EXTREMES), st.sampled_from(WRONG),
                      st.floats(allow_nan=True, allow_infinity=True), st.integers(-(10**20), 10**20))
@@ -109,7 +111,7 @@ FOREIGN = ["y", "foo(x1)", "x1.real", "__import__('os')", "lambda: 1", "[1]", "x
            "x1 @ x1", "(", ")", "", " ", "x1\n+1", "x1;", "*/", "/*", "??/", "\\"]
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def expressions(names: tuple[str, ...]) -> st.SearchStrategy[str]:
     """Random expression text over `names` from the grammar (and now and then outside it)."""
     leaf = st.one_of(st.sampled_from(NUMBER_TEXTS), st.sampled_from([*names, "pi"]),
@@ -208,6 +210,110 @@ def random_specs(draw) -> dict[str, Any]:
     # up to three keys get an extreme or a wrong value
     for key in draw(st.lists(st.sampled_from(PER_STEP + SCALARS + OTHER), max_size=3, unique=True)):
         _set(d, key, draw(st.one_of(weird(), st.lists(weird(), max_size=4))))
+    return d
+
+
+# -- valid specs, every optional key ---------------------------------------------------------
+SIMPLE = {"f": ("2*{x}^2", "-{x} + sin({x})", "0", "tanh({x})*3"), "g": ("1", "2 + cos({x})", "-0.5", "1.5"),
+          "y_r": ("sin(t)", "0.5*cos(2*t) - 1", "1", "atan(t)"), "units": ("rad", "", "m/s", "N m"),
+          "input_unit": ("V", "N", "")}
+# the strategies are built once (hypothesis validates each new strategy object, which is slow)
+pick = functools.lru_cache(maxsize=None)(st.sampled_from)
+
+
+@functools.cache
+def number(key: str) -> st.SearchStrategy[Any]:
+    """A value within RANGES[key], now and then written as a TOML integer."""
+    rg = specmod.RANGES[key]
+    whole = in_range(key).filter(lambda v: abs(v) < 1e15).map(round).filter(
+        lambda v: (rg.zero and v == 0) or rg.lo <= (abs(v) if rg.magnitude else v) <= rg.hi)
+    return st.one_of(in_range(key), whole)
+
+
+@functools.cache
+def vector(key: str, size: int) -> st.SearchStrategy[list[Any]]:
+    return st.lists(number(key), min_size=size, max_size=size)
+
+
+@functools.cache
+def per_step(key: str, n: int) -> st.SearchStrategy[Any]:
+    return st.one_of(number(key), vector(key, n))
+
+
+@functools.cache
+def state_names(n: int) -> st.SearchStrategy[list[str]]:
+    name = st.from_regex(r"[a-z][a-z0-9_]{0,6}", fullmatch=True).filter(
+        lambda s: s not in expr.RESERVED and not keyword.iskeyword(s))
+    return st.lists(name, min_size=n, max_size=n, unique=True)
+
+
+@functools.cache
+def centers(n: int, nodes: int) -> st.SearchStrategy[list[Any]]:
+    point = st.one_of(in_range("rbf.centers"), st.lists(in_range("rbf.centers"), min_size=n, max_size=n))
+    return st.lists(point, min_size=nodes, max_size=nodes)
+
+
+CODEGEN = {"real": pick(specmod.REALS), "dt": number("codegen.dt"), "integrator": pick(specmod.INTEGRATORS),
+           "allow_unstable_dt": st.booleans(), "max_operations": pick((10**4, specmod.MAX_OPERATIONS, 10**9))}
+
+
+@st.composite
+def valid_specs(draw) -> dict[str, Any]:
+    """Random specs that cfgen's reader accepts, each optional key present or absent (for to_dict)."""
+    n, nodes = draw(st.integers(1, 3)), draw(st.integers(1, 5))
+    d = base_spec(n, nodes)
+    states = draw(state_names(n)) if draw(st.booleans()) else [f"x{i + 1}" for i in range(n)]
+    d["plant"] = {"order": n, "states": states, "f": [draw(pick(SIMPLE["f"])).format(x=s) for s in states],
+                  "g": [draw(pick(SIMPLE["g"])).format(x=s) for s in states]}
+    if draw(st.booleans()):
+        d["plant"]["units"] = [draw(pick(SIMPLE["units"])) for _ in range(n)]
+    if draw(st.booleans()):
+        d["plant"]["input_unit"] = draw(pick(SIMPLE["input_unit"]))
+    d["reference"] = {"y_r": draw(pick(SIMPLE["y_r"]))}
+    for key in PER_STEP:
+        _set(d, key, draw(per_step(key, n)))
+    for key in ("compensation.a", "compensation.b", "compensation.c"):
+        _set(d, key, draw(number(key)))
+    rbf: dict[str, Any] = {"nodes": nodes}
+    how = draw(pick(("default", "range", "centers")))
+    span = 6.0
+    if how == "range":
+        lo = min(draw(in_range("rbf.range")), 1e5)
+        hi = min(lo + draw(log_uniform(1e-3, 1e5)), 1e6)
+        rbf["range"], span = [lo, hi], hi - lo
+    elif how == "centers":
+        rbf["centers"] = draw(centers(n, nodes))
+        rows = [c if isinstance(c, list) else [c] * n for c in rbf["centers"]]
+        span = max(max(col) - min(col) for col in zip(*rows, strict=True))
+    rbf["width"] = max(draw(in_range("rbf.width")), min(span, 1e6))  # wide enough for the kernels to overlap
+    d["rbf"] = rbf
+    initial: dict[str, Any] = {}
+    for key, size in (("x", n), ("phi", n + 1), ("theta", n)):
+        if draw(st.booleans()):
+            initial[key] = draw(vector(f"initial.{key}", size))
+    if draw(st.booleans()):
+        initial["z"] = [draw(vector("initial.z", 2)) for _ in range(n)]
+    if initial or draw(st.booleans()):
+        d["initial"] = initial
+    d["codegen"] = {key: draw(values) for key, values in CODEGEN.items() if draw(st.booleans())}
+    act = draw(pick(("none", "u_min", "u_max", "both")))
+    if act != "none":
+        lo = min(draw(in_range("actuator.u_min")), 1e11)
+        hi = min(max(lo + draw(log_uniform(1e-6, 1e12)), math.nextafter(lo, 2e12)), 1e12)
+        d["actuator"] = {"u_min": lo, "u_max": hi} if act == "both" else {act: lo}
+    guard: dict[str, Any] = {}
+    for key, values in (("g_floor", number("guard.g_floor")), ("safe_u", pick(specmod.SAFE_U)),
+                        ("u_abs_max", number("guard.u_abs_max"))):
+        if draw(st.booleans()):
+            guard[key] = draw(values)
+    limits = draw(pick(("none", "x_min", "x_max", "both")))
+    if limits != "none":
+        lows = [min(draw(in_range("guard.x_min")), 1e11) for _ in range(n)]
+        guard["x_max" if limits == "x_max" else "x_min"] = lows
+        if limits == "both":
+            guard["x_max"] = [min(v + draw(log_uniform(1e-3, 1e6)), 1e12) for v in lows]
+    if guard or draw(st.booleans()):
+        d["guard"] = guard
     return d
 
 

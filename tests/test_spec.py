@@ -2,9 +2,14 @@
 
 from __future__ import annotations
 
-import pytest
+import json
 
-from cfgen import model, spec as specmod
+import fuzzing
+import pytest
+from hypothesis import HealthCheck, given, settings
+
+from cfgen import model
+from cfgen import spec as specmod
 from cfgen.errors import SpecError
 
 
@@ -34,6 +39,47 @@ def test_round_trip(paper_spec):
     assert specmod.from_dict(paper_spec.to_dict()) == paper_spec
 
 
+@settings(max_examples=300, deadline=None, derandomize=True, database=None,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(fuzzing.valid_specs())
+def test_to_dict_round_trips_every_valid_spec(d):
+    """from_dict(to_dict(s)) == s, also through spec.json's JSON, and to_dict is a fixed point."""
+    s = specmod.from_dict(d)
+    out = s.to_dict()
+    assert specmod.from_dict(out) == s
+    assert specmod.from_dict(json.loads(json.dumps(out))) == s
+    assert specmod.from_dict(out).to_dict() == out
+    assert out["codegen"].get("max_operations") != specmod.MAX_OPERATIONS  # written only when not the default
+    assert ("centers" in out["rbf"]) != ("range" in out["rbf"])
+
+
+def test_defaults_are_the_dataclass_defaults(paper_dict):
+    """A spec without [codegen], [actuator] and [guard] gets exactly the dataclasses' defaults."""
+    for key in ("codegen", "actuator", "guard"):
+        paper_dict.pop(key, None)
+    s = specmod.from_dict(paper_dict)
+    assert (s.codegen, s.actuator, s.guard) == (specmod.Codegen(), specmod.Actuator(), specmod.Guard())
+    assert s.plant.units is None and s.plant.input_unit is None
+    del paper_dict["rbf"]["range"]
+    assert specmod.from_dict(paper_dict).rbf.range == specmod.DEFAULT_RANGE
+
+
+def test_to_dict_leaves_out_what_the_reader_treats_as_absent(paper_dict):
+    del paper_dict["guard"]
+    out = specmod.from_dict(paper_dict).to_dict()
+    assert out["actuator"] == {} and "source" not in out
+    assert set(out["guard"]) == {"g_floor", "safe_u"}  # no x limits, u_abs_max infinite
+    assert "max_operations" not in out["codegen"] and "units" not in out["plant"]
+    assert out["reference"] == {"y_r": "sin(t)"} and "y_r" not in out
+    paper_dict["actuator"] = {"u_max": 5}
+    paper_dict["guard"] = {"x_min": [-1, -2], "u_abs_max": 100}
+    paper_dict["codegen"]["max_operations"] = 10**6
+    out = specmod.from_dict(paper_dict).to_dict()
+    assert out["actuator"] == {"u_max": 5.0}
+    assert out["guard"]["x_min"] == [-1.0, -2.0] and out["guard"]["u_abs_max"] == 100.0
+    assert out["codegen"]["max_operations"] == 10**6
+
+
 def test_explicit_centers(paper_dict):
     paper_dict["rbf"] = {"nodes": 2, "width": 1, "centers": [0.5, [1, 2]]}
     s = specmod.from_dict(paper_dict)
@@ -42,7 +88,8 @@ def test_explicit_centers(paper_dict):
 
 CASES = [
     # (path to set, value, expected fragment of the error)
-    ("plant.f", ["2*x1^2 + x2", "x1"], "plant.f[1]: f_1 = '2*x1^2 + x2' depends on x2, but strict-feedback form allows only x1"),
+    ("plant.f", ["2*x1^2 + x2", "x1"],
+     "plant.f[1]: f_1 = '2*x1^2 + x2' depends on x2, but strict-feedback form allows only x1"),
     ("plant.g", ["1 + x2", "1"], "plant.g[1]: g_1 = '1 + x2' depends on x2"),
     ("plant.g", ["1", "0"], "plant.g[2]: g_2 = '0' is identically zero"),
     ("plant.g", ["x1 - x1", "1"], "plant.g[1]: g_1 = 'x1 - x1' is identically zero"),
