@@ -25,7 +25,7 @@ CASES = ((2, 30, "euler"), (8, 100, "euler"), (8, 100, "rk4"), (8, 100, "zoh-eul
 CHILD = r"""
 import json, resource, sys, time
 from pathlib import Path
-from cfgen import family, generate, render, spec as S
+from cfgen import family, generate, output, spec as S
 n, nodes, integ, out = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3], Path(sys.argv[4])
 d = family.spec(n).to_dict()
 d["rbf"]["nodes"] = nodes
@@ -34,10 +34,10 @@ sp = S.from_dict(d)
 t = time.perf_counter()
 gen = generate.generate(sp)
 seconds = time.perf_counter() - t
-render.write(gen.rendered, out)
+output.write_folder(gen.rendered.files, out)
 print(json.dumps({"estimate": S.operations_estimate(n, nodes, integ), "seconds": seconds,
                   "mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-                  "step_ops": gen.operations["step"], "name": sp.name}))
+                  "step_ops": gen.kernels.step.operations, "name": sp.name}))
 """
 
 
@@ -67,8 +67,9 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         for n, nodes, integ in CASES:
             r = measure(n, nodes, integ, Path(tmp))
+            per_op = 1000 * r["seconds"] / r["estimate"]
             lines.append(f"| {n} | {nodes} | {integ} | {r['estimate']:,} | {r['seconds']:.2f} | {r['mb']:.0f} | "
-                         f"{r['kb']:.0f} | {r['step_ops']:,} | {r['cc']:.2f} | {1000 * r['seconds'] / r['estimate']:.3f} |")
+                         f"{r['kb']:.0f} | {r['step_ops']:,} | {r['cc']:.2f} | {per_op:.3f} |")
             print(lines[-1], flush=True)
     from cfgen import spec
 

@@ -8,14 +8,15 @@ extended the obvious way:
 so N = 2 is the paper's example exactly (eq. 21-22, all its parameters).
 
 The paper's design loses stability as N grows unless the filters get faster
-(measured with cfgen's reference and `tests/test_family.py`):
+(tests/test_family.py checks each of these on the compiled C closed loop of
+cfgen.harness, 20 s at dt = 1 ms, and on cfgen.check's linearization):
   - N = 1 and N = 2 are bounded and track with the paper's parameters (beta = 50);
   - N = 3 diverges with beta = 50 and is bounded with beta = 100 (used here: peak |u|
     116 at start-up, peak |y - y_r| 0.088 on [10, 20] s) and with beta = 200 (peak |u| 590);
   - for a chain of integrators the loop linearized at rest is unstable at N = 3 with
     beta = 50, k = 5; at N = 4 it needs beta near 1000 (or beta = 200 with k = 20,
     marginal); at N = 6 no choice of beta in {50, 200, 1000}, k in {5, 20} is stable.
-  - N = 4 with beta = 200, k = 20 diverges within 0.3 s here.
+  - N = 4 (beta = 200, k = [5, 20, 20, 20]) diverges: |x| passes 1e6 within 0.7 s.
 For N >= 4 the member is generated with beta = 200, k = [5, 20, ...] and the C is correct
 (it is checked against the reference like any other), but the closed loop is NOT stable
 with these values: it is a starting point for tuning, not a working controller.
@@ -25,8 +26,8 @@ from __future__ import annotations
 
 from typing import Any
 
-from .spec import MAX_ORDER, Spec, from_dict
 from .errors import SpecError
+from .spec import MAX_ORDER, Spec, from_dict
 
 PAPER: dict[str, Any] = {
     "filter": {"beta": 50, "gamma": 2},
