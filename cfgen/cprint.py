@@ -11,8 +11,9 @@ and outputs written through C expressions the caller chooses (`s->z[0][1]`,
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -29,7 +30,17 @@ _UNARY_CALL = {
 _BINARY_CALL = {"POW": "pow", "CONSTPOW": "pow", "ATAN2": "atan2", "FMIN": "fmin", "FMAX": "fmax",
                 "FMOD": "fmod", "HYPOT": "hypot", "COPYSIGN": "copysign"}
 _INFIX = {"ADD": "+", "SUB": "-", "MUL": "*", "DIV": "/"}
-_COMPARE = {"LT": "<", "LE": "<=", "EQ": "==", "NE": "!=", "AND": "&&", "OR": "||"}
+# the others: C over the operands {A}, {B} and the literals {one}, {zero} of the precision
+_TEMPLATE = {
+    "ASSIGN": "{A}", "NEG": "-{A}", "SQ": "{A} * {A}", "TWICE": "{A} + {A}", "INV": "{one} / {A}",
+    "SIGN": "({A} > {zero} ? {one} : ({A} < {zero} ? -{one} : {A}))",
+    **{op: f"({{A}} {c} {{B}} ? {{one}} : {{zero}})" for op, c in (("LT", "<"), ("LE", "<="), ("EQ", "=="),
+                                                                   ("NE", "!="))},
+    "AND": "(({A} != 0) && ({B} != 0) ? {one} : {zero})", "OR": "(({A} != 0) || ({B} != 0) ? {one} : {zero})",
+    "NOT": "({A} == 0 ? {one} : {zero})", "IF_ELSE_ZERO": "({A} != 0 ? {B} : {zero})",
+}
+# every CasADi operation print_function turns into C, besides INPUT, OUTPUT and CONST
+SUPPORTED = frozenset(_UNARY_CALL) | frozenset(_BINARY_CALL) | frozenset(_INFIX) | frozenset(_TEMPLATE)
 
 
 class LiteralError(ValueError):
@@ -49,7 +60,7 @@ class Kernel:
     operations: int
 
 
-_FINFO = {"float": np.finfo(np.float32), "double": np.finfo(np.float64)}
+_FINFO: dict[str, Any] = {"float": np.finfo(np.float32), "double": np.finfo(np.float64)}
 
 
 def smallest_normal(real: str) -> float:
@@ -104,6 +115,7 @@ def print_function(
     if not fn.is_a("SXFunction"):
         raise TypeError("print_function needs an SX Function")
     suffix = "f" if real == "float" else ""
+    one, zero = literal(1.0, real), literal(0.0, real)
     lines: list[str] = []
     used: set[int] = set()
     read: set[int] = set()
@@ -137,26 +149,8 @@ def print_function(
             rhs = f"{_UNARY_CALL[op]}{suffix}({A})"
         elif op in _BINARY_CALL:
             rhs = f"{_BINARY_CALL[op]}{suffix}({A}, {B})"
-        elif op == "ASSIGN":
-            rhs = A
-        elif op == "NEG":
-            rhs = f"-{A}"
-        elif op == "SQ":
-            rhs = f"{A} * {A}"
-        elif op == "TWICE":
-            rhs = f"{A} + {A}"
-        elif op == "INV":
-            rhs = f"{literal(1.0, real)} / {A}"
-        elif op == "SIGN":
-            one, zero = literal(1.0, real), literal(0.0, real)
-            rhs = f"({A} > {zero} ? {one} : ({A} < {zero} ? -{one} : {A}))"
-        elif op in _COMPARE:
-            rhs = f"(({A} != 0) {_COMPARE[op]} ({B} != 0) ? {literal(1.0, real)} : {literal(0.0, real)})" \
-                if op in ("AND", "OR") else f"({A} {_COMPARE[op]} {B} ? {literal(1.0, real)} : {literal(0.0, real)})"
-        elif op == "NOT":
-            rhs = f"({A} == 0 ? {literal(1.0, real)} : {literal(0.0, real)})"
-        elif op == "IF_ELSE_ZERO":
-            rhs = f"({A} != 0 ? {B} : {literal(0.0, real)})"
+        elif op in _TEMPLATE:
+            rhs = _TEMPLATE[op].format(A=A, B=B, one=one, zero=zero)
         else:
             raise ValueError(f"CasADi operation {op} is not supported by the C printer")
         lines.append(f"{w(o[0])} = {rhs};")

@@ -30,8 +30,9 @@ from __future__ import annotations
 import ast
 import math
 import re
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -165,6 +166,12 @@ def _scan(src: str, fail: Callable[[int, str], SpecError]) -> None:
                           "and . + - * / ^ ( ) ,)")
 
 
+def _value(node: ast.Constant) -> float:
+    """A checked number's value (the checker admits only int and float constants)."""
+    assert isinstance(node.value, (int, float))
+    return float(node.value)
+
+
 def _fold(node: ast.AST, fail) -> float | None:
     """The value of a constant subtree in floats (None if it depends on a variable).
 
@@ -173,7 +180,7 @@ def _fold(node: ast.AST, fail) -> float | None:
     would otherwise raise OverflowError or ZeroDivisionError or give a complex number.
     """
     if isinstance(node, ast.Constant):
-        return float(node.value)
+        return _value(node)
     if isinstance(node, ast.Name):
         return CONSTANTS.get(node.id)
     if isinstance(node, ast.UnaryOp):
@@ -193,7 +200,8 @@ def _fold(node: ast.AST, fail) -> float | None:
     try:
         v = fn(*args)
     except (OverflowError, ZeroDivisionError, ValueError) as exc:
-        why = {OverflowError: "overflows", ZeroDivisionError: "divides by zero"}.get(type(exc), "has no real value")
+        why = "overflows" if isinstance(exc, OverflowError) else \
+            "divides by zero" if isinstance(exc, ZeroDivisionError) else "has no real value"
         raise fail(node.col_offset, f"the constant '{canonical(node)}' {why}") from None
     if isinstance(v, complex):
         raise fail(node.col_offset, f"the constant '{canonical(node)}' has no real value")
@@ -319,7 +327,7 @@ def _check(node: ast.AST, names, used: set[str], fail) -> None:
 
 def _lower(node: ast.AST, env: dict[str, Any], lib: int) -> Any:
     if isinstance(node, ast.Constant):
-        return float(node.value)
+        return _value(node)
     if isinstance(node, ast.Name):
         return CONSTANTS[node.id] if node.id in CONSTANTS else env[node.id]
     if isinstance(node, ast.BinOp):
@@ -328,14 +336,15 @@ def _lower(node: ast.AST, env: dict[str, Any], lib: int) -> Any:
         v = _lower(node.operand, env, lib)
         return -v if isinstance(node.op, ast.USub) else v
     assert isinstance(node, ast.Call) and isinstance(node.func, ast.Name)
-    fn = FUNCTIONS[node.func.id][lib]
+    fn = FUNCTIONS[node.func.id][1 if lib == 1 else 2]
+    assert callable(fn)
     return fn(*(_lower(a, env, lib) for a in node.args))
 
 
 def _closure(node: ast.AST, index: dict[str, int]) -> Callable[[tuple], Any]:
     """Compile a checked tree to nested closures over NumPy (fast repeated evaluation)."""
     if isinstance(node, ast.Constant):
-        v = float(node.value)
+        v = _value(node)
         return lambda a: v
     if isinstance(node, ast.Name):
         if node.id in CONSTANTS:
@@ -356,3 +365,24 @@ def _closure(node: ast.AST, index: dict[str, int]) -> Callable[[tuple], Any]:
         (g,) = args
         return lambda a: fn(g(a))
     return lambda a: fn(*(g(a) for g in args))
+
+
+def register_function(name: str, arity: int, sx: Callable[..., Any], numpy: Callable[..., Any],
+                      fold: Callable[..., Any]) -> None:
+    """Add `name(...)` with `arity` arguments to the expression language.
+
+    `sx` lowers it onto CasADi SX for the generated C (it must build only operations the C
+    printer knows, `cprint.SUPPORTED`), `numpy` onto NumPy for the reference and the plant
+    simulation (an independent implementation), and `fold` computes it on Python floats for
+    constant folding (raising OverflowError, ZeroDivisionError or ValueError where it has no
+    value). The name becomes reserved: no longer usable as a state name. A built-in function
+    is added the same way, in FUNCTIONS and _MATH, and documented in docs/expressions.md.
+    """
+    global RESERVED
+    if not _IDENT.match(name) or name in RESERVED:
+        raise ValueError(f"{name!r} is not a new plain identifier")
+    if arity not in (1, 2):
+        raise ValueError(f"a function takes 1 or 2 arguments, not {arity}")
+    FUNCTIONS[name] = (arity, sx, numpy)
+    _MATH[name] = fold
+    RESERVED = RESERVED | {name}

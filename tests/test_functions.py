@@ -1,0 +1,102 @@
+"""The expression language end to end: every function in one spec, compiled and verified in
+double and float; and how a new function plugs in (a toy `cube`, registered for one test)."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import pytest
+from conftest import STRICT, STRICT_FLOAT, compile_c
+
+from cfgen import expr, generate, model, verify
+from cfgen import spec as specmod
+from cfgen.binding import CController, load_spec
+from cfgen.errors import SpecError
+from cfgen.reference import Reference
+
+ALL = Path(__file__).parent / "data" / "all_functions.toml"
+
+
+def used(e: expr.Expr) -> set[str]:
+    """Functions, constants and operators an expression uses."""
+    out = set()
+    for node in ast.walk(e.tree):
+        if isinstance(node, ast.Call):
+            out.add(node.func.id)
+        elif isinstance(node, ast.Name) and node.id in expr.CONSTANTS:
+            out.add(node.id)
+        elif isinstance(node, ast.BinOp) and isinstance(node.op, ast.Pow):
+            out.add("^")
+        elif isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.USub):
+            out.add("unary -")
+    return out
+
+
+def test_the_all_functions_spec_uses_every_function_in_f_g_and_y_r():
+    sp = specmod.load(ALL)
+    f, g = set().union(*map(used, sp.plant.f)), set().union(*map(used, sp.plant.g))
+    y_r = used(sp.y_r)
+    assert f | g | y_r >= set(expr.FUNCTIONS) | set(expr.CONSTANTS) | {"^", "unary -"}
+    assert min(len(f), len(g), len(y_r)) >= 6
+
+
+def check_folder(out: Path, real: str, tmp: Path, points: int = 300, duration: float = 0.5) -> dict[str, float]:
+    """Strict compile of the folder's C, then the binding against the reference: pointwise,
+    guard statuses and a short closed loop, each within cfgen verify's tolerance."""
+    p = load_spec(out).name
+    compile_c([*(STRICT_FLOAT if real == "float" else STRICT), "-c", f"{p}.c", f"{p}_plant.c", "example/main.c",
+               "-I."], cwd=out)
+    c = CController(out, workdir=tmp)
+    ref = Reference(c.spec)
+    tol_point, tol_loop = verify.TOLERANCE[real]
+    err = verify.pointwise(c, ref, points)
+    assert max(err.values()) < tol_point, err
+    assert verify.statuses(c, ref, points) == 0
+    loop, _, _ = verify.closed_loop(c, duration)
+    assert max(loop.values()) < tol_loop, loop
+    return {**err, **{f"loop {k}": v for k, v in loop.items()}}
+
+
+@pytest.mark.parametrize("real", ["double", "float"])
+def test_the_all_functions_spec_is_generated_compiled_and_verified(tmp_path, real):
+    sp = specmod.load(ALL).with_codegen(real=real).renamed(f"allfn_{real}")
+    generate.build(sp, tmp_path / sp.name)
+    print(real, check_folder(tmp_path / sp.name, real, tmp_path))
+
+
+# -- a new function: how it plugs in ---------------------------------------------------------
+@pytest.fixture
+def cube(monkeypatch):
+    """`cube(a)` = a^3 in the expression language for one test (restored afterwards)."""
+    for name in ("FUNCTIONS", "_MATH"):
+        monkeypatch.setattr(expr, name, dict(getattr(expr, name)))
+    monkeypatch.setattr(expr, "RESERVED", expr.RESERVED)
+    expr.register_function("cube", 1, sx=lambda a: a * a * a, numpy=lambda a: np.power(a, 3), fold=lambda a: a**3)
+    yield "cube"
+
+
+def test_a_registered_function_parses_lowers_prints_and_compiles(cube, tmp_path, paper_dict):
+    e = expr.parse("cube(x1 - 1) + cube(2)", {"x1"}, "test")
+    assert e.canonical == "cube(x1 - 1) + cube(2)"
+    assert e.numpy(["x1"])(3.0) == 16.0
+    x = ca.SX.sym("x1")
+    assert float(ca.Function("f", [x], [e.lower({"x1": x})])(3.0)) == 16.0
+    with pytest.raises(SpecError, match="overflows"):
+        expr.parse("cube(1e200)", set(), "test")
+    assert "cube" in expr.RESERVED
+    with pytest.raises(ValueError):
+        expr.register_function("cube", 1, sx=abs, numpy=abs, fold=abs)
+    # in a spec: the plant's f and g, and y_r; printed in C and checked against the reference
+    paper_dict["plant"]["f"] = ["cube(x1)/10 - x1", "x1 + cube(sin(x2))"]
+    paper_dict["plant"]["g"] = ["1", "2 + tanh(cube(x1))"]
+    paper_dict["reference"]["y_r"] = "cube(sin(t))"
+    paper_dict["rbf"]["nodes"] = 5
+    for real in ("double", "float"):
+        sp = specmod.from_dict(paper_dict).with_codegen(real=real).renamed(f"cube_{real}")
+        model.build(sp)
+        generate.build(sp, tmp_path / sp.name)
+        assert "cube(x1)" in (tmp_path / sp.name / f"{sp.name}.h").read_text()  # the header shows the gains
+        check_folder(tmp_path / sp.name, real, tmp_path, points=100, duration=0.2)
