@@ -6,9 +6,10 @@ import re
 import subprocess
 
 import pytest
+from conftest import ROOT, STRICT, STRICT_FLOAT, build, cc, compile_c
 
 from cfgen import family, generate, shipped, target
-from conftest import ROOT, STRICT, STRICT_FLOAT, build, cc, compile_c
+from cfgen import spec as specmod
 
 FOLDERS = sorted(shipped.SHIPPED)
 
@@ -84,7 +85,7 @@ def test_size_figures_are_compared_only_under_their_compiler():
     readme = (ROOT / "generated" / "compressor" / "README.md").read_bytes()
     stamped = SIZES.search(readme.decode()).group(1)
     assert stamped.startswith("arm-none-eabi-gcc")
-    changed = re.sub(rb"\| (\d+) B \|", lambda m: b"| " + str(int(m.group(1)) + 8).encode() + b" B |", readme, 1)
+    changed = re.sub(rb"\| (\d+) B \|", lambda m: b"| " + str(int(m.group(1)) + 8).encode() + b" B |", readme, count=1)
     assert changed != readme
     assert comparable("README.md", changed, stamped) != comparable("README.md", readme, stamped)
     assert comparable("README.md", changed, "gcc 99") == comparable("README.md", readme, "gcc 99")
@@ -152,3 +153,12 @@ def test_order_n_builds_for_large_n(tmp_path):
     compile_c([*STRICT, "-c", str(d / "order8.c"), str(d / "order8_plant.c")], cwd=tmp_path)
     assert "#define order8_NW 33" in (d / "order8.h").read_text()
     assert cc()
+
+
+def test_header_says_all_zero_only_when_the_initial_state_is(paper_dict):
+    paper_dict["rbf"]["nodes"] = 3
+    header = generate.generate(specmod.from_dict(paper_dict)).rendered.files["paper.h"].decode()
+    assert "initial values (the paper: all zero) and u_last" in header
+    paper_dict["initial"]["theta"] = [0.5, 0]
+    header = generate.generate(specmod.from_dict(paper_dict)).rendered.files["paper.h"].decode()
+    assert "the spec's initial values and u_last" in header and "all zero" not in header
