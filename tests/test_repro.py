@@ -107,18 +107,19 @@ def _float_spec(paper_dict, **changes):
     return specmod.from_dict(d)
 
 
-@pytest.mark.parametrize("changes,key,value", [
-    ({"plant__g": ["1e-50", "1"]}, "plant.g[1]", "1e-50"),
-    ({"codegen__dt": 1e-46}, "codegen.dt", "1e-46"),
-    ({"plant__f": ["2*x1^2 + 1e-45*x1", "x1 + cos(x2)"]}, "plant.f[1]", "1e-45"),
-    ({"guard__g_floor": 1e-40}, "guard.g_floor", "1e-40"),
+@pytest.mark.parametrize("changes,key,why", [
+    ({"plant__g": ["1e-50", "1"]}, "plant.g[1]", "constant 1e-50 is too small for float"),
+    ({"plant__f": ["2*x1^2 + 1e-45*x1", "x1 + cos(x2)"]}, "plant.f[1]", "constant 1e-45 is too small for float"),
+    # a numeric key's range (limits.RANGES) keeps it inside float: refused before any literal is printed
+    ({"codegen__dt": 1e-46}, "codegen.dt", "value must be in [1e-07, 10], got 1e-46"),
+    ({"guard__g_floor": 1e-40}, "guard.g_floor", "value must be in [0 or 1e-30, 1e+06], got 1e-40"),
 ])
-def test_float_build_refuses_an_underflowing_constant_naming_its_key(paper_dict, changes, key, value):
+def test_float_build_refuses_an_underflowing_constant_naming_its_key(paper_dict, changes, key, why):
     paper_dict.setdefault("guard", {})
     with pytest.raises(SpecError) as exc:
         generate.generate(_float_spec(paper_dict, **changes))
     assert exc.value.where == key
-    assert f"constant {value} is too small for float" in exc.value.message and "\n" not in str(exc.value)
+    assert why in exc.value.message and "\n" not in str(exc.value)
 
 
 def test_small_constants_that_fit_compile_strictly_in_float(paper_dict, tmp_path):
