@@ -11,13 +11,14 @@ from importlib import metadata
 
 import numpy as np
 import pytest
+from conftest import ROOT, STRICT_FLOAT, build, compile_c
 from packaging.requirements import Requirement
 from packaging.utils import canonicalize_name
 from scipy.linalg import expm
 
-from cfgen import controller, cprint, discretize, generate, model, shipped, spec as specmod
+from cfgen import controller, cprint, discretize, generate, model, shipped
+from cfgen import spec as specmod
 from cfgen.errors import SpecError
-from conftest import ROOT, STRICT_FLOAT, build, compile_c
 
 
 def _blas_repro():
