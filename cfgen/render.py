@@ -76,6 +76,7 @@ def context(spec: Spec, kernels: Kernels, sizes: SizeReport | None = None) -> di
         "kernels": {k: getattr(kernels, k).text for k in KERNELS},
         "ops": {k: getattr(kernels, k).operations for k in KERNELS},
         "init": init,
+        "init_zero": all(v == 0.0 for v in lay.initial(spec)),  # the paper's initial state
         "sizes": sizes,
         "status": STATUS,
         "state_bytes": (lay.size + 1) * (4 if real == "float" else 8),  # and u_last

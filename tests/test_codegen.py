@@ -8,6 +8,8 @@ import subprocess
 import pytest
 from conftest import ROOT, STRICT, STRICT_FLOAT, build, cc, compile_c
 
+from cfgen import spec as specmod
+
 from cfgen import family, generate, shipped, targets
 
 FOLDERS = sorted(shipped.SHIPPED)
@@ -152,3 +154,12 @@ def test_order_n_builds_for_large_n(tmp_path):
     compile_c([*STRICT, "-c", str(d / "order8.c"), str(d / "order8_plant.c")], cwd=tmp_path)
     assert "#define order8_NW 33" in (d / "order8.h").read_text()
     assert cc()
+
+
+def test_header_says_all_zero_only_when_the_initial_state_is(paper_dict):
+    paper_dict["rbf"]["nodes"] = 3
+    header = generate.generate(specmod.from_dict(paper_dict)).rendered.files["paper.h"].decode()
+    assert "initial values (the paper: all zero) and u_last" in header
+    paper_dict["initial"]["theta"] = [0.5, 0]
+    header = generate.generate(specmod.from_dict(paper_dict)).rendered.files["paper.h"].decode()
+    assert "the spec's initial values and u_last" in header and "all zero" not in header

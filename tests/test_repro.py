@@ -11,13 +11,14 @@ from importlib import metadata
 
 import numpy as np
 import pytest
+from conftest import ROOT, STRICT_FLOAT, build, compile_c
 from packaging.requirements import Requirement
 from packaging.utils import canonicalize_name
 from scipy.linalg import expm
 
-from cfgen import controller, cprint, discretize, generate, model, shipped, spec as specmod
+from cfgen import controller, cprint, discretize, generate, model, shipped
+from cfgen import spec as specmod
 from cfgen.errors import SpecError
-from conftest import ROOT, STRICT_FLOAT, build, compile_c
 
 
 def _blas_repro():
@@ -107,26 +108,19 @@ def _float_spec(paper_dict, **changes):
     return specmod.from_dict(d)
 
 
-@pytest.mark.parametrize("changes,key,value", [
-    ({"plant__g": ["1e-50", "1"]}, "plant.g[1]", "1e-50"),
-    ({"plant__f": ["2*x1^2 + 1e-45*x1", "x1 + cos(x2)"]}, "plant.f[1]", "1e-45"),
+@pytest.mark.parametrize("changes,key,why", [
+    ({"plant__g": ["1e-50", "1"]}, "plant.g[1]", "constant 1e-50 is too small for float"),
+    ({"plant__f": ["2*x1^2 + 1e-45*x1", "x1 + cos(x2)"]}, "plant.f[1]", "constant 1e-45 is too small for float"),
+    # a numeric key's range (limits.RANGES) keeps it inside float: refused before any literal is printed
+    ({"codegen__dt": 1e-46}, "codegen.dt", "value must be in [1e-07, 10], got 1e-46"),
+    ({"guard__g_floor": 1e-40}, "guard.g_floor", "value must be in [0 or 1e-30, 1e+06], got 1e-40"),
 ])
-def test_float_build_refuses_an_underflowing_constant_naming_its_key(paper_dict, changes, key, value):
+def test_float_build_refuses_an_underflowing_constant_naming_its_key(paper_dict, changes, key, why):
     paper_dict.setdefault("guard", {})
     with pytest.raises(SpecError) as exc:
         generate.generate(_float_spec(paper_dict, **changes))
     assert exc.value.where == key
-    assert f"constant {value} is too small for float" in exc.value.message and "\n" not in str(exc.value)
-
-
-@pytest.mark.parametrize("changes,key", [({"codegen__dt": 1e-46}, "codegen.dt"),
-                                         ({"guard__g_floor": 1e-40}, "guard.g_floor")])
-def test_numbers_that_would_underflow_are_outside_their_stated_range(paper_dict, changes, key):
-    """dt = 1e-46 would become 0.0f and a floor of 1e-40 a subnormal: their ranges refuse both first."""
-    paper_dict.setdefault("guard", {})
-    with pytest.raises(SpecError) as exc:
-        _float_spec(paper_dict, **changes)
-    assert exc.value.where == key and "accepted range" in exc.value.message
+    assert why in exc.value.message and "\n" not in str(exc.value)
 
 
 def test_small_constants_that_fit_compile_strictly_in_float(paper_dict, tmp_path):
