@@ -20,13 +20,15 @@ import copy
 import re
 import sys
 import tomllib
+from collections.abc import Callable, Iterable
 from pathlib import Path
-from typing import Any, Callable, Iterable
+from typing import Any
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from cfgen import generate, spec as specmod, text  # noqa: E402
+from cfgen import generate, text  # noqa: E402
+from cfgen import spec as specmod
 from cfgen.errors import SpecError, one_line  # noqa: E402
 
 Mutation = tuple[str, Any]  # (key path, value), e.g. ("plant.units[2]", "m */")
@@ -133,7 +135,7 @@ def over_long() -> Iterable[Mutation]:
     for key in TEXT_FIELDS:
         for n in (text.MAX_UNIT + 1, 1000, 100_000):
             yield key, "m" * n
-    for key, (good, var) in EXPR_FIELDS.items():
+    for key, (_good, var) in EXPR_FIELDS.items():
         yield key, f"{var} + " + "1 + " * 1000 + "1"
         yield key, " " * 5000 + var
         yield key, "(" * 10_000 + var + ")" * 10_000

@@ -60,7 +60,7 @@ def table(counts: Counter, unknown: list[str]) -> str:
     tot: Counter = Counter()
     for kind in fuzzing.KINDS:
         row = [counts[kind, k] for k in ("run", "accepted", "refused", "escapes", "compiled")]
-        for k, v in zip(("run", "accepted", "refused", "escapes", "compiled"), row):
+        for k, v in zip(("run", "accepted", "refused", "escapes", "compiled"), row, strict=True):
             tot[k] += v
         lines.append(f"| {kind} | " + " | ".join(f"{v:,}" for v in row) + " |")
     lines.append("| **all** | " + " | ".join(f"**{tot[k]:,}**" for k in ("run", "accepted", "refused", "escapes",

@@ -19,7 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from cfgen import discretize, generate, spec as specmod
+from cfgen import discretize, generate
+from cfgen import spec as specmod
 from cfgen.binding import CController
 from cfgen.simulation import simulate_continuous, simulate_sampled
 

@@ -22,7 +22,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from cfgen import overrides, simulate, spec as specmod  # noqa: E402
+from cfgen import overrides, simulate  # noqa: E402
+from cfgen import spec as specmod
 
 DURATION, FROM = 20.0, 10.0
 VARIANTS = [

@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
+from conftest import ROOT, build
 
 from cfgen import family, verify
 from cfgen.binding import CController
 from cfgen.reference import Reference
 from cfgen.simulation import simulate_continuous, simulate_sampled
-from conftest import ROOT, build
 
 POINTWISE = ["paper", "varying_gain", "order1", "order3", "order5"]
 
@@ -64,7 +66,7 @@ def test_sampled_c_approaches_continuous_as_dt_shrinks(tmp_path, paper_spec):
         every = int(round(0.004 / dt))
         errors.append(float(np.max(np.abs(tr.x[::every, 0] - cont.x[:, 0]))))
     print("max |x1 - x1_continuous| for dt = 4, 2, 1, 0.5 ms:", errors)
-    for coarse, fine in zip(errors, errors[1:]):
+    for coarse, fine in itertools.pairwise(errors):
         assert 1.6 < coarse / fine < 2.5, errors  # first order
     assert errors[-1] < 5e-3
 

@@ -13,12 +13,12 @@ from __future__ import annotations
 import copy
 import json
 import math
-from pathlib import Path
 from typing import Any
 
 import pytest
 
-from cfgen import cli, generate, spec as specmod
+from cfgen import cli, generate
+from cfgen import spec as specmod
 from cfgen.errors import SpecError
 
 DELETE = object()  # remove the key
@@ -367,7 +367,8 @@ def test_a_build_beyond_the_budget_is_refused_naming_the_keys(tmp_path, capsys):
     assert cli.main(["build", "--spec", str(f), "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith(f"cfgen: error: {f}: rbf.nodes: ")
-    for word in ("plant.order", "rbf.nodes", "codegen.integrator", "633,600", f"{specmod.MAX_OPERATIONS:,}", "max_operations"):
+    for word in ("plant.order", "rbf.nodes", "codegen.integrator", "633,600", f"{specmod.MAX_OPERATIONS:,}",
+                 "max_operations"):
         assert word in err
     assert not (tmp_path / "out").exists()
     # the budget can be raised in the spec (validated only: generating it is what the budget prevents)

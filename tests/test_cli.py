@@ -6,7 +6,6 @@ import subprocess
 import sys
 
 import pytest
-
 from conftest import ROOT
 
 
@@ -59,7 +58,8 @@ BAD = [
 
 @pytest.mark.parametrize("args,message", BAD, ids=[" ".join(a) for a, _ in BAD])
 def test_user_errors_are_one_line_and_status_2(tmp_path, args, message):
-    res = cfgen(*args, "--out", tmp_path / "out") if args[:1] == ["build"] and len(args) > 1 else cfgen(*args, cwd=tmp_path)
+    building = args[:1] == ["build"] and len(args) > 1
+    res = cfgen(*args, "--out", tmp_path / "out") if building else cfgen(*args, cwd=tmp_path)
     assert res.returncode == 2, (res.stdout, res.stderr)
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("cfgen: error: ") and message in lines[0], res.stderr

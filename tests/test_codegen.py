@@ -8,9 +8,8 @@ import subprocess
 import pytest
 from conftest import ROOT, STRICT, STRICT_FLOAT, build, cc, compile_c
 
-from cfgen import spec as specmod
-
 from cfgen import family, generate, shipped, targets
+from cfgen import spec as specmod
 
 FOLDERS = sorted(shipped.SHIPPED)
 

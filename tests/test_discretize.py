@@ -6,11 +6,11 @@ import math
 
 import numpy as np
 import pytest
+from conftest import STRICT_FLOAT, build, compile_c
 
 from cfgen import controller, discretize, generate, model, verify
 from cfgen.binding import CController
 from cfgen.errors import SpecError
-from conftest import STRICT_FLOAT, build, compile_c
 
 
 def ctrl_of(spec):
@@ -40,11 +40,12 @@ def test_limit_separates_bounded_from_divergent(paper_spec, integrator):
     c = ctrl_of(paper_spec)
     A, _ = discretize.linear_block(c)
     dt_max = discretize.limit_of(c, integrator).dt_max
-    I = np.eye(A.shape[0])
+    eye = np.eye(A.shape[0])
 
     def growth(dt):
-        M = I + dt * A if integrator == "euler" else \
-            I + dt * A + (dt * A) @ (dt * A) / 2 + np.linalg.matrix_power(dt * A, 3) / 6 + np.linalg.matrix_power(dt * A, 4) / 24
+        H = dt * A
+        M = eye + H if integrator == "euler" else \
+            eye + H + H @ H / 2 + np.linalg.matrix_power(H, 3) / 6 + np.linalg.matrix_power(H, 4) / 24
         return max(abs(np.linalg.eigvals(M)))
 
     assert growth(0.99 * dt_max) < 1 < growth(1.01 * dt_max)

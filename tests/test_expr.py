@@ -17,7 +17,8 @@ from cfgen.errors import SpecError
     ("2^3^2", 2.0**9),  # right-associative, as in mathematics
     ("x**2 + 1", 1.5**2 + 1),
     ("atan2(y, x) + max(x, y) - min(x, y)", math.atan2(-0.5, 1.5) + 2.0),
-    ("abs(y) + sqrt(x) + exp(-x) + log(x) + tanh(y)", 0.5 + math.sqrt(1.5) + math.exp(-1.5) + math.log(1.5) + math.tanh(-0.5)),
+    ("abs(y) + sqrt(x) + exp(-x) + log(x) + tanh(y)",
+     0.5 + math.sqrt(1.5) + math.exp(-1.5) + math.log(1.5) + math.tanh(-0.5)),
     ("pi * 1e-3", math.pi * 1e-3),
     ("+x - -y", 1.0),
     ("sign(y) * pow(x, 2.5)", -(1.5**2.5)),

@@ -12,11 +12,12 @@ from __future__ import annotations
 import tomllib
 
 import pytest
+from conftest import ROOT, build
 
-from cfgen import harness, spec as specmod, verify
+from cfgen import harness, verify
+from cfgen import spec as specmod
 from cfgen.binding import CController
 from cfgen.errors import SpecError
-from conftest import ROOT, build
 
 STEPS, AT = 40_000, 10_000
 LIMITS = {"x_min": -10, "x_max": [10, 20], "u_abs_max": 1e3}

@@ -11,11 +11,10 @@ from __future__ import annotations
 
 import importlib.util
 
-import pytest
-from hypothesis import given, settings
-
 import fuzzing
+import pytest
 from conftest import ROOT
+from hypothesis import given, settings
 
 settings.load_profile(fuzzing.mode())
 pytestmark = pytest.mark.filterwarnings("ignore:Generating overly large repr")

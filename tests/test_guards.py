@@ -17,10 +17,10 @@ import subprocess
 import tomllib
 
 import pytest
+from conftest import ROOT, STRICT, STRICT_FLOAT, build, cc, compile_c
 
 from cfgen import spec as specmod
 from cfgen.binding import CController
-from conftest import ROOT, STRICT, STRICT_FLOAT, build, cc, compile_c
 
 GUARDS = r"""
 #include <float.h>
@@ -300,7 +300,7 @@ def programs(tmp_path_factory):
     work = tmp_path_factory.mktemp("guards")
     (work / "guards.c").write_text(GUARDS)
     folders, exes = {}, {}
-    for name, (changes, real, twin, macros, _) in FOLDERS.items():
+    for name, (changes, real, twin, _macros, _) in FOLDERS.items():
         folders[name] = build(make_spec(paper, name, changes, real), work)
         if twin:
             no_limits = {k: v for k, v in changes.items() if k != "actuator"}

@@ -18,10 +18,11 @@ import tomllib
 from pathlib import Path
 
 import pytest
-
-from cfgen import generate, spec as specmod, text
-from cfgen.errors import SpecError
 from conftest import ROOT, STRICT, STRICT_FLOAT, cc, compile_c
+
+from cfgen import generate, text
+from cfgen import spec as specmod
+from cfgen.errors import SpecError
 
 _spec = importlib.util.spec_from_file_location("bad_inputs", ROOT / "benchmarks" / "bad_inputs.py")
 bad_inputs = importlib.util.module_from_spec(_spec)
@@ -131,7 +132,7 @@ def _random_strings(n: int, seed: int = 7) -> list[str]:
 def test_escapers_are_safe_for_any_string(tmp_path):
     strings = _random_strings(400)
     lines = ["#include <stdio.h>", "int main(void)", "{", "    int count = 0;"]
-    for k, s in enumerate(strings):
+    for _k, s in enumerate(strings):
         body = text.c_comment(s)
         assert all(" " <= c <= "~" for c in body) and "\\" not in body
         assert not any(seq in body for seq in ("*/", "/*", "//", "??"))

@@ -22,7 +22,6 @@ import pytest
 
 from cfgen import cli, generate, interrupt, output
 from cfgen.errors import SpecError
-from conftest import ROOT
 
 A = {"c.h": b"old header\n", "c.c": b"old code\n", "example/main.c": b"old main\n", "old_only.txt": b"gone\n"}
 B = {"c.h": b"new header\n", "c.c": b"new code\n" * 100, "example/main.c": b"new main\n", "spec.json": b"{}\n"}

@@ -6,11 +6,10 @@ import subprocess
 import sys
 
 import pytest
+from conftest import ROOT
 
 from cfgen import overrides
 from cfgen.errors import SpecError
-
-from conftest import ROOT
 
 PAPER = ROOT / "examples" / "paper.toml"
 

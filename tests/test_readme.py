@@ -19,7 +19,8 @@ def test_readme_starts_with_the_two_commands():
     text = (ROOT / "README.md").read_text()
     cmds = re.findall(r"^    (scripts/setup && .+)$", text, re.M)
     assert cmds[:2] == [
-        "scripts/setup && .venv/bin/cfgen build --order 3 --target cortex-m4 && .venv/bin/cfgen verify generated/order3",
+        "scripts/setup && .venv/bin/cfgen build --order 3 --target cortex-m4 "
+        "&& .venv/bin/cfgen verify generated/order3",
         "scripts/setup && .venv/bin/python -m pytest -q",
     ]
     assert ".venv/bin/python -m pytest -q" in (ROOT / ".ci" / "run").read_text()

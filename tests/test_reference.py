@@ -5,6 +5,7 @@ Expected values are written out by hand from the controller's equations
 """
 
 import copy
+import itertools
 import math
 
 import numpy as np
@@ -293,7 +294,7 @@ def test_sampled_converges_to_continuous(integrator):
         assert np.allclose(tr.t, cont.t[::m], rtol=0, atol=1e-12)
         errs.append(np.abs(tr.x - cont.x[::m]).max())
     assert errs[2] < 0.02
-    for e1, e2 in zip(errs, errs[1:]):
+    for e1, e2 in itertools.pairwise(errs):
         assert 1.7 < e1 / e2 < 2.4
 
 
