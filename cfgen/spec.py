@@ -391,9 +391,10 @@ class _Reader:
         if real not in REALS:
             raise SpecError(self.where("codegen.real"), f"expected one of {', '.join(REALS)}, got {_show(real)}")
         integrator = t.get("integrator", default(Codegen, "integrator"))
-        if integrator not in INTEGRATORS:
+        known = integrators.names()  # the registry now: an integrator registered at run time counts
+        if integrator not in known:
             raise SpecError(self.where("codegen.integrator"),
-                            f"expected one of {', '.join(INTEGRATORS)}, got {_show(integrator)}")
+                            f"expected one of {', '.join(known)}, got {_show(integrator)}")
         dt = self.number(t, "codegen", "dt", positive=True) if "dt" in t else default(Codegen, "dt")
         allow = t.get("allow_unstable_dt", default(Codegen, "allow_unstable_dt"))
         if not isinstance(allow, bool):
