@@ -13,10 +13,14 @@ One evaluation, for i = 1..n in order (causal: v_i needs alpha_{i-1} only):
     Psi_i   = sum_j exp(-2 |xbar_i - mu_ij|^2 / w^2)
     alpha_i = (-k_i S_i - S_i theta_i Psi_i / (2 eps_i^2) - S_i/2 + beta_i z_{i,2} + dphi_i) / g_i
     u = alpha_n
+
+That is the paper's design (compensation = "paper", reference = "filter"); `build` assembles
+the other compensations and the exact reference of docs/designs.md in `_build_variant`.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Callable
 
@@ -64,9 +68,31 @@ def adaptive_law(S, Psi, theta, h, eps, sigma):
     return h * S**2 * Psi / (2.0 * eps**2) - sigma * theta
 
 
+def network_term(s, theta, Psi, eps):
+    """N_i(s) of docs/designs.md, network = "norm": s theta Psi / (2 eps^2) + s/2 (eq. 14)."""
+    return s * theta * Psi / (2.0 * eps**2) + s / 2.0
+
+
+def general_law(e, s, N, dxc, extra, g, k):
+    """alpha_i = (-k_i e_i - N_i(s_i) + x_i^c' + extra_i) / g_i (docs/designs.md): e = S_i, extra = dphi_i
+    (paper); e = S_i, extra = 0 (none); e = ztilde_i, extra = -g_{i-1} s_{i-1} (standard)."""
+    return (-k * e - N + dxc + extra) / g
+
+
+def standard_rate(xi_i, xi_next, ferr_next, g, k):
+    """docs/designs.md, standard, i < n: xi_i' = -k_i xi_i + g_i (z_{i+1,1} - v_{i+1}) + g_i xi_{i+1}."""
+    return -k * xi_i + g * ferr_next + g * xi_next
+
+
+def standard_last(xi_n, du, g, k):
+    """docs/designs.md, standard: xi_n' = -k_n xi_n + g_n (sat(u0) - u0)."""
+    return -k * xi_n + g * du
+
+
 @dataclass(frozen=True)
 class Design:
-    """One choice of each block; the paper's design is `PAPER`."""
+    """One choice of each block; the paper's design is `PAPER`. `compensation` and `reference`
+    are the spec's [design] options (docs/designs.md)."""
 
     command_filter: Callable = command_filter
     compensation_rate: Callable = compensation_rate
@@ -74,6 +100,16 @@ class Design:
     rbf_energy: Callable = rbf_energy
     virtual_law: Callable = virtual_law
     adaptive_law: Callable = adaptive_law
+    network_term: Callable = network_term
+    general_law: Callable = general_law
+    standard_rate: Callable = standard_rate
+    standard_last: Callable = standard_last
+    compensation: str = "paper"  # "paper" | "standard" | "none"
+    reference: str = "filter"  # "filter" | "exact"
+
+    @property
+    def is_paper(self) -> bool:
+        return self.compensation == "paper" and self.reference == "filter"
 
 
 PAPER = Design()
@@ -85,7 +121,7 @@ class Controller:
     model: Model
     state: ca.SX  # layout.size symbols, in the layout's order
     x: ca.SX
-    y_r: ca.SX
+    y_r: ca.SX  # the reference input: y_r (reference = filter) or r = (y_r, y_r') (exact)
     u: ca.SX  # symbol for the plant input
     output: ca.Function  # (state, x, y_r) -> u
     derivative: ca.Function  # (state, x, y_r) -> state'
@@ -93,13 +129,24 @@ class Controller:
     plant: ca.Function  # (x, u) -> x'
     # The same derivative split for the sampled-data forms: with the filter inputs v held, the
     # filters and the compensation are one linear block in lin = state[0 : 3n+1] = (z, phi).
-    linear: ca.Function  # (lin, v) -> lin'            eq. 3, 23
-    adaptive: ca.Function  # (lin, theta, x) -> theta'  eq. 16
+    linear: ca.Function  # (lin, v) -> lin'                  eq. 3, 23
+    adaptive: ca.Function  # (lin, rest, x, y_r) -> rest'     eq. 16 (and xi' with standard)
     layout: StateLayout
+    reference_input: ca.Function  # t -> the reference input (y_r, or r = (y_r, y_r'))
 
     @property
     def n(self) -> int:
         return self.model.n
+
+    @property
+    def nr(self) -> int:
+        """Reals of the reference input (the C's NAME_NR with reference = exact): 1 or 2."""
+        return int(self.y_r.numel())
+
+    @property
+    def nf(self) -> int:
+        """Command filters (inputs v of the linear block): n, or n - 1 with reference = exact."""
+        return self.layout.block("z").rows(self.n) if "z" in [b.name for b in self.layout.blocks] else 0
 
     @property
     def nw(self) -> int:
@@ -157,6 +204,8 @@ def _options(model: Model) -> dict:
 def build(model: Model, design: Design = PAPER, layout: StateLayout | None = None) -> Controller:
     """Assemble the controller of order n from the blocks of `design`, its state in `layout`
     (default: the paper's)."""
+    if not design.is_paper:
+        return _build_variant(model, design, layout)
     n = model.n
     lay = layout or StateLayout(n)
     blk = _Blocks(model, design)
@@ -188,9 +237,124 @@ def build(model: Model, design: Design = PAPER, layout: StateLayout | None = Non
     linear = ca.Function("linear", [lin, vs], [ca.vertcat(*blk.linear_rates(lz1, lz2, lphi, [vs[i] for i in range(n)]))],
                          ["lin", "v"], ["dlin"], opts)
     lS = [blk.S(i, x, lz1, lphi) for i in range(n)]
-    adaptive = ca.Function("adaptive", [lin, th, x], [ca.vertcat(*blk.theta_rates(lS, Psi, [th[i] for i in range(n)]))],
-                           ["lin", "theta", "x"], ["dtheta"], opts)
-    u = ca.SX.sym("u")
+    adaptive = ca.Function("adaptive", [lin, th, x, y_r],
+                           [ca.vertcat(*blk.theta_rates(lS, Psi, [th[i] for i in range(n)]))],
+                           ["lin", "theta", "x", "y_r"], ["dtheta"], opts)
+    ref_in = ca.Function("reference_input", [model.t], [model.y_r], ["t"], ["y_r"], opts)
+    u, plant = _plant(model, opts)
+    return Controller(model, s, x, y_r, u, output, derivative, signals, plant, linear, adaptive, lay, ref_in)
+
+
+def _plant(model: Model, opts: dict) -> tuple[ca.SX, ca.Function]:
+    n, x, u = model.n, model.x, ca.SX.sym("u")
     rates = [model.g[i] * (x[i + 1] if i < n - 1 else u) + model.f[i] for i in range(n)]  # eq. 1
-    plant = ca.Function("plant", [x, u], [ca.vertcat(*rates)], ["x", "u"], ["dx"], opts)
-    return Controller(model, s, x, y_r, u, output, derivative, signals, plant, linear, adaptive, lay)
+    return u, ca.Function("plant", [x, u], [ca.vertcat(*rates)], ["x", "u"], ["dx"], opts)
+
+
+def _saturation_gap(model: Model, u0):
+    """sat(u0) - u0 with the spec's actuator limits (0 without limits: sat is the identity)."""
+    act = model.spec.actuator
+    if not act.limited:
+        return 0.0
+    u = u0
+    if math.isfinite(act.u_max):
+        u = ca.fmin(u, act.u_max)
+    if math.isfinite(act.u_min):
+        u = ca.fmax(u, act.u_min)
+    return u - u0
+
+
+def _build_variant(model: Model, design: Design, layout: StateLayout | None) -> Controller:
+    """docs/designs.md: compensation "paper" | "standard" | "none" with reference "filter" | "exact"."""
+    n, comp, exact = model.n, design.compensation, design.reference == "exact"
+    lay = layout or StateLayout(n)
+    blk = _Blocks(model, design)
+    fp, cp, kp = blk.fp, blk.cp, blk.kp
+    s = ca.SX.sym("s", lay.size)
+    x = model.x
+    r = ca.SX.sym("r", 2) if exact else ca.SX.sym("y_r")
+    names = [b.name for b in lay.blocks]
+    first = 1 if exact else 0  # step of filter row 0
+    nf = n - first
+    theta = lay.take(s, "theta")
+
+    def chain(st, rr):
+        """The causal chain over one state vector: v, filter errors, rates and alpha."""
+        z1 = lay.take(st, "z", 0) if "z" in names else []
+        z2 = lay.take(st, "z", 1) if "z" in names else []
+        phi = lay.take(st, "phi") if comp == "paper" else []
+        xi = lay.take(st, "xi") if comp == "standard" else []
+        th = lay.take(st, "theta")
+        v, ferr, comp_rates, sadapt, Psi, alpha = [], [], [], [], [], []
+        s_prev = None
+        for i in range(n):
+            v.append((rr[0] if exact else rr) if i == 0 else alpha[i - 1])
+            if i >= first:
+                row = i - first
+                xc, dxc, fe = z1[row], fp.beta[i] * z2[row], z1[row] - v[i]
+            else:
+                xc, dxc, fe = rr[0], rr[1], 0.0
+            ferr.append(fe)
+            Psi.append(blk.Psi(i, x))
+            extra = 0.0
+            if comp == "paper":
+                prev = phi[i - 1] if i > 0 else 0.0
+                dphi = design.compensation_rate(prev, phi[i], phi[i + 1], fe, 0.0, cp.a, cp.b, cp.c)
+                comp_rates.append(dphi)
+                e = si = x[i] - xc - phi[i]
+                extra = dphi
+            elif comp == "standard":
+                e = x[i] - xc
+                si = e - xi[i]
+                if i > 0:
+                    extra = -model.g[i - 1] * s_prev
+            else:
+                e = si = x[i] - xc
+            N = design.network_term(si, th[i], Psi[i], kp.eps[i])
+            alpha.append(design.general_law(e, si, N, dxc, extra, model.g[i], kp.k[i]))
+            sadapt.append(si)
+            s_prev = si
+        if comp == "paper":
+            comp_rates.append(design.compensation_last(phi[n - 1], phi[n], cp.a, cp.c))
+        elif comp == "standard":
+            comp_rates = [design.standard_rate(xi[i], xi[i + 1], ferr[i + 1], model.g[i], kp.k[i]) for i in range(n - 1)]
+            comp_rates.append(design.standard_last(xi[n - 1], _saturation_gap(model, alpha[-1]), model.g[n - 1],
+                                                   kp.k[n - 1]))
+        dz = []
+        for row in range(nf):
+            dz.extend(design.command_filter(z1[row], z2[row], v[row + first], fp.beta[row + first],
+                                            fp.gamma[row + first]))
+        th_rates = [design.adaptive_law(sadapt[i], Psi[i], th[i], kp.h[i], kp.eps[i], kp.sigma[i]) for i in range(n)]
+        return v[first:], comp_rates, sadapt, Psi, alpha, dz + comp_rates + th_rates
+
+    v, comp_rates, S, Psi, alpha, deriv = chain(s, r)
+    opts = _options(model)
+    ins, inames = [s, x, r], ["state", "x", "y_r"]
+    output = ca.Function("output", ins, [alpha[-1]], inames, ["u"], opts)
+    derivative = ca.Function("derivative", ins, [ca.vertcat(*deriv)], inames, ["dstate"], opts)
+    signals = ca.Function("signals", ins, [ca.vertcat(*v), ca.vertcat(*comp_rates), ca.vertcat(*S),
+                                           ca.vertcat(*Psi), ca.vertcat(*alpha)],
+                          inames, ["v", "dphi", "S", "Psi", "alpha"], opts)
+    m = lay.linear_size
+    lin, vs, rest = ca.SX.sym("lin", m), ca.SX.sym("v", nf), ca.SX.sym("rest", lay.size - m)
+    # the linear block (z, and phi with the paper's compensation) with its inputs v held
+    lz1 = lay.take(lin, "z", 0) if nf else []
+    lz2 = lay.take(lin, "z", 1) if nf else []
+    lrates = []
+    for row in range(nf):
+        lrates.extend(design.command_filter(lz1[row], lz2[row], vs[row], fp.beta[row + first], fp.gamma[row + first]))
+    if comp == "paper":
+        lphi = lay.take(lin, "phi")
+        fe = ([0.0] if exact else []) + [lz1[row] - vs[row] for row in range(nf)]
+        for i in range(n):
+            prev = lphi[i - 1] if i > 0 else 0.0
+            lrates.append(design.compensation_rate(prev, lphi[i], lphi[i + 1], fe[i], 0.0, cp.a, cp.b, cp.c))
+        lrates.append(design.compensation_last(lphi[n - 1], lphi[n], cp.a, cp.c))
+    linear = ca.Function("linear", [lin, vs], [ca.vertcat(*lrates) if lrates else ca.SX(0, 1)], ["lin", "v"],
+                         ["dlin"], opts)
+    rest_rates = ca.vertcat(*chain(ca.vertcat(lin, rest), r)[5])[m:]
+    adaptive = ca.Function("adaptive", [lin, rest, x, r], [rest_rates], ["lin", "theta", "x", "y_r"], ["dtheta"], opts)
+    out_r = ca.vertcat(model.y_r, model.dy_r) if exact else model.y_r
+    ref_in = ca.Function("reference_input", [model.t], [out_r], ["t"], ["y_r"], opts)
+    u, plant = _plant(model, opts)
+    return Controller(model, s, x, r, u, output, derivative, signals, plant, linear, adaptive, lay, ref_in)

@@ -16,11 +16,11 @@ is one `register` call:
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from . import controller, model
 from .errors import SpecError
-from .layout import StateLayout
+from .layout import StateLayout, design_blocks
 from .reference import Reference
 from .registry import Registry
 from .spec import Spec
@@ -58,26 +58,33 @@ def names() -> tuple[str, ...]:
 def variant(spec: Spec) -> Variant:
     """The spec's design, or a SpecError naming [design] name."""
     try:
-        return _REGISTRY.get(spec.design)
+        return _REGISTRY.get(spec.design.name)
     except KeyError:
         where = f"{spec.source}: design.name" if spec.source else "design.name"
-        raise SpecError(where, f"unknown design {spec.design!r} (expected one of: {', '.join(names())})") from None
+        raise SpecError(where, f"unknown design {spec.design.name!r} (expected one of: {', '.join(names())})") from None
+
+
+def _options(spec: Spec) -> dict[str, str]:
+    """The [design] options that select the blocks (docs/designs.md)."""
+    return {"compensation": spec.design.compensation, "reference": spec.design.reference}
 
 
 def layout(spec: Spec) -> StateLayout:
-    return variant(spec).layout(spec.n)
+    v = variant(spec)
+    if v.layout is StateLayout:  # the built-in layouts of the [design] options
+        return StateLayout(spec.n, design_blocks(spec.n, **_options(spec)))
+    return v.layout(spec.n)
 
 
 def build_controller(spec: Spec, mdl: model.Model | None = None) -> controller.Controller:
     """The spec's symbolic controller (`mdl`: its model, when already built)."""
     v = variant(spec)
-    return v.assemble(mdl or model.build(spec), v.design, v.layout(spec.n))
+    return v.assemble(mdl or model.build(spec), replace(v.design, **_options(spec)), layout(spec))
 
 
 def reference(spec: Spec) -> Reference:
     """The spec's independent NumPy reference."""
-    v = variant(spec)
-    return v.reference(spec, v.layout(spec.n))
+    return variant(spec).reference(spec, layout(spec))
 
 
 register(Variant(DEFAULT))

@@ -38,7 +38,7 @@ from .errors import SpecError
 
 def linear_block(ctrl: Controller) -> tuple[np.ndarray, np.ndarray]:
     """A (3n+1 square) and B (3n+1 by n) of lin' = A lin + B v, from the SX linear block."""
-    n, m = ctrl.n, ctrl.layout.linear_size
+    n, m = ctrl.nf, ctrl.layout.linear_size
     lin, v = ca.SX.sym("lin", m), ca.SX.sym("v", n)
     rate = ctrl.linear(lin, v)
     jac = ca.Function("linear_jacobian", [lin, v], [ca.jacobian(rate, lin), ca.jacobian(rate, v)])
@@ -130,6 +130,8 @@ class SXProblem:
         return ca.vertcat(lin, rest)
 
     def linear_exact(self, tau: float):
+        if self.m == 0:  # no linear block (reference = exact, n = 1, no phi)
+            return self.s0[:0]
         if self._AB is None:
             self._AB = linear_block(self.ctrl)
             self._v = self.ctrl.signals(self.s0, self.x, self.y_r)[0]
@@ -139,7 +141,7 @@ class SXProblem:
         return lin + ca.mtimes(ca.sparsify(ca.DM(P)), lin) + ca.mtimes(ca.sparsify(ca.DM(Q)), self._v)
 
     def rest_rate(self, lin, rest):
-        return self.ctrl.adaptive(lin, rest, self.x)
+        return self.ctrl.adaptive(lin, rest, self.x, self.y_r)
 
 
 def step_function(ctrl: Controller, dt: float, integrator: str) -> ca.Function:
@@ -166,11 +168,17 @@ class Limit:
 
 def blocks(ctrl: Controller) -> list[tuple[str, list[complex]]]:
     """The linear parts and their eigenvalues: filters, compensation, and theta's -sigma_i."""
-    n, lay = ctrl.n, ctrl.layout
+    n, lay, nf = ctrl.n, ctrl.layout, ctrl.nf
     A, _ = linear_block(ctrl)
-    zi, p = [slice(lay.index("z", i, 0), lay.index("z", i, 1) + 1) for i in range(n)], lay.slice("phi")
-    out = [(f"command filter {i + 1} (eq. 3)", _eigvals(A[zi[i], zi[i]], "filter.beta")) for i in range(n)]
-    out.append(("compensation (eq. 23)", _eigvals(A[p, p], "compensation.a")))
+    names = [b.name for b in lay.blocks]
+    zi = [slice(lay.index("z", i, 0), lay.index("z", i, 1) + 1) for i in range(nf)]
+    out = [(f"command filter {i + 1 + n - nf} (eq. 3)", _eigvals(A[zi[i], zi[i]], "filter.beta")) for i in range(nf)]
+    if "phi" in names:
+        p = lay.slice("phi")
+        out.append(("compensation (eq. 23)", _eigvals(A[p, p], "compensation.a")))
+    if "xi" in names:  # integrated with theta (not in the linear block): xi_i' = -k_i xi_i + ...
+        out += [(f"adaptive part: compensation xi_{i + 1}", [complex(-k)]) for i, k in
+                enumerate(ctrl.model.spec.control.k)]
     out += [(f"adaptive law {i + 1} (eq. 16)", [complex(-s)]) for i, s in enumerate(ctrl.model.spec.control.sigma)]
     return out
 

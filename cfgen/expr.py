@@ -95,6 +95,13 @@ class Expr:
         fn = _closure(self.tree, {n: i for i, n in enumerate(order)})
         return lambda *args: fn(args)
 
+    def derivative(self, name: str) -> "Expr":
+        """d/d(name) of the expression, as a new Expr (symbolic, over the checked tree; rules for
+        every function of the language; min, max, abs and sign piecewise, sign' = 0). Used by the
+        NumPy reference for y_r'(t), independently of CasADi."""
+        tree = _d(self.tree, name)
+        return Expr(canonical(tree), tree, frozenset(n for n in _names(tree) if n not in CONSTANTS))
+
 
 def parse(text: object, names: set[str] | frozenset[str], where: str) -> Expr:
     """Parse `text`, allowing the variables in `names`; SpecError names `where` on failure."""
@@ -356,3 +363,131 @@ def _closure(node: ast.AST, index: dict[str, int]) -> Callable[[tuple], Any]:
         (g,) = args
         return lambda a: fn(g(a))
     return lambda a: fn(*(g(a) for g in args))
+
+
+# -- symbolic derivative (Expr.derivative) ---------------------------------------------------
+def _names(node: ast.AST) -> set[str]:
+    return {n.id for n in ast.walk(node) if isinstance(n, ast.Name)} - set(FUNCTIONS)
+
+
+def _k(node: ast.AST) -> float | None:
+    return float(node.value) if isinstance(node, ast.Constant) else None
+
+
+def _bin(op: ast.operator, a: ast.expr, b: ast.expr) -> ast.expr:
+    ka, kb = _k(a), _k(b)
+    if isinstance(op, ast.Add):
+        if ka == 0.0:
+            return b
+        if kb == 0.0:
+            return a
+    elif isinstance(op, ast.Sub):
+        if kb == 0.0:
+            return a
+        if ka == 0.0:
+            return _neg(b)
+    elif isinstance(op, ast.Mult):
+        if ka == 0.0 or kb == 0.0:
+            return ast.Constant(0.0)
+        if ka == 1.0:
+            return b
+        if kb == 1.0:
+            return a
+    elif isinstance(op, ast.Div):
+        if ka == 0.0:
+            return ast.Constant(0.0)
+        if kb == 1.0:
+            return a
+    return ast.BinOp(a, op, b)
+
+
+def _neg(a: ast.expr) -> ast.expr:
+    k = _k(a)
+    return ast.Constant(0.0) if k == 0.0 else ast.UnaryOp(ast.USub(), a)
+
+
+def _call(fn: str, *args: ast.expr) -> ast.expr:
+    return ast.Call(ast.Name(fn), list(args), [])
+
+
+def _add(a, b):
+    return _bin(ast.Add(), a, b)
+
+
+def _sub(a, b):
+    return _bin(ast.Sub(), a, b)
+
+
+def _mul(a, b):
+    return _bin(ast.Mult(), a, b)
+
+
+def _div(a, b):
+    return _bin(ast.Div(), a, b)
+
+
+def _pow(a, b):
+    return ast.BinOp(a, ast.Pow(), b)
+
+
+def _d_pow(a: ast.expr, b: ast.expr, name: str) -> ast.expr:
+    da, db = _d(a, name), _d(b, name)
+    if name not in _names(b):  # b a^(b-1) a'
+        return _mul(_mul(b, _pow(a, _sub(b, ast.Constant(1.0)))), da)
+    if name not in _names(a):  # a^b log(a) b'
+        return _mul(_mul(_pow(a, b), _call("log", a)), db)
+    return _mul(_pow(a, b), _add(_mul(db, _call("log", a)), _div(_mul(b, da), a)))
+
+
+def _d(node: ast.AST, name: str) -> ast.expr:
+    """The derivative of a checked tree with respect to `name`, as a checked tree."""
+    if isinstance(node, ast.Constant):
+        return ast.Constant(0.0)
+    if isinstance(node, ast.Name):
+        return ast.Constant(1.0 if node.id == name else 0.0)
+    if isinstance(node, ast.UnaryOp):
+        d = _d(node.operand, name)
+        return _neg(d) if isinstance(node.op, ast.USub) else d
+    if isinstance(node, ast.BinOp):
+        a, b = node.left, node.right
+        if isinstance(node.op, (ast.Add, ast.Sub)):
+            return _bin(node.op, _d(a, name), _d(b, name))
+        if isinstance(node.op, ast.Mult):
+            return _add(_mul(_d(a, name), b), _mul(a, _d(b, name)))
+        if isinstance(node.op, ast.Div):
+            return _sub(_div(_d(a, name), b), _div(_mul(a, _d(b, name)), _pow(b, ast.Constant(2.0))))
+        return _d_pow(a, b, name)
+    assert isinstance(node, ast.Call) and isinstance(node.func, ast.Name)
+    fn, args = node.func.id, node.args
+    if fn == "pow":
+        return _d_pow(args[0], args[1], name)
+    if fn in ("atan2", "min", "max"):
+        a, b = args
+        da, db = _d(a, name), _d(b, name)
+        if fn == "atan2":  # atan2(a, b)' = (b a' - a b') / (a^2 + b^2)
+            return _div(_sub(_mul(b, da), _mul(a, db)), _add(_pow(a, ast.Constant(2.0)), _pow(b, ast.Constant(2.0))))
+        # min/max piecewise: the derivative of the active argument (their mean where a = b)
+        half = _div(_add(da, db), ast.Constant(2.0))
+        swing = _mul(_call("sign", _sub(a, b)), _div(_sub(da, db), ast.Constant(2.0)))
+        return _add(half, swing) if fn == "max" else _sub(half, swing)
+    (a,) = args
+    da = _d(a, name)
+    if _k(da) == 0.0 or fn == "sign":
+        return ast.Constant(0.0)
+    one, two = ast.Constant(1.0), ast.Constant(2.0)
+    outer: dict[str, Callable[[], ast.expr]] = {
+        "sin": lambda: _call("cos", a),
+        "cos": lambda: _neg(_call("sin", a)),
+        "tan": lambda: _add(one, _pow(_call("tan", a), two)),
+        "asin": lambda: _div(one, _call("sqrt", _sub(one, _pow(a, two)))),
+        "acos": lambda: _neg(_div(one, _call("sqrt", _sub(one, _pow(a, two))))),
+        "atan": lambda: _div(one, _add(one, _pow(a, two))),
+        "sinh": lambda: _call("cosh", a),
+        "cosh": lambda: _call("sinh", a),
+        "tanh": lambda: _sub(one, _pow(_call("tanh", a), two)),
+        "exp": lambda: _call("exp", a),
+        "log": lambda: _div(one, a),
+        "sqrt": lambda: _div(one, _mul(two, _call("sqrt", a))),
+        "abs": lambda: _call("sign", a),
+    }
+    return _mul(outer[fn](), da)

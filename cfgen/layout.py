@@ -36,6 +36,7 @@ class Block:
     note: str = ""  # appended to the header's comment
     linear: bool = False  # part of the linear block (filters and compensation), solved exactly by zoh-*
     initial: str | None = None  # field of spec.initial holding its initial values (None: zeros)
+    first: int = 1  # the index i of row 0 in labels and comments (filter r + 2 is row r with reference = exact)
 
     def rows(self, n: int) -> int:
         return n + self.extra
@@ -49,16 +50,33 @@ class Block:
 
     def label(self, r: int, c: int | None, compact: bool = False) -> str:
         """z_{1,2} / phi_1 (compact: z1,2 / phi1), 1-based, for comments, plots and reports."""
+        i = r + self.first
         if c is None:
-            return f"{self.name}{r + 1}" if compact else f"{self.name}_{r + 1}"
-        return f"{self.name}{r + 1},{c + 1}" if compact else f"{self.name}_{{{r + 1},{c + 1}}}"
+            return f"{self.name}{i}" if compact else f"{self.name}_{i}"
+        return f"{self.name}{i},{c + 1}" if compact else f"{self.name}_{{{i},{c + 1}}}"
 
 
-PAPER_BLOCKS: tuple[Block, ...] = (
-    Block("z", 0, 2, "eq. 3", "command filter i", " (z[i][0] = z_{i,1} tracks its input)", linear=True, initial="z"),
-    Block("phi", 1, 0, "eq. 23", "filtering-error compensation signals", linear=True, initial="phi"),
-    Block("theta", 0, 0, "eq. 16", "adaptive estimates", initial="theta"),
-)
+FILTERS = Block("z", 0, 2, "eq. 3", "command filter i", " (z[i][0] = z_{i,1} tracks its input)", linear=True,
+                initial="z")
+PHI = Block("phi", 1, 0, "eq. 23", "filtering-error compensation signals", linear=True, initial="phi")
+THETA = Block("theta", 0, 0, "eq. 16", "adaptive estimates", initial="theta")
+PAPER_BLOCKS: tuple[Block, ...] = (FILTERS, PHI, THETA)
+# docs/designs.md: with reference = "exact" filter 1 is absent (row r of z is filter r + 2; no z for n = 1)
+EXACT_FILTERS = Block("z", -1, 2, "eq. 3", "command filter i+1", " (z[i][0] tracks alpha_{i}; filter 1 is absent: "
+                      "y_r and y_r' are used directly)", linear=True, initial="z", first=2)
+XI = Block("xi", 0, 0, "Farrell et al. 2009", "compensation signals (standard)")
+
+
+def design_blocks(n: int, compensation: str = "paper", reference: str = "filter",
+                  estimates: tuple[Block, ...] = (THETA,)) -> tuple[Block, ...]:
+    """The blocks of a design (docs/designs.md, "State layout"), in order; absent blocks left out."""
+    out: list[Block] = []
+    if reference == "filter":
+        out.append(FILTERS)
+    elif n > 1:  # C99 has no zero-size arrays
+        out.append(EXACT_FILTERS)
+    out += {"paper": [PHI], "standard": [XI], "none": []}[compensation]
+    return (*out, *estimates)
 
 
 @dataclass(frozen=True)
@@ -162,7 +180,7 @@ class StateLayout:
 
     # -- C text for the templates ----------------------------------------------------------
     def _dim(self, b: Block, p: str) -> str:
-        return f"{p}_N" + (f" + {b.extra}" if b.extra else "")
+        return f"{p}_N" + (f" {'+' if b.extra > 0 else '-'} {abs(b.extra)}" if b.extra else "")
 
     def c_fields(self, p: str) -> list[str]:
         """The struct's declarators, without the type: 'z[NAME_N][2]', 'phi[NAME_N + 1]'."""
@@ -173,7 +191,7 @@ class StateLayout:
         out = []
         for b in self.blocks:
             elems = ", ".join(f"{b.name}[i][{j}]" for j in range(b.cols)) if b.cols else f"{b.name}[i]"
-            rng = "i = 1..n" + (f"+{b.extra}" if b.extra else "")
+            rng = "i = 1..n" + (f"{b.extra:+d}" if b.extra else "")
             out.append(f"{elems:<16}  {rng:<11}  {b.what}, {b.equation}{b.note}")
         return out
 
@@ -184,7 +202,7 @@ class StateLayout:
             groups.setdefault(b.extra, []).append(b)
         out = []
         for extra, blocks in groups.items():
-            cond = {0: f"i < {p}_N", 1: f"i <= {p}_N"}.get(extra, f"i < {p}_N + {extra}")
+            cond = {0: f"i < {p}_N", 1: f"i <= {p}_N"}.get(extra, f"i < {p}_N {'+' if extra > 0 else '-'} {abs(extra)}")
             tests = [f"!isfinite({ptr}->{b.element('i', j)})" for b in blocks
                      for j in (range(b.cols) if b.cols else [None])]
             out.append((cond, " || ".join(tests)))
@@ -199,6 +217,6 @@ class StateLayout:
             if vals is None:
                 out += [0.0] * b.size(self.n)
                 continue
-            for v in vals:
+            for v in list(vals)[len(vals) - b.rows(self.n):]:  # exact reference: filters 2..n of initial.z
                 out += [float(e) for e in v] if b.cols else [float(v)]
         return out

@@ -43,6 +43,12 @@ class Model:
     def n(self) -> int:
         return self.spec.n
 
+    @property
+    def dy_r(self) -> ca.SX:
+        """y_r'(t): the reference differentiated symbolically (CasADi's jacobian in t), for
+        reference = "exact" (docs/designs.md)."""
+        return ca.jacobian(self.y_r, self.t)
+
 
 def build(spec: Spec) -> Model:
     """Lower the spec's expressions to SX and check the strict-feedback structure."""

@@ -63,10 +63,19 @@ class Reference:
         self._f = [e.numpy(states) for e in spec.plant.f]
         self._g = [e.numpy(states) for e in spec.plant.g]
         self._yr = spec.y_r.numpy(["t"])
+        # [design] (docs/designs.md): the paper's design is evaluated by `evaluate`, the others by `_variant`
+        self.compensation, self.exact = spec.design.compensation, spec.design.reference == "exact"
+        self.paper = self.compensation == "paper" and not self.exact
+        self.nf = n - 1 if self.exact else n  # command filters: 2..n with the exact reference
+        self._dyr = spec.y_r.derivative("t").numpy(["t"]) if self.exact else None  # y_r' (cfgen.expr, not CasADi)
         # views into the flat state
         lay = self.layout
-        self._z1, self._z2 = lay.slice("z", 0), lay.slice("z", 1)
-        self._phi, self._theta = lay.slice("phi"), lay.slice("theta")
+        present = {b.name for b in lay.blocks}
+        self._z1 = lay.slice("z", 0) if "z" in present else slice(0, 0)
+        self._z2 = lay.slice("z", 1) if "z" in present else slice(0, 0)
+        self._phi = lay.slice("phi") if "phi" in present else slice(0, 0)
+        self._xi = lay.slice("xi") if "xi" in present else slice(0, 0)
+        self._theta = lay.slice("theta")
         self.linear_size = lay.linear_size  # lin = s[:linear_size] = (z, phi)
         self._zoh: dict[float, tuple[np.ndarray, np.ndarray]] = {}  # tau -> exact propagators, computed once
 
@@ -88,7 +97,10 @@ class Reference:
         return np.array([g(*xs) for g in self._g], dtype=float)
 
     def evaluate(self, s: np.ndarray, x, y_r: float) -> dict[str, Any]:
-        """One evaluation at (s, x, y_r): v, dphi, S, e, Psi, alpha, g and u (alpha_n clamped)."""
+        """One evaluation at (s, x, y_r): v, dphi, S, e, Psi, alpha, g and u (alpha_n clamped).
+        Designs other than the paper's take y_r = r = (y_r, y_r') with reference = exact."""
+        if not self.paper:
+            return self._variant(np.asarray(s, dtype=float), np.asarray(x, dtype=float).reshape(self.n), y_r)
         n, a, c = self.n, self.a, self.c
         s = np.asarray(s, dtype=float)
         x = np.asarray(x, dtype=float).reshape(n)
@@ -117,9 +129,60 @@ class Reference:
         prev = phi[i - 1] if i > 0 else 0.0
         return a * phi[i + 1] + b * (z1_i - v_i) - a * prev - c * phi[i]
 
+    def _variant(self, s: np.ndarray, x: np.ndarray, r) -> dict[str, Any]:
+        """docs/designs.md: compensation paper | standard | none, reference filter | exact."""
+        n, comp, lag = self.n, self.compensation, 1 if self.exact else 0  # step i has filter row i - lag
+        z1, z2, theta = s[self._z1].tolist(), s[self._z2].tolist(), s[self._theta]
+        phi, xi = s[self._phi].tolist(), s[self._xi].tolist()
+        g = self._gains(x)
+        gl = list(g)
+        Psi = self._psi(x)
+        y_r, dy_r = (float(r[0]), float(r[1])) if self.exact else (float(r), math.nan)
+        v, fe, e, S, alpha = [0.0] * n, [0.0] * n, [0.0] * n, [0.0] * n, [0.0] * n
+        dcomp: list[float] = []
+        for i in range(n):
+            v[i] = y_r if i == 0 else alpha[i - 1]
+            if i < lag:  # x_1^c = y_r, x_1^c' = y_r'; no filter error
+                xc, dxc = y_r, dy_r
+            else:
+                xc, dxc = z1[i - lag], self.beta[i] * z2[i - lag]
+                fe[i] = xc - v[i]
+            e[i] = x[i] - xc
+            extra = 0.0
+            if comp == "paper":
+                below = phi[i - 1] if i > 0 else 0.0
+                dcomp.append(self.a * (phi[i + 1] - below) + self.b * fe[i] - self.c * phi[i])
+                e[i] -= phi[i]  # S_i = x_i - x_i^c - phi_i drives everything
+                extra = dcomp[i]
+                S[i] = e[i]
+            elif comp == "standard":
+                S[i] = e[i] - xi[i]  # s_i = ztilde_i - xi_i
+                extra = -gl[i - 1] * S[i - 1] if i > 0 else 0.0
+            else:
+                S[i] = e[i]
+            net = S[i] * theta[i] * Psi[i] * self.inv_2eps2[i] + 0.5 * S[i]
+            alpha[i] = (-self.k[i] * e[i] - net + dxc + extra) / gl[i]
+        u = min(max(alpha[n - 1], self.u_min), self.u_max)
+        if comp == "paper":
+            dcomp.append(-self.c * phi[n] - self.a * phi[n - 1])
+        elif comp == "standard":
+            dcomp = [-self.k[i] * xi[i] + gl[i] * (fe[i + 1] + xi[i + 1]) for i in range(n - 1)]
+            dcomp.append(-self.k[n - 1] * xi[n - 1] + gl[n - 1] * (u - alpha[n - 1]))
+        return {"v": np.array(v[lag:]), "dphi": np.array(dcomp), "S": np.array(S), "e": np.array(e), "Psi": Psi,
+                "alpha": np.array(alpha), "g": g, "u": u}
+
+    def reference_input(self, t) -> Any:
+        """What the controller takes at time t: y_r(t), or r = (y_r(t), y_r'(t)) with reference = exact."""
+        if not self.exact:
+            return self.reference(t)
+        assert self._dyr is not None
+        return np.array([self.reference(t), float(self._dyr(np.float64(t)))])
+
     def rates(self, s: np.ndarray, sig: dict) -> np.ndarray:
         """The controller state's derivative at s, given its evaluation `sig` (eq. 3, 23, 16)."""
         s = np.asarray(s, dtype=float)
+        if not self.paper:
+            return self._variant_rates(s, sig)
         z1, z2, theta = s[self._z1], s[self._z2], s[self._theta]
         S, Psi = sig["S"], sig["Psi"]
         ds = np.empty(self.size)
@@ -127,6 +190,17 @@ class Reference:
         ds[self._z2] = -2.0 * self.gamma * self.beta * z2 - self.beta * (z1 - sig["v"])
         ds[self._phi] = sig["dphi"]                                                  # eq. 23
         ds[self._theta] = self.h * S * S * Psi * self.inv_2eps2 - self.sigma * theta  # eq. 16
+        return ds
+
+    def _variant_rates(self, s: np.ndarray, sig: dict) -> np.ndarray:
+        lag = 1 if self.exact else 0
+        ds = np.empty(self.size)
+        beta, gamma = self.beta[lag:], self.gamma[lag:]
+        ds[self._z1] = beta * s[self._z2]
+        ds[self._z2] = -2.0 * gamma * beta * s[self._z2] - beta * (s[self._z1] - sig["v"])
+        ds[self._phi if self.compensation == "paper" else self._xi] = sig["dphi"]
+        S = sig["S"]
+        ds[self._theta] = self.h * S * S * sig["Psi"] * self.inv_2eps2 - self.sigma * s[self._theta]
         return ds
 
     # -- runtime guard ---------------------------------------------------------------------
@@ -138,7 +212,7 @@ class Reference:
         """ERR_INPUT: y_r or some x_i NaN/infinite or outside [x_min_i, x_max_i];
         ERR_GAIN: some g_i(x) not finite or |g_i(x)| < g_floor; else OK."""
         xa = np.asarray(x, dtype=float).reshape(self.n)
-        if not math.isfinite(float(y_r)) or not np.isfinite(xa).all():
+        if not np.isfinite(np.asarray(y_r, dtype=float)).all() or not np.isfinite(xa).all():
             return ERR_INPUT
         if (xa < self.x_lo).any() or (xa > self.x_hi).any():
             return ERR_INPUT
@@ -207,6 +281,8 @@ class Reference:
         """A, B of lin' = A lin + B v for lin = (z_11, z_12, ..., z_n2, phi_1..phi_{n+1}), from eq. 3, 23."""
         n, a, b, c = self.n, self.a, self.b, self.c
         m, lay = self.linear_size, self.layout
+        if not self.paper:
+            return self._variant_linear_block()
         A, B = np.zeros((m, m)), np.zeros((m, n))
         for i in range(n):
             z1, z2, p = lay.index("z", i, 0), lay.index("z", i, 1), lay.index("phi", i)
@@ -221,11 +297,33 @@ class Reference:
         A[last, last], A[last, prev] = -c, -a                              # phi_{n+1}'
         return A, B
 
+    def _variant_linear_block(self) -> tuple[np.ndarray, np.ndarray]:
+        """A, B for lin = (filters, phi with the paper's compensation), v the filters' inputs."""
+        n, m, lay, lag = self.n, self.linear_size, self.layout, 1 if self.exact else 0
+        A, B = np.zeros((m, m)), np.zeros((m, self.nf))
+        for row in range(self.nf):
+            i = row + lag
+            z1, z2 = lay.index("z", row, 0), lay.index("z", row, 1)
+            A[z1, z2] = self.beta[i]
+            A[z2, z2], A[z2, z1], B[z2, row] = -2.0 * self.gamma[i] * self.beta[i], -self.beta[i], self.beta[i]
+        if self.compensation == "paper":
+            for i in range(n + 1):
+                p = lay.index("phi", i)
+                A[p, p] = -self.c
+                if i > 0:
+                    A[p, p - 1] = -self.a
+                if i < n:
+                    A[p, p + 1] = self.a
+                if i < n and i >= lag:  # b (z_{i,1} - v_i) of an existing filter
+                    A[p, lay.index("z", i - lag, 0)] += self.b
+                    B[p, i - lag] -= self.b
+        return A, B
+
     def propagators(self, tau: float) -> tuple[np.ndarray, np.ndarray]:
         """lin(tau) = E lin + F v exactly, with v held: E = expm(A tau), F = int_0^tau expm(A s) ds B."""
         if tau not in self._zoh:
             A, B = self.linear_block()
-            m, n = A.shape[0], self.n
+            m, n = A.shape[0], B.shape[1]
             big = np.zeros((m + n, m + n))
             big[:m, :m], big[:m, m:] = A * tau, B * tau
             M = expm(big)
@@ -274,8 +372,13 @@ class NumpyProblem:
         return np.concatenate([lin, rest])
 
     def linear_exact(self, tau: float) -> np.ndarray:
+        if self.ref.linear_size == 0:  # no linear block (exact reference, n = 1, no phi)
+            return self.s0[:0]
         E, F = self.ref.propagators(tau)
         return E @ self.s0[:self.ref.linear_size] + F @ self.sig["v"]
 
     def rest_rate(self, lin: np.ndarray, rest: np.ndarray) -> np.ndarray:
+        if not self.ref.paper:  # the rest's rows of the whole derivative at (lin, rest), x and y_r held
+            s = self.join(lin, rest)
+            return self.ref.rates(s, self.ref.evaluate(s, self.x, self.y_r))[self.ref.linear_size:]
         return self.ref.adaptive_rate(lin, rest, self.x, self.sig["Psi"])  # Psi depends on x only: held

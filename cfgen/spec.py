@@ -118,6 +118,25 @@ class Guard:  # runtime input checks of NAME_step and NAME_output
         return self.x_min is not None or self.x_max is not None
 
 
+COMPENSATIONS = ("paper", "standard", "none")  # docs/designs.md
+REFERENCES = ("filter", "exact")
+NETWORKS = ("norm",)
+
+
+@dataclass(frozen=True)
+class Design:  # [design]: which controller (docs/designs.md); the defaults are the paper's
+    name: str = "paper"  # a cfgen.designs entry (checked there, where the registry is)
+    compensation: str = "paper"  # "paper" (eq. 23) | "standard" (Farrell et al. 2009) | "none"
+    reference: str = "filter"  # "filter" (y_r through command filter 1) | "exact" (y_r, y_r' used directly)
+    network: str = "norm"  # "norm" (the paper's one scalar per step)
+
+    def to_dict(self) -> dict[str, str]:
+        """The keys that differ from the defaults (spec.json omits the defaults)."""
+        default = Design()
+        return {k: getattr(self, k) for k in ("name", "compensation", "reference", "network")
+                if getattr(self, k) != getattr(default, k)}
+
+
 @dataclass(frozen=True)
 class Spec:
     name: str
@@ -131,7 +150,7 @@ class Spec:
     codegen: Codegen = field(default_factory=Codegen)
     actuator: Actuator = field(default_factory=Actuator)
     guard: Guard = field(default_factory=Guard)
-    design: str = "paper"  # [design] name: a cfgen.designs entry (checked there, where the registry is)
+    design: Design = field(default_factory=Design)  # [design]
     source: str = field(default="", compare=False, repr=False)  # the file it came from, for error messages
 
     @property
@@ -191,7 +210,7 @@ class Spec:
             "actuator": {k: v for k, v in (("u_min", self.actuator.u_min), ("u_max", self.actuator.u_max))
                          if math.isfinite(v)},
             "guard": self._guard_dict(),
-            **({"design": {"name": self.design}} if self.design != "paper" else {}),
+            **({"design": dd} if (dd := self.design.to_dict()) else {}),
         }
 
     def _guard_dict(self) -> dict[str, Any]:
@@ -253,6 +272,19 @@ class _Reader:
         self.known(t, allowed, name)
         return t
 
+    def design(self, t: dict) -> Design:
+        name = t.get("name", Design.name)
+        if not isinstance(name, str) or not name:
+            raise SpecError(self.where("design.name"), f"expected a design name, got {_show(name)}")
+        chosen = {}
+        for key, allowed in (("compensation", COMPENSATIONS), ("reference", REFERENCES), ("network", NETWORKS)):
+            v = t.get(key, getattr(Design, key))
+            if v not in allowed:
+                raise SpecError(self.where(f"design.{key}"),
+                                f"expected one of {', '.join(map(repr, allowed))}, got {_show(v)}")
+            chosen[key] = v
+        return Design(name, **chosen)
+
     def known(self, t: dict, allowed: tuple[str, ...], prefix: str) -> None:
         for key in t:
             if key not in allowed:
@@ -292,9 +324,8 @@ class _Reader:
         actuator = self.actuator(self.table(d, "actuator", ("u_min", "u_max"), required=False))
         guard = self.guard(self.table(d, "guard", ("g_floor", "safe_u", "x_min", "x_max", "u_abs_max"),
                                       required=False), n)
-        design = self.table(d, "design", ("name",), required=False).get("name", "paper")
-        if not isinstance(design, str) or not design:
-            raise SpecError(self.where("design.name"), f"expected a design name, got {_show(design)}")
+        design = self.design(self.table(d, "design", ("name", "compensation", "reference", "network"),
+                                        required=False))
         return Spec(name, plant, y_r, filt, comp, control, rbf, initial, codegen, actuator, guard, design,
                     self.source)
 

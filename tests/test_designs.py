@@ -47,9 +47,9 @@ def _toy_spec(paper_dict, name="toy"):
 
 
 def test_design_key_defaults_to_paper_and_is_left_out_of_spec_json(paper_spec, paper_dict):
-    assert paper_spec.design == "paper" and "design" not in paper_spec.to_dict()
+    assert paper_spec.design.name == "paper" and "design" not in paper_spec.to_dict()
     sp = _toy_spec(paper_dict, "other")
-    assert sp.design == "other" and specmod.from_dict(sp.to_dict()).design == "other"
+    assert sp.design.name == "other" and specmod.from_dict(sp.to_dict()).design.name == "other"
     with pytest.raises(SpecError, match="design.name"):
         specmod.from_dict({**paper_spec.to_dict(), "design": {"name": 3}})
 
