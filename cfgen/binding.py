@@ -9,6 +9,7 @@ design's `StateLayout`: 4n+1 reals for the paper's). `step` runs the real `NAME_
 on one persistent `NAME_state`, so anything the struct keeps beyond those reals
 (`u_last`, the safe u of the "hold" guard) carries over from call to call, as on a target.
 `status` is the return value of the last call (`STATUS` names the codes: 0 good, 1 saturated, 2, 4, 8, 16 refused).
+With [design] reference = "exact" the reference argument `y_r` is r = (y_r, y_r') (NAME_NR = 2 reals).
 """
 
 from __future__ import annotations
@@ -88,9 +89,10 @@ class CController:
         self._output = getattr(self.lib, f"{p}_output")
         self._derivative = getattr(self.lib, f"{p}_derivative")
         self._step = getattr(self.lib, f"{p}_step")
-        for fn in (self._output, self._step):
-            fn.argtypes = [ctypes.c_void_p, rp, self.real, rp]
-        self._derivative.argtypes = [ctypes.c_void_p, rp, self.real, rp]
+        self.nr = 2 if self.spec.design.reference == "exact" else 1  # NAME_NR: r = (y_r, y_r')
+        rin = rp if self.nr > 1 else self.real
+        for fn in (self._output, self._step, self._derivative):
+            fn.argtypes = [ctypes.c_void_p, rp, rin, rp]
         self._plant = getattr(self.lib, f"{p}_plant")
         self._plant.argtypes = [rp, self.real, rp]
         self._plant.restype = None
@@ -120,6 +122,16 @@ class CController:
             raise ValueError(f"expected {size} values, got {a.size}")
         return a, a.ctypes.data_as(ctypes.POINTER(self.real))
 
+    def _rin(self, y_r):
+        """The reference argument: a real, or a pointer to r[NAME_NR] (kept alive by the caller's frame)."""
+        if self.nr == 1:
+            return self.real(y_r)
+        a = np.ascontiguousarray(y_r, dtype=self.dtype).reshape(-1)
+        if a.size != self.nr:
+            raise ValueError(f"expected r = (y_r, y_r'), got {a.size} values")
+        self._r_keep = a
+        return a.ctypes.data_as(ctypes.POINTER(self.real))
+
     def initial_state(self) -> np.ndarray:
         out = np.empty(self.nw, dtype=self.dtype)
         self._init(self._scratch)
@@ -132,7 +144,7 @@ class CController:
         self._init(self._scratch)
         self._set(self._scratch, sp)
         u = self.real()
-        self.status = self._output(self._scratch, xp, self.real(y_r), ctypes.byref(u))
+        self.status = self._output(self._scratch, xp, self._rin(y_r), ctypes.byref(u))
         return float(u.value)
 
     def derivative(self, state, x, y_r) -> np.ndarray:
@@ -141,7 +153,7 @@ class CController:
         self._init(self._scratch)
         self._set(self._scratch, sp)
         out = np.empty(self.nw, dtype=self.dtype)
-        self.status = self._derivative(self._scratch, xp, self.real(y_r), out.ctypes.data_as(ctypes.POINTER(self.real)))
+        self.status = self._derivative(self._scratch, xp, self._rin(y_r), out.ctypes.data_as(ctypes.POINTER(self.real)))
         return out.astype(np.float64)
 
     def step(self, state, x, y_r) -> tuple[float, np.ndarray]:
@@ -150,7 +162,7 @@ class CController:
         _, xp = self._vec(x, self.n)
         self._set(self._state, sp)
         u = self.real()
-        self.status = self._step(self._state, xp, self.real(y_r), ctypes.byref(u))
+        self.status = self._step(self._state, xp, self._rin(y_r), ctypes.byref(u))
         out = np.empty(self.nw, dtype=self.dtype)
         self._get(self._state, out.ctypes.data_as(ctypes.POINTER(self.real)))
         return float(u.value), out.astype(np.float64)

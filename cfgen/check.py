@@ -85,9 +85,9 @@ def _fmt(lam: complex) -> str:
 
 def _linearization(spec: Spec, ctrl: controller.Controller, sampled: bool) -> Linearization:
     lay = ctrl.layout
-    m = lay.linear_size
+    m = lay.offset("theta")  # every state but the estimates (filters, phi or xi), theta frozen
     s, x = ctrl.state, ctrl.x
-    yr0 = float(ca.Function("y_r", [ctrl.model.t], [ctrl.model.y_r])(0.0))
+    yr0 = ctrl.reference_input(0.0)  # y_r(0), or (y_r(0), y_r'(0)) with reference = exact
     if not sampled:  # [x'; z'; phi'] with u = alpha_n, theta held
         out = ca.vertcat(ctrl.plant(x, ctrl.output(s, x, yr0)), ctrl.derivative(s, x, yr0)[:m])
     else:  # one sample: the controller's step, the plant by RK4 with u held

@@ -37,8 +37,10 @@ def build(ctrl: Controller, prefix: str, real: str, dt: float, integrator: str) 
     labels, equations = lay.labels(), lay.equations()
     read_state = lambda k: lay.lvalue(k, "s")  # noqa: E731
     read_x = lambda k: f"x[{k}]"  # noqa: E731
-    read_yr = lambda k: "y_r"  # noqa: E731
-    ins = f"const {st} *s, const {rt} *x, {rt} y_r"
+    exact = ctrl.nr > 1  # reference = exact: r[0] = y_r, r[1] = y_r' (docs/designs.md)
+    read_yr = (lambda k: f"r[{k}]") if exact else (lambda k: "y_r")  # noqa: E731
+    yname = "r" if exact else "y_r"
+    ins = f"const {st} *s, const {rt} *x, " + (f"const {rt} *r" if exact else f"{rt} y_r")
 
     def rate_note(k: int) -> str:
         return f"{labels[k]}' ({equations[k]})"
@@ -47,7 +49,7 @@ def build(ctrl: Controller, prefix: str, real: str, dt: float, integrator: str) 
 
     def kernel(fn, what, sig, outs, notes):
         return cprint.print_function(fn, f"{prefix}_{what}_kernel", sig, rt, real,
-                                     [read_state, read_x, read_yr], outs, notes, ("s", "x", "y_r"))
+                                     [read_state, read_x, read_yr], outs, notes, ("s", "x", yname))
 
     output = kernel(ctrl.output, "output", f"{ins}, {rt} *u", [lambda k: "*u"], [u_note])
     derivative = kernel(ctrl.derivative, "derivative", f"{ins}, {rt} *dstate",
@@ -64,8 +66,19 @@ def build(ctrl: Controller, prefix: str, real: str, dt: float, integrator: str) 
     plant = cprint.print_function(
         ctrl.plant, f"{prefix}_plant_kernel", f"const {rt} *x, {rt} u, {rt} *dx", rt, real,
         [read_x, lambda k: "u"], [lambda k: f"dx[{k}]"], [lambda k: f"x_{k + 1}' (eq. 1)"], ("x", "u"))
-    ref_fn = ca.Function("reference", [m.t], [m.y_r], ["t"], ["y_r"], {"cse": True})
-    reference = cprint.print_function(
-        ref_fn, "reference_kernel", f"{rt} t, {rt} *y_r", rt, real, [lambda k: "t"], [lambda k: "*y_r"],
-        [lambda k: f"y_r(t) = {text.c_comment(m.spec.y_r.canonical)}"], ("t",))
+    reference = reference_kernel(ctrl, rt, real)
     return Kernels(output, derivative, step, gains, plant, reference, lay)
+
+
+def reference_kernel(ctrl: Controller, rt: str, real: str) -> cprint.Kernel:
+    """reference_kernel(t, &y_r), or with reference = exact reference_kernel(t, r): r[0] = y_r(t),
+    r[1] = y_r'(t) (differentiated by CasADi)."""
+    m = ctrl.model
+    what = f"y_r(t) = {text.c_comment(m.spec.y_r.canonical)}"
+    if ctrl.nr == 1:
+        ref_fn = ca.Function("reference", [m.t], [m.y_r], ["t"], ["y_r"], {"cse": True})
+        return cprint.print_function(ref_fn, "reference_kernel", f"{rt} t, {rt} *y_r", rt, real, [lambda k: "t"],
+                                     [lambda k: "*y_r"], [lambda k: what], ("t",))
+    return cprint.print_function(ctrl.reference_input, "reference_kernel", f"{rt} t, {rt} *r", rt, real,
+                                 [lambda k: "t"], [lambda k: f"r[{k}]"],
+                                 [lambda k: what if k == 0 else "y_r'(t), its derivative"], ("t",))

@@ -32,7 +32,7 @@ def filter_inputs(spec: Spec, traj: Trajectory) -> np.ndarray:
     """v_i along the run, shape (K, n): the input of command filter i (v_1 = y_r, v_i = alpha_{i-1})."""
     ref = designs.reference(spec)
     with np.errstate(all="ignore"):
-        return np.array([ref.signals(s, x, y)["v"] for s, x, y in zip(traj.state, traj.x, traj.y_r)])
+        return np.array([ref.signals(s, x, ref.reference_input(t))["v"] for s, x, t in zip(traj.state, traj.x, traj.t)])
 
 
 def _num(v: float) -> float | None:
@@ -55,7 +55,8 @@ def compute(spec: Spec, traj: Trajectory, duration: float, v: np.ndarray | None 
     err = traj.y - traj.y_r
     late = traj.t >= duration / 2
     lay = designs.layout(spec)
-    z1 = traj.state[:, lay.slice("z", 0)]
+    has_z = "z" in [b.name for b in lay.blocks]  # reference = exact, n = 1: no filters
+    z1 = traj.state[:, lay.slice("z", 0)] if has_z else np.zeros((len(traj.t), 0))
     theta = traj.state[-1, lay.slice("theta")] if len(traj.t) else np.full(n, np.nan)
     with np.errstate(all="ignore"):
         peak_x = [_peak(traj.x[:, i]) for i in range(n)]
@@ -68,7 +69,7 @@ def compute(spec: Spec, traj: Trajectory, duration: float, v: np.ndarray | None 
             "peak_abs_error_2nd_half": _peak(err[late]),
             "rms_error_2nd_half": _rms(err[late]),
             "peak_abs_u": _peak(traj.u),
-            "peak_filter_error": [_peak(z1[:, i] - v[:, i]) for i in range(n)],
+            "peak_filter_error": [_peak(z1[:, i] - v[:, i]) for i in range(z1.shape[1])],
             "final_theta": [_num(float(t)) for t in theta],
             "peak_abs_x": peak_x,
             "largest_abs_x": None if None in peak_x else max(peak_x),

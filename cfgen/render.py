@@ -92,7 +92,20 @@ def context(spec: Spec, kernels: Kernels, sizes: SizeReport | None = None) -> di
                     for i, s in enumerate(spec.plant.states)],
         "input_unit": spec.plant.input_unit,
         "y_r": spec.y_r.canonical,
+        "rin": reference_input(spec),
+        "design": {"compensation": spec.design.compensation, "reference": spec.design.reference},
     }
+
+
+def reference_input(spec: Spec) -> dict:
+    """How the generated functions take the reference: `NAME_real y_r`, or with reference = exact
+    `const NAME_real r[NAME_NR]` (r[0] = y_r, r[1] = y_r'; docs/designs.md)."""
+    p = spec.name
+    if spec.design.reference == "exact":
+        return {"exact": True, "decl": f"const {p}_real r[{p}_NR]", "arg": "r", "text": "r",
+                "nonfinite": "!isfinite(r[0]) || !isfinite(r[1])", "local": f"r[{p}_NR]"}
+    return {"exact": False, "decl": f"{p}_real y_r", "arg": "y_r", "text": "y_r", "nonfinite": "!isfinite(y_r)",
+            "local": "y_r"}
 
 
 def _actuator(spec: Spec) -> dict:

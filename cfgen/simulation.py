@@ -83,10 +83,11 @@ def simulate_sampled(spec: Spec, duration: float, controller=None, plant=None, d
         for k in range(K + 1):
             y = ref.reference(t[k])
             X[k], ST[k], YR[k] = x, s, y
+            r = ref.reference_input(t[k])  # y_r, or (y_r, y_r') with reference = exact
             if k == K:
-                U[k] = controller.output(s, x, y)
+                U[k] = controller.output(s, x, r)
             else:
-                u, s_next = controller.step(s, x, y)
+                u, s_next = controller.step(s, x, r)
                 U[k] = u
             if _bad(X[k], ST[k], U[k:k + 1]):
                 diverged, last = True, k
@@ -120,7 +121,7 @@ def simulate_continuous(spec: Spec, duration: float, t_eval=None, rtol: float = 
 
     def rhs(t, y):
         x, s = y[:n], y[n:]
-        sig = ref.evaluate(s, x, ref.reference(t))
+        sig = ref.evaluate(s, x, ref.reference_input(t))
         return np.concatenate((ref.plant(x, sig["u"]), ref.rates(s, sig)))
 
     def escape(t, y):  # crosses zero when max|x| or the controller state reaches its limit
@@ -142,7 +143,7 @@ def simulate_continuous(spec: Spec, duration: float, t_eval=None, rtol: float = 
     X, ST = Y[:, :n], Y[:, n:]
     YR = ref.reference_array(t)
     with np.errstate(all="ignore"):
-        U = np.array([ref.output(s, x, y) for s, x, y in zip(ST, X, YR, strict=True)])
+        U = np.array([ref.output(s, x, ref.reference_input(tk)) for s, x, tk in zip(ST, X, t, strict=True)])
     if not diverged and _bad(X, ST, U):
         diverged, msg = True, "non-finite value or |x| > limit in the solution"
     return Trajectory(t, X, ST, U, YR, diverged, msg, int(sol.nfev))

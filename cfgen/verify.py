@@ -86,6 +86,8 @@ def random_points(spec: Spec, count: int, seed: int = 0):
     xs = rng.uniform(-1.5, 1.5, (count, n))
     y_r = rng.uniform(-1.0, 1.0, count)
     u = rng.uniform(-10.0, 10.0, count)
+    if spec.design.reference == "exact":  # r = (y_r, y_r'), drawn after the rest (same points otherwise)
+        y_r = np.column_stack((y_r, rng.uniform(-1.0, 1.0, count)))
     return states, xs, y_r, u
 
 
