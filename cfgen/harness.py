@@ -49,13 +49,16 @@ def source(folder: str | Path) -> str:
     """The harness C for the folder's spec (its reference y_r(t) printed in double)."""
     spec = load_spec(Path(folder))
     m = model.build(spec)
-    ref_fn = ca.Function("reference", [m.t], [m.y_r], ["t"], ["y_r"], {"cse": True})
+    exact = spec.design.reference == "exact"  # the reference kernel gives r = (y_r, y_r')
+    ref_fn = ca.Function("reference", [m.t], [ca.vertcat(m.y_r, m.dy_r) if exact else m.y_r], ["t"], ["y_r"],
+                         {"cse": True})
     reference = cprint.print_function(
-        ref_fn, "reference_kernel", "double t, double *y_r", "double", "double", [lambda k: "t"],
-        [lambda k: "*y_r"], [lambda k: "y_r(t)"], ("t",))
+        ref_fn, "reference_kernel", f"double t, double *{'r' if exact else 'y_r'}", "double", "double",
+        [lambda k: "t"], [(lambda k: f"r[{k}]") if exact else (lambda k: "*y_r")],
+        [lambda k: "y_r(t)" if k == 0 else "y_r'(t)"], ("t",))
     return environment().get_template("closed_loop.c.j2").render(
         p=spec.name, x0=", ".join(repr(float(v)) for v in spec.initial.x),
-        dt=repr(float(spec.codegen.dt)), reference=reference.text)
+        dt=repr(float(spec.codegen.dt)), reference=reference.text, exact=exact)
 
 
 def compile_loop(folder: str | Path, workdir: str | Path, flags: tuple[str, ...] = ("-O2",),
