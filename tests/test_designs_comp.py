@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from conftest import STRICT, STRICT_FLOAT, compile_c
 
-from cfgen import designs, expr, generate, harness, simulation, verify
+from cfgen import designs, expr, generate, harness, verify
 from cfgen import spec as specmod
 from cfgen.binding import CController
 from cfgen.errors import SpecError
@@ -205,11 +205,14 @@ def test_exact_reference_derivative_matches_casadi(paper_dict):
         assert relative_error(cas, ref.reference_input(t), per="value") < 1e-14
 
 
-def test_closed_loop_tracks_better_with_exact_reference(paper_dict):
-    """The exact reference removes filter 1's lag (NumPy reference loop, 4 s)."""
-    peaks = {}
+def test_closed_loop_tracks_better_with_exact_reference(paper_dict, tmp_path):
+    """The exact reference removes filter 1's lag (compiled C loop, 20 s, RMS error on [10, 20] s;
+    measured 0.0547 against 0.0755; benchmarks/results/designs.md)."""
+    rms = {}
     for ref in ("filter", "exact"):
-        tr = simulation.simulate_sampled(_with(paper_dict, "standard", ref), 4.0)
-        late = tr.t >= 2
-        peaks[ref] = float(np.max(np.abs(tr.y - tr.y_r)[late]))
-    assert peaks["exact"] < peaks["filter"]
+        folder = tmp_path / ref
+        generate.build(_with(paper_dict, "standard", ref), folder)
+        res = harness.run(harness.compile_loop(folder, tmp_path, name=f"loop_{ref}"), steps=20000, tail=0.5)
+        assert res.bounded
+        rms[ref] = res.tail_rms
+    assert rms["exact"] < 0.9 * rms["filter"]
