@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable
+from typing import Any, Callable
 
 import casadi as ca
 import numpy as np
@@ -276,7 +276,6 @@ def _build_variant(model: Model, design: Design, layout: StateLayout | None) -> 
     names = [b.name for b in lay.blocks]
     first = 1 if exact else 0  # step of filter row 0
     nf = n - first
-    theta = lay.take(s, "theta")
 
     def chain(st, rr):
         """The causal chain over one state vector: v, filter errors, rates and alpha."""
@@ -285,8 +284,13 @@ def _build_variant(model: Model, design: Design, layout: StateLayout | None) -> 
         phi = lay.take(st, "phi") if comp == "paper" else []
         xi = lay.take(st, "xi") if comp == "standard" else []
         th = lay.take(st, "theta")
-        v, ferr, comp_rates, sadapt, Psi, alpha = [], [], [], [], [], []
-        s_prev = None
+        v: list[Any] = []
+        ferr: list[Any] = []
+        comp_rates: list[Any] = []
+        sadapt: list[Any] = []
+        Psi: list[Any] = []
+        alpha: list[Any] = []
+        s_prev: Any = 0.0
         for i in range(n):
             v.append((rr[0] if exact else rr) if i == 0 else alpha[i - 1])
             if i >= first:
@@ -296,7 +300,7 @@ def _build_variant(model: Model, design: Design, layout: StateLayout | None) -> 
                 xc, dxc, fe = rr[0], rr[1], 0.0
             ferr.append(fe)
             Psi.append(blk.Psi(i, x))
-            extra = 0.0
+            extra: Any = 0.0
             if comp == "paper":
                 prev = phi[i - 1] if i > 0 else 0.0
                 dphi = design.compensation_rate(prev, phi[i], phi[i + 1], fe, 0.0, cp.a, cp.b, cp.c)
@@ -317,7 +321,8 @@ def _build_variant(model: Model, design: Design, layout: StateLayout | None) -> 
         if comp == "paper":
             comp_rates.append(design.compensation_last(phi[n - 1], phi[n], cp.a, cp.c))
         elif comp == "standard":
-            comp_rates = [design.standard_rate(xi[i], xi[i + 1], ferr[i + 1], model.g[i], kp.k[i]) for i in range(n - 1)]
+            comp_rates = [design.standard_rate(xi[i], xi[i + 1], ferr[i + 1], model.g[i], kp.k[i])
+                          for i in range(n - 1)]
             comp_rates.append(design.standard_last(xi[n - 1], _saturation_gap(model, alpha[-1]), model.g[n - 1],
                                                    kp.k[n - 1]))
         dz = []
@@ -342,7 +347,8 @@ def _build_variant(model: Model, design: Design, layout: StateLayout | None) -> 
     lz2 = lay.take(lin, "z", 1) if nf else []
     lrates = []
     for row in range(nf):
-        lrates.extend(design.command_filter(lz1[row], lz2[row], vs[row], fp.beta[row + first], fp.gamma[row + first]))
+        lrates.extend(design.command_filter(lz1[row], lz2[row], vs[row], fp.beta[row + first],
+                                            fp.gamma[row + first]))
     if comp == "paper":
         lphi = lay.take(lin, "phi")
         fe = ([0.0] if exact else []) + [lz1[row] - vs[row] for row in range(nf)]

@@ -64,22 +64,18 @@ def variant(spec: Spec) -> Variant:
         raise SpecError(where, f"unknown design {spec.design.name!r} (expected one of: {', '.join(names())})") from None
 
 
-def _options(spec: Spec) -> dict[str, str]:
-    """The [design] options that select the blocks (docs/designs.md)."""
-    return {"compensation": spec.design.compensation, "reference": spec.design.reference}
-
-
 def layout(spec: Spec) -> StateLayout:
     v = variant(spec)
-    if v.layout is StateLayout:  # the built-in layouts of the [design] options
-        return StateLayout(spec.n, design_blocks(spec.n, **_options(spec)))
+    if v.layout is StateLayout:  # the built-in layouts of the [design] options (docs/designs.md)
+        return StateLayout(spec.n, design_blocks(spec.n, spec.design.compensation, spec.design.reference))
     return v.layout(spec.n)
 
 
 def build_controller(spec: Spec, mdl: model.Model | None = None) -> controller.Controller:
     """The spec's symbolic controller (`mdl`: its model, when already built)."""
     v = variant(spec)
-    return v.assemble(mdl or model.build(spec), replace(v.design, **_options(spec)), layout(spec))
+    design = replace(v.design, compensation=spec.design.compensation, reference=spec.design.reference)
+    return v.assemble(mdl or model.build(spec), design, layout(spec))
 
 
 def reference(spec: Spec) -> Reference:

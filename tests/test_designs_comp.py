@@ -119,7 +119,8 @@ def test_exact_api_header_and_example(paper_dict, tmp_path):
     generate.build(_with(paper_dict, "standard", "exact"), folder)
     h = (folder / "paper.h").read_text()
     assert "#define paper_NR 2" in h and "r[1] = y_r'(t)" in h
-    assert "int paper_step(paper_state *s, const paper_real x[paper_N], const paper_real r[paper_NR], paper_real *u);" in h
+    assert ("int paper_step(paper_state *s, const paper_real x[paper_N], const paper_real r[paper_NR], "
+            "paper_real *u);") in h
     assert "xi[paper_N]" in h and "phi[" not in h and "z[paper_N - 1][2]" in h
     main = (folder / "example" / "main.c").read_text()
     assert "reference_kernel(" in main and "r[1] = " in main  # the example computes y_r and y_r'
