@@ -126,6 +126,20 @@ class Guard:  # runtime input checks of NAME_step and NAME_output
         return self.x_min is not None or self.x_max is not None
 
 
+COMPENSATIONS = ("paper", "standard", "none")  # docs/designs.md
+REFERENCES = ("filter", "exact")
+NETWORKS = ("norm",)
+
+
+@dataclass(frozen=True)
+class Design:  # [design]: which controller (docs/designs.md); the defaults are the paper's
+    # spec.json leaves out a key at its default, and the section when all are
+    name: str = field(default="paper", metadata=OMIT_DEFAULT)  # a cfgen.designs entry (checked there)
+    compensation: str = field(default="paper", metadata=OMIT_DEFAULT)  # "paper" | "standard" | "none"
+    reference: str = field(default="filter", metadata=OMIT_DEFAULT)  # "filter" | "exact" (y_r, y_r' directly)
+    network: str = field(default="norm", metadata=OMIT_DEFAULT)  # "norm" (the paper's one scalar per step)
+
+
 @dataclass(frozen=True)
 class Spec:
     name: str
@@ -139,8 +153,7 @@ class Spec:
     codegen: Codegen = field(default_factory=Codegen)
     actuator: Actuator = field(default_factory=Actuator)
     guard: Guard = field(default_factory=Guard)
-    # [design] name: a cfgen.designs entry (checked there, where the registry is)
-    design: str = field(default="paper", metadata={"section": "design", "key": "name", "omit_default": True})
+    design: Design = field(default_factory=Design, metadata={"omit_empty": True})  # [design]
     # the file it came from, for error messages; not part of the content
     source: str = field(default="", compare=False, repr=False, metadata={"toml": False})
 
@@ -171,7 +184,9 @@ class Spec:
             if "section" in f.metadata:
                 out.setdefault(f.metadata["section"], {})[f.metadata.get("key", f.name)] = _toml(v)
             elif is_dataclass(v):
-                out[f.name] = {g.name: _toml(w) for g, w in _content(v)}
+                section = {g.name: _toml(w) for g, w in _content(v)}
+                if section or not f.metadata.get("omit_empty"):
+                    out[f.name] = section
             else:
                 out[f.name] = _toml(v)
         return out
@@ -259,6 +274,19 @@ class _Reader:
         self.known(t, allowed, name)
         return t
 
+    def design(self, t: dict) -> Design:
+        name = t.get("name", default(Design, "name"))
+        if not isinstance(name, str) or not name:
+            raise SpecError(self.where("design.name"), f"expected a design name, got {_show(name)}")
+        chosen = {}
+        for key, allowed in (("compensation", COMPENSATIONS), ("reference", REFERENCES), ("network", NETWORKS)):
+            v = t.get(key, default(Design, key))
+            if v not in allowed:
+                raise SpecError(self.where(f"design.{key}"),
+                                f"expected one of {', '.join(map(repr, allowed))}, got {_show(v)}")
+            chosen[key] = v
+        return Design(name, **chosen)
+
     def known(self, t: dict, allowed: tuple[str, ...], prefix: str) -> None:
         for key in t:
             if key not in allowed:
@@ -296,9 +324,7 @@ class _Reader:
         self.budget(n, rbf.nodes, codegen)
         actuator = self.actuator(self.table(d, "actuator", keys(Actuator), required=False))
         guard = self.guard(self.table(d, "guard", keys(Guard), required=False), n)
-        design = self.table(d, "design", ("name",), required=False).get("name", default(Spec, "design"))
-        if not isinstance(design, str) or not design:
-            raise SpecError(self.where("design.name"), f"expected a design name, got {_show(design)}")
+        design = self.design(self.table(d, "design", keys(Design), required=False))
         return Spec(name, plant, y_r, filt, comp, control, rbf, initial, codegen, actuator, guard, design,
                     self.source)
 
