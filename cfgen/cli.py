@@ -61,7 +61,8 @@ def _parser() -> argparse.ArgumentParser:
                        description="Run the closed loop of SPEC (continuous-time reference; with --c also "
                        "the generated C, sampled at the spec's dt) and write fig1..fig5 PNGs and metrics.json. "
                        "Every --set is applied to the spec, in order; with --compare the spec itself and "
-                       "each --set applied to it separately are run and overlaid in one figure set.")
+                       "each --set applied to it separately are run and overlaid in one figure set. Exit status 1 when "
+                       "a run diverged (stopped early, or the C controller refused a sample), 2 on a user error.")
     m.add_argument("spec", type=Path, metavar="SPEC", help="a TOML spec file")
     m.add_argument("--duration", type=float, default=20.0, help="seconds (default 20)")
     m.add_argument("--dt", type=float, metavar="T", help="sample time of the C loop (default: the spec's)")
@@ -163,6 +164,9 @@ def cmd_simulate(args) -> int:
     print(res.table())
     for f in res.files:
         print(f"  wrote {f}")
+    if res.diverged:
+        print("cfgen: a run diverged (see DIVERGED above)", file=sys.stderr)
+        return 1
     return 0
 
 

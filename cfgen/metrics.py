@@ -8,7 +8,14 @@ All from a `simulation.Trajectory` and its spec:
     peak_filter_error                            per i: max |z_{i,1} - v_i| (filter output vs input)
     final_theta                                  per i: theta_i at the end of the run
     peak_abs_x                                   per i: max |x_i|; largest_abs_x = their max
-    diverged, message, t_end                     whether the run stopped early, why, and where
+    diverged, message, t_end                     whether the run diverged, why, and where it ended
+    refused_samples, saturated_samples           samples the runtime guard refused (status &
+                                                 ERR_MASK) and samples whose u the actuator
+                                                 limits clamped (SATURATED); None (JSON null,
+                                                 "-") for a continuous run, which has no guard
+
+A sampled run is diverged when it stopped early (non-finite, |x| or the controller state beyond
+the limits of `simulation`) or when the controller refused any sample.
 
 A value that cannot be computed (a second half the run never reached) is None (JSON null).
 """
@@ -24,7 +31,7 @@ from . import designs
 from .simulation import Trajectory
 from .spec import Spec
 
-FIELDS = ("diverged", "message", "t_end", "peak_abs_error", "rms_error", "peak_abs_error_2nd_half",
+FIELDS = ("diverged", "message", "t_end", "refused_samples", "saturated_samples", "peak_abs_error", "rms_error", "peak_abs_error_2nd_half",
           "rms_error_2nd_half", "peak_abs_u", "peak_filter_error", "final_theta", "peak_abs_x", "largest_abs_x")
 
 
@@ -63,6 +70,8 @@ def compute(spec: Spec, traj: Trajectory, duration: float, v: np.ndarray | None 
             "diverged": bool(traj.diverged),
             "message": traj.message,
             "t_end": float(traj.t[-1]) if len(traj.t) else 0.0,
+            "refused_samples": traj.refused,
+            "saturated_samples": traj.saturated,
             "peak_abs_error": _peak(err),
             "rms_error": _rms(err),
             "peak_abs_error_2nd_half": _peak(err[late]),

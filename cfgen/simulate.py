@@ -11,6 +11,10 @@ Variants: `groups` are `--set` groups (see `overrides`). Without `compare` they 
 to the spec, one variant; with `compare` the spec itself and each group applied to it
 separately are the variants, overlaid in one figure set and side by side in the table.
 
+A run is diverged when it stopped early (non-finite values, |x| or the controller state beyond
+the limits of `simulation`) or, sampled, when the controller refused a sample (its status &
+ERR_MASK: ERR_INPUT, ERR_GAIN, ERR_NONFINITE, ERR_U_RANGE); `cfgen simulate` then exits 1.
+
 The output folder gets metrics.json (every run's metrics, see `metrics`) and, unless
 `plots=False`, the five figures of `plots`.
 """
@@ -112,6 +116,7 @@ class Result:
 
     @property
     def diverged(self) -> bool:
+        """Whether any run diverged: stopped early, or (a sampled run) had a sample refused."""
         return any(r.traj.diverged for r in self.runs)
 
 

@@ -11,12 +11,14 @@ classic RK4 (`integrators.explicit_rk`), u held.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.integrate import solve_ivp
 
 from . import designs, integrators
+from .reference import REFUSED, SATURATED
 from .spec import Spec
 
 X_LIMIT = 1e6  # |x| above this counts as divergence
@@ -42,6 +44,19 @@ class Trajectory:
     diverged: bool = False
     message: str = ""   # why the run stopped early, if it did
     evaluations: int = 0  # right-hand side evaluations of the continuous run's solver
+    # sampled runs: the controller's status per sample (reference.OK, SATURATED or refused bits);
+    # None for the continuous run, which has no runtime guard
+    status: np.ndarray | None = None
+
+    @property
+    def refused(self) -> int | None:
+        """Samples the controller refused (status & REFUSED), None for a continuous run."""
+        return None if self.status is None else int(np.count_nonzero(self.status & REFUSED))
+
+    @property
+    def saturated(self) -> int | None:
+        """Samples whose u the actuator limits clamped, None for a continuous run."""
+        return None if self.status is None else int(np.count_nonzero(self.status == SATURATED))
 
     @property
     def y(self) -> np.ndarray:
@@ -55,13 +70,36 @@ def _bad(*arrays) -> bool:
     return bool(np.max(np.abs(arrays[0])) > X_LIMIT)
 
 
+def _escape(x: np.ndarray, s: np.ndarray, u: float) -> str:
+    """Why a sample of a sampled run stops it ("" when it does not): a non-finite value,
+    |x| above X_LIMIT or a controller state above STATE_LIMIT."""
+    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(s)) and math.isfinite(u)):
+        return "non-finite value"
+    if np.max(np.abs(x)) > X_LIMIT:
+        return f"|x| > {X_LIMIT:g}"
+    if s.size and np.max(np.abs(s)) > STATE_LIMIT:
+        return f"controller state > {STATE_LIMIT:g}"
+    return ""
+
+
+def status_name(status: int) -> str:
+    """The names of the bits of a status: "ERR_GAIN", "ERR_INPUT|ERR_GAIN", "OK"."""
+    from .render import STATUS
+
+    bits = [k for k, v in STATUS.items() if v and status & v]
+    return "|".join(bits) or "OK"
+
+
 def simulate_sampled(spec: Spec, duration: float, controller=None, plant=None, dt: float | None = None,
                      substeps: int = 10) -> Trajectory:
     """Sampled-data closed loop: the controller steps once per sample, u held over the sample,
     the plant integrated by classic RK4 with `substeps` sub-steps per sample.
 
-    If any value becomes non-finite or |x| > 1e6, the run stops: the arrays end at the first
-    sample k where x_k, state_k or u_k failed that check (that row included), diverged=True.
+    If any value becomes non-finite, |x| > X_LIMIT or a controller state > STATE_LIMIT, the
+    run stops: the arrays end at the first sample k where x_k, state_k or u_k failed that check
+    (that row included), diverged=True. A sample the controller refuses (its `status` after the
+    call, & REFUSED: the runtime guard) does not stop the run (the controller's safe u is applied,
+    as on a target) but marks it diverged too, the message naming the count and the first one.
     """
     dt = float(spec.codegen.dt if dt is None else dt)
     if controller is None:
@@ -77,6 +115,7 @@ def simulate_sampled(spec: Spec, duration: float, controller=None, plant=None, d
     t = np.arange(K + 1) * dt  # t_k = k*dt, never accumulated
     X, ST = np.full((K + 1, n), np.nan), np.full((K + 1, ref.size), np.nan)
     U, YR = np.full(K + 1, np.nan), np.full(K + 1, np.nan)
+    STATUS = np.zeros(K + 1, dtype=np.int64)
     x, s = ref.initial_x(), ref.initial_state()
     diverged, msg, last = False, "", K
     with np.errstate(all="ignore"):
@@ -88,16 +127,24 @@ def simulate_sampled(spec: Spec, duration: float, controller=None, plant=None, d
             else:
                 u, s_next = controller.step(s, x, y)
                 U[k] = u
-            if _bad(X[k], ST[k], U[k:k + 1]):
-                diverged, last = True, k
-                msg = f"non-finite value or |x| > {X_LIMIT:g} at t = {t[k]:g}"
+            STATUS[k] = int(getattr(controller, "status", 0))
+            why = _escape(X[k], ST[k], float(U[k]))
+            if why:
+                diverged, last, msg = True, k, f"{why} at t = {t[k]:g}"
                 break
             if k == K:
                 break
             x = plant_rk4(ref.plant if plant is None else plant, x, u, dt, substeps)
             s = np.asarray(s_next, dtype=float)
     m = last + 1
-    return Trajectory(t[:m], X[:m], ST[:m], U[:m], YR[:m], diverged, msg)
+    STATUS = STATUS[:m]
+    refused = np.flatnonzero(STATUS & REFUSED)
+    if refused.size:
+        k0 = int(refused[0])
+        note = (f"the controller refused {refused.size} of {m} samples (first at t = {t[k0]:g}: "
+                f"{status_name(int(STATUS[k0]))})")
+        diverged, msg = True, f"{note}; {msg}" if msg else note
+    return Trajectory(t[:m], X[:m], ST[:m], U[:m], YR[:m], diverged, msg, status=STATUS)
 
 
 def simulate_continuous(spec: Spec, duration: float, t_eval=None, rtol: float = 1e-10,

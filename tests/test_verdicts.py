@@ -1,0 +1,100 @@
+"""Honest verdicts (issue 8, point 1): each test here failed before the fix it names.
+
+- `cfgen simulate --c` marks a C run diverged when its controller state leaves a bound or the
+  controller refuses samples, counts refused and saturated samples, and exits 1;
+- `cfgen check` warns about large tracking error and implausible u or x, and names a g_i that
+  vanishes at the initial state;
+- `cfgen verify` draws states from the spec's domain (not a fixed box), compares refused samples
+  as statuses, fails on a non-finite reference value, and says why a closed loop fails.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cfgen import check, simulate, verify
+from cfgen import spec as specmod
+
+from conftest import build
+
+BASE = """name = "{name}"
+[plant]
+order = 2
+g = {g}
+f = {f}
+[reference]
+y_r = "{y_r}"
+[filter]
+beta = 50
+gamma = 2
+[compensation]
+a = 3
+b = 3
+c = 5
+[control]
+k = {k}
+eps = 1
+sigma = 0.1
+h = 20
+[rbf]
+nodes = 30
+width = 3
+range = [-3, 3]
+[initial]
+x = {x0}
+[codegen]
+dt = {dt}
+allow_unstable_dt = true
+{extra}
+"""
+
+
+def toml(name: str = "v", g=("1", "1"), f=("-x1", "-x2"), y_r: str = "sin(t)", k=(5, 20), x0=(0, 0),
+         dt: float = 0.001, extra: str = "") -> str:
+    q = lambda seq: "[" + ", ".join(f'"{e}"' if isinstance(e, str) else repr(e) for e in seq) + "]"
+    return BASE.format(name=name, g=q(g), f=q(f), y_r=y_r, k=q(k), x0=q(x0), dt=dt, extra=extra)
+
+
+def spec(**kw) -> specmod.Spec:
+    import tomllib
+
+    return specmod.from_dict(tomllib.loads(toml(**kw)))
+
+
+def cfgen(*args, cwd: Path) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "cfgen", *map(str, args)], capture_output=True, text=True, cwd=cwd)
+
+
+# -- simulate --------------------------------------------------------------------------------
+
+# Euler at dt = 0.03 is beyond its limit (0.0107 s) on the filters: their states grow without
+# bound while u stays within the actuator limits and x small. Before the fix the C run went on
+# (state to 1e244, then refused samples with u = 0) and was reported "diverged no", exit 0.
+OVERFLOW = dict(name="overflow", dt=0.03, extra="[actuator]\nu_min = -10\nu_max = 10")
+
+
+def test_simulate_c_marks_an_overflowing_loop_diverged_and_exits_1(tmp_path):
+    p = tmp_path / "overflow.toml"
+    p.write_text(toml(**OVERFLOW))
+    res = cfgen("simulate", p, "--c", "--no-plots", "--duration", 2, "--out", tmp_path / "o", cwd=tmp_path)
+    assert res.returncode == 1, res.stdout + res.stderr
+    assert "DIVERGED: controller state > 1e+06" in res.stdout, res.stdout
+    runs = json.loads((tmp_path / "o" / "metrics.json").read_text())["runs"]
+    ref, c = (r["metrics"] for r in runs)
+    assert not ref["diverged"] and ref["refused_samples"] is None
+    assert c["diverged"] and c["saturated_samples"] > 0 and c["t_end"] < 1.0
+    assert "saturated_samples" in res.stdout and "refused_samples" in res.stdout
+
+
+def test_refused_samples_mark_a_c_run_diverged(tmp_path):
+    """[guard] u_abs_max = 2 below the loop's |u| (3.5): the C refuses those samples (ERR_U_RANGE)."""
+    sp = spec(name="urange", extra="[guard]\nu_abs_max = 2")
+    m = simulate.c_run(sp, 0.6).metrics
+    assert m["diverged"] and m["refused_samples"] > 0 and m["t_end"] == pytest.approx(0.6), m
+    assert "refused" in m["message"] and "ERR_U_RANGE" in m["message"], m["message"]
