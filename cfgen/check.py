@@ -14,10 +14,16 @@ One report, five parts:
      and integrator, as generated) and of the plant (RK4, u held), linearized the same way;
      stable when every eigenvalue is inside the unit circle. This also sees what the limit of
      part 2 does not: the feedback through alpha_{i-1} into filter i, held over the sample;
-  5. a short simulation (default 5 s) of the sampled-data loop and its metrics (`metrics`).
+  5. a short simulation (default 5 s) of the sampled-data loop and its metrics (`metrics`),
+     judged by `Thresholds`: the peak tracking error on its second half against a fraction of
+     the reference's amplitude, the peak |u| and each peak |x_i| against plausible bounds.
+
+Before 3 and 4, each g_i is evaluated at the initial state: one that is not finite or below the
+guard's g_floor there is named (the laws divide by g_i, the linearization is not defined).
 
 The verdict is OK when every part passes; UNSTABLE when a linearized loop is unstable, else
-WARNING (dt beyond the limit, a marginal loop, divergence), each with its reason.
+WARNING (dt beyond the limit, a marginal loop, a vanishing g_i, divergence or a refused sample,
+a large tracking error, an implausible u or x), each with its reason.
 """
 
 from __future__ import annotations
@@ -36,6 +42,32 @@ from .spec import Spec
 MARGIN = 1e-9  # within MARGIN * max(1, |eigenvalue|) of the stability boundary counts as marginal
 SHOWN = 8  # eigenvalues listed in the report (the least stable)
 SUBSTEPS = 10  # RK4 sub-steps of the plant over one sample, as in simulation.simulate_sampled
+MAX_ERROR_FRACTION = 0.2  # default: peak |y - y_r| on the 2nd half above 0.2 max |y_r| warns
+MAX_U = 1e4  # default bound on a plausible |u| (or less, see Thresholds.u_bound)
+MAX_X = 1e4  # default bound on a plausible |x_i|
+
+
+@dataclass(frozen=True)
+class Thresholds:
+    """When the simulation of `check` warns (docs/tuning.md, "What the verdicts mean").
+
+    - error: peak |y - y_r| on t >= T/2 above `error_fraction` x max |y_r| over the run (1 in
+      place of max |y_r| when y_r is identically 0);
+    - u: peak |u| above `u_max`, by default the least of 1e4, the spec's [guard] u_abs_max and
+      10 x the largest finite actuator limit;
+    - x: some peak |x_i| above `x_max` (default 1e4; the [guard] x limits refuse a sample, which
+      is a divergence already).
+    """
+
+    error_fraction: float = MAX_ERROR_FRACTION
+    u_max: float | None = None  # None: the default above
+    x_max: float = MAX_X
+
+    def u_bound(self, spec: Spec) -> float:
+        if self.u_max is not None:
+            return float(self.u_max)
+        act = [abs(v) for v in (spec.actuator.u_min, spec.actuator.u_max) if math.isfinite(v)]
+        return min(MAX_U, float(spec.guard.u_abs_max), *(10.0 * max(act),) if act else ())
 
 
 @dataclass(frozen=True)
@@ -126,6 +158,7 @@ class CheckReport:
     sim: dict[str, Any]
     problems: list[str] = field(default_factory=list)
     unstable: bool = False  # a linearized loop is unstable (else the problems are warnings)
+    gains: list[str] = field(default_factory=list)  # g_i that vanish at the initial state
 
     @property
     def ok(self) -> bool:
@@ -148,7 +181,12 @@ class CheckReport:
             ok = "ok" if lim.allows(cg.dt) else "BEYOND THE LIMIT"
             lines.append(f"  sample time: dt = {cg.dt:g} s, limit of {cg.integrator} on the linear blocks "
                          f"{lim.dt_max:.4g} s (set by the {lim.block}, eigenvalue {_fmt(lim.eigenvalue)}): {ok}")
+        for g in self.gains:
+            lines.append(f"  gain: {g}")
         for lin, what in ((self.linear, "continuous loop"), (self.sampled, f"sampled loop at dt = {cg.dt:g} s")):
+            if self.gains:
+                lines.append(f"  {what} linearized at the initial state: not defined (a g_i vanishes there)")
+                continue
             state = "stable" if lin.stable else ("UNSTABLE" if lin.unstable else "marginal")
             lines.append(f"  {what} linearized at the initial state (theta frozen, {len(lin.variables)} states): "
                          f"{state}, {lin.describe()}")
@@ -170,28 +208,71 @@ def _loop_problem(lin: Linearization, what: str) -> str | None:
     return f"the {what} linearized at the initial state is {kind} ({lin.describe()})"
 
 
-def check(spec: Spec, duration: float = 5.0) -> CheckReport:
+def vanishing_gains(spec: Spec) -> list[str]:
+    """Each g_i that is not finite or below the guard's g_floor at the initial state, by name."""
+    states, x0 = list(spec.plant.states), [float(v) for v in spec.initial.x]
+    point = ", ".join(f"{name} = {v:g}" for name, v in zip(states, x0))
+    out = []
+    for i, g in enumerate(spec.plant.g):
+        with np.errstate(all="ignore"):
+            val = float(np.asarray(g.numpy(states)(*(np.float64(v) for v in x0)), dtype=float))
+        if not math.isfinite(val) or abs(val) < spec.guard.g_floor:
+            what = f"{val:g}" if not math.isfinite(val) else ("0" if val == 0 else f"{val:.3g}, below g_floor "
+                                                                f"= {spec.guard.g_floor:g}")
+            out.append(f"g_{i + 1} = {g.text} is {what} at the initial state ({point}): the control laws "
+                       f"divide by g_{i + 1}")
+    return out
+
+
+def simulation_problems(spec: Spec, sim: dict[str, Any], thresholds: Thresholds) -> list[str]:
+    """The warnings of the simulation's metrics (`metrics.compute`) against `thresholds`."""
+    out = []
+    if sim["diverged"]:
+        out.append(f"the simulation diverged ({sim['message']})")
+    amp = sim["peak_abs_y_r"] or 1.0  # y_r identically 0 (or not finite): 1
+    err = sim["peak_abs_error_2nd_half"]
+    limit = thresholds.error_fraction * amp
+    if err is not None and err > limit:
+        out.append(f"large tracking error: peak |y - y_r| = {err:.4g} on the second half, above "
+                   f"{thresholds.error_fraction:g} x max |y_r| = {limit:.4g}")
+    u, u_lim = sim["peak_abs_u"], thresholds.u_bound(spec)
+    if u is not None and u > u_lim:
+        out.append(f"implausible u: peak |u| = {u:.4g} above {u_lim:.4g}")
+    for name, x in zip(spec.plant.states, sim["peak_abs_x"]):
+        if x is not None and x > thresholds.x_max:
+            out.append(f"implausible x: peak |{name}| = {x:.4g} above {thresholds.x_max:.4g}")
+    return out
+
+
+def check(spec: Spec, duration: float = 5.0, thresholds: Thresholds | None = None) -> CheckReport:
     """The whole report for `spec` (a structure error raises SpecError, as in `cfgen build`).
 
     The simulation is the sampled-data loop with the reference controller at the spec's dt and
     integrator (`simulation.simulate_sampled`): what the target will run, and a fixed amount of
     work even when the loop diverges.
     """
+    thresholds = thresholds or Thresholds()
     ctrl = designs.build_controller(spec)
     limit = discretize.stability_limit(spec)
+    gains = vanishing_gains(spec)
     lin, lin_s = linearize(spec, ctrl), linearize_sampled(spec, ctrl)
     traj = simulate_sampled(spec, duration)
     sim = metrics.compute(spec, traj, duration)
-    problems = [p for p in (_loop_problem(lin, "continuous loop"), _loop_problem(lin_s, "sampled loop")) if p]
-    unstable = lin.unstable or lin_s.unstable
+    problems = list(gains)
+    if not gains:  # else the linearization is NaN: the gain is the reason
+        problems += [p for p in (_loop_problem(lin, "continuous loop"), _loop_problem(lin_s, "sampled loop")) if p]
+    unstable = not gains and (lin.unstable or lin_s.unstable)
     if not limit.allows(spec.codegen.dt):
         problems.append(f"dt = {spec.codegen.dt:g} s is beyond the {spec.codegen.integrator} limit "
                         f"{limit.dt_max:.4g} s on the linear blocks")
-    if sim["diverged"]:
-        problems.append(f"the simulation diverged ({sim['message']})")
-    return CheckReport(spec, limit, lin, lin_s, duration, sim, problems, unstable)
+    problems += simulation_problems(spec, sim, thresholds)
+    return CheckReport(spec, limit, lin, lin_s, duration, sim, problems, unstable, gains)
 
 
 def build_warning(spec: Spec) -> str | None:
-    """For `cfgen build`: a one-line warning when the linearized loop is not stable, else None."""
+    """For `cfgen build`: a one-line warning when a g_i vanishes at the initial state or the
+    linearized loop is not stable, else None."""
+    gains = vanishing_gains(spec)
+    if gains:
+        return "; ".join(gains)
     return _loop_problem(linearize(spec), "continuous loop")

@@ -81,6 +81,13 @@ def _parser() -> argparse.ArgumentParser:
     k.add_argument("spec", type=Path, metavar="SPEC", help="a TOML spec file")
     k.add_argument("--duration", type=float, default=5.0, help="simulation, seconds (default 5)")
     k.add_argument("--set", dest="sets", **sets)
+    k.add_argument("--max-error-fraction", type=float, default=0.2, metavar="F",
+                   help="warn when the peak tracking error on the second half of the simulation exceeds "
+                        "F x max |y_r| (default 0.2)")
+    k.add_argument("--max-u", type=float, metavar="U", help="warn when peak |u| exceeds U (default: the least "
+                   "of 1e4, [guard] u_abs_max and 10 x the actuator limits)")
+    k.add_argument("--max-x", type=float, default=1e4, metavar="X", help="warn when some peak |x_i| exceeds X "
+                   "(default 1e4)")
     t = sub.add_parser("tune", help="search the parameters of a spec; write the tuned spec",
                        description="Search the controller parameters of SPEC for the least cost (RMS tracking "
                        "error on the second half plus a weighted peak |u|) subject to |u| within the actuator "
@@ -177,7 +184,12 @@ def cmd_check(args) -> int:
         raise SpecError("--duration", f"must be > 0, got {args.duration:g}")
     from . import overrides
 
-    report = check.check(overrides.apply(specmod.load(args.spec), args.sets), args.duration)
+    for flag, v in (("--max-error-fraction", args.max_error_fraction), ("--max-u", args.max_u),
+                    ("--max-x", args.max_x)):
+        if v is not None and not v > 0:
+            raise SpecError(flag, f"must be > 0, got {v:g}")
+    limits = check.Thresholds(args.max_error_fraction, args.max_u, args.max_x)
+    report = check.check(overrides.apply(specmod.load(args.spec), args.sets), args.duration, limits)
     print(report.text())
     return 0 if report.ok else 1
 

@@ -5,6 +5,7 @@ All from a `simulation.Trajectory` and its spec:
     peak_abs_error, rms_error                    |y - y_r| over the whole run
     peak_abs_error_2nd_half, rms_error_2nd_half  the same on t >= duration/2 (after start-up)
     peak_abs_u                                   max |u|
+    peak_abs_y_r                                 max |y_r| (the reference's amplitude)
     peak_filter_error                            per i: max |z_{i,1} - v_i| (filter output vs input)
     final_theta                                  per i: theta_i at the end of the run
     peak_abs_x                                   per i: max |x_i|; largest_abs_x = their max
@@ -32,7 +33,7 @@ from .simulation import Trajectory
 from .spec import Spec
 
 FIELDS = ("diverged", "message", "t_end", "refused_samples", "saturated_samples", "peak_abs_error", "rms_error", "peak_abs_error_2nd_half",
-          "rms_error_2nd_half", "peak_abs_u", "peak_filter_error", "final_theta", "peak_abs_x", "largest_abs_x")
+          "rms_error_2nd_half", "peak_abs_u", "peak_abs_y_r", "peak_filter_error", "final_theta", "peak_abs_x", "largest_abs_x")
 
 
 def filter_inputs(spec: Spec, traj: Trajectory) -> np.ndarray:
@@ -77,6 +78,7 @@ def compute(spec: Spec, traj: Trajectory, duration: float, v: np.ndarray | None 
             "peak_abs_error_2nd_half": _peak(err[late]),
             "rms_error_2nd_half": _rms(err[late]),
             "peak_abs_u": _peak(traj.u),
+            "peak_abs_y_r": _peak(traj.y_r),
             "peak_filter_error": [_peak(z1[:, i] - v[:, i]) for i in range(n)],
             "final_theta": [_num(float(t)) for t in theta],
             "peak_abs_x": peak_x,

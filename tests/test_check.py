@@ -100,7 +100,7 @@ def test_sampled_loop_sees_the_euler_limit(paper_spec):
 
 
 def test_paper_is_ok(paper_spec):
-    rep = check.check(paper_spec, duration=1.0)
+    rep = check.check(paper_spec, duration=3.0)  # at 1 s the 2nd half is start-up: error 0.25 > 0.2
     assert rep.ok and rep.verdict == "verdict: OK", rep.text()
     assert rep.linear.stable and rep.linear.worst.real == pytest.approx(-1.987477, abs=1e-5)
     text = rep.text()
@@ -116,7 +116,7 @@ def test_compressor_needs_the_sign_of_g_in_a():
 
 
 def test_cli_verdicts_and_exit_status(tmp_path):
-    res = cfgen("check", ROOT / "examples" / "paper.toml", "--duration", 1, cwd=tmp_path)
+    res = cfgen("check", ROOT / "examples" / "paper.toml", "--duration", 3, cwd=tmp_path)
     assert res.returncode == 0 and res.stdout.rstrip().endswith("verdict: OK"), res.stdout + res.stderr
     p = tmp_path / "chain3.toml"
     p.write_text(chain_toml(3, 50, 5))
@@ -126,7 +126,7 @@ def test_cli_verdicts_and_exit_status(tmp_path):
     assert last.startswith("  verdict: UNSTABLE: the continuous loop linearized at the initial state is unstable")
     assert "rightmost eigenvalue 0.161+4.025j" in last
     # --set makes it stable
-    res = cfgen("check", p, "--duration", 1, "--set", "beta=100", cwd=tmp_path)
+    res = cfgen("check", p, "--duration", 3, "--set", "beta=100", cwd=tmp_path)
     assert res.returncode == 0 and "verdict: OK" in res.stdout, res.stdout
     res = cfgen("check", p, "--duration", 0, cwd=tmp_path)
     assert res.returncode == 2 and res.stderr.startswith("cfgen: error: --duration: must be > 0")

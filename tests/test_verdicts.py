@@ -98,3 +98,39 @@ def test_refused_samples_mark_a_c_run_diverged(tmp_path):
     m = simulate.c_run(sp, 0.6).metrics
     assert m["diverged"] and m["refused_samples"] > 0 and m["t_end"] == pytest.approx(0.6), m
     assert "refused" in m["message"] and "ERR_U_RANGE" in m["message"], m["message"]
+
+
+# -- check -----------------------------------------------------------------------------------
+
+
+def test_check_warns_about_large_tracking_error_and_implausible_u_and_x():
+    """Both loops are stable when linearized and bounded; before the fix both were OK."""
+    fast_spec = spec(name="fast", y_r="sin(20*t)")  # filters of beta = 50 lag a 20 rad/s y_r
+    fast = check.check(fast_spec, 1.0)
+    assert not fast.ok and not fast.unstable and "large tracking error: peak |y - y_r| = " in fast.verdict, fast.text()
+    assert "above 0.2 x max |y_r| = 0.2" in fast.verdict
+    assert check.simulation_problems(fast_spec, fast.sim, check.Thresholds(error_fraction=10.0)) == []
+    assert check.simulation_problems(fast_spec, fast.sim, check.Thresholds(10.0, x_max=0.01)) == [
+        f"implausible x: peak |x{i}| = {fast.sim['peak_abs_x'][i - 1]:.4g} above 0.01" for i in (1, 2)]
+    weak_spec = spec(name="weak", g=("1", "1e-4"))  # u = 1e4 x that of g_2 = 1
+    weak = check.check(weak_spec, 1.0)
+    assert "implausible u: peak |u| = 3.545e+04 above 1e+04" in weak.verdict, weak.verdict
+    assert check.simulation_problems(weak_spec, weak.sim, check.Thresholds(1.0, u_max=1e5)) == []
+    capped = spec(name="capped", extra="[actuator]\nu_min = -0.1\nu_max = 0.1")
+    assert check.Thresholds().u_bound(capped) == pytest.approx(1.0)
+
+
+def test_check_names_a_gain_that_vanishes_at_the_initial_state(tmp_path):
+    """Before the fix: "UNSTABLE: ... rightmost eigenvalue nan"."""
+    sp = spec(name="zero_gain", g=("1", "x1 - 1"), x0=(1, 0))
+    rep = check.check(sp, 0.2)
+    first = "g_2 = x1 - 1 is 0 at the initial state (x1 = 1, x2 = 0): the control laws divide by g_2"
+    assert rep.verdict.startswith(f"verdict: WARNING: {first}"), rep.verdict
+    assert "nan" not in rep.text() and not rep.unstable
+    assert check.build_warning(sp) == first
+    p = tmp_path / "zero_gain.toml"
+    p.write_text(toml(name="zero_gain", g=("1", "x1 - 1"), x0=(1, 0)))
+    res = cfgen("build", "--spec", p, "--out", tmp_path / "zg", cwd=tmp_path)
+    assert res.returncode == 0 and f"cfgen: warning: {first}" in res.stderr, res.stderr
+    res = cfgen("check", p, "--max-x", 0, cwd=tmp_path)
+    assert res.returncode == 2 and res.stderr.startswith("cfgen: error: --max-x: must be > 0"), res.stderr
