@@ -211,7 +211,7 @@ def _loop_problem(lin: Linearization, what: str) -> str | None:
 def vanishing_gains(spec: Spec) -> list[str]:
     """Each g_i that is not finite or below the guard's g_floor at the initial state, by name."""
     states, x0 = list(spec.plant.states), [float(v) for v in spec.initial.x]
-    point = ", ".join(f"{name} = {v:g}" for name, v in zip(states, x0))
+    point = ", ".join(f"{name} = {v:g}" for name, v in zip(states, x0, strict=True))
     out = []
     for i, g in enumerate(spec.plant.g):
         with np.errstate(all="ignore"):
@@ -238,7 +238,7 @@ def simulation_problems(spec: Spec, sim: dict[str, Any], thresholds: Thresholds)
     u, u_lim = sim["peak_abs_u"], thresholds.u_bound(spec)
     if u is not None and u > u_lim:
         out.append(f"implausible u: peak |u| = {u:.4g} above {u_lim:.4g}")
-    for name, x in zip(spec.plant.states, sim["peak_abs_x"]):
+    for name, x in zip(spec.plant.states, sim["peak_abs_x"], strict=True):
         if x is not None and x > thresholds.x_max:
             out.append(f"implausible x: peak |{name}| = {x:.4g} above {thresholds.x_max:.4g}")
     return out

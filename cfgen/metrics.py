@@ -32,8 +32,9 @@ from . import designs
 from .simulation import Trajectory
 from .spec import Spec
 
-FIELDS = ("diverged", "message", "t_end", "refused_samples", "saturated_samples", "peak_abs_error", "rms_error", "peak_abs_error_2nd_half",
-          "rms_error_2nd_half", "peak_abs_u", "peak_abs_y_r", "peak_filter_error", "final_theta", "peak_abs_x", "largest_abs_x")
+FIELDS = ("diverged", "message", "t_end", "refused_samples", "saturated_samples", "peak_abs_error", "rms_error",
+          "peak_abs_error_2nd_half", "rms_error_2nd_half", "peak_abs_u", "peak_abs_y_r", "peak_filter_error",
+          "final_theta", "peak_abs_x", "largest_abs_x")
 
 
 def filter_inputs(spec: Spec, traj: Trajectory) -> np.ndarray:

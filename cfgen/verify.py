@@ -1,30 +1,40 @@
 """`cfgen verify`: a generated folder, compiled, against the independent Python reference.
 
+Points are drawn from the loop's own domain, never from a fixed box (`domain_points`): samples
+of the reference's sampled-data run over `duration` seconds (controller state, x, y_r, u), each
+perturbed by a few percent of that signal's span along the run, x clipped to the spec's [guard]
+x_min, x_max when it gives them.
+
 Three checks, each reported with its largest difference (or count of disagreements):
-  - pointwise: output, derivative and plant at random states and inputs, error relative
-    to max(1, |reference value|) per component;
+  - pointwise: output, derivative and plant at those points, error relative to max(1,
+    |reference value|) per component; where the reference's guard refuses the sample, the C
+    must refuse it with the same status (the values are not compared); a non-finite reference
+    value elsewhere is a failure (inf);
   - guard: the status (and safe u) of NAME_output and NAME_step at random points with one
     input made hostile (NaN, infinity, huge, beyond a plausibility limit), against the
     reference's own model of the guard: the count of disagreements, tolerance 0;
   - closed loop: the sampled-data run over `duration` seconds at the folder's dt, C step
     and C plant against the reference's step and plant, same loop, error relative to
-    max(1, peak |reference signal|) per signal.
+    max(1, peak |reference signal|) per signal, and the status of every sample. A failure says
+    whether the loop diverges (C and reference alike: the design, not the C) or the C
+    disagrees with the reference.
 Tolerances depend on the folder's precision (double: 1e-12 pointwise, 1e-9 closed loop).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .binding import CController
 from . import designs
+from .binding import CController
 from .numbers import relative_error
-from .reference import Reference
-from .simulation import simulate_sampled
+from .reference import REFUSED, Reference
+from .simulation import Trajectory, simulate_sampled, status_name
 from .spec import Spec
 
 TOLERANCE = {
@@ -48,7 +58,7 @@ class Row:
     count: int
     error: float
     tolerance: float
-
+    note: str = ""  # why it failed, when that is more than the number
     @property
     def ok(self) -> bool:
         return bool(self.error <= self.tolerance)
@@ -71,43 +81,77 @@ class VerifyReport:
         for r in self.rows:
             lines.append(f"  {r.check:<34} {r.count:>7} {r.error:>15.3e} {r.tolerance:>10.0e}  "
                          f"{'ok' if r.ok else 'FAIL'}")
+            if r.note and not r.ok:
+                lines.append(f"    {r.note}")
         lines.append(f"  verdict: {'PASS' if self.ok else 'FAIL'}")
         return "\n".join(lines)
 
 
-def random_points(spec: Spec, count: int, seed: int = 0):
-    """Random controller states, plant states and references, in ranges the loop visits."""
+PERTURBATION = 0.05  # of each signal's span along the run (at least 1e-3 max(1, |value|))
+DOMAIN_RUN = 2.0  # seconds of the reference's run that gives the points when no run is passed
+
+
+def random_points(spec: Spec, count: int, seed: int = 0, run: Trajectory | None = None):
+    """`domain_points` of `run`, by default the reference's sampled run of DOMAIN_RUN seconds."""
+    return domain_points(spec, simulate_sampled(spec, DOMAIN_RUN) if run is None else run, count, seed)
+
+
+def domain_points(spec: Spec, run: Trajectory, count: int, seed: int = 0):
+    """Controller states, plant states, references and inputs near the reference's closed-loop
+    run: random samples of `run` (those its guard accepted, else all), each signal perturbed by
+    PERTURBATION x its span along the run, x clipped to the [guard] x_min, x_max if given."""
     rng = np.random.default_rng(seed)
-    n, lay = spec.n, designs.layout(spec)
-    states = np.empty((count, lay.size))
-    for b in lay.blocks:  # drawn block by block, in this order (the same points for a given seed)
-        lo, hi = RANGES.get(b.name, RANGES[None])
-        states[:, lay.slice(b.name)] = rng.uniform(lo, hi, (count, b.size(n)))
-    xs = rng.uniform(-1.5, 1.5, (count, n))
-    y_r = rng.uniform(-1.0, 1.0, count)
-    u = rng.uniform(-10.0, 10.0, count)
+    ok = np.flatnonzero((run.status & REFUSED) == 0) if run.status is not None else np.arange(len(run.t))
+    ok = ok if ok.size else np.arange(len(run.t))
+    ks = rng.choice(ok, count)
+
+    def near(a: np.ndarray) -> np.ndarray:
+        a = a.reshape(len(a), -1)
+        span = np.ptp(a, axis=0)
+        scale = np.maximum(span, 1e-3 * np.maximum(1.0, np.max(np.abs(a), axis=0)))
+        return a[ks] + PERTURBATION * scale * rng.standard_normal((count, a.shape[1]))
+
+    states, xs, y_r, u = near(run.state), near(run.x), near(run.y_r)[:, 0], near(run.u)[:, 0]
+    gd = spec.guard
+    if gd.x_min is not None or gd.x_max is not None:
+        lo = np.array(gd.x_min if gd.x_min is not None else [-np.inf] * spec.n)
+        hi = np.array(gd.x_max if gd.x_max is not None else [np.inf] * spec.n)
+        xs = np.clip(xs, lo, hi)
     return states, xs, y_r, u
 
 
-def pointwise(c: CController, ref: Reference, count: int, seed: int = 0) -> dict[str, float]:
-    states, xs, yrs, us = random_points(c.spec, count, seed)
+def pointwise(c: CController, ref: Reference, count: int, seed: int = 0,
+              run: Trajectory | None = None) -> dict[str, float]:
+    states, xs, yrs, us = random_points(c.spec, count, seed, run)
     err = {"output": 0.0, "derivative": 0.0, "plant": 0.0}
     for s, x, yr, u in zip(states, xs, yrs, us, strict=True):
         if c.dtype == np.float32:  # compare at the inputs the float build actually sees
             s, x, yr, u = (np.float32(v).astype(np.float64) for v in (s, x, yr, u))
-        pairs: dict[str, tuple[ArrayLike, ArrayLike]] = {
-            "output": (c.output(s, x, yr), ref.output(s, x, yr)),
-            "derivative": (c.derivative(s, x, yr), ref.derivative(s, x, yr)),
-            "plant": (c.plant(x, u), ref.plant(x, u))}
+        u_c, u_r = c.output(s, x, yr), ref.output(s, x, yr)
+        refused = bool(ref.status & REFUSED)
+        if c.status != ref.status:
+            err["output"] = math.inf
+            continue
+        pairs: dict[str, tuple[ArrayLike, ArrayLike]] = {"plant": (c.plant(x, u), ref.plant(x, u))}
+        if not refused:  # a refused sample is compared as its status
+            pairs["output"] = (u_c, u_r)
+            pairs["derivative"] = (c.derivative(s, x, yr), ref.derivative(s, x, yr))
         for key, (cv, rv) in pairs.items():
-            err[key] = max(err[key], relative_error(cv, rv, per="value"))
+            err[key] = max(err[key], compare(cv, rv))
     return err
 
 
-def hostile_points(spec: Spec, count: int, seed: int = 0):
-    """Random points with one input made hostile: NaN, +-inf, a huge value, or (if the spec has
+def compare(c_value: ArrayLike, ref_value: ArrayLike) -> float:
+    """relative_error per value, and inf when the reference's value is not finite."""
+    if not np.all(np.isfinite(np.asarray(ref_value, dtype=float))):
+        return math.inf
+    return relative_error(c_value, ref_value, per="value")
+
+
+def hostile_points(spec: Spec, count: int, seed: int = 0, run: Trajectory | None = None):
+    """`random_points` with one input made hostile: NaN, +-inf, a huge value, or (if the spec has
     them) just outside a plausibility limit; every fifth point is left good."""
-    states, xs, yrs, _ = random_points(spec, count, seed)
+    states, xs, yrs, _ = random_points(spec, count, seed, run)
     rng = np.random.default_rng(seed + 1)
     huge = 1e30 if spec.codegen.real == "double" else 1e12  # float: no overflow the double reference misses
     gd = spec.guard
@@ -126,11 +170,11 @@ def hostile_points(spec: Spec, count: int, seed: int = 0):
     return states, xs, yrs
 
 
-def statuses(c: CController, ref: Reference, count: int, seed: int = 0) -> int:
+def statuses(c: CController, ref: Reference, count: int, seed: int = 0, run: Trajectory | None = None) -> int:
     """Points where NAME_output or NAME_step (from init) and the reference disagree on the status
     or on the safe u of a refused sample."""
     bad = 0
-    for s, x, yr in zip(*hostile_points(c.spec, count, seed), strict=True):
+    for s, x, yr in zip(*hostile_points(c.spec, count, seed, run), strict=True):
         if c.dtype == np.float32:
             s, x, yr = (np.float32(v).astype(np.float64) for v in (s, x, yr))
         u_c, u_r = c.output(s, x, yr), ref.output(s, x, yr)
@@ -144,15 +188,41 @@ def statuses(c: CController, ref: Reference, count: int, seed: int = 0) -> int:
     return bad
 
 
-def closed_loop(c: CController, duration: float):
-    """Largest scaled differences of x, u and controller state between the C and the reference loops."""
+def closed_loop(c: CController, duration: float, ref_traj: Trajectory | None = None):
+    """Largest scaled differences of x, u and controller state between the C and the reference
+    loops (inf where they part: a different length or a sample's status); `diagnose` says why."""
     spec = c.spec
-    ref_traj = simulate_sampled(spec, duration)
+    ref_traj = simulate_sampled(spec, duration) if ref_traj is None else ref_traj
     c_traj = simulate_sampled(spec, duration, controller=c, plant=c.plant)
-    if c_traj.diverged or len(c_traj.t) != len(ref_traj.t):
-        return {"x": float("inf"), "u": float("inf"), "state": float("inf")}, ref_traj, c_traj
-    out = {key: relative_error(getattr(c_traj, key), getattr(ref_traj, key)) for key in ("x", "u", "state")}
+    m = min(len(c_traj.t), len(ref_traj.t))
+    out = {key: relative_error(getattr(c_traj, key)[:m], getattr(ref_traj, key)[:m]) for key in ("x", "u", "state")}
+    assert c_traj.status is not None and ref_traj.status is not None
+    differ = np.flatnonzero(c_traj.status[:m] != ref_traj.status[:m])
+    if len(c_traj.t) != len(ref_traj.t) or differ.size or (ref_traj.diverged and c_traj.diverged):
+        out = {key: math.inf for key in out}
     return out, ref_traj, c_traj
+
+
+def diagnose(ref_traj: Trajectory, c_traj: Trajectory, errors: dict[str, float], tolerance: float) -> str:
+    """Why a closed-loop comparison fails: the loop diverges on both sides, or the C disagrees
+    with the reference (a status, where the runs end, or the values); "" when it passes."""
+    m = min(len(c_traj.t), len(ref_traj.t))
+    assert c_traj.status is not None and ref_traj.status is not None
+    differ = np.flatnonzero(c_traj.status[:m] != ref_traj.status[:m])
+    note = ""
+    if ref_traj.diverged and c_traj.diverged and len(c_traj.t) == len(ref_traj.t) and not differ.size:
+        note = (f"the loop diverges, C and reference alike (reference: {ref_traj.message}): the design or its "
+                f"tuning, not the C")
+    elif differ.size:
+        k = int(differ[0])
+        note = (f"the C disagrees with the reference: status {status_name(int(c_traj.status[k]))} against "
+                f"{status_name(int(ref_traj.status[k]))} at t = {ref_traj.t[k]:g}")
+    elif len(c_traj.t) != len(ref_traj.t) or c_traj.diverged != ref_traj.diverged:
+        note = (f"the C disagrees with the reference: C {c_traj.message or 'ran to the end'}; "
+                f"reference {ref_traj.message or 'ran to the end'}")
+    elif any(e > tolerance for e in errors.values()):
+        note = "the C disagrees with the reference (both loops bounded)"
+    return note
 
 
 def verify(folder: str | Path, points: int = 1000, duration: float = 20.0, seed: int = 0) -> VerifyReport:
@@ -160,9 +230,15 @@ def verify(folder: str | Path, points: int = 1000, duration: float = 20.0, seed:
     c = CController(folder)
     ref = designs.reference(c.spec)
     tol_point, tol_loop = TOLERANCE[c.spec.codegen.real]
-    rows = [Row(f"{k} at random points", points, e, tol_point) for k, e in pointwise(c, ref, points, seed).items()]
-    rows.append(Row("guard statuses at hostile points", points, statuses(c, ref, points, seed), 0))
-    loop, _, _ = closed_loop(c, duration)
+    run = simulate_sampled(c.spec, duration)  # the reference's run: the domain of the points
+    rows = [Row(f"{k} at points near the loop", points, e, tol_point)
+            for k, e in pointwise(c, ref, points, seed, run).items()]
+    ref.reset()
+    rows.append(Row("guard statuses at hostile points", points, statuses(c, ref, points, seed, run), 0))
+    c.reset()
+    ref.reset()
+    loop, _, c_traj = closed_loop(c, duration, run)
+    note = diagnose(run, c_traj, loop, tol_loop)
     steps = int(round(duration / c.spec.codegen.dt))
-    rows += [Row(f"closed loop {duration:g} s: {k}", steps, e, tol_loop) for k, e in loop.items()]
+    rows += [Row(f"closed loop {duration:g} s: {k}", steps, e, tol_loop, note) for k, e in loop.items()]
     return VerifyReport(folder, c.spec, rows)

@@ -17,11 +17,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from cfgen import check, simulate, verify
-from cfgen import spec as specmod
-
 from conftest import build
+
+from cfgen import check, simulate
+from cfgen import spec as specmod
 
 BASE = """name = "{name}"
 [plant]
@@ -134,3 +133,34 @@ def test_check_names_a_gain_that_vanishes_at_the_initial_state(tmp_path):
     assert res.returncode == 0 and f"cfgen: warning: {first}" in res.stderr, res.stderr
     res = cfgen("check", p, "--max-x", 0, cwd=tmp_path)
     assert res.returncode == 2 and res.stderr.startswith("cfgen: error: --max-x: must be > 0"), res.stderr
+
+
+# -- verify ----------------------------------------------------------------------------------
+
+
+def test_verify_draws_points_from_the_loop_domain(tmp_path):
+    """g_2 = sqrt(x1 + 1.2) is NaN for x1 < -1.2, inside the old fixed box [-1.5, 1.5]^2 (where
+    the C and the reference both gave NaN: FAIL); the loop itself stays at |x1| < 0.6."""
+    from cfgen import verify
+
+    sp = spec(name="sqrtgain", g=("1", "sqrt(x1 + 1.2)"), y_r="0.5*sin(t)")
+    folder = build(sp, tmp_path)
+    rep = verify.verify(folder, points=200, duration=1.0)
+    assert rep.ok, rep.table()
+    xs = verify.random_points(sp, 200, run=verify.simulate_sampled(sp, 1.0))[1]
+    assert xs[:, 0].min() > -1.0
+
+
+def test_verify_fails_a_non_finite_reference_value_and_names_a_diverging_loop(tmp_path):
+    from cfgen import verify
+    from cfgen.binding import CController
+
+    assert verify.compare([np.nan], [np.nan]) == np.inf and verify.compare([1.0], [1.0]) == 0.0
+    c = CController(build(spec(**OVERFLOW), tmp_path), workdir=tmp_path)
+    loop, ref, c_traj = verify.closed_loop(c, 1.0)
+    assert ref.diverged and c_traj.diverged and all(e == np.inf for e in loop.values())
+    note = verify.diagnose(ref, c_traj, loop, 1e-9)
+    assert note.startswith("the loop diverges, C and reference alike (reference: controller state > 1e+06"), note
+    bounded = dict(ref.__dict__, diverged=False, message="", status=ref.status * 0)
+    other = verify.Trajectory(**bounded)
+    assert verify.diagnose(other, c_traj, loop, 1e-9).startswith("the C disagrees with the reference"), note
