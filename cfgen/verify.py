@@ -98,17 +98,19 @@ def random_points(spec: Spec, count: int, seed: int = 0, run: Trajectory | None 
 
 def domain_points(spec: Spec, run: Trajectory, count: int, seed: int = 0):
     """Controller states, plant states, references and inputs near the reference's closed-loop
-    run: random samples of `run` (those its guard accepted, else all), each signal perturbed by
+    run: random samples of `run` (finite ones its guard accepted, else the first), each signal perturbed by
     PERTURBATION x its span along the run, x clipped to the [guard] x_min, x_max if given."""
     rng = np.random.default_rng(seed)
-    ok = np.flatnonzero((run.status & REFUSED) == 0) if run.status is not None else np.arange(len(run.t))
-    ok = ok if ok.size else np.arange(len(run.t))
+    good = np.isfinite(run.x).all(axis=1) & np.isfinite(run.state).all(axis=1) & np.isfinite(run.u)
+    if run.status is not None:
+        good &= (run.status & REFUSED) == 0
+    ok = np.flatnonzero(good) if good.any() else np.arange(1)  # none: the initial sample
     ks = rng.choice(ok, count)
 
     def near(a: np.ndarray) -> np.ndarray:
         a = a.reshape(len(a), -1)
-        span = np.ptp(a, axis=0)
-        scale = np.maximum(span, 1e-3 * np.maximum(1.0, np.max(np.abs(a), axis=0)))
+        span = np.ptp(a[ok], axis=0)
+        scale = np.maximum(span, 1e-3 * np.maximum(1.0, np.max(np.abs(a[ok]), axis=0)))
         return a[ks] + PERTURBATION * scale * rng.standard_normal((count, a.shape[1]))
 
     states, xs, y_r, u = near(run.state), near(run.x), near(run.y_r)[:, 0], near(run.u)[:, 0]
