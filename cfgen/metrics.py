@@ -83,7 +83,7 @@ def compute(spec: Spec, traj: Trajectory, duration: float, v: np.ndarray | None 
             "peak_filter_error": [_peak(z1[:, i] - v[:, i]) for i in range(n)],
             "final_theta": [_num(float(t)) for t in theta],
             "peak_abs_x": peak_x,
-            "largest_abs_x": None if None in peak_x else max(peak_x),
+            "largest_abs_x": None if None in peak_x else max(v for v in peak_x if v is not None),
         }
     return out
 

@@ -25,6 +25,7 @@ import json
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -120,7 +121,7 @@ class Result:
         return any(r.traj.diverged for r in self.runs)
 
 
-def simulate(base: Spec, duration: float = 20.0, out: Path | None = None, groups: list[str] = (),
+def simulate(base: Spec, duration: float = 20.0, out: Path | None = None, groups: Sequence[str] = (),
              compare: bool = False, with_c: bool = False, plots: bool = True) -> Result:
     """Run every variant (and its C loop with `with_c`); write metrics.json and figures into `out`."""
     if not duration > 0:

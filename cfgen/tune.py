@@ -364,7 +364,7 @@ def confirm(prob: Problem, ev: Evaluation, design: str) -> Confirmation | str:
     """Validate, check (public dt limit and linearization) and simulate one candidate with the
     reference and the spec's own integrator; the reason as a string when it fails."""
     from . import check, discretize, metrics
-    from .reference import simulate_sampled
+    from .simulation import simulate_sampled
 
     try:
         tuned = prob.loop.layout.apply(prob.spec, ev.p)
