@@ -41,7 +41,7 @@ def filter_inputs(spec: Spec, traj: Trajectory) -> np.ndarray:
     """v_i along the run, shape (K, n): the input of command filter i (v_1 = y_r, v_i = alpha_{i-1})."""
     ref = designs.reference(spec)
     with np.errstate(all="ignore"):
-        return np.array([ref.signals(s, x, y)["v"] for s, x, y in zip(traj.state, traj.x, traj.y_r)])
+        return np.array([ref.signals(s, x, y)["v"] for s, x, y in zip(traj.state, traj.x, traj.y_r, strict=True)])
 
 
 def _num(v: float) -> float | None:
@@ -118,7 +118,8 @@ def table(columns: list[tuple[str, dict[str, Any]]]) -> str:
         names += [k for k in r if k not in names]
     w0 = max(len(s) for s in names + ["metric"])
     widths = [max(len(label), *(len(r.get(k, "-")) for k in names)) for label, r in cols]
-    lines = ["  ".join([f"{'metric':<{w0}}", *(f"{label:>{w}}" for (label, _), w in zip(cols, widths))])]
+    lines = ["  ".join([f"{'metric':<{w0}}", *(f"{label:>{w}}" for (label, _), w in zip(cols, widths, strict=True))])]
     for k in names:
-        lines.append("  ".join([f"{k:<{w0}}", *(f"{r.get(k, '-'):>{w}}" for (_, r), w in zip(cols, widths))]))
+        cells = (f"{r.get(k, '-'):>{w}}" for (_, r), w in zip(cols, widths, strict=True))
+        lines.append("  ".join([f"{k:<{w0}}", *cells]))
     return "\n".join(lines)

@@ -8,10 +8,10 @@ import sys
 
 import numpy as np
 import pytest
-
-from cfgen import check, family, overrides, spec as specmod
-
 from conftest import ROOT
+
+from cfgen import check, family, overrides
+from cfgen import spec as specmod
 
 
 def chain(n: int, beta: float, k: float):
