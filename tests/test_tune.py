@@ -10,7 +10,7 @@ from conftest import ROOT, build, compile_c
 from cfgen import cli, parametric, tune
 from cfgen import spec as specmod
 from cfgen.binding import CController
-from cfgen.reference import simulate_sampled
+from cfgen.simulation import simulate_sampled
 
 PAPER = ROOT / "examples" / "paper.toml"
 
