@@ -61,7 +61,8 @@ def _parser() -> argparse.ArgumentParser:
                        description="Run the closed loop of SPEC (continuous-time reference; with --c also "
                        "the generated C, sampled at the spec's dt) and write fig1..fig5 PNGs and metrics.json. "
                        "Every --set is applied to the spec, in order; with --compare the spec itself and "
-                       "each --set applied to it separately are run and overlaid in one figure set.")
+                       "each --set applied to it separately are run and overlaid in one figure set. Exit status 1 when "
+                       "a run diverged (stopped early, or the C controller refused a sample), 2 on a user error.")
     m.add_argument("spec", type=Path, metavar="SPEC", help="a TOML spec file")
     m.add_argument("--duration", type=float, default=20.0, help="seconds (default 20)")
     m.add_argument("--dt", type=float, metavar="T", help="sample time of the C loop (default: the spec's)")
@@ -80,6 +81,13 @@ def _parser() -> argparse.ArgumentParser:
     k.add_argument("spec", type=Path, metavar="SPEC", help="a TOML spec file")
     k.add_argument("--duration", type=float, default=5.0, help="simulation, seconds (default 5)")
     k.add_argument("--set", dest="sets", **sets)
+    k.add_argument("--max-error-fraction", type=float, default=0.2, metavar="F",
+                   help="warn when the peak tracking error on the second half of the simulation exceeds "
+                        "F x max |y_r| (default 0.2)")
+    k.add_argument("--max-u", type=float, metavar="U", help="warn when peak |u| exceeds U (default: the least "
+                   "of 1e4, [guard] u_abs_max and 10 x the actuator limits)")
+    k.add_argument("--max-x", type=float, default=1e4, metavar="X", help="warn when some peak |x_i| exceeds X "
+                   "(default 1e4)")
     t = sub.add_parser("tune", help="search the parameters of a spec; write the tuned spec",
                        description="Search the controller parameters of SPEC for the least cost (RMS tracking "
                        "error on the second half plus a weighted peak |u|) subject to |u| within the actuator "
@@ -163,6 +171,9 @@ def cmd_simulate(args) -> int:
     print(res.table())
     for f in res.files:
         print(f"  wrote {f}")
+    if res.diverged:
+        print("cfgen: a run diverged (see DIVERGED above)", file=sys.stderr)
+        return 1
     return 0
 
 
@@ -173,7 +184,12 @@ def cmd_check(args) -> int:
         raise SpecError("--duration", f"must be > 0, got {args.duration:g}")
     from . import overrides
 
-    report = check.check(overrides.apply(specmod.load(args.spec), args.sets), args.duration)
+    for flag, v in (("--max-error-fraction", args.max_error_fraction), ("--max-u", args.max_u),
+                    ("--max-x", args.max_x)):
+        if v is not None and not v > 0:
+            raise SpecError(flag, f"must be > 0, got {v:g}")
+    limits = check.Thresholds(args.max_error_fraction, args.max_u, args.max_x)
+    report = check.check(overrides.apply(specmod.load(args.spec), args.sets), args.duration, limits)
     print(report.text())
     return 0 if report.ok else 1
 

@@ -5,10 +5,18 @@ All from a `simulation.Trajectory` and its spec:
     peak_abs_error, rms_error                    |y - y_r| over the whole run
     peak_abs_error_2nd_half, rms_error_2nd_half  the same on t >= duration/2 (after start-up)
     peak_abs_u                                   max |u|
+    peak_abs_y_r                                 max |y_r| (the reference's amplitude)
     peak_filter_error                            per i: max |z_{i,1} - v_i| (filter output vs input)
     final_theta                                  per i: theta_i at the end of the run
     peak_abs_x                                   per i: max |x_i|; largest_abs_x = their max
-    diverged, message, t_end                     whether the run stopped early, why, and where
+    diverged, message, t_end                     whether the run diverged, why, and where it ended
+    refused_samples, saturated_samples           samples the runtime guard refused (status &
+                                                 ERR_MASK) and samples whose u the actuator
+                                                 limits clamped (SATURATED); None (JSON null,
+                                                 "-") for a continuous run, which has no guard
+
+A sampled run is diverged when it stopped early (non-finite, |x| or the controller state beyond
+the limits of `simulation`) or when the controller refused any sample.
 
 A value that cannot be computed (a second half the run never reached) is None (JSON null).
 """
@@ -24,15 +32,20 @@ from . import designs
 from .simulation import Trajectory
 from .spec import Spec
 
-FIELDS = ("diverged", "message", "t_end", "peak_abs_error", "rms_error", "peak_abs_error_2nd_half",
-          "rms_error_2nd_half", "peak_abs_u", "peak_filter_error", "final_theta", "peak_abs_x", "largest_abs_x")
+FIELDS = ("diverged", "message", "t_end", "refused_samples", "saturated_samples", "peak_abs_error", "rms_error",
+          "peak_abs_error_2nd_half", "rms_error_2nd_half", "peak_abs_u", "peak_abs_y_r", "peak_filter_error",
+          "final_theta", "peak_abs_x", "largest_abs_x")
 
 
 def filter_inputs(spec: Spec, traj: Trajectory) -> np.ndarray:
     """v_i along the run, shape (K, n): the input of command filter i (v_1 = y_r, v_i = alpha_{i-1})."""
     ref = designs.reference(spec)
+    def r(y: float, t: float):  # the run's own y_r (and, with reference = exact, y_r'(t))
+        return np.array([y, ref.reference_input(t)[1]]) if ref.exact else y
+
     with np.errstate(all="ignore"):
-        return np.array([ref.signals(s, x, ref.reference_input(t))["v"] for s, x, t in zip(traj.state, traj.x, traj.t)])
+        return np.array([ref.signals(s, x, r(y, t))["v"]
+                         for s, x, y, t in zip(traj.state, traj.x, traj.y_r, traj.t, strict=True)])
 
 
 def _num(v: float) -> float | None:
@@ -64,15 +77,18 @@ def compute(spec: Spec, traj: Trajectory, duration: float, v: np.ndarray | None 
             "diverged": bool(traj.diverged),
             "message": traj.message,
             "t_end": float(traj.t[-1]) if len(traj.t) else 0.0,
+            "refused_samples": traj.refused,
+            "saturated_samples": traj.saturated,
             "peak_abs_error": _peak(err),
             "rms_error": _rms(err),
             "peak_abs_error_2nd_half": _peak(err[late]),
             "rms_error_2nd_half": _rms(err[late]),
             "peak_abs_u": _peak(traj.u),
+            "peak_abs_y_r": _peak(traj.y_r),
             "peak_filter_error": [_peak(z1[:, i] - v[:, i]) for i in range(z1.shape[1])],
             "final_theta": [_num(float(t)) for t in theta],
             "peak_abs_x": peak_x,
-            "largest_abs_x": None if None in peak_x else max(peak_x),
+            "largest_abs_x": None if None in peak_x else max(v for v in peak_x if v is not None),
         }
     return out
 
@@ -107,7 +123,8 @@ def table(columns: list[tuple[str, dict[str, Any]]]) -> str:
         names += [k for k in r if k not in names]
     w0 = max(len(s) for s in names + ["metric"])
     widths = [max(len(label), *(len(r.get(k, "-")) for k in names)) for label, r in cols]
-    lines = ["  ".join([f"{'metric':<{w0}}", *(f"{label:>{w}}" for (label, _), w in zip(cols, widths))])]
+    lines = ["  ".join([f"{'metric':<{w0}}", *(f"{label:>{w}}" for (label, _), w in zip(cols, widths, strict=True))])]
     for k in names:
-        lines.append("  ".join([f"{k:<{w0}}", *(f"{r.get(k, '-'):>{w}}" for (_, r), w in zip(cols, widths))]))
+        cells = (f"{r.get(k, '-'):>{w}}" for (_, r), w in zip(cols, widths, strict=True))
+        lines.append("  ".join([f"{k:<{w0}}", *cells]))
     return "\n".join(lines)
