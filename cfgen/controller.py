@@ -21,8 +21,9 @@ the other compensations and the exact reference of docs/designs.md in `_build_va
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -52,7 +53,7 @@ def rbf_energy(xbar, centers, width):
     total = 0
     for mu in centers:
         d2 = 0
-        for xk, mk in zip(xbar, mu):
+        for xk, mk in zip(xbar, mu, strict=True):
             d2 = d2 + (xk - (mk if isinstance(mk, ca.SX) else float(mk))) ** 2  # SX: cfgen.parametric
         total = total + ca.exp(-2.0 / width**2 * d2)
     return total
@@ -214,7 +215,11 @@ def build(model: Model, design: Design = PAPER, layout: StateLayout | None = Non
     z1, z2, phi = _split(s, lay)
     theta = lay.take(s, "theta")
     # the causal chain, i = 1..n: v_i -> dphi_i -> alpha_i -> v_{i+1}
-    v, dphi, S, Psi, alpha = [], [], [], [], []
+    v: list = []
+    dphi: list = []
+    S: list = []
+    Psi: list = []
+    alpha: list = []
     for i in range(n):
         v.append(y_r if i == 0 else alpha[i - 1])
         dphi.append(blk.dphi(i, phi, z1, v[i]))
@@ -234,7 +239,8 @@ def build(model: Model, design: Design = PAPER, layout: StateLayout | None = Non
     # the split used by the zero-order-hold forms
     lin, vs, th = ca.SX.sym("lin", lay.linear_size), ca.SX.sym("v", n), ca.SX.sym("theta", n)
     lz1, lz2, lphi = _split(lin, lay)
-    linear = ca.Function("linear", [lin, vs], [ca.vertcat(*blk.linear_rates(lz1, lz2, lphi, [vs[i] for i in range(n)]))],
+    lin_rates_v = blk.linear_rates(lz1, lz2, lphi, [vs[i] for i in range(n)])
+    linear = ca.Function("linear", [lin, vs], [ca.vertcat(*lin_rates_v)],
                          ["lin", "v"], ["dlin"], opts)
     lS = [blk.S(i, x, lz1, lphi) for i in range(n)]
     adaptive = ca.Function("adaptive", [lin, th, x, y_r],

@@ -97,7 +97,7 @@ def zoh_matrices(A: np.ndarray, B: np.ndarray, tau: float, tiny: float = 0.0,
     while d < _MAX_DIGITS:
         d = min(_MAX_DIGITS, d + max(20, d // 2))
         cur = _zoh_at(A, B, tau, d, tiny)
-        if all(np.array_equal(a, b) for a, b in zip(prev, cur)):
+        if all(np.array_equal(a, b) for a, b in zip(prev, cur, strict=True)):
             break
         prev = cur
     return prev

@@ -96,7 +96,7 @@ class Expr:
         fn = _closure(self.tree, {n: i for i, n in enumerate(order)})
         return lambda *args: fn(args)
 
-    def derivative(self, name: str) -> "Expr":
+    def derivative(self, name: str) -> Expr:
         """d/d(name) of the expression, as a new Expr (symbolic, over the checked tree; rules for
         every function of the language; min, max, abs and sign piecewise, sign' = 0). Used by the
         NumPy reference for y_r'(t), independently of CasADi."""
@@ -401,7 +401,7 @@ def _names(node: ast.AST) -> set[str]:
 
 
 def _k(node: ast.AST) -> float | None:
-    return float(node.value) if isinstance(node, ast.Constant) else None
+    return float(node.value) if isinstance(node, ast.Constant) and isinstance(node.value, (int, float)) else None
 
 
 def _bin(op: ast.operator, a: ast.expr, b: ast.expr) -> ast.expr:

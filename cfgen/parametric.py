@@ -34,9 +34,9 @@ import numpy as np
 
 from . import controller, cprint, discretize, integrators, model
 from .binding import CFLAGS
-from .toolchain import host_cc
-from .templating import environment
 from .spec import Compensation, Control, Filter, Spec, from_dict
+from .templating import environment
+from .toolchain import host_cc
 
 PER_STEP = ("filter.beta", "filter.gamma")
 CONTROL = ("control.k", "control.eps", "control.sigma", "control.h")

@@ -344,7 +344,7 @@ class Reference:
     def _plant(self, xs: list, u) -> list:
         # xs holds np.float64 (not float): IEEE inf/nan like C, never ZeroDivisionError or complex
         nxt = xs[1:] + [u]
-        return [g(*xs) * w + f(*xs) for g, f, w in zip(self._g, self._f, nxt)]
+        return [g(*xs) * w + f(*xs) for g, f, w in zip(self._g, self._f, nxt, strict=True)]
 
     def reference(self, t) -> float:
         return float(self._yr(np.float64(t)))

@@ -45,7 +45,7 @@ class Run:
     spec: Spec
     traj: Trajectory
     sampled: bool  # the sampled-data C loop (else the continuous reference)
-    v: np.ndarray = field(repr=False, default=None)  # filter inputs along the run, (K, n)
+    v: np.ndarray = field(repr=False, default_factory=lambda: np.empty((0, 0)))  # filter inputs, (K, n), set by _finish
     metrics: dict[str, Any] = field(default_factory=dict)
 
     @property

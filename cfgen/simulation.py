@@ -175,7 +175,7 @@ def simulate_continuous(spec: Spec, duration: float, t_eval=None, rtol: float = 
         if not np.all(np.isfinite(y)):
             return -1.0
         return min(X_LIMIT - np.max(np.abs(y[:n])), STATE_LIMIT - np.max(np.abs(y[n:])))
-    escape.terminal = True
+    escape.terminal = True  # type: ignore[attr-defined]  # solve_ivp reads the event's attribute
 
     y0 = np.concatenate((ref.initial_x(), ref.initial_state()))
     with np.errstate(all="ignore"):
