@@ -280,6 +280,11 @@ def search(spec: Spec, duration: float = 20.0, u_max: float | None = None, evalu
     import cma
 
     say = log or (lambda s: print(f"cfgen: tune: {s}", file=sys.stderr, flush=True))
+    ds = spec.design
+    if (ds.name, ds.compensation, ds.reference, ds.network) != ("paper", "paper", "filter", "norm"):
+        raise SpecError(f"{spec.source or spec.name}: design",  # the parametric loop builds the paper's blocks
+                        "cfgen tune searches the paper's design only so far (compensation = \"paper\", "
+                        "reference = \"filter\"); remove the [design] options to tune")
     t0 = time.monotonic()
     choices = design_choices(keep_design)
     problems = {name: problem(spec, duration, u_max, w_u, d) for name, d in choices}

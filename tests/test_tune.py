@@ -10,6 +10,7 @@ from conftest import ROOT, build, compile_c
 from cfgen import cli, parametric, tune
 from cfgen import spec as specmod
 from cfgen.binding import CController
+from cfgen.errors import SpecError
 from cfgen.simulation import simulate_sampled
 
 PAPER = ROOT / "examples" / "paper.toml"
@@ -80,3 +81,10 @@ def test_tune_improves_its_cost_within_u_max_and_is_reproducible(tmp_path):
 def test_bad_arguments_are_user_errors(tmp_path, bad, capsys):
     assert cli.main(["tune", str(PAPER), "--out", str(tmp_path / "t.toml"), *bad]) == 2
     assert capsys.readouterr().err.count("\n") == 1 and not (tmp_path / "t.toml").exists()
+
+
+def test_tune_refuses_a_design_it_cannot_search(paper_dict):
+    """The parametric loop builds the paper's blocks: another [design] is refused, not mis-tuned."""
+    paper_dict["design"] = {"compensation": "standard"}
+    with pytest.raises(SpecError, match="paper's design only"):
+        tune.search(specmod.from_dict(paper_dict), evaluations=2, starts=1)
