@@ -37,7 +37,8 @@ def test_every_spec_key_resolves():
     assert table["control"] == ("k", "eps", "sigma", "h") and table["reference"] == ("y_r",)
     for section, keys in table.items():
         for key in keys:
-            assert overrides.resolve(key, "w") == (section, key)  # every key is unique today
+            if (section, key) != ("design", "name"):  # a bare `name` is the spec's name: design.name in full
+                assert overrides.resolve(key, "w") == (section, key)  # every other key is unique today
             assert overrides.resolve(f"{section}.{key}", "w") == (section, key)
 
 
@@ -74,5 +75,5 @@ def test_cli_bad_set_exits_2_with_one_line(tmp_path, command):
     assert res.returncode == 2, res.stdout + res.stderr
     assert res.stderr.strip() == ("cfgen: error: --set kk=3: unknown key 'kk' (use section.key; sections: "
                                   "reference, plant, filter, compensation, control, rbf, initial, codegen, "
-                                  "actuator, guard)")
+                                  "actuator, guard, design)")
     assert not (tmp_path / "out").exists()
