@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from conftest import STRICT, STRICT_FLOAT, compile_c
 
-from cfgen import designs, expr, generate, harness, verify
+from cfgen import designs, expr, generate, harness, overrides, verify
 from cfgen import spec as specmod
 from cfgen.binding import CController
 from cfgen.errors import SpecError
@@ -87,6 +87,11 @@ def test_defaults_are_the_paper_and_left_out_of_spec_json(paper_spec, paper_dict
     for key, bad in (("compensation", "farrell"), ("reference", 1), ("network", "weights2")):
         with pytest.raises(SpecError, match=f"design.{key}"):
             specmod.from_dict({**paper_spec.to_dict(), "design": {key: bad}})
+
+
+def test_design_options_can_be_set(paper_spec):
+    sp = overrides.apply(paper_spec, ['compensation="standard"', 'design.reference="exact"'])
+    assert (sp.design.compensation, sp.design.reference) == ("standard", "exact")
 
 
 def test_layouts(paper_dict):
