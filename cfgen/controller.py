@@ -44,7 +44,10 @@ def compensation_last(phi_n, phi_last, a, c):
 
 
 def rbf_energy(xbar, centers, width):
-    """Lemma 1: Psi = xi^T xi = sum_j exp(-2 |xbar - mu_j|^2 / w^2), centers: (N, i) array."""
+    """Lemma 1: Psi = xi^T xi = sum_j exp(-2 |xbar - mu_j|^2 / w^2), centers: (N, i) array;
+    `width` a tuple: one w_k per coordinate, exponent -2 sum_k (x_k - mu_jk)^2 / w_k^2."""
+    if isinstance(width, tuple):
+        return sum(ca.exp(-2.0 * d2) for d2 in _scaled_distances(xbar, centers, width))
     total = 0
     for mu in centers:
         d2 = 0
@@ -52,6 +55,49 @@ def rbf_energy(xbar, centers, width):
             d2 = d2 + (xk - (mk if isinstance(mk, ca.SX) else float(mk))) ** 2  # SX: cfgen.parametric
         total = total + ca.exp(-2.0 / width**2 * d2)
     return total
+
+
+def _scaled_distances(xbar, centers, widths):
+    """sum_k (x_k - mu_jk)^2 / w_k^2 per center j."""
+    out = []
+    for mu in centers:
+        d2 = 0
+        for xk, mk, wk in zip(xbar, mu, widths):
+            d2 = d2 + (xk - float(mk)) ** 2 / float(wk) ** 2
+        out.append(d2)
+    return out
+
+
+def rbf_nodes(xbar, centers, widths):
+    """docs/designs.md: phi_i = (xi_i1, ..., xi_iN, 1), xi_ij = exp(-sum_k (x_k - mu_jk)^2 / w_k^2)."""
+    return [ca.exp(-d2) for d2 in _scaled_distances(xbar, centers, widths)] + [1.0]
+
+
+def weights_term(S, theta, phi):
+    """docs/designs.md, network = "weights": N_i(S) = theta_i^T phi_i + S/2."""
+    return sum(t * p for t, p in zip(theta, phi)) + S / 2.0
+
+
+def weights_law(S, phi, theta, h, sigma):
+    """docs/designs.md: theta_i' = h_i S phi_i - sigma_i theta_i (a vector)."""
+    return [h * S * p - sigma * t for p, t in zip(phi, theta)]
+
+
+def network_law(S, N, z2, dphi, g, k, beta):
+    """Eq. 14 with a network term N_i(S): alpha_i = (-k_i S - N_i(S) + beta_i z_{i,2} + dphi_i) / g_i."""
+    return (-k * S - N + beta * z2 + dphi) / g
+
+
+def projection_norm(theta, theta_max):
+    """docs/designs.md: theta_i <- min(theta_i, theta_max_i)."""
+    return [ca.fmin(theta[0], theta_max)]
+
+
+def projection_ball(theta, theta_max):
+    """docs/designs.md: theta_i <- theta_i min(1, theta_max_i / |theta_i|), as theta_max / max(|theta|, theta_max)."""
+    norm = ca.sqrt(sum(t * t for t in theta))
+    scale = theta_max / ca.fmax(norm, theta_max)
+    return [t * scale for t in theta]
 
 
 def virtual_law(S, theta, Psi, z2, dphi, g, k, eps, beta):
@@ -74,6 +120,13 @@ class Design:
     rbf_energy: Callable = rbf_energy
     virtual_law: Callable = virtual_law
     adaptive_law: Callable = adaptive_law
+    # network = "weights" (docs/designs.md)
+    rbf_nodes: Callable = rbf_nodes
+    weights_term: Callable = weights_term
+    weights_law: Callable = weights_law
+    network_law: Callable = network_law
+    projection_norm: Callable = projection_norm
+    projection_ball: Callable = projection_ball
 
 
 PAPER = Design()
@@ -96,6 +149,7 @@ class Controller:
     linear: ca.Function  # (lin, v) -> lin'            eq. 3, 23
     adaptive: ca.Function  # (lin, theta, x) -> theta'  eq. 16
     layout: StateLayout
+    project: ca.Function | None = None  # state -> state with the estimates projected (None: no bound)
 
     @property
     def n(self) -> int:
@@ -136,13 +190,56 @@ class _Blocks:
     def S(self, i, x, z1, phi):
         return x[i] - z1[i] - phi[i]
 
-    def Psi(self, i, x):  # Lemma 1, on xbar_i = (x_1..x_i)
-        return self.d.rbf_energy([x[k] for k in range(i + 1)], self.centers[:, : i + 1], self.rb.width)
+    def widths(self, i):
+        """The width argument of step i: the scalar w, or (w_1..w_i) when given per state."""
+        return self.rb.width if self.rb.widths is None else tuple(self.rb.widths[: i + 1])
 
-    def theta_rates(self, S, Psi, theta):  # eq. 16
+    def Psi(self, i, x):  # Lemma 1, on xbar_i = (x_1..x_i)
+        return self.d.rbf_energy([x[k] for k in range(i + 1)], self.centers[:, : i + 1], self.widths(i))
+
+    def phi(self, i, x):  # network = "weights": the nodes and the bias node of step i
+        return self.d.rbf_nodes([x[k] for k in range(i + 1)], self.centers[:, : i + 1],
+                                tuple(self.rb.width_of(k) for k in range(i + 1)))
+
+    def theta_rates(self, S, Psi, theta, x=None):  # eq. 16, or the weights law on theta rows
         kp = self.kp
+        if self.weights:
+            return [r for i in range(len(S))
+                    for r in self.d.weights_law(S[i], self.phi(i, x), theta[i], kp.h[i], kp.sigma[i])]
         return [self.d.adaptive_law(S[i], Psi[i], theta[i], kp.h[i], kp.eps[i], kp.sigma[i])
                 for i in range(len(S))]
+
+    @property
+    def weights(self) -> bool:
+        return self.m.spec.network == "weights"
+
+    def alpha(self, i, S, theta, x, Psi, z2, dphi):
+        """alpha_i (eq. 14) with the spec's network term."""
+        g, k, beta = self.m.g[i], self.kp.k[i], self.fp.beta[i]
+        if self.weights:
+            return self.d.network_law(S, self.d.weights_term(S, theta, self.phi(i, x)), z2, dphi, g, k, beta)
+        return self.d.virtual_law(S, theta, Psi, z2, dphi, g, k, self.kp.eps[i], beta)
+
+    def rows(self, theta, n):
+        """theta as one entry per step: scalars (norm) or lists of nodes + 1 (weights)."""
+        if not self.weights:
+            return list(theta)
+        c = self.rb.nodes + 1
+        return [list(theta[i * c:(i + 1) * c]) for i in range(n)]
+
+    def project(self, s, lay: StateLayout):
+        """The state with the estimates projected (docs/designs.md), or None without bounds."""
+        bounds = self.kp.theta_bounds(lay.n)
+        if all(b == float("inf") for b in bounds):
+            return None
+        th = self.rows(lay.take(s, "theta"), lay.n)
+        proj = self.d.projection_ball if self.weights else self.d.projection_norm
+        out = []
+        for i, row in enumerate(th):
+            row = row if self.weights else [row]
+            out += list(row) if bounds[i] == float("inf") else proj(row, bounds[i])
+        sl = lay.slice("theta")
+        return ca.vertcat(s[:sl.start], *out, s[sl.stop:])
 
 
 def _options(model: Model) -> dict:
@@ -163,7 +260,7 @@ def build(model: Model, design: Design = PAPER, layout: StateLayout | None = Non
     s = ca.SX.sym("s", lay.size)
     x, y_r = model.x, ca.SX.sym("y_r")
     z1, z2, phi = _split(s, lay)
-    theta = lay.take(s, "theta")
+    theta = blk.rows(lay.take(s, "theta"), n)
     # the causal chain, i = 1..n: v_i -> dphi_i -> alpha_i -> v_{i+1}
     v, dphi, S, Psi, alpha = [], [], [], [], []
     for i in range(n):
@@ -171,10 +268,9 @@ def build(model: Model, design: Design = PAPER, layout: StateLayout | None = Non
         dphi.append(blk.dphi(i, phi, z1, v[i]))
         S.append(blk.S(i, x, z1, phi))
         Psi.append(blk.Psi(i, x))
-        alpha.append(design.virtual_law(S[i], theta[i], Psi[i], z2[i], dphi[i], model.g[i],
-                                        blk.kp.k[i], blk.kp.eps[i], blk.fp.beta[i]))
+        alpha.append(blk.alpha(i, S[i], theta[i], x, Psi[i], z2[i], dphi[i]))
     lin_rates = blk.linear_rates(z1, z2, phi, v, dphi)
-    deriv = ca.vertcat(*lin_rates, *blk.theta_rates(S, Psi, theta))
+    deriv = ca.vertcat(*lin_rates, *blk.theta_rates(S, Psi, theta, x))
     opts = _options(model)
     ins, names = [s, x, y_r], ["state", "x", "y_r"]
     output = ca.Function("output", ins, [alpha[-1]], names, ["u"], opts)
@@ -183,14 +279,19 @@ def build(model: Model, design: Design = PAPER, layout: StateLayout | None = Non
                                            ca.vertcat(*Psi), ca.vertcat(*alpha)],
                           names, ["v", "dphi", "S", "Psi", "alpha"], opts)
     # the split used by the zero-order-hold forms
-    lin, vs, th = ca.SX.sym("lin", lay.linear_size), ca.SX.sym("v", n), ca.SX.sym("theta", n)
+    nt = lay.block("theta").size(n)
+    lin, vs, th = ca.SX.sym("lin", lay.linear_size), ca.SX.sym("v", n), ca.SX.sym("theta", nt)
     lz1, lz2, lphi = _split(lin, lay)
     linear = ca.Function("linear", [lin, vs], [ca.vertcat(*blk.linear_rates(lz1, lz2, lphi, [vs[i] for i in range(n)]))],
                          ["lin", "v"], ["dlin"], opts)
     lS = [blk.S(i, x, lz1, lphi) for i in range(n)]
-    adaptive = ca.Function("adaptive", [lin, th, x], [ca.vertcat(*blk.theta_rates(lS, Psi, [th[i] for i in range(n)]))],
+    adaptive = ca.Function("adaptive", [lin, th, x],
+                           [ca.vertcat(*blk.theta_rates(lS, Psi, blk.rows([th[i] for i in range(nt)], n), x))],
                            ["lin", "theta", "x"], ["dtheta"], opts)
     u = ca.SX.sym("u")
     rates = [model.g[i] * (x[i + 1] if i < n - 1 else u) + model.f[i] for i in range(n)]  # eq. 1
     plant = ca.Function("plant", [x, u], [ca.vertcat(*rates)], ["x", "u"], ["dx"], opts)
-    return Controller(model, s, x, y_r, u, output, derivative, signals, plant, linear, adaptive, lay)
+    ps = ca.SX.sym("s", lay.size)
+    projected = blk.project(ps, lay)
+    project = None if projected is None else ca.Function("project", [ps], [projected], ["state"], ["projected"], opts)
+    return Controller(model, s, x, y_r, u, output, derivative, signals, plant, linear, adaptive, lay, project)

@@ -65,19 +65,20 @@ def variant(spec: Spec) -> Variant:
 
 
 def layout(spec: Spec) -> StateLayout:
-    return variant(spec).layout(spec.n)
+    """The spec's state layout: its design's, with a weight vector per step for network = "weights"."""
+    lay = variant(spec).layout(spec.n)
+    return lay.with_weights(spec.rbf.nodes) if spec.network == "weights" else lay
 
 
 def build_controller(spec: Spec, mdl: model.Model | None = None) -> controller.Controller:
     """The spec's symbolic controller (`mdl`: its model, when already built)."""
     v = variant(spec)
-    return v.assemble(mdl or model.build(spec), v.design, v.layout(spec.n))
+    return v.assemble(mdl or model.build(spec), v.design, layout(spec))
 
 
 def reference(spec: Spec) -> Reference:
     """The spec's independent NumPy reference."""
-    v = variant(spec)
-    return v.reference(spec, v.layout(spec.n))
+    return variant(spec).reference(spec, layout(spec))
 
 
 register(Variant(DEFAULT))

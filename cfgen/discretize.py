@@ -147,6 +147,8 @@ def step_function(ctrl: Controller, dt: float, integrator: str) -> ca.Function:
     s, x, y_r = ctrl.state, ctrl.x, ctrl.y_r
     u = ctrl.output(s, x, y_r)
     nxt = integrators.get(integrator).step(SXProblem(ctrl, s, x, y_r), s, dt)
+    if ctrl.project is not None:  # docs/designs.md: the estimates' projection, after the whole step
+        nxt = ctrl.project(nxt)
     return ca.Function("step", [s, x, y_r], [u, nxt], ["state", "x", "y_r"], ["u", "next"], {"cse": True})
 
 

@@ -36,6 +36,7 @@ class Block:
     note: str = ""  # appended to the header's comment
     linear: bool = False  # part of the linear block (filters and compensation), solved exactly by zoh-*
     initial: str | None = None  # field of spec.initial holding its initial values (None: zeros)
+    cols_c: str = ""  # the column count as C text, "{p}" the prefix (default: the number)
 
     def rows(self, n: int) -> int:
         return n + self.extra
@@ -59,6 +60,19 @@ PAPER_BLOCKS: tuple[Block, ...] = (
     Block("phi", 1, 0, "eq. 23", "filtering-error compensation signals", linear=True, initial="phi"),
     Block("theta", 0, 0, "eq. 16", "adaptive estimates", initial="theta"),
 )
+
+
+def weights_block(nodes: int) -> Block:
+    """network = "weights" (docs/designs.md): theta[i][0..nodes-1] the RBF weights of step i,
+    theta[i][nodes] its bias node's weight."""
+    return Block("theta", 0, nodes + 1, "docs/designs.md", "network weights of step i",
+                 f" (j < {nodes}: RBF node j + 1; j = {nodes}: the bias node)", initial="theta",
+                 cols_c=f"{p_nodes('{p}')} + 1")
+
+
+def p_nodes(p: str) -> str:
+    """The C macro of the RBF node count."""
+    return f"{p}_NODES"
 
 
 @dataclass(frozen=True)
@@ -87,6 +101,11 @@ class StateLayout:
             raise ValueError("the linear blocks must come first in the layout")
         if len({b.name for b in self.blocks}) != len(self.blocks):
             raise ValueError("block names must differ")
+
+    def with_weights(self, nodes: int) -> "StateLayout":
+        """The same layout with the scalar estimates replaced by a weight vector per step."""
+        blocks = tuple(weights_block(nodes) if b.name == "theta" else b for b in self.blocks)
+        return StateLayout(self.n, blocks)
 
     # -- sizes and offsets -----------------------------------------------------------------
     @property
@@ -166,13 +185,15 @@ class StateLayout:
 
     def c_fields(self, p: str) -> list[str]:
         """The struct's declarators, without the type: 'z[NAME_N][2]', 'phi[NAME_N + 1]'."""
-        return [f"{b.name}[{self._dim(b, p)}]" + (f"[{b.cols}]" if b.cols else "") for b in self.blocks]
+        return [f"{b.name}[{self._dim(b, p)}]" + (f"[{b.cols_c.format(p=p) or b.cols}]" if b.cols else "")
+                for b in self.blocks]
 
     def c_doc(self) -> list[str]:
         """One comment line per block: element, index range, what it is and its equation."""
         out = []
         for b in self.blocks:
-            elems = ", ".join(f"{b.name}[i][{j}]" for j in range(b.cols)) if b.cols else f"{b.name}[i]"
+            elems = (f"{b.name}[i][j]" if b.cols > 2 else ", ".join(f"{b.name}[i][{j}]" for j in range(b.cols))
+                     if b.cols else f"{b.name}[i]")
             rng = "i = 1..n" + (f"+{b.extra}" if b.extra else "")
             out.append(f"{elems:<16}  {rng:<11}  {b.what}, {b.equation}{b.note}")
         return out

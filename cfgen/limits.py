@@ -49,6 +49,7 @@ RANGES: dict[str, Range] = {
     "control.eps": Range(1e-9, 1e9, magnitude=True),
     "control.sigma": Range(0.0, 1e9),
     "control.h": Range(1e-12, 1e9),
+    "control.theta_max": Range(1e-9, 1e9),
     "rbf.width": Range(1e-6, 1e6),
     "rbf.range": Range(-1e6, 1e6),
     "rbf.centers": Range(-1e6, 1e6),

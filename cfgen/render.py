@@ -47,7 +47,9 @@ def context(spec: Spec, kernels: Kernels, sizes: SizeReport | None = None) -> di
     p = spec.name
     u_zero = min(max(0.0, spec.actuator.u_min), spec.actuator.u_max)  # 0, or the limit nearest to it
     fp, cp, kp, rb = spec.filter, spec.compensation, spec.control, spec.rbf
-    if rb.range is not None:
+    if rb.range is not None and isinstance(rb.range[0], tuple):
+        centers = "evenly spaced on " + ", ".join(f"[{fmt(lo)}, {fmt(hi)}]" for lo, hi in rb.range) + " per state"
+    elif rb.range is not None:
         centers = f"evenly spaced on [{fmt(rb.range[0])}, {fmt(rb.range[1])}] in every coordinate"
     else:
         centers = "as given in the spec"
@@ -70,9 +72,11 @@ def context(spec: Spec, kernels: Kernels, sizes: SizeReport | None = None) -> di
             "a": fmt(cp.a), "b": fmt(cp.b), "c": fmt(cp.c),
             "k": per_step_text(kp.k), "eps": per_step_text(kp.eps), "h": per_step_text(kp.h),
             "sigma": per_step_text(kp.sigma),
-            "nodes": rb.nodes, "width": fmt(rb.width), "centers": centers,
+            "nodes": rb.nodes, "width": fmt(rb.width) if rb.widths is None else per_step_text(rb.widths) + " per state",
+            "centers": centers,
             "dt": fmt(spec.codegen.dt), "integrator": spec.codegen.integrator,
         },
+        "network": _network(spec),
         "kernels": {k: getattr(kernels, k).text for k in KERNELS},
         "ops": {k: getattr(kernels, k).operations for k in KERNELS},
         "init": init,
@@ -93,6 +97,17 @@ def context(spec: Spec, kernels: Kernels, sizes: SizeReport | None = None) -> di
         "input_unit": spec.plant.input_unit,
         "y_r": spec.y_r.canonical,
     }
+
+
+def _network(spec: Spec) -> dict:
+    """The network term and the projection of the estimates, for the comments (docs/designs.md)."""
+    weights = spec.network == "weights"
+    bounds = spec.control.theta_bounds(spec.n)
+    finite = any(math.isfinite(b) for b in bounds)
+    return {"weights": weights,
+            "theta_max": per_step_text(bounds) if finite else None,
+            "projection": "theta_i scaled into the ball |theta_i| <= theta_max_i" if weights
+            else "theta_i <- min(theta_i, theta_max_i)"}
 
 
 def _actuator(spec: Spec) -> dict:

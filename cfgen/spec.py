@@ -32,6 +32,10 @@ SAFE_U = ("zero", "hold")
 REALS = ("double", "float")
 MAX_ORDER = 32
 MAX_NODES = 1000
+NETWORKS = ("norm", "weights")  # [design] network, docs/designs.md
+THETA_MAX_WEIGHTS = 1000.0  # the default [control] theta_max of network = "weights"
+DESIGN_KEYS = ("name",
+               "network")  # the network key: cfgen's network term (docs/designs.md)
 
 
 SHOWN = 60  # characters of a bad value echoed in an error message
@@ -66,14 +70,30 @@ class Control:  # eq. 14, 16, one value per step
     eps: tuple[float, ...]
     sigma: tuple[float, ...]
     h: tuple[float, ...]
+    # projection bound of the estimates (docs/designs.md); inf: none (the default of network = "norm")
+    theta_max: tuple[float, ...] | None = None
+
+    def theta_bounds(self, n: int) -> tuple[float, ...]:
+        return self.theta_max if self.theta_max is not None else (math.inf,) * n
 
 
 @dataclass(frozen=True)
 class Rbf:  # Lemma 1
     nodes: int
-    width: float
+    width: float  # the width of every coordinate, unless `widths` gives one per state
     centers: tuple[tuple[float, ...], ...]  # nodes rows of n coordinates; step i uses the first i
-    range: tuple[float, float] | None = None  # where the centers came from, if from a range
+    # where the centers came from, if from a range: (lo, hi), or one (lo_k, hi_k) per state
+    range: tuple[float, float] | tuple[tuple[float, float], ...] | None = None
+    widths: tuple[float, ...] | None = None  # one width per state ([rbf] width = [w_1, ..., w_n])
+
+    def width_of(self, k: int) -> float:
+        """The width w_k of coordinate k (0-based)."""
+        return self.widths[k] if self.widths is not None else self.width
+
+    @property
+    def per_coordinate(self) -> bool:
+        """Widths or a range given per state (not the paper's one width and one range)."""
+        return self.widths is not None or (self.range is not None and isinstance(self.range[0], tuple))
 
 
 @dataclass(frozen=True)
@@ -81,7 +101,7 @@ class Initial:
     x: tuple[float, ...]
     z: tuple[tuple[float, float], ...]
     phi: tuple[float, ...]
-    theta: tuple[float, ...]
+    theta: tuple[float, ...]  # network = "weights": n rows of nodes + 1 weights (tuples)
 
 
 @dataclass(frozen=True)
@@ -132,6 +152,7 @@ class Spec:
     actuator: Actuator = field(default_factory=Actuator)
     guard: Guard = field(default_factory=Guard)
     design: str = "paper"  # [design] name: a cfgen.designs entry (checked there, where the registry is)
+    network: str = "norm"  # [design] network: "norm" (the paper, eq. 14, 16) or "weights" (docs/designs.md)
     source: str = field(default="", compare=False, repr=False)  # the file it came from, for error messages
 
     @property
@@ -160,9 +181,10 @@ class Spec:
             plant["units"] = list(p.units)
         if p.input_unit is not None:
             plant["input_unit"] = p.input_unit
-        rbf: dict[str, Any] = {"nodes": self.rbf.nodes, "width": self.rbf.width}
+        rbf: dict[str, Any] = {"nodes": self.rbf.nodes,
+                               "width": list(self.rbf.widths) if self.rbf.widths is not None else self.rbf.width}
         if self.rbf.range is not None:
-            rbf["range"] = list(self.rbf.range)
+            rbf["range"] = [list(r) if isinstance(r, tuple) else r for r in self.rbf.range]
         else:
             rbf["centers"] = [list(c) for c in self.rbf.centers]
         return {
@@ -176,13 +198,14 @@ class Spec:
                 "eps": list(self.control.eps),
                 "sigma": list(self.control.sigma),
                 "h": list(self.control.h),
+                **({"theta_max": list(self.control.theta_max)} if self.control.theta_max is not None else {}),
             },
             "rbf": rbf,
             "initial": {
                 "x": list(self.initial.x),
                 "z": [list(z) for z in self.initial.z],
                 "phi": list(self.initial.phi),
-                "theta": list(self.initial.theta),
+                "theta": [list(t) if isinstance(t, tuple) else t for t in self.initial.theta],
             },
             "codegen": {"real": self.codegen.real, "dt": self.codegen.dt, "integrator": self.codegen.integrator,
                         "allow_unstable_dt": self.codegen.allow_unstable_dt,
@@ -191,8 +214,16 @@ class Spec:
             "actuator": {k: v for k, v in (("u_min", self.actuator.u_min), ("u_max", self.actuator.u_max))
                          if math.isfinite(v)},
             "guard": self._guard_dict(),
-            **({"design": {"name": self.design}} if self.design != "paper" else {}),
+            **self._design_dict(),
         }
+
+    def _design_dict(self) -> dict[str, Any]:
+        d: dict[str, Any] = {}
+        if self.design != "paper":
+            d["name"] = self.design
+        if self.network != "norm":
+            d["network"] = self.network
+        return {"design": d} if d else {}
 
     def _guard_dict(self) -> dict[str, Any]:
         gd = self.guard
@@ -279,24 +310,41 @@ class _Reader:
         ct = self.table(d, "compensation", ("a", "b", "c"))
         comp = Compensation(self.number(ct, "compensation", "a"), self.number(ct, "compensation", "b"),
                             self.number(ct, "compensation", "c", positive=True))
-        kt = self.table(d, "control", ("k", "eps", "sigma", "h"))
+        network = self.network(d)
+        kt = self.table(d, "control", ("k", "eps", "sigma", "h", "theta_max"))
         eps = self.per_step(kt, "control", "eps", n, nonzero=True)
         control = Control(self.per_step(kt, "control", "k", n, positive=True), eps,
                           self.per_step(kt, "control", "sigma", n, nonneg=True),
-                          self.per_step(kt, "control", "h", n, positive=True))
+                          self.per_step(kt, "control", "h", n, positive=True),
+                          self.theta_max(kt, n, network))
         rbf = self.rbf(self.table(d, "rbf", ("nodes", "width", "range", "centers")), n)
-        initial = self.initial(self.table(d, "initial", ("x", "z", "phi", "theta"), required=False), n)
+        initial = self.initial(self.table(d, "initial", ("x", "z", "phi", "theta"), required=False), n,
+                               rbf.nodes if network == "weights" else None)
         codegen = self.codegen(self.table(d, "codegen", ("real", "dt", "integrator", "allow_unstable_dt",
                                                          "max_operations"), required=False))
         self.budget(n, rbf.nodes, codegen)
         actuator = self.actuator(self.table(d, "actuator", ("u_min", "u_max"), required=False))
         guard = self.guard(self.table(d, "guard", ("g_floor", "safe_u", "x_min", "x_max", "u_abs_max"),
                                       required=False), n)
-        design = self.table(d, "design", ("name",), required=False).get("name", "paper")
+        design = self.table(d, "design", DESIGN_KEYS, required=False).get("name", "paper")
         if not isinstance(design, str) or not design:
             raise SpecError(self.where("design.name"), f"expected a design name, got {_show(design)}")
         return Spec(name, plant, y_r, filt, comp, control, rbf, initial, codegen, actuator, guard, design,
-                    self.source)
+                    network, self.source)
+
+    def network(self, d: dict) -> str:
+        """[design] network (read before [control] and [initial], whose keys depend on it)."""
+        t = d.get("design")
+        net = t.get("network", "norm") if isinstance(t, dict) else "norm"
+        if net not in NETWORKS:
+            raise SpecError(self.where("design.network"), f"expected one of {', '.join(NETWORKS)}, got {_show(net)}")
+        return net
+
+    def theta_max(self, t: dict, n: int, network: str) -> tuple[float, ...] | None:
+        """[control] theta_max: one bound or one per step; default none (norm) or THETA_MAX_WEIGHTS."""
+        if "theta_max" in t:
+            return self.per_step(t, "control", "theta_max", n, positive=True)
+        return (THETA_MAX_WEIGHTS,) * n if network == "weights" else None
 
     # -- sections ---------------------------------------------------------------------------
     def plant(self, p: dict, n: int) -> Plant:
@@ -328,7 +376,13 @@ class _Reader:
 
     def rbf(self, t: dict, n: int) -> Rbf:
         nodes = self.integer(t, "rbf.nodes", "nodes", lo=1, hi=MAX_NODES)
-        width = self.number(t, "rbf", "width", positive=True)
+        widths: tuple[float, ...] | None = None
+        if isinstance(t.get("width"), list):  # one width per state
+            widths = self.per_step(t, "rbf", "width", n, positive=True)
+            width = widths[0]
+        else:
+            width = self.number(t, "rbf", "width", positive=True)
+        wk = widths or (width,) * n
         if "range" in t and "centers" in t:
             raise SpecError(self.where("rbf.centers"), "give either range or centers, not both")
         if "centers" in t:
@@ -344,34 +398,50 @@ class _Reader:
                     centers.append(tuple(_finite(v, w, "rbf.centers") for v in c))
                 else:
                     centers.append((_finite(c, w, "rbf.centers"),) * n)
-            self.overlap(width, nodes, centers)
-            return Rbf(nodes, width, tuple(centers), None)
-        lo, hi = -3.0, 3.0
-        if "range" in t:
-            rg = t["range"]
-            if not isinstance(rg, list) or len(rg) != 2:
-                raise SpecError(self.where("rbf.range"), "expected [low, high]")
-            lo, hi = (_finite(v, self.where("rbf.range"), "rbf.range") for v in rg)
-            if not lo <= hi or (nodes > 1 and lo == hi):
-                raise SpecError(self.where("rbf.range"), "expected low < high")
-        values = [lo + (hi - lo) * j / (nodes - 1) for j in range(nodes)] if nodes > 1 else [(lo + hi) / 2]
-        self.overlap(width, nodes, [(v,) for v in values])
-        return Rbf(nodes, width, tuple((v,) * n for v in values), (lo, hi))
+            self.overlap(wk, nodes, centers)
+            return Rbf(nodes, width, tuple(centers), None, widths)
+        rg = t.get("range", [-3.0, 3.0])
+        per_state = isinstance(rg, list) and len(rg) > 0 and all(isinstance(r, list) for r in rg)
+        if per_state and len(rg) != n:
+            raise SpecError(self.where("rbf.range"), f"expected [low, high] or a list of {n} [low_k, high_k] (one "
+                            f"per state), got a list of {len(rg)}")
+        spans = [self.span(r, nodes) for r in rg] if per_state else [self.span(rg, nodes)] * n
+        grid = [[lo + (hi - lo) * j / (nodes - 1) for j in range(nodes)] if nodes > 1 else [(lo + hi) / 2]
+                for lo, hi in spans]
+        centers = [tuple(grid[k][j] for k in range(n)) for j in range(nodes)]
+        self.overlap(wk, nodes, centers)
+        rng = tuple(spans) if per_state else spans[0]
+        return Rbf(nodes, width, tuple(centers), rng, widths)
 
-    def overlap(self, width: float, nodes: int, centers: list[tuple[float, ...]]) -> None:
-        """Refuse a width so small against the center spacing that neighbouring kernels do not overlap."""
+    def span(self, rg: Any, nodes: int) -> tuple[float, float]:
+        """One [low, high] of [rbf] range."""
+        if not isinstance(rg, list) or len(rg) != 2:
+            raise SpecError(self.where("rbf.range"), "expected [low, high] or one [low_k, high_k] per state")
+        lo, hi = (_finite(v, self.where("rbf.range"), "rbf.range") for v in rg)
+        if not lo <= hi or (nodes > 1 and lo == hi):
+            raise SpecError(self.where("rbf.range"), "expected low < high")
+        return lo, hi
+
+    def overlap(self, widths: tuple[float, ...], nodes: int, centers: list[tuple[float, ...]]) -> None:
+        """Refuse a width so small against the center spacing that neighbouring kernels do not overlap
+        (per coordinate when the widths are given per state)."""
         if nodes < 2:
             return
-        span = max(max(c[k] for c in centers) - min(c[k] for c in centers) for k in range(len(centers[0])))
-        spacing = span / (nodes - 1)
-        if width < WIDTH_PER_SPACING * spacing:
-            raise SpecError(self.where("rbf.width"), f"{_fmt(width)} is less than {WIDTH_PER_SPACING:g} times the "
-                            f"center spacing {spacing:.4g}: the kernels would not overlap")
+        dims = range(len(centers[0]))
+        spacing = [(max(c[k] for c in centers) - min(c[k] for c in centers)) / (nodes - 1) for k in dims]
+        if len(set(widths)) == 1:  # one width: against the largest spacing (the paper's check)
+            spacing, widths = [max(spacing)], widths[:1]
+        for w, sp in zip(widths, spacing):
+            if w < WIDTH_PER_SPACING * sp:
+                raise SpecError(self.where("rbf.width"), f"{_fmt(w)} is less than {WIDTH_PER_SPACING:g} times the "
+                                f"center spacing {sp:.4g}: the kernels would not overlap")
 
-    def initial(self, t: dict, n: int) -> Initial:
+    def initial(self, t: dict, n: int, weights: int | None = None) -> Initial:
+        """[initial]; `weights`: the RBF nodes of network = "weights" (theta: n rows of nodes + 1)."""
         x = self.per_step(t, "initial", "x", n) if "x" in t else (0.0,) * n
         phi = self.per_step(t, "initial", "phi", n + 1) if "phi" in t else (0.0,) * (n + 1)
-        theta = self.per_step(t, "initial", "theta", n) if "theta" in t else (0.0,) * n
+        theta: tuple[Any, ...] = (self.weights(t, n, weights + 1) if weights is not None
+                                  else self.per_step(t, "initial", "theta", n) if "theta" in t else (0.0,) * n)
         z = ((0.0, 0.0),) * n
         if "z" in t:
             raw = t["z"]
@@ -380,6 +450,15 @@ class _Reader:
                 raise SpecError(w, f"expected {n} pairs [z_i1, z_i2]")
             z = tuple((_finite(a, w, "initial.z"), _finite(b, w, "initial.z")) for a, b in raw)
         return Initial(x, z, phi, theta)
+
+    def weights(self, t: dict, n: int, cols: int) -> tuple[tuple[float, ...], ...]:
+        """[initial] theta of network = "weights": n lists of nodes + 1 weights (default zeros)."""
+        if "theta" not in t:
+            return ((0.0,) * cols,) * n
+        raw, w = t["theta"], self.where("initial.theta")
+        if not isinstance(raw, list) or len(raw) != n or not all(isinstance(r, list) and len(r) == cols for r in raw):
+            raise SpecError(w, f"expected {n} lists of {cols} weights (rbf.nodes + 1, the last the bias node's)")
+        return tuple(tuple(_finite(v, w, "initial.theta") for v in r) for r in raw)
 
     def codegen(self, t: dict) -> Codegen:
         real = t.get("real", "double")
