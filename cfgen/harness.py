@@ -55,7 +55,8 @@ def source(folder: str | Path) -> str:
         [lambda k: "*y_r"], [lambda k: "y_r(t)"], ("t",))
     return environment().get_template("closed_loop.c.j2").render(
         p=spec.name, x0=", ".join(repr(float(v)) for v in spec.initial.x),
-        dt=repr(float(spec.codegen.dt)), reference=reference.text)
+        dt=repr(float(spec.codegen.dt)), reference=reference.text,
+        theta_cols=spec.rbf.nodes + 1 if spec.network == "weights" else 0)
 
 
 def compile_loop(folder: str | Path, workdir: str | Path, flags: tuple[str, ...] = ("-O2",),

@@ -36,7 +36,8 @@ class Reference:
     def __init__(self, spec: Spec, layout: StateLayout | None = None):
         self.spec = spec
         n = self.n = spec.n
-        self.layout = layout or StateLayout(n)
+        self.layout = layout or (StateLayout(n).with_weights(spec.rbf.nodes) if spec.network == "weights"
+                                 else StateLayout(n))
         self.size = self.layout.size
         self.dt = float(spec.codegen.dt)
         self.integrator = spec.codegen.integrator
@@ -59,6 +60,11 @@ class Reference:
         # RBF (Lemma 1): centers as an (N, n) array; step i uses its first i columns.
         self.mu = vec(spec.rbf.centers).reshape(spec.rbf.nodes, n)
         self.psi_scale = -2.0 / float(spec.rbf.width) ** 2  # xi^T xi has exponent -2|.|^2/w^2
+        # docs/designs.md: widths per coordinate (None: the one width above, the paper's network)
+        self.w2 = vec(spec.rbf.widths) ** 2 if spec.rbf.widths is not None else None
+        self.weights = spec.network == "weights"  # theta_i in R^{N+1} (docs/designs.md) instead of a scalar
+        self.cols = spec.rbf.nodes + 1
+        self.theta_max = vec(spec.control.theta_bounds(n))  # projection after every sample (inf: none)
         states = list(spec.plant.states)
         self._f = [e.numpy(states) for e in spec.plant.f]
         self._g = [e.numpy(states) for e in spec.plant.g]
@@ -80,8 +86,40 @@ class Reference:
     # -- one evaluation --------------------------------------------------------------------
     def _psi(self, x: np.ndarray) -> np.ndarray:
         """Psi_i = xi_i^T xi_i = sum_j exp(-2|xbar_i - mu_ij|^2 / w^2), all i and j at once."""
+        if self.w2 is not None:  # sum_j exp(-2 sum_{k<=i} (x_k - mu_jk)^2 / w_k^2)
+            return np.exp(-2.0 * self._scaled(x)).sum(axis=0)
         d2 = np.cumsum((x - self.mu) ** 2, axis=1)  # column i-1: |xbar_i - mu_ij|^2
         return np.exp(self.psi_scale * d2).sum(axis=0)
+
+    def _scaled(self, x: np.ndarray) -> np.ndarray:
+        """(N, n): column i-1 holds sum_{k<=i} (x_k - mu_jk)^2 / w_k^2 for every node j."""
+        w2 = self.w2 if self.w2 is not None else np.full(self.n, float(self.spec.rbf.width) ** 2)
+        return np.cumsum((x - self.mu) ** 2 / w2, axis=1)
+
+    def nodes(self, x: np.ndarray) -> np.ndarray:
+        """(n, N+1): row i-1 is phi_i = (xi_i1, ..., xi_iN, 1) of docs/designs.md (bias node last)."""
+        xi = np.exp(-self._scaled(np.asarray(x, dtype=float).reshape(self.n))).T
+        return np.hstack([xi, np.ones((self.n, 1))])
+
+    def _rows(self, theta: np.ndarray) -> np.ndarray:
+        return theta.reshape(self.n, self.cols)
+
+    def project(self, s: np.ndarray) -> np.ndarray:
+        """docs/designs.md, after every sample: theta_i <- min(theta_i, theta_max_i) (norm), or
+        theta_i scaled into the ball |theta_i| <= theta_max_i (weights)."""
+        if not np.isfinite(self.theta_max).any():
+            return s
+        s = s.copy()
+        if not self.weights:
+            s[self._theta] = np.fmin(s[self._theta], self.theta_max)  # C fmin: a NaN gives theta_max
+            return s
+        rows = self._rows(s[self._theta]).copy()
+        for i in range(self.n):
+            norm = float(np.sqrt(np.dot(rows[i], rows[i])))
+            if norm > self.theta_max[i]:
+                rows[i] *= self.theta_max[i] / norm
+        s[self._theta] = rows.reshape(-1)
+        return s
 
     def _gains(self, x: np.ndarray) -> np.ndarray:
         xs = list(x)  # np.float64 items, see _plant
@@ -97,8 +135,14 @@ class Reference:
         e = x - z1                      # e_i = x_i - z_{i,1}
         S = e - phi[:n]                 # S_i = e_i - phi_i
         Psi = self._psi(x)
-        # eq. 14/19 without dphi_i: -k S - S theta Psi/(2 eps^2) - S/2 + z_{i,1}' (= beta z_{i,2}, eq. 3)
-        part = (-self.k * S - S * theta * Psi * self.inv_2eps2 - 0.5 * S + self.beta * z2).tolist()
+        if self.weights:  # docs/designs.md: N_i(S) = theta_i^T phi_i + S/2
+            nodes = self.nodes(x)
+            net = (self._rows(theta) * nodes).sum(axis=1) + 0.5 * S
+        else:  # eq. 14: N_i(S) = S theta_i Psi_i / (2 eps_i^2) + S/2
+            nodes = None
+            net = S * theta * Psi * self.inv_2eps2 + 0.5 * S
+        # eq. 14/19 without dphi_i: -k S - N_i(S) + z_{i,1}' (= beta z_{i,2}, eq. 3)
+        part = (-self.k * S - net + self.beta * z2).tolist()
         # causal chain i = 1..n: v_i -> dphi_i (eq. 23) -> alpha_i -> v_{i+1}; scalars (n is small)
         z1l, phil, gl = z1.tolist(), phi.tolist(), list(g)  # g_i as np.float64: 1/0 -> inf
         v, dphi, alpha = [0.0] * n, [0.0] * (n + 1), [0.0] * n
@@ -107,7 +151,7 @@ class Reference:
             dphi[i] = self.compensation_rate(i, phil, z1l[i], v[i])
             alpha[i] = (part[i] + dphi[i]) / gl[i]
         dphi[n] = -c * phil[n] - a * phil[n - 1]  # phi_{n+1}' (eq. 23, last line)
-        return {"v": np.array(v), "dphi": np.array(dphi), "S": S, "e": e, "Psi": Psi,
+        return {"v": np.array(v), "dphi": np.array(dphi), "S": S, "e": e, "Psi": Psi, "nodes": nodes,
                 "alpha": np.array(alpha), "g": g,
                 "u": min(max(alpha[n - 1], self.u_min), self.u_max)}  # actuator limits, if any
 
@@ -126,8 +170,16 @@ class Reference:
         ds[self._z1] = self.beta * z2                                                # eq. 3
         ds[self._z2] = -2.0 * self.gamma * self.beta * z2 - self.beta * (z1 - sig["v"])
         ds[self._phi] = sig["dphi"]                                                  # eq. 23
-        ds[self._theta] = self.h * S * S * Psi * self.inv_2eps2 - self.sigma * theta  # eq. 16
+        ds[self._theta] = self.theta_rate(S, theta, Psi, sig["nodes"])
         return ds
+
+    def theta_rate(self, S: np.ndarray, theta: np.ndarray, Psi: np.ndarray, nodes: np.ndarray | None) -> np.ndarray:
+        """eq. 16 (norm), or theta_i' = h_i S_i phi_i - sigma_i theta_i (weights, docs/designs.md), flat."""
+        if self.weights:
+            assert nodes is not None
+            rate = (self.h * S)[:, None] * nodes - self.sigma[:, None] * self._rows(theta)
+            return rate.reshape(-1)
+        return self.h * S * S * Psi * self.inv_2eps2 - self.sigma * theta  # eq. 16
 
     # -- runtime guard ---------------------------------------------------------------------
     def reset(self) -> None:
@@ -200,7 +252,7 @@ class Reference:
     def _step(self, s: np.ndarray, x, y_r) -> tuple[float, np.ndarray]:
         """The unguarded step: eq. 3, 16, 23 integrated over dt by the spec's integrator."""
         sig = self.evaluate(s, x, y_r)
-        return float(sig["u"]), self._method.step(NumpyProblem(self, s, x, y_r, sig), s, self.dt)
+        return float(sig["u"]), self.project(self._method.step(NumpyProblem(self, s, x, y_r, sig), s, self.dt))
 
     # -- zero-order hold of the linear block ----------------------------------------------
     def linear_block(self) -> tuple[np.ndarray, np.ndarray]:
@@ -232,11 +284,12 @@ class Reference:
             self._zoh[tau] = (M[:m, :m], M[:m, m:])
         return self._zoh[tau]
 
-    def adaptive_rate(self, lin: np.ndarray, theta: np.ndarray, x, Psi: np.ndarray) -> np.ndarray:
-        """eq. 16 with S_i = x_i - z_{i,1} - phi_i from the linear block's value lin, x held."""
+    def adaptive_rate(self, lin: np.ndarray, theta: np.ndarray, x, Psi: np.ndarray,
+                      nodes: np.ndarray | None = None) -> np.ndarray:
+        """theta' with S_i = x_i - z_{i,1} - phi_i from the linear block's value lin, x held."""
         n = self.n
         S = np.asarray(x, dtype=float).reshape(n) - lin[self._z1] - lin[self._phi][:n]
-        return self.h * S * S * Psi * self.inv_2eps2 - self.sigma * theta
+        return self.theta_rate(S, theta, Psi, nodes)
 
     # -- plant and reference ---------------------------------------------------------------
     def plant(self, x, u) -> np.ndarray:
@@ -278,4 +331,4 @@ class NumpyProblem:
         return E @ self.s0[:self.ref.linear_size] + F @ self.sig["v"]
 
     def rest_rate(self, lin: np.ndarray, rest: np.ndarray) -> np.ndarray:
-        return self.ref.adaptive_rate(lin, rest, self.x, self.sig["Psi"])  # Psi depends on x only: held
+        return self.ref.adaptive_rate(lin, rest, self.x, self.sig["Psi"], self.sig["nodes"])  # x only: held
