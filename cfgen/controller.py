@@ -62,7 +62,7 @@ def _scaled_distances(xbar, centers, widths):
     out = []
     for mu in centers:
         d2 = 0
-        for xk, mk, wk in zip(xbar, mu, widths):
+        for xk, mk, wk in zip(xbar, mu, widths, strict=True):
             d2 = d2 + (xk - float(mk)) ** 2 / float(wk) ** 2
         out.append(d2)
     return out
@@ -75,12 +75,12 @@ def rbf_nodes(xbar, centers, widths):
 
 def weights_term(S, theta, phi):
     """docs/designs.md, network = "weights": N_i(S) = theta_i^T phi_i + S/2."""
-    return sum(t * p for t, p in zip(theta, phi)) + S / 2.0
+    return sum(t * p for t, p in zip(theta, phi, strict=True)) + S / 2.0
 
 
 def weights_law(S, phi, theta, h, sigma):
     """docs/designs.md: theta_i' = h_i S phi_i - sigma_i theta_i (a vector)."""
-    return [h * S * p - sigma * t for p, t in zip(phi, theta)]
+    return [h * S * p - sigma * t for p, t in zip(phi, theta, strict=True)]
 
 
 def network_law(S, N, z2, dphi, g, k, beta):
@@ -234,7 +234,7 @@ class _Blocks:
             return None
         th = self.rows(lay.take(s, "theta"), lay.n)
         proj = self.d.projection_ball if self.weights else self.d.projection_norm
-        out = []
+        out: list = []
         for i, row in enumerate(th):
             row = row if self.weights else [row]
             out += list(row) if bounds[i] == float("inf") else proj(row, bounds[i])

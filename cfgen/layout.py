@@ -102,7 +102,7 @@ class StateLayout:
         if len({b.name for b in self.blocks}) != len(self.blocks):
             raise ValueError("block names must differ")
 
-    def with_weights(self, nodes: int) -> "StateLayout":
+    def with_weights(self, nodes: int) -> StateLayout:
         """The same layout with the scalar estimates replaced by a weight vector per step."""
         blocks = tuple(weights_block(nodes) if b.name == "theta" else b for b in self.blocks)
         return StateLayout(self.n, blocks)

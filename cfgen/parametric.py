@@ -34,9 +34,10 @@ import numpy as np
 
 from . import controller, cprint, discretize, model
 from .binding import CFLAGS
-from .toolchain import host_cc
-from .templating import environment
+from .errors import SpecError
 from .spec import Compensation, Control, Filter, Spec, from_dict
+from .templating import environment
+from .toolchain import host_cc
 
 PER_STEP = ("filter.beta", "filter.gamma")
 CONTROL = ("control.k", "control.eps", "control.sigma", "control.h")
@@ -93,6 +94,10 @@ class Layout:
 
 
 def layout_of(spec: Spec) -> Layout:
+    if spec.network != "norm" or spec.rbf.per_coordinate:
+        raise SpecError(f"{spec.source}: design.network" if spec.source else "design.network",
+                        "the parametric loop (cfgen tune) supports network = \"norm\" with one RBF range "
+                        "and width only")
     return Layout(spec.n, spec.rbf.range is not None)
 
 
@@ -102,7 +107,7 @@ def _flat(spec: Spec) -> dict[str, list[float]]:
          "compensation.b": [cp.b], "compensation.c": [cp.c], "control.k": list(kp.k), "control.eps": list(kp.eps),
          "control.sigma": list(kp.sigma), "control.h": list(kp.h), "rbf.width": [rb.width]}
     if rb.range is not None:
-        d["rbf.range"] = list(rb.range)
+        d["rbf.range"] = list(rb.range_values())
     return d
 
 

@@ -90,6 +90,12 @@ class Rbf:  # Lemma 1
         """The width w_k of coordinate k (0-based)."""
         return self.widths[k] if self.widths is not None else self.width
 
+    def range_values(self) -> tuple[float, ...]:
+        """Every number of `range`, flat: (lo, hi) or (lo_1, hi_1, ..., lo_n, hi_n); () without one."""
+        if self.range is None:
+            return ()
+        return tuple(v for r in self.range for v in (r if isinstance(r, tuple) else (r,)))
+
     @property
     def per_coordinate(self) -> bool:
         """Widths or a range given per state (not the paper's one width and one range)."""
@@ -431,7 +437,7 @@ class _Reader:
         spacing = [(max(c[k] for c in centers) - min(c[k] for c in centers)) / (nodes - 1) for k in dims]
         if len(set(widths)) == 1:  # one width: against the largest spacing (the paper's check)
             spacing, widths = [max(spacing)], widths[:1]
-        for w, sp in zip(widths, spacing):
+        for w, sp in zip(widths, spacing, strict=True):
             if w < WIDTH_PER_SPACING * sp:
                 raise SpecError(self.where("rbf.width"), f"{_fmt(w)} is less than {WIDTH_PER_SPACING:g} times the "
                                 f"center spacing {sp:.4g}: the kernels would not overlap")

@@ -249,7 +249,7 @@ def problem(spec: Spec, duration: float, u_max: float | None, w_u: float = W_U,
     lo, hi = spec.actuator.u_min, spec.actuator.u_max
     if u_max is not None:
         lo, hi = max(lo, -u_max), min(hi, u_max)
-    rb = spec.rbf.range or (0.0, 0.0)
+    rb = spec.rbf.range_values() or (0.0, 0.0)
     scale = max(1.0, *(abs(v) for v in spec.initial.x), *(abs(v) for v in rb))
     prob = Problem(spec, loop, duration, lo, hi, w_u, 1.0, X_BOUND * scale, tuple(dict.fromkeys((integ, tuning))))
     if prob.bounded:

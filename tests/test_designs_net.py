@@ -8,13 +8,13 @@ import tomllib
 
 import numpy as np
 import pytest
+from conftest import ROOT, STRICT_FLOAT, build, compile_c
 
 from cfgen import designs, family, harness, verify
 from cfgen import spec as specmod
 from cfgen.binding import CController
-from cfgen.simulation import simulate_sampled
 from cfgen.errors import SpecError
-from conftest import ROOT, STRICT_FLOAT, build, compile_c
+from cfgen.simulation import simulate_sampled
 
 
 def _weights(d: dict, **control) -> dict:
