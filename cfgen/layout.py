@@ -192,7 +192,7 @@ class StateLayout:
         """One comment line per block: element, index range, what it is and its equation."""
         out = []
         for b in self.blocks:
-            elems = (f"{b.name}[i][j]" if b.cols > 2 else ", ".join(f"{b.name}[i][{j}]" for j in range(b.cols))
+            elems = (f"{b.name}[i][j]" if b.cols > 4 else ", ".join(f"{b.name}[i][{j}]" for j in range(b.cols))
                      if b.cols else f"{b.name}[i]")
             rng = "i = 1..n" + (f"+{b.extra}" if b.extra else "")
             out.append(f"{elems:<16}  {rng:<11}  {b.what}, {b.equation}{b.note}")

@@ -35,7 +35,7 @@ def test_values_are_applied(paper_spec):
 
 def test_every_spec_key_resolves():
     table = overrides.sections()
-    assert table["control"] == ("k", "eps", "sigma", "h") and table["reference"] == ("y_r",)
+    assert table["control"] == ("k", "eps", "sigma", "h", "theta_max") and table["reference"] == ("y_r",)
     for section, keys in table.items():
         for key in keys:
             assert overrides.resolve(key, "w") == (section, key)  # every key is unique today
