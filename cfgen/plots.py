@@ -178,14 +178,23 @@ def compensation(runs: list[Series], title: str, path: Path) -> Path:
     return _save(fig, path)
 
 
+def _estimate(r: Series, i: int) -> np.ndarray:
+    """theta_i over the run: the estimate, or |theta_i| for a weight vector (network = "weights")."""
+    lo = lay(r)
+    cols = lo.block("theta").cols
+    if not cols:
+        return r.traj.state[:, lo.index("theta", i)]
+    k = lo.index("theta", i, 0)
+    return np.linalg.norm(r.traj.state[:, k:k + cols], axis=1)
+
+
 def estimates(runs: list[Series], title: str, path: Path) -> Path:
     n = runs[0].spec.n
     fig, axes = _figure(n, rf"{title}: adaptive estimates $\theta_i$ (the paper: neural-network norms)")
     style = _Style(runs)
     for i, ax in enumerate(axes):
         for r in runs:
-            k = lay(r).index("theta", i)
-            ax.plot(r.traj.t, r.traj.state[:, k], label=rf"$\theta_{{{i + 1}}}$ ({r.label})", **style(r))
+            ax.plot(r.traj.t, _estimate(r, i), label=rf"$\theta_{{{i + 1}}}$ ({r.label})", **style(r))
         ax.set_ylabel(rf"$\theta_{{{i + 1}}}$")
     return _save(fig, path)
 
