@@ -65,10 +65,13 @@ def variant(spec: Spec) -> Variant:
 
 
 def layout(spec: Spec) -> StateLayout:
+    """The spec's state layout: its design's, with a weight vector per step for network = "weights"."""
     v = variant(spec)
     if v.layout is StateLayout:  # the built-in layouts of the [design] options (docs/designs.md)
-        return StateLayout(spec.n, design_blocks(spec.n, spec.design.compensation, spec.design.reference))
-    return v.layout(spec.n)
+        lay = StateLayout(spec.n, design_blocks(spec.n, spec.design.compensation, spec.design.reference))
+    else:
+        lay = v.layout(spec.n)
+    return lay.with_weights(spec.rbf.nodes) if spec.design.network == "weights" else lay
 
 
 def build_controller(spec: Spec, mdl: model.Model | None = None) -> controller.Controller:

@@ -34,6 +34,7 @@ SAFE_U = ("zero", "hold")
 REALS = ("double", "float")
 MAX_ORDER = 32
 MAX_NODES = 1000
+THETA_MAX_WEIGHTS = 1000.0  # the default [control] theta_max of network = "weights"
 
 
 SHOWN = 60  # characters of a bad value echoed in an error message
@@ -72,16 +73,39 @@ class Control:  # eq. 14, 16, one value per step
     eps: tuple[float, ...]
     sigma: tuple[float, ...]
     h: tuple[float, ...]
+    # projection bound of the estimates (docs/designs.md); inf: none (the default of network = "norm")
+    theta_max: tuple[float, ...] | None = None
+
+    def theta_bounds(self, n: int) -> tuple[float, ...]:
+        return self.theta_max if self.theta_max is not None else (math.inf,) * n
 
 
 @dataclass(frozen=True)
 class Rbf:  # Lemma 1
     nodes: int
-    width: float
-    range: tuple[float, float] | None  # where the centers came from, if from a range
+    width: float = field(metadata={"derived_from": "widths"})  # of every coordinate, unless `widths` is set
+    # where the centers came from, if from a range: (lo, hi), or one (lo_k, hi_k) per state
+    range: tuple[float, float] | tuple[tuple[float, float], ...] | None
     # nodes rows of n coordinates; step i uses the first i. Written by to_dict only when they
     # are not derived from a range.
     centers: tuple[tuple[float, ...], ...] = field(metadata={"derived_from": "range"})
+    # one width per state ([rbf] width = [w_1, ..., w_n]); None: `width` for every coordinate
+    widths: tuple[float, ...] | None = field(default=None, metadata={"key": "width"})
+
+    def width_of(self, k: int) -> float:
+        """The width w_k of coordinate k (0-based)."""
+        return self.widths[k] if self.widths is not None else self.width
+
+    def range_values(self) -> tuple[float, ...]:
+        """Every number of `range`, flat: (lo, hi) or (lo_1, hi_1, ..., lo_n, hi_n); () without one."""
+        if self.range is None:
+            return ()
+        return tuple(v for r in self.range for v in (r if isinstance(r, tuple) else (r,)))
+
+    @property
+    def per_coordinate(self) -> bool:
+        """Widths or a range given per state (not the paper's one width and one range)."""
+        return self.widths is not None or (self.range is not None and isinstance(self.range[0], tuple))
 
 
 @dataclass(frozen=True)
@@ -89,7 +113,7 @@ class Initial:
     x: tuple[float, ...]
     z: tuple[tuple[float, float], ...]
     phi: tuple[float, ...]
-    theta: tuple[float, ...]
+    theta: tuple[float, ...]  # network = "weights": n rows of nodes + 1 weights (tuples)
 
 
 @dataclass(frozen=True)
@@ -128,7 +152,7 @@ class Guard:  # runtime input checks of NAME_step and NAME_output
 
 COMPENSATIONS = ("paper", "standard", "none")  # docs/designs.md
 REFERENCES = ("filter", "exact")
-NETWORKS = ("norm",)
+NETWORKS = ("norm", "weights")
 
 
 @dataclass(frozen=True)
@@ -137,7 +161,7 @@ class Design:  # [design]: which controller (docs/designs.md); the defaults are 
     name: str = field(default="paper", metadata=OMIT_DEFAULT)  # a cfgen.designs entry (checked there)
     compensation: str = field(default="paper", metadata=OMIT_DEFAULT)  # "paper" | "standard" | "none"
     reference: str = field(default="filter", metadata=OMIT_DEFAULT)  # "filter" | "exact" (y_r, y_r' directly)
-    network: str = field(default="norm", metadata=OMIT_DEFAULT)  # "norm" (the paper's one scalar per step)
+    network: str = field(default="norm", metadata=OMIT_DEFAULT)  # "norm" (the paper's one scalar per step) | "weights"
 
 
 @dataclass(frozen=True)
@@ -184,7 +208,7 @@ class Spec:
             if "section" in f.metadata:
                 out.setdefault(f.metadata["section"], {})[f.metadata.get("key", f.name)] = _toml(v)
             elif is_dataclass(v):
-                section = {g.name: _toml(w) for g, w in _content(v)}
+                section = {g.metadata.get("key", g.name): _toml(w) for g, w in _content(v)}
                 if section or not f.metadata.get("omit_empty"):
                     out[f.name] = section
             else:
@@ -221,9 +245,11 @@ def default(cls: type, name: str) -> Any:
     raise KeyError(f"{cls.__name__}.{name} has no default")
 
 
-def keys(cls: type, section: str | None = None) -> tuple[str, ...]:
-    """The keys of a section: the fields of its dataclass, or of Spec with metadata `section`."""
-    return tuple(f.name for f in fields(cls) if section is None or f.metadata.get("section") == section)
+def keys(cls: type, section: str | None = None, key: bool = False) -> tuple[str, ...]:
+    """The keys of a section: the fields of its dataclass, or of Spec with metadata `section`
+    (`key`: with metadata `key` as the field's key, once)."""
+    return tuple(dict.fromkeys(f.metadata.get("key", f.name) if key else f.name for f in fields(cls)
+                               if section is None or f.metadata.get("section") == section))
 
 
 def load(path: str | Path) -> Spec:
@@ -285,6 +311,9 @@ class _Reader:
                 raise SpecError(self.where(f"design.{key}"),
                                 f"expected one of {', '.join(map(repr, allowed))}, got {_show(v)}")
             chosen[key] = v
+        if chosen["network"] == "weights" and (chosen["compensation"], chosen["reference"]) != ("paper", "filter"):
+            raise SpecError(self.where("design.network"), 'is implemented with compensation = "paper" and '
+                            'reference = "filter" only (docs/designs.md)')
         return Design(name, **chosen)
 
     def known(self, t: dict, allowed: tuple[str, ...], prefix: str) -> None:
@@ -313,20 +342,28 @@ class _Reader:
         ct = self.table(d, "compensation", keys(Compensation))
         comp = Compensation(self.number(ct, "compensation", "a"), self.number(ct, "compensation", "b"),
                             self.number(ct, "compensation", "c", positive=True))
+        design = self.design(self.table(d, "design", keys(Design), required=False))
         kt = self.table(d, "control", keys(Control))
         eps = self.per_step(kt, "control", "eps", n, nonzero=True)
         control = Control(self.per_step(kt, "control", "k", n, positive=True), eps,
                           self.per_step(kt, "control", "sigma", n, nonneg=True),
-                          self.per_step(kt, "control", "h", n, positive=True))
-        rbf = self.rbf(self.table(d, "rbf", keys(Rbf)), n)
-        initial = self.initial(self.table(d, "initial", keys(Initial), required=False), n)
+                          self.per_step(kt, "control", "h", n, positive=True),
+                          self.theta_max(kt, n, design.network))
+        rbf = self.rbf(self.table(d, "rbf", keys(Rbf, key=True)), n)
+        initial = self.initial(self.table(d, "initial", keys(Initial), required=False), n,
+                               rbf.nodes if design.network == "weights" else None)
         codegen = self.codegen(self.table(d, "codegen", keys(Codegen), required=False))
         self.budget(n, rbf.nodes, codegen)
         actuator = self.actuator(self.table(d, "actuator", keys(Actuator), required=False))
         guard = self.guard(self.table(d, "guard", keys(Guard), required=False), n)
-        design = self.design(self.table(d, "design", keys(Design), required=False))
         return Spec(name, plant, y_r, filt, comp, control, rbf, initial, codegen, actuator, guard, design,
                     self.source)
+
+    def theta_max(self, t: dict, n: int, network: str) -> tuple[float, ...] | None:
+        """[control] theta_max: one bound or one per step; default none (norm) or THETA_MAX_WEIGHTS."""
+        if "theta_max" in t:
+            return self.per_step(t, "control", "theta_max", n, positive=True)
+        return (THETA_MAX_WEIGHTS,) * n if network == "weights" else None
 
     # -- sections ---------------------------------------------------------------------------
     def plant(self, p: dict, n: int) -> Plant:
@@ -359,7 +396,13 @@ class _Reader:
 
     def rbf(self, t: dict, n: int) -> Rbf:
         nodes = self.integer(t, "rbf.nodes", "nodes", lo=1, hi=MAX_NODES)
-        width = self.number(t, "rbf", "width", positive=True)
+        widths: tuple[float, ...] | None = None
+        if isinstance(t.get("width"), list):  # one width per state
+            widths = self.per_step(t, "rbf", "width", n, positive=True)
+            width = widths[0]
+        else:
+            width = self.number(t, "rbf", "width", positive=True)
+        wk = widths or (width,) * n
         if "range" in t and "centers" in t:
             raise SpecError(self.where("rbf.centers"), "give either range or centers, not both")
         if "centers" in t:
@@ -375,34 +418,50 @@ class _Reader:
                     centers.append(tuple(_finite(v, w, "rbf.centers") for v in c))
                 else:
                     centers.append((_finite(c, w, "rbf.centers"),) * n)
-            self.overlap(width, nodes, centers)
-            return Rbf(nodes, width, None, tuple(centers))
-        lo, hi = DEFAULT_RANGE
-        if "range" in t:
-            rg = t["range"]
-            if not isinstance(rg, list) or len(rg) != 2:
-                raise SpecError(self.where("rbf.range"), "expected [low, high]")
-            lo, hi = (_finite(v, self.where("rbf.range"), "rbf.range") for v in rg)
-            if not lo <= hi or (nodes > 1 and lo == hi):
-                raise SpecError(self.where("rbf.range"), "expected low < high")
-        values = [lo + (hi - lo) * j / (nodes - 1) for j in range(nodes)] if nodes > 1 else [(lo + hi) / 2]
-        self.overlap(width, nodes, [(v,) for v in values])
-        return Rbf(nodes, width, (lo, hi), tuple((v,) * n for v in values))
+            self.overlap(wk, nodes, centers)
+            return Rbf(nodes, width, None, tuple(centers), widths)
+        rg = t.get("range", [-3.0, 3.0])
+        per_state = isinstance(rg, list) and len(rg) > 0 and all(isinstance(r, list) for r in rg)
+        if per_state and len(rg) != n:
+            raise SpecError(self.where("rbf.range"), f"expected [low, high] or a list of {n} [low_k, high_k] (one "
+                            f"per state), got a list of {len(rg)}")
+        spans = [self.span(r, nodes) for r in rg] if per_state else [self.span(rg, nodes)] * n
+        grid = [[lo + (hi - lo) * j / (nodes - 1) for j in range(nodes)] if nodes > 1 else [(lo + hi) / 2]
+                for lo, hi in spans]
+        centers = [tuple(grid[k][j] for k in range(n)) for j in range(nodes)]
+        self.overlap(wk, nodes, centers)
+        rng = tuple(spans) if per_state else spans[0]
+        return Rbf(nodes, width, rng, tuple(centers), widths)
 
-    def overlap(self, width: float, nodes: int, centers: list[tuple[float, ...]]) -> None:
-        """Refuse a width so small against the center spacing that neighbouring kernels do not overlap."""
+    def span(self, rg: Any, nodes: int) -> tuple[float, float]:
+        """One [low, high] of [rbf] range."""
+        if not isinstance(rg, list) or len(rg) != 2:
+            raise SpecError(self.where("rbf.range"), "expected [low, high] or one [low_k, high_k] per state")
+        lo, hi = (_finite(v, self.where("rbf.range"), "rbf.range") for v in rg)
+        if not lo <= hi or (nodes > 1 and lo == hi):
+            raise SpecError(self.where("rbf.range"), "expected low < high")
+        return lo, hi
+
+    def overlap(self, widths: tuple[float, ...], nodes: int, centers: list[tuple[float, ...]]) -> None:
+        """Refuse a width so small against the center spacing that neighbouring kernels do not overlap
+        (per coordinate when the widths are given per state)."""
         if nodes < 2:
             return
-        span = max(max(c[k] for c in centers) - min(c[k] for c in centers) for k in range(len(centers[0])))
-        spacing = span / (nodes - 1)
-        if width < WIDTH_PER_SPACING * spacing:
-            raise SpecError(self.where("rbf.width"), f"{_fmt(width)} is less than {WIDTH_PER_SPACING:g} times the "
-                            f"center spacing {spacing:.4g}: the kernels would not overlap")
+        dims = range(len(centers[0]))
+        spacing = [(max(c[k] for c in centers) - min(c[k] for c in centers)) / (nodes - 1) for k in dims]
+        if len(set(widths)) == 1:  # one width: against the largest spacing (the paper's check)
+            spacing, widths = [max(spacing)], widths[:1]
+        for w, sp in zip(widths, spacing, strict=True):
+            if w < WIDTH_PER_SPACING * sp:
+                raise SpecError(self.where("rbf.width"), f"{_fmt(w)} is less than {WIDTH_PER_SPACING:g} times the "
+                                f"center spacing {sp:.4g}: the kernels would not overlap")
 
-    def initial(self, t: dict, n: int) -> Initial:
+    def initial(self, t: dict, n: int, weights: int | None = None) -> Initial:
+        """[initial]; `weights`: the RBF nodes of network = "weights" (theta: n rows of nodes + 1)."""
         x = self.per_step(t, "initial", "x", n) if "x" in t else (0.0,) * n
         phi = self.per_step(t, "initial", "phi", n + 1) if "phi" in t else (0.0,) * (n + 1)
-        theta = self.per_step(t, "initial", "theta", n) if "theta" in t else (0.0,) * n
+        theta: tuple[Any, ...] = (self.weights(t, n, weights + 1) if weights is not None
+                                  else self.per_step(t, "initial", "theta", n) if "theta" in t else (0.0,) * n)
         z = ((0.0, 0.0),) * n
         if "z" in t:
             raw = t["z"]
@@ -411,6 +470,15 @@ class _Reader:
                 raise SpecError(w, f"expected {n} pairs [z_i1, z_i2]")
             z = tuple((_finite(a, w, "initial.z"), _finite(b, w, "initial.z")) for a, b in raw)
         return Initial(x, z, phi, theta)
+
+    def weights(self, t: dict, n: int, cols: int) -> tuple[tuple[float, ...], ...]:
+        """[initial] theta of network = "weights": n lists of nodes + 1 weights (default zeros)."""
+        if "theta" not in t:
+            return ((0.0,) * cols,) * n
+        raw, w = t["theta"], self.where("initial.theta")
+        if not isinstance(raw, list) or len(raw) != n or not all(isinstance(r, list) and len(r) == cols for r in raw):
+            raise SpecError(w, f"expected {n} lists of {cols} weights (rbf.nodes + 1, the last the bias node's)")
+        return tuple(tuple(_finite(v, w, "initial.theta") for v in r) for r in raw)
 
     def codegen(self, t: dict) -> Codegen:
         real = t.get("real", default(Codegen, "real"))

@@ -222,3 +222,26 @@ def test_closed_loop_tracks_better_with_exact_reference(paper_dict, tmp_path):
         assert res.bounded
         rms[ref] = res.tail_rms
     assert rms["exact"] < 0.9 * rms["filter"]
+
+
+@pytest.mark.parametrize("comp,ref", [("standard", "exact"), ("none", "filter")])
+def test_theta_max_projection_with_other_designs(paper_dict, tmp_path, comp, ref):
+    """[control] theta_max (norm projection) works with every compensation and reference: the C
+    agrees with the reference, and the C loop keeps each estimate at or below its bound."""
+    d = copy.deepcopy(paper_dict)
+    d["control"] = {**d["control"], "theta_max": 0.5, "h": 20}
+    sp = _with(d, comp, ref)
+    folder = tmp_path / "pj"
+    generate.build(sp, folder)
+    _agree(folder, tmp_path, 0.3)
+    r = harness.run(harness.compile_loop(folder, tmp_path), steps=20000)
+    assert r.bounded and r.max_theta1 <= 0.5 * (1 + 1e-12) and r.max_theta1 > 0.45
+
+
+@pytest.mark.parametrize("comp,ref", [("standard", "filter"), ("paper", "exact")])
+def test_weights_network_needs_the_paper_compensation_and_filter(paper_dict, comp, ref):
+    d = copy.deepcopy(paper_dict)
+    d["design"] = {"compensation": comp, "reference": ref, "network": "weights"}
+    with pytest.raises(SpecError) as exc:
+        specmod.from_dict(d, source="t.toml")
+    assert exc.value.where == "t.toml: design.network" and "only" in str(exc.value)
