@@ -1,9 +1,10 @@
 """The designs of docs/designs.md compared: tracking on the paper example, and the linearized loop
 of a chain of integrators against the order. Writes benchmarks/results/designs.md.
 
-1. examples/paper.toml, 20 s, the generated C (double) in a compiled closed loop (cfgen.harness:
-   C step, C plant by RK4, u held): peak and RMS |y - y_r| on [10, 20] s and peak |u| over the run,
-   for paper/filter (as printed), paper with b = 0, standard/filter, standard/exact, none/exact.
+1. Each shipped example (examples/*.toml) with each design (its own parameters, the design's keys
+   changed; or its tuned spec from benchmarks/results/tuned/), the generated C (double) in a
+   compiled closed loop (cfgen.harness: C step, C plant by RK4, u held): peak and RMS |y - y_r|
+   on the second half of the run and peak |u| over the run.
 2. The chain of integrators x_i' = x_{i+1}, x_n' = u (f = 0, g = 1), k_i = 5, gamma = 2,
    beta = 1000, a = b = 3, c = 5, reference filter: the largest real part of the continuous loop
    linearized at rest with theta frozen (cfgen.check.linearize), n = 1..10, per compensation.
@@ -23,28 +24,55 @@ from cfgen import spec as specmod
 
 ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "benchmarks" / "results" / "designs.md"
-CASES = (("paper/filter (as printed)", "paper", "filter", {}), ("paper/filter, b = 0", "paper", "filter", {"b": 0}),
-         ("standard/filter", "standard", "filter", {}), ("standard/exact", "standard", "exact", {}),
-         ("none/exact", "none", "exact", {}))
+EXAMPLES = (("paper", 20.0), ("varying_gain", 20.0), ("arm", 20.0), ("compressor", 200.0))  # (name, seconds)
+# (label, [design] keys, [compensation] changes); None: the tuned spec, benchmarks/results/tuned/NAME.toml
+CASES = (("paper/filter (as printed)", {}, {}), ("paper/filter, b = 0", {}, {"b": 0}),
+         ("standard/filter", {"compensation": "standard"}, {}),
+         ("standard/exact", {"compensation": "standard", "reference": "exact"}, {}),
+         ("none/exact", {"compensation": "none", "reference": "exact"}, {}),
+         ("weights", {"network": "weights"}, {}), ("weights, b = 0", {"network": "weights"}, {"b": 0}),
+         ("tuned (`cfgen tune`)", None, {}))
+TUNED = ROOT / "benchmarks" / "results" / "tuned"
 
 
-def paper_dict() -> dict:
-    with open(ROOT / "examples" / "paper.toml", "rb") as fh:
+def example(name: str) -> dict:
+    with open(ROOT / "examples" / f"{name}.toml", "rb") as fh:
         return tomllib.load(fh)
 
 
+def paper_dict() -> dict:
+    return example("paper")
+
+
+def case_spec(name: str, design: dict | None, compensation: dict) -> specmod.Spec | None:
+    """The example with the case's design, or its tuned spec (None when there is none)."""
+    if design is None:
+        path = TUNED / f"{name}.toml"
+        return specmod.load(path) if path.exists() else None
+    d = copy.deepcopy(example(name))
+    d.setdefault("design", {}).update(design)
+    d["compensation"].update(compensation)
+    return specmod.from_dict(d, source=f"examples/{name}.toml")
+
+
 def tracking(work: Path) -> list[str]:
-    rows = ["| design | peak \\|y - y_r\\| on [10, 20] s | RMS on [10, 20] s | peak \\|u\\| | bounded |",
-            "|---|---:|---:|---:|---|"]
-    for k, (label, comp, ref, compensation) in enumerate(CASES):
-        d = copy.deepcopy(paper_dict())
-        d["design"] = {"compensation": comp, "reference": ref}
-        d["compensation"].update(compensation)
-        folder = work / f"case{k}"
-        generate.build(specmod.from_dict(d), folder)
-        r = harness.run(harness.compile_loop(folder, work, name=f"loop{k}"), steps=20000, tail=0.5)
-        rows.append(f"| {label} | {r.tail_max:.4g} | {r.tail_rms:.4g} | {r.max_u:.4g} | "
-                    f"{'yes' if r.bounded else 'no'} |")
+    """One row per design, one column per example: peak / RMS |y - y_r| on the run's second half,
+    peak |u| over the run, of the generated C (double) in the compiled closed loop."""
+    head = " | ".join(f"{n} ({t:g} s)" for n, t in EXAMPLES)
+    rows = [f"| design | {head} |", "|---|" + "---|" * len(EXAMPLES)]
+    for k, (label, design, compensation) in enumerate(CASES):
+        cells = []
+        for name, seconds in EXAMPLES:
+            sp = case_spec(name, design, compensation)
+            if sp is None:
+                cells.append("not tuned")
+                continue
+            folder = work / f"case{k}_{name}"
+            generate.build(sp, folder)
+            r = harness.run(harness.compile_loop(folder, work, name=f"loop{k}_{name}"),
+                            steps=round(seconds / sp.codegen.dt), tail=0.5)
+            cells.append(f"{r.tail_max:.3g} / {r.tail_rms:.3g}, u {r.max_u:.3g}" if r.bounded else "**diverged**")
+        rows.append(f"| {label} | " + " | ".join(cells) + " |")
     return rows
 
 
@@ -71,8 +99,10 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="cfgen-designs-") as tmp:
         track = tracking(Path(tmp))
     lines = ["# Designs compared", "", "Written by `.venv/bin/python benchmarks/designs.py` (docs/designs.md has the "
-             "equations).", "", "## The paper example (examples/paper.toml), 20 s, generated C in a closed loop",
-             "", *track, "", "## Linearized loop of a chain of integrators at rest (theta frozen)", "",
+             "equations).", "", "## Each design on each shipped example, generated C in a closed loop",
+             "", "Cells: peak / RMS \\|y - y_r\\| on the second half of the run, peak \\|u\\| over the run; "
+             "the example's own parameters with the design's keys changed, or its tuned spec "
+             "(benchmarks/results/tuned/, `.venv/bin/python benchmarks/tune.py`).", "", *track, "", "## Linearized loop of a chain of integrators at rest (theta frozen)", "",
              "f = 0, g = 1, k_i = 5, gamma = 2, beta = 1000, a = b = 3, c = 5, reference filter: the largest real "
              "part of the eigenvalues of the continuous loop (cfgen.check.linearize; negative: stable).", "",
              *stability(), ""]
