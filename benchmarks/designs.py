@@ -76,21 +76,22 @@ def tracking(work: Path) -> list[str]:
     return rows
 
 
-def chain(n: int, comp: str) -> specmod.Spec:
+def chain(n: int, comp: str, network: str = "norm") -> specmod.Spec:
     return specmod.from_dict({
         "name": "chain", "plant": {"order": n, "states": [f"x{i + 1}" for i in range(n)], "g": ["1"] * n,
                                    "f": ["0"] * n},
         "reference": {"y_r": "sin(t)"}, "filter": {"beta": 1000, "gamma": 2},
         "compensation": {"a": 3, "b": 3, "c": 5}, "control": {"k": 5, "eps": 1, "sigma": 0.1, "h": 20},
         "rbf": {"nodes": 3, "width": 3, "range": [-3, 3]}, "initial": {"x": [0.0] * n},
-        "codegen": {"integrator": "zoh-rk4", "dt": 0.001}, "design": {"compensation": comp}})
+        "codegen": {"integrator": "zoh-rk4", "dt": 0.001}, "design": {"compensation": comp, "network": network}})
 
 
 def stability() -> list[str]:
-    comps = ("paper", "standard", "none")
-    rows = ["| n | " + " | ".join(comps) + " |", "|---:|" + "---:|" * len(comps)]
+    designs = (("paper", "paper", "norm"), ("standard", "standard", "norm"), ("none", "none", "norm"),
+               ("weights (paper compensation)", "paper", "weights"))
+    rows = ["| n | " + " | ".join(d[0] for d in designs) + " |", "|---:|" + "---:|" * len(designs)]
     for n in range(1, 11):
-        vals = [max(e.real for e in check.linearize(chain(n, c)).eigenvalues) for c in comps]
+        vals = [max(e.real for e in check.linearize(chain(n, c, net)).eigenvalues) for _, c, net in designs]
         rows.append(f"| {n} | " + " | ".join(f"{v:.4g}" for v in vals) + " |")
     return rows
 
@@ -104,7 +105,9 @@ def main() -> None:
              "the example's own parameters with the design's keys changed, or its tuned spec "
              "(benchmarks/results/tuned/, `.venv/bin/python benchmarks/tune.py`).", "", *track, "", "## Linearized loop of a chain of integrators at rest (theta frozen)", "",
              "f = 0, g = 1, k_i = 5, gamma = 2, beta = 1000, a = b = 3, c = 5, reference filter: the largest real "
-             "part of the eigenvalues of the continuous loop (cfgen.check.linearize; negative: stable).", "",
+             "part of the eigenvalues of the continuous loop (cfgen.check.linearize; negative: stable). The weights "
+             "network linearizes like the norm one at rest (theta = 0), so its column follows its compensation's.",
+             "",
              *stability(), ""]
     OUT.write_text("\n".join(lines))
     print("\n".join(lines))
