@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 from cfgen import cli, family, generate, shipped, sizes, targets, toolchain
+from cfgen import spec as specmod
 from cfgen.numbers import relative_error
 from cfgen.simulation import simulate_sampled
 from cfgen.targets import firmware, trace
@@ -292,6 +293,24 @@ def test_qemu_run_matches_double_reference(controller, tmp_path):
     print(f"\nQEMU {STEPS} steps in {seconds:.2f} s; largest deviation from the double reference "
           f"{worst:.2g} of range")
     assert worst < 1e-3
+
+
+def test_exact_reference_design_on_qemu(tmp_path):
+    """A [design] reference = "exact" firmware (step takes r = (y_r, y_r')) in the emulator: it
+    runs the same loop as the double reference, to the float tolerance of the test above."""
+    d = shipped.spec_of(shipped.SHIPPED["paper_float"]).to_dict()
+    d["name"], d["design"] = "pexact", {"compensation": "none", "reference": "exact"}
+    d["initial"].pop("z"), d["initial"].pop("phi")
+    spec = specmod.from_dict(d)
+    folder = tmp_path / "pexact"
+    generate.build(spec, folder)
+    with pytest.raises(ValueError, match="y_r, dy_r"):
+        M4.build_firmware(folder, tmp_path / "bad", 10, (0.0, 0.0), "sinf(t)")
+    elf = M4.build_firmware(folder, tmp_path / "fw", 5000, (0.0, 0.0), ("sinf(t)", "cosf(t)"))
+    q = trace.parse(M4.run(elf, timeout=120)[0])
+    ref = simulate_sampled(spec.with_codegen(real="double"), 5000 * spec.codegen.dt, substeps=4)
+    assert not ref.diverged and len(q.k) == 5000
+    assert q.deviation(ref.x[:5000], ref.u[:5000]) < 1e-3
 
 
 @pytest.mark.parametrize("target", targets.names())

@@ -93,8 +93,8 @@ class Target:
         path.write_bytes(template_bytes(f"{self.harness}/{name}"))
         return path
 
-    def build_firmware(self, folder: Path | str, workdir: Path | str, steps: int, x0: Sequence[float], y_r: str,
-                       *, every: int = 1, substeps: int = 4, measure_stack: bool = False,
+    def build_firmware(self, folder: Path | str, workdir: Path | str, steps: int, x0: Sequence[float],
+                       y_r: str | Sequence[str], *, every: int = 1, substeps: int = 4, measure_stack: bool = False,
                        count_instructions: bool = False, enable_fpu: bool = True) -> Path:
         """Build the bare-metal closed-loop image of the folder; returns the ELF.
 

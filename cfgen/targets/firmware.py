@@ -32,27 +32,33 @@ def _c_literal(v: float) -> str:
     return f"(real){float(v).hex()}"
 
 
-def write_main(folder: Path | str, path: Path | str, steps: int, x0: Sequence[float], y_r: str, *,
+def write_main(folder: Path | str, path: Path | str, steps: int, x0: Sequence[float], y_r: str | Sequence[str], *,
                every: int = 1, substeps: int = 4, measure_stack: bool = False,
                count_instructions: bool = False, stack_window: int = 4096, harness: str = HARNESS) -> Path:
     """Render the closed-loop main (templates/<harness>/main.c.j2) of the folder to `path`.
 
     y_r is a C expression in t (NAME_real, t = k * NAME_DT) and k (long),
-    e.g. "sinf(t)" for a float build."""
+    e.g. "sinf(t)" for a float build; for a folder with [design] reference = "exact" (whose step
+    takes r = (y_r, y_r')) it is the pair of expressions (y_r, y_r'), e.g. ("sinf(t)", "cosf(t)")."""
     spec = load_spec(folder)
+    exact = spec.design.reference == "exact"
+    pair = (y_r,) if isinstance(y_r, str) else tuple(y_r)
+    if len(pair) != (2 if exact else 1):
+        raise ValueError(f"y_r: expected {'(y_r, dy_r)' if exact else 'one C expression'} for the reference "
+                         f"input of {spec.name}_step (reference = {spec.design.reference!r})")
     if len(x0) != spec.n:
         raise ValueError(f"x0 has {len(x0)} entries, the plant order is {spec.n}")
     if steps < 1 or every < 1 or substeps < 1:
         raise ValueError("steps, every and substeps must be positive")
     text = render_template(f"{harness}/main.c.j2", name=spec.name, steps=int(steps), every=int(every),
-                  substeps=int(substeps), x0=[_c_literal(v) for v in x0], y_r=y_r, measure_stack=measure_stack,
+                  substeps=int(substeps), x0=[_c_literal(v) for v in x0], r=pair, measure_stack=measure_stack,
                   count_instructions=count_instructions, stack_window=int(stack_window))
     path = Path(path)
     path.write_text(text)
     return path
 
 
-def build_host(folder: Path | str, workdir: Path | str, steps: int, x0: Sequence[float], y_r: str, *,
+def build_host(folder: Path | str, workdir: Path | str, steps: int, x0: Sequence[float], y_r: str | Sequence[str], *,
                every: int = 1, substeps: int = 4, cc: str | None = None) -> Path:
     """Build the same closed-loop main for the host (-DCFGEN_HOST); returns the executable."""
     folder, workdir = Path(folder).resolve(), Path(workdir).resolve()
