@@ -69,7 +69,7 @@ class Plan:
 
 
 FULL = Plan(long=2000, short=1000, repeats=21, qemu=2000, reference=300)
-QUICK = Plan(long=200, short=100, repeats=5, qemu=200, reference=30)
+QUICK = Plan(long=300, short=150, repeats=5, qemu=200, reference=30)
 
 
 # -- the machine -----------------------------------------------------------------------------
@@ -332,56 +332,72 @@ def reference_ns(spec: Spec, replay: Replay, steps: int, repeats: int = 3) -> fl
 
 
 # -- one run ---------------------------------------------------------------------------------
-def measure_folder(folder: Path, plan: Plan, workdir: Path) -> dict[str, Any]:
-    spec = load_spec(folder)
-    replay = Replay.of(spec, plan.long, workdir)
+@dataclass(frozen=True)
+class HostRun:
+    """A folder's replay on the host: its inputs, its driver, the function counted, the figures."""
+
+    replay: Replay
+    exe: Path
+    function: str
+    figures: dict[str, Any]
+
+
+def host_run(folder: Path, plan: Plan, workdir: Path) -> HostRun:
+    replay = Replay.of(load_spec(folder), plan.long, workdir)
     exe, fn = generated_driver(folder, workdir / "host")
+    return HostRun(replay, exe, fn, host_figures(exe, fn, replay, plan))
+
+
+def measure_folder(folder: Path, plan: Plan, workdir: Path) -> tuple[dict[str, Any], HostRun]:
+    spec = load_spec(folder)
+    host = host_run(folder, plan, workdir)
     row: dict[str, Any] = {"name": spec.name, "real": spec.codegen.real, "n": spec.n, "nodes": spec.rbf.nodes,
-                           "integrator": spec.codegen.integrator, "dt": float(spec.codegen.dt)}
-    row["host"] = host_figures(exe, fn, replay, plan)
-    qemu_steps = min(plan.qemu, replay.rows)
+                           "integrator": spec.codegen.integrator, "dt": float(spec.codegen.dt), "host": host.figures}
+    qemu_steps = min(plan.qemu, host.replay.rows)
     row["m4"] = {"instructions_per_step": m4_instructions(folder, workdir / "qemu", qemu_steps),
                  "qemu_steps": qemu_steps, **m4_sizes(folder, workdir / "sizes")}
-    return row
+    return row, host
 
 
-def measure_yardsticks(plan: Plan, workdir: Path, generated_float_m4: float | None) -> dict[str, Any]:
+def measure_yardsticks(plan: Plan, workdir: Path, gen: HostRun | None, gen_float_m4: float | None) -> dict[str, Any]:
+    """The yardsticks on the paper folder's replay; `gen` and `gen_float_m4` (the generated
+    paper and paper_float figures) are measured here unless the folders' run already has them."""
     paper = ROOT / "generated" / PAPER
     spec = load_spec(paper)
-    replay = Replay.of(spec, plan.long, workdir / "yard")
-    gen_exe, gen_fn = generated_driver(paper, workdir / "yard" / "gen")
-    hw_exe, hw_fn = handwritten_driver(workdir / "yard" / "hw")
-    u_gen, u_hw = trace_u(gen_exe, replay.path, replay.rows), trace_u(hw_exe, replay.path, replay.rows)
-    agreement = relative_error(u_hw, u_gen, per="value")
-    hw_folder = handwritten_firmware_folder(workdir / "yard" / "hw_m4")
+    wd = workdir / "yardsticks"
+    gen = gen or host_run(paper, plan, wd / "gen")
+    replay = gen.replay
+    hw_exe, hw_fn = handwritten_driver(wd / "hw")
+    cas_exe, cas_fn = casadi_driver(spec, wd / "casadi")
+    u_gen = trace_u(gen.exe, replay.path, replay.rows)
+    u_hw, u_cas = trace_u(hw_exe, replay.path, replay.rows), trace_u(cas_exe, replay.path, replay.rows)
     qemu_steps = min(plan.qemu, replay.rows)
-    if generated_float_m4 is None:
-        generated_float_m4 = m4_instructions(ROOT / "generated" / PAPER_FLOAT, workdir / "yard" / "gen_m4", qemu_steps)
-    cas_exe, cas_fn = casadi_driver(spec, workdir / "yard" / "casadi")
-    u_cas = trace_u(cas_exe, replay.path, replay.rows)
+    if gen_float_m4 is None:
+        gen_float_m4 = m4_instructions(ROOT / "generated" / PAPER_FLOAT, wd / "gen_m4", qemu_steps)
+    hw_folder = handwritten_firmware_folder(wd / "hw_m4")
     return {
         "handwritten": {"source": "benchmarks/handwritten/paper_step.c", "function": hw_fn,
                         "host": host_figures(hw_exe, hw_fn, replay, plan),
-                        "m4": {"instructions_per_step": m4_instructions(hw_folder, workdir / "yard" / "hw_qemu",
-                                                                        qemu_steps),
-                               "qemu_steps": qemu_steps, **m4_sizes(hw_folder, workdir / "yard" / "hw_sizes")},
-                        "agreement": {"steps": replay.rows, "u_relative_error": agreement}},
+                        "m4": {"instructions_per_step": m4_instructions(hw_folder, wd / "hw_qemu", qemu_steps),
+                               "qemu_steps": qemu_steps, **m4_sizes(hw_folder, wd / "hw_sizes")},
+                        "agreement": {"steps": replay.rows, "u_relative_error": relative_error(u_hw, u_gen, per="value")}},
         "casadi": {"function": cas_fn, "host": host_figures(cas_exe, cas_fn, replay, plan),
                    "agreement": {"steps": replay.rows, "u_relative_error": relative_error(u_cas, u_gen, per="value")}},
-        "reference": {"ns_per_step": reference_ns(spec, replay, plan.reference), "steps": min(plan.reference,
-                                                                                              replay.rows)},
-        "generated": {"host": host_figures(gen_exe, gen_fn, replay, plan), "m4_float": generated_float_m4},
+        "reference": {"ns_per_step": reference_ns(spec, replay, plan.reference),
+                      "steps": min(plan.reference, replay.rows)},
+        "generated": {"host": gen.figures, "m4_float": gen_float_m4},
     }
 
 
 def measure(plan: Plan, folders: list[str], workdir: Path) -> dict[str, Any]:
     results: dict[str, Any] = {"machine": machine(), "plan": asdict(plan), "folders": {}}
+    hosts = {}
     for name in folders:
         print(f"measuring {name} ...", flush=True)
-        results["folders"][name] = measure_folder(ROOT / "generated" / name, plan, workdir / name)
+        results["folders"][name], hosts[name] = measure_folder(ROOT / "generated" / name, plan, workdir / name)
     print("measuring the yardsticks ...", flush=True)
     pf = results["folders"].get(PAPER_FLOAT)
-    y = measure_yardsticks(plan, workdir, pf["m4"]["instructions_per_step"] if pf else None)
+    y = measure_yardsticks(plan, workdir, hosts.get(PAPER), pf["m4"]["instructions_per_step"] if pf else None)
     results["yardsticks"] = y
     hw = y["handwritten"]
     results["ratios"] = {
