@@ -26,7 +26,6 @@ import argparse
 import json
 import re
 import shutil
-import subprocess
 import sys
 import tempfile
 import time
@@ -40,13 +39,13 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from cfgen import designs, discretize, shipped, targets, toolchain  # noqa: E402
-from cfgen.folder import load_spec  # noqa: E402
-from cfgen.numbers import relative_error  # noqa: E402
-from cfgen.reference import REFUSED  # noqa: E402
-from cfgen.simulation import simulate_sampled  # noqa: E402
-from cfgen.spec import Spec  # noqa: E402
-from cfgen.targets import trace  # noqa: E402
+from cfgen import designs, discretize, shipped, targets, toolchain
+from cfgen.folder import load_spec
+from cfgen.numbers import relative_error
+from cfgen.reference import REFUSED
+from cfgen.simulation import simulate_sampled
+from cfgen.spec import Spec
+from cfgen.targets import trace
 
 BENCH = ROOT / "benchmarks"
 HANDWRITTEN = BENCH / "handwritten"
@@ -359,6 +358,11 @@ def measure_folder(folder: Path, plan: Plan, workdir: Path) -> tuple[dict[str, A
     return row, host
 
 
+def agreement(u: np.ndarray, u_generated: np.ndarray) -> dict[str, Any]:
+    """The largest |u - u_generated| / max(1, |u_generated|) over a replay."""
+    return {"steps": len(u_generated), "u_relative_error": relative_error(u, u_generated, per="value")}
+
+
 def measure_yardsticks(plan: Plan, workdir: Path, gen: HostRun | None, gen_float_m4: float | None) -> dict[str, Any]:
     """The yardsticks on the paper folder's replay; `gen` and `gen_float_m4` (the generated
     paper and paper_float figures) are measured here unless the folders' run already has them."""
@@ -380,9 +384,9 @@ def measure_yardsticks(plan: Plan, workdir: Path, gen: HostRun | None, gen_float
                         "host": host_figures(hw_exe, hw_fn, replay, plan),
                         "m4": {"instructions_per_step": m4_instructions(hw_folder, wd / "hw_qemu", qemu_steps),
                                "qemu_steps": qemu_steps, **m4_sizes(hw_folder, wd / "hw_sizes")},
-                        "agreement": {"steps": replay.rows, "u_relative_error": relative_error(u_hw, u_gen, per="value")}},
+                        "agreement": agreement(u_hw, u_gen)},
         "casadi": {"function": cas_fn, "host": host_figures(cas_exe, cas_fn, replay, plan),
-                   "agreement": {"steps": replay.rows, "u_relative_error": relative_error(u_cas, u_gen, per="value")}},
+                   "agreement": agreement(u_cas, u_gen)},
         "reference": {"ns_per_step": reference_ns(spec, replay, plan.reference),
                       "steps": min(plan.reference, replay.rows)},
         "generated": {"host": gen.figures, "m4_float": gen_float_m4},
@@ -422,6 +426,7 @@ def _functions(m4: dict[str, Any], top: int = 4) -> str:
 def markdown(r: dict[str, Any], command: str) -> str:
     m, y, q = r["machine"], r["yardsticks"], r["ratios"]
     hw, cas, gen = y["handwritten"], y["casadi"], y["generated"]
+    gen_flash = f"{r['folders'][PAPER_FLOAT]['m4']['flash']:,}" if PAPER_FLOAT in r["folders"] else ""
     lines = [
         "# Cost of one controller step", "",
         f"Made by `{command}` (docs/benchmarks.md says what each column means).", "",
@@ -436,8 +441,9 @@ def markdown(r: dict[str, Any], command: str) -> str:
     for name, f in r["folders"].items():
         h, a = f["host"], f["m4"]
         lines.append(f"| {name} | {f['real']} | {f['n']} | {f['nodes']} | {f['integrator']} | "
-                     f"{h['instructions_per_step']:,.0f} | {h['ns_per_step']:,.0f} | {a['instructions_per_step']:,.0f} | "
-                     f"{a['flash']:,} | {_functions(a)} | {a['ram']:,} | {a['stack']:,} |")
+                     f"{h['instructions_per_step']:,.0f} | {h['ns_per_step']:,.0f} | "
+                     f"{a['instructions_per_step']:,.0f} | {a['flash']:,} | {_functions(a)} | {a['ram']:,} | "
+                     f"{a['stack']:,} |")
     short = [f"{n} ({f['host']['callgrind_steps'][0]}/{f['host']['callgrind_steps'][1]} host, "
              f"{f['m4']['qemu_steps']} QEMU)" for n, f in r["folders"].items()
              if f["host"]["callgrind_steps"][0] < r["plan"]["long"]]
@@ -449,16 +455,14 @@ def markdown(r: dict[str, Any], command: str) -> str:
         "| u vs generated (relative) |",
         "|---|---:|---:|---:|---:|---:|",
         f"| generated `paper_step` / `paper_float_step` | {gen['host']['instructions_per_step']:,.0f} | "
-        f"{gen['host']['ns_per_step']:,.0f} | {gen['m4_float']:,.0f} | "
-        f"{r['folders'][PAPER_FLOAT]['m4']['flash']:,} |  |" if PAPER_FLOAT in r["folders"] else
-        f"| generated `paper_step` / `paper_float_step` | {gen['host']['instructions_per_step']:,.0f} | "
-        f"{gen['host']['ns_per_step']:,.0f} | {gen['m4_float']:,.0f} |  |  |",
+        f"{gen['host']['ns_per_step']:,.0f} | {gen['m4_float']:,.0f} | {gen_flash} |  |",
         f"| hand-written C (`benchmarks/handwritten/paper_step.c`) | {hw['host']['instructions_per_step']:,.0f} | "
         f"{hw['host']['ns_per_step']:,.0f} | {hw['m4']['instructions_per_step']:,.0f} | {hw['m4']['flash']:,} | "
         f"{hw['agreement']['u_relative_error']:.1e} |",
         f"| CasADi `CodeGenerator` on `discretize.step_function` | {cas['host']['instructions_per_step']:,.0f} | "
         f"{cas['host']['ns_per_step']:,.0f} |  |  | {cas['agreement']['u_relative_error']:.1e} |",
-        f"| Python reference (`cfgen.reference`, `Reference.step`) |  | {y['reference']['ns_per_step']:,.0f} |  |  |  |",
+        f"| Python reference (`cfgen.reference`, `Reference.step`) |  | {y['reference']['ns_per_step']:,.0f} "
+        "|  |  |  |",
         "",
         f"Generated / hand-written instructions per step: **{q['host_double_generated_over_handwritten']:.2f}** "
         f"in double on x86-64, **{q['m4_float_generated_over_handwritten']:.2f}** in float on the M4F "

@@ -1,0 +1,96 @@
+"""benchmarks/perf.py in its quick mode (so that it cannot rot), and the hand-written yardstick.
+
+One run of `benchmarks/perf.py --quick --out TMP` (the paper folder and the yardsticks, 300
+replayed samples, about 10-20 s): the files are written, the numbers are sane, and the
+hand-written C of benchmarks/handwritten/ agrees with the generated paper_step to 1e-12
+relative over those closed-loop samples. Timings are never asserted, only that they exist.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from conftest import ROOT, STRICT, STRICT_FLOAT, compile_c
+
+HANDWRITTEN = ROOT / "benchmarks" / "handwritten"
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory) -> tuple[dict, str]:
+    out = tmp_path_factory.mktemp("perf")
+    res = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "perf.py"), "--quick", "--out", str(out)],
+                         capture_output=True, text=True, timeout=300, cwd=ROOT)
+    assert res.returncode == 0, res.stdout + res.stderr
+    return json.loads((out / "perf.json").read_text()), (out / "perf.md").read_text()
+
+
+def test_handwritten_agrees_with_generated(quick):
+    """Same equations, integrator and dt: u of every replayed closed-loop sample within 1e-12
+    relative (|du| / max(1, |u|)) of the generated paper_step, in double. CasADi's C of cfgen's
+    own step function must agree as well."""
+    r, _ = quick
+    hw, cas = r["yardsticks"]["handwritten"]["agreement"], r["yardsticks"]["casadi"]["agreement"]
+    assert hw["steps"] >= 300 and cas["steps"] == hw["steps"]
+    assert hw["u_relative_error"] <= 1e-12
+    assert cas["u_relative_error"] <= 1e-12
+
+
+def test_figures_are_sane(quick):
+    r, _ = quick
+    assert r["command"] == ".venv/bin/python benchmarks/perf.py --quick"
+    assert list(r["folders"]) == ["paper"]
+    f = r["folders"]["paper"]
+    host, m4 = f["host"], f["m4"]
+    assert host["callgrind_steps"] == [300, 150]
+    # an RBF step of n = 2, N = 30 is a few thousand instructions; the difference of two run
+    # lengths leaves no setup cost (the first exp's dynamic-linker lookup alone is ~10,000)
+    assert 1_000 < host["instructions_per_step"] < 50_000
+    assert math.isfinite(host["ns_per_step"]) and host["ns_per_step"] > 0
+    assert 1_000 < m4["instructions_per_step"] < 1_000_000       # soft double on the M4F
+    assert "paper_step" in m4["functions"] and m4["functions"]["paper_step"] < m4["flash"]
+    assert sum(v for k, v in m4["functions"].items()) <= m4["flash"]
+    assert 0 < m4["state"] <= m4["ram"] and 0 < m4["stack"] < 4096 and m4["stack_path"][0] == "paper_step"
+    assert m4["frames"]["paper_step"] <= m4["stack"]
+    y = r["yardsticks"]
+    for key in ("generated", "handwritten", "casadi"):
+        assert 1_000 < y[key]["host"]["instructions_per_step"] < 50_000, key
+    assert y["generated"]["host"] == host                     # one replay, one driver
+    assert 1_000 < y["generated"]["m4_float"] < 50_000
+    assert 1_000 < y["handwritten"]["m4"]["instructions_per_step"] < 50_000
+    assert y["handwritten"]["m4"]["flash"] > 0 and y["reference"]["ns_per_step"] > 0
+    q = r["ratios"]
+    assert q["host_double_generated_over_handwritten"] == pytest.approx(
+        y["generated"]["host"]["instructions_per_step"] / y["handwritten"]["host"]["instructions_per_step"])
+    assert q["m4_float_generated_over_handwritten"] == pytest.approx(
+        y["generated"]["m4_float"] / y["handwritten"]["m4"]["instructions_per_step"])
+
+
+def test_markdown_names_the_machine(quick):
+    r, md = quick
+    cpu = re.search(r"^model name\s*:\s*(.+)$", Path("/proc/cpuinfo").read_text(), re.M)
+    assert cpu is not None and cpu.group(1).strip() in md and r["machine"]["cpu"] == cpu.group(1).strip()
+    for key in ("host_cc", "cross_cc", "qemu", "valgrind"):
+        assert r["machine"][key] and r["machine"][key] in md
+    assert re.search(r"^\| paper \| double \| 2 \| 30 \| euler \| [0-9,]+ \|", md, re.M)
+    assert f"**{r['ratios']['host_double_generated_over_handwritten']:.2f}**" in md
+
+
+@pytest.mark.parametrize("real", ["double", "float"])
+def test_handwritten_compiles_cleanly(real, tmp_path):
+    flags = STRICT if real == "double" else [*STRICT_FLOAT, "-DPAPER_HW_FLOAT"]
+    res = compile_c([*flags, "-O2", "-c", str(HANDWRITTEN / "paper_step.c"), "-o", str(tmp_path / "hw.o")])
+    assert res.returncode == 0, res.stderr
+
+
+def test_unknown_folder_is_one_line(capsys):
+    import perf
+
+    assert perf.main(["--folders", "nosuch", "--quick"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "nosuch" in err
