@@ -16,7 +16,7 @@ on the host, float on the M4F), CasADi's own C code generator applied to cfgen's
 step function (cfgen.discretize.step_function), and the Python reference (cfgen.reference).
 Writes OUT/perf.md and OUT/perf.json (OUT defaults to benchmarks/results). See docs/benchmarks.md.
 
-    .venv/bin/python benchmarks/perf.py            # every shipped folder, ~2-3 minutes
+    .venv/bin/python benchmarks/perf.py            # every shipped folder, a few minutes
     .venv/bin/python benchmarks/perf.py --quick    # the paper folder and the yardsticks, short runs
 """
 
@@ -68,7 +68,7 @@ class Plan:
 
 
 FULL = Plan(long=2000, short=1000, repeats=21, qemu=2000, reference=300)
-QUICK = Plan(long=300, short=150, repeats=5, qemu=200, reference=30)
+QUICK = Plan(long=300, short=150, repeats=5, qemu=300, reference=30)
 
 
 # -- the machine -----------------------------------------------------------------------------
@@ -495,7 +495,7 @@ def main(argv: list[str] | None = None) -> int:
         results = measure(plan, folders, Path(tmp))
     results["command"] = command
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "perf.json").write_text(json.dumps(results, indent=1, sort_keys=True) + "\n")
+    (args.out / "perf.json").write_text(json.dumps(results, indent=1) + "\n")
     text = markdown(results, command)
     (args.out / "perf.md").write_text(text)
     print(text + f"wrote {args.out / 'perf.md'} and {args.out / 'perf.json'}")

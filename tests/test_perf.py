@@ -94,3 +94,17 @@ def test_unknown_folder_is_one_line(capsys):
     assert perf.main(["--folders", "nosuch", "--quick"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "nosuch" in err
+
+
+def test_committed_results_come_from_the_command():
+    """benchmarks/results/perf.md is the rendering of perf.json beside it (not edited by hand),
+    and both come from the full command, over shipped folders (re-run it when the C changes)."""
+    import perf
+
+    from cfgen import shipped
+
+    results = ROOT / "benchmarks" / "results"
+    r = json.loads((results / "perf.json").read_text())
+    assert r["command"] == ".venv/bin/python benchmarks/perf.py"
+    assert r["folders"] and set(r["folders"]) <= set(shipped.SHIPPED)
+    assert (results / "perf.md").read_text() == perf.markdown(r, r["command"])
