@@ -4,9 +4,10 @@
 
 1. Evaluations per second of the parametric C loop (one compile, one call per candidate) against
    the Python reference's sampled loop (reference.simulate_sampled), on examples/paper.toml, 20 s.
-2. `cfgen tune` (the defaults: 1500 evaluations, 3 starts, seed 1) on examples/paper.toml with
-   --u-max 15, and on the order-3 and order-4 members of `cfgen build --order N` (cfgen/family.py)
-   with --u-max 100; the tuned specs go to benchmarks/results/tuned/.
+2. `cfgen tune` (the defaults: 1500 evaluations, 3 starts, seed 1, the design options searched) on
+   examples/paper.toml with --u-max 15, the same with --keep-design (the paper's design, numbers
+   only), and on the order-3 and order-4 members of `cfgen build --order N` (cfgen/family.py) with
+   --u-max 100; the tuned specs go to benchmarks/results/tuned/.
 """
 
 from __future__ import annotations
@@ -67,24 +68,26 @@ def main() -> None:
              "## What tune reaches", "",
              "cost = rms_2nd_half + 0.001 peak|u| / u_max; errors on [10, 20] s of a 20 s run, peak |u| over "
              "the whole run, by the reference (sampled at dt) confirming the tuned spec.", "",
-             "| spec | u bound | own: peak / RMS err, peak abs(u) | tuned: peak / RMS err, peak abs(u) | evaluations, "
-             "stopped by | time | chosen parameters |", "|---|---|---|---|---|---|---|"]
+             "| spec | u bound | own: peak / RMS err, peak abs(u) | design won (compensation/reference) | tuned: peak "
+             "/ RMS err, peak abs(u) | evaluations, stopped by | time | chosen parameters |",
+             "|---|---|---|---|---|---|---|---|"]
     (OUT / "tuned").mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:
-        cases = [("examples/paper.toml", paper, 15.0)]
+        cases = [("examples/paper.toml", paper, 15.0, False), ("examples/paper.toml --keep-design", paper, 15.0, True)]
         for n in (3, 4):
             path = Path(tmp) / f"order{n}.toml"
             path.write_text(tomli_w.dumps(family.member(n)))
-            cases.append((f"--order {n}", path, 100.0))
-        for label, path, u in cases:
+            cases.append((f"--order {n}", path, 100.0, False))
+        for label, path, u, keep in cases:
             t = time.perf_counter()
-            target = OUT / "tuned" / f"{specmod.load(path).name}.toml"
-            out, conf, prob = tune.tune_file(path, target, u, args.budget, args.evaluations, force=True)
+            stem = specmod.load(path).name + ("_keep_design" if keep else "")
+            out, conf, prob = tune.tune_file(path, OUT / "tuned" / f"{stem}.toml", u, args.budget, args.evaluations,
+                                             keep_design=keep, force=True)
             secs = time.perf_counter() - t
             ref, own = conf.reference, out.own
             own_txt = (f"{own.run.peak:.4g} / {own.run.rms:.4g}, {own.run.peak_u:.4g}" if own.feasible
                        else own.reason)
-            lines.append(f"| {label} | {u:g} | {own_txt} | {ref['peak_abs_error_2nd_half']:.4g} / "
+            lines.append(f"| {label} | {u:g} | {own_txt} | {conf.design} | {ref['peak_abs_error_2nd_half']:.4g} / "
                          f"{ref['rms_error_2nd_half']:.4g}, {ref['peak_abs_u']:.4g} | {out.evaluations}, "
                          f"{out.stopped_by} | {secs:.0f} s | {params(conf)} |")
             print(lines[-1], flush=True)

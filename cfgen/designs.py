@@ -71,11 +71,16 @@ def layout(spec: Spec) -> StateLayout:
     return v.layout(spec.n)
 
 
-def build_controller(spec: Spec, mdl: model.Model | None = None) -> controller.Controller:
-    """The spec's symbolic controller (`mdl`: its model, when already built)."""
-    v = variant(spec)
-    design = replace(v.design, compensation=spec.design.compensation, reference=spec.design.reference)
-    return v.assemble(mdl or model.build(spec), design, layout(spec))
+def blocks_of(spec: Spec) -> controller.Design:
+    """The symbolic blocks of the spec's design, with its [design] options."""
+    return replace(variant(spec).design, compensation=spec.design.compensation, reference=spec.design.reference)
+
+
+def build_controller(spec: Spec, mdl: model.Model | None = None,
+                     design: controller.Design | None = None) -> controller.Controller:
+    """The spec's symbolic controller (`mdl`: its model, when already built; `design`: its blocks, when
+    changed, as cfgen.parametric maps the RBF centers)."""
+    return variant(spec).assemble(mdl or model.build(spec), design or blocks_of(spec), layout(spec))
 
 
 def reference(spec: Spec) -> Reference:

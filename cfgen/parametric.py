@@ -1,16 +1,19 @@
 """The parametric closed loop behind `cfgen tune`: one C compile for every candidate.
 
-The controller's SX is built by `controller.build` from a copy of the spec whose tunable
+The controller's SX is built by `designs.build_controller` from a copy of the spec whose tunable
 parameters are SX symbols p (the spec's dataclasses hold them where they hold numbers; CasADi
 arithmetic takes either), so the printed C reads them from an array at run time. One call of
 the compiled `cfgen_tune_run(p, ...)` (templates/tune_loop.c.j2) runs a whole sampled-data
 closed loop in C: the controller's step (euler or rk4), the runtime guard, the actuator clamp,
-and the plant by RK4, and returns the metrics the tuner's cost needs.
+and the plant by RK4, and returns the metrics the tuner's cost needs. The controller is the
+spec's design (`designs.build_controller`: its [design] compensation and reference, its state
+layout); the reference input is what that design reads, y_r or r = (y_r, y_r'), from
+`Controller.reference_input`.
 
     loop = Loop(spec, "euler")
     r = loop.run(loop.layout.values(spec), steps=20000)      # a Run: r.rms, r.peak_u, ...
     loop.jacobian(p)       # the continuous loop linearized at the initial state (theta frozen)
-    loop.linear_block(p)   # A of the filters and the compensation, for the dt limit
+    loop.linear_block(p)   # A of the filters and the paper's compensation, for the dt limit
 
 The parameter vector (Layout): beta[n], gamma[n], a, b, c, k[n], eps[n], sigma[n], h[n],
 width, and, when the RBF centers come from a range, its low and high ends (centers
@@ -32,7 +35,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from . import controller, cprint, discretize, integrators, model
+from . import controller, cprint, designs, discretize, integrators, model
 from .binding import CFLAGS
 from .spec import Compensation, Control, Filter, Spec, from_dict
 from .templating import environment
@@ -166,26 +169,28 @@ _TMP = tempfile.TemporaryDirectory(prefix="cfgen-tune-")
 class Loop:
     """The parametric controller of a spec compiled with its plant into a closed loop."""
 
-    def __init__(self, spec: Spec, integrator: str, design: controller.Design = controller.PAPER):
+    def __init__(self, spec: Spec, integrator: str):
         if integrator not in ("euler", "rk4"):
             raise ValueError(f"the parametric loop integrates by euler or rk4, not {integrator!r}")
         self.spec, self.integrator, self.layout = spec, integrator, layout_of(spec)
-        n, dt = spec.n, float(spec.codegen.dt)
+        dt = float(spec.codegen.dt)
         p = ca.SX.sym("p", self.layout.size)
-        sym, des = symbolic(spec, p, design)
+        sym, des = symbolic(spec, p, designs.blocks_of(spec))
         numeric = model.build(spec)
-        ctrl = controller.build(replace(numeric, spec=sym), des)
-        s, x, yr = ctrl.state, ctrl.x, ctrl.y_r
-        u = ctrl.output(s, x, yr)
-        nxt = integrators.get(integrator).step(discretize.SXProblem(ctrl, s, x, yr), s, dt)
+        ctrl = designs.build_controller(sym, replace(numeric, spec=sym), des)
+        self.state_layout = ctrl.layout
+        s, x, r = ctrl.state, ctrl.x, ctrl.y_r
+        u = ctrl.output(s, x, r)
+        nxt = integrators.get(integrator).step(discretize.SXProblem(ctrl, s, x, r), s, dt)
         opts = {"cse": True}
-        step = ca.Function("step", [p, s, x, yr], [u, nxt], opts)
-        output = ca.Function("output", [p, s, x, yr], [u], opts)
-        yr0 = float(ca.Function("y_r", [numeric.t], [numeric.y_r])(0.0))
-        m = ctrl.layout.linear_size  # the loop over w = [x; z; phi] with u = alpha_n, theta frozen (as cfgen.check)
-        rates = ca.vertcat(ctrl.plant(x, ctrl.output(s, x, yr0)), ctrl.derivative(s, x, yr0)[:m])
+        step = ca.Function("step", [p, s, x, r], [u, nxt], opts)
+        output = ca.Function("output", [p, s, x, r], [u], opts)
+        r0 = ctrl.reference_input(0.0)  # y_r(0), or (y_r(0), y_r'(0)) with reference = exact
+        m = ctrl.layout.offset("theta")  # the loop over w = [x; z; phi or xi], u = alpha_n, theta frozen (as check)
+        rates = ca.vertcat(ctrl.plant(x, ctrl.output(s, x, r0)), ctrl.derivative(s, x, r0)[:m])
         self._jac = ca.Function("loop_jacobian", [p, x, s], [ca.jacobian(rates, ca.vertcat(x, s[:m]))])
-        lin, v = ca.SX.sym("lin", m), ca.SX.sym("v", n)
+        ml = ctrl.layout.linear_size
+        lin, v = ca.SX.sym("lin", ml), ca.SX.sym("v", ctrl.nf)
         self._lin = ca.Function("linear_block", [p, lin, v], [ca.jacobian(ctrl.linear(lin, v), lin)])
         ini = spec.initial
         self.x0 = np.array(ini.x, dtype=float)
@@ -195,20 +200,21 @@ class Loop:
 
     def _source(self, spec: Spec, ctrl, numeric, step, output) -> str:
         n, real = spec.n, "double"
-        rd = [lambda k: f"p[{k}]", lambda k: f"s[{k}]", lambda k: f"x[{k}]", lambda k: "y_r"]
-        names = ("p", "s", "x", "y_r")
+        rd = [lambda k: f"p[{k}]", lambda k: f"s[{k}]", lambda k: f"x[{k}]", lambda k: f"r[{k}]"]
+        names = ("p", "s", "x", "r")
         kern = lambda fn, name, sig, outs, ins=rd, nm=names: cprint.print_function(  # noqa: E731
             fn, name, sig, "double", real, ins, outs, None, nm).text
-        sig = "const double *p, const double *s, const double *x, double y_r"
+        sig = "const double *p, const double *s, const double *x, const double *r"
         gains = ca.Function("gains", [numeric.x], [ca.vertcat(*numeric.g)], {"cse": True})
-        ref = ca.Function("reference", [numeric.t], [numeric.y_r], {"cse": True})
+        ref = ctrl.reference_input
         gd, act = spec.guard, spec.actuator
         lit = lambda v: "INFINITY" if v == math.inf else "-INFINITY" if v == -math.inf else repr(float(v))  # noqa: E731
         x_lo = gd.x_min if gd.x_min is not None else (-math.inf,) * n
         x_hi = gd.x_max if gd.x_max is not None else (math.inf,) * n
         return environment().get_template("tune_loop.c.j2").render(
             name=spec.name, integrator=self.integrator, dt=repr(float(spec.codegen.dt)), np=self.layout.size,
-            n=n, nw=ctrl.layout.size, x0=", ".join(map(lit, self.x0)), s0=", ".join(map(lit, self.s0)),
+            n=n, nw=ctrl.layout.size, nr=ctrl.nr, design=spec.design, x0=", ".join(map(lit, self.x0)),
+            s0=", ".join(map(lit, self.s0)),
             x_lo=", ".join(map(lit, x_lo)), x_hi=", ".join(map(lit, x_hi)), g_floor=lit(gd.g_floor),
             u_abs_max=lit(gd.u_abs_max), u_min=lit(act.u_min), u_max=lit(act.u_max),
             step=kern(step, "step_kernel", f"{sig}, double *u, double *next", [lambda k: "*u", lambda k: f"next[{k}]"]),
@@ -217,7 +223,7 @@ class Loop:
                        [lambda k: f"x[{k}]"], ("x",)),
             plant=kern(ctrl.plant, "plant_kernel", "const double *x, double u, double *dx", [lambda k: f"dx[{k}]"],
                        [lambda k: f"x[{k}]", lambda k: "u"], ("x", "u")),
-            reference=kern(ref, "reference_kernel", "double t, double *y_r", [lambda k: "*y_r"],
+            reference=kern(ref, "reference_kernel", "double t, double *r", [lambda k: f"r[{k}]"],
                            [lambda k: "t"], ("t",)))
 
     def _load(self):
@@ -258,6 +264,18 @@ class Loop:
         return np.array(self._jac(p, self.x0, self.s0))
 
     def linear_block(self, p: np.ndarray) -> np.ndarray:
-        """A of lin' = A lin + B v (filters, eq. 3, and compensation, eq. 23)."""
-        m = 3 * self.spec.n + 1
-        return np.array(self._lin(p, np.zeros(m), np.zeros(self.spec.n)))
+        """A of lin' = A lin + B v (the filters, eq. 3, and the paper's compensation, eq. 23; empty for
+        n = 1 with compensation = "none" and reference = "exact")."""
+        lay = self.state_layout
+        m = lay.linear_size
+        if m == 0:
+            return np.zeros((0, 0))
+        return np.array(self._lin(p, np.zeros(m), np.zeros(self._lin.size1_in(2))))
+
+    def explicit_rates(self, p: np.ndarray) -> np.ndarray:
+        """The decay rates of the blocks integrated explicitly outside the linear block (every integrator,
+        the ZOH forms included): sigma_i (eq. 16) and, with compensation = "standard", k_i (xi_i)."""
+        sigma = p[self.layout.index("control.sigma")]
+        if "xi" in [b.name for b in self.state_layout.blocks]:
+            return np.concatenate([sigma, p[self.layout.index("control.k")]])
+        return sigma

@@ -18,10 +18,17 @@ feasible when (checked in this order, the first failure ranks it):
     4. u_min <= alpha_n <= u_max at every sample (commanded, before any clamp; cost + 1 + 10 x
        the relative excess).
 
-The search (CMA-ES, pycma, fixed seeds) runs from several starts (the spec's own values, then
-seeded random points), in scaled coordinates: decades for the positive parameters, a zero
-plateau then decades for a and b (so a = 0 or b = 0 is reachable), the RBF range as a center
-and a half-span. Every candidate's numbers are rounded to 6 significant digits before it is
+The search (CMA-ES, pycma, fixed seeds) works in scaled coordinates: decades for the positive
+parameters, a zero plateau then decades for a and b (so a = 0 or b = 0 is reachable), the RBF
+range as a center and a half-span. The design options ([design] compensation in paper,
+standard, none; reference in filter, exact) are a categorical choice: an arm is one CMA-ES run
+of one design from one start (the spec's own values, then seeded random points, the same
+points for every design), and successive halving shares the evaluations among the arms: each
+round gives every surviving arm the same number of whole generations and keeps the better half
+(by the best cost each has found), until one arm has the rest of the budget. A design's
+parameters that it does not read (a, b, c without the paper's compensation; beta_1, gamma_1
+with the exact reference) stay at the spec's values. --keep-design searches the spec's own
+design only. Every candidate's numbers are rounded to 6 significant digits before it is
 evaluated, so the file holds exactly what was measured. The budget counts evaluations (the
 result is a function of spec, seed and evaluations); --budget seconds only stops it early.
 """
@@ -32,31 +39,64 @@ import math
 import os
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Collection
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from . import parametric
-from .controller import PAPER, Design
 from .errors import SpecError
 from .limits import RANGES, WIDTH_PER_SPACING
-from .spec import Spec
+from .spec import COMPENSATIONS, REFERENCES, Spec  # the [design] options searched
 
 W_U = 1e-3  # default weight of peak|u| / u_ref in the cost
 DIGITS = 6  # significant digits of every tuned number
 SIGMA0 = 0.3  # CMA-ES initial step, in scaled units (decades)
 X_BOUND = 1e4  # |x_i| above X_BOUND * max(1, |x0|, |rbf range|) counts as diverged
 MARGIN = 1e-9  # an eigenvalue with real part above -MARGIN * max(1, |lambda|) is not stable
-DESIGNS: list[tuple[str, Design]] = [("paper", PAPER)]  # the categorical dimension; one choice today
 
 
-def design_choices(keep_design: bool) -> list[tuple[str, Design]]:
-    """The design options the starts cycle through (the spec's own only, with --keep-design)."""
-    return DESIGNS[:1] if keep_design else list(DESIGNS)
+def label(spec: Spec) -> str:
+    """The design options of a spec as one word: "standard/exact"."""
+    return f"{spec.design.compensation}/{spec.design.reference}"
+
+
+def design_choices(spec: Spec, keep_design: bool) -> list[tuple[str, Spec]]:
+    """The designs searched, as (label, the spec with that design): the spec's own first, then the other
+    combinations of COMPENSATIONS x REFERENCES in order (the spec's own only, with --keep-design)."""
+    own = (spec.design.compensation, spec.design.reference)
+    combos = [own] + ([] if keep_design else [(c, r) for c in COMPENSATIONS for r in REFERENCES if (c, r) != own])
+    out = []
+    for c, r in combos:
+        sp = replace(spec, design=replace(spec.design, compensation=c, reference=r))
+        out.append((label(sp), sp))
+    return out
+
+
+def unused(spec: Spec) -> set[str]:
+    """Parameters the spec's design does not read, as "key[i]": they stay at the spec's values."""
+    out = set() if spec.design.compensation == "paper" else {"compensation.a[0]", "compensation.b[0]",
+                                                              "compensation.c[0]"}
+    if spec.design.reference == "exact":
+        out |= {"filter.beta[0]", "filter.gamma[0]"}
+    return out
+
+
+def refuse_unsupported(spec: Spec) -> None:
+    """A one-line SpecError for a spec whose design the parametric loop cannot search (yet)."""
+    ds, rb, where = spec.design, spec.rbf, spec.source or spec.name
+    if ds.name != "paper":
+        raise SpecError(f"{where}: design.name", f"cfgen tune searches the built-in design only, not {ds.name!r}")
+    if ds.network != "norm":
+        raise SpecError(f"{where}: design.network", f"cfgen tune cannot search network = {ds.network!r} yet "
+                        "(only \"norm\"); tune with network = \"norm\" or leave it out")
+    scalar = lambda v: isinstance(v, (int, float))  # noqa: E731
+    if not scalar(rb.width) or (rb.range is not None and not all(scalar(v) for v in rb.range)):
+        raise SpecError(f"{where}: rbf", "cfgen tune cannot search a per-coordinate [rbf] range or width yet; "
+                        "give one range and one width")
 
 
 def round_sig(v: float, digits: int = DIGITS) -> float:
@@ -76,7 +116,7 @@ class Coordinate:
 class Space:
     """Scaled search coordinates y <-> the parameter vector p of a Layout."""
 
-    def __init__(self, spec: Spec, layout: parametric.Layout):
+    def __init__(self, spec: Spec, layout: parametric.Layout, frozen: Collection[str] = ()):
         self.layout = layout
         p0 = layout.values(spec)
         coords: list[Coordinate] = []
@@ -96,20 +136,21 @@ class Space:
                 hi = min(2.0, math.log10(rg.hi / base))
                 coords.append(Coordinate(key, "log", math.copysign(base, v) if v else base, lo, hi))
         self.coords, self.r0 = coords, r0
-        self.y0 = np.clip(self.to_y(p0), self.lower, self.upper)
+        self.free = [j for j, (key, i) in enumerate(layout.keys) if f"{key}[{i}]" not in frozen]
+        low, high = np.array([c.lo for c in coords]), np.array([c.hi for c in coords])
+        self.full0 = np.clip(self._full_y(p0), low, high)  # every coordinate, the frozen ones at the spec's
+        self.lower, self.upper = low[self.free], high[self.free]
+        self.y0 = self.full0[self.free]
 
-    @property
-    def lower(self) -> np.ndarray:
-        return np.array([c.lo for c in self.coords])
-
-    @property
-    def upper(self) -> np.ndarray:
-        return np.array([c.hi for c in self.coords])
+    def pick(self, full: np.ndarray) -> np.ndarray:
+        """This space's coordinates of a point given in every coordinate (a start shared by the designs)."""
+        return np.clip(np.asarray(full, dtype=float)[self.free], self.lower, self.upper)
 
     def to_p(self, y: np.ndarray) -> np.ndarray:
-        y = np.clip(np.asarray(y, dtype=float), self.lower, self.upper)
+        full = self.full0.copy()
+        full[self.free] = np.clip(np.asarray(y, dtype=float), self.lower, self.upper)
         out = []
-        for c, v in zip(self.coords, y, strict=True):
+        for c, v in zip(self.coords, full, strict=True):
             if c.kind == "log":
                 out.append(c.base * 10.0 ** v)
             elif c.kind == "zero-log":
@@ -122,6 +163,9 @@ class Space:
         return np.array([round_sig(v) for v in out])
 
     def to_y(self, p: np.ndarray) -> np.ndarray:
+        return self._full_y(p)[self.free]
+
+    def _full_y(self, p: np.ndarray) -> np.ndarray:
         p = np.array(p, dtype=float)
         if self.layout.ranged:
             p[-2], p[-1] = (p[-2] + p[-1]) / 2, (p[-1] - p[-2]) / 2
@@ -191,9 +235,9 @@ class Problem:
     def screen(self, p: np.ndarray) -> Evaluation | None:
         """The cheap checks (dt, linearization) in Python; None when the C loop should run."""
         layout, n = self.loop.layout, self.spec.n
-        sigma = p[layout.index("control.sigma")]
-        fail = dt_failure(np.linalg.eigvals(self.loop.linear_block(p)), sigma, float(self.spec.codegen.dt),
-                          self.integrators)
+        A = self.loop.linear_block(p)
+        fail = dt_failure(np.linalg.eigvals(A) if A.size else np.zeros(0, complex), self.loop.explicit_rates(p),
+                          float(self.spec.codegen.dt), self.integrators)
         if fail > 0:
             return Evaluation(p, 1e4 + min(fail, 1e3), False, "dt beyond the integrator's stability limit")
         if layout.ranged and self.spec.rbf.nodes > 1:
@@ -241,11 +285,12 @@ class Problem:
 
 
 def problem(spec: Spec, duration: float, u_max: float | None, w_u: float = W_U,
-            design: Design = PAPER) -> Problem:
-    """The tuning problem of a spec: its loop (euler or rk4, the spec's or rk4 for zoh-*) and cost."""
+            u_ref: float | None = None) -> Problem:
+    """The tuning problem of a spec with its design: its loop (euler or rk4, the spec's or rk4 for zoh-*) and
+    cost (u_ref: given, so that the costs of several designs compare, else as the module states)."""
     integ = spec.codegen.integrator
     tuning = integ if integ in ("euler", "rk4") else "rk4"
-    loop = parametric.Loop(spec, tuning, design)
+    loop = parametric.Loop(spec, tuning)
     lo, hi = spec.actuator.u_min, spec.actuator.u_max
     if u_max is not None:
         lo, hi = max(lo, -u_max), min(hi, u_max)
@@ -254,6 +299,8 @@ def problem(spec: Spec, duration: float, u_max: float | None, w_u: float = W_U,
     prob = Problem(spec, loop, duration, lo, hi, w_u, 1.0, X_BOUND * scale, tuple(dict.fromkeys((integ, tuning))))
     if prob.bounded:
         prob.u_ref = max(abs(v) for v in (lo, hi) if math.isfinite(v))
+    elif u_ref is not None:
+        prob.u_ref = u_ref
     else:
         run = loop.run(loop.layout.values(spec), duration, x_bound=prob.x_bound, u_bound=prob.u_stop())
         prob.u_ref = run.peak_u if run.completed and run.peak_u > 0 else 1.0
@@ -264,76 +311,120 @@ def problem(spec: Spec, duration: float, u_max: float | None, w_u: float = W_U,
 @dataclass
 class Outcome:
     best: Evaluation
-    own: Evaluation  # the spec's own parameters
-    design: str
+    own: Evaluation  # the spec's own parameters (and design)
+    design: str  # the label of the best's design
     evaluations: int
     stopped_by: str
     starts: int
     seed: int
-    feasible: list[tuple[float, int, Evaluation, str]] = field(default_factory=list)  # (cost, order, ...)
+    feasible: list[tuple[float, int, Evaluation, str]] = field(default_factory=list)  # (cost, order, ..., design)
+    designs: tuple[str, ...] = ()  # the designs searched
+    rounds: list[str] = field(default_factory=list)  # what each round of successive halving kept
+
+
+@dataclass
+class Arm:
+    """One CMA-ES run: one design from one start."""
+
+    index: int
+    design: str
+    start: int
+    prob: Problem
+    space: Space
+    y0: np.ndarray
+    seed: int
+    best: float = math.inf  # the least cost it has seen (infeasible ones too: their cost ranks them)
+    best_y: np.ndarray | None = None
+    restarts: int = 0
+    es: Any = None
+
+    def strategy(self) -> Any:
+        """The arm's CMA-ES, made anew (from its best point so far) when the last one stopped."""
+        import cma
+
+        if self.es is None or self.es.stop():
+            y = self.y0 if self.best_y is None else self.best_y
+            opts = {"bounds": [list(self.space.lower), list(self.space.upper)], "verbose": -9, "maxfevals": 10**9,
+                    "seed": self.seed + 7919 * self.restarts}
+            self.es = cma.CMAEvolutionStrategy(list(y), SIGMA0, opts)
+            self.restarts += 1
+        return self.es
+
+    @property
+    def name(self) -> str:
+        return f"{self.design} from {'the spec' if self.start == 0 else f'random point {self.start}'}"
 
 
 def search(spec: Spec, duration: float = 20.0, u_max: float | None = None, evaluations: int = 1500,
            seconds: float = 120.0, seed: int = 1, starts: int = 3, keep_design: bool = False, w_u: float = W_U,
            jobs: int | None = None, log: Callable[[str], None] | None = None) -> tuple[Outcome, dict[str, Problem]]:
-    """Minimize the cost over the starts; stop at `evaluations` (deterministic) or `seconds`."""
-    import cma
-
+    """Minimize the cost over designs x starts by successive halving; stop at `evaluations` (deterministic)
+    or `seconds`."""
     say = log or (lambda s: print(f"cfgen: tune: {s}", file=sys.stderr, flush=True))
-    ds = spec.design
-    if (ds.name, ds.compensation, ds.reference, ds.network) != ("paper", "paper", "filter", "norm"):
-        raise SpecError(f"{spec.source or spec.name}: design",  # the parametric loop builds the paper's blocks
-                        "cfgen tune searches the paper's design only so far (compensation = \"paper\", "
-                        "reference = \"filter\"); remove the [design] options to tune")
+    refuse_unsupported(spec)
     t0 = time.monotonic()
-    choices = design_choices(keep_design)
-    problems = {name: problem(spec, duration, u_max, w_u, d) for name, d in choices}
-    first = problems[choices[0][0]]
-    space = Space(spec, first.loop.layout)
+    choices = design_choices(spec, keep_design)
+    own_name, own_spec = choices[0]
+    problems = {own_name: problem(own_spec, duration, u_max, w_u)}
+    for name, sp in choices[1:]:
+        problems[name] = problem(sp, duration, u_max, w_u, problems[own_name].u_ref)
+    say(f"{len(choices)} design{'s' if len(choices) > 1 else ''} ({', '.join(problems)}) x {starts} "
+        f"start{'s' if starts > 1 else ''}, compiled in {time.monotonic() - t0:.1f} s")
     pool = ThreadPoolExecutor(max_workers=max(1, jobs or min(2, os.cpu_count() or 1)))
+    first = problems[own_name]
     own = first.evaluate_many([first.loop.layout.values(spec)], pool)[0]
-    say(f"the spec's own parameters: {own.summary()}")
+    say(f"the spec's own parameters ({own_name}): {own.summary()}")
     used, stopped, order = 1, "", 0
-    best: tuple[Evaluation, str] | None = (own, choices[0][0]) if own.feasible else None
-    feasible: list[tuple[float, int, Evaluation, str]] = [(own.cost, 0, own, choices[0][0])] if own.feasible else []
+    best: tuple[Evaluation, str] | None = (own, own_name) if own.feasible else None
+    feasible: list[tuple[float, int, Evaluation, str]] = [(own.cost, 0, own, own_name)] if own.feasible else []
     rng = np.random.default_rng(seed)
-    lo, hi = space.lower, space.upper
-    per_start = max(1, (evaluations - 1) // max(1, starts))
-    for s in range(starts):
-        name, _ = choices[s % len(choices)]
-        prob = problems[name]
-        y0 = space.y0 if s == 0 else rng.uniform(lo + (hi - lo) / 4, hi - (hi - lo) / 4)
-        y0 = np.clip(y0, lo, hi)
-        allot = per_start if s < starts - 1 else evaluations - used
-        say(f"start {s + 1}/{starts} (design {name}, {'the spec' if s == 0 else 'a seeded random point'}, "
-            f"{allot} evaluations)")
-        es = cma.CMAEvolutionStrategy(list(y0), SIGMA0, {"bounds": [list(lo), list(hi)], "seed": seed * 1000 + s + 1,
-                                                         "verbose": -9, "maxfevals": 10**9})
-        spent = 0
-        while spent < allot and not stopped:
-            if time.monotonic() - t0 > seconds:
-                stopped = f"the time budget ({seconds:g} s)"
+    full = Space(spec, first.loop.layout)  # every coordinate: the random starts, shared by the designs
+    points = [full.y0] + [rng.uniform(full.lower + (full.upper - full.lower) / 4,
+                                      full.upper - (full.upper - full.lower) / 4) for _ in range(starts - 1)]
+    arms: list[Arm] = []
+    for s, y in enumerate(points):
+        for name, sp in choices:
+            space = Space(spec, first.loop.layout, unused(sp))
+            arms.append(Arm(len(arms), name, s, problems[name], space, space.pick(y), seed * 1000 + len(arms) + 1))
+    rounds = math.ceil(math.log2(len(arms))) + 1
+    alive, kept = list(arms), []
+    for rnd in range(rounds):
+        last = len(alive) == 1
+        share = (evaluations - used) / ((rounds - rnd) * len(alive))
+        say(f"round {rnd + 1}/{rounds}: {len(alive)} arm{'s' if len(alive) > 1 else ''}, "
+            + ("the rest of the budget" if last else f"about {share:.0f} evaluations each"))
+        for arm in alive:
+            es = arm.strategy()
+            allot = evaluations - used if last else max(1, round(share / es.popsize)) * es.popsize
+            spent = 0
+            while spent < allot and used < evaluations:
+                if time.monotonic() - t0 > seconds:
+                    stopped = f"the time budget ({seconds:g} s)"
+                    break
+                es = arm.strategy()
+                ys = es.ask()[: min(allot - spent, evaluations - used)]
+                evs = arm.prob.evaluate_many([arm.space.to_p(y) for y in ys], pool)
+                for y, e in zip(ys, evs, strict=True):
+                    order += 1
+                    if e.cost < arm.best:
+                        arm.best, arm.best_y = e.cost, np.asarray(y, dtype=float)
+                    if e.feasible:
+                        feasible.append((e.cost, order, e, arm.design))
+                        if best is None or e.cost < best[0].cost:
+                            best = (e, arm.design)
+                            say(f"  evaluation {order + 1} ({arm.name}): {e.summary()}")
+                spent += len(evs)
+                used += len(evs)
+                if len(ys) < es.popsize:
+                    break
+                es.tell(ys, [e.cost for e in evs])
+            if stopped:
                 break
-            ys = es.ask()
-            ys = ys[: allot - spent]
-            ps = [space.to_p(y) for y in ys]
-            evs = prob.evaluate_many(ps, pool)
-            for e in evs:
-                order += 1
-                if e.feasible:
-                    feasible.append((e.cost, order, e, name))
-                    if best is None or e.cost < best[0].cost:
-                        best = (e, name)
-                        say(f"  evaluation {order + 1}: {e.summary()}")
-            spent += len(evs)
-            used += len(evs)
-            if len(ys) < es.popsize:
-                break
-            es.tell(ys, [e.cost for e in evs])
-            if es.stop():
-                break
-        if stopped:
+        if stopped or used >= evaluations or last:
             break
+        alive = sorted(alive, key=lambda a: (a.best, a.index))[: math.ceil(len(alive) / 2)]
+        kept.append(", ".join(f"{a.name} ({a.best:.4g})" for a in alive))
+        say(f"  kept {kept[-1]}")
     pool.shutdown()
     if not stopped:
         stopped = f"the evaluation budget ({evaluations} evaluations)"
@@ -342,7 +433,7 @@ def search(spec: Spec, duration: float = 20.0, u_max: float | None = None, evalu
                         f"evaluations (the spec's own: {own.reason}); raise --evaluations, relax --u-max, or "
                         "start from a spec whose loop is stable")
     feasible.sort(key=lambda t: (t[0], t[1]))
-    return Outcome(best[0], own, best[1], used, stopped, starts, seed, feasible), problems
+    return Outcome(best[0], own, best[1], used, stopped, starts, seed, feasible, tuple(problems), kept), problems
 
 
 def report_values(out: Outcome) -> dict[str, Any]:
@@ -429,22 +520,25 @@ def render(source: str, prob: Problem, out: Outcome, conf: Confirmation) -> str:
     assert r is not None
     spec = conf.spec
     lines = [
-        f"# Tuned by cfgen tune from {source}: seed {out.seed}, {out.evaluations} evaluations in {out.starts} "
-        f"starts, stopped by {out.stopped_by}.",
+        f"# Tuned by cfgen tune from {source}: seed {out.seed}, {out.evaluations} evaluations, {out.starts} "
+        f"starts x {len(out.designs)} designs ({', '.join(out.designs)}), stopped by {out.stopped_by}.",
         f"# {cost_text(prob)}.",
         f"# Constraints: {constraints_text(prob)}.",
         f"# Tuned: cost {conf.evaluation.cost:.6g}; rms_2nd_half {r.rms:.6g}, peak_2nd_half {r.peak:.6g}, "
-        f"peak|u| {r.peak_u:.6g} (C loop, {prob.loop.integrator}); design {conf.design}; linearized loop's "
-        f"{conf.rightmost}.",
+        f"peak|u| {r.peak_u:.6g} (C loop, {prob.loop.integrator}); design (compensation/reference) {conf.design}; "
+        f"linearized loop's {conf.rightmost}.",
         f"# Reference (cfgen.reference, sampled at dt, {spec.codegen.integrator}): rms_2nd_half "
         f"{_m(ref['rms_error_2nd_half'])}, peak_2nd_half {_m(ref['peak_abs_error_2nd_half'])}, "
         f"peak|u| {_m(ref['peak_abs_u'])}; {spec.codegen.integrator} dt limit {conf.dt_limit:.4g} s.",
-        f"# The spec's own parameters: {own.summary()}.",
+        f"# The spec's own parameters ({out.designs[0]}): {own.summary()}.",
     ]
     if prob.bounded and not spec.actuator.limited:
         lines.append("# The bound on u came from --u-max; the spec has no [actuator] section, so the generated C "
                      "does not clamp u (add one to clamp it).")
-    return "\n".join(lines) + "\n\n" + tomli_w.dumps(spec.to_dict())
+    d = spec.to_dict()
+    d["design"] = {**d.get("design", {}), "compensation": spec.design.compensation,  # always stated
+                   "reference": spec.design.reference}
+    return "\n".join(lines) + "\n\n" + tomli_w.dumps(d)
 
 
 def check_out(path: Path, force: bool) -> None:

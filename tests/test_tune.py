@@ -1,10 +1,14 @@
-"""`cfgen tune`: the parametric C loop agrees with a generated build; tune improves its cost within u_max,
-is reproducible, and writes a spec that loads and builds."""
+"""`cfgen tune`: the parametric C loop agrees with a generated build and, for every design, with the
+reference; tune (designs searched or kept) improves its cost within u_max, is reproducible, and writes a
+spec that loads, simulates, verifies and builds."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
+import tomli_w
 from conftest import ROOT, build, compile_c
 
 from cfgen import cli, parametric, tune
@@ -16,13 +20,17 @@ from cfgen.simulation import simulate_sampled
 PAPER = ROOT / "examples" / "paper.toml"
 
 
+def _other(d: dict) -> dict:
+    """A fixed parameter point away from the paper's."""
+    d["filter"]["beta"], d["compensation"]["b"], d["control"]["k"] = [80, 60], 0.5, [6, 25]
+    d["control"]["h"], d["rbf"]["width"], d["rbf"]["range"] = [15, 30], 2.5, [-2.5, 3]
+    return d
+
+
 def test_parametric_loop_agrees_with_a_generated_build(paper_dict, tmp_path):
     """One compile of the parametric loop, run with other parameters, against the normal build of those."""
     base = specmod.from_dict(paper_dict)
-    d = paper_dict
-    d["filter"]["beta"], d["compensation"]["b"], d["control"]["k"] = [80, 60], 0.5, [6, 25]
-    d["control"]["h"], d["rbf"]["width"], d["rbf"]["range"] = [15, 30], 2.5, [-2.5, 3]
-    other = specmod.from_dict(d)
+    other = specmod.from_dict(_other(paper_dict))
     loop = parametric.Loop(base, "euler")  # compiled for the paper; the parameters are inputs
     p = loop.layout.values(other)
     assert not np.array_equal(p, loop.layout.values(base))
@@ -37,6 +45,26 @@ def test_parametric_loop_agrees_with_a_generated_build(paper_dict, tmp_path):
     assert abs(r.rms - rms) < 1e-9 and abs(r.peak_u - np.max(np.abs(traj.u))) < 1e-9
 
 
+@pytest.mark.parametrize("design", [(c, r) for c in ("paper", "standard", "none") for r in ("filter", "exact")
+                                    if (c, r) != ("paper", "filter")])
+def test_parametric_loop_agrees_with_the_reference_for_each_design(paper_dict, design):
+    """The parametric loop of each design (its blocks, layout and reference input), compiled for the spec's
+    own parameters and run at another point, against the NumPy reference's sampled loop at that point."""
+    paper_dict["design"] = {"compensation": design[0], "reference": design[1]}
+    paper_dict["actuator"] = {"u_min": -6, "u_max": 6}  # the standard design's sat(u0) - u0 term acts
+    base = specmod.from_dict(paper_dict)
+    other = specmod.from_dict(_other(paper_dict))
+    loop = parametric.Loop(base, "euler")
+    assert loop.state_layout.size == len(loop.s0) and f"compensation = \"{design[0]}\"" in loop.source
+    r = loop.run(loop.layout.values(other), 1.0, trajectory=True)
+    traj = simulate_sampled(other, 1.0)
+    assert r.completed and not traj.diverged and r.samples == len(traj.t)
+    assert np.max(np.abs(r.traj[:, :2] - traj.x)) < 1e-9
+    assert np.max(np.abs(r.traj[:, 2] - traj.u)) < 1e-9 * max(1.0, np.max(np.abs(traj.u)))
+    if design[0] == "standard":
+        assert r.saturated > 0  # the clamp was reached, so the saturation term was compared too
+
+
 def test_screen_rejects_an_unstable_dt_and_loop(paper_spec):
     prob = tune.problem(paper_spec, 2.0, 15.0)
     lay = prob.loop.layout
@@ -48,15 +76,16 @@ def test_screen_rejects_an_unstable_dt_and_loop(paper_spec):
     assert prob.screen(p) is not None and prob.screen(p).feasible  # passes on to the C loop
 
 
-def test_tune_improves_its_cost_within_u_max_and_is_reproducible(tmp_path):
+def test_tune_searches_the_designs_improves_its_cost_within_u_max_and_is_reproducible(tmp_path):
     a, b = tmp_path / "a.toml", tmp_path / "b.toml"
-    args = ["--u-max", "15", "--evaluations", "40", "--duration", "5", "--seed", "3", "--jobs", "1"]
-    out, conf, prob = tune.tune_file(PAPER, a, 15.0, evaluations=40, duration=5.0, seed=3, jobs=1,
+    args = ["--u-max", "15", "--evaluations", "80", "--starts", "1", "--duration", "5", "--seed", "3", "--jobs", "1"]
+    out, conf, prob = tune.tune_file(PAPER, a, 15.0, evaluations=80, starts=1, duration=5.0, seed=3, jobs=1,
                                      log=lambda s: None)
-    assert out.stopped_by.startswith("the evaluation budget")
+    assert out.stopped_by.startswith("the evaluation budget") and out.evaluations == 80
+    assert len(out.designs) == 6 and out.designs[0] == "paper/filter" and out.design == conf.design
     # the cost it states improves on the spec's own, measured the same way
     assert out.own.feasible and conf.evaluation.cost < out.own.cost
-    # |u| <= 15 in the tuned run: the C loop (commanded u) and the reference
+    # |u| <= 15 in the tuned run: the C loop (commanded u) and the reference of the winning design
     r = conf.evaluation.run
     assert r.completed and -15 <= r.u_min and r.u_max <= 15
     assert conf.reference["peak_abs_u"] <= 15 and not conf.reference["diverged"]
@@ -65,16 +94,35 @@ def test_tune_improves_its_cost_within_u_max_and_is_reproducible(tmp_path):
     assert cli.main(["tune", str(PAPER), "--out", str(b), *args]) == 0
     assert a.read_bytes() == b.read_bytes()
     text = a.read_text()
-    assert "# cost = rms_2nd_half + 0.001 * peak|u| / 15" in text and "seed 3, 40 evaluations" in text
-    # the tuned file loads, holds the chosen values and builds
+    assert "# cost = rms_2nd_half + 0.001 * peak|u| / 15" in text and "seed 3, 80 evaluations, 1 starts x 6" in text
+    # the tuned file states its design, loads with the chosen values, simulates, verifies and builds
     tuned = specmod.load(a)
+    comp, ref = conf.design.split("/")
+    assert "\n[design]\n" in text and (tuned.design.compensation, tuned.design.reference) == (comp, ref)
     assert np.array_equal(prob.loop.layout.values(tuned), conf.evaluation.p)
+    assert cli.main(["simulate", str(a), "--duration", "5", "--no-plots", "--out", str(tmp_path / "sim")]) == 0
     folder = build(tuned, tmp_path)
+    assert cli.main(["verify", str(folder), "--points", "100", "--duration", "1"]) == 0
     compile_c(["-std=c99", "-c", str(folder / "paper.c"), "-o", str(tmp_path / "paper.o")])
     # and it is refused as --out without --force, untouched
     before = a.read_bytes()
     assert cli.main(["tune", str(PAPER), "--out", str(a), *args]) == 2
     assert a.read_bytes() == before
+
+
+def test_keep_design_tunes_the_numbers_of_the_spec_s_design(paper_dict, tmp_path):
+    paper_dict["design"] = {"compensation": "standard", "reference": "exact"}
+    src = tmp_path / "std.toml"
+    src.write_text(tomli_w.dumps(paper_dict))
+    out, conf, _ = tune.tune_file(src, tmp_path / "t.toml", 15.0, evaluations=30, starts=1, duration=3.0,
+                                  keep_design=True, jobs=1, log=lambda s: None)
+    assert out.designs == ("standard/exact",) and conf.design == "standard/exact"
+    tuned = specmod.load(tmp_path / "t.toml")
+    assert (tuned.design.compensation, tuned.design.reference) == ("standard", "exact")
+    own = specmod.load(src)
+    assert tuned.compensation == own.compensation  # a, b, c: not read by this design, not moved
+    assert (tuned.filter.beta[0], tuned.filter.gamma[0]) == (own.filter.beta[0], own.filter.gamma[0])  # no filter 1
+    assert conf.evaluation.cost < out.own.cost and tuned.control != own.control
 
 
 @pytest.mark.parametrize("bad", [["--u-max", "-1"], ["--evaluations", "1"], ["--duration", "0"]])
@@ -83,8 +131,14 @@ def test_bad_arguments_are_user_errors(tmp_path, bad, capsys):
     assert capsys.readouterr().err.count("\n") == 1 and not (tmp_path / "t.toml").exists()
 
 
-def test_tune_refuses_a_design_it_cannot_search(paper_dict):
-    """The parametric loop builds the paper's blocks: another [design] is refused, not mis-tuned."""
-    paper_dict["design"] = {"compensation": "standard"}
-    with pytest.raises(SpecError, match="paper's design only"):
-        tune.search(specmod.from_dict(paper_dict), evaluations=2, starts=1)
+@pytest.mark.parametrize("change", [{"design": {"network": "weights"}}, {"design": {"name": "mine"}},
+                                    {"rbf": {"width": (1.0, 2.0)}}])
+def test_tune_refuses_what_it_cannot_search_yet(paper_spec, change):
+    """A weights network, another registered design, a per-coordinate RBF width: one-line SpecErrors, not
+    mis-tuned (spec.py does not accept them yet; the guard is for when it does)."""
+    sp = paper_spec
+    for section, values in change.items():
+        sp = replace(sp, **{section: replace(getattr(sp, section), **values)})
+    with pytest.raises(SpecError) as exc:
+        tune.search(sp, evaluations=2, starts=1)
+    assert "cfgen tune" in str(exc.value) and "\n" not in str(exc.value)
