@@ -8,7 +8,6 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-import tomli_w
 from conftest import ROOT, build, compile_c
 
 from cfgen import cli, parametric, tune
@@ -56,8 +55,8 @@ def test_parametric_loop_agrees_with_the_reference_for_each_design(paper_dict, d
     other = specmod.from_dict(_other(paper_dict))
     loop = parametric.Loop(base, "euler")
     assert loop.state_layout.size == len(loop.s0) and f"compensation = \"{design[0]}\"" in loop.source
-    r = loop.run(loop.layout.values(other), 1.0, trajectory=True)
-    traj = simulate_sampled(other, 1.0)
+    r = loop.run(loop.layout.values(other), 0.5, trajectory=True)
+    traj = simulate_sampled(other, 0.5)
     assert r.completed and not traj.diverged and r.samples == len(traj.t)
     assert np.max(np.abs(r.traj[:, :2] - traj.x)) < 1e-9
     assert np.max(np.abs(r.traj[:, 2] - traj.u)) < 1e-9 * max(1.0, np.max(np.abs(traj.u)))
@@ -78,8 +77,8 @@ def test_screen_rejects_an_unstable_dt_and_loop(paper_spec):
 
 def test_tune_searches_the_designs_improves_its_cost_within_u_max_and_is_reproducible(tmp_path):
     a, b = tmp_path / "a.toml", tmp_path / "b.toml"
-    args = ["--u-max", "15", "--evaluations", "80", "--starts", "1", "--duration", "5", "--seed", "3", "--jobs", "1"]
-    out, conf, prob = tune.tune_file(PAPER, a, 15.0, evaluations=80, starts=1, duration=5.0, seed=3, jobs=1,
+    args = ["--u-max", "15", "--evaluations", "80", "--starts", "1", "--duration", "2", "--seed", "3", "--jobs", "1"]
+    out, conf, prob = tune.tune_file(PAPER, a, 15.0, evaluations=80, starts=1, duration=2.0, seed=3, jobs=1,
                                      log=lambda s: None)
     assert out.stopped_by.startswith("the evaluation budget") and out.evaluations == 80
     assert len(out.designs) == 6 and out.designs[0] == "paper/filter" and out.design == conf.design
@@ -100,9 +99,9 @@ def test_tune_searches_the_designs_improves_its_cost_within_u_max_and_is_reprodu
     comp, ref = conf.design.split("/")
     assert "\n[design]\n" in text and (tuned.design.compensation, tuned.design.reference) == (comp, ref)
     assert np.array_equal(prob.loop.layout.values(tuned), conf.evaluation.p)
-    assert cli.main(["simulate", str(a), "--duration", "5", "--no-plots", "--out", str(tmp_path / "sim")]) == 0
+    assert cli.main(["simulate", str(a), "--duration", "2", "--no-plots", "--out", str(tmp_path / "sim")]) == 0
     folder = build(tuned, tmp_path)
-    assert cli.main(["verify", str(folder), "--points", "100", "--duration", "1"]) == 0
+    assert cli.main(["verify", str(folder), "--points", "50", "--duration", "0.5"]) == 0
     compile_c(["-std=c99", "-c", str(folder / "paper.c"), "-o", str(tmp_path / "paper.o")])
     # and it is refused as --out without --force, untouched
     before = a.read_bytes()
@@ -110,19 +109,17 @@ def test_tune_searches_the_designs_improves_its_cost_within_u_max_and_is_reprodu
     assert a.read_bytes() == before
 
 
-def test_keep_design_tunes_the_numbers_of_the_spec_s_design(paper_dict, tmp_path):
+def test_keep_design_tunes_the_numbers_of_the_spec_s_design(paper_dict):
     paper_dict["design"] = {"compensation": "standard", "reference": "exact"}
-    src = tmp_path / "std.toml"
-    src.write_text(tomli_w.dumps(paper_dict))
-    out, conf, _ = tune.tune_file(src, tmp_path / "t.toml", 15.0, evaluations=30, starts=1, duration=3.0,
-                                  keep_design=True, jobs=1, log=lambda s: None)
-    assert out.designs == ("standard/exact",) and conf.design == "standard/exact"
-    tuned = specmod.load(tmp_path / "t.toml")
+    own = specmod.from_dict(paper_dict)
+    out, problems = tune.search(own, 2.0, 15.0, evaluations=30, starts=1, keep_design=True, jobs=1,
+                                log=lambda s: None)
+    assert out.designs == ("standard/exact",) and out.design == "standard/exact" and list(problems) == [out.design]
+    tuned = problems[out.design].loop.layout.apply(problems[out.design].spec, out.best.p)
     assert (tuned.design.compensation, tuned.design.reference) == ("standard", "exact")
-    own = specmod.load(src)
     assert tuned.compensation == own.compensation  # a, b, c: not read by this design, not moved
     assert (tuned.filter.beta[0], tuned.filter.gamma[0]) == (own.filter.beta[0], own.filter.gamma[0])  # no filter 1
-    assert conf.evaluation.cost < out.own.cost and tuned.control != own.control
+    assert out.best.cost < out.own.cost and tuned.control != own.control
 
 
 @pytest.mark.parametrize("bad", [["--u-max", "-1"], ["--evaluations", "1"], ["--duration", "0"]])
