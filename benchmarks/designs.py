@@ -103,7 +103,8 @@ def main() -> None:
              "equations).", "", "## Each design on each shipped example, generated C in a closed loop",
              "", "Cells: peak / RMS \\|y - y_r\\| on the second half of the run, peak \\|u\\| over the run; "
              "the example's own parameters with the design's keys changed, or its tuned spec "
-             "(benchmarks/results/tuned/, `.venv/bin/python benchmarks/tune.py`).", "", *track, "", "## Linearized loop of a chain of integrators at rest (theta frozen)", "",
+             "(benchmarks/results/tuned/, `.venv/bin/python benchmarks/tune.py`).", "", *track, "",
+             "## Linearized loop of a chain of integrators at rest (theta frozen)", "",
              "f = 0, g = 1, k_i = 5, gamma = 2, beta = 1000, a = b = 3, c = 5, reference filter: the largest real "
              "part of the eigenvalues of the continuous loop (cfgen.check.linearize; negative: stable). The weights "
              "network linearizes like the norm one at rest (theta = 0), so its column follows its compensation's.",

@@ -7,7 +7,9 @@
 2. `cfgen tune` (the defaults: 1500 evaluations, 3 starts, seed 1, the design options searched) on
    examples/paper.toml with --u-max 15, the same with --keep-design (the paper's design, numbers
    only), and on the order-3 and order-4 members of `cfgen build --order N` (cfgen/family.py) with
-   --u-max 100; the tuned specs go to benchmarks/results/tuned/.
+   --u-max 100 (their specs written to benchmarks/results/tuned/inputs/), and on the other shipped
+   examples within their own actuator limits (compressor: a 200 s run); the tuned specs go to
+   benchmarks/results/tuned/.
 """
 
 from __future__ import annotations
@@ -15,7 +17,6 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -66,31 +67,38 @@ def main() -> None:
              f"| Python reference, sampled (`reference.simulate_sampled`) | {py:.3g} |",
              f"| ratio | {c / py:.0f} |", "",
              "## What tune reaches", "",
-             "cost = rms_2nd_half + 0.001 peak|u| / u_max; errors on [10, 20] s of a 20 s run, peak |u| over "
-             "the whole run, by the reference (sampled at dt) confirming the tuned spec.", "",
+             "cost = rms_2nd_half + 0.001 peak|u| / u_max; errors on the second half of a 20 s run (200 s for "
+             "the compressor), peak |u| over the whole run; u bound: --u-max, or the spec's actuator limits; "
+             "by the reference (sampled at dt) confirming the tuned spec.", "",
              "| spec | u bound | own: peak / RMS err, peak abs(u) | design won (compensation/reference) | tuned: peak "
              "/ RMS err, peak abs(u) | evaluations, stopped by | time | chosen parameters |",
              "|---|---|---|---|---|---|---|---|"]
-    (OUT / "tuned").mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory() as tmp:
-        cases = [("examples/paper.toml", paper, 15.0, False), ("examples/paper.toml --keep-design", paper, 15.0, True)]
-        for n in (3, 4):
-            path = Path(tmp) / f"order{n}.toml"
-            path.write_text(tomli_w.dumps(family.member(n)))
-            cases.append((f"--order {n}", path, 100.0, False))
-        for label, path, u, keep in cases:
-            t = time.perf_counter()
-            stem = specmod.load(path).name + ("_keep_design" if keep else "")
-            out, conf, prob = tune.tune_file(path, OUT / "tuned" / f"{stem}.toml", u, args.budget, args.evaluations,
-                                             keep_design=keep, force=True)
-            secs = time.perf_counter() - t
-            ref, own = conf.reference, out.own
-            own_txt = (f"{own.run.peak:.4g} / {own.run.rms:.4g}, {own.run.peak_u:.4g}" if own.feasible
-                       else own.reason)
-            lines.append(f"| {label} | {u:g} | {own_txt} | {conf.design} | {ref['peak_abs_error_2nd_half']:.4g} / "
-                         f"{ref['rms_error_2nd_half']:.4g}, {ref['peak_abs_u']:.4g} | {out.evaluations}, "
-                         f"{out.stopped_by} | {secs:.0f} s | {params(conf)} |")
-            print(lines[-1], flush=True)
+    (OUT / "tuned" / "inputs").mkdir(parents=True, exist_ok=True)
+    os.chdir(ROOT)  # the tuned files name their input by its path in the repository
+    paper_rel = Path("examples/paper.toml")
+    cases = [("examples/paper.toml", paper_rel, 15.0, False, 20.0),
+             ("examples/paper.toml --keep-design", paper_rel, 15.0, True, 20.0)]
+    for n in (3, 4):  # the family members as `cfgen build --order N` makes them
+        path = Path(f"benchmarks/results/tuned/inputs/order{n}.toml")
+        path.write_text(f"# cfgen.family.member({n}), the spec of `cfgen build --order {n}`\n"
+                        + tomli_w.dumps(family.member(n)))
+        cases.append((f"--order {n}", path, 100.0, False, 20.0))
+    for name, seconds in (("varying_gain", 20.0), ("arm", 20.0), ("compressor", 200.0)):
+        cases.append((f"examples/{name}.toml", Path(f"examples/{name}.toml"), None, False, seconds))
+    for label, path, u, keep, seconds in cases:
+        t = time.perf_counter()
+        stem = specmod.load(path).name + ("_keep_design" if keep else "")
+        out, conf, prob = tune.tune_file(path, OUT / "tuned" / f"{stem}.toml", u, args.budget, args.evaluations,
+                                         keep_design=keep, force=True, duration=seconds)
+        secs = time.perf_counter() - t
+        ref, own = conf.reference, out.own
+        own_txt = (f"{own.run.peak:.4g} / {own.run.rms:.4g}, {own.run.peak_u:.4g}" if own.feasible
+                   else own.reason)
+        bound = "the actuator" if u is None else f"{u:g}"
+        lines.append(f"| {label} | {bound} | {own_txt} | {conf.design} | {ref['peak_abs_error_2nd_half']:.4g} / "
+                     f"{ref['rms_error_2nd_half']:.4g}, {ref['peak_abs_u']:.4g} | {out.evaluations}, "
+                     f"{out.stopped_by} | {secs:.0f} s | {params(conf)} |")
+        print(lines[-1], flush=True)
     (OUT / "tune.md").write_text("\n".join(lines) + "\n")
     print(f"wrote {OUT / 'tune.md'}")
 
