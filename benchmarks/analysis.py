@@ -7,7 +7,7 @@ figures and the CI gate are one code path:
   - ASan+UBSan (-fno-sanitize-recover=all: the first finding aborts) and valgrind memcheck
     (--error-exitcode) over each folder's closed loop (cfgen.harness), nominal and with refused
     samples (a NaN dropout, a 1e30 value), so the guard's refusal paths run too;
-  - cppcheck --enable=all over NAME.c, NAME_plant.c and example/main.c; the only suppressions are
+  - cppcheck --enable=all over NAME.c, NAME_sim.c, NAME_plant.c and example/main.c; the only suppressions are
     unusedFunction for the public API by symbol name (NAME_output, NAME_derivative, NAME_plant,
     SysTick_Handler: called by the user's firmware, not in the folder) and missingIncludeSystem
     (cppcheck is not given the libc headers);
@@ -47,7 +47,8 @@ def folder_path(folder: str) -> Path:
 
 def sources(folder: str) -> list[str]:
     d = folder_path(folder)
-    return [str(d / f"{folder}.c"), str(d / f"{folder}_plant.c"), str(d / "example" / "main.c")]
+    return [str(d / f"{folder}.c"), str(d / f"{folder}_sim.c"), str(d / f"{folder}_plant.c"),
+            str(d / "example" / "main.c")]
 
 
 def suppressions(folder: str, path: Path) -> str:

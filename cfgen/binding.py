@@ -42,7 +42,8 @@ class CompileError(ToolError):
 
 def compile_library(folder: Path, spec: Spec, workdir: Path, extra_flags: Sequence[str] = (),
                     layout: StateLayout | None = None) -> Path:
-    """Compile the folder's controller and plant with the shim into a uniquely named shared library."""
+    """Compile the folder's controller, its simulation functions (NAME_sim.c: NAME_derivative) and
+    plant with the shim into a uniquely named shared library."""
     folder = Path(folder).resolve()
     p = spec.name
     lay = layout or designs.layout(spec)
@@ -51,7 +52,7 @@ def compile_library(folder: Path, spec: Spec, workdir: Path, extra_flags: Sequen
         p=p, fields=[e.element for e in lay.entries]))
     lib = workdir / f"lib{p}_{os.getpid()}_{next(_counter)}.so"
     cmd = [host_cc(), *CFLAGS, *extra_flags, f"-I{folder}", "-o", str(lib),
-           str(folder / f"{p}.c"), str(folder / f"{p}_plant.c"), str(shim), "-lm"]
+           str(folder / f"{p}.c"), str(folder / f"{p}_sim.c"), str(folder / f"{p}_plant.c"), str(shim), "-lm"]
     res = subprocess.run(cmd, capture_output=True, text=True)
     if res.returncode != 0:
         raise CompileError(f"compiling {folder} failed:\n{' '.join(cmd)}\n{res.stderr}")
@@ -93,6 +94,7 @@ class CController:
         rin = rp if self.nr > 1 else self.real
         for fn in (self._output, self._step, self._derivative):
             fn.argtypes = [ctypes.c_void_p, rp, rin, rp]
+            fn.restype = ctypes.c_uint8  # NAME_status: uint8_t
         self._plant = getattr(self.lib, f"{p}_plant")
         self._plant.argtypes = [rp, self.real, rp]
         self._plant.restype = None

@@ -15,7 +15,7 @@ import traceback
 from pathlib import Path
 from typing import Any
 
-from . import __version__, family, generate, output, targets
+from . import __version__, family, generate, output, targets, text
 from . import spec as specmod
 from .errors import Interrupted, SpecError
 
@@ -53,6 +53,8 @@ def _parser() -> argparse.ArgumentParser:
     v.add_argument("folder", type=Path)
     v.add_argument("--points", type=int, default=1000, help="random evaluation points (default 1000)")
     v.add_argument("--duration", type=float, default=20.0, help="closed-loop run, seconds (default 20)")
+    v.add_argument("--spec", type=Path, metavar="FILE",
+                   help="also check that the folder was made from this TOML spec (its hash, NAME_SPEC_HASH)")
     sets: dict[str, Any] = dict(action="append", default=[], metavar="KEY=VALUE ...",
                 help="override spec values, e.g. --set k=[5,30] --set \"beta=100 rbf.nodes=20\" (keys: "
                      "section.key as in the TOML file, or a key only one section has; values: TOML values; "
@@ -119,6 +121,9 @@ def cmd_build(args) -> int:
         sp = sp.with_codegen(real=args.real, dt=args.dt, integrator=args.integrator,
                              allow_unstable_dt=args.allow_unstable_dt or None)
     out = args.out if args.out is not None else Path("generated") / sp.name
+    from .folder import sibling_names
+
+    text.check_macro_name(sp.name, "name", sibling_names(out))  # Paper beside paper: the same PAPER_ macros
     notes = output.prepare(out, args.force)  # refuse the folder before any work
     try:
         gen = generate.generate(sp, target=args.target)
@@ -155,6 +160,9 @@ def cmd_verify(args) -> int:
 
     if args.points < 1 or not args.duration > 0:
         raise SpecError("verify", "--points must be >= 1 and --duration > 0")
+    from .folder import check_fresh
+
+    check_fresh(args.folder, specmod.load(args.spec) if args.spec is not None else None)  # stale or edited: exit 2
     report = verify.verify(args.folder, points=args.points, duration=args.duration)
     print(report.table())
     return 0 if report.ok else 1

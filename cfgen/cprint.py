@@ -11,7 +11,7 @@ and outputs written through C expressions the caller chooses (`s->z[0][1]`,
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -105,12 +105,14 @@ def print_function(
     outputs: list[Callable[[int], str]],
     comments: list[Callable[[int], str]] | None = None,
     input_names: tuple[str, ...] = (),
+    marks: Mapping[int, str] | None = None,
 ) -> Kernel:
     """Print `fn` as `static void c_name(signature)`.
 
     inputs[i](k) / outputs[i](k) give the C lvalue/rvalue of non-zero k of input / output i;
     comments[i](k) an optional comment for that output; input_names[i] is the C parameter of
-    input i, cast to void when the function never reads it.
+    input i, cast to void when the function never reads it; marks[k] a comment on the line of
+    instruction k (the named signal its register then holds, kernels.signal_marks).
     """
     if not fn.is_a("SXFunction"):
         raise TypeError("print_function needs an SX Function")
@@ -121,16 +123,21 @@ def print_function(
     read: set[int] = set()
     ops = 0
 
+    marks = marks or {}
+
     def w(i: int) -> str:
         used.add(i)
         return f"w{i}"
+
+    def line(k: int, code: str) -> str:
+        return f"{code:<40} /* {marks[k]} */" if k in marks else code
 
     for k in range(fn.n_instructions()):
         op = _OPS.get(fn.instruction_id(k), str(fn.instruction_id(k)))
         o, a = fn.instruction_output(k), fn.instruction_input(k)
         if op == "INPUT":
             read.add(a[0])
-            lines.append(f"{w(o[0])} = {inputs[a[0]](a[1])};")
+            lines.append(line(k, f"{w(o[0])} = {inputs[a[0]](a[1])};"))
             continue
         if op == "OUTPUT":
             note = comments[o[0]](o[1]) if comments else ""
@@ -153,23 +160,9 @@ def print_function(
             rhs = _TEMPLATE[op].format(A=A, B=B, one=one, zero=zero)
         else:
             raise ValueError(f"CasADi operation {op} is not supported by the C printer")
-        lines.append(f"{w(o[0])} = {rhs};")
-    decl = _declarations(real_type, sorted(used))
+        lines.append(line(k, f"{w(o[0])} = {rhs};"))
+    decl = [f"{real_type} w{i};" for i in sorted(used)]  # one declaration per line
     unused = [p for i, p in enumerate(input_names) if i not in read]
     body = ["    " + d for d in decl] + [f"    (void){p};" for p in unused] + ["    " + ln for ln in lines]
     text = f"static void {c_name}({signature})\n{{\n" + "\n".join(body) + "\n}\n"
     return Kernel(text, ops)
-
-
-def _declarations(real_type: str, used: list[int], width: int = 96) -> list[str]:
-    """`real w0, w1, ...;` wrapped to `width` columns."""
-    out, cur = [], ""
-    for i in used:
-        item = f"w{i}"
-        if cur and len(cur) + len(item) + 2 > width - len(real_type) - 2:
-            out.append(f"{real_type} {cur};")
-            cur = ""
-        cur = f"{cur}, {item}" if cur else item
-    if cur:
-        out.append(f"{real_type} {cur};")
-    return out

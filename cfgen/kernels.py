@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import casadi as ca
+import numpy as np
 
 from . import cprint, discretize, text
 from .controller import Controller
@@ -47,9 +48,12 @@ def build(ctrl: Controller, prefix: str, real: str, dt: float, integrator: str) 
 
     u_note = lambda k: f"u = alpha_{n} (eq. 14, 19)"  # noqa: E731
 
+    names = signal_names(ctrl)
+
     def kernel(fn, what, sig, outs, notes):
         return cprint.print_function(fn, f"{prefix}_{what}_kernel", sig, rt, real,
-                                     [read_state, read_x, read_yr], outs, notes, ("s", "x", yname))
+                                     [read_state, read_x, read_yr], outs, notes, ("s", "x", yname),
+                                     signal_marks(fn, ctrl.signals, names))
 
     output = kernel(ctrl.output, "output", f"{ins}, {rt} *u", [lambda k: "*u"], [u_note])
     derivative = kernel(ctrl.derivative, "derivative", f"{ins}, {rt} *dstate",
@@ -68,6 +72,53 @@ def build(ctrl: Controller, prefix: str, real: str, dt: float, integrator: str) 
         [read_x, lambda k: "u"], [lambda k: f"dx[{k}]"], [lambda k: f"x_{k + 1}' (eq. 1)"], ("x", "u"))
     reference = reference_kernel(ctrl, rt, real)
     return Kernels(output, derivative, step, gains, plant, reference, lay)
+
+
+# the outputs of Controller.signals, in order: (name, equation) of entry i (0-based) of each
+_SIGNALS = (("v", "input of command filter {i}, eq. 3"), ("dphi", "eq. 23"), ("S", "error of step {i}, sec. 3"),
+            ("Psi", "RBF energy, Lemma 1"), ("alpha", "virtual law, eq. 14"))
+
+
+def signal_names(ctrl: Controller) -> list[list[str]]:
+    """The comment naming each entry of each output of ctrl.signals: 'S_2 (error of step 2, sec. 3)'."""
+    out = []
+    for (name, eq), size in zip(_SIGNALS, (ctrl.signals.size1_out(j) for j in range(ctrl.signals.n_out()))):
+        labels = []
+        for i in range(size):
+            note = eq.format(i=i + 1)
+            if name == "alpha" and i == size - 1:
+                note = "u, eq. 14, 19"
+            labels.append(f"{name}_{i + 1} ({note})")
+        out.append(labels)
+    return out
+
+
+def signal_marks(fn: ca.Function, signals: ca.Function, names: list[list[str]], seed: int = 1) -> dict[int, str]:
+    """Instruction index -> the named signals (S_i, Psi_i, alpha_i, v_i, dphi_i) its register holds,
+    for the first instruction of `fn` (inputs: state, x, reference) that computes each one.
+
+    Found by value: `fn`'s instructions and the signals evaluated at one random point of generic
+    values; a signal is the first instruction whose value equals it (to 1e-12 relative). The
+    step's later integrator stages evaluate the signals at other points and are not marked.
+    """
+    rng = np.random.default_rng(seed)
+    point = [rng.uniform(0.1, 0.9, fn.size1_in(j)) * rng.choice((-1.0, 1.0), fn.size1_in(j))
+             for j in range(fn.n_in())]
+    regs = np.asarray(ca.Function("regs", fn.sx_in(), [fn.instructions_sx()])(*point)).ravel()
+    vals = [np.asarray(v).ravel() for v in signals.call(point)]
+    ids = [fn.instruction_id(k) for k in range(fn.n_instructions())]
+    skip = {ca.OP_OUTPUT, ca.OP_CONST}
+    marks: dict[int, list[str]] = {}
+    for j, labels in enumerate(names):
+        for i, label in enumerate(labels):
+            target = vals[j][i]
+            if not np.isfinite(target):
+                continue
+            hit = np.flatnonzero(np.abs(regs - target) <= 1e-12 * max(1.0, abs(target)))
+            first = next((int(k) for k in hit if ids[k] not in skip), None)
+            if first is not None:
+                marks.setdefault(first, []).append(label)
+    return {k: "; ".join(v) for k, v in marks.items()}
 
 
 def reference_kernel(ctrl: Controller, rt: str, real: str) -> cprint.Kernel:

@@ -217,14 +217,15 @@ class StateLayout:
         return out
 
     def c_finite_loops(self, p: str, ptr: str) -> list[tuple[str, str]]:
-        """(loop condition on i, disjunction of !isfinite) covering every entry, one loop per row count."""
+        """(loop condition on i, disjunction of `(isfinite(..) == 0)`) covering every entry, one loop per row
+        count (isfinite returns an int: compared, not negated, for MISRA rule 10.1)."""
         groups: dict[int, list[Block]] = {}
         for b in self.blocks:
             groups.setdefault(b.extra, []).append(b)
         out = []
         for extra, blocks in groups.items():
             cond = {0: f"i < {p}_N", 1: f"i <= {p}_N"}.get(extra, f"i < {p}_N {'+' if extra > 0 else '-'} {abs(extra)}")
-            tests = [f"!isfinite({ptr}->{b.element('i', j)})" for b in blocks
+            tests = [f"(isfinite({ptr}->{b.element('i', j)}) == 0)" for b in blocks
                      for j in (range(b.cols) if b.cols else [None])]
             out.append((cond, " || ".join(tests)))
         return out

@@ -133,6 +133,12 @@ def inspect(target: Path) -> tuple[str, str]:
     return ("foreign", reason) if reason else ("cfgen", "")
 
 
+def missing(folder: Path) -> str | None:
+    """The first file the folder's manifest lists that is not there (None: all there, or no manifest)."""
+    files = _read_manifest(folder) or {}
+    return next((name for name in sorted(files) if not (folder / name).is_file()), None)
+
+
 def _read_manifest(folder: Path) -> dict[str, str] | None:
     try:
         fd = os.open(folder / MANIFEST, os.O_RDONLY | os.O_NOFOLLOW | os.O_CLOEXEC)

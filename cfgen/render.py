@@ -12,7 +12,8 @@ import json
 import math
 from dataclasses import dataclass
 
-from . import __version__, cprint
+from . import __version__, cprint, text
+from .folder import spec_file, spec_hash
 from .kernels import Kernels
 from .numbers import fmt
 from .sizes import SizeReport
@@ -23,6 +24,8 @@ from .templating import environment
 TEMPLATES = {  # file in the generated folder (p: the prefix) -> template
     "{p}.h": "controller.h.j2",
     "{p}.c": "controller.c.j2",
+    "{p}_sim.h": "sim.h.j2",
+    "{p}_sim.c": "sim.c.j2",
     "{p}_plant.h": "plant.h.j2",
     "{p}_plant.c": "plant.c.j2",
     "CMakeLists.txt": "CMakeLists.txt.j2",
@@ -31,9 +34,16 @@ TEMPLATES = {  # file in the generated folder (p: the prefix) -> template
     "README.md": "README.md.j2",
 }
 KERNELS = ("output", "derivative", "step", "gains", "plant", "reference")
-# status codes of NAME_step and NAME_output (NAME_OK, ...; documented in controller.h.j2)
+# status codes of NAME_step and NAME_output (NAME_OK, ...; documented in controller.h.j2), unsigned
 STATUS = {"OK": 0, "SATURATED": 1, "ERR_INPUT": 2, "ERR_GAIN": 4, "ERR_NONFINITE": 8, "ERR_U_RANGE": 16}
 ERR_MASK = sum(v for k, v in STATUS.items() if k.startswith("ERR_"))
+STATUS_NOTES = {  # the one-line Doxygen comment of each status macro (details: the NAME_status comment)
+    "OK": "a good sample.", "SATURATED": "a good sample, u clamped to the actuator limits.",
+    "ERR_INPUT": "refused, an input is not finite or not plausible.",
+    "ERR_GAIN": "refused, some |g_i(x)| is below the floor or not finite.",
+    "ERR_NONFINITE": "refused, the computed u or next state is not finite.",
+    "ERR_U_RANGE": "refused, the computed |u| exceeds the plausibility limit.",
+}
 
 
 def per_step_text(vals) -> str:
@@ -45,6 +55,7 @@ def per_step_text(vals) -> str:
 def context(spec: Spec, kernels: Kernels, sizes: SizeReport | None = None) -> dict:
     n, real = spec.n, spec.codegen.real
     p = spec.name
+    P = text.macro_prefix(p)
     u_zero = min(max(0.0, spec.actuator.u_min), spec.actuator.u_max)  # 0, or the limit nearest to it
     fp, cp, kp, rb = spec.filter, spec.compensation, spec.control, spec.rbf
     if rb.range is not None and isinstance(rb.range[0], tuple):
@@ -57,9 +68,11 @@ def context(spec: Spec, kernels: Kernels, sizes: SizeReport | None = None) -> di
     init = [f"{lay.lvalue(k, 's')} = {cprint.literal(v, real)};" for k, v in enumerate(lay.initial(spec))]
     return {
         "p": p,
+        "P": P,
+        "spec_hash": spec_hash(spec),
         "n": n,
         "nw": lay.size,
-        "state": {"fields": lay.c_fields(p), "doc": lay.c_doc(), "finite": lay.c_finite_loops(p, "s"),
+        "state": {"fields": lay.c_fields(P), "doc": lay.c_doc(), "finite": lay.c_finite_loops(P, "s"),
                   "names": ", ".join(b.name for b in lay.blocks), "formula": lay.size_formula},
         "real": real,
         "version": __version__,
@@ -83,6 +96,8 @@ def context(spec: Spec, kernels: Kernels, sizes: SizeReport | None = None) -> di
         "init_zero": all(v == 0.0 for v in lay.initial(spec)),  # the paper's initial state
         "sizes": sizes,
         "status": STATUS,
+        "status_notes": list(STATUS_NOTES.items()),
+        "err_mask": ERR_MASK,
         "state_bytes": (lay.size + 1) * (4 if real == "float" else 8),  # and u_last
         "zero": cprint.literal(0.0, real),
         "u_zero": cprint.literal(u_zero, real),
@@ -105,11 +120,11 @@ def context(spec: Spec, kernels: Kernels, sizes: SizeReport | None = None) -> di
 def reference_input(spec: Spec) -> dict:
     """How the generated functions take the reference: `NAME_real y_r`, or with reference = exact
     `const NAME_real r[NAME_NR]` (r[0] = y_r, r[1] = y_r'; docs/designs.md)."""
-    p = spec.name
+    p, P = spec.name, text.macro_prefix(spec.name)
     if spec.design.reference == "exact":
-        return {"exact": True, "decl": f"const {p}_real r[{p}_NR]", "arg": "r", "text": "r",
-                "nonfinite": "!isfinite(r[0]) || !isfinite(r[1])", "local": f"r[{p}_NR]"}
-    return {"exact": False, "decl": f"{p}_real y_r", "arg": "y_r", "text": "y_r", "nonfinite": "!isfinite(y_r)",
+        return {"exact": True, "decl": f"const {p}_real r[{P}_NR]", "arg": "r", "text": "r",
+                "nonfinite": "(isfinite(r[0]) == 0) || (isfinite(r[1]) == 0)", "local": f"r[{P}_NR]"}
+    return {"exact": False, "decl": f"{p}_real y_r", "arg": "y_r", "text": "y_r", "nonfinite": "isfinite(y_r) == 0",
             "local": "y_r"}
 
 
@@ -186,5 +201,5 @@ def render(spec: Spec, kernels: Kernels, sizes: SizeReport | None = None) -> Ren
     files = {}
     for pattern, tpl in TEMPLATES.items():
         files[pattern.format(p=spec.name)] = env.get_template(tpl).render(ctx).encode()
-    files["spec.json"] = (json.dumps(spec.to_dict(), indent=2, sort_keys=True) + "\n").encode()
+    files["spec.json"] = spec_file(spec)
     return Rendered(files)

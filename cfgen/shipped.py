@@ -10,7 +10,7 @@ import shutil
 import sys
 from pathlib import Path
 
-from . import family, generate, output, targets
+from . import family, generate, output, targets, text
 from . import spec as specmod
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -42,11 +42,14 @@ def regenerate(out: Path, root: Path = ROOT, discard: bool = False) -> list[Path
     """Build every shipped folder into out/; discard: first delete a folder there that cfgen would
     refuse (for generated/ itself, whose every file git keeps, e.g. after a merge)."""
     written = []
+    specs = {folder: spec_of(source, root) for folder, source in SHIPPED.items()}
+    for folder, sp in specs.items():  # shipped together: no two names equal once upper-cased
+        text.check_macro_name(sp.name, f"{SHIPPED[folder]}: name", tuple(s.name for s in specs.values()))
     for folder, source in SHIPPED.items():
         path = Path(out) / folder
         if discard and path.is_dir() and not path.is_symlink() and output.inspect(path)[0] == "foreign":
             shutil.rmtree(path)
-        _, files = generate.build(spec_of(source, root), path, target=targets.DEFAULT)
+        _, files = generate.build(specs[folder], path, target=targets.DEFAULT)
         written += files.files
     return written
 

@@ -17,7 +17,8 @@ import jinja2
 from . import text
 
 TEMPLATE_PACKAGE = "cfgen.templates"  # templates/ in the source tree, cfgen/templates/ when installed
-FILTERS = {"c_comment": text.c_comment, "c_string": text.c_string, "markdown": text.markdown}
+FILTERS = {"c_comment": text.c_comment, "c_string": text.c_string, "markdown": text.markdown,
+           "macro": text.macro_prefix}  # {{ name|macro }}_N: the C macros' upper-case prefix
 
 
 def template_bytes(name: str) -> bytes:

@@ -27,7 +27,11 @@ from .errors import SpecError
 SAFE_TEXT = frozenset(string.ascii_letters + string.digits + " _.,:;+-*/^()[]%'~=!@")
 FORBIDDEN_SEQUENCES = ("/*", "*/", "//")  # open or close a C comment
 MAX_UNIT = 32
-MAX_NAME = 20  # the longest external symbol is NAME_derivative: 20 + 11 = 31 (C99's portable limit)
+MAX_EXTERNAL = 31  # significant characters of an external identifier in C99 (5.2.4.1)
+# The suffixes of every external identifier (functions) a generated folder defines: each is
+# name + suffix, so with MAX_NAME all fit C99's 31 significant characters of an external name.
+EXTERNAL_SUFFIXES = ("_init", "_output", "_step", "_derivative", "_plant")
+MAX_NAME = MAX_EXTERNAL - max(len(s) for s in EXTERNAL_SUFFIXES)  # 20: NAME_derivative is 31 long
 MAX_STATE = 16
 
 # C99, C11 and C23 standard headers (without .h): a generated NAME.h must not shadow one.
@@ -96,6 +100,23 @@ def check_name(value: object, where: str, what: str = "name", limit: int = MAX_N
                                "and a generated file of that name would shadow it")
     if low in CMAKE_RESERVED:
         raise SpecError(where, f"{show(value)} is not usable as a {what}: it is a reserved CMake target name")
+    return value
+
+
+def macro_prefix(name: str) -> str:
+    """The prefix of a spec's C macros: its name in upper case (`paper` -> `PAPER_N`, `PAPER_H`)."""
+    return name.upper()
+
+
+def check_macro_name(value: str, where: str, others: tuple[str, ...] = ()) -> str:
+    """A spec's name against the names of controllers built beside it (`others`): two names equal
+    once upper-cased (`Paper`, `paper`) would define the same macros and header guards (PAPER_N,
+    PAPER_H: a firmware including both headers would silently get only one)."""
+    up = macro_prefix(value)
+    clash = next((o for o in others if o != value and macro_prefix(o) == up), None)
+    if clash is not None:
+        raise SpecError(where, f"{show(value)} collides with {show(clash)} once upper-cased: both would define "
+                               f"the macros {up}_N, ... and the header guard {up}_H")
     return value
 
 

@@ -398,7 +398,7 @@ class Fuzzer:
             out = self.tmp / f"{kind}{self.counts[kind, 'compiled']}{real}"
             output.write_folder(g.rendered.files, out)
             p = g.spec.name
-            res = subprocess.run([toolchain.host_cc(), *flags, "-c", f"{p}.c", f"{p}_plant.c",
+            res = subprocess.run([toolchain.host_cc(), *flags, "-c", f"{p}.c", f"{p}_sim.c", f"{p}_plant.c",
                                   "example/main.c", "-I."], cwd=out, capture_output=True, text=True)
             if res.returncode != 0:
                 self.counts[kind, "escapes"] += 1

@@ -8,6 +8,8 @@ import sys
 import pytest
 from conftest import ROOT
 
+from cfgen import output
+
 
 def cfgen(*args, cwd=None):
     return subprocess.run([sys.executable, "-m", "cfgen", *map(str, args)], capture_output=True, text=True,
@@ -31,7 +33,7 @@ def test_build_default_folder_and_options(tmp_path):
                 "--dt", 0.002, cwd=tmp_path)
     assert res.returncode == 0, res.stderr
     h = (tmp_path / "generated" / "mine" / "mine.h").read_text()
-    assert "typedef float mine_real;" in h and "#define mine_DT 0.002f" in h
+    assert "typedef float mine_real;" in h and "#define MINE_DT 0.002f" in h
 
 
 def test_verify_fails_on_a_wrong_controller(tmp_path):
@@ -40,6 +42,12 @@ def test_verify_fails_on_a_wrong_controller(tmp_path):
     c = (out / "order2.c").read_text()
     assert "w0 = -20.0;" in c  # -k_2, the first constant of the output kernel
     (out / "order2.c").write_text(c.replace("w0 = -20.0;", "w0 = -20.000001;", 1))
+    res = cfgen("verify", out, "--points", 50, "--duration", 1)  # caught as a hand edit first
+    assert res.returncode == 2 and "order2.c was changed after cfgen wrote it" in res.stderr
+    # a wrong controller whose files are consistent (as a bug in cfgen would make it): the numbers fail
+    files = {str(p.relative_to(out)): p.read_bytes() for p in sorted(out.rglob("*"))
+             if p.is_file() and p.name != output.MANIFEST}
+    (out / output.MANIFEST).write_bytes(output.manifest(files))
     res = cfgen("verify", out, "--points", 50, "--duration", 1)
     assert res.returncode == 1 and "FAIL" in res.stdout
 

@@ -17,7 +17,7 @@ FOLDERS = sorted(shipped.SHIPPED)
 def sources(folder):
     name = folder.name if (folder / f"{folder.name}.c").exists() else None
     assert name, f"{folder} has no {folder.name}.c"
-    return folder / f"{name}.c", folder / f"{name}_plant.c"
+    return folder / f"{name}.c", folder / f"{name}_sim.c", folder / f"{name}_plant.c"
 
 
 @pytest.mark.parametrize("folder", FOLDERS)
@@ -31,7 +31,7 @@ def test_strict_compile(folder, tmp_path):
 
 def test_float_build_has_no_double(tmp_path, paper_spec):
     d = build(paper_spec.renamed("pf").with_codegen(real="float"), tmp_path)
-    code = (d / "pf.c").read_text() + (d / "pf_plant.c").read_text()
+    code = "".join((d / f).read_text() for f in ("pf.c", "pf_sim.c", "pf_plant.c"))
     code = re.sub(r"/\*.*?\*/", "", code, flags=re.S)
     assert "double" not in code
     calls = set(re.findall(r"\b([a-z][a-z0-9]*)\s*\(", code))
@@ -41,7 +41,7 @@ def test_float_build_has_no_double(tmp_path, paper_spec):
     lits = re.findall(r"(?<![\w.])(\d+\.\d*(?:e[-+]?\d+)?|\d+e[-+]?\d+)(f?)", code)
     assert lits and all(suffix == "f" for _, suffix in lits), [x for x in lits if not x[1]][:5]
     # and the compiler agrees: any double promotion or narrowing is an error
-    compile_c([*STRICT_FLOAT, "-c", str(d / "pf.c"), str(d / "pf_plant.c")], cwd=tmp_path)
+    compile_c([*STRICT_FLOAT, "-c", str(d / "pf.c"), str(d / "pf_sim.c"), str(d / "pf_plant.c")], cwd=tmp_path)
 
 
 def test_same_spec_same_bytes(paper_spec):
@@ -120,18 +120,19 @@ MAIN = r"""
 int main(void)
 {
     paper_state a; order3_state b;
-    paper_real xa[paper_N] = {0.1, -0.2};
-    order3_real xb[order3_N] = {0.1, -0.2, 0.3};
+    paper_real xa[PAPER_N] = {0.1, -0.2};
+    order3_real xb[ORDER3_N] = {0.1, -0.2, 0.3};
     paper_real ua; order3_real ub;
-    int k, rc = 0;
+    int k;
+    unsigned rc = 0u;
     paper_init(&a);
     order3_init(&b);
     for (k = 0; k < 100; k++) {
         rc |= paper_step(&a, xa, 0.5, &ua);
         rc |= order3_step(&b, xb, 0.5, &ub);
     }
-    printf("%.17g %.17g %d\n", ua, ub, rc);
-    return rc;
+    printf("%.17g %.17g %u\n", ua, ub, rc);
+    return (int)rc;
 }
 """
 
@@ -150,8 +151,8 @@ def test_two_controllers_link_into_one_program(tmp_path):
 
 def test_order_n_builds_for_large_n(tmp_path):
     d = build(family.spec(8), tmp_path)
-    compile_c([*STRICT, "-c", str(d / "order8.c"), str(d / "order8_plant.c")], cwd=tmp_path)
-    assert "#define order8_NW 33" in (d / "order8.h").read_text()
+    compile_c([*STRICT, "-c", str(d / "order8.c"), str(d / "order8_sim.c"), str(d / "order8_plant.c")], cwd=tmp_path)
+    assert "#define ORDER8_NW 33" in (d / "order8.h").read_text()
     assert cc()
 
 

@@ -11,6 +11,8 @@ from __future__ import annotations
 import math
 import subprocess
 
+import re
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -198,15 +200,25 @@ def test_output_comments_unused_inputs_and_the_operation_count():
     assert "sinf(" in f32.text and "2.0f" in f32.text and "/*" not in f32.text
 
 
-def test_declarations_wrap_at_96_columns():
+def test_one_declaration_per_line():
     v = ca.SX.sym("v", 40)  # every input stays live until the last output: 40 locals
     fn = ca.Function("f", [v], [ca.vertcat(*[ca.sin(v[i]) * v[39 - i] for i in range(40)])])
     k = cprint.print_function(fn, "big", "const double *in, double *out", "double", "double",
                               [lambda k: f"in[{k}]"], [lambda k: f"out[{k}]"])
     decl = [ln for ln in k.text.splitlines() if ln.startswith("    double w")]
-    assert len(decl) > 1 and all(len(ln.strip()) <= 96 for ln in decl)  # the declaration, without the indent
-    names = ", ".join(ln.strip()[len("double "):-1] for ln in decl).split(", ")
-    assert names == [f"w{i}" for i in range(len(names))] and len(names) >= 40
+    assert all(re.fullmatch(r"    double w\d+;", ln) for ln in decl), decl  # MISRA: one declarator each
+    assert [ln.strip()[len("double "):-1] for ln in decl] == [f"w{i}" for i in range(len(decl))]
+    assert len(decl) >= 40
+
+
+def test_marks_comment_the_line_that_computes_a_signal():
+    a, b = ca.SX.sym("a"), ca.SX.sym("b")
+    fn = ca.Function("f", [a, b], [ca.sin(a * b) + b])
+    mul = next(k for k in range(fn.n_instructions()) if fn.instruction_id(k) == ca.OP_MUL)
+    k = cprint.print_function(fn, "f_kernel", "double a, double b, double *o", "double", "double",
+                              [lambda k: "a", lambda k: "b"], [lambda k: "*o"], marks={mul: "S_1 (sec. 3)"})
+    line = next(ln for ln in k.text.splitlines() if "/* S_1 (sec. 3) */" in ln)
+    assert " * " in line and line.strip().startswith("w")
 
 
 def test_refusals():

@@ -123,10 +123,10 @@ def test_exact_api_header_and_example(paper_dict, tmp_path):
     folder = tmp_path / "paper"
     generate.build(_with(paper_dict, "standard", "exact"), folder)
     h = (folder / "paper.h").read_text()
-    assert "#define paper_NR 2" in h and "r[1] = y_r'(t)" in h
-    assert ("int paper_step(paper_state *s, const paper_real x[paper_N], const paper_real r[paper_NR], "
+    assert "#define PAPER_NR 2" in h and "r[1] = y_r'(t)" in h
+    assert ("paper_status paper_step(paper_state *s, const paper_real x[PAPER_N], const paper_real r[PAPER_NR], "
             "paper_real *u);") in h
-    assert "xi[paper_N]" in h and "phi[" not in h and "z[paper_N - 1][2]" in h
+    assert "xi[PAPER_N]" in h and "phi[" not in h and "z[PAPER_N - 1][2]" in h
     main = (folder / "example" / "main.c").read_text()
     assert "reference_kernel(" in main and "r[1] = " in main  # the example computes y_r and y_r'
     compile_c([*STRICT, f"-I{folder}", "-c", str(folder / "paper.c"), str(folder / "example" / "main.c")], cwd=tmp_path)
@@ -142,7 +142,7 @@ def test_filter_design_keeps_the_old_api(paper_dict, tmp_path):
     folder = tmp_path / "paper"
     generate.build(_with(paper_dict, "standard", "filter"), folder)
     h = (folder / "paper.h").read_text()
-    assert "paper_NR" not in h and "paper_real y_r, paper_real *u);" in h
+    assert "PAPER_NR" not in h and "paper_real y_r, paper_real *u);" in h
 
 
 def test_float_build_strict_and_verifies(paper_dict, tmp_path):

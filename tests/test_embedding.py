@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import shutil
 import subprocess
 from pathlib import Path
@@ -63,7 +64,7 @@ def check_app_output(out: str) -> None:
 
 
 def app_source(name: str) -> str:
-    return APP.replace("NAME", name)
+    return re.sub(r"NAME_(N|DT|ERR_MASK)\b", name.upper() + r"_\1", APP).replace("NAME", name)
 
 
 FIRMWARE = r"""
@@ -72,12 +73,12 @@ FIRMWARE = r"""
 int main(void)
 {
     paper_state s;
-    const paper_real x[paper_N] = {0.1, -0.2};
+    const paper_real x[PAPER_N] = {0.1, -0.2};
     paper_real u = 0;
-    int status;
+    paper_status status;
     paper_init(&s);
     status = paper_step(&s, x, 0.0, &u);
-    printf("%d %.17g\n", status, u);
+    printf("%d %.17g\n", (int)status, u);
     return 0;
 }
 """
@@ -151,7 +152,7 @@ def test_example_main_compiles(folder, tmp_path):
     flags = STRICT_FLOAT if real == "float" else STRICT
     example = d / "example" / "main.c"
     text = example.read_text()
-    assert text.count("STUB") >= 3 and f"{folder}_step(&controller" in text and f"{folder}_ERR_MASK" in text
+    assert text.count("STUB") >= 3 and f"{folder}_step(&controller" in text and f"{folder.upper()}_ERR_MASK" in text
     compile_c([*flags, "-O2", f"-I{d}", str(example), str(d / f"{folder}.c"), "-lm", "-o",
                str(tmp_path / "example")], cwd=tmp_path)
     arm = shutil.which("arm-none-eabi-gcc")

@@ -126,7 +126,7 @@ def test_guard_spec_keys():
 def test_header_documents_guard(loops):
     folder = loops["limits"][0].parent / "flimits"
     h = (folder / "flimits.h").read_text()
-    assert "#define flimits_ERR_U_RANGE 16" in h and "#define flimits_U_ABS_MAX 1000.0" in h
+    assert "#define FLIMITS_ERR_U_RANGE 16u" in h and "#define FLIMITS_U_ABS_MAX 1000.0" in h
     assert "x_max = [10, 20]" in h and "ERR_U_RANGE)" in h
 
 

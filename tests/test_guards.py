@@ -36,6 +36,8 @@ GUARDS = r"""
 #define XCAT(a, b) CAT(a, b)
 #define P(name) XCAT(PREFIX, name)
 #define T(name) XCAT(TWIN, name)
+#define M(name) XCAT(MPREFIX, name)   /* the macros: upper-case prefix */
+#define TM(name) XCAT(MTWIN, name)
 
 typedef P(_real) real;
 typedef P(_state) state;
@@ -51,13 +53,13 @@ typedef P(_state) state;
 static int failures;
 #define CHECK(c) do { if (!(c)) { printf("FAIL line %d: %s\n", __LINE__, #c); failures++; } } while (0)
 
-static const real X_GOOD[P(_N)] = {(real)0.1, (real)-0.2};   /* u = 5.75 at y_r = 0 from init */
+static const real X_GOOD[M(_N)] = {(real)0.1, (real)-0.2};   /* u = 5.75 at y_r = 0 from init */
 
 static int state_finite(const state *s)
 {
     const real *v = (const real *)(const void *)s;
     int i;
-    for (i = 0; i < P(_NW); i++)
+    for (i = 0; i < M(_NW); i++)
         if (!isfinite(v[i])) return 0;
     return isfinite(s->u_last);
 }
@@ -67,8 +69,8 @@ static real good_step(state *s)
 {
     state before = *s;
     real u = (real)-99, uo = (real)-99;
-    CHECK(P(_output)(s, X_GOOD, (real)0, &uo) == P(_OK));
-    CHECK(P(_step)(s, X_GOOD, (real)0, &u) == P(_OK));
+    CHECK(P(_output)(s, X_GOOD, (real)0, &uo) == M(_OK));
+    CHECK(P(_step)(s, X_GOOD, (real)0, &u) == M(_OK));
     CHECK(u == uo && isfinite(u) && u != (real)0);
     CHECK(s->u_last == u);
     CHECK(memcmp(&before, s, sizeof before) != 0);
@@ -77,7 +79,7 @@ static real good_step(state *s)
 }
 
 /* x, y_r must be refused with `status` by both calls: state untouched, u the safe value. */
-static void refused(const real x[P(_N)], real y_r, int status)
+static void refused(const real x[M(_N)], real y_r, unsigned status)
 {
     state s, before;
     real u = (real)-99, u_good;
@@ -111,49 +113,49 @@ static void case_good(void)
     CHECK(s.u_last == (real)ZERO_U);
     good_step(&s);
     for (k = 0; k < 100; k++)   /* good samples: OK, or SATURATED where there are limits */
-        CHECK((P(_step)(&s, X_GOOD, (real)0.5, &u) & P(_ERR_MASK)) == 0);
+        CHECK((P(_step)(&s, X_GOOD, (real)0.5, &u) & M(_ERR_MASK)) == 0);
     CHECK(state_finite(&s) && s.u_last == u);
 }
 
 static void case_nan_x(void)
 {
     int i;
-    for (i = 0; i < P(_N); i++) {
-        real x[P(_N)] = {(real)0.1, (real)-0.2};
+    for (i = 0; i < M(_N); i++) {
+        real x[M(_N)] = {(real)0.1, (real)-0.2};
         x[i] = (real)NAN;
-        refused(x, (real)0, P(_ERR_INPUT));
+        refused(x, (real)0, M(_ERR_INPUT));
     }
 }
 
 static void case_inf_x(void)
 {
     int i, sign;
-    for (i = 0; i < P(_N); i++)
+    for (i = 0; i < M(_N); i++)
         for (sign = -1; sign <= 1; sign += 2) {
-            real x[P(_N)] = {(real)0.1, (real)-0.2};
+            real x[M(_N)] = {(real)0.1, (real)-0.2};
             x[i] = (real)sign * (real)INFINITY;
-            refused(x, (real)0, P(_ERR_INPUT));
+            refused(x, (real)0, M(_ERR_INPUT));
         }
 }
 
 static void case_bad_yr(void)
 {
-    refused(X_GOOD, (real)NAN, P(_ERR_INPUT));
-    refused(X_GOOD, (real)INFINITY, P(_ERR_INPUT));
-    refused(X_GOOD, -(real)INFINITY, P(_ERR_INPUT));
+    refused(X_GOOD, (real)NAN, M(_ERR_INPUT));
+    refused(X_GOOD, (real)INFINITY, M(_ERR_INPUT));
+    refused(X_GOOD, -(real)INFINITY, M(_ERR_INPUT));
 }
 
 static void case_nonfinite(void)
 {
-    const real big[P(_N)] = {BIG, (real)0}, huge[P(_N)] = {HUGE_X, (real)0};
+    const real big[M(_N)] = {BIG, (real)0}, huge[M(_N)] = {HUGE_X, (real)0};
     state s;
     real u;
-    refused(huge, (real)0, P(_ERR_NONFINITE));   /* u itself overflows */
+    refused(huge, (real)0, M(_ERR_NONFINITE));   /* u itself overflows */
     P(_init)(&s);                                /* u finite, the next state not */
     good_step(&s);
     {
         state before = s;
-        CHECK(P(_step)(&s, big, (real)0, &u) == P(_ERR_NONFINITE));
+        CHECK(P(_step)(&s, big, (real)0, &u) == M(_ERR_NONFINITE));
         CHECK(memcmp(&before, &s, sizeof s) == 0);
     }
 }
@@ -161,10 +163,10 @@ static void case_nonfinite(void)
 static void case_hold_from_init(void)
 {
     state s, before;
-    real u = (real)-99, x[P(_N)] = {(real)NAN, (real)0};
+    real u = (real)-99, x[M(_N)] = {(real)NAN, (real)0};
     P(_init)(&s);
     before = s;
-    CHECK(P(_step)(&s, x, (real)0, &u) == P(_ERR_INPUT));
+    CHECK(P(_step)(&s, x, (real)0, &u) == M(_ERR_INPUT));
     CHECK(u == (real)ZERO_U);   /* the last good u is still the initial u_last */
     CHECK(memcmp(&before, &s, sizeof s) == 0);
 }
@@ -173,12 +175,12 @@ static void case_safe_value(void)
 {
     /* several refusals in a row keep giving the same safe u; the next good sample resumes */
     state s;
-    real u = (real)-99, u_good, x[P(_N)] = {(real)0.1, (real)NAN};
+    real u = (real)-99, u_good, x[M(_N)] = {(real)0.1, (real)NAN};
     int k;
     P(_init)(&s);
     u_good = good_step(&s);
     for (k = 0; k < 3; k++) {
-        CHECK(P(_step)(&s, x, (real)0, &u) == P(_ERR_INPUT));
+        CHECK(P(_step)(&s, x, (real)0, &u) == M(_ERR_INPUT));
 #if HOLD
         CHECK(u == u_good);
 #else
@@ -186,30 +188,30 @@ static void case_safe_value(void)
 #endif
     }
     CHECK(s.u_last == u_good);   /* u_last is the last good u in either mode */
-    CHECK(P(_step)(&s, X_GOOD, (real)0, &u) == P(_OK) && s.u_last == u);
+    CHECK(P(_step)(&s, X_GOOD, (real)0, &u) == M(_OK) && s.u_last == u);
 }
 
 #ifdef GAIN
 static void case_gain(void)
 {
-    const real zero[P(_N)] = {(real)0, (real)0.1}, small[P(_N)] = {(real)5e-4, (real)0.1};
-    const real neg[P(_N)] = {(real)-5e-4, (real)0.1}, inf_g[P(_N)] = {(real)0.5, (real)800};
-    const real ok[P(_N)] = {(real)2e-3, (real)0.1};
+    const real zero[M(_N)] = {(real)0, (real)0.1}, small[M(_N)] = {(real)5e-4, (real)0.1};
+    const real neg[M(_N)] = {(real)-5e-4, (real)0.1}, inf_g[M(_N)] = {(real)0.5, (real)800};
+    const real ok[M(_N)] = {(real)2e-3, (real)0.1};
     state s;
     real u;
-    refused(zero, (real)0, P(_ERR_GAIN));    /* g_1 = x1 = 0 */
-    refused(small, (real)0, P(_ERR_GAIN));   /* |g_1| < G_FLOOR */
-    refused(neg, (real)0, P(_ERR_GAIN));
-    refused(inf_g, (real)0, P(_ERR_GAIN));   /* g_2 = exp(800) is not finite */
+    refused(zero, (real)0, M(_ERR_GAIN));    /* g_1 = x1 = 0 */
+    refused(small, (real)0, M(_ERR_GAIN));   /* |g_1| < G_FLOOR */
+    refused(neg, (real)0, M(_ERR_GAIN));
+    refused(inf_g, (real)0, M(_ERR_GAIN));   /* g_2 = exp(800) is not finite */
     P(_init)(&s);
-    CHECK(P(_step)(&s, ok, (real)0, &u) == P(_OK) && isfinite(u));   /* just above the floor */
+    CHECK(P(_step)(&s, ok, (real)0, &u) == M(_OK) && isfinite(u));   /* just above the floor */
 }
 #endif
 
 #ifdef TWIN_HEADER
 /* Saturation: u is the limit, the status has the flag, the state advances exactly as the
  * unclamped twin's, u_last is the clamped u. */
-static void saturated(const real x[P(_N)], real limit, int high)
+static void saturated(const real x[M(_N)], real limit, int high)
 {
     state s, before;
     T(_state) t;
@@ -217,26 +219,26 @@ static void saturated(const real x[P(_N)], real limit, int high)
     P(_init)(&s);
     T(_init)(&t);
     before = s;
-    CHECK(T(_step)(&t, x, (real)0, &ut) == T(_OK));
+    CHECK(T(_step)(&t, x, (real)0, &ut) == TM(_OK));
     CHECK(high ? ut > limit : ut < limit);
-    CHECK(P(_output)(&s, x, (real)0, &uo) == P(_SATURATED) && uo == limit);
-    CHECK(P(_step)(&s, x, (real)0, &u) == P(_SATURATED));
-    CHECK((P(_SATURATED) & P(_ERR_MASK)) == 0);
+    CHECK(P(_output)(&s, x, (real)0, &uo) == M(_SATURATED) && uo == limit);
+    CHECK(P(_step)(&s, x, (real)0, &u) == M(_SATURATED));
+    CHECK((M(_SATURATED) & M(_ERR_MASK)) == 0);
     CHECK(u == limit && s.u_last == limit);
     CHECK(memcmp(&before, &s, sizeof s) != 0);
-    CHECK(memcmp(&s, &t, P(_NW) * sizeof(real)) == 0);
+    CHECK(memcmp(&s, &t, M(_NW) * sizeof(real)) == 0);
 }
 
 static void case_sat_high(void)
 {
-    const real x[P(_N)] = {(real)0, (real)-1};   /* u = 20.5 unclamped */
-    saturated(x, P(_U_MAX), 1);
+    const real x[M(_N)] = {(real)0, (real)-1};   /* u = 20.5 unclamped */
+    saturated(x, M(_U_MAX), 1);
 }
 
 static void case_sat_low(void)
 {
-    const real x[P(_N)] = {(real)0, (real)1};    /* u = -20.5 unclamped */
-    saturated(x, P(_U_MIN), 0);
+    const real x[M(_N)] = {(real)0, (real)1};    /* u = -20.5 unclamped */
+    saturated(x, M(_U_MIN), 0);
 }
 #endif
 
@@ -308,11 +310,11 @@ def programs(tmp_path_factory):
     for name, (_, real, twin, macros, _) in FOLDERS.items():
         flags = STRICT_FLOAT if real == "float" else STRICT
         srcs = [str(folders[name] / f"{name}.c")]
-        defs = [f"-DPREFIX={name}", f'-DHEADER="{name}.h"', f"-I{folders[name]}", *macros]
+        defs = [f"-DPREFIX={name}", f"-DMPREFIX={name.upper()}", f'-DHEADER="{name}.h"', f"-I{folders[name]}", *macros]
         if real == "float":
             defs.append("-DFLOAT")
         if twin:
-            defs += [f"-DTWIN={twin}", f'-DTWIN_HEADER="{twin}.h"', f"-I{folders[twin]}"]
+            defs += [f"-DTWIN={twin}", f"-DMTWIN={twin.upper()}", f'-DTWIN_HEADER="{twin}.h"', f"-I{folders[twin]}"]
             srcs.append(str(folders[twin] / f"{twin}.c"))
         exe = work / f"guards_{name}"
         compile_c([*flags, "-O2", *defs, "guards.c", *srcs, "-lm", "-o", str(exe)], cwd=work)
@@ -335,14 +337,14 @@ def test_fast_math_is_refused(programs, tmp_path):
 
 def test_header_documents_limits_and_status(programs):
     h = (programs["folders"]["gh"] / "gh.h").read_text()
-    for macro in ("gh_OK 0", "gh_SATURATED 1", "gh_ERR_INPUT 2", "gh_ERR_GAIN 4", "gh_ERR_NONFINITE 8",
-                  "gh_U_MIN (-10.0)", "gh_U_MAX (10.0)", "gh_G_FLOOR 1e-06"):
+    for macro in ("GH_OK 0u", "GH_SATURATED 1u", "GH_ERR_INPUT 2u", "GH_ERR_GAIN 4u", "GH_ERR_NONFINITE 8u",
+                  "GH_U_MIN (-10.0)", "GH_U_MAX (10.0)", "GH_G_FLOOR 1e-06"):
         assert f"#define {macro}" in h, macro
     assert "gh_real u_last;" in h and 'safe_u = "hold"' in h
     hz = (programs["folders"]["gz"] / "gz.h").read_text()
-    assert "gz_U_MIN" not in hz and "never returned here" in hz and "#define gz_G_FLOOR 0.001" in hz
+    assert "GZ_U_MIN" not in hz and "never returned here" in hz and "#define GZ_G_FLOOR 0.001" in hz
     hf = (programs["folders"]["ghf"] / "ghf.h").read_text()
-    assert "#define ghf_U_MAX (10.0f)" in hf
+    assert "#define GHF_U_MAX (10.0f)" in hf
 
 
 def test_binding_reports_status(programs):

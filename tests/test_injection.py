@@ -92,14 +92,14 @@ def test_accepted_awkward_text_only_changes_comments_and_compiles_strictly(tmp_p
     a, b = tmp_path / "plain" / "paper", tmp_path / "tricky" / "paper"
     generate.build(specmod.from_dict(plain), a)
     generate.build(specmod.from_dict(tricky), b)
-    for name in ("paper.h", "paper.c", "paper_plant.h", "paper_plant.c", "example/main.c"):
+    for name in ("paper.h", "paper.c", "paper_sim.h", "paper_sim.c", "paper_plant.h", "paper_plant.c", "example/main.c"):
         assert _code(a / name) == _code(b / name), name  # only comments differ
         content = (b / name).read_text()
         assert "2 * x1 ** 2" not in content and "sin( t )" not in content  # the tree is printed, not the text
     main = (b / "example" / "main.c").read_text()
     assert "(N*m / s * /)" in main and "(/ * [V] -- ++ :)" in main
     assert "2*x1^2^1 + 0" in (b / "paper_plant.h").read_text()
-    for src in ("paper.c", "paper_plant.c", "example/main.c"):
+    for src in ("paper.c", "paper_sim.c", "paper_plant.c", "example/main.c"):
         compile_c([*flags, "-Wcomment", "-Wtrigraphs", "-I", str(b), "-c", str(b / src), "-o",
                    str(tmp_path / (Path(src).stem + ".o"))])
 
@@ -157,7 +157,7 @@ def test_longest_external_symbol_fits_c99_limit(tmp_path):
     out = tmp_path / d["name"]
     generate.build(specmod.from_dict(d), out)
     objs = []
-    for src in (f"{d['name']}.c", f"{d['name']}_plant.c"):
+    for src in (f"{d['name']}.c", f"{d['name']}_sim.c", f"{d['name']}_plant.c"):
         obj = tmp_path / (src + ".o")
         compile_c([*STRICT, "-I", str(out), "-c", str(out / src), "-o", str(obj)])
         objs.append(str(obj))

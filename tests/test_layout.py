@@ -26,8 +26,8 @@ def test_paper_layout_offsets_lvalues_labels():
     assert lay.index("phi", 2) == 6 and lay.index("z", 1, 1) == 3
     assert lay.c_fields("p") == ["z[p_N][2]", "phi[p_N + 1]", "theta[p_N]"]
     assert lay.c_finite_loops("p", "s") == [
-        ("i < p_N", "!isfinite(s->z[i][0]) || !isfinite(s->z[i][1]) || !isfinite(s->theta[i])"),
-        ("i <= p_N", "!isfinite(s->phi[i])")]
+        ("i < p_N", "(isfinite(s->z[i][0]) == 0) || (isfinite(s->z[i][1]) == 0) || (isfinite(s->theta[i]) == 0)"),
+        ("i <= p_N", "(isfinite(s->phi[i]) == 0)")]
 
 
 def test_initial_values_come_from_the_spec(paper_dict):
@@ -47,7 +47,7 @@ def test_a_layout_with_extra_state_changes_in_one_place():
     assert lay.c_fields("p")[-1] == "w[p_N][3]"
     assert lay.c_doc()[-1] == "w[i][0], w[i][1], w[i][2]  i = 1..n     weights of step i, eq. W"
     cond, test = lay.c_finite_loops("p", "s")[0]
-    assert cond == "i < p_N" and test.endswith("!isfinite(s->w[i][1]) || !isfinite(s->w[i][2])")
+    assert cond == "i < p_N" and test.endswith("(isfinite(s->w[i][1]) == 0) || (isfinite(s->w[i][2]) == 0)")
     spec = SimpleNamespace(initial=SimpleNamespace(z=[(0, 0)] * 2, phi=[0] * 3, theta=[1, 1]))
     assert lay.initial(spec) == [0.0] * 7 + [1.0] * 2 + [0.0] * 6  # w: not in the spec, zeros
     with pytest.raises(ValueError, match="linear blocks must come first"):

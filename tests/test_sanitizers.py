@@ -3,7 +3,7 @@
 The checks themselves (flags, runs, suppressions) are in benchmarks/analysis.py, which also
 writes the README's table: ASan+UBSan and valgrind over each folder's closed loop, cppcheck
 --enable=all (unusedFunction suppressed for the public API by name only) and clang
--Weverything -Werror (no -Wno-...) over NAME.c, NAME_plant.c and example/main.c.
+-Weverything -Werror (no -Wno-...) over NAME.c, NAME_sim.c, NAME_plant.c and example/main.c.
 """
 
 from __future__ import annotations

@@ -30,21 +30,21 @@ STEPS = 20_000     # 20 s at dt = 1 ms
 # RBF features phi, weights theta; a static helper GCC does not inline, so the
 # stack is a two-function chain) and its plant, in float or double.
 _H = """\
-#ifndef {N}_H
-#define {N}_H
-#define {N}_N 2
-#define {N}_NW (4 * {N}_N + 1)
-#define {N}_ERR_MASK 14
+#ifndef {M}_H
+#define {M}_H
+#define {M}_N 2
+#define {M}_NW (4 * {M}_N + 1)
+#define {M}_ERR_MASK 14
 typedef {R} {N}_real;
-#define {N}_DT (({N}_real)0.001{F})
+#define {M}_DT (({N}_real)0.001{F})
 typedef struct {{
-    {N}_real z[{N}_N][2];
-    {N}_real phi[{N}_N + 1];
-    {N}_real theta[{N}_N];
+    {N}_real z[{M}_N][2];
+    {N}_real phi[{M}_N + 1];
+    {N}_real theta[{M}_N];
 }} {N}_state;
 void {N}_init({N}_state *s);
-int {N}_output(const {N}_state *s, const {N}_real x[{N}_N], {N}_real y_r, {N}_real *u);
-int {N}_step({N}_state *s, const {N}_real x[{N}_N], {N}_real y_r, {N}_real *u);
+int {N}_output(const {N}_state *s, const {N}_real x[{M}_N], {N}_real y_r, {N}_real *u);
+int {N}_step({N}_state *s, const {N}_real x[{M}_N], {N}_real y_r, {N}_real *u);
 #endif
 """
 _C = """\
@@ -55,16 +55,16 @@ static {N}_real trig({N}_real v) {{ return {TRIG}; }}
 void {N}_init({N}_state *s)
 {{
     int i;
-    for (i = 0; i < {N}_N; ++i) {{ s->z[i][0] = 0; s->z[i][1] = 0; s->theta[i] = 0; }}
-    for (i = 0; i <= {N}_N; ++i) s->phi[i] = 0;
+    for (i = 0; i < {M}_N; ++i) {{ s->z[i][0] = 0; s->z[i][1] = 0; s->theta[i] = 0; }}
+    for (i = 0; i <= {M}_N; ++i) s->phi[i] = 0;
 }}
-static int ctl(const {N}_state *s, const {N}_real x[{N}_N], {N}_real y_r,
-               {N}_real *u, {N}_real *a1, {N}_real ph[{N}_N + 1])
+static int ctl(const {N}_state *s, const {N}_real x[{M}_N], {N}_real y_r,
+               {N}_real *u, {N}_real *a1, {N}_real ph[{M}_N + 1])
 {{
     {N}_real e1, e2;
     int i;
     if (!isfinite(x[0]) || !isfinite(x[1]) || !isfinite(y_r)) return 1;
-    for (i = 0; i <= {N}_N; ++i) {{
+    for (i = 0; i <= {M}_N; ++i) {{
         {N}_real d = x[0] - ({N}_real)(i - 1);
         ph[i] = act(-d * d / 3.0{F});
     }}
@@ -72,43 +72,43 @@ static int ctl(const {N}_state *s, const {N}_real x[{N}_N], {N}_real y_r,
     *a1 = -5.0{F} * e1 - 2.0{F} * x[0] * x[0] + s->z[0][1];
     e2 = x[1] - s->z[1][0];
     *u = -20.0{F} * e2 + s->z[1][1] - x[0] - trig(x[1]) - e1;
-    for (i = 0; i < {N}_N; ++i) *u -= s->theta[i] * ph[i] * {SMALL};
+    for (i = 0; i < {M}_N; ++i) *u -= s->theta[i] * ph[i] * {SMALL};
     return 0;
 }}
-int {N}_output(const {N}_state *s, const {N}_real x[{N}_N], {N}_real y_r, {N}_real *u)
+int {N}_output(const {N}_state *s, const {N}_real x[{M}_N], {N}_real y_r, {N}_real *u)
 {{
-    {N}_real a1, ph[{N}_N + 1];
+    {N}_real a1, ph[{M}_N + 1];
     return ctl(s, x, y_r, u, &a1, ph);
 }}
-int {N}_step({N}_state *s, const {N}_real x[{N}_N], {N}_real y_r, {N}_real *u)
+int {N}_step({N}_state *s, const {N}_real x[{M}_N], {N}_real y_r, {N}_real *u)
 {{
-    {N}_real a1, ph[{N}_N + 1], in[{N}_N], e2;
+    {N}_real a1, ph[{M}_N + 1], in[{M}_N], e2;
     int i, rc = ctl(s, x, y_r, u, &a1, ph);
     if (rc) return rc;
     in[0] = y_r;
     in[1] = a1;
     e2 = x[1] - s->z[1][0];
-    for (i = 0; i < {N}_N; ++i) {{
+    for (i = 0; i < {M}_N; ++i) {{
         {N}_real z0 = s->z[i][0], z1 = s->z[i][1];
-        s->z[i][0] = z0 + {N}_DT * z1;
-        s->z[i][1] = z1 + {N}_DT * (-100.0{F} * z1 - 2500.0{F} * (z0 - in[i]));
-        s->theta[i] += {N}_DT * (2.0{F} * e2 * ph[i] - 0.1{F} * s->theta[i]);
+        s->z[i][0] = z0 + {M}_DT * z1;
+        s->z[i][1] = z1 + {M}_DT * (-100.0{F} * z1 - 2500.0{F} * (z0 - in[i]));
+        s->theta[i] += {M}_DT * (2.0{F} * e2 * ph[i] - 0.1{F} * s->theta[i]);
     }}
-    for (i = 0; i <= {N}_N; ++i) s->phi[i] = ph[i];
+    for (i = 0; i <= {M}_N; ++i) s->phi[i] = ph[i];
     return 0;
 }}
 """
 _PH = """\
-#ifndef {N}_PLANT_H
-#define {N}_PLANT_H
+#ifndef {M}_PLANT_H
+#define {M}_PLANT_H
 #include "{N}.h"
-void {N}_plant(const {N}_real x[{N}_N], {N}_real u, {N}_real dx[{N}_N]);
+void {N}_plant(const {N}_real x[{M}_N], {N}_real u, {N}_real dx[{M}_N]);
 #endif
 """
 _PC = """\
 #include <math.h>
 #include "{N}_plant.h"
-void {N}_plant(const {N}_real x[{N}_N], {N}_real u, {N}_real dx[{N}_N])
+void {N}_plant(const {N}_real x[{M}_N], {N}_real u, {N}_real dx[{M}_N])
 {{
     {N}_real v = x[1];
     dx[0] = 2.0{F} * x[0] * x[0] + x[1];
@@ -130,7 +130,7 @@ def write_standin(root: Path, name: str, real: str = "float", *, transcendental:
         act, trig = f"exp{f}(v)", f"cos{f}(v)"
     else:
         act, trig = f"1.0{f} / (1.0{f} - v + 0.5{f} * v * v)", f"sqrt{f}(1.0{f} + v * v) - 1.0{f}"
-    sub = dict(N=name, R=real, F=f, ACT=act, TRIG=trig, SMALL="0.01" if leak_double else f"0.01{f}")
+    sub = dict(N=name, M=name.upper(), R=real, F=f, ACT=act, TRIG=trig, SMALL="0.01" if leak_double else f"0.01{f}")
     out = root / name
     out.mkdir(parents=True, exist_ok=True)
     for fname, text in ((f"{name}.h", _H), (f"{name}.c", _C), (f"{name}_plant.h", _PH), (f"{name}_plant.c", _PC)):

@@ -8,6 +8,9 @@
 #       static library of arm.c alone (the controller), C99; linking it adds this folder to
 #       the include path and the math library. It is compiled with your toolchain and flags
 #       (for a Cortex-M4F: -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16).
+#   arm_sim
+#       arm_sim.c, simulation only (arm_derivative): built only when something links it
+#       or when asked for (cmake --build . --target arm_sim). Not for a firmware.
 #   arm_plant
 #       the plant model arm_plant.c, for simulation and tests on a host: built only when
 #       something links it or when asked for (cmake --build . --target arm_plant).
@@ -35,3 +38,7 @@ endif()
 add_library(arm_plant STATIC EXCLUDE_FROM_ALL arm_plant.c arm_plant.h)
 target_link_libraries(arm_plant PUBLIC arm)
 set_target_properties(arm_plant PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
+
+add_library(arm_sim STATIC EXCLUDE_FROM_ALL arm_sim.c arm_sim.h)
+target_link_libraries(arm_sim PUBLIC arm)
+set_target_properties(arm_sim PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)

@@ -15,16 +15,19 @@
  *   theta_i' = h_i S_i^2 Psi_i / (2 eps_i^2) - sigma_i theta_i                      eq. 16
  *
  * The kernels below are printed from the CasADi expression graph of these equations
- * (common subexpressions shared); w0, w1, ... are its work registers.
- * Operations: output 566, derivative 585, step 621, gains 0.
+ * (common subexpressions shared); w0, w1, ... are its work registers. A register that holds one
+ * of the signals above when it is computed is marked with the signal's name and equation.
+ * Operations: output 566, step 621, gains 0 (arm_derivative, for
+ * simulation only, is in arm_sim.c).
  *
  * Runtime guard of arm_step and arm_output (status codes in arm.h): finite x and y_r,
- * x within the plausibility limits, |g_i(x)| >= arm_G_FLOOR for every i (eq. 14 divides by g_i),
+ * x within the plausibility limits, |g_i(x)| >= ARM_G_FLOOR for every i (eq. 14 divides by g_i),
  * a finite result, then u clamped to the actuator limits.
  */
 #include "arm.h"
 
 #include <math.h>
+#include <stdbool.h>
 
 #ifdef __FINITE_MATH_ONLY__
 #if __FINITE_MATH_ONLY__
@@ -35,17 +38,86 @@
 /* u = alpha_n: eq. 14 for i = 1..n-1 feeding eq. 19. */
 static void arm_output_kernel(const arm_state *s, const arm_real *x, arm_real y_r, arm_real *u)
 {
-    arm_real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15, w16, w17, w18;
-    arm_real w19, w20, w21, w22, w23, w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34, w35;
-    arm_real w36, w37, w38, w39, w40, w41, w42, w43, w44, w45, w46, w47, w48, w49, w50, w51, w52;
-    arm_real w53, w54, w55, w56, w57, w58, w59, w60, w61, w62, w63, w64, w65, w66, w67, w68, w69;
-    arm_real w70, w71, w72, w73;
+    arm_real w0;
+    arm_real w1;
+    arm_real w2;
+    arm_real w3;
+    arm_real w4;
+    arm_real w5;
+    arm_real w6;
+    arm_real w7;
+    arm_real w8;
+    arm_real w9;
+    arm_real w10;
+    arm_real w11;
+    arm_real w12;
+    arm_real w13;
+    arm_real w14;
+    arm_real w15;
+    arm_real w16;
+    arm_real w17;
+    arm_real w18;
+    arm_real w19;
+    arm_real w20;
+    arm_real w21;
+    arm_real w22;
+    arm_real w23;
+    arm_real w24;
+    arm_real w25;
+    arm_real w26;
+    arm_real w27;
+    arm_real w28;
+    arm_real w29;
+    arm_real w30;
+    arm_real w31;
+    arm_real w32;
+    arm_real w33;
+    arm_real w34;
+    arm_real w35;
+    arm_real w36;
+    arm_real w37;
+    arm_real w38;
+    arm_real w39;
+    arm_real w40;
+    arm_real w41;
+    arm_real w42;
+    arm_real w43;
+    arm_real w44;
+    arm_real w45;
+    arm_real w46;
+    arm_real w47;
+    arm_real w48;
+    arm_real w49;
+    arm_real w50;
+    arm_real w51;
+    arm_real w52;
+    arm_real w53;
+    arm_real w54;
+    arm_real w55;
+    arm_real w56;
+    arm_real w57;
+    arm_real w58;
+    arm_real w59;
+    arm_real w60;
+    arm_real w61;
+    arm_real w62;
+    arm_real w63;
+    arm_real w64;
+    arm_real w65;
+    arm_real w66;
+    arm_real w67;
+    arm_real w68;
+    arm_real w69;
+    arm_real w70;
+    arm_real w71;
+    arm_real w72;
+    arm_real w73;
     w0 = -20.0;
     w1 = x[2];
     w2 = s->z[2][0];
     w3 = w1 - w2;
     w4 = s->phi[2];
-    w3 = w3 - w4;
+    w3 = w3 - w4;                            /* S_3 (error of step 3, sec. 3) */
     w5 = w0 * w3;
     w6 = s->theta[2];
     w6 = w3 * w6;
@@ -410,7 +482,7 @@ static void arm_output_kernel(const arm_state *s, const arm_real *x, arm_real y_
     w1 = w71 + w1;
     w1 = w7 * w1;
     w1 = exp(w1);
-    w9 = w9 + w1;
+    w9 = w9 + w1;                            /* Psi_3 (RBF energy, Lemma 1) */
     w6 = w6 * w9;
     w6 = w6 + w6;
     w5 = w5 - w6;
@@ -426,7 +498,7 @@ static void arm_output_kernel(const arm_state *s, const arm_real *x, arm_real y_
     w1 = s->z[1][0];
     w11 = w11 - w1;
     w72 = s->phi[1];
-    w11 = w11 - w72;
+    w11 = w11 - w72;                         /* S_2 (error of step 2, sec. 3) */
     w0 = w0 * w11;
     w73 = s->theta[1];
     w73 = w11 * w73;
@@ -518,7 +590,7 @@ static void arm_output_kernel(const arm_state *s, const arm_real *x, arm_real y_
     w12 = w12 + w69;
     w71 = w7 * w71;
     w71 = exp(w71);
-    w12 = w12 + w71;
+    w12 = w12 + w71;                         /* Psi_2 (RBF energy, Lemma 1) */
     w73 = w73 * w12;
     w73 = w73 + w73;
     w0 = w0 - w73;
@@ -532,7 +604,7 @@ static void arm_output_kernel(const arm_state *s, const arm_real *x, arm_real y_
     w12 = s->z[0][0];
     w8 = w8 - w12;
     w71 = s->phi[0];
-    w8 = w8 - w71;
+    w8 = w8 - w71;                           /* S_1 (error of step 1, sec. 3) */
     w73 = w73 * w8;
     w69 = s->theta[0];
     w69 = w8 * w69;
@@ -624,7 +696,7 @@ static void arm_output_kernel(const arm_state *s, const arm_real *x, arm_real y_
     w10 = w10 + w68;
     w7 = w7 * w70;
     w7 = exp(w7);
-    w10 = w10 + w7;
+    w10 = w10 + w7;                          /* Psi_1 (RBF energy, Lemma 1) */
     w69 = w69 * w10;
     w69 = w69 + w69;
     w73 = w73 - w69;
@@ -640,710 +712,119 @@ static void arm_output_kernel(const arm_state *s, const arm_real *x, arm_real y_
     w12 = w3 + w12;
     w8 = 5.0;
     w6 = w8 * w71;
-    w12 = w12 - w6;
-    w73 = w73 + w12;
+    w12 = w12 - w6;                          /* dphi_1 (eq. 23) */
+    w73 = w73 + w12;                         /* v_2 (input of command filter 2, eq. 3); alpha_1 (virtual law, eq. 14) */
     w1 = w1 - w73;
     w1 = w13 * w1;
     w11 = w11 + w1;
     w71 = w13 * w71;
     w11 = w11 - w71;
     w72 = w8 * w72;
-    w11 = w11 - w72;
+    w11 = w11 - w72;                         /* dphi_2 (eq. 23) */
     w0 = w0 + w11;
     w11 = 15.58;
-    w0 = w0 / w11;
+    w0 = w0 / w11;                           /* v_3 (input of command filter 3, eq. 3); alpha_2 (virtual law, eq. 14) */
     w2 = w2 - w0;
     w13 = w13 * w2;
     w9 = w9 + w13;
     w9 = w9 - w3;
     w8 = w8 * w4;
-    w9 = w9 - w8;
+    w9 = w9 - w8;                            /* dphi_3 (eq. 23) */
     w5 = w5 + w9;
     w9 = 40.0;
-    w5 = w5 / w9;
+    w5 = w5 / w9;                            /* alpha_3 (u, eq. 14, 19) */
     *u = w5;                                 /* u = alpha_3 (eq. 14, 19) */
-}
-
-/* State derivative: eq. 3 (filters), eq. 23 (compensation), eq. 16 (adaptive laws). */
-static void arm_derivative_kernel(const arm_state *s, const arm_real *x, arm_real y_r, arm_real *dstate)
-{
-    arm_real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15, w16, w17, w18;
-    arm_real w19, w20, w21, w22, w23, w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34, w35;
-    arm_real w36, w37, w38, w39, w40, w41, w42, w43, w44, w45, w46, w47, w48, w49, w50, w51, w52;
-    arm_real w53, w54, w55, w56, w57, w58, w59, w60, w61, w62, w63, w64, w65, w66, w67, w68, w69;
-    arm_real w70, w71, w72, w73, w74, w75, w76, w77, w78, w79, w80, w81;
-    w0 = 200.0;
-    w1 = s->z[0][1];
-    w2 = w0 * w1;
-    dstate[0] = w2;                          /* z_{1,1}' (eq. 3) */
-    w3 = -400.0;
-    w1 = w3 * w1;
-    w4 = s->z[0][0];
-    w5 = y_r;
-    w5 = w4 - w5;
-    w6 = w0 * w5;
-    w1 = w1 - w6;
-    dstate[1] = w1;                          /* z_{1,2}' (eq. 3) */
-    w1 = s->z[1][1];
-    w6 = w0 * w1;
-    dstate[2] = w6;                          /* z_{2,1}' (eq. 3) */
-    w1 = w3 * w1;
-    w7 = s->z[1][0];
-    w8 = -10.0;
-    w9 = x[0];
-    w4 = w9 - w4;
-    w10 = s->phi[0];
-    w4 = w4 - w10;
-    w8 = w8 * w4;
-    w11 = s->theta[0];
-    w12 = w4 * w11;
-    w13 = -0.2222222222222222;
-    w14 = -3.0;
-    w15 = w9 - w14;
-    w15 = w15 * w15;
-    w16 = w13 * w15;
-    w16 = exp(w16);
-    w17 = -2.793103448275862;
-    w18 = w9 - w17;
-    w18 = w18 * w18;
-    w19 = w13 * w18;
-    w19 = exp(w19);
-    w16 = w16 + w19;
-    w19 = -2.586206896551724;
-    w20 = w9 - w19;
-    w20 = w20 * w20;
-    w21 = w13 * w20;
-    w21 = exp(w21);
-    w16 = w16 + w21;
-    w21 = -2.3793103448275863;
-    w22 = w9 - w21;
-    w22 = w22 * w22;
-    w23 = w13 * w22;
-    w23 = exp(w23);
-    w16 = w16 + w23;
-    w23 = -2.1724137931034484;
-    w24 = w9 - w23;
-    w24 = w24 * w24;
-    w25 = w13 * w24;
-    w25 = exp(w25);
-    w16 = w16 + w25;
-    w25 = -1.9655172413793103;
-    w26 = w9 - w25;
-    w26 = w26 * w26;
-    w27 = w13 * w26;
-    w27 = exp(w27);
-    w16 = w16 + w27;
-    w27 = -1.7586206896551724;
-    w28 = w9 - w27;
-    w28 = w28 * w28;
-    w29 = w13 * w28;
-    w29 = exp(w29);
-    w16 = w16 + w29;
-    w29 = -1.5517241379310345;
-    w30 = w9 - w29;
-    w30 = w30 * w30;
-    w31 = w13 * w30;
-    w31 = exp(w31);
-    w16 = w16 + w31;
-    w31 = -1.3448275862068966;
-    w32 = w9 - w31;
-    w32 = w32 * w32;
-    w33 = w13 * w32;
-    w33 = exp(w33);
-    w16 = w16 + w33;
-    w33 = -1.1379310344827587;
-    w34 = w9 - w33;
-    w34 = w34 * w34;
-    w35 = w13 * w34;
-    w35 = exp(w35);
-    w16 = w16 + w35;
-    w35 = -0.9310344827586206;
-    w36 = w9 - w35;
-    w36 = w36 * w36;
-    w37 = w13 * w36;
-    w37 = exp(w37);
-    w16 = w16 + w37;
-    w37 = -0.7241379310344827;
-    w38 = w9 - w37;
-    w38 = w38 * w38;
-    w39 = w13 * w38;
-    w39 = exp(w39);
-    w16 = w16 + w39;
-    w39 = -0.5172413793103448;
-    w40 = w9 - w39;
-    w40 = w40 * w40;
-    w41 = w13 * w40;
-    w41 = exp(w41);
-    w16 = w16 + w41;
-    w41 = -0.31034482758620685;
-    w42 = w9 - w41;
-    w42 = w42 * w42;
-    w43 = w13 * w42;
-    w43 = exp(w43);
-    w16 = w16 + w43;
-    w43 = -0.10344827586206895;
-    w44 = w9 - w43;
-    w44 = w44 * w44;
-    w45 = w13 * w44;
-    w45 = exp(w45);
-    w16 = w16 + w45;
-    w45 = 0.10344827586206895;
-    w46 = w9 - w45;
-    w46 = w46 * w46;
-    w47 = w13 * w46;
-    w47 = exp(w47);
-    w16 = w16 + w47;
-    w47 = 0.31034482758620685;
-    w48 = w9 - w47;
-    w48 = w48 * w48;
-    w49 = w13 * w48;
-    w49 = exp(w49);
-    w16 = w16 + w49;
-    w49 = 0.5172413793103448;
-    w50 = w9 - w49;
-    w50 = w50 * w50;
-    w51 = w13 * w50;
-    w51 = exp(w51);
-    w16 = w16 + w51;
-    w51 = 0.7241379310344827;
-    w52 = w9 - w51;
-    w52 = w52 * w52;
-    w53 = w13 * w52;
-    w53 = exp(w53);
-    w16 = w16 + w53;
-    w53 = 0.9310344827586206;
-    w54 = w9 - w53;
-    w54 = w54 * w54;
-    w55 = w13 * w54;
-    w55 = exp(w55);
-    w16 = w16 + w55;
-    w55 = 1.137931034482759;
-    w56 = w9 - w55;
-    w56 = w56 * w56;
-    w57 = w13 * w56;
-    w57 = exp(w57);
-    w16 = w16 + w57;
-    w57 = 1.3448275862068968;
-    w58 = w9 - w57;
-    w58 = w58 * w58;
-    w59 = w13 * w58;
-    w59 = exp(w59);
-    w16 = w16 + w59;
-    w59 = 1.5517241379310347;
-    w60 = w9 - w59;
-    w60 = w60 * w60;
-    w61 = w13 * w60;
-    w61 = exp(w61);
-    w16 = w16 + w61;
-    w61 = 1.7586206896551726;
-    w62 = w9 - w61;
-    w62 = w62 * w62;
-    w63 = w13 * w62;
-    w63 = exp(w63);
-    w16 = w16 + w63;
-    w63 = 1.9655172413793105;
-    w64 = w9 - w63;
-    w64 = w64 * w64;
-    w65 = w13 * w64;
-    w65 = exp(w65);
-    w16 = w16 + w65;
-    w65 = 2.1724137931034484;
-    w66 = w9 - w65;
-    w66 = w66 * w66;
-    w67 = w13 * w66;
-    w67 = exp(w67);
-    w16 = w16 + w67;
-    w67 = 2.3793103448275863;
-    w68 = w9 - w67;
-    w68 = w68 * w68;
-    w69 = w13 * w68;
-    w69 = exp(w69);
-    w16 = w16 + w69;
-    w69 = 2.586206896551724;
-    w70 = w9 - w69;
-    w70 = w70 * w70;
-    w71 = w13 * w70;
-    w71 = exp(w71);
-    w16 = w16 + w71;
-    w71 = 2.793103448275862;
-    w72 = w9 - w71;
-    w72 = w72 * w72;
-    w73 = w13 * w72;
-    w73 = exp(w73);
-    w16 = w16 + w73;
-    w73 = 3.0;
-    w9 = w9 - w73;
-    w9 = w9 * w9;
-    w74 = w13 * w9;
-    w74 = exp(w74);
-    w16 = w16 + w74;
-    w12 = w12 * w16;
-    w12 = w12 + w12;
-    w8 = w8 - w12;
-    w12 = 2.0;
-    w74 = w4 / w12;
-    w8 = w8 - w74;
-    w8 = w8 + w2;
-    w2 = s->phi[1];
-    w74 = w73 * w2;
-    w5 = w73 * w5;
-    w5 = w74 + w5;
-    w75 = 5.0;
-    w76 = w75 * w10;
-    w5 = w5 - w76;
-    w8 = w8 + w5;
-    w8 = w7 - w8;
-    w76 = w0 * w8;
-    w1 = w1 - w76;
-    dstate[3] = w1;                          /* z_{2,2}' (eq. 3) */
-    w1 = s->z[2][1];
-    w76 = w0 * w1;
-    dstate[4] = w76;                         /* z_{3,1}' (eq. 3) */
-    w3 = w3 * w1;
-    w1 = s->z[2][0];
-    w76 = -20.0;
-    w77 = x[1];
-    w7 = w77 - w7;
-    w7 = w7 - w2;
-    w76 = w76 * w7;
-    w78 = s->theta[1];
-    w79 = w7 * w78;
-    w80 = w77 - w14;
-    w80 = w80 * w80;
-    w15 = w15 + w80;
-    w80 = w13 * w15;
-    w80 = exp(w80);
-    w81 = w77 - w17;
-    w81 = w81 * w81;
-    w18 = w18 + w81;
-    w81 = w13 * w18;
-    w81 = exp(w81);
-    w80 = w80 + w81;
-    w81 = w77 - w19;
-    w81 = w81 * w81;
-    w20 = w20 + w81;
-    w81 = w13 * w20;
-    w81 = exp(w81);
-    w80 = w80 + w81;
-    w81 = w77 - w21;
-    w81 = w81 * w81;
-    w22 = w22 + w81;
-    w81 = w13 * w22;
-    w81 = exp(w81);
-    w80 = w80 + w81;
-    w81 = w77 - w23;
-    w81 = w81 * w81;
-    w24 = w24 + w81;
-    w81 = w13 * w24;
-    w81 = exp(w81);
-    w80 = w80 + w81;
-    w81 = w77 - w25;
-    w81 = w81 * w81;
-    w26 = w26 + w81;
-    w81 = w13 * w26;
-    w81 = exp(w81);
-    w80 = w80 + w81;
-    w81 = w77 - w27;
-    w81 = w81 * w81;
-    w28 = w28 + w81;
-    w81 = w13 * w28;
-    w81 = exp(w81);
-    w80 = w80 + w81;
-    w81 = w77 - w29;
-    w81 = w81 * w81;
-    w30 = w30 + w81;
-    w81 = w13 * w30;
-    w81 = exp(w81);
-    w80 = w80 + w81;
-    w81 = w77 - w31;
-    w81 = w81 * w81;
-    w32 = w32 + w81;
-    w81 = w13 * w32;
-    w81 = exp(w81);
-    w80 = w80 + w81;
-    w81 = w77 - w33;
-    w81 = w81 * w81;
-    w34 = w34 + w81;
-    w81 = w13 * w34;
-    w81 = exp(w81);
-    w80 = w80 + w81;
-    w81 = w77 - w35;
-    w81 = w81 * w81;
-    w36 = w36 + w81;
-    w81 = w13 * w36;
-    w81 = exp(w81);
-    w80 = w80 + w81;
-    w81 = w77 - w37;
-    w81 = w81 * w81;
-    w38 = w38 + w81;
-    w81 = w13 * w38;
-    w81 = exp(w81);
-    w80 = w80 + w81;
-    w81 = w77 - w39;
-    w81 = w81 * w81;
-    w40 = w40 + w81;
-    w81 = w13 * w40;
-    w81 = exp(w81);
-    w80 = w80 + w81;
-    w81 = w77 - w41;
-    w81 = w81 * w81;
-    w42 = w42 + w81;
-    w81 = w13 * w42;
-    w81 = exp(w81);
-    w80 = w80 + w81;
-    w81 = w77 - w43;
-    w81 = w81 * w81;
-    w44 = w44 + w81;
-    w81 = w13 * w44;
-    w81 = exp(w81);
-    w80 = w80 + w81;
-    w81 = w77 - w45;
-    w81 = w81 * w81;
-    w46 = w46 + w81;
-    w81 = w13 * w46;
-    w81 = exp(w81);
-    w80 = w80 + w81;
-    w81 = w77 - w47;
-    w81 = w81 * w81;
-    w48 = w48 + w81;
-    w81 = w13 * w48;
-    w81 = exp(w81);
-    w80 = w80 + w81;
-    w81 = w77 - w49;
-    w81 = w81 * w81;
-    w50 = w50 + w81;
-    w81 = w13 * w50;
-    w81 = exp(w81);
-    w80 = w80 + w81;
-    w81 = w77 - w51;
-    w81 = w81 * w81;
-    w52 = w52 + w81;
-    w81 = w13 * w52;
-    w81 = exp(w81);
-    w80 = w80 + w81;
-    w81 = w77 - w53;
-    w81 = w81 * w81;
-    w54 = w54 + w81;
-    w81 = w13 * w54;
-    w81 = exp(w81);
-    w80 = w80 + w81;
-    w81 = w77 - w55;
-    w81 = w81 * w81;
-    w56 = w56 + w81;
-    w81 = w13 * w56;
-    w81 = exp(w81);
-    w80 = w80 + w81;
-    w81 = w77 - w57;
-    w81 = w81 * w81;
-    w58 = w58 + w81;
-    w81 = w13 * w58;
-    w81 = exp(w81);
-    w80 = w80 + w81;
-    w81 = w77 - w59;
-    w81 = w81 * w81;
-    w60 = w60 + w81;
-    w81 = w13 * w60;
-    w81 = exp(w81);
-    w80 = w80 + w81;
-    w81 = w77 - w61;
-    w81 = w81 * w81;
-    w62 = w62 + w81;
-    w81 = w13 * w62;
-    w81 = exp(w81);
-    w80 = w80 + w81;
-    w81 = w77 - w63;
-    w81 = w81 * w81;
-    w64 = w64 + w81;
-    w81 = w13 * w64;
-    w81 = exp(w81);
-    w80 = w80 + w81;
-    w81 = w77 - w65;
-    w81 = w81 * w81;
-    w66 = w66 + w81;
-    w81 = w13 * w66;
-    w81 = exp(w81);
-    w80 = w80 + w81;
-    w81 = w77 - w67;
-    w81 = w81 * w81;
-    w68 = w68 + w81;
-    w81 = w13 * w68;
-    w81 = exp(w81);
-    w80 = w80 + w81;
-    w81 = w77 - w69;
-    w81 = w81 * w81;
-    w70 = w70 + w81;
-    w81 = w13 * w70;
-    w81 = exp(w81);
-    w80 = w80 + w81;
-    w81 = w77 - w71;
-    w81 = w81 * w81;
-    w72 = w72 + w81;
-    w81 = w13 * w72;
-    w81 = exp(w81);
-    w80 = w80 + w81;
-    w77 = w77 - w73;
-    w77 = w77 * w77;
-    w9 = w9 + w77;
-    w77 = w13 * w9;
-    w77 = exp(w77);
-    w80 = w80 + w77;
-    w79 = w79 * w80;
-    w79 = w79 + w79;
-    w76 = w76 - w79;
-    w12 = w7 / w12;
-    w76 = w76 - w12;
-    w76 = w76 + w6;
-    w6 = s->phi[2];
-    w12 = w73 * w6;
-    w8 = w73 * w8;
-    w8 = w12 + w8;
-    w10 = w73 * w10;
-    w8 = w8 - w10;
-    w2 = w75 * w2;
-    w8 = w8 - w2;
-    w76 = w76 + w8;
-    w2 = 15.58;
-    w76 = w76 / w2;
-    w76 = w1 - w76;
-    w0 = w0 * w76;
-    w3 = w3 - w0;
-    dstate[5] = w3;                          /* z_{3,2}' (eq. 3) */
-    dstate[6] = w5;                          /* phi_1' (eq. 23) */
-    dstate[7] = w8;                          /* phi_2' (eq. 23) */
-    w8 = s->phi[3];
-    w5 = w73 * w8;
-    w76 = w73 * w76;
-    w5 = w5 + w76;
-    w5 = w5 - w74;
-    w75 = w75 * w6;
-    w5 = w5 - w75;
-    dstate[8] = w5;                          /* phi_3' (eq. 23) */
-    w5 = -5.0;
-    w5 = w5 * w8;
-    w5 = w5 - w12;
-    dstate[9] = w5;                          /* phi_4' (eq. 23) */
-    w5 = 20.0;
-    w4 = w4 * w4;
-    w4 = w5 * w4;
-    w4 = w4 * w16;
-    w4 = w4 + w4;
-    w16 = 0.1;
-    w11 = w16 * w11;
-    w4 = w4 - w11;
-    dstate[10] = w4;                         /* theta_1' (eq. 16) */
-    w7 = w7 * w7;
-    w7 = w5 * w7;
-    w7 = w7 * w80;
-    w7 = w7 + w7;
-    w78 = w16 * w78;
-    w7 = w7 - w78;
-    dstate[11] = w7;                         /* theta_2' (eq. 16) */
-    w7 = x[2];
-    w1 = w7 - w1;
-    w1 = w1 - w6;
-    w1 = w1 * w1;
-    w5 = w5 * w1;
-    w14 = w7 - w14;
-    w14 = w14 * w14;
-    w15 = w15 + w14;
-    w15 = w13 * w15;
-    w15 = exp(w15);
-    w17 = w7 - w17;
-    w17 = w17 * w17;
-    w18 = w18 + w17;
-    w18 = w13 * w18;
-    w18 = exp(w18);
-    w15 = w15 + w18;
-    w19 = w7 - w19;
-    w19 = w19 * w19;
-    w20 = w20 + w19;
-    w20 = w13 * w20;
-    w20 = exp(w20);
-    w15 = w15 + w20;
-    w21 = w7 - w21;
-    w21 = w21 * w21;
-    w22 = w22 + w21;
-    w22 = w13 * w22;
-    w22 = exp(w22);
-    w15 = w15 + w22;
-    w23 = w7 - w23;
-    w23 = w23 * w23;
-    w24 = w24 + w23;
-    w24 = w13 * w24;
-    w24 = exp(w24);
-    w15 = w15 + w24;
-    w25 = w7 - w25;
-    w25 = w25 * w25;
-    w26 = w26 + w25;
-    w26 = w13 * w26;
-    w26 = exp(w26);
-    w15 = w15 + w26;
-    w27 = w7 - w27;
-    w27 = w27 * w27;
-    w28 = w28 + w27;
-    w28 = w13 * w28;
-    w28 = exp(w28);
-    w15 = w15 + w28;
-    w29 = w7 - w29;
-    w29 = w29 * w29;
-    w30 = w30 + w29;
-    w30 = w13 * w30;
-    w30 = exp(w30);
-    w15 = w15 + w30;
-    w31 = w7 - w31;
-    w31 = w31 * w31;
-    w32 = w32 + w31;
-    w32 = w13 * w32;
-    w32 = exp(w32);
-    w15 = w15 + w32;
-    w33 = w7 - w33;
-    w33 = w33 * w33;
-    w34 = w34 + w33;
-    w34 = w13 * w34;
-    w34 = exp(w34);
-    w15 = w15 + w34;
-    w35 = w7 - w35;
-    w35 = w35 * w35;
-    w36 = w36 + w35;
-    w36 = w13 * w36;
-    w36 = exp(w36);
-    w15 = w15 + w36;
-    w37 = w7 - w37;
-    w37 = w37 * w37;
-    w38 = w38 + w37;
-    w38 = w13 * w38;
-    w38 = exp(w38);
-    w15 = w15 + w38;
-    w39 = w7 - w39;
-    w39 = w39 * w39;
-    w40 = w40 + w39;
-    w40 = w13 * w40;
-    w40 = exp(w40);
-    w15 = w15 + w40;
-    w41 = w7 - w41;
-    w41 = w41 * w41;
-    w42 = w42 + w41;
-    w42 = w13 * w42;
-    w42 = exp(w42);
-    w15 = w15 + w42;
-    w43 = w7 - w43;
-    w43 = w43 * w43;
-    w44 = w44 + w43;
-    w44 = w13 * w44;
-    w44 = exp(w44);
-    w15 = w15 + w44;
-    w45 = w7 - w45;
-    w45 = w45 * w45;
-    w46 = w46 + w45;
-    w46 = w13 * w46;
-    w46 = exp(w46);
-    w15 = w15 + w46;
-    w47 = w7 - w47;
-    w47 = w47 * w47;
-    w48 = w48 + w47;
-    w48 = w13 * w48;
-    w48 = exp(w48);
-    w15 = w15 + w48;
-    w49 = w7 - w49;
-    w49 = w49 * w49;
-    w50 = w50 + w49;
-    w50 = w13 * w50;
-    w50 = exp(w50);
-    w15 = w15 + w50;
-    w51 = w7 - w51;
-    w51 = w51 * w51;
-    w52 = w52 + w51;
-    w52 = w13 * w52;
-    w52 = exp(w52);
-    w15 = w15 + w52;
-    w53 = w7 - w53;
-    w53 = w53 * w53;
-    w54 = w54 + w53;
-    w54 = w13 * w54;
-    w54 = exp(w54);
-    w15 = w15 + w54;
-    w55 = w7 - w55;
-    w55 = w55 * w55;
-    w56 = w56 + w55;
-    w56 = w13 * w56;
-    w56 = exp(w56);
-    w15 = w15 + w56;
-    w57 = w7 - w57;
-    w57 = w57 * w57;
-    w58 = w58 + w57;
-    w58 = w13 * w58;
-    w58 = exp(w58);
-    w15 = w15 + w58;
-    w59 = w7 - w59;
-    w59 = w59 * w59;
-    w60 = w60 + w59;
-    w60 = w13 * w60;
-    w60 = exp(w60);
-    w15 = w15 + w60;
-    w61 = w7 - w61;
-    w61 = w61 * w61;
-    w62 = w62 + w61;
-    w62 = w13 * w62;
-    w62 = exp(w62);
-    w15 = w15 + w62;
-    w63 = w7 - w63;
-    w63 = w63 * w63;
-    w64 = w64 + w63;
-    w64 = w13 * w64;
-    w64 = exp(w64);
-    w15 = w15 + w64;
-    w65 = w7 - w65;
-    w65 = w65 * w65;
-    w66 = w66 + w65;
-    w66 = w13 * w66;
-    w66 = exp(w66);
-    w15 = w15 + w66;
-    w67 = w7 - w67;
-    w67 = w67 * w67;
-    w68 = w68 + w67;
-    w68 = w13 * w68;
-    w68 = exp(w68);
-    w15 = w15 + w68;
-    w69 = w7 - w69;
-    w69 = w69 * w69;
-    w70 = w70 + w69;
-    w70 = w13 * w70;
-    w70 = exp(w70);
-    w15 = w15 + w70;
-    w71 = w7 - w71;
-    w71 = w71 * w71;
-    w72 = w72 + w71;
-    w72 = w13 * w72;
-    w72 = exp(w72);
-    w15 = w15 + w72;
-    w7 = w7 - w73;
-    w7 = w7 * w7;
-    w9 = w9 + w7;
-    w13 = w13 * w9;
-    w13 = exp(w13);
-    w15 = w15 + w13;
-    w5 = w5 * w15;
-    w5 = w5 + w5;
-    w15 = s->theta[2];
-    w16 = w16 * w15;
-    w5 = w5 - w16;
-    dstate[12] = w5;                         /* theta_3' (eq. 16) */
 }
 
 /* One sample of euler integration of the state derivative, x and y_r held. */
 static void arm_step_kernel(const arm_state *s, const arm_real *x, arm_real y_r, arm_real *u, arm_state *next)
 {
-    arm_real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15, w16, w17, w18;
-    arm_real w19, w20, w21, w22, w23, w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34, w35;
-    arm_real w36, w37, w38, w39, w40, w41, w42, w43, w44, w45, w46, w47, w48, w49, w50, w51, w52;
-    arm_real w53, w54, w55, w56, w57, w58, w59, w60, w61, w62, w63, w64, w65, w66, w67, w68, w69;
-    arm_real w70, w71, w72, w73, w74, w75, w76, w77, w78, w79;
+    arm_real w0;
+    arm_real w1;
+    arm_real w2;
+    arm_real w3;
+    arm_real w4;
+    arm_real w5;
+    arm_real w6;
+    arm_real w7;
+    arm_real w8;
+    arm_real w9;
+    arm_real w10;
+    arm_real w11;
+    arm_real w12;
+    arm_real w13;
+    arm_real w14;
+    arm_real w15;
+    arm_real w16;
+    arm_real w17;
+    arm_real w18;
+    arm_real w19;
+    arm_real w20;
+    arm_real w21;
+    arm_real w22;
+    arm_real w23;
+    arm_real w24;
+    arm_real w25;
+    arm_real w26;
+    arm_real w27;
+    arm_real w28;
+    arm_real w29;
+    arm_real w30;
+    arm_real w31;
+    arm_real w32;
+    arm_real w33;
+    arm_real w34;
+    arm_real w35;
+    arm_real w36;
+    arm_real w37;
+    arm_real w38;
+    arm_real w39;
+    arm_real w40;
+    arm_real w41;
+    arm_real w42;
+    arm_real w43;
+    arm_real w44;
+    arm_real w45;
+    arm_real w46;
+    arm_real w47;
+    arm_real w48;
+    arm_real w49;
+    arm_real w50;
+    arm_real w51;
+    arm_real w52;
+    arm_real w53;
+    arm_real w54;
+    arm_real w55;
+    arm_real w56;
+    arm_real w57;
+    arm_real w58;
+    arm_real w59;
+    arm_real w60;
+    arm_real w61;
+    arm_real w62;
+    arm_real w63;
+    arm_real w64;
+    arm_real w65;
+    arm_real w66;
+    arm_real w67;
+    arm_real w68;
+    arm_real w69;
+    arm_real w70;
+    arm_real w71;
+    arm_real w72;
+    arm_real w73;
+    arm_real w74;
+    arm_real w75;
+    arm_real w76;
+    arm_real w77;
+    arm_real w78;
+    arm_real w79;
     w0 = -20.0;
     w1 = x[2];
     w2 = s->z[2][0];
     w3 = w1 - w2;
     w4 = s->phi[2];
-    w3 = w3 - w4;
+    w3 = w3 - w4;                            /* S_3 (error of step 3, sec. 3) */
     w5 = w0 * w3;
     w6 = s->theta[2];
     w7 = w3 * w6;
@@ -1708,7 +1189,7 @@ static void arm_step_kernel(const arm_state *s, const arm_real *x, arm_real y_r,
     w1 = w72 + w1;
     w1 = w8 * w1;
     w1 = exp(w1);
-    w10 = w10 + w1;
+    w10 = w10 + w1;                          /* Psi_3 (RBF energy, Lemma 1) */
     w7 = w7 * w10;
     w7 = w7 + w7;
     w5 = w5 - w7;
@@ -1724,7 +1205,7 @@ static void arm_step_kernel(const arm_state *s, const arm_real *x, arm_real y_r,
     w76 = s->z[1][0];
     w12 = w12 - w76;
     w77 = s->phi[1];
-    w12 = w12 - w77;
+    w12 = w12 - w77;                         /* S_2 (error of step 2, sec. 3) */
     w0 = w0 * w12;
     w78 = s->theta[1];
     w79 = w12 * w78;
@@ -1816,7 +1297,7 @@ static void arm_step_kernel(const arm_state *s, const arm_real *x, arm_real y_r,
     w13 = w13 + w70;
     w72 = w8 * w72;
     w72 = exp(w72);
-    w13 = w13 + w72;
+    w13 = w13 + w72;                         /* Psi_2 (RBF energy, Lemma 1) */
     w79 = w79 * w13;
     w79 = w79 + w79;
     w0 = w0 - w79;
@@ -1830,7 +1311,7 @@ static void arm_step_kernel(const arm_state *s, const arm_real *x, arm_real y_r,
     w68 = s->z[0][0];
     w9 = w9 - w68;
     w66 = s->phi[0];
-    w9 = w9 - w66;
+    w9 = w9 - w66;                           /* S_1 (error of step 1, sec. 3) */
     w70 = w70 * w9;
     w64 = s->theta[0];
     w62 = w9 * w64;
@@ -1922,7 +1403,7 @@ static void arm_step_kernel(const arm_state *s, const arm_real *x, arm_real y_r,
     w11 = w11 + w69;
     w8 = w8 * w71;
     w8 = exp(w8);
-    w11 = w11 + w8;
+    w11 = w11 + w8;                          /* Psi_1 (RBF energy, Lemma 1) */
     w62 = w62 * w11;
     w62 = w62 + w62;
     w70 = w70 - w62;
@@ -1938,27 +1419,27 @@ static void arm_step_kernel(const arm_state *s, const arm_real *x, arm_real y_r,
     w71 = w62 + w71;
     w69 = 5.0;
     w67 = w69 * w66;
-    w71 = w71 - w67;
-    w70 = w70 + w71;
+    w71 = w71 - w67;                         /* dphi_1 (eq. 23) */
+    w70 = w70 + w71;                         /* v_2 (input of command filter 2, eq. 3); alpha_1 (virtual law, eq. 14) */
     w70 = w76 - w70;
     w67 = w14 * w70;
     w67 = w72 + w67;
     w65 = w14 * w66;
     w67 = w67 - w65;
     w65 = w69 * w77;
-    w67 = w67 - w65;
+    w67 = w67 - w65;                         /* dphi_2 (eq. 23) */
     w0 = w0 + w67;
     w65 = 15.58;
-    w0 = w0 / w65;
+    w0 = w0 / w65;                           /* v_3 (input of command filter 3, eq. 3); alpha_2 (virtual law, eq. 14) */
     w0 = w2 - w0;
     w14 = w14 * w0;
     w75 = w75 + w14;
     w75 = w75 - w62;
     w69 = w69 * w4;
-    w75 = w75 - w69;
+    w75 = w75 - w69;                         /* dphi_3 (eq. 23) */
     w5 = w5 + w75;
     w69 = 40.0;
-    w5 = w5 / w69;
+    w5 = w5 / w69;                           /* alpha_3 (u, eq. 14, 19) */
     *u = w5;                                 /* u = alpha_3 (eq. 14, 19) */
     w5 = 0.1;
     w69 = w5 * w7;
@@ -2001,7 +1482,7 @@ static void arm_step_kernel(const arm_state *s, const arm_real *x, arm_real y_r,
     next->phi[2] = w4;                       /* phi_3 at the next sample */
     w4 = -5.0;
     w4 = w4 * w74;
-    w4 = w4 - w72;
+    w4 = w4 - w72;                           /* dphi_4 (eq. 23) */
     w4 = w68 * w4;
     w74 = w74 + w4;
     next->phi[3] = w74;                      /* phi_4 at the next sample */
@@ -2048,76 +1529,100 @@ static void arm_gains_kernel(const arm_real *x, arm_real *g)
     g[2] = w0;                               /* g_3(xbar_3) (eq. 1) */
 }
 
-/* Plausibility limits of the guard: x[i] below arm_x_min[i] is refused. */
-static const arm_real arm_x_min[arm_N] = { -3.2, -50.0, -20.0 };
-/* Plausibility limits of the guard: x[i] above arm_x_max[i] is refused. */
-static const arm_real arm_x_max[arm_N] = { 3.2, 50.0, 20.0 };
-/* arm_OK, or arm_ERR_INPUT (x or y_r not finite, or x outside the plausibility limits),
- * or arm_ERR_GAIN (some g_i(x) not finite or |g_i(x)| < arm_G_FLOOR). */
-static int arm_check_inputs(const arm_real x[arm_N], arm_real y_r)
+/* ARM_OK, or ARM_ERR_INPUT (x or y_r not finite, or x outside the plausibility limits),
+ * or ARM_ERR_GAIN (some g_i(x) not finite or |g_i(x)| < ARM_G_FLOOR). Every loop runs to its end:
+ * the time taken does not depend on which check fails. */
+static arm_status arm_check_inputs(const arm_real x[ARM_N], arm_real y_r)
 {
-    arm_real g[arm_N];
+    /* Plausibility limits of the guard: x[i] below x_min[i] is refused. */
+    static const arm_real x_min[ARM_N] = { -3.2, -50.0, -20.0 };
+    /* Plausibility limits of the guard: x[i] above x_max[i] is refused. */
+    static const arm_real x_max[ARM_N] = { 3.2, 50.0, 20.0 };
+    arm_status status = ARM_OK;
     int i;
 
-    if (!isfinite(y_r))
-        return arm_ERR_INPUT;
-    for (i = 0; i < arm_N; i++)
-        if (!isfinite(x[i]))
-            return arm_ERR_INPUT;
-    for (i = 0; i < arm_N; i++)
-        if (x[i] < arm_x_min[i])
-            return arm_ERR_INPUT;
-    for (i = 0; i < arm_N; i++)
-        if (x[i] > arm_x_max[i])
-            return arm_ERR_INPUT;
-    arm_gains_kernel(x, g);
-    for (i = 0; i < arm_N; i++)
-        if (!isfinite(g[i]) || (g[i] < arm_G_FLOOR && g[i] > -arm_G_FLOOR))
-            return arm_ERR_GAIN;
-    return arm_OK;
+    if (isfinite(y_r) == 0) {
+        status = ARM_ERR_INPUT;
+    }
+    for (i = 0; i < ARM_N; i++) {
+        if (isfinite(x[i]) == 0) {
+            status = ARM_ERR_INPUT;
+        }
+        if (x[i] < x_min[i]) {
+            status = ARM_ERR_INPUT;
+        }
+        if (x[i] > x_max[i]) {
+            status = ARM_ERR_INPUT;
+        }
+    }
+    if (status == ARM_OK) {
+        arm_real g[ARM_N];
+
+        arm_gains_kernel(x, g);
+        for (i = 0; i < ARM_N; i++) {
+            if ((isfinite(g[i]) == 0) || ((g[i] < ARM_G_FLOOR) && (g[i] > -ARM_G_FLOOR))) {
+                status = ARM_ERR_GAIN;
+            }
+        }
+    }
+    return status;
 }
 
-/* 1 if the first arm_NW reals of s (z, phi, theta) are all finite, else 0. */
-static int arm_state_is_finite(const arm_state *s)
+/* true if the first ARM_NW reals of s (z, phi, theta) are all finite. */
+static bool arm_state_is_finite(const arm_state *s)
 {
+    bool finite = true;
     int i;
 
-    for (i = 0; i < arm_N; i++)
-        if (!isfinite(s->z[i][0]) || !isfinite(s->z[i][1]) || !isfinite(s->theta[i]))
-            return 0;
-    for (i = 0; i <= arm_N; i++)
-        if (!isfinite(s->phi[i]))
-            return 0;
-    return 1;
+    for (i = 0; i < ARM_N; i++) {
+        if ((isfinite(s->z[i][0]) == 0) || (isfinite(s->z[i][1]) == 0) || (isfinite(s->theta[i]) == 0)) {
+            finite = false;
+        }
+    }
+    for (i = 0; i <= ARM_N; i++) {
+        if ((isfinite(s->phi[i]) == 0)) {
+            finite = false;
+        }
+    }
+    return finite;
 }
 
-/* arm_OK, or arm_ERR_NONFINITE (the computed u = alpha_n is not finite). */
-static int arm_check_u(arm_real v)
+/* ARM_OK, or ARM_ERR_NONFINITE (the computed u = alpha_n is not finite). */
+static arm_status arm_check_u(arm_real v)
 {
-    if (!isfinite(v))
-        return arm_ERR_NONFINITE;
-    return arm_OK;
+    arm_status status = ARM_OK;
+
+    if (isfinite(v) == 0) {
+        status = ARM_ERR_NONFINITE;
+    }
+    else {
+        /* finite: ARM_OK */
+    }
+    return status;
 }
 
-/* The end of a sample: a refused one (status != arm_OK) gets the safe u, 0;
- * a good one gets u = v, clamped to [-12, 12] (arm_SATURATED when it was). */
-static int arm_finish(const arm_state *s, int status, arm_real v, arm_real *u)
+/* The end of a sample: a refused one (status != ARM_OK) gets the safe u, 0;
+ * a good one gets u = v, clamped to [-12, 12] (ARM_SATURATED when it was). */
+static arm_status arm_finish(const arm_state *s, arm_status status, arm_real v, arm_real *u)
 {
+    arm_status result = status;
+
     (void)s;
-    if (status != arm_OK) {
+    if (status != ARM_OK) {
         *u = 0.0;
-        return status;
     }
-    if (v > arm_U_MAX) {
-        *u = arm_U_MAX;
-        return arm_SATURATED;
+    else if (v > ARM_U_MAX) {
+        *u = ARM_U_MAX;
+        result = ARM_SATURATED;
     }
-    if (v < arm_U_MIN) {
-        *u = arm_U_MIN;
-        return arm_SATURATED;
+    else if (v < ARM_U_MIN) {
+        *u = ARM_U_MIN;
+        result = ARM_SATURATED;
     }
-    *u = v;
-    return arm_OK;
+    else {
+        *u = v;
+    }
+    return result;
 }
 
 void arm_init(arm_state *s)
@@ -2138,39 +1643,34 @@ void arm_init(arm_state *s)
     s->u_last = 0.0;
 }
 
-int arm_output(const arm_state *s, const arm_real x[arm_N], arm_real y_r, arm_real *u)
+arm_status arm_output(const arm_state *s, const arm_real x[ARM_N], arm_real y_r, arm_real *u)
 {
     arm_real v = 0.0;
-    int status = arm_check_inputs(x, y_r);
+    arm_status status = arm_check_inputs(x, y_r);
 
-    if (status == arm_OK) {
+    if (status == ARM_OK) {
         arm_output_kernel(s, x, y_r, &v);
         status = arm_check_u(v);
     }
     return arm_finish(s, status, v, u);
 }
 
-int arm_derivative(const arm_state *s, const arm_real x[arm_N], arm_real y_r,
-                 arm_real dstate[arm_NW])
+arm_status arm_step(arm_state *s, const arm_real x[ARM_N], arm_real y_r, arm_real *u)
 {
-    arm_derivative_kernel(s, x, y_r, dstate);
-    return arm_OK;
-}
-
-int arm_step(arm_state *s, const arm_real x[arm_N], arm_real y_r, arm_real *u)
-{
-    arm_state next = *s;
+    arm_state next;
     arm_real v = 0.0;
-    int status = arm_check_inputs(x, y_r);
+    arm_status status = arm_check_inputs(x, y_r);
 
-    if (status == arm_OK) {
+    next = *s;
+    if (status == ARM_OK) {
         arm_step_kernel(s, x, y_r, &v, &next);
         status = arm_check_u(v);
-        if (status == arm_OK && !arm_state_is_finite(&next))
-            status = arm_ERR_NONFINITE;
+        if ((status == ARM_OK) && !arm_state_is_finite(&next)) {
+            status = ARM_ERR_NONFINITE;
+        }
     }
     status = arm_finish(s, status, v, u);
-    if ((status & arm_ERR_MASK) == 0) {  /* a good sample: advance; a refused one leaves *s alone */
+    if ((status & ARM_ERR_MASK) == 0u) {  /* a good sample: advance; a refused one leaves *s alone */
         next.u_last = *u;
         *s = next;
     }

@@ -16,7 +16,10 @@ arm_HDRS := $(arm_DIR)/arm.h
 arm_INCS := $(arm_DIR)
 arm_CFLAGS := -I$(arm_DIR)
 arm_LDLIBS := -lm
-# the plant model (simulation and tests on a host, not for a firmware) and the timer-interrupt example
+# simulation only (arm_derivative), the plant model (simulation and tests on a host: neither is
+# for a firmware) and the timer-interrupt example
+arm_SIM_SRCS := $(arm_DIR)/arm_sim.c
+arm_SIM_HDRS := $(arm_DIR)/arm_sim.h
 arm_PLANT_SRCS := $(arm_DIR)/arm_plant.c
 arm_PLANT_HDRS := $(arm_DIR)/arm_plant.h
 arm_EXAMPLE_SRCS := $(arm_DIR)/example/main.c

@@ -8,7 +8,11 @@
 
 static void arm_plant_kernel(const arm_real *x, arm_real u, arm_real *dx)
 {
-    arm_real w0, w1, w2, w3, w4;
+    arm_real w0;
+    arm_real w1;
+    arm_real w2;
+    arm_real w3;
+    arm_real w4;
     w0 = x[1];
     dx[0] = w0;                              /* x_1' (eq. 1) */
     w1 = 15.58;
@@ -35,7 +39,7 @@ static void arm_plant_kernel(const arm_real *x, arm_real u, arm_real *dx)
     dx[2] = w1;                              /* x_3' (eq. 1) */
 }
 
-void arm_plant(const arm_real x[arm_N], arm_real u, arm_real dx[arm_N])
+void arm_plant(const arm_real x[ARM_N], arm_real u, arm_real dx[ARM_N])
 {
     arm_plant_kernel(x, u, dx);
 }

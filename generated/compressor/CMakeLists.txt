@@ -8,6 +8,9 @@
 #       static library of compressor.c alone (the controller), C99; linking it adds this folder to
 #       the include path and the math library. It is compiled with your toolchain and flags
 #       (for a Cortex-M4F: -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16).
+#   compressor_sim
+#       compressor_sim.c, simulation only (compressor_derivative): built only when something links it
+#       or when asked for (cmake --build . --target compressor_sim). Not for a firmware.
 #   compressor_plant
 #       the plant model compressor_plant.c, for simulation and tests on a host: built only when
 #       something links it or when asked for (cmake --build . --target compressor_plant).
@@ -35,3 +38,7 @@ endif()
 add_library(compressor_plant STATIC EXCLUDE_FROM_ALL compressor_plant.c compressor_plant.h)
 target_link_libraries(compressor_plant PUBLIC compressor)
 set_target_properties(compressor_plant PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
+
+add_library(compressor_sim STATIC EXCLUDE_FROM_ALL compressor_sim.c compressor_sim.h)
+target_link_libraries(compressor_sim PUBLIC compressor)
+set_target_properties(compressor_sim PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)

@@ -15,16 +15,19 @@
  *   theta_i' = h_i S_i^2 Psi_i / (2 eps_i^2) - sigma_i theta_i                      eq. 16
  *
  * The kernels below are printed from the CasADi expression graph of these equations
- * (common subexpressions shared); w0, w1, ... are its work registers.
- * Operations: output 366, derivative 377, step 460, gains 0.
+ * (common subexpressions shared); w0, w1, ... are its work registers. A register that holds one
+ * of the signals above when it is computed is marked with the signal's name and equation.
+ * Operations: output 366, step 460, gains 0 (compressor_derivative, for
+ * simulation only, is in compressor_sim.c).
  *
  * Runtime guard of compressor_step and compressor_output (status codes in compressor.h): finite x and y_r,
- * x within the plausibility limits, |g_i(x)| >= compressor_G_FLOOR for every i (eq. 14 divides by g_i),
+ * x within the plausibility limits, |g_i(x)| >= COMPRESSOR_G_FLOOR for every i (eq. 14 divides by g_i),
  * a finite result.
  */
 #include "compressor.h"
 
 #include <math.h>
+#include <stdbool.h>
 
 #ifdef __FINITE_MATH_ONLY__
 #if __FINITE_MATH_ONLY__
@@ -35,15 +38,56 @@
 /* u = alpha_n: eq. 14 for i = 1..n-1 feeding eq. 19. */
 static void compressor_output_kernel(const compressor_state *s, const compressor_real *x, compressor_real y_r, compressor_real *u)
 {
-    compressor_real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15, w16, w17;
-    compressor_real w18, w19, w20, w21, w22, w23, w24, w25, w26, w27, w28, w29, w30, w31, w32, w33;
-    compressor_real w34, w35, w36, w37, w38, w39, w40, w41, w42, w43;
+    compressor_real w0;
+    compressor_real w1;
+    compressor_real w2;
+    compressor_real w3;
+    compressor_real w4;
+    compressor_real w5;
+    compressor_real w6;
+    compressor_real w7;
+    compressor_real w8;
+    compressor_real w9;
+    compressor_real w10;
+    compressor_real w11;
+    compressor_real w12;
+    compressor_real w13;
+    compressor_real w14;
+    compressor_real w15;
+    compressor_real w16;
+    compressor_real w17;
+    compressor_real w18;
+    compressor_real w19;
+    compressor_real w20;
+    compressor_real w21;
+    compressor_real w22;
+    compressor_real w23;
+    compressor_real w24;
+    compressor_real w25;
+    compressor_real w26;
+    compressor_real w27;
+    compressor_real w28;
+    compressor_real w29;
+    compressor_real w30;
+    compressor_real w31;
+    compressor_real w32;
+    compressor_real w33;
+    compressor_real w34;
+    compressor_real w35;
+    compressor_real w36;
+    compressor_real w37;
+    compressor_real w38;
+    compressor_real w39;
+    compressor_real w40;
+    compressor_real w41;
+    compressor_real w42;
+    compressor_real w43;
     w0 = -6.0;
     w1 = x[1];
     w2 = s->z[1][0];
     w3 = w1 - w2;
     w4 = s->phi[1];
-    w3 = w3 - w4;
+    w3 = w3 - w4;                            /* S_2 (error of step 2, sec. 3) */
     w0 = w0 * w3;
     w5 = s->theta[1];
     w5 = w3 * w5;
@@ -317,7 +361,7 @@ static void compressor_output_kernel(const compressor_state *s, const compressor
     w1 = w40 + w1;
     w1 = w6 * w1;
     w1 = exp(w1);
-    w10 = w10 + w1;
+    w10 = w10 + w1;                          /* Psi_2 (RBF energy, Lemma 1) */
     w5 = w5 * w10;
     w5 = w5 + w5;
     w0 = w0 - w5;
@@ -333,7 +377,7 @@ static void compressor_output_kernel(const compressor_state *s, const compressor
     w1 = s->z[0][0];
     w7 = w7 - w1;
     w41 = s->phi[0];
-    w7 = w7 - w41;
+    w7 = w7 - w41;                           /* S_1 (error of step 1, sec. 3) */
     w42 = w8 * w7;
     w43 = s->theta[0];
     w43 = w7 * w43;
@@ -425,7 +469,7 @@ static void compressor_output_kernel(const compressor_state *s, const compressor
     w9 = w9 + w39;
     w6 = w6 * w40;
     w6 = exp(w6);
-    w9 = w9 + w6;
+    w9 = w9 + w6;                            /* Psi_1 (RBF energy, Lemma 1) */
     w43 = w43 * w9;
     w43 = w43 + w43;
     w42 = w42 - w43;
@@ -441,7 +485,7 @@ static void compressor_output_kernel(const compressor_state *s, const compressor
     w3 = w3 + w1;
     w1 = 5.0;
     w7 = w1 * w41;
-    w3 = w3 - w7;
+    w3 = w3 - w7;                            /* dphi_1 (eq. 23) */
     w42 = w42 + w3;
     w2 = w2 + w42;
     w11 = w11 * w2;
@@ -449,468 +493,70 @@ static void compressor_output_kernel(const compressor_state *s, const compressor
     w8 = w8 * w41;
     w10 = w10 - w8;
     w1 = w1 * w4;
-    w10 = w10 - w1;
-    w0 = w0 + w10;
+    w10 = w10 - w1;                          /* dphi_2 (eq. 23) */
+    w0 = w0 + w10;                           /* alpha_2 (u, eq. 14, 19) */
     *u = w0;                                 /* u = alpha_2 (eq. 14, 19) */
-}
-
-/* State derivative: eq. 3 (filters), eq. 23 (compensation), eq. 16 (adaptive laws). */
-static void compressor_derivative_kernel(const compressor_state *s, const compressor_real *x, compressor_real y_r, compressor_real *dstate)
-{
-    compressor_real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15, w16, w17;
-    compressor_real w18, w19, w20, w21, w22, w23, w24, w25, w26, w27, w28, w29, w30, w31, w32, w33;
-    compressor_real w34, w35, w36, w37, w38, w39, w40, w41, w42, w43, w44, w45, w46, w47, w48, w49;
-    compressor_real w50, w51, w52, w53, w54, w55, w56, w57, w58, w59, w60, w61, w62, w63, w64, w65;
-    compressor_real w66, w67, w68, w69, w70, w71, w72, w73;
-    w0 = 20.0;
-    w1 = s->z[0][1];
-    w2 = w0 * w1;
-    dstate[0] = w2;                          /* z_{1,1}' (eq. 3) */
-    w3 = -40.0;
-    w1 = w3 * w1;
-    w4 = s->z[0][0];
-    w5 = y_r;
-    w5 = w4 - w5;
-    w6 = w0 * w5;
-    w1 = w1 - w6;
-    dstate[1] = w1;                          /* z_{1,2}' (eq. 3) */
-    w1 = s->z[1][1];
-    w6 = w0 * w1;
-    dstate[2] = w6;                          /* z_{2,1}' (eq. 3) */
-    w3 = w3 * w1;
-    w1 = s->z[1][0];
-    w6 = -3.0;
-    w7 = x[0];
-    w4 = w7 - w4;
-    w8 = s->phi[0];
-    w4 = w4 - w8;
-    w9 = w6 * w4;
-    w10 = s->theta[0];
-    w11 = w4 * w10;
-    w12 = -0.2222222222222222;
-    w13 = w7 - w6;
-    w13 = w13 * w13;
-    w14 = w12 * w13;
-    w14 = exp(w14);
-    w15 = -2.793103448275862;
-    w16 = w7 - w15;
-    w16 = w16 * w16;
-    w17 = w12 * w16;
-    w17 = exp(w17);
-    w14 = w14 + w17;
-    w17 = -2.586206896551724;
-    w18 = w7 - w17;
-    w18 = w18 * w18;
-    w19 = w12 * w18;
-    w19 = exp(w19);
-    w14 = w14 + w19;
-    w19 = -2.3793103448275863;
-    w20 = w7 - w19;
-    w20 = w20 * w20;
-    w21 = w12 * w20;
-    w21 = exp(w21);
-    w14 = w14 + w21;
-    w21 = -2.1724137931034484;
-    w22 = w7 - w21;
-    w22 = w22 * w22;
-    w23 = w12 * w22;
-    w23 = exp(w23);
-    w14 = w14 + w23;
-    w23 = -1.9655172413793103;
-    w24 = w7 - w23;
-    w24 = w24 * w24;
-    w25 = w12 * w24;
-    w25 = exp(w25);
-    w14 = w14 + w25;
-    w25 = -1.7586206896551724;
-    w26 = w7 - w25;
-    w26 = w26 * w26;
-    w27 = w12 * w26;
-    w27 = exp(w27);
-    w14 = w14 + w27;
-    w27 = -1.5517241379310345;
-    w28 = w7 - w27;
-    w28 = w28 * w28;
-    w29 = w12 * w28;
-    w29 = exp(w29);
-    w14 = w14 + w29;
-    w29 = -1.3448275862068966;
-    w30 = w7 - w29;
-    w30 = w30 * w30;
-    w31 = w12 * w30;
-    w31 = exp(w31);
-    w14 = w14 + w31;
-    w31 = -1.1379310344827587;
-    w32 = w7 - w31;
-    w32 = w32 * w32;
-    w33 = w12 * w32;
-    w33 = exp(w33);
-    w14 = w14 + w33;
-    w33 = -0.9310344827586206;
-    w34 = w7 - w33;
-    w34 = w34 * w34;
-    w35 = w12 * w34;
-    w35 = exp(w35);
-    w14 = w14 + w35;
-    w35 = -0.7241379310344827;
-    w36 = w7 - w35;
-    w36 = w36 * w36;
-    w37 = w12 * w36;
-    w37 = exp(w37);
-    w14 = w14 + w37;
-    w37 = -0.5172413793103448;
-    w38 = w7 - w37;
-    w38 = w38 * w38;
-    w39 = w12 * w38;
-    w39 = exp(w39);
-    w14 = w14 + w39;
-    w39 = -0.31034482758620685;
-    w40 = w7 - w39;
-    w40 = w40 * w40;
-    w41 = w12 * w40;
-    w41 = exp(w41);
-    w14 = w14 + w41;
-    w41 = -0.10344827586206895;
-    w42 = w7 - w41;
-    w42 = w42 * w42;
-    w43 = w12 * w42;
-    w43 = exp(w43);
-    w14 = w14 + w43;
-    w43 = 0.10344827586206895;
-    w44 = w7 - w43;
-    w44 = w44 * w44;
-    w45 = w12 * w44;
-    w45 = exp(w45);
-    w14 = w14 + w45;
-    w45 = 0.31034482758620685;
-    w46 = w7 - w45;
-    w46 = w46 * w46;
-    w47 = w12 * w46;
-    w47 = exp(w47);
-    w14 = w14 + w47;
-    w47 = 0.5172413793103448;
-    w48 = w7 - w47;
-    w48 = w48 * w48;
-    w49 = w12 * w48;
-    w49 = exp(w49);
-    w14 = w14 + w49;
-    w49 = 0.7241379310344827;
-    w50 = w7 - w49;
-    w50 = w50 * w50;
-    w51 = w12 * w50;
-    w51 = exp(w51);
-    w14 = w14 + w51;
-    w51 = 0.9310344827586206;
-    w52 = w7 - w51;
-    w52 = w52 * w52;
-    w53 = w12 * w52;
-    w53 = exp(w53);
-    w14 = w14 + w53;
-    w53 = 1.137931034482759;
-    w54 = w7 - w53;
-    w54 = w54 * w54;
-    w55 = w12 * w54;
-    w55 = exp(w55);
-    w14 = w14 + w55;
-    w55 = 1.3448275862068968;
-    w56 = w7 - w55;
-    w56 = w56 * w56;
-    w57 = w12 * w56;
-    w57 = exp(w57);
-    w14 = w14 + w57;
-    w57 = 1.5517241379310347;
-    w58 = w7 - w57;
-    w58 = w58 * w58;
-    w59 = w12 * w58;
-    w59 = exp(w59);
-    w14 = w14 + w59;
-    w59 = 1.7586206896551726;
-    w60 = w7 - w59;
-    w60 = w60 * w60;
-    w61 = w12 * w60;
-    w61 = exp(w61);
-    w14 = w14 + w61;
-    w61 = 1.9655172413793105;
-    w62 = w7 - w61;
-    w62 = w62 * w62;
-    w63 = w12 * w62;
-    w63 = exp(w63);
-    w14 = w14 + w63;
-    w63 = 2.1724137931034484;
-    w64 = w7 - w63;
-    w64 = w64 * w64;
-    w65 = w12 * w64;
-    w65 = exp(w65);
-    w14 = w14 + w65;
-    w65 = 2.3793103448275863;
-    w66 = w7 - w65;
-    w66 = w66 * w66;
-    w67 = w12 * w66;
-    w67 = exp(w67);
-    w14 = w14 + w67;
-    w67 = 2.586206896551724;
-    w68 = w7 - w67;
-    w68 = w68 * w68;
-    w69 = w12 * w68;
-    w69 = exp(w69);
-    w14 = w14 + w69;
-    w69 = 2.793103448275862;
-    w70 = w7 - w69;
-    w70 = w70 * w70;
-    w71 = w12 * w70;
-    w71 = exp(w71);
-    w14 = w14 + w71;
-    w71 = 3.0;
-    w7 = w7 - w71;
-    w7 = w7 * w7;
-    w72 = w12 * w7;
-    w72 = exp(w72);
-    w14 = w14 + w72;
-    w11 = w11 * w14;
-    w11 = w11 + w11;
-    w9 = w9 - w11;
-    w11 = 2.0;
-    w11 = w4 / w11;
-    w9 = w9 - w11;
-    w9 = w9 + w2;
-    w2 = s->phi[1];
-    w11 = w6 * w2;
-    w5 = w71 * w5;
-    w5 = w11 + w5;
-    w72 = 5.0;
-    w73 = w72 * w8;
-    w5 = w5 - w73;
-    w9 = w9 + w5;
-    w9 = w1 + w9;
-    w73 = w0 * w9;
-    w3 = w3 - w73;
-    dstate[3] = w3;                          /* z_{2,2}' (eq. 3) */
-    dstate[4] = w5;                          /* phi_1' (eq. 23) */
-    w5 = s->phi[2];
-    w3 = w6 * w5;
-    w9 = w71 * w9;
-    w3 = w3 + w9;
-    w8 = w6 * w8;
-    w3 = w3 - w8;
-    w72 = w72 * w2;
-    w3 = w3 - w72;
-    dstate[5] = w3;                          /* phi_2' (eq. 23) */
-    w3 = -5.0;
-    w3 = w3 * w5;
-    w3 = w3 - w11;
-    dstate[6] = w3;                          /* phi_3' (eq. 23) */
-    w4 = w4 * w4;
-    w4 = w0 * w4;
-    w4 = w4 * w14;
-    w4 = w4 + w4;
-    w14 = 0.1;
-    w10 = w14 * w10;
-    w4 = w4 - w10;
-    dstate[7] = w4;                          /* theta_1' (eq. 16) */
-    w4 = x[1];
-    w1 = w4 - w1;
-    w1 = w1 - w2;
-    w1 = w1 * w1;
-    w0 = w0 * w1;
-    w6 = w4 - w6;
-    w6 = w6 * w6;
-    w13 = w13 + w6;
-    w13 = w12 * w13;
-    w13 = exp(w13);
-    w15 = w4 - w15;
-    w15 = w15 * w15;
-    w16 = w16 + w15;
-    w16 = w12 * w16;
-    w16 = exp(w16);
-    w13 = w13 + w16;
-    w17 = w4 - w17;
-    w17 = w17 * w17;
-    w18 = w18 + w17;
-    w18 = w12 * w18;
-    w18 = exp(w18);
-    w13 = w13 + w18;
-    w19 = w4 - w19;
-    w19 = w19 * w19;
-    w20 = w20 + w19;
-    w20 = w12 * w20;
-    w20 = exp(w20);
-    w13 = w13 + w20;
-    w21 = w4 - w21;
-    w21 = w21 * w21;
-    w22 = w22 + w21;
-    w22 = w12 * w22;
-    w22 = exp(w22);
-    w13 = w13 + w22;
-    w23 = w4 - w23;
-    w23 = w23 * w23;
-    w24 = w24 + w23;
-    w24 = w12 * w24;
-    w24 = exp(w24);
-    w13 = w13 + w24;
-    w25 = w4 - w25;
-    w25 = w25 * w25;
-    w26 = w26 + w25;
-    w26 = w12 * w26;
-    w26 = exp(w26);
-    w13 = w13 + w26;
-    w27 = w4 - w27;
-    w27 = w27 * w27;
-    w28 = w28 + w27;
-    w28 = w12 * w28;
-    w28 = exp(w28);
-    w13 = w13 + w28;
-    w29 = w4 - w29;
-    w29 = w29 * w29;
-    w30 = w30 + w29;
-    w30 = w12 * w30;
-    w30 = exp(w30);
-    w13 = w13 + w30;
-    w31 = w4 - w31;
-    w31 = w31 * w31;
-    w32 = w32 + w31;
-    w32 = w12 * w32;
-    w32 = exp(w32);
-    w13 = w13 + w32;
-    w33 = w4 - w33;
-    w33 = w33 * w33;
-    w34 = w34 + w33;
-    w34 = w12 * w34;
-    w34 = exp(w34);
-    w13 = w13 + w34;
-    w35 = w4 - w35;
-    w35 = w35 * w35;
-    w36 = w36 + w35;
-    w36 = w12 * w36;
-    w36 = exp(w36);
-    w13 = w13 + w36;
-    w37 = w4 - w37;
-    w37 = w37 * w37;
-    w38 = w38 + w37;
-    w38 = w12 * w38;
-    w38 = exp(w38);
-    w13 = w13 + w38;
-    w39 = w4 - w39;
-    w39 = w39 * w39;
-    w40 = w40 + w39;
-    w40 = w12 * w40;
-    w40 = exp(w40);
-    w13 = w13 + w40;
-    w41 = w4 - w41;
-    w41 = w41 * w41;
-    w42 = w42 + w41;
-    w42 = w12 * w42;
-    w42 = exp(w42);
-    w13 = w13 + w42;
-    w43 = w4 - w43;
-    w43 = w43 * w43;
-    w44 = w44 + w43;
-    w44 = w12 * w44;
-    w44 = exp(w44);
-    w13 = w13 + w44;
-    w45 = w4 - w45;
-    w45 = w45 * w45;
-    w46 = w46 + w45;
-    w46 = w12 * w46;
-    w46 = exp(w46);
-    w13 = w13 + w46;
-    w47 = w4 - w47;
-    w47 = w47 * w47;
-    w48 = w48 + w47;
-    w48 = w12 * w48;
-    w48 = exp(w48);
-    w13 = w13 + w48;
-    w49 = w4 - w49;
-    w49 = w49 * w49;
-    w50 = w50 + w49;
-    w50 = w12 * w50;
-    w50 = exp(w50);
-    w13 = w13 + w50;
-    w51 = w4 - w51;
-    w51 = w51 * w51;
-    w52 = w52 + w51;
-    w52 = w12 * w52;
-    w52 = exp(w52);
-    w13 = w13 + w52;
-    w53 = w4 - w53;
-    w53 = w53 * w53;
-    w54 = w54 + w53;
-    w54 = w12 * w54;
-    w54 = exp(w54);
-    w13 = w13 + w54;
-    w55 = w4 - w55;
-    w55 = w55 * w55;
-    w56 = w56 + w55;
-    w56 = w12 * w56;
-    w56 = exp(w56);
-    w13 = w13 + w56;
-    w57 = w4 - w57;
-    w57 = w57 * w57;
-    w58 = w58 + w57;
-    w58 = w12 * w58;
-    w58 = exp(w58);
-    w13 = w13 + w58;
-    w59 = w4 - w59;
-    w59 = w59 * w59;
-    w60 = w60 + w59;
-    w60 = w12 * w60;
-    w60 = exp(w60);
-    w13 = w13 + w60;
-    w61 = w4 - w61;
-    w61 = w61 * w61;
-    w62 = w62 + w61;
-    w62 = w12 * w62;
-    w62 = exp(w62);
-    w13 = w13 + w62;
-    w63 = w4 - w63;
-    w63 = w63 * w63;
-    w64 = w64 + w63;
-    w64 = w12 * w64;
-    w64 = exp(w64);
-    w13 = w13 + w64;
-    w65 = w4 - w65;
-    w65 = w65 * w65;
-    w66 = w66 + w65;
-    w66 = w12 * w66;
-    w66 = exp(w66);
-    w13 = w13 + w66;
-    w67 = w4 - w67;
-    w67 = w67 * w67;
-    w68 = w68 + w67;
-    w68 = w12 * w68;
-    w68 = exp(w68);
-    w13 = w13 + w68;
-    w69 = w4 - w69;
-    w69 = w69 * w69;
-    w70 = w70 + w69;
-    w70 = w12 * w70;
-    w70 = exp(w70);
-    w13 = w13 + w70;
-    w4 = w4 - w71;
-    w4 = w4 * w4;
-    w7 = w7 + w4;
-    w12 = w12 * w7;
-    w12 = exp(w12);
-    w13 = w13 + w12;
-    w0 = w0 * w13;
-    w0 = w0 + w0;
-    w13 = s->theta[1];
-    w14 = w14 * w13;
-    w0 = w0 - w14;
-    dstate[8] = w0;                          /* theta_2' (eq. 16) */
 }
 
 /* One sample of zoh-euler integration of the state derivative, x and y_r held. */
 static void compressor_step_kernel(const compressor_state *s, const compressor_real *x, compressor_real y_r, compressor_real *u, compressor_state *next)
 {
-    compressor_real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15, w16, w17;
-    compressor_real w18, w19, w20, w21, w22, w23, w24, w25, w26, w27, w28, w29, w30, w31, w32, w33;
-    compressor_real w34, w35, w36, w37, w38, w39, w40, w41, w42, w43, w44, w45, w46, w47, w48, w49;
+    compressor_real w0;
+    compressor_real w1;
+    compressor_real w2;
+    compressor_real w3;
+    compressor_real w4;
+    compressor_real w5;
+    compressor_real w6;
+    compressor_real w7;
+    compressor_real w8;
+    compressor_real w9;
+    compressor_real w10;
+    compressor_real w11;
+    compressor_real w12;
+    compressor_real w13;
+    compressor_real w14;
+    compressor_real w15;
+    compressor_real w16;
+    compressor_real w17;
+    compressor_real w18;
+    compressor_real w19;
+    compressor_real w20;
+    compressor_real w21;
+    compressor_real w22;
+    compressor_real w23;
+    compressor_real w24;
+    compressor_real w25;
+    compressor_real w26;
+    compressor_real w27;
+    compressor_real w28;
+    compressor_real w29;
+    compressor_real w30;
+    compressor_real w31;
+    compressor_real w32;
+    compressor_real w33;
+    compressor_real w34;
+    compressor_real w35;
+    compressor_real w36;
+    compressor_real w37;
+    compressor_real w38;
+    compressor_real w39;
+    compressor_real w40;
+    compressor_real w41;
+    compressor_real w42;
+    compressor_real w43;
+    compressor_real w44;
+    compressor_real w45;
+    compressor_real w46;
+    compressor_real w47;
+    compressor_real w48;
+    compressor_real w49;
     w0 = -6.0;
     w1 = x[1];
     w2 = s->z[1][0];
     w3 = w1 - w2;
     w4 = s->phi[1];
-    w3 = w3 - w4;
+    w3 = w3 - w4;                            /* S_2 (error of step 2, sec. 3) */
     w0 = w0 * w3;
     w5 = s->theta[1];
     w6 = w3 * w5;
@@ -1184,7 +830,7 @@ static void compressor_step_kernel(const compressor_state *s, const compressor_r
     w1 = w41 + w1;
     w1 = w7 * w1;
     w1 = exp(w1);
-    w11 = w11 + w1;
+    w11 = w11 + w1;                          /* Psi_2 (RBF energy, Lemma 1) */
     w6 = w6 * w11;
     w6 = w6 + w6;
     w0 = w0 - w6;
@@ -1200,7 +846,7 @@ static void compressor_step_kernel(const compressor_state *s, const compressor_r
     w45 = s->z[0][0];
     w8 = w8 - w45;
     w46 = s->phi[0];
-    w8 = w8 - w46;
+    w8 = w8 - w46;                           /* S_1 (error of step 1, sec. 3) */
     w47 = w9 * w8;
     w48 = s->theta[0];
     w49 = w8 * w48;
@@ -1292,7 +938,7 @@ static void compressor_step_kernel(const compressor_state *s, const compressor_r
     w10 = w10 + w40;
     w7 = w7 * w41;
     w7 = exp(w7);
-    w10 = w10 + w7;
+    w10 = w10 + w7;                          /* Psi_1 (RBF energy, Lemma 1) */
     w49 = w49 * w10;
     w49 = w49 + w49;
     w47 = w47 - w49;
@@ -1308,7 +954,7 @@ static void compressor_step_kernel(const compressor_state *s, const compressor_r
     w49 = w49 + w41;
     w41 = 5.0;
     w40 = w41 * w46;
-    w49 = w49 - w40;
+    w49 = w49 - w40;                         /* dphi_1 (eq. 23) */
     w47 = w47 + w49;
     w49 = w2 + w47;
     w12 = w12 * w49;
@@ -1316,8 +962,8 @@ static void compressor_step_kernel(const compressor_state *s, const compressor_r
     w9 = w9 * w46;
     w44 = w44 - w9;
     w41 = w41 * w4;
-    w44 = w44 - w41;
-    w0 = w0 + w44;
+    w44 = w44 - w41;                         /* dphi_2 (eq. 23) */
+    w0 = w0 + w44;                           /* alpha_2 (u, eq. 14, 19) */
     *u = w0;                                 /* u = alpha_2 (eq. 14, 19) */
     w0 = -0.061551935550104984;
     w44 = w0 * w45;
@@ -1460,68 +1106,92 @@ static void compressor_gains_kernel(const compressor_real *x, compressor_real *g
     g[1] = w0;                               /* g_2(xbar_2) (eq. 1) */
 }
 
-/* Plausibility limits of the guard: x[i] below compressor_x_min[i] is refused. */
-static const compressor_real compressor_x_min[compressor_N] = { -3.0, -3.0 };
-/* Plausibility limits of the guard: x[i] above compressor_x_max[i] is refused. */
-static const compressor_real compressor_x_max[compressor_N] = { 3.0, 3.0 };
-/* compressor_OK, or compressor_ERR_INPUT (x or y_r not finite, or x outside the plausibility limits),
- * or compressor_ERR_GAIN (some g_i(x) not finite or |g_i(x)| < compressor_G_FLOOR). */
-static int compressor_check_inputs(const compressor_real x[compressor_N], compressor_real y_r)
+/* COMPRESSOR_OK, or COMPRESSOR_ERR_INPUT (x or y_r not finite, or x outside the plausibility limits),
+ * or COMPRESSOR_ERR_GAIN (some g_i(x) not finite or |g_i(x)| < COMPRESSOR_G_FLOOR). Every loop runs to its end:
+ * the time taken does not depend on which check fails. */
+static compressor_status compressor_check_inputs(const compressor_real x[COMPRESSOR_N], compressor_real y_r)
 {
-    compressor_real g[compressor_N];
+    /* Plausibility limits of the guard: x[i] below x_min[i] is refused. */
+    static const compressor_real x_min[COMPRESSOR_N] = { -3.0, -3.0 };
+    /* Plausibility limits of the guard: x[i] above x_max[i] is refused. */
+    static const compressor_real x_max[COMPRESSOR_N] = { 3.0, 3.0 };
+    compressor_status status = COMPRESSOR_OK;
     int i;
 
-    if (!isfinite(y_r))
-        return compressor_ERR_INPUT;
-    for (i = 0; i < compressor_N; i++)
-        if (!isfinite(x[i]))
-            return compressor_ERR_INPUT;
-    for (i = 0; i < compressor_N; i++)
-        if (x[i] < compressor_x_min[i])
-            return compressor_ERR_INPUT;
-    for (i = 0; i < compressor_N; i++)
-        if (x[i] > compressor_x_max[i])
-            return compressor_ERR_INPUT;
-    compressor_gains_kernel(x, g);
-    for (i = 0; i < compressor_N; i++)
-        if (!isfinite(g[i]) || (g[i] < compressor_G_FLOOR && g[i] > -compressor_G_FLOOR))
-            return compressor_ERR_GAIN;
-    return compressor_OK;
-}
-
-/* 1 if the first compressor_NW reals of s (z, phi, theta) are all finite, else 0. */
-static int compressor_state_is_finite(const compressor_state *s)
-{
-    int i;
-
-    for (i = 0; i < compressor_N; i++)
-        if (!isfinite(s->z[i][0]) || !isfinite(s->z[i][1]) || !isfinite(s->theta[i]))
-            return 0;
-    for (i = 0; i <= compressor_N; i++)
-        if (!isfinite(s->phi[i]))
-            return 0;
-    return 1;
-}
-
-/* compressor_OK, or compressor_ERR_NONFINITE (the computed u = alpha_n is not finite). */
-static int compressor_check_u(compressor_real v)
-{
-    if (!isfinite(v))
-        return compressor_ERR_NONFINITE;
-    return compressor_OK;
-}
-
-/* The end of a sample: a refused one (status != compressor_OK) gets the safe u, 0;
- * a good one gets u = v. */
-static int compressor_finish(const compressor_state *s, int status, compressor_real v, compressor_real *u)
-{
-    (void)s;
-    if (status != compressor_OK) {
-        *u = 0.0;
-        return status;
+    if (isfinite(y_r) == 0) {
+        status = COMPRESSOR_ERR_INPUT;
     }
-    *u = v;
-    return compressor_OK;
+    for (i = 0; i < COMPRESSOR_N; i++) {
+        if (isfinite(x[i]) == 0) {
+            status = COMPRESSOR_ERR_INPUT;
+        }
+        if (x[i] < x_min[i]) {
+            status = COMPRESSOR_ERR_INPUT;
+        }
+        if (x[i] > x_max[i]) {
+            status = COMPRESSOR_ERR_INPUT;
+        }
+    }
+    if (status == COMPRESSOR_OK) {
+        compressor_real g[COMPRESSOR_N];
+
+        compressor_gains_kernel(x, g);
+        for (i = 0; i < COMPRESSOR_N; i++) {
+            if ((isfinite(g[i]) == 0) || ((g[i] < COMPRESSOR_G_FLOOR) && (g[i] > -COMPRESSOR_G_FLOOR))) {
+                status = COMPRESSOR_ERR_GAIN;
+            }
+        }
+    }
+    return status;
+}
+
+/* true if the first COMPRESSOR_NW reals of s (z, phi, theta) are all finite. */
+static bool compressor_state_is_finite(const compressor_state *s)
+{
+    bool finite = true;
+    int i;
+
+    for (i = 0; i < COMPRESSOR_N; i++) {
+        if ((isfinite(s->z[i][0]) == 0) || (isfinite(s->z[i][1]) == 0) || (isfinite(s->theta[i]) == 0)) {
+            finite = false;
+        }
+    }
+    for (i = 0; i <= COMPRESSOR_N; i++) {
+        if ((isfinite(s->phi[i]) == 0)) {
+            finite = false;
+        }
+    }
+    return finite;
+}
+
+/* COMPRESSOR_OK, or COMPRESSOR_ERR_NONFINITE (the computed u = alpha_n is not finite). */
+static compressor_status compressor_check_u(compressor_real v)
+{
+    compressor_status status = COMPRESSOR_OK;
+
+    if (isfinite(v) == 0) {
+        status = COMPRESSOR_ERR_NONFINITE;
+    }
+    else {
+        /* finite: COMPRESSOR_OK */
+    }
+    return status;
+}
+
+/* The end of a sample: a refused one (status != COMPRESSOR_OK) gets the safe u, 0;
+ * a good one gets u = v. */
+static compressor_status compressor_finish(const compressor_state *s, compressor_status status, compressor_real v, compressor_real *u)
+{
+    compressor_status result = status;
+
+    (void)s;
+    if (status != COMPRESSOR_OK) {
+        *u = 0.0;
+    }
+    else {
+        *u = v;
+    }
+    return result;
 }
 
 void compressor_init(compressor_state *s)
@@ -1538,39 +1208,34 @@ void compressor_init(compressor_state *s)
     s->u_last = 0.0;
 }
 
-int compressor_output(const compressor_state *s, const compressor_real x[compressor_N], compressor_real y_r, compressor_real *u)
+compressor_status compressor_output(const compressor_state *s, const compressor_real x[COMPRESSOR_N], compressor_real y_r, compressor_real *u)
 {
     compressor_real v = 0.0;
-    int status = compressor_check_inputs(x, y_r);
+    compressor_status status = compressor_check_inputs(x, y_r);
 
-    if (status == compressor_OK) {
+    if (status == COMPRESSOR_OK) {
         compressor_output_kernel(s, x, y_r, &v);
         status = compressor_check_u(v);
     }
     return compressor_finish(s, status, v, u);
 }
 
-int compressor_derivative(const compressor_state *s, const compressor_real x[compressor_N], compressor_real y_r,
-                 compressor_real dstate[compressor_NW])
+compressor_status compressor_step(compressor_state *s, const compressor_real x[COMPRESSOR_N], compressor_real y_r, compressor_real *u)
 {
-    compressor_derivative_kernel(s, x, y_r, dstate);
-    return compressor_OK;
-}
-
-int compressor_step(compressor_state *s, const compressor_real x[compressor_N], compressor_real y_r, compressor_real *u)
-{
-    compressor_state next = *s;
+    compressor_state next;
     compressor_real v = 0.0;
-    int status = compressor_check_inputs(x, y_r);
+    compressor_status status = compressor_check_inputs(x, y_r);
 
-    if (status == compressor_OK) {
+    next = *s;
+    if (status == COMPRESSOR_OK) {
         compressor_step_kernel(s, x, y_r, &v, &next);
         status = compressor_check_u(v);
-        if (status == compressor_OK && !compressor_state_is_finite(&next))
-            status = compressor_ERR_NONFINITE;
+        if ((status == COMPRESSOR_OK) && !compressor_state_is_finite(&next)) {
+            status = COMPRESSOR_ERR_NONFINITE;
+        }
     }
     status = compressor_finish(s, status, v, u);
-    if ((status & compressor_ERR_MASK) == 0) {  /* a good sample: advance; a refused one leaves *s alone */
+    if ((status & COMPRESSOR_ERR_MASK) == 0u) {  /* a good sample: advance; a refused one leaves *s alone */
         next.u_last = *u;
         *s = next;
     }

@@ -16,7 +16,10 @@ compressor_HDRS := $(compressor_DIR)/compressor.h
 compressor_INCS := $(compressor_DIR)
 compressor_CFLAGS := -I$(compressor_DIR)
 compressor_LDLIBS := -lm
-# the plant model (simulation and tests on a host, not for a firmware) and the timer-interrupt example
+# simulation only (compressor_derivative), the plant model (simulation and tests on a host: neither is
+# for a firmware) and the timer-interrupt example
+compressor_SIM_SRCS := $(compressor_DIR)/compressor_sim.c
+compressor_SIM_HDRS := $(compressor_DIR)/compressor_sim.h
 compressor_PLANT_SRCS := $(compressor_DIR)/compressor_plant.c
 compressor_PLANT_HDRS := $(compressor_DIR)/compressor_plant.h
 compressor_EXAMPLE_SRCS := $(compressor_DIR)/example/main.c

@@ -8,7 +8,10 @@
 
 static void compressor_plant_kernel(const compressor_real *x, compressor_real u, compressor_real *dx)
 {
-    compressor_real w0, w1, w2, w3;
+    compressor_real w0;
+    compressor_real w1;
+    compressor_real w2;
+    compressor_real w3;
     w0 = -1.5;
     w1 = x[0];
     w2 = w1 * w1;
@@ -24,7 +27,7 @@ static void compressor_plant_kernel(const compressor_real *x, compressor_real u,
     dx[1] = w0;                              /* x_2' (eq. 1) */
 }
 
-void compressor_plant(const compressor_real x[compressor_N], compressor_real u, compressor_real dx[compressor_N])
+void compressor_plant(const compressor_real x[COMPRESSOR_N], compressor_real u, compressor_real dx[COMPRESSOR_N])
 {
     compressor_plant_kernel(x, u, dx);
 }

@@ -8,6 +8,9 @@
 #       static library of order1.c alone (the controller), C99; linking it adds this folder to
 #       the include path and the math library. It is compiled with your toolchain and flags
 #       (for a Cortex-M4F: -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16).
+#   order1_sim
+#       order1_sim.c, simulation only (order1_derivative): built only when something links it
+#       or when asked for (cmake --build . --target order1_sim). Not for a firmware.
 #   order1_plant
 #       the plant model order1_plant.c, for simulation and tests on a host: built only when
 #       something links it or when asked for (cmake --build . --target order1_plant).
@@ -35,3 +38,7 @@ endif()
 add_library(order1_plant STATIC EXCLUDE_FROM_ALL order1_plant.c order1_plant.h)
 target_link_libraries(order1_plant PUBLIC order1)
 set_target_properties(order1_plant PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
+
+add_library(order1_sim STATIC EXCLUDE_FROM_ALL order1_sim.c order1_sim.h)
+target_link_libraries(order1_sim PUBLIC order1)
+set_target_properties(order1_sim PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)

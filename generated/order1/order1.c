@@ -15,15 +15,18 @@
  *   theta_i' = h_i S_i^2 Psi_i / (2 eps_i^2) - sigma_i theta_i                      eq. 16
  *
  * The kernels below are printed from the CasADi expression graph of these equations
- * (common subexpressions shared); w0, w1, ... are its work registers.
- * Operations: output 167, derivative 170, step 189, gains 0.
+ * (common subexpressions shared); w0, w1, ... are its work registers. A register that holds one
+ * of the signals above when it is computed is marked with the signal's name and equation.
+ * Operations: output 167, step 189, gains 0 (order1_derivative, for
+ * simulation only, is in order1_sim.c).
  *
- * Runtime guard of order1_step and order1_output (status codes in order1.h): finite x and y_r, |g_i(x)| >= order1_G_FLOOR for every i (eq. 14 divides by g_i),
+ * Runtime guard of order1_step and order1_output (status codes in order1.h): finite x and y_r, |g_i(x)| >= ORDER1_G_FLOOR for every i (eq. 14 divides by g_i),
  * a finite result.
  */
 #include "order1.h"
 
 #include <math.h>
+#include <stdbool.h>
 
 #ifdef __FINITE_MATH_ONLY__
 #if __FINITE_MATH_ONLY__
@@ -34,13 +37,21 @@
 /* u = alpha_n: eq. 14 for i = 1..n-1 feeding eq. 19. */
 static void order1_output_kernel(const order1_state *s, const order1_real *x, order1_real y_r, order1_real *u)
 {
-    order1_real w0, w1, w2, w3, w4, w5, w6, w7, w8;
+    order1_real w0;
+    order1_real w1;
+    order1_real w2;
+    order1_real w3;
+    order1_real w4;
+    order1_real w5;
+    order1_real w6;
+    order1_real w7;
+    order1_real w8;
     w0 = -5.0;
     w1 = x[0];
     w2 = s->z[0][0];
     w3 = w1 - w2;
     w4 = s->phi[0];
-    w3 = w3 - w4;
+    w3 = w3 - w4;                            /* S_1 (error of step 1, sec. 3) */
     w0 = w0 * w3;
     w5 = s->theta[0];
     w5 = w3 * w5;
@@ -223,7 +234,7 @@ static void order1_output_kernel(const order1_state *s, const order1_real *x, or
     w1 = w1 * w1;
     w6 = w6 * w1;
     w6 = exp(w6);
-    w7 = w7 + w6;
+    w7 = w7 + w6;                            /* Psi_1 (RBF energy, Lemma 1) */
     w5 = w5 * w7;
     w7 = 2.0;
     w5 = w5 / w7;
@@ -242,247 +253,35 @@ static void order1_output_kernel(const order1_state *s, const order1_real *x, or
     w3 = w3 + w8;
     w8 = 5.0;
     w8 = w8 * w4;
-    w3 = w3 - w8;
-    w0 = w0 + w3;
+    w3 = w3 - w8;                            /* dphi_1 (eq. 23) */
+    w0 = w0 + w3;                            /* alpha_1 (u, eq. 14, 19) */
     *u = w0;                                 /* u = alpha_1 (eq. 14, 19) */
-}
-
-/* State derivative: eq. 3 (filters), eq. 23 (compensation), eq. 16 (adaptive laws). */
-static void order1_derivative_kernel(const order1_state *s, const order1_real *x, order1_real y_r, order1_real *dstate)
-{
-    order1_real w0, w1, w2, w3, w4, w5;
-    w0 = 50.0;
-    w1 = s->z[0][1];
-    w2 = w0 * w1;
-    dstate[0] = w2;                          /* z_{1,1}' (eq. 3) */
-    w2 = -200.0;
-    w2 = w2 * w1;
-    w1 = s->z[0][0];
-    w3 = y_r;
-    w3 = w1 - w3;
-    w0 = w0 * w3;
-    w2 = w2 - w0;
-    dstate[1] = w2;                          /* z_{1,2}' (eq. 3) */
-    w2 = 3.0;
-    w0 = s->phi[1];
-    w4 = w2 * w0;
-    w3 = w2 * w3;
-    w4 = w4 + w3;
-    w3 = 5.0;
-    w5 = s->phi[0];
-    w3 = w3 * w5;
-    w4 = w4 - w3;
-    dstate[2] = w4;                          /* phi_1' (eq. 23) */
-    w4 = -5.0;
-    w4 = w4 * w0;
-    w0 = w2 * w5;
-    w4 = w4 - w0;
-    dstate[3] = w4;                          /* phi_2' (eq. 23) */
-    w4 = 20.0;
-    w0 = x[0];
-    w1 = w0 - w1;
-    w1 = w1 - w5;
-    w1 = w1 * w1;
-    w4 = w4 * w1;
-    w1 = -0.2222222222222222;
-    w5 = -3.0;
-    w5 = w0 - w5;
-    w5 = w5 * w5;
-    w5 = w1 * w5;
-    w5 = exp(w5);
-    w3 = -2.793103448275862;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = -2.586206896551724;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = -2.3793103448275863;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = -2.1724137931034484;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = -1.9655172413793103;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = -1.7586206896551724;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = -1.5517241379310345;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = -1.3448275862068966;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = -1.1379310344827587;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = -0.9310344827586206;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = -0.7241379310344827;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = -0.5172413793103448;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = -0.31034482758620685;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = -0.10344827586206895;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = 0.10344827586206895;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = 0.31034482758620685;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = 0.5172413793103448;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = 0.7241379310344827;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = 0.9310344827586206;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = 1.137931034482759;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = 1.3448275862068968;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = 1.5517241379310347;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = 1.7586206896551726;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = 1.9655172413793105;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = 2.1724137931034484;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = 2.3793103448275863;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = 2.586206896551724;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = 2.793103448275862;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w0 = w0 - w2;
-    w0 = w0 * w0;
-    w1 = w1 * w0;
-    w1 = exp(w1);
-    w5 = w5 + w1;
-    w4 = w4 * w5;
-    w5 = 2.0;
-    w4 = w4 / w5;
-    w5 = 0.1;
-    w1 = s->theta[0];
-    w5 = w5 * w1;
-    w4 = w4 - w5;
-    dstate[4] = w4;                          /* theta_1' (eq. 16) */
 }
 
 /* One sample of euler integration of the state derivative, x and y_r held. */
 static void order1_step_kernel(const order1_state *s, const order1_real *x, order1_real y_r, order1_real *u, order1_state *next)
 {
-    order1_real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14;
+    order1_real w0;
+    order1_real w1;
+    order1_real w2;
+    order1_real w3;
+    order1_real w4;
+    order1_real w5;
+    order1_real w6;
+    order1_real w7;
+    order1_real w8;
+    order1_real w9;
+    order1_real w10;
+    order1_real w11;
+    order1_real w12;
+    order1_real w13;
+    order1_real w14;
     w0 = -5.0;
     w1 = x[0];
     w2 = s->z[0][0];
     w3 = w1 - w2;
     w4 = s->phi[0];
-    w3 = w3 - w4;
+    w3 = w3 - w4;                            /* S_1 (error of step 1, sec. 3) */
     w5 = w0 * w3;
     w6 = s->theta[0];
     w7 = w3 * w6;
@@ -665,7 +464,7 @@ static void order1_step_kernel(const order1_state *s, const order1_real *x, orde
     w1 = w1 * w1;
     w8 = w8 * w1;
     w8 = exp(w8);
-    w9 = w9 + w8;
+    w9 = w9 + w8;                            /* Psi_1 (RBF energy, Lemma 1) */
     w7 = w7 * w9;
     w8 = 2.0;
     w7 = w7 / w8;
@@ -684,8 +483,8 @@ static void order1_step_kernel(const order1_state *s, const order1_real *x, orde
     w12 = w12 + w14;
     w14 = 5.0;
     w14 = w14 * w4;
-    w12 = w12 - w14;
-    w5 = w5 + w12;
+    w12 = w12 - w14;                         /* dphi_1 (eq. 23) */
+    w5 = w5 + w12;                           /* alpha_1 (u, eq. 14, 19) */
     *u = w5;                                 /* u = alpha_1 (eq. 14, 19) */
     w5 = 0.05;
     w5 = w5 * w1;
@@ -704,7 +503,7 @@ static void order1_step_kernel(const order1_state *s, const order1_real *x, orde
     next->phi[0] = w12;                      /* phi_1 at the next sample */
     w0 = w0 * w11;
     w10 = w10 * w4;
-    w0 = w0 - w10;
+    w0 = w0 - w10;                           /* dphi_2 (eq. 23) */
     w0 = w2 * w0;
     w11 = w11 + w0;
     next->phi[1] = w11;                      /* phi_2 at the next sample */
@@ -730,58 +529,82 @@ static void order1_gains_kernel(const order1_real *x, order1_real *g)
     g[0] = w0;                               /* g_1(xbar_1) (eq. 1) */
 }
 
-/* order1_OK, or order1_ERR_INPUT (x or y_r not finite),
- * or order1_ERR_GAIN (some g_i(x) not finite or |g_i(x)| < order1_G_FLOOR). */
-static int order1_check_inputs(const order1_real x[order1_N], order1_real y_r)
+/* ORDER1_OK, or ORDER1_ERR_INPUT (x or y_r not finite),
+ * or ORDER1_ERR_GAIN (some g_i(x) not finite or |g_i(x)| < ORDER1_G_FLOOR). Every loop runs to its end:
+ * the time taken does not depend on which check fails. */
+static order1_status order1_check_inputs(const order1_real x[ORDER1_N], order1_real y_r)
 {
-    order1_real g[order1_N];
+    order1_status status = ORDER1_OK;
     int i;
 
-    if (!isfinite(y_r))
-        return order1_ERR_INPUT;
-    for (i = 0; i < order1_N; i++)
-        if (!isfinite(x[i]))
-            return order1_ERR_INPUT;
-    order1_gains_kernel(x, g);
-    for (i = 0; i < order1_N; i++)
-        if (!isfinite(g[i]) || (g[i] < order1_G_FLOOR && g[i] > -order1_G_FLOOR))
-            return order1_ERR_GAIN;
-    return order1_OK;
-}
-
-/* 1 if the first order1_NW reals of s (z, phi, theta) are all finite, else 0. */
-static int order1_state_is_finite(const order1_state *s)
-{
-    int i;
-
-    for (i = 0; i < order1_N; i++)
-        if (!isfinite(s->z[i][0]) || !isfinite(s->z[i][1]) || !isfinite(s->theta[i]))
-            return 0;
-    for (i = 0; i <= order1_N; i++)
-        if (!isfinite(s->phi[i]))
-            return 0;
-    return 1;
-}
-
-/* order1_OK, or order1_ERR_NONFINITE (the computed u = alpha_n is not finite). */
-static int order1_check_u(order1_real v)
-{
-    if (!isfinite(v))
-        return order1_ERR_NONFINITE;
-    return order1_OK;
-}
-
-/* The end of a sample: a refused one (status != order1_OK) gets the safe u, 0;
- * a good one gets u = v. */
-static int order1_finish(const order1_state *s, int status, order1_real v, order1_real *u)
-{
-    (void)s;
-    if (status != order1_OK) {
-        *u = 0.0;
-        return status;
+    if (isfinite(y_r) == 0) {
+        status = ORDER1_ERR_INPUT;
     }
-    *u = v;
-    return order1_OK;
+    for (i = 0; i < ORDER1_N; i++) {
+        if (isfinite(x[i]) == 0) {
+            status = ORDER1_ERR_INPUT;
+        }
+    }
+    if (status == ORDER1_OK) {
+        order1_real g[ORDER1_N];
+
+        order1_gains_kernel(x, g);
+        for (i = 0; i < ORDER1_N; i++) {
+            if ((isfinite(g[i]) == 0) || ((g[i] < ORDER1_G_FLOOR) && (g[i] > -ORDER1_G_FLOOR))) {
+                status = ORDER1_ERR_GAIN;
+            }
+        }
+    }
+    return status;
+}
+
+/* true if the first ORDER1_NW reals of s (z, phi, theta) are all finite. */
+static bool order1_state_is_finite(const order1_state *s)
+{
+    bool finite = true;
+    int i;
+
+    for (i = 0; i < ORDER1_N; i++) {
+        if ((isfinite(s->z[i][0]) == 0) || (isfinite(s->z[i][1]) == 0) || (isfinite(s->theta[i]) == 0)) {
+            finite = false;
+        }
+    }
+    for (i = 0; i <= ORDER1_N; i++) {
+        if ((isfinite(s->phi[i]) == 0)) {
+            finite = false;
+        }
+    }
+    return finite;
+}
+
+/* ORDER1_OK, or ORDER1_ERR_NONFINITE (the computed u = alpha_n is not finite). */
+static order1_status order1_check_u(order1_real v)
+{
+    order1_status status = ORDER1_OK;
+
+    if (isfinite(v) == 0) {
+        status = ORDER1_ERR_NONFINITE;
+    }
+    else {
+        /* finite: ORDER1_OK */
+    }
+    return status;
+}
+
+/* The end of a sample: a refused one (status != ORDER1_OK) gets the safe u, 0;
+ * a good one gets u = v. */
+static order1_status order1_finish(const order1_state *s, order1_status status, order1_real v, order1_real *u)
+{
+    order1_status result = status;
+
+    (void)s;
+    if (status != ORDER1_OK) {
+        *u = 0.0;
+    }
+    else {
+        *u = v;
+    }
+    return result;
 }
 
 void order1_init(order1_state *s)
@@ -794,39 +617,34 @@ void order1_init(order1_state *s)
     s->u_last = 0.0;
 }
 
-int order1_output(const order1_state *s, const order1_real x[order1_N], order1_real y_r, order1_real *u)
+order1_status order1_output(const order1_state *s, const order1_real x[ORDER1_N], order1_real y_r, order1_real *u)
 {
     order1_real v = 0.0;
-    int status = order1_check_inputs(x, y_r);
+    order1_status status = order1_check_inputs(x, y_r);
 
-    if (status == order1_OK) {
+    if (status == ORDER1_OK) {
         order1_output_kernel(s, x, y_r, &v);
         status = order1_check_u(v);
     }
     return order1_finish(s, status, v, u);
 }
 
-int order1_derivative(const order1_state *s, const order1_real x[order1_N], order1_real y_r,
-                 order1_real dstate[order1_NW])
+order1_status order1_step(order1_state *s, const order1_real x[ORDER1_N], order1_real y_r, order1_real *u)
 {
-    order1_derivative_kernel(s, x, y_r, dstate);
-    return order1_OK;
-}
-
-int order1_step(order1_state *s, const order1_real x[order1_N], order1_real y_r, order1_real *u)
-{
-    order1_state next = *s;
+    order1_state next;
     order1_real v = 0.0;
-    int status = order1_check_inputs(x, y_r);
+    order1_status status = order1_check_inputs(x, y_r);
 
-    if (status == order1_OK) {
+    next = *s;
+    if (status == ORDER1_OK) {
         order1_step_kernel(s, x, y_r, &v, &next);
         status = order1_check_u(v);
-        if (status == order1_OK && !order1_state_is_finite(&next))
-            status = order1_ERR_NONFINITE;
+        if ((status == ORDER1_OK) && !order1_state_is_finite(&next)) {
+            status = ORDER1_ERR_NONFINITE;
+        }
     }
     status = order1_finish(s, status, v, u);
-    if ((status & order1_ERR_MASK) == 0) {  /* a good sample: advance; a refused one leaves *s alone */
+    if ((status & ORDER1_ERR_MASK) == 0u) {  /* a good sample: advance; a refused one leaves *s alone */
         next.u_last = *u;
         *s = next;
     }

@@ -16,7 +16,10 @@ order1_HDRS := $(order1_DIR)/order1.h
 order1_INCS := $(order1_DIR)
 order1_CFLAGS := -I$(order1_DIR)
 order1_LDLIBS := -lm
-# the plant model (simulation and tests on a host, not for a firmware) and the timer-interrupt example
+# simulation only (order1_derivative), the plant model (simulation and tests on a host: neither is
+# for a firmware) and the timer-interrupt example
+order1_SIM_SRCS := $(order1_DIR)/order1_sim.c
+order1_SIM_HDRS := $(order1_DIR)/order1_sim.h
 order1_PLANT_SRCS := $(order1_DIR)/order1_plant.c
 order1_PLANT_HDRS := $(order1_DIR)/order1_plant.h
 order1_EXAMPLE_SRCS := $(order1_DIR)/example/main.c

@@ -8,7 +8,8 @@
 
 static void order1_plant_kernel(const order1_real *x, order1_real u, order1_real *dx)
 {
-    order1_real w0, w1;
+    order1_real w0;
+    order1_real w1;
     w0 = u;
     w1 = x[0];
     w1 = w1 * w1;
@@ -17,7 +18,7 @@ static void order1_plant_kernel(const order1_real *x, order1_real u, order1_real
     dx[0] = w0;                              /* x_1' (eq. 1) */
 }
 
-void order1_plant(const order1_real x[order1_N], order1_real u, order1_real dx[order1_N])
+void order1_plant(const order1_real x[ORDER1_N], order1_real u, order1_real dx[ORDER1_N])
 {
     order1_plant_kernel(x, u, dx);
 }

@@ -8,6 +8,9 @@
 #       static library of order3.c alone (the controller), C99; linking it adds this folder to
 #       the include path and the math library. It is compiled with your toolchain and flags
 #       (for a Cortex-M4F: -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16).
+#   order3_sim
+#       order3_sim.c, simulation only (order3_derivative): built only when something links it
+#       or when asked for (cmake --build . --target order3_sim). Not for a firmware.
 #   order3_plant
 #       the plant model order3_plant.c, for simulation and tests on a host: built only when
 #       something links it or when asked for (cmake --build . --target order3_plant).
@@ -35,3 +38,7 @@ endif()
 add_library(order3_plant STATIC EXCLUDE_FROM_ALL order3_plant.c order3_plant.h)
 target_link_libraries(order3_plant PUBLIC order3)
 set_target_properties(order3_plant PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
+
+add_library(order3_sim STATIC EXCLUDE_FROM_ALL order3_sim.c order3_sim.h)
+target_link_libraries(order3_sim PUBLIC order3)
+set_target_properties(order3_sim PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)

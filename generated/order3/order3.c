@@ -15,15 +15,18 @@
  *   theta_i' = h_i S_i^2 Psi_i / (2 eps_i^2) - sigma_i theta_i                      eq. 16
  *
  * The kernels below are printed from the CasADi expression graph of these equations
- * (common subexpressions shared); w0, w1, ... are its work registers.
- * Operations: output 564, derivative 584, step 619, gains 0.
+ * (common subexpressions shared); w0, w1, ... are its work registers. A register that holds one
+ * of the signals above when it is computed is marked with the signal's name and equation.
+ * Operations: output 564, step 619, gains 0 (order3_derivative, for
+ * simulation only, is in order3_sim.c).
  *
- * Runtime guard of order3_step and order3_output (status codes in order3.h): finite x and y_r, |g_i(x)| >= order3_G_FLOOR for every i (eq. 14 divides by g_i),
+ * Runtime guard of order3_step and order3_output (status codes in order3.h): finite x and y_r, |g_i(x)| >= ORDER3_G_FLOOR for every i (eq. 14 divides by g_i),
  * a finite result.
  */
 #include "order3.h"
 
 #include <math.h>
+#include <stdbool.h>
 
 #ifdef __FINITE_MATH_ONLY__
 #if __FINITE_MATH_ONLY__
@@ -34,17 +37,86 @@
 /* u = alpha_n: eq. 14 for i = 1..n-1 feeding eq. 19. */
 static void order3_output_kernel(const order3_state *s, const order3_real *x, order3_real y_r, order3_real *u)
 {
-    order3_real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15, w16, w17, w18;
-    order3_real w19, w20, w21, w22, w23, w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34, w35;
-    order3_real w36, w37, w38, w39, w40, w41, w42, w43, w44, w45, w46, w47, w48, w49, w50, w51, w52;
-    order3_real w53, w54, w55, w56, w57, w58, w59, w60, w61, w62, w63, w64, w65, w66, w67, w68, w69;
-    order3_real w70, w71, w72, w73;
+    order3_real w0;
+    order3_real w1;
+    order3_real w2;
+    order3_real w3;
+    order3_real w4;
+    order3_real w5;
+    order3_real w6;
+    order3_real w7;
+    order3_real w8;
+    order3_real w9;
+    order3_real w10;
+    order3_real w11;
+    order3_real w12;
+    order3_real w13;
+    order3_real w14;
+    order3_real w15;
+    order3_real w16;
+    order3_real w17;
+    order3_real w18;
+    order3_real w19;
+    order3_real w20;
+    order3_real w21;
+    order3_real w22;
+    order3_real w23;
+    order3_real w24;
+    order3_real w25;
+    order3_real w26;
+    order3_real w27;
+    order3_real w28;
+    order3_real w29;
+    order3_real w30;
+    order3_real w31;
+    order3_real w32;
+    order3_real w33;
+    order3_real w34;
+    order3_real w35;
+    order3_real w36;
+    order3_real w37;
+    order3_real w38;
+    order3_real w39;
+    order3_real w40;
+    order3_real w41;
+    order3_real w42;
+    order3_real w43;
+    order3_real w44;
+    order3_real w45;
+    order3_real w46;
+    order3_real w47;
+    order3_real w48;
+    order3_real w49;
+    order3_real w50;
+    order3_real w51;
+    order3_real w52;
+    order3_real w53;
+    order3_real w54;
+    order3_real w55;
+    order3_real w56;
+    order3_real w57;
+    order3_real w58;
+    order3_real w59;
+    order3_real w60;
+    order3_real w61;
+    order3_real w62;
+    order3_real w63;
+    order3_real w64;
+    order3_real w65;
+    order3_real w66;
+    order3_real w67;
+    order3_real w68;
+    order3_real w69;
+    order3_real w70;
+    order3_real w71;
+    order3_real w72;
+    order3_real w73;
     w0 = -20.0;
     w1 = x[2];
     w2 = s->z[2][0];
     w3 = w1 - w2;
     w4 = s->phi[2];
-    w3 = w3 - w4;
+    w3 = w3 - w4;                            /* S_3 (error of step 3, sec. 3) */
     w5 = w0 * w3;
     w6 = s->theta[2];
     w6 = w3 * w6;
@@ -409,7 +481,7 @@ static void order3_output_kernel(const order3_state *s, const order3_real *x, or
     w1 = w71 + w1;
     w1 = w7 * w1;
     w1 = exp(w1);
-    w9 = w9 + w1;
+    w9 = w9 + w1;                            /* Psi_3 (RBF energy, Lemma 1) */
     w6 = w6 * w9;
     w9 = 2.0;
     w6 = w6 / w9;
@@ -425,7 +497,7 @@ static void order3_output_kernel(const order3_state *s, const order3_real *x, or
     w1 = s->z[1][0];
     w11 = w11 - w1;
     w72 = s->phi[1];
-    w11 = w11 - w72;
+    w11 = w11 - w72;                         /* S_2 (error of step 2, sec. 3) */
     w0 = w0 * w11;
     w73 = s->theta[1];
     w73 = w11 * w73;
@@ -517,7 +589,7 @@ static void order3_output_kernel(const order3_state *s, const order3_real *x, or
     w12 = w12 + w69;
     w71 = w7 * w71;
     w71 = exp(w71);
-    w12 = w12 + w71;
+    w12 = w12 + w71;                         /* Psi_2 (RBF energy, Lemma 1) */
     w73 = w73 * w12;
     w73 = w73 / w9;
     w0 = w0 - w73;
@@ -531,7 +603,7 @@ static void order3_output_kernel(const order3_state *s, const order3_real *x, or
     w12 = s->z[0][0];
     w8 = w8 - w12;
     w71 = s->phi[0];
-    w8 = w8 - w71;
+    w8 = w8 - w71;                           /* S_1 (error of step 1, sec. 3) */
     w73 = w73 * w8;
     w69 = s->theta[0];
     w69 = w8 * w69;
@@ -623,7 +695,7 @@ static void order3_output_kernel(const order3_state *s, const order3_real *x, or
     w10 = w10 + w68;
     w7 = w7 * w70;
     w7 = exp(w7);
-    w10 = w10 + w7;
+    w10 = w10 + w7;                          /* Psi_1 (RBF energy, Lemma 1) */
     w69 = w69 * w10;
     w69 = w69 / w9;
     w73 = w73 - w69;
@@ -639,703 +711,115 @@ static void order3_output_kernel(const order3_state *s, const order3_real *x, or
     w12 = w3 + w12;
     w8 = 5.0;
     w9 = w8 * w71;
-    w12 = w12 - w9;
-    w73 = w73 + w12;
+    w12 = w12 - w9;                          /* dphi_1 (eq. 23) */
+    w73 = w73 + w12;                         /* v_2 (input of command filter 2, eq. 3); alpha_1 (virtual law, eq. 14) */
     w1 = w1 - w73;
     w1 = w13 * w1;
     w11 = w11 + w1;
     w71 = w13 * w71;
     w11 = w11 - w71;
     w72 = w8 * w72;
-    w11 = w11 - w72;
-    w0 = w0 + w11;
+    w11 = w11 - w72;                         /* dphi_2 (eq. 23) */
+    w0 = w0 + w11;                           /* v_3 (input of command filter 3, eq. 3); alpha_2 (virtual law, eq. 14) */
     w2 = w2 - w0;
     w13 = w13 * w2;
     w6 = w6 + w13;
     w6 = w6 - w3;
     w8 = w8 * w4;
-    w6 = w6 - w8;
-    w5 = w5 + w6;
+    w6 = w6 - w8;                            /* dphi_3 (eq. 23) */
+    w5 = w5 + w6;                            /* alpha_3 (u, eq. 14, 19) */
     *u = w5;                                 /* u = alpha_3 (eq. 14, 19) */
-}
-
-/* State derivative: eq. 3 (filters), eq. 23 (compensation), eq. 16 (adaptive laws). */
-static void order3_derivative_kernel(const order3_state *s, const order3_real *x, order3_real y_r, order3_real *dstate)
-{
-    order3_real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15, w16, w17, w18;
-    order3_real w19, w20, w21, w22, w23, w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34, w35;
-    order3_real w36, w37, w38, w39, w40, w41, w42, w43, w44, w45, w46, w47, w48, w49, w50, w51, w52;
-    order3_real w53, w54, w55, w56, w57, w58, w59, w60, w61, w62, w63, w64, w65, w66, w67, w68, w69;
-    order3_real w70, w71, w72, w73, w74, w75, w76, w77, w78, w79, w80, w81, w82;
-    w0 = 100.0;
-    w1 = s->z[0][1];
-    w2 = w0 * w1;
-    dstate[0] = w2;                          /* z_{1,1}' (eq. 3) */
-    w3 = -400.0;
-    w1 = w3 * w1;
-    w4 = s->z[0][0];
-    w5 = y_r;
-    w5 = w4 - w5;
-    w6 = w0 * w5;
-    w1 = w1 - w6;
-    dstate[1] = w1;                          /* z_{1,2}' (eq. 3) */
-    w1 = s->z[1][1];
-    w6 = w0 * w1;
-    dstate[2] = w6;                          /* z_{2,1}' (eq. 3) */
-    w1 = w3 * w1;
-    w7 = s->z[1][0];
-    w8 = -5.0;
-    w9 = x[0];
-    w4 = w9 - w4;
-    w10 = s->phi[0];
-    w4 = w4 - w10;
-    w11 = w8 * w4;
-    w12 = s->theta[0];
-    w13 = w4 * w12;
-    w14 = -0.2222222222222222;
-    w15 = -3.0;
-    w16 = w9 - w15;
-    w16 = w16 * w16;
-    w17 = w14 * w16;
-    w17 = exp(w17);
-    w18 = -2.793103448275862;
-    w19 = w9 - w18;
-    w19 = w19 * w19;
-    w20 = w14 * w19;
-    w20 = exp(w20);
-    w17 = w17 + w20;
-    w20 = -2.586206896551724;
-    w21 = w9 - w20;
-    w21 = w21 * w21;
-    w22 = w14 * w21;
-    w22 = exp(w22);
-    w17 = w17 + w22;
-    w22 = -2.3793103448275863;
-    w23 = w9 - w22;
-    w23 = w23 * w23;
-    w24 = w14 * w23;
-    w24 = exp(w24);
-    w17 = w17 + w24;
-    w24 = -2.1724137931034484;
-    w25 = w9 - w24;
-    w25 = w25 * w25;
-    w26 = w14 * w25;
-    w26 = exp(w26);
-    w17 = w17 + w26;
-    w26 = -1.9655172413793103;
-    w27 = w9 - w26;
-    w27 = w27 * w27;
-    w28 = w14 * w27;
-    w28 = exp(w28);
-    w17 = w17 + w28;
-    w28 = -1.7586206896551724;
-    w29 = w9 - w28;
-    w29 = w29 * w29;
-    w30 = w14 * w29;
-    w30 = exp(w30);
-    w17 = w17 + w30;
-    w30 = -1.5517241379310345;
-    w31 = w9 - w30;
-    w31 = w31 * w31;
-    w32 = w14 * w31;
-    w32 = exp(w32);
-    w17 = w17 + w32;
-    w32 = -1.3448275862068966;
-    w33 = w9 - w32;
-    w33 = w33 * w33;
-    w34 = w14 * w33;
-    w34 = exp(w34);
-    w17 = w17 + w34;
-    w34 = -1.1379310344827587;
-    w35 = w9 - w34;
-    w35 = w35 * w35;
-    w36 = w14 * w35;
-    w36 = exp(w36);
-    w17 = w17 + w36;
-    w36 = -0.9310344827586206;
-    w37 = w9 - w36;
-    w37 = w37 * w37;
-    w38 = w14 * w37;
-    w38 = exp(w38);
-    w17 = w17 + w38;
-    w38 = -0.7241379310344827;
-    w39 = w9 - w38;
-    w39 = w39 * w39;
-    w40 = w14 * w39;
-    w40 = exp(w40);
-    w17 = w17 + w40;
-    w40 = -0.5172413793103448;
-    w41 = w9 - w40;
-    w41 = w41 * w41;
-    w42 = w14 * w41;
-    w42 = exp(w42);
-    w17 = w17 + w42;
-    w42 = -0.31034482758620685;
-    w43 = w9 - w42;
-    w43 = w43 * w43;
-    w44 = w14 * w43;
-    w44 = exp(w44);
-    w17 = w17 + w44;
-    w44 = -0.10344827586206895;
-    w45 = w9 - w44;
-    w45 = w45 * w45;
-    w46 = w14 * w45;
-    w46 = exp(w46);
-    w17 = w17 + w46;
-    w46 = 0.10344827586206895;
-    w47 = w9 - w46;
-    w47 = w47 * w47;
-    w48 = w14 * w47;
-    w48 = exp(w48);
-    w17 = w17 + w48;
-    w48 = 0.31034482758620685;
-    w49 = w9 - w48;
-    w49 = w49 * w49;
-    w50 = w14 * w49;
-    w50 = exp(w50);
-    w17 = w17 + w50;
-    w50 = 0.5172413793103448;
-    w51 = w9 - w50;
-    w51 = w51 * w51;
-    w52 = w14 * w51;
-    w52 = exp(w52);
-    w17 = w17 + w52;
-    w52 = 0.7241379310344827;
-    w53 = w9 - w52;
-    w53 = w53 * w53;
-    w54 = w14 * w53;
-    w54 = exp(w54);
-    w17 = w17 + w54;
-    w54 = 0.9310344827586206;
-    w55 = w9 - w54;
-    w55 = w55 * w55;
-    w56 = w14 * w55;
-    w56 = exp(w56);
-    w17 = w17 + w56;
-    w56 = 1.137931034482759;
-    w57 = w9 - w56;
-    w57 = w57 * w57;
-    w58 = w14 * w57;
-    w58 = exp(w58);
-    w17 = w17 + w58;
-    w58 = 1.3448275862068968;
-    w59 = w9 - w58;
-    w59 = w59 * w59;
-    w60 = w14 * w59;
-    w60 = exp(w60);
-    w17 = w17 + w60;
-    w60 = 1.5517241379310347;
-    w61 = w9 - w60;
-    w61 = w61 * w61;
-    w62 = w14 * w61;
-    w62 = exp(w62);
-    w17 = w17 + w62;
-    w62 = 1.7586206896551726;
-    w63 = w9 - w62;
-    w63 = w63 * w63;
-    w64 = w14 * w63;
-    w64 = exp(w64);
-    w17 = w17 + w64;
-    w64 = 1.9655172413793105;
-    w65 = w9 - w64;
-    w65 = w65 * w65;
-    w66 = w14 * w65;
-    w66 = exp(w66);
-    w17 = w17 + w66;
-    w66 = 2.1724137931034484;
-    w67 = w9 - w66;
-    w67 = w67 * w67;
-    w68 = w14 * w67;
-    w68 = exp(w68);
-    w17 = w17 + w68;
-    w68 = 2.3793103448275863;
-    w69 = w9 - w68;
-    w69 = w69 * w69;
-    w70 = w14 * w69;
-    w70 = exp(w70);
-    w17 = w17 + w70;
-    w70 = 2.586206896551724;
-    w71 = w9 - w70;
-    w71 = w71 * w71;
-    w72 = w14 * w71;
-    w72 = exp(w72);
-    w17 = w17 + w72;
-    w72 = 2.793103448275862;
-    w73 = w9 - w72;
-    w73 = w73 * w73;
-    w74 = w14 * w73;
-    w74 = exp(w74);
-    w17 = w17 + w74;
-    w74 = 3.0;
-    w9 = w9 - w74;
-    w9 = w9 * w9;
-    w75 = w14 * w9;
-    w75 = exp(w75);
-    w17 = w17 + w75;
-    w13 = w13 * w17;
-    w75 = 2.0;
-    w13 = w13 / w75;
-    w11 = w11 - w13;
-    w13 = w4 / w75;
-    w11 = w11 - w13;
-    w11 = w11 + w2;
-    w2 = s->phi[1];
-    w13 = w74 * w2;
-    w5 = w74 * w5;
-    w5 = w13 + w5;
-    w76 = 5.0;
-    w77 = w76 * w10;
-    w5 = w5 - w77;
-    w11 = w11 + w5;
-    w11 = w7 - w11;
-    w77 = w0 * w11;
-    w1 = w1 - w77;
-    dstate[3] = w1;                          /* z_{2,2}' (eq. 3) */
-    w1 = s->z[2][1];
-    w77 = w0 * w1;
-    dstate[4] = w77;                         /* z_{3,1}' (eq. 3) */
-    w3 = w3 * w1;
-    w1 = s->z[2][0];
-    w77 = -20.0;
-    w78 = x[1];
-    w7 = w78 - w7;
-    w7 = w7 - w2;
-    w77 = w77 * w7;
-    w79 = s->theta[1];
-    w80 = w7 * w79;
-    w81 = w78 - w15;
-    w81 = w81 * w81;
-    w16 = w16 + w81;
-    w81 = w14 * w16;
-    w81 = exp(w81);
-    w82 = w78 - w18;
-    w82 = w82 * w82;
-    w19 = w19 + w82;
-    w82 = w14 * w19;
-    w82 = exp(w82);
-    w81 = w81 + w82;
-    w82 = w78 - w20;
-    w82 = w82 * w82;
-    w21 = w21 + w82;
-    w82 = w14 * w21;
-    w82 = exp(w82);
-    w81 = w81 + w82;
-    w82 = w78 - w22;
-    w82 = w82 * w82;
-    w23 = w23 + w82;
-    w82 = w14 * w23;
-    w82 = exp(w82);
-    w81 = w81 + w82;
-    w82 = w78 - w24;
-    w82 = w82 * w82;
-    w25 = w25 + w82;
-    w82 = w14 * w25;
-    w82 = exp(w82);
-    w81 = w81 + w82;
-    w82 = w78 - w26;
-    w82 = w82 * w82;
-    w27 = w27 + w82;
-    w82 = w14 * w27;
-    w82 = exp(w82);
-    w81 = w81 + w82;
-    w82 = w78 - w28;
-    w82 = w82 * w82;
-    w29 = w29 + w82;
-    w82 = w14 * w29;
-    w82 = exp(w82);
-    w81 = w81 + w82;
-    w82 = w78 - w30;
-    w82 = w82 * w82;
-    w31 = w31 + w82;
-    w82 = w14 * w31;
-    w82 = exp(w82);
-    w81 = w81 + w82;
-    w82 = w78 - w32;
-    w82 = w82 * w82;
-    w33 = w33 + w82;
-    w82 = w14 * w33;
-    w82 = exp(w82);
-    w81 = w81 + w82;
-    w82 = w78 - w34;
-    w82 = w82 * w82;
-    w35 = w35 + w82;
-    w82 = w14 * w35;
-    w82 = exp(w82);
-    w81 = w81 + w82;
-    w82 = w78 - w36;
-    w82 = w82 * w82;
-    w37 = w37 + w82;
-    w82 = w14 * w37;
-    w82 = exp(w82);
-    w81 = w81 + w82;
-    w82 = w78 - w38;
-    w82 = w82 * w82;
-    w39 = w39 + w82;
-    w82 = w14 * w39;
-    w82 = exp(w82);
-    w81 = w81 + w82;
-    w82 = w78 - w40;
-    w82 = w82 * w82;
-    w41 = w41 + w82;
-    w82 = w14 * w41;
-    w82 = exp(w82);
-    w81 = w81 + w82;
-    w82 = w78 - w42;
-    w82 = w82 * w82;
-    w43 = w43 + w82;
-    w82 = w14 * w43;
-    w82 = exp(w82);
-    w81 = w81 + w82;
-    w82 = w78 - w44;
-    w82 = w82 * w82;
-    w45 = w45 + w82;
-    w82 = w14 * w45;
-    w82 = exp(w82);
-    w81 = w81 + w82;
-    w82 = w78 - w46;
-    w82 = w82 * w82;
-    w47 = w47 + w82;
-    w82 = w14 * w47;
-    w82 = exp(w82);
-    w81 = w81 + w82;
-    w82 = w78 - w48;
-    w82 = w82 * w82;
-    w49 = w49 + w82;
-    w82 = w14 * w49;
-    w82 = exp(w82);
-    w81 = w81 + w82;
-    w82 = w78 - w50;
-    w82 = w82 * w82;
-    w51 = w51 + w82;
-    w82 = w14 * w51;
-    w82 = exp(w82);
-    w81 = w81 + w82;
-    w82 = w78 - w52;
-    w82 = w82 * w82;
-    w53 = w53 + w82;
-    w82 = w14 * w53;
-    w82 = exp(w82);
-    w81 = w81 + w82;
-    w82 = w78 - w54;
-    w82 = w82 * w82;
-    w55 = w55 + w82;
-    w82 = w14 * w55;
-    w82 = exp(w82);
-    w81 = w81 + w82;
-    w82 = w78 - w56;
-    w82 = w82 * w82;
-    w57 = w57 + w82;
-    w82 = w14 * w57;
-    w82 = exp(w82);
-    w81 = w81 + w82;
-    w82 = w78 - w58;
-    w82 = w82 * w82;
-    w59 = w59 + w82;
-    w82 = w14 * w59;
-    w82 = exp(w82);
-    w81 = w81 + w82;
-    w82 = w78 - w60;
-    w82 = w82 * w82;
-    w61 = w61 + w82;
-    w82 = w14 * w61;
-    w82 = exp(w82);
-    w81 = w81 + w82;
-    w82 = w78 - w62;
-    w82 = w82 * w82;
-    w63 = w63 + w82;
-    w82 = w14 * w63;
-    w82 = exp(w82);
-    w81 = w81 + w82;
-    w82 = w78 - w64;
-    w82 = w82 * w82;
-    w65 = w65 + w82;
-    w82 = w14 * w65;
-    w82 = exp(w82);
-    w81 = w81 + w82;
-    w82 = w78 - w66;
-    w82 = w82 * w82;
-    w67 = w67 + w82;
-    w82 = w14 * w67;
-    w82 = exp(w82);
-    w81 = w81 + w82;
-    w82 = w78 - w68;
-    w82 = w82 * w82;
-    w69 = w69 + w82;
-    w82 = w14 * w69;
-    w82 = exp(w82);
-    w81 = w81 + w82;
-    w82 = w78 - w70;
-    w82 = w82 * w82;
-    w71 = w71 + w82;
-    w82 = w14 * w71;
-    w82 = exp(w82);
-    w81 = w81 + w82;
-    w82 = w78 - w72;
-    w82 = w82 * w82;
-    w73 = w73 + w82;
-    w82 = w14 * w73;
-    w82 = exp(w82);
-    w81 = w81 + w82;
-    w78 = w78 - w74;
-    w78 = w78 * w78;
-    w9 = w9 + w78;
-    w78 = w14 * w9;
-    w78 = exp(w78);
-    w81 = w81 + w78;
-    w80 = w80 * w81;
-    w80 = w80 / w75;
-    w77 = w77 - w80;
-    w80 = w7 / w75;
-    w77 = w77 - w80;
-    w77 = w77 + w6;
-    w6 = s->phi[2];
-    w80 = w74 * w6;
-    w11 = w74 * w11;
-    w11 = w80 + w11;
-    w10 = w74 * w10;
-    w11 = w11 - w10;
-    w2 = w76 * w2;
-    w11 = w11 - w2;
-    w77 = w77 + w11;
-    w77 = w1 - w77;
-    w0 = w0 * w77;
-    w3 = w3 - w0;
-    dstate[5] = w3;                          /* z_{3,2}' (eq. 3) */
-    dstate[6] = w5;                          /* phi_1' (eq. 23) */
-    dstate[7] = w11;                         /* phi_2' (eq. 23) */
-    w11 = s->phi[3];
-    w5 = w74 * w11;
-    w77 = w74 * w77;
-    w5 = w5 + w77;
-    w5 = w5 - w13;
-    w76 = w76 * w6;
-    w5 = w5 - w76;
-    dstate[8] = w5;                          /* phi_3' (eq. 23) */
-    w8 = w8 * w11;
-    w8 = w8 - w80;
-    dstate[9] = w8;                          /* phi_4' (eq. 23) */
-    w8 = 20.0;
-    w4 = w4 * w4;
-    w4 = w8 * w4;
-    w4 = w4 * w17;
-    w4 = w4 / w75;
-    w17 = 0.1;
-    w12 = w17 * w12;
-    w4 = w4 - w12;
-    dstate[10] = w4;                         /* theta_1' (eq. 16) */
-    w7 = w7 * w7;
-    w7 = w8 * w7;
-    w7 = w7 * w81;
-    w7 = w7 / w75;
-    w79 = w17 * w79;
-    w7 = w7 - w79;
-    dstate[11] = w7;                         /* theta_2' (eq. 16) */
-    w7 = x[2];
-    w1 = w7 - w1;
-    w1 = w1 - w6;
-    w1 = w1 * w1;
-    w8 = w8 * w1;
-    w15 = w7 - w15;
-    w15 = w15 * w15;
-    w16 = w16 + w15;
-    w16 = w14 * w16;
-    w16 = exp(w16);
-    w18 = w7 - w18;
-    w18 = w18 * w18;
-    w19 = w19 + w18;
-    w19 = w14 * w19;
-    w19 = exp(w19);
-    w16 = w16 + w19;
-    w20 = w7 - w20;
-    w20 = w20 * w20;
-    w21 = w21 + w20;
-    w21 = w14 * w21;
-    w21 = exp(w21);
-    w16 = w16 + w21;
-    w22 = w7 - w22;
-    w22 = w22 * w22;
-    w23 = w23 + w22;
-    w23 = w14 * w23;
-    w23 = exp(w23);
-    w16 = w16 + w23;
-    w24 = w7 - w24;
-    w24 = w24 * w24;
-    w25 = w25 + w24;
-    w25 = w14 * w25;
-    w25 = exp(w25);
-    w16 = w16 + w25;
-    w26 = w7 - w26;
-    w26 = w26 * w26;
-    w27 = w27 + w26;
-    w27 = w14 * w27;
-    w27 = exp(w27);
-    w16 = w16 + w27;
-    w28 = w7 - w28;
-    w28 = w28 * w28;
-    w29 = w29 + w28;
-    w29 = w14 * w29;
-    w29 = exp(w29);
-    w16 = w16 + w29;
-    w30 = w7 - w30;
-    w30 = w30 * w30;
-    w31 = w31 + w30;
-    w31 = w14 * w31;
-    w31 = exp(w31);
-    w16 = w16 + w31;
-    w32 = w7 - w32;
-    w32 = w32 * w32;
-    w33 = w33 + w32;
-    w33 = w14 * w33;
-    w33 = exp(w33);
-    w16 = w16 + w33;
-    w34 = w7 - w34;
-    w34 = w34 * w34;
-    w35 = w35 + w34;
-    w35 = w14 * w35;
-    w35 = exp(w35);
-    w16 = w16 + w35;
-    w36 = w7 - w36;
-    w36 = w36 * w36;
-    w37 = w37 + w36;
-    w37 = w14 * w37;
-    w37 = exp(w37);
-    w16 = w16 + w37;
-    w38 = w7 - w38;
-    w38 = w38 * w38;
-    w39 = w39 + w38;
-    w39 = w14 * w39;
-    w39 = exp(w39);
-    w16 = w16 + w39;
-    w40 = w7 - w40;
-    w40 = w40 * w40;
-    w41 = w41 + w40;
-    w41 = w14 * w41;
-    w41 = exp(w41);
-    w16 = w16 + w41;
-    w42 = w7 - w42;
-    w42 = w42 * w42;
-    w43 = w43 + w42;
-    w43 = w14 * w43;
-    w43 = exp(w43);
-    w16 = w16 + w43;
-    w44 = w7 - w44;
-    w44 = w44 * w44;
-    w45 = w45 + w44;
-    w45 = w14 * w45;
-    w45 = exp(w45);
-    w16 = w16 + w45;
-    w46 = w7 - w46;
-    w46 = w46 * w46;
-    w47 = w47 + w46;
-    w47 = w14 * w47;
-    w47 = exp(w47);
-    w16 = w16 + w47;
-    w48 = w7 - w48;
-    w48 = w48 * w48;
-    w49 = w49 + w48;
-    w49 = w14 * w49;
-    w49 = exp(w49);
-    w16 = w16 + w49;
-    w50 = w7 - w50;
-    w50 = w50 * w50;
-    w51 = w51 + w50;
-    w51 = w14 * w51;
-    w51 = exp(w51);
-    w16 = w16 + w51;
-    w52 = w7 - w52;
-    w52 = w52 * w52;
-    w53 = w53 + w52;
-    w53 = w14 * w53;
-    w53 = exp(w53);
-    w16 = w16 + w53;
-    w54 = w7 - w54;
-    w54 = w54 * w54;
-    w55 = w55 + w54;
-    w55 = w14 * w55;
-    w55 = exp(w55);
-    w16 = w16 + w55;
-    w56 = w7 - w56;
-    w56 = w56 * w56;
-    w57 = w57 + w56;
-    w57 = w14 * w57;
-    w57 = exp(w57);
-    w16 = w16 + w57;
-    w58 = w7 - w58;
-    w58 = w58 * w58;
-    w59 = w59 + w58;
-    w59 = w14 * w59;
-    w59 = exp(w59);
-    w16 = w16 + w59;
-    w60 = w7 - w60;
-    w60 = w60 * w60;
-    w61 = w61 + w60;
-    w61 = w14 * w61;
-    w61 = exp(w61);
-    w16 = w16 + w61;
-    w62 = w7 - w62;
-    w62 = w62 * w62;
-    w63 = w63 + w62;
-    w63 = w14 * w63;
-    w63 = exp(w63);
-    w16 = w16 + w63;
-    w64 = w7 - w64;
-    w64 = w64 * w64;
-    w65 = w65 + w64;
-    w65 = w14 * w65;
-    w65 = exp(w65);
-    w16 = w16 + w65;
-    w66 = w7 - w66;
-    w66 = w66 * w66;
-    w67 = w67 + w66;
-    w67 = w14 * w67;
-    w67 = exp(w67);
-    w16 = w16 + w67;
-    w68 = w7 - w68;
-    w68 = w68 * w68;
-    w69 = w69 + w68;
-    w69 = w14 * w69;
-    w69 = exp(w69);
-    w16 = w16 + w69;
-    w70 = w7 - w70;
-    w70 = w70 * w70;
-    w71 = w71 + w70;
-    w71 = w14 * w71;
-    w71 = exp(w71);
-    w16 = w16 + w71;
-    w72 = w7 - w72;
-    w72 = w72 * w72;
-    w73 = w73 + w72;
-    w73 = w14 * w73;
-    w73 = exp(w73);
-    w16 = w16 + w73;
-    w7 = w7 - w74;
-    w7 = w7 * w7;
-    w9 = w9 + w7;
-    w14 = w14 * w9;
-    w14 = exp(w14);
-    w16 = w16 + w14;
-    w8 = w8 * w16;
-    w8 = w8 / w75;
-    w75 = s->theta[2];
-    w17 = w17 * w75;
-    w8 = w8 - w17;
-    dstate[12] = w8;                         /* theta_3' (eq. 16) */
 }
 
 /* One sample of euler integration of the state derivative, x and y_r held. */
 static void order3_step_kernel(const order3_state *s, const order3_real *x, order3_real y_r, order3_real *u, order3_state *next)
 {
-    order3_real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15, w16, w17, w18;
-    order3_real w19, w20, w21, w22, w23, w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34, w35;
-    order3_real w36, w37, w38, w39, w40, w41, w42, w43, w44, w45, w46, w47, w48, w49, w50, w51, w52;
-    order3_real w53, w54, w55, w56, w57, w58, w59, w60, w61, w62, w63, w64, w65, w66, w67, w68, w69;
-    order3_real w70, w71, w72, w73, w74, w75, w76, w77, w78, w79;
+    order3_real w0;
+    order3_real w1;
+    order3_real w2;
+    order3_real w3;
+    order3_real w4;
+    order3_real w5;
+    order3_real w6;
+    order3_real w7;
+    order3_real w8;
+    order3_real w9;
+    order3_real w10;
+    order3_real w11;
+    order3_real w12;
+    order3_real w13;
+    order3_real w14;
+    order3_real w15;
+    order3_real w16;
+    order3_real w17;
+    order3_real w18;
+    order3_real w19;
+    order3_real w20;
+    order3_real w21;
+    order3_real w22;
+    order3_real w23;
+    order3_real w24;
+    order3_real w25;
+    order3_real w26;
+    order3_real w27;
+    order3_real w28;
+    order3_real w29;
+    order3_real w30;
+    order3_real w31;
+    order3_real w32;
+    order3_real w33;
+    order3_real w34;
+    order3_real w35;
+    order3_real w36;
+    order3_real w37;
+    order3_real w38;
+    order3_real w39;
+    order3_real w40;
+    order3_real w41;
+    order3_real w42;
+    order3_real w43;
+    order3_real w44;
+    order3_real w45;
+    order3_real w46;
+    order3_real w47;
+    order3_real w48;
+    order3_real w49;
+    order3_real w50;
+    order3_real w51;
+    order3_real w52;
+    order3_real w53;
+    order3_real w54;
+    order3_real w55;
+    order3_real w56;
+    order3_real w57;
+    order3_real w58;
+    order3_real w59;
+    order3_real w60;
+    order3_real w61;
+    order3_real w62;
+    order3_real w63;
+    order3_real w64;
+    order3_real w65;
+    order3_real w66;
+    order3_real w67;
+    order3_real w68;
+    order3_real w69;
+    order3_real w70;
+    order3_real w71;
+    order3_real w72;
+    order3_real w73;
+    order3_real w74;
+    order3_real w75;
+    order3_real w76;
+    order3_real w77;
+    order3_real w78;
+    order3_real w79;
     w0 = -20.0;
     w1 = x[2];
     w2 = s->z[2][0];
     w3 = w1 - w2;
     w4 = s->phi[2];
-    w3 = w3 - w4;
+    w3 = w3 - w4;                            /* S_3 (error of step 3, sec. 3) */
     w5 = w0 * w3;
     w6 = s->theta[2];
     w7 = w3 * w6;
@@ -1700,7 +1184,7 @@ static void order3_step_kernel(const order3_state *s, const order3_real *x, orde
     w1 = w72 + w1;
     w1 = w8 * w1;
     w1 = exp(w1);
-    w10 = w10 + w1;
+    w10 = w10 + w1;                          /* Psi_3 (RBF energy, Lemma 1) */
     w7 = w7 * w10;
     w1 = 2.0;
     w7 = w7 / w1;
@@ -1716,7 +1200,7 @@ static void order3_step_kernel(const order3_state *s, const order3_real *x, orde
     w76 = s->z[1][0];
     w12 = w12 - w76;
     w77 = s->phi[1];
-    w12 = w12 - w77;
+    w12 = w12 - w77;                         /* S_2 (error of step 2, sec. 3) */
     w0 = w0 * w12;
     w78 = s->theta[1];
     w79 = w12 * w78;
@@ -1808,7 +1292,7 @@ static void order3_step_kernel(const order3_state *s, const order3_real *x, orde
     w13 = w13 + w70;
     w72 = w8 * w72;
     w72 = exp(w72);
-    w13 = w13 + w72;
+    w13 = w13 + w72;                         /* Psi_2 (RBF energy, Lemma 1) */
     w79 = w79 * w13;
     w79 = w79 / w1;
     w0 = w0 - w79;
@@ -1822,7 +1306,7 @@ static void order3_step_kernel(const order3_state *s, const order3_real *x, orde
     w68 = s->z[0][0];
     w9 = w9 - w68;
     w66 = s->phi[0];
-    w9 = w9 - w66;
+    w9 = w9 - w66;                           /* S_1 (error of step 1, sec. 3) */
     w64 = w70 * w9;
     w62 = s->theta[0];
     w60 = w9 * w62;
@@ -1914,7 +1398,7 @@ static void order3_step_kernel(const order3_state *s, const order3_real *x, orde
     w11 = w11 + w69;
     w8 = w8 * w71;
     w8 = exp(w8);
-    w11 = w11 + w8;
+    w11 = w11 + w8;                          /* Psi_1 (RBF energy, Lemma 1) */
     w60 = w60 * w11;
     w60 = w60 / w1;
     w64 = w64 - w60;
@@ -1930,23 +1414,23 @@ static void order3_step_kernel(const order3_state *s, const order3_real *x, orde
     w69 = w8 + w69;
     w67 = 5.0;
     w65 = w67 * w66;
-    w69 = w69 - w65;
-    w64 = w64 + w69;
+    w69 = w69 - w65;                         /* dphi_1 (eq. 23) */
+    w64 = w64 + w69;                         /* v_2 (input of command filter 2, eq. 3); alpha_1 (virtual law, eq. 14) */
     w64 = w76 - w64;
     w65 = w14 * w64;
     w65 = w72 + w65;
     w63 = w14 * w66;
     w65 = w65 - w63;
     w63 = w67 * w77;
-    w65 = w65 - w63;
-    w0 = w0 + w65;
+    w65 = w65 - w63;                         /* dphi_2 (eq. 23) */
+    w0 = w0 + w65;                           /* v_3 (input of command filter 3, eq. 3); alpha_2 (virtual law, eq. 14) */
     w0 = w2 - w0;
     w14 = w14 * w0;
     w75 = w75 + w14;
     w75 = w75 - w8;
     w67 = w67 * w4;
-    w75 = w75 - w67;
-    w5 = w5 + w75;
+    w75 = w75 - w67;                         /* dphi_3 (eq. 23) */
+    w5 = w5 + w75;                           /* alpha_3 (u, eq. 14, 19) */
     *u = w5;                                 /* u = alpha_3 (eq. 14, 19) */
     w5 = 0.1;
     w67 = w5 * w60;
@@ -1988,7 +1472,7 @@ static void order3_step_kernel(const order3_state *s, const order3_real *x, orde
     w4 = w4 + w75;
     next->phi[2] = w4;                       /* phi_3 at the next sample */
     w70 = w70 * w74;
-    w70 = w70 - w72;
+    w70 = w70 - w72;                         /* dphi_4 (eq. 23) */
     w70 = w68 * w70;
     w74 = w74 + w70;
     next->phi[3] = w74;                      /* phi_4 at the next sample */
@@ -2033,58 +1517,82 @@ static void order3_gains_kernel(const order3_real *x, order3_real *g)
     g[2] = w0;                               /* g_3(xbar_3) (eq. 1) */
 }
 
-/* order3_OK, or order3_ERR_INPUT (x or y_r not finite),
- * or order3_ERR_GAIN (some g_i(x) not finite or |g_i(x)| < order3_G_FLOOR). */
-static int order3_check_inputs(const order3_real x[order3_N], order3_real y_r)
+/* ORDER3_OK, or ORDER3_ERR_INPUT (x or y_r not finite),
+ * or ORDER3_ERR_GAIN (some g_i(x) not finite or |g_i(x)| < ORDER3_G_FLOOR). Every loop runs to its end:
+ * the time taken does not depend on which check fails. */
+static order3_status order3_check_inputs(const order3_real x[ORDER3_N], order3_real y_r)
 {
-    order3_real g[order3_N];
+    order3_status status = ORDER3_OK;
     int i;
 
-    if (!isfinite(y_r))
-        return order3_ERR_INPUT;
-    for (i = 0; i < order3_N; i++)
-        if (!isfinite(x[i]))
-            return order3_ERR_INPUT;
-    order3_gains_kernel(x, g);
-    for (i = 0; i < order3_N; i++)
-        if (!isfinite(g[i]) || (g[i] < order3_G_FLOOR && g[i] > -order3_G_FLOOR))
-            return order3_ERR_GAIN;
-    return order3_OK;
-}
-
-/* 1 if the first order3_NW reals of s (z, phi, theta) are all finite, else 0. */
-static int order3_state_is_finite(const order3_state *s)
-{
-    int i;
-
-    for (i = 0; i < order3_N; i++)
-        if (!isfinite(s->z[i][0]) || !isfinite(s->z[i][1]) || !isfinite(s->theta[i]))
-            return 0;
-    for (i = 0; i <= order3_N; i++)
-        if (!isfinite(s->phi[i]))
-            return 0;
-    return 1;
-}
-
-/* order3_OK, or order3_ERR_NONFINITE (the computed u = alpha_n is not finite). */
-static int order3_check_u(order3_real v)
-{
-    if (!isfinite(v))
-        return order3_ERR_NONFINITE;
-    return order3_OK;
-}
-
-/* The end of a sample: a refused one (status != order3_OK) gets the safe u, 0;
- * a good one gets u = v. */
-static int order3_finish(const order3_state *s, int status, order3_real v, order3_real *u)
-{
-    (void)s;
-    if (status != order3_OK) {
-        *u = 0.0;
-        return status;
+    if (isfinite(y_r) == 0) {
+        status = ORDER3_ERR_INPUT;
     }
-    *u = v;
-    return order3_OK;
+    for (i = 0; i < ORDER3_N; i++) {
+        if (isfinite(x[i]) == 0) {
+            status = ORDER3_ERR_INPUT;
+        }
+    }
+    if (status == ORDER3_OK) {
+        order3_real g[ORDER3_N];
+
+        order3_gains_kernel(x, g);
+        for (i = 0; i < ORDER3_N; i++) {
+            if ((isfinite(g[i]) == 0) || ((g[i] < ORDER3_G_FLOOR) && (g[i] > -ORDER3_G_FLOOR))) {
+                status = ORDER3_ERR_GAIN;
+            }
+        }
+    }
+    return status;
+}
+
+/* true if the first ORDER3_NW reals of s (z, phi, theta) are all finite. */
+static bool order3_state_is_finite(const order3_state *s)
+{
+    bool finite = true;
+    int i;
+
+    for (i = 0; i < ORDER3_N; i++) {
+        if ((isfinite(s->z[i][0]) == 0) || (isfinite(s->z[i][1]) == 0) || (isfinite(s->theta[i]) == 0)) {
+            finite = false;
+        }
+    }
+    for (i = 0; i <= ORDER3_N; i++) {
+        if ((isfinite(s->phi[i]) == 0)) {
+            finite = false;
+        }
+    }
+    return finite;
+}
+
+/* ORDER3_OK, or ORDER3_ERR_NONFINITE (the computed u = alpha_n is not finite). */
+static order3_status order3_check_u(order3_real v)
+{
+    order3_status status = ORDER3_OK;
+
+    if (isfinite(v) == 0) {
+        status = ORDER3_ERR_NONFINITE;
+    }
+    else {
+        /* finite: ORDER3_OK */
+    }
+    return status;
+}
+
+/* The end of a sample: a refused one (status != ORDER3_OK) gets the safe u, 0;
+ * a good one gets u = v. */
+static order3_status order3_finish(const order3_state *s, order3_status status, order3_real v, order3_real *u)
+{
+    order3_status result = status;
+
+    (void)s;
+    if (status != ORDER3_OK) {
+        *u = 0.0;
+    }
+    else {
+        *u = v;
+    }
+    return result;
 }
 
 void order3_init(order3_state *s)
@@ -2105,39 +1613,34 @@ void order3_init(order3_state *s)
     s->u_last = 0.0;
 }
 
-int order3_output(const order3_state *s, const order3_real x[order3_N], order3_real y_r, order3_real *u)
+order3_status order3_output(const order3_state *s, const order3_real x[ORDER3_N], order3_real y_r, order3_real *u)
 {
     order3_real v = 0.0;
-    int status = order3_check_inputs(x, y_r);
+    order3_status status = order3_check_inputs(x, y_r);
 
-    if (status == order3_OK) {
+    if (status == ORDER3_OK) {
         order3_output_kernel(s, x, y_r, &v);
         status = order3_check_u(v);
     }
     return order3_finish(s, status, v, u);
 }
 
-int order3_derivative(const order3_state *s, const order3_real x[order3_N], order3_real y_r,
-                 order3_real dstate[order3_NW])
+order3_status order3_step(order3_state *s, const order3_real x[ORDER3_N], order3_real y_r, order3_real *u)
 {
-    order3_derivative_kernel(s, x, y_r, dstate);
-    return order3_OK;
-}
-
-int order3_step(order3_state *s, const order3_real x[order3_N], order3_real y_r, order3_real *u)
-{
-    order3_state next = *s;
+    order3_state next;
     order3_real v = 0.0;
-    int status = order3_check_inputs(x, y_r);
+    order3_status status = order3_check_inputs(x, y_r);
 
-    if (status == order3_OK) {
+    next = *s;
+    if (status == ORDER3_OK) {
         order3_step_kernel(s, x, y_r, &v, &next);
         status = order3_check_u(v);
-        if (status == order3_OK && !order3_state_is_finite(&next))
-            status = order3_ERR_NONFINITE;
+        if ((status == ORDER3_OK) && !order3_state_is_finite(&next)) {
+            status = ORDER3_ERR_NONFINITE;
+        }
     }
     status = order3_finish(s, status, v, u);
-    if ((status & order3_ERR_MASK) == 0) {  /* a good sample: advance; a refused one leaves *s alone */
+    if ((status & ORDER3_ERR_MASK) == 0u) {  /* a good sample: advance; a refused one leaves *s alone */
         next.u_last = *u;
         *s = next;
     }

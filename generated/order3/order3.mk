@@ -16,7 +16,10 @@ order3_HDRS := $(order3_DIR)/order3.h
 order3_INCS := $(order3_DIR)
 order3_CFLAGS := -I$(order3_DIR)
 order3_LDLIBS := -lm
-# the plant model (simulation and tests on a host, not for a firmware) and the timer-interrupt example
+# simulation only (order3_derivative), the plant model (simulation and tests on a host: neither is
+# for a firmware) and the timer-interrupt example
+order3_SIM_SRCS := $(order3_DIR)/order3_sim.c
+order3_SIM_HDRS := $(order3_DIR)/order3_sim.h
 order3_PLANT_SRCS := $(order3_DIR)/order3_plant.c
 order3_PLANT_HDRS := $(order3_DIR)/order3_plant.h
 order3_EXAMPLE_SRCS := $(order3_DIR)/example/main.c

@@ -8,7 +8,10 @@
 
 static void order3_plant_kernel(const order3_real *x, order3_real u, order3_real *dx)
 {
-    order3_real w0, w1, w2, w3;
+    order3_real w0;
+    order3_real w1;
+    order3_real w2;
+    order3_real w3;
     w0 = x[1];
     w1 = x[0];
     w2 = w1 * w1;
@@ -27,7 +30,7 @@ static void order3_plant_kernel(const order3_real *x, order3_real u, order3_real
     dx[2] = w1;                              /* x_3' (eq. 1) */
 }
 
-void order3_plant(const order3_real x[order3_N], order3_real u, order3_real dx[order3_N])
+void order3_plant(const order3_real x[ORDER3_N], order3_real u, order3_real dx[ORDER3_N])
 {
     order3_plant_kernel(x, u, dx);
 }

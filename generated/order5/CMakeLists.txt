@@ -8,6 +8,9 @@
 #       static library of order5.c alone (the controller), C99; linking it adds this folder to
 #       the include path and the math library. It is compiled with your toolchain and flags
 #       (for a Cortex-M4F: -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16).
+#   order5_sim
+#       order5_sim.c, simulation only (order5_derivative): built only when something links it
+#       or when asked for (cmake --build . --target order5_sim). Not for a firmware.
 #   order5_plant
 #       the plant model order5_plant.c, for simulation and tests on a host: built only when
 #       something links it or when asked for (cmake --build . --target order5_plant).
@@ -35,3 +38,7 @@ endif()
 add_library(order5_plant STATIC EXCLUDE_FROM_ALL order5_plant.c order5_plant.h)
 target_link_libraries(order5_plant PUBLIC order5)
 set_target_properties(order5_plant PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
+
+add_library(order5_sim STATIC EXCLUDE_FROM_ALL order5_sim.c order5_sim.h)
+target_link_libraries(order5_sim PUBLIC order5)
+set_target_properties(order5_sim PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)

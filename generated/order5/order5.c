@@ -15,15 +15,18 @@
  *   theta_i' = h_i S_i^2 Psi_i / (2 eps_i^2) - sigma_i theta_i                      eq. 16
  *
  * The kernels below are printed from the CasADi expression graph of these equations
- * (common subexpressions shared); w0, w1, ... are its work registers.
- * Operations: output 960, derivative 998, step 1049, gains 0.
+ * (common subexpressions shared); w0, w1, ... are its work registers. A register that holds one
+ * of the signals above when it is computed is marked with the signal's name and equation.
+ * Operations: output 960, step 1049, gains 0 (order5_derivative, for
+ * simulation only, is in order5_sim.c).
  *
- * Runtime guard of order5_step and order5_output (status codes in order5.h): finite x and y_r, |g_i(x)| >= order5_G_FLOOR for every i (eq. 14 divides by g_i),
+ * Runtime guard of order5_step and order5_output (status codes in order5.h): finite x and y_r, |g_i(x)| >= ORDER5_G_FLOOR for every i (eq. 14 divides by g_i),
  * a finite result.
  */
 #include "order5.h"
 
 #include <math.h>
+#include <stdbool.h>
 
 #ifdef __FINITE_MATH_ONLY__
 #if __FINITE_MATH_ONLY__
@@ -34,21 +37,149 @@
 /* u = alpha_n: eq. 14 for i = 1..n-1 feeding eq. 19. */
 static void order5_output_kernel(const order5_state *s, const order5_real *x, order5_real y_r, order5_real *u)
 {
-    order5_real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15, w16, w17, w18;
-    order5_real w19, w20, w21, w22, w23, w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34, w35;
-    order5_real w36, w37, w38, w39, w40, w41, w42, w43, w44, w45, w46, w47, w48, w49, w50, w51, w52;
-    order5_real w53, w54, w55, w56, w57, w58, w59, w60, w61, w62, w63, w64, w65, w66, w67, w68, w69;
-    order5_real w70, w71, w72, w73, w74, w75, w76, w77, w78, w79, w80, w81, w82, w83, w84, w85, w86;
-    order5_real w87, w88, w89, w90, w91, w92, w93, w94, w95, w96, w97, w98, w99, w100, w101, w102;
-    order5_real w103, w104, w105, w106, w107, w108, w109, w110, w111, w112, w113, w114, w115, w116;
-    order5_real w117, w118, w119, w120, w121, w122, w123, w124, w125, w126, w127, w128, w129, w130;
-    order5_real w131, w132, w133, w134, w135, w136;
+    order5_real w0;
+    order5_real w1;
+    order5_real w2;
+    order5_real w3;
+    order5_real w4;
+    order5_real w5;
+    order5_real w6;
+    order5_real w7;
+    order5_real w8;
+    order5_real w9;
+    order5_real w10;
+    order5_real w11;
+    order5_real w12;
+    order5_real w13;
+    order5_real w14;
+    order5_real w15;
+    order5_real w16;
+    order5_real w17;
+    order5_real w18;
+    order5_real w19;
+    order5_real w20;
+    order5_real w21;
+    order5_real w22;
+    order5_real w23;
+    order5_real w24;
+    order5_real w25;
+    order5_real w26;
+    order5_real w27;
+    order5_real w28;
+    order5_real w29;
+    order5_real w30;
+    order5_real w31;
+    order5_real w32;
+    order5_real w33;
+    order5_real w34;
+    order5_real w35;
+    order5_real w36;
+    order5_real w37;
+    order5_real w38;
+    order5_real w39;
+    order5_real w40;
+    order5_real w41;
+    order5_real w42;
+    order5_real w43;
+    order5_real w44;
+    order5_real w45;
+    order5_real w46;
+    order5_real w47;
+    order5_real w48;
+    order5_real w49;
+    order5_real w50;
+    order5_real w51;
+    order5_real w52;
+    order5_real w53;
+    order5_real w54;
+    order5_real w55;
+    order5_real w56;
+    order5_real w57;
+    order5_real w58;
+    order5_real w59;
+    order5_real w60;
+    order5_real w61;
+    order5_real w62;
+    order5_real w63;
+    order5_real w64;
+    order5_real w65;
+    order5_real w66;
+    order5_real w67;
+    order5_real w68;
+    order5_real w69;
+    order5_real w70;
+    order5_real w71;
+    order5_real w72;
+    order5_real w73;
+    order5_real w74;
+    order5_real w75;
+    order5_real w76;
+    order5_real w77;
+    order5_real w78;
+    order5_real w79;
+    order5_real w80;
+    order5_real w81;
+    order5_real w82;
+    order5_real w83;
+    order5_real w84;
+    order5_real w85;
+    order5_real w86;
+    order5_real w87;
+    order5_real w88;
+    order5_real w89;
+    order5_real w90;
+    order5_real w91;
+    order5_real w92;
+    order5_real w93;
+    order5_real w94;
+    order5_real w95;
+    order5_real w96;
+    order5_real w97;
+    order5_real w98;
+    order5_real w99;
+    order5_real w100;
+    order5_real w101;
+    order5_real w102;
+    order5_real w103;
+    order5_real w104;
+    order5_real w105;
+    order5_real w106;
+    order5_real w107;
+    order5_real w108;
+    order5_real w109;
+    order5_real w110;
+    order5_real w111;
+    order5_real w112;
+    order5_real w113;
+    order5_real w114;
+    order5_real w115;
+    order5_real w116;
+    order5_real w117;
+    order5_real w118;
+    order5_real w119;
+    order5_real w120;
+    order5_real w121;
+    order5_real w122;
+    order5_real w123;
+    order5_real w124;
+    order5_real w125;
+    order5_real w126;
+    order5_real w127;
+    order5_real w128;
+    order5_real w129;
+    order5_real w130;
+    order5_real w131;
+    order5_real w132;
+    order5_real w133;
+    order5_real w134;
+    order5_real w135;
+    order5_real w136;
     w0 = -20.0;
     w1 = x[4];
     w2 = s->z[4][0];
     w3 = w1 - w2;
     w4 = s->phi[4];
-    w3 = w3 - w4;
+    w3 = w3 - w4;                            /* S_5 (error of step 5, sec. 3) */
     w5 = w0 * w3;
     w6 = s->theta[4];
     w6 = w3 * w6;
@@ -595,7 +726,7 @@ static void order5_output_kernel(const order5_state *s, const order5_real *x, or
     w1 = w133 + w1;
     w1 = w7 * w1;
     w1 = exp(w1);
-    w9 = w9 + w1;
+    w9 = w9 + w1;                            /* Psi_5 (RBF energy, Lemma 1) */
     w6 = w6 * w9;
     w9 = 2.0;
     w6 = w6 / w9;
@@ -611,7 +742,7 @@ static void order5_output_kernel(const order5_state *s, const order5_real *x, or
     w1 = s->z[3][0];
     w15 = w15 - w1;
     w134 = s->phi[3];
-    w15 = w15 - w134;
+    w15 = w15 - w134;                        /* S_4 (error of step 4, sec. 3) */
     w135 = w0 * w15;
     w136 = s->theta[3];
     w136 = w15 * w136;
@@ -703,7 +834,7 @@ static void order5_output_kernel(const order5_state *s, const order5_real *x, or
     w16 = w16 + w129;
     w133 = w7 * w133;
     w133 = exp(w133);
-    w16 = w16 + w133;
+    w16 = w16 + w133;                        /* Psi_4 (RBF energy, Lemma 1) */
     w136 = w136 * w16;
     w136 = w136 / w9;
     w135 = w135 - w136;
@@ -716,7 +847,7 @@ static void order5_output_kernel(const order5_state *s, const order5_real *x, or
     w136 = s->z[2][0];
     w13 = w13 - w136;
     w16 = s->phi[2];
-    w13 = w13 - w16;
+    w13 = w13 - w16;                         /* S_3 (error of step 3, sec. 3) */
     w133 = w0 * w13;
     w129 = s->theta[2];
     w129 = w13 * w129;
@@ -808,7 +939,7 @@ static void order5_output_kernel(const order5_state *s, const order5_real *x, or
     w14 = w14 + w128;
     w132 = w7 * w132;
     w132 = exp(w132);
-    w14 = w14 + w132;
+    w14 = w14 + w132;                        /* Psi_3 (RBF energy, Lemma 1) */
     w129 = w129 * w14;
     w129 = w129 / w9;
     w133 = w133 - w129;
@@ -821,7 +952,7 @@ static void order5_output_kernel(const order5_state *s, const order5_real *x, or
     w129 = s->z[1][0];
     w11 = w11 - w129;
     w14 = s->phi[1];
-    w11 = w11 - w14;
+    w11 = w11 - w14;                         /* S_2 (error of step 2, sec. 3) */
     w0 = w0 * w11;
     w132 = s->theta[1];
     w132 = w11 * w132;
@@ -913,7 +1044,7 @@ static void order5_output_kernel(const order5_state *s, const order5_real *x, or
     w12 = w12 + w127;
     w131 = w7 * w131;
     w131 = exp(w131);
-    w12 = w12 + w131;
+    w12 = w12 + w131;                        /* Psi_2 (RBF energy, Lemma 1) */
     w132 = w132 * w12;
     w132 = w132 / w9;
     w0 = w0 - w132;
@@ -927,7 +1058,7 @@ static void order5_output_kernel(const order5_state *s, const order5_real *x, or
     w12 = s->z[0][0];
     w8 = w8 - w12;
     w131 = s->phi[0];
-    w8 = w8 - w131;
+    w8 = w8 - w131;                          /* S_1 (error of step 1, sec. 3) */
     w132 = w132 * w8;
     w127 = s->theta[0];
     w127 = w8 * w127;
@@ -1019,7 +1150,7 @@ static void order5_output_kernel(const order5_state *s, const order5_real *x, or
     w10 = w10 + w126;
     w7 = w7 * w130;
     w7 = exp(w7);
-    w10 = w10 + w7;
+    w10 = w10 + w7;                          /* Psi_1 (RBF energy, Lemma 1) */
     w127 = w127 * w10;
     w127 = w127 / w9;
     w132 = w132 - w127;
@@ -1035,1154 +1166,192 @@ static void order5_output_kernel(const order5_state *s, const order5_real *x, or
     w12 = w3 + w12;
     w8 = 5.0;
     w9 = w8 * w131;
-    w12 = w12 - w9;
-    w132 = w132 + w12;
+    w12 = w12 - w9;                          /* dphi_1 (eq. 23) */
+    w132 = w132 + w12;                       /* v_2 (input of command filter 2, eq. 3); alpha_1 (virtual law, eq. 14) */
     w129 = w129 - w132;
     w129 = w17 * w129;
     w129 = w11 + w129;
     w131 = w17 * w131;
     w129 = w129 - w131;
     w14 = w8 * w14;
-    w129 = w129 - w14;
-    w0 = w0 + w129;
+    w129 = w129 - w14;                       /* dphi_2 (eq. 23) */
+    w0 = w0 + w129;                          /* v_3 (input of command filter 3, eq. 3); alpha_2 (virtual law, eq. 14) */
     w136 = w136 - w0;
     w136 = w17 * w136;
     w136 = w13 + w136;
     w136 = w136 - w3;
     w16 = w8 * w16;
-    w136 = w136 - w16;
-    w133 = w133 + w136;
+    w136 = w136 - w16;                       /* dphi_3 (eq. 23) */
+    w133 = w133 + w136;                      /* v_4 (input of command filter 4, eq. 3); alpha_3 (virtual law, eq. 14) */
     w1 = w1 - w133;
     w1 = w17 * w1;
     w15 = w15 + w1;
     w15 = w15 - w11;
     w134 = w8 * w134;
-    w15 = w15 - w134;
-    w135 = w135 + w15;
+    w15 = w15 - w134;                        /* dphi_4 (eq. 23) */
+    w135 = w135 + w15;                       /* v_5 (input of command filter 5, eq. 3); alpha_4 (virtual law, eq. 14) */
     w2 = w2 - w135;
     w17 = w17 * w2;
     w6 = w6 + w17;
     w6 = w6 - w13;
     w8 = w8 * w4;
-    w6 = w6 - w8;
-    w5 = w5 + w6;
+    w6 = w6 - w8;                            /* dphi_5 (eq. 23) */
+    w5 = w5 + w6;                            /* alpha_5 (u, eq. 14, 19) */
     *u = w5;                                 /* u = alpha_5 (eq. 14, 19) */
-}
-
-/* State derivative: eq. 3 (filters), eq. 23 (compensation), eq. 16 (adaptive laws). */
-static void order5_derivative_kernel(const order5_state *s, const order5_real *x, order5_real y_r, order5_real *dstate)
-{
-    order5_real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15, w16, w17, w18;
-    order5_real w19, w20, w21, w22, w23, w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34, w35;
-    order5_real w36, w37, w38, w39, w40, w41, w42, w43, w44, w45, w46, w47, w48, w49, w50, w51, w52;
-    order5_real w53, w54, w55, w56, w57, w58, w59, w60, w61, w62, w63, w64, w65, w66, w67, w68, w69;
-    order5_real w70, w71, w72, w73, w74, w75, w76, w77, w78, w79, w80, w81, w82, w83, w84, w85, w86;
-    order5_real w87, w88, w89, w90;
-    w0 = 200.0;
-    w1 = s->z[0][1];
-    w2 = w0 * w1;
-    dstate[0] = w2;                          /* z_{1,1}' (eq. 3) */
-    w3 = -800.0;
-    w1 = w3 * w1;
-    w4 = s->z[0][0];
-    w5 = y_r;
-    w5 = w4 - w5;
-    w6 = w0 * w5;
-    w1 = w1 - w6;
-    dstate[1] = w1;                          /* z_{1,2}' (eq. 3) */
-    w1 = s->z[1][1];
-    w6 = w0 * w1;
-    dstate[2] = w6;                          /* z_{2,1}' (eq. 3) */
-    w1 = w3 * w1;
-    w7 = s->z[1][0];
-    w8 = -5.0;
-    w9 = x[0];
-    w4 = w9 - w4;
-    w10 = s->phi[0];
-    w4 = w4 - w10;
-    w11 = w8 * w4;
-    w12 = s->theta[0];
-    w13 = w4 * w12;
-    w14 = -0.2222222222222222;
-    w15 = -3.0;
-    w16 = w9 - w15;
-    w16 = w16 * w16;
-    w17 = w14 * w16;
-    w17 = exp(w17);
-    w18 = -2.793103448275862;
-    w19 = w9 - w18;
-    w19 = w19 * w19;
-    w20 = w14 * w19;
-    w20 = exp(w20);
-    w17 = w17 + w20;
-    w20 = -2.586206896551724;
-    w21 = w9 - w20;
-    w21 = w21 * w21;
-    w22 = w14 * w21;
-    w22 = exp(w22);
-    w17 = w17 + w22;
-    w22 = -2.3793103448275863;
-    w23 = w9 - w22;
-    w23 = w23 * w23;
-    w24 = w14 * w23;
-    w24 = exp(w24);
-    w17 = w17 + w24;
-    w24 = -2.1724137931034484;
-    w25 = w9 - w24;
-    w25 = w25 * w25;
-    w26 = w14 * w25;
-    w26 = exp(w26);
-    w17 = w17 + w26;
-    w26 = -1.9655172413793103;
-    w27 = w9 - w26;
-    w27 = w27 * w27;
-    w28 = w14 * w27;
-    w28 = exp(w28);
-    w17 = w17 + w28;
-    w28 = -1.7586206896551724;
-    w29 = w9 - w28;
-    w29 = w29 * w29;
-    w30 = w14 * w29;
-    w30 = exp(w30);
-    w17 = w17 + w30;
-    w30 = -1.5517241379310345;
-    w31 = w9 - w30;
-    w31 = w31 * w31;
-    w32 = w14 * w31;
-    w32 = exp(w32);
-    w17 = w17 + w32;
-    w32 = -1.3448275862068966;
-    w33 = w9 - w32;
-    w33 = w33 * w33;
-    w34 = w14 * w33;
-    w34 = exp(w34);
-    w17 = w17 + w34;
-    w34 = -1.1379310344827587;
-    w35 = w9 - w34;
-    w35 = w35 * w35;
-    w36 = w14 * w35;
-    w36 = exp(w36);
-    w17 = w17 + w36;
-    w36 = -0.9310344827586206;
-    w37 = w9 - w36;
-    w37 = w37 * w37;
-    w38 = w14 * w37;
-    w38 = exp(w38);
-    w17 = w17 + w38;
-    w38 = -0.7241379310344827;
-    w39 = w9 - w38;
-    w39 = w39 * w39;
-    w40 = w14 * w39;
-    w40 = exp(w40);
-    w17 = w17 + w40;
-    w40 = -0.5172413793103448;
-    w41 = w9 - w40;
-    w41 = w41 * w41;
-    w42 = w14 * w41;
-    w42 = exp(w42);
-    w17 = w17 + w42;
-    w42 = -0.31034482758620685;
-    w43 = w9 - w42;
-    w43 = w43 * w43;
-    w44 = w14 * w43;
-    w44 = exp(w44);
-    w17 = w17 + w44;
-    w44 = -0.10344827586206895;
-    w45 = w9 - w44;
-    w45 = w45 * w45;
-    w46 = w14 * w45;
-    w46 = exp(w46);
-    w17 = w17 + w46;
-    w46 = 0.10344827586206895;
-    w47 = w9 - w46;
-    w47 = w47 * w47;
-    w48 = w14 * w47;
-    w48 = exp(w48);
-    w17 = w17 + w48;
-    w48 = 0.31034482758620685;
-    w49 = w9 - w48;
-    w49 = w49 * w49;
-    w50 = w14 * w49;
-    w50 = exp(w50);
-    w17 = w17 + w50;
-    w50 = 0.5172413793103448;
-    w51 = w9 - w50;
-    w51 = w51 * w51;
-    w52 = w14 * w51;
-    w52 = exp(w52);
-    w17 = w17 + w52;
-    w52 = 0.7241379310344827;
-    w53 = w9 - w52;
-    w53 = w53 * w53;
-    w54 = w14 * w53;
-    w54 = exp(w54);
-    w17 = w17 + w54;
-    w54 = 0.9310344827586206;
-    w55 = w9 - w54;
-    w55 = w55 * w55;
-    w56 = w14 * w55;
-    w56 = exp(w56);
-    w17 = w17 + w56;
-    w56 = 1.137931034482759;
-    w57 = w9 - w56;
-    w57 = w57 * w57;
-    w58 = w14 * w57;
-    w58 = exp(w58);
-    w17 = w17 + w58;
-    w58 = 1.3448275862068968;
-    w59 = w9 - w58;
-    w59 = w59 * w59;
-    w60 = w14 * w59;
-    w60 = exp(w60);
-    w17 = w17 + w60;
-    w60 = 1.5517241379310347;
-    w61 = w9 - w60;
-    w61 = w61 * w61;
-    w62 = w14 * w61;
-    w62 = exp(w62);
-    w17 = w17 + w62;
-    w62 = 1.7586206896551726;
-    w63 = w9 - w62;
-    w63 = w63 * w63;
-    w64 = w14 * w63;
-    w64 = exp(w64);
-    w17 = w17 + w64;
-    w64 = 1.9655172413793105;
-    w65 = w9 - w64;
-    w65 = w65 * w65;
-    w66 = w14 * w65;
-    w66 = exp(w66);
-    w17 = w17 + w66;
-    w66 = 2.1724137931034484;
-    w67 = w9 - w66;
-    w67 = w67 * w67;
-    w68 = w14 * w67;
-    w68 = exp(w68);
-    w17 = w17 + w68;
-    w68 = 2.3793103448275863;
-    w69 = w9 - w68;
-    w69 = w69 * w69;
-    w70 = w14 * w69;
-    w70 = exp(w70);
-    w17 = w17 + w70;
-    w70 = 2.586206896551724;
-    w71 = w9 - w70;
-    w71 = w71 * w71;
-    w72 = w14 * w71;
-    w72 = exp(w72);
-    w17 = w17 + w72;
-    w72 = 2.793103448275862;
-    w73 = w9 - w72;
-    w73 = w73 * w73;
-    w74 = w14 * w73;
-    w74 = exp(w74);
-    w17 = w17 + w74;
-    w74 = 3.0;
-    w9 = w9 - w74;
-    w9 = w9 * w9;
-    w75 = w14 * w9;
-    w75 = exp(w75);
-    w17 = w17 + w75;
-    w13 = w13 * w17;
-    w75 = 2.0;
-    w13 = w13 / w75;
-    w11 = w11 - w13;
-    w13 = w4 / w75;
-    w11 = w11 - w13;
-    w11 = w11 + w2;
-    w2 = s->phi[1];
-    w13 = w74 * w2;
-    w5 = w74 * w5;
-    w5 = w13 + w5;
-    w76 = 5.0;
-    w77 = w76 * w10;
-    w5 = w5 - w77;
-    w11 = w11 + w5;
-    w11 = w7 - w11;
-    w77 = w0 * w11;
-    w1 = w1 - w77;
-    dstate[3] = w1;                          /* z_{2,2}' (eq. 3) */
-    w1 = s->z[2][1];
-    w77 = w0 * w1;
-    dstate[4] = w77;                         /* z_{3,1}' (eq. 3) */
-    w1 = w3 * w1;
-    w78 = s->z[2][0];
-    w79 = -20.0;
-    w80 = x[1];
-    w7 = w80 - w7;
-    w7 = w7 - w2;
-    w81 = w79 * w7;
-    w82 = s->theta[1];
-    w83 = w7 * w82;
-    w84 = w80 - w15;
-    w84 = w84 * w84;
-    w16 = w16 + w84;
-    w84 = w14 * w16;
-    w84 = exp(w84);
-    w85 = w80 - w18;
-    w85 = w85 * w85;
-    w19 = w19 + w85;
-    w85 = w14 * w19;
-    w85 = exp(w85);
-    w84 = w84 + w85;
-    w85 = w80 - w20;
-    w85 = w85 * w85;
-    w21 = w21 + w85;
-    w85 = w14 * w21;
-    w85 = exp(w85);
-    w84 = w84 + w85;
-    w85 = w80 - w22;
-    w85 = w85 * w85;
-    w23 = w23 + w85;
-    w85 = w14 * w23;
-    w85 = exp(w85);
-    w84 = w84 + w85;
-    w85 = w80 - w24;
-    w85 = w85 * w85;
-    w25 = w25 + w85;
-    w85 = w14 * w25;
-    w85 = exp(w85);
-    w84 = w84 + w85;
-    w85 = w80 - w26;
-    w85 = w85 * w85;
-    w27 = w27 + w85;
-    w85 = w14 * w27;
-    w85 = exp(w85);
-    w84 = w84 + w85;
-    w85 = w80 - w28;
-    w85 = w85 * w85;
-    w29 = w29 + w85;
-    w85 = w14 * w29;
-    w85 = exp(w85);
-    w84 = w84 + w85;
-    w85 = w80 - w30;
-    w85 = w85 * w85;
-    w31 = w31 + w85;
-    w85 = w14 * w31;
-    w85 = exp(w85);
-    w84 = w84 + w85;
-    w85 = w80 - w32;
-    w85 = w85 * w85;
-    w33 = w33 + w85;
-    w85 = w14 * w33;
-    w85 = exp(w85);
-    w84 = w84 + w85;
-    w85 = w80 - w34;
-    w85 = w85 * w85;
-    w35 = w35 + w85;
-    w85 = w14 * w35;
-    w85 = exp(w85);
-    w84 = w84 + w85;
-    w85 = w80 - w36;
-    w85 = w85 * w85;
-    w37 = w37 + w85;
-    w85 = w14 * w37;
-    w85 = exp(w85);
-    w84 = w84 + w85;
-    w85 = w80 - w38;
-    w85 = w85 * w85;
-    w39 = w39 + w85;
-    w85 = w14 * w39;
-    w85 = exp(w85);
-    w84 = w84 + w85;
-    w85 = w80 - w40;
-    w85 = w85 * w85;
-    w41 = w41 + w85;
-    w85 = w14 * w41;
-    w85 = exp(w85);
-    w84 = w84 + w85;
-    w85 = w80 - w42;
-    w85 = w85 * w85;
-    w43 = w43 + w85;
-    w85 = w14 * w43;
-    w85 = exp(w85);
-    w84 = w84 + w85;
-    w85 = w80 - w44;
-    w85 = w85 * w85;
-    w45 = w45 + w85;
-    w85 = w14 * w45;
-    w85 = exp(w85);
-    w84 = w84 + w85;
-    w85 = w80 - w46;
-    w85 = w85 * w85;
-    w47 = w47 + w85;
-    w85 = w14 * w47;
-    w85 = exp(w85);
-    w84 = w84 + w85;
-    w85 = w80 - w48;
-    w85 = w85 * w85;
-    w49 = w49 + w85;
-    w85 = w14 * w49;
-    w85 = exp(w85);
-    w84 = w84 + w85;
-    w85 = w80 - w50;
-    w85 = w85 * w85;
-    w51 = w51 + w85;
-    w85 = w14 * w51;
-    w85 = exp(w85);
-    w84 = w84 + w85;
-    w85 = w80 - w52;
-    w85 = w85 * w85;
-    w53 = w53 + w85;
-    w85 = w14 * w53;
-    w85 = exp(w85);
-    w84 = w84 + w85;
-    w85 = w80 - w54;
-    w85 = w85 * w85;
-    w55 = w55 + w85;
-    w85 = w14 * w55;
-    w85 = exp(w85);
-    w84 = w84 + w85;
-    w85 = w80 - w56;
-    w85 = w85 * w85;
-    w57 = w57 + w85;
-    w85 = w14 * w57;
-    w85 = exp(w85);
-    w84 = w84 + w85;
-    w85 = w80 - w58;
-    w85 = w85 * w85;
-    w59 = w59 + w85;
-    w85 = w14 * w59;
-    w85 = exp(w85);
-    w84 = w84 + w85;
-    w85 = w80 - w60;
-    w85 = w85 * w85;
-    w61 = w61 + w85;
-    w85 = w14 * w61;
-    w85 = exp(w85);
-    w84 = w84 + w85;
-    w85 = w80 - w62;
-    w85 = w85 * w85;
-    w63 = w63 + w85;
-    w85 = w14 * w63;
-    w85 = exp(w85);
-    w84 = w84 + w85;
-    w85 = w80 - w64;
-    w85 = w85 * w85;
-    w65 = w65 + w85;
-    w85 = w14 * w65;
-    w85 = exp(w85);
-    w84 = w84 + w85;
-    w85 = w80 - w66;
-    w85 = w85 * w85;
-    w67 = w67 + w85;
-    w85 = w14 * w67;
-    w85 = exp(w85);
-    w84 = w84 + w85;
-    w85 = w80 - w68;
-    w85 = w85 * w85;
-    w69 = w69 + w85;
-    w85 = w14 * w69;
-    w85 = exp(w85);
-    w84 = w84 + w85;
-    w85 = w80 - w70;
-    w85 = w85 * w85;
-    w71 = w71 + w85;
-    w85 = w14 * w71;
-    w85 = exp(w85);
-    w84 = w84 + w85;
-    w85 = w80 - w72;
-    w85 = w85 * w85;
-    w73 = w73 + w85;
-    w85 = w14 * w73;
-    w85 = exp(w85);
-    w84 = w84 + w85;
-    w80 = w80 - w74;
-    w80 = w80 * w80;
-    w9 = w9 + w80;
-    w80 = w14 * w9;
-    w80 = exp(w80);
-    w84 = w84 + w80;
-    w83 = w83 * w84;
-    w83 = w83 / w75;
-    w81 = w81 - w83;
-    w83 = w7 / w75;
-    w81 = w81 - w83;
-    w81 = w81 + w6;
-    w6 = s->phi[2];
-    w83 = w74 * w6;
-    w11 = w74 * w11;
-    w11 = w83 + w11;
-    w10 = w74 * w10;
-    w11 = w11 - w10;
-    w2 = w76 * w2;
-    w11 = w11 - w2;
-    w81 = w81 + w11;
-    w81 = w78 - w81;
-    w2 = w0 * w81;
-    w1 = w1 - w2;
-    dstate[5] = w1;                          /* z_{3,2}' (eq. 3) */
-    w1 = s->z[3][1];
-    w2 = w0 * w1;
-    dstate[6] = w2;                          /* z_{4,1}' (eq. 3) */
-    w1 = w3 * w1;
-    w10 = s->z[3][0];
-    w80 = x[2];
-    w78 = w80 - w78;
-    w78 = w78 - w6;
-    w85 = w79 * w78;
-    w86 = s->theta[2];
-    w87 = w78 * w86;
-    w88 = w80 - w15;
-    w88 = w88 * w88;
-    w16 = w16 + w88;
-    w88 = w14 * w16;
-    w88 = exp(w88);
-    w89 = w80 - w18;
-    w89 = w89 * w89;
-    w19 = w19 + w89;
-    w89 = w14 * w19;
-    w89 = exp(w89);
-    w88 = w88 + w89;
-    w89 = w80 - w20;
-    w89 = w89 * w89;
-    w21 = w21 + w89;
-    w89 = w14 * w21;
-    w89 = exp(w89);
-    w88 = w88 + w89;
-    w89 = w80 - w22;
-    w89 = w89 * w89;
-    w23 = w23 + w89;
-    w89 = w14 * w23;
-    w89 = exp(w89);
-    w88 = w88 + w89;
-    w89 = w80 - w24;
-    w89 = w89 * w89;
-    w25 = w25 + w89;
-    w89 = w14 * w25;
-    w89 = exp(w89);
-    w88 = w88 + w89;
-    w89 = w80 - w26;
-    w89 = w89 * w89;
-    w27 = w27 + w89;
-    w89 = w14 * w27;
-    w89 = exp(w89);
-    w88 = w88 + w89;
-    w89 = w80 - w28;
-    w89 = w89 * w89;
-    w29 = w29 + w89;
-    w89 = w14 * w29;
-    w89 = exp(w89);
-    w88 = w88 + w89;
-    w89 = w80 - w30;
-    w89 = w89 * w89;
-    w31 = w31 + w89;
-    w89 = w14 * w31;
-    w89 = exp(w89);
-    w88 = w88 + w89;
-    w89 = w80 - w32;
-    w89 = w89 * w89;
-    w33 = w33 + w89;
-    w89 = w14 * w33;
-    w89 = exp(w89);
-    w88 = w88 + w89;
-    w89 = w80 - w34;
-    w89 = w89 * w89;
-    w35 = w35 + w89;
-    w89 = w14 * w35;
-    w89 = exp(w89);
-    w88 = w88 + w89;
-    w89 = w80 - w36;
-    w89 = w89 * w89;
-    w37 = w37 + w89;
-    w89 = w14 * w37;
-    w89 = exp(w89);
-    w88 = w88 + w89;
-    w89 = w80 - w38;
-    w89 = w89 * w89;
-    w39 = w39 + w89;
-    w89 = w14 * w39;
-    w89 = exp(w89);
-    w88 = w88 + w89;
-    w89 = w80 - w40;
-    w89 = w89 * w89;
-    w41 = w41 + w89;
-    w89 = w14 * w41;
-    w89 = exp(w89);
-    w88 = w88 + w89;
-    w89 = w80 - w42;
-    w89 = w89 * w89;
-    w43 = w43 + w89;
-    w89 = w14 * w43;
-    w89 = exp(w89);
-    w88 = w88 + w89;
-    w89 = w80 - w44;
-    w89 = w89 * w89;
-    w45 = w45 + w89;
-    w89 = w14 * w45;
-    w89 = exp(w89);
-    w88 = w88 + w89;
-    w89 = w80 - w46;
-    w89 = w89 * w89;
-    w47 = w47 + w89;
-    w89 = w14 * w47;
-    w89 = exp(w89);
-    w88 = w88 + w89;
-    w89 = w80 - w48;
-    w89 = w89 * w89;
-    w49 = w49 + w89;
-    w89 = w14 * w49;
-    w89 = exp(w89);
-    w88 = w88 + w89;
-    w89 = w80 - w50;
-    w89 = w89 * w89;
-    w51 = w51 + w89;
-    w89 = w14 * w51;
-    w89 = exp(w89);
-    w88 = w88 + w89;
-    w89 = w80 - w52;
-    w89 = w89 * w89;
-    w53 = w53 + w89;
-    w89 = w14 * w53;
-    w89 = exp(w89);
-    w88 = w88 + w89;
-    w89 = w80 - w54;
-    w89 = w89 * w89;
-    w55 = w55 + w89;
-    w89 = w14 * w55;
-    w89 = exp(w89);
-    w88 = w88 + w89;
-    w89 = w80 - w56;
-    w89 = w89 * w89;
-    w57 = w57 + w89;
-    w89 = w14 * w57;
-    w89 = exp(w89);
-    w88 = w88 + w89;
-    w89 = w80 - w58;
-    w89 = w89 * w89;
-    w59 = w59 + w89;
-    w89 = w14 * w59;
-    w89 = exp(w89);
-    w88 = w88 + w89;
-    w89 = w80 - w60;
-    w89 = w89 * w89;
-    w61 = w61 + w89;
-    w89 = w14 * w61;
-    w89 = exp(w89);
-    w88 = w88 + w89;
-    w89 = w80 - w62;
-    w89 = w89 * w89;
-    w63 = w63 + w89;
-    w89 = w14 * w63;
-    w89 = exp(w89);
-    w88 = w88 + w89;
-    w89 = w80 - w64;
-    w89 = w89 * w89;
-    w65 = w65 + w89;
-    w89 = w14 * w65;
-    w89 = exp(w89);
-    w88 = w88 + w89;
-    w89 = w80 - w66;
-    w89 = w89 * w89;
-    w67 = w67 + w89;
-    w89 = w14 * w67;
-    w89 = exp(w89);
-    w88 = w88 + w89;
-    w89 = w80 - w68;
-    w89 = w89 * w89;
-    w69 = w69 + w89;
-    w89 = w14 * w69;
-    w89 = exp(w89);
-    w88 = w88 + w89;
-    w89 = w80 - w70;
-    w89 = w89 * w89;
-    w71 = w71 + w89;
-    w89 = w14 * w71;
-    w89 = exp(w89);
-    w88 = w88 + w89;
-    w89 = w80 - w72;
-    w89 = w89 * w89;
-    w73 = w73 + w89;
-    w89 = w14 * w73;
-    w89 = exp(w89);
-    w88 = w88 + w89;
-    w80 = w80 - w74;
-    w80 = w80 * w80;
-    w9 = w9 + w80;
-    w80 = w14 * w9;
-    w80 = exp(w80);
-    w88 = w88 + w80;
-    w87 = w87 * w88;
-    w87 = w87 / w75;
-    w85 = w85 - w87;
-    w87 = w78 / w75;
-    w85 = w85 - w87;
-    w85 = w85 + w77;
-    w77 = s->phi[3];
-    w87 = w74 * w77;
-    w81 = w74 * w81;
-    w81 = w87 + w81;
-    w81 = w81 - w13;
-    w6 = w76 * w6;
-    w81 = w81 - w6;
-    w85 = w85 + w81;
-    w85 = w10 - w85;
-    w6 = w0 * w85;
-    w1 = w1 - w6;
-    dstate[7] = w1;                          /* z_{4,2}' (eq. 3) */
-    w1 = s->z[4][1];
-    w6 = w0 * w1;
-    dstate[8] = w6;                          /* z_{5,1}' (eq. 3) */
-    w3 = w3 * w1;
-    w1 = s->z[4][0];
-    w6 = x[3];
-    w10 = w6 - w10;
-    w10 = w10 - w77;
-    w79 = w79 * w10;
-    w13 = s->theta[3];
-    w80 = w10 * w13;
-    w89 = w6 - w15;
-    w89 = w89 * w89;
-    w16 = w16 + w89;
-    w89 = w14 * w16;
-    w89 = exp(w89);
-    w90 = w6 - w18;
-    w90 = w90 * w90;
-    w19 = w19 + w90;
-    w90 = w14 * w19;
-    w90 = exp(w90);
-    w89 = w89 + w90;
-    w90 = w6 - w20;
-    w90 = w90 * w90;
-    w21 = w21 + w90;
-    w90 = w14 * w21;
-    w90 = exp(w90);
-    w89 = w89 + w90;
-    w90 = w6 - w22;
-    w90 = w90 * w90;
-    w23 = w23 + w90;
-    w90 = w14 * w23;
-    w90 = exp(w90);
-    w89 = w89 + w90;
-    w90 = w6 - w24;
-    w90 = w90 * w90;
-    w25 = w25 + w90;
-    w90 = w14 * w25;
-    w90 = exp(w90);
-    w89 = w89 + w90;
-    w90 = w6 - w26;
-    w90 = w90 * w90;
-    w27 = w27 + w90;
-    w90 = w14 * w27;
-    w90 = exp(w90);
-    w89 = w89 + w90;
-    w90 = w6 - w28;
-    w90 = w90 * w90;
-    w29 = w29 + w90;
-    w90 = w14 * w29;
-    w90 = exp(w90);
-    w89 = w89 + w90;
-    w90 = w6 - w30;
-    w90 = w90 * w90;
-    w31 = w31 + w90;
-    w90 = w14 * w31;
-    w90 = exp(w90);
-    w89 = w89 + w90;
-    w90 = w6 - w32;
-    w90 = w90 * w90;
-    w33 = w33 + w90;
-    w90 = w14 * w33;
-    w90 = exp(w90);
-    w89 = w89 + w90;
-    w90 = w6 - w34;
-    w90 = w90 * w90;
-    w35 = w35 + w90;
-    w90 = w14 * w35;
-    w90 = exp(w90);
-    w89 = w89 + w90;
-    w90 = w6 - w36;
-    w90 = w90 * w90;
-    w37 = w37 + w90;
-    w90 = w14 * w37;
-    w90 = exp(w90);
-    w89 = w89 + w90;
-    w90 = w6 - w38;
-    w90 = w90 * w90;
-    w39 = w39 + w90;
-    w90 = w14 * w39;
-    w90 = exp(w90);
-    w89 = w89 + w90;
-    w90 = w6 - w40;
-    w90 = w90 * w90;
-    w41 = w41 + w90;
-    w90 = w14 * w41;
-    w90 = exp(w90);
-    w89 = w89 + w90;
-    w90 = w6 - w42;
-    w90 = w90 * w90;
-    w43 = w43 + w90;
-    w90 = w14 * w43;
-    w90 = exp(w90);
-    w89 = w89 + w90;
-    w90 = w6 - w44;
-    w90 = w90 * w90;
-    w45 = w45 + w90;
-    w90 = w14 * w45;
-    w90 = exp(w90);
-    w89 = w89 + w90;
-    w90 = w6 - w46;
-    w90 = w90 * w90;
-    w47 = w47 + w90;
-    w90 = w14 * w47;
-    w90 = exp(w90);
-    w89 = w89 + w90;
-    w90 = w6 - w48;
-    w90 = w90 * w90;
-    w49 = w49 + w90;
-    w90 = w14 * w49;
-    w90 = exp(w90);
-    w89 = w89 + w90;
-    w90 = w6 - w50;
-    w90 = w90 * w90;
-    w51 = w51 + w90;
-    w90 = w14 * w51;
-    w90 = exp(w90);
-    w89 = w89 + w90;
-    w90 = w6 - w52;
-    w90 = w90 * w90;
-    w53 = w53 + w90;
-    w90 = w14 * w53;
-    w90 = exp(w90);
-    w89 = w89 + w90;
-    w90 = w6 - w54;
-    w90 = w90 * w90;
-    w55 = w55 + w90;
-    w90 = w14 * w55;
-    w90 = exp(w90);
-    w89 = w89 + w90;
-    w90 = w6 - w56;
-    w90 = w90 * w90;
-    w57 = w57 + w90;
-    w90 = w14 * w57;
-    w90 = exp(w90);
-    w89 = w89 + w90;
-    w90 = w6 - w58;
-    w90 = w90 * w90;
-    w59 = w59 + w90;
-    w90 = w14 * w59;
-    w90 = exp(w90);
-    w89 = w89 + w90;
-    w90 = w6 - w60;
-    w90 = w90 * w90;
-    w61 = w61 + w90;
-    w90 = w14 * w61;
-    w90 = exp(w90);
-    w89 = w89 + w90;
-    w90 = w6 - w62;
-    w90 = w90 * w90;
-    w63 = w63 + w90;
-    w90 = w14 * w63;
-    w90 = exp(w90);
-    w89 = w89 + w90;
-    w90 = w6 - w64;
-    w90 = w90 * w90;
-    w65 = w65 + w90;
-    w90 = w14 * w65;
-    w90 = exp(w90);
-    w89 = w89 + w90;
-    w90 = w6 - w66;
-    w90 = w90 * w90;
-    w67 = w67 + w90;
-    w90 = w14 * w67;
-    w90 = exp(w90);
-    w89 = w89 + w90;
-    w90 = w6 - w68;
-    w90 = w90 * w90;
-    w69 = w69 + w90;
-    w90 = w14 * w69;
-    w90 = exp(w90);
-    w89 = w89 + w90;
-    w90 = w6 - w70;
-    w90 = w90 * w90;
-    w71 = w71 + w90;
-    w90 = w14 * w71;
-    w90 = exp(w90);
-    w89 = w89 + w90;
-    w90 = w6 - w72;
-    w90 = w90 * w90;
-    w73 = w73 + w90;
-    w90 = w14 * w73;
-    w90 = exp(w90);
-    w89 = w89 + w90;
-    w6 = w6 - w74;
-    w6 = w6 * w6;
-    w9 = w9 + w6;
-    w6 = w14 * w9;
-    w6 = exp(w6);
-    w89 = w89 + w6;
-    w80 = w80 * w89;
-    w80 = w80 / w75;
-    w79 = w79 - w80;
-    w80 = w10 / w75;
-    w79 = w79 - w80;
-    w79 = w79 + w2;
-    w2 = s->phi[4];
-    w80 = w74 * w2;
-    w85 = w74 * w85;
-    w85 = w80 + w85;
-    w85 = w85 - w83;
-    w77 = w76 * w77;
-    w85 = w85 - w77;
-    w79 = w79 + w85;
-    w79 = w1 - w79;
-    w0 = w0 * w79;
-    w3 = w3 - w0;
-    dstate[9] = w3;                          /* z_{5,2}' (eq. 3) */
-    dstate[10] = w5;                         /* phi_1' (eq. 23) */
-    dstate[11] = w11;                        /* phi_2' (eq. 23) */
-    dstate[12] = w81;                        /* phi_3' (eq. 23) */
-    dstate[13] = w85;                        /* phi_4' (eq. 23) */
-    w85 = s->phi[5];
-    w81 = w74 * w85;
-    w79 = w74 * w79;
-    w81 = w81 + w79;
-    w81 = w81 - w87;
-    w76 = w76 * w2;
-    w81 = w81 - w76;
-    dstate[14] = w81;                        /* phi_5' (eq. 23) */
-    w8 = w8 * w85;
-    w8 = w8 - w80;
-    dstate[15] = w8;                         /* phi_6' (eq. 23) */
-    w8 = 20.0;
-    w4 = w4 * w4;
-    w4 = w8 * w4;
-    w4 = w4 * w17;
-    w4 = w4 / w75;
-    w17 = 0.1;
-    w12 = w17 * w12;
-    w4 = w4 - w12;
-    dstate[16] = w4;                         /* theta_1' (eq. 16) */
-    w7 = w7 * w7;
-    w7 = w8 * w7;
-    w7 = w7 * w84;
-    w7 = w7 / w75;
-    w82 = w17 * w82;
-    w7 = w7 - w82;
-    dstate[17] = w7;                         /* theta_2' (eq. 16) */
-    w78 = w78 * w78;
-    w78 = w8 * w78;
-    w78 = w78 * w88;
-    w78 = w78 / w75;
-    w86 = w17 * w86;
-    w78 = w78 - w86;
-    dstate[18] = w78;                        /* theta_3' (eq. 16) */
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = w10 * w89;
-    w10 = w10 / w75;
-    w13 = w17 * w13;
-    w10 = w10 - w13;
-    dstate[19] = w10;                        /* theta_4' (eq. 16) */
-    w10 = x[4];
-    w1 = w10 - w1;
-    w1 = w1 - w2;
-    w1 = w1 * w1;
-    w8 = w8 * w1;
-    w15 = w10 - w15;
-    w15 = w15 * w15;
-    w16 = w16 + w15;
-    w16 = w14 * w16;
-    w16 = exp(w16);
-    w18 = w10 - w18;
-    w18 = w18 * w18;
-    w19 = w19 + w18;
-    w19 = w14 * w19;
-    w19 = exp(w19);
-    w16 = w16 + w19;
-    w20 = w10 - w20;
-    w20 = w20 * w20;
-    w21 = w21 + w20;
-    w21 = w14 * w21;
-    w21 = exp(w21);
-    w16 = w16 + w21;
-    w22 = w10 - w22;
-    w22 = w22 * w22;
-    w23 = w23 + w22;
-    w23 = w14 * w23;
-    w23 = exp(w23);
-    w16 = w16 + w23;
-    w24 = w10 - w24;
-    w24 = w24 * w24;
-    w25 = w25 + w24;
-    w25 = w14 * w25;
-    w25 = exp(w25);
-    w16 = w16 + w25;
-    w26 = w10 - w26;
-    w26 = w26 * w26;
-    w27 = w27 + w26;
-    w27 = w14 * w27;
-    w27 = exp(w27);
-    w16 = w16 + w27;
-    w28 = w10 - w28;
-    w28 = w28 * w28;
-    w29 = w29 + w28;
-    w29 = w14 * w29;
-    w29 = exp(w29);
-    w16 = w16 + w29;
-    w30 = w10 - w30;
-    w30 = w30 * w30;
-    w31 = w31 + w30;
-    w31 = w14 * w31;
-    w31 = exp(w31);
-    w16 = w16 + w31;
-    w32 = w10 - w32;
-    w32 = w32 * w32;
-    w33 = w33 + w32;
-    w33 = w14 * w33;
-    w33 = exp(w33);
-    w16 = w16 + w33;
-    w34 = w10 - w34;
-    w34 = w34 * w34;
-    w35 = w35 + w34;
-    w35 = w14 * w35;
-    w35 = exp(w35);
-    w16 = w16 + w35;
-    w36 = w10 - w36;
-    w36 = w36 * w36;
-    w37 = w37 + w36;
-    w37 = w14 * w37;
-    w37 = exp(w37);
-    w16 = w16 + w37;
-    w38 = w10 - w38;
-    w38 = w38 * w38;
-    w39 = w39 + w38;
-    w39 = w14 * w39;
-    w39 = exp(w39);
-    w16 = w16 + w39;
-    w40 = w10 - w40;
-    w40 = w40 * w40;
-    w41 = w41 + w40;
-    w41 = w14 * w41;
-    w41 = exp(w41);
-    w16 = w16 + w41;
-    w42 = w10 - w42;
-    w42 = w42 * w42;
-    w43 = w43 + w42;
-    w43 = w14 * w43;
-    w43 = exp(w43);
-    w16 = w16 + w43;
-    w44 = w10 - w44;
-    w44 = w44 * w44;
-    w45 = w45 + w44;
-    w45 = w14 * w45;
-    w45 = exp(w45);
-    w16 = w16 + w45;
-    w46 = w10 - w46;
-    w46 = w46 * w46;
-    w47 = w47 + w46;
-    w47 = w14 * w47;
-    w47 = exp(w47);
-    w16 = w16 + w47;
-    w48 = w10 - w48;
-    w48 = w48 * w48;
-    w49 = w49 + w48;
-    w49 = w14 * w49;
-    w49 = exp(w49);
-    w16 = w16 + w49;
-    w50 = w10 - w50;
-    w50 = w50 * w50;
-    w51 = w51 + w50;
-    w51 = w14 * w51;
-    w51 = exp(w51);
-    w16 = w16 + w51;
-    w52 = w10 - w52;
-    w52 = w52 * w52;
-    w53 = w53 + w52;
-    w53 = w14 * w53;
-    w53 = exp(w53);
-    w16 = w16 + w53;
-    w54 = w10 - w54;
-    w54 = w54 * w54;
-    w55 = w55 + w54;
-    w55 = w14 * w55;
-    w55 = exp(w55);
-    w16 = w16 + w55;
-    w56 = w10 - w56;
-    w56 = w56 * w56;
-    w57 = w57 + w56;
-    w57 = w14 * w57;
-    w57 = exp(w57);
-    w16 = w16 + w57;
-    w58 = w10 - w58;
-    w58 = w58 * w58;
-    w59 = w59 + w58;
-    w59 = w14 * w59;
-    w59 = exp(w59);
-    w16 = w16 + w59;
-    w60 = w10 - w60;
-    w60 = w60 * w60;
-    w61 = w61 + w60;
-    w61 = w14 * w61;
-    w61 = exp(w61);
-    w16 = w16 + w61;
-    w62 = w10 - w62;
-    w62 = w62 * w62;
-    w63 = w63 + w62;
-    w63 = w14 * w63;
-    w63 = exp(w63);
-    w16 = w16 + w63;
-    w64 = w10 - w64;
-    w64 = w64 * w64;
-    w65 = w65 + w64;
-    w65 = w14 * w65;
-    w65 = exp(w65);
-    w16 = w16 + w65;
-    w66 = w10 - w66;
-    w66 = w66 * w66;
-    w67 = w67 + w66;
-    w67 = w14 * w67;
-    w67 = exp(w67);
-    w16 = w16 + w67;
-    w68 = w10 - w68;
-    w68 = w68 * w68;
-    w69 = w69 + w68;
-    w69 = w14 * w69;
-    w69 = exp(w69);
-    w16 = w16 + w69;
-    w70 = w10 - w70;
-    w70 = w70 * w70;
-    w71 = w71 + w70;
-    w71 = w14 * w71;
-    w71 = exp(w71);
-    w16 = w16 + w71;
-    w72 = w10 - w72;
-    w72 = w72 * w72;
-    w73 = w73 + w72;
-    w73 = w14 * w73;
-    w73 = exp(w73);
-    w16 = w16 + w73;
-    w10 = w10 - w74;
-    w10 = w10 * w10;
-    w9 = w9 + w10;
-    w14 = w14 * w9;
-    w14 = exp(w14);
-    w16 = w16 + w14;
-    w8 = w8 * w16;
-    w8 = w8 / w75;
-    w75 = s->theta[4];
-    w17 = w17 * w75;
-    w8 = w8 - w17;
-    dstate[20] = w8;                         /* theta_5' (eq. 16) */
 }
 
 /* One sample of euler integration of the state derivative, x and y_r held. */
 static void order5_step_kernel(const order5_state *s, const order5_real *x, order5_real y_r, order5_real *u, order5_state *next)
 {
-    order5_real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15, w16, w17, w18;
-    order5_real w19, w20, w21, w22, w23, w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34, w35;
-    order5_real w36, w37, w38, w39, w40, w41, w42, w43, w44, w45, w46, w47, w48, w49, w50, w51, w52;
-    order5_real w53, w54, w55, w56, w57, w58, w59, w60, w61, w62, w63, w64, w65, w66, w67, w68, w69;
-    order5_real w70, w71, w72, w73, w74, w75, w76, w77, w78, w79, w80, w81, w82, w83, w84, w85, w86;
-    order5_real w87, w88, w89, w90, w91, w92, w93, w94, w95, w96, w97, w98, w99, w100, w101, w102;
-    order5_real w103, w104, w105, w106, w107, w108, w109, w110, w111, w112, w113, w114, w115, w116;
-    order5_real w117, w118, w119, w120, w121, w122, w123, w124, w125, w126, w127, w128, w129, w130;
-    order5_real w131, w132, w133, w134, w135, w136, w137, w138, w139, w140, w141, w142;
+    order5_real w0;
+    order5_real w1;
+    order5_real w2;
+    order5_real w3;
+    order5_real w4;
+    order5_real w5;
+    order5_real w6;
+    order5_real w7;
+    order5_real w8;
+    order5_real w9;
+    order5_real w10;
+    order5_real w11;
+    order5_real w12;
+    order5_real w13;
+    order5_real w14;
+    order5_real w15;
+    order5_real w16;
+    order5_real w17;
+    order5_real w18;
+    order5_real w19;
+    order5_real w20;
+    order5_real w21;
+    order5_real w22;
+    order5_real w23;
+    order5_real w24;
+    order5_real w25;
+    order5_real w26;
+    order5_real w27;
+    order5_real w28;
+    order5_real w29;
+    order5_real w30;
+    order5_real w31;
+    order5_real w32;
+    order5_real w33;
+    order5_real w34;
+    order5_real w35;
+    order5_real w36;
+    order5_real w37;
+    order5_real w38;
+    order5_real w39;
+    order5_real w40;
+    order5_real w41;
+    order5_real w42;
+    order5_real w43;
+    order5_real w44;
+    order5_real w45;
+    order5_real w46;
+    order5_real w47;
+    order5_real w48;
+    order5_real w49;
+    order5_real w50;
+    order5_real w51;
+    order5_real w52;
+    order5_real w53;
+    order5_real w54;
+    order5_real w55;
+    order5_real w56;
+    order5_real w57;
+    order5_real w58;
+    order5_real w59;
+    order5_real w60;
+    order5_real w61;
+    order5_real w62;
+    order5_real w63;
+    order5_real w64;
+    order5_real w65;
+    order5_real w66;
+    order5_real w67;
+    order5_real w68;
+    order5_real w69;
+    order5_real w70;
+    order5_real w71;
+    order5_real w72;
+    order5_real w73;
+    order5_real w74;
+    order5_real w75;
+    order5_real w76;
+    order5_real w77;
+    order5_real w78;
+    order5_real w79;
+    order5_real w80;
+    order5_real w81;
+    order5_real w82;
+    order5_real w83;
+    order5_real w84;
+    order5_real w85;
+    order5_real w86;
+    order5_real w87;
+    order5_real w88;
+    order5_real w89;
+    order5_real w90;
+    order5_real w91;
+    order5_real w92;
+    order5_real w93;
+    order5_real w94;
+    order5_real w95;
+    order5_real w96;
+    order5_real w97;
+    order5_real w98;
+    order5_real w99;
+    order5_real w100;
+    order5_real w101;
+    order5_real w102;
+    order5_real w103;
+    order5_real w104;
+    order5_real w105;
+    order5_real w106;
+    order5_real w107;
+    order5_real w108;
+    order5_real w109;
+    order5_real w110;
+    order5_real w111;
+    order5_real w112;
+    order5_real w113;
+    order5_real w114;
+    order5_real w115;
+    order5_real w116;
+    order5_real w117;
+    order5_real w118;
+    order5_real w119;
+    order5_real w120;
+    order5_real w121;
+    order5_real w122;
+    order5_real w123;
+    order5_real w124;
+    order5_real w125;
+    order5_real w126;
+    order5_real w127;
+    order5_real w128;
+    order5_real w129;
+    order5_real w130;
+    order5_real w131;
+    order5_real w132;
+    order5_real w133;
+    order5_real w134;
+    order5_real w135;
+    order5_real w136;
+    order5_real w137;
+    order5_real w138;
+    order5_real w139;
+    order5_real w140;
+    order5_real w141;
+    order5_real w142;
     w0 = -20.0;
     w1 = x[4];
     w2 = s->z[4][0];
     w3 = w1 - w2;
     w4 = s->phi[4];
-    w3 = w3 - w4;
+    w3 = w3 - w4;                            /* S_5 (error of step 5, sec. 3) */
     w5 = w0 * w3;
     w6 = s->theta[4];
     w7 = w3 * w6;
@@ -2729,7 +1898,7 @@ static void order5_step_kernel(const order5_state *s, const order5_real *x, orde
     w1 = w134 + w1;
     w1 = w8 * w1;
     w1 = exp(w1);
-    w10 = w10 + w1;
+    w10 = w10 + w1;                          /* Psi_5 (RBF energy, Lemma 1) */
     w7 = w7 * w10;
     w1 = 2.0;
     w7 = w7 / w1;
@@ -2745,7 +1914,7 @@ static void order5_step_kernel(const order5_state *s, const order5_real *x, orde
     w138 = s->z[3][0];
     w16 = w16 - w138;
     w139 = s->phi[3];
-    w16 = w16 - w139;
+    w16 = w16 - w139;                        /* S_4 (error of step 4, sec. 3) */
     w140 = w0 * w16;
     w141 = s->theta[3];
     w142 = w16 * w141;
@@ -2837,7 +2006,7 @@ static void order5_step_kernel(const order5_state *s, const order5_real *x, orde
     w17 = w17 + w130;
     w134 = w8 * w134;
     w134 = exp(w134);
-    w17 = w17 + w134;
+    w17 = w17 + w134;                        /* Psi_4 (RBF energy, Lemma 1) */
     w142 = w142 * w17;
     w142 = w142 / w1;
     w140 = w140 - w142;
@@ -2850,7 +2019,7 @@ static void order5_step_kernel(const order5_state *s, const order5_real *x, orde
     w130 = s->z[2][0];
     w14 = w14 - w130;
     w126 = s->phi[2];
-    w14 = w14 - w126;
+    w14 = w14 - w126;                        /* S_3 (error of step 3, sec. 3) */
     w122 = w0 * w14;
     w118 = s->theta[2];
     w114 = w14 * w118;
@@ -2942,7 +2111,7 @@ static void order5_step_kernel(const order5_state *s, const order5_real *x, orde
     w15 = w15 + w129;
     w133 = w8 * w133;
     w133 = exp(w133);
-    w15 = w15 + w133;
+    w15 = w15 + w133;                        /* Psi_3 (RBF energy, Lemma 1) */
     w114 = w114 * w15;
     w114 = w114 / w1;
     w122 = w122 - w114;
@@ -2955,7 +2124,7 @@ static void order5_step_kernel(const order5_state *s, const order5_real *x, orde
     w129 = s->z[1][0];
     w12 = w12 - w129;
     w125 = s->phi[1];
-    w12 = w12 - w125;
+    w12 = w12 - w125;                        /* S_2 (error of step 2, sec. 3) */
     w0 = w0 * w12;
     w121 = s->theta[1];
     w117 = w12 * w121;
@@ -3047,7 +2216,7 @@ static void order5_step_kernel(const order5_state *s, const order5_real *x, orde
     w13 = w13 + w128;
     w132 = w8 * w132;
     w132 = exp(w132);
-    w13 = w13 + w132;
+    w13 = w13 + w132;                        /* Psi_2 (RBF energy, Lemma 1) */
     w117 = w117 * w13;
     w117 = w117 / w1;
     w0 = w0 - w117;
@@ -3061,7 +2230,7 @@ static void order5_step_kernel(const order5_state *s, const order5_real *x, orde
     w124 = s->z[0][0];
     w9 = w9 - w124;
     w120 = s->phi[0];
-    w9 = w9 - w120;
+    w9 = w9 - w120;                          /* S_1 (error of step 1, sec. 3) */
     w116 = w128 * w9;
     w112 = s->theta[0];
     w108 = w9 * w112;
@@ -3153,7 +2322,7 @@ static void order5_step_kernel(const order5_state *s, const order5_real *x, orde
     w11 = w11 + w127;
     w8 = w8 * w131;
     w8 = exp(w8);
-    w11 = w11 + w8;
+    w11 = w11 + w8;                          /* Psi_1 (RBF energy, Lemma 1) */
     w108 = w108 * w11;
     w108 = w108 / w1;
     w116 = w116 - w108;
@@ -3169,37 +2338,37 @@ static void order5_step_kernel(const order5_state *s, const order5_real *x, orde
     w127 = w8 + w127;
     w123 = 5.0;
     w119 = w123 * w120;
-    w127 = w127 - w119;
-    w116 = w116 + w127;
+    w127 = w127 - w119;                      /* dphi_1 (eq. 23) */
+    w116 = w116 + w127;                      /* v_2 (input of command filter 2, eq. 3); alpha_1 (virtual law, eq. 14) */
     w116 = w129 - w116;
     w119 = w18 * w116;
     w119 = w132 + w119;
     w115 = w18 * w120;
     w119 = w119 - w115;
     w115 = w123 * w125;
-    w119 = w119 - w115;
-    w0 = w0 + w119;
+    w119 = w119 - w115;                      /* dphi_2 (eq. 23) */
+    w0 = w0 + w119;                          /* v_3 (input of command filter 3, eq. 3); alpha_2 (virtual law, eq. 14) */
     w0 = w130 - w0;
     w115 = w18 * w0;
     w115 = w133 + w115;
     w115 = w115 - w8;
     w8 = w123 * w126;
-    w115 = w115 - w8;
-    w122 = w122 + w115;
+    w115 = w115 - w8;                        /* dphi_3 (eq. 23) */
+    w122 = w122 + w115;                      /* v_4 (input of command filter 4, eq. 3); alpha_3 (virtual law, eq. 14) */
     w122 = w138 - w122;
     w8 = w18 * w122;
     w8 = w134 + w8;
     w8 = w8 - w132;
     w132 = w123 * w139;
-    w8 = w8 - w132;
-    w140 = w140 + w8;
+    w8 = w8 - w132;                          /* dphi_4 (eq. 23) */
+    w140 = w140 + w8;                        /* v_5 (input of command filter 5, eq. 3); alpha_4 (virtual law, eq. 14) */
     w140 = w2 - w140;
     w18 = w18 * w140;
     w137 = w137 + w18;
     w137 = w137 - w133;
     w123 = w123 * w4;
-    w137 = w137 - w123;
-    w5 = w5 + w137;
+    w137 = w137 - w123;                      /* dphi_5 (eq. 23) */
+    w5 = w5 + w137;                          /* alpha_5 (u, eq. 14, 19) */
     *u = w5;                                 /* u = alpha_5 (eq. 14, 19) */
     w5 = 0.2;
     w123 = w5 * w108;
@@ -3265,7 +2434,7 @@ static void order5_step_kernel(const order5_state *s, const order5_real *x, orde
     w4 = w4 + w137;
     next->phi[4] = w4;                       /* phi_5 at the next sample */
     w128 = w128 * w136;
-    w128 = w128 - w134;
+    w128 = w128 - w134;                      /* dphi_6 (eq. 23) */
     w128 = w124 * w128;
     w136 = w136 + w128;
     next->phi[5] = w136;                     /* phi_6 at the next sample */
@@ -3331,58 +2500,82 @@ static void order5_gains_kernel(const order5_real *x, order5_real *g)
     g[4] = w0;                               /* g_5(xbar_5) (eq. 1) */
 }
 
-/* order5_OK, or order5_ERR_INPUT (x or y_r not finite),
- * or order5_ERR_GAIN (some g_i(x) not finite or |g_i(x)| < order5_G_FLOOR). */
-static int order5_check_inputs(const order5_real x[order5_N], order5_real y_r)
+/* ORDER5_OK, or ORDER5_ERR_INPUT (x or y_r not finite),
+ * or ORDER5_ERR_GAIN (some g_i(x) not finite or |g_i(x)| < ORDER5_G_FLOOR). Every loop runs to its end:
+ * the time taken does not depend on which check fails. */
+static order5_status order5_check_inputs(const order5_real x[ORDER5_N], order5_real y_r)
 {
-    order5_real g[order5_N];
+    order5_status status = ORDER5_OK;
     int i;
 
-    if (!isfinite(y_r))
-        return order5_ERR_INPUT;
-    for (i = 0; i < order5_N; i++)
-        if (!isfinite(x[i]))
-            return order5_ERR_INPUT;
-    order5_gains_kernel(x, g);
-    for (i = 0; i < order5_N; i++)
-        if (!isfinite(g[i]) || (g[i] < order5_G_FLOOR && g[i] > -order5_G_FLOOR))
-            return order5_ERR_GAIN;
-    return order5_OK;
-}
-
-/* 1 if the first order5_NW reals of s (z, phi, theta) are all finite, else 0. */
-static int order5_state_is_finite(const order5_state *s)
-{
-    int i;
-
-    for (i = 0; i < order5_N; i++)
-        if (!isfinite(s->z[i][0]) || !isfinite(s->z[i][1]) || !isfinite(s->theta[i]))
-            return 0;
-    for (i = 0; i <= order5_N; i++)
-        if (!isfinite(s->phi[i]))
-            return 0;
-    return 1;
-}
-
-/* order5_OK, or order5_ERR_NONFINITE (the computed u = alpha_n is not finite). */
-static int order5_check_u(order5_real v)
-{
-    if (!isfinite(v))
-        return order5_ERR_NONFINITE;
-    return order5_OK;
-}
-
-/* The end of a sample: a refused one (status != order5_OK) gets the safe u, 0;
- * a good one gets u = v. */
-static int order5_finish(const order5_state *s, int status, order5_real v, order5_real *u)
-{
-    (void)s;
-    if (status != order5_OK) {
-        *u = 0.0;
-        return status;
+    if (isfinite(y_r) == 0) {
+        status = ORDER5_ERR_INPUT;
     }
-    *u = v;
-    return order5_OK;
+    for (i = 0; i < ORDER5_N; i++) {
+        if (isfinite(x[i]) == 0) {
+            status = ORDER5_ERR_INPUT;
+        }
+    }
+    if (status == ORDER5_OK) {
+        order5_real g[ORDER5_N];
+
+        order5_gains_kernel(x, g);
+        for (i = 0; i < ORDER5_N; i++) {
+            if ((isfinite(g[i]) == 0) || ((g[i] < ORDER5_G_FLOOR) && (g[i] > -ORDER5_G_FLOOR))) {
+                status = ORDER5_ERR_GAIN;
+            }
+        }
+    }
+    return status;
+}
+
+/* true if the first ORDER5_NW reals of s (z, phi, theta) are all finite. */
+static bool order5_state_is_finite(const order5_state *s)
+{
+    bool finite = true;
+    int i;
+
+    for (i = 0; i < ORDER5_N; i++) {
+        if ((isfinite(s->z[i][0]) == 0) || (isfinite(s->z[i][1]) == 0) || (isfinite(s->theta[i]) == 0)) {
+            finite = false;
+        }
+    }
+    for (i = 0; i <= ORDER5_N; i++) {
+        if ((isfinite(s->phi[i]) == 0)) {
+            finite = false;
+        }
+    }
+    return finite;
+}
+
+/* ORDER5_OK, or ORDER5_ERR_NONFINITE (the computed u = alpha_n is not finite). */
+static order5_status order5_check_u(order5_real v)
+{
+    order5_status status = ORDER5_OK;
+
+    if (isfinite(v) == 0) {
+        status = ORDER5_ERR_NONFINITE;
+    }
+    else {
+        /* finite: ORDER5_OK */
+    }
+    return status;
+}
+
+/* The end of a sample: a refused one (status != ORDER5_OK) gets the safe u, 0;
+ * a good one gets u = v. */
+static order5_status order5_finish(const order5_state *s, order5_status status, order5_real v, order5_real *u)
+{
+    order5_status result = status;
+
+    (void)s;
+    if (status != ORDER5_OK) {
+        *u = 0.0;
+    }
+    else {
+        *u = v;
+    }
+    return result;
 }
 
 void order5_init(order5_state *s)
@@ -3411,39 +2604,34 @@ void order5_init(order5_state *s)
     s->u_last = 0.0;
 }
 
-int order5_output(const order5_state *s, const order5_real x[order5_N], order5_real y_r, order5_real *u)
+order5_status order5_output(const order5_state *s, const order5_real x[ORDER5_N], order5_real y_r, order5_real *u)
 {
     order5_real v = 0.0;
-    int status = order5_check_inputs(x, y_r);
+    order5_status status = order5_check_inputs(x, y_r);
 
-    if (status == order5_OK) {
+    if (status == ORDER5_OK) {
         order5_output_kernel(s, x, y_r, &v);
         status = order5_check_u(v);
     }
     return order5_finish(s, status, v, u);
 }
 
-int order5_derivative(const order5_state *s, const order5_real x[order5_N], order5_real y_r,
-                 order5_real dstate[order5_NW])
+order5_status order5_step(order5_state *s, const order5_real x[ORDER5_N], order5_real y_r, order5_real *u)
 {
-    order5_derivative_kernel(s, x, y_r, dstate);
-    return order5_OK;
-}
-
-int order5_step(order5_state *s, const order5_real x[order5_N], order5_real y_r, order5_real *u)
-{
-    order5_state next = *s;
+    order5_state next;
     order5_real v = 0.0;
-    int status = order5_check_inputs(x, y_r);
+    order5_status status = order5_check_inputs(x, y_r);
 
-    if (status == order5_OK) {
+    next = *s;
+    if (status == ORDER5_OK) {
         order5_step_kernel(s, x, y_r, &v, &next);
         status = order5_check_u(v);
-        if (status == order5_OK && !order5_state_is_finite(&next))
-            status = order5_ERR_NONFINITE;
+        if ((status == ORDER5_OK) && !order5_state_is_finite(&next)) {
+            status = ORDER5_ERR_NONFINITE;
+        }
     }
     status = order5_finish(s, status, v, u);
-    if ((status & order5_ERR_MASK) == 0) {  /* a good sample: advance; a refused one leaves *s alone */
+    if ((status & ORDER5_ERR_MASK) == 0u) {  /* a good sample: advance; a refused one leaves *s alone */
         next.u_last = *u;
         *s = next;
     }

@@ -16,7 +16,10 @@ order5_HDRS := $(order5_DIR)/order5.h
 order5_INCS := $(order5_DIR)
 order5_CFLAGS := -I$(order5_DIR)
 order5_LDLIBS := -lm
-# the plant model (simulation and tests on a host, not for a firmware) and the timer-interrupt example
+# simulation only (order5_derivative), the plant model (simulation and tests on a host: neither is
+# for a firmware) and the timer-interrupt example
+order5_SIM_SRCS := $(order5_DIR)/order5_sim.c
+order5_SIM_HDRS := $(order5_DIR)/order5_sim.h
 order5_PLANT_SRCS := $(order5_DIR)/order5_plant.c
 order5_PLANT_HDRS := $(order5_DIR)/order5_plant.h
 order5_EXAMPLE_SRCS := $(order5_DIR)/example/main.c

@@ -8,7 +8,10 @@
 
 static void order5_plant_kernel(const order5_real *x, order5_real u, order5_real *dx)
 {
-    order5_real w0, w1, w2, w3;
+    order5_real w0;
+    order5_real w1;
+    order5_real w2;
+    order5_real w3;
     w0 = x[1];
     w1 = x[0];
     w2 = w1 * w1;
@@ -37,7 +40,7 @@ static void order5_plant_kernel(const order5_real *x, order5_real u, order5_real
     dx[4] = w2;                              /* x_5' (eq. 1) */
 }
 
-void order5_plant(const order5_real x[order5_N], order5_real u, order5_real dx[order5_N])
+void order5_plant(const order5_real x[ORDER5_N], order5_real u, order5_real dx[ORDER5_N])
 {
     order5_plant_kernel(x, u, dx);
 }

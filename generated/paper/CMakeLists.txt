@@ -8,6 +8,9 @@
 #       static library of paper.c alone (the controller), C99; linking it adds this folder to
 #       the include path and the math library. It is compiled with your toolchain and flags
 #       (for a Cortex-M4F: -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16).
+#   paper_sim
+#       paper_sim.c, simulation only (paper_derivative): built only when something links it
+#       or when asked for (cmake --build . --target paper_sim). Not for a firmware.
 #   paper_plant
 #       the plant model paper_plant.c, for simulation and tests on a host: built only when
 #       something links it or when asked for (cmake --build . --target paper_plant).
@@ -35,3 +38,7 @@ endif()
 add_library(paper_plant STATIC EXCLUDE_FROM_ALL paper_plant.c paper_plant.h)
 target_link_libraries(paper_plant PUBLIC paper)
 set_target_properties(paper_plant PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
+
+add_library(paper_sim STATIC EXCLUDE_FROM_ALL paper_sim.c paper_sim.h)
+target_link_libraries(paper_sim PUBLIC paper)
+set_target_properties(paper_sim PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)

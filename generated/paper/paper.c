@@ -15,16 +15,19 @@
  *   theta_i' = h_i S_i^2 Psi_i / (2 eps_i^2) - sigma_i theta_i                      eq. 16
  *
  * The kernels below are printed from the CasADi expression graph of these equations
- * (common subexpressions shared); w0, w1, ... are its work registers.
- * Operations: output 366, derivative 377, step 404, gains 0.
+ * (common subexpressions shared); w0, w1, ... are its work registers. A register that holds one
+ * of the signals above when it is computed is marked with the signal's name and equation.
+ * Operations: output 366, step 404, gains 0 (paper_derivative, for
+ * simulation only, is in paper_sim.c).
  *
  * Runtime guard of paper_step and paper_output (status codes in paper.h): finite x and y_r,
- * x within the plausibility limits, |g_i(x)| >= paper_G_FLOOR for every i (eq. 14 divides by g_i),
+ * x within the plausibility limits, |g_i(x)| >= PAPER_G_FLOOR for every i (eq. 14 divides by g_i),
  * a finite result.
  */
 #include "paper.h"
 
 #include <math.h>
+#include <stdbool.h>
 
 #ifdef __FINITE_MATH_ONLY__
 #if __FINITE_MATH_ONLY__
@@ -35,15 +38,55 @@
 /* u = alpha_n: eq. 14 for i = 1..n-1 feeding eq. 19. */
 static void paper_output_kernel(const paper_state *s, const paper_real *x, paper_real y_r, paper_real *u)
 {
-    paper_real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15, w16, w17, w18;
-    paper_real w19, w20, w21, w22, w23, w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34, w35;
-    paper_real w36, w37, w38, w39, w40, w41, w42;
+    paper_real w0;
+    paper_real w1;
+    paper_real w2;
+    paper_real w3;
+    paper_real w4;
+    paper_real w5;
+    paper_real w6;
+    paper_real w7;
+    paper_real w8;
+    paper_real w9;
+    paper_real w10;
+    paper_real w11;
+    paper_real w12;
+    paper_real w13;
+    paper_real w14;
+    paper_real w15;
+    paper_real w16;
+    paper_real w17;
+    paper_real w18;
+    paper_real w19;
+    paper_real w20;
+    paper_real w21;
+    paper_real w22;
+    paper_real w23;
+    paper_real w24;
+    paper_real w25;
+    paper_real w26;
+    paper_real w27;
+    paper_real w28;
+    paper_real w29;
+    paper_real w30;
+    paper_real w31;
+    paper_real w32;
+    paper_real w33;
+    paper_real w34;
+    paper_real w35;
+    paper_real w36;
+    paper_real w37;
+    paper_real w38;
+    paper_real w39;
+    paper_real w40;
+    paper_real w41;
+    paper_real w42;
     w0 = -20.0;
     w1 = x[1];
     w2 = s->z[1][0];
     w3 = w1 - w2;
     w4 = s->phi[1];
-    w3 = w3 - w4;
+    w3 = w3 - w4;                            /* S_2 (error of step 2, sec. 3) */
     w0 = w0 * w3;
     w5 = s->theta[1];
     w5 = w3 * w5;
@@ -317,7 +360,7 @@ static void paper_output_kernel(const paper_state *s, const paper_real *x, paper
     w1 = w39 + w1;
     w1 = w6 * w1;
     w1 = exp(w1);
-    w8 = w8 + w1;
+    w8 = w8 + w1;                            /* Psi_2 (RBF energy, Lemma 1) */
     w5 = w5 * w8;
     w8 = 2.0;
     w5 = w5 / w8;
@@ -334,7 +377,7 @@ static void paper_output_kernel(const paper_state *s, const paper_real *x, paper
     w40 = s->z[0][0];
     w7 = w7 - w40;
     w41 = s->phi[0];
-    w7 = w7 - w41;
+    w7 = w7 - w41;                           /* S_1 (error of step 1, sec. 3) */
     w1 = w1 * w7;
     w42 = s->theta[0];
     w42 = w7 * w42;
@@ -426,7 +469,7 @@ static void paper_output_kernel(const paper_state *s, const paper_real *x, paper
     w9 = w9 + w38;
     w6 = w6 * w39;
     w6 = exp(w6);
-    w9 = w9 + w6;
+    w9 = w9 + w6;                            /* Psi_1 (RBF energy, Lemma 1) */
     w42 = w42 * w9;
     w42 = w42 / w8;
     w1 = w1 - w42;
@@ -442,477 +485,78 @@ static void paper_output_kernel(const paper_state *s, const paper_real *x, paper
     w3 = w3 + w40;
     w40 = 5.0;
     w7 = w40 * w41;
-    w3 = w3 - w7;
-    w1 = w1 + w3;
+    w3 = w3 - w7;                            /* dphi_1 (eq. 23) */
+    w1 = w1 + w3;                            /* v_2 (input of command filter 2, eq. 3); alpha_1 (virtual law, eq. 14) */
     w2 = w2 - w1;
     w2 = w10 * w2;
     w5 = w5 + w2;
     w10 = w10 * w41;
     w5 = w5 - w10;
     w40 = w40 * w4;
-    w5 = w5 - w40;
-    w0 = w0 + w5;
+    w5 = w5 - w40;                           /* dphi_2 (eq. 23) */
+    w0 = w0 + w5;                            /* alpha_2 (u, eq. 14, 19) */
     *u = w0;                                 /* u = alpha_2 (eq. 14, 19) */
-}
-
-/* State derivative: eq. 3 (filters), eq. 23 (compensation), eq. 16 (adaptive laws). */
-static void paper_derivative_kernel(const paper_state *s, const paper_real *x, paper_real y_r, paper_real *dstate)
-{
-    paper_real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15, w16, w17, w18;
-    paper_real w19, w20, w21, w22, w23, w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34, w35;
-    paper_real w36, w37, w38, w39, w40, w41, w42, w43, w44, w45, w46, w47, w48, w49, w50, w51, w52;
-    paper_real w53, w54, w55, w56, w57, w58, w59, w60, w61, w62, w63, w64, w65, w66, w67, w68, w69;
-    paper_real w70, w71, w72, w73, w74, w75;
-    w0 = 50.0;
-    w1 = s->z[0][1];
-    w2 = w0 * w1;
-    dstate[0] = w2;                          /* z_{1,1}' (eq. 3) */
-    w3 = -200.0;
-    w1 = w3 * w1;
-    w4 = s->z[0][0];
-    w5 = y_r;
-    w5 = w4 - w5;
-    w6 = w0 * w5;
-    w1 = w1 - w6;
-    dstate[1] = w1;                          /* z_{1,2}' (eq. 3) */
-    w1 = s->z[1][1];
-    w6 = w0 * w1;
-    dstate[2] = w6;                          /* z_{2,1}' (eq. 3) */
-    w3 = w3 * w1;
-    w1 = s->z[1][0];
-    w6 = -5.0;
-    w7 = x[0];
-    w4 = w7 - w4;
-    w8 = s->phi[0];
-    w4 = w4 - w8;
-    w9 = w6 * w4;
-    w10 = s->theta[0];
-    w11 = w4 * w10;
-    w12 = -0.2222222222222222;
-    w13 = -3.0;
-    w14 = w7 - w13;
-    w14 = w14 * w14;
-    w15 = w12 * w14;
-    w15 = exp(w15);
-    w16 = -2.793103448275862;
-    w17 = w7 - w16;
-    w17 = w17 * w17;
-    w18 = w12 * w17;
-    w18 = exp(w18);
-    w15 = w15 + w18;
-    w18 = -2.586206896551724;
-    w19 = w7 - w18;
-    w19 = w19 * w19;
-    w20 = w12 * w19;
-    w20 = exp(w20);
-    w15 = w15 + w20;
-    w20 = -2.3793103448275863;
-    w21 = w7 - w20;
-    w21 = w21 * w21;
-    w22 = w12 * w21;
-    w22 = exp(w22);
-    w15 = w15 + w22;
-    w22 = -2.1724137931034484;
-    w23 = w7 - w22;
-    w23 = w23 * w23;
-    w24 = w12 * w23;
-    w24 = exp(w24);
-    w15 = w15 + w24;
-    w24 = -1.9655172413793103;
-    w25 = w7 - w24;
-    w25 = w25 * w25;
-    w26 = w12 * w25;
-    w26 = exp(w26);
-    w15 = w15 + w26;
-    w26 = -1.7586206896551724;
-    w27 = w7 - w26;
-    w27 = w27 * w27;
-    w28 = w12 * w27;
-    w28 = exp(w28);
-    w15 = w15 + w28;
-    w28 = -1.5517241379310345;
-    w29 = w7 - w28;
-    w29 = w29 * w29;
-    w30 = w12 * w29;
-    w30 = exp(w30);
-    w15 = w15 + w30;
-    w30 = -1.3448275862068966;
-    w31 = w7 - w30;
-    w31 = w31 * w31;
-    w32 = w12 * w31;
-    w32 = exp(w32);
-    w15 = w15 + w32;
-    w32 = -1.1379310344827587;
-    w33 = w7 - w32;
-    w33 = w33 * w33;
-    w34 = w12 * w33;
-    w34 = exp(w34);
-    w15 = w15 + w34;
-    w34 = -0.9310344827586206;
-    w35 = w7 - w34;
-    w35 = w35 * w35;
-    w36 = w12 * w35;
-    w36 = exp(w36);
-    w15 = w15 + w36;
-    w36 = -0.7241379310344827;
-    w37 = w7 - w36;
-    w37 = w37 * w37;
-    w38 = w12 * w37;
-    w38 = exp(w38);
-    w15 = w15 + w38;
-    w38 = -0.5172413793103448;
-    w39 = w7 - w38;
-    w39 = w39 * w39;
-    w40 = w12 * w39;
-    w40 = exp(w40);
-    w15 = w15 + w40;
-    w40 = -0.31034482758620685;
-    w41 = w7 - w40;
-    w41 = w41 * w41;
-    w42 = w12 * w41;
-    w42 = exp(w42);
-    w15 = w15 + w42;
-    w42 = -0.10344827586206895;
-    w43 = w7 - w42;
-    w43 = w43 * w43;
-    w44 = w12 * w43;
-    w44 = exp(w44);
-    w15 = w15 + w44;
-    w44 = 0.10344827586206895;
-    w45 = w7 - w44;
-    w45 = w45 * w45;
-    w46 = w12 * w45;
-    w46 = exp(w46);
-    w15 = w15 + w46;
-    w46 = 0.31034482758620685;
-    w47 = w7 - w46;
-    w47 = w47 * w47;
-    w48 = w12 * w47;
-    w48 = exp(w48);
-    w15 = w15 + w48;
-    w48 = 0.5172413793103448;
-    w49 = w7 - w48;
-    w49 = w49 * w49;
-    w50 = w12 * w49;
-    w50 = exp(w50);
-    w15 = w15 + w50;
-    w50 = 0.7241379310344827;
-    w51 = w7 - w50;
-    w51 = w51 * w51;
-    w52 = w12 * w51;
-    w52 = exp(w52);
-    w15 = w15 + w52;
-    w52 = 0.9310344827586206;
-    w53 = w7 - w52;
-    w53 = w53 * w53;
-    w54 = w12 * w53;
-    w54 = exp(w54);
-    w15 = w15 + w54;
-    w54 = 1.137931034482759;
-    w55 = w7 - w54;
-    w55 = w55 * w55;
-    w56 = w12 * w55;
-    w56 = exp(w56);
-    w15 = w15 + w56;
-    w56 = 1.3448275862068968;
-    w57 = w7 - w56;
-    w57 = w57 * w57;
-    w58 = w12 * w57;
-    w58 = exp(w58);
-    w15 = w15 + w58;
-    w58 = 1.5517241379310347;
-    w59 = w7 - w58;
-    w59 = w59 * w59;
-    w60 = w12 * w59;
-    w60 = exp(w60);
-    w15 = w15 + w60;
-    w60 = 1.7586206896551726;
-    w61 = w7 - w60;
-    w61 = w61 * w61;
-    w62 = w12 * w61;
-    w62 = exp(w62);
-    w15 = w15 + w62;
-    w62 = 1.9655172413793105;
-    w63 = w7 - w62;
-    w63 = w63 * w63;
-    w64 = w12 * w63;
-    w64 = exp(w64);
-    w15 = w15 + w64;
-    w64 = 2.1724137931034484;
-    w65 = w7 - w64;
-    w65 = w65 * w65;
-    w66 = w12 * w65;
-    w66 = exp(w66);
-    w15 = w15 + w66;
-    w66 = 2.3793103448275863;
-    w67 = w7 - w66;
-    w67 = w67 * w67;
-    w68 = w12 * w67;
-    w68 = exp(w68);
-    w15 = w15 + w68;
-    w68 = 2.586206896551724;
-    w69 = w7 - w68;
-    w69 = w69 * w69;
-    w70 = w12 * w69;
-    w70 = exp(w70);
-    w15 = w15 + w70;
-    w70 = 2.793103448275862;
-    w71 = w7 - w70;
-    w71 = w71 * w71;
-    w72 = w12 * w71;
-    w72 = exp(w72);
-    w15 = w15 + w72;
-    w72 = 3.0;
-    w7 = w7 - w72;
-    w7 = w7 * w7;
-    w73 = w12 * w7;
-    w73 = exp(w73);
-    w15 = w15 + w73;
-    w11 = w11 * w15;
-    w73 = 2.0;
-    w11 = w11 / w73;
-    w9 = w9 - w11;
-    w11 = w4 / w73;
-    w9 = w9 - w11;
-    w9 = w9 + w2;
-    w2 = s->phi[1];
-    w11 = w72 * w2;
-    w5 = w72 * w5;
-    w5 = w11 + w5;
-    w74 = 5.0;
-    w75 = w74 * w8;
-    w5 = w5 - w75;
-    w9 = w9 + w5;
-    w9 = w1 - w9;
-    w0 = w0 * w9;
-    w3 = w3 - w0;
-    dstate[3] = w3;                          /* z_{2,2}' (eq. 3) */
-    dstate[4] = w5;                          /* phi_1' (eq. 23) */
-    w5 = s->phi[2];
-    w3 = w72 * w5;
-    w9 = w72 * w9;
-    w3 = w3 + w9;
-    w8 = w72 * w8;
-    w3 = w3 - w8;
-    w74 = w74 * w2;
-    w3 = w3 - w74;
-    dstate[5] = w3;                          /* phi_2' (eq. 23) */
-    w6 = w6 * w5;
-    w6 = w6 - w11;
-    dstate[6] = w6;                          /* phi_3' (eq. 23) */
-    w6 = 20.0;
-    w4 = w4 * w4;
-    w4 = w6 * w4;
-    w4 = w4 * w15;
-    w4 = w4 / w73;
-    w15 = 0.1;
-    w10 = w15 * w10;
-    w4 = w4 - w10;
-    dstate[7] = w4;                          /* theta_1' (eq. 16) */
-    w4 = x[1];
-    w1 = w4 - w1;
-    w1 = w1 - w2;
-    w1 = w1 * w1;
-    w6 = w6 * w1;
-    w13 = w4 - w13;
-    w13 = w13 * w13;
-    w14 = w14 + w13;
-    w14 = w12 * w14;
-    w14 = exp(w14);
-    w16 = w4 - w16;
-    w16 = w16 * w16;
-    w17 = w17 + w16;
-    w17 = w12 * w17;
-    w17 = exp(w17);
-    w14 = w14 + w17;
-    w18 = w4 - w18;
-    w18 = w18 * w18;
-    w19 = w19 + w18;
-    w19 = w12 * w19;
-    w19 = exp(w19);
-    w14 = w14 + w19;
-    w20 = w4 - w20;
-    w20 = w20 * w20;
-    w21 = w21 + w20;
-    w21 = w12 * w21;
-    w21 = exp(w21);
-    w14 = w14 + w21;
-    w22 = w4 - w22;
-    w22 = w22 * w22;
-    w23 = w23 + w22;
-    w23 = w12 * w23;
-    w23 = exp(w23);
-    w14 = w14 + w23;
-    w24 = w4 - w24;
-    w24 = w24 * w24;
-    w25 = w25 + w24;
-    w25 = w12 * w25;
-    w25 = exp(w25);
-    w14 = w14 + w25;
-    w26 = w4 - w26;
-    w26 = w26 * w26;
-    w27 = w27 + w26;
-    w27 = w12 * w27;
-    w27 = exp(w27);
-    w14 = w14 + w27;
-    w28 = w4 - w28;
-    w28 = w28 * w28;
-    w29 = w29 + w28;
-    w29 = w12 * w29;
-    w29 = exp(w29);
-    w14 = w14 + w29;
-    w30 = w4 - w30;
-    w30 = w30 * w30;
-    w31 = w31 + w30;
-    w31 = w12 * w31;
-    w31 = exp(w31);
-    w14 = w14 + w31;
-    w32 = w4 - w32;
-    w32 = w32 * w32;
-    w33 = w33 + w32;
-    w33 = w12 * w33;
-    w33 = exp(w33);
-    w14 = w14 + w33;
-    w34 = w4 - w34;
-    w34 = w34 * w34;
-    w35 = w35 + w34;
-    w35 = w12 * w35;
-    w35 = exp(w35);
-    w14 = w14 + w35;
-    w36 = w4 - w36;
-    w36 = w36 * w36;
-    w37 = w37 + w36;
-    w37 = w12 * w37;
-    w37 = exp(w37);
-    w14 = w14 + w37;
-    w38 = w4 - w38;
-    w38 = w38 * w38;
-    w39 = w39 + w38;
-    w39 = w12 * w39;
-    w39 = exp(w39);
-    w14 = w14 + w39;
-    w40 = w4 - w40;
-    w40 = w40 * w40;
-    w41 = w41 + w40;
-    w41 = w12 * w41;
-    w41 = exp(w41);
-    w14 = w14 + w41;
-    w42 = w4 - w42;
-    w42 = w42 * w42;
-    w43 = w43 + w42;
-    w43 = w12 * w43;
-    w43 = exp(w43);
-    w14 = w14 + w43;
-    w44 = w4 - w44;
-    w44 = w44 * w44;
-    w45 = w45 + w44;
-    w45 = w12 * w45;
-    w45 = exp(w45);
-    w14 = w14 + w45;
-    w46 = w4 - w46;
-    w46 = w46 * w46;
-    w47 = w47 + w46;
-    w47 = w12 * w47;
-    w47 = exp(w47);
-    w14 = w14 + w47;
-    w48 = w4 - w48;
-    w48 = w48 * w48;
-    w49 = w49 + w48;
-    w49 = w12 * w49;
-    w49 = exp(w49);
-    w14 = w14 + w49;
-    w50 = w4 - w50;
-    w50 = w50 * w50;
-    w51 = w51 + w50;
-    w51 = w12 * w51;
-    w51 = exp(w51);
-    w14 = w14 + w51;
-    w52 = w4 - w52;
-    w52 = w52 * w52;
-    w53 = w53 + w52;
-    w53 = w12 * w53;
-    w53 = exp(w53);
-    w14 = w14 + w53;
-    w54 = w4 - w54;
-    w54 = w54 * w54;
-    w55 = w55 + w54;
-    w55 = w12 * w55;
-    w55 = exp(w55);
-    w14 = w14 + w55;
-    w56 = w4 - w56;
-    w56 = w56 * w56;
-    w57 = w57 + w56;
-    w57 = w12 * w57;
-    w57 = exp(w57);
-    w14 = w14 + w57;
-    w58 = w4 - w58;
-    w58 = w58 * w58;
-    w59 = w59 + w58;
-    w59 = w12 * w59;
-    w59 = exp(w59);
-    w14 = w14 + w59;
-    w60 = w4 - w60;
-    w60 = w60 * w60;
-    w61 = w61 + w60;
-    w61 = w12 * w61;
-    w61 = exp(w61);
-    w14 = w14 + w61;
-    w62 = w4 - w62;
-    w62 = w62 * w62;
-    w63 = w63 + w62;
-    w63 = w12 * w63;
-    w63 = exp(w63);
-    w14 = w14 + w63;
-    w64 = w4 - w64;
-    w64 = w64 * w64;
-    w65 = w65 + w64;
-    w65 = w12 * w65;
-    w65 = exp(w65);
-    w14 = w14 + w65;
-    w66 = w4 - w66;
-    w66 = w66 * w66;
-    w67 = w67 + w66;
-    w67 = w12 * w67;
-    w67 = exp(w67);
-    w14 = w14 + w67;
-    w68 = w4 - w68;
-    w68 = w68 * w68;
-    w69 = w69 + w68;
-    w69 = w12 * w69;
-    w69 = exp(w69);
-    w14 = w14 + w69;
-    w70 = w4 - w70;
-    w70 = w70 * w70;
-    w71 = w71 + w70;
-    w71 = w12 * w71;
-    w71 = exp(w71);
-    w14 = w14 + w71;
-    w4 = w4 - w72;
-    w4 = w4 * w4;
-    w7 = w7 + w4;
-    w12 = w12 * w7;
-    w12 = exp(w12);
-    w14 = w14 + w12;
-    w6 = w6 * w14;
-    w6 = w6 / w73;
-    w73 = s->theta[1];
-    w15 = w15 * w73;
-    w6 = w6 - w15;
-    dstate[8] = w6;                          /* theta_2' (eq. 16) */
 }
 
 /* One sample of euler integration of the state derivative, x and y_r held. */
 static void paper_step_kernel(const paper_state *s, const paper_real *x, paper_real y_r, paper_real *u, paper_state *next)
 {
-    paper_real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15, w16, w17, w18;
-    paper_real w19, w20, w21, w22, w23, w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34, w35;
-    paper_real w36, w37, w38, w39, w40, w41, w42, w43, w44, w45, w46, w47, w48, w49;
+    paper_real w0;
+    paper_real w1;
+    paper_real w2;
+    paper_real w3;
+    paper_real w4;
+    paper_real w5;
+    paper_real w6;
+    paper_real w7;
+    paper_real w8;
+    paper_real w9;
+    paper_real w10;
+    paper_real w11;
+    paper_real w12;
+    paper_real w13;
+    paper_real w14;
+    paper_real w15;
+    paper_real w16;
+    paper_real w17;
+    paper_real w18;
+    paper_real w19;
+    paper_real w20;
+    paper_real w21;
+    paper_real w22;
+    paper_real w23;
+    paper_real w24;
+    paper_real w25;
+    paper_real w26;
+    paper_real w27;
+    paper_real w28;
+    paper_real w29;
+    paper_real w30;
+    paper_real w31;
+    paper_real w32;
+    paper_real w33;
+    paper_real w34;
+    paper_real w35;
+    paper_real w36;
+    paper_real w37;
+    paper_real w38;
+    paper_real w39;
+    paper_real w40;
+    paper_real w41;
+    paper_real w42;
+    paper_real w43;
+    paper_real w44;
+    paper_real w45;
+    paper_real w46;
+    paper_real w47;
+    paper_real w48;
+    paper_real w49;
     w0 = -20.0;
     w1 = x[1];
     w2 = s->z[1][0];
     w3 = w1 - w2;
     w4 = s->phi[1];
-    w3 = w3 - w4;
+    w3 = w3 - w4;                            /* S_2 (error of step 2, sec. 3) */
     w0 = w0 * w3;
     w5 = s->theta[1];
     w6 = w3 * w5;
@@ -1186,7 +830,7 @@ static void paper_step_kernel(const paper_state *s, const paper_real *x, paper_r
     w1 = w40 + w1;
     w1 = w7 * w1;
     w1 = exp(w1);
-    w9 = w9 + w1;
+    w9 = w9 + w1;                            /* Psi_2 (RBF energy, Lemma 1) */
     w6 = w6 * w9;
     w1 = 2.0;
     w6 = w6 / w1;
@@ -1203,7 +847,7 @@ static void paper_step_kernel(const paper_state *s, const paper_real *x, paper_r
     w45 = s->z[0][0];
     w8 = w8 - w45;
     w46 = s->phi[0];
-    w8 = w8 - w46;
+    w8 = w8 - w46;                           /* S_1 (error of step 1, sec. 3) */
     w47 = w44 * w8;
     w48 = s->theta[0];
     w49 = w8 * w48;
@@ -1295,7 +939,7 @@ static void paper_step_kernel(const paper_state *s, const paper_real *x, paper_r
     w10 = w10 + w39;
     w7 = w7 * w40;
     w7 = exp(w7);
-    w10 = w10 + w7;
+    w10 = w10 + w7;                          /* Psi_1 (RBF energy, Lemma 1) */
     w49 = w49 * w10;
     w49 = w49 / w1;
     w47 = w47 - w49;
@@ -1311,16 +955,16 @@ static void paper_step_kernel(const paper_state *s, const paper_real *x, paper_r
     w39 = w7 + w39;
     w38 = 5.0;
     w37 = w38 * w46;
-    w39 = w39 - w37;
-    w47 = w47 + w39;
+    w39 = w39 - w37;                         /* dphi_1 (eq. 23) */
+    w47 = w47 + w39;                         /* v_2 (input of command filter 2, eq. 3); alpha_1 (virtual law, eq. 14) */
     w47 = w2 - w47;
     w37 = w11 * w47;
     w43 = w43 + w37;
     w11 = w11 * w46;
     w43 = w43 - w11;
     w38 = w38 * w4;
-    w43 = w43 - w38;
-    w0 = w0 + w43;
+    w43 = w43 - w38;                         /* dphi_2 (eq. 23) */
+    w0 = w0 + w43;                           /* alpha_2 (u, eq. 14, 19) */
     *u = w0;                                 /* u = alpha_2 (eq. 14, 19) */
     w0 = 0.05;
     w38 = w0 * w49;
@@ -1350,7 +994,7 @@ static void paper_step_kernel(const paper_state *s, const paper_real *x, paper_r
     w4 = w4 + w43;
     next->phi[1] = w4;                       /* phi_2 at the next sample */
     w44 = w44 * w42;
-    w44 = w44 - w7;
+    w44 = w44 - w7;                          /* dphi_3 (eq. 23) */
     w44 = w45 * w44;
     w42 = w42 + w44;
     next->phi[2] = w42;                      /* phi_3 at the next sample */
@@ -1386,68 +1030,92 @@ static void paper_gains_kernel(const paper_real *x, paper_real *g)
     g[1] = w0;                               /* g_2(xbar_2) (eq. 1) */
 }
 
-/* Plausibility limits of the guard: x[i] below paper_x_min[i] is refused. */
-static const paper_real paper_x_min[paper_N] = { -10000.0, -10000.0 };
-/* Plausibility limits of the guard: x[i] above paper_x_max[i] is refused. */
-static const paper_real paper_x_max[paper_N] = { 10000.0, 10000.0 };
-/* paper_OK, or paper_ERR_INPUT (x or y_r not finite, or x outside the plausibility limits),
- * or paper_ERR_GAIN (some g_i(x) not finite or |g_i(x)| < paper_G_FLOOR). */
-static int paper_check_inputs(const paper_real x[paper_N], paper_real y_r)
+/* PAPER_OK, or PAPER_ERR_INPUT (x or y_r not finite, or x outside the plausibility limits),
+ * or PAPER_ERR_GAIN (some g_i(x) not finite or |g_i(x)| < PAPER_G_FLOOR). Every loop runs to its end:
+ * the time taken does not depend on which check fails. */
+static paper_status paper_check_inputs(const paper_real x[PAPER_N], paper_real y_r)
 {
-    paper_real g[paper_N];
+    /* Plausibility limits of the guard: x[i] below x_min[i] is refused. */
+    static const paper_real x_min[PAPER_N] = { -10000.0, -10000.0 };
+    /* Plausibility limits of the guard: x[i] above x_max[i] is refused. */
+    static const paper_real x_max[PAPER_N] = { 10000.0, 10000.0 };
+    paper_status status = PAPER_OK;
     int i;
 
-    if (!isfinite(y_r))
-        return paper_ERR_INPUT;
-    for (i = 0; i < paper_N; i++)
-        if (!isfinite(x[i]))
-            return paper_ERR_INPUT;
-    for (i = 0; i < paper_N; i++)
-        if (x[i] < paper_x_min[i])
-            return paper_ERR_INPUT;
-    for (i = 0; i < paper_N; i++)
-        if (x[i] > paper_x_max[i])
-            return paper_ERR_INPUT;
-    paper_gains_kernel(x, g);
-    for (i = 0; i < paper_N; i++)
-        if (!isfinite(g[i]) || (g[i] < paper_G_FLOOR && g[i] > -paper_G_FLOOR))
-            return paper_ERR_GAIN;
-    return paper_OK;
-}
-
-/* 1 if the first paper_NW reals of s (z, phi, theta) are all finite, else 0. */
-static int paper_state_is_finite(const paper_state *s)
-{
-    int i;
-
-    for (i = 0; i < paper_N; i++)
-        if (!isfinite(s->z[i][0]) || !isfinite(s->z[i][1]) || !isfinite(s->theta[i]))
-            return 0;
-    for (i = 0; i <= paper_N; i++)
-        if (!isfinite(s->phi[i]))
-            return 0;
-    return 1;
-}
-
-/* paper_OK, or paper_ERR_NONFINITE (the computed u = alpha_n is not finite). */
-static int paper_check_u(paper_real v)
-{
-    if (!isfinite(v))
-        return paper_ERR_NONFINITE;
-    return paper_OK;
-}
-
-/* The end of a sample: a refused one (status != paper_OK) gets the safe u, 0;
- * a good one gets u = v. */
-static int paper_finish(const paper_state *s, int status, paper_real v, paper_real *u)
-{
-    (void)s;
-    if (status != paper_OK) {
-        *u = 0.0;
-        return status;
+    if (isfinite(y_r) == 0) {
+        status = PAPER_ERR_INPUT;
     }
-    *u = v;
-    return paper_OK;
+    for (i = 0; i < PAPER_N; i++) {
+        if (isfinite(x[i]) == 0) {
+            status = PAPER_ERR_INPUT;
+        }
+        if (x[i] < x_min[i]) {
+            status = PAPER_ERR_INPUT;
+        }
+        if (x[i] > x_max[i]) {
+            status = PAPER_ERR_INPUT;
+        }
+    }
+    if (status == PAPER_OK) {
+        paper_real g[PAPER_N];
+
+        paper_gains_kernel(x, g);
+        for (i = 0; i < PAPER_N; i++) {
+            if ((isfinite(g[i]) == 0) || ((g[i] < PAPER_G_FLOOR) && (g[i] > -PAPER_G_FLOOR))) {
+                status = PAPER_ERR_GAIN;
+            }
+        }
+    }
+    return status;
+}
+
+/* true if the first PAPER_NW reals of s (z, phi, theta) are all finite. */
+static bool paper_state_is_finite(const paper_state *s)
+{
+    bool finite = true;
+    int i;
+
+    for (i = 0; i < PAPER_N; i++) {
+        if ((isfinite(s->z[i][0]) == 0) || (isfinite(s->z[i][1]) == 0) || (isfinite(s->theta[i]) == 0)) {
+            finite = false;
+        }
+    }
+    for (i = 0; i <= PAPER_N; i++) {
+        if ((isfinite(s->phi[i]) == 0)) {
+            finite = false;
+        }
+    }
+    return finite;
+}
+
+/* PAPER_OK, or PAPER_ERR_NONFINITE (the computed u = alpha_n is not finite). */
+static paper_status paper_check_u(paper_real v)
+{
+    paper_status status = PAPER_OK;
+
+    if (isfinite(v) == 0) {
+        status = PAPER_ERR_NONFINITE;
+    }
+    else {
+        /* finite: PAPER_OK */
+    }
+    return status;
+}
+
+/* The end of a sample: a refused one (status != PAPER_OK) gets the safe u, 0;
+ * a good one gets u = v. */
+static paper_status paper_finish(const paper_state *s, paper_status status, paper_real v, paper_real *u)
+{
+    paper_status result = status;
+
+    (void)s;
+    if (status != PAPER_OK) {
+        *u = 0.0;
+    }
+    else {
+        *u = v;
+    }
+    return result;
 }
 
 void paper_init(paper_state *s)
@@ -1464,39 +1132,34 @@ void paper_init(paper_state *s)
     s->u_last = 0.0;
 }
 
-int paper_output(const paper_state *s, const paper_real x[paper_N], paper_real y_r, paper_real *u)
+paper_status paper_output(const paper_state *s, const paper_real x[PAPER_N], paper_real y_r, paper_real *u)
 {
     paper_real v = 0.0;
-    int status = paper_check_inputs(x, y_r);
+    paper_status status = paper_check_inputs(x, y_r);
 
-    if (status == paper_OK) {
+    if (status == PAPER_OK) {
         paper_output_kernel(s, x, y_r, &v);
         status = paper_check_u(v);
     }
     return paper_finish(s, status, v, u);
 }
 
-int paper_derivative(const paper_state *s, const paper_real x[paper_N], paper_real y_r,
-                 paper_real dstate[paper_NW])
+paper_status paper_step(paper_state *s, const paper_real x[PAPER_N], paper_real y_r, paper_real *u)
 {
-    paper_derivative_kernel(s, x, y_r, dstate);
-    return paper_OK;
-}
-
-int paper_step(paper_state *s, const paper_real x[paper_N], paper_real y_r, paper_real *u)
-{
-    paper_state next = *s;
+    paper_state next;
     paper_real v = 0.0;
-    int status = paper_check_inputs(x, y_r);
+    paper_status status = paper_check_inputs(x, y_r);
 
-    if (status == paper_OK) {
+    next = *s;
+    if (status == PAPER_OK) {
         paper_step_kernel(s, x, y_r, &v, &next);
         status = paper_check_u(v);
-        if (status == paper_OK && !paper_state_is_finite(&next))
-            status = paper_ERR_NONFINITE;
+        if ((status == PAPER_OK) && !paper_state_is_finite(&next)) {
+            status = PAPER_ERR_NONFINITE;
+        }
     }
     status = paper_finish(s, status, v, u);
-    if ((status & paper_ERR_MASK) == 0) {  /* a good sample: advance; a refused one leaves *s alone */
+    if ((status & PAPER_ERR_MASK) == 0u) {  /* a good sample: advance; a refused one leaves *s alone */
         next.u_last = *u;
         *s = next;
     }

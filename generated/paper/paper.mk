@@ -16,7 +16,10 @@ paper_HDRS := $(paper_DIR)/paper.h
 paper_INCS := $(paper_DIR)
 paper_CFLAGS := -I$(paper_DIR)
 paper_LDLIBS := -lm
-# the plant model (simulation and tests on a host, not for a firmware) and the timer-interrupt example
+# simulation only (paper_derivative), the plant model (simulation and tests on a host: neither is
+# for a firmware) and the timer-interrupt example
+paper_SIM_SRCS := $(paper_DIR)/paper_sim.c
+paper_SIM_HDRS := $(paper_DIR)/paper_sim.h
 paper_PLANT_SRCS := $(paper_DIR)/paper_plant.c
 paper_PLANT_HDRS := $(paper_DIR)/paper_plant.h
 paper_EXAMPLE_SRCS := $(paper_DIR)/example/main.c

@@ -8,7 +8,9 @@
 
 static void paper_plant_kernel(const paper_real *x, paper_real u, paper_real *dx)
 {
-    paper_real w0, w1, w2;
+    paper_real w0;
+    paper_real w1;
+    paper_real w2;
     w0 = x[1];
     w1 = x[0];
     w2 = w1 * w1;
@@ -22,7 +24,7 @@ static void paper_plant_kernel(const paper_real *x, paper_real u, paper_real *dx
     dx[1] = w2;                              /* x_2' (eq. 1) */
 }
 
-void paper_plant(const paper_real x[paper_N], paper_real u, paper_real dx[paper_N])
+void paper_plant(const paper_real x[PAPER_N], paper_real u, paper_real dx[PAPER_N])
 {
     paper_plant_kernel(x, u, dx);
 }

@@ -8,6 +8,9 @@
 #       static library of paper_float.c alone (the controller), C99; linking it adds this folder to
 #       the include path and the math library. It is compiled with your toolchain and flags
 #       (for a Cortex-M4F: -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16).
+#   paper_float_sim
+#       paper_float_sim.c, simulation only (paper_float_derivative): built only when something links it
+#       or when asked for (cmake --build . --target paper_float_sim). Not for a firmware.
 #   paper_float_plant
 #       the plant model paper_float_plant.c, for simulation and tests on a host: built only when
 #       something links it or when asked for (cmake --build . --target paper_float_plant).
@@ -35,3 +38,7 @@ endif()
 add_library(paper_float_plant STATIC EXCLUDE_FROM_ALL paper_float_plant.c paper_float_plant.h)
 target_link_libraries(paper_float_plant PUBLIC paper_float)
 set_target_properties(paper_float_plant PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
+
+add_library(paper_float_sim STATIC EXCLUDE_FROM_ALL paper_float_sim.c paper_float_sim.h)
+target_link_libraries(paper_float_sim PUBLIC paper_float)
+set_target_properties(paper_float_sim PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)

@@ -16,7 +16,10 @@ paper_float_HDRS := $(paper_float_DIR)/paper_float.h
 paper_float_INCS := $(paper_float_DIR)
 paper_float_CFLAGS := -I$(paper_float_DIR)
 paper_float_LDLIBS := -lm
-# the plant model (simulation and tests on a host, not for a firmware) and the timer-interrupt example
+# simulation only (paper_float_derivative), the plant model (simulation and tests on a host: neither is
+# for a firmware) and the timer-interrupt example
+paper_float_SIM_SRCS := $(paper_float_DIR)/paper_float_sim.c
+paper_float_SIM_HDRS := $(paper_float_DIR)/paper_float_sim.h
 paper_float_PLANT_SRCS := $(paper_float_DIR)/paper_float_plant.c
 paper_float_PLANT_HDRS := $(paper_float_DIR)/paper_float_plant.h
 paper_float_EXAMPLE_SRCS := $(paper_float_DIR)/example/main.c

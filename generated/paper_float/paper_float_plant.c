@@ -8,7 +8,9 @@
 
 static void paper_float_plant_kernel(const paper_float_real *x, paper_float_real u, paper_float_real *dx)
 {
-    paper_float_real w0, w1, w2;
+    paper_float_real w0;
+    paper_float_real w1;
+    paper_float_real w2;
     w0 = x[1];
     w1 = x[0];
     w2 = w1 * w1;
@@ -22,7 +24,7 @@ static void paper_float_plant_kernel(const paper_float_real *x, paper_float_real
     dx[1] = w2;                              /* x_2' (eq. 1) */
 }
 
-void paper_float_plant(const paper_float_real x[paper_float_N], paper_float_real u, paper_float_real dx[paper_float_N])
+void paper_float_plant(const paper_float_real x[PAPER_FLOAT_N], paper_float_real u, paper_float_real dx[PAPER_FLOAT_N])
 {
     paper_float_plant_kernel(x, u, dx);
 }

@@ -8,6 +8,9 @@
 #       static library of varying_gain.c alone (the controller), C99; linking it adds this folder to
 #       the include path and the math library. It is compiled with your toolchain and flags
 #       (for a Cortex-M4F: -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16).
+#   varying_gain_sim
+#       varying_gain_sim.c, simulation only (varying_gain_derivative): built only when something links it
+#       or when asked for (cmake --build . --target varying_gain_sim). Not for a firmware.
 #   varying_gain_plant
 #       the plant model varying_gain_plant.c, for simulation and tests on a host: built only when
 #       something links it or when asked for (cmake --build . --target varying_gain_plant).
@@ -35,3 +38,7 @@ endif()
 add_library(varying_gain_plant STATIC EXCLUDE_FROM_ALL varying_gain_plant.c varying_gain_plant.h)
 target_link_libraries(varying_gain_plant PUBLIC varying_gain)
 set_target_properties(varying_gain_plant PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
+
+add_library(varying_gain_sim STATIC EXCLUDE_FROM_ALL varying_gain_sim.c varying_gain_sim.h)
+target_link_libraries(varying_gain_sim PUBLIC varying_gain)
+set_target_properties(varying_gain_sim PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)

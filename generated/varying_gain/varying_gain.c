@@ -15,16 +15,19 @@
  *   theta_i' = h_i S_i^2 Psi_i / (2 eps_i^2) - sigma_i theta_i                      eq. 16
  *
  * The kernels below are printed from the CasADi expression graph of these equations
- * (common subexpressions shared); w0, w1, ... are its work registers.
- * Operations: output 374, derivative 380, step 412, gains 6.
+ * (common subexpressions shared); w0, w1, ... are its work registers. A register that holds one
+ * of the signals above when it is computed is marked with the signal's name and equation.
+ * Operations: output 374, step 412, gains 6 (varying_gain_derivative, for
+ * simulation only, is in varying_gain_sim.c).
  *
  * Runtime guard of varying_gain_step and varying_gain_output (status codes in varying_gain.h): finite x and y_r,
- * x within the plausibility limits, |g_i(x)| >= varying_gain_G_FLOOR for every i (eq. 14 divides by g_i),
+ * x within the plausibility limits, |g_i(x)| >= VARYING_GAIN_G_FLOOR for every i (eq. 14 divides by g_i),
  * a finite result.
  */
 #include "varying_gain.h"
 
 #include <math.h>
+#include <stdbool.h>
 
 #ifdef __FINITE_MATH_ONLY__
 #if __FINITE_MATH_ONLY__
@@ -35,15 +38,57 @@
 /* u = alpha_n: eq. 14 for i = 1..n-1 feeding eq. 19. */
 static void varying_gain_output_kernel(const varying_gain_state *s, const varying_gain_real *x, varying_gain_real y_r, varying_gain_real *u)
 {
-    varying_gain_real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15, w16;
-    varying_gain_real w17, w18, w19, w20, w21, w22, w23, w24, w25, w26, w27, w28, w29, w30, w31;
-    varying_gain_real w32, w33, w34, w35, w36, w37, w38, w39, w40, w41, w42, w43, w44;
+    varying_gain_real w0;
+    varying_gain_real w1;
+    varying_gain_real w2;
+    varying_gain_real w3;
+    varying_gain_real w4;
+    varying_gain_real w5;
+    varying_gain_real w6;
+    varying_gain_real w7;
+    varying_gain_real w8;
+    varying_gain_real w9;
+    varying_gain_real w10;
+    varying_gain_real w11;
+    varying_gain_real w12;
+    varying_gain_real w13;
+    varying_gain_real w14;
+    varying_gain_real w15;
+    varying_gain_real w16;
+    varying_gain_real w17;
+    varying_gain_real w18;
+    varying_gain_real w19;
+    varying_gain_real w20;
+    varying_gain_real w21;
+    varying_gain_real w22;
+    varying_gain_real w23;
+    varying_gain_real w24;
+    varying_gain_real w25;
+    varying_gain_real w26;
+    varying_gain_real w27;
+    varying_gain_real w28;
+    varying_gain_real w29;
+    varying_gain_real w30;
+    varying_gain_real w31;
+    varying_gain_real w32;
+    varying_gain_real w33;
+    varying_gain_real w34;
+    varying_gain_real w35;
+    varying_gain_real w36;
+    varying_gain_real w37;
+    varying_gain_real w38;
+    varying_gain_real w39;
+    varying_gain_real w40;
+    varying_gain_real w41;
+    varying_gain_real w42;
+    varying_gain_real w43;
+    varying_gain_real w44;
     w0 = -20.0;
     w1 = x[1];
     w2 = s->z[1][0];
     w3 = w1 - w2;
     w4 = s->phi[1];
-    w3 = w3 - w4;
+    w3 = w3 - w4;                            /* S_2 (error of step 2, sec. 3) */
     w0 = w0 * w3;
     w5 = s->theta[1];
     w5 = w3 * w5;
@@ -317,7 +362,7 @@ static void varying_gain_output_kernel(const varying_gain_state *s, const varyin
     w40 = w39 + w40;
     w40 = w6 * w40;
     w40 = exp(w40);
-    w8 = w8 + w40;
+    w8 = w8 + w40;                           /* Psi_2 (RBF energy, Lemma 1) */
     w5 = w5 * w8;
     w8 = 2.0;
     w5 = w5 / w8;
@@ -334,7 +379,7 @@ static void varying_gain_output_kernel(const varying_gain_state *s, const varyin
     w41 = s->z[0][0];
     w42 = w7 - w41;
     w43 = s->phi[0];
-    w42 = w42 - w43;
+    w42 = w42 - w43;                         /* S_1 (error of step 1, sec. 3) */
     w40 = w40 * w42;
     w44 = s->theta[0];
     w44 = w42 * w44;
@@ -426,7 +471,7 @@ static void varying_gain_output_kernel(const varying_gain_state *s, const varyin
     w9 = w9 + w38;
     w6 = w6 * w39;
     w6 = exp(w6);
-    w9 = w9 + w6;
+    w9 = w9 + w6;                            /* Psi_1 (RBF energy, Lemma 1) */
     w44 = w44 * w9;
     w44 = w44 / w8;
     w40 = w40 - w44;
@@ -442,18 +487,18 @@ static void varying_gain_output_kernel(const varying_gain_state *s, const varyin
     w3 = w3 + w41;
     w41 = 5.0;
     w42 = w41 * w43;
-    w3 = w3 - w42;
+    w3 = w3 - w42;                           /* dphi_1 (eq. 23) */
     w40 = w40 + w3;
     w3 = sin(w7);
     w8 = w8 + w3;
-    w40 = w40 / w8;
+    w40 = w40 / w8;                          /* v_2 (input of command filter 2, eq. 3); alpha_1 (virtual law, eq. 14) */
     w2 = w2 - w40;
     w2 = w10 * w2;
     w5 = w5 + w2;
     w10 = w10 * w43;
     w5 = w5 - w10;
     w41 = w41 * w4;
-    w5 = w5 - w41;
+    w5 = w5 - w41;                           /* dphi_2 (eq. 23) */
     w0 = w0 + w5;
     w5 = 1.0;
     w41 = 0.5;
@@ -461,472 +506,71 @@ static void varying_gain_output_kernel(const varying_gain_state *s, const varyin
     w7 = cos(w7);
     w41 = w41 * w7;
     w5 = w5 + w41;
-    w0 = w0 / w5;
+    w0 = w0 / w5;                            /* alpha_2 (u, eq. 14, 19) */
     *u = w0;                                 /* u = alpha_2 (eq. 14, 19) */
-}
-
-/* State derivative: eq. 3 (filters), eq. 23 (compensation), eq. 16 (adaptive laws). */
-static void varying_gain_derivative_kernel(const varying_gain_state *s, const varying_gain_real *x, varying_gain_real y_r, varying_gain_real *dstate)
-{
-    varying_gain_real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15, w16;
-    varying_gain_real w17, w18, w19, w20, w21, w22, w23, w24, w25, w26, w27, w28, w29, w30, w31;
-    varying_gain_real w32, w33, w34, w35, w36, w37, w38, w39, w40, w41, w42, w43, w44, w45, w46;
-    varying_gain_real w47, w48, w49, w50, w51, w52, w53, w54, w55, w56, w57, w58, w59, w60, w61;
-    varying_gain_real w62, w63, w64, w65, w66, w67, w68, w69, w70, w71, w72, w73, w74, w75, w76;
-    w0 = 50.0;
-    w1 = s->z[0][1];
-    w2 = w0 * w1;
-    dstate[0] = w2;                          /* z_{1,1}' (eq. 3) */
-    w3 = -200.0;
-    w1 = w3 * w1;
-    w4 = s->z[0][0];
-    w5 = y_r;
-    w5 = w4 - w5;
-    w6 = w0 * w5;
-    w1 = w1 - w6;
-    dstate[1] = w1;                          /* z_{1,2}' (eq. 3) */
-    w1 = s->z[1][1];
-    w6 = w0 * w1;
-    dstate[2] = w6;                          /* z_{2,1}' (eq. 3) */
-    w3 = w3 * w1;
-    w1 = s->z[1][0];
-    w6 = -5.0;
-    w7 = x[0];
-    w4 = w7 - w4;
-    w8 = s->phi[0];
-    w4 = w4 - w8;
-    w9 = w6 * w4;
-    w10 = s->theta[0];
-    w11 = w4 * w10;
-    w12 = -0.2222222222222222;
-    w13 = -3.0;
-    w14 = w7 - w13;
-    w14 = w14 * w14;
-    w15 = w12 * w14;
-    w15 = exp(w15);
-    w16 = -2.793103448275862;
-    w17 = w7 - w16;
-    w17 = w17 * w17;
-    w18 = w12 * w17;
-    w18 = exp(w18);
-    w15 = w15 + w18;
-    w18 = -2.586206896551724;
-    w19 = w7 - w18;
-    w19 = w19 * w19;
-    w20 = w12 * w19;
-    w20 = exp(w20);
-    w15 = w15 + w20;
-    w20 = -2.3793103448275863;
-    w21 = w7 - w20;
-    w21 = w21 * w21;
-    w22 = w12 * w21;
-    w22 = exp(w22);
-    w15 = w15 + w22;
-    w22 = -2.1724137931034484;
-    w23 = w7 - w22;
-    w23 = w23 * w23;
-    w24 = w12 * w23;
-    w24 = exp(w24);
-    w15 = w15 + w24;
-    w24 = -1.9655172413793103;
-    w25 = w7 - w24;
-    w25 = w25 * w25;
-    w26 = w12 * w25;
-    w26 = exp(w26);
-    w15 = w15 + w26;
-    w26 = -1.7586206896551724;
-    w27 = w7 - w26;
-    w27 = w27 * w27;
-    w28 = w12 * w27;
-    w28 = exp(w28);
-    w15 = w15 + w28;
-    w28 = -1.5517241379310345;
-    w29 = w7 - w28;
-    w29 = w29 * w29;
-    w30 = w12 * w29;
-    w30 = exp(w30);
-    w15 = w15 + w30;
-    w30 = -1.3448275862068966;
-    w31 = w7 - w30;
-    w31 = w31 * w31;
-    w32 = w12 * w31;
-    w32 = exp(w32);
-    w15 = w15 + w32;
-    w32 = -1.1379310344827587;
-    w33 = w7 - w32;
-    w33 = w33 * w33;
-    w34 = w12 * w33;
-    w34 = exp(w34);
-    w15 = w15 + w34;
-    w34 = -0.9310344827586206;
-    w35 = w7 - w34;
-    w35 = w35 * w35;
-    w36 = w12 * w35;
-    w36 = exp(w36);
-    w15 = w15 + w36;
-    w36 = -0.7241379310344827;
-    w37 = w7 - w36;
-    w37 = w37 * w37;
-    w38 = w12 * w37;
-    w38 = exp(w38);
-    w15 = w15 + w38;
-    w38 = -0.5172413793103448;
-    w39 = w7 - w38;
-    w39 = w39 * w39;
-    w40 = w12 * w39;
-    w40 = exp(w40);
-    w15 = w15 + w40;
-    w40 = -0.31034482758620685;
-    w41 = w7 - w40;
-    w41 = w41 * w41;
-    w42 = w12 * w41;
-    w42 = exp(w42);
-    w15 = w15 + w42;
-    w42 = -0.10344827586206895;
-    w43 = w7 - w42;
-    w43 = w43 * w43;
-    w44 = w12 * w43;
-    w44 = exp(w44);
-    w15 = w15 + w44;
-    w44 = 0.10344827586206895;
-    w45 = w7 - w44;
-    w45 = w45 * w45;
-    w46 = w12 * w45;
-    w46 = exp(w46);
-    w15 = w15 + w46;
-    w46 = 0.31034482758620685;
-    w47 = w7 - w46;
-    w47 = w47 * w47;
-    w48 = w12 * w47;
-    w48 = exp(w48);
-    w15 = w15 + w48;
-    w48 = 0.5172413793103448;
-    w49 = w7 - w48;
-    w49 = w49 * w49;
-    w50 = w12 * w49;
-    w50 = exp(w50);
-    w15 = w15 + w50;
-    w50 = 0.7241379310344827;
-    w51 = w7 - w50;
-    w51 = w51 * w51;
-    w52 = w12 * w51;
-    w52 = exp(w52);
-    w15 = w15 + w52;
-    w52 = 0.9310344827586206;
-    w53 = w7 - w52;
-    w53 = w53 * w53;
-    w54 = w12 * w53;
-    w54 = exp(w54);
-    w15 = w15 + w54;
-    w54 = 1.137931034482759;
-    w55 = w7 - w54;
-    w55 = w55 * w55;
-    w56 = w12 * w55;
-    w56 = exp(w56);
-    w15 = w15 + w56;
-    w56 = 1.3448275862068968;
-    w57 = w7 - w56;
-    w57 = w57 * w57;
-    w58 = w12 * w57;
-    w58 = exp(w58);
-    w15 = w15 + w58;
-    w58 = 1.5517241379310347;
-    w59 = w7 - w58;
-    w59 = w59 * w59;
-    w60 = w12 * w59;
-    w60 = exp(w60);
-    w15 = w15 + w60;
-    w60 = 1.7586206896551726;
-    w61 = w7 - w60;
-    w61 = w61 * w61;
-    w62 = w12 * w61;
-    w62 = exp(w62);
-    w15 = w15 + w62;
-    w62 = 1.9655172413793105;
-    w63 = w7 - w62;
-    w63 = w63 * w63;
-    w64 = w12 * w63;
-    w64 = exp(w64);
-    w15 = w15 + w64;
-    w64 = 2.1724137931034484;
-    w65 = w7 - w64;
-    w65 = w65 * w65;
-    w66 = w12 * w65;
-    w66 = exp(w66);
-    w15 = w15 + w66;
-    w66 = 2.3793103448275863;
-    w67 = w7 - w66;
-    w67 = w67 * w67;
-    w68 = w12 * w67;
-    w68 = exp(w68);
-    w15 = w15 + w68;
-    w68 = 2.586206896551724;
-    w69 = w7 - w68;
-    w69 = w69 * w69;
-    w70 = w12 * w69;
-    w70 = exp(w70);
-    w15 = w15 + w70;
-    w70 = 2.793103448275862;
-    w71 = w7 - w70;
-    w71 = w71 * w71;
-    w72 = w12 * w71;
-    w72 = exp(w72);
-    w15 = w15 + w72;
-    w72 = 3.0;
-    w73 = w7 - w72;
-    w73 = w73 * w73;
-    w74 = w12 * w73;
-    w74 = exp(w74);
-    w15 = w15 + w74;
-    w11 = w11 * w15;
-    w74 = 2.0;
-    w11 = w11 / w74;
-    w9 = w9 - w11;
-    w11 = w4 / w74;
-    w9 = w9 - w11;
-    w9 = w9 + w2;
-    w2 = s->phi[1];
-    w11 = w72 * w2;
-    w5 = w72 * w5;
-    w5 = w11 + w5;
-    w75 = 5.0;
-    w76 = w75 * w8;
-    w5 = w5 - w76;
-    w9 = w9 + w5;
-    w7 = sin(w7);
-    w7 = w74 + w7;
-    w9 = w9 / w7;
-    w9 = w1 - w9;
-    w0 = w0 * w9;
-    w3 = w3 - w0;
-    dstate[3] = w3;                          /* z_{2,2}' (eq. 3) */
-    dstate[4] = w5;                          /* phi_1' (eq. 23) */
-    w5 = s->phi[2];
-    w3 = w72 * w5;
-    w9 = w72 * w9;
-    w3 = w3 + w9;
-    w8 = w72 * w8;
-    w3 = w3 - w8;
-    w75 = w75 * w2;
-    w3 = w3 - w75;
-    dstate[5] = w3;                          /* phi_2' (eq. 23) */
-    w6 = w6 * w5;
-    w6 = w6 - w11;
-    dstate[6] = w6;                          /* phi_3' (eq. 23) */
-    w6 = 20.0;
-    w4 = w4 * w4;
-    w4 = w6 * w4;
-    w4 = w4 * w15;
-    w4 = w4 / w74;
-    w15 = 0.1;
-    w10 = w15 * w10;
-    w4 = w4 - w10;
-    dstate[7] = w4;                          /* theta_1' (eq. 16) */
-    w4 = x[1];
-    w1 = w4 - w1;
-    w1 = w1 - w2;
-    w1 = w1 * w1;
-    w6 = w6 * w1;
-    w13 = w4 - w13;
-    w13 = w13 * w13;
-    w14 = w14 + w13;
-    w14 = w12 * w14;
-    w14 = exp(w14);
-    w16 = w4 - w16;
-    w16 = w16 * w16;
-    w17 = w17 + w16;
-    w17 = w12 * w17;
-    w17 = exp(w17);
-    w14 = w14 + w17;
-    w18 = w4 - w18;
-    w18 = w18 * w18;
-    w19 = w19 + w18;
-    w19 = w12 * w19;
-    w19 = exp(w19);
-    w14 = w14 + w19;
-    w20 = w4 - w20;
-    w20 = w20 * w20;
-    w21 = w21 + w20;
-    w21 = w12 * w21;
-    w21 = exp(w21);
-    w14 = w14 + w21;
-    w22 = w4 - w22;
-    w22 = w22 * w22;
-    w23 = w23 + w22;
-    w23 = w12 * w23;
-    w23 = exp(w23);
-    w14 = w14 + w23;
-    w24 = w4 - w24;
-    w24 = w24 * w24;
-    w25 = w25 + w24;
-    w25 = w12 * w25;
-    w25 = exp(w25);
-    w14 = w14 + w25;
-    w26 = w4 - w26;
-    w26 = w26 * w26;
-    w27 = w27 + w26;
-    w27 = w12 * w27;
-    w27 = exp(w27);
-    w14 = w14 + w27;
-    w28 = w4 - w28;
-    w28 = w28 * w28;
-    w29 = w29 + w28;
-    w29 = w12 * w29;
-    w29 = exp(w29);
-    w14 = w14 + w29;
-    w30 = w4 - w30;
-    w30 = w30 * w30;
-    w31 = w31 + w30;
-    w31 = w12 * w31;
-    w31 = exp(w31);
-    w14 = w14 + w31;
-    w32 = w4 - w32;
-    w32 = w32 * w32;
-    w33 = w33 + w32;
-    w33 = w12 * w33;
-    w33 = exp(w33);
-    w14 = w14 + w33;
-    w34 = w4 - w34;
-    w34 = w34 * w34;
-    w35 = w35 + w34;
-    w35 = w12 * w35;
-    w35 = exp(w35);
-    w14 = w14 + w35;
-    w36 = w4 - w36;
-    w36 = w36 * w36;
-    w37 = w37 + w36;
-    w37 = w12 * w37;
-    w37 = exp(w37);
-    w14 = w14 + w37;
-    w38 = w4 - w38;
-    w38 = w38 * w38;
-    w39 = w39 + w38;
-    w39 = w12 * w39;
-    w39 = exp(w39);
-    w14 = w14 + w39;
-    w40 = w4 - w40;
-    w40 = w40 * w40;
-    w41 = w41 + w40;
-    w41 = w12 * w41;
-    w41 = exp(w41);
-    w14 = w14 + w41;
-    w42 = w4 - w42;
-    w42 = w42 * w42;
-    w43 = w43 + w42;
-    w43 = w12 * w43;
-    w43 = exp(w43);
-    w14 = w14 + w43;
-    w44 = w4 - w44;
-    w44 = w44 * w44;
-    w45 = w45 + w44;
-    w45 = w12 * w45;
-    w45 = exp(w45);
-    w14 = w14 + w45;
-    w46 = w4 - w46;
-    w46 = w46 * w46;
-    w47 = w47 + w46;
-    w47 = w12 * w47;
-    w47 = exp(w47);
-    w14 = w14 + w47;
-    w48 = w4 - w48;
-    w48 = w48 * w48;
-    w49 = w49 + w48;
-    w49 = w12 * w49;
-    w49 = exp(w49);
-    w14 = w14 + w49;
-    w50 = w4 - w50;
-    w50 = w50 * w50;
-    w51 = w51 + w50;
-    w51 = w12 * w51;
-    w51 = exp(w51);
-    w14 = w14 + w51;
-    w52 = w4 - w52;
-    w52 = w52 * w52;
-    w53 = w53 + w52;
-    w53 = w12 * w53;
-    w53 = exp(w53);
-    w14 = w14 + w53;
-    w54 = w4 - w54;
-    w54 = w54 * w54;
-    w55 = w55 + w54;
-    w55 = w12 * w55;
-    w55 = exp(w55);
-    w14 = w14 + w55;
-    w56 = w4 - w56;
-    w56 = w56 * w56;
-    w57 = w57 + w56;
-    w57 = w12 * w57;
-    w57 = exp(w57);
-    w14 = w14 + w57;
-    w58 = w4 - w58;
-    w58 = w58 * w58;
-    w59 = w59 + w58;
-    w59 = w12 * w59;
-    w59 = exp(w59);
-    w14 = w14 + w59;
-    w60 = w4 - w60;
-    w60 = w60 * w60;
-    w61 = w61 + w60;
-    w61 = w12 * w61;
-    w61 = exp(w61);
-    w14 = w14 + w61;
-    w62 = w4 - w62;
-    w62 = w62 * w62;
-    w63 = w63 + w62;
-    w63 = w12 * w63;
-    w63 = exp(w63);
-    w14 = w14 + w63;
-    w64 = w4 - w64;
-    w64 = w64 * w64;
-    w65 = w65 + w64;
-    w65 = w12 * w65;
-    w65 = exp(w65);
-    w14 = w14 + w65;
-    w66 = w4 - w66;
-    w66 = w66 * w66;
-    w67 = w67 + w66;
-    w67 = w12 * w67;
-    w67 = exp(w67);
-    w14 = w14 + w67;
-    w68 = w4 - w68;
-    w68 = w68 * w68;
-    w69 = w69 + w68;
-    w69 = w12 * w69;
-    w69 = exp(w69);
-    w14 = w14 + w69;
-    w70 = w4 - w70;
-    w70 = w70 * w70;
-    w71 = w71 + w70;
-    w71 = w12 * w71;
-    w71 = exp(w71);
-    w14 = w14 + w71;
-    w4 = w4 - w72;
-    w4 = w4 * w4;
-    w73 = w73 + w4;
-    w12 = w12 * w73;
-    w12 = exp(w12);
-    w14 = w14 + w12;
-    w6 = w6 * w14;
-    w6 = w6 / w74;
-    w74 = s->theta[1];
-    w15 = w15 * w74;
-    w6 = w6 - w15;
-    dstate[8] = w6;                          /* theta_2' (eq. 16) */
 }
 
 /* One sample of euler integration of the state derivative, x and y_r held. */
 static void varying_gain_step_kernel(const varying_gain_state *s, const varying_gain_real *x, varying_gain_real y_r, varying_gain_real *u, varying_gain_state *next)
 {
-    varying_gain_real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15, w16;
-    varying_gain_real w17, w18, w19, w20, w21, w22, w23, w24, w25, w26, w27, w28, w29, w30, w31;
-    varying_gain_real w32, w33, w34, w35, w36, w37, w38, w39, w40, w41, w42, w43, w44, w45, w46;
-    varying_gain_real w47, w48, w49, w50, w51;
+    varying_gain_real w0;
+    varying_gain_real w1;
+    varying_gain_real w2;
+    varying_gain_real w3;
+    varying_gain_real w4;
+    varying_gain_real w5;
+    varying_gain_real w6;
+    varying_gain_real w7;
+    varying_gain_real w8;
+    varying_gain_real w9;
+    varying_gain_real w10;
+    varying_gain_real w11;
+    varying_gain_real w12;
+    varying_gain_real w13;
+    varying_gain_real w14;
+    varying_gain_real w15;
+    varying_gain_real w16;
+    varying_gain_real w17;
+    varying_gain_real w18;
+    varying_gain_real w19;
+    varying_gain_real w20;
+    varying_gain_real w21;
+    varying_gain_real w22;
+    varying_gain_real w23;
+    varying_gain_real w24;
+    varying_gain_real w25;
+    varying_gain_real w26;
+    varying_gain_real w27;
+    varying_gain_real w28;
+    varying_gain_real w29;
+    varying_gain_real w30;
+    varying_gain_real w31;
+    varying_gain_real w32;
+    varying_gain_real w33;
+    varying_gain_real w34;
+    varying_gain_real w35;
+    varying_gain_real w36;
+    varying_gain_real w37;
+    varying_gain_real w38;
+    varying_gain_real w39;
+    varying_gain_real w40;
+    varying_gain_real w41;
+    varying_gain_real w42;
+    varying_gain_real w43;
+    varying_gain_real w44;
+    varying_gain_real w45;
+    varying_gain_real w46;
+    varying_gain_real w47;
+    varying_gain_real w48;
+    varying_gain_real w49;
+    varying_gain_real w50;
+    varying_gain_real w51;
     w0 = -20.0;
     w1 = x[1];
     w2 = s->z[1][0];
     w3 = w1 - w2;
     w4 = s->phi[1];
-    w3 = w3 - w4;
+    w3 = w3 - w4;                            /* S_2 (error of step 2, sec. 3) */
     w0 = w0 * w3;
     w5 = s->theta[1];
     w6 = w3 * w5;
@@ -1200,7 +844,7 @@ static void varying_gain_step_kernel(const varying_gain_state *s, const varying_
     w41 = w40 + w41;
     w41 = w7 * w41;
     w41 = exp(w41);
-    w9 = w9 + w41;
+    w9 = w9 + w41;                           /* Psi_2 (RBF energy, Lemma 1) */
     w6 = w6 * w9;
     w41 = 2.0;
     w6 = w6 / w41;
@@ -1217,7 +861,7 @@ static void varying_gain_step_kernel(const varying_gain_state *s, const varying_
     w46 = s->z[0][0];
     w47 = w8 - w46;
     w48 = s->phi[0];
-    w47 = w47 - w48;
+    w47 = w47 - w48;                         /* S_1 (error of step 1, sec. 3) */
     w49 = w45 * w47;
     w50 = s->theta[0];
     w51 = w47 * w50;
@@ -1309,7 +953,7 @@ static void varying_gain_step_kernel(const varying_gain_state *s, const varying_
     w10 = w10 + w39;
     w7 = w7 * w40;
     w7 = exp(w7);
-    w10 = w10 + w7;
+    w10 = w10 + w7;                          /* Psi_1 (RBF energy, Lemma 1) */
     w51 = w51 * w10;
     w51 = w51 / w41;
     w49 = w49 - w51;
@@ -1325,18 +969,18 @@ static void varying_gain_step_kernel(const varying_gain_state *s, const varying_
     w39 = w7 + w39;
     w38 = 5.0;
     w37 = w38 * w48;
-    w39 = w39 - w37;
+    w39 = w39 - w37;                         /* dphi_1 (eq. 23) */
     w49 = w49 + w39;
     w37 = sin(w8);
     w37 = w41 + w37;
-    w49 = w49 / w37;
+    w49 = w49 / w37;                         /* v_2 (input of command filter 2, eq. 3); alpha_1 (virtual law, eq. 14) */
     w49 = w2 - w49;
     w37 = w11 * w49;
     w44 = w44 + w37;
     w11 = w11 * w48;
     w44 = w44 - w11;
     w38 = w38 * w4;
-    w44 = w44 - w38;
+    w44 = w44 - w38;                         /* dphi_2 (eq. 23) */
     w0 = w0 + w44;
     w38 = 1.0;
     w11 = 0.5;
@@ -1344,7 +988,7 @@ static void varying_gain_step_kernel(const varying_gain_state *s, const varying_
     w8 = cos(w8);
     w11 = w11 * w8;
     w38 = w38 + w11;
-    w0 = w0 / w38;
+    w0 = w0 / w38;                           /* alpha_2 (u, eq. 14, 19) */
     *u = w0;                                 /* u = alpha_2 (eq. 14, 19) */
     w0 = 0.05;
     w38 = w0 * w51;
@@ -1374,7 +1018,7 @@ static void varying_gain_step_kernel(const varying_gain_state *s, const varying_
     w4 = w4 + w44;
     next->phi[1] = w4;                       /* phi_2 at the next sample */
     w45 = w45 * w43;
-    w45 = w45 - w7;
+    w45 = w45 - w7;                          /* dphi_3 (eq. 23) */
     w45 = w46 * w45;
     w43 = w43 + w45;
     next->phi[2] = w43;                      /* phi_3 at the next sample */
@@ -1403,7 +1047,10 @@ static void varying_gain_step_kernel(const varying_gain_state *s, const varying_
 /* The known gains g_i(xbar_i) of eq. 1, for the guard. */
 static void varying_gain_gains_kernel(const varying_gain_real *x, varying_gain_real *g)
 {
-    varying_gain_real w0, w1, w2, w3;
+    varying_gain_real w0;
+    varying_gain_real w1;
+    varying_gain_real w2;
+    varying_gain_real w3;
     w0 = 2.0;
     w1 = x[0];
     w2 = sin(w1);
@@ -1419,68 +1066,92 @@ static void varying_gain_gains_kernel(const varying_gain_real *x, varying_gain_r
     g[1] = w0;                               /* g_2(xbar_2) (eq. 1) */
 }
 
-/* Plausibility limits of the guard: x[i] below varying_gain_x_min[i] is refused. */
-static const varying_gain_real varying_gain_x_min[varying_gain_N] = { -10000.0, -10000.0 };
-/* Plausibility limits of the guard: x[i] above varying_gain_x_max[i] is refused. */
-static const varying_gain_real varying_gain_x_max[varying_gain_N] = { 10000.0, 10000.0 };
-/* varying_gain_OK, or varying_gain_ERR_INPUT (x or y_r not finite, or x outside the plausibility limits),
- * or varying_gain_ERR_GAIN (some g_i(x) not finite or |g_i(x)| < varying_gain_G_FLOOR). */
-static int varying_gain_check_inputs(const varying_gain_real x[varying_gain_N], varying_gain_real y_r)
+/* VARYING_GAIN_OK, or VARYING_GAIN_ERR_INPUT (x or y_r not finite, or x outside the plausibility limits),
+ * or VARYING_GAIN_ERR_GAIN (some g_i(x) not finite or |g_i(x)| < VARYING_GAIN_G_FLOOR). Every loop runs to its end:
+ * the time taken does not depend on which check fails. */
+static varying_gain_status varying_gain_check_inputs(const varying_gain_real x[VARYING_GAIN_N], varying_gain_real y_r)
 {
-    varying_gain_real g[varying_gain_N];
+    /* Plausibility limits of the guard: x[i] below x_min[i] is refused. */
+    static const varying_gain_real x_min[VARYING_GAIN_N] = { -10000.0, -10000.0 };
+    /* Plausibility limits of the guard: x[i] above x_max[i] is refused. */
+    static const varying_gain_real x_max[VARYING_GAIN_N] = { 10000.0, 10000.0 };
+    varying_gain_status status = VARYING_GAIN_OK;
     int i;
 
-    if (!isfinite(y_r))
-        return varying_gain_ERR_INPUT;
-    for (i = 0; i < varying_gain_N; i++)
-        if (!isfinite(x[i]))
-            return varying_gain_ERR_INPUT;
-    for (i = 0; i < varying_gain_N; i++)
-        if (x[i] < varying_gain_x_min[i])
-            return varying_gain_ERR_INPUT;
-    for (i = 0; i < varying_gain_N; i++)
-        if (x[i] > varying_gain_x_max[i])
-            return varying_gain_ERR_INPUT;
-    varying_gain_gains_kernel(x, g);
-    for (i = 0; i < varying_gain_N; i++)
-        if (!isfinite(g[i]) || (g[i] < varying_gain_G_FLOOR && g[i] > -varying_gain_G_FLOOR))
-            return varying_gain_ERR_GAIN;
-    return varying_gain_OK;
-}
-
-/* 1 if the first varying_gain_NW reals of s (z, phi, theta) are all finite, else 0. */
-static int varying_gain_state_is_finite(const varying_gain_state *s)
-{
-    int i;
-
-    for (i = 0; i < varying_gain_N; i++)
-        if (!isfinite(s->z[i][0]) || !isfinite(s->z[i][1]) || !isfinite(s->theta[i]))
-            return 0;
-    for (i = 0; i <= varying_gain_N; i++)
-        if (!isfinite(s->phi[i]))
-            return 0;
-    return 1;
-}
-
-/* varying_gain_OK, or varying_gain_ERR_NONFINITE (the computed u = alpha_n is not finite). */
-static int varying_gain_check_u(varying_gain_real v)
-{
-    if (!isfinite(v))
-        return varying_gain_ERR_NONFINITE;
-    return varying_gain_OK;
-}
-
-/* The end of a sample: a refused one (status != varying_gain_OK) gets the safe u, 0;
- * a good one gets u = v. */
-static int varying_gain_finish(const varying_gain_state *s, int status, varying_gain_real v, varying_gain_real *u)
-{
-    (void)s;
-    if (status != varying_gain_OK) {
-        *u = 0.0;
-        return status;
+    if (isfinite(y_r) == 0) {
+        status = VARYING_GAIN_ERR_INPUT;
     }
-    *u = v;
-    return varying_gain_OK;
+    for (i = 0; i < VARYING_GAIN_N; i++) {
+        if (isfinite(x[i]) == 0) {
+            status = VARYING_GAIN_ERR_INPUT;
+        }
+        if (x[i] < x_min[i]) {
+            status = VARYING_GAIN_ERR_INPUT;
+        }
+        if (x[i] > x_max[i]) {
+            status = VARYING_GAIN_ERR_INPUT;
+        }
+    }
+    if (status == VARYING_GAIN_OK) {
+        varying_gain_real g[VARYING_GAIN_N];
+
+        varying_gain_gains_kernel(x, g);
+        for (i = 0; i < VARYING_GAIN_N; i++) {
+            if ((isfinite(g[i]) == 0) || ((g[i] < VARYING_GAIN_G_FLOOR) && (g[i] > -VARYING_GAIN_G_FLOOR))) {
+                status = VARYING_GAIN_ERR_GAIN;
+            }
+        }
+    }
+    return status;
+}
+
+/* true if the first VARYING_GAIN_NW reals of s (z, phi, theta) are all finite. */
+static bool varying_gain_state_is_finite(const varying_gain_state *s)
+{
+    bool finite = true;
+    int i;
+
+    for (i = 0; i < VARYING_GAIN_N; i++) {
+        if ((isfinite(s->z[i][0]) == 0) || (isfinite(s->z[i][1]) == 0) || (isfinite(s->theta[i]) == 0)) {
+            finite = false;
+        }
+    }
+    for (i = 0; i <= VARYING_GAIN_N; i++) {
+        if ((isfinite(s->phi[i]) == 0)) {
+            finite = false;
+        }
+    }
+    return finite;
+}
+
+/* VARYING_GAIN_OK, or VARYING_GAIN_ERR_NONFINITE (the computed u = alpha_n is not finite). */
+static varying_gain_status varying_gain_check_u(varying_gain_real v)
+{
+    varying_gain_status status = VARYING_GAIN_OK;
+
+    if (isfinite(v) == 0) {
+        status = VARYING_GAIN_ERR_NONFINITE;
+    }
+    else {
+        /* finite: VARYING_GAIN_OK */
+    }
+    return status;
+}
+
+/* The end of a sample: a refused one (status != VARYING_GAIN_OK) gets the safe u, 0;
+ * a good one gets u = v. */
+static varying_gain_status varying_gain_finish(const varying_gain_state *s, varying_gain_status status, varying_gain_real v, varying_gain_real *u)
+{
+    varying_gain_status result = status;
+
+    (void)s;
+    if (status != VARYING_GAIN_OK) {
+        *u = 0.0;
+    }
+    else {
+        *u = v;
+    }
+    return result;
 }
 
 void varying_gain_init(varying_gain_state *s)
@@ -1497,39 +1168,34 @@ void varying_gain_init(varying_gain_state *s)
     s->u_last = 0.0;
 }
 
-int varying_gain_output(const varying_gain_state *s, const varying_gain_real x[varying_gain_N], varying_gain_real y_r, varying_gain_real *u)
+varying_gain_status varying_gain_output(const varying_gain_state *s, const varying_gain_real x[VARYING_GAIN_N], varying_gain_real y_r, varying_gain_real *u)
 {
     varying_gain_real v = 0.0;
-    int status = varying_gain_check_inputs(x, y_r);
+    varying_gain_status status = varying_gain_check_inputs(x, y_r);
 
-    if (status == varying_gain_OK) {
+    if (status == VARYING_GAIN_OK) {
         varying_gain_output_kernel(s, x, y_r, &v);
         status = varying_gain_check_u(v);
     }
     return varying_gain_finish(s, status, v, u);
 }
 
-int varying_gain_derivative(const varying_gain_state *s, const varying_gain_real x[varying_gain_N], varying_gain_real y_r,
-                 varying_gain_real dstate[varying_gain_NW])
+varying_gain_status varying_gain_step(varying_gain_state *s, const varying_gain_real x[VARYING_GAIN_N], varying_gain_real y_r, varying_gain_real *u)
 {
-    varying_gain_derivative_kernel(s, x, y_r, dstate);
-    return varying_gain_OK;
-}
-
-int varying_gain_step(varying_gain_state *s, const varying_gain_real x[varying_gain_N], varying_gain_real y_r, varying_gain_real *u)
-{
-    varying_gain_state next = *s;
+    varying_gain_state next;
     varying_gain_real v = 0.0;
-    int status = varying_gain_check_inputs(x, y_r);
+    varying_gain_status status = varying_gain_check_inputs(x, y_r);
 
-    if (status == varying_gain_OK) {
+    next = *s;
+    if (status == VARYING_GAIN_OK) {
         varying_gain_step_kernel(s, x, y_r, &v, &next);
         status = varying_gain_check_u(v);
-        if (status == varying_gain_OK && !varying_gain_state_is_finite(&next))
-            status = varying_gain_ERR_NONFINITE;
+        if ((status == VARYING_GAIN_OK) && !varying_gain_state_is_finite(&next)) {
+            status = VARYING_GAIN_ERR_NONFINITE;
+        }
     }
     status = varying_gain_finish(s, status, v, u);
-    if ((status & varying_gain_ERR_MASK) == 0) {  /* a good sample: advance; a refused one leaves *s alone */
+    if ((status & VARYING_GAIN_ERR_MASK) == 0u) {  /* a good sample: advance; a refused one leaves *s alone */
         next.u_last = *u;
         *s = next;
     }

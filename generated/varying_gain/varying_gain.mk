@@ -16,7 +16,10 @@ varying_gain_HDRS := $(varying_gain_DIR)/varying_gain.h
 varying_gain_INCS := $(varying_gain_DIR)
 varying_gain_CFLAGS := -I$(varying_gain_DIR)
 varying_gain_LDLIBS := -lm
-# the plant model (simulation and tests on a host, not for a firmware) and the timer-interrupt example
+# simulation only (varying_gain_derivative), the plant model (simulation and tests on a host: neither is
+# for a firmware) and the timer-interrupt example
+varying_gain_SIM_SRCS := $(varying_gain_DIR)/varying_gain_sim.c
+varying_gain_SIM_HDRS := $(varying_gain_DIR)/varying_gain_sim.h
 varying_gain_PLANT_SRCS := $(varying_gain_DIR)/varying_gain_plant.c
 varying_gain_PLANT_HDRS := $(varying_gain_DIR)/varying_gain_plant.h
 varying_gain_EXAMPLE_SRCS := $(varying_gain_DIR)/example/main.c

@@ -8,7 +8,11 @@
 
 static void varying_gain_plant_kernel(const varying_gain_real *x, varying_gain_real u, varying_gain_real *dx)
 {
-    varying_gain_real w0, w1, w2, w3, w4;
+    varying_gain_real w0;
+    varying_gain_real w1;
+    varying_gain_real w2;
+    varying_gain_real w3;
+    varying_gain_real w4;
     w0 = 2.0;
     w1 = x[0];
     w2 = sin(w1);
@@ -33,7 +37,7 @@ static void varying_gain_plant_kernel(const varying_gain_real *x, varying_gain_r
     dx[1] = w0;                              /* x_2' (eq. 1) */
 }
 
-void varying_gain_plant(const varying_gain_real x[varying_gain_N], varying_gain_real u, varying_gain_real dx[varying_gain_N])
+void varying_gain_plant(const varying_gain_real x[VARYING_GAIN_N], varying_gain_real u, varying_gain_real dx[VARYING_GAIN_N])
 {
     varying_gain_plant_kernel(x, u, dx);
 }
