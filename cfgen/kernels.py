@@ -74,15 +74,21 @@ def build(ctrl: Controller, prefix: str, real: str, dt: float, integrator: str) 
     return Kernels(output, derivative, step, gains, plant, reference, lay)
 
 
-# the outputs of Controller.signals, in order: (name, equation) of entry i (0-based) of each
-_SIGNALS = (("v", "input of command filter {i}, eq. 3"), ("dphi", "eq. 23"), ("S", "error of step {i}, sec. 3"),
-            ("Psi", "RBF energy, Lemma 1"), ("alpha", "virtual law, eq. 14"))
+# the outputs of Controller.signals by name: (signal name, what and equation) of entry i (1-based)
+_SIGNALS = {"v": ("v", "input of command filter {i}, eq. 3"), "dphi": ("dphi", "eq. 23"),
+            "S": ("S", "error of step {i}, sec. 3"), "Psi": ("Psi", "RBF energy, Lemma 1"),
+            "alpha": ("alpha", "virtual law, eq. 14")}
 
 
 def signal_names(ctrl: Controller) -> list[list[str]]:
     """The comment naming each entry of each output of ctrl.signals: 'S_2 (error of step 2, sec. 3)'."""
     out = []
-    for (name, eq), size in zip(_SIGNALS, (ctrl.signals.size1_out(j) for j in range(ctrl.signals.n_out()))):
+    standard = ctrl.model.spec.design.compensation == "standard"
+    for j in range(ctrl.signals.n_out()):
+        name, eq = _SIGNALS[ctrl.signals.name_out(j)]
+        if name == "dphi" and standard:  # the compensation rates are xi_i' (docs/designs.md)
+            name, eq = "dxi", "compensation rate, Farrell et al. 2009"
+        size = ctrl.signals.size1_out(j)
         labels = []
         for i in range(size):
             note = eq.format(i=i + 1)

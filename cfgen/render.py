@@ -8,7 +8,6 @@ cfgen/templates/ in a wheel), read through importlib, installed or editable.
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass
 

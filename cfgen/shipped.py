@@ -45,7 +45,7 @@ def regenerate(out: Path, root: Path = ROOT, discard: bool = False) -> list[Path
     specs = {folder: spec_of(source, root) for folder, source in SHIPPED.items()}
     for folder, sp in specs.items():  # shipped together: no two names equal once upper-cased
         text.check_macro_name(sp.name, f"{SHIPPED[folder]}: name", tuple(s.name for s in specs.values()))
-    for folder, source in SHIPPED.items():
+    for folder in SHIPPED:
         path = Path(out) / folder
         if discard and path.is_dir() and not path.is_symlink() and output.inspect(path)[0] == "foreign":
             shutil.rmtree(path)

@@ -9,9 +9,8 @@ the same float inputs).
 from __future__ import annotations
 
 import math
-import subprocess
-
 import re
+import subprocess
 
 import casadi as ca
 import numpy as np
