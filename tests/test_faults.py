@@ -127,7 +127,7 @@ def test_header_documents_guard(loops):
     folder = loops["limits"][0].parent / "flimits"
     h = (folder / "flimits.h").read_text()
     assert "#define FLIMITS_ERR_U_RANGE 16u" in h and "#define FLIMITS_U_ABS_MAX 1000.0" in h
-    assert "x_max = [10, 20]" in h and "ERR_U_RANGE)" in h
+    assert "x_max = [10, 20]" in h and "#define FLIMITS_ERR_MASK 30u" in h
 
 
 def test_robustness_benchmark_quick_mode():

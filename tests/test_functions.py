@@ -47,7 +47,8 @@ def check_folder(out: Path, real: str, tmp: Path, points: int = 300, duration: f
     """Strict compile of the folder's C, then the binding against the reference: pointwise,
     guard statuses and a short closed loop, each within cfgen verify's tolerance."""
     p = load_spec(out).name
-    compile_c([*(STRICT_FLOAT if real == "float" else STRICT), "-c", f"{p}.c", f"{p}_sim.c", f"{p}_plant.c", "example/main.c",
+    compile_c([*(STRICT_FLOAT if real == "float" else STRICT), "-c", f"{p}.c", f"{p}_sim.c", f"{p}_plant.c",
+               "example/main.c",
                "-I."], cwd=out)
     c = CController(out, workdir=tmp)
     ref = Reference(c.spec)

@@ -68,10 +68,11 @@ def test_comment_breakers_in_every_field_are_refused_in_one_line(field):
 
 
 def _code(path: Path) -> str:
-    """The C of a file with its comments removed by the preprocessor (directives kept)."""
+    """The C of a file with its comments removed by the preprocessor (directives kept), and the
+    spec's hash blanked (NAME_SPEC_HASH: the free text is part of the spec it hashes)."""
     res = subprocess.run([cc(), "-fpreprocessed", "-dD", "-E", "-P", str(path)], capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
-    return res.stdout
+    return re.sub(r'(_SPEC_HASH )"[0-9a-f]{16}"', r'\1"..."', res.stdout)
 
 
 # accepted, but awkward: text that looks like C or Markdown, expressions written unusually
@@ -92,7 +93,8 @@ def test_accepted_awkward_text_only_changes_comments_and_compiles_strictly(tmp_p
     a, b = tmp_path / "plain" / "paper", tmp_path / "tricky" / "paper"
     generate.build(specmod.from_dict(plain), a)
     generate.build(specmod.from_dict(tricky), b)
-    for name in ("paper.h", "paper.c", "paper_sim.h", "paper_sim.c", "paper_plant.h", "paper_plant.c", "example/main.c"):
+    for name in ("paper.h", "paper.c", "paper_sim.h", "paper_sim.c", "paper_plant.h", "paper_plant.c",
+                 "example/main.c"):
         assert _code(a / name) == _code(b / name), name  # only comments differ
         content = (b / name).read_text()
         assert "2 * x1 ** 2" not in content and "sin( t )" not in content  # the tree is printed, not the text
