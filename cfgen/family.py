@@ -1,25 +1,32 @@
 """The built-in family of order-N plants behind `cfgen build --order N`.
 
-Member N is a chain of N states with unit gains and the paper's nonlinearities,
-extended the obvious way:
+Plant of member N (g_i = 1, y_r = sin(t)): a chain of integrators that ends in the paper's
+two nonlinear steps,
 
-    g_i = 1,   f_1 = 2*x1^2,   f_i = x_{i-1} + cos(x_i)  (i >= 2),   y_r = sin(t)
+    f_i = 0 (i <= N - 2),   f_{N-1} = 2*x_{N-1}^2,   f_N = x_{N-1} + cos(x_N)     (N >= 2)
+    f_1 = 2*x1^2                                                                  (N = 1)
 
-so N = 2 is the paper's example exactly (eq. 21-22, all its parameters).
+so N = 2 is the paper's plant exactly (eq. 21). Why not the "obvious" extension f_1 = 2*x1^2,
+f_i = x_{i-1} + cos(x_i): along the trajectory with x_1 = sin(t) exactly, that plant needs
+peak |u| = 584 at N = 6, 4.6e5 at N = 8 and 3.7e11 at N = 10 (the cos of a large signal,
+differentiated N - 2 times; computed from the flat output, whatever the controller), so no
+controller tracks it with a plausible input. Here the exact-tracking input stays 4.4 at every N.
 
-The paper's design loses stability as N grows unless the filters get faster
-(tests/test_family.py checks each of these on the compiled C closed loop of
-cfgen.harness, 20 s at dt = 1 ms, and on cfgen.check's linearization):
-  - N = 1 and N = 2 are bounded and track with the paper's parameters (beta = 50);
-  - N = 3 diverges with beta = 50 and is bounded with beta = 100 (used here: peak |u|
-    116 at start-up, peak |y - y_r| 0.088 on [10, 20] s) and with beta = 200 (peak |u| 590);
-  - for a chain of integrators the loop linearized at rest is unstable at N = 3 with
-    beta = 50, k = 5; at N = 4 it needs beta near 1000 (or beta = 200 with k = 20,
-    marginal); at N = 6 no choice of beta in {50, 200, 1000}, k in {5, 20} is stable.
-  - N = 4 (beta = 200, k = [5, 20, 20, 20]) diverges: |x| passes 1e6 within 0.7 s.
-For N >= 4 the member is generated with beta = 200, k = [5, 20, ...] and the C is correct
-(it is checked against the reference like any other), but the closed loop is NOT stable
-with these values: it is a starting point for tuning, not a working controller.
+Design rule (DESIGN, a function of nothing but N; the paper's own parameters stay in
+examples/paper.toml): compensation = "standard" (Farrell et al. 2009, stable at every order
+where the paper's eq. 23 with a = b = 3 is not, docs/designs.md), reference = "exact" (no lag
+of filter 1), k_i = 5, eps_i = 0.3 (stronger network damping than the paper's 1: the
+floor of |y - y_r| falls from 0.08 to 0.015 at N = 1, 2), h = 20, sigma = 0.1, beta = 200
+(40 x k, above the loop bandwidth), gamma = 2, integrator zoh-rk4 (the filters solved
+exactly, no dt limit from beta). The initial state is the exact-tracking trajectory at t = 0
+and each filter starts at its command (z_{i,1} = x_i(0), z_{i,2} = x_i'(0)/beta), so the loop
+starts without a filter transient.
+
+Measured (compiled C closed loop, cfgen.harness, 20 s, dt = 1 ms; benchmarks/family.py writes
+benchmarks/results/family.md): N = 1..5 are bounded and track to 0.025 or better on [10, 20] s (peak |u| 2.2, 4.6, 88, 45,
+2009: N = 5 has a start-up spike);
+N >= 6 DIVERGE within 0.1 s although the loop linearized at the initial state is stable: the
+chain of command-filter derivatives amplifies the start-up transient (docs/family.md).
 """
 
 from __future__ import annotations
@@ -29,38 +36,57 @@ from typing import Any
 from .errors import SpecError
 from .spec import MAX_ORDER, Spec, from_dict
 
-PAPER: dict[str, Any] = {
-    "filter": {"beta": 50, "gamma": 2},
-    "compensation": {"a": 3, "b": 3, "c": 5},
-    "control": {"k": [5, 20], "eps": 1, "sigma": 0.1, "h": 20},
+# the family's design rule, the same for every N (see the docstring)
+DESIGN: dict[str, Any] = {
+    "design": {"compensation": "standard", "reference": "exact"},
+    "filter": {"beta": 200, "gamma": 2},
+    "compensation": {"a": 3, "b": 3, "c": 5},  # unused by "standard"; kept as the paper's
+    "control": {"k": 5, "eps": 0.3, "sigma": 0.1, "h": 20},
     "rbf": {"nodes": 30, "width": 3, "range": [-3, 3]},
+    "codegen": {"real": "double", "dt": 0.001, "integrator": "zoh-rk4"},
 }
 
 
-def tuning(n: int) -> dict[str, Any]:
-    """Per-order defaults: the paper's for N <= 2, faster filters above."""
-    k = [5] + [20] * (n - 1)
-    if n <= 2:
-        return {"beta": 50, "k": k}
-    return {"beta": 100 if n == 3 else 200, "k": k}
+def plant_f(n: int) -> list[str]:
+    if n == 1:
+        return ["2*x1^2"]
+    return ["0"] * (n - 2) + [f"2*x{n - 1}^2", f"x{n - 1} + cos(x{n})"]
+
+
+def _dsin(m: int) -> float:
+    """The m-th derivative of sin at 0."""
+    return (0.0, 1.0, 0.0, -1.0)[m % 4]
+
+
+def start(n: int) -> tuple[list[float], list[float]]:
+    """x(0) and x'(0) on the trajectory with x_1 = sin(t) exactly (x_{i+1} = x_i' - f_i)."""
+    if n == 1:
+        return [0.0], [1.0]
+    x = [_dsin(i) for i in range(n - 1)]
+    xd = [_dsin(i + 1) for i in range(n - 1)]
+    p, dp = x[-1], xd[-1]
+    x.append(dp - 2 * p * p)  # x_N = x_{N-1}' - 2 x_{N-1}^2
+    xd.append(_dsin(n) - 4 * p * dp)
+    return x, xd
 
 
 def member(n: int) -> dict[str, Any]:
     """The spec content of order-n member, as a dict (the TOML structure)."""
     if not isinstance(n, int) or not 1 <= n <= MAX_ORDER:
         raise SpecError("--order", f"must be an integer from 1 to {MAX_ORDER}, got {n!r}")
-    tune = tuning(n)
-    f = ["2*x1^2"] + [f"x{i - 1} + cos(x{i})" for i in range(2, n + 1)]
+    x, xd = start(n)
+    beta = float(DESIGN["filter"]["beta"])
     return {
         "name": f"order{n}",
-        "plant": {"order": n, "states": [f"x{i}" for i in range(1, n + 1)], "g": ["1"] * n, "f": f},
+        "plant": {"order": n, "states": [f"x{i}" for i in range(1, n + 1)], "g": ["1"] * n, "f": plant_f(n)},
         "reference": {"y_r": "sin(t)"},
-        "filter": {"beta": tune["beta"], "gamma": PAPER["filter"]["gamma"]},
-        "compensation": dict(PAPER["compensation"]),
-        "control": {**PAPER["control"], "k": tune["k"]},
-        "rbf": dict(PAPER["rbf"]),
-        "initial": {"x": [0] * n},
-        "codegen": {"real": "double", "dt": 0.001, "integrator": "euler"},
+        "design": dict(DESIGN["design"]),
+        "filter": dict(DESIGN["filter"]),
+        "compensation": dict(DESIGN["compensation"]),
+        "control": dict(DESIGN["control"]),
+        "rbf": dict(DESIGN["rbf"]),
+        "initial": {"x": x, "z": [[xi, di / beta] for xi, di in zip(x, xd, strict=True)]},
+        "codegen": dict(DESIGN["codegen"]),
     }
 
 

@@ -12,12 +12,12 @@
  * The f_i are unknown to the controller (an RBF network term dominates them).
  *
  * Parameters:
- *   command filters (eq. 3)      beta  = 50, gamma = 2
+ *   command filters (eq. 3)      beta  = 200, gamma = 2
  *   compensation (eq. 23)        a = 3, b = 3, c = 5
- *   virtual laws (eq. 14, 19)    k = 5, eps = 1
+ *   virtual laws (eq. 14, 19)    k = 5, eps = 0.3
  *   adaptive laws (eq. 16)       h = 20, sigma = 0.1
  *   RBF network (Lemma 1)        30 nodes, width 3, centers evenly spaced on [-3, 3] in every coordinate
- *   sampling                     dt = 0.001 s, euler integrator, double precision
+ *   sampling                     dt = 0.001 s, zoh-rk4 integrator, double precision
  *   runtime guard                |g_i| >= 1e-06, safe u = 0
  */
 #ifndef order1_H_INCLUDED
@@ -28,7 +28,8 @@ extern "C" {
 #endif
 
 #define order1_N 1                   /* plant order n */
-#define order1_NW 5                  /* controller state size, 4n+1 reals */
+#define order1_NW 2                  /* controller state size, 2n reals */
+#define order1_NR 2                  /* reference input r: r[0] = y_r(t), r[1] = y_r'(t) */
 #define order1_DT 0.001              /* sample time of order1_step, seconds */
 #define order1_G_FLOOR 1e-06         /* runtime guard: |g_i(x)| below this refuses a sample */
 
@@ -39,7 +40,7 @@ extern "C" {
  *     state by order1_DT and set u_last = u.
  * order1_SATURATED (1): the sample is good but u was clamped to the actuator limits
  *     (never returned here: the spec sets no actuator limits).
- * order1_ERR_INPUT (2): refused: some x[i] or y_r is NaN or infinite.
+ * order1_ERR_INPUT (2): refused: some x[i] or r[0], r[1] is NaN or infinite.
  * order1_ERR_GAIN (4): refused: x and y_r are finite, but for some i g_i(x) is not finite or
  *     |g_i(x)| < order1_G_FLOOR = 1e-06 (the laws divide by g_i, eq. 14).
  * order1_ERR_NONFINITE (8): refused: the inputs passed, but the computed u or next state is
@@ -63,15 +64,13 @@ extern "C" {
 typedef double order1_real;
 
 /* Controller state. Its first order1_NW reals are, in this order:
- *   z[i][0], z[i][1]  i = 1..n     command filter i, eq. 3 (z[i][0] = z_{i,1} tracks its input)
- *   phi[i]            i = 1..n+1   filtering-error compensation signals, eq. 23
+ *   xi[i]             i = 1..n     compensation signals (standard), Farrell et al. 2009
  *   theta[i]          i = 1..n     adaptive estimates, eq. 16
  * then u_last, the u of the last good sample of order1_step (after clamping; 0 after
  * order1_init).
  * All state lives here: the functions below keep none of their own (reentrant). */
 typedef struct {
-    order1_real z[order1_N][2];
-    order1_real phi[order1_N + 1];
+    order1_real xi[order1_N];
     order1_real theta[order1_N];
     order1_real u_last;
 } order1_state;
@@ -79,22 +78,25 @@ typedef struct {
 /* Set the state to the spec's initial values (the paper: all zero) and u_last to 0. */
 void order1_init(order1_state *s);
 
-/* Control u = alpha_n (eq. 14, 19) at state s, measured plant state x and reference y_r,
+/* The reference input of the functions below (reference = "exact", docs/designs.md of cfgen):
+ * r[0] = y_r(t) and r[1] = y_r'(t), its time derivative, both at the sample's time. There is no
+ * command filter 1: step 1 uses y_r and y_r' directly. Both must be finite (else order1_ERR_INPUT). */
+/* Control u = alpha_n (eq. 14, 19) at state s, measured plant state x and reference r,
  * unclamped (no actuator limits). Same checks and status as order1_step; s is not
  * changed, so on a refused sample *u = 0. */
-int order1_output(const order1_state *s, const order1_real x[order1_N], order1_real y_r, order1_real *u);
+int order1_output(const order1_state *s, const order1_real x[order1_N], const order1_real r[order1_NR], order1_real *u);
 
 /* Time derivative of the controller state (eq. 3, 23, 16), same order as the state. A plain
  * evaluation for simulation and analysis: no runtime guard (a non-finite input or a vanishing
  * g_i gives non-finite or huge values in dstate), u_last not used; always returns order1_OK. */
-int order1_derivative(const order1_state *s, const order1_real x[order1_N], order1_real y_r,
+int order1_derivative(const order1_state *s, const order1_real x[order1_N], const order1_real r[order1_NR],
                  order1_real dstate[order1_NW]);
 
 /* One sample: u from the state before the update, then the state advanced by order1_DT
- * with x and y_r held (euler). Call once per sample period. Returns a
+ * with x and r held (zoh-rk4). Call once per sample period. Returns a
  * status above: order1_OK or order1_SATURATED (state advanced, u_last = *u), or an error
  * (state untouched, *u = 0). *u is always written. */
-int order1_step(order1_state *s, const order1_real x[order1_N], order1_real y_r, order1_real *u);
+int order1_step(order1_state *s, const order1_real x[order1_N], const order1_real r[order1_NR], order1_real *u);
 
 #ifdef __cplusplus
 }

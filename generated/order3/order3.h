@@ -14,12 +14,12 @@
  * The f_i are unknown to the controller (an RBF network term dominates them).
  *
  * Parameters:
- *   command filters (eq. 3)      beta  = 100, gamma = 2
+ *   command filters (eq. 3)      beta  = 200, gamma = 2
  *   compensation (eq. 23)        a = 3, b = 3, c = 5
- *   virtual laws (eq. 14, 19)    k = [5, 20, 20], eps = 1
+ *   virtual laws (eq. 14, 19)    k = 5, eps = 0.3
  *   adaptive laws (eq. 16)       h = 20, sigma = 0.1
  *   RBF network (Lemma 1)        30 nodes, width 3, centers evenly spaced on [-3, 3] in every coordinate
- *   sampling                     dt = 0.001 s, euler integrator, double precision
+ *   sampling                     dt = 0.001 s, zoh-rk4 integrator, double precision
  *   runtime guard                |g_i| >= 1e-06, safe u = 0
  */
 #ifndef order3_H_INCLUDED
@@ -30,7 +30,8 @@ extern "C" {
 #endif
 
 #define order3_N 3                   /* plant order n */
-#define order3_NW 13                 /* controller state size, 4n+1 reals */
+#define order3_NW 10                 /* controller state size, 4n-2 reals */
+#define order3_NR 2                  /* reference input r: r[0] = y_r(t), r[1] = y_r'(t) */
 #define order3_DT 0.001              /* sample time of order3_step, seconds */
 #define order3_G_FLOOR 1e-06         /* runtime guard: |g_i(x)| below this refuses a sample */
 
@@ -41,7 +42,7 @@ extern "C" {
  *     state by order3_DT and set u_last = u.
  * order3_SATURATED (1): the sample is good but u was clamped to the actuator limits
  *     (never returned here: the spec sets no actuator limits).
- * order3_ERR_INPUT (2): refused: some x[i] or y_r is NaN or infinite.
+ * order3_ERR_INPUT (2): refused: some x[i] or r[0], r[1] is NaN or infinite.
  * order3_ERR_GAIN (4): refused: x and y_r are finite, but for some i g_i(x) is not finite or
  *     |g_i(x)| < order3_G_FLOOR = 1e-06 (the laws divide by g_i, eq. 14).
  * order3_ERR_NONFINITE (8): refused: the inputs passed, but the computed u or next state is
@@ -65,38 +66,41 @@ extern "C" {
 typedef double order3_real;
 
 /* Controller state. Its first order3_NW reals are, in this order:
- *   z[i][0], z[i][1]  i = 1..n     command filter i, eq. 3 (z[i][0] = z_{i,1} tracks its input)
- *   phi[i]            i = 1..n+1   filtering-error compensation signals, eq. 23
+ *   z[i][0], z[i][1]  i = 1..n-1   command filter i+1, eq. 3 (z[i][0] tracks alpha_{i}; filter 1 is absent: y_r and y_r' are used directly)
+ *   xi[i]             i = 1..n     compensation signals (standard), Farrell et al. 2009
  *   theta[i]          i = 1..n     adaptive estimates, eq. 16
  * then u_last, the u of the last good sample of order3_step (after clamping; 0 after
  * order3_init).
  * All state lives here: the functions below keep none of their own (reentrant). */
 typedef struct {
-    order3_real z[order3_N][2];
-    order3_real phi[order3_N + 1];
+    order3_real z[order3_N - 1][2];
+    order3_real xi[order3_N];
     order3_real theta[order3_N];
     order3_real u_last;
 } order3_state;
 
-/* Set the state to the spec's initial values (the paper: all zero) and u_last to 0. */
+/* Set the state to the spec's initial values and u_last to 0. */
 void order3_init(order3_state *s);
 
-/* Control u = alpha_n (eq. 14, 19) at state s, measured plant state x and reference y_r,
+/* The reference input of the functions below (reference = "exact", docs/designs.md of cfgen):
+ * r[0] = y_r(t) and r[1] = y_r'(t), its time derivative, both at the sample's time. There is no
+ * command filter 1: step 1 uses y_r and y_r' directly. Both must be finite (else order3_ERR_INPUT). */
+/* Control u = alpha_n (eq. 14, 19) at state s, measured plant state x and reference r,
  * unclamped (no actuator limits). Same checks and status as order3_step; s is not
  * changed, so on a refused sample *u = 0. */
-int order3_output(const order3_state *s, const order3_real x[order3_N], order3_real y_r, order3_real *u);
+int order3_output(const order3_state *s, const order3_real x[order3_N], const order3_real r[order3_NR], order3_real *u);
 
 /* Time derivative of the controller state (eq. 3, 23, 16), same order as the state. A plain
  * evaluation for simulation and analysis: no runtime guard (a non-finite input or a vanishing
  * g_i gives non-finite or huge values in dstate), u_last not used; always returns order3_OK. */
-int order3_derivative(const order3_state *s, const order3_real x[order3_N], order3_real y_r,
+int order3_derivative(const order3_state *s, const order3_real x[order3_N], const order3_real r[order3_NR],
                  order3_real dstate[order3_NW]);
 
 /* One sample: u from the state before the update, then the state advanced by order3_DT
- * with x and y_r held (euler). Call once per sample period. Returns a
+ * with x and r held (zoh-rk4). Call once per sample period. Returns a
  * status above: order3_OK or order3_SATURATED (state advanced, u_last = *u), or an error
  * (state untouched, *u = 0). *u is always written. */
-int order3_step(order3_state *s, const order3_real x[order3_N], order3_real y_r, order3_real *u);
+int order3_step(order3_state *s, const order3_real x[order3_N], const order3_real r[order3_NR], order3_real *u);
 
 #ifdef __cplusplus
 }

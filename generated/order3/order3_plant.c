@@ -8,23 +8,19 @@
 
 static void order3_plant_kernel(const order3_real *x, order3_real u, order3_real *dx)
 {
-    order3_real w0, w1, w2, w3;
+    order3_real w0, w1, w2;
     w0 = x[1];
-    w1 = x[0];
-    w2 = w1 * w1;
+    dx[0] = w0;                              /* x_1' (eq. 1) */
+    w1 = x[2];
+    w2 = w0 * w0;
     w2 = w2 + w2;
-    w2 = w0 + w2;
-    dx[0] = w2;                              /* x_1' (eq. 1) */
-    w2 = x[2];
-    w3 = cos(w0);
-    w1 = w1 + w3;
-    w1 = w2 + w1;
-    dx[1] = w1;                              /* x_2' (eq. 1) */
-    w1 = u;
-    w2 = cos(w2);
-    w0 = w0 + w2;
-    w1 = w1 + w0;
-    dx[2] = w1;                              /* x_3' (eq. 1) */
+    w2 = w1 + w2;
+    dx[1] = w2;                              /* x_2' (eq. 1) */
+    w2 = u;
+    w1 = cos(w1);
+    w0 = w0 + w1;
+    w2 = w2 + w0;
+    dx[2] = w2;                              /* x_3' (eq. 1) */
 }
 
 void order3_plant(const order3_real x[order3_N], order3_real u, order3_real dx[order3_N])

@@ -18,10 +18,10 @@
  * Parameters:
  *   command filters (eq. 3)      beta  = 200, gamma = 2
  *   compensation (eq. 23)        a = 3, b = 3, c = 5
- *   virtual laws (eq. 14, 19)    k = [5, 20, 20, 20, 20], eps = 1
+ *   virtual laws (eq. 14, 19)    k = 5, eps = 0.3
  *   adaptive laws (eq. 16)       h = 20, sigma = 0.1
  *   RBF network (Lemma 1)        30 nodes, width 3, centers evenly spaced on [-3, 3] in every coordinate
- *   sampling                     dt = 0.001 s, euler integrator, double precision
+ *   sampling                     dt = 0.001 s, zoh-rk4 integrator, double precision
  *   runtime guard                |g_i| >= 1e-06, safe u = 0
  */
 #ifndef order5_H_INCLUDED
@@ -32,7 +32,8 @@ extern "C" {
 #endif
 
 #define order5_N 5                   /* plant order n */
-#define order5_NW 21                 /* controller state size, 4n+1 reals */
+#define order5_NW 18                 /* controller state size, 4n-2 reals */
+#define order5_NR 2                  /* reference input r: r[0] = y_r(t), r[1] = y_r'(t) */
 #define order5_DT 0.001              /* sample time of order5_step, seconds */
 #define order5_G_FLOOR 1e-06         /* runtime guard: |g_i(x)| below this refuses a sample */
 
@@ -43,7 +44,7 @@ extern "C" {
  *     state by order5_DT and set u_last = u.
  * order5_SATURATED (1): the sample is good but u was clamped to the actuator limits
  *     (never returned here: the spec sets no actuator limits).
- * order5_ERR_INPUT (2): refused: some x[i] or y_r is NaN or infinite.
+ * order5_ERR_INPUT (2): refused: some x[i] or r[0], r[1] is NaN or infinite.
  * order5_ERR_GAIN (4): refused: x and y_r are finite, but for some i g_i(x) is not finite or
  *     |g_i(x)| < order5_G_FLOOR = 1e-06 (the laws divide by g_i, eq. 14).
  * order5_ERR_NONFINITE (8): refused: the inputs passed, but the computed u or next state is
@@ -67,38 +68,41 @@ extern "C" {
 typedef double order5_real;
 
 /* Controller state. Its first order5_NW reals are, in this order:
- *   z[i][0], z[i][1]  i = 1..n     command filter i, eq. 3 (z[i][0] = z_{i,1} tracks its input)
- *   phi[i]            i = 1..n+1   filtering-error compensation signals, eq. 23
+ *   z[i][0], z[i][1]  i = 1..n-1   command filter i+1, eq. 3 (z[i][0] tracks alpha_{i}; filter 1 is absent: y_r and y_r' are used directly)
+ *   xi[i]             i = 1..n     compensation signals (standard), Farrell et al. 2009
  *   theta[i]          i = 1..n     adaptive estimates, eq. 16
  * then u_last, the u of the last good sample of order5_step (after clamping; 0 after
  * order5_init).
  * All state lives here: the functions below keep none of their own (reentrant). */
 typedef struct {
-    order5_real z[order5_N][2];
-    order5_real phi[order5_N + 1];
+    order5_real z[order5_N - 1][2];
+    order5_real xi[order5_N];
     order5_real theta[order5_N];
     order5_real u_last;
 } order5_state;
 
-/* Set the state to the spec's initial values (the paper: all zero) and u_last to 0. */
+/* Set the state to the spec's initial values and u_last to 0. */
 void order5_init(order5_state *s);
 
-/* Control u = alpha_n (eq. 14, 19) at state s, measured plant state x and reference y_r,
+/* The reference input of the functions below (reference = "exact", docs/designs.md of cfgen):
+ * r[0] = y_r(t) and r[1] = y_r'(t), its time derivative, both at the sample's time. There is no
+ * command filter 1: step 1 uses y_r and y_r' directly. Both must be finite (else order5_ERR_INPUT). */
+/* Control u = alpha_n (eq. 14, 19) at state s, measured plant state x and reference r,
  * unclamped (no actuator limits). Same checks and status as order5_step; s is not
  * changed, so on a refused sample *u = 0. */
-int order5_output(const order5_state *s, const order5_real x[order5_N], order5_real y_r, order5_real *u);
+int order5_output(const order5_state *s, const order5_real x[order5_N], const order5_real r[order5_NR], order5_real *u);
 
 /* Time derivative of the controller state (eq. 3, 23, 16), same order as the state. A plain
  * evaluation for simulation and analysis: no runtime guard (a non-finite input or a vanishing
  * g_i gives non-finite or huge values in dstate), u_last not used; always returns order5_OK. */
-int order5_derivative(const order5_state *s, const order5_real x[order5_N], order5_real y_r,
+int order5_derivative(const order5_state *s, const order5_real x[order5_N], const order5_real r[order5_NR],
                  order5_real dstate[order5_NW]);
 
 /* One sample: u from the state before the update, then the state advanced by order5_DT
- * with x and y_r held (euler). Call once per sample period. Returns a
+ * with x and r held (zoh-rk4). Call once per sample period. Returns a
  * status above: order5_OK or order5_SATURATED (state advanced, u_last = *u), or an error
  * (state untouched, *u = 0). *u is always written. */
-int order5_step(order5_state *s, const order5_real x[order5_N], order5_real y_r, order5_real *u);
+int order5_step(order5_state *s, const order5_real x[order5_N], const order5_real r[order5_NR], order5_real *u);
 
 #ifdef __cplusplus
 }

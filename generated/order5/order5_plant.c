@@ -8,32 +8,22 @@
 
 static void order5_plant_kernel(const order5_real *x, order5_real u, order5_real *dx)
 {
-    order5_real w0, w1, w2, w3;
+    order5_real w0, w1, w2;
     w0 = x[1];
-    w1 = x[0];
-    w2 = w1 * w1;
-    w2 = w2 + w2;
-    w2 = w0 + w2;
-    dx[0] = w2;                              /* x_1' (eq. 1) */
-    w2 = x[2];
-    w3 = cos(w0);
-    w1 = w1 + w3;
-    w1 = w2 + w1;
-    dx[1] = w1;                              /* x_2' (eq. 1) */
-    w1 = x[3];
-    w3 = cos(w2);
-    w0 = w0 + w3;
-    w0 = w1 + w0;
+    dx[0] = w0;                              /* x_1' (eq. 1) */
+    w0 = x[2];
+    dx[1] = w0;                              /* x_2' (eq. 1) */
+    w0 = x[3];
     dx[2] = w0;                              /* x_3' (eq. 1) */
-    w0 = x[4];
-    w3 = cos(w1);
-    w2 = w2 + w3;
-    w2 = w0 + w2;
+    w1 = x[4];
+    w2 = w0 * w0;
+    w2 = w2 + w2;
+    w2 = w1 + w2;
     dx[3] = w2;                              /* x_4' (eq. 1) */
     w2 = u;
-    w0 = cos(w0);
-    w1 = w1 + w0;
-    w2 = w2 + w1;
+    w1 = cos(w1);
+    w0 = w0 + w1;
+    w2 = w2 + w0;
     dx[4] = w2;                              /* x_5' (eq. 1) */
 }
 

@@ -17,7 +17,7 @@
 
 void SysTick_Handler(void);   /* the timer interrupt, in the vector table of your startup code */
 
-static order1_state controller;  /* all of the controller's memory (48 bytes) */
+static order1_state controller;  /* all of the controller's memory (24 bytes) */
 /* Time as two integers, never a float sum: t = sec * 1 + tick * order1_DT, with tick wrapping at
  * TICKS_PER_BLOCK (1000 samples = 1 s). Both stay exact: sec wraps after 2^32 blocks
  * (136 years), and the time passed to the reference never stalls (a float t = tick * DT
@@ -59,29 +59,31 @@ static void on_refused(int status)
     refused_run++;
 }
 
-/* The spec's reference, y_r(t) = sin(t), printed by cfgen. Replace it with your own
+/* The spec's reference, y_r(t) = sin(t), and its derivative y_r'(t) (r[0], r[1]), printed by cfgen. Replace it with your own
  * setpoint source if you have one. */
-static void reference_kernel(order1_real t, order1_real *y_r)
+static void reference_kernel(order1_real t, order1_real *r)
 {
-    order1_real w0;
+    order1_real w0, w1;
     w0 = t;
-    w0 = sin(w0);
-    *y_r = w0;                               /* y_r(t) = sin(t) */
+    w1 = sin(w0);
+    r[0] = w1;                               /* y_r(t) = sin(t) */
+    w0 = cos(w0);
+    r[1] = w0;                               /* y_r'(t), its derivative */
 }
 
 /* Every order1_DT seconds. */
 void SysTick_Handler(void)
 {
-    order1_real x[order1_N], y_r, u;
+    order1_real x[order1_N], r[order1_NR], u;
     int status;
 
     read_sensors(x);                                 /* STUB */
-    reference_kernel((order1_real)sec * 1.0 + (order1_real)tick * order1_DT, &y_r);
+    reference_kernel((order1_real)sec * 1.0 + (order1_real)tick * order1_DT, r);
     if (++tick == TICKS_PER_BLOCK) {                 /* wrap-safe: no float accumulation */
         tick = 0;
         sec++;
     }
-    status = order1_step(&controller, x, y_r, &u);
+    status = order1_step(&controller, x, r, &u);
     if (status & order1_ERR_MASK)
         on_refused(status);                          /* STUB */
     else

@@ -17,7 +17,7 @@
 
 void SysTick_Handler(void);   /* the timer interrupt, in the vector table of your startup code */
 
-static order3_state controller;  /* all of the controller's memory (112 bytes) */
+static order3_state controller;  /* all of the controller's memory (88 bytes) */
 /* Time as two integers, never a float sum: t = sec * 1 + tick * order3_DT, with tick wrapping at
  * TICKS_PER_BLOCK (1000 samples = 1 s). Both stay exact: sec wraps after 2^32 blocks
  * (136 years), and the time passed to the reference never stalls (a float t = tick * DT
@@ -61,29 +61,31 @@ static void on_refused(int status)
     refused_run++;
 }
 
-/* The spec's reference, y_r(t) = sin(t), printed by cfgen. Replace it with your own
+/* The spec's reference, y_r(t) = sin(t), and its derivative y_r'(t) (r[0], r[1]), printed by cfgen. Replace it with your own
  * setpoint source if you have one. */
-static void reference_kernel(order3_real t, order3_real *y_r)
+static void reference_kernel(order3_real t, order3_real *r)
 {
-    order3_real w0;
+    order3_real w0, w1;
     w0 = t;
-    w0 = sin(w0);
-    *y_r = w0;                               /* y_r(t) = sin(t) */
+    w1 = sin(w0);
+    r[0] = w1;                               /* y_r(t) = sin(t) */
+    w0 = cos(w0);
+    r[1] = w0;                               /* y_r'(t), its derivative */
 }
 
 /* Every order3_DT seconds. */
 void SysTick_Handler(void)
 {
-    order3_real x[order3_N], y_r, u;
+    order3_real x[order3_N], r[order3_NR], u;
     int status;
 
     read_sensors(x);                                 /* STUB */
-    reference_kernel((order3_real)sec * 1.0 + (order3_real)tick * order3_DT, &y_r);
+    reference_kernel((order3_real)sec * 1.0 + (order3_real)tick * order3_DT, r);
     if (++tick == TICKS_PER_BLOCK) {                 /* wrap-safe: no float accumulation */
         tick = 0;
         sec++;
     }
-    status = order3_step(&controller, x, y_r, &u);
+    status = order3_step(&controller, x, r, &u);
     if (status & order3_ERR_MASK)
         on_refused(status);                          /* STUB */
     else

@@ -17,7 +17,7 @@
 
 void SysTick_Handler(void);   /* the timer interrupt, in the vector table of your startup code */
 
-static order5_state controller;  /* all of the controller's memory (176 bytes) */
+static order5_state controller;  /* all of the controller's memory (152 bytes) */
 /* Time as two integers, never a float sum: t = sec * 1 + tick * order5_DT, with tick wrapping at
  * TICKS_PER_BLOCK (1000 samples = 1 s). Both stay exact: sec wraps after 2^32 blocks
  * (136 years), and the time passed to the reference never stalls (a float t = tick * DT
@@ -63,29 +63,31 @@ static void on_refused(int status)
     refused_run++;
 }
 
-/* The spec's reference, y_r(t) = sin(t), printed by cfgen. Replace it with your own
+/* The spec's reference, y_r(t) = sin(t), and its derivative y_r'(t) (r[0], r[1]), printed by cfgen. Replace it with your own
  * setpoint source if you have one. */
-static void reference_kernel(order5_real t, order5_real *y_r)
+static void reference_kernel(order5_real t, order5_real *r)
 {
-    order5_real w0;
+    order5_real w0, w1;
     w0 = t;
-    w0 = sin(w0);
-    *y_r = w0;                               /* y_r(t) = sin(t) */
+    w1 = sin(w0);
+    r[0] = w1;                               /* y_r(t) = sin(t) */
+    w0 = cos(w0);
+    r[1] = w0;                               /* y_r'(t), its derivative */
 }
 
 /* Every order5_DT seconds. */
 void SysTick_Handler(void)
 {
-    order5_real x[order5_N], y_r, u;
+    order5_real x[order5_N], r[order5_NR], u;
     int status;
 
     read_sensors(x);                                 /* STUB */
-    reference_kernel((order5_real)sec * 1.0 + (order5_real)tick * order5_DT, &y_r);
+    reference_kernel((order5_real)sec * 1.0 + (order5_real)tick * order5_DT, r);
     if (++tick == TICKS_PER_BLOCK) {                 /* wrap-safe: no float accumulation */
         tick = 0;
         sec++;
     }
-    status = order5_step(&controller, x, y_r, &u);
+    status = order5_step(&controller, x, r, &u);
     if (status & order5_ERR_MASK)
         on_refused(status);                          /* STUB */
     else
