@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from conftest import ROOT, build
 
-from cfgen import family, verify
+from cfgen import designs, family, verify
 from cfgen.binding import CController
 from cfgen.reference import Reference
 from cfgen.simulation import simulate_continuous, simulate_sampled
@@ -25,7 +25,7 @@ def controllers(tmp_path_factory):
 @pytest.mark.parametrize("name", POINTWISE)
 def test_pointwise_double(controllers, name):
     c = controllers[name]
-    err = verify.pointwise(c, Reference(c.spec), count=1000, seed=1)
+    err = verify.pointwise(c, designs.reference(c.spec), count=1000, seed=1)
     assert max(err.values()) < 1e-12, err
 
 

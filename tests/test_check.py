@@ -19,7 +19,11 @@ def chain(n: int, beta: float, k: float):
     d = family.member(n)
     d["name"] = f"chain{n}"
     d["plant"]["f"] = ["0"] * n
-    d["filter"]["beta"], d["control"]["k"] = beta, k
+    d["filter"] = {"beta": beta, "gamma": 2}
+    d["control"] = {"k": k, "eps": 1, "sigma": 0.1, "h": 20}
+    d["initial"] = {"x": [0.0] * n}
+    d.pop("design")  # the paper's design, which these measurements are about
+    d["codegen"]["integrator"] = "euler"
     return specmod.from_dict(d)
 
 
@@ -69,6 +73,9 @@ def test_chain_of_integrators_measurements():
 def test_linearization_by_hand_n1():
     """n = 1, x' = u, f = 0, g = 1, theta = 0: the 5x5 Jacobian written out from the equations."""
     d = family.member(1)
+    d.pop("design")  # the paper's design
+    d["initial"] = {"x": [0.0]}
+    d["control"] = {"k": 4, "eps": 1, "sigma": 0.1, "h": 20}
     d["plant"]["f"] = ["0"]
     d["filter"] = {"beta": 40, "gamma": 1.5}
     d["compensation"] = {"a": 2, "b": 3, "c": 7}

@@ -20,7 +20,7 @@ def test_build_order3_and_verify(tmp_path):
     assert res.returncode == 0, res.stderr
     for name in ("order3.h", "order3.c", "order3_plant.h", "order3_plant.c", "spec.json", "README.md"):
         assert (out / name).is_file() and f"wrote {out / name}" in res.stdout
-    assert "state: 13 reals" in res.stdout and "operations: output" in res.stdout
+    assert "state: 10 reals" in res.stdout and "operations: output" in res.stdout
     res = cfgen("verify", out, "--points", 200, "--duration", 2)
     assert res.returncode == 0, res.stdout + res.stderr
     assert "verdict: PASS" in res.stdout and "closed loop 2 s: u" in res.stdout
@@ -38,8 +38,8 @@ def test_verify_fails_on_a_wrong_controller(tmp_path):
     out = tmp_path / "p"
     assert cfgen("build", "--order", 2, "--out", out).returncode == 0
     c = (out / "order2.c").read_text()
-    assert "w0 = -20.0;" in c  # -k_2, the first constant of the output kernel
-    (out / "order2.c").write_text(c.replace("w0 = -20.0;", "w0 = -20.000001;", 1))
+    assert "w0 = -5.0;" in c  # -k, the first constant of the output kernel
+    (out / "order2.c").write_text(c.replace("w0 = -5.0;", "w0 = -5.000001;", 1))
     res = cfgen("verify", out, "--points", 50, "--duration", 1)
     assert res.returncode == 1 and "FAIL" in res.stdout
 

@@ -122,13 +122,14 @@ int main(void)
     paper_state a; order3_state b;
     paper_real xa[paper_N] = {0.1, -0.2};
     order3_real xb[order3_N] = {0.1, -0.2, 0.3};
+    const order3_real rb[order3_NR] = {0.5, 0.0};  /* reference = exact: (y_r, y_r') */
     paper_real ua; order3_real ub;
     int k, rc = 0;
     paper_init(&a);
     order3_init(&b);
     for (k = 0; k < 100; k++) {
         rc |= paper_step(&a, xa, 0.5, &ua);
-        rc |= order3_step(&b, xb, 0.5, &ub);
+        rc |= order3_step(&b, xb, rb, &ub);
     }
     printf("%.17g %.17g %d\n", ua, ub, rc);
     return rc;
@@ -151,7 +152,7 @@ def test_two_controllers_link_into_one_program(tmp_path):
 def test_order_n_builds_for_large_n(tmp_path):
     d = build(family.spec(8), tmp_path)
     compile_c([*STRICT, "-c", str(d / "order8.c"), str(d / "order8_plant.c")], cwd=tmp_path)
-    assert "#define order8_NW 33" in (d / "order8.h").read_text()
+    assert "#define order8_NW 30" in (d / "order8.h").read_text()
     assert cc()
 
 
