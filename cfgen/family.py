@@ -22,11 +22,12 @@ exactly, no dt limit from beta). The initial state is the exact-tracking traject
 and each filter starts at its command (z_{i,1} = x_i(0), z_{i,2} = x_i'(0)/beta), so the loop
 starts without a filter transient.
 
-Measured (compiled C closed loop, cfgen.harness, 20 s, dt = 1 ms; benchmarks/family.py writes
-benchmarks/results/family.md): N = 1..5 are bounded and track to 0.025 or better on [10, 20] s (peak |u| 2.2, 4.6, 88, 45,
-2009: N = 5 has a start-up spike);
-N >= 6 DIVERGE within 0.1 s although the loop linearized at the initial state is stable: the
-chain of command-filter derivatives amplifies the start-up transient (docs/family.md).
+Measured (compiled C closed loop, cfgen.harness, 20 s, dt = 1 ms; tests/test_family.py):
+N = 1..5 are bounded and track to 0.025 or better on [10, 20] s (peak |y - y_r| 0.015, 0.025,
+0.0075, 0.0052, 0.0042; peak |u| 2.2, 4.6, 88, 45 and 2009: N = 5 has a start-up spike).
+N >= 6 DIVERGE within 0.1 s (N = 6, 7 with the loop linearized at the initial state stable,
+N = 8 with it unstable, which `cfgen build` warns about): the chain of command-filter
+derivatives amplifies the start-up transient. N >= 6 is NOT a working controller yet.
 """
 
 from __future__ import annotations
