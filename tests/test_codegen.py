@@ -122,6 +122,7 @@ int main(void)
     paper_state a; order3_state b;
     paper_real xa[PAPER_N] = {0.1, -0.2};
     order3_real xb[ORDER3_N] = {0.1, -0.2, 0.3};
+    const order3_real rb[ORDER3_NR] = {0.5, 0.0};  /* reference = exact: (y_r, y_r') */
     paper_real ua; order3_real ub;
     int k;
     unsigned rc = 0u;
@@ -129,7 +130,7 @@ int main(void)
     order3_init(&b);
     for (k = 0; k < 100; k++) {
         rc |= paper_step(&a, xa, 0.5, &ua);
-        rc |= order3_step(&b, xb, 0.5, &ub);
+        rc |= order3_step(&b, xb, rb, &ub);
     }
     printf("%.17g %.17g %u\n", ua, ub, rc);
     return (int)rc;
@@ -152,7 +153,7 @@ def test_two_controllers_link_into_one_program(tmp_path):
 def test_order_n_builds_for_large_n(tmp_path):
     d = build(family.spec(8), tmp_path)
     compile_c([*STRICT, "-c", str(d / "order8.c"), str(d / "order8_sim.c"), str(d / "order8_plant.c")], cwd=tmp_path)
-    assert "#define ORDER8_NW 33" in (d / "order8.h").read_text()
+    assert "#define ORDER8_NW 30" in (d / "order8.h").read_text()
     assert cc()
 
 

@@ -13,12 +13,12 @@
  * The f_i are unknown to the controller (an RBF network term dominates them).
  *
  * Parameters:
- *   command filters (eq. 3)      beta  = 50, gamma = 2
+ *   command filters (eq. 3)      beta  = 200, gamma = 2
  *   compensation (eq. 23)        a = 3, b = 3, c = 5
- *   virtual laws (eq. 14, 19)    k = 5, eps = 1
+ *   virtual laws (eq. 14, 19)    k = 5, eps = 0.3
  *   adaptive laws (eq. 16)       h = 20, sigma = 0.1
  *   RBF network (Lemma 1)        30 nodes, width 3, centers evenly spaced on [-3, 3] in every coordinate
- *   sampling                     dt = 0.001 s, euler integrator, double precision
+ *   sampling                     dt = 0.001 s, zoh-rk4 integrator, double precision
  *   runtime guard                |g_i| >= 1e-06, safe u = 0
  */
 #ifndef ORDER1_H
@@ -32,14 +32,16 @@ extern "C" {
 
 /** Plant order n. */
 #define ORDER1_N 1
-/** Controller state size: 4n+1 reals. */
-#define ORDER1_NW 5
+/** Controller state size: 2n reals. */
+#define ORDER1_NW 2
+/** Reals of the reference input r: r[0] = y_r(t), r[1] = y_r'(t). */
+#define ORDER1_NR 2
 /** Sample time of order1_step, seconds. */
 #define ORDER1_DT 0.001
 /** Runtime guard: |g_i(x)| below this refuses a sample. */
 #define ORDER1_G_FLOOR 1e-06
 /** The spec this file was made from: the first 16 hex digits of the SHA-256 of its normalized form (spec.json); cfgen verify checks it. */
-#define ORDER1_SPEC_HASH "b6ff172a7075e15c"
+#define ORDER1_SPEC_HASH "93267e1d3b39564c"
 
 /**
  * Status of order1_step and order1_output. Exactly one of the values below is returned; they are
@@ -49,7 +51,7 @@ extern "C" {
  *     state by ORDER1_DT and set u_last = u.
  * ORDER1_SATURATED (1): the sample is good but u was clamped to the actuator limits
  *     (never returned here: the spec sets no actuator limits).
- * ORDER1_ERR_INPUT (2): refused: some x[i] or y_r is NaN or infinite.
+ * ORDER1_ERR_INPUT (2): refused: some x[i] or r[0], r[1] is NaN or infinite.
  * ORDER1_ERR_GAIN (4): refused: x and y_r are finite, but for some i g_i(x) is not finite or
  *     |g_i(x)| < ORDER1_G_FLOOR = 1e-06 (the laws divide by g_i, eq. 14).
  * ORDER1_ERR_NONFINITE (8): refused: the inputs passed, but the computed u or next state is
@@ -85,16 +87,14 @@ typedef double order1_real;
 
 /**
  * Controller state. Its first ORDER1_NW reals are, in this order:
- *   z[i][0], z[i][1]  i = 1..n     command filter i, eq. 3 (z[i][0] = z_{i,1} tracks its input)
- *   phi[i]            i = 1..n+1   filtering-error compensation signals, eq. 23
+ *   xi[i]             i = 1..n     compensation signals (standard), Farrell et al. 2009
  *   theta[i]          i = 1..n     adaptive estimates, eq. 16
  * then u_last, the u of the last good sample of order1_step (after clamping; 0 after
  * order1_init).
  * All state lives here: the functions below keep none of their own (reentrant).
  */
 typedef struct {
-    order1_real z[ORDER1_N][2];
-    order1_real phi[ORDER1_N + 1];
+    order1_real xi[ORDER1_N];
     order1_real theta[ORDER1_N];
     order1_real u_last;
 } order1_state;
@@ -103,19 +103,23 @@ typedef struct {
 void order1_init(order1_state *s);
 
 /**
- * Control u = alpha_n (eq. 14, 19) at state s, measured plant state x and reference y_r,
+ * The reference input (reference = "exact", docs/designs.md of cfgen): r[0] = y_r(t) and
+ * r[1] = y_r'(t), its time derivative, both at the sample's time. There is no command filter 1:
+ * step 1 uses y_r and y_r' directly. Both must be finite (else ORDER1_ERR_INPUT).
+ *
+ * Control u = alpha_n (eq. 14, 19) at state s, measured plant state x and reference r,
  * unclamped (no actuator limits). Same checks and status as order1_step; s is not
  * changed, so on a refused sample *u = 0.
  */
-order1_status order1_output(const order1_state *s, const order1_real x[ORDER1_N], order1_real y_r, order1_real *u);
+order1_status order1_output(const order1_state *s, const order1_real x[ORDER1_N], const order1_real r[ORDER1_NR], order1_real *u);
 
 /**
  * One sample: u from the state before the update, then the state advanced by ORDER1_DT
- * with x and y_r held (euler). Call once per sample period. Returns a
+ * with x and r held (zoh-rk4). Call once per sample period. Returns a
  * status above: ORDER1_OK or ORDER1_SATURATED (state advanced, u_last = *u), or an error
  * (state untouched, *u = 0). *u is always written.
  */
-order1_status order1_step(order1_state *s, const order1_real x[ORDER1_N], order1_real y_r, order1_real *u);
+order1_status order1_step(order1_state *s, const order1_real x[ORDER1_N], const order1_real r[ORDER1_NR], order1_real *u);
 
 #ifdef __cplusplus
 }

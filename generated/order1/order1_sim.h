@@ -19,7 +19,7 @@ extern "C" {
  * evaluation for simulation and analysis: no runtime guard (a non-finite input or a vanishing
  * g_i gives non-finite or huge values in dstate), u_last not used; always returns ORDER1_OK.
  */
-order1_status order1_derivative(const order1_state *s, const order1_real x[ORDER1_N], order1_real y_r,
+order1_status order1_derivative(const order1_state *s, const order1_real x[ORDER1_N], const order1_real r[ORDER1_NR],
                  order1_real dstate[ORDER1_NW]);
 
 #ifdef __cplusplus

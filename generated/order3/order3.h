@@ -15,12 +15,12 @@
  * The f_i are unknown to the controller (an RBF network term dominates them).
  *
  * Parameters:
- *   command filters (eq. 3)      beta  = 100, gamma = 2
+ *   command filters (eq. 3)      beta  = 200, gamma = 2
  *   compensation (eq. 23)        a = 3, b = 3, c = 5
- *   virtual laws (eq. 14, 19)    k = [5, 20, 20], eps = 1
+ *   virtual laws (eq. 14, 19)    k = 5, eps = 0.3
  *   adaptive laws (eq. 16)       h = 20, sigma = 0.1
  *   RBF network (Lemma 1)        30 nodes, width 3, centers evenly spaced on [-3, 3] in every coordinate
- *   sampling                     dt = 0.001 s, euler integrator, double precision
+ *   sampling                     dt = 0.001 s, zoh-rk4 integrator, double precision
  *   runtime guard                |g_i| >= 1e-06, safe u = 0
  */
 #ifndef ORDER3_H
@@ -34,14 +34,16 @@ extern "C" {
 
 /** Plant order n. */
 #define ORDER3_N 3
-/** Controller state size: 4n+1 reals. */
-#define ORDER3_NW 13
+/** Controller state size: 4n-2 reals. */
+#define ORDER3_NW 10
+/** Reals of the reference input r: r[0] = y_r(t), r[1] = y_r'(t). */
+#define ORDER3_NR 2
 /** Sample time of order3_step, seconds. */
 #define ORDER3_DT 0.001
 /** Runtime guard: |g_i(x)| below this refuses a sample. */
 #define ORDER3_G_FLOOR 1e-06
 /** The spec this file was made from: the first 16 hex digits of the SHA-256 of its normalized form (spec.json); cfgen verify checks it. */
-#define ORDER3_SPEC_HASH "65e768ffed6c8694"
+#define ORDER3_SPEC_HASH "4324f6f9dc906e2b"
 
 /**
  * Status of order3_step and order3_output. Exactly one of the values below is returned; they are
@@ -51,7 +53,7 @@ extern "C" {
  *     state by ORDER3_DT and set u_last = u.
  * ORDER3_SATURATED (1): the sample is good but u was clamped to the actuator limits
  *     (never returned here: the spec sets no actuator limits).
- * ORDER3_ERR_INPUT (2): refused: some x[i] or y_r is NaN or infinite.
+ * ORDER3_ERR_INPUT (2): refused: some x[i] or r[0], r[1] is NaN or infinite.
  * ORDER3_ERR_GAIN (4): refused: x and y_r are finite, but for some i g_i(x) is not finite or
  *     |g_i(x)| < ORDER3_G_FLOOR = 1e-06 (the laws divide by g_i, eq. 14).
  * ORDER3_ERR_NONFINITE (8): refused: the inputs passed, but the computed u or next state is
@@ -87,37 +89,41 @@ typedef double order3_real;
 
 /**
  * Controller state. Its first ORDER3_NW reals are, in this order:
- *   z[i][0], z[i][1]  i = 1..n     command filter i, eq. 3 (z[i][0] = z_{i,1} tracks its input)
- *   phi[i]            i = 1..n+1   filtering-error compensation signals, eq. 23
+ *   z[i][0], z[i][1]  i = 1..n-1   command filter i+1, eq. 3 (z[i][0] tracks alpha_{i}; filter 1 is absent: y_r and y_r' are used directly)
+ *   xi[i]             i = 1..n     compensation signals (standard), Farrell et al. 2009
  *   theta[i]          i = 1..n     adaptive estimates, eq. 16
  * then u_last, the u of the last good sample of order3_step (after clamping; 0 after
  * order3_init).
  * All state lives here: the functions below keep none of their own (reentrant).
  */
 typedef struct {
-    order3_real z[ORDER3_N][2];
-    order3_real phi[ORDER3_N + 1];
+    order3_real z[ORDER3_N - 1][2];
+    order3_real xi[ORDER3_N];
     order3_real theta[ORDER3_N];
     order3_real u_last;
 } order3_state;
 
-/** Set the state to the spec's initial values (the paper: all zero) and u_last to 0. */
+/** Set the state to the spec's initial values and u_last to 0. */
 void order3_init(order3_state *s);
 
 /**
- * Control u = alpha_n (eq. 14, 19) at state s, measured plant state x and reference y_r,
+ * The reference input (reference = "exact", docs/designs.md of cfgen): r[0] = y_r(t) and
+ * r[1] = y_r'(t), its time derivative, both at the sample's time. There is no command filter 1:
+ * step 1 uses y_r and y_r' directly. Both must be finite (else ORDER3_ERR_INPUT).
+ *
+ * Control u = alpha_n (eq. 14, 19) at state s, measured plant state x and reference r,
  * unclamped (no actuator limits). Same checks and status as order3_step; s is not
  * changed, so on a refused sample *u = 0.
  */
-order3_status order3_output(const order3_state *s, const order3_real x[ORDER3_N], order3_real y_r, order3_real *u);
+order3_status order3_output(const order3_state *s, const order3_real x[ORDER3_N], const order3_real r[ORDER3_NR], order3_real *u);
 
 /**
  * One sample: u from the state before the update, then the state advanced by ORDER3_DT
- * with x and y_r held (euler). Call once per sample period. Returns a
+ * with x and r held (zoh-rk4). Call once per sample period. Returns a
  * status above: ORDER3_OK or ORDER3_SATURATED (state advanced, u_last = *u), or an error
  * (state untouched, *u = 0). *u is always written.
  */
-order3_status order3_step(order3_state *s, const order3_real x[ORDER3_N], order3_real y_r, order3_real *u);
+order3_status order3_step(order3_state *s, const order3_real x[ORDER3_N], const order3_real r[ORDER3_NR], order3_real *u);
 
 #ifdef __cplusplus
 }

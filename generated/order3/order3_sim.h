@@ -19,7 +19,7 @@ extern "C" {
  * evaluation for simulation and analysis: no runtime guard (a non-finite input or a vanishing
  * g_i gives non-finite or huge values in dstate), u_last not used; always returns ORDER3_OK.
  */
-order3_status order3_derivative(const order3_state *s, const order3_real x[ORDER3_N], order3_real y_r,
+order3_status order3_derivative(const order3_state *s, const order3_real x[ORDER3_N], const order3_real r[ORDER3_NR],
                  order3_real dstate[ORDER3_NW]);
 
 #ifdef __cplusplus

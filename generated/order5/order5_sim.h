@@ -19,7 +19,7 @@ extern "C" {
  * evaluation for simulation and analysis: no runtime guard (a non-finite input or a vanishing
  * g_i gives non-finite or huge values in dstate), u_last not used; always returns ORDER5_OK.
  */
-order5_status order5_derivative(const order5_state *s, const order5_real x[ORDER5_N], order5_real y_r,
+order5_status order5_derivative(const order5_state *s, const order5_real x[ORDER5_N], const order5_real r[ORDER5_NR],
                  order5_real dstate[ORDER5_NW]);
 
 #ifdef __cplusplus

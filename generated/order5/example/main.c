@@ -17,7 +17,7 @@
 
 void SysTick_Handler(void);   /* the timer interrupt, in the vector table of your startup code */
 
-static order5_state controller;  /* all of the controller's memory (176 bytes) */
+static order5_state controller;  /* all of the controller's memory (152 bytes) */
 /* Time as two integers, never a float sum: t = sec * 1 + tick * ORDER5_DT, with tick wrapping at
  * TICKS_PER_BLOCK (1000 samples = 1 s). Both stay exact: sec wraps after 2^32 blocks
  * (136 years), and the time passed to the reference never stalls (a float t = tick * DT
@@ -63,14 +63,17 @@ static void on_refused(order5_status status)
     refused_run++;
 }
 
-/* The spec's reference, y_r(t) = sin(t), printed by cfgen. Replace it with your own
+/* The spec's reference, y_r(t) = sin(t), and its derivative y_r'(t) (r[0], r[1]), printed by cfgen. Replace it with your own
  * setpoint source if you have one. */
-static void reference_kernel(order5_real t, order5_real *y_r)
+static void reference_kernel(order5_real t, order5_real *r)
 {
     order5_real w0;
+    order5_real w1;
     w0 = t;
-    w0 = sin(w0);
-    *y_r = w0;                               /* y_r(t) = sin(t) */
+    w1 = sin(w0);
+    r[0] = w1;                               /* y_r(t) = sin(t) */
+    w0 = cos(w0);
+    r[1] = w0;                               /* y_r'(t), its derivative */
 }
 
 /* Every ORDER5_DT seconds. */
@@ -79,20 +82,20 @@ void SysTick_Handler(void)
     static unsigned long sec;   /* whole blocks of TICKS_PER_BLOCK samples since start */
     static unsigned long tick;  /* samples within the current block, 0 .. TICKS_PER_BLOCK - 1 */
     order5_real x[ORDER5_N];
-    order5_real y_r;
+    order5_real r[ORDER5_NR];
     order5_real u;
     order5_real t;
     order5_status status;
 
     read_sensors(x);                                 /* STUB */
     t = ((order5_real)sec * 1.0) + ((order5_real)tick * ORDER5_DT);
-    reference_kernel(t, &y_r);
+    reference_kernel(t, r);
     tick++;
     if (tick == TICKS_PER_BLOCK) {                   /* wrap-safe: no float accumulation */
         tick = 0u;
         sec++;
     }
-    status = order5_step(&controller, x, y_r, &u);
+    status = order5_step(&controller, x, r, &u);
     if ((status & ORDER5_ERR_MASK) != 0u) {
         on_refused(status);                          /* STUB */
     } else {
