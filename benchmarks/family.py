@@ -1,0 +1,56 @@
+"""The `cfgen build --order N` family (cfgen/family.py) measured: writes benchmarks/results/family.md.
+
+For N = 1..10: the member's generated C (double) in the compiled closed loop (cfgen.harness: C
+step, C plant by RK4, u held), 20 s at the member's dt: bounded or not, peak and RMS
+|y - sin(t)| on [10, 20] s, peak |u| over the run, refused samples; and the largest real part of
+the loop linearized at the initial state (continuous, theta frozen; cfgen.check.linearize).
+N = 9 and 10 are beyond the family's documented range (1..8) and are built the same way.
+
+    .venv/bin/python benchmarks/family.py [--max-order N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+from pathlib import Path
+
+from cfgen import check, family, generate, harness
+
+ROOT = Path(__file__).resolve().parent.parent
+OUT = ROOT / "benchmarks" / "results" / "family.md"
+
+
+def row(n: int, work: Path) -> str:
+    sp = family.spec(n)
+    folder = work / f"order{n}"
+    generate.build(sp, folder)
+    r = harness.run(harness.compile_loop(folder, work, name=f"loop{n}"), steps=round(20.0 / sp.codegen.dt),
+                    tail=0.5)
+    refused = sum(int(v) for k, v in r.counts.items() if k.startswith("err"))
+    eig = max(e.real for e in check.linearize(sp).eigenvalues)
+    track = (f"{r.tail_max:.3g} | {r.tail_rms:.3g}" if r.bounded else "- | -")
+    ok = "yes" if r.bounded and r.tail_max <= 0.05 and refused == 0 else "**no**"
+    return (f"| {n} | {'yes' if r.bounded else '**no**'} | {track} | {r.max_u:.3g} | {refused} | {eig:.3g} | "
+            f"{ok} |")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--max-order", type=int, default=10)
+    args = ap.parse_args()
+    lines = ["# The --order N family", "", "Written by `.venv/bin/python benchmarks/family.py` (cfgen/family.py has "
+             "the plant and the design rule). Compiled C closed loop, 20 s; errors on [10, 20] s; tracks: bounded, "
+             "no refused sample and peak error <= 0.05.", "",
+             "| N | bounded | peak \\|y - y_r\\| | RMS | peak \\|u\\| | refused samples | largest Re(eig), "
+             "linearized at x0 | tracks to 0.05 |", "|---:|---|---:|---:|---:|---:|---:|---|"]
+    with tempfile.TemporaryDirectory(prefix="cfgen-family-") as tmp:
+        for n in range(1, args.max_order + 1):
+            lines.append(row(n, Path(tmp)))
+            print(lines[-1], flush=True)
+    OUT.write_text("\n".join(lines) + "\n")
+    print(f"wrote {OUT}")
+
+
+if __name__ == "__main__":
+    main()
