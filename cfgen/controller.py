@@ -188,6 +188,7 @@ class Controller:
     layout: StateLayout
     reference_input: ca.Function  # t -> the reference input (y_r, or r = (y_r, y_r'))
     project: ca.Function | None = None  # state -> state with the estimates projected (None: no bound)
+    lean: Lean | None = None  # the same functions with the RBF features as an input (cfgen.rbf)
 
     @property
     def n(self) -> int:
@@ -208,6 +209,41 @@ class Controller:
         return self.layout.size
 
 
+@dataclass(frozen=True)
+class Lean:
+    """The controller's functions with the RBF features as their last input psi (docs/rbf.md):
+    each equals the Controller's function of the same name at psi = features(x). psi holds
+    Psi_1..Psi_n (network = "norm") or the n N nodes xi_ij, row by row (network = "weights")."""
+
+    psi: ca.SX
+    features: ca.Function  # x -> psi, the direct formulas
+    output: ca.Function
+    derivative: ca.Function
+    signals: ca.Function
+    adaptive: ca.Function
+    standard: bool  # the design's RBF blocks are this module's (cfgen.rbf may evaluate them its own way)
+
+
+class _Functions:
+    """Makes each Function twice: with psi as an input (for `Lean`), and with psi replaced by its values."""
+
+    def __init__(self, blk: _Blocks, x, opts: dict):
+        self.blk, self.x, self.opts = blk, x, opts
+        self.lean: dict[str, ca.Function] = {}
+
+    def __call__(self, name: str, ins: list, outs: list, inames: list, onames: list) -> ca.Function:
+        psi, opts = self.blk.psi, self.opts
+        self.lean[name] = ca.Function(name, [*ins, psi], outs, [*inames, "psi"], onames, opts)
+        full = ca.substitute(outs, [psi], [self.blk.features(self.x)])
+        return ca.Function(name, ins, full, inames, onames, opts)
+
+    def done(self) -> Lean:
+        blk = self.blk
+        features = ca.Function("rbf", [self.x], [blk.features(self.x)], ["x"], ["psi"], self.opts)
+        standard = blk.d.rbf_energy is rbf_energy and blk.d.rbf_nodes is rbf_nodes
+        return Lean(blk.psi, features, standard=standard, **self.lean)
+
+
 def _split(s, layout: StateLayout):
     """(z1, z2, phi) lists of a vector holding at least the linear-block entries."""
     return layout.take(s, "z", 0), layout.take(s, "z", 1), layout.take(s, "phi")
@@ -221,6 +257,10 @@ class _Blocks:
         sp = model.spec
         self.fp, self.cp, self.kp, self.rb = sp.filter, sp.compensation, sp.control, sp.rbf
         self.centers = np.asarray(self.rb.centers, dtype=float)
+        # The RBF features (docs/rbf.md): the laws read the symbols psi, and `values` holds what
+        # they stand for, so a kernel can take them as an input computed once per call (cfgen.rbf).
+        self.psi = ca.SX.sym("psi", model.n * (self.rb.nodes if self.weights else 1))
+        self.values: dict[int, list] = {}
 
     def dphi(self, i, phi, z1, v):  # eq. 23, row i (0-based), phi_0 = 0
         prev = phi[i - 1] if i > 0 else 0.0
@@ -242,12 +282,26 @@ class _Blocks:
         """The width argument of step i: the scalar w, or (w_1..w_i) when given per state."""
         return self.rb.width if self.rb.widths is None else tuple(self.rb.widths[: i + 1])
 
-    def Psi(self, i, x):  # Lemma 1, on xbar_i = (x_1..x_i)
-        return self.d.rbf_energy([x[k] for k in range(i + 1)], self.centers[:, : i + 1], self.widths(i))
+    def Psi(self, i, x):  # Lemma 1, on xbar_i = (x_1..x_i): the symbol psi[i] (network = "norm")
+        energy = self.d.rbf_energy([x[k] for k in range(i + 1)], self.centers[:, : i + 1], self.widths(i))
+        if self.weights:  # only for the signals (the weights law reads the nodes)
+            return energy
+        self.values.setdefault(i, [energy])
+        return self.psi[i]
 
-    def phi(self, i, x):  # network = "weights": the nodes and the bias node of step i
-        return self.d.rbf_nodes([x[k] for k in range(i + 1)], self.centers[:, : i + 1],
-                                tuple(self.rb.width_of(k) for k in range(i + 1)))
+    def phi(self, i, x):  # network = "weights": the nodes (symbols psi[i N + j]) and the bias node of step i
+        nodes = self.d.rbf_nodes([x[k] for k in range(i + 1)], self.centers[:, : i + 1],
+                                 tuple(self.rb.width_of(k) for k in range(i + 1)))
+        N = self.rb.nodes
+        self.values.setdefault(i, nodes[:N])
+        return [self.psi[i * N + j] for j in range(N)] + list(nodes[N:])
+
+    def features(self, x) -> ca.SX:
+        """The values of the psi symbols, in x (every step's Psi or nodes, in the order of psi)."""
+        n = self.m.n
+        for i in range(n):  # any not asked for yet
+            self.phi(i, x) if self.weights else self.Psi(i, x)
+        return ca.vertcat(*[v for i in range(n) for v in self.values[i]])
 
     def theta_rates(self, S, Psi, theta, x=None):  # eq. 16, or the weights law on theta rows
         kp = self.kp
@@ -326,12 +380,12 @@ def build(model: Model, design: Design = PAPER, layout: StateLayout | None = Non
     lin_rates = blk.linear_rates(z1, z2, phi, v, dphi)
     deriv = ca.vertcat(*lin_rates, *blk.theta_rates(S, Psi, theta, x))
     opts = _options(model)
+    fns = _Functions(blk, x, opts)
     ins, names = [s, x, y_r], ["state", "x", "y_r"]
-    output = ca.Function("output", ins, [alpha[-1]], names, ["u"], opts)
-    derivative = ca.Function("derivative", ins, [deriv], names, ["dstate"], opts)
-    signals = ca.Function("signals", ins, [ca.vertcat(*v), ca.vertcat(*lin_rates[lay.slice("phi")]), ca.vertcat(*S),
-                                           ca.vertcat(*Psi), ca.vertcat(*alpha)],
-                          names, ["v", "dphi", "S", "Psi", "alpha"], opts)
+    output = fns("output", ins, [alpha[-1]], names, ["u"])
+    derivative = fns("derivative", ins, [deriv], names, ["dstate"])
+    signals = fns("signals", ins, [ca.vertcat(*v), ca.vertcat(*lin_rates[lay.slice("phi")]), ca.vertcat(*S),
+                                   ca.vertcat(*Psi), ca.vertcat(*alpha)], names, ["v", "dphi", "S", "Psi", "alpha"])
     # the split used by the zero-order-hold forms
     nt = lay.block("theta").size(n)
     lin, vs, th = ca.SX.sym("lin", lay.linear_size), ca.SX.sym("v", n), ca.SX.sym("theta", nt)
@@ -340,13 +394,13 @@ def build(model: Model, design: Design = PAPER, layout: StateLayout | None = Non
     linear = ca.Function("linear", [lin, vs], [ca.vertcat(*lin_rates_v)],
                          ["lin", "v"], ["dlin"], opts)
     lS = [blk.S(i, x, lz1, lphi) for i in range(n)]
-    adaptive = ca.Function("adaptive", [lin, th, x, y_r],
-                           [ca.vertcat(*blk.theta_rates(lS, Psi, blk.rows([th[i] for i in range(nt)], n), x))],
-                           ["lin", "theta", "x", "y_r"], ["dtheta"], opts)
+    adaptive = fns("adaptive", [lin, th, x, y_r],
+                   [ca.vertcat(*blk.theta_rates(lS, Psi, blk.rows([th[i] for i in range(nt)], n), x))],
+                   ["lin", "theta", "x", "y_r"], ["dtheta"])
     ref_in = ca.Function("reference_input", [model.t], [model.y_r], ["t"], ["y_r"], opts)
     u, plant = _plant(model, opts)
     return Controller(model, s, x, y_r, u, output, derivative, signals, plant, linear, adaptive, lay, ref_in,
-                      _projection(blk, lay, opts))
+                      _projection(blk, lay, opts), fns.done())
 
 
 def _projection(blk: _Blocks, lay: StateLayout, opts: dict) -> ca.Function | None:
@@ -445,12 +499,12 @@ def _build_variant(model: Model, design: Design, layout: StateLayout | None) -> 
 
     v, comp_rates, S, Psi, alpha, deriv = chain(s, r)
     opts = _options(model)
+    fns = _Functions(blk, x, opts)
     ins, inames = [s, x, r], ["state", "x", "y_r"]
-    output = ca.Function("output", ins, [alpha[-1]], inames, ["u"], opts)
-    derivative = ca.Function("derivative", ins, [ca.vertcat(*deriv)], inames, ["dstate"], opts)
-    signals = ca.Function("signals", ins, [ca.vertcat(*v), ca.vertcat(*comp_rates), ca.vertcat(*S),
-                                           ca.vertcat(*Psi), ca.vertcat(*alpha)],
-                          inames, ["v", "dphi", "S", "Psi", "alpha"], opts)
+    output = fns("output", ins, [alpha[-1]], inames, ["u"])
+    derivative = fns("derivative", ins, [ca.vertcat(*deriv)], inames, ["dstate"])
+    signals = fns("signals", ins, [ca.vertcat(*v), ca.vertcat(*comp_rates), ca.vertcat(*S),
+                                   ca.vertcat(*Psi), ca.vertcat(*alpha)], inames, ["v", "dphi", "S", "Psi", "alpha"])
     m = lay.linear_size
     lin, vs, rest = ca.SX.sym("lin", m), ca.SX.sym("v", nf), ca.SX.sym("rest", lay.size - m)
     # the linear block (z, and phi with the paper's compensation) with its inputs v held
@@ -470,9 +524,9 @@ def _build_variant(model: Model, design: Design, layout: StateLayout | None) -> 
     linear = ca.Function("linear", [lin, vs], [ca.vertcat(*lrates) if lrates else ca.SX(0, 1)], ["lin", "v"],
                          ["dlin"], opts)
     rest_rates = ca.vertcat(*chain(ca.vertcat(lin, rest), r)[5])[m:]
-    adaptive = ca.Function("adaptive", [lin, rest, x, r], [rest_rates], ["lin", "theta", "x", "y_r"], ["dtheta"], opts)
+    adaptive = fns("adaptive", [lin, rest, x, r], [rest_rates], ["lin", "theta", "x", "y_r"], ["dtheta"])
     out_r = ca.vertcat(model.y_r, model.dy_r) if exact else model.y_r
     ref_in = ca.Function("reference_input", [model.t], [out_r], ["t"], ["y_r"], opts)
     u, plant = _plant(model, opts)
     return Controller(model, s, x, r, u, output, derivative, signals, plant, linear, adaptive, lay, ref_in,
-                      _projection(blk, lay, opts))
+                      _projection(blk, lay, opts), fns.done())

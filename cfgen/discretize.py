@@ -113,15 +113,20 @@ def eigenvalues(M: np.ndarray) -> list[complex]:
 
 class SXProblem:
     """One sample of the controller in SX, for an `integrators.Integrator`: the whole state's
-    derivative, and for the exact linear block its zero-order-hold solution (matrices in mpmath)."""
+    derivative, and for the exact linear block its zero-order-hold solution (matrices in mpmath).
+    With `psi` (the symbols of `ctrl.lean`), the RBF features are that input, not expressions in x."""
 
-    def __init__(self, ctrl: Controller, s, x, y_r):
+    def __init__(self, ctrl: Controller, s, x, y_r, psi=None):
         self.ctrl, self.x, self.y_r, self.m = ctrl, x, y_r, ctrl.layout.linear_size
         self.s0 = s
         self._AB: tuple[np.ndarray, np.ndarray] | None = None
+        self._fns, self._extra = (ctrl, ()) if psi is None else (ctrl.lean, (psi,))
+
+    def _call(self, name: str, *args):
+        return getattr(self._fns, name)(*args, *self._extra)
 
     def rate(self, s):
-        return self.ctrl.derivative(s, self.x, self.y_r)
+        return self._call("derivative", s, self.x, self.y_r)
 
     def split(self, s):
         return s[:self.m], s[self.m:]
@@ -134,24 +139,28 @@ class SXProblem:
             return self.s0[:0]
         if self._AB is None:
             self._AB = linear_block(self.ctrl)
-            self._v = self.ctrl.signals(self.s0, self.x, self.y_r)[0]
+            self._v = self._call("signals", self.s0, self.x, self.y_r)[0]
         A, B = self._AB
         lin = self.s0[:self.m]
         P, Q = zoh_matrices(A, B, tau, smallest_normal(self.ctrl.model.spec.codegen.real))
         return lin + ca.mtimes(ca.sparsify(ca.DM(P)), lin) + ca.mtimes(ca.sparsify(ca.DM(Q)), self._v)
 
     def rest_rate(self, lin, rest):
-        return self.ctrl.adaptive(lin, rest, self.x, self.y_r)
+        return self._call("adaptive", lin, rest, self.x, self.y_r)
 
 
-def step_function(ctrl: Controller, dt: float, integrator: str) -> ca.Function:
-    """The SX Function (state, x, y_r) -> (u, next state) for one sample of length dt."""
+def step_function(ctrl: Controller, dt: float, integrator: str, lean: bool = False) -> ca.Function:
+    """The SX Function (state, x, y_r) -> (u, next state) for one sample of length dt; lean: with the
+    RBF features as a fourth input psi (ctrl.lean), (state, x, y_r, psi) -> (u, next state)."""
     s, x, y_r = ctrl.state, ctrl.x, ctrl.y_r
-    u = ctrl.output(s, x, y_r)
-    nxt = integrators.get(integrator).step(SXProblem(ctrl, s, x, y_r), s, dt)
+    psi = ctrl.lean.psi if lean and ctrl.lean is not None else None
+    prob = SXProblem(ctrl, s, x, y_r, psi)
+    u = prob._call("output", s, x, y_r)
+    nxt = integrators.get(integrator).step(prob, s, dt)
     if ctrl.project is not None:  # docs/designs.md: the estimates' projection, after the whole step
         nxt = ctrl.project(nxt)
-    return ca.Function("step", [s, x, y_r], [u, nxt], ["state", "x", "y_r"], ["u", "next"], {"cse": True})
+    ins, names = ([s, x, y_r], ["state", "x", "y_r"]) if psi is None else ([s, x, y_r, psi], ["state", "x", "y_r", "psi"])
+    return ca.Function("step", ins, [u, nxt], names, ["u", "next"], {"cse": True})
 
 
 # -- stability limit -------------------------------------------------------------------------

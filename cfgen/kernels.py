@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import casadi as ca
 
-from . import cprint, discretize, text
+from . import cprint, discretize, rbf, text
 from .controller import Controller
 from .layout import StateLayout
 
@@ -27,6 +27,7 @@ class Kernels:
     plant: cprint.Kernel
     reference: cprint.Kernel
     layout: StateLayout  # the state the kernels read and write
+    rbf: rbf.Helper  # NAME_rbf(x, psi): the RBF features that output, derivative and step take as psi
 
 
 def build(ctrl: Controller, prefix: str, real: str, dt: float, integrator: str) -> Kernels:
@@ -47,14 +48,20 @@ def build(ctrl: Controller, prefix: str, real: str, dt: float, integrator: str) 
 
     u_note = lambda k: f"u = alpha_{n} (eq. 14, 19)"  # noqa: E731
 
+    ins += f", const {rt} *psi"  # the RBF features of x (cfgen.rbf)
+
     def kernel(fn, what, sig, outs, notes):
         return cprint.print_function(fn, f"{prefix}_{what}_kernel", sig, rt, real,
-                                     [read_state, read_x, read_yr], outs, notes, ("s", "x", yname))
+                                     [read_state, read_x, read_yr, lambda k: f"psi[{k}]"], outs, notes,
+                                     ("s", "x", yname, "psi"))
 
-    output = kernel(ctrl.output, "output", f"{ins}, {rt} *u", [lambda k: "*u"], [u_note])
-    derivative = kernel(ctrl.derivative, "derivative", f"{ins}, {rt} *dstate",
+    lean = ctrl.lean
+    if lean is None:
+        raise ValueError("kernels.build needs a controller with lean functions (controller.build)")
+    output = kernel(lean.output, "output", f"{ins}, {rt} *u", [lambda k: "*u"], [u_note])
+    derivative = kernel(lean.derivative, "derivative", f"{ins}, {rt} *dstate",
                         [lambda k: f"dstate[{k}]"], [rate_note])
-    step_fn = discretize.step_function(ctrl, dt, integrator)
+    step_fn = discretize.step_function(ctrl, dt, integrator, lean=True)
     step = kernel(step_fn, "step", f"{ins}, {rt} *u, {st} *next",
                   [lambda k: "*u", lambda k: lay.lvalue(k, "next")],
                   [u_note, lambda k: f"{labels[k]} at the next sample"])
@@ -67,7 +74,7 @@ def build(ctrl: Controller, prefix: str, real: str, dt: float, integrator: str) 
         ctrl.plant, f"{prefix}_plant_kernel", f"const {rt} *x, {rt} u, {rt} *dx", rt, real,
         [read_x, lambda k: "u"], [lambda k: f"dx[{k}]"], [lambda k: f"x_{k + 1}' (eq. 1)"], ("x", "u"))
     reference = reference_kernel(ctrl, rt, real)
-    return Kernels(output, derivative, step, gains, plant, reference, lay)
+    return Kernels(output, derivative, step, gains, plant, reference, lay, rbf.helper(ctrl, prefix, real))
 
 
 def reference_kernel(ctrl: Controller, rt: str, real: str) -> cprint.Kernel:

@@ -78,6 +78,7 @@ def context(spec: Spec, kernels: Kernels, sizes: SizeReport | None = None) -> di
         },
         "network": _network(spec),
         "kernels": {k: getattr(kernels, k).text for k in KERNELS},
+        "rbf": kernels.rbf,
         "ops": {k: getattr(kernels, k).operations for k in KERNELS},
         "init": init,
         "init_zero": all(v == 0.0 for v in lay.initial(spec)),  # the paper's initial state

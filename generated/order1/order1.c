@@ -16,7 +16,7 @@
  *
  * The kernels below are printed from the CasADi expression graph of these equations
  * (common subexpressions shared); w0, w1, ... are its work registers.
- * Operations: output 167, derivative 170, step 189, gains 0.
+ * Operations: output 18, derivative 21, step 40, gains 0.
  *
  * Runtime guard of order1_step and order1_output (status codes in order1.h): finite x and y_r, |g_i(x)| >= order1_G_FLOOR for every i (eq. 14 divides by g_i),
  * a finite result.
@@ -31,224 +31,178 @@
 #endif
 #endif
 
-/* u = alpha_n: eq. 14 for i = 1..n-1 feeding eq. 19. */
-static void order1_output_kernel(const order1_state *s, const order1_real *x, order1_real y_r, order1_real *u)
+/* The RBF grid (docs/rbf.md of cfgen): node j (0-based) has the center lo_k + j d_k in coordinate k. */
+static const order1_real order1_rbf_lo[order1_N] = { -3.0 };
+static const order1_real order1_rbf_d[order1_N] = { 0.20689655172413793 };
+/* a_k = 2 / w_k^2 and a_k d_k */
+static const order1_real order1_rbf_a[order1_N] = { 0.2222222222222222 };
+static const order1_real order1_rbf_ad[order1_N] = { 0.04597701149425287 };
+/* Step i: A_i = sum_{k<=i} a_k d_k^2, G_i = exp(-2 A_i), H_i = G_i^32 */
+static const order1_real order1_rbf_A[order1_N] = { 0.009512485136741973 };
+static const order1_real order1_rbf_G[order1_N] = { 0.9811548622316812 };
+static const order1_real order1_rbf_H[order1_N] = { 0.544003798969106 };
+/* exp(-A_i) */
+static const order1_real order1_rbf_E[order1_N] = { 0.9905326154305477 };
+
+/* exp(-sum_{k<=i} a_k (t_k - m d_k)^2): the term of step i at the node m places from node j0,
+ * where t_k = x_k - mu_{j0,k}. */
+static order1_real order1_rbf_term(const order1_real t[order1_N], int i, order1_real m)
 {
-    order1_real w0, w1, w2, w3, w4, w5, w6, w7, w8;
+    order1_real e = 0.0;
+    order1_real dk;
+    int k;
+
+    for (k = 0; k <= i; k++) {
+        dk = t[k] - m * order1_rbf_d[k];
+        e += order1_rbf_a[k] * dk * dk;
+    }
+    return exp(-e);
+}
+
+/* The terms of step i at the nodes j0 + step, j0 + 2 step, ... on both sides (step = +1, then -1) from the
+ * term t0 at j0, by the ratios r_m = r_0 G_i^m <= 1 (r_0 = up or down, given), restarted every
+ * 32 nodes with the exact term and r_m = r_0 H_i^(m / 32). Returns their sum. */
+static order1_real order1_rbf_walk(const order1_real t[order1_N], int i, int j0, order1_real up, order1_real down,
+                                order1_real t0)
+{
+    const order1_real g = order1_rbf_G[i];
+    order1_real start;
+    order1_real ratio;
+    order1_real term;
+    order1_real sum = 0.0;
+    int step;
+    int count;
+    int first;
+    int last;
+    int m;
+
+    for (step = 1; step >= -1; step -= 2) {
+        count = step > 0 ? 29 - j0 : j0;
+        start = step > 0 ? up : down;
+        ratio = start;
+        term = t0;
+        for (first = 0; first <= count; first += 32) {  /* a block: nodes first .. first + 31 */
+            if (first > 0) {
+                term = order1_rbf_term(t, i, (order1_real)(step * first));
+                start *= order1_rbf_H[i];
+                ratio = start;
+                sum += term;
+            }
+            last = first + 31 < count ? first + 31 : count;
+            for (m = first + 1; m < last; m += 2) {  /* two nodes a round */
+                term *= ratio;
+                ratio *= g;
+                sum += term;
+                term *= ratio;
+                ratio *= g;
+                sum += term;
+            }
+            if (m == last) {
+                term *= ratio;
+                ratio *= g;
+                sum += term;
+            }
+        }
+    }
+    return sum;
+}
+
+/* r_0 = exp(2 step b0 - A_i) of the walk in direction step from an end node (at most 1). */
+static order1_real order1_rbf_ratio(int i, int step, order1_real b0)
+{
+    order1_real e = 2.0 * (step > 0 ? b0 : -b0) - order1_rbf_A[i];
+
+    return exp(e < 0.0 ? e : 0.0);
+}
+
+/* The RBF features of x, once per call: Psi_i at psi[i], by the recurrence above (at most 2 exp calls
+ * instead of order1_N * 30). Step i walks outward from j0, the node nearest the peak of its terms. */
+static void order1_rbf(const order1_real x[order1_N], order1_real psi[order1_N])
+{
+    order1_real t[order1_N];
+    order1_real b = 0.0;
+    order1_real b0;
+    order1_real jf;
+    order1_real t0;
+    order1_real up;
+    order1_real down;
+    order1_real e;
+    int i;
+    int k;
+    int j0;
+
+    for (i = 0; i < order1_N; i++) {
+        b += order1_rbf_ad[i] * (x[i] - order1_rbf_lo[i]);
+        jf = b / order1_rbf_A[i];  /* the peak, in nodes from node 0 */
+        if (!(jf > 0.0)) {
+            j0 = 0;
+        } else if (jf >= (order1_real)(29)) {
+            j0 = 29;
+        } else {
+            j0 = (int)(jf + 0.5);
+        }
+        b0 = 0.0;
+        for (k = 0; k <= i; k++) {
+            t[k] = x[k] - (order1_rbf_lo[k] + (order1_real)j0 * order1_rbf_d[k]);
+            b0 += order1_rbf_ad[k] * t[k];
+        }
+        t0 = order1_rbf_term(t, i, 0.0);
+        /* the first ratios up and down (r_0, each <= 1) */
+        if (j0 == 0) {
+            up = order1_rbf_ratio(i, 1, b0);
+            down = 0.0;
+        } else if (j0 == 29) {
+            up = 0.0;
+            down = order1_rbf_ratio(i, -1, b0);
+        } else {  /* an inner peak: |2 b0| <= A_i */
+            e = exp(2.0 * b0);
+            up = e * order1_rbf_E[i];
+            down = order1_rbf_E[i] / e;
+        }
+        psi[i] = t0 + order1_rbf_walk(t, i, j0, up, down, t0);
+    }
+}
+
+/* u = alpha_n: eq. 14 for i = 1..n-1 feeding eq. 19; psi: the RBF features of x (order1_rbf). */
+static void order1_output_kernel(const order1_state *s, const order1_real *x, order1_real y_r, const order1_real *psi, order1_real *u)
+{
+    order1_real w0, w1, w2, w3, w4, w5;
     w0 = -5.0;
     w1 = x[0];
     w2 = s->z[0][0];
-    w3 = w1 - w2;
-    w4 = s->phi[0];
-    w3 = w3 - w4;
-    w0 = w0 * w3;
-    w5 = s->theta[0];
-    w5 = w3 * w5;
-    w6 = -0.2222222222222222;
-    w7 = -3.0;
-    w7 = w1 - w7;
-    w7 = w7 * w7;
-    w7 = w6 * w7;
-    w7 = exp(w7);
-    w8 = -2.793103448275862;
-    w8 = w1 - w8;
-    w8 = w8 * w8;
-    w8 = w6 * w8;
-    w8 = exp(w8);
-    w7 = w7 + w8;
-    w8 = -2.586206896551724;
-    w8 = w1 - w8;
-    w8 = w8 * w8;
-    w8 = w6 * w8;
-    w8 = exp(w8);
-    w7 = w7 + w8;
-    w8 = -2.3793103448275863;
-    w8 = w1 - w8;
-    w8 = w8 * w8;
-    w8 = w6 * w8;
-    w8 = exp(w8);
-    w7 = w7 + w8;
-    w8 = -2.1724137931034484;
-    w8 = w1 - w8;
-    w8 = w8 * w8;
-    w8 = w6 * w8;
-    w8 = exp(w8);
-    w7 = w7 + w8;
-    w8 = -1.9655172413793103;
-    w8 = w1 - w8;
-    w8 = w8 * w8;
-    w8 = w6 * w8;
-    w8 = exp(w8);
-    w7 = w7 + w8;
-    w8 = -1.7586206896551724;
-    w8 = w1 - w8;
-    w8 = w8 * w8;
-    w8 = w6 * w8;
-    w8 = exp(w8);
-    w7 = w7 + w8;
-    w8 = -1.5517241379310345;
-    w8 = w1 - w8;
-    w8 = w8 * w8;
-    w8 = w6 * w8;
-    w8 = exp(w8);
-    w7 = w7 + w8;
-    w8 = -1.3448275862068966;
-    w8 = w1 - w8;
-    w8 = w8 * w8;
-    w8 = w6 * w8;
-    w8 = exp(w8);
-    w7 = w7 + w8;
-    w8 = -1.1379310344827587;
-    w8 = w1 - w8;
-    w8 = w8 * w8;
-    w8 = w6 * w8;
-    w8 = exp(w8);
-    w7 = w7 + w8;
-    w8 = -0.9310344827586206;
-    w8 = w1 - w8;
-    w8 = w8 * w8;
-    w8 = w6 * w8;
-    w8 = exp(w8);
-    w7 = w7 + w8;
-    w8 = -0.7241379310344827;
-    w8 = w1 - w8;
-    w8 = w8 * w8;
-    w8 = w6 * w8;
-    w8 = exp(w8);
-    w7 = w7 + w8;
-    w8 = -0.5172413793103448;
-    w8 = w1 - w8;
-    w8 = w8 * w8;
-    w8 = w6 * w8;
-    w8 = exp(w8);
-    w7 = w7 + w8;
-    w8 = -0.31034482758620685;
-    w8 = w1 - w8;
-    w8 = w8 * w8;
-    w8 = w6 * w8;
-    w8 = exp(w8);
-    w7 = w7 + w8;
-    w8 = -0.10344827586206895;
-    w8 = w1 - w8;
-    w8 = w8 * w8;
-    w8 = w6 * w8;
-    w8 = exp(w8);
-    w7 = w7 + w8;
-    w8 = 0.10344827586206895;
-    w8 = w1 - w8;
-    w8 = w8 * w8;
-    w8 = w6 * w8;
-    w8 = exp(w8);
-    w7 = w7 + w8;
-    w8 = 0.31034482758620685;
-    w8 = w1 - w8;
-    w8 = w8 * w8;
-    w8 = w6 * w8;
-    w8 = exp(w8);
-    w7 = w7 + w8;
-    w8 = 0.5172413793103448;
-    w8 = w1 - w8;
-    w8 = w8 * w8;
-    w8 = w6 * w8;
-    w8 = exp(w8);
-    w7 = w7 + w8;
-    w8 = 0.7241379310344827;
-    w8 = w1 - w8;
-    w8 = w8 * w8;
-    w8 = w6 * w8;
-    w8 = exp(w8);
-    w7 = w7 + w8;
-    w8 = 0.9310344827586206;
-    w8 = w1 - w8;
-    w8 = w8 * w8;
-    w8 = w6 * w8;
-    w8 = exp(w8);
-    w7 = w7 + w8;
-    w8 = 1.137931034482759;
-    w8 = w1 - w8;
-    w8 = w8 * w8;
-    w8 = w6 * w8;
-    w8 = exp(w8);
-    w7 = w7 + w8;
-    w8 = 1.3448275862068968;
-    w8 = w1 - w8;
-    w8 = w8 * w8;
-    w8 = w6 * w8;
-    w8 = exp(w8);
-    w7 = w7 + w8;
-    w8 = 1.5517241379310347;
-    w8 = w1 - w8;
-    w8 = w8 * w8;
-    w8 = w6 * w8;
-    w8 = exp(w8);
-    w7 = w7 + w8;
-    w8 = 1.7586206896551726;
-    w8 = w1 - w8;
-    w8 = w8 * w8;
-    w8 = w6 * w8;
-    w8 = exp(w8);
-    w7 = w7 + w8;
-    w8 = 1.9655172413793105;
-    w8 = w1 - w8;
-    w8 = w8 * w8;
-    w8 = w6 * w8;
-    w8 = exp(w8);
-    w7 = w7 + w8;
-    w8 = 2.1724137931034484;
-    w8 = w1 - w8;
-    w8 = w8 * w8;
-    w8 = w6 * w8;
-    w8 = exp(w8);
-    w7 = w7 + w8;
-    w8 = 2.3793103448275863;
-    w8 = w1 - w8;
-    w8 = w8 * w8;
-    w8 = w6 * w8;
-    w8 = exp(w8);
-    w7 = w7 + w8;
-    w8 = 2.586206896551724;
-    w8 = w1 - w8;
-    w8 = w8 * w8;
-    w8 = w6 * w8;
-    w8 = exp(w8);
-    w7 = w7 + w8;
-    w8 = 2.793103448275862;
-    w8 = w1 - w8;
-    w8 = w8 * w8;
-    w8 = w6 * w8;
-    w8 = exp(w8);
-    w7 = w7 + w8;
-    w8 = 3.0;
-    w1 = w1 - w8;
-    w1 = w1 * w1;
-    w6 = w6 * w1;
-    w6 = exp(w6);
-    w7 = w7 + w6;
-    w5 = w5 * w7;
-    w7 = 2.0;
-    w5 = w5 / w7;
-    w0 = w0 - w5;
-    w3 = w3 / w7;
-    w0 = w0 - w3;
-    w3 = 50.0;
-    w7 = s->z[0][1];
-    w3 = w3 * w7;
-    w0 = w0 + w3;
-    w3 = s->phi[1];
-    w3 = w8 * w3;
-    w7 = y_r;
-    w2 = w2 - w7;
-    w8 = w8 * w2;
-    w3 = w3 + w8;
-    w8 = 5.0;
-    w8 = w8 * w4;
-    w3 = w3 - w8;
-    w0 = w0 + w3;
+    w1 = w1 - w2;
+    w3 = s->phi[0];
+    w1 = w1 - w3;
+    w0 = w0 * w1;
+    w4 = s->theta[0];
+    w4 = w1 * w4;
+    w5 = psi[0];
+    w4 = w4 * w5;
+    w5 = 2.0;
+    w4 = w4 / w5;
+    w0 = w0 - w4;
+    w1 = w1 / w5;
+    w0 = w0 - w1;
+    w1 = 50.0;
+    w5 = s->z[0][1];
+    w1 = w1 * w5;
+    w0 = w0 + w1;
+    w1 = 3.0;
+    w5 = s->phi[1];
+    w5 = w1 * w5;
+    w4 = y_r;
+    w2 = w2 - w4;
+    w1 = w1 * w2;
+    w5 = w5 + w1;
+    w1 = 5.0;
+    w1 = w1 * w3;
+    w5 = w5 - w1;
+    w0 = w0 + w5;
     *u = w0;                                 /* u = alpha_1 (eq. 14, 19) */
 }
 
 /* State derivative: eq. 3 (filters), eq. 23 (compensation), eq. 16 (adaptive laws). */
-static void order1_derivative_kernel(const order1_state *s, const order1_real *x, order1_real y_r, order1_real *dstate)
+static void order1_derivative_kernel(const order1_state *s, const order1_real *x, order1_real y_r, const order1_real *psi, order1_real *dstate)
 {
     order1_real w0, w1, w2, w3, w4, w5;
     w0 = 50.0;
@@ -275,407 +229,51 @@ static void order1_derivative_kernel(const order1_state *s, const order1_real *x
     dstate[2] = w4;                          /* phi_1' (eq. 23) */
     w4 = -5.0;
     w4 = w4 * w0;
-    w0 = w2 * w5;
-    w4 = w4 - w0;
+    w2 = w2 * w5;
+    w4 = w4 - w2;
     dstate[3] = w4;                          /* phi_2' (eq. 23) */
     w4 = 20.0;
-    w0 = x[0];
-    w1 = w0 - w1;
-    w1 = w1 - w5;
-    w1 = w1 * w1;
-    w4 = w4 * w1;
-    w1 = -0.2222222222222222;
-    w5 = -3.0;
-    w5 = w0 - w5;
-    w5 = w5 * w5;
-    w5 = w1 * w5;
-    w5 = exp(w5);
-    w3 = -2.793103448275862;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = -2.586206896551724;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = -2.3793103448275863;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = -2.1724137931034484;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = -1.9655172413793103;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = -1.7586206896551724;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = -1.5517241379310345;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = -1.3448275862068966;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = -1.1379310344827587;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = -0.9310344827586206;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = -0.7241379310344827;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = -0.5172413793103448;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = -0.31034482758620685;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = -0.10344827586206895;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = 0.10344827586206895;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = 0.31034482758620685;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = 0.5172413793103448;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = 0.7241379310344827;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = 0.9310344827586206;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = 1.137931034482759;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = 1.3448275862068968;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = 1.5517241379310347;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = 1.7586206896551726;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = 1.9655172413793105;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = 2.1724137931034484;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = 2.3793103448275863;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = 2.586206896551724;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w3 = 2.793103448275862;
-    w3 = w0 - w3;
-    w3 = w3 * w3;
-    w3 = w1 * w3;
-    w3 = exp(w3);
-    w5 = w5 + w3;
-    w0 = w0 - w2;
-    w0 = w0 * w0;
-    w1 = w1 * w0;
-    w1 = exp(w1);
-    w5 = w5 + w1;
-    w4 = w4 * w5;
-    w5 = 2.0;
-    w4 = w4 / w5;
-    w5 = 0.1;
-    w1 = s->theta[0];
-    w5 = w5 * w1;
-    w4 = w4 - w5;
+    w2 = x[0];
+    w2 = w2 - w1;
+    w2 = w2 - w5;
+    w2 = w2 * w2;
+    w4 = w4 * w2;
+    w2 = psi[0];
+    w4 = w4 * w2;
+    w2 = 2.0;
+    w4 = w4 / w2;
+    w2 = 0.1;
+    w5 = s->theta[0];
+    w2 = w2 * w5;
+    w4 = w4 - w2;
     dstate[4] = w4;                          /* theta_1' (eq. 16) */
 }
 
 /* One sample of euler integration of the state derivative, x and y_r held. */
-static void order1_step_kernel(const order1_state *s, const order1_real *x, order1_real y_r, order1_real *u, order1_state *next)
+static void order1_step_kernel(const order1_state *s, const order1_real *x, order1_real y_r, const order1_real *psi, order1_real *u, order1_state *next)
 {
     order1_real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14;
     w0 = -5.0;
     w1 = x[0];
     w2 = s->z[0][0];
-    w3 = w1 - w2;
-    w4 = s->phi[0];
-    w3 = w3 - w4;
-    w5 = w0 * w3;
-    w6 = s->theta[0];
-    w7 = w3 * w6;
-    w8 = -0.2222222222222222;
-    w9 = -3.0;
-    w9 = w1 - w9;
-    w9 = w9 * w9;
-    w9 = w8 * w9;
-    w9 = exp(w9);
-    w10 = -2.793103448275862;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = -2.586206896551724;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = -2.3793103448275863;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = -2.1724137931034484;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = -1.9655172413793103;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = -1.7586206896551724;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = -1.5517241379310345;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = -1.3448275862068966;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = -1.1379310344827587;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = -0.9310344827586206;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = -0.7241379310344827;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = -0.5172413793103448;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = -0.31034482758620685;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = -0.10344827586206895;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = 0.10344827586206895;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = 0.31034482758620685;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = 0.5172413793103448;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = 0.7241379310344827;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = 0.9310344827586206;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = 1.137931034482759;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = 1.3448275862068968;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = 1.5517241379310347;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = 1.7586206896551726;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = 1.9655172413793105;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = 2.1724137931034484;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = 2.3793103448275863;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = 2.586206896551724;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = 2.793103448275862;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = 3.0;
-    w1 = w1 - w10;
-    w1 = w1 * w1;
-    w8 = w8 * w1;
-    w8 = exp(w8);
-    w9 = w9 + w8;
-    w7 = w7 * w9;
+    w1 = w1 - w2;
+    w3 = s->phi[0];
+    w1 = w1 - w3;
+    w4 = w0 * w1;
+    w5 = s->theta[0];
+    w6 = w1 * w5;
+    w7 = psi[0];
+    w6 = w6 * w7;
     w8 = 2.0;
-    w7 = w7 / w8;
-    w5 = w5 - w7;
-    w7 = w3 / w8;
-    w5 = w5 - w7;
-    w7 = 50.0;
-    w1 = s->z[0][1];
-    w11 = w7 * w1;
-    w5 = w5 + w11;
+    w6 = w6 / w8;
+    w4 = w4 - w6;
+    w6 = w1 / w8;
+    w4 = w4 - w6;
+    w6 = 50.0;
+    w9 = s->z[0][1];
+    w10 = w6 * w9;
+    w4 = w4 + w10;
+    w10 = 3.0;
     w11 = s->phi[1];
     w12 = w10 * w11;
     w13 = y_r;
@@ -683,42 +281,42 @@ static void order1_step_kernel(const order1_state *s, const order1_real *x, orde
     w14 = w10 * w13;
     w12 = w12 + w14;
     w14 = 5.0;
-    w14 = w14 * w4;
+    w14 = w14 * w3;
     w12 = w12 - w14;
-    w5 = w5 + w12;
-    *u = w5;                                 /* u = alpha_1 (eq. 14, 19) */
-    w5 = 0.05;
-    w5 = w5 * w1;
-    w2 = w2 + w5;
+    w4 = w4 + w12;
+    *u = w4;                                 /* u = alpha_1 (eq. 14, 19) */
+    w4 = 0.05;
+    w4 = w4 * w9;
+    w2 = w2 + w4;
     next->z[0][0] = w2;                      /* z_{1,1} at the next sample */
     w2 = 0.001;
-    w5 = -200.0;
-    w5 = w5 * w1;
-    w7 = w7 * w13;
-    w5 = w5 - w7;
-    w5 = w2 * w5;
-    w1 = w1 + w5;
-    next->z[0][1] = w1;                      /* z_{1,2} at the next sample */
+    w4 = -200.0;
+    w4 = w4 * w9;
+    w6 = w6 * w13;
+    w4 = w4 - w6;
+    w4 = w2 * w4;
+    w9 = w9 + w4;
+    next->z[0][1] = w9;                      /* z_{1,2} at the next sample */
     w12 = w2 * w12;
-    w12 = w4 + w12;
+    w12 = w3 + w12;
     next->phi[0] = w12;                      /* phi_1 at the next sample */
     w0 = w0 * w11;
-    w10 = w10 * w4;
+    w10 = w10 * w3;
     w0 = w0 - w10;
     w0 = w2 * w0;
     w11 = w11 + w0;
     next->phi[1] = w11;                      /* phi_2 at the next sample */
     w11 = 20.0;
-    w3 = w3 * w3;
-    w11 = w11 * w3;
-    w11 = w11 * w9;
+    w1 = w1 * w1;
+    w11 = w11 * w1;
+    w11 = w11 * w7;
     w11 = w11 / w8;
     w8 = 0.1;
-    w8 = w8 * w6;
+    w8 = w8 * w5;
     w11 = w11 - w8;
     w2 = w2 * w11;
-    w6 = w6 + w2;
-    next->theta[0] = w6;                     /* theta_1 at the next sample */
+    w5 = w5 + w2;
+    next->theta[0] = w5;                     /* theta_1 at the next sample */
 }
 
 /* The known gains g_i(xbar_i) of eq. 1, for the guard. */
@@ -797,10 +395,12 @@ void order1_init(order1_state *s)
 int order1_output(const order1_state *s, const order1_real x[order1_N], order1_real y_r, order1_real *u)
 {
     order1_real v = 0.0;
+    order1_real psi[order1_N];
     int status = order1_check_inputs(x, y_r);
 
     if (status == order1_OK) {
-        order1_output_kernel(s, x, y_r, &v);
+        order1_rbf(x, psi);
+        order1_output_kernel(s, x, y_r, psi, &v);
         status = order1_check_u(v);
     }
     return order1_finish(s, status, v, u);
@@ -809,7 +409,10 @@ int order1_output(const order1_state *s, const order1_real x[order1_N], order1_r
 int order1_derivative(const order1_state *s, const order1_real x[order1_N], order1_real y_r,
                  order1_real dstate[order1_NW])
 {
-    order1_derivative_kernel(s, x, y_r, dstate);
+    order1_real psi[order1_N];
+
+    order1_rbf(x, psi);
+    order1_derivative_kernel(s, x, y_r, psi, dstate);
     return order1_OK;
 }
 
@@ -817,10 +420,12 @@ int order1_step(order1_state *s, const order1_real x[order1_N], order1_real y_r,
 {
     order1_state next = *s;
     order1_real v = 0.0;
+    order1_real psi[order1_N];
     int status = order1_check_inputs(x, y_r);
 
     if (status == order1_OK) {
-        order1_step_kernel(s, x, y_r, &v, &next);
+        order1_rbf(x, psi);
+        order1_step_kernel(s, x, y_r, psi, &v, &next);
         status = order1_check_u(v);
         if (status == order1_OK && !order1_state_is_finite(&next))
             status = order1_ERR_NONFINITE;
