@@ -35,8 +35,11 @@ from . import cprint
 from .controller import Controller
 
 # restart the recurrence with an exact exp every BLOCK nodes (the products drift by about
-# BLOCK^2 / 2 rounding errors between restarts)
+# BLOCK^2 / 2 rounding errors between restarts); a walk of at most SHORT_WALK nodes needs none
+# (tests/test_rbf_lean.py's sweep: in float the same error with and without restarts at N = 30,
+# and 1.2e-13 in double at N = 200 with blocks of 32)
 BLOCK = {"double": 32, "float": 16}
+SHORT_WALK = 32
 # exp(2 b0) with |2 b0| <= A_i gives both first ratios of an inner peak when exp(A_i) cannot overflow
 SHARED_MAX_A = 80.0
 UNROLL_MAX_TERMS = 32  # explicit centers: unroll the direct sum up to n N terms, else loop over a table
@@ -100,7 +103,7 @@ def _grid(base: dict, rb, a: list[float], real: str) -> Helper:
     lo = [float(s[0]) for s in spans]
     d = [(float(s[1]) - float(s[0])) / (N - 1) for s in spans]
     A = [sum(a[k] * d[k] ** 2 for k in range(i + 1)) for i in range(n)]
-    block = BLOCK[real]
+    block = BLOCK[real] if N - 1 > SHORT_WALK else N
     tables = {"lo": _finite(lo, real), "d": _finite(d, real), "a": _finite(a, real),
               "ad": _finite([a[k] * d[k] for k in range(n)], real), "A": _finite(A, real),
               "G": _finite([math.exp(-2.0 * v) for v in A], real),

@@ -37,10 +37,10 @@ static const order1_real order1_rbf_d[order1_N] = { 0.20689655172413793 };
 /* a_k = 2 / w_k^2 and a_k d_k */
 static const order1_real order1_rbf_a[order1_N] = { 0.2222222222222222 };
 static const order1_real order1_rbf_ad[order1_N] = { 0.04597701149425287 };
-/* Step i: A_i = sum_{k<=i} a_k d_k^2, G_i = exp(-2 A_i), H_i = G_i^32 */
+/* Step i: A_i = sum_{k<=i} a_k d_k^2, G_i = exp(-2 A_i), H_i = G_i^30 */
 static const order1_real order1_rbf_A[order1_N] = { 0.009512485136741973 };
 static const order1_real order1_rbf_G[order1_N] = { 0.9811548622316812 };
-static const order1_real order1_rbf_H[order1_N] = { 0.544003798969106 };
+static const order1_real order1_rbf_H[order1_N] = { 0.5651019575899338 };
 /* exp(-A_i) */
 static const order1_real order1_rbf_E[order1_N] = { 0.9905326154305477 };
 
@@ -61,7 +61,7 @@ static order1_real order1_rbf_term(const order1_real t[order1_N], int i, order1_
 
 /* The terms of step i at the nodes j0 + step, j0 + 2 step, ... on both sides (step = +1, then -1) from the
  * term t0 at j0, by the ratios r_m = r_0 G_i^m <= 1 (r_0 = up or down, given), restarted every
- * 32 nodes with the exact term and r_m = r_0 H_i^(m / 32). Returns their sum. */
+ * 30 nodes with the exact term and r_m = r_0 H_i^(m / 30). Returns their sum. */
 static order1_real order1_rbf_walk(const order1_real t[order1_N], int i, int j0, order1_real up, order1_real down,
                                 order1_real t0)
 {
@@ -81,14 +81,14 @@ static order1_real order1_rbf_walk(const order1_real t[order1_N], int i, int j0,
         start = step > 0 ? up : down;
         ratio = start;
         term = t0;
-        for (first = 0; first <= count; first += 32) {  /* a block: nodes first .. first + 31 */
+        for (first = 0; first <= count; first += 30) {  /* a block: nodes first .. first + 29 */
             if (first > 0) {
                 term = order1_rbf_term(t, i, (order1_real)(step * first));
                 start *= order1_rbf_H[i];
                 ratio = start;
                 sum += term;
             }
-            last = first + 31 < count ? first + 31 : count;
+            last = first + 29 < count ? first + 29 : count;
             for (m = first + 1; m < last; m += 2) {  /* two nodes a round */
                 term *= ratio;
                 ratio *= g;

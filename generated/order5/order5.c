@@ -37,10 +37,10 @@ static const order5_real order5_rbf_d[order5_N] = { 0.20689655172413793, 0.20689
 /* a_k = 2 / w_k^2 and a_k d_k */
 static const order5_real order5_rbf_a[order5_N] = { 0.2222222222222222, 0.2222222222222222, 0.2222222222222222, 0.2222222222222222, 0.2222222222222222 };
 static const order5_real order5_rbf_ad[order5_N] = { 0.04597701149425287, 0.04597701149425287, 0.04597701149425287, 0.04597701149425287, 0.04597701149425287 };
-/* Step i: A_i = sum_{k<=i} a_k d_k^2, G_i = exp(-2 A_i), H_i = G_i^32 */
+/* Step i: A_i = sum_{k<=i} a_k d_k^2, G_i = exp(-2 A_i), H_i = G_i^30 */
 static const order5_real order5_rbf_A[order5_N] = { 0.009512485136741973, 0.019024970273483946, 0.02853745541022592, 0.03804994054696789, 0.047562425683709865 };
 static const order5_real order5_rbf_G[order5_N] = { 0.9811548622316812, 0.9626648636808695, 0.9445233117000836, 0.9267236397657069, 0.9092594051011644 };
-static const order5_real order5_rbf_H[order5_N] = { 0.544003798969106, 0.29594013329281954, 0.16099255677871743, 0.08758056249337179, 0.047644158712245456 };
+static const order5_real order5_rbf_H[order5_N] = { 0.5651019575899338, 0.31934022247197524, 0.18045978485611816, 0.10197817768845065, 0.057628067843197565 };
 /* exp(-A_i) */
 static const order5_real order5_rbf_E[order5_N] = { 0.9905326154305477, 0.9811548622316812, 0.9718658918287459, 0.9626648636808695, 0.9535509452049032 };
 
@@ -61,7 +61,7 @@ static order5_real order5_rbf_term(const order5_real t[order5_N], int i, order5_
 
 /* The terms of step i at the nodes j0 + step, j0 + 2 step, ... on both sides (step = +1, then -1) from the
  * term t0 at j0, by the ratios r_m = r_0 G_i^m <= 1 (r_0 = up or down, given), restarted every
- * 32 nodes with the exact term and r_m = r_0 H_i^(m / 32). Returns their sum. */
+ * 30 nodes with the exact term and r_m = r_0 H_i^(m / 30). Returns their sum. */
 static order5_real order5_rbf_walk(const order5_real t[order5_N], int i, int j0, order5_real up, order5_real down,
                                 order5_real t0)
 {
@@ -81,14 +81,14 @@ static order5_real order5_rbf_walk(const order5_real t[order5_N], int i, int j0,
         start = step > 0 ? up : down;
         ratio = start;
         term = t0;
-        for (first = 0; first <= count; first += 32) {  /* a block: nodes first .. first + 31 */
+        for (first = 0; first <= count; first += 30) {  /* a block: nodes first .. first + 29 */
             if (first > 0) {
                 term = order5_rbf_term(t, i, (order5_real)(step * first));
                 start *= order5_rbf_H[i];
                 ratio = start;
                 sum += term;
             }
-            last = first + 31 < count ? first + 31 : count;
+            last = first + 29 < count ? first + 29 : count;
             for (m = first + 1; m < last; m += 2) {  /* two nodes a round */
                 term *= ratio;
                 ratio *= g;

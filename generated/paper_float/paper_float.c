@@ -38,10 +38,10 @@ static const paper_float_real paper_float_rbf_d[paper_float_N] = { 0.20689656f, 
 /* a_k = 2 / w_k^2 and a_k d_k */
 static const paper_float_real paper_float_rbf_a[paper_float_N] = { 0.22222222f, 0.22222222f };
 static const paper_float_real paper_float_rbf_ad[paper_float_N] = { 0.04597701f, 0.04597701f };
-/* Step i: A_i = sum_{k<=i} a_k d_k^2, G_i = exp(-2 A_i), H_i = G_i^16 */
+/* Step i: A_i = sum_{k<=i} a_k d_k^2, G_i = exp(-2 A_i), H_i = G_i^30 */
 static const paper_float_real paper_float_rbf_A[paper_float_N] = { 0.009512485f, 0.01902497f };
 static const paper_float_real paper_float_rbf_G[paper_float_N] = { 0.98115486f, 0.96266484f };
-static const paper_float_real paper_float_rbf_H[paper_float_N] = { 0.7375661f, 0.5440038f };
+static const paper_float_real paper_float_rbf_H[paper_float_N] = { 0.565102f, 0.31934023f };
 /* exp(-A_i) */
 static const paper_float_real paper_float_rbf_E[paper_float_N] = { 0.99053264f, 0.98115486f };
 
@@ -62,7 +62,7 @@ static paper_float_real paper_float_rbf_term(const paper_float_real t[paper_floa
 
 /* The terms of step i at the nodes j0 + step, j0 + 2 step, ... on both sides (step = +1, then -1) from the
  * term t0 at j0, by the ratios r_m = r_0 G_i^m <= 1 (r_0 = up or down, given), restarted every
- * 16 nodes with the exact term and r_m = r_0 H_i^(m / 16). Returns their sum. */
+ * 30 nodes with the exact term and r_m = r_0 H_i^(m / 30). Returns their sum. */
 static paper_float_real paper_float_rbf_walk(const paper_float_real t[paper_float_N], int i, int j0, paper_float_real up, paper_float_real down,
                                 paper_float_real t0)
 {
@@ -82,14 +82,14 @@ static paper_float_real paper_float_rbf_walk(const paper_float_real t[paper_floa
         start = step > 0 ? up : down;
         ratio = start;
         term = t0;
-        for (first = 0; first <= count; first += 16) {  /* a block: nodes first .. first + 15 */
+        for (first = 0; first <= count; first += 30) {  /* a block: nodes first .. first + 29 */
             if (first > 0) {
                 term = paper_float_rbf_term(t, i, (paper_float_real)(step * first));
                 start *= paper_float_rbf_H[i];
                 ratio = start;
                 sum += term;
             }
-            last = first + 15 < count ? first + 15 : count;
+            last = first + 29 < count ? first + 29 : count;
             for (m = first + 1; m < last; m += 2) {  /* two nodes a round */
                 term *= ratio;
                 ratio *= g;
@@ -116,7 +116,7 @@ static paper_float_real paper_float_rbf_ratio(int i, int step, paper_float_real 
     return expf(e < 0.0f ? e : 0.0f);
 }
 
-/* The RBF features of x, once per call: Psi_i at psi[i], by the recurrence above (at most 6 exp calls
+/* The RBF features of x, once per call: Psi_i at psi[i], by the recurrence above (at most 4 exp calls
  * instead of paper_float_N * 30). Step i walks outward from j0, the node nearest the peak of its terms. */
 static void paper_float_rbf(const paper_float_real x[paper_float_N], paper_float_real psi[paper_float_N])
 {

@@ -38,10 +38,10 @@ static const varying_gain_real varying_gain_rbf_d[varying_gain_N] = { 0.20689655
 /* a_k = 2 / w_k^2 and a_k d_k */
 static const varying_gain_real varying_gain_rbf_a[varying_gain_N] = { 0.2222222222222222, 0.2222222222222222 };
 static const varying_gain_real varying_gain_rbf_ad[varying_gain_N] = { 0.04597701149425287, 0.04597701149425287 };
-/* Step i: A_i = sum_{k<=i} a_k d_k^2, G_i = exp(-2 A_i), H_i = G_i^32 */
+/* Step i: A_i = sum_{k<=i} a_k d_k^2, G_i = exp(-2 A_i), H_i = G_i^30 */
 static const varying_gain_real varying_gain_rbf_A[varying_gain_N] = { 0.009512485136741973, 0.019024970273483946 };
 static const varying_gain_real varying_gain_rbf_G[varying_gain_N] = { 0.9811548622316812, 0.9626648636808695 };
-static const varying_gain_real varying_gain_rbf_H[varying_gain_N] = { 0.544003798969106, 0.29594013329281954 };
+static const varying_gain_real varying_gain_rbf_H[varying_gain_N] = { 0.5651019575899338, 0.31934022247197524 };
 /* exp(-A_i) */
 static const varying_gain_real varying_gain_rbf_E[varying_gain_N] = { 0.9905326154305477, 0.9811548622316812 };
 
@@ -62,7 +62,7 @@ static varying_gain_real varying_gain_rbf_term(const varying_gain_real t[varying
 
 /* The terms of step i at the nodes j0 + step, j0 + 2 step, ... on both sides (step = +1, then -1) from the
  * term t0 at j0, by the ratios r_m = r_0 G_i^m <= 1 (r_0 = up or down, given), restarted every
- * 32 nodes with the exact term and r_m = r_0 H_i^(m / 32). Returns their sum. */
+ * 30 nodes with the exact term and r_m = r_0 H_i^(m / 30). Returns their sum. */
 static varying_gain_real varying_gain_rbf_walk(const varying_gain_real t[varying_gain_N], int i, int j0, varying_gain_real up, varying_gain_real down,
                                 varying_gain_real t0)
 {
@@ -82,14 +82,14 @@ static varying_gain_real varying_gain_rbf_walk(const varying_gain_real t[varying
         start = step > 0 ? up : down;
         ratio = start;
         term = t0;
-        for (first = 0; first <= count; first += 32) {  /* a block: nodes first .. first + 31 */
+        for (first = 0; first <= count; first += 30) {  /* a block: nodes first .. first + 29 */
             if (first > 0) {
                 term = varying_gain_rbf_term(t, i, (varying_gain_real)(step * first));
                 start *= varying_gain_rbf_H[i];
                 ratio = start;
                 sum += term;
             }
-            last = first + 31 < count ? first + 31 : count;
+            last = first + 29 < count ? first + 29 : count;
             for (m = first + 1; m < last; m += 2) {  /* two nodes a round */
                 term *= ratio;
                 ratio *= g;

@@ -1,0 +1,155 @@
+"""The lean RBF evaluation (cfgen.rbf, docs/rbf.md): NAME_rbf of the compiled C against the direct
+formulas of the independent NumPy reference, over a wide random sweep (|x| up to 1e3 and beyond),
+for the grid recurrence (norm and weights, one and per-coordinate ranges and widths, restarts),
+explicit irregular centers (unrolled) and a large explicit network (a loop over a static table)."""
+
+from __future__ import annotations
+
+import copy
+import re
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import STRICT, STRICT_FLOAT, build, compile_c
+
+from cfgen import spec as specmod
+from cfgen.reference import Reference
+
+DRIVER = r"""
+#include "NAME.c"
+#include <stdio.h>
+#include <stdlib.h>
+
+int main(void)
+{
+    NAME_real x[NAME_N];
+    NAME_real psi[SIZE];
+    double v;
+    int i;
+
+    for (;;) {
+        for (i = 0; i < NAME_N; i++) {
+            if (scanf("%lf", &v) != 1) {
+                return 0;
+            }
+            x[i] = (NAME_real)v;
+        }
+        NAME_rbf(x, psi);
+        for (i = 0; i < SIZE; i++) {
+            printf("%.17g ", (double)psi[i]);
+        }
+        printf("\n");
+    }
+}
+"""
+
+
+def rbf_of(folder: Path, name: str, size: str, xs: np.ndarray, real: str) -> np.ndarray:
+    """NAME_rbf(x) of the compiled folder at each row of xs."""
+    src = folder / "rbf_driver.c"
+    src.write_text(DRIVER.replace("NAME", name).replace("SIZE", size))
+    exe = folder / "rbf_driver"
+    compile_c([*(STRICT_FLOAT if real == "float" else STRICT), "-O2", "-I", str(folder), str(src), "-lm",
+               "-o", str(exe)])
+    stdin = "\n".join(" ".join(repr(float(v)) for v in row) for row in xs) + "\n"
+    out = subprocess.run([str(exe)], input=stdin, capture_output=True, text=True, check=True).stdout
+    return np.array([[float(v) for v in line.split()] for line in out.splitlines()])
+
+
+def sweep(n: int, count: int, seed: int) -> np.ndarray:
+    """Points from the grid's scale to |x| = 1e3 (log-uniform magnitudes, random signs), some exactly
+    on nodes and some at +-1e3, +-1e30."""
+    rng = np.random.default_rng(seed)
+    mags = 10.0 ** rng.uniform(-3, 3, (count, n))
+    xs = mags * rng.choice([-1.0, 1.0], (count, n))
+    xs[: count // 4] = rng.uniform(-4, 4, (count // 4, n))  # within and around the grid
+    xs[-6:] = [[s * m] * n for s in (-1, 1) for m in (1e3, 1e30, 3.0)]
+    return xs
+
+
+def direct(sp, xs: np.ndarray) -> np.ndarray:
+    """The direct formulas (cfgen.reference): Psi_1..Psi_n, or the nodes, row by row."""
+    ref = Reference(sp)
+    if sp.design.network == "weights":
+        return np.array([ref.nodes(x)[:, :-1].ravel() for x in xs])
+    s0 = ref.initial_state()
+    return np.array([ref.signals(s0, x, 0.0)["Psi"] for x in xs])
+
+
+def agree(c: np.ndarray, ref: np.ndarray, real: str, nodes: int) -> float:
+    """Largest error relative to the reference, with an absolute floor where terms underflow."""
+    assert np.all(np.isfinite(c)) and np.all(c >= 0.0)
+    floor = nodes * (1e-290 if real == "double" else 1e-35)
+    return float(np.max(np.abs(c - ref) / np.maximum(np.abs(ref), floor)))
+
+
+FLOAT_TOL = 64 * float(np.finfo(np.float32).eps)  # 7.6e-6: float rounding of the exponents up to ~80
+
+
+def spec_of(paper: dict, name: str, real: str = "double", **rbf) -> specmod.Spec:
+    d = copy.deepcopy(paper)
+    d["name"] = name
+    d["codegen"]["real"] = real
+    d["rbf"].update(rbf)
+    if "centers" in rbf:
+        d["rbf"].pop("range", None)
+        d["rbf"]["nodes"] = len(rbf["centers"])
+    return specmod.from_dict(d)
+
+
+def check(sp, tmp_path: Path, count: int = 1500, seed: int = 1) -> str:
+    folder = build(sp, tmp_path)
+    weights = sp.design.network == "weights"
+    size = f"{sp.name}_N * {sp.name}_NODES" if weights else f"{sp.name}_N"
+    xs = sweep(sp.n, count, seed)
+    if sp.codegen.real == "float":  # the C sees x rounded to float: so does the reference
+        xs = xs.astype(np.float32).astype(np.float64)
+    c = rbf_of(folder, sp.name, size, xs, sp.codegen.real)
+    err = agree(c, direct(sp, xs), sp.codegen.real, sp.rbf.nodes)
+    tol = 1e-12 if sp.codegen.real == "double" else FLOAT_TOL
+    assert err <= tol, f"{sp.name}: relative error {err:.3g} > {tol:.3g}"
+    return (folder / f"{sp.name}.c").read_text()
+
+
+def exp_calls(text: str) -> int:
+    """exp calls in the code (not the comments)."""
+    return len(re.findall(r"\bexpf?\(", re.sub(r"/\*.*?\*/", "", text, flags=re.S)))
+
+
+@pytest.mark.parametrize("real", ["double", "float"])
+def test_paper_grid_recurrence_agrees_with_the_direct_sum(paper_dict, tmp_path, real):
+    text = check(spec_of(paper_dict, f"lg_{real[0]}", real), tmp_path)
+    assert "_rbf_walk" in text
+    assert exp_calls(text) <= 4  # the helper's few exp calls, not n N unrolled ones
+
+
+@pytest.mark.parametrize("real", ["double", "float"])
+def test_per_coordinate_grid_with_restarts(paper_dict, tmp_path, real):
+    """Three coordinates' worth of nodes with wide kernels: long walks, so the restarts matter."""
+    sp = spec_of(paper_dict, f"lpc_{real[0]}", real, nodes=120, range=[[-2, 3], [-5, 1]], width=[2.0, 4.5])
+    check(sp, tmp_path, count=800, seed=2)
+
+
+def test_weights_design_grid(paper_dict, tmp_path):
+    d = copy.deepcopy(paper_dict)
+    d["design"] = {"network": "weights"}
+    d["control"]["h"] = [5, 1]
+    d["rbf"].update(nodes=40)
+    d["name"] = "lw"
+    check(specmod.from_dict(d), tmp_path, count=800, seed=3)
+
+
+def test_explicit_irregular_centers_keep_the_direct_sum(paper_dict, tmp_path):
+    sp = spec_of(paper_dict, "lirr", centers=[[-2.5, 0.3], [-0.4, 1.9], [0.1, -2.2], [1.7, 0.8], [2.9, -0.6]])
+    text = check(sp, tmp_path, count=600, seed=4)
+    assert "_rbf_walk" not in text and exp_calls(text) == 2 * 5  # unrolled: one exp per term
+
+
+def test_large_explicit_network_loops_over_a_table(paper_dict, tmp_path):
+    rng = np.random.default_rng(5)
+    centers = [[float(v) for v in rng.uniform(-3, 3, 2)] for _ in range(60)]
+    text = check(spec_of(paper_dict, "ltab", centers=centers), tmp_path, count=600, seed=5)
+    assert "static const ltab_real ltab_rbf_centers[60][ltab_N]" in text
+    assert exp_calls(text) == 1  # the loop's one call
