@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import mpmath
@@ -120,7 +121,8 @@ class SXProblem:
         self.ctrl, self.x, self.y_r, self.m = ctrl, x, y_r, ctrl.layout.linear_size
         self.s0 = s
         self._AB: tuple[np.ndarray, np.ndarray] | None = None
-        self._fns, self._extra = (ctrl, ()) if psi is None else (ctrl.lean, (psi,))
+        self._fns: Any = ctrl if psi is None else ctrl.lean
+        self._extra: tuple = () if psi is None else (psi,)
 
     def _call(self, name: str, *args):
         return getattr(self._fns, name)(*args, *self._extra)
@@ -159,8 +161,9 @@ def step_function(ctrl: Controller, dt: float, integrator: str, lean: bool = Fal
     nxt = integrators.get(integrator).step(prob, s, dt)
     if ctrl.project is not None:  # docs/designs.md: the estimates' projection, after the whole step
         nxt = ctrl.project(nxt)
-    ins, names = ([s, x, y_r], ["state", "x", "y_r"]) if psi is None else ([s, x, y_r, psi], ["state", "x", "y_r", "psi"])
-    return ca.Function("step", ins, [u, nxt], names, ["u", "next"], {"cse": True})
+    extra, names = ([], []) if psi is None else ([psi], ["psi"])
+    return ca.Function("step", [s, x, y_r, *extra], [u, nxt], ["state", "x", "y_r", *names], ["u", "next"],
+                       {"cse": True})
 
 
 # -- stability limit -------------------------------------------------------------------------

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 from . import cprint
 from .controller import Controller
@@ -79,7 +80,7 @@ def helper(ctrl: Controller, prefix: str, real: str) -> Helper:
     weights = sp.design.network == "weights"
     a_num = 1.0 if weights else 2.0
     suffix = "f" if real == "float" else ""
-    base = {"weights": weights, "size": f"{prefix}_N * {prefix}_NODES" if weights else f"{prefix}_N",
+    base: dict[str, Any] = {"weights": weights, "size": f"{prefix}_N * {prefix}_NODES" if weights else f"{prefix}_N",
             "nodes": rb.nodes, "exp": "exp" + suffix, "zero": cprint.literal(0.0, real),
             "one": cprint.literal(1.0, real), "half": cprint.literal(0.5, real), "two": cprint.literal(2.0, real)}
     lean = ctrl.lean
@@ -118,7 +119,8 @@ def _grid(base: dict, rb, a: list[float], real: str) -> Helper:
 def _unrolled(base: dict, ctrl: Controller, prefix: str, real: str) -> Helper:
     assert ctrl.lean is not None
     rt = f"{prefix}_real"
-    k = cprint.print_function(ctrl.lean.features, f"{prefix}_rbf", f"const {rt} x[{prefix}_N], {rt} psi[{base['size']}]",
-                              rt, real, [lambda j: f"x[{j}]"], [lambda j: f"psi[{j}]"], None, ("x",))
+    sig = f"const {rt} x[{prefix}_N], {rt} psi[{base['size']}]"
+    k = cprint.print_function(ctrl.lean.features, f"{prefix}_rbf", sig, rt, real, [lambda j: f"x[{j}]"],
+                              [lambda j: f"psi[{j}]"], None, ("x",))
     n, N = ctrl.n, base["nodes"]
     return Helper("unrolled", **base, text=k.text, exps=f"{n * N}")
