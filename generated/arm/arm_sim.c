@@ -8,7 +8,8 @@
 
 #include <math.h>
 
-/* State derivative: eq. 3 (filters), eq. 23 (compensation), eq. 16 (adaptive laws). */
+/* State derivative: eq. 3 (filters), eq. 23 (compensation), eq. 16 (adaptive laws), with the RBF
+ * terms by their direct formulas (simulation only: arm.c evaluates them once per call, lean). */
 static void arm_derivative_kernel(const arm_state *s, const arm_real *x, arm_real y_r, arm_real *dstate)
 {
     arm_real w0;

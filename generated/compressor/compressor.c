@@ -17,7 +17,7 @@
  * The kernels below are printed from the CasADi expression graph of these equations
  * (common subexpressions shared); w0, w1, ... are its work registers. A register that holds one
  * of the signals above when it is computed is marked with the signal's name and equation.
- * Operations: output 366, step 460, gains 0 (compressor_derivative, for
+ * Operations: output 38, step 132, gains 0 (compressor_derivative, for
  * simulation only, is in compressor_sim.c).
  *
  * Runtime guard of compressor_step and compressor_output (status codes in compressor.h): finite x and y_r,
@@ -35,8 +35,151 @@
 #endif
 #endif
 
-/* u = alpha_n: eq. 14 for i = 1..n-1 feeding eq. 19. */
-static void compressor_output_kernel(const compressor_state *s, const compressor_real *x, compressor_real y_r, compressor_real *u)
+/* The RBF grid (docs/rbf.md of cfgen): node j (0-based) has the center lo_k + j d_k in coordinate k
+ * (lo_k in compressor_rbf). Step i: A_i = sum_{k<=i} a_k d_k^2, with a_k = 2 / w_k^2. Tables used by one
+ * function are defined in it. */
+static const compressor_real compressor_rbf_d[COMPRESSOR_N] = { 0.20689655172413793, 0.20689655172413793 };
+static const compressor_real compressor_rbf_A[COMPRESSOR_N] = { 0.009512485136741973, 0.019024970273483946 };
+
+/* exp(-sum_{k<=i} a_k (t_k - m d_k)^2): the term of step i at the node m places from node j0,
+ * where t_k = x_k - mu_{j0,k}. */
+static compressor_real compressor_rbf_term(const compressor_real t[COMPRESSOR_N], int i, compressor_real m)
+{
+    /* a_k = 2 / w_k^2 */
+    static const compressor_real a[COMPRESSOR_N] = { 0.2222222222222222, 0.2222222222222222 };
+    compressor_real e = 0.0;
+    compressor_real dk;
+    int k;
+
+    for (k = 0; k <= i; k++) {
+        dk = t[k] - (m * compressor_rbf_d[k]);
+        e += (a[k] * dk) * dk;
+    }
+    return exp(-e);
+}
+
+/* The terms of step i at the nodes j0 + step, j0 + 2 step, ... on both sides (step = +1, then -1) from the
+ * term t0 at j0, by the ratios r_m = r_0 G_i^m <= 1 (r_0 = up or down, given), restarted every
+ * 30 nodes with the exact term and r_m = r_0 H_i^(m / 30). Returns their sum. */
+static compressor_real compressor_rbf_walk(const compressor_real t[COMPRESSOR_N], int i, int j0, compressor_real up, compressor_real down,
+                                compressor_real t0)
+{
+    /* G_i = exp(-2 A_i), H_i = G_i^30 */
+    static const compressor_real G[COMPRESSOR_N] = { 0.9811548622316812, 0.9626648636808695 };
+    static const compressor_real H[COMPRESSOR_N] = { 0.5651019575899338, 0.31934022247197524 };
+    const compressor_real g = G[i];
+    compressor_real start;
+    compressor_real ratio;
+    compressor_real term;
+    compressor_real sum = 0.0;
+    int step;
+    int count;
+    int first;
+    int last;
+    int m;
+
+    for (step = 1; step >= -1; step -= 2) {
+        if (step > 0) {
+            count = 29 - j0;
+            start = up;
+        } else {
+            count = j0;
+            start = down;
+        }
+        ratio = start;
+        term = t0;
+        for (first = 0; first <= count; first += 30) {  /* a block: nodes first .. first + 29 */
+            if (first > 0) {
+                term = compressor_rbf_term(t, i, (compressor_real)step * (compressor_real)first);
+                start *= H[i];
+                ratio = start;
+                sum += term;
+            }
+            last = count;
+            if ((first + 29) < count) {
+                last = first + 29;
+            }
+            for (m = first + 1; m < last; m += 2) {  /* two nodes a round */
+                term *= ratio;
+                ratio *= g;
+                sum += term;
+                term *= ratio;
+                ratio *= g;
+                sum += term;
+            }
+            if (m == last) {
+                term *= ratio;
+                ratio *= g;
+                sum += term;
+            }
+        }
+    }
+    return sum;
+}
+
+/* r_0 = exp(2 step b0 - A_i) of the walk in direction step from an end node (at most 1). */
+static compressor_real compressor_rbf_ratio(int i, int step, compressor_real b0)
+{
+    const compressor_real e = (2.0 * ((step > 0) ? b0 : -b0)) - compressor_rbf_A[i];
+
+    return exp((e < 0.0) ? e : 0.0);
+}
+
+/* The RBF features of x, once per call: Psi_i at psi[i], by the recurrence above (at most 4 exp calls
+ * instead of COMPRESSOR_N * 30). Step i walks outward from j0, the node nearest the peak of its terms. */
+static void compressor_rbf(const compressor_real x[COMPRESSOR_N], compressor_real psi[COMPRESSOR_N])
+{
+    /* lo_k, a_k d_k and exp(-A_i) */
+    static const compressor_real lo[COMPRESSOR_N] = { -3.0, -3.0 };
+    static const compressor_real ad[COMPRESSOR_N] = { 0.04597701149425287, 0.04597701149425287 };
+    static const compressor_real E[COMPRESSOR_N] = { 0.9905326154305477, 0.9811548622316812 };
+    compressor_real t[COMPRESSOR_N];
+    compressor_real b = 0.0;
+    compressor_real b0;
+    compressor_real jf;
+    compressor_real t0;
+    compressor_real up;
+    compressor_real down;
+    compressor_real e;
+    int i;
+    int k;
+    int j0;
+
+    for (i = 0; i < COMPRESSOR_N; i++) {
+        b += ad[i] * (x[i] - lo[i]);
+        jf = b / compressor_rbf_A[i];  /* the peak, in nodes from node 0 */
+        if (!(jf > 0.0)) {
+            j0 = 0;
+        } else if (jf >= (compressor_real)(29)) {
+            j0 = 29;
+        } else {
+            jf += 0.5;
+            j0 = (int)jf;
+        }
+        b0 = 0.0;
+        for (k = 0; k <= i; k++) {
+            t[k] = x[k] - (lo[k] + ((compressor_real)j0 * compressor_rbf_d[k]));
+            b0 += ad[k] * t[k];
+        }
+        t0 = compressor_rbf_term(t, i, 0.0);
+        /* the first ratios up and down (r_0, each <= 1) */
+        if (j0 == 0) {
+            up = compressor_rbf_ratio(i, 1, b0);
+            down = 0.0;
+        } else if (j0 == 29) {
+            up = 0.0;
+            down = compressor_rbf_ratio(i, -1, b0);
+        } else {  /* an inner peak: |2 b0| <= A_i */
+            e = exp(2.0 * b0);
+            up = e * E[i];
+            down = E[i] / e;
+        }
+        psi[i] = t0 + compressor_rbf_walk(t, i, j0, up, down, t0);
+    }
+}
+
+/* u = alpha_n: eq. 14 for i = 1..n-1 feeding eq. 19; psi: the RBF features of x (compressor_rbf). */
+static void compressor_output_kernel(const compressor_state *s, const compressor_real *x, compressor_real y_r, const compressor_real *psi, compressor_real *u)
 {
     compressor_real w0;
     compressor_real w1;
@@ -52,454 +195,69 @@ static void compressor_output_kernel(const compressor_state *s, const compressor
     compressor_real w11;
     compressor_real w12;
     compressor_real w13;
-    compressor_real w14;
-    compressor_real w15;
-    compressor_real w16;
-    compressor_real w17;
-    compressor_real w18;
-    compressor_real w19;
-    compressor_real w20;
-    compressor_real w21;
-    compressor_real w22;
-    compressor_real w23;
-    compressor_real w24;
-    compressor_real w25;
-    compressor_real w26;
-    compressor_real w27;
-    compressor_real w28;
-    compressor_real w29;
-    compressor_real w30;
-    compressor_real w31;
-    compressor_real w32;
-    compressor_real w33;
-    compressor_real w34;
-    compressor_real w35;
-    compressor_real w36;
-    compressor_real w37;
-    compressor_real w38;
-    compressor_real w39;
-    compressor_real w40;
-    compressor_real w41;
-    compressor_real w42;
-    compressor_real w43;
     w0 = -6.0;
     w1 = x[1];
     w2 = s->z[1][0];
-    w3 = w1 - w2;
-    w4 = s->phi[1];
-    w3 = w3 - w4;                            /* S_2 (error of step 2, sec. 3) */
-    w0 = w0 * w3;
-    w5 = s->theta[1];
-    w5 = w3 * w5;
-    w6 = -0.2222222222222222;
-    w7 = x[0];
-    w8 = -3.0;
-    w9 = w7 - w8;
-    w9 = w9 * w9;
-    w10 = w1 - w8;
-    w10 = w10 * w10;
-    w10 = w9 + w10;
-    w10 = w6 * w10;
-    w10 = exp(w10);
-    w11 = -2.793103448275862;
-    w12 = w7 - w11;
-    w12 = w12 * w12;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w12 + w11;
-    w11 = w6 * w11;
-    w11 = exp(w11);
-    w10 = w10 + w11;
-    w11 = -2.586206896551724;
-    w13 = w7 - w11;
-    w13 = w13 * w13;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w13 + w11;
-    w11 = w6 * w11;
-    w11 = exp(w11);
-    w10 = w10 + w11;
-    w11 = -2.3793103448275863;
-    w14 = w7 - w11;
-    w14 = w14 * w14;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w14 + w11;
-    w11 = w6 * w11;
-    w11 = exp(w11);
-    w10 = w10 + w11;
-    w11 = -2.1724137931034484;
-    w15 = w7 - w11;
-    w15 = w15 * w15;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w15 + w11;
-    w11 = w6 * w11;
-    w11 = exp(w11);
-    w10 = w10 + w11;
-    w11 = -1.9655172413793103;
-    w16 = w7 - w11;
-    w16 = w16 * w16;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w16 + w11;
-    w11 = w6 * w11;
-    w11 = exp(w11);
-    w10 = w10 + w11;
-    w11 = -1.7586206896551724;
-    w17 = w7 - w11;
-    w17 = w17 * w17;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w17 + w11;
-    w11 = w6 * w11;
-    w11 = exp(w11);
-    w10 = w10 + w11;
-    w11 = -1.5517241379310345;
-    w18 = w7 - w11;
-    w18 = w18 * w18;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w18 + w11;
-    w11 = w6 * w11;
-    w11 = exp(w11);
-    w10 = w10 + w11;
-    w11 = -1.3448275862068966;
-    w19 = w7 - w11;
-    w19 = w19 * w19;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w19 + w11;
-    w11 = w6 * w11;
-    w11 = exp(w11);
-    w10 = w10 + w11;
-    w11 = -1.1379310344827587;
-    w20 = w7 - w11;
-    w20 = w20 * w20;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w20 + w11;
-    w11 = w6 * w11;
-    w11 = exp(w11);
-    w10 = w10 + w11;
-    w11 = -0.9310344827586206;
-    w21 = w7 - w11;
-    w21 = w21 * w21;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w21 + w11;
-    w11 = w6 * w11;
-    w11 = exp(w11);
-    w10 = w10 + w11;
-    w11 = -0.7241379310344827;
-    w22 = w7 - w11;
-    w22 = w22 * w22;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w22 + w11;
-    w11 = w6 * w11;
-    w11 = exp(w11);
-    w10 = w10 + w11;
-    w11 = -0.5172413793103448;
-    w23 = w7 - w11;
-    w23 = w23 * w23;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w23 + w11;
-    w11 = w6 * w11;
-    w11 = exp(w11);
-    w10 = w10 + w11;
-    w11 = -0.31034482758620685;
-    w24 = w7 - w11;
-    w24 = w24 * w24;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w24 + w11;
-    w11 = w6 * w11;
-    w11 = exp(w11);
-    w10 = w10 + w11;
-    w11 = -0.10344827586206895;
-    w25 = w7 - w11;
-    w25 = w25 * w25;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w25 + w11;
-    w11 = w6 * w11;
-    w11 = exp(w11);
-    w10 = w10 + w11;
-    w11 = 0.10344827586206895;
-    w26 = w7 - w11;
-    w26 = w26 * w26;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w26 + w11;
-    w11 = w6 * w11;
-    w11 = exp(w11);
-    w10 = w10 + w11;
-    w11 = 0.31034482758620685;
-    w27 = w7 - w11;
-    w27 = w27 * w27;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w27 + w11;
-    w11 = w6 * w11;
-    w11 = exp(w11);
-    w10 = w10 + w11;
-    w11 = 0.5172413793103448;
-    w28 = w7 - w11;
-    w28 = w28 * w28;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w28 + w11;
-    w11 = w6 * w11;
-    w11 = exp(w11);
-    w10 = w10 + w11;
-    w11 = 0.7241379310344827;
-    w29 = w7 - w11;
-    w29 = w29 * w29;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w29 + w11;
-    w11 = w6 * w11;
-    w11 = exp(w11);
-    w10 = w10 + w11;
-    w11 = 0.9310344827586206;
-    w30 = w7 - w11;
-    w30 = w30 * w30;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w30 + w11;
-    w11 = w6 * w11;
-    w11 = exp(w11);
-    w10 = w10 + w11;
-    w11 = 1.137931034482759;
-    w31 = w7 - w11;
-    w31 = w31 * w31;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w31 + w11;
-    w11 = w6 * w11;
-    w11 = exp(w11);
-    w10 = w10 + w11;
-    w11 = 1.3448275862068968;
-    w32 = w7 - w11;
-    w32 = w32 * w32;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w32 + w11;
-    w11 = w6 * w11;
-    w11 = exp(w11);
-    w10 = w10 + w11;
-    w11 = 1.5517241379310347;
-    w33 = w7 - w11;
-    w33 = w33 * w33;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w33 + w11;
-    w11 = w6 * w11;
-    w11 = exp(w11);
-    w10 = w10 + w11;
-    w11 = 1.7586206896551726;
-    w34 = w7 - w11;
-    w34 = w34 * w34;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w34 + w11;
-    w11 = w6 * w11;
-    w11 = exp(w11);
-    w10 = w10 + w11;
-    w11 = 1.9655172413793105;
-    w35 = w7 - w11;
-    w35 = w35 * w35;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w35 + w11;
-    w11 = w6 * w11;
-    w11 = exp(w11);
-    w10 = w10 + w11;
-    w11 = 2.1724137931034484;
-    w36 = w7 - w11;
-    w36 = w36 * w36;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w36 + w11;
-    w11 = w6 * w11;
-    w11 = exp(w11);
-    w10 = w10 + w11;
-    w11 = 2.3793103448275863;
-    w37 = w7 - w11;
-    w37 = w37 * w37;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w37 + w11;
-    w11 = w6 * w11;
-    w11 = exp(w11);
-    w10 = w10 + w11;
-    w11 = 2.586206896551724;
-    w38 = w7 - w11;
-    w38 = w38 * w38;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w38 + w11;
-    w11 = w6 * w11;
-    w11 = exp(w11);
-    w10 = w10 + w11;
-    w11 = 2.793103448275862;
-    w39 = w7 - w11;
-    w39 = w39 * w39;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w39 + w11;
-    w11 = w6 * w11;
-    w11 = exp(w11);
-    w10 = w10 + w11;
-    w11 = 3.0;
-    w40 = w7 - w11;
-    w40 = w40 * w40;
-    w1 = w1 - w11;
-    w1 = w1 * w1;
-    w1 = w40 + w1;
-    w1 = w6 * w1;
-    w1 = exp(w1);
-    w10 = w10 + w1;                          /* Psi_2 (RBF energy, Lemma 1) */
+    w1 = w1 - w2;
+    w3 = s->phi[1];
+    w1 = w1 - w3;                            /* S_2 (error of step 2, sec. 3) */
+    w0 = w0 * w1;
+    w4 = s->theta[1];
+    w4 = w1 * w4;
+    w5 = psi[1];
+    w4 = w4 * w5;
+    w4 = w4 + w4;
+    w0 = w0 - w4;
+    w4 = 2.0;
+    w1 = w1 / w4;
+    w0 = w0 - w1;
+    w1 = 20.0;
+    w5 = s->z[1][1];
+    w5 = w1 * w5;
+    w0 = w0 + w5;
+    w5 = -3.0;
+    w6 = s->phi[2];
+    w6 = w5 * w6;
+    w7 = 3.0;
+    w8 = x[0];
+    w9 = s->z[0][0];
+    w8 = w8 - w9;
+    w10 = s->phi[0];
+    w8 = w8 - w10;                           /* S_1 (error of step 1, sec. 3) */
+    w11 = w5 * w8;
+    w12 = s->theta[0];
+    w12 = w8 * w12;
+    w13 = psi[0];
+    w12 = w12 * w13;
+    w12 = w12 + w12;
+    w11 = w11 - w12;
+    w8 = w8 / w4;
+    w11 = w11 - w8;
+    w8 = s->z[0][1];
+    w1 = w1 * w8;
+    w11 = w11 + w1;
+    w1 = w5 * w3;
+    w8 = y_r;
+    w9 = w9 - w8;
+    w9 = w7 * w9;
+    w1 = w1 + w9;
+    w9 = 5.0;
+    w8 = w9 * w10;
+    w1 = w1 - w8;                            /* dphi_1 (eq. 23) */
+    w11 = w11 + w1;
+    w2 = w2 + w11;
+    w7 = w7 * w2;
+    w6 = w6 + w7;
     w5 = w5 * w10;
-    w5 = w5 + w5;
-    w0 = w0 - w5;
-    w5 = 2.0;
-    w3 = w3 / w5;
-    w0 = w0 - w3;
-    w3 = 20.0;
-    w10 = s->z[1][1];
-    w10 = w3 * w10;
-    w0 = w0 + w10;
-    w10 = s->phi[2];
-    w10 = w8 * w10;
-    w1 = s->z[0][0];
-    w7 = w7 - w1;
-    w41 = s->phi[0];
-    w7 = w7 - w41;                           /* S_1 (error of step 1, sec. 3) */
-    w42 = w8 * w7;
-    w43 = s->theta[0];
-    w43 = w7 * w43;
-    w9 = w6 * w9;
-    w9 = exp(w9);
-    w12 = w6 * w12;
-    w12 = exp(w12);
-    w9 = w9 + w12;
-    w13 = w6 * w13;
-    w13 = exp(w13);
-    w9 = w9 + w13;
-    w14 = w6 * w14;
-    w14 = exp(w14);
-    w9 = w9 + w14;
-    w15 = w6 * w15;
-    w15 = exp(w15);
-    w9 = w9 + w15;
-    w16 = w6 * w16;
-    w16 = exp(w16);
-    w9 = w9 + w16;
-    w17 = w6 * w17;
-    w17 = exp(w17);
-    w9 = w9 + w17;
-    w18 = w6 * w18;
-    w18 = exp(w18);
-    w9 = w9 + w18;
-    w19 = w6 * w19;
-    w19 = exp(w19);
-    w9 = w9 + w19;
-    w20 = w6 * w20;
-    w20 = exp(w20);
-    w9 = w9 + w20;
-    w21 = w6 * w21;
-    w21 = exp(w21);
-    w9 = w9 + w21;
-    w22 = w6 * w22;
-    w22 = exp(w22);
-    w9 = w9 + w22;
-    w23 = w6 * w23;
-    w23 = exp(w23);
-    w9 = w9 + w23;
-    w24 = w6 * w24;
-    w24 = exp(w24);
-    w9 = w9 + w24;
-    w25 = w6 * w25;
-    w25 = exp(w25);
-    w9 = w9 + w25;
-    w26 = w6 * w26;
-    w26 = exp(w26);
-    w9 = w9 + w26;
-    w27 = w6 * w27;
-    w27 = exp(w27);
-    w9 = w9 + w27;
-    w28 = w6 * w28;
-    w28 = exp(w28);
-    w9 = w9 + w28;
-    w29 = w6 * w29;
-    w29 = exp(w29);
-    w9 = w9 + w29;
-    w30 = w6 * w30;
-    w30 = exp(w30);
-    w9 = w9 + w30;
-    w31 = w6 * w31;
-    w31 = exp(w31);
-    w9 = w9 + w31;
-    w32 = w6 * w32;
-    w32 = exp(w32);
-    w9 = w9 + w32;
-    w33 = w6 * w33;
-    w33 = exp(w33);
-    w9 = w9 + w33;
-    w34 = w6 * w34;
-    w34 = exp(w34);
-    w9 = w9 + w34;
-    w35 = w6 * w35;
-    w35 = exp(w35);
-    w9 = w9 + w35;
-    w36 = w6 * w36;
-    w36 = exp(w36);
-    w9 = w9 + w36;
-    w37 = w6 * w37;
-    w37 = exp(w37);
-    w9 = w9 + w37;
-    w38 = w6 * w38;
-    w38 = exp(w38);
-    w9 = w9 + w38;
-    w39 = w6 * w39;
-    w39 = exp(w39);
-    w9 = w9 + w39;
-    w6 = w6 * w40;
-    w6 = exp(w6);
-    w9 = w9 + w6;                            /* Psi_1 (RBF energy, Lemma 1) */
-    w43 = w43 * w9;
-    w43 = w43 + w43;
-    w42 = w42 - w43;
-    w7 = w7 / w5;
-    w42 = w42 - w7;
-    w7 = s->z[0][1];
-    w3 = w3 * w7;
-    w42 = w42 + w3;
-    w3 = w8 * w4;
-    w7 = y_r;
-    w1 = w1 - w7;
-    w1 = w11 * w1;
-    w3 = w3 + w1;
-    w1 = 5.0;
-    w7 = w1 * w41;
-    w3 = w3 - w7;                            /* dphi_1 (eq. 23) */
-    w42 = w42 + w3;
-    w2 = w2 + w42;
-    w11 = w11 * w2;
-    w10 = w10 + w11;
-    w8 = w8 * w41;
-    w10 = w10 - w8;
-    w1 = w1 * w4;
-    w10 = w10 - w1;                          /* dphi_2 (eq. 23) */
-    w0 = w0 + w10;                           /* alpha_2 (u, eq. 14, 19) */
+    w6 = w6 - w5;
+    w9 = w9 * w3;
+    w6 = w6 - w9;                            /* dphi_2 (eq. 23) */
+    w0 = w0 + w6;                            /* alpha_2 (u, eq. 14, 19) */
     *u = w0;                                 /* u = alpha_2 (eq. 14, 19) */
 }
 
 /* One sample of zoh-euler integration of the state derivative, x and y_r held. */
-static void compressor_step_kernel(const compressor_state *s, const compressor_real *x, compressor_real y_r, compressor_real *u, compressor_state *next)
+static void compressor_step_kernel(const compressor_state *s, const compressor_real *x, compressor_real y_r, const compressor_real *psi, compressor_real *u, compressor_state *next)
 {
     compressor_real w0;
     compressor_real w1;
@@ -526,573 +284,193 @@ static void compressor_step_kernel(const compressor_state *s, const compressor_r
     compressor_real w22;
     compressor_real w23;
     compressor_real w24;
-    compressor_real w25;
-    compressor_real w26;
-    compressor_real w27;
-    compressor_real w28;
-    compressor_real w29;
-    compressor_real w30;
-    compressor_real w31;
-    compressor_real w32;
-    compressor_real w33;
-    compressor_real w34;
-    compressor_real w35;
-    compressor_real w36;
-    compressor_real w37;
-    compressor_real w38;
-    compressor_real w39;
-    compressor_real w40;
-    compressor_real w41;
-    compressor_real w42;
-    compressor_real w43;
-    compressor_real w44;
-    compressor_real w45;
-    compressor_real w46;
-    compressor_real w47;
-    compressor_real w48;
-    compressor_real w49;
     w0 = -6.0;
     w1 = x[1];
     w2 = s->z[1][0];
-    w3 = w1 - w2;
-    w4 = s->phi[1];
-    w3 = w3 - w4;                            /* S_2 (error of step 2, sec. 3) */
-    w0 = w0 * w3;
-    w5 = s->theta[1];
-    w6 = w3 * w5;
-    w7 = -0.2222222222222222;
-    w8 = x[0];
+    w1 = w1 - w2;
+    w3 = s->phi[1];
+    w1 = w1 - w3;                            /* S_2 (error of step 2, sec. 3) */
+    w0 = w0 * w1;
+    w4 = s->theta[1];
+    w5 = w1 * w4;
+    w6 = psi[1];
+    w5 = w5 * w6;
+    w5 = w5 + w5;
+    w0 = w0 - w5;
+    w5 = 2.0;
+    w7 = w1 / w5;
+    w0 = w0 - w7;
+    w7 = 20.0;
+    w8 = s->z[1][1];
+    w9 = w7 * w8;
+    w0 = w0 + w9;
     w9 = -3.0;
-    w10 = w8 - w9;
-    w10 = w10 * w10;
-    w11 = w1 - w9;
-    w11 = w11 * w11;
-    w11 = w10 + w11;
-    w11 = w7 * w11;
-    w11 = exp(w11);
-    w12 = -2.793103448275862;
-    w13 = w8 - w12;
-    w13 = w13 * w13;
-    w12 = w1 - w12;
-    w12 = w12 * w12;
-    w12 = w13 + w12;
-    w12 = w7 * w12;
-    w12 = exp(w12);
-    w11 = w11 + w12;
-    w12 = -2.586206896551724;
-    w14 = w8 - w12;
-    w14 = w14 * w14;
-    w12 = w1 - w12;
-    w12 = w12 * w12;
-    w12 = w14 + w12;
-    w12 = w7 * w12;
-    w12 = exp(w12);
-    w11 = w11 + w12;
-    w12 = -2.3793103448275863;
-    w15 = w8 - w12;
-    w15 = w15 * w15;
-    w12 = w1 - w12;
-    w12 = w12 * w12;
-    w12 = w15 + w12;
-    w12 = w7 * w12;
-    w12 = exp(w12);
-    w11 = w11 + w12;
-    w12 = -2.1724137931034484;
-    w16 = w8 - w12;
-    w16 = w16 * w16;
-    w12 = w1 - w12;
-    w12 = w12 * w12;
-    w12 = w16 + w12;
-    w12 = w7 * w12;
-    w12 = exp(w12);
-    w11 = w11 + w12;
-    w12 = -1.9655172413793103;
-    w17 = w8 - w12;
-    w17 = w17 * w17;
-    w12 = w1 - w12;
-    w12 = w12 * w12;
-    w12 = w17 + w12;
-    w12 = w7 * w12;
-    w12 = exp(w12);
-    w11 = w11 + w12;
-    w12 = -1.7586206896551724;
-    w18 = w8 - w12;
-    w18 = w18 * w18;
-    w12 = w1 - w12;
-    w12 = w12 * w12;
-    w12 = w18 + w12;
-    w12 = w7 * w12;
-    w12 = exp(w12);
-    w11 = w11 + w12;
-    w12 = -1.5517241379310345;
-    w19 = w8 - w12;
-    w19 = w19 * w19;
-    w12 = w1 - w12;
-    w12 = w12 * w12;
-    w12 = w19 + w12;
-    w12 = w7 * w12;
-    w12 = exp(w12);
-    w11 = w11 + w12;
-    w12 = -1.3448275862068966;
-    w20 = w8 - w12;
-    w20 = w20 * w20;
-    w12 = w1 - w12;
-    w12 = w12 * w12;
-    w12 = w20 + w12;
-    w12 = w7 * w12;
-    w12 = exp(w12);
-    w11 = w11 + w12;
-    w12 = -1.1379310344827587;
-    w21 = w8 - w12;
-    w21 = w21 * w21;
-    w12 = w1 - w12;
-    w12 = w12 * w12;
-    w12 = w21 + w12;
-    w12 = w7 * w12;
-    w12 = exp(w12);
-    w11 = w11 + w12;
-    w12 = -0.9310344827586206;
-    w22 = w8 - w12;
-    w22 = w22 * w22;
-    w12 = w1 - w12;
-    w12 = w12 * w12;
-    w12 = w22 + w12;
-    w12 = w7 * w12;
-    w12 = exp(w12);
-    w11 = w11 + w12;
-    w12 = -0.7241379310344827;
-    w23 = w8 - w12;
-    w23 = w23 * w23;
-    w12 = w1 - w12;
-    w12 = w12 * w12;
-    w12 = w23 + w12;
-    w12 = w7 * w12;
-    w12 = exp(w12);
-    w11 = w11 + w12;
-    w12 = -0.5172413793103448;
-    w24 = w8 - w12;
-    w24 = w24 * w24;
-    w12 = w1 - w12;
-    w12 = w12 * w12;
-    w12 = w24 + w12;
-    w12 = w7 * w12;
-    w12 = exp(w12);
-    w11 = w11 + w12;
-    w12 = -0.31034482758620685;
-    w25 = w8 - w12;
-    w25 = w25 * w25;
-    w12 = w1 - w12;
-    w12 = w12 * w12;
-    w12 = w25 + w12;
-    w12 = w7 * w12;
-    w12 = exp(w12);
-    w11 = w11 + w12;
-    w12 = -0.10344827586206895;
-    w26 = w8 - w12;
-    w26 = w26 * w26;
-    w12 = w1 - w12;
-    w12 = w12 * w12;
-    w12 = w26 + w12;
-    w12 = w7 * w12;
-    w12 = exp(w12);
-    w11 = w11 + w12;
-    w12 = 0.10344827586206895;
-    w27 = w8 - w12;
-    w27 = w27 * w27;
-    w12 = w1 - w12;
-    w12 = w12 * w12;
-    w12 = w27 + w12;
-    w12 = w7 * w12;
-    w12 = exp(w12);
-    w11 = w11 + w12;
-    w12 = 0.31034482758620685;
-    w28 = w8 - w12;
-    w28 = w28 * w28;
-    w12 = w1 - w12;
-    w12 = w12 * w12;
-    w12 = w28 + w12;
-    w12 = w7 * w12;
-    w12 = exp(w12);
-    w11 = w11 + w12;
-    w12 = 0.5172413793103448;
-    w29 = w8 - w12;
-    w29 = w29 * w29;
-    w12 = w1 - w12;
-    w12 = w12 * w12;
-    w12 = w29 + w12;
-    w12 = w7 * w12;
-    w12 = exp(w12);
-    w11 = w11 + w12;
-    w12 = 0.7241379310344827;
-    w30 = w8 - w12;
-    w30 = w30 * w30;
-    w12 = w1 - w12;
-    w12 = w12 * w12;
-    w12 = w30 + w12;
-    w12 = w7 * w12;
-    w12 = exp(w12);
-    w11 = w11 + w12;
-    w12 = 0.9310344827586206;
-    w31 = w8 - w12;
-    w31 = w31 * w31;
-    w12 = w1 - w12;
-    w12 = w12 * w12;
-    w12 = w31 + w12;
-    w12 = w7 * w12;
-    w12 = exp(w12);
-    w11 = w11 + w12;
-    w12 = 1.137931034482759;
-    w32 = w8 - w12;
-    w32 = w32 * w32;
-    w12 = w1 - w12;
-    w12 = w12 * w12;
-    w12 = w32 + w12;
-    w12 = w7 * w12;
-    w12 = exp(w12);
-    w11 = w11 + w12;
-    w12 = 1.3448275862068968;
-    w33 = w8 - w12;
-    w33 = w33 * w33;
-    w12 = w1 - w12;
-    w12 = w12 * w12;
-    w12 = w33 + w12;
-    w12 = w7 * w12;
-    w12 = exp(w12);
-    w11 = w11 + w12;
-    w12 = 1.5517241379310347;
-    w34 = w8 - w12;
-    w34 = w34 * w34;
-    w12 = w1 - w12;
-    w12 = w12 * w12;
-    w12 = w34 + w12;
-    w12 = w7 * w12;
-    w12 = exp(w12);
-    w11 = w11 + w12;
-    w12 = 1.7586206896551726;
-    w35 = w8 - w12;
-    w35 = w35 * w35;
-    w12 = w1 - w12;
-    w12 = w12 * w12;
-    w12 = w35 + w12;
-    w12 = w7 * w12;
-    w12 = exp(w12);
-    w11 = w11 + w12;
-    w12 = 1.9655172413793105;
-    w36 = w8 - w12;
-    w36 = w36 * w36;
-    w12 = w1 - w12;
-    w12 = w12 * w12;
-    w12 = w36 + w12;
-    w12 = w7 * w12;
-    w12 = exp(w12);
-    w11 = w11 + w12;
-    w12 = 2.1724137931034484;
-    w37 = w8 - w12;
-    w37 = w37 * w37;
-    w12 = w1 - w12;
-    w12 = w12 * w12;
-    w12 = w37 + w12;
-    w12 = w7 * w12;
-    w12 = exp(w12);
-    w11 = w11 + w12;
-    w12 = 2.3793103448275863;
-    w38 = w8 - w12;
-    w38 = w38 * w38;
-    w12 = w1 - w12;
-    w12 = w12 * w12;
-    w12 = w38 + w12;
-    w12 = w7 * w12;
-    w12 = exp(w12);
-    w11 = w11 + w12;
-    w12 = 2.586206896551724;
-    w39 = w8 - w12;
-    w39 = w39 * w39;
-    w12 = w1 - w12;
-    w12 = w12 * w12;
-    w12 = w39 + w12;
-    w12 = w7 * w12;
-    w12 = exp(w12);
-    w11 = w11 + w12;
-    w12 = 2.793103448275862;
-    w40 = w8 - w12;
-    w40 = w40 * w40;
-    w12 = w1 - w12;
-    w12 = w12 * w12;
-    w12 = w40 + w12;
-    w12 = w7 * w12;
-    w12 = exp(w12);
-    w11 = w11 + w12;
+    w10 = s->phi[2];
+    w11 = w9 * w10;
     w12 = 3.0;
-    w41 = w8 - w12;
-    w41 = w41 * w41;
-    w1 = w1 - w12;
-    w1 = w1 * w1;
-    w1 = w41 + w1;
-    w1 = w7 * w1;
-    w1 = exp(w1);
-    w11 = w11 + w1;                          /* Psi_2 (RBF energy, Lemma 1) */
-    w6 = w6 * w11;
-    w6 = w6 + w6;
-    w0 = w0 - w6;
-    w6 = 2.0;
-    w1 = w3 / w6;
-    w0 = w0 - w1;
-    w1 = 20.0;
-    w42 = s->z[1][1];
-    w43 = w1 * w42;
-    w0 = w0 + w43;
-    w43 = s->phi[2];
-    w44 = w9 * w43;
-    w45 = s->z[0][0];
-    w8 = w8 - w45;
-    w46 = s->phi[0];
-    w8 = w8 - w46;                           /* S_1 (error of step 1, sec. 3) */
-    w47 = w9 * w8;
-    w48 = s->theta[0];
-    w49 = w8 * w48;
-    w10 = w7 * w10;
-    w10 = exp(w10);
-    w13 = w7 * w13;
-    w13 = exp(w13);
-    w10 = w10 + w13;
-    w14 = w7 * w14;
-    w14 = exp(w14);
-    w10 = w10 + w14;
-    w15 = w7 * w15;
-    w15 = exp(w15);
-    w10 = w10 + w15;
-    w16 = w7 * w16;
-    w16 = exp(w16);
-    w10 = w10 + w16;
-    w17 = w7 * w17;
-    w17 = exp(w17);
-    w10 = w10 + w17;
-    w18 = w7 * w18;
-    w18 = exp(w18);
-    w10 = w10 + w18;
-    w19 = w7 * w19;
-    w19 = exp(w19);
-    w10 = w10 + w19;
-    w20 = w7 * w20;
-    w20 = exp(w20);
-    w10 = w10 + w20;
-    w21 = w7 * w21;
-    w21 = exp(w21);
-    w10 = w10 + w21;
-    w22 = w7 * w22;
-    w22 = exp(w22);
-    w10 = w10 + w22;
-    w23 = w7 * w23;
-    w23 = exp(w23);
-    w10 = w10 + w23;
-    w24 = w7 * w24;
-    w24 = exp(w24);
-    w10 = w10 + w24;
-    w25 = w7 * w25;
-    w25 = exp(w25);
-    w10 = w10 + w25;
-    w26 = w7 * w26;
-    w26 = exp(w26);
-    w10 = w10 + w26;
-    w27 = w7 * w27;
-    w27 = exp(w27);
-    w10 = w10 + w27;
-    w28 = w7 * w28;
-    w28 = exp(w28);
-    w10 = w10 + w28;
-    w29 = w7 * w29;
-    w29 = exp(w29);
-    w10 = w10 + w29;
-    w30 = w7 * w30;
-    w30 = exp(w30);
-    w10 = w10 + w30;
-    w31 = w7 * w31;
-    w31 = exp(w31);
-    w10 = w10 + w31;
-    w32 = w7 * w32;
-    w32 = exp(w32);
-    w10 = w10 + w32;
-    w33 = w7 * w33;
-    w33 = exp(w33);
-    w10 = w10 + w33;
-    w34 = w7 * w34;
-    w34 = exp(w34);
-    w10 = w10 + w34;
-    w35 = w7 * w35;
-    w35 = exp(w35);
-    w10 = w10 + w35;
-    w36 = w7 * w36;
-    w36 = exp(w36);
-    w10 = w10 + w36;
-    w37 = w7 * w37;
-    w37 = exp(w37);
-    w10 = w10 + w37;
-    w38 = w7 * w38;
-    w38 = exp(w38);
-    w10 = w10 + w38;
-    w39 = w7 * w39;
-    w39 = exp(w39);
-    w10 = w10 + w39;
-    w40 = w7 * w40;
-    w40 = exp(w40);
-    w10 = w10 + w40;
-    w7 = w7 * w41;
-    w7 = exp(w7);
-    w10 = w10 + w7;                          /* Psi_1 (RBF energy, Lemma 1) */
-    w49 = w49 * w10;
-    w49 = w49 + w49;
-    w47 = w47 - w49;
-    w6 = w8 / w6;
-    w47 = w47 - w6;
-    w6 = s->z[0][1];
-    w49 = w1 * w6;
-    w47 = w47 + w49;
-    w49 = w9 * w4;
-    w7 = y_r;
-    w41 = w45 - w7;
-    w41 = w12 * w41;
-    w49 = w49 + w41;
-    w41 = 5.0;
-    w40 = w41 * w46;
-    w49 = w49 - w40;                         /* dphi_1 (eq. 23) */
-    w47 = w47 + w49;
-    w49 = w2 + w47;
-    w12 = w12 * w49;
-    w44 = w44 + w12;
-    w9 = w9 * w46;
-    w44 = w44 - w9;
-    w41 = w41 * w4;
-    w44 = w44 - w41;                         /* dphi_2 (eq. 23) */
-    w0 = w0 + w44;                           /* alpha_2 (u, eq. 14, 19) */
+    w13 = x[0];
+    w14 = s->z[0][0];
+    w13 = w13 - w14;
+    w15 = s->phi[0];
+    w13 = w13 - w15;                         /* S_1 (error of step 1, sec. 3) */
+    w16 = w9 * w13;
+    w17 = s->theta[0];
+    w18 = w13 * w17;
+    w19 = psi[0];
+    w18 = w18 * w19;
+    w18 = w18 + w18;
+    w16 = w16 - w18;
+    w5 = w13 / w5;
+    w16 = w16 - w5;
+    w5 = s->z[0][1];
+    w18 = w7 * w5;
+    w16 = w16 + w18;
+    w18 = w9 * w3;
+    w20 = y_r;
+    w21 = w14 - w20;
+    w21 = w12 * w21;
+    w18 = w18 + w21;
+    w21 = 5.0;
+    w22 = w21 * w15;
+    w18 = w18 - w22;                         /* dphi_1 (eq. 23) */
+    w16 = w16 + w18;
+    w18 = w2 + w16;
+    w12 = w12 * w18;
+    w11 = w11 + w12;
+    w9 = w9 * w15;
+    w11 = w11 - w9;
+    w21 = w21 * w3;
+    w11 = w11 - w21;                         /* dphi_2 (eq. 23) */
+    w0 = w0 + w11;                           /* alpha_2 (u, eq. 14, 19) */
     *u = w0;                                 /* u = alpha_2 (eq. 14, 19) */
     w0 = -0.061551935550104984;
-    w44 = w0 * w45;
-    w41 = 0.2681280184142557;
-    w9 = w41 * w6;
-    w44 = w44 + w9;
-    w44 = w45 + w44;
+    w11 = w0 * w14;
+    w21 = 0.2681280184142557;
+    w9 = w21 * w5;
+    w11 = w11 + w9;
+    w11 = w14 + w11;
     w9 = 0.061551935550104984;
-    w12 = w9 * w7;
-    w44 = w44 + w12;
-    next->z[0][0] = w44;                     /* z_{1,1} at the next sample */
-    w44 = -0.2681280184142557;
-    w12 = w44 * w45;
-    w49 = -0.5978079723786164;
-    w40 = w49 * w6;
-    w12 = w12 + w40;
-    w12 = w6 + w12;
-    w40 = w41 * w7;
-    w12 = w12 + w40;
+    w12 = w9 * w20;
+    w11 = w11 + w12;
+    next->z[0][0] = w11;                     /* z_{1,1} at the next sample */
+    w11 = -0.2681280184142557;
+    w12 = w11 * w14;
+    w18 = -0.5978079723786164;
+    w22 = w18 * w5;
+    w12 = w12 + w22;
+    w12 = w5 + w12;
+    w22 = w21 * w20;
+    w12 = w12 + w22;
     next->z[0][1] = w12;                     /* z_{1,2} at the next sample */
     w0 = w0 * w2;
-    w12 = w41 * w42;
+    w12 = w21 * w8;
     w0 = w0 + w12;
     w0 = w2 + w0;
-    w9 = w9 * w47;
+    w9 = w9 * w16;
     w0 = w0 - w9;
     next->z[1][0] = w0;                      /* z_{2,1} at the next sample */
-    w44 = w44 * w2;
-    w49 = w49 * w42;
-    w44 = w44 + w49;
-    w44 = w42 + w44;
-    w41 = w41 * w47;
-    w44 = w44 - w41;
-    next->z[1][1] = w44;                     /* z_{2,2} at the next sample */
-    w44 = 0.05578268357975401;
-    w44 = w44 * w45;
-    w41 = 0.008909468660261217;
-    w41 = w41 * w6;
-    w44 = w44 + w41;
-    w41 = -0.0016636952119771723;
-    w49 = w41 * w2;
-    w44 = w44 + w49;
-    w49 = -0.00018726225227654085;
-    w49 = w49 * w42;
-    w44 = w44 + w49;
-    w49 = -0.09679031232659738;
-    w0 = w49 * w46;
-    w44 = w44 + w0;
+    w11 = w11 * w2;
+    w18 = w18 * w8;
+    w11 = w11 + w18;
+    w11 = w8 + w11;
+    w21 = w21 * w16;
+    w11 = w11 - w21;
+    next->z[1][1] = w11;                     /* z_{2,2} at the next sample */
+    w11 = 0.05578268357975401;
+    w11 = w11 * w14;
+    w21 = 0.008909468660261217;
+    w21 = w21 * w5;
+    w11 = w11 + w21;
+    w21 = -0.0016636952119771723;
+    w18 = w21 * w2;
+    w11 = w11 + w18;
+    w18 = -0.00018726225227654085;
+    w18 = w18 * w8;
+    w11 = w11 + w18;
+    w18 = -0.09679031232659738;
+    w0 = w18 * w15;
+    w11 = w11 + w0;
     w0 = -0.054225120237424686;
-    w9 = w0 * w4;
-    w44 = w44 + w9;
+    w9 = w0 * w3;
+    w11 = w11 + w9;
     w9 = 0.0016277303625569554;
-    w12 = w9 * w43;
-    w44 = w44 + w12;
-    w44 = w46 + w44;
+    w12 = w9 * w10;
+    w11 = w11 + w12;
+    w11 = w15 + w11;
     w12 = -0.05578268357975401;
-    w12 = w12 * w7;
-    w40 = 0.0016636952119771723;
-    w39 = w40 * w47;
-    w12 = w12 - w39;
-    w44 = w44 + w12;
-    next->phi[0] = w44;                      /* phi_1 at the next sample */
-    w44 = w40 * w45;
+    w12 = w12 * w20;
+    w22 = 0.0016636952119771723;
+    w23 = w22 * w16;
+    w12 = w12 - w23;
+    w11 = w11 + w12;
+    next->phi[0] = w11;                      /* phi_1 at the next sample */
+    w11 = w22 * w14;
     w12 = 0.00018726225227654085;
-    w39 = w12 * w6;
-    w44 = w44 + w39;
-    w39 = 0.05574953057554303;
-    w39 = w39 * w2;
-    w44 = w44 + w39;
-    w39 = 0.008906575136621506;
-    w39 = w39 * w42;
-    w44 = w44 + w39;
-    w39 = 0.054225120237424686;
-    w38 = w39 * w46;
-    w44 = w44 + w38;
-    w38 = -0.09841804268915434;
-    w38 = w38 * w4;
-    w44 = w44 + w38;
-    w0 = w0 * w43;
-    w44 = w44 + w0;
-    w44 = w4 + w44;
-    w0 = w41 * w7;
-    w38 = -0.05574953057554303;
-    w38 = w38 * w47;
-    w0 = w0 - w38;
-    w44 = w44 + w0;
-    next->phi[1] = w44;                      /* phi_2 at the next sample */
-    w44 = 3.315300421097624e-05;
-    w44 = w44 * w45;
-    w45 = 2.8935236397114914e-06;
-    w45 = w45 * w6;
-    w44 = w44 + w45;
-    w40 = w40 * w2;
-    w44 = w44 + w40;
-    w12 = w12 * w42;
-    w44 = w44 + w12;
-    w9 = w9 * w46;
-    w44 = w44 + w9;
-    w39 = w39 * w4;
-    w44 = w44 + w39;
-    w49 = w49 * w43;
-    w44 = w44 + w49;
-    w43 = w43 + w44;
-    w44 = -3.315300421097624e-05;
-    w44 = w44 * w7;
-    w41 = w41 * w47;
-    w44 = w44 - w41;
-    w43 = w43 + w44;
-    next->phi[2] = w43;                      /* phi_3 at the next sample */
-    w43 = 0.02;
-    w8 = w8 * w8;
-    w8 = w1 * w8;
-    w8 = w8 * w10;
-    w8 = w8 + w8;
-    w10 = 0.1;
-    w44 = w10 * w48;
-    w8 = w8 - w44;
-    w8 = w43 * w8;
-    w48 = w48 + w8;
-    next->theta[0] = w48;                    /* theta_1 at the next sample */
-    w3 = w3 * w3;
-    w1 = w1 * w3;
-    w1 = w1 * w11;
-    w1 = w1 + w1;
-    w10 = w10 * w5;
-    w1 = w1 - w10;
-    w43 = w43 * w1;
-    w5 = w5 + w43;
-    next->theta[1] = w5;                     /* theta_2 at the next sample */
+    w23 = w12 * w5;
+    w11 = w11 + w23;
+    w23 = 0.05574953057554303;
+    w23 = w23 * w2;
+    w11 = w11 + w23;
+    w23 = 0.008906575136621506;
+    w23 = w23 * w8;
+    w11 = w11 + w23;
+    w23 = 0.054225120237424686;
+    w24 = w23 * w15;
+    w11 = w11 + w24;
+    w24 = -0.09841804268915434;
+    w24 = w24 * w3;
+    w11 = w11 + w24;
+    w0 = w0 * w10;
+    w11 = w11 + w0;
+    w11 = w3 + w11;
+    w0 = w21 * w20;
+    w24 = -0.05574953057554303;
+    w24 = w24 * w16;
+    w0 = w0 - w24;
+    w11 = w11 + w0;
+    next->phi[1] = w11;                      /* phi_2 at the next sample */
+    w11 = 3.315300421097624e-05;
+    w11 = w11 * w14;
+    w14 = 2.8935236397114914e-06;
+    w14 = w14 * w5;
+    w11 = w11 + w14;
+    w22 = w22 * w2;
+    w11 = w11 + w22;
+    w12 = w12 * w8;
+    w11 = w11 + w12;
+    w9 = w9 * w15;
+    w11 = w11 + w9;
+    w23 = w23 * w3;
+    w11 = w11 + w23;
+    w18 = w18 * w10;
+    w11 = w11 + w18;
+    w10 = w10 + w11;
+    w11 = -3.315300421097624e-05;
+    w11 = w11 * w20;
+    w21 = w21 * w16;
+    w11 = w11 - w21;
+    w10 = w10 + w11;
+    next->phi[2] = w10;                      /* phi_3 at the next sample */
+    w10 = 0.02;
+    w13 = w13 * w13;
+    w13 = w7 * w13;
+    w13 = w13 * w19;
+    w13 = w13 + w13;
+    w19 = 0.1;
+    w11 = w19 * w17;
+    w13 = w13 - w11;
+    w13 = w10 * w13;
+    w17 = w17 + w13;
+    next->theta[0] = w17;                    /* theta_1 at the next sample */
+    w1 = w1 * w1;
+    w7 = w7 * w1;
+    w7 = w7 * w6;
+    w7 = w7 + w7;
+    w19 = w19 * w4;
+    w7 = w7 - w19;
+    w10 = w10 * w7;
+    w4 = w4 + w10;
+    next->theta[1] = w4;                     /* theta_2 at the next sample */
 }
 
 /* The known gains g_i(xbar_i) of eq. 1, for the guard. */
@@ -1211,10 +589,12 @@ void compressor_init(compressor_state *s)
 compressor_status compressor_output(const compressor_state *s, const compressor_real x[COMPRESSOR_N], compressor_real y_r, compressor_real *u)
 {
     compressor_real v = 0.0;
+    compressor_real psi[COMPRESSOR_N];
     compressor_status status = compressor_check_inputs(x, y_r);
 
     if (status == COMPRESSOR_OK) {
-        compressor_output_kernel(s, x, y_r, &v);
+        compressor_rbf(x, psi);
+        compressor_output_kernel(s, x, y_r, psi, &v);
         status = compressor_check_u(v);
     }
     return compressor_finish(s, status, v, u);
@@ -1224,11 +604,13 @@ compressor_status compressor_step(compressor_state *s, const compressor_real x[C
 {
     compressor_state next;
     compressor_real v = 0.0;
+    compressor_real psi[COMPRESSOR_N];
     compressor_status status = compressor_check_inputs(x, y_r);
 
     next = *s;
     if (status == COMPRESSOR_OK) {
-        compressor_step_kernel(s, x, y_r, &v, &next);
+        compressor_rbf(x, psi);
+        compressor_step_kernel(s, x, y_r, psi, &v, &next);
         status = compressor_check_u(v);
         if ((status == COMPRESSOR_OK) && !compressor_state_is_finite(&next)) {
             status = COMPRESSOR_ERR_NONFINITE;

@@ -8,7 +8,8 @@
 
 #include <math.h>
 
-/* State derivative: eq. 3 (filters), eq. 23 (compensation), eq. 16 (adaptive laws). */
+/* State derivative: eq. 3 (filters), eq. 23 (compensation), eq. 16 (adaptive laws), with the RBF
+ * terms by their direct formulas (simulation only: compressor.c evaluates them once per call, lean). */
 static void compressor_derivative_kernel(const compressor_state *s, const compressor_real *x, compressor_real y_r, compressor_real *dstate)
 {
     compressor_real w0;

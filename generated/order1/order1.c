@@ -16,7 +16,7 @@
  * The kernels below are printed from the CasADi expression graph of these equations
  * (common subexpressions shared); w0, w1, ... are its work registers. A register that holds one
  * of the signals above when it is computed is marked with the signal's name and equation.
- * Operations: output 159, step 214, gains 0 (order1_derivative, for
+ * Operations: output 10, step 65, gains 0 (order1_derivative, for
  * simulation only, is in order1_sim.c).
  *
  * Runtime guard of order1_step and order1_output (status codes in order1.h): finite x and y_r, |g_i(x)| >= ORDER1_G_FLOOR for every i (eq. 14 divides by g_i),
@@ -33,219 +33,180 @@
 #endif
 #endif
 
-/* u = alpha_n: eq. 14 for i = 1..n-1 feeding eq. 19. */
-static void order1_output_kernel(const order1_state *s, const order1_real *x, const order1_real *r, order1_real *u)
+/* The RBF grid (docs/rbf.md of cfgen): node j (0-based) has the center lo_k + j d_k in coordinate k
+ * (lo_k in order1_rbf). Step i: A_i = sum_{k<=i} a_k d_k^2, with a_k = 2 / w_k^2. Tables used by one
+ * function are defined in it. */
+static const order1_real order1_rbf_d[ORDER1_N] = { 0.20689655172413793 };
+static const order1_real order1_rbf_A[ORDER1_N] = { 0.009512485136741973 };
+
+/* exp(-sum_{k<=i} a_k (t_k - m d_k)^2): the term of step i at the node m places from node j0,
+ * where t_k = x_k - mu_{j0,k}. */
+static order1_real order1_rbf_term(const order1_real t[ORDER1_N], int i, order1_real m)
+{
+    /* a_k = 2 / w_k^2 */
+    static const order1_real a[ORDER1_N] = { 0.2222222222222222 };
+    order1_real e = 0.0;
+    order1_real dk;
+    int k;
+
+    for (k = 0; k <= i; k++) {
+        dk = t[k] - (m * order1_rbf_d[k]);
+        e += (a[k] * dk) * dk;
+    }
+    return exp(-e);
+}
+
+/* The terms of step i at the nodes j0 + step, j0 + 2 step, ... on both sides (step = +1, then -1) from the
+ * term t0 at j0, by the ratios r_m = r_0 G_i^m <= 1 (r_0 = up or down, given), restarted every
+ * 30 nodes with the exact term and r_m = r_0 H_i^(m / 30). Returns their sum. */
+static order1_real order1_rbf_walk(const order1_real t[ORDER1_N], int i, int j0, order1_real up, order1_real down,
+                                order1_real t0)
+{
+    /* G_i = exp(-2 A_i), H_i = G_i^30 */
+    static const order1_real G[ORDER1_N] = { 0.9811548622316812 };
+    static const order1_real H[ORDER1_N] = { 0.5651019575899338 };
+    const order1_real g = G[i];
+    order1_real start;
+    order1_real ratio;
+    order1_real term;
+    order1_real sum = 0.0;
+    int step;
+    int count;
+    int first;
+    int last;
+    int m;
+
+    for (step = 1; step >= -1; step -= 2) {
+        if (step > 0) {
+            count = 29 - j0;
+            start = up;
+        } else {
+            count = j0;
+            start = down;
+        }
+        ratio = start;
+        term = t0;
+        for (first = 0; first <= count; first += 30) {  /* a block: nodes first .. first + 29 */
+            if (first > 0) {
+                term = order1_rbf_term(t, i, (order1_real)step * (order1_real)first);
+                start *= H[i];
+                ratio = start;
+                sum += term;
+            }
+            last = count;
+            if ((first + 29) < count) {
+                last = first + 29;
+            }
+            for (m = first + 1; m < last; m += 2) {  /* two nodes a round */
+                term *= ratio;
+                ratio *= g;
+                sum += term;
+                term *= ratio;
+                ratio *= g;
+                sum += term;
+            }
+            if (m == last) {
+                term *= ratio;
+                ratio *= g;
+                sum += term;
+            }
+        }
+    }
+    return sum;
+}
+
+/* r_0 = exp(2 step b0 - A_i) of the walk in direction step from an end node (at most 1). */
+static order1_real order1_rbf_ratio(int i, int step, order1_real b0)
+{
+    const order1_real e = (2.0 * ((step > 0) ? b0 : -b0)) - order1_rbf_A[i];
+
+    return exp((e < 0.0) ? e : 0.0);
+}
+
+/* The RBF features of x, once per call: Psi_i at psi[i], by the recurrence above (at most 2 exp calls
+ * instead of ORDER1_N * 30). Step i walks outward from j0, the node nearest the peak of its terms. */
+static void order1_rbf(const order1_real x[ORDER1_N], order1_real psi[ORDER1_N])
+{
+    /* lo_k, a_k d_k and exp(-A_i) */
+    static const order1_real lo[ORDER1_N] = { -3.0 };
+    static const order1_real ad[ORDER1_N] = { 0.04597701149425287 };
+    static const order1_real E[ORDER1_N] = { 0.9905326154305477 };
+    order1_real t[ORDER1_N];
+    order1_real b = 0.0;
+    order1_real b0;
+    order1_real jf;
+    order1_real t0;
+    order1_real up;
+    order1_real down;
+    order1_real e;
+    int i;
+    int k;
+    int j0;
+
+    for (i = 0; i < ORDER1_N; i++) {
+        b += ad[i] * (x[i] - lo[i]);
+        jf = b / order1_rbf_A[i];  /* the peak, in nodes from node 0 */
+        if (!(jf > 0.0)) {
+            j0 = 0;
+        } else if (jf >= (order1_real)(29)) {
+            j0 = 29;
+        } else {
+            jf += 0.5;
+            j0 = (int)jf;
+        }
+        b0 = 0.0;
+        for (k = 0; k <= i; k++) {
+            t[k] = x[k] - (lo[k] + ((order1_real)j0 * order1_rbf_d[k]));
+            b0 += ad[k] * t[k];
+        }
+        t0 = order1_rbf_term(t, i, 0.0);
+        /* the first ratios up and down (r_0, each <= 1) */
+        if (j0 == 0) {
+            up = order1_rbf_ratio(i, 1, b0);
+            down = 0.0;
+        } else if (j0 == 29) {
+            up = 0.0;
+            down = order1_rbf_ratio(i, -1, b0);
+        } else {  /* an inner peak: |2 b0| <= A_i */
+            e = exp(2.0 * b0);
+            up = e * E[i];
+            down = E[i] / e;
+        }
+        psi[i] = t0 + order1_rbf_walk(t, i, j0, up, down, t0);
+    }
+}
+
+/* u = alpha_n: eq. 14 for i = 1..n-1 feeding eq. 19; psi: the RBF features of x (order1_rbf). */
+static void order1_output_kernel(const order1_state *s, const order1_real *x, const order1_real *r, const order1_real *psi, order1_real *u)
 {
     order1_real w0;
     order1_real w1;
     order1_real w2;
     order1_real w3;
-    order1_real w4;
-    order1_real w5;
-    order1_real w6;
     w0 = -5.0;
     w1 = x[0];
     w2 = r[0];
-    w2 = w1 - w2;
-    w0 = w0 * w2;
-    w3 = s->xi[0];
-    w2 = w2 - w3;                            /* S_1 (error of step 1, sec. 3) */
-    w3 = s->theta[0];
-    w3 = w2 * w3;
-    w4 = -0.2222222222222222;
-    w5 = -3.0;
-    w5 = w1 - w5;
-    w5 = w5 * w5;
-    w5 = w4 * w5;
-    w5 = exp(w5);
-    w6 = -2.793103448275862;
-    w6 = w1 - w6;
-    w6 = w6 * w6;
-    w6 = w4 * w6;
-    w6 = exp(w6);
-    w5 = w5 + w6;
-    w6 = -2.586206896551724;
-    w6 = w1 - w6;
-    w6 = w6 * w6;
-    w6 = w4 * w6;
-    w6 = exp(w6);
-    w5 = w5 + w6;
-    w6 = -2.3793103448275863;
-    w6 = w1 - w6;
-    w6 = w6 * w6;
-    w6 = w4 * w6;
-    w6 = exp(w6);
-    w5 = w5 + w6;
-    w6 = -2.1724137931034484;
-    w6 = w1 - w6;
-    w6 = w6 * w6;
-    w6 = w4 * w6;
-    w6 = exp(w6);
-    w5 = w5 + w6;
-    w6 = -1.9655172413793103;
-    w6 = w1 - w6;
-    w6 = w6 * w6;
-    w6 = w4 * w6;
-    w6 = exp(w6);
-    w5 = w5 + w6;
-    w6 = -1.7586206896551724;
-    w6 = w1 - w6;
-    w6 = w6 * w6;
-    w6 = w4 * w6;
-    w6 = exp(w6);
-    w5 = w5 + w6;
-    w6 = -1.5517241379310345;
-    w6 = w1 - w6;
-    w6 = w6 * w6;
-    w6 = w4 * w6;
-    w6 = exp(w6);
-    w5 = w5 + w6;
-    w6 = -1.3448275862068966;
-    w6 = w1 - w6;
-    w6 = w6 * w6;
-    w6 = w4 * w6;
-    w6 = exp(w6);
-    w5 = w5 + w6;
-    w6 = -1.1379310344827587;
-    w6 = w1 - w6;
-    w6 = w6 * w6;
-    w6 = w4 * w6;
-    w6 = exp(w6);
-    w5 = w5 + w6;
-    w6 = -0.9310344827586206;
-    w6 = w1 - w6;
-    w6 = w6 * w6;
-    w6 = w4 * w6;
-    w6 = exp(w6);
-    w5 = w5 + w6;
-    w6 = -0.7241379310344827;
-    w6 = w1 - w6;
-    w6 = w6 * w6;
-    w6 = w4 * w6;
-    w6 = exp(w6);
-    w5 = w5 + w6;
-    w6 = -0.5172413793103448;
-    w6 = w1 - w6;
-    w6 = w6 * w6;
-    w6 = w4 * w6;
-    w6 = exp(w6);
-    w5 = w5 + w6;
-    w6 = -0.31034482758620685;
-    w6 = w1 - w6;
-    w6 = w6 * w6;
-    w6 = w4 * w6;
-    w6 = exp(w6);
-    w5 = w5 + w6;
-    w6 = -0.10344827586206895;
-    w6 = w1 - w6;
-    w6 = w6 * w6;
-    w6 = w4 * w6;
-    w6 = exp(w6);
-    w5 = w5 + w6;
-    w6 = 0.10344827586206895;
-    w6 = w1 - w6;
-    w6 = w6 * w6;
-    w6 = w4 * w6;
-    w6 = exp(w6);
-    w5 = w5 + w6;
-    w6 = 0.31034482758620685;
-    w6 = w1 - w6;
-    w6 = w6 * w6;
-    w6 = w4 * w6;
-    w6 = exp(w6);
-    w5 = w5 + w6;
-    w6 = 0.5172413793103448;
-    w6 = w1 - w6;
-    w6 = w6 * w6;
-    w6 = w4 * w6;
-    w6 = exp(w6);
-    w5 = w5 + w6;
-    w6 = 0.7241379310344827;
-    w6 = w1 - w6;
-    w6 = w6 * w6;
-    w6 = w4 * w6;
-    w6 = exp(w6);
-    w5 = w5 + w6;
-    w6 = 0.9310344827586206;
-    w6 = w1 - w6;
-    w6 = w6 * w6;
-    w6 = w4 * w6;
-    w6 = exp(w6);
-    w5 = w5 + w6;
-    w6 = 1.137931034482759;
-    w6 = w1 - w6;
-    w6 = w6 * w6;
-    w6 = w4 * w6;
-    w6 = exp(w6);
-    w5 = w5 + w6;
-    w6 = 1.3448275862068968;
-    w6 = w1 - w6;
-    w6 = w6 * w6;
-    w6 = w4 * w6;
-    w6 = exp(w6);
-    w5 = w5 + w6;
-    w6 = 1.5517241379310347;
-    w6 = w1 - w6;
-    w6 = w6 * w6;
-    w6 = w4 * w6;
-    w6 = exp(w6);
-    w5 = w5 + w6;
-    w6 = 1.7586206896551726;
-    w6 = w1 - w6;
-    w6 = w6 * w6;
-    w6 = w4 * w6;
-    w6 = exp(w6);
-    w5 = w5 + w6;
-    w6 = 1.9655172413793105;
-    w6 = w1 - w6;
-    w6 = w6 * w6;
-    w6 = w4 * w6;
-    w6 = exp(w6);
-    w5 = w5 + w6;
-    w6 = 2.1724137931034484;
-    w6 = w1 - w6;
-    w6 = w6 * w6;
-    w6 = w4 * w6;
-    w6 = exp(w6);
-    w5 = w5 + w6;
-    w6 = 2.3793103448275863;
-    w6 = w1 - w6;
-    w6 = w6 * w6;
-    w6 = w4 * w6;
-    w6 = exp(w6);
-    w5 = w5 + w6;
-    w6 = 2.586206896551724;
-    w6 = w1 - w6;
-    w6 = w6 * w6;
-    w6 = w4 * w6;
-    w6 = exp(w6);
-    w5 = w5 + w6;
-    w6 = 2.793103448275862;
-    w6 = w1 - w6;
-    w6 = w6 * w6;
-    w6 = w4 * w6;
-    w6 = exp(w6);
-    w5 = w5 + w6;
-    w6 = 3.0;
-    w1 = w1 - w6;
-    w1 = w1 * w1;
-    w4 = w4 * w1;
-    w4 = exp(w4);
-    w5 = w5 + w4;                            /* Psi_1 (RBF energy, Lemma 1) */
-    w3 = w3 * w5;
-    w5 = 0.18;
-    w3 = w3 / w5;
-    w5 = 2.0;
-    w2 = w2 / w5;
-    w3 = w3 + w2;
-    w0 = w0 - w3;
-    w3 = r[1];
-    w0 = w0 + w3;                            /* alpha_1 (u, eq. 14, 19) */
+    w1 = w1 - w2;
+    w0 = w0 * w1;
+    w2 = s->xi[0];
+    w1 = w1 - w2;                            /* S_1 (error of step 1, sec. 3) */
+    w2 = s->theta[0];
+    w2 = w1 * w2;
+    w3 = psi[0];
+    w2 = w2 * w3;
+    w3 = 0.18;
+    w2 = w2 / w3;
+    w3 = 2.0;
+    w1 = w1 / w3;
+    w2 = w2 + w1;
+    w0 = w0 - w2;
+    w2 = r[1];
+    w0 = w0 + w2;                            /* alpha_1 (u, eq. 14, 19) */
     *u = w0;                                 /* u = alpha_1 (eq. 14, 19) */
 }
 
 /* One sample of zoh-rk4 integration of the state derivative, x and y_r held. */
-static void order1_step_kernel(const order1_state *s, const order1_real *x, const order1_real *r, order1_real *u, order1_state *next)
+static void order1_step_kernel(const order1_state *s, const order1_real *x, const order1_real *r, const order1_real *psi, order1_real *u, order1_state *next)
 {
     order1_real w0;
     order1_real w1;
@@ -263,267 +224,88 @@ static void order1_step_kernel(const order1_state *s, const order1_real *x, cons
     w0 = -5.0;
     w1 = x[0];
     w2 = r[0];
-    w2 = w1 - w2;
-    w3 = w0 * w2;
-    w4 = s->xi[0];
-    w5 = w2 - w4;                            /* S_1 (error of step 1, sec. 3) */
-    w6 = s->theta[0];
-    w7 = w5 * w6;
-    w8 = -0.2222222222222222;
-    w9 = -3.0;
-    w9 = w1 - w9;
-    w9 = w9 * w9;
-    w9 = w8 * w9;
-    w9 = exp(w9);
-    w10 = -2.793103448275862;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = -2.586206896551724;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = -2.3793103448275863;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = -2.1724137931034484;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = -1.9655172413793103;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = -1.7586206896551724;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = -1.5517241379310345;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = -1.3448275862068966;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = -1.1379310344827587;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = -0.9310344827586206;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = -0.7241379310344827;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = -0.5172413793103448;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = -0.31034482758620685;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = -0.10344827586206895;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = 0.10344827586206895;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = 0.31034482758620685;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = 0.5172413793103448;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = 0.7241379310344827;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = 0.9310344827586206;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = 1.137931034482759;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = 1.3448275862068968;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = 1.5517241379310347;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = 1.7586206896551726;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = 1.9655172413793105;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = 2.1724137931034484;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = 2.3793103448275863;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = 2.586206896551724;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = 2.793103448275862;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w8 * w10;
-    w10 = exp(w10);
-    w9 = w9 + w10;
-    w10 = 3.0;
-    w1 = w1 - w10;
-    w1 = w1 * w1;
-    w8 = w8 * w1;
-    w8 = exp(w8);
-    w9 = w9 + w8;                            /* Psi_1 (RBF energy, Lemma 1) */
-    w7 = w7 * w9;
+    w1 = w1 - w2;
+    w2 = w0 * w1;
+    w3 = s->xi[0];
+    w4 = w1 - w3;                            /* S_1 (error of step 1, sec. 3) */
+    w5 = s->theta[0];
+    w6 = w4 * w5;
+    w7 = psi[0];
+    w6 = w6 * w7;
     w8 = 0.18;
-    w7 = w7 / w8;
-    w1 = 2.0;
-    w1 = w5 / w1;
-    w7 = w7 + w1;
-    w3 = w3 - w7;
-    w7 = r[1];
-    w3 = w3 + w7;                            /* alpha_1 (u, eq. 14, 19) */
-    *u = w3;                                 /* u = alpha_1 (eq. 14, 19) */
-    w3 = 0.00016666666666666666;
-    w7 = w0 * w4;                            /* dxi_1 (compensation rate, Farrell et al. 2009) */
-    w1 = -10.0;
+    w6 = w6 / w8;
+    w9 = 2.0;
+    w9 = w4 / w9;
+    w6 = w6 + w9;
+    w2 = w2 - w6;
+    w6 = r[1];
+    w2 = w2 + w6;                            /* alpha_1 (u, eq. 14, 19) */
+    *u = w2;                                 /* u = alpha_1 (eq. 14, 19) */
+    w2 = 0.00016666666666666666;
+    w6 = w0 * w3;                            /* dxi_1 (compensation rate, Farrell et al. 2009) */
+    w9 = -10.0;
     w10 = -0.0025;
-    w11 = w10 * w4;
-    w11 = w4 + w11;
-    w12 = w1 * w11;
-    w7 = w7 + w12;
+    w11 = w10 * w3;
+    w11 = w3 + w11;
+    w12 = w9 * w11;
+    w6 = w6 + w12;
     w10 = w10 * w11;
-    w10 = w4 + w10;
-    w1 = w1 * w10;
-    w7 = w7 + w1;
-    w1 = -0.005;
-    w1 = w1 * w10;
-    w1 = w4 + w1;
-    w0 = w0 * w1;
-    w7 = w7 + w0;
-    w7 = w3 * w7;
-    w4 = w4 + w7;
-    next->xi[0] = w4;                        /* xi_1 at the next sample */
-    w4 = 20.0;
-    w5 = w5 * w5;
-    w5 = w4 * w5;
-    w5 = w5 * w9;
-    w5 = w5 / w8;
-    w7 = 0.1;
-    w0 = w7 * w6;
-    w5 = w5 - w0;
-    w11 = w2 - w11;
+    w10 = w3 + w10;
+    w9 = w9 * w10;
+    w6 = w6 + w9;
+    w9 = -0.005;
+    w9 = w9 * w10;
+    w9 = w3 + w9;
+    w0 = w0 * w9;
+    w6 = w6 + w0;
+    w6 = w2 * w6;
+    w3 = w3 + w6;
+    next->xi[0] = w3;                        /* xi_1 at the next sample */
+    w3 = 20.0;
+    w4 = w4 * w4;
+    w4 = w3 * w4;
+    w4 = w4 * w7;
+    w4 = w4 / w8;
+    w6 = 0.1;
+    w0 = w6 * w5;
+    w4 = w4 - w0;
+    w11 = w1 - w11;
     w11 = w11 * w11;
-    w11 = w4 * w11;
-    w11 = w11 * w9;
+    w11 = w3 * w11;
+    w11 = w11 * w7;
     w11 = w11 / w8;
     w0 = 0.0005;
-    w12 = w0 * w5;
-    w12 = w6 + w12;
-    w12 = w7 * w12;
+    w12 = w0 * w4;
+    w12 = w5 + w12;
+    w12 = w6 * w12;
     w11 = w11 - w12;
     w12 = w11 + w11;
-    w5 = w5 + w12;
-    w10 = w2 - w10;
+    w4 = w4 + w12;
+    w10 = w1 - w10;
     w10 = w10 * w10;
-    w10 = w4 * w10;
-    w10 = w10 * w9;
+    w10 = w3 * w10;
+    w10 = w10 * w7;
     w10 = w10 / w8;
     w0 = w0 * w11;
-    w0 = w6 + w0;
-    w0 = w7 * w0;
+    w0 = w5 + w0;
+    w0 = w6 * w0;
     w10 = w10 - w0;
     w0 = w10 + w10;
-    w5 = w5 + w0;
-    w2 = w2 - w1;
-    w2 = w2 * w2;
-    w4 = w4 * w2;
-    w4 = w4 * w9;
-    w4 = w4 / w8;
+    w4 = w4 + w0;
+    w1 = w1 - w9;
+    w1 = w1 * w1;
+    w3 = w3 * w1;
+    w3 = w3 * w7;
+    w3 = w3 / w8;
     w8 = 0.001;
     w8 = w8 * w10;
-    w8 = w6 + w8;
-    w7 = w7 * w8;
-    w4 = w4 - w7;
-    w5 = w5 + w4;
-    w3 = w3 * w5;
-    w6 = w6 + w3;
-    next->theta[0] = w6;                     /* theta_1 at the next sample */
+    w8 = w5 + w8;
+    w6 = w6 * w8;
+    w3 = w3 - w6;
+    w4 = w4 + w3;
+    w2 = w2 * w4;
+    w5 = w5 + w2;
+    next->theta[0] = w5;                     /* theta_1 at the next sample */
 }
 
 /* The known gains g_i(xbar_i) of eq. 1, for the guard. */
@@ -618,10 +400,12 @@ void order1_init(order1_state *s)
 order1_status order1_output(const order1_state *s, const order1_real x[ORDER1_N], const order1_real r[ORDER1_NR], order1_real *u)
 {
     order1_real v = 0.0;
+    order1_real psi[ORDER1_N];
     order1_status status = order1_check_inputs(x, r);
 
     if (status == ORDER1_OK) {
-        order1_output_kernel(s, x, r, &v);
+        order1_rbf(x, psi);
+        order1_output_kernel(s, x, r, psi, &v);
         status = order1_check_u(v);
     }
     return order1_finish(s, status, v, u);
@@ -631,11 +415,13 @@ order1_status order1_step(order1_state *s, const order1_real x[ORDER1_N], const 
 {
     order1_state next;
     order1_real v = 0.0;
+    order1_real psi[ORDER1_N];
     order1_status status = order1_check_inputs(x, r);
 
     next = *s;
     if (status == ORDER1_OK) {
-        order1_step_kernel(s, x, r, &v, &next);
+        order1_rbf(x, psi);
+        order1_step_kernel(s, x, r, psi, &v, &next);
         status = order1_check_u(v);
         if ((status == ORDER1_OK) && !order1_state_is_finite(&next)) {
             status = ORDER1_ERR_NONFINITE;

@@ -8,7 +8,8 @@
 
 #include <math.h>
 
-/* State derivative: eq. 3 (filters), eq. 23 (compensation), eq. 16 (adaptive laws). */
+/* State derivative: eq. 3 (filters), eq. 23 (compensation), eq. 16 (adaptive laws), with the RBF
+ * terms by their direct formulas (simulation only: order1.c evaluates them once per call, lean). */
 static void order1_derivative_kernel(const order1_state *s, const order1_real *x, const order1_real *r, order1_real *dstate)
 {
     order1_real w0;

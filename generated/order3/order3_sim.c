@@ -8,7 +8,8 @@
 
 #include <math.h>
 
-/* State derivative: eq. 3 (filters), eq. 23 (compensation), eq. 16 (adaptive laws). */
+/* State derivative: eq. 3 (filters), eq. 23 (compensation), eq. 16 (adaptive laws), with the RBF
+ * terms by their direct formulas (simulation only: order3.c evaluates them once per call, lean). */
 static void order3_derivative_kernel(const order3_state *s, const order3_real *x, const order3_real *r, order3_real *dstate)
 {
     order3_real w0;

@@ -8,7 +8,8 @@
 
 #include <math.h>
 
-/* State derivative: eq. 3 (filters), eq. 23 (compensation), eq. 16 (adaptive laws). */
+/* State derivative: eq. 3 (filters), eq. 23 (compensation), eq. 16 (adaptive laws), with the RBF
+ * terms by their direct formulas (simulation only: order5.c evaluates them once per call, lean). */
 static void order5_derivative_kernel(const order5_state *s, const order5_real *x, const order5_real *r, order5_real *dstate)
 {
     order5_real w0;

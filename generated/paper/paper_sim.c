@@ -8,7 +8,8 @@
 
 #include <math.h>
 
-/* State derivative: eq. 3 (filters), eq. 23 (compensation), eq. 16 (adaptive laws). */
+/* State derivative: eq. 3 (filters), eq. 23 (compensation), eq. 16 (adaptive laws), with the RBF
+ * terms by their direct formulas (simulation only: paper.c evaluates them once per call, lean). */
 static void paper_derivative_kernel(const paper_state *s, const paper_real *x, paper_real y_r, paper_real *dstate)
 {
     paper_real w0;

@@ -17,7 +17,7 @@
  * The kernels below are printed from the CasADi expression graph of these equations
  * (common subexpressions shared); w0, w1, ... are its work registers. A register that holds one
  * of the signals above when it is computed is marked with the signal's name and equation.
- * Operations: output 366, step 404, gains 0 (paper_float_derivative, for
+ * Operations: output 38, step 76, gains 0 (paper_float_derivative, for
  * simulation only, is in paper_float_sim.c).
  *
  * Runtime guard of paper_float_step and paper_float_output (status codes in paper_float.h): finite x and y_r,
@@ -35,8 +35,151 @@
 #endif
 #endif
 
-/* u = alpha_n: eq. 14 for i = 1..n-1 feeding eq. 19. */
-static void paper_float_output_kernel(const paper_float_state *s, const paper_float_real *x, paper_float_real y_r, paper_float_real *u)
+/* The RBF grid (docs/rbf.md of cfgen): node j (0-based) has the center lo_k + j d_k in coordinate k
+ * (lo_k in paper_float_rbf). Step i: A_i = sum_{k<=i} a_k d_k^2, with a_k = 2 / w_k^2. Tables used by one
+ * function are defined in it. */
+static const paper_float_real paper_float_rbf_d[PAPER_FLOAT_N] = { 0.20689656f, 0.20689656f };
+static const paper_float_real paper_float_rbf_A[PAPER_FLOAT_N] = { 0.009512485f, 0.01902497f };
+
+/* exp(-sum_{k<=i} a_k (t_k - m d_k)^2): the term of step i at the node m places from node j0,
+ * where t_k = x_k - mu_{j0,k}. */
+static paper_float_real paper_float_rbf_term(const paper_float_real t[PAPER_FLOAT_N], int i, paper_float_real m)
+{
+    /* a_k = 2 / w_k^2 */
+    static const paper_float_real a[PAPER_FLOAT_N] = { 0.22222222f, 0.22222222f };
+    paper_float_real e = 0.0f;
+    paper_float_real dk;
+    int k;
+
+    for (k = 0; k <= i; k++) {
+        dk = t[k] - (m * paper_float_rbf_d[k]);
+        e += (a[k] * dk) * dk;
+    }
+    return expf(-e);
+}
+
+/* The terms of step i at the nodes j0 + step, j0 + 2 step, ... on both sides (step = +1, then -1) from the
+ * term t0 at j0, by the ratios r_m = r_0 G_i^m <= 1 (r_0 = up or down, given), restarted every
+ * 30 nodes with the exact term and r_m = r_0 H_i^(m / 30). Returns their sum. */
+static paper_float_real paper_float_rbf_walk(const paper_float_real t[PAPER_FLOAT_N], int i, int j0, paper_float_real up, paper_float_real down,
+                                paper_float_real t0)
+{
+    /* G_i = exp(-2 A_i), H_i = G_i^30 */
+    static const paper_float_real G[PAPER_FLOAT_N] = { 0.98115486f, 0.96266484f };
+    static const paper_float_real H[PAPER_FLOAT_N] = { 0.565102f, 0.31934023f };
+    const paper_float_real g = G[i];
+    paper_float_real start;
+    paper_float_real ratio;
+    paper_float_real term;
+    paper_float_real sum = 0.0f;
+    int step;
+    int count;
+    int first;
+    int last;
+    int m;
+
+    for (step = 1; step >= -1; step -= 2) {
+        if (step > 0) {
+            count = 29 - j0;
+            start = up;
+        } else {
+            count = j0;
+            start = down;
+        }
+        ratio = start;
+        term = t0;
+        for (first = 0; first <= count; first += 30) {  /* a block: nodes first .. first + 29 */
+            if (first > 0) {
+                term = paper_float_rbf_term(t, i, (paper_float_real)step * (paper_float_real)first);
+                start *= H[i];
+                ratio = start;
+                sum += term;
+            }
+            last = count;
+            if ((first + 29) < count) {
+                last = first + 29;
+            }
+            for (m = first + 1; m < last; m += 2) {  /* two nodes a round */
+                term *= ratio;
+                ratio *= g;
+                sum += term;
+                term *= ratio;
+                ratio *= g;
+                sum += term;
+            }
+            if (m == last) {
+                term *= ratio;
+                ratio *= g;
+                sum += term;
+            }
+        }
+    }
+    return sum;
+}
+
+/* r_0 = exp(2 step b0 - A_i) of the walk in direction step from an end node (at most 1). */
+static paper_float_real paper_float_rbf_ratio(int i, int step, paper_float_real b0)
+{
+    const paper_float_real e = (2.0f * ((step > 0) ? b0 : -b0)) - paper_float_rbf_A[i];
+
+    return expf((e < 0.0f) ? e : 0.0f);
+}
+
+/* The RBF features of x, once per call: Psi_i at psi[i], by the recurrence above (at most 4 exp calls
+ * instead of PAPER_FLOAT_N * 30). Step i walks outward from j0, the node nearest the peak of its terms. */
+static void paper_float_rbf(const paper_float_real x[PAPER_FLOAT_N], paper_float_real psi[PAPER_FLOAT_N])
+{
+    /* lo_k, a_k d_k and exp(-A_i) */
+    static const paper_float_real lo[PAPER_FLOAT_N] = { -3.0f, -3.0f };
+    static const paper_float_real ad[PAPER_FLOAT_N] = { 0.04597701f, 0.04597701f };
+    static const paper_float_real E[PAPER_FLOAT_N] = { 0.99053264f, 0.98115486f };
+    paper_float_real t[PAPER_FLOAT_N];
+    paper_float_real b = 0.0f;
+    paper_float_real b0;
+    paper_float_real jf;
+    paper_float_real t0;
+    paper_float_real up;
+    paper_float_real down;
+    paper_float_real e;
+    int i;
+    int k;
+    int j0;
+
+    for (i = 0; i < PAPER_FLOAT_N; i++) {
+        b += ad[i] * (x[i] - lo[i]);
+        jf = b / paper_float_rbf_A[i];  /* the peak, in nodes from node 0 */
+        if (!(jf > 0.0f)) {
+            j0 = 0;
+        } else if (jf >= (paper_float_real)(29)) {
+            j0 = 29;
+        } else {
+            jf += 0.5f;
+            j0 = (int)jf;
+        }
+        b0 = 0.0f;
+        for (k = 0; k <= i; k++) {
+            t[k] = x[k] - (lo[k] + ((paper_float_real)j0 * paper_float_rbf_d[k]));
+            b0 += ad[k] * t[k];
+        }
+        t0 = paper_float_rbf_term(t, i, 0.0f);
+        /* the first ratios up and down (r_0, each <= 1) */
+        if (j0 == 0) {
+            up = paper_float_rbf_ratio(i, 1, b0);
+            down = 0.0f;
+        } else if (j0 == 29) {
+            up = 0.0f;
+            down = paper_float_rbf_ratio(i, -1, b0);
+        } else {  /* an inner peak: |2 b0| <= A_i */
+            e = expf(2.0f * b0);
+            up = e * E[i];
+            down = E[i] / e;
+        }
+        psi[i] = t0 + paper_float_rbf_walk(t, i, j0, up, down, t0);
+    }
+}
+
+/* u = alpha_n: eq. 14 for i = 1..n-1 feeding eq. 19; psi: the RBF features of x (paper_float_rbf). */
+static void paper_float_output_kernel(const paper_float_state *s, const paper_float_real *x, paper_float_real y_r, const paper_float_real *psi, paper_float_real *u)
 {
     paper_float_real w0;
     paper_float_real w1;
@@ -51,455 +194,69 @@ static void paper_float_output_kernel(const paper_float_state *s, const paper_fl
     paper_float_real w10;
     paper_float_real w11;
     paper_float_real w12;
-    paper_float_real w13;
-    paper_float_real w14;
-    paper_float_real w15;
-    paper_float_real w16;
-    paper_float_real w17;
-    paper_float_real w18;
-    paper_float_real w19;
-    paper_float_real w20;
-    paper_float_real w21;
-    paper_float_real w22;
-    paper_float_real w23;
-    paper_float_real w24;
-    paper_float_real w25;
-    paper_float_real w26;
-    paper_float_real w27;
-    paper_float_real w28;
-    paper_float_real w29;
-    paper_float_real w30;
-    paper_float_real w31;
-    paper_float_real w32;
-    paper_float_real w33;
-    paper_float_real w34;
-    paper_float_real w35;
-    paper_float_real w36;
-    paper_float_real w37;
-    paper_float_real w38;
-    paper_float_real w39;
-    paper_float_real w40;
-    paper_float_real w41;
-    paper_float_real w42;
     w0 = -20.0f;
     w1 = x[1];
     w2 = s->z[1][0];
-    w3 = w1 - w2;
-    w4 = s->phi[1];
-    w3 = w3 - w4;                            /* S_2 (error of step 2, sec. 3) */
-    w0 = w0 * w3;
-    w5 = s->theta[1];
-    w5 = w3 * w5;
-    w6 = -0.22222222f;
-    w7 = x[0];
-    w8 = -3.0f;
-    w9 = w7 - w8;
-    w9 = w9 * w9;
-    w8 = w1 - w8;
-    w8 = w8 * w8;
-    w8 = w9 + w8;
-    w8 = w6 * w8;
-    w8 = expf(w8);
-    w10 = -2.7931035f;
-    w11 = w7 - w10;
-    w11 = w11 * w11;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w11 + w10;
-    w10 = w6 * w10;
-    w10 = expf(w10);
-    w8 = w8 + w10;
-    w10 = -2.586207f;
-    w12 = w7 - w10;
-    w12 = w12 * w12;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w12 + w10;
-    w10 = w6 * w10;
-    w10 = expf(w10);
-    w8 = w8 + w10;
-    w10 = -2.3793104f;
-    w13 = w7 - w10;
-    w13 = w13 * w13;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w13 + w10;
-    w10 = w6 * w10;
-    w10 = expf(w10);
-    w8 = w8 + w10;
-    w10 = -2.1724138f;
-    w14 = w7 - w10;
-    w14 = w14 * w14;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w14 + w10;
-    w10 = w6 * w10;
-    w10 = expf(w10);
-    w8 = w8 + w10;
-    w10 = -1.9655173f;
-    w15 = w7 - w10;
-    w15 = w15 * w15;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w15 + w10;
-    w10 = w6 * w10;
-    w10 = expf(w10);
-    w8 = w8 + w10;
-    w10 = -1.7586207f;
-    w16 = w7 - w10;
-    w16 = w16 * w16;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w16 + w10;
-    w10 = w6 * w10;
-    w10 = expf(w10);
-    w8 = w8 + w10;
-    w10 = -1.5517242f;
-    w17 = w7 - w10;
-    w17 = w17 * w17;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w17 + w10;
-    w10 = w6 * w10;
-    w10 = expf(w10);
-    w8 = w8 + w10;
-    w10 = -1.3448275f;
-    w18 = w7 - w10;
-    w18 = w18 * w18;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w18 + w10;
-    w10 = w6 * w10;
-    w10 = expf(w10);
-    w8 = w8 + w10;
-    w10 = -1.137931f;
-    w19 = w7 - w10;
-    w19 = w19 * w19;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w19 + w10;
-    w10 = w6 * w10;
-    w10 = expf(w10);
-    w8 = w8 + w10;
-    w10 = -0.9310345f;
-    w20 = w7 - w10;
-    w20 = w20 * w20;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w20 + w10;
-    w10 = w6 * w10;
-    w10 = expf(w10);
-    w8 = w8 + w10;
-    w10 = -0.7241379f;
-    w21 = w7 - w10;
-    w21 = w21 * w21;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w21 + w10;
-    w10 = w6 * w10;
-    w10 = expf(w10);
-    w8 = w8 + w10;
-    w10 = -0.51724136f;
-    w22 = w7 - w10;
-    w22 = w22 * w22;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w22 + w10;
-    w10 = w6 * w10;
-    w10 = expf(w10);
-    w8 = w8 + w10;
-    w10 = -0.31034482f;
-    w23 = w7 - w10;
-    w23 = w23 * w23;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w23 + w10;
-    w10 = w6 * w10;
-    w10 = expf(w10);
-    w8 = w8 + w10;
-    w10 = -0.10344828f;
-    w24 = w7 - w10;
-    w24 = w24 * w24;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w24 + w10;
-    w10 = w6 * w10;
-    w10 = expf(w10);
-    w8 = w8 + w10;
-    w10 = 0.10344828f;
-    w25 = w7 - w10;
-    w25 = w25 * w25;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w25 + w10;
-    w10 = w6 * w10;
-    w10 = expf(w10);
-    w8 = w8 + w10;
-    w10 = 0.31034482f;
-    w26 = w7 - w10;
-    w26 = w26 * w26;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w26 + w10;
-    w10 = w6 * w10;
-    w10 = expf(w10);
-    w8 = w8 + w10;
-    w10 = 0.51724136f;
-    w27 = w7 - w10;
-    w27 = w27 * w27;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w27 + w10;
-    w10 = w6 * w10;
-    w10 = expf(w10);
-    w8 = w8 + w10;
-    w10 = 0.7241379f;
-    w28 = w7 - w10;
-    w28 = w28 * w28;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w28 + w10;
-    w10 = w6 * w10;
-    w10 = expf(w10);
-    w8 = w8 + w10;
-    w10 = 0.9310345f;
-    w29 = w7 - w10;
-    w29 = w29 * w29;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w29 + w10;
-    w10 = w6 * w10;
-    w10 = expf(w10);
-    w8 = w8 + w10;
-    w10 = 1.137931f;
-    w30 = w7 - w10;
-    w30 = w30 * w30;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w30 + w10;
-    w10 = w6 * w10;
-    w10 = expf(w10);
-    w8 = w8 + w10;
-    w10 = 1.3448275f;
-    w31 = w7 - w10;
-    w31 = w31 * w31;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w31 + w10;
-    w10 = w6 * w10;
-    w10 = expf(w10);
-    w8 = w8 + w10;
-    w10 = 1.5517242f;
-    w32 = w7 - w10;
-    w32 = w32 * w32;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w32 + w10;
-    w10 = w6 * w10;
-    w10 = expf(w10);
-    w8 = w8 + w10;
-    w10 = 1.7586207f;
-    w33 = w7 - w10;
-    w33 = w33 * w33;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w33 + w10;
-    w10 = w6 * w10;
-    w10 = expf(w10);
-    w8 = w8 + w10;
-    w10 = 1.9655173f;
-    w34 = w7 - w10;
-    w34 = w34 * w34;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w34 + w10;
-    w10 = w6 * w10;
-    w10 = expf(w10);
-    w8 = w8 + w10;
-    w10 = 2.1724138f;
-    w35 = w7 - w10;
-    w35 = w35 * w35;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w35 + w10;
-    w10 = w6 * w10;
-    w10 = expf(w10);
-    w8 = w8 + w10;
-    w10 = 2.3793104f;
-    w36 = w7 - w10;
-    w36 = w36 * w36;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w36 + w10;
-    w10 = w6 * w10;
-    w10 = expf(w10);
-    w8 = w8 + w10;
-    w10 = 2.586207f;
-    w37 = w7 - w10;
-    w37 = w37 * w37;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w37 + w10;
-    w10 = w6 * w10;
-    w10 = expf(w10);
-    w8 = w8 + w10;
-    w10 = 2.7931035f;
-    w38 = w7 - w10;
-    w38 = w38 * w38;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w38 + w10;
-    w10 = w6 * w10;
-    w10 = expf(w10);
-    w8 = w8 + w10;
-    w10 = 3.0f;
-    w39 = w7 - w10;
-    w39 = w39 * w39;
-    w1 = w1 - w10;
-    w1 = w1 * w1;
-    w1 = w39 + w1;
-    w1 = w6 * w1;
-    w1 = expf(w1);
-    w8 = w8 + w1;                            /* Psi_2 (RBF energy, Lemma 1) */
-    w5 = w5 * w8;
-    w8 = 2.0f;
-    w5 = w5 / w8;
-    w0 = w0 - w5;
-    w3 = w3 / w8;
-    w0 = w0 - w3;
-    w3 = 50.0f;
-    w5 = s->z[1][1];
-    w5 = w3 * w5;
-    w0 = w0 + w5;
-    w5 = s->phi[2];
-    w5 = w10 * w5;
-    w1 = -5.0f;
-    w40 = s->z[0][0];
-    w7 = w7 - w40;
-    w41 = s->phi[0];
-    w7 = w7 - w41;                           /* S_1 (error of step 1, sec. 3) */
-    w1 = w1 * w7;
-    w42 = s->theta[0];
-    w42 = w7 * w42;
-    w9 = w6 * w9;
-    w9 = expf(w9);
-    w11 = w6 * w11;
-    w11 = expf(w11);
-    w9 = w9 + w11;
-    w12 = w6 * w12;
-    w12 = expf(w12);
-    w9 = w9 + w12;
-    w13 = w6 * w13;
-    w13 = expf(w13);
-    w9 = w9 + w13;
-    w14 = w6 * w14;
-    w14 = expf(w14);
-    w9 = w9 + w14;
-    w15 = w6 * w15;
-    w15 = expf(w15);
-    w9 = w9 + w15;
-    w16 = w6 * w16;
-    w16 = expf(w16);
-    w9 = w9 + w16;
-    w17 = w6 * w17;
-    w17 = expf(w17);
-    w9 = w9 + w17;
-    w18 = w6 * w18;
-    w18 = expf(w18);
-    w9 = w9 + w18;
-    w19 = w6 * w19;
-    w19 = expf(w19);
-    w9 = w9 + w19;
-    w20 = w6 * w20;
-    w20 = expf(w20);
-    w9 = w9 + w20;
-    w21 = w6 * w21;
-    w21 = expf(w21);
-    w9 = w9 + w21;
-    w22 = w6 * w22;
-    w22 = expf(w22);
-    w9 = w9 + w22;
-    w23 = w6 * w23;
-    w23 = expf(w23);
-    w9 = w9 + w23;
-    w24 = w6 * w24;
-    w24 = expf(w24);
-    w9 = w9 + w24;
-    w25 = w6 * w25;
-    w25 = expf(w25);
-    w9 = w9 + w25;
-    w26 = w6 * w26;
-    w26 = expf(w26);
-    w9 = w9 + w26;
-    w27 = w6 * w27;
-    w27 = expf(w27);
-    w9 = w9 + w27;
-    w28 = w6 * w28;
-    w28 = expf(w28);
-    w9 = w9 + w28;
-    w29 = w6 * w29;
-    w29 = expf(w29);
-    w9 = w9 + w29;
-    w30 = w6 * w30;
-    w30 = expf(w30);
-    w9 = w9 + w30;
-    w31 = w6 * w31;
-    w31 = expf(w31);
-    w9 = w9 + w31;
-    w32 = w6 * w32;
-    w32 = expf(w32);
-    w9 = w9 + w32;
-    w33 = w6 * w33;
-    w33 = expf(w33);
-    w9 = w9 + w33;
-    w34 = w6 * w34;
-    w34 = expf(w34);
-    w9 = w9 + w34;
-    w35 = w6 * w35;
-    w35 = expf(w35);
-    w9 = w9 + w35;
-    w36 = w6 * w36;
-    w36 = expf(w36);
-    w9 = w9 + w36;
-    w37 = w6 * w37;
-    w37 = expf(w37);
-    w9 = w9 + w37;
-    w38 = w6 * w38;
-    w38 = expf(w38);
-    w9 = w9 + w38;
-    w6 = w6 * w39;
-    w6 = expf(w6);
-    w9 = w9 + w6;                            /* Psi_1 (RBF energy, Lemma 1) */
-    w42 = w42 * w9;
-    w42 = w42 / w8;
-    w1 = w1 - w42;
-    w7 = w7 / w8;
-    w1 = w1 - w7;
-    w7 = s->z[0][1];
-    w3 = w3 * w7;
-    w1 = w1 + w3;
-    w3 = w10 * w4;
-    w7 = y_r;
-    w40 = w40 - w7;
-    w40 = w10 * w40;
-    w3 = w3 + w40;
-    w40 = 5.0f;
-    w7 = w40 * w41;
-    w3 = w3 - w7;                            /* dphi_1 (eq. 23) */
-    w1 = w1 + w3;                            /* v_2 (input of command filter 2, eq. 3); alpha_1 (virtual law, eq. 14) */
-    w2 = w2 - w1;
-    w2 = w10 * w2;
-    w5 = w5 + w2;
-    w10 = w10 * w41;
-    w5 = w5 - w10;
-    w40 = w40 * w4;
-    w5 = w5 - w40;                           /* dphi_2 (eq. 23) */
-    w0 = w0 + w5;                            /* alpha_2 (u, eq. 14, 19) */
+    w1 = w1 - w2;
+    w3 = s->phi[1];
+    w1 = w1 - w3;                            /* S_2 (error of step 2, sec. 3) */
+    w0 = w0 * w1;
+    w4 = s->theta[1];
+    w4 = w1 * w4;
+    w5 = psi[1];
+    w4 = w4 * w5;
+    w5 = 2.0f;
+    w4 = w4 / w5;
+    w0 = w0 - w4;
+    w1 = w1 / w5;
+    w0 = w0 - w1;
+    w1 = 50.0f;
+    w4 = s->z[1][1];
+    w4 = w1 * w4;
+    w0 = w0 + w4;
+    w4 = 3.0f;
+    w6 = s->phi[2];
+    w6 = w4 * w6;
+    w7 = -5.0f;
+    w8 = x[0];
+    w9 = s->z[0][0];
+    w8 = w8 - w9;
+    w10 = s->phi[0];
+    w8 = w8 - w10;                           /* S_1 (error of step 1, sec. 3) */
+    w7 = w7 * w8;
+    w11 = s->theta[0];
+    w11 = w8 * w11;
+    w12 = psi[0];
+    w11 = w11 * w12;
+    w11 = w11 / w5;
+    w7 = w7 - w11;
+    w8 = w8 / w5;
+    w7 = w7 - w8;
+    w8 = s->z[0][1];
+    w1 = w1 * w8;
+    w7 = w7 + w1;
+    w1 = w4 * w3;
+    w8 = y_r;
+    w9 = w9 - w8;
+    w9 = w4 * w9;
+    w1 = w1 + w9;
+    w9 = 5.0f;
+    w8 = w9 * w10;
+    w1 = w1 - w8;                            /* dphi_1 (eq. 23) */
+    w7 = w7 + w1;                            /* v_2 (input of command filter 2, eq. 3); alpha_1 (virtual law, eq. 14) */
+    w2 = w2 - w7;
+    w2 = w4 * w2;
+    w6 = w6 + w2;
+    w4 = w4 * w10;
+    w6 = w6 - w4;
+    w9 = w9 * w3;
+    w6 = w6 - w9;                            /* dphi_2 (eq. 23) */
+    w0 = w0 + w6;                            /* alpha_2 (u, eq. 14, 19) */
     *u = w0;                                 /* u = alpha_2 (eq. 14, 19) */
 }
 
 /* One sample of euler integration of the state derivative, x and y_r held. */
-static void paper_float_step_kernel(const paper_float_state *s, const paper_float_real *x, paper_float_real y_r, paper_float_real *u, paper_float_state *next)
+static void paper_float_step_kernel(const paper_float_state *s, const paper_float_real *x, paper_float_real y_r, const paper_float_real *psi, paper_float_real *u, paper_float_state *next)
 {
     paper_float_real w0;
     paper_float_real w1;
@@ -526,498 +283,117 @@ static void paper_float_step_kernel(const paper_float_state *s, const paper_floa
     paper_float_real w22;
     paper_float_real w23;
     paper_float_real w24;
-    paper_float_real w25;
-    paper_float_real w26;
-    paper_float_real w27;
-    paper_float_real w28;
-    paper_float_real w29;
-    paper_float_real w30;
-    paper_float_real w31;
-    paper_float_real w32;
-    paper_float_real w33;
-    paper_float_real w34;
-    paper_float_real w35;
-    paper_float_real w36;
-    paper_float_real w37;
-    paper_float_real w38;
-    paper_float_real w39;
-    paper_float_real w40;
-    paper_float_real w41;
-    paper_float_real w42;
-    paper_float_real w43;
-    paper_float_real w44;
-    paper_float_real w45;
-    paper_float_real w46;
-    paper_float_real w47;
-    paper_float_real w48;
-    paper_float_real w49;
     w0 = -20.0f;
     w1 = x[1];
     w2 = s->z[1][0];
-    w3 = w1 - w2;
-    w4 = s->phi[1];
-    w3 = w3 - w4;                            /* S_2 (error of step 2, sec. 3) */
-    w0 = w0 * w3;
-    w5 = s->theta[1];
-    w6 = w3 * w5;
-    w7 = -0.22222222f;
-    w8 = x[0];
-    w9 = -3.0f;
-    w10 = w8 - w9;
-    w10 = w10 * w10;
-    w9 = w1 - w9;
-    w9 = w9 * w9;
-    w9 = w10 + w9;
-    w9 = w7 * w9;
-    w9 = expf(w9);
-    w11 = -2.7931035f;
-    w12 = w8 - w11;
-    w12 = w12 * w12;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w12 + w11;
-    w11 = w7 * w11;
-    w11 = expf(w11);
-    w9 = w9 + w11;
-    w11 = -2.586207f;
-    w13 = w8 - w11;
-    w13 = w13 * w13;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w13 + w11;
-    w11 = w7 * w11;
-    w11 = expf(w11);
-    w9 = w9 + w11;
-    w11 = -2.3793104f;
-    w14 = w8 - w11;
-    w14 = w14 * w14;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w14 + w11;
-    w11 = w7 * w11;
-    w11 = expf(w11);
-    w9 = w9 + w11;
-    w11 = -2.1724138f;
-    w15 = w8 - w11;
-    w15 = w15 * w15;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w15 + w11;
-    w11 = w7 * w11;
-    w11 = expf(w11);
-    w9 = w9 + w11;
-    w11 = -1.9655173f;
-    w16 = w8 - w11;
-    w16 = w16 * w16;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w16 + w11;
-    w11 = w7 * w11;
-    w11 = expf(w11);
-    w9 = w9 + w11;
-    w11 = -1.7586207f;
-    w17 = w8 - w11;
-    w17 = w17 * w17;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w17 + w11;
-    w11 = w7 * w11;
-    w11 = expf(w11);
-    w9 = w9 + w11;
-    w11 = -1.5517242f;
-    w18 = w8 - w11;
-    w18 = w18 * w18;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w18 + w11;
-    w11 = w7 * w11;
-    w11 = expf(w11);
-    w9 = w9 + w11;
-    w11 = -1.3448275f;
-    w19 = w8 - w11;
-    w19 = w19 * w19;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w19 + w11;
-    w11 = w7 * w11;
-    w11 = expf(w11);
-    w9 = w9 + w11;
-    w11 = -1.137931f;
-    w20 = w8 - w11;
-    w20 = w20 * w20;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w20 + w11;
-    w11 = w7 * w11;
-    w11 = expf(w11);
-    w9 = w9 + w11;
-    w11 = -0.9310345f;
-    w21 = w8 - w11;
-    w21 = w21 * w21;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w21 + w11;
-    w11 = w7 * w11;
-    w11 = expf(w11);
-    w9 = w9 + w11;
-    w11 = -0.7241379f;
-    w22 = w8 - w11;
-    w22 = w22 * w22;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w22 + w11;
-    w11 = w7 * w11;
-    w11 = expf(w11);
-    w9 = w9 + w11;
-    w11 = -0.51724136f;
-    w23 = w8 - w11;
-    w23 = w23 * w23;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w23 + w11;
-    w11 = w7 * w11;
-    w11 = expf(w11);
-    w9 = w9 + w11;
-    w11 = -0.31034482f;
-    w24 = w8 - w11;
-    w24 = w24 * w24;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w24 + w11;
-    w11 = w7 * w11;
-    w11 = expf(w11);
-    w9 = w9 + w11;
-    w11 = -0.10344828f;
-    w25 = w8 - w11;
-    w25 = w25 * w25;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w25 + w11;
-    w11 = w7 * w11;
-    w11 = expf(w11);
-    w9 = w9 + w11;
-    w11 = 0.10344828f;
-    w26 = w8 - w11;
-    w26 = w26 * w26;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w26 + w11;
-    w11 = w7 * w11;
-    w11 = expf(w11);
-    w9 = w9 + w11;
-    w11 = 0.31034482f;
-    w27 = w8 - w11;
-    w27 = w27 * w27;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w27 + w11;
-    w11 = w7 * w11;
-    w11 = expf(w11);
-    w9 = w9 + w11;
-    w11 = 0.51724136f;
-    w28 = w8 - w11;
-    w28 = w28 * w28;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w28 + w11;
-    w11 = w7 * w11;
-    w11 = expf(w11);
-    w9 = w9 + w11;
-    w11 = 0.7241379f;
-    w29 = w8 - w11;
-    w29 = w29 * w29;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w29 + w11;
-    w11 = w7 * w11;
-    w11 = expf(w11);
-    w9 = w9 + w11;
-    w11 = 0.9310345f;
-    w30 = w8 - w11;
-    w30 = w30 * w30;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w30 + w11;
-    w11 = w7 * w11;
-    w11 = expf(w11);
-    w9 = w9 + w11;
-    w11 = 1.137931f;
-    w31 = w8 - w11;
-    w31 = w31 * w31;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w31 + w11;
-    w11 = w7 * w11;
-    w11 = expf(w11);
-    w9 = w9 + w11;
-    w11 = 1.3448275f;
-    w32 = w8 - w11;
-    w32 = w32 * w32;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w32 + w11;
-    w11 = w7 * w11;
-    w11 = expf(w11);
-    w9 = w9 + w11;
-    w11 = 1.5517242f;
-    w33 = w8 - w11;
-    w33 = w33 * w33;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w33 + w11;
-    w11 = w7 * w11;
-    w11 = expf(w11);
-    w9 = w9 + w11;
-    w11 = 1.7586207f;
-    w34 = w8 - w11;
-    w34 = w34 * w34;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w34 + w11;
-    w11 = w7 * w11;
-    w11 = expf(w11);
-    w9 = w9 + w11;
-    w11 = 1.9655173f;
-    w35 = w8 - w11;
-    w35 = w35 * w35;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w35 + w11;
-    w11 = w7 * w11;
-    w11 = expf(w11);
-    w9 = w9 + w11;
-    w11 = 2.1724138f;
-    w36 = w8 - w11;
-    w36 = w36 * w36;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w36 + w11;
-    w11 = w7 * w11;
-    w11 = expf(w11);
-    w9 = w9 + w11;
-    w11 = 2.3793104f;
-    w37 = w8 - w11;
-    w37 = w37 * w37;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w37 + w11;
-    w11 = w7 * w11;
-    w11 = expf(w11);
-    w9 = w9 + w11;
-    w11 = 2.586207f;
-    w38 = w8 - w11;
-    w38 = w38 * w38;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w38 + w11;
-    w11 = w7 * w11;
-    w11 = expf(w11);
-    w9 = w9 + w11;
-    w11 = 2.7931035f;
-    w39 = w8 - w11;
-    w39 = w39 * w39;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w39 + w11;
-    w11 = w7 * w11;
-    w11 = expf(w11);
-    w9 = w9 + w11;
-    w11 = 3.0f;
-    w40 = w8 - w11;
-    w40 = w40 * w40;
-    w1 = w1 - w11;
-    w1 = w1 * w1;
-    w1 = w40 + w1;
-    w1 = w7 * w1;
-    w1 = expf(w1);
-    w9 = w9 + w1;                            /* Psi_2 (RBF energy, Lemma 1) */
-    w6 = w6 * w9;
-    w1 = 2.0f;
-    w6 = w6 / w1;
-    w0 = w0 - w6;
-    w6 = w3 / w1;
-    w0 = w0 - w6;
-    w6 = 50.0f;
-    w41 = s->z[1][1];
-    w42 = w6 * w41;
-    w0 = w0 + w42;
-    w42 = s->phi[2];
-    w43 = w11 * w42;
-    w44 = -5.0f;
-    w45 = s->z[0][0];
-    w8 = w8 - w45;
-    w46 = s->phi[0];
-    w8 = w8 - w46;                           /* S_1 (error of step 1, sec. 3) */
-    w47 = w44 * w8;
-    w48 = s->theta[0];
-    w49 = w8 * w48;
-    w10 = w7 * w10;
-    w10 = expf(w10);
-    w12 = w7 * w12;
-    w12 = expf(w12);
-    w10 = w10 + w12;
-    w13 = w7 * w13;
-    w13 = expf(w13);
-    w10 = w10 + w13;
-    w14 = w7 * w14;
-    w14 = expf(w14);
-    w10 = w10 + w14;
-    w15 = w7 * w15;
-    w15 = expf(w15);
-    w10 = w10 + w15;
-    w16 = w7 * w16;
-    w16 = expf(w16);
-    w10 = w10 + w16;
-    w17 = w7 * w17;
-    w17 = expf(w17);
-    w10 = w10 + w17;
-    w18 = w7 * w18;
-    w18 = expf(w18);
-    w10 = w10 + w18;
-    w19 = w7 * w19;
-    w19 = expf(w19);
-    w10 = w10 + w19;
-    w20 = w7 * w20;
-    w20 = expf(w20);
-    w10 = w10 + w20;
-    w21 = w7 * w21;
-    w21 = expf(w21);
-    w10 = w10 + w21;
-    w22 = w7 * w22;
-    w22 = expf(w22);
-    w10 = w10 + w22;
-    w23 = w7 * w23;
-    w23 = expf(w23);
-    w10 = w10 + w23;
-    w24 = w7 * w24;
-    w24 = expf(w24);
-    w10 = w10 + w24;
-    w25 = w7 * w25;
-    w25 = expf(w25);
-    w10 = w10 + w25;
-    w26 = w7 * w26;
-    w26 = expf(w26);
-    w10 = w10 + w26;
-    w27 = w7 * w27;
-    w27 = expf(w27);
-    w10 = w10 + w27;
-    w28 = w7 * w28;
-    w28 = expf(w28);
-    w10 = w10 + w28;
-    w29 = w7 * w29;
-    w29 = expf(w29);
-    w10 = w10 + w29;
-    w30 = w7 * w30;
-    w30 = expf(w30);
-    w10 = w10 + w30;
-    w31 = w7 * w31;
-    w31 = expf(w31);
-    w10 = w10 + w31;
-    w32 = w7 * w32;
-    w32 = expf(w32);
-    w10 = w10 + w32;
-    w33 = w7 * w33;
-    w33 = expf(w33);
-    w10 = w10 + w33;
-    w34 = w7 * w34;
-    w34 = expf(w34);
-    w10 = w10 + w34;
-    w35 = w7 * w35;
-    w35 = expf(w35);
-    w10 = w10 + w35;
-    w36 = w7 * w36;
-    w36 = expf(w36);
-    w10 = w10 + w36;
-    w37 = w7 * w37;
-    w37 = expf(w37);
-    w10 = w10 + w37;
-    w38 = w7 * w38;
-    w38 = expf(w38);
-    w10 = w10 + w38;
-    w39 = w7 * w39;
-    w39 = expf(w39);
-    w10 = w10 + w39;
-    w7 = w7 * w40;
-    w7 = expf(w7);
-    w10 = w10 + w7;                          /* Psi_1 (RBF energy, Lemma 1) */
-    w49 = w49 * w10;
-    w49 = w49 / w1;
-    w47 = w47 - w49;
-    w49 = w8 / w1;
-    w47 = w47 - w49;
-    w49 = s->z[0][1];
-    w7 = w6 * w49;
-    w47 = w47 + w7;
-    w7 = w11 * w4;
-    w40 = y_r;
-    w40 = w45 - w40;
-    w39 = w11 * w40;
-    w39 = w7 + w39;
-    w38 = 5.0f;
-    w37 = w38 * w46;
-    w39 = w39 - w37;                         /* dphi_1 (eq. 23) */
-    w47 = w47 + w39;                         /* v_2 (input of command filter 2, eq. 3); alpha_1 (virtual law, eq. 14) */
-    w47 = w2 - w47;
-    w37 = w11 * w47;
-    w43 = w43 + w37;
-    w11 = w11 * w46;
-    w43 = w43 - w11;
-    w38 = w38 * w4;
-    w43 = w43 - w38;                         /* dphi_2 (eq. 23) */
-    w0 = w0 + w43;                           /* alpha_2 (u, eq. 14, 19) */
+    w1 = w1 - w2;
+    w3 = s->phi[1];
+    w1 = w1 - w3;                            /* S_2 (error of step 2, sec. 3) */
+    w0 = w0 * w1;
+    w4 = s->theta[1];
+    w5 = w1 * w4;
+    w6 = psi[1];
+    w5 = w5 * w6;
+    w7 = 2.0f;
+    w5 = w5 / w7;
+    w0 = w0 - w5;
+    w5 = w1 / w7;
+    w0 = w0 - w5;
+    w5 = 50.0f;
+    w8 = s->z[1][1];
+    w9 = w5 * w8;
+    w0 = w0 + w9;
+    w9 = 3.0f;
+    w10 = s->phi[2];
+    w11 = w9 * w10;
+    w12 = -5.0f;
+    w13 = x[0];
+    w14 = s->z[0][0];
+    w13 = w13 - w14;
+    w15 = s->phi[0];
+    w13 = w13 - w15;                         /* S_1 (error of step 1, sec. 3) */
+    w16 = w12 * w13;
+    w17 = s->theta[0];
+    w18 = w13 * w17;
+    w19 = psi[0];
+    w18 = w18 * w19;
+    w18 = w18 / w7;
+    w16 = w16 - w18;
+    w18 = w13 / w7;
+    w16 = w16 - w18;
+    w18 = s->z[0][1];
+    w20 = w5 * w18;
+    w16 = w16 + w20;
+    w20 = w9 * w3;
+    w21 = y_r;
+    w21 = w14 - w21;
+    w22 = w9 * w21;
+    w22 = w20 + w22;
+    w23 = 5.0f;
+    w24 = w23 * w15;
+    w22 = w22 - w24;                         /* dphi_1 (eq. 23) */
+    w16 = w16 + w22;                         /* v_2 (input of command filter 2, eq. 3); alpha_1 (virtual law, eq. 14) */
+    w16 = w2 - w16;
+    w24 = w9 * w16;
+    w11 = w11 + w24;
+    w9 = w9 * w15;
+    w11 = w11 - w9;
+    w23 = w23 * w3;
+    w11 = w11 - w23;                         /* dphi_2 (eq. 23) */
+    w0 = w0 + w11;                           /* alpha_2 (u, eq. 14, 19) */
     *u = w0;                                 /* u = alpha_2 (eq. 14, 19) */
     w0 = 0.05f;
-    w38 = w0 * w49;
-    w45 = w45 + w38;
-    next->z[0][0] = w45;                     /* z_{1,1} at the next sample */
-    w45 = 0.001f;
-    w38 = -200.0f;
-    w11 = w38 * w49;
-    w40 = w6 * w40;
-    w11 = w11 - w40;
-    w11 = w45 * w11;
-    w49 = w49 + w11;
-    next->z[0][1] = w49;                     /* z_{1,2} at the next sample */
-    w0 = w0 * w41;
+    w23 = w0 * w18;
+    w14 = w14 + w23;
+    next->z[0][0] = w14;                     /* z_{1,1} at the next sample */
+    w14 = 0.001f;
+    w23 = -200.0f;
+    w9 = w23 * w18;
+    w21 = w5 * w21;
+    w9 = w9 - w21;
+    w9 = w14 * w9;
+    w18 = w18 + w9;
+    next->z[0][1] = w18;                     /* z_{1,2} at the next sample */
+    w0 = w0 * w8;
     w2 = w2 + w0;
     next->z[1][0] = w2;                      /* z_{2,1} at the next sample */
-    w38 = w38 * w41;
-    w6 = w6 * w47;
-    w38 = w38 - w6;
-    w38 = w45 * w38;
-    w41 = w41 + w38;
-    next->z[1][1] = w41;                     /* z_{2,2} at the next sample */
-    w39 = w45 * w39;
-    w46 = w46 + w39;
-    next->phi[0] = w46;                      /* phi_1 at the next sample */
-    w43 = w45 * w43;
-    w4 = w4 + w43;
-    next->phi[1] = w4;                       /* phi_2 at the next sample */
-    w44 = w44 * w42;
-    w44 = w44 - w7;                          /* dphi_3 (eq. 23) */
-    w44 = w45 * w44;
-    w42 = w42 + w44;
-    next->phi[2] = w42;                      /* phi_3 at the next sample */
-    w42 = 20.0f;
-    w8 = w8 * w8;
-    w8 = w42 * w8;
-    w8 = w8 * w10;
-    w8 = w8 / w1;
-    w10 = 0.1f;
-    w44 = w10 * w48;
-    w8 = w8 - w44;
-    w8 = w45 * w8;
-    w48 = w48 + w8;
-    next->theta[0] = w48;                    /* theta_1 at the next sample */
-    w3 = w3 * w3;
-    w42 = w42 * w3;
-    w42 = w42 * w9;
-    w42 = w42 / w1;
-    w10 = w10 * w5;
-    w42 = w42 - w10;
-    w45 = w45 * w42;
-    w5 = w5 + w45;
-    next->theta[1] = w5;                     /* theta_2 at the next sample */
+    w23 = w23 * w8;
+    w5 = w5 * w16;
+    w23 = w23 - w5;
+    w23 = w14 * w23;
+    w8 = w8 + w23;
+    next->z[1][1] = w8;                      /* z_{2,2} at the next sample */
+    w22 = w14 * w22;
+    w15 = w15 + w22;
+    next->phi[0] = w15;                      /* phi_1 at the next sample */
+    w11 = w14 * w11;
+    w3 = w3 + w11;
+    next->phi[1] = w3;                       /* phi_2 at the next sample */
+    w12 = w12 * w10;
+    w12 = w12 - w20;                         /* dphi_3 (eq. 23) */
+    w12 = w14 * w12;
+    w10 = w10 + w12;
+    next->phi[2] = w10;                      /* phi_3 at the next sample */
+    w10 = 20.0f;
+    w13 = w13 * w13;
+    w13 = w10 * w13;
+    w13 = w13 * w19;
+    w13 = w13 / w7;
+    w19 = 0.1f;
+    w12 = w19 * w17;
+    w13 = w13 - w12;
+    w13 = w14 * w13;
+    w17 = w17 + w13;
+    next->theta[0] = w17;                    /* theta_1 at the next sample */
+    w1 = w1 * w1;
+    w10 = w10 * w1;
+    w10 = w10 * w6;
+    w10 = w10 / w7;
+    w19 = w19 * w4;
+    w10 = w10 - w19;
+    w14 = w14 * w10;
+    w4 = w4 + w14;
+    next->theta[1] = w4;                     /* theta_2 at the next sample */
 }
 
 /* The known gains g_i(xbar_i) of eq. 1, for the guard. */
@@ -1135,10 +511,12 @@ void paper_float_init(paper_float_state *s)
 paper_float_status paper_float_output(const paper_float_state *s, const paper_float_real x[PAPER_FLOAT_N], paper_float_real y_r, paper_float_real *u)
 {
     paper_float_real v = 0.0f;
+    paper_float_real psi[PAPER_FLOAT_N];
     paper_float_status status = paper_float_check_inputs(x, y_r);
 
     if (status == PAPER_FLOAT_OK) {
-        paper_float_output_kernel(s, x, y_r, &v);
+        paper_float_rbf(x, psi);
+        paper_float_output_kernel(s, x, y_r, psi, &v);
         status = paper_float_check_u(v);
     }
     return paper_float_finish(s, status, v, u);
@@ -1148,11 +526,13 @@ paper_float_status paper_float_step(paper_float_state *s, const paper_float_real
 {
     paper_float_state next;
     paper_float_real v = 0.0f;
+    paper_float_real psi[PAPER_FLOAT_N];
     paper_float_status status = paper_float_check_inputs(x, y_r);
 
     next = *s;
     if (status == PAPER_FLOAT_OK) {
-        paper_float_step_kernel(s, x, y_r, &v, &next);
+        paper_float_rbf(x, psi);
+        paper_float_step_kernel(s, x, y_r, psi, &v, &next);
         status = paper_float_check_u(v);
         if ((status == PAPER_FLOAT_OK) && !paper_float_state_is_finite(&next)) {
             status = PAPER_FLOAT_ERR_NONFINITE;

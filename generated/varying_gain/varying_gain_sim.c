@@ -8,7 +8,8 @@
 
 #include <math.h>
 
-/* State derivative: eq. 3 (filters), eq. 23 (compensation), eq. 16 (adaptive laws). */
+/* State derivative: eq. 3 (filters), eq. 23 (compensation), eq. 16 (adaptive laws), with the RBF
+ * terms by their direct formulas (simulation only: varying_gain.c evaluates them once per call, lean). */
 static void varying_gain_derivative_kernel(const varying_gain_state *s, const varying_gain_real *x, varying_gain_real y_r, varying_gain_real *dstate)
 {
     varying_gain_real w0;
