@@ -269,10 +269,10 @@ def check(spec: Spec, duration: float = 5.0, thresholds: Thresholds | None = Non
     return CheckReport(spec, limit, lin, lin_s, duration, sim, problems, unstable, gains)
 
 
-def build_warning(spec: Spec) -> str | None:
+def build_warning(spec: Spec, ctrl: controller.Controller | None = None) -> str | None:
     """For `cfgen build`: a one-line warning when a g_i vanishes at the initial state or the
-    linearized loop is not stable, else None."""
+    linearized loop is not stable, else None (`ctrl`: the spec's controller, when already built)."""
     gains = vanishing_gains(spec)
     if gains:
         return "; ".join(gains)
-    return _loop_problem(linearize(spec), "continuous loop")
+    return _loop_problem(linearize(spec, ctrl), "continuous loop")

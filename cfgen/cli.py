@@ -124,7 +124,7 @@ def cmd_build(args) -> int:
         gen = generate.generate(sp, target=args.target)
         from . import check  # the linearized loop at the initial state
 
-        unstable = check.build_warning(sp)
+        unstable = check.build_warning(sp, gen.controller)  # the controller built once
         written = output.write_folder(gen.rendered.files, out, args.force)
     except KeyboardInterrupt:
         raise Interrupted(f"{out} was left as it was") from None

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from . import cprint, designs, discretize, kernels, model, output, render, targets
+from .controller import Controller
 from .errors import SpecError
 from .sizes import SizeReport
 from .spec import Spec
@@ -25,6 +26,7 @@ class Generated:
     rendered: render.Rendered
     sizes: SizeReport | None = None  # when built for a target
     warnings: tuple[str, ...] = ()
+    controller: Controller | None = None  # the symbolic controller, for the checks of the same command
 
     @property
     def state_size(self) -> int:
@@ -105,11 +107,11 @@ def _generate(spec: Spec, target: str | None) -> Generated:
     ks = kernels.build(ctrl, spec.name, cg.real, cg.dt, cg.integrator)
     rendered = render.render(spec, ks)
     if target is None:
-        return Generated(spec, ks, rendered, None, warnings)
+        return Generated(spec, ks, rendered, None, warnings, ctrl)
     with tempfile.TemporaryDirectory(prefix="cfgen-size-") as tmp:
         output.write_files(rendered.files, Path(tmp))
         sizes = targets.get(target).measure(Path(tmp), Path(tmp))
-    return Generated(spec, ks, render.render(spec, ks, sizes), sizes, warnings)
+    return Generated(spec, ks, render.render(spec, ks, sizes), sizes, warnings, ctrl)
 
 
 def build(spec: Spec, out_dir: Path | str, target: str | None = None,

@@ -18,7 +18,6 @@ import math
 from typing import Any
 
 import numpy as np
-from scipy.linalg import expm
 
 from . import integrators
 from .layout import StateLayout
@@ -322,6 +321,8 @@ class Reference:
     def propagators(self, tau: float) -> tuple[np.ndarray, np.ndarray]:
         """lin(tau) = E lin + F v exactly, with v held: E = expm(A tau), F = int_0^tau expm(A s) ds B."""
         if tau not in self._zoh:
+            from scipy.linalg import expm  # scipy only where a command needs it (not `cfgen build`)
+
             A, B = self.linear_block()
             m, n = A.shape[0], B.shape[1]
             big = np.zeros((m + n, m + n))

@@ -15,7 +15,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from . import designs, integrators
 from .reference import REFUSED, SATURATED
@@ -159,6 +158,8 @@ def simulate_continuous(spec: Spec, duration: float, t_eval=None, rtol: float = 
     t_eval defaults to a 1 ms grid on [0, duration]. On divergence (|x| > 1e6, or the solver
     failing) the arrays hold the t_eval points reached, plus the point where the event fired.
     """
+    from scipy.integrate import solve_ivp  # scipy only where a command needs it (not `cfgen build`)
+
     ref = designs.reference(spec)
     n = spec.n
     if t_eval is None:
