@@ -149,15 +149,20 @@ def command_seconds(checkout: Path, runs: int) -> dict:
              "print('HEAVY', ','.join(heavy) or '-', file=sys.stderr)\n")
     walls, cpus, heavy = [], [], "-"
     with tempfile.TemporaryDirectory() as tmp:
-        env = {**os.environ, "PYTHONPATH": str(checkout)}
-        for _ in range(runs):
+        # bytecode cached, as in an installed cfgen (this machine's environment may disable it); the
+        # first, unmeasured run writes it, and the Jinja cache
+        env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+        env["PYTHONPATH"] = str(checkout)
+        for k in range(runs + 1):
             t = time.perf_counter()
             before = os.times()
             res = subprocess.run([sys.executable, "-c", child, "build", "--order", "10", "--out", f"{tmp}/o10",
                                   "--force"], cwd=checkout, env=env, capture_output=True, text=True)
-            walls.append(time.perf_counter() - t)
             after = os.times()
-            cpus.append(after.children_user - before.children_user + after.children_system - before.children_system)
+            if k:
+                walls.append(time.perf_counter() - t)
+                cpus.append(after.children_user - before.children_user + after.children_system
+                            - before.children_system)
             if res.returncode not in (0, 1):
                 raise RuntimeError(res.stderr)
             heavy = res.stderr.split("HEAVY ")[-1].strip()
@@ -248,8 +253,10 @@ def main(argv: list[str] | None = None) -> int:
     if not args.quick:
         lines += ["", "## `cfgen build --order 10`", "",
                   "The whole command in a fresh process (`python -m cfgen build --order 10 --out TMP --force`), "
-                  "median of 5; CPU is user + system of the child. With other jobs on the machine the wall "
-                  "time exceeds the CPU time; on an idle machine they are close.", "",
+                  "median of 5 after one unmeasured run (Python bytecode and the Jinja cache written, as "
+                  "for an installed cfgen); CPU is user + system of the child. With other jobs on the machine "
+                  "the wall time exceeds the CPU time; on an idle machine they are close. *before* is the "
+                  "revision exported with `git archive`, run by the same interpreter.", "",
                   "| checkout | wall (s) | CPU (s) | imports scipy / matplotlib |", "|---|---:|---:|---|"]
         timings = [("this checkout", ROOT)]
         with tempfile.TemporaryDirectory() as btmp:

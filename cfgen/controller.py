@@ -167,6 +167,8 @@ class _Blocks:
         sp = model.spec
         self.fp, self.cp, self.kp, self.rb = sp.filter, sp.compensation, sp.control, sp.rbf
         self.centers = np.asarray(self.rb.centers, dtype=float)
+        self._x: Any = None  # the x of the partial sums in _d2
+        self._d2: list[list[Any]] = []  # _d2[k][j] = |xbar_{k+1} - mu_j|^2, SX
 
     def dphi(self, i, phi, z1, v):  # eq. 23, row i (0-based), phi_0 = 0
         prev = phi[i - 1] if i > 0 else 0.0
@@ -185,7 +187,20 @@ class _Blocks:
         return x[i] - z1[i] - phi[i]
 
     def Psi(self, i, x):  # Lemma 1, on xbar_i = (x_1..x_i)
-        return self.d.rbf_energy([x[k] for k in range(i + 1)], self.centers[:, : i + 1], self.rb.width)
+        if self.d.rbf_energy is not rbf_energy:  # a design's own network block
+            return self.d.rbf_energy([x[k] for k in range(i + 1)], self.centers[:, : i + 1], self.rb.width)
+        # rbf_energy's expression, with the partial sums |xbar_i - mu_j|^2 shared across i: built once for
+        # all i instead of n(n+1)/2 times (the C is the same: CasADi's cse merged them already)
+        if self._x is not x:
+            self._x, self._d2 = x, []
+        while len(self._d2) <= i:
+            k = len(self._d2)
+            prev = self._d2[-1] if self._d2 else [0] * len(self.centers)
+            self._d2.append([p + (x[k] - float(mu[k])) ** 2 for p, mu in zip(prev, self.centers, strict=True)])
+        total = 0
+        for d2 in self._d2[i]:
+            total = total + ca.exp(-2.0 / self.rb.width**2 * d2)
+        return total
 
     def theta_rates(self, S, Psi, theta):  # eq. 16
         kp = self.kp

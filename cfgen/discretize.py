@@ -103,10 +103,31 @@ def zoh_matrices(A: np.ndarray, B: np.ndarray, tau: float, tiny: float = 0.0,
     return prev
 
 
+def _toeplitz_tridiagonal(M: np.ndarray) -> tuple[float, float, float] | None:
+    """(diagonal, subdiagonal, superdiagonal) when M is tridiagonal and constant along each of them."""
+    m = M.shape[0]
+    if m < 2 or M.shape != (m, m):
+        return None
+    d, lo, up = float(M[0, 0]), float(M[1, 0]), float(M[0, 1])
+    T = d * np.eye(m) + lo * np.eye(m, k=-1) + up * np.eye(m, k=1)
+    return (d, lo, up) if np.array_equal(T, M) else None
+
+
 def eigenvalues(M: np.ndarray) -> list[complex]:
-    """Eigenvalues of a small matrix, machine-independent (mpmath, then rounded to complex)."""
+    """Eigenvalues of a small matrix, machine-independent (mpmath, then rounded to complex).
+
+    A tridiagonal Toeplitz matrix (the paper's compensation block, eq. 23) has them in closed form,
+    d + 2 sqrt(lo up) cos(k pi / (m + 1)), k = 1..m, evaluated at the same precision: the general
+    QR iteration of mpmath is a tenth of a `cfgen build --order 10`."""
     with mpmath.workdps(40):
-        ev = [complex(e) for e in mpmath.eig(_mp_matrix(M), left=False, right=False)]
+        tt = _toeplitz_tridiagonal(M)
+        if tt is not None:
+            d, lo, up = (mpmath.mpf(v) for v in tt)
+            m = M.shape[0]
+            root = mpmath.sqrt(mpmath.mpc(lo * up))
+            ev = [complex(d + 2 * root * mpmath.cos(k * mpmath.pi / (m + 1))) for k in range(1, m + 1)]
+        else:
+            ev = [complex(e) for e in mpmath.eig(_mp_matrix(M), left=False, right=False)]
     ev = [complex(z.real, 0.0) if abs(z.imag) <= 1e-30 * abs(z) else z for z in ev]
     return sorted(ev, key=lambda z: (z.real, z.imag))
 
