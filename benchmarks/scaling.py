@@ -8,7 +8,8 @@ For each n = 1..10 and N in 10..200: the family plant of `cfgen build --order n`
     terms for euler) and the arithmetic operations of NAME_step's kernel as printed
     (`cprint.Kernel.operations`);
   - the generated NAME.c: lines, bytes, and the `size` text of its gcc -O2 object;
-  - x86-64 instructions per NAME_step: callgrind on a small driver (x held near 0.1*i, y_r = 0),
+  - x86-64 instructions per NAME_step: callgrind on a small driver (x held near 0.1*i, y_r = 0, each
+    step from the initial state),
     the difference of a long and a short run divided by the difference of their lengths, so the
     process setup and NAME_init cancel.
 A spec the generation budget refuses is reported as "refused (budget)" (the budget is not raised).
@@ -56,7 +57,9 @@ DRIVER = r"""
 #include <stdlib.h>
 #include "{name}.h"
 
-/* NAME_step over argv[1] samples, x held near 0.1*i (a small variation, so nothing is constant). */
+/* NAME_step over argv[1] samples, x held near 0.1*i (a small variation, so nothing is constant), each
+ * from the initial state (a struct copy: the family's higher orders diverge with x held, and a refused
+ * sample would skip the kernel). */
 int main(int argc, char **argv)
 {{
     long steps = argc > 1 ? atol(argv[1]) : 1;
@@ -64,12 +67,14 @@ int main(int argc, char **argv)
     long refused = 0;
     int i;
     {name}_state s;
+    {name}_state s0;
     {name}_real x[{n}];
     {name}_real u = 0;
     double acc = 0.0;
 
-    {name}_init(&s);
+    {name}_init(&s0);
     for (k = 0; k < steps; k++) {{
+        s = s0;
         for (i = 0; i < {n}; i++) {{
             x[i] = ({name}_real)(0.1 * (i + 1) + 0.001 * (double)(k % 7));
         }}
@@ -246,7 +251,8 @@ def main(argv: list[str] | None = None) -> int:
              f"{specmod.MAX_OPERATIONS:,}); *step operations*: arithmetic operations of NAME_step's kernel as "
              f"printed; *generate*: `generate.generate` in process, median of {reps} after a warm-up; "
              "*-O2 text*: `size` of NAME.c compiled with gcc -O2; *instructions per step*: callgrind, "
-             f"({steps[1]} - {steps[0]}) steps differenced, x held near 0.1 i.", "", *table(rows), ""]
+             f"({steps[1]} - {steps[0]}) steps differenced, x held near 0.1 i, each step from the initial state "
+             "(the driver copies it in, a few instructions).", "", *table(rows), ""]
     refused = [r for r in rows if "refused" in r]
     lines.append(f"Refused by the generation budget: {len(refused)} of {len(rows)} points"
                  + (" (" + "; ".join(f"n = {r['n']}, N = {r['N']}" for r in refused) + ")." if refused else "."))
