@@ -45,6 +45,7 @@ sys.path.insert(0, str(ROOT))
 import casadi as ca
 import numpy as np
 
+from benchmarks import figure
 from cfgen import controller, cprint, designs, family, model
 
 ORDERS = tuple(range(1, 9))
@@ -127,27 +128,13 @@ def table(rows: list[dict]) -> list[str]:
 
 
 def plot(rows: list[dict], dest: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(10, 4))
     ns = [r["n"] for r in rows]
-    for j, (key, label) in enumerate((("ops", "arithmetic operations of u"), ("bytes", "C of u (bytes)"))):
-        ax = fig.add_subplot(1, 2, j + 1)
-        for law, name in (("cfgen", "cfgen (command filtered)"), ("classical", "classical, same RBF terms"),
-                          ("known_f", "classical, f known")):
-            ax.plot(ns, [r[law][key] for r in rows], marker="o", label=name)
-        ax.set_yscale("log")
-        ax.set_xlabel("order n")
-        ax.set_ylabel(label)
-        ax.grid(True, which="both", alpha=0.3)
-    fig.axes[0].legend(fontsize=8)
-    fig.suptitle("Explosion of complexity: u = alpha_n, family plants, 30 RBF nodes, same C printer")
-    fig.tight_layout()
-    dest.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(dest, dpi=110)
+    laws = (("cfgen", "cfgen (command filtered)"), ("classical", "classical, same RBF terms"),
+            ("known_f", "classical, f known"))
+    panels = [(label, [(name, ns, [r[law][key] for r in rows]) for law, name in laws])
+              for key, label in (("ops", "arithmetic operations of u"), ("bytes", "C of u (bytes)"))]
+    figure.log_panels(panels, "Explosion of complexity: u = alpha_n, family plants, 30 RBF nodes, same C printer",
+                      dest, (1, 2), (10, 4))
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -43,6 +43,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from benchmarks import figure
 from cfgen import family, generate, output, toolchain
 from cfgen import spec as specmod
 from cfgen.errors import SpecError
@@ -198,30 +199,15 @@ def table(rows: list[dict]) -> list[str]:
 
 
 def plot(rows: list[dict], dest: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(10, 7.5))
-    panels = (("seconds", "generation time (s)"), ("step_ops", "operations in NAME_step"),
-              ("bytes", "NAME.c (bytes)"), ("per_step", "x86-64 instructions per step"))
     nodes = sorted({r["N"] for r in rows})
-    for k, (key, label) in enumerate(panels):
-        ax = fig.add_subplot(2, 2, k + 1)
-        for N in nodes:
-            pts = [(r["n"], r[key]) for r in rows if r["N"] == N and "refused" not in r]
-            if pts:
-                ax.plot(*zip(*pts, strict=True), marker="o", ms=3, label=f"N = {N}")
-        ax.set_yscale("log")
-        ax.set_xlabel("order n")
-        ax.set_ylabel(label)
-        ax.grid(True, which="both", alpha=0.3)
-    fig.axes[0].legend(fontsize=8)
-    fig.suptitle("cfgen scaling: family plants of `cfgen build --order n`, N RBF nodes, euler, double")
-    fig.tight_layout()
-    dest.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(dest, dpi=110)
+    panels = []
+    for key, label in (("seconds", "generation time (s)"), ("step_ops", "operations in NAME_step"),
+                       ("bytes", "NAME.c (bytes)"), ("per_step", "x86-64 instructions per step")):
+        kept = [[r for r in rows if r["N"] == N and "refused" not in r] for N in nodes]
+        panels.append((label, [(f"N = {N}", [r["n"] for r in rs], [r[key] for r in rs])
+                               for N, rs in zip(nodes, kept, strict=True) if rs]))
+    figure.log_panels(panels, "cfgen scaling: family plants of `cfgen build --order n`, N RBF nodes, euler, double",
+                      dest, (2, 2), (10, 7.5))
 
 
 def main(argv: list[str] | None = None) -> int:
