@@ -1,7 +1,7 @@
 """`python -m cfgen` and the `cfgen` console command (pyproject: cfgen = "cfgen.__main__:main").
 
-The SIGINT handler goes in before anything else is imported: cfgen.cli pulls in NumPy,
-SciPy and CasADi (most of a build's time), and a Ctrl-C during those imports must end
+The SIGINT handler goes in before anything else is imported: cfgen.cli pulls in NumPy
+and CasADi (a good part of a build's time), and a Ctrl-C during those imports must end
 like any other, with exit status 130 and one line (cfgen.interrupt).
 """
 
