@@ -48,7 +48,7 @@ def compile_library(folder: Path, spec: Spec, workdir: Path, extra_flags: Sequen
     lay = layout or designs.layout(spec)
     shim = workdir / f"{p}_shim.c"
     shim.write_text(environment().get_template("binding_shim.c.j2").render(
-        p=p, fields=[e.element for e in lay.entries]))
+        p=p, fields=[e.element for e in lay.entries], nr=2 if spec.design.reference == "exact" else 1))
     lib = workdir / f"lib{p}_{os.getpid()}_{next(_counter)}.so"
     cmd = [host_cc(), *CFLAGS, *extra_flags, f"-I{folder}", "-o", str(lib),
            str(folder / f"{p}.c"), str(folder / f"{p}_plant.c"), str(shim), "-lm"]
@@ -99,6 +99,12 @@ class CController:
         self._u_last = self.lib.cfgen_shim_u_last
         self._u_last.argtypes = [ctypes.c_void_p]
         self._u_last.restype = self.real
+        self._loop = self.lib.cfgen_shim_loop
+        dp = ctypes.POINTER(ctypes.c_double)
+        self._loop.argtypes = [ctypes.c_void_p, ctypes.c_void_p, dp, dp, dp, ctypes.c_long, ctypes.c_double,
+                               ctypes.c_long, ctypes.c_double, ctypes.c_double, dp, dp, dp,
+                               ctypes.POINTER(ctypes.c_long)]
+        self._loop.restype = ctypes.c_long
         self._init(self._state)
         self.status = STATUS["OK"]  # of the last output, derivative or step call
 
@@ -172,3 +178,24 @@ class CController:
         out = np.empty(self.n, dtype=self.dtype)
         self._plant(xp, self.real(u), out.ctypes.data_as(ctypes.POINTER(self.real)))
         return out.astype(np.float64)
+
+    def sampled_loop(self, x0, s0, r, dt: float, substeps: int, x_limit: float, state_limit: float):
+        """The sampled-data loop of `simulation.simulate_sampled` with this controller and its own
+        `plant`, in one C call (bit-identical to stepping it from Python): r is (K+1, NR) reference
+        inputs; returns X, S, U, status up to and including the last sample recorded."""
+        r = np.ascontiguousarray(r, dtype=np.float64).reshape(len(r), -1)
+        if r.shape[1] != self.nr:
+            raise ValueError(f"expected {self.nr} reference reals per sample, got {r.shape[1]}")
+        K = len(r) - 1
+        x0 = np.ascontiguousarray(x0, dtype=np.float64)
+        s0 = np.ascontiguousarray(s0, dtype=np.float64)
+        X, S = np.full((K + 1, self.n), np.nan), np.full((K + 1, self.nw), np.nan)
+        U, status = np.full(K + 1, np.nan), np.zeros(K + 1, dtype=np.int64)
+        dp = ctypes.POINTER(ctypes.c_double)
+        last = self._loop(self._state, self._scratch, x0.ctypes.data_as(dp), s0.ctypes.data_as(dp),
+                          r.ctypes.data_as(dp), K, float(dt), int(substeps), float(x_limit), float(state_limit),
+                          X.ctypes.data_as(dp), S.ctypes.data_as(dp), U.ctypes.data_as(dp),
+                          status.ctypes.data_as(ctypes.POINTER(ctypes.c_long)))
+        m = int(last) + 1
+        self.status = int(status[m - 1])
+        return X[:m], S[:m], U[:m], status[:m]

@@ -18,6 +18,7 @@ simulations and in `cfgen check`.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -44,10 +45,19 @@ class Tableau:
         if len(self.a) != len(self.b) or any(len(r) != i for i, r in enumerate(self.a)):
             raise ValueError("an explicit tableau has row i of length i and one weight per stage")
 
-    @property
+    @functools.cached_property
     def c(self) -> tuple[Fraction, ...]:
         """The stage nodes, as fractions of the step."""
         return tuple(sum(row, Fraction(0)) for row in self.a)
+
+    @functools.cached_property
+    def row_weights(self) -> tuple[tuple[int, tuple[tuple[int, int], ...]], ...]:
+        """Each row of a over its common denominator (`_weights`), computed once, not every step."""
+        return tuple(_weights(row) for row in self.a)
+
+    @functools.cached_property
+    def b_weights(self) -> tuple[int, tuple[tuple[int, int], ...]]:
+        return _weights(self.b)
 
     @property
     def stability(self) -> tuple[Fraction, ...]:
@@ -63,17 +73,24 @@ class Tableau:
         return tuple(out)
 
 
-def _combine(y: Any, h: float, coeffs: Sequence[Fraction], ks: Sequence[Any]) -> Any:
+def _weights(coeffs: Sequence[Fraction]) -> tuple[int, tuple[tuple[int, int], ...]]:
+    """The common denominator d of the non-zero coefficients, and (index, integer weight) pairs."""
+    terms = [(i, c) for i, c in enumerate(coeffs) if c != 0]
+    if not terms:
+        return 1, ()
+    d = math.lcm(*(c.denominator for _, c in terms))
+    return d, tuple((i, int(c * d)) for i, c in terms)
+
+
+def _combine(y: Any, h: float, weights: tuple[int, tuple[tuple[int, int], ...]], ks: Sequence[Any]) -> Any:
     """y + (h / d) * (w_1 k_1 + w_2 k_2 + ...), the coefficients over their common denominator d
     (weight 0 left out, weight 1 not multiplied): for RK4 exactly y + h/6 * (k1 + 2 k2 + 2 k3 + k4)."""
-    terms = [(c, k) for c, k in zip(coeffs, ks, strict=False) if c != 0]
+    d, terms = weights
     if not terms:
         return y
-    d = math.lcm(*(c.denominator for c, _ in terms))
     total: Any = None
-    for c, k in terms:
-        w = int(c * d)
-        term = k if w == 1 else w * k
+    for i, w in terms:
+        term = ks[i] if w == 1 else w * ks[i]
         total = term if total is None else total + term
     return y + (h / d) * total
 
@@ -82,9 +99,9 @@ def explicit_rk(f: Callable[[Fraction, Any], Any], y: Any, h: float, tableau: Ta
     """One step of length h: f(c, q) is the rate at stage node c (a fraction of the step) and
     state q. Only + and * on the states: works on CasADi SX and NumPy arrays alike."""
     ks: list[Any] = []
-    for c, row in zip(tableau.c, tableau.a, strict=True):
+    for c, row in zip(tableau.c, tableau.row_weights, strict=True):
         ks.append(f(c, _combine(y, h, row, ks)))
-    return _combine(y, h, tableau.b, ks)
+    return _combine(y, h, tableau.b_weights, ks)
 
 
 EULER = Tableau.of([[]], [1])

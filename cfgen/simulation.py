@@ -90,6 +90,29 @@ def status_name(status: int) -> str:
     return "|".join(bits) or "OK"
 
 
+def _python_loop(controller, ref, plant, x, s, t, rows, dt: float, substeps: int) -> int:
+    """The sampled loop, one call per sample (and per plant evaluation): fills the rows
+    (X, ST, U, YR, STATUS) up to the last one recorded, which it returns (the first that escapes, or K)."""
+    X, ST, U, YR, STATUS = rows
+    K = len(t) - 1
+    with np.errstate(all="ignore"):
+        for k in range(K + 1):
+            y = ref.reference(t[k])
+            X[k], ST[k], YR[k] = x, s, y
+            r = ref.reference_input(t[k])  # y_r, or (y_r, y_r') with reference = exact
+            if k == K:
+                U[k] = controller.output(s, x, r)
+            else:
+                u, s_next = controller.step(s, x, r)
+                U[k] = u
+            STATUS[k] = int(getattr(controller, "status", 0))
+            if _escape(X[k], ST[k], float(U[k])) or k == K:
+                return k
+            x = plant_rk4(ref.plant if plant is None else plant, x, u, dt, substeps)
+            s = np.asarray(s_next, dtype=float)
+    return K
+
+
 def simulate_sampled(spec: Spec, duration: float, controller=None, plant=None, dt: float | None = None,
                      substeps: int = 10) -> Trajectory:
     """Sampled-data closed loop: the controller steps once per sample, u held over the sample,
@@ -117,26 +140,20 @@ def simulate_sampled(spec: Spec, duration: float, controller=None, plant=None, d
     U, YR = np.full(K + 1, np.nan), np.full(K + 1, np.nan)
     STATUS = np.zeros(K + 1, dtype=np.int64)
     x, s = ref.initial_x(), ref.initial_state()
-    diverged, msg, last = False, "", K
-    with np.errstate(all="ignore"):
-        for k in range(K + 1):
-            y = ref.reference(t[k])
-            X[k], ST[k], YR[k] = x, s, y
-            r = ref.reference_input(t[k])  # y_r, or (y_r, y_r') with reference = exact
-            if k == K:
-                U[k] = controller.output(s, x, r)
-            else:
-                u, s_next = controller.step(s, x, r)
-                U[k] = u
-            STATUS[k] = int(getattr(controller, "status", 0))
-            why = _escape(X[k], ST[k], float(U[k]))
-            if why:
-                diverged, last, msg = True, k, f"{why} at t = {t[k]:g}"
-                break
-            if k == K:
-                break
-            x = plant_rk4(ref.plant if plant is None else plant, x, u, dt, substeps)
-            s = np.asarray(s_next, dtype=float)
+    diverged, msg = False, ""
+    fast = getattr(controller, "sampled_loop", None)
+    if fast is not None and plant is not None and plant == getattr(controller, "plant", None):
+        # a compiled controller with its own compiled plant: the same loop in one C call
+        YR[:] = [ref.reference(tk) for tk in t]
+        r = np.array([np.atleast_1d(np.asarray(ref.reference_input(tk), dtype=float)) for tk in t])
+        Xc, Sc, Uc, Stc = fast(x, s, r, dt, substeps, X_LIMIT, STATE_LIMIT)
+        last = len(Uc) - 1
+        X[:last + 1], ST[:last + 1], U[:last + 1], STATUS[:last + 1] = Xc, Sc, Uc, Stc
+    else:
+        last = _python_loop(controller, ref, plant, x, s, t, (X, ST, U, YR, STATUS), dt, substeps)
+    why = _escape(X[last], ST[last], float(U[last]))
+    if why:
+        diverged, msg = True, f"{why} at t = {t[last]:g}"
     m = last + 1
     STATUS = STATUS[:m]
     refused = np.flatnonzero(STATUS & REFUSED)
