@@ -32,6 +32,15 @@ def paper_spec():
     return specmod.load(ROOT / "examples" / "paper.toml")
 
 
+@pytest.fixture(scope="session")
+def paper_sampled_20s():
+    """The reference's sampled loop of the paper's example over 20 s (dt = 1 ms, RK4 x 10): one
+    Python run (~10 s) shared by every test that needs it. Treat it as read-only."""
+    from cfgen.simulation import simulate_sampled
+
+    return simulate_sampled(specmod.load(ROOT / "examples" / "paper.toml"), 20.0)
+
+
 def cc() -> str:
     """The host C compiler, by cfgen's one policy (toolchain.host_cc: $CC, else cc, else gcc)."""
     return toolchain.host_cc()

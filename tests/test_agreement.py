@@ -45,8 +45,8 @@ def test_nonconstant_gain_is_used(controllers):
     assert abs(a - b) > 1e-3
 
 
-def test_closed_loop_paper_20s(controllers):
-    loop, ref, c = verify.closed_loop(controllers["paper"], 20.0)
+def test_closed_loop_paper_20s(controllers, paper_sampled_20s):
+    loop, ref, c = verify.closed_loop(controllers["paper"], 20.0, paper_sampled_20s)
     assert not ref.diverged and len(ref.t) == 20001
     assert max(loop.values()) < 1e-9, loop
     # and the run is a real one: the output tracks sin(t)

@@ -318,8 +318,8 @@ def test_paper_example_continuous_20s(paper_run):
     assert tr.u[k] == Reference(paper_spec()).output(tr.state[k], tr.x[k], math.sin(tr.t[k]))
 
 
-def test_paper_example_sampled_20s_matches_continuous(paper_run):
-    tr = simulate_sampled(paper_spec(), 20.0)
+def test_paper_example_sampled_20s_matches_continuous(paper_run, paper_sampled_20s):
+    tr = paper_sampled_20s
     assert not tr.diverged and len(tr.t) == 20001
     assert np.abs(tr.x - paper_run.x).max() < 0.02
     late = tr.t >= 10 - 1e-9
