@@ -318,6 +318,7 @@ def test_paper_example_continuous_20s(paper_run):
     assert tr.u[k] == Reference(paper_spec()).output(tr.state[k], tr.x[k], math.sin(tr.t[k]))
 
 
+@pytest.mark.xdist_group("paper_sampled_20s")  # one worker computes the shared run
 def test_paper_example_sampled_20s_matches_continuous(paper_run, paper_sampled_20s):
     tr = paper_sampled_20s
     assert not tr.diverged and len(tr.t) == 20001
