@@ -144,9 +144,10 @@ def simulate_sampled(spec: Spec, duration: float, controller=None, plant=None, d
     fast = getattr(controller, "sampled_loop", None)
     if fast is not None and plant is not None and plant == getattr(controller, "plant", None):
         # a compiled controller with its own compiled plant: the same loop in one C call
-        YR[:] = [ref.reference(tk) for tk in t]
-        r = np.array([np.atleast_1d(np.asarray(ref.reference_input(tk), dtype=float)) for tk in t])
-        Xc, Sc, Uc, Stc = fast(x, s, r, dt, substeps, X_LIMIT, STATE_LIMIT)
+        with np.errstate(all="ignore"):
+            YR[:] = [ref.reference(tk) for tk in t]
+            r = np.array([np.atleast_1d(np.asarray(ref.reference_input(tk), dtype=float)) for tk in t])
+            Xc, Sc, Uc, Stc = fast(x, s, r, dt, substeps, X_LIMIT, STATE_LIMIT)
         last = len(Uc) - 1
         X[:last + 1], ST[:last + 1], U[:last + 1], STATUS[:last + 1] = Xc, Sc, Uc, Stc
     else:
