@@ -53,14 +53,16 @@ def build(ctrl: Controller, prefix: str, real: str, dt: float, integrator: str) 
     ins += f", const {rt} *psi"  # the RBF features of x (cfgen.rbf)
     names = signal_names(ctrl)
 
-    def kernel(fn, what, sig, outs, notes):
-        return cprint.print_function(fn, f"{prefix}_{what}_kernel", sig, rt, real,
-                                     [read_state, read_x, read_yr, lambda k: f"psi[{k}]"], outs, notes,
-                                     ("s", "x", yname, "psi"), signal_marks(fn, lean.signals, names))
-
     lean = ctrl.lean
     if lean is None:
         raise ValueError("kernels.build needs a controller with lean functions (controller.build)")
+    lean_signals = lean.signals
+
+    def kernel(fn, what, sig, outs, notes):
+        return cprint.print_function(fn, f"{prefix}_{what}_kernel", sig, rt, real,
+                                     [read_state, read_x, read_yr, lambda k: f"psi[{k}]"], outs, notes,
+                                     ("s", "x", yname, "psi"), signal_marks(fn, lean_signals, names))
+
     output = kernel(lean.output, "output", f"{ins}, {rt} *u", [lambda k: "*u"], [u_note])
     # NAME_sim.c (simulation only) evaluates the RBF terms by the direct formulas: no psi input, so
     # the firmware file's NAME_rbf stays its only internal helper of that name (MISRA rule 5.9)

@@ -224,7 +224,8 @@ class StateLayout:
             groups.setdefault(b.extra, []).append(b)
         out = []
         for extra, blocks in groups.items():
-            cond = {0: f"i < {p}_N", 1: f"i <= {p}_N"}.get(extra, f"i < ({p}_N {'+' if extra > 0 else '-'} {abs(extra)})")
+            bound = f"({p}_N {'+' if extra > 0 else '-'} {abs(extra)})"
+            cond = {0: f"i < {p}_N", 1: f"i <= {p}_N"}.get(extra, f"i < {bound}")
             tests = [f"(isfinite({ptr}->{b.element('i', j)}) == 0)" for b in blocks
                      for j in (range(b.cols) if b.cols else [None])]
             out.append((cond, " || ".join(tests)))
