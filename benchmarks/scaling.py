@@ -71,6 +71,7 @@ int main(int argc, char **argv)
     {name}_state s0;
     {name}_real x[{n}];
     {name}_real u = 0;
+    {ref_decl}
     double acc = 0.0;
 
     {name}_init(&s0);
@@ -79,7 +80,7 @@ int main(int argc, char **argv)
         for (i = 0; i < {n}; i++) {{
             x[i] = ({name}_real)(0.1 * (i + 1) + 0.001 * (double)(k % 7));
         }}
-        if ({name}_step(&s, x, ({name}_real)0.0, &u) != 0) {{
+        if ({name}_step(&s, x, {ref_arg}, &u) != 0) {{
             refused++;
         }}
         acc += (double)u;
@@ -134,7 +135,10 @@ def measure(n: int, nodes: int, reps: int, steps: tuple[int, int], tmp: Path) ->
     subprocess.run([cc, "-std=c99", "-O2", "-c", str(c), "-o", str(obj)], check=True, cwd=folder)
     size = subprocess.run(["size", str(obj)], capture_output=True, text=True, check=True).stdout
     row["text"] = int(size.splitlines()[1].split()[0])
-    (folder / "driver.c").write_text(DRIVER.format(name=sp.name, n=n))
+    exact = sp.design.reference == "exact"  # the step takes r = (y_r, y_r')
+    ref_decl = f"const {sp.name}_real r[2] = {{0.0, 0.0}};" if exact else ""
+    (folder / "driver.c").write_text(DRIVER.format(name=sp.name, n=n, ref_decl=ref_decl,
+                                                   ref_arg="r" if exact else f"({sp.name}_real)0.0"))
     exe = folder / "driver"
     subprocess.run([cc, "-std=c99", "-O2", f"-I{folder}", str(folder / "driver.c"), str(obj), "-o", str(exe), "-lm"],
                    check=True, cwd=folder)

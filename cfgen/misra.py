@@ -16,6 +16,7 @@ import re
 import shutil
 import subprocess
 import sys
+import tempfile
 from importlib import resources
 from pathlib import Path
 
@@ -31,11 +32,13 @@ def suppressions_file() -> Path:
     return Path(str(resources.files(TEMPLATE_PACKAGE).joinpath(SUPPRESSIONS)))
 
 
-def command(folder: Path) -> list[str]:
+def command(folder: Path, build_dir: Path) -> list[str]:
+    """The cppcheck call; its dump and ctu-info files go to build_dir, never into the folder."""
     exe = shutil.which("cppcheck")
     if exe is None:
         raise SpecError("cppcheck", "not found on PATH: the MISRA gate needs cppcheck (apt-get install cppcheck)")
     return [exe, "--addon=misra", "--std=c99", "--language=c", "-q", "--error-exitcode=0", f"-I{folder}",
+            f"--cppcheck-build-dir={build_dir}",
             f"--suppressions-list={suppressions_file()}", "--inline-suppr", "--template=gcc", str(folder)]
 
 
@@ -43,7 +46,8 @@ def findings(folder: str | Path) -> list[str]:
     """Every finding of cppcheck (misra addon and cppcheck's own errors) on the folder, one line each:
     'paper.c:12:5: misra-c2012-15.6'. Empty: the folder passes."""
     folder = Path(folder).resolve()
-    res = subprocess.run(command(folder), capture_output=True, text=True, cwd=folder)
+    with tempfile.TemporaryDirectory(prefix="cfgen-misra-") as build_dir:
+        res = subprocess.run(command(folder, Path(build_dir)), capture_output=True, text=True, cwd=folder)
     out = []
     for line in (res.stdout + res.stderr).splitlines():
         m = _FINDING.match(line.strip())

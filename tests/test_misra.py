@@ -107,11 +107,13 @@ def test_kernels_name_their_signals():
     c = (GENERATED / "paper" / "paper.c").read_text()
     for kernel in ("paper_output_kernel", "paper_step_kernel"):
         body = c.split(f"static void {kernel}(")[1].split("\n}\n")[0]
-        for label in ("S_1 (error of step 1, sec. 3)", "S_2 (error of step 2, sec. 3)", "Psi_1 (RBF energy, Lemma 1)",
-                      "Psi_2 (RBF energy, Lemma 1)", "dphi_1 (eq. 23)", "alpha_2 (u, eq. 14, 19)",
+        for label in ("S_1 (error of step 1, sec. 3)", "S_2 (error of step 2, sec. 3)", "dphi_1 (eq. 23)",
+                      "alpha_2 (u, eq. 14, 19)",
                       "v_2 (input of command filter 2, eq. 3); alpha_1 (virtual law, eq. 14)"):
             line = next((ln for ln in body.splitlines() if f"/* {label}" in ln or f"; {label}" in ln), None)
             assert line is not None and re.match(r"\s+w\d+ = ", line), (kernel, label)
+    # Psi_i are the kernels' input psi[i], computed once per call by paper_rbf
+    assert "The RBF features of x, once per call: Psi_i at psi[i]" in c
     sim = (GENERATED / "paper" / "paper_sim.c").read_text()
     assert "/* S_2 (error of step 2, sec. 3) */" in sim
 

@@ -50,7 +50,7 @@ def test_figures_are_sane(quick):
     assert host["callgrind_steps"] == [300, 150]
     # an RBF step of n = 2, N = 30 is a few thousand instructions; the difference of two run
     # lengths leaves no setup cost (the first exp's dynamic-linker lookup alone is ~10,000)
-    assert 1_000 < host["instructions_per_step"] < 50_000
+    assert 200 < host["instructions_per_step"] < 50_000
     assert math.isfinite(host["ns_per_step"]) and host["ns_per_step"] > 0
     assert 1_000 < m4["instructions_per_step"] < 1_000_000       # soft double on the M4F
     assert "paper_step" in m4["functions"] and m4["functions"]["paper_step"] < m4["flash"]
@@ -59,9 +59,9 @@ def test_figures_are_sane(quick):
     assert m4["frames"]["paper_step"] <= m4["stack"]
     y = r["yardsticks"]
     for key in ("generated", "handwritten", "casadi"):
-        assert 1_000 < y[key]["host"]["instructions_per_step"] < 50_000, key
+        assert 200 < y[key]["host"]["instructions_per_step"] < 50_000, key
     assert y["generated"]["host"] == host                     # one replay, one driver
-    assert 1_000 < y["generated"]["m4_float"] < 50_000
+    assert 200 < y["generated"]["m4_float"] < 50_000
     assert 1_000 < y["handwritten"]["m4"]["instructions_per_step"] < 50_000
     assert y["handwritten"]["m4"]["flash"] > 0 and y["reference"]["ns_per_step"] > 0
     q = r["ratios"]
@@ -69,6 +69,10 @@ def test_figures_are_sane(quick):
         y["generated"]["host"]["instructions_per_step"] / y["handwritten"]["host"]["instructions_per_step"])
     assert q["m4_float_generated_over_handwritten"] == pytest.approx(
         y["generated"]["m4_float"] / y["handwritten"]["m4"]["instructions_per_step"])
+    # the cost bar: at most a quarter of the straightforward hand-written C, on both (counts,
+    # not times: callgrind and QEMU -icount are deterministic)
+    assert q["host_double_generated_over_handwritten"] <= 0.25
+    assert q["m4_float_generated_over_handwritten"] <= 0.25
 
 
 def test_markdown_names_the_machine(quick):

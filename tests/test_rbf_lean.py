@@ -49,7 +49,7 @@ int main(void)
 def rbf_of(folder: Path, name: str, size: str, xs: np.ndarray, real: str) -> np.ndarray:
     """NAME_rbf(x) of the compiled folder at each row of xs."""
     src = folder / "rbf_driver.c"
-    src.write_text(DRIVER.replace("NAME", name).replace("SIZE", size))
+    src.write_text(DRIVER.replace("NAME_N", f"{name.upper()}_N").replace("NAME", name).replace("SIZE", size))
     exe = folder / "rbf_driver"
     compile_c([*(STRICT_FLOAT if real == "float" else STRICT), "-O2", "-I", str(folder), str(src), "-lm",
                "-o", str(exe)])
@@ -102,7 +102,8 @@ def spec_of(paper: dict, name: str, real: str = "double", **rbf) -> specmod.Spec
 def check(sp, tmp_path: Path, count: int = 1500, seed: int = 1) -> str:
     folder = build(sp, tmp_path)
     weights = sp.design.network == "weights"
-    size = f"{sp.name}_N * {sp.name}_NODES" if weights else f"{sp.name}_N"
+    mp = sp.name.upper()  # the macros' prefix
+    size = f"{mp}_N * {mp}_NODES" if weights else f"{mp}_N"
     xs = sweep(sp.n, count, seed)
     if sp.codegen.real == "float":  # the C sees x rounded to float: so does the reference
         xs = xs.astype(np.float32).astype(np.float64)
@@ -151,5 +152,5 @@ def test_large_explicit_network_loops_over_a_table(paper_dict, tmp_path):
     rng = np.random.default_rng(5)
     centers = [[float(v) for v in rng.uniform(-3, 3, 2)] for _ in range(60)]
     text = check(spec_of(paper_dict, "ltab", centers=centers), tmp_path, count=600, seed=5)
-    assert "static const ltab_real ltab_rbf_centers[60][ltab_N]" in text
+    assert "static const ltab_real centers[60][LTAB_N]" in text
     assert exp_calls(text) == 1  # the loop's one call

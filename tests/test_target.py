@@ -136,7 +136,7 @@ def write_standin(root: Path, name: str, real: str = "float", *, transcendental:
     out.mkdir(parents=True, exist_ok=True)
     for fname, text in ((f"{name}.h", _H), (f"{name}.c", _C), (f"{name}_plant.h", _PH), (f"{name}_plant.c", _PC)):
         (out / fname).write_text(text.format(**sub))
-    spec = family.spec(2).renamed(name).with_codegen(real=real)
+    spec = specmod.load(ROOT / "examples" / "paper.toml").renamed(name).with_codegen(real=real)  # y_r as a scalar
     (out / "spec.json").write_text(json.dumps(spec.to_dict()))
     return out
 
@@ -365,7 +365,8 @@ def test_a_new_target_is_one_file(cortex_m7, tmp_path, capsys):
             and "(`arm-none-eabi-gcc -mcpu=cortex-m7 -mthumb -mfloat-abi=hard -mfpu=fpv5-d16 -O2`)" in readme
             and "`cfgen build --target cortex-m7` measures yours" in readme)
     spec = family.spec(2)
-    elfs = [t.build_firmware(out, tmp_path / f"fw_{t.name}", 500, spec.initial.x, "sinf(t)") for t in (cortex_m7, M4)]
+    r = ("sinf(t)", "cosf(t)")  # the family's reference = "exact": r = (y_r, y_r')
+    elfs = [t.build_firmware(out, tmp_path / f"fw_{t.name}", 500, spec.initial.x, r) for t in (cortex_m7, M4)]
     readelf = M4.tool("readelf")
     fp_arch = [re.search(r"Tag_FP_arch: (.*)", toolchain.run([readelf, "-A", str(e)])).group(1) for e in elfs]
     assert fp_arch[0].startswith("FPv5") and not fp_arch[1].startswith("FPv5"), fp_arch
