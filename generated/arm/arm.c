@@ -48,11 +48,11 @@ static arm_real arm_rbf_term(const arm_real t[ARM_N], int i, arm_real m)
     /* a_k = 2 / w_k^2 */
     static const arm_real a[ARM_N] = { 0.2222222222222222, 0.2222222222222222, 0.2222222222222222 };
     arm_real e = 0.0;
-    arm_real dk;
     int k;
 
     for (k = 0; k <= i; k++) {
-        dk = t[k] - (m * arm_rbf_d[k]);
+        const arm_real dk = t[k] - (m * arm_rbf_d[k]);
+
         e += (a[k] * dk) * dk;
     }
     return exp(-e);
@@ -68,17 +68,16 @@ static arm_real arm_rbf_walk(const arm_real t[ARM_N], int i, int j0, arm_real up
     static const arm_real G[ARM_N] = { 0.9811548622316812, 0.9626648636808695, 0.9445233117000836 };
     static const arm_real H[ARM_N] = { 0.5651019575899338, 0.31934022247197524, 0.18045978485611816 };
     const arm_real g = G[i];
-    arm_real start;
-    arm_real ratio;
-    arm_real term;
     arm_real sum = 0.0;
     int step;
-    int count;
-    int first;
-    int last;
-    int m;
 
     for (step = 1; step >= -1; step -= 2) {
+        arm_real start;
+        arm_real ratio;
+        arm_real term;
+        int count;
+        int first;
+
         if (step > 0) {
             count = 29 - j0;
             start = up;
@@ -89,6 +88,9 @@ static arm_real arm_rbf_walk(const arm_real t[ARM_N], int i, int j0, arm_real up
         ratio = start;
         term = t0;
         for (first = 0; first <= count; first += 30) {  /* a block: nodes first .. first + 29 */
+            int last;
+            int m;
+
             if (first > 0) {
                 term = arm_rbf_term(t, i, (arm_real)step * (arm_real)first);
                 start *= H[i];
@@ -135,17 +137,18 @@ static void arm_rbf(const arm_real x[ARM_N], arm_real psi[ARM_N])
     static const arm_real E[ARM_N] = { 0.9905326154305477, 0.9811548622316812, 0.9718658918287459 };
     arm_real t[ARM_N];
     arm_real b = 0.0;
-    arm_real b0;
-    arm_real jf;
-    arm_real t0;
-    arm_real up;
-    arm_real down;
-    arm_real e;
     int i;
-    int k;
-    int j0;
 
     for (i = 0; i < ARM_N; i++) {
+        arm_real b0 = 0.0;
+        arm_real jf;
+        arm_real t0;
+        arm_real up;
+        arm_real down;
+        arm_real e;
+        int k;
+        int j0;
+
         b += ad[i] * (x[i] - lo[i]);
         jf = b / arm_rbf_A[i];  /* the peak, in nodes from node 0 */
         if (!(jf > 0.0)) {
@@ -156,7 +159,6 @@ static void arm_rbf(const arm_real x[ARM_N], arm_real psi[ARM_N])
             jf += 0.5;
             j0 = (int)jf;
         }
-        b0 = 0.0;
         for (k = 0; k <= i; k++) {
             t[k] = x[k] - (lo[k] + ((arm_real)j0 * arm_rbf_d[k]));
             b0 += ad[k] * t[k];
@@ -616,10 +618,11 @@ void arm_init(arm_state *s)
 arm_status arm_output(const arm_state *s, const arm_real x[ARM_N], arm_real y_r, arm_real *u)
 {
     arm_real v = 0.0;
-    arm_real psi[ARM_N];
     arm_status status = arm_check_inputs(x, y_r);
 
     if (status == ARM_OK) {
+        arm_real psi[ARM_N];
+
         arm_rbf(x, psi);
         arm_output_kernel(s, x, y_r, psi, &v);
         status = arm_check_u(v);
@@ -631,11 +634,12 @@ arm_status arm_step(arm_state *s, const arm_real x[ARM_N], arm_real y_r, arm_rea
 {
     arm_state next;
     arm_real v = 0.0;
-    arm_real psi[ARM_N];
     arm_status status = arm_check_inputs(x, y_r);
 
     next = *s;
     if (status == ARM_OK) {
+        arm_real psi[ARM_N];
+
         arm_rbf(x, psi);
         arm_step_kernel(s, x, y_r, psi, &v, &next);
         status = arm_check_u(v);

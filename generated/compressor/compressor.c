@@ -48,11 +48,11 @@ static compressor_real compressor_rbf_term(const compressor_real t[COMPRESSOR_N]
     /* a_k = 2 / w_k^2 */
     static const compressor_real a[COMPRESSOR_N] = { 0.2222222222222222, 0.2222222222222222 };
     compressor_real e = 0.0;
-    compressor_real dk;
     int k;
 
     for (k = 0; k <= i; k++) {
-        dk = t[k] - (m * compressor_rbf_d[k]);
+        const compressor_real dk = t[k] - (m * compressor_rbf_d[k]);
+
         e += (a[k] * dk) * dk;
     }
     return exp(-e);
@@ -68,17 +68,16 @@ static compressor_real compressor_rbf_walk(const compressor_real t[COMPRESSOR_N]
     static const compressor_real G[COMPRESSOR_N] = { 0.9811548622316812, 0.9626648636808695 };
     static const compressor_real H[COMPRESSOR_N] = { 0.5651019575899338, 0.31934022247197524 };
     const compressor_real g = G[i];
-    compressor_real start;
-    compressor_real ratio;
-    compressor_real term;
     compressor_real sum = 0.0;
     int step;
-    int count;
-    int first;
-    int last;
-    int m;
 
     for (step = 1; step >= -1; step -= 2) {
+        compressor_real start;
+        compressor_real ratio;
+        compressor_real term;
+        int count;
+        int first;
+
         if (step > 0) {
             count = 29 - j0;
             start = up;
@@ -89,6 +88,9 @@ static compressor_real compressor_rbf_walk(const compressor_real t[COMPRESSOR_N]
         ratio = start;
         term = t0;
         for (first = 0; first <= count; first += 30) {  /* a block: nodes first .. first + 29 */
+            int last;
+            int m;
+
             if (first > 0) {
                 term = compressor_rbf_term(t, i, (compressor_real)step * (compressor_real)first);
                 start *= H[i];
@@ -135,17 +137,18 @@ static void compressor_rbf(const compressor_real x[COMPRESSOR_N], compressor_rea
     static const compressor_real E[COMPRESSOR_N] = { 0.9905326154305477, 0.9811548622316812 };
     compressor_real t[COMPRESSOR_N];
     compressor_real b = 0.0;
-    compressor_real b0;
-    compressor_real jf;
-    compressor_real t0;
-    compressor_real up;
-    compressor_real down;
-    compressor_real e;
     int i;
-    int k;
-    int j0;
 
     for (i = 0; i < COMPRESSOR_N; i++) {
+        compressor_real b0 = 0.0;
+        compressor_real jf;
+        compressor_real t0;
+        compressor_real up;
+        compressor_real down;
+        compressor_real e;
+        int k;
+        int j0;
+
         b += ad[i] * (x[i] - lo[i]);
         jf = b / compressor_rbf_A[i];  /* the peak, in nodes from node 0 */
         if (!(jf > 0.0)) {
@@ -156,7 +159,6 @@ static void compressor_rbf(const compressor_real x[COMPRESSOR_N], compressor_rea
             jf += 0.5;
             j0 = (int)jf;
         }
-        b0 = 0.0;
         for (k = 0; k <= i; k++) {
             t[k] = x[k] - (lo[k] + ((compressor_real)j0 * compressor_rbf_d[k]));
             b0 += ad[k] * t[k];
@@ -589,10 +591,11 @@ void compressor_init(compressor_state *s)
 compressor_status compressor_output(const compressor_state *s, const compressor_real x[COMPRESSOR_N], compressor_real y_r, compressor_real *u)
 {
     compressor_real v = 0.0;
-    compressor_real psi[COMPRESSOR_N];
     compressor_status status = compressor_check_inputs(x, y_r);
 
     if (status == COMPRESSOR_OK) {
+        compressor_real psi[COMPRESSOR_N];
+
         compressor_rbf(x, psi);
         compressor_output_kernel(s, x, y_r, psi, &v);
         status = compressor_check_u(v);
@@ -604,11 +607,12 @@ compressor_status compressor_step(compressor_state *s, const compressor_real x[C
 {
     compressor_state next;
     compressor_real v = 0.0;
-    compressor_real psi[COMPRESSOR_N];
     compressor_status status = compressor_check_inputs(x, y_r);
 
     next = *s;
     if (status == COMPRESSOR_OK) {
+        compressor_real psi[COMPRESSOR_N];
+
         compressor_rbf(x, psi);
         compressor_step_kernel(s, x, y_r, psi, &v, &next);
         status = compressor_check_u(v);

@@ -46,11 +46,11 @@ static order1_real order1_rbf_term(const order1_real t[ORDER1_N], int i, order1_
     /* a_k = 2 / w_k^2 */
     static const order1_real a[ORDER1_N] = { 0.2222222222222222 };
     order1_real e = 0.0;
-    order1_real dk;
     int k;
 
     for (k = 0; k <= i; k++) {
-        dk = t[k] - (m * order1_rbf_d[k]);
+        const order1_real dk = t[k] - (m * order1_rbf_d[k]);
+
         e += (a[k] * dk) * dk;
     }
     return exp(-e);
@@ -66,17 +66,16 @@ static order1_real order1_rbf_walk(const order1_real t[ORDER1_N], int i, int j0,
     static const order1_real G[ORDER1_N] = { 0.9811548622316812 };
     static const order1_real H[ORDER1_N] = { 0.5651019575899338 };
     const order1_real g = G[i];
-    order1_real start;
-    order1_real ratio;
-    order1_real term;
     order1_real sum = 0.0;
     int step;
-    int count;
-    int first;
-    int last;
-    int m;
 
     for (step = 1; step >= -1; step -= 2) {
+        order1_real start;
+        order1_real ratio;
+        order1_real term;
+        int count;
+        int first;
+
         if (step > 0) {
             count = 29 - j0;
             start = up;
@@ -87,6 +86,9 @@ static order1_real order1_rbf_walk(const order1_real t[ORDER1_N], int i, int j0,
         ratio = start;
         term = t0;
         for (first = 0; first <= count; first += 30) {  /* a block: nodes first .. first + 29 */
+            int last;
+            int m;
+
             if (first > 0) {
                 term = order1_rbf_term(t, i, (order1_real)step * (order1_real)first);
                 start *= H[i];
@@ -133,17 +135,18 @@ static void order1_rbf(const order1_real x[ORDER1_N], order1_real psi[ORDER1_N])
     static const order1_real E[ORDER1_N] = { 0.9905326154305477 };
     order1_real t[ORDER1_N];
     order1_real b = 0.0;
-    order1_real b0;
-    order1_real jf;
-    order1_real t0;
-    order1_real up;
-    order1_real down;
-    order1_real e;
     int i;
-    int k;
-    int j0;
 
     for (i = 0; i < ORDER1_N; i++) {
+        order1_real b0 = 0.0;
+        order1_real jf;
+        order1_real t0;
+        order1_real up;
+        order1_real down;
+        order1_real e;
+        int k;
+        int j0;
+
         b += ad[i] * (x[i] - lo[i]);
         jf = b / order1_rbf_A[i];  /* the peak, in nodes from node 0 */
         if (!(jf > 0.0)) {
@@ -154,7 +157,6 @@ static void order1_rbf(const order1_real x[ORDER1_N], order1_real psi[ORDER1_N])
             jf += 0.5;
             j0 = (int)jf;
         }
-        b0 = 0.0;
         for (k = 0; k <= i; k++) {
             t[k] = x[k] - (lo[k] + ((order1_real)j0 * order1_rbf_d[k]));
             b0 += ad[k] * t[k];
@@ -400,10 +402,11 @@ void order1_init(order1_state *s)
 order1_status order1_output(const order1_state *s, const order1_real x[ORDER1_N], const order1_real r[ORDER1_NR], order1_real *u)
 {
     order1_real v = 0.0;
-    order1_real psi[ORDER1_N];
     order1_status status = order1_check_inputs(x, r);
 
     if (status == ORDER1_OK) {
+        order1_real psi[ORDER1_N];
+
         order1_rbf(x, psi);
         order1_output_kernel(s, x, r, psi, &v);
         status = order1_check_u(v);
@@ -415,11 +418,12 @@ order1_status order1_step(order1_state *s, const order1_real x[ORDER1_N], const 
 {
     order1_state next;
     order1_real v = 0.0;
-    order1_real psi[ORDER1_N];
     order1_status status = order1_check_inputs(x, r);
 
     next = *s;
     if (status == ORDER1_OK) {
+        order1_real psi[ORDER1_N];
+
         order1_rbf(x, psi);
         order1_step_kernel(s, x, r, psi, &v, &next);
         status = order1_check_u(v);

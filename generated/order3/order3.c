@@ -46,11 +46,11 @@ static order3_real order3_rbf_term(const order3_real t[ORDER3_N], int i, order3_
     /* a_k = 2 / w_k^2 */
     static const order3_real a[ORDER3_N] = { 0.2222222222222222, 0.2222222222222222, 0.2222222222222222 };
     order3_real e = 0.0;
-    order3_real dk;
     int k;
 
     for (k = 0; k <= i; k++) {
-        dk = t[k] - (m * order3_rbf_d[k]);
+        const order3_real dk = t[k] - (m * order3_rbf_d[k]);
+
         e += (a[k] * dk) * dk;
     }
     return exp(-e);
@@ -66,17 +66,16 @@ static order3_real order3_rbf_walk(const order3_real t[ORDER3_N], int i, int j0,
     static const order3_real G[ORDER3_N] = { 0.9811548622316812, 0.9626648636808695, 0.9445233117000836 };
     static const order3_real H[ORDER3_N] = { 0.5651019575899338, 0.31934022247197524, 0.18045978485611816 };
     const order3_real g = G[i];
-    order3_real start;
-    order3_real ratio;
-    order3_real term;
     order3_real sum = 0.0;
     int step;
-    int count;
-    int first;
-    int last;
-    int m;
 
     for (step = 1; step >= -1; step -= 2) {
+        order3_real start;
+        order3_real ratio;
+        order3_real term;
+        int count;
+        int first;
+
         if (step > 0) {
             count = 29 - j0;
             start = up;
@@ -87,6 +86,9 @@ static order3_real order3_rbf_walk(const order3_real t[ORDER3_N], int i, int j0,
         ratio = start;
         term = t0;
         for (first = 0; first <= count; first += 30) {  /* a block: nodes first .. first + 29 */
+            int last;
+            int m;
+
             if (first > 0) {
                 term = order3_rbf_term(t, i, (order3_real)step * (order3_real)first);
                 start *= H[i];
@@ -133,17 +135,18 @@ static void order3_rbf(const order3_real x[ORDER3_N], order3_real psi[ORDER3_N])
     static const order3_real E[ORDER3_N] = { 0.9905326154305477, 0.9811548622316812, 0.9718658918287459 };
     order3_real t[ORDER3_N];
     order3_real b = 0.0;
-    order3_real b0;
-    order3_real jf;
-    order3_real t0;
-    order3_real up;
-    order3_real down;
-    order3_real e;
     int i;
-    int k;
-    int j0;
 
     for (i = 0; i < ORDER3_N; i++) {
+        order3_real b0 = 0.0;
+        order3_real jf;
+        order3_real t0;
+        order3_real up;
+        order3_real down;
+        order3_real e;
+        int k;
+        int j0;
+
         b += ad[i] * (x[i] - lo[i]);
         jf = b / order3_rbf_A[i];  /* the peak, in nodes from node 0 */
         if (!(jf > 0.0)) {
@@ -154,7 +157,6 @@ static void order3_rbf(const order3_real x[ORDER3_N], order3_real psi[ORDER3_N])
             jf += 0.5;
             j0 = (int)jf;
         }
-        b0 = 0.0;
         for (k = 0; k <= i; k++) {
             t[k] = x[k] - (lo[k] + ((order3_real)j0 * order3_rbf_d[k]));
             b0 += ad[k] * t[k];
@@ -747,10 +749,11 @@ void order3_init(order3_state *s)
 order3_status order3_output(const order3_state *s, const order3_real x[ORDER3_N], const order3_real r[ORDER3_NR], order3_real *u)
 {
     order3_real v = 0.0;
-    order3_real psi[ORDER3_N];
     order3_status status = order3_check_inputs(x, r);
 
     if (status == ORDER3_OK) {
+        order3_real psi[ORDER3_N];
+
         order3_rbf(x, psi);
         order3_output_kernel(s, x, r, psi, &v);
         status = order3_check_u(v);
@@ -762,11 +765,12 @@ order3_status order3_step(order3_state *s, const order3_real x[ORDER3_N], const 
 {
     order3_state next;
     order3_real v = 0.0;
-    order3_real psi[ORDER3_N];
     order3_status status = order3_check_inputs(x, r);
 
     next = *s;
     if (status == ORDER3_OK) {
+        order3_real psi[ORDER3_N];
+
         order3_rbf(x, psi);
         order3_step_kernel(s, x, r, psi, &v, &next);
         status = order3_check_u(v);

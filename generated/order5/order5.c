@@ -46,11 +46,11 @@ static order5_real order5_rbf_term(const order5_real t[ORDER5_N], int i, order5_
     /* a_k = 2 / w_k^2 */
     static const order5_real a[ORDER5_N] = { 0.2222222222222222, 0.2222222222222222, 0.2222222222222222, 0.2222222222222222, 0.2222222222222222 };
     order5_real e = 0.0;
-    order5_real dk;
     int k;
 
     for (k = 0; k <= i; k++) {
-        dk = t[k] - (m * order5_rbf_d[k]);
+        const order5_real dk = t[k] - (m * order5_rbf_d[k]);
+
         e += (a[k] * dk) * dk;
     }
     return exp(-e);
@@ -66,17 +66,16 @@ static order5_real order5_rbf_walk(const order5_real t[ORDER5_N], int i, int j0,
     static const order5_real G[ORDER5_N] = { 0.9811548622316812, 0.9626648636808695, 0.9445233117000836, 0.9267236397657069, 0.9092594051011644 };
     static const order5_real H[ORDER5_N] = { 0.5651019575899338, 0.31934022247197524, 0.18045978485611816, 0.10197817768845065, 0.057628067843197565 };
     const order5_real g = G[i];
-    order5_real start;
-    order5_real ratio;
-    order5_real term;
     order5_real sum = 0.0;
     int step;
-    int count;
-    int first;
-    int last;
-    int m;
 
     for (step = 1; step >= -1; step -= 2) {
+        order5_real start;
+        order5_real ratio;
+        order5_real term;
+        int count;
+        int first;
+
         if (step > 0) {
             count = 29 - j0;
             start = up;
@@ -87,6 +86,9 @@ static order5_real order5_rbf_walk(const order5_real t[ORDER5_N], int i, int j0,
         ratio = start;
         term = t0;
         for (first = 0; first <= count; first += 30) {  /* a block: nodes first .. first + 29 */
+            int last;
+            int m;
+
             if (first > 0) {
                 term = order5_rbf_term(t, i, (order5_real)step * (order5_real)first);
                 start *= H[i];
@@ -133,17 +135,18 @@ static void order5_rbf(const order5_real x[ORDER5_N], order5_real psi[ORDER5_N])
     static const order5_real E[ORDER5_N] = { 0.9905326154305477, 0.9811548622316812, 0.9718658918287459, 0.9626648636808695, 0.9535509452049032 };
     order5_real t[ORDER5_N];
     order5_real b = 0.0;
-    order5_real b0;
-    order5_real jf;
-    order5_real t0;
-    order5_real up;
-    order5_real down;
-    order5_real e;
     int i;
-    int k;
-    int j0;
 
     for (i = 0; i < ORDER5_N; i++) {
+        order5_real b0 = 0.0;
+        order5_real jf;
+        order5_real t0;
+        order5_real up;
+        order5_real down;
+        order5_real e;
+        int k;
+        int j0;
+
         b += ad[i] * (x[i] - lo[i]);
         jf = b / order5_rbf_A[i];  /* the peak, in nodes from node 0 */
         if (!(jf > 0.0)) {
@@ -154,7 +157,6 @@ static void order5_rbf(const order5_real x[ORDER5_N], order5_real psi[ORDER5_N])
             jf += 0.5;
             j0 = (int)jf;
         }
-        b0 = 0.0;
         for (k = 0; k <= i; k++) {
             t[k] = x[k] - (lo[k] + ((order5_real)j0 * order5_rbf_d[k]));
             b0 += ad[k] * t[k];
@@ -1075,10 +1077,11 @@ void order5_init(order5_state *s)
 order5_status order5_output(const order5_state *s, const order5_real x[ORDER5_N], const order5_real r[ORDER5_NR], order5_real *u)
 {
     order5_real v = 0.0;
-    order5_real psi[ORDER5_N];
     order5_status status = order5_check_inputs(x, r);
 
     if (status == ORDER5_OK) {
+        order5_real psi[ORDER5_N];
+
         order5_rbf(x, psi);
         order5_output_kernel(s, x, r, psi, &v);
         status = order5_check_u(v);
@@ -1090,11 +1093,12 @@ order5_status order5_step(order5_state *s, const order5_real x[ORDER5_N], const 
 {
     order5_state next;
     order5_real v = 0.0;
-    order5_real psi[ORDER5_N];
     order5_status status = order5_check_inputs(x, r);
 
     next = *s;
     if (status == ORDER5_OK) {
+        order5_real psi[ORDER5_N];
+
         order5_rbf(x, psi);
         order5_step_kernel(s, x, r, psi, &v, &next);
         status = order5_check_u(v);

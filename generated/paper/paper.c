@@ -48,11 +48,11 @@ static paper_real paper_rbf_term(const paper_real t[PAPER_N], int i, paper_real 
     /* a_k = 2 / w_k^2 */
     static const paper_real a[PAPER_N] = { 0.2222222222222222, 0.2222222222222222 };
     paper_real e = 0.0;
-    paper_real dk;
     int k;
 
     for (k = 0; k <= i; k++) {
-        dk = t[k] - (m * paper_rbf_d[k]);
+        const paper_real dk = t[k] - (m * paper_rbf_d[k]);
+
         e += (a[k] * dk) * dk;
     }
     return exp(-e);
@@ -68,17 +68,16 @@ static paper_real paper_rbf_walk(const paper_real t[PAPER_N], int i, int j0, pap
     static const paper_real G[PAPER_N] = { 0.9811548622316812, 0.9626648636808695 };
     static const paper_real H[PAPER_N] = { 0.5651019575899338, 0.31934022247197524 };
     const paper_real g = G[i];
-    paper_real start;
-    paper_real ratio;
-    paper_real term;
     paper_real sum = 0.0;
     int step;
-    int count;
-    int first;
-    int last;
-    int m;
 
     for (step = 1; step >= -1; step -= 2) {
+        paper_real start;
+        paper_real ratio;
+        paper_real term;
+        int count;
+        int first;
+
         if (step > 0) {
             count = 29 - j0;
             start = up;
@@ -89,6 +88,9 @@ static paper_real paper_rbf_walk(const paper_real t[PAPER_N], int i, int j0, pap
         ratio = start;
         term = t0;
         for (first = 0; first <= count; first += 30) {  /* a block: nodes first .. first + 29 */
+            int last;
+            int m;
+
             if (first > 0) {
                 term = paper_rbf_term(t, i, (paper_real)step * (paper_real)first);
                 start *= H[i];
@@ -135,17 +137,18 @@ static void paper_rbf(const paper_real x[PAPER_N], paper_real psi[PAPER_N])
     static const paper_real E[PAPER_N] = { 0.9905326154305477, 0.9811548622316812 };
     paper_real t[PAPER_N];
     paper_real b = 0.0;
-    paper_real b0;
-    paper_real jf;
-    paper_real t0;
-    paper_real up;
-    paper_real down;
-    paper_real e;
     int i;
-    int k;
-    int j0;
 
     for (i = 0; i < PAPER_N; i++) {
+        paper_real b0 = 0.0;
+        paper_real jf;
+        paper_real t0;
+        paper_real up;
+        paper_real down;
+        paper_real e;
+        int k;
+        int j0;
+
         b += ad[i] * (x[i] - lo[i]);
         jf = b / paper_rbf_A[i];  /* the peak, in nodes from node 0 */
         if (!(jf > 0.0)) {
@@ -156,7 +159,6 @@ static void paper_rbf(const paper_real x[PAPER_N], paper_real psi[PAPER_N])
             jf += 0.5;
             j0 = (int)jf;
         }
-        b0 = 0.0;
         for (k = 0; k <= i; k++) {
             t[k] = x[k] - (lo[k] + ((paper_real)j0 * paper_rbf_d[k]));
             b0 += ad[k] * t[k];
@@ -511,10 +513,11 @@ void paper_init(paper_state *s)
 paper_status paper_output(const paper_state *s, const paper_real x[PAPER_N], paper_real y_r, paper_real *u)
 {
     paper_real v = 0.0;
-    paper_real psi[PAPER_N];
     paper_status status = paper_check_inputs(x, y_r);
 
     if (status == PAPER_OK) {
+        paper_real psi[PAPER_N];
+
         paper_rbf(x, psi);
         paper_output_kernel(s, x, y_r, psi, &v);
         status = paper_check_u(v);
@@ -526,11 +529,12 @@ paper_status paper_step(paper_state *s, const paper_real x[PAPER_N], paper_real 
 {
     paper_state next;
     paper_real v = 0.0;
-    paper_real psi[PAPER_N];
     paper_status status = paper_check_inputs(x, y_r);
 
     next = *s;
     if (status == PAPER_OK) {
+        paper_real psi[PAPER_N];
+
         paper_rbf(x, psi);
         paper_step_kernel(s, x, y_r, psi, &v, &next);
         status = paper_check_u(v);

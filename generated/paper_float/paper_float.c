@@ -48,11 +48,11 @@ static paper_float_real paper_float_rbf_term(const paper_float_real t[PAPER_FLOA
     /* a_k = 2 / w_k^2 */
     static const paper_float_real a[PAPER_FLOAT_N] = { 0.22222222f, 0.22222222f };
     paper_float_real e = 0.0f;
-    paper_float_real dk;
     int k;
 
     for (k = 0; k <= i; k++) {
-        dk = t[k] - (m * paper_float_rbf_d[k]);
+        const paper_float_real dk = t[k] - (m * paper_float_rbf_d[k]);
+
         e += (a[k] * dk) * dk;
     }
     return expf(-e);
@@ -68,17 +68,16 @@ static paper_float_real paper_float_rbf_walk(const paper_float_real t[PAPER_FLOA
     static const paper_float_real G[PAPER_FLOAT_N] = { 0.98115486f, 0.96266484f };
     static const paper_float_real H[PAPER_FLOAT_N] = { 0.565102f, 0.31934023f };
     const paper_float_real g = G[i];
-    paper_float_real start;
-    paper_float_real ratio;
-    paper_float_real term;
     paper_float_real sum = 0.0f;
     int step;
-    int count;
-    int first;
-    int last;
-    int m;
 
     for (step = 1; step >= -1; step -= 2) {
+        paper_float_real start;
+        paper_float_real ratio;
+        paper_float_real term;
+        int count;
+        int first;
+
         if (step > 0) {
             count = 29 - j0;
             start = up;
@@ -89,6 +88,9 @@ static paper_float_real paper_float_rbf_walk(const paper_float_real t[PAPER_FLOA
         ratio = start;
         term = t0;
         for (first = 0; first <= count; first += 30) {  /* a block: nodes first .. first + 29 */
+            int last;
+            int m;
+
             if (first > 0) {
                 term = paper_float_rbf_term(t, i, (paper_float_real)step * (paper_float_real)first);
                 start *= H[i];
@@ -135,17 +137,18 @@ static void paper_float_rbf(const paper_float_real x[PAPER_FLOAT_N], paper_float
     static const paper_float_real E[PAPER_FLOAT_N] = { 0.99053264f, 0.98115486f };
     paper_float_real t[PAPER_FLOAT_N];
     paper_float_real b = 0.0f;
-    paper_float_real b0;
-    paper_float_real jf;
-    paper_float_real t0;
-    paper_float_real up;
-    paper_float_real down;
-    paper_float_real e;
     int i;
-    int k;
-    int j0;
 
     for (i = 0; i < PAPER_FLOAT_N; i++) {
+        paper_float_real b0 = 0.0f;
+        paper_float_real jf;
+        paper_float_real t0;
+        paper_float_real up;
+        paper_float_real down;
+        paper_float_real e;
+        int k;
+        int j0;
+
         b += ad[i] * (x[i] - lo[i]);
         jf = b / paper_float_rbf_A[i];  /* the peak, in nodes from node 0 */
         if (!(jf > 0.0f)) {
@@ -156,7 +159,6 @@ static void paper_float_rbf(const paper_float_real x[PAPER_FLOAT_N], paper_float
             jf += 0.5f;
             j0 = (int)jf;
         }
-        b0 = 0.0f;
         for (k = 0; k <= i; k++) {
             t[k] = x[k] - (lo[k] + ((paper_float_real)j0 * paper_float_rbf_d[k]));
             b0 += ad[k] * t[k];
@@ -511,10 +513,11 @@ void paper_float_init(paper_float_state *s)
 paper_float_status paper_float_output(const paper_float_state *s, const paper_float_real x[PAPER_FLOAT_N], paper_float_real y_r, paper_float_real *u)
 {
     paper_float_real v = 0.0f;
-    paper_float_real psi[PAPER_FLOAT_N];
     paper_float_status status = paper_float_check_inputs(x, y_r);
 
     if (status == PAPER_FLOAT_OK) {
+        paper_float_real psi[PAPER_FLOAT_N];
+
         paper_float_rbf(x, psi);
         paper_float_output_kernel(s, x, y_r, psi, &v);
         status = paper_float_check_u(v);
@@ -526,11 +529,12 @@ paper_float_status paper_float_step(paper_float_state *s, const paper_float_real
 {
     paper_float_state next;
     paper_float_real v = 0.0f;
-    paper_float_real psi[PAPER_FLOAT_N];
     paper_float_status status = paper_float_check_inputs(x, y_r);
 
     next = *s;
     if (status == PAPER_FLOAT_OK) {
+        paper_float_real psi[PAPER_FLOAT_N];
+
         paper_float_rbf(x, psi);
         paper_float_step_kernel(s, x, y_r, psi, &v, &next);
         status = paper_float_check_u(v);

@@ -48,11 +48,11 @@ static varying_gain_real varying_gain_rbf_term(const varying_gain_real t[VARYING
     /* a_k = 2 / w_k^2 */
     static const varying_gain_real a[VARYING_GAIN_N] = { 0.2222222222222222, 0.2222222222222222 };
     varying_gain_real e = 0.0;
-    varying_gain_real dk;
     int k;
 
     for (k = 0; k <= i; k++) {
-        dk = t[k] - (m * varying_gain_rbf_d[k]);
+        const varying_gain_real dk = t[k] - (m * varying_gain_rbf_d[k]);
+
         e += (a[k] * dk) * dk;
     }
     return exp(-e);
@@ -68,17 +68,16 @@ static varying_gain_real varying_gain_rbf_walk(const varying_gain_real t[VARYING
     static const varying_gain_real G[VARYING_GAIN_N] = { 0.9811548622316812, 0.9626648636808695 };
     static const varying_gain_real H[VARYING_GAIN_N] = { 0.5651019575899338, 0.31934022247197524 };
     const varying_gain_real g = G[i];
-    varying_gain_real start;
-    varying_gain_real ratio;
-    varying_gain_real term;
     varying_gain_real sum = 0.0;
     int step;
-    int count;
-    int first;
-    int last;
-    int m;
 
     for (step = 1; step >= -1; step -= 2) {
+        varying_gain_real start;
+        varying_gain_real ratio;
+        varying_gain_real term;
+        int count;
+        int first;
+
         if (step > 0) {
             count = 29 - j0;
             start = up;
@@ -89,6 +88,9 @@ static varying_gain_real varying_gain_rbf_walk(const varying_gain_real t[VARYING
         ratio = start;
         term = t0;
         for (first = 0; first <= count; first += 30) {  /* a block: nodes first .. first + 29 */
+            int last;
+            int m;
+
             if (first > 0) {
                 term = varying_gain_rbf_term(t, i, (varying_gain_real)step * (varying_gain_real)first);
                 start *= H[i];
@@ -135,17 +137,18 @@ static void varying_gain_rbf(const varying_gain_real x[VARYING_GAIN_N], varying_
     static const varying_gain_real E[VARYING_GAIN_N] = { 0.9905326154305477, 0.9811548622316812 };
     varying_gain_real t[VARYING_GAIN_N];
     varying_gain_real b = 0.0;
-    varying_gain_real b0;
-    varying_gain_real jf;
-    varying_gain_real t0;
-    varying_gain_real up;
-    varying_gain_real down;
-    varying_gain_real e;
     int i;
-    int k;
-    int j0;
 
     for (i = 0; i < VARYING_GAIN_N; i++) {
+        varying_gain_real b0 = 0.0;
+        varying_gain_real jf;
+        varying_gain_real t0;
+        varying_gain_real up;
+        varying_gain_real down;
+        varying_gain_real e;
+        int k;
+        int j0;
+
         b += ad[i] * (x[i] - lo[i]);
         jf = b / varying_gain_rbf_A[i];  /* the peak, in nodes from node 0 */
         if (!(jf > 0.0)) {
@@ -156,7 +159,6 @@ static void varying_gain_rbf(const varying_gain_real x[VARYING_GAIN_N], varying_
             jf += 0.5;
             j0 = (int)jf;
         }
-        b0 = 0.0;
         for (k = 0; k <= i; k++) {
             t[k] = x[k] - (lo[k] + ((varying_gain_real)j0 * varying_gain_rbf_d[k]));
             b0 += ad[k] * t[k];
@@ -547,10 +549,11 @@ void varying_gain_init(varying_gain_state *s)
 varying_gain_status varying_gain_output(const varying_gain_state *s, const varying_gain_real x[VARYING_GAIN_N], varying_gain_real y_r, varying_gain_real *u)
 {
     varying_gain_real v = 0.0;
-    varying_gain_real psi[VARYING_GAIN_N];
     varying_gain_status status = varying_gain_check_inputs(x, y_r);
 
     if (status == VARYING_GAIN_OK) {
+        varying_gain_real psi[VARYING_GAIN_N];
+
         varying_gain_rbf(x, psi);
         varying_gain_output_kernel(s, x, y_r, psi, &v);
         status = varying_gain_check_u(v);
@@ -562,11 +565,12 @@ varying_gain_status varying_gain_step(varying_gain_state *s, const varying_gain_
 {
     varying_gain_state next;
     varying_gain_real v = 0.0;
-    varying_gain_real psi[VARYING_GAIN_N];
     varying_gain_status status = varying_gain_check_inputs(x, y_r);
 
     next = *s;
     if (status == VARYING_GAIN_OK) {
+        varying_gain_real psi[VARYING_GAIN_N];
+
         varying_gain_rbf(x, psi);
         varying_gain_step_kernel(s, x, y_r, psi, &v, &next);
         status = varying_gain_check_u(v);
