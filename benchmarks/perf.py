@@ -99,12 +99,20 @@ def record_inputs(spec: Spec, steps: int) -> np.ndarray:
     m = min(m, steps)
     if m < 4:
         raise SystemExit(f"{spec.name}: the closed loop gives only {m} good samples to replay")
-    return np.column_stack([tr.x[:m], tr.y_r[:m]]).astype(np.float64)
+    ref = designs.reference(spec)  # the step's reference input: y_r, or (y_r, y_r') with reference = exact
+    r = np.array([np.atleast_1d(np.asarray(ref.reference_input(t), dtype=float)) for t in tr.t[:m]])
+    return np.column_stack([tr.x[:m], r]).astype(np.float64)
 
 
-def c_reference(spec: Spec) -> str:
-    """The spec's y_r(t) as the C expression the firmware main evaluates (sin -> sinf in float)."""
-    text = spec.y_r.canonical
+def c_reference(spec: Spec) -> str | tuple[str, str]:
+    """The spec's y_r(t) as the C expression the firmware main evaluates (sin -> sinf in float);
+    with reference = "exact" the pair (y_r, y_r')."""
+    if spec.design.reference == "exact":
+        return _c_text(spec, spec.y_r.canonical), _c_text(spec, spec.y_r.derivative("t").canonical)
+    return _c_text(spec, spec.y_r.canonical)
+
+
+def _c_text(spec: Spec, text: str) -> str:
     if not re.fullmatch(r"[0-9t.*+\-/() e]*((sin|cos|exp)\([0-9t.*+\-/() e]*\)[0-9t.*+\-/() e]*)*", text):
         raise SystemExit(f"{spec.name}: y_r = {text} has no C spelling here (benchmarks/perf.py c_reference)")
     return re.sub(r"\b(sin|cos|exp)\(", r"\1f(", text) if spec.codegen.real == "float" else text
@@ -114,6 +122,7 @@ def c_reference(spec: Spec) -> str:
 ADAPTER = """/* perf.py adapter: {what} */
 #include "{header}"
 #define BENCH_N {n}
+#define BENCH_NR {nr}
 typedef {real} bench_real;
 {body}
 #include "perf_driver.c"
@@ -121,11 +130,11 @@ typedef {real} bench_real;
 
 
 def build_driver(workdir: Path, label: str, header: str, n: int, real: str, body: str,
-                 sources: list[Path], includes: list[Path], what: str) -> Path:
+                 sources: list[Path], includes: list[Path], what: str, nr: int = 1) -> Path:
     """Compile the replay driver (perf_driver.c) around an adapter calling one step function."""
     workdir.mkdir(parents=True, exist_ok=True)
     adapter = workdir / f"adapter_{label}.c"
-    adapter.write_text(ADAPTER.format(what=what, header=header, n=n, real=real, body=body))
+    adapter.write_text(ADAPTER.format(what=what, header=header, n=n, nr=nr, real=real, body=body))
     exe = workdir / f"driver_{label}"
     inc = [f"-I{p}" for p in (*includes, BENCH)]
     toolchain.run([toolchain.host_cc(), *HOST_FLAGS, *inc, str(adapter), *map(str, sources), "-lm", "-o", str(exe)],
@@ -137,20 +146,21 @@ def generated_driver(folder: Path, workdir: Path) -> tuple[Path, str]:
     """The driver of a generated folder's NAME_step; (executable, the function callgrind counts)."""
     spec = load_spec(folder)
     name = spec.name
+    nr = 2 if spec.design.reference == "exact" else 1
     body = (f"static {name}_state bench_s;\n"
             f"static void bench_init(void) {{ {name}_init(&bench_s); }}\n"
-            f"static int bench_step(const bench_real x[BENCH_N], bench_real y_r, bench_real *u)\n"
-            f"{{ return (int){name}_step(&bench_s, x, y_r, u); }}")
+            f"static int bench_step(const bench_real x[BENCH_N], const bench_real *r, bench_real *u)\n"
+            f"{{ return (int){name}_step(&bench_s, x, {'r' if nr > 1 else 'r[0]'}, u); }}")
     exe = build_driver(workdir, name, f"{name}.h", spec.n, f"{name}_real", body, [folder / f"{name}.c"], [folder],
-                       f"{name}_step of {folder.name}")
+                       f"{name}_step of {folder.name}", nr)
     return exe, f"{name}_step"
 
 
 def handwritten_driver(workdir: Path) -> tuple[Path, str]:
     body = ("static paper_hw_state bench_s;\n"
             "static void bench_init(void) { paper_hw_init(&bench_s); }\n"
-            "static int bench_step(const bench_real x[BENCH_N], bench_real y_r, bench_real *u)\n"
-            "{ return paper_hw_step(&bench_s, x, y_r, u); }")
+            "static int bench_step(const bench_real x[BENCH_N], const bench_real *r, bench_real *u)\n"
+            "{ return paper_hw_step(&bench_s, x, r[0], u); }")
     exe = build_driver(workdir, "handwritten", "paper_step.h", 2, "hw_real", body, [HANDWRITTEN / "paper_step.c"],
                        [HANDWRITTEN], "the hand-written step, benchmarks/handwritten/paper_step.c, double")
     return exe, HW_STEP
@@ -180,13 +190,14 @@ def casadi_driver(spec: Spec, workdir: Path) -> tuple[Path, str]:
             f"static const casadi_real *bench_arg[{f.sz_arg()}];\n"
             f"static casadi_real *bench_res[{f.sz_res()}];\n"
             "static void bench_init(void) { memcpy(bench_s, bench_s0, sizeof bench_s); }\n"
-            "static int bench_step(const bench_real x[BENCH_N], bench_real y_r, bench_real *u)\n"
-            "{\n    bench_arg[0] = bench_s; bench_arg[1] = x; bench_arg[2] = &y_r;\n"
+            "static int bench_step(const bench_real x[BENCH_N], const bench_real *r, bench_real *u)\n"
+            "{\n    bench_arg[0] = bench_s; bench_arg[1] = x; bench_arg[2] = r;\n"
             "    bench_res[0] = u; bench_res[1] = bench_next;\n"
             f"    {CASADI_STEP}(bench_arg, bench_res, bench_iw, bench_w, 0);\n"
             "    memcpy(bench_s, bench_next, sizeof bench_s);\n    return 0;\n}")
     exe = build_driver(workdir, "casadi", f"{CASADI_STEP}.h", spec.n, "casadi_real", body,
-                       [workdir / f"{CASADI_STEP}.c"], [workdir], "CasADi's CodeGenerator on cfgen's step function")
+                       [workdir / f"{CASADI_STEP}.c"], [workdir], "CasADi's CodeGenerator on cfgen's step function",
+                       f.size1_in(2))
     return exe, CASADI_STEP
 
 

@@ -6,13 +6,14 @@
  *     BENCH_N                      plant order
  *     typedef ... bench_real;      the step's real type
  *     static void bench_init(void);
- *     static int bench_step(const bench_real x[BENCH_N], bench_real y_r, bench_real *u);
+ *     BENCH_NR                     reference reals per sample (1: y_r; 2: y_r, y_r')
+ *     static int bench_step(const bench_real x[BENCH_N], const bench_real *r, bench_real *u);
  * the adapter calling the measured step function, compiled in its own translation unit.
  *
  *     driver INPUTS STEPS count          run STEPS samples once (for callgrind)
  *     driver INPUTS STEPS trace          the same, printing "status u" per sample (u as %a)
  *     driver INPUTS STEPS time REPEATS   REPEATS timed runs; prints the median ns per sample
- * INPUTS holds STEPS rows of BENCH_N + 1 doubles (x_1..x_n, y_r), native byte order.
+ * INPUTS holds STEPS rows of BENCH_N + BENCH_NR doubles (x_1..x_n, r), native byte order.
  * Compiled with -D_POSIX_C_SOURCE=199309L (clock_gettime). Each run starts from bench_init().
  * Prints "refused=R" (samples whose status has a bit
  * above bit 0, i.e. not OK or SATURATED) last.
@@ -31,7 +32,7 @@ static long run(const bench_real *x, const bench_real *yr, long steps, int trace
     bench_real u = 0;
     bench_init();
     for (k = 0; k < steps; ++k) {
-        const int rc = bench_step(x + k * BENCH_N, yr[k], &u);
+        const int rc = bench_step(x + k * BENCH_N, yr + k * BENCH_NR, &u);
         if ((rc & ~1) != 0) {
             ++refused;
         }
@@ -68,21 +69,23 @@ int main(int argc, char **argv)
         fprintf(stderr, "usage: %s INPUTS STEPS count|trace|time [REPEATS]\n", argv[0]);
         return 1;
     }
-    raw = malloc(sizeof *raw * (size_t)steps * (BENCH_N + 1));
+    raw = malloc(sizeof *raw * (size_t)steps * (BENCH_N + BENCH_NR));
     x = malloc(sizeof *x * (size_t)steps * BENCH_N);
-    yr = malloc(sizeof *yr * (size_t)steps);
+    yr = malloc(sizeof *yr * (size_t)steps * BENCH_NR);
     f = fopen(argv[1], "rb");
     if (raw == NULL || x == NULL || yr == NULL || f == NULL
-        || fread(raw, sizeof *raw, (size_t)steps * (BENCH_N + 1), f) != (size_t)steps * (BENCH_N + 1)) {
+        || fread(raw, sizeof *raw, (size_t)steps * (BENCH_N + BENCH_NR), f) != (size_t)steps * (BENCH_N + BENCH_NR)) {
         fprintf(stderr, "cannot read %ld samples from %s\n", steps, argv[1]);
         return 1;
     }
     fclose(f);
     for (k = 0; k < steps; ++k) {
         for (i = 0; i < BENCH_N; ++i) {
-            x[k * BENCH_N + i] = (bench_real)raw[k * (BENCH_N + 1) + i];
+            x[k * BENCH_N + i] = (bench_real)raw[k * (BENCH_N + BENCH_NR) + i];
         }
-        yr[k] = (bench_real)raw[k * (BENCH_N + 1) + BENCH_N];
+        for (i = 0; i < BENCH_NR; ++i) {
+            yr[k * BENCH_NR + i] = (bench_real)raw[k * (BENCH_N + BENCH_NR) + BENCH_N + i];
+        }
     }
     if (!strcmp(argv[3], "count") || !strcmp(argv[3], "trace")) {
         refused = run(x, yr, steps, argv[3][0] == 't');
