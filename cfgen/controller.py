@@ -283,11 +283,32 @@ class _Blocks:
         return self.rb.width if self.rb.widths is None else tuple(self.rb.widths[: i + 1])
 
     def Psi(self, i, x):  # Lemma 1, on xbar_i = (x_1..x_i): the symbol psi[i] (network = "norm")
-        energy = self.d.rbf_energy([x[k] for k in range(i + 1)], self.centers[:, : i + 1], self.widths(i))
+        if not self.weights and i in self.values:  # its value is built once (x is the model's x)
+            return self.psi[i]
+        energy = self._energy(i, x)
         if self.weights:  # only for the signals (the weights law reads the nodes)
             return energy
-        self.values.setdefault(i, [energy])
+        self.values[i] = [energy]
         return self.psi[i]
+
+    def _energy(self, i, x):
+        """Psi_i's expression (Lemma 1). With the module's rbf_energy and one width, the partial sums
+        |xbar_k - mu_j|^2 are shared across i (built once for all i, not n(n+1)/2 times; the C is
+        the same: CasADi's cse merged them already)."""
+        if self.d.rbf_energy is not rbf_energy or self.rb.widths is not None or any(
+                isinstance(v, ca.SX) for v in np.ravel(self.centers)) or isinstance(self.rb.width, ca.SX):
+            return self.d.rbf_energy([x[k] for k in range(i + 1)], self.centers[:, : i + 1], self.widths(i))
+        if getattr(self, "_d2_x", None) is not x:
+            self._d2_x = x
+            self._d2: list[list[Any]] = []
+        while len(self._d2) <= i:
+            k = len(self._d2)
+            prev = self._d2[-1] if self._d2 else [0] * len(self.centers)
+            self._d2.append([p + (x[k] - float(mu[k])) ** 2 for p, mu in zip(prev, self.centers, strict=True)])
+        total = 0
+        for d2 in self._d2[i]:
+            total = total + ca.exp(-2.0 / self.rb.width**2 * d2)
+        return total
 
     def phi(self, i, x):  # network = "weights": the nodes (symbols psi[i N + j]) and the bias node of step i
         nodes = self.d.rbf_nodes([x[k] for k in range(i + 1)], self.centers[:, : i + 1],

@@ -67,17 +67,51 @@ def _to_double(M: mpmath.matrix, tiny: float) -> np.ndarray:
     return out
 
 
-def _zoh_at(A: np.ndarray, B: np.ndarray, tau: float, digits: int, tiny: float) -> tuple[np.ndarray, np.ndarray]:
+def diagonal_blocks(A: np.ndarray) -> list[list[int]]:
+    """The index sets of A's diagonal blocks (the connected components of its sparsity pattern),
+    each sorted, in order of their first index. e^{A s} is block diagonal with them."""
     m = A.shape[0]
-    with mpmath.workdps(digits):
-        aug = mpmath.zeros(2 * m, 2 * m)
-        At = _mp_matrix(A, tau)
-        for i in range(m):
+    seen = [False] * m
+    out = []
+    for start in range(m):
+        if seen[start]:
+            continue
+        comp, todo, seen[start] = [], [start], True
+        while todo:
+            i = todo.pop()
+            comp.append(i)
             for j in range(m):
-                aug[i, j] = At[i, j]
-            aug[i, m + i] = mpmath.mpf(tau)
-        G = mpmath.expm(aug)[:m, m:]
-        return _to_double(_mp_matrix(A) * G, tiny), _to_double(G * _mp_matrix(B), tiny)
+                if not seen[j] and (A[i, j] != 0 or A[j, i] != 0):
+                    seen[j] = True
+                    todo.append(j)
+        out.append(sorted(comp))
+    return out
+
+
+def _zoh_at(A: np.ndarray, B: np.ndarray, tau: float, digits: int, tiny: float) -> tuple[np.ndarray, np.ndarray]:
+    """A G(tau) and G(tau) B, G(tau) = integral_0^tau e^{A s} ds, block by block (G is block diagonal
+    with `diagonal_blocks(A)`: the command filters of the standard and none compensations are
+    independent 2 x 2 blocks), equal blocks computed once."""
+    m = A.shape[0]
+    AG, GB = np.zeros((m, m)), np.zeros((m, B.shape[1]))
+    with mpmath.workdps(digits):
+        done: dict[bytes, tuple[np.ndarray, mpmath.matrix]] = {}  # filters with the same beta, gamma: once
+        for idx in diagonal_blocks(A):
+            k = len(idx)
+            Ab = np.ascontiguousarray(A[np.ix_(idx, idx)])
+            key = Ab.tobytes() + bytes([k])
+            if key not in done:
+                aug = mpmath.zeros(2 * k, 2 * k)
+                At = _mp_matrix(Ab, tau)
+                for i in range(k):
+                    for j in range(k):
+                        aug[i, j] = At[i, j]
+                    aug[i, k + i] = mpmath.mpf(tau)
+                Gb = mpmath.expm(aug)[:k, k:]
+                done[key] = (_to_double(_mp_matrix(Ab) * Gb, tiny), Gb)
+            AG[np.ix_(idx, idx)], Gb = done[key]
+            GB[idx, :] = _to_double(Gb * _mp_matrix(np.ascontiguousarray(B[idx, :])), tiny)
+    return AG, GB
 
 
 def zoh_matrices(A: np.ndarray, B: np.ndarray, tau: float, tiny: float = 0.0,

@@ -59,7 +59,7 @@ class Tableau:
     def b_weights(self) -> tuple[int, tuple[tuple[int, int], ...]]:
         return _weights(self.b)
 
-    @property
+    @functools.cached_property
     def stability(self) -> tuple[Fraction, ...]:
         """Coefficients of the stability polynomial R(z) = sum_k p_k z^k: p_0 = 1, p_k = b^T A^(k-1) 1."""
         s = len(self.b)
