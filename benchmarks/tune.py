@@ -27,6 +27,7 @@ sys.path.insert(0, str(ROOT))
 
 from cfgen import family, parametric, tune  # noqa: E402
 from cfgen import spec as specmod  # noqa: E402
+from cfgen.errors import SpecError  # noqa: E402
 from cfgen.simulation import simulate_sampled  # noqa: E402
 
 OUT = ROOT / "benchmarks" / "results"
@@ -88,13 +89,20 @@ def main() -> None:
     for label, path, u, keep, seconds in cases:
         t = time.perf_counter()
         stem = specmod.load(path).name + ("_keep_design" if keep else "")
-        out, conf, prob = tune.tune_file(path, OUT / "tuned" / f"{stem}.toml", u, args.budget, args.evaluations,
-                                         keep_design=keep, force=True, duration=seconds)
+        bound = "the actuator" if u is None else f"{u:g}"
+        try:
+            out, conf, prob = tune.tune_file(path, OUT / "tuned" / f"{stem}.toml", u, args.budget, args.evaluations,
+                                             keep_design=keep, force=True, duration=seconds)
+        except SpecError as exc:  # tune's own one-line refusal, e.g. no candidate the reference confirms
+            (OUT / "tuned" / f"{stem}.toml").unlink(missing_ok=True)
+            lines.append(f"| {label} | {bound} | | | **not confirmed**: {exc.message} | | "
+                         f"{time.perf_counter() - t:.0f} s | |")
+            print(lines[-1], flush=True)
+            continue
         secs = time.perf_counter() - t
         ref, own = conf.reference, out.own
         own_txt = (f"{own.run.peak:.4g} / {own.run.rms:.4g}, {own.run.peak_u:.4g}" if own.feasible
                    else own.reason)
-        bound = "the actuator" if u is None else f"{u:g}"
         lines.append(f"| {label} | {bound} | {own_txt} | {conf.design} | {ref['peak_abs_error_2nd_half']:.4g} / "
                      f"{ref['rms_error_2nd_half']:.4g}, {ref['peak_abs_u']:.4g} | {out.evaluations}, "
                      f"{out.stopped_by} | {secs:.0f} s | {params(conf)} |")

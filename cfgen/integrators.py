@@ -60,6 +60,20 @@ class Tableau:
         return _weights(self.b)
 
     @functools.cached_property
+    def gain_terms(self) -> tuple[tuple[int, int, float], ...]:
+        """(k, mode, value) per term p_k z^k of R(z), k >= 1, for `stability_gain`: mode 0 p_k = 1,
+        mode 1 p_k = 1 / value (divided, exactly as 1 / d), mode 2 p_k = value (multiplied)."""
+        out = []
+        for k, p in enumerate(self.stability[1:], start=1):
+            if p == 1:
+                out.append((k, 0, 1.0))
+            elif p.numerator == 1:
+                out.append((k, 1, float(p.denominator)))
+            else:
+                out.append((k, 2, float(p)))
+        return tuple(out)
+
+    @functools.cached_property
     def stability(self) -> tuple[Fraction, ...]:
         """Coefficients of the stability polynomial R(z) = sum_k p_k z^k: p_0 = 1, p_k = b^T A^(k-1) 1."""
         s = len(self.b)
@@ -111,9 +125,9 @@ RK4 = Tableau.of([[], ["1/2"], [0, "1/2"], [0, 0, 1]], ["1/6", "1/3", "1/3", "1/
 def stability_gain(tableau: Tableau, z: complex) -> float:
     """|R(z)|, the method's amplification of y' = lam y over one step, z = h lam."""
     total: complex = 1
-    for k, p in enumerate(tableau.stability[1:], start=1):
+    for k, mode, v in tableau.gain_terms:
         zk = z if k == 1 else z**k
-        term = zk if p == 1 else (zk / p.denominator if p.numerator == 1 else zk * float(p))
+        term = zk if mode == 0 else (zk / v if mode == 1 else zk * v)
         total = total + term
     return abs(total)
 
