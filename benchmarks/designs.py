@@ -65,7 +65,7 @@ def tracking(work: Path) -> list[str]:
         for name, seconds in EXAMPLES:
             sp = case_spec(name, design, compensation)
             if sp is None:
-                cells.append("not tuned")
+                cells.append("no tune confirmed (tune.md)")
                 continue
             folder = work / f"case{k}_{name}"
             generate.build(sp, folder)
