@@ -286,10 +286,11 @@ class Problem:
 
 def problem(spec: Spec, duration: float, u_max: float | None, w_u: float = W_U,
             u_ref: float | None = None) -> Problem:
-    """The tuning problem of a spec with its design: its loop (euler or rk4, the spec's or rk4 for zoh-*) and
-    cost (u_ref: given, so that the costs of several designs compare, else as the module states)."""
+    """The tuning problem of a spec with its design: its loop (euler for euler and zoh-euler, rk4 for
+    rk4 and zoh-rk4) and cost (u_ref: given, so that the costs of several designs compare, else as the
+    module states)."""
     integ = spec.codegen.integrator
-    tuning = integ if integ in ("euler", "rk4") else "rk4"
+    tuning = "euler" if integ in ("euler", "zoh-euler") else "rk4"  # the explicit method of the same order
     loop = parametric.Loop(spec, tuning)
     lo, hi = spec.actuator.u_min, spec.actuator.u_max
     if u_max is not None:
