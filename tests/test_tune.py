@@ -139,3 +139,13 @@ def test_tune_refuses_what_it_cannot_search_yet(paper_spec, change):
     with pytest.raises(SpecError) as exc:
         tune.search(sp, evaluations=2, starts=1)
     assert "cfgen tune" in str(exc.value) and "\n" not in str(exc.value)
+
+
+@pytest.mark.parametrize("integrator, searched", [("euler", "euler"), ("zoh-euler", "euler"), ("rk4", "rk4"),
+                                                  ("zoh-rk4", "rk4")])
+def test_the_search_runs_the_explicit_method_of_the_spec_s_order(paper_spec, integrator, searched):
+    """zoh-* specs are searched with the explicit method of the same order, and both must be stable at dt
+    (searched with rk4, the compressor's zoh-euler candidates diverged under zoh-euler)."""
+    prob = tune.problem(paper_spec.with_codegen(integrator=integrator), 2.0, None)
+    assert prob.loop.integrator == searched
+    assert prob.integrators == tuple(dict.fromkeys((integrator, searched)))
