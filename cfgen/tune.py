@@ -483,14 +483,30 @@ def confirm(prob: Problem, ev: Evaluation, design: str) -> Confirmation | str:
     return Confirmation(tuned, ev, design, m, lin.describe(), lim.dt_max)
 
 
+def confirmation_ranks(count: int, tries: int = 3) -> list[int]:
+    """The ranks of the feasible candidates tried, best first: the `tries` best, then ranks 4, 8, 16, ...
+    (the best's neighbours tend to fail the same way when the search loop's integrator is the explicit
+    stand-in of a zoh-* one; further down the ranking are other regions), and the last (often the spec's own)."""
+    ranks = list(range(min(tries, count)))
+    r = 4
+    while r < count:
+        ranks.append(r)
+        r *= 2
+    if count and count - 1 not in ranks:
+        ranks.append(count - 1)
+    return ranks
+
+
 def confirm_best(problems: dict[str, Problem], out: Outcome, tries: int = 3) -> Confirmation:
-    """The best feasible candidate that the reference confirms (the next best when it does not)."""
+    """The best feasible candidate that the reference confirms (`confirmation_ranks`)."""
     reasons = []
-    for cost, _, ev, design in out.feasible[:tries]:
+    for rank in confirmation_ranks(len(out.feasible), tries):
+        cost, _, ev, design = out.feasible[rank]
         res = confirm(problems[design], ev, design)
         if isinstance(res, Confirmation):
             return res
-        reasons.append(f"cost {cost:.4g}: {res}")
+        if len(reasons) < 3:
+            reasons.append(f"cost {cost:.4g}: {res}")
     spec = next(iter(problems.values())).spec
     raise SpecError(str(spec.source or spec.name),
                     "the reference confirmed none of the best candidates (" + "; ".join(reasons) + ")")

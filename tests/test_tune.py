@@ -149,3 +149,10 @@ def test_the_search_runs_the_explicit_method_of_the_spec_s_order(paper_spec, int
     prob = tune.problem(paper_spec.with_codegen(integrator=integrator), 2.0, None)
     assert prob.loop.integrator == searched
     assert prob.integrators == tuple(dict.fromkeys((integrator, searched)))
+
+
+def test_confirmation_tries_the_best_then_further_down_the_ranking():
+    assert tune.confirmation_ranks(0) == []
+    assert tune.confirmation_ranks(2) == [0, 1]
+    assert tune.confirmation_ranks(5) == [0, 1, 2, 4]
+    assert tune.confirmation_ranks(40) == [0, 1, 2, 4, 8, 16, 32, 39]
