@@ -499,7 +499,7 @@ def confirmation_ranks(count: int, tries: int = 3) -> list[int]:
 
 def confirm_best(problems: dict[str, Problem], out: Outcome, tries: int = 3) -> Confirmation:
     """The best feasible candidate that the reference confirms (`confirmation_ranks`)."""
-    reasons = []
+    reasons: list[str] = []
     for rank in confirmation_ranks(len(out.feasible), tries):
         cost, _, ev, design = out.feasible[rank]
         res = confirm(problems[design], ev, design)
