@@ -261,6 +261,8 @@ class _Blocks:
         # they stand for, so a kernel can take them as an input computed once per call (cfgen.rbf).
         self.psi = ca.SX.sym("psi", model.n * (self.rb.nodes if self.weights else 1))
         self.values: dict[int, list] = {}
+        self._d2_x: Any = None  # the x of the partial sums _d2[k][j] = |xbar_{k+1} - mu_j|^2 (_energy)
+        self._d2: list[list[Any]] = []
 
     def dphi(self, i, phi, z1, v):  # eq. 23, row i (0-based), phi_0 = 0
         prev = phi[i - 1] if i > 0 else 0.0
@@ -295,12 +297,10 @@ class _Blocks:
         """Psi_i's expression (Lemma 1). With the module's rbf_energy and one width, the partial sums
         |xbar_k - mu_j|^2 are shared across i (built once for all i, not n(n+1)/2 times; the C is
         the same: CasADi's cse merged them already)."""
-        if self.d.rbf_energy is not rbf_energy or self.rb.widths is not None or any(
-                isinstance(v, ca.SX) for v in np.ravel(self.centers)) or isinstance(self.rb.width, ca.SX):
+        if self.d.rbf_energy is not rbf_energy or self.rb.widths is not None or isinstance(self.rb.width, ca.SX):
             return self.d.rbf_energy([x[k] for k in range(i + 1)], self.centers[:, : i + 1], self.widths(i))
-        if getattr(self, "_d2_x", None) is not x:
-            self._d2_x = x
-            self._d2: list[list[Any]] = []
+        if self._d2_x is not x:
+            self._d2_x, self._d2 = x, []
         while len(self._d2) <= i:
             k = len(self._d2)
             prev = self._d2[-1] if self._d2 else [0] * len(self.centers)
