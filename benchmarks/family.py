@@ -3,7 +3,9 @@
 For N = 1..10: the member's generated C (double) in the compiled closed loop (cfgen.harness: C
 step, C plant by RK4, u held), 20 s at the member's dt: bounded or not, peak and RMS
 |y - sin(t)| on [10, 20] s, peak |u| over the run, refused samples; and the largest real part of
-the loop linearized at the initial state (continuous, theta frozen; cfgen.check.linearize).
+the loop linearized at the initial state (continuous, theta frozen; cfgen.check.linearize), with
+its transient amplification max_t ||e^{At}||_2 over t in (0, 1] s (how far from normal the loop
+is: a perturbation can grow by that factor before it decays, even where the loop is stable).
 N = 9 and 10 are beyond the family's documented range (1..8) and are built the same way.
 
     .venv/bin/python benchmarks/family.py [--max-order N]
@@ -15,10 +17,23 @@ import argparse
 import tempfile
 from pathlib import Path
 
+import numpy as np
+from scipy.linalg import expm
+
 from cfgen import check, family, generate, harness
 
 ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "benchmarks" / "results" / "family.md"
+
+
+def amplification(A: np.ndarray) -> float:
+    """max ||e^{At}||_2 over t = 0.01, 0.02, ..., 1 s."""
+    step = expm(A * 0.01)
+    E, out = np.eye(len(A)), 1.0
+    for _ in range(100):
+        E = E @ step
+        out = max(out, float(np.linalg.norm(E, 2)))
+    return out
 
 
 def row(n: int, work: Path) -> str:
@@ -28,11 +43,13 @@ def row(n: int, work: Path) -> str:
     r = harness.run(harness.compile_loop(folder, work, name=f"loop{n}"), steps=round(20.0 / sp.codegen.dt),
                     tail=0.5)
     refused = sum(int(v) for k, v in r.counts.items() if k.startswith("err"))
-    eig = max(e.real for e in check.linearize(sp).eigenvalues)
+    lin = check.linearize(sp)
+    eig = max(e.real for e in lin.eigenvalues)
+    sat = r.counts["saturated"]
     track = (f"{r.tail_max:.3g} | {r.tail_rms:.3g}" if r.bounded else "- | -")
     ok = "yes" if r.bounded and r.tail_max <= 0.05 and refused == 0 else "**no**"
-    return (f"| {n} | {'yes' if r.bounded else '**no**'} | {track} | {r.max_u:.3g} | {refused} | {eig:.3g} | "
-            f"{ok} |")
+    return (f"| {n} | {'yes' if r.bounded else '**no**'} | {track} | {r.max_u:.3g} | {sat} | {refused} | {eig:.3g} | "
+            f"{amplification(lin.A):.2g} | {ok} |")
 
 
 def main() -> None:
@@ -42,8 +59,9 @@ def main() -> None:
     lines = ["# The --order N family", "", "Written by `.venv/bin/python benchmarks/family.py` (cfgen/family.py has "
              "the plant and the design rule). Compiled C closed loop, 20 s; errors on [10, 20] s; tracks: bounded, "
              "no refused sample and peak error <= 0.05.", "",
-             "| N | bounded | peak \\|y - y_r\\| | RMS | peak \\|u\\| | refused samples | largest Re(eig), "
-             "linearized at x0 | tracks to 0.05 |", "|---:|---|---:|---:|---:|---:|---:|---|"]
+             "| N | bounded | peak \\|y - y_r\\| | RMS | peak \\|u\\| | clamped samples | refused samples | "
+             "largest Re(eig), linearized at x0 | max ||e^{At}|| | tracks to 0.05 |",
+             "|---:|---|---:|---:|---:|---:|---:|---:|---:|---|"]
     with tempfile.TemporaryDirectory(prefix="cfgen-family-") as tmp:
         for n in range(1, args.max_order + 1):
             lines.append(row(n, Path(tmp)))

@@ -14,20 +14,29 @@ controller tracks it with a plausible input. Here the exact-tracking input stays
 
 Design rule (DESIGN, a function of nothing but N; the paper's own parameters stay in
 examples/paper.toml): compensation = "standard" (Farrell et al. 2009, stable at every order
-where the paper's eq. 23 with a = b = 3 is not, docs/designs.md), reference = "exact" (no lag
-of filter 1), k_i = 5, eps_i = 0.3 (stronger network damping than the paper's 1: the
-floor of |y - y_r| falls from 0.08 to 0.015 at N = 1, 2), h = 20, sigma = 0.1, beta = 200
-(40 x k, above the loop bandwidth), gamma = 2, integrator zoh-rk4 (the filters solved
-exactly, no dt limit from beta). The initial state is the exact-tracking trajectory at t = 0
-and each filter starts at its command (z_{i,1} = x_i(0), z_{i,2} = x_i'(0)/beta), so the loop
-starts without a filter transient.
+where the paper's eq. 23 with a = b = 3 is not, docs/designs.md; its xi_N' = -k_N xi_N +
+g_N (sat(u0) - u0) absorbs the actuator clamp), reference = "exact" (no lag of filter 1),
+k_i = 3, eps_i = 0.3 (stronger network damping than the paper's 1), h = 20, sigma = 0.1,
+theta_max = 20 (projection: the largest estimate seen in the loops is 17, at N = 6),
+beta = 200, gamma = 2, 30 RBF nodes on [-3, 3], an actuator |u| <= 6 (the exact-tracking input
+needs 4.4), integrator zoh-rk4 (the filters solved exactly, no dt limit from beta).
+The initial state is the exact-tracking trajectory at t = 0 and each filter starts at its
+command (z_{i,1} = x_i(0), z_{i,2} = x_i'(0)/beta).
 
-Measured (compiled C closed loop, cfgen.harness, 20 s, dt = 1 ms; tests/test_family.py):
-N = 1..5 are bounded and track to 0.025 or better on [10, 20] s (peak |y - y_r| 0.015, 0.025,
-0.0075, 0.0052, 0.0042; peak |u| 2.2, 4.6, 88, 45 and 2009: N = 5 has a start-up spike).
-N >= 6 DIVERGE within 0.1 s (N = 6, 7 with the loop linearized at the initial state stable,
-N = 8 with it unstable, which `cfgen build` warns about): the chain of command-filter
-derivatives amplifies the start-up transient. N >= 6 is NOT a working controller yet.
+How it was obtained: grids over k, beta, gamma, eps and the clamp of the compiled C loop
+(cfgen.harness); `benchmarks/family_grid.py` reruns the one that decided it
+(benchmarks/results/family_grid.md). Without a clamp N = 6 diverges for every setting tried
+(the start-up |u| reaches 1e5); with |u| <= 6 (or 10, 20) k = 2 and k = 3 track every N from
+1 to 6, k = 3 the closer; nothing in the grids tracks N = 7 or 8.
+
+Measured (compiled C closed loop, cfgen.harness, 20 s, dt = 1 ms; tests/test_family.py;
+benchmarks/results/family.md): N = 1..6 are bounded and track to 0.035 or better on
+[10, 20] s with no refused sample (u is clamped at start-up from N = 3). N >= 7 DIVERGE within
+about 1 s, and the loop linearized at the initial state is unstable (+2.5 at N = 7). Even where
+it is stable it is far from normal: max_t ||e^{At}|| grows about 30-fold per order (4.4 at
+N = 2, 1.2e5 at N = 5, 4.6e6 at N = 6, 1.9e8 at N = 7): each command filter's derivative
+estimate passes its input's fast components on amplified by about beta, so a start-up mismatch
+grows by that much per step. N >= 7 is NOT a working controller.
 """
 
 from __future__ import annotations
@@ -42,7 +51,8 @@ DESIGN: dict[str, Any] = {
     "design": {"compensation": "standard", "reference": "exact"},
     "filter": {"beta": 200, "gamma": 2},
     "compensation": {"a": 3, "b": 3, "c": 5},  # unused by "standard"; kept as the paper's
-    "control": {"k": 5, "eps": 0.3, "sigma": 0.1, "h": 20},
+    "control": {"k": 3, "eps": 0.3, "sigma": 0.1, "h": 20, "theta_max": 20},
+    "actuator": {"u_min": -6, "u_max": 6},
     "rbf": {"nodes": 30, "width": 3, "range": [-3, 3]},
     "codegen": {"real": "double", "dt": 0.001, "integrator": "zoh-rk4"},
 }
@@ -86,6 +96,7 @@ def member(n: int) -> dict[str, Any]:
         "compensation": dict(DESIGN["compensation"]),
         "control": dict(DESIGN["control"]),
         "rbf": dict(DESIGN["rbf"]),
+        "actuator": dict(DESIGN["actuator"]),
         "initial": {"x": x, "z": [[xi, di / beta] for xi, di in zip(x, xd, strict=True)]},
         "codegen": dict(DESIGN["codegen"]),
     }

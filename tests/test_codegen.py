@@ -130,7 +130,7 @@ int main(void)
     order3_init(&b);
     for (k = 0; k < 100; k++) {
         rc |= paper_step(&a, xa, 0.5, &ua);
-        rc |= order3_step(&b, xb, rb, &ub);
+        rc |= order3_step(&b, xb, rb, &ub) & ~ORDER3_SATURATED;  /* |u| <= 6 clamps: a good sample */
     }
     printf("%.17g %.17g %u\n", ua, ub, rc);
     return (int)rc;

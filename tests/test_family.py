@@ -10,6 +10,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import casadi as ca
+import numpy as np
 import pytest
 
 from cfgen import check, family, generate, harness
@@ -35,20 +36,38 @@ def test_member_2_is_the_papers_plant(paper_dict):
     assert sp.y_r.text == paper_dict["reference"]["y_r"]
 
 
-@pytest.mark.parametrize("n", [1, 2, 3, 4, 5])
-def test_members_1_to_5_are_bounded_and_track(tmp_path, n):
+@pytest.mark.parametrize("n", [1, 2, 3, 4, 5, 6])
+def test_members_1_to_6_are_bounded_and_track(tmp_path, n):
     r = loop(n, tmp_path)
-    assert r.bounded and r.steps == STEPS and r.counts["ok"] == STEPS, r.values
+    refused = sum(v for k, v in r.counts.items() if k.startswith("err"))
+    assert r.bounded and r.steps == STEPS and refused == 0, r.values  # u clamped at start-up, never refused
+    assert r.max_u <= 6.0, r.values
     assert r.tail_max < 0.05, r.values  # peak |y - y_r| on [10, 20] s
     sp = family.spec(n)
     assert check.linearize(sp).stable and check.linearize_sampled(sp).stable
 
 
-def test_member_6_diverges(tmp_path):
-    """The docstring's admission: N >= 6 is not a working controller yet (linearized stable)."""
-    r = loop(6, tmp_path)
-    assert not r.bounded and r.steps < 1000, r.values
-    assert check.linearize(family.spec(6)).stable
+def test_member_7_diverges(tmp_path):
+    """The docstring's admission: N >= 7 is not a working controller (refused within about 1 s)."""
+    r = loop(7, tmp_path)
+    assert r.counts["err_nonfinite"] > 0 or not r.bounded, r.values
+    assert not check.linearize(family.spec(7)).stable
+
+
+def test_members_are_far_from_normal():
+    """The docstring's why: max_t ||e^{At}|| grows about 30-fold per order (stable N = 5, 6 included)."""
+    from scipy.linalg import expm
+
+    def peak(n: int) -> float:
+        step = expm(check.linearize(family.spec(n)).A * 0.01)
+        E, out = step, 0.0
+        for _ in range(100):
+            out = max(out, float(np.linalg.norm(E, 2)))
+            E = E @ step
+        return out
+
+    amp = [peak(n) for n in (4, 5, 6)]
+    assert 1e3 < amp[0] < amp[1] < amp[2] and amp[2] > 1e6, amp
 
 
 @pytest.mark.parametrize("n", [1, 2, 4, 7])

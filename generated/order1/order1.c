@@ -16,11 +16,11 @@
  * The kernels below are printed from the CasADi expression graph of these equations
  * (common subexpressions shared); w0, w1, ... are its work registers. A register that holds one
  * of the signals above when it is computed is marked with the signal's name and equation.
- * Operations: output 10, step 65, gains 0 (order1_derivative, for
+ * Operations: output 10, step 105, gains 0 (order1_derivative, for
  * simulation only, is in order1_sim.c).
  *
  * Runtime guard of order1_step and order1_output (status codes in order1.h): finite x and y_r, |g_i(x)| >= ORDER1_G_FLOOR for every i (eq. 14 divides by g_i),
- * a finite result.
+ * a finite result, then u clamped to the actuator limits.
  */
 #include "order1.h"
 
@@ -185,7 +185,7 @@ static void order1_output_kernel(const order1_state *s, const order1_real *x, co
     order1_real w1;
     order1_real w2;
     order1_real w3;
-    w0 = -5.0;
+    w0 = -3.0;
     w1 = x[0];
     w2 = r[0];
     w1 = w1 - w2;
@@ -223,7 +223,16 @@ static void order1_step_kernel(const order1_state *s, const order1_real *x, cons
     order1_real w10;
     order1_real w11;
     order1_real w12;
-    w0 = -5.0;
+    order1_real w13;
+    order1_real w14;
+    order1_real w15;
+    order1_real w16;
+    order1_real w17;
+    order1_real w18;
+    order1_real w19;
+    order1_real w20;
+    order1_real w21;
+    w0 = -3.0;
     w1 = x[0];
     w2 = r[0];
     w1 = w1 - w2;
@@ -237,76 +246,115 @@ static void order1_step_kernel(const order1_state *s, const order1_real *x, cons
     w8 = 0.18;
     w6 = w6 / w8;
     w9 = 2.0;
-    w9 = w4 / w9;
-    w6 = w6 + w9;
-    w2 = w2 - w6;
-    w6 = r[1];
-    w2 = w2 + w6;                            /* alpha_1 (u, eq. 14, 19) */
-    *u = w2;                                 /* u = alpha_1 (eq. 14, 19) */
-    w2 = 0.00016666666666666666;
-    w6 = w0 * w3;                            /* dxi_1 (compensation rate, Farrell et al. 2009) */
-    w9 = -10.0;
-    w10 = -0.0025;
-    w11 = w10 * w3;
-    w11 = w3 + w11;
-    w12 = w9 * w11;
-    w6 = w6 + w12;
-    w10 = w10 * w11;
-    w10 = w3 + w10;
-    w9 = w9 * w10;
-    w6 = w6 + w9;
-    w9 = -0.005;
-    w9 = w9 * w10;
-    w9 = w3 + w9;
-    w0 = w0 * w9;
-    w6 = w6 + w0;
-    w6 = w2 * w6;
-    w3 = w3 + w6;
-    next->xi[0] = w3;                        /* xi_1 at the next sample */
-    w3 = 20.0;
+    w10 = w4 / w9;
+    w6 = w6 + w10;
+    w6 = w2 - w6;
+    w10 = r[1];
+    w6 = w6 + w10;                           /* alpha_1 (u, eq. 14, 19) */
+    *u = w6;                                 /* u = alpha_1 (eq. 14, 19) */
+    w11 = 0.00016666666666666666;
+    w12 = w0 * w3;                           /* dxi_1 (compensation rate, Farrell et al. 2009) */
+    w13 = 6.0;
+    w14 = fmin(w6, w13);
+    w15 = -6.0;
+    w14 = fmax(w14, w15);
+    w14 = w14 - w6;
+    w12 = w12 + w14;
+    w14 = 0.0005;
+    w6 = w14 * w12;
+    w6 = w3 + w6;
+    w16 = w0 * w6;
+    w6 = w1 - w6;
+    w17 = 20.0;
     w4 = w4 * w4;
-    w4 = w3 * w4;
+    w4 = w17 * w4;
     w4 = w4 * w7;
     w4 = w4 / w8;
-    w6 = 0.1;
-    w0 = w6 * w5;
-    w4 = w4 - w0;
-    w11 = w1 - w11;
-    w11 = w11 * w11;
-    w11 = w3 * w11;
-    w11 = w11 * w7;
-    w11 = w11 / w8;
-    w0 = 0.0005;
-    w12 = w0 * w4;
-    w12 = w5 + w12;
-    w12 = w6 * w12;
-    w11 = w11 - w12;
-    w12 = w11 + w11;
-    w4 = w4 + w12;
-    w10 = w1 - w10;
-    w10 = w10 * w10;
-    w10 = w3 * w10;
-    w10 = w10 * w7;
-    w10 = w10 / w8;
-    w0 = w0 * w11;
-    w0 = w5 + w0;
-    w0 = w6 * w0;
-    w10 = w10 - w0;
-    w0 = w10 + w10;
-    w4 = w4 + w0;
-    w1 = w1 - w9;
+    w18 = 0.1;
+    w19 = w18 * w5;
+    w4 = w4 - w19;
+    w19 = w14 * w4;
+    w19 = w5 + w19;
+    w20 = w6 * w19;
+    w20 = w20 * w7;
+    w20 = w20 / w8;
+    w21 = w6 / w9;
+    w20 = w20 + w21;
+    w20 = w2 - w20;
+    w20 = w20 + w10;
+    w21 = fmin(w20, w13);
+    w21 = fmax(w21, w15);
+    w21 = w21 - w20;
+    w16 = w16 + w21;
+    w21 = w16 + w16;
+    w12 = w12 + w21;
+    w16 = w14 * w16;
+    w16 = w3 + w16;
+    w21 = w0 * w16;
+    w16 = w1 - w16;
+    w6 = w6 * w6;
+    w6 = w17 * w6;
+    w6 = w6 * w7;
+    w6 = w6 / w8;
+    w19 = w18 * w19;
+    w6 = w6 - w19;
+    w14 = w14 * w6;
+    w14 = w5 + w14;
+    w19 = w16 * w14;
+    w19 = w19 * w7;
+    w19 = w19 / w8;
+    w20 = w16 / w9;
+    w19 = w19 + w20;
+    w19 = w2 - w19;
+    w19 = w19 + w10;
+    w20 = fmin(w19, w13);
+    w20 = fmax(w20, w15);
+    w20 = w20 - w19;
+    w21 = w21 + w20;
+    w20 = w21 + w21;
+    w12 = w12 + w20;
+    w20 = 0.001;
+    w21 = w20 * w21;
+    w21 = w3 + w21;
+    w0 = w0 * w21;
+    w1 = w1 - w21;
+    w16 = w16 * w16;
+    w16 = w17 * w16;
+    w16 = w16 * w7;
+    w16 = w16 / w8;
+    w14 = w18 * w14;
+    w16 = w16 - w14;
+    w20 = w20 * w16;
+    w20 = w5 + w20;
+    w14 = w1 * w20;
+    w14 = w14 * w7;
+    w14 = w14 / w8;
+    w9 = w1 / w9;
+    w14 = w14 + w9;
+    w2 = w2 - w14;
+    w2 = w2 + w10;
+    w13 = fmin(w2, w13);
+    w13 = fmax(w13, w15);
+    w13 = w13 - w2;
+    w0 = w0 + w13;
+    w12 = w12 + w0;
+    w12 = w11 * w12;
+    w3 = w3 + w12;
+    next->xi[0] = w3;                        /* xi_1 at the next sample */
+    w6 = w6 + w6;
+    w4 = w4 + w6;
+    w16 = w16 + w16;
+    w4 = w4 + w16;
     w1 = w1 * w1;
-    w3 = w3 * w1;
-    w3 = w3 * w7;
-    w3 = w3 / w8;
-    w8 = 0.001;
-    w8 = w8 * w10;
-    w8 = w5 + w8;
-    w6 = w6 * w8;
-    w3 = w3 - w6;
-    w4 = w4 + w3;
-    w2 = w2 * w4;
-    w5 = w5 + w2;
+    w1 = w17 * w1;
+    w1 = w1 * w7;
+    w1 = w1 / w8;
+    w18 = w18 * w20;
+    w1 = w1 - w18;
+    w4 = w4 + w1;
+    w11 = w11 * w4;
+    w5 = w5 + w11;
+    w5 = fmin(w5, w17);
     next->theta[0] = w5;                     /* theta_1 at the next sample */
 }
 
@@ -377,7 +425,7 @@ static order1_status order1_check_u(order1_real v)
 }
 
 /* The end of a sample: a refused one (status != ORDER1_OK) gets the safe u, 0;
- * a good one gets u = v. */
+ * a good one gets u = v, clamped to [-6, 6] (ORDER1_SATURATED when it was). */
 static order1_status order1_finish(const order1_state *s, order1_status status, order1_real v, order1_real *u)
 {
     order1_status result = status;
@@ -385,6 +433,14 @@ static order1_status order1_finish(const order1_state *s, order1_status status, 
     (void)s;
     if (status != ORDER1_OK) {
         *u = 0.0;
+    }
+    else if (v > ORDER1_U_MAX) {
+        *u = ORDER1_U_MAX;
+        result = ORDER1_SATURATED;
+    }
+    else if (v < ORDER1_U_MIN) {
+        *u = ORDER1_U_MIN;
+        result = ORDER1_SATURATED;
     }
     else {
         *u = v;

@@ -17,11 +17,12 @@
  * Parameters:
  *   command filters (eq. 3)      beta  = 200, gamma = 2
  *   compensation (eq. 23)        a = 3, b = 3, c = 5
- *   virtual laws (eq. 14, 19)    k = 5, eps = 0.3
+ *   virtual laws (eq. 14, 19)    k = 3, eps = 0.3
  *   adaptive laws (eq. 16)       h = 20, sigma = 0.1
+ *   projection                   |theta_i| <= 20 after every order3_step (theta_i <- min(theta_i, theta_max_i))
  *   RBF network (Lemma 1)        30 nodes, width 3, centers evenly spaced on [-3, 3] in every coordinate
  *   sampling                     dt = 0.001 s, zoh-rk4 integrator, double precision
- *   runtime guard                |g_i| >= 1e-06, safe u = 0
+ *   runtime guard                |g_i| >= 1e-06, safe u = 0; actuator limits [-6, 6]
  */
 #ifndef ORDER3_H
 #define ORDER3_H
@@ -42,8 +43,12 @@ extern "C" {
 #define ORDER3_DT 0.001
 /** Runtime guard: |g_i(x)| below this refuses a sample. */
 #define ORDER3_G_FLOOR 1e-06
+/** Actuator limit: u is clamped to >= this. */
+#define ORDER3_U_MIN (-6.0)
+/** Actuator limit: u is clamped to <= this. */
+#define ORDER3_U_MAX (6.0)
 /** The spec this file was made from: the first 16 hex digits of the SHA-256 of its normalized form (spec.json); cfgen verify checks it. */
-#define ORDER3_SPEC_HASH "4324f6f9dc906e2b"
+#define ORDER3_SPEC_HASH "f8456221f5c4c603"
 
 /**
  * Status of order3_step and order3_output. Exactly one of the values below is returned; they are
@@ -52,7 +57,9 @@ extern "C" {
  * ORDER3_OK (0): the sample is good. u is the control law (eq. 19); order3_step advanced the
  *     state by ORDER3_DT and set u_last = u.
  * ORDER3_SATURATED (1): the sample is good but u was clamped to the actuator limits
- *     (never returned here: the spec sets no actuator limits).
+ *     [-6, 6]: u is the limit. order3_step advanced the state exactly as with an
+ *     unclamped u, except xi_n, which absorbs the clamped part: xi_n' = -k_n xi_n + g_n (u - u0)
+ *     (standard compensation: no adaptation windup), and set u_last = u.
  * ORDER3_ERR_INPUT (2): refused: some x[i] or r[0], r[1] is NaN or infinite.
  * ORDER3_ERR_GAIN (4): refused: x and y_r are finite, but for some i g_i(x) is not finite or
  *     |g_i(x)| < ORDER3_G_FLOOR = 1e-06 (the laws divide by g_i, eq. 14).
@@ -112,7 +119,7 @@ void order3_init(order3_state *s);
  * step 1 uses y_r and y_r' directly. Both must be finite (else ORDER3_ERR_INPUT).
  *
  * Control u = alpha_n (eq. 14, 19) at state s, measured plant state x and reference r,
- * unclamped (no actuator limits). Same checks and status as order3_step; s is not
+ * clamped to [-6, 6]. Same checks and status as order3_step; s is not
  * changed, so on a refused sample *u = 0.
  */
 order3_status order3_output(const order3_state *s, const order3_real x[ORDER3_N], const order3_real r[ORDER3_NR], order3_real *u);

@@ -101,7 +101,8 @@ void SysTick_Handler(void)
     } else {
         refused_run = 0u;
     }
-    /* u is always defined: the control law or, on a refused sample, the safe value. */
+    /* u is always defined: the control law (clamped to [-6, 6]: status ORDER5_SATURATED)
+     * or, on a refused sample, the safe value. */
     write_actuator(u);                               /* STUB */
 }
 
