@@ -132,8 +132,10 @@ def stability_gain(tableau: Tableau, z: complex) -> float:
     return abs(total)
 
 
+@functools.lru_cache(maxsize=1024)
 def rk_dt_max(tableau: Tableau, lam: complex) -> float:
-    """Largest h with |R(h lam)| <= 1, lam in the left half-plane (inf: every h)."""
+    """Largest h with |R(h lam)| <= 1, lam in the left half-plane (inf: every h). Cached: a loop
+    has the same eigenvalue many times over (equal command filters), and this is a search."""
     if lam == 0:
         return math.inf
     if lam.real >= 0:
