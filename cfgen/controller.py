@@ -57,7 +57,7 @@ def rbf_energy(xbar, centers, width):
     for mu in centers:
         d2 = 0
         for xk, mk in zip(xbar, mu, strict=True):
-            d2 = d2 + (xk - (mk if isinstance(mk, ca.SX) else float(mk))) ** 2  # SX: cfgen.parametric
+            d2 = d2 + (xk - _real(mk)) ** 2  # SX: cfgen.parametric
         total = total + ca.exp(-2.0 / width**2 * d2)
     return total
 
@@ -67,10 +67,15 @@ def _scaled_distances(xbar, centers, widths):
     out = []
     for mu in centers:
         d2 = 0
-        for xk, mk, wk in zip(xbar, mu, widths, strict=True):
-            d2 = d2 + (xk - float(mk)) ** 2 / float(wk) ** 2
+        for xk, mk, wk in zip(xbar, mu, widths, strict=True):  # SX centers and widths: cfgen.parametric
+            d2 = d2 + (xk - _real(mk)) ** 2 / _real(wk) ** 2
         out.append(d2)
     return out
+
+
+def _real(v):
+    """A float, or v itself when it is an SX (the parametric build of cfgen.parametric)."""
+    return v if isinstance(v, ca.SX) else float(v)
 
 
 def rbf_nodes(xbar, centers, widths):

@@ -37,8 +37,7 @@ import numpy as np
 
 from . import controller, cprint, designs, discretize, integrators, model
 from .binding import CFLAGS
-from .errors import SpecError
-from .spec import Compensation, Control, Filter, Spec, from_dict
+from .spec import Compensation, Filter, Spec, from_dict
 from .templating import environment
 from .toolchain import host_cc
 
@@ -54,6 +53,8 @@ class Layout:
 
     n: int
     ranged: bool  # RBF centers from [rbf] range (lo, hi tunable) rather than listed
+    per_width: bool = False  # [rbf] width given per coordinate (n widths), else one
+    per_range: bool = False  # [rbf] range given per coordinate (n pairs lo_k, hi_k), else one
 
     @property
     def keys(self) -> list[tuple[str, int]]:
@@ -62,9 +63,9 @@ class Layout:
         out = [(k, i) for k in PER_STEP for i in range(n)]
         out += [("compensation.a", 0), ("compensation.b", 0), ("compensation.c", 0)]
         out += [(k, i) for k in CONTROL for i in range(n)]
-        out.append(("rbf.width", 0))
+        out += [("rbf.width", k) for k in range(n if self.per_width else 1)]
         if self.ranged:
-            out += [("rbf.range", 0), ("rbf.range", 1)]
+            out += [("rbf.range", j) for j in range(2 * (n if self.per_range else 1))]
         return out
 
     @property
@@ -74,21 +75,38 @@ class Layout:
     def index(self, key: str) -> list[int]:
         return [j for j, (k, _) in enumerate(self.keys) if k == key]
 
+    def range_pairs(self) -> list[tuple[int, int]]:
+        """The indices in p of (lo, hi) of each RBF range (one, or one per coordinate; none without one)."""
+        r = self.index("rbf.range")
+        return list(zip(r[0::2], r[1::2], strict=True))
+
+    def coordinate(self, p: Any, k: int) -> tuple[Any, Any, Any]:
+        """(width, lo, hi) of RBF coordinate k (0-based) in p; lo, hi None without a range."""
+        w = self.index("rbf.width")
+        pairs = self.range_pairs()
+        lo, hi = (p[j] for j in pairs[k if self.per_range else 0]) if pairs else (None, None)
+        return p[w[k if self.per_width else 0]], lo, hi
+
     def values(self, spec: Spec) -> np.ndarray:
         """p of the spec's own parameters."""
         d = _flat(spec)
         return np.array([d[k][i] for k, i in self.keys], dtype=float)
 
     def spec_dict(self, spec: Spec, p: np.ndarray) -> dict:
-        """The spec's content (Spec.to_dict) with the parameters p."""
+        """The spec's content (Spec.to_dict) with the parameters p (the RBF width and range per coordinate
+        when the layout has them so, as the spec's file gives them)."""
         d = spec.to_dict()
         vals: dict[str, list[float]] = {}
         for (k, _), v in zip(self.keys, p, strict=True):
             vals.setdefault(k, []).append(float(v))
         for key, v in vals.items():
             section, name = key.split(".")
-            d[section][name] = v[0] if key in ("compensation.a", "compensation.b", "compensation.c",
-                                               "rbf.width") else v
+            if key == "rbf.range":
+                d[section][name] = [v[j:j + 2] for j in range(0, len(v), 2)] if self.per_range else v
+            elif key == "rbf.width":
+                d[section][name] = v if self.per_width else v[0]
+            else:
+                d[section][name] = v[0] if key in ("compensation.a", "compensation.b", "compensation.c") else v
         return d
 
     def apply(self, spec: Spec, p: np.ndarray) -> Spec:
@@ -97,18 +115,17 @@ class Layout:
 
 
 def layout_of(spec: Spec) -> Layout:
-    if spec.design.network != "norm" or spec.rbf.per_coordinate:
-        raise SpecError(f"{spec.source}: design.network" if spec.source else "design.network",
-                        "the parametric loop (cfgen tune) supports network = \"norm\" with one RBF range "
-                        "and width only")
-    return Layout(spec.n, spec.rbf.range is not None)
+    rb = spec.rbf
+    per_range = rb.range is not None and isinstance(rb.range[0], tuple)
+    return Layout(spec.n, rb.range is not None, rb.widths is not None, per_range)
 
 
 def _flat(spec: Spec) -> dict[str, list[float]]:
     fp, cp, kp, rb = spec.filter, spec.compensation, spec.control, spec.rbf
     d = {"filter.beta": list(fp.beta), "filter.gamma": list(fp.gamma), "compensation.a": [cp.a],
          "compensation.b": [cp.b], "compensation.c": [cp.c], "control.k": list(kp.k), "control.eps": list(kp.eps),
-         "control.sigma": list(kp.sigma), "control.h": list(kp.h), "rbf.width": [rb.width]}
+         "control.sigma": list(kp.sigma), "control.h": list(kp.h),
+         "rbf.width": list(rb.widths) if rb.widths is not None else [rb.width]}
     if rb.range is not None:
         d["rbf.range"] = list(rb.range_values())
     return d
@@ -116,7 +133,8 @@ def _flat(spec: Spec) -> dict[str, list[float]]:
 
 def symbolic(spec: Spec, p: ca.SX, design: controller.Design = controller.PAPER) -> tuple[Spec, controller.Design]:
     """A copy of the spec whose tunable parameters are the entries of p, and the design to build it with
-    (with a range, the centers are the node indices j and the design's RBF maps them to lo + (hi - lo) j/(N-1))."""
+    (with a range, the centers are the node indices j and the design's RBF blocks, Psi_i or the weights'
+    nodes, map them to lo_k + (hi_k - lo_k) j/(N-1) per coordinate k)."""
     lay = layout_of(spec)
 
     def get(key: str) -> tuple[Any, ...]:  # SX entries where the spec holds floats
@@ -125,22 +143,26 @@ def symbolic(spec: Spec, p: ca.SX, design: controller.Design = controller.PAPER)
     sym = replace(spec, filter=Filter(get("filter.beta"), get("filter.gamma")),
                   compensation=Compensation(get("compensation.a")[0], get("compensation.b")[0],
                                             get("compensation.c")[0]),
-                  control=Control(get("control.k"), get("control.eps"), get("control.sigma"), get("control.h")))
-    width = get("rbf.width")[0]
+                  control=replace(spec.control, k=get("control.k"), eps=get("control.eps"),
+                                  sigma=get("control.sigma"), h=get("control.h")))
+    widths = get("rbf.width")
+    rbf = replace(spec.rbf, width=widths[0], widths=widths if lay.per_width else None)
     if not lay.ranged:
-        return replace(sym, rbf=replace(spec.rbf, width=width)), design
+        return replace(sym, rbf=rbf), design
     nodes = spec.rbf.nodes
-    lo, hi = get("rbf.range")
-    base = design.rbf_energy
 
-    def center(j: float):
+    def center(k: int, j: float):  # coordinate k of node j
+        _, lo, hi = lay.coordinate(p, k)
         return lo + (hi - lo) * j / (nodes - 1) if nodes > 1 else (lo + hi) / 2
 
-    def energy(xbar, centers, w):  # the design's own RBF block, on the mapped centers
-        return base(xbar, [[center(float(j)) for j in row] for row in centers], w)
+    def mapped(centers) -> list[list[Any]]:
+        return [[center(k, float(j)) for k, j in enumerate(row)] for row in centers]
 
+    energy, nodes_of = design.rbf_energy, design.rbf_nodes  # the design's own RBF blocks, on the mapped centers
     idx = tuple((float(j),) * spec.n for j in range(nodes))
-    return replace(sym, rbf=replace(spec.rbf, width=width, centers=idx, range=None)), replace(design, rbf_energy=energy)
+    return (replace(sym, rbf=replace(rbf, centers=idx, range=None)),
+            replace(design, rbf_energy=lambda xbar, centers, w: energy(xbar, mapped(centers), w),
+                    rbf_nodes=lambda xbar, centers, w: nodes_of(xbar, mapped(centers), w)))
 
 
 @dataclass(frozen=True)
