@@ -50,7 +50,7 @@ import numpy as np
 from . import parametric
 from .errors import SpecError
 from .limits import RANGES, WIDTH_PER_SPACING
-from .spec import COMPENSATIONS, REFERENCES, Spec  # the [design] options searched
+from .spec import COMPENSATIONS, REFERENCES, THETA_MAX_WEIGHTS, Spec, from_dict  # the [design] options searched
 
 W_U = 1e-3  # default weight of peak|u| / u_ref in the cost
 DIGITS = 6  # significant digits of every tuned number
@@ -60,18 +60,42 @@ MARGIN = 1e-9  # an eigenvalue with real part above -MARGIN * max(1, |lambda|) i
 
 
 def label(spec: Spec) -> str:
-    """The design options of a spec as one word: "standard/exact"."""
-    return f"{spec.design.compensation}/{spec.design.reference}"
+    """The design options of a spec as one word: "standard/exact", "paper/filter/weights"."""
+    tail = "" if spec.design.network == "norm" else f"/{spec.design.network}"
+    return f"{spec.design.compensation}/{spec.design.reference}{tail}"
+
+
+def with_network(spec: Spec, network: str) -> Spec:
+    """The spec with another [design] network, validated: [initial] theta zeros (the shape differs) and,
+    going from weights to norm, the weights' default theta_max dropped (norm's default is no bound)."""
+    if spec.design.network == network:
+        return spec
+    d = spec.to_dict()
+    d.setdefault("design", {})["network"] = network
+    d.get("initial", {}).pop("theta", None)
+    if network == "norm" and spec.control.theta_max == (THETA_MAX_WEIGHTS,) * spec.n:
+        d["control"].pop("theta_max", None)
+    return from_dict(d, source=spec.source)
 
 
 def design_choices(spec: Spec, keep_design: bool) -> list[tuple[str, Spec]]:
     """The designs searched, as (label, the spec with that design): the spec's own first, then the other
-    combinations of COMPENSATIONS x REFERENCES in order (the spec's own only, with --keep-design)."""
-    own = (spec.design.compensation, spec.design.reference)
-    combos = [own] + ([] if keep_design else [(c, r) for c in COMPENSATIONS for r in REFERENCES if (c, r) != own])
-    out = []
-    for c, r in combos:
-        sp = replace(spec, design=replace(spec.design, compensation=c, reference=r))
+    combinations of COMPENSATIONS x REFERENCES with network = "norm" in order, and "paper/filter/weights"
+    (the spec's own only, with --keep-design). network = "weights" is implemented with the paper's
+    compensation and filter only (spec.py refuses the others)."""
+    if keep_design:
+        return [(label(spec), spec)]
+    own = (spec.design.compensation, spec.design.reference, spec.design.network)
+    norm = with_network(spec, "norm")
+    out = [(label(spec), spec)]
+    for c in COMPENSATIONS:
+        for r in REFERENCES:
+            if (c, r, "norm") != own:
+                sp = replace(norm, design=replace(norm.design, compensation=c, reference=r))
+                out.append((label(sp), sp))
+    if own != ("paper", "filter", "weights"):
+        sp = with_network(replace(spec, design=replace(spec.design, compensation="paper", reference="filter")),
+                          "weights")
         out.append((label(sp), sp))
     return out
 
@@ -82,21 +106,17 @@ def unused(spec: Spec) -> set[str]:
                                                               "compensation.c[0]"}
     if spec.design.reference == "exact":
         out |= {"filter.beta[0]", "filter.gamma[0]"}
+    if spec.design.network == "weights":  # the weights' laws have no eps_i
+        out |= {f"control.eps[{i}]" for i in range(spec.n)}
     return out
 
 
 def refuse_unsupported(spec: Spec) -> None:
-    """A one-line SpecError for a spec whose design the parametric loop cannot search (yet)."""
-    ds, rb, where = spec.design, spec.rbf, spec.source or spec.name
+    """A one-line SpecError for a spec whose design the parametric loop cannot search: a registered design
+    other than the built-in one."""
+    ds, where = spec.design, spec.source or spec.name
     if ds.name != "paper":
         raise SpecError(f"{where}: design.name", f"cfgen tune searches the built-in design only, not {ds.name!r}")
-    if ds.network != "norm":
-        raise SpecError(f"{where}: design.network", f"cfgen tune cannot search network = {ds.network!r} yet "
-                        "(only \"norm\"); tune with network = \"norm\" or leave it out")
-    scalar = lambda v: isinstance(v, (int, float))  # noqa: E731
-    if not scalar(rb.width) or (rb.range is not None and not all(scalar(v) for v in rb.range)):
-        raise SpecError(f"{where}: rbf", "cfgen tune cannot search a per-coordinate [rbf] range or width yet; "
-                        "give one range and one width")
 
 
 def round_sig(v: float, digits: int = DIGITS) -> float:
@@ -111,36 +131,47 @@ class Coordinate:
     base: float
     lo: float
     hi: float
+    scale: float = 0.0  # r0 of "shift" (the range's half-span)
 
 
 class Space:
-    """Scaled search coordinates y <-> the parameter vector p of a Layout."""
+    """Scaled search coordinates y <-> the parameter vector p of a Layout. An RBF range (one, or one per
+    coordinate) is searched as its center (lo + hi) / 2 ("shift") and half-span (hi - lo) / 2 ("log")."""
 
     def __init__(self, spec: Spec, layout: parametric.Layout, frozen: Collection[str] = ()):
         self.layout = layout
+        self.pairs = layout.range_pairs()
         p0 = layout.values(spec)
+        m0, r0 = self._to_centers(p0), {}
+        for a, b in self.pairs:
+            r0[a] = r0[b] = (p0[b] - p0[a]) / 2
         coords: list[Coordinate] = []
-        ranged = layout.ranged
-        r0 = (p0[-1] - p0[-2]) / 2 if ranged else 0.0
-        for (key, i), v in zip(layout.keys, p0, strict=True):
+        for j, ((key, i), v) in enumerate(zip(layout.keys, p0, strict=True)):
             if key in ("compensation.a", "compensation.b"):
                 coords.append(Coordinate(key, "zero-log", -1.0 if v < 0 else 1.0, -0.5, 3.0))
-            elif key == "rbf.range" and i == 0:  # the center (lo + hi) / 2
-                coords.append(Coordinate(key, "shift", (p0[-1] + p0[-2]) / 2, -1.0, 1.0))
+            elif key == "rbf.range" and i % 2 == 0:  # the center (lo + hi) / 2
+                coords.append(Coordinate(key, "shift", m0[j], -1.0, 1.0, r0[j]))
             elif key == "rbf.range":  # the half-span
-                coords.append(Coordinate(key, "log", max(r0, 1e-6), -1.0, 1.0))
+                coords.append(Coordinate(key, "log", max(r0[j], 1e-6), -1.0, 1.0))
             else:
                 base = abs(v) if v != 0 else 0.1
                 rg = RANGES[key]
                 lo = max(-2.0, math.log10(max(rg.lo, 1e-300) / base))
                 hi = min(2.0, math.log10(rg.hi / base))
                 coords.append(Coordinate(key, "log", math.copysign(base, v) if v else base, lo, hi))
-        self.coords, self.r0 = coords, r0
+        self.coords = coords
         self.free = [j for j, (key, i) in enumerate(layout.keys) if f"{key}[{i}]" not in frozen]
         low, high = np.array([c.lo for c in coords]), np.array([c.hi for c in coords])
         self.full0 = np.clip(self._full_y(p0), low, high)  # every coordinate, the frozen ones at the spec's
         self.lower, self.upper = low[self.free], high[self.free]
         self.y0 = self.full0[self.free]
+
+    def _to_centers(self, p: np.ndarray) -> np.ndarray:
+        """(lo, hi) -> (center, half-span) of each range."""
+        p = np.array(p, dtype=float)
+        for lo, hi in self.pairs:
+            p[lo], p[hi] = (p[lo] + p[hi]) / 2, (p[hi] - p[lo]) / 2
+        return p
 
     def pick(self, full: np.ndarray) -> np.ndarray:
         """This space's coordinates of a point given in every coordinate (a start shared by the designs)."""
@@ -156,27 +187,24 @@ class Space:
             elif c.kind == "zero-log":
                 out.append(0.0 if v <= 0 else c.base * (10.0 ** v - 1.0))
             else:
-                out.append(c.base + self.r0 * v)
-        if self.layout.ranged:  # (center, half-span) -> (lo, hi)
-            m, r = out[-2], out[-1]
-            out[-2], out[-1] = m - r, m + r
+                out.append(c.base + c.scale * v)
+        for lo, hi in self.pairs:  # (center, half-span) -> (lo, hi)
+            m, r = out[lo], out[hi]
+            out[lo], out[hi] = m - r, m + r
         return np.array([round_sig(v) for v in out])
 
     def to_y(self, p: np.ndarray) -> np.ndarray:
         return self._full_y(p)[self.free]
 
     def _full_y(self, p: np.ndarray) -> np.ndarray:
-        p = np.array(p, dtype=float)
-        if self.layout.ranged:
-            p[-2], p[-1] = (p[-2] + p[-1]) / 2, (p[-1] - p[-2]) / 2
         y = []
-        for c, v in zip(self.coords, p, strict=True):
+        for c, v in zip(self.coords, self._to_centers(p), strict=True):
             if c.kind == "log":
                 y.append(math.log10(v / c.base) if v / c.base > 0 else c.lo)
             elif c.kind == "zero-log":
                 y.append(math.log10(1.0 + v / c.base) if v / c.base > 0 else 0.0)
             else:
-                y.append((v - c.base) / self.r0 if self.r0 else 0.0)
+                y.append((v - c.base) / c.scale if c.scale else 0.0)
         return np.array(y)
 
 
@@ -214,6 +242,19 @@ def dt_failure(eigs: np.ndarray, sigma: np.ndarray, dt: float, integrators: tupl
     return max(worst, 0.0) if worst > 0 else 0.0
 
 
+def rbf_overlap(layout: parametric.Layout, p: np.ndarray, nodes: int) -> bool:
+    """The ranges of p ordered (lo < hi) and its widths at least WIDTH_PER_SPACING times the center spacing,
+    as spec.py accepts them: one width against the largest spacing, per-coordinate widths coordinate by
+    coordinate."""
+    cw = [layout.coordinate(p, k) for k in range(layout.n)]
+    if not all(hi > lo for _, lo, hi in cw):
+        return False
+    spacing = [(hi - lo) / (nodes - 1) for _, lo, hi in cw]
+    if len({w for w, _, _ in cw}) == 1:
+        return bool(cw[0][0] >= WIDTH_PER_SPACING * max(spacing))
+    return all(w >= WIDTH_PER_SPACING * sp for (w, _, _), sp in zip(cw, spacing, strict=True))
+
+
 @dataclass
 class Problem:
     """A spec, its parametric loop and the cost's settings."""
@@ -240,10 +281,8 @@ class Problem:
                           float(self.spec.codegen.dt), self.integrators)
         if fail > 0:
             return Evaluation(p, 1e4 + min(fail, 1e3), False, "dt beyond the integrator's stability limit")
-        if layout.ranged and self.spec.rbf.nodes > 1:
-            spacing = (p[-1] - p[-2]) / (self.spec.rbf.nodes - 1)
-            if p[layout.index("rbf.width")[0]] < WIDTH_PER_SPACING * spacing or not p[-1] > p[-2]:
-                return Evaluation(p, 2e4, False, "rbf width below the accepted fraction of the center spacing")
+        if layout.ranged and self.spec.rbf.nodes > 1 and not rbf_overlap(layout, p, self.spec.rbf.nodes):
+            return Evaluation(p, 2e4, False, "rbf width below the accepted fraction of the center spacing")
         J = self.loop.jacobian(p)
         eig = np.linalg.eigvals(J) if np.all(np.isfinite(J)) else np.array([complex(math.inf)])
         worst = eig[np.argmax(eig.real)]
@@ -542,7 +581,7 @@ def render(source: str, prob: Problem, out: Outcome, conf: Confirmation) -> str:
         f"# {cost_text(prob)}.",
         f"# Constraints: {constraints_text(prob)}.",
         f"# Tuned: cost {conf.evaluation.cost:.6g}; rms_2nd_half {r.rms:.6g}, peak_2nd_half {r.peak:.6g}, "
-        f"peak|u| {r.peak_u:.6g} (C loop, {prob.loop.integrator}); design (compensation/reference) {conf.design}; "
+        f"peak|u| {r.peak_u:.6g} (C loop, {prob.loop.integrator}); design {conf.design}; "
         f"linearized loop's {conf.rightmost}.",
         f"# Reference (cfgen.reference, sampled at dt, {spec.codegen.integrator}): rms_2nd_half "
         f"{_m(ref['rms_error_2nd_half'])}, peak_2nd_half {_m(ref['peak_abs_error_2nd_half'])}, "
@@ -555,6 +594,8 @@ def render(source: str, prob: Problem, out: Outcome, conf: Confirmation) -> str:
     d = spec.to_dict()
     d["design"] = {**d.get("design", {}), "compensation": spec.design.compensation,  # always stated
                    "reference": spec.design.reference}
+    if spec.design.network == "weights" and not np.any(np.asarray(spec.initial.theta)):
+        d["initial"].pop("theta", None)  # zeros, the default of the weights (n rows of nodes + 1)
     return "\n".join(lines) + "\n\n" + tomli_w.dumps(d)
 
 

@@ -81,7 +81,8 @@ def test_tune_searches_the_designs_improves_its_cost_within_u_max_and_is_reprodu
     out, conf, prob = tune.tune_file(PAPER, a, 15.0, evaluations=80, starts=1, duration=2.0, seed=3, jobs=1,
                                      log=lambda s: None)
     assert out.stopped_by.startswith("the evaluation budget") and out.evaluations == 80
-    assert len(out.designs) == 6 and out.designs[0] == "paper/filter" and out.design == conf.design
+    assert len(out.designs) == 7 and out.designs[0] == "paper/filter" and out.design == conf.design
+    assert out.designs[-1] == "paper/filter/weights"
     # the cost it states improves on the spec's own, measured the same way
     assert out.own.feasible and conf.evaluation.cost < out.own.cost
     # |u| <= 15 in the tuned run: the C loop (commanded u) and the reference of the winning design
@@ -93,11 +94,10 @@ def test_tune_searches_the_designs_improves_its_cost_within_u_max_and_is_reprodu
     assert cli.main(["tune", str(PAPER), "--out", str(b), *args]) == 0
     assert a.read_bytes() == b.read_bytes()
     text = a.read_text()
-    assert "# cost = rms_2nd_half + 0.001 * peak|u| / 15" in text and "seed 3, 80 evaluations, 1 starts x 6" in text
+    assert "# cost = rms_2nd_half + 0.001 * peak|u| / 15" in text and "seed 3, 80 evaluations, 1 starts x 7" in text
     # the tuned file states its design, loads with the chosen values, simulates, verifies and builds
     tuned = specmod.load(a)
-    comp, ref = conf.design.split("/")
-    assert "\n[design]\n" in text and (tuned.design.compensation, tuned.design.reference) == (comp, ref)
+    assert "\n[design]\n" in text and tune.label(tuned) == conf.design
     assert np.array_equal(prob.loop.layout.values(tuned), conf.evaluation.p)
     assert cli.main(["simulate", str(a), "--duration", "2", "--no-plots", "--out", str(tmp_path / "sim")]) == 0
     folder = build(tuned, tmp_path)
@@ -128,14 +128,10 @@ def test_bad_arguments_are_user_errors(tmp_path, bad, capsys):
     assert capsys.readouterr().err.count("\n") == 1 and not (tmp_path / "t.toml").exists()
 
 
-@pytest.mark.parametrize("change", [{"design": {"network": "weights"}}, {"design": {"name": "mine"}},
-                                    {"rbf": {"width": (1.0, 2.0)}}])
-def test_tune_refuses_what_it_cannot_search_yet(paper_spec, change):
-    """A weights network, another registered design, a per-coordinate RBF width: one-line SpecErrors, not
-    mis-tuned (spec.py does not accept them yet; the guard is for when it does)."""
-    sp = paper_spec
-    for section, values in change.items():
-        sp = replace(sp, **{section: replace(getattr(sp, section), **values)})
+def test_tune_refuses_another_registered_design(paper_spec):
+    """A design other than the built-in one: a one-line SpecError, not mis-tuned (the parametric loop
+    maps the built-in blocks only)."""
+    sp = replace(paper_spec, design=replace(paper_spec.design, name="mine"))
     with pytest.raises(SpecError) as exc:
         tune.search(sp, evaluations=2, starts=1)
     assert "cfgen tune" in str(exc.value) and "\n" not in str(exc.value)
