@@ -71,8 +71,8 @@ def main() -> None:
              "cost = rms_2nd_half + 0.001 peak|u| / u_max; errors on the second half of a 20 s run (200 s for "
              "the compressor), peak |u| over the whole run; u bound: --u-max, or the spec's actuator limits; "
              "by the reference (sampled at dt) confirming the tuned spec.", "",
-             "| spec | u bound | own: peak / RMS err, peak abs(u) | design won (compensation/reference) | tuned: peak "
-             "/ RMS err, peak abs(u) | evaluations, stopped by | time | chosen parameters |",
+             "| spec | u bound | own: peak / RMS err, peak abs(u) | design won (compensation/reference[/weights]) "
+             "| tuned: peak / RMS err, peak abs(u) | evaluations, stopped by | time | chosen parameters |",
              "|---|---|---|---|---|---|---|---|"]
     (OUT / "tuned" / "inputs").mkdir(parents=True, exist_ok=True)
     os.chdir(ROOT)  # the tuned files name their input by its path in the repository

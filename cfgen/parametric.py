@@ -16,9 +16,12 @@ layout); the reference input is what that design reads, y_r or r = (y_r, y_r'), 
     loop.linear_block(p)   # A of the filters and the paper's compensation, for the dt limit
 
 The parameter vector (Layout): beta[n], gamma[n], a, b, c, k[n], eps[n], sigma[n], h[n],
-width, and, when the RBF centers come from a range, its low and high ends (centers
-lo + (hi - lo) j / (N - 1), as spec.py computes them). Only the ZOH forms need numeric matrices;
-the tuner uses euler or rk4 here and confirms the result with the spec's own integrator.
+width (or one width per coordinate, when the spec gives them so), and, when the RBF centers come
+from a range, its low and high ends (or lo_k, hi_k per coordinate k; centers
+lo_k + (hi_k - lo_k) j / (N - 1), as spec.py computes them). Both networks: network = "weights"
+has the design's own layout (an n x (N + 1) theta block) and RBF nodes on the mapped centers.
+Only the ZOH forms need numeric matrices; the tuner uses euler or rk4 here and confirms the
+result with the spec's own integrator.
 """
 
 from __future__ import annotations

@@ -20,14 +20,15 @@ feasible when (checked in this order, the first failure ranks it):
 
 The search (CMA-ES, pycma, fixed seeds) works in scaled coordinates: decades for the positive
 parameters, a zero plateau then decades for a and b (so a = 0 or b = 0 is reachable), the RBF
-range as a center and a half-span. The design options ([design] compensation in paper,
-standard, none; reference in filter, exact) are a categorical choice: an arm is one CMA-ES run
+range (each, when per coordinate) as a center and a half-span. The design options ([design]
+compensation in paper, standard, none; reference in filter, exact; and network = "weights" with
+the paper's compensation and filter, labelled "paper/filter/weights") are a categorical choice: an arm is one CMA-ES run
 of one design from one start (the spec's own values, then seeded random points, the same
 points for every design), and successive halving shares the evaluations among the arms: each
 round gives every surviving arm the same number of whole generations and keeps the better half
 (by the best cost each has found), until one arm has the rest of the budget. A design's
 parameters that it does not read (a, b, c without the paper's compensation; beta_1, gamma_1
-with the exact reference) stay at the spec's values. --keep-design searches the spec's own
+with the exact reference; eps with weights) stay at the spec's values. --keep-design searches the spec's own
 design only. Every candidate's numbers are rounded to 6 significant digits before it is
 evaluated, so the file holds exactly what was measured. The budget counts evaluations (the
 result is a function of spec, seed and evaluations); --budget seconds only stops it early.
@@ -39,7 +40,7 @@ import math
 import os
 import sys
 import time
-from collections.abc import Callable, Collection
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -49,11 +50,11 @@ import numpy as np
 
 from . import parametric
 from .errors import SpecError
-from .limits import RANGES, WIDTH_PER_SPACING
+from .limits import WIDTH_PER_SPACING
 from .spec import COMPENSATIONS, REFERENCES, THETA_MAX_WEIGHTS, Spec, from_dict  # the [design] options searched
+from .tunespace import DIGITS, Space, round_sig  # noqa: F401 (part of this module's API)
 
 W_U = 1e-3  # default weight of peak|u| / u_ref in the cost
-DIGITS = 6  # significant digits of every tuned number
 SIGMA0 = 0.3  # CMA-ES initial step, in scaled units (decades)
 X_BOUND = 1e4  # |x_i| above X_BOUND * max(1, |x0|, |rbf range|) counts as diverged
 MARGIN = 1e-9  # an eigenvalue with real part above -MARGIN * max(1, |lambda|) is not stable
@@ -117,95 +118,6 @@ def refuse_unsupported(spec: Spec) -> None:
     ds, where = spec.design, spec.source or spec.name
     if ds.name != "paper":
         raise SpecError(f"{where}: design.name", f"cfgen tune searches the built-in design only, not {ds.name!r}")
-
-
-def round_sig(v: float, digits: int = DIGITS) -> float:
-    return 0.0 if v == 0 else float(f"{v:.{digits}g}")
-
-
-# -- the search space ------------------------------------------------------------------------
-@dataclass(frozen=True)
-class Coordinate:
-    key: str
-    kind: str  # "log": v0 10^y; "zero-log": 0 for y <= 0, else s (10^y - 1); "shift": m0 + r0 y
-    base: float
-    lo: float
-    hi: float
-    scale: float = 0.0  # r0 of "shift" (the range's half-span)
-
-
-class Space:
-    """Scaled search coordinates y <-> the parameter vector p of a Layout. An RBF range (one, or one per
-    coordinate) is searched as its center (lo + hi) / 2 ("shift") and half-span (hi - lo) / 2 ("log")."""
-
-    def __init__(self, spec: Spec, layout: parametric.Layout, frozen: Collection[str] = ()):
-        self.layout = layout
-        self.pairs = layout.range_pairs()
-        p0 = layout.values(spec)
-        m0, r0 = self._to_centers(p0), {}
-        for a, b in self.pairs:
-            r0[a] = r0[b] = (p0[b] - p0[a]) / 2
-        coords: list[Coordinate] = []
-        for j, ((key, i), v) in enumerate(zip(layout.keys, p0, strict=True)):
-            if key in ("compensation.a", "compensation.b"):
-                coords.append(Coordinate(key, "zero-log", -1.0 if v < 0 else 1.0, -0.5, 3.0))
-            elif key == "rbf.range" and i % 2 == 0:  # the center (lo + hi) / 2
-                coords.append(Coordinate(key, "shift", m0[j], -1.0, 1.0, r0[j]))
-            elif key == "rbf.range":  # the half-span
-                coords.append(Coordinate(key, "log", max(r0[j], 1e-6), -1.0, 1.0))
-            else:
-                base = abs(v) if v != 0 else 0.1
-                rg = RANGES[key]
-                lo = max(-2.0, math.log10(max(rg.lo, 1e-300) / base))
-                hi = min(2.0, math.log10(rg.hi / base))
-                coords.append(Coordinate(key, "log", math.copysign(base, v) if v else base, lo, hi))
-        self.coords = coords
-        self.free = [j for j, (key, i) in enumerate(layout.keys) if f"{key}[{i}]" not in frozen]
-        low, high = np.array([c.lo for c in coords]), np.array([c.hi for c in coords])
-        self.full0 = np.clip(self._full_y(p0), low, high)  # every coordinate, the frozen ones at the spec's
-        self.lower, self.upper = low[self.free], high[self.free]
-        self.y0 = self.full0[self.free]
-
-    def _to_centers(self, p: np.ndarray) -> np.ndarray:
-        """(lo, hi) -> (center, half-span) of each range."""
-        p = np.array(p, dtype=float)
-        for lo, hi in self.pairs:
-            p[lo], p[hi] = (p[lo] + p[hi]) / 2, (p[hi] - p[lo]) / 2
-        return p
-
-    def pick(self, full: np.ndarray) -> np.ndarray:
-        """This space's coordinates of a point given in every coordinate (a start shared by the designs)."""
-        return np.clip(np.asarray(full, dtype=float)[self.free], self.lower, self.upper)
-
-    def to_p(self, y: np.ndarray) -> np.ndarray:
-        full = self.full0.copy()
-        full[self.free] = np.clip(np.asarray(y, dtype=float), self.lower, self.upper)
-        out = []
-        for c, v in zip(self.coords, full, strict=True):
-            if c.kind == "log":
-                out.append(c.base * 10.0 ** v)
-            elif c.kind == "zero-log":
-                out.append(0.0 if v <= 0 else c.base * (10.0 ** v - 1.0))
-            else:
-                out.append(c.base + c.scale * v)
-        for lo, hi in self.pairs:  # (center, half-span) -> (lo, hi)
-            m, r = out[lo], out[hi]
-            out[lo], out[hi] = m - r, m + r
-        return np.array([round_sig(v) for v in out])
-
-    def to_y(self, p: np.ndarray) -> np.ndarray:
-        return self._full_y(p)[self.free]
-
-    def _full_y(self, p: np.ndarray) -> np.ndarray:
-        y = []
-        for c, v in zip(self.coords, self._to_centers(p), strict=True):
-            if c.kind == "log":
-                y.append(math.log10(v / c.base) if v / c.base > 0 else c.lo)
-            elif c.kind == "zero-log":
-                y.append(math.log10(1.0 + v / c.base) if v / c.base > 0 else 0.0)
-            else:
-                y.append((v - c.base) / c.scale if c.scale else 0.0)
-        return np.array(y)
 
 
 # -- one candidate -----------------------------------------------------------------------------

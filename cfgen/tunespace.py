@@ -1,0 +1,106 @@
+"""The search space of `cfgen tune`: scaled coordinates y <-> the parameter vector p of a
+`parametric.Layout` (docs/tuning.md, "What it searches"): positive parameters in decades around
+the spec's value within cfgen's accepted ranges, a and b on a zero plateau then in decades, each
+RBF range as its center and half-span; every number rounded to DIGITS significant digits."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Collection
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import parametric
+from .limits import RANGES
+from .spec import Spec
+
+DIGITS = 6  # significant digits of every tuned number
+
+
+def round_sig(v: float, digits: int = DIGITS) -> float:
+    return 0.0 if v == 0 else float(f"{v:.{digits}g}")
+
+
+@dataclass(frozen=True)
+class Coordinate:
+    key: str
+    kind: str  # "log": v0 10^y; "zero-log": 0 for y <= 0, else s (10^y - 1); "shift": m0 + r0 y
+    base: float
+    lo: float
+    hi: float
+    scale: float = 0.0  # r0 of "shift" (the range's half-span)
+
+
+class Space:
+    """Scaled search coordinates y <-> the parameter vector p of a Layout. An RBF range (one, or one per
+    coordinate) is searched as its center (lo + hi) / 2 ("shift") and half-span (hi - lo) / 2 ("log")."""
+
+    def __init__(self, spec: Spec, layout: parametric.Layout, frozen: Collection[str] = ()):
+        self.layout = layout
+        self.pairs = layout.range_pairs()
+        p0 = layout.values(spec)
+        m0, r0 = self._to_centers(p0), {}
+        for a, b in self.pairs:
+            r0[a] = r0[b] = (p0[b] - p0[a]) / 2
+        coords: list[Coordinate] = []
+        for j, ((key, i), v) in enumerate(zip(layout.keys, p0, strict=True)):
+            if key in ("compensation.a", "compensation.b"):
+                coords.append(Coordinate(key, "zero-log", -1.0 if v < 0 else 1.0, -0.5, 3.0))
+            elif key == "rbf.range" and i % 2 == 0:  # the center (lo + hi) / 2
+                coords.append(Coordinate(key, "shift", m0[j], -1.0, 1.0, r0[j]))
+            elif key == "rbf.range":  # the half-span
+                coords.append(Coordinate(key, "log", max(r0[j], 1e-6), -1.0, 1.0))
+            else:
+                base = abs(v) if v != 0 else 0.1
+                rg = RANGES[key]
+                lo = max(-2.0, math.log10(max(rg.lo, 1e-300) / base))
+                hi = min(2.0, math.log10(rg.hi / base))
+                coords.append(Coordinate(key, "log", math.copysign(base, v) if v else base, lo, hi))
+        self.coords = coords
+        self.free = [j for j, (key, i) in enumerate(layout.keys) if f"{key}[{i}]" not in frozen]
+        low, high = np.array([c.lo for c in coords]), np.array([c.hi for c in coords])
+        self.full0 = np.clip(self._full_y(p0), low, high)  # every coordinate, the frozen ones at the spec's
+        self.lower, self.upper = low[self.free], high[self.free]
+        self.y0 = self.full0[self.free]
+
+    def _to_centers(self, p: np.ndarray) -> np.ndarray:
+        """(lo, hi) -> (center, half-span) of each range."""
+        p = np.array(p, dtype=float)
+        for lo, hi in self.pairs:
+            p[lo], p[hi] = (p[lo] + p[hi]) / 2, (p[hi] - p[lo]) / 2
+        return p
+
+    def pick(self, full: np.ndarray) -> np.ndarray:
+        """This space's coordinates of a point given in every coordinate (a start shared by the designs)."""
+        return np.clip(np.asarray(full, dtype=float)[self.free], self.lower, self.upper)
+
+    def to_p(self, y: np.ndarray) -> np.ndarray:
+        full = self.full0.copy()
+        full[self.free] = np.clip(np.asarray(y, dtype=float), self.lower, self.upper)
+        out = []
+        for c, v in zip(self.coords, full, strict=True):
+            if c.kind == "log":
+                out.append(c.base * 10.0 ** v)
+            elif c.kind == "zero-log":
+                out.append(0.0 if v <= 0 else c.base * (10.0 ** v - 1.0))
+            else:
+                out.append(c.base + c.scale * v)
+        for lo, hi in self.pairs:  # (center, half-span) -> (lo, hi)
+            m, r = out[lo], out[hi]
+            out[lo], out[hi] = m - r, m + r
+        return np.array([round_sig(v) for v in out])
+
+    def to_y(self, p: np.ndarray) -> np.ndarray:
+        return self._full_y(p)[self.free]
+
+    def _full_y(self, p: np.ndarray) -> np.ndarray:
+        y = []
+        for c, v in zip(self.coords, self._to_centers(p), strict=True):
+            if c.kind == "log":
+                y.append(math.log10(v / c.base) if v / c.base > 0 else c.lo)
+            elif c.kind == "zero-log":
+                y.append(math.log10(1.0 + v / c.base) if v / c.base > 0 else 0.0)
+            else:
+                y.append((v - c.base) / c.scale if c.scale else 0.0)
+        return np.array(y)
