@@ -83,7 +83,7 @@ def design_choices(spec: Spec, keep_design: bool) -> list[tuple[str, Spec]]:
     """The designs searched, as (label, the spec with that design): the spec's own first, then the other
     combinations of COMPENSATIONS x REFERENCES with network = "norm" in order, and "paper/filter/weights"
     (the spec's own only, with --keep-design). network = "weights" is implemented with the paper's
-    compensation and filter only (spec.py refuses the others)."""
+    compensation and filter only (spec.py refuses the others); it is left out when that spec is not valid."""
     if keep_design:
         return [(label(spec), spec)]
     own = (spec.design.compensation, spec.design.reference, spec.design.network)
@@ -95,8 +95,11 @@ def design_choices(spec: Spec, keep_design: bool) -> list[tuple[str, Spec]]:
                 sp = replace(norm, design=replace(norm.design, compensation=c, reference=r))
                 out.append((label(sp), sp))
     if own != ("paper", "filter", "weights"):
-        sp = with_network(replace(spec, design=replace(spec.design, compensation="paper", reference="filter")),
-                          "weights")
+        try:
+            sp = with_network(replace(spec, design=replace(spec.design, compensation="paper", reference="filter")),
+                              "weights")
+        except SpecError:  # e.g. beyond the generation budget with the weights' larger state: not an arm
+            return out
         out.append((label(sp), sp))
     return out
 
