@@ -20,14 +20,15 @@ feasible when (checked in this order, the first failure ranks it):
 
 The search (CMA-ES, pycma, fixed seeds) works in scaled coordinates: decades for the positive
 parameters, a zero plateau then decades for a and b (so a = 0 or b = 0 is reachable), the RBF
-range as a center and a half-span. The design options ([design] compensation in paper,
-standard, none; reference in filter, exact) are a categorical choice: an arm is one CMA-ES run
+range (each, when per coordinate) as a center and a half-span. The design options ([design]
+compensation in paper, standard, none; reference in filter, exact; and network = "weights" with
+the paper's compensation and filter, labelled "paper/filter/weights") are a categorical choice: an arm is one CMA-ES run
 of one design from one start (the spec's own values, then seeded random points, the same
 points for every design), and successive halving shares the evaluations among the arms: each
 round gives every surviving arm the same number of whole generations and keeps the better half
 (by the best cost each has found), until one arm has the rest of the budget. A design's
 parameters that it does not read (a, b, c without the paper's compensation; beta_1, gamma_1
-with the exact reference) stay at the spec's values. --keep-design searches the spec's own
+with the exact reference; eps with weights) stay at the spec's values. --keep-design searches the spec's own
 design only. Every candidate's numbers are rounded to 6 significant digits before it is
 evaluated, so the file holds exactly what was measured. The budget counts evaluations (the
 result is a function of spec, seed and evaluations); --budget seconds only stops it early.
@@ -39,7 +40,7 @@ import math
 import os
 import sys
 import time
-from collections.abc import Callable, Collection
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -49,29 +50,56 @@ import numpy as np
 
 from . import parametric
 from .errors import SpecError
-from .limits import RANGES, WIDTH_PER_SPACING
-from .spec import COMPENSATIONS, REFERENCES, Spec  # the [design] options searched
+from .limits import WIDTH_PER_SPACING
+from .spec import COMPENSATIONS, REFERENCES, THETA_MAX_WEIGHTS, Spec, from_dict  # the [design] options searched
+from .tunespace import DIGITS, Space, round_sig  # noqa: F401 (part of this module's API)
 
 W_U = 1e-3  # default weight of peak|u| / u_ref in the cost
-DIGITS = 6  # significant digits of every tuned number
 SIGMA0 = 0.3  # CMA-ES initial step, in scaled units (decades)
 X_BOUND = 1e4  # |x_i| above X_BOUND * max(1, |x0|, |rbf range|) counts as diverged
 MARGIN = 1e-9  # an eigenvalue with real part above -MARGIN * max(1, |lambda|) is not stable
 
 
 def label(spec: Spec) -> str:
-    """The design options of a spec as one word: "standard/exact"."""
-    return f"{spec.design.compensation}/{spec.design.reference}"
+    """The design options of a spec as one word: "standard/exact", "paper/filter/weights"."""
+    tail = "" if spec.design.network == "norm" else f"/{spec.design.network}"
+    return f"{spec.design.compensation}/{spec.design.reference}{tail}"
+
+
+def with_network(spec: Spec, network: str) -> Spec:
+    """The spec with another [design] network, validated: [initial] theta zeros (the shape differs) and,
+    going from weights to norm, the weights' default theta_max dropped (norm's default is no bound)."""
+    if spec.design.network == network:
+        return spec
+    d = spec.to_dict()
+    d.setdefault("design", {})["network"] = network
+    d.get("initial", {}).pop("theta", None)
+    if network == "norm" and spec.control.theta_max == (THETA_MAX_WEIGHTS,) * spec.n:
+        d["control"].pop("theta_max", None)
+    return from_dict(d, source=spec.source)
 
 
 def design_choices(spec: Spec, keep_design: bool) -> list[tuple[str, Spec]]:
     """The designs searched, as (label, the spec with that design): the spec's own first, then the other
-    combinations of COMPENSATIONS x REFERENCES in order (the spec's own only, with --keep-design)."""
-    own = (spec.design.compensation, spec.design.reference)
-    combos = [own] + ([] if keep_design else [(c, r) for c in COMPENSATIONS for r in REFERENCES if (c, r) != own])
-    out = []
-    for c, r in combos:
-        sp = replace(spec, design=replace(spec.design, compensation=c, reference=r))
+    combinations of COMPENSATIONS x REFERENCES with network = "norm" in order, and "paper/filter/weights"
+    (the spec's own only, with --keep-design). network = "weights" is implemented with the paper's
+    compensation and filter only (spec.py refuses the others); it is left out when that spec is not valid."""
+    if keep_design:
+        return [(label(spec), spec)]
+    own = (spec.design.compensation, spec.design.reference, spec.design.network)
+    norm = with_network(spec, "norm")
+    out = [(label(spec), spec)]
+    for c in COMPENSATIONS:
+        for r in REFERENCES:
+            if (c, r, "norm") != own:
+                sp = replace(norm, design=replace(norm.design, compensation=c, reference=r))
+                out.append((label(sp), sp))
+    if own != ("paper", "filter", "weights"):
+        try:
+            sp = with_network(replace(spec, design=replace(spec.design, compensation="paper", reference="filter")),
+                              "weights")
+        except SpecError:  # e.g. beyond the generation budget with the weights' larger state: not an arm
+            return out
         out.append((label(sp), sp))
     return out
 
@@ -82,102 +110,17 @@ def unused(spec: Spec) -> set[str]:
                                                               "compensation.c[0]"}
     if spec.design.reference == "exact":
         out |= {"filter.beta[0]", "filter.gamma[0]"}
+    if spec.design.network == "weights":  # the weights' laws have no eps_i
+        out |= {f"control.eps[{i}]" for i in range(spec.n)}
     return out
 
 
 def refuse_unsupported(spec: Spec) -> None:
-    """A one-line SpecError for a spec whose design the parametric loop cannot search (yet)."""
-    ds, rb, where = spec.design, spec.rbf, spec.source or spec.name
+    """A one-line SpecError for a spec whose design the parametric loop cannot search: a registered design
+    other than the built-in one."""
+    ds, where = spec.design, spec.source or spec.name
     if ds.name != "paper":
         raise SpecError(f"{where}: design.name", f"cfgen tune searches the built-in design only, not {ds.name!r}")
-    if ds.network != "norm":
-        raise SpecError(f"{where}: design.network", f"cfgen tune cannot search network = {ds.network!r} yet "
-                        "(only \"norm\"); tune with network = \"norm\" or leave it out")
-    scalar = lambda v: isinstance(v, (int, float))  # noqa: E731
-    if not scalar(rb.width) or (rb.range is not None and not all(scalar(v) for v in rb.range)):
-        raise SpecError(f"{where}: rbf", "cfgen tune cannot search a per-coordinate [rbf] range or width yet; "
-                        "give one range and one width")
-
-
-def round_sig(v: float, digits: int = DIGITS) -> float:
-    return 0.0 if v == 0 else float(f"{v:.{digits}g}")
-
-
-# -- the search space ------------------------------------------------------------------------
-@dataclass(frozen=True)
-class Coordinate:
-    key: str
-    kind: str  # "log": v0 10^y; "zero-log": 0 for y <= 0, else s (10^y - 1); "shift": m0 + r0 y
-    base: float
-    lo: float
-    hi: float
-
-
-class Space:
-    """Scaled search coordinates y <-> the parameter vector p of a Layout."""
-
-    def __init__(self, spec: Spec, layout: parametric.Layout, frozen: Collection[str] = ()):
-        self.layout = layout
-        p0 = layout.values(spec)
-        coords: list[Coordinate] = []
-        ranged = layout.ranged
-        r0 = (p0[-1] - p0[-2]) / 2 if ranged else 0.0
-        for (key, i), v in zip(layout.keys, p0, strict=True):
-            if key in ("compensation.a", "compensation.b"):
-                coords.append(Coordinate(key, "zero-log", -1.0 if v < 0 else 1.0, -0.5, 3.0))
-            elif key == "rbf.range" and i == 0:  # the center (lo + hi) / 2
-                coords.append(Coordinate(key, "shift", (p0[-1] + p0[-2]) / 2, -1.0, 1.0))
-            elif key == "rbf.range":  # the half-span
-                coords.append(Coordinate(key, "log", max(r0, 1e-6), -1.0, 1.0))
-            else:
-                base = abs(v) if v != 0 else 0.1
-                rg = RANGES[key]
-                lo = max(-2.0, math.log10(max(rg.lo, 1e-300) / base))
-                hi = min(2.0, math.log10(rg.hi / base))
-                coords.append(Coordinate(key, "log", math.copysign(base, v) if v else base, lo, hi))
-        self.coords, self.r0 = coords, r0
-        self.free = [j for j, (key, i) in enumerate(layout.keys) if f"{key}[{i}]" not in frozen]
-        low, high = np.array([c.lo for c in coords]), np.array([c.hi for c in coords])
-        self.full0 = np.clip(self._full_y(p0), low, high)  # every coordinate, the frozen ones at the spec's
-        self.lower, self.upper = low[self.free], high[self.free]
-        self.y0 = self.full0[self.free]
-
-    def pick(self, full: np.ndarray) -> np.ndarray:
-        """This space's coordinates of a point given in every coordinate (a start shared by the designs)."""
-        return np.clip(np.asarray(full, dtype=float)[self.free], self.lower, self.upper)
-
-    def to_p(self, y: np.ndarray) -> np.ndarray:
-        full = self.full0.copy()
-        full[self.free] = np.clip(np.asarray(y, dtype=float), self.lower, self.upper)
-        out = []
-        for c, v in zip(self.coords, full, strict=True):
-            if c.kind == "log":
-                out.append(c.base * 10.0 ** v)
-            elif c.kind == "zero-log":
-                out.append(0.0 if v <= 0 else c.base * (10.0 ** v - 1.0))
-            else:
-                out.append(c.base + self.r0 * v)
-        if self.layout.ranged:  # (center, half-span) -> (lo, hi)
-            m, r = out[-2], out[-1]
-            out[-2], out[-1] = m - r, m + r
-        return np.array([round_sig(v) for v in out])
-
-    def to_y(self, p: np.ndarray) -> np.ndarray:
-        return self._full_y(p)[self.free]
-
-    def _full_y(self, p: np.ndarray) -> np.ndarray:
-        p = np.array(p, dtype=float)
-        if self.layout.ranged:
-            p[-2], p[-1] = (p[-2] + p[-1]) / 2, (p[-1] - p[-2]) / 2
-        y = []
-        for c, v in zip(self.coords, p, strict=True):
-            if c.kind == "log":
-                y.append(math.log10(v / c.base) if v / c.base > 0 else c.lo)
-            elif c.kind == "zero-log":
-                y.append(math.log10(1.0 + v / c.base) if v / c.base > 0 else 0.0)
-            else:
-                y.append((v - c.base) / self.r0 if self.r0 else 0.0)
-        return np.array(y)
 
 
 # -- one candidate -----------------------------------------------------------------------------
@@ -214,6 +157,19 @@ def dt_failure(eigs: np.ndarray, sigma: np.ndarray, dt: float, integrators: tupl
     return max(worst, 0.0) if worst > 0 else 0.0
 
 
+def rbf_overlap(layout: parametric.Layout, p: np.ndarray, nodes: int) -> bool:
+    """The ranges of p ordered (lo < hi) and its widths at least WIDTH_PER_SPACING times the center spacing,
+    as spec.py accepts them: one width against the largest spacing, per-coordinate widths coordinate by
+    coordinate."""
+    cw = [layout.coordinate(p, k) for k in range(layout.n)]
+    if not all(hi > lo for _, lo, hi in cw):
+        return False
+    spacing = [(hi - lo) / (nodes - 1) for _, lo, hi in cw]
+    if len({w for w, _, _ in cw}) == 1:
+        return bool(cw[0][0] >= WIDTH_PER_SPACING * max(spacing))
+    return all(w >= WIDTH_PER_SPACING * sp for (w, _, _), sp in zip(cw, spacing, strict=True))
+
+
 @dataclass
 class Problem:
     """A spec, its parametric loop and the cost's settings."""
@@ -240,10 +196,8 @@ class Problem:
                           float(self.spec.codegen.dt), self.integrators)
         if fail > 0:
             return Evaluation(p, 1e4 + min(fail, 1e3), False, "dt beyond the integrator's stability limit")
-        if layout.ranged and self.spec.rbf.nodes > 1:
-            spacing = (p[-1] - p[-2]) / (self.spec.rbf.nodes - 1)
-            if p[layout.index("rbf.width")[0]] < WIDTH_PER_SPACING * spacing or not p[-1] > p[-2]:
-                return Evaluation(p, 2e4, False, "rbf width below the accepted fraction of the center spacing")
+        if layout.ranged and self.spec.rbf.nodes > 1 and not rbf_overlap(layout, p, self.spec.rbf.nodes):
+            return Evaluation(p, 2e4, False, "rbf width below the accepted fraction of the center spacing")
         J = self.loop.jacobian(p)
         eig = np.linalg.eigvals(J) if np.all(np.isfinite(J)) else np.array([complex(math.inf)])
         worst = eig[np.argmax(eig.real)]
@@ -542,7 +496,7 @@ def render(source: str, prob: Problem, out: Outcome, conf: Confirmation) -> str:
         f"# {cost_text(prob)}.",
         f"# Constraints: {constraints_text(prob)}.",
         f"# Tuned: cost {conf.evaluation.cost:.6g}; rms_2nd_half {r.rms:.6g}, peak_2nd_half {r.peak:.6g}, "
-        f"peak|u| {r.peak_u:.6g} (C loop, {prob.loop.integrator}); design (compensation/reference) {conf.design}; "
+        f"peak|u| {r.peak_u:.6g} (C loop, {prob.loop.integrator}); design {conf.design}; "
         f"linearized loop's {conf.rightmost}.",
         f"# Reference (cfgen.reference, sampled at dt, {spec.codegen.integrator}): rms_2nd_half "
         f"{_m(ref['rms_error_2nd_half'])}, peak_2nd_half {_m(ref['peak_abs_error_2nd_half'])}, "
@@ -555,6 +509,8 @@ def render(source: str, prob: Problem, out: Outcome, conf: Confirmation) -> str:
     d = spec.to_dict()
     d["design"] = {**d.get("design", {}), "compensation": spec.design.compensation,  # always stated
                    "reference": spec.design.reference}
+    if spec.design.network == "weights" and not np.any(np.asarray(spec.initial.theta)):
+        d["initial"].pop("theta", None)  # zeros, the default of the weights (n rows of nodes + 1)
     return "\n".join(lines) + "\n\n" + tomli_w.dumps(d)
 
 
