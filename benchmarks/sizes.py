@@ -20,7 +20,7 @@ from cfgen import spec as specmod
 from cfgen.targets import trace
 
 ROOT = Path(__file__).resolve().parent.parent
-STEPS = 2000  # 2 s; shorter for a loop that diverges (order 5), see below
+STEPS = 2000  # 2 s
 
 
 def main() -> int:
@@ -36,11 +36,11 @@ def main() -> int:
                 folder = Path(tmp) / f"{sp.name}_{real}"
                 gen, _ = generate.build(sp, folder, target=target.name)
                 r = gen.sizes
-                # the count must cover good samples only (a refused one skips the kernel): the
-                # family's order 5 diverges after about 0.1 s, so it is counted over its first 50 ms
-                steps = STEPS if sp.n < 4 else 50
-                elf = target.build_firmware(folder, folder / "count", steps, sp.initial.x,
-                                            "sinf(t)" if real == "float" else "sin(t)", every=steps,
+                # the count covers good samples only (a refused one skips the kernel: checked below)
+                steps = STEPS
+                sin, cos = ("sinf(t)", "cosf(t)") if real == "float" else ("sin(t)", "cos(t)")
+                y_r = (sin, cos) if sp.design.reference == "exact" else sin  # exact: r = (y_r, y_r')
+                elf = target.build_firmware(folder, folder / "count", steps, sp.initial.x, y_r, every=steps,
                                             count_instructions=True)
                 out, _ = target.run(elf, timeout=300, icount=True)
                 run = trace.parse(out)
