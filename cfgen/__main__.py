@@ -3,8 +3,13 @@
 The SIGINT handler goes in before anything else is imported: cfgen.cli pulls in NumPy
 and CasADi (a good part of a build's time), and a Ctrl-C during those imports must end
 like any other, with exit status 130 and one line (cfgen.interrupt).
+
+OpenBLAS is asked for one thread unless the environment says otherwise: cfgen's matrices are
+tiny (nothing it writes depends on BLAS), and the threads OpenBLAS starts at NumPy's import
+spin for about 0.1 s of CPU, which on a 2-core machine is time taken from the build itself.
 """
 
+import os
 import signal
 import sys
 
@@ -14,6 +19,7 @@ from . import interrupt
 def main(argv: list[str] | None = None) -> int:
     """The entry point: it takes over SIGINT for the rest of the process (from Python, use cfgen.cli.main)."""
     interrupt.install()
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before NumPy's import (cfgen.cli)
     try:
         from .cli import main as cli_main  # a SIGINT meanwhile is recorded, not raised
 
