@@ -23,6 +23,7 @@ limit are computed the same way, so the refusal of a dt never depends on the mac
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -88,6 +89,23 @@ def diagonal_blocks(A: np.ndarray) -> list[list[int]]:
     return out
 
 
+@functools.lru_cache(maxsize=512)
+def _block_integral(key: bytes, tau: float, digits: int) -> mpmath.matrix:
+    """G(tau) of one diagonal block (`key`: its entries' bytes, then its size) at `digits`, from the
+    exponential of the augmented matrix [[A tau, tau I], [0, 0]]. Remembered: specs that share a
+    filter or dt (and the precisions of `zoh_matrices`) reuse it; callers only read the matrix."""
+    k = key[-1]
+    Ab = np.frombuffer(key[:-1], dtype=float).reshape(k, k)
+    with mpmath.workdps(digits):
+        aug = mpmath.zeros(2 * k, 2 * k)
+        At = _mp_matrix(Ab, tau)
+        for i in range(k):
+            for j in range(k):
+                aug[i, j] = At[i, j]
+            aug[i, k + i] = mpmath.mpf(tau)
+        return mpmath.expm(aug)[:k, k:]
+
+
 def _zoh_at(A: np.ndarray, B: np.ndarray, tau: float, digits: int, tiny: float) -> tuple[np.ndarray, np.ndarray]:
     """A G(tau) and G(tau) B, G(tau) = integral_0^tau e^{A s} ds, block by block (G is block diagonal
     with `diagonal_blocks(A)`: the command filters of the standard and none compensations are
@@ -101,13 +119,7 @@ def _zoh_at(A: np.ndarray, B: np.ndarray, tau: float, digits: int, tiny: float) 
             Ab = np.ascontiguousarray(A[np.ix_(idx, idx)])
             key = Ab.tobytes() + bytes([k])
             if key not in done:
-                aug = mpmath.zeros(2 * k, 2 * k)
-                At = _mp_matrix(Ab, tau)
-                for i in range(k):
-                    for j in range(k):
-                        aug[i, j] = At[i, j]
-                    aug[i, k + i] = mpmath.mpf(tau)
-                Gb = mpmath.expm(aug)[:k, k:]
+                Gb = _block_integral(key, tau, digits)
                 done[key] = (_to_double(_mp_matrix(Ab) * Gb, tiny), Gb)
             AG[np.ix_(idx, idx)], Gb = done[key]
             GB[idx, :] = _to_double(Gb * _mp_matrix(np.ascontiguousarray(B[idx, :])), tiny)

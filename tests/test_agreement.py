@@ -72,12 +72,14 @@ def test_sampled_c_approaches_continuous_as_dt_shrinks(tmp_path, paper_spec):
     assert errors[-1] < 5e-3
 
 
-def test_family_tracks_for_orders_1_to_3():
-    """The built-in family's per-order defaults keep the loop bounded and tracking (continuous time)."""
-    for n in (1, 2, 3):
-        tr = simulate_continuous(family.spec(n), 20.0)
-        assert not tr.diverged, n
-        half = tr.t >= 10.0
-        err = np.abs(tr.x[half, 0] - np.sin(tr.t[half]))
-        assert err.max() < 0.2, (n, err.max())
-        assert np.max(np.abs(tr.x)) < 50, (n, np.max(np.abs(tr.x)))
+@pytest.mark.parametrize("n", [1, 2, 3])
+def test_family_tracks_for_orders_1_to_3(n):
+    """The built-in family's per-order defaults keep the loop bounded and tracking (continuous time).
+    BDF at the default tolerances (rtol 1e-10, atol 1e-12): the loop is stiff, and on order 2 LSODA
+    takes ~290k evaluations where BDF takes ~9k; the two solutions agree to ~1e-8 in x."""
+    tr = simulate_continuous(family.spec(n), 20.0, method="BDF")
+    assert not tr.diverged, n
+    half = tr.t >= 10.0
+    err = np.abs(tr.x[half, 0] - np.sin(tr.t[half]))
+    assert err.max() < 0.2, (n, err.max())
+    assert np.max(np.abs(tr.x)) < 50, (n, np.max(np.abs(tr.x)))

@@ -16,6 +16,7 @@ from cfgen import spec as specmod
 from cfgen.binding import CController, load_spec
 from cfgen.errors import SpecError
 from cfgen.reference import Reference
+from cfgen.simulation import simulate_sampled
 
 ALL = Path(__file__).parent / "data" / "all_functions.toml"
 
@@ -53,9 +54,10 @@ def check_folder(out: Path, real: str, tmp: Path, points: int = 300, duration: f
     c = CController(out, workdir=tmp)
     ref = Reference(c.spec)
     tol_point, tol_loop = verify.TOLERANCE[real]
-    err = verify.pointwise(c, ref, points)
+    run = simulate_sampled(c.spec, verify.DOMAIN_RUN)  # the run both draw their points from (as cfgen verify)
+    err = verify.pointwise(c, ref, points, run=run)
     assert max(err.values()) < tol_point, err
-    assert verify.statuses(c, ref, points) == 0
+    assert verify.statuses(c, ref, points, run=run) == 0
     loop, _, _ = verify.closed_loop(c, duration)
     assert max(loop.values()) < tol_loop, loop
     return {**err, **{f"loop {k}": v for k, v in loop.items()}}
