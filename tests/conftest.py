@@ -3,11 +3,15 @@
 from __future__ import annotations
 
 import copy
+import fcntl
 import os
+import pickle
 import subprocess
 import sys
 import tomllib
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -32,13 +36,44 @@ def paper_spec():
     return specmod.load(ROOT / "examples" / "paper.toml")
 
 
+def shared(tmp_path_factory: pytest.TempPathFactory, key: str, make: Callable[[], Any]) -> Any:
+    """make(), computed once per test run by whichever pytest-xdist worker asks first (a file lock
+    in the run's temporary folder, which the workers share), pickled there for the others.
+    `key` names what make computes (it must not depend on anything else)."""
+    base = tmp_path_factory.getbasetemp()
+    root = (base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base) / "shared"
+    root.mkdir(exist_ok=True)
+    with open(root / f"{key}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        done = root / f"{key}.pickle"
+        if done.is_file():
+            return pickle.loads(done.read_bytes())
+        value = make()
+        done.with_suffix(".tmp").write_bytes(pickle.dumps(value))
+        done.with_suffix(".tmp").replace(done)
+        return value
+
+
 @pytest.fixture(scope="session")
-def paper_sampled_20s():
+def paper_sampled_20s(tmp_path_factory):
     """The reference's sampled loop of the paper's example over 20 s (dt = 1 ms, RK4 x 10): one
-    Python run (~10 s) shared by every test that needs it. Treat it as read-only."""
+    Python run (~10 s) shared by every test (and xdist worker) that needs it. Treat it as read-only."""
     from cfgen.simulation import simulate_sampled
 
-    return simulate_sampled(specmod.load(ROOT / "examples" / "paper.toml"), 20.0)
+    return shared(tmp_path_factory, "paper_sampled_20s",
+                  lambda: simulate_sampled(specmod.load(ROOT / "examples" / "paper.toml"), 20.0))
+
+
+def prefix(run, duration: float):
+    """The first `duration` seconds of a sampled run that did not diverge: the same arrays, bit for
+    bit, as a run of that duration (the loop is deterministic, and row k depends on rows < k only)."""
+    from cfgen.simulation import Trajectory
+
+    assert not run.diverged
+    k = int(round(duration / float(run.t[1] - run.t[0]))) + 1
+    assert k <= len(run.t)
+    return Trajectory(run.t[:k], run.x[:k], run.state[:k], run.u[:k], run.y_r[:k],
+                      status=None if run.status is None else run.status[:k])
 
 
 def cc() -> str:

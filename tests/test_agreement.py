@@ -45,7 +45,6 @@ def test_nonconstant_gain_is_used(controllers):
     assert abs(a - b) > 1e-3
 
 
-@pytest.mark.xdist_group("paper_sampled_20s")  # one worker computes the shared run
 def test_closed_loop_paper_20s(controllers, paper_sampled_20s):
     loop, ref, c = verify.closed_loop(controllers["paper"], 20.0, paper_sampled_20s)
     assert not ref.diverged and len(ref.t) == 20001

@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import prefix
 from scipy.linalg import expm
 
 from cfgen import spec as specmod
@@ -318,13 +319,21 @@ def test_paper_example_continuous_20s(paper_run):
     assert tr.u[k] == Reference(paper_spec()).output(tr.state[k], tr.x[k], math.sin(tr.t[k]))
 
 
-@pytest.mark.xdist_group("paper_sampled_20s")  # one worker computes the shared run
 def test_paper_example_sampled_20s_matches_continuous(paper_run, paper_sampled_20s):
     tr = paper_sampled_20s
     assert not tr.diverged and len(tr.t) == 20001
     assert np.abs(tr.x - paper_run.x).max() < 0.02
     late = tr.t >= 10 - 1e-9
     assert np.abs(tr.x[late, 0] - tr.y_r[late]).max() == pytest.approx(0.149, abs=0.002)
+
+
+def test_a_prefix_of_the_shared_run_is_the_shorter_run(paper_sampled_20s):
+    """What tests that slice paper_sampled_20s (conftest.prefix) rely on: bit for bit the run of that length."""
+    short = simulate_sampled(paper_spec(), 0.3)
+    part = prefix(paper_sampled_20s, 0.3)
+    for key in ("t", "x", "state", "u", "y_r", "status"):
+        assert np.array_equal(getattr(part, key), getattr(short, key)), key
+    assert not short.diverged and short.message == part.message == ""
 
 
 # -- divergence --------------------------------------------------------------------------------

@@ -9,13 +9,12 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import ROOT
+from conftest import ROOT, prefix
 from matplotlib.image import imread
 
 from cfgen import metrics, plots, simulate
 from cfgen import spec as specmod
 from cfgen.numbers import relative_error
-from cfgen.simulation import simulate_sampled
 
 # example -> (seconds to run in the test, bound on max |x_i| for "bounded")
 EXAMPLES = {"paper": (4.0, 5.0), "varying_gain": (4.0, 5.0), "arm": (4.0, 5.0), "compressor": (30.0, 5.0)}
@@ -110,11 +109,11 @@ def test_sets_without_compare_are_applied_together(tmp_path, paper_spec):
     assert np.all(run.traj.state[:, 2 * 2:3 * 2 + 1] == 0.0)  # b = 0, phi(0) = 0: no compensation
 
 
-def test_c_and_reference_agree_in_the_sampled_loop(paper_spec):
+def test_c_and_reference_agree_in_the_sampled_loop(paper_spec, paper_sampled_20s):
     """The C run of `cfgen simulate --c` against the reference controller in the same loop: 1e-9."""
     duration = 5.0
     c = simulate.c_run(paper_spec, duration)
-    ref = simulate_sampled(paper_spec, duration)
+    ref = prefix(paper_sampled_20s, duration)  # = simulate_sampled(paper_spec, duration), bit for bit
     assert not c.traj.diverged and len(c.traj.t) == len(ref.t) == 5001
     for key in ("x", "u", "state"):
         assert relative_error(getattr(c.traj, key), getattr(ref, key)) < 1e-9, key
