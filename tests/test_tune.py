@@ -35,7 +35,7 @@ def test_parametric_loop_agrees_with_a_generated_build(paper_dict, tmp_path):
     assert not np.array_equal(p, loop.layout.values(base))
     r = loop.run(p, 5.0, trajectory=True)
     ctrl = CController(build(other, tmp_path), tmp_path)
-    traj = simulate_sampled(other, 5.0, controller=ctrl)
+    traj = simulate_sampled(other, 5.0, controller=ctrl, plant=ctrl.plant)  # the whole loop in C, one call
     assert r.completed and not traj.diverged and r.samples == len(traj.t)
     assert np.max(np.abs(r.traj[:, :2] - traj.x)) < 1e-9
     assert np.max(np.abs(r.traj[:, 2] - traj.u)) < 1e-9 * max(1.0, np.max(np.abs(traj.u)))
