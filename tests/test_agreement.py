@@ -16,10 +16,21 @@ from cfgen.simulation import simulate_continuous, simulate_sampled
 POINTWISE = ["paper", "varying_gain", "order1", "order3", "order5"]
 
 
+class _Libs(dict):
+    """generated/NAME compiled and loaded on first use (the tests are spread over the xdist workers)."""
+
+    def __init__(self, work):
+        super().__init__()
+        self.work = work
+
+    def __missing__(self, name: str) -> CController:
+        self[name] = CController(ROOT / "generated" / name, workdir=self.work)
+        return self[name]
+
+
 @pytest.fixture(scope="module")
 def controllers(tmp_path_factory):
-    work = tmp_path_factory.mktemp("libs")
-    return {name: CController(ROOT / "generated" / name, workdir=work) for name in POINTWISE + ["paper_float"]}
+    return _Libs(tmp_path_factory.mktemp("libs"))
 
 
 @pytest.mark.parametrize("name", POINTWISE)

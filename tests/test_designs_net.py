@@ -16,6 +16,9 @@ from cfgen.binding import CController
 from cfgen.errors import SpecError
 from cfgen.simulation import simulate_sampled
 
+# one worker runs the whole module: its module fixture is built once, not once per worker
+pytestmark = pytest.mark.xdist_group("designs_net")
+
 
 def _weights(d: dict, **control) -> dict:
     d = copy.deepcopy(d)

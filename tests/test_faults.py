@@ -19,6 +19,9 @@ from cfgen import spec as specmod
 from cfgen.binding import CController
 from cfgen.errors import SpecError
 
+# one worker runs the whole module: its module fixture is built once, not once per worker
+pytestmark = pytest.mark.xdist_group("faults")
+
 STEPS, AT = 40_000, 10_000
 LIMITS = {"x_min": -10, "x_max": [10, 20], "u_abs_max": 1e3}
 

@@ -18,6 +18,9 @@ from pathlib import Path
 import pytest
 from conftest import ROOT, STRICT, STRICT_FLOAT, compile_c
 
+# one worker runs the whole module: its module fixture is built once, not once per worker
+pytestmark = pytest.mark.xdist_group("perf")
+
 HANDWRITTEN = ROOT / "benchmarks" / "handwritten"
 
 

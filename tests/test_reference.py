@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import prefix
+from conftest import prefix, shared
 from scipy.linalg import expm
 
 from cfgen import spec as specmod
@@ -301,8 +301,8 @@ def test_sampled_converges_to_continuous(integrator):
 
 # -- the paper's example -----------------------------------------------------------------------
 @pytest.fixture(scope="module")
-def paper_run():
-    return simulate_continuous(paper_spec(), 20.0)
+def paper_run(tmp_path_factory):
+    return shared(tmp_path_factory, "paper_continuous_20s", lambda: simulate_continuous(paper_spec(), 20.0))
 
 
 def test_paper_example_continuous_20s(paper_run):
