@@ -3,10 +3,13 @@
     .venv/bin/python benchmarks/suite.py                  # runs the suite, writes benchmarks/results/suite.md
     .venv/bin/python benchmarks/suite.py --from OUT.txt   # the same from a saved `pytest --durations=60` output
 
-The "before" column is benchmarks/results/suite-before.txt: the saved output of
-`pytest -q -p no:xdist --durations=80` on the suite as it was before the speed-up (commit 509a965).
-Per-test times are setup + call + teardown as pytest reports them (--durations); with pytest-xdist
-they are each worker's own times, so their sum exceeds the wall time.
+The "before" sections are saved outputs: benchmarks/results/suite-before.txt, `pytest -q -p no:xdist
+--durations=80` before the first speed-up (commit 509a965), and suite-before-2.txt, the README's
+command with --durations=80 before the second (commit 2242a35: 885 tests, 408 s wall and 506 s CPU
+while other jobs shared the 2 cores). Per-test times are setup + call + teardown as pytest reports
+them (--durations); with pytest-xdist they are each worker's own times, so their sum exceeds the
+wall time. CPU is user + sys of pytest and everything it started (workers, compilers, emulators):
+less sensitive than wall time to other jobs on the machine.
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ import argparse
 import os
 import platform
 import re
+import resource
 import subprocess
 import sys
 from collections import defaultdict
@@ -22,7 +26,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "benchmarks" / "results"
-BEFORE = RESULTS / "suite-before.txt"
+BEFORES = [(RESULTS / "suite-before-2.txt", "before (commit 2242a35, xdist on 2 cores)", 506.0),
+           (RESULTS / "suite-before.txt", "before (commit 509a965, one process)", None)]
 LINE = re.compile(r"^\s*([\d.]+)s (setup|call|teardown)\s+(\S+)")
 
 
@@ -42,16 +47,22 @@ def parse(text: str) -> tuple[float, dict[str, int], dict[str, float]]:
     return wall, counts, dict(per)
 
 
-def run_suite() -> str:
+def run_suite() -> tuple[str, float]:
+    """pytest's output, and the CPU seconds (user + sys) of it and its children."""
     cmd = [sys.executable, "-m", "pytest", "-q", "--durations=60", "-p", "no:cacheprovider"]
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     res = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
-    return res.stdout + res.stderr
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime
+    return res.stdout + res.stderr, cpu
 
 
-def section(title: str, wall: float, counts: dict[str, int], per: dict[str, float], top: int = 15) -> str:
+def section(title: str, wall: float, counts: dict[str, int], per: dict[str, float], cpu: float | None = None,
+            top: int = 15) -> str:
     rows = sorted(per.items(), key=lambda kv: -kv[1])[:top]
-    out = [f"### {title}", "", f"wall: **{wall:.1f} s**; " + ", ".join(f"{v} {k}" for k, v in counts.items()), "",
-           "| test | s |", "|---|---|"]
+    cpu_text = "" if cpu is None else f", CPU {cpu:.0f} s"
+    out = [f"### {title}", "", f"wall: **{wall:.1f} s**{cpu_text}; " + ", ".join(f"{v} {k}" for k, v in counts.items()),
+           "", "| test | s |", "|---|---|"]
     out += [f"| `{k}` | {v:.1f} |" for k, v in rows]
     return "\n".join(out) + "\n"
 
@@ -59,13 +70,15 @@ def section(title: str, wall: float, counts: dict[str, int], per: dict[str, floa
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--from", dest="src", type=Path, help="a saved pytest -q --durations output")
+    ap.add_argument("--cpu", type=float, help="with --from: the CPU seconds (user + sys) of that run")
     args = ap.parse_args()
-    after = args.src.read_text() if args.src else run_suite()
-    b, a = parse(BEFORE.read_text()), parse(after)
+    after, cpu = (args.src.read_text(), args.cpu) if args.src else run_suite()
     text = (f"Test suite wall time (`.venv/bin/python -m pytest -q`), made by `benchmarks/suite.py`. Machine: "
             f"{platform.machine()}, {os.cpu_count()} cores, {platform.python_implementation()} "
             f"{platform.python_version()}; other jobs may have shared it (wall times vary with load).\n\n"
-            + section("after", *a) + "\n" + section("before (commit 509a965, one process)", *b))
+            + section("after", *parse(after), cpu=cpu))
+    for path, title, before_cpu in BEFORES:
+        text += "\n" + section(title, *parse(path.read_text()), cpu=before_cpu)
     (RESULTS / "suite.md").write_text(text)
     print(text, end="")
 
