@@ -16,10 +16,21 @@ from cfgen.simulation import simulate_continuous, simulate_sampled
 POINTWISE = ["paper", "varying_gain", "order1", "order3", "order5"]
 
 
+class _Libs(dict):
+    """generated/NAME compiled and loaded on first use (the tests are spread over the xdist workers)."""
+
+    def __init__(self, work):
+        super().__init__()
+        self.work = work
+
+    def __missing__(self, name: str) -> CController:
+        self[name] = CController(ROOT / "generated" / name, workdir=self.work)
+        return self[name]
+
+
 @pytest.fixture(scope="module")
 def controllers(tmp_path_factory):
-    work = tmp_path_factory.mktemp("libs")
-    return {name: CController(ROOT / "generated" / name, workdir=work) for name in POINTWISE + ["paper_float"]}
+    return _Libs(tmp_path_factory.mktemp("libs"))
 
 
 @pytest.mark.parametrize("name", POINTWISE)
@@ -45,7 +56,6 @@ def test_nonconstant_gain_is_used(controllers):
     assert abs(a - b) > 1e-3
 
 
-@pytest.mark.xdist_group("paper_sampled_20s")  # one worker computes the shared run
 def test_closed_loop_paper_20s(controllers, paper_sampled_20s):
     loop, ref, c = verify.closed_loop(controllers["paper"], 20.0, paper_sampled_20s)
     assert not ref.diverged and len(ref.t) == 20001
@@ -72,12 +82,14 @@ def test_sampled_c_approaches_continuous_as_dt_shrinks(tmp_path, paper_spec):
     assert errors[-1] < 5e-3
 
 
-def test_family_tracks_for_orders_1_to_3():
-    """The built-in family's per-order defaults keep the loop bounded and tracking (continuous time)."""
-    for n in (1, 2, 3):
-        tr = simulate_continuous(family.spec(n), 20.0)
-        assert not tr.diverged, n
-        half = tr.t >= 10.0
-        err = np.abs(tr.x[half, 0] - np.sin(tr.t[half]))
-        assert err.max() < 0.2, (n, err.max())
-        assert np.max(np.abs(tr.x)) < 50, (n, np.max(np.abs(tr.x)))
+@pytest.mark.parametrize("n", [1, 2, 3])
+def test_family_tracks_for_orders_1_to_3(n):
+    """The built-in family's per-order defaults keep the loop bounded and tracking (continuous time).
+    BDF at the default tolerances (rtol 1e-10, atol 1e-12): the loop is stiff, and on order 2 LSODA
+    takes ~290k evaluations where BDF takes ~9k; the two solutions agree to ~1e-8 in x."""
+    tr = simulate_continuous(family.spec(n), 20.0, method="BDF")
+    assert not tr.diverged, n
+    half = tr.t >= 10.0
+    err = np.abs(tr.x[half, 0] - np.sin(tr.t[half]))
+    assert err.max() < 0.2, (n, err.max())
+    assert np.max(np.abs(tr.x)) < 50, (n, np.max(np.abs(tr.x)))
