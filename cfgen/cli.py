@@ -35,7 +35,8 @@ def _parser() -> argparse.ArgumentParser:
     b = sub.add_parser("build", help="generate the C of a controller")
     src = b.add_mutually_exclusive_group(required=True)
     src.add_argument("--order", type=int, metavar="N",
-                     help="the built-in order-N plant (N = 2 is the paper's example)")
+                     help="the built-in order-N plant (N = 2 is the paper's example; N = 1..6 track, "
+                          "docs/family.md)")
     src.add_argument("--spec", type=Path, metavar="FILE", help="a TOML spec file")
     b.add_argument("--name", help="C prefix and folder name (default: the spec's name)")
     b.add_argument("--out", type=Path, metavar="DIR", help="output folder (default: generated/NAME)")
@@ -135,7 +136,8 @@ def cmd_build(args) -> int:
         raise Interrupted(f"{out} was left as it was") from None
     for note in notes + written.notes:
         print(f"cfgen: note: {note}", file=sys.stderr)
-    for w in gen.warnings + ((unstable,) if unstable else ()):
+    caveat = family.caveat(args.order) if args.order is not None else None
+    for w in gen.warnings + tuple(v for v in (unstable, caveat) if v):
         print(f"cfgen: warning: {w}", file=sys.stderr)
     print(f"cfgen: built controller '{sp.name}' (order {sp.n}, {sp.codegen.real}, dt = {sp.codegen.dt} s, "
           f"{sp.codegen.integrator}) in {out}")

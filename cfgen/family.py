@@ -46,6 +46,17 @@ from typing import Any
 from .errors import SpecError
 from .spec import MAX_ORDER, Spec, from_dict
 
+TRACKS = range(1, 7)  # the members that track in the documented loop (the docstring, tests/test_family.py)
+
+
+def caveat(n: int) -> str | None:
+    """The warning of `cfgen build --order n` for a member that does not track, else None."""
+    if n in TRACKS:
+        return None
+    return (f"the built-in order-{n} member does not track: its documented closed loop diverges "
+            f"(the family's rule works for N = {TRACKS.start}..{TRACKS.stop - 1}; docs/family.md)")
+
+
 # the family's design rule, the same for every N (see the docstring)
 DESIGN: dict[str, Any] = {
     "design": {"compensation": "standard", "reference": "exact"},

@@ -85,3 +85,12 @@ def test_bad_spec_file_writes_nothing(tmp_path):
     assert res.stderr.strip() == (f"cfgen: error: {p}: plant.f[1]: f_1 = '2*x1^2 + x2' depends on x2, "
                                   "but strict-feedback form allows only x1")
     assert not (tmp_path / "out").exists()
+
+
+def test_build_order_warns_for_a_member_that_does_not_track(tmp_path):
+    """cfgen/family.py's caveat: N = 7 diverges in the documented loop; N = 3 is quiet about it."""
+    bad = cfgen("build", "--order", 7, "--out", tmp_path / "o7")
+    good = cfgen("build", "--order", 3, "--out", tmp_path / "o3")
+    assert bad.returncode == 0 and good.returncode == 0, (bad.stderr, good.stderr)
+    assert "cfgen: warning: the built-in order-7 member does not track" in bad.stderr
+    assert "does not track" not in good.stderr

@@ -36,7 +36,7 @@ def test_member_2_is_the_papers_plant(paper_dict):
     assert sp.y_r.text == paper_dict["reference"]["y_r"]
 
 
-@pytest.mark.parametrize("n", [1, 2, 3, 4, 5, 6])
+@pytest.mark.parametrize("n", list(family.TRACKS))
 def test_members_1_to_6_are_bounded_and_track(tmp_path, n):
     r = loop(n, tmp_path)
     refused = sum(v for k, v in r.counts.items() if k.startswith("err"))
@@ -49,6 +49,7 @@ def test_members_1_to_6_are_bounded_and_track(tmp_path, n):
 
 def test_member_7_diverges(tmp_path):
     """The docstring's admission: N >= 7 is not a working controller (refused within about 1 s)."""
+    assert family.TRACKS == range(1, 7) and family.caveat(6) is None and "order-7" in (family.caveat(7) or "")
     r = loop(7, tmp_path)
     assert r.counts["err_nonfinite"] > 0 or not r.bounded, r.values
     assert not check.linearize(family.spec(7)).stable
