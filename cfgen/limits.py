@@ -93,6 +93,19 @@ INTEGRATOR_COST: Mapping[str, float] = _Costs()
 WIDTH_PER_SPACING = 0.01  # rbf.width below this fraction of the center spacing: the kernels would not overlap
 
 
+def narrow_width(widths, spacings) -> tuple[float, float] | None:
+    """The first (width, spacing) of RBF kernels that would not overlap (width < WIDTH_PER_SPACING x
+    spacing), else None. One width (all equal) is held against the largest spacing (the paper's
+    check); widths per coordinate, coordinate by coordinate."""
+    widths, spacings = list(widths), list(spacings)
+    if len(set(widths)) == 1:
+        widths, spacings = widths[:1], [max(spacings)]
+    for w, sp in zip(widths, spacings, strict=True):
+        if w < WIDTH_PER_SPACING * sp:
+            return w, sp
+    return None
+
+
 def operations_estimate(n: int, nodes: int, integrator: str) -> int:
     """Estimated size of the generation for order n, `nodes` RBF nodes and the integrator."""
     return round(n * nodes * (n + 1) / 2 * INTEGRATOR_COST[integrator])

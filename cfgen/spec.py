@@ -26,7 +26,7 @@ from typing import Any
 
 from . import expr, integrators, text
 from .errors import SpecError
-from .limits import INTEGRATOR_COST, MAX_OPERATIONS, RANGES, WIDTH_PER_SPACING, Range, operations_estimate  # noqa: F401
+from .limits import INTEGRATOR_COST, MAX_OPERATIONS, RANGES, WIDTH_PER_SPACING, Range, narrow_width, operations_estimate  # noqa: F401
 from .limits import fmt as _fmt
 
 INTEGRATORS = integrators.names()  # the built-ins; the spec accepts any registered one
@@ -449,12 +449,11 @@ class _Reader:
             return
         dims = range(len(centers[0]))
         spacing = [(max(c[k] for c in centers) - min(c[k] for c in centers)) / (nodes - 1) for k in dims]
-        if len(set(widths)) == 1:  # one width: against the largest spacing (the paper's check)
-            spacing, widths = [max(spacing)], widths[:1]
-        for w, sp in zip(widths, spacing, strict=True):
-            if w < WIDTH_PER_SPACING * sp:
-                raise SpecError(self.where("rbf.width"), f"{_fmt(w)} is less than {WIDTH_PER_SPACING:g} times the "
-                                f"center spacing {sp:.4g}: the kernels would not overlap")
+        bad = narrow_width(widths, spacing)
+        if bad is not None:
+            w, sp = bad
+            raise SpecError(self.where("rbf.width"), f"{_fmt(w)} is less than {WIDTH_PER_SPACING:g} times the "
+                            f"center spacing {sp:.4g}: the kernels would not overlap")
 
     def initial(self, t: dict, n: int, weights: int | None = None) -> Initial:
         """[initial]; `weights`: the RBF nodes of network = "weights" (theta: n rows of nodes + 1)."""

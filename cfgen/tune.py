@@ -50,7 +50,7 @@ import numpy as np
 
 from . import parametric
 from .errors import SpecError
-from .limits import WIDTH_PER_SPACING
+from .limits import narrow_width
 from .spec import COMPENSATIONS, REFERENCES, THETA_MAX_WEIGHTS, Spec, from_dict  # the [design] options searched
 from .tunespace import DIGITS, Space, round_sig  # noqa: F401 (part of this module's API)
 
@@ -158,16 +158,12 @@ def dt_failure(eigs: np.ndarray, sigma: np.ndarray, dt: float, integrators: tupl
 
 
 def rbf_overlap(layout: parametric.Layout, p: np.ndarray, nodes: int) -> bool:
-    """The ranges of p ordered (lo < hi) and its widths at least WIDTH_PER_SPACING times the center spacing,
-    as spec.py accepts them: one width against the largest spacing, per-coordinate widths coordinate by
-    coordinate."""
+    """The ranges of p ordered (lo < hi) and its widths overlapping as spec.py accepts them
+    (limits.narrow_width)."""
     cw = [layout.coordinate(p, k) for k in range(layout.n)]
     if not all(hi > lo for _, lo, hi in cw):
         return False
-    spacing = [(hi - lo) / (nodes - 1) for _, lo, hi in cw]
-    if len({w for w, _, _ in cw}) == 1:
-        return bool(cw[0][0] >= WIDTH_PER_SPACING * max(spacing))
-    return all(w >= WIDTH_PER_SPACING * sp for (w, _, _), sp in zip(cw, spacing, strict=True))
+    return narrow_width([w for w, _, _ in cw], [(hi - lo) / (nodes - 1) for _, lo, hi in cw]) is None
 
 
 @dataclass
