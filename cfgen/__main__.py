@@ -7,6 +7,10 @@ like any other, with exit status 130 and one line (cfgen.interrupt).
 OpenBLAS is asked for one thread unless the environment says otherwise: cfgen's matrices are
 tiny (nothing it writes depends on BLAS), and the threads OpenBLAS starts at NumPy's import
 spin for about 0.1 s of CPU, which on a 2-core machine is time taken from the build itself.
+
+`run` (the console command and `python -m cfgen`) ends the process without the interpreter's
+teardown once cfgen is done and its output flushed: freeing CasADi's expression graphs and the
+modules took about 60 ms of a 0.6 s `cfgen build` (every file cfgen writes is closed by then).
 """
 
 import os
@@ -32,5 +36,16 @@ def main(argv: list[str] | None = None) -> int:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+def run() -> None:
+    """The process entry: main(), then exit at once with its status (see the module docstring)."""
+    code = main()  # argparse's SystemExit (--help, usage errors) takes the ordinary way out
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+    except OSError:  # a closed pipe: what was written is all the reader wanted
+        pass
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    run()

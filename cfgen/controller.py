@@ -267,7 +267,7 @@ class _Blocks:
         self.psi = ca.SX.sym("psi", model.n * (self.rb.nodes if self.weights else 1))
         self.values: dict[int, list] = {}
         self._d2_x: Any = None  # the x of the partial sums _d2[k][j] = |xbar_{k+1} - mu_j|^2 (_energy)
-        self._d2: list[list[Any]] = []
+        self._d2: list[Any] = []  # SX column vectors over the nodes
 
     def dphi(self, i, phi, z1, v):  # eq. 23, row i (0-based), phi_0 = 0
         prev = phi[i - 1] if i > 0 else 0.0
@@ -306,14 +306,11 @@ class _Blocks:
             return self.d.rbf_energy([x[k] for k in range(i + 1)], self.centers[:, : i + 1], self.widths(i))
         if self._d2_x is not x:
             self._d2_x, self._d2 = x, []
-        while len(self._d2) <= i:
+        while len(self._d2) <= i:  # one SX vector over the nodes per coordinate (the same scalar graph)
             k = len(self._d2)
-            prev = self._d2[-1] if self._d2 else [0] * len(self.centers)
-            self._d2.append([p + (x[k] - float(mu[k])) ** 2 for p, mu in zip(prev, self.centers, strict=True)])
-        total = 0
-        for d2 in self._d2[i]:
-            total = total + ca.exp(-2.0 / self.rb.width**2 * d2)
-        return total
+            prev = self._d2[-1] if self._d2 else 0
+            self._d2.append(prev + (x[k] - ca.DM(self.centers[:, k])) ** 2)
+        return ca.sum1(ca.exp(-2.0 / self.rb.width**2 * self._d2[i]))
 
     def phi(self, i, x):  # network = "weights": the nodes (symbols psi[i N + j]) and the bias node of step i
         nodes = self.d.rbf_nodes([x[k] for k in range(i + 1)], self.centers[:, : i + 1],

@@ -133,7 +133,8 @@ def print_function(
         return f"{code:<40} /* {marks[k]} */" if k in marks else code
 
     for k in range(fn.n_instructions()):
-        op = _OPS.get(fn.instruction_id(k), str(fn.instruction_id(k)))
+        iid = fn.instruction_id(k)
+        op = _OPS[iid] if iid in _OPS else str(iid)
         o, a = fn.instruction_output(k), fn.instruction_input(k)
         if op == "INPUT":
             read.add(a[0])

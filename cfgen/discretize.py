@@ -89,14 +89,43 @@ def diagonal_blocks(A: np.ndarray) -> list[list[int]]:
     return out
 
 
+def _integral_2x2(a, b, c, d, tau):
+    """G(tau) = integral_0^tau e^{A s} ds of A = [[a, b], [c, d]] (mpf entries) in closed form.
+
+    With mu = tr A / 2 and delta^2 = mu^2 - det A (delta imaginary for complex eigenvalues),
+    e^{A s} = e^{mu s} (cosh(delta s) I + sinh(delta s) / delta (A - mu I)), so
+    G = I1 I + I2 (A - mu I) with I1, I2 from E(lam) = (e^{lam tau} - 1) / lam at lam = mu +- delta.
+    Cancellations (delta -> 0, lam -> 0) are caught by the precision loop of `zoh_matrices`."""
+    mu, det = (a + d) / 2, a * d - b * c
+    delta = mpmath.sqrt(mpmath.mpc(mu * mu - det))
+
+    def E(lam):  # integral_0^tau e^{lam s} ds
+        return tau if lam == 0 else mpmath.expm1(lam * tau) / lam
+
+    if delta == 0:  # repeated eigenvalue mu: I2 = integral_0^tau s e^{mu s} ds
+        I1 = E(mu)
+        I2 = tau * tau / 2 if mu == 0 else (tau * mpmath.exp(mu * tau) - I1) / mu
+    else:
+        ep, em = E(mu + delta), E(mu - delta)
+        I1, I2 = mpmath.re((ep + em) / 2), mpmath.re((ep - em) / (2 * delta))
+    out = mpmath.matrix(2, 2)
+    out[0, 0], out[0, 1] = I1 + I2 * (a - mu), I2 * b
+    out[1, 0], out[1, 1] = I2 * c, I1 + I2 * (d - mu)
+    return out
+
+
 @functools.lru_cache(maxsize=512)
 def _block_integral(key: bytes, tau: float, digits: int) -> mpmath.matrix:
-    """G(tau) of one diagonal block (`key`: its entries' bytes, then its size) at `digits`, from the
-    exponential of the augmented matrix [[A tau, tau I], [0, 0]]. Remembered: specs that share a
-    filter or dt (and the precisions of `zoh_matrices`) reuse it; callers only read the matrix."""
+    """G(tau) of one diagonal block (`key`: its entries' bytes, then its size) at `digits`: in closed
+    form for a 2 x 2 block (every command filter), else from the exponential of the augmented matrix
+    [[A tau, tau I], [0, 0]]. Remembered: specs that share a filter or dt (and the precisions of
+    `zoh_matrices`) reuse it; callers only read the matrix."""
     k = key[-1]
     Ab = np.frombuffer(key[:-1], dtype=float).reshape(k, k)
     with mpmath.workdps(digits):
+        if k == 2:
+            a, b, c, d = (mpmath.mpf(float(v)) for v in Ab.ravel())
+            return _integral_2x2(a, b, c, d, mpmath.mpf(tau))
         aug = mpmath.zeros(2 * k, 2 * k)
         At = _mp_matrix(Ab, tau)
         for i in range(k):
@@ -122,7 +151,10 @@ def _zoh_at(A: np.ndarray, B: np.ndarray, tau: float, digits: int, tiny: float) 
                 Gb = _block_integral(key, tau, digits)
                 done[key] = (_to_double(_mp_matrix(Ab) * Gb, tiny), Gb)
             AG[np.ix_(idx, idx)], Gb = done[key]
-            GB[idx, :] = _to_double(Gb * _mp_matrix(np.ascontiguousarray(B[idx, :])), tiny)
+            rows = np.asarray(idx)
+            cols = np.flatnonzero(np.any(B[rows, :] != 0, axis=0))  # a filter block reads one input
+            if cols.size:
+                GB[np.ix_(rows, cols)] = _to_double(Gb * _mp_matrix(np.ascontiguousarray(B[np.ix_(rows, cols)])), tiny)
     return AG, GB
 
 

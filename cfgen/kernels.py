@@ -9,6 +9,7 @@ arrays, so the C reads `s->theta[1]` rather than an index into a flat vector.
 
 from __future__ import annotations
 
+import random
 from dataclasses import dataclass
 
 import casadi as ca
@@ -119,12 +120,11 @@ def signal_marks(fn: ca.Function, signals: ca.Function, names: list[list[str]], 
     values; a signal is the first instruction whose value equals it (to 1e-12 relative). The
     step's later integrator stages evaluate the signals at other points and are not marked.
     """
-    rng = np.random.default_rng(seed)
-    point = [rng.uniform(0.1, 0.9, fn.size1_in(j)) * rng.choice((-1.0, 1.0), fn.size1_in(j))
+    rng = random.Random(seed)  # the standard library's (NumPy's Generator costs 30 ms of import)
+    point = [np.array([rng.uniform(0.1, 0.9) * rng.choice((-1.0, 1.0)) for _ in range(fn.size1_in(j))])
              for j in range(fn.n_in())]
     regs = np.asarray(ca.Function("regs", fn.sx_in(), [fn.instructions_sx()])(*point)).ravel()
     vals = [np.asarray(v).ravel() for v in signals.call(point)]
-    ids = [fn.instruction_id(k) for k in range(fn.n_instructions())]
     skip = {ca.OP_OUTPUT, ca.OP_CONST}
     marks: dict[int, list[str]] = {}
     for j, labels in enumerate(names):
@@ -133,7 +133,7 @@ def signal_marks(fn: ca.Function, signals: ca.Function, names: list[list[str]], 
             if not np.isfinite(target):
                 continue
             hit = np.flatnonzero(np.abs(regs - target) <= 1e-12 * max(1.0, abs(target)))
-            first = next((int(k) for k in hit if ids[k] not in skip), None)
+            first = next((int(k) for k in hit if fn.instruction_id(int(k)) not in skip), None)
             if first is not None:
                 marks.setdefault(first, []).append(label)
     return {k: "; ".join(v) for k, v in marks.items()}

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import keyword
 import math
-import tomllib
 from collections.abc import Iterator
 from dataclasses import MISSING, Field, dataclass, field, fields, is_dataclass, replace
 from pathlib import Path
@@ -256,6 +255,8 @@ def load(path: str | Path) -> Spec:
     """Read and validate a TOML spec file."""
     path = Path(path)
     where = str(path)
+    import tomllib  # here: `cfgen build --order N` reads no file (10 ms of import)
+
     try:
         raw = path.read_bytes()
     except OSError as exc:

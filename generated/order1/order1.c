@@ -253,13 +253,13 @@ static void order1_step_kernel(const order1_state *s, const order1_real *x, cons
     w6 = w6 + w10;                           /* alpha_1 (u, eq. 14, 19) */
     *u = w6;                                 /* u = alpha_1 (eq. 14, 19) */
     w11 = 0.00016666666666666666;
-    w12 = w0 * w3;                           /* dxi_1 (compensation rate, Farrell et al. 2009) */
+    w12 = w0 * w3;
     w13 = 6.0;
     w14 = fmin(w6, w13);
     w15 = -6.0;
     w14 = fmax(w14, w15);
     w14 = w14 - w6;
-    w12 = w12 + w14;
+    w12 = w12 + w14;                         /* dxi_1 (compensation rate, Farrell et al. 2009) */
     w14 = 0.0005;
     w6 = w14 * w12;
     w6 = w3 + w6;
