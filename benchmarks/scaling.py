@@ -151,10 +151,9 @@ def measure(n: int, nodes: int, reps: int, steps: tuple[int, int], tmp: Path) ->
 
 def command_seconds(checkout: Path, runs: int) -> dict:
     """Wall and CPU seconds of `python -m cfgen build --order 10` run in `checkout` (median of runs),
-    and whether the process imported scipy or matplotlib."""
-    child = ("import resource, runpy, sys, time\n"
-             "sys.argv = ['cfgen'] + sys.argv[1:]\n"
-             "try:\n    runpy.run_module('cfgen', run_name='__main__')\nexcept SystemExit:\n    pass\n"
+    and whether the build imports scipy or matplotlib (one more run, through cfgen.__main__.main:
+    the command itself ends without the interpreter's teardown, so nothing can be asked after it)."""
+    child = ("import sys\nsys.argv = ['cfgen'] + sys.argv[1:]\nfrom cfgen.__main__ import main\nmain()\n"
              "heavy = sorted({m.split('.')[0] for m in sys.modules} & {'scipy', 'matplotlib'})\n"
              "print('HEAVY', ','.join(heavy) or '-', file=sys.stderr)\n")
     walls, cpus, heavy = [], [], "-"
@@ -163,19 +162,20 @@ def command_seconds(checkout: Path, runs: int) -> dict:
         # first, unmeasured run writes it, and the Jinja cache
         env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
         env["PYTHONPATH"] = str(checkout)
-        for k in range(runs + 1):
+        args = ["build", "--order", "10", "--out", f"{tmp}/o10", "--force"]
+        for k in range(runs + 2):
             t = time.perf_counter()
             before = os.times()
-            res = subprocess.run([sys.executable, "-c", child, "build", "--order", "10", "--out", f"{tmp}/o10",
-                                  "--force"], cwd=checkout, env=env, capture_output=True, text=True)
+            cmd = [sys.executable, "-c", child, *args] if k == runs + 1 else [sys.executable, "-m", "cfgen", *args]
+            res = subprocess.run(cmd, cwd=checkout, env=env, capture_output=True, text=True)
             after = os.times()
-            if k:
+            if 0 < k <= runs:
                 walls.append(time.perf_counter() - t)
                 cpus.append(after.children_user - before.children_user + after.children_system
                             - before.children_system)
             if res.returncode not in (0, 1):
                 raise RuntimeError(res.stderr)
-            heavy = res.stderr.split("HEAVY ")[-1].strip()
+        heavy = res.stderr.split("HEAVY ")[-1].strip()
     return {"wall": statistics.median(walls), "cpu": statistics.median(cpus), "heavy": heavy}
 
 
