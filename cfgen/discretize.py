@@ -126,13 +126,20 @@ def _block_integral(key: bytes, tau: float, digits: int) -> mpmath.matrix:
         if k == 2:
             a, b, c, d = (mpmath.mpf(float(v)) for v in Ab.ravel())
             return _integral_2x2(a, b, c, d, mpmath.mpf(tau))
-        aug = mpmath.zeros(2 * k, 2 * k)
-        At = _mp_matrix(Ab, tau)
-        for i in range(k):
-            for j in range(k):
-                aug[i, j] = At[i, j]
-            aug[i, k + i] = mpmath.mpf(tau)
-        return mpmath.expm(aug)[:k, k:]
+        return _integral_expm(Ab, tau)
+
+
+def _integral_expm(Ab: np.ndarray, tau: float) -> mpmath.matrix:
+    """G(tau) of any square block, at the working precision: the top right block of the exponential
+    of [[A tau, tau I], [0, 0]]."""
+    k = Ab.shape[0]
+    aug = mpmath.zeros(2 * k, 2 * k)
+    At = _mp_matrix(Ab, tau)
+    for i in range(k):
+        for j in range(k):
+            aug[i, j] = At[i, j]
+        aug[i, k + i] = mpmath.mpf(tau)
+    return mpmath.expm(aug)[:k, k:]
 
 
 def _zoh_at(A: np.ndarray, B: np.ndarray, tau: float, digits: int, tiny: float) -> tuple[np.ndarray, np.ndarray]:

@@ -9,6 +9,7 @@ import sys
 import tomllib
 from importlib import metadata
 
+import mpmath
 import numpy as np
 import pytest
 from conftest import ROOT, STRICT_FLOAT, build, compile_c
@@ -60,6 +61,30 @@ def test_zoh_matrices_are_the_exact_values_rounded_once(tau):
     aug[:m, :m], aug[:m, m:] = A * tau, np.eye(m) * tau
     G = expm(aug)[:m, m:]
     assert np.allclose(P, A @ G, rtol=1e-13, atol=1e-15) and np.allclose(Q, G @ B, rtol=1e-13, atol=1e-15)
+
+
+@pytest.mark.parametrize("A", [
+    [[0.0, 200.0], [-200.0, -800.0]],  # a command filter, gamma = 2: real eigenvalues
+    [[0.0, 50.0], [-50.0, -30.0]],  # gamma = 0.3: complex
+    [[0.0, 50.0], [-50.0, -100.0]],  # gamma = 1: a repeated eigenvalue
+    [[0.0, 50.0], [-50.0, -100.000001]],  # gamma just above 1: the cancellation of delta -> 0
+    [[-3.0, 1.0], [0.0, -3.0]],  # a Jordan block
+    [[0.0, 1.0], [0.0, 0.0]],  # nilpotent: both eigenvalues 0
+    [[0.0, 0.0], [0.0, 0.0]],
+    [[1.5, -2.0], [0.7, 4.0]],  # unstable, real
+])
+@pytest.mark.parametrize("tau", [1e-3, 0.05])
+def test_closed_form_2x2_integral_equals_the_expm_path(A, tau):
+    """discretize._integral_2x2 (every command filter) against the augmented-matrix exponential it
+    replaced, at the precision zoh_matrices settles on: the same doubles."""
+    A = np.array(A)
+    B = np.array([[0.0], [A[1, 1] or 1.0]])
+    P, Q = discretize.zoh_matrices(A, B, tau)
+    with mpmath.workdps(120):
+        G = discretize._integral_expm(A, tau)
+        P2 = discretize._to_double(discretize._mp_matrix(A) * G, 0.0)
+        Q2 = discretize._to_double(G * discretize._mp_matrix(B), 0.0)
+    assert np.array_equal(P, P2) and np.array_equal(Q, Q2)
 
 
 def test_zoh_entries_below_the_smallest_normal_are_zero():
