@@ -11,7 +11,8 @@ with its inputs v held; theta (eq. 16) by the integrator's Runge-Kutta stages.
 
 With v held, lin = (z, phi) obeys lin' = A lin + B v, so over a time tau
     lin(tau) = lin + (A G(tau)) lin + (G(tau) B) v,   G(tau) = integral_0^tau e^{A s} ds,
-computed at generation time from the exponential of an augmented matrix. Storing A G = e^{A tau} - I
+computed at generation time block by block: in closed form for a 2 x 2 block (each command filter),
+else from the exponential of an augmented matrix. Storing A G = e^{A tau} - I
 rather than e^{A tau} keeps the small increments exact in float.
 
 Every constant that reaches the C must be the same on every machine, so these matrices are
