@@ -12,8 +12,8 @@ peak |u| = 584 at N = 6, 4.6e5 at N = 8 and 3.7e11 at N = 10 (the cos of a large
 differentiated N - 2 times; computed from the flat output, whatever the controller), so no
 controller tracks it with a plausible input. Here the exact-tracking input stays 4.4 at every N.
 
-Design rule (DESIGN, a function of nothing but N; the paper's own parameters stay in
-examples/paper.toml): compensation = "standard" (Farrell et al. 2009, stable at every order
+Design rule (`design(n)`, a function of nothing but N; the paper's own parameters stay in
+examples/paper.toml). DESIGN, for N <= 6: compensation = "standard" (Farrell et al. 2009, stable at every order
 where the paper's eq. 23 with a = b = 3 is not, docs/designs.md; its xi_N' = -k_N xi_N +
 g_N (sat(u0) - u0) absorbs the actuator clamp), reference = "exact" (no lag of filter 1),
 k_i = 3, eps_i = 0.3 (stronger network damping than the paper's 1), h = 20, sigma = 0.1,
@@ -27,16 +27,32 @@ How it was obtained: grids over k, beta, gamma, eps and the clamp of the compile
 (cfgen.harness); `benchmarks/family_grid.py` reruns the one that decided it
 (benchmarks/results/family_grid.md). Without a clamp N = 6 diverges for every setting tried
 (the start-up |u| reaches 1e5); with |u| <= 6 (or 10, 20) k = 2 and k = 3 track every N from
-1 to 6, k = 3 the closer; nothing in the grids tracks N = 7 or 8.
+1 to 6, k = 3 the closer.
+
+From N = HIGH = 7 the rule above diverges within 8 samples: each command filter's derivative
+estimate passes a fast mismatch between its state and its input on amplified by about beta,
+so a start-up mismatch at a low step grows by orders of magnitude up the chain. The high-order
+rule (HIGH_ORDER, for N >= 7) removes both sources of that mismatch at t = 0:
+  - every filter starts on its slow manifold (`slow_start`): the state it would have after
+    tracking its input v_i = x_{i-1}' along the exact-tracking trajectory for a long time,
+    z_{i,1} = sum_m c_m v_i^(m)(0), z_{i,2} = sum_m c_m v_i^(m+1)(0) / beta, with c_m the series
+    of beta^2 / (s^2 + 2 gamma beta s + beta^2) in s (to s^8), instead of at x_i(0) with no lag;
+  - the estimates start at their projection bound, theta_i(0) = theta_max = 5, so the network's
+    damping acts from the first sample (the loop linearized at x0 is stable, -0.94 at N = 7,
+    where it is +2.5 with theta = 0), with eps = 1 so that damping stays moderate, k = 1.5,
+    and an actuator |u| <= 20 for the start-up (the tracking input still needs 4.4).
+Found by grids of the compiled C loop over theta(0) = theta_max in {3, 5, 8}, eps in {0.3, 1, 2},
+k in {0.7, 1, 1.5, 2, 3}, h in {2, 20} and |u| <= {6, 10, 20, 50}; around the choice, theta 8,
+h 2 and |u| <= 10 or 50 track N = 7 too.
 
 Measured (compiled C closed loop, cfgen.harness, 20 s, dt = 1 ms; tests/test_family.py;
-benchmarks/results/family.md): N = 1..6 are bounded and track to 0.035 or better on
-[10, 20] s with no refused sample (u is clamped at start-up from N = 3). N >= 7 DIVERGE within
-about 1 s, and the loop linearized at the initial state is unstable (+2.5 at N = 7). Even where
-it is stable it is far from normal: max_t ||e^{At}|| grows about 30-fold per order (4.4 at
-N = 2, 1.2e5 at N = 5, 4.6e6 at N = 6, 1.9e8 at N = 7): each command filter's derivative
-estimate passes its input's fast components on amplified by about beta, so a start-up mismatch
-grows by that much per step. N >= 7 is NOT a working controller.
+benchmarks/results/family.md): N = 1..7 are bounded and track to 0.035 or better on
+[10, 20] s with no refused sample (u is clamped at start-up from N = 3). N >= 8 DIVERGE within
+a few samples under either rule. The loops are far from normal: max_t ||e^{At}|| of the loop
+linearized at the initial state grows about 30-fold per order (4.4 at N = 2, 1.2e5 at N = 5,
+4.6e6 at N = 6), and at N = 8 the start-up transient of the slow-manifold start (the damping
+acting on the filters' lag errors) is still amplified past the point of no return. N >= 8 is
+NOT a working controller.
 """
 
 from __future__ import annotations
@@ -46,7 +62,7 @@ from typing import Any
 from .errors import SpecError
 from .spec import MAX_ORDER, Spec, from_dict
 
-TRACKS = range(1, 7)  # the members that track in the documented loop (the docstring, tests/test_family.py)
+TRACKS = range(1, 8)  # the members that track in the documented loop (the docstring, tests/test_family.py)
 
 
 def caveat(n: int) -> str | None:
@@ -67,6 +83,45 @@ DESIGN: dict[str, Any] = {
     "rbf": {"nodes": 30, "width": 3, "range": [-3, 3]},
     "codegen": {"real": "double", "dt": 0.001, "integrator": "zoh-rk4"},
 }
+
+
+HIGH = 7  # the first order of the high-order rule
+HIGH_ORDER: dict[str, Any] = {  # what the high-order rule changes in DESIGN (see the docstring)
+    "control": {"k": 1.5, "eps": 1.0, "theta_max": 5},
+    "actuator": {"u_min": -20, "u_max": 20},
+}
+SERIES_TERMS = 8  # powers of s in the slow-manifold series of slow_start
+
+
+def design(n: int) -> dict[str, Any]:
+    """The rule of member n: DESIGN, with HIGH_ORDER over it from N = HIGH."""
+    out = {key: dict(val) for key, val in DESIGN.items()}
+    if n >= HIGH:
+        for key, val in HIGH_ORDER.items():
+            out[key].update(val)
+    return out
+
+
+def _filter_series(beta: float, gamma: float, terms: int) -> list[float]:
+    """c_0..c_terms of 1 / (1 + a s + b s^2) = sum_m c_m s^m, a = 2 gamma / beta, b = 1 / beta^2:
+    the filter's steady response to an input v is z_1 = sum_m c_m v^(m)."""
+    a, b = 2.0 * gamma / beta, 1.0 / (beta * beta)
+    c = [1.0]
+    for m in range(1, terms + 1):
+        c.append(-a * c[m - 1] - (b * c[m - 2] if m >= 2 else 0.0))
+    return c
+
+
+def slow_start(n: int, beta: float, gamma: float, terms: int = SERIES_TERMS) -> list[list[float]]:
+    """[z_{i,1}, z_{i,2}] of filters i = 1..n on their slow manifold along the exact-tracking
+    trajectory: filter i tracks v_i = x_{i-1}' = sin^(i-1)(t) (v_1 = y_r), see the docstring."""
+    c = _filter_series(beta, gamma, terms)
+    rows = []
+    for i in range(1, n + 1):
+        z1 = sum(cm * _dsin(i - 1 + m) for m, cm in enumerate(c))
+        z2 = sum(cm * _dsin(i + m) for m, cm in enumerate(c)) / beta
+        rows.append([z1, z2])
+    return rows
 
 
 def plant_f(n: int) -> list[str]:
@@ -97,19 +152,21 @@ def member(n: int) -> dict[str, Any]:
     if not isinstance(n, int) or not 1 <= n <= MAX_ORDER:
         raise SpecError("--order", f"must be an integer from 1 to {MAX_ORDER}, got {n!r}")
     x, xd = start(n)
-    beta = float(DESIGN["filter"]["beta"])
+    rule = design(n)
+    beta, gamma = float(rule["filter"]["beta"]), float(rule["filter"]["gamma"])
+    initial: dict[str, Any] = {"x": x}
+    if n >= HIGH:
+        initial["z"] = slow_start(n, beta, gamma)
+        initial["theta"] = [rule["control"]["theta_max"]] * n
+    else:
+        initial["z"] = [[xi, di / beta] for xi, di in zip(x, xd, strict=True)]
     return {
         "name": f"order{n}",
         "plant": {"order": n, "states": [f"x{i}" for i in range(1, n + 1)], "g": ["1"] * n, "f": plant_f(n)},
         "reference": {"y_r": "sin(t)"},
-        "design": dict(DESIGN["design"]),
-        "filter": dict(DESIGN["filter"]),
-        "compensation": dict(DESIGN["compensation"]),
-        "control": dict(DESIGN["control"]),
-        "rbf": dict(DESIGN["rbf"]),
-        "actuator": dict(DESIGN["actuator"]),
-        "initial": {"x": x, "z": [[xi, di / beta] for xi, di in zip(x, xd, strict=True)]},
-        "codegen": dict(DESIGN["codegen"]),
+        **{key: rule[key] for key in ("design", "filter", "compensation", "control", "rbf", "actuator")},
+        "initial": initial,
+        "codegen": rule["codegen"],
     }
 
 

@@ -18,13 +18,17 @@ Three checks, each reported with its largest difference (or count of disagreemen
     max(1, peak |reference signal|) per signal, and the status of every sample. A failure says
     whether the loop diverges (C and reference alike: the design, not the C) or the C
     disagrees with the reference.
-Tolerances depend on the folder's precision (double: 1e-12 pointwise, 1e-9 closed loop).
+Tolerances depend on the folder's precision (double: 1e-12 pointwise, 1e-9 closed loop). A loop
+that amplifies rounding cannot be compared more closely than it agrees with itself: the reference
+is run a second time from x(0) changed by NUDGE of each value, and a closed-loop tolerance below
+CONDITION_FACTOR times that run's own difference is raised to it (the report says so). That run
+is made only when the C is off by more than the fixed tolerance.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -69,6 +73,7 @@ class VerifyReport:
     folder: Path
     spec: Spec
     rows: list[Row]
+    footnotes: list[str] = field(default_factory=list)
 
     @property
     def ok(self) -> bool:
@@ -83,8 +88,24 @@ class VerifyReport:
                          f"{'ok' if r.ok else 'FAIL'}")
             if r.note and not r.ok:
                 lines.append(f"    {r.note}")
+        lines += [f"  {note}" for note in self.footnotes]
         lines.append(f"  verdict: {'PASS' if self.ok else 'FAIL'}")
         return "\n".join(lines)
+
+
+NUDGE = 1e-15  # relative change of x(0) behind a closed loop's own conditioning (`conditioning`)
+CONDITION_FACTOR = 100.0  # a closed-loop tolerance is at least this times the loop's own difference
+SIGNALS = ("x", "u", "state")
+
+
+def conditioning(spec: Spec, duration: float, run: Trajectory) -> dict[str, float]:
+    """Per signal, how far the reference's closed loop moves from `run` when every x_i(0) changes by
+    NUDGE max(1, |x_i(0)|): what rounding alone can do to this loop (inf if the nudged run ends early)."""
+    x0 = tuple(v + NUDGE * max(1.0, abs(v)) for v in spec.initial.x)
+    nudged = simulate_sampled(replace(spec, initial=replace(spec.initial, x=x0)), duration)
+    if len(nudged.t) != len(run.t):
+        return {key: math.inf for key in SIGNALS}
+    return {key: relative_error(getattr(nudged, key), getattr(run, key)) for key in SIGNALS}
 
 
 PERTURBATION = 0.05  # of each signal's span along the run (at least 1e-3 max(1, |value|))
@@ -200,7 +221,7 @@ def closed_loop(c: CController, duration: float, ref_traj: Trajectory | None = N
     ref_traj = simulate_sampled(spec, duration) if ref_traj is None else ref_traj
     c_traj = simulate_sampled(spec, duration, controller=c, plant=c.plant)
     m = min(len(c_traj.t), len(ref_traj.t))
-    out = {key: relative_error(getattr(c_traj, key)[:m], getattr(ref_traj, key)[:m]) for key in ("x", "u", "state")}
+    out = {key: relative_error(getattr(c_traj, key)[:m], getattr(ref_traj, key)[:m]) for key in SIGNALS}
     assert c_traj.status is not None and ref_traj.status is not None
     differ = np.flatnonzero(c_traj.status[:m] != ref_traj.status[:m])
     if len(c_traj.t) != len(ref_traj.t) or differ.size or (ref_traj.diverged and c_traj.diverged):
@@ -243,7 +264,19 @@ def verify(folder: str | Path, points: int = 1000, duration: float = 20.0, seed:
     c.reset()
     ref.reset()
     loop, _, c_traj = closed_loop(c, duration, run)
-    note = diagnose(run, c_traj, loop, tol_loop)
+    # the loop's own conditioning only matters (and costs a reference run) where the C is off by more
+    over = any(math.isfinite(e) and e > tol_loop for e in loop.values())
+    own = conditioning(c.spec, duration, run) if over and not run.diverged else {key: 0.0 for key in SIGNALS}
+    tols = {key: max(tol_loop, CONDITION_FACTOR * own[key]) if math.isfinite(own[key]) else tol_loop
+            for key in SIGNALS}
     steps = int(round(duration / c.spec.codegen.dt))
-    rows += [Row(f"closed loop {duration:g} s: {k}", steps, e, tol_loop, note) for k, e in loop.items()]
-    return VerifyReport(folder, c.spec, rows)
+    for key, err in loop.items():
+        note = diagnose(run, c_traj, {key: err}, tols[key])
+        raised = tols[key] > tol_loop
+        label = f"closed loop {duration:g} s: {key}" + (" *" if raised else "")
+        rows.append(Row(label, steps, err, tols[key], note))
+    report = VerifyReport(folder, c.spec, rows)
+    if any(tols[key] > tol_loop for key in SIGNALS):
+        report.footnotes.append(f"* tolerance raised to {CONDITION_FACTOR:g} x the loop's own difference when x(0) "
+                                f"changes by {NUDGE:g}: this loop amplifies rounding")
+    return report

@@ -7,6 +7,7 @@ kept in sync with the family by tests/test_shipped.py) are used as they are, the
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import casadi as ca
@@ -37,22 +38,54 @@ def test_member_2_is_the_papers_plant(paper_dict):
 
 
 @pytest.mark.parametrize("n", list(family.TRACKS))
-def test_members_1_to_6_are_bounded_and_track(tmp_path, n):
+def test_members_in_tracks_are_bounded_and_track(tmp_path, n):
     r = loop(n, tmp_path)
     refused = sum(v for k, v in r.counts.items() if k.startswith("err"))
     assert r.bounded and r.steps == STEPS and refused == 0, r.values  # u clamped at start-up, never refused
-    assert r.max_u <= 6.0, r.values
+    assert r.max_u <= family.design(n)["actuator"]["u_max"], r.values
     assert r.tail_max < 0.05, r.values  # peak |y - y_r| on [10, 20] s
     sp = family.spec(n)
     assert check.linearize(sp).stable and check.linearize_sampled(sp).stable
 
 
-def test_member_7_diverges(tmp_path):
-    """The docstring's admission: N >= 7 is not a working controller (refused within about 1 s)."""
-    assert family.TRACKS == range(1, 7) and family.caveat(6) is None and "order-7" in (family.caveat(7) or "")
-    r = loop(7, tmp_path)
+def test_member_8_diverges(tmp_path):
+    """The docstring's admission: N >= 8 is not a working controller (refused within a few samples)."""
+    assert family.TRACKS == range(1, 8) and family.caveat(7) is None and "order-8" in (family.caveat(8) or "")
+    r = loop(8, tmp_path)
     assert r.counts["err_nonfinite"] > 0 or not r.bounded, r.values
-    assert not check.linearize(family.spec(7)).stable
+
+
+def test_the_high_order_rule_starts_from_n_7_and_keeps_the_shipped_members():
+    """N <= 6 keep DESIGN and the start at each filter's command (generated/order1, 3, 5 unchanged);
+    from N = 7 the rule of HIGH_ORDER, the estimates at their bound and the filters' slow start."""
+    low, high = family.member(6), family.member(7)
+    assert family.design(6) == family.DESIGN and low["control"] == family.DESIGN["control"]
+    x, xd = family.start(6)
+    assert low["initial"]["z"] == [[a, b / 200.0] for a, b in zip(x, xd, strict=True)]
+    assert "theta" not in low["initial"]
+    assert high["control"] == {**family.DESIGN["control"], **family.HIGH_ORDER["control"]}
+    assert high["actuator"] == family.HIGH_ORDER["actuator"]
+    assert high["initial"]["theta"] == [high["control"]["theta_max"]] * 7
+    assert high["initial"]["z"] == family.slow_start(7, 200.0, 2.0)
+
+
+@pytest.mark.parametrize("i", [1, 2, 3, 6])
+def test_slow_start_is_the_filters_steady_state(i):
+    """family.slow_start against the command filter (eq. 3) run for 30 s on its input
+    v_i(t) = sin^(i-1)(t) (the exact trajectory's x_{i-1}'), from rest, by an independent ODE solver."""
+    from scipy.integrate import solve_ivp
+
+    beta, gamma = 200.0, 2.0
+
+    def v(t: float) -> float:
+        return math.sin(t + (i - 1) * math.pi / 2)
+
+    def rate(t, z):
+        return [beta * z[1], -2 * gamma * beta * z[1] - beta * (z[0] - v(t))]
+
+    sol = solve_ivp(rate, (-30.0, 0.0), [0.0, 0.0], method="Radau", rtol=1e-12, atol=1e-14)
+    z1, z2 = family.slow_start(i, beta, gamma)[i - 1]
+    assert sol.y[0, -1] == pytest.approx(z1, abs=1e-10) and sol.y[1, -1] == pytest.approx(z2, abs=1e-12)
 
 
 def test_members_are_far_from_normal():
@@ -83,3 +116,21 @@ def test_start_is_on_the_exact_tracking_trajectory(n):
     fun = ca.Function("x", [t], [ca.vertcat(*xs), ca.jacobian(ca.vertcat(*xs), t)])
     x0, xd0 = (list(ca.DM(v).full().ravel()) for v in fun(0.0))
     assert family.start(n) == (pytest.approx(x0), pytest.approx(xd0))
+
+
+def test_verify_passes_member_7_within_its_own_conditioning(tmp_path):
+    """The order-7 loop amplifies rounding: C and reference differ by more than the fixed 1e-9 over
+    its start-up, as the reference differs from itself when x(0) moves by 1e-15. cfgen verify
+    raises the tolerance to 100 times that difference, says so, and passes."""
+    from cfgen import verify
+
+    folder = tmp_path / "order7"
+    generate.build(family.spec(7), folder)
+    report = verify.verify(folder, points=50, duration=3.0)
+    loop = {r.check.split(": ")[1].rstrip(" *"): r for r in report.rows if r.check.startswith("closed loop")}
+    assert report.ok, report.table()
+    assert loop["u"].error > verify.TOLERANCE["double"][1]  # the fixed tolerance would fail it
+    assert all(r.tolerance > verify.TOLERANCE["double"][1] and r.check.endswith("*") for r in loop.values())
+    assert report.footnotes and "amplifies rounding" in report.table()
+    own = verify.conditioning(family.spec(7), 3.0, verify.simulate_sampled(family.spec(7), 3.0))
+    assert all(loop[k].tolerance == pytest.approx(verify.CONDITION_FACTOR * own[k]) for k in own)
