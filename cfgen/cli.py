@@ -35,7 +35,7 @@ def _parser() -> argparse.ArgumentParser:
     b = sub.add_parser("build", help="generate the C of a controller")
     src = b.add_mutually_exclusive_group(required=True)
     src.add_argument("--order", type=int, metavar="N",
-                     help="the built-in order-N plant (N = 2 is the paper's example; N = 1..7 track, "
+                     help="the built-in order-N plant (N = 2 is the paper's example; N = 1..8 track, "
                           "docs/family.md)")
     src.add_argument("--spec", type=Path, metavar="FILE", help="a TOML spec file")
     b.add_argument("--name", help="C prefix and folder name (default: the spec's name)")

@@ -32,37 +32,40 @@ How it was obtained: grids over k, beta, gamma, eps and the clamp of the compile
 From N = HIGH = 7 the rule above diverges within 8 samples: each command filter's derivative
 estimate passes a fast mismatch between its state and its input on amplified by about beta,
 so a start-up mismatch at a low step grows by orders of magnitude up the chain. The high-order
-rule (HIGH_ORDER, for N >= 7) removes both sources of that mismatch at t = 0:
-  - every filter starts on its slow manifold (`slow_start`): the state it would have after
-    tracking its input v_i = x_{i-1}' along the exact-tracking trajectory for a long time,
-    z_{i,1} = sum_m c_m v_i^(m)(0), z_{i,2} = sum_m c_m v_i^(m+1)(0) / beta, with c_m the series
-    of beta^2 / (s^2 + 2 gamma beta s + beta^2) in s (to s^8), instead of at x_i(0) with no lag;
+rule (HIGH_ORDER, for N >= 7) removes that mismatch at t = 0 and damps from the first sample:
+  - a consistent start (`consistent_start`, by the NumPy reference): every filter on its slow
+    manifold, the state it would have after tracking its input for a long time (the derivative
+    states of `slow_start`: the series of beta^2 / (s^2 + 2 gamma beta s + beta^2) in s, to s^8,
+    applied to the exact trajectory), each filter i + 1 at alpha_i(0) plus that lag, and
+    xi_i(0) = e_i(0) ([initial] xi), so that every compensated error S_i(0) is 0: no damping or
+    cross term acts on the filters' lag at t = 0;
   - the estimates start at their projection bound, theta_i(0) = theta_max = 5, so the network's
-    damping acts from the first sample (the loop linearized at x0 is stable, -0.94 at N = 7,
+    damping acts from the first sample (the loop linearized at x0 is stable, -0.91 at N = 7,
     where it is +2.5 with theta = 0), with eps = 1 so that damping stays moderate, k = 1.5,
     and an actuator |u| <= 20 for the start-up (the tracking input still needs 4.4).
 Found by grids of the compiled C loop over theta(0) = theta_max in {3, 5, 8}, eps in {0.3, 1, 2},
-k in {0.7, 1, 1.5, 2, 3}, h in {2, 20} and |u| <= {6, 10, 20, 50}; around the choice, theta 8,
-h 2 and |u| <= 10 or 50 track N = 7 too.
+k in {0.7, 1, 1.5, 2, 3}, h in {2, 20} and |u| <= {6, 10, 20, 50} (with the filters on their slow
+manifold, before the consistent start, which N = 8 needed: docs/family.md).
 
 Measured (compiled C closed loop, cfgen.harness, 20 s, dt = 1 ms; tests/test_family.py;
-benchmarks/results/family.md): N = 1..7 are bounded and track to 0.035 or better on
-[10, 20] s with no refused sample (u is clamped at start-up from N = 3). N >= 8 DIVERGE within
-a few samples under either rule. The loops are far from normal: max_t ||e^{At}|| of the loop
-linearized at the initial state grows about 30-fold per order (4.4 at N = 2, 1.2e5 at N = 5,
-4.6e6 at N = 6), and at N = 8 the start-up transient of the slow-manifold start (the damping
-acting on the filters' lag errors) is still amplified past the point of no return. N >= 8 is
-NOT a working controller.
+benchmarks/results/family.md): N = 1..8 are bounded and track to 0.035 or better on
+[10, 20] s with no refused sample (u is clamped at start-up from N = 3). N >= 9 DIVERGE within
+a few samples. The loops are far from normal: max_t ||e^{At}|| of the loop linearized at the
+initial state grows about 30-fold per order (4.4 at N = 2, 1.2e5 at N = 5, 4.6e6 at N = 6,
+1.5e11 at N = 8), so what is left of the start-up transient at N = 9 is amplified past
+recovery. N >= 9 is NOT a working controller.
 """
 
 from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
+
 from .errors import SpecError
 from .spec import MAX_ORDER, Spec, from_dict
 
-TRACKS = range(1, 8)  # the members that track in the documented loop (the docstring, tests/test_family.py)
+TRACKS = range(1, 9)  # the members that track in the documented loop (the docstring, tests/test_family.py)
 
 
 def caveat(n: int) -> str | None:
@@ -124,6 +127,31 @@ def slow_start(n: int, beta: float, gamma: float, terms: int = SERIES_TERMS) -> 
     return rows
 
 
+def consistent_start(d: dict[str, Any]) -> dict[str, Any]:
+    """[initial] of a high-order member (spec dict `d` with the slow start and theta(0)) made consistent
+    with its controller at t = 0, by the NumPy reference: xi_i(0) = e_i(0), so that every compensated
+    error S_i(0) = e_i - xi_i is 0 (no damping or cross term acts on the filters' lag), and each filter
+    i + 1 at alpha_i(0) plus the slow-manifold lag (the series of `slow_start` from its s^1 term on).
+    alpha_i reads filters 2..i and xi_1..xi_i only, so n sweeps reach the fixed point."""
+    from . import designs  # the reference (NumPy), only for the members that need it
+
+    sp = from_dict(d, source="family")
+    n, lay, ref = sp.n, designs.layout(sp), designs.reference(sp)
+    beta, gamma = sp.filter.beta[0], sp.filter.gamma[0]
+    lag = [sum(cm * _dsin(i - 1 + m) for m, cm in enumerate(_filter_series(beta, gamma, SERIES_TERMS)) if m)
+           for i in range(2, n + 1)]  # filter i's z_{i,1} - v_i on its slow manifold
+    state, x0 = np.array(lay.initial(sp)), np.array(sp.initial.x)
+    r0: Any = np.array([0.0, _dsin(1)])  # r = (y_r, y_r') at t = 0 (reference = "exact")
+    z1, xi = lay.slice("z", 0), lay.slice("xi")
+    for _ in range(n):
+        state[xi] = ref.evaluate(state, x0, r0)["e"]
+        state[z1] = ref.evaluate(state, x0, r0)["alpha"][: n - 1] + np.array(lag)
+    rows = [list(r) for r in d["initial"]["z"]]
+    for k, value in enumerate(state[z1]):
+        rows[k + 1][0] = float(value)  # spec row k + 1 = filter k + 2 (row 0, filter 1, is unused)
+    return {**d["initial"], "z": rows, "xi": [float(v) for v in state[xi]]}
+
+
 def plant_f(n: int) -> list[str]:
     if n == 1:
         return ["2*x1^2"]
@@ -160,7 +188,7 @@ def member(n: int) -> dict[str, Any]:
         initial["theta"] = [rule["control"]["theta_max"]] * n
     else:
         initial["z"] = [[xi, di / beta] for xi, di in zip(x, xd, strict=True)]
-    return {
+    d = {
         "name": f"order{n}",
         "plant": {"order": n, "states": [f"x{i}" for i in range(1, n + 1)], "g": ["1"] * n, "f": plant_f(n)},
         "reference": {"y_r": "sin(t)"},
@@ -168,6 +196,9 @@ def member(n: int) -> dict[str, Any]:
         "initial": initial,
         "codegen": rule["codegen"],
     }
+    if n >= HIGH:
+        d["initial"] = consistent_start(d)
+    return d
 
 
 def spec(n: int) -> Spec:

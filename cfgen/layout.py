@@ -65,7 +65,7 @@ PAPER_BLOCKS: tuple[Block, ...] = (FILTERS, PHI, THETA)
 # docs/designs.md: with reference = "exact" filter 1 is absent (row r of z is filter r + 2; no z for n = 1)
 EXACT_FILTERS = Block("z", -1, 2, "eq. 3", "command filter i+1", " (z[i][0] tracks alpha_{i}; filter 1 is absent: "
                       "y_r and y_r' are used directly)", linear=True, initial="z", first=2)
-XI = Block("xi", 0, 0, "Farrell et al. 2009", "compensation signals (standard)")
+XI = Block("xi", 0, 0, "Farrell et al. 2009", "compensation signals (standard)", initial="xi")
 
 
 def design_blocks(n: int, compensation: str = "paper", reference: str = "filter",

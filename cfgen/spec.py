@@ -113,6 +113,7 @@ class Initial:
     z: tuple[tuple[float, float], ...]
     phi: tuple[float, ...]
     theta: tuple[float, ...]  # network = "weights": n rows of nodes + 1 weights (tuples)
+    xi: tuple[float, ...] | None = None  # compensation = "standard": xi_1..xi_n (None: zeros)
 
 
 @dataclass(frozen=True)
@@ -352,7 +353,7 @@ class _Reader:
                           self.theta_max(kt, n, design.network))
         rbf = self.rbf(self.table(d, "rbf", keys(Rbf, key=True)), n)
         initial = self.initial(self.table(d, "initial", keys(Initial), required=False), n,
-                               rbf.nodes if design.network == "weights" else None)
+                               rbf.nodes if design.network == "weights" else None, design.compensation)
         codegen = self.codegen(self.table(d, "codegen", keys(Codegen), required=False))
         self.budget(n, rbf.nodes, codegen)
         actuator = self.actuator(self.table(d, "actuator", keys(Actuator), required=False))
@@ -456,8 +457,9 @@ class _Reader:
             raise SpecError(self.where("rbf.width"), f"{_fmt(w)} is less than {WIDTH_PER_SPACING:g} times the "
                             f"center spacing {sp:.4g}: the kernels would not overlap")
 
-    def initial(self, t: dict, n: int, weights: int | None = None) -> Initial:
-        """[initial]; `weights`: the RBF nodes of network = "weights" (theta: n rows of nodes + 1)."""
+    def initial(self, t: dict, n: int, weights: int | None = None, compensation: str = "paper") -> Initial:
+        """[initial]; `weights`: the RBF nodes of network = "weights" (theta: n rows of nodes + 1);
+        xi only with compensation = "standard", whose state it is."""
         x = self.per_step(t, "initial", "x", n) if "x" in t else (0.0,) * n
         phi = self.per_step(t, "initial", "phi", n + 1) if "phi" in t else (0.0,) * (n + 1)
         theta: tuple[Any, ...] = (self.weights(t, n, weights + 1) if weights is not None
@@ -469,7 +471,13 @@ class _Reader:
             if not isinstance(raw, list) or len(raw) != n or not all(isinstance(r, list) and len(r) == 2 for r in raw):
                 raise SpecError(w, f"expected {n} pairs [z_i1, z_i2]")
             z = tuple((_finite(a, w, "initial.z"), _finite(b, w, "initial.z")) for a, b in raw)
-        return Initial(x, z, phi, theta)
+        xi = None
+        if "xi" in t:
+            if compensation != "standard":
+                raise SpecError(self.where("initial.xi"), "the compensation signals xi belong to [design] "
+                                f"compensation = \"standard\", not \"{compensation}\"")
+            xi = self.per_step(t, "initial", "xi", n)
+        return Initial(x, z, phi, theta, xi)
 
     def weights(self, t: dict, n: int, cols: int) -> tuple[tuple[float, ...], ...]:
         """[initial] theta of network = "weights": n lists of nodes + 1 weights (default zeros)."""

@@ -93,10 +93,13 @@ def design_choices(spec: Spec, keep_design: bool) -> list[tuple[str, Spec]]:
         for r in REFERENCES:
             if (c, r, "norm") != own:
                 sp = replace(norm, design=replace(norm.design, compensation=c, reference=r))
+                if c != "standard":  # [initial] xi is the standard compensation's state
+                    sp = replace(sp, initial=replace(sp.initial, xi=None))
                 out.append((label(sp), sp))
     if own != ("paper", "filter", "weights"):
         try:
-            sp = with_network(replace(spec, design=replace(spec.design, compensation="paper", reference="filter")),
+            sp = with_network(replace(spec, design=replace(spec.design, compensation="paper", reference="filter"),
+                                      initial=replace(spec.initial, xi=None)),
                               "weights")
         except SpecError:  # e.g. beyond the generation budget with the weights' larger state: not an arm
             return out

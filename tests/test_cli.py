@@ -88,9 +88,9 @@ def test_bad_spec_file_writes_nothing(tmp_path):
 
 
 def test_build_order_warns_for_a_member_that_does_not_track(tmp_path):
-    """cfgen/family.py's caveat: N = 8 diverges in the documented loop; N = 3 is quiet about it."""
-    bad = cfgen("build", "--order", 8, "--out", tmp_path / "o8")
+    """cfgen/family.py's caveat: N = 9 diverges in the documented loop; N = 3 is quiet about it."""
+    bad = cfgen("build", "--order", 9, "--out", tmp_path / "o9")
     good = cfgen("build", "--order", 3, "--out", tmp_path / "o3")
     assert bad.returncode == 0 and good.returncode == 0, (bad.stderr, good.stderr)
-    assert "cfgen: warning: the built-in order-8 member does not track" in bad.stderr
+    assert "cfgen: warning: the built-in order-9 member does not track" in bad.stderr
     assert "does not track" not in good.stderr

@@ -48,25 +48,44 @@ def test_members_in_tracks_are_bounded_and_track(tmp_path, n):
     assert check.linearize(sp).stable and check.linearize_sampled(sp).stable
 
 
-def test_member_8_diverges(tmp_path):
-    """The docstring's admission: N >= 8 is not a working controller (refused within a few samples)."""
-    assert family.TRACKS == range(1, 8) and family.caveat(7) is None and "order-8" in (family.caveat(8) or "")
-    r = loop(8, tmp_path)
-    assert r.counts["err_nonfinite"] > 0 or not r.bounded, r.values
+def test_member_9_diverges(tmp_path):
+    """The docstring's admission: N >= 9 is not a working controller (refused after a few samples)."""
+    assert family.TRACKS == range(1, 9) and family.caveat(8) is None and "order-9" in (family.caveat(9) or "")
+    r = loop(9, tmp_path)
+    refused = sum(v for k, v in r.counts.items() if k.startswith("err"))
+    assert refused > 0 or not r.bounded, r.values
 
 
 def test_the_high_order_rule_starts_from_n_7_and_keeps_the_shipped_members():
     """N <= 6 keep DESIGN and the start at each filter's command (generated/order1, 3, 5 unchanged);
-    from N = 7 the rule of HIGH_ORDER, the estimates at their bound and the filters' slow start."""
+    from N = 7 the rule of HIGH_ORDER, the estimates at their bound and the consistent start."""
     low, high = family.member(6), family.member(7)
     assert family.design(6) == family.DESIGN and low["control"] == family.DESIGN["control"]
     x, xd = family.start(6)
     assert low["initial"]["z"] == [[a, b / 200.0] for a, b in zip(x, xd, strict=True)]
-    assert "theta" not in low["initial"]
+    assert "theta" not in low["initial"] and "xi" not in low["initial"]
     assert high["control"] == {**family.DESIGN["control"], **family.HIGH_ORDER["control"]}
     assert high["actuator"] == family.HIGH_ORDER["actuator"]
     assert high["initial"]["theta"] == [high["control"]["theta_max"]] * 7
-    assert high["initial"]["z"] == family.slow_start(7, 200.0, 2.0)
+    slow = family.slow_start(7, 200.0, 2.0)
+    assert [r[1] for r in high["initial"]["z"]] == [r[1] for r in slow]  # the derivative states: slow
+
+
+@pytest.mark.parametrize("n", [7, 8])
+def test_consistent_start_zeroes_every_compensated_error(n):
+    """At t = 0 of a high-order member, by the reference: S_i = e_i - xi_i = 0 for every step, and each
+    filter i + 1 sits at alpha_i plus its slow-manifold lag (z_{i+1,1} - alpha_i = that of slow_start)."""
+    from cfgen import designs
+
+    sp = family.spec(n)
+    lay, ref = designs.layout(sp), designs.reference(sp)
+    sig = ref.evaluate(np.array(lay.initial(sp)), np.array(sp.initial.x), np.array([0.0, 1.0]))
+    assert np.max(np.abs(sig["S"])) < 1e-15
+    slow = family.slow_start(n, 200.0, 2.0)
+    lag = [slow[i][0] - math.sin(i * math.pi / 2) for i in range(1, n)]  # z_{i+1,1} - v_{i+1}(0), trajectory
+    z1 = [row[0] for row in sp.initial.z[1:]]
+    assert np.allclose(np.array(z1) - sig["alpha"][: n - 1], lag, rtol=0, atol=1e-14)
+    assert sp.initial.xi is not None and np.allclose(sp.initial.xi, sig["e"], rtol=0, atol=1e-15)
 
 
 @pytest.mark.parametrize("i", [1, 2, 3, 6])

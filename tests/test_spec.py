@@ -184,3 +184,23 @@ def test_deep_nesting_is_an_error_not_a_crash(paper_dict):
     paper_dict["plant"]["f"] = ["-" * 3000 + "x1", "x1"]
     msg = refused(paper_dict)
     assert msg.startswith("plant.f[1]: ")
+
+
+def test_initial_xi_belongs_to_the_standard_compensation(paper_dict):
+    """[initial] xi: the standard compensation's state, read, written back and in the C's initial
+    state; refused in one line with another compensation (it would be ignored)."""
+    from cfgen import designs
+
+    paper_dict["design"] = {"compensation": "standard"}
+    paper_dict["initial"]["xi"] = [0.25, -0.5]
+    sp = specmod.from_dict(paper_dict)
+    assert sp.initial.xi == (0.25, -0.5)
+    assert specmod.from_dict(sp.to_dict()) == sp and sp.to_dict()["initial"]["xi"] == [0.25, -0.5]
+    lay = designs.layout(sp)
+    assert list(lay.initial(sp)[lay.slice("xi")]) == [0.25, -0.5]
+    paper_dict["design"] = {"compensation": "paper"}
+    with pytest.raises(SpecError, match=r"initial\.xi: the compensation signals xi belong to \[design\] "
+                                        r'compensation = "standard", not "paper"'):
+        specmod.from_dict(paper_dict)
+    del paper_dict["initial"]["xi"]
+    assert "xi" not in specmod.from_dict(paper_dict).to_dict()["initial"]  # absent: left out, zeros
