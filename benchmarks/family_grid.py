@@ -1,6 +1,8 @@
-"""The grid behind the family's design rule (cfgen/family.py): writes benchmarks/results/family_grid.md.
+"""The grid behind the family's first design rule (cfgen/family.py DESIGN, N <= 6): writes
+benchmarks/results/family_grid.md.
 
-Each cell is the member's spec with k, beta, gamma and the actuator clamp replaced (the filters
+Each cell is the member's spec on that rule at every N (the high-order rule of N >= 7 is not
+this grid's: docs/family.md), with k, beta, gamma and the actuator clamp replaced (the filters
 restarted at their commands for the new beta), generated, compiled with the C closed-loop
 harness (cfgen.harness) and run for 20 s at dt = 1 ms: the peak |y - sin(t)| on [10, 20] s when
 the loop completed without a refused sample, else "diverged".
@@ -29,11 +31,11 @@ CLAMP: tuple[float | None, ...] = (None, 6.0)
 
 
 def cell(n: int, k: float, beta: float, gamma: float, clamp: float | None) -> str:
-    d: dict[str, Any] = family.member(n)
-    d["control"] = dict(d["control"], k=k)
+    d: dict[str, Any] = family.member(n)  # on the first rule (DESIGN) at every N: the grid that chose it
+    d["control"] = dict(family.DESIGN["control"], k=k)
     d["filter"] = {"beta": beta, "gamma": gamma}
     x, xd = family.start(n)
-    d["initial"]["z"] = [[a, b / beta] for a, b in zip(x, xd, strict=True)]
+    d["initial"] = {"x": x, "z": [[a, b / beta] for a, b in zip(x, xd, strict=True)]}
     if clamp is None:
         del d["actuator"]
     else:
