@@ -21,6 +21,7 @@ import numpy as np
 from scipy.linalg import expm
 
 from cfgen import check, family, generate, harness
+from cfgen.spec import from_dict
 
 ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "benchmarks" / "results" / "family.md"
@@ -36,20 +37,42 @@ def amplification(A: np.ndarray) -> float:
     return out
 
 
-def row(n: int, work: Path) -> str:
-    sp = family.spec(n)
-    folder = work / f"order{n}"
+OFFSETS = (1e-6, 1e-4, 1e-2, 0.1)  # of x_1(0), the controller's start unchanged
+
+
+def tracks(sp, work: Path, tag: str) -> tuple[harness.Result, int, bool]:
+    """The member's compiled C loop: its result, refused samples, and whether it tracks to 0.05."""
+    folder = work / f"{sp.name}{tag}"
     generate.build(sp, folder)
-    r = harness.run(harness.compile_loop(folder, work, name=f"loop{n}"), steps=round(20.0 / sp.codegen.dt),
+    r = harness.run(harness.compile_loop(folder, work, name=f"loop{tag}"), steps=round(20.0 / sp.codegen.dt),
                     tail=0.5)
     refused = sum(int(v) for k, v in r.counts.items() if k.startswith("err"))
+    return r, refused, bool(r.bounded and refused == 0 and r.tail_max <= 0.05)
+
+
+def tolerated(n: int, work: Path) -> str:
+    """The largest of OFFSETS added to x_1(0) (the plant off the documented start) that still tracks."""
+    best = "none"
+    for k, dx in enumerate(OFFSETS):
+        d = family.member(n)
+        d["initial"]["x"] = [d["initial"]["x"][0] + dx, *d["initial"]["x"][1:]]
+        if not tracks(from_dict(d, source=f"order{n}"), work, f"_dx{k}")[2]:
+            break
+        best = f"{dx:g}"
+    return best
+
+
+def row(n: int, work: Path) -> str:
+    sp = family.spec(n)
+    r, refused, ok_track = tracks(sp, work, "")
     lin = check.linearize(sp)
     eig = max(e.real for e in lin.eigenvalues)
     sat = r.counts["saturated"]
     track = (f"{r.tail_max:.3g} | {r.tail_rms:.3g}" if r.bounded else "- | -")
-    ok = "yes" if r.bounded and r.tail_max <= 0.05 and refused == 0 else "**no**"
+    ok = "yes" if ok_track else "**no**"
+    off = tolerated(n, work) if ok_track else "-"
     return (f"| {n} | {'yes' if r.bounded else '**no**'} | {track} | {r.max_u:.3g} | {sat} | {refused} | {eig:.3g} | "
-            f"{amplification(lin.A):.2g} | {ok} |")
+            f"{amplification(lin.A):.2g} | {ok} | {off} |")
 
 
 def main() -> None:
@@ -58,10 +81,12 @@ def main() -> None:
     args = ap.parse_args()
     lines = ["# The --order N family", "", "Written by `.venv/bin/python benchmarks/family.py` (cfgen/family.py has "
              "the plant and the design rule). Compiled C closed loop, 20 s; errors on [10, 20] s; tracks: bounded, "
-             "no refused sample and peak error <= 0.05.", "",
+             "no refused sample and peak error <= 0.05. *x_1(0) offset*: the largest of "
+             f"{', '.join(map(str, OFFSETS))} added to the plant's x_1(0), the controller's start unchanged, "
+             "with which the member still tracks.", "",
              "| N | bounded | peak \\|y - y_r\\| | RMS | peak \\|u\\| | clamped samples | refused samples | "
-             "largest Re(eig), linearized at x0 | max ||e^{At}|| | tracks to 0.05 |",
-             "|---:|---|---:|---:|---:|---:|---:|---:|---:|---|"]
+             "largest Re(eig), linearized at x0 | max ||e^{At}|| | tracks to 0.05 | x_1(0) offset still tracked |",
+             "|---:|---|---:|---:|---:|---:|---:|---:|---:|---|---:|"]
     with tempfile.TemporaryDirectory(prefix="cfgen-family-") as tmp:
         for n in range(1, args.max_order + 1):
             lines.append(row(n, Path(tmp)))

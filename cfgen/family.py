@@ -53,7 +53,9 @@ benchmarks/results/family.md): N = 1..8 are bounded and track to 0.035 or better
 a few samples. The loops are far from normal: max_t ||e^{At}|| of the loop linearized at the
 initial state grows about 30-fold per order (4.4 at N = 2, 1.2e5 at N = 5, 4.6e6 at N = 6,
 1.5e11 at N = 8), so what is left of the start-up transient at N = 9 is amplified past
-recovery. N >= 9 is NOT a working controller.
+recovery. N >= 9 is NOT a working controller. And from N = 6 the members track from the
+documented start only: with x_1(0) offset by 1e-4 (the controller's start unchanged) N = 6 and 7
+diverge, N = 8 already with 1e-6, where N = 1..4 still track with 0.1 (benchmarks/family.py).
 """
 
 from __future__ import annotations

@@ -153,3 +153,18 @@ def test_verify_passes_member_7_within_its_own_conditioning(tmp_path):
     assert report.footnotes and "amplifies rounding" in report.table()
     own = verify.conditioning(family.spec(7), 3.0, verify.simulate_sampled(family.spec(7), 3.0))
     assert all(loop[k].tolerance == pytest.approx(verify.CONDITION_FACTOR * own[k]) for k in own)
+
+
+@pytest.mark.parametrize("n, dx, ok", [(3, 0.1, True), (8, 1e-4, False)])
+def test_offset_start(tmp_path, n, dx, ok):
+    """The docstring's robustness claim: N = 1..4 track with x_1(0) off by 0.1 (the controller's start
+    unchanged), the high-order members only from the documented start."""
+    from cfgen.spec import from_dict
+
+    d = family.member(n)
+    d["initial"]["x"] = [d["initial"]["x"][0] + dx, *d["initial"]["x"][1:]]
+    folder = tmp_path / f"order{n}"
+    generate.build(from_dict(d, source="offset"), folder)
+    r = harness.run(harness.compile_loop(folder, tmp_path, name="loop"), steps=STEPS, tail=0.5)
+    refused = sum(v for k, v in r.counts.items() if k.startswith("err"))
+    assert (r.bounded and refused == 0 and r.tail_max < 0.05) == ok, r.values
