@@ -50,13 +50,13 @@ def tracks(sp, work: Path, tag: str) -> tuple[harness.Result, int, bool]:
     return r, refused, bool(r.bounded and refused == 0 and r.tail_max <= 0.05)
 
 
-def tolerated(n: int, work: Path) -> str:
-    """The largest of OFFSETS added to x_1(0) (the plant off the documented start) that still tracks."""
+def tolerated(n: int, work: Path, restart: bool) -> str:
+    """The largest of OFFSETS added to x_1(0) (the plant off the documented start) that still tracks;
+    restart: the controller's start made for that x(0) (family.member(n, x0)), else left as it was."""
     best = "none"
     for k, dx in enumerate(OFFSETS):
-        d = family.member(n)
-        d["initial"]["x"] = [d["initial"]["x"][0] + dx, *d["initial"]["x"][1:]]
-        if not tracks(from_dict(d, source=f"order{n}"), work, f"_dx{k}")[2]:
+        d = family.offset(n, dx, restart)
+        if not tracks(from_dict(d, source=f"order{n}"), work, f"_dx{k}{'r' if restart else ''}")[2]:
             break
         best = f"{dx:g}"
     return best
@@ -70,9 +70,10 @@ def row(n: int, work: Path) -> str:
     sat = r.counts["saturated"]
     track = (f"{r.tail_max:.3g} | {r.tail_rms:.3g}" if r.bounded else "- | -")
     ok = "yes" if ok_track else "**no**"
-    off = tolerated(n, work) if ok_track else "-"
+    off = tolerated(n, work, False) if ok_track else "-"
+    off_restart = tolerated(n, work, True) if ok_track else "-"
     return (f"| {n} | {'yes' if r.bounded else '**no**'} | {track} | {r.max_u:.3g} | {sat} | {refused} | {eig:.3g} | "
-            f"{amplification(lin.A):.2g} | {ok} | {off} |")
+            f"{amplification(lin.A):.2g} | {ok} | {off} | {off_restart} |")
 
 
 def main() -> None:
@@ -83,10 +84,12 @@ def main() -> None:
              "the plant and the design rule). Compiled C closed loop, 20 s; errors on [10, 20] s; tracks: bounded, "
              "no refused sample and peak error <= 0.05. *x_1(0) offset*: the largest of "
              f"{', '.join(map(str, OFFSETS))} added to the plant's x_1(0), the controller's start unchanged, "
-             "with which the member still tracks.", "",
+             "with which the member still tracks; *controller started for it*: the same with the controller's "
+             "start made for that x(0) (`family.member(n, x0)`: for N >= 7 the consistent start at x0).", "",
              "| N | bounded | peak \\|y - y_r\\| | RMS | peak \\|u\\| | clamped samples | refused samples | "
-             "largest Re(eig), linearized at x0 | max ||e^{At}|| | tracks to 0.05 | x_1(0) offset still tracked |",
-             "|---:|---|---:|---:|---:|---:|---:|---:|---:|---|---:|"]
+             "largest Re(eig), linearized at x0 | max ||e^{At}|| | tracks to 0.05 | x_1(0) offset still tracked | "
+             "same, controller started for it |",
+             "|---:|---|---:|---:|---:|---:|---:|---:|---:|---|---:|---:|"]
     with tempfile.TemporaryDirectory(prefix="cfgen-family-") as tmp:
         for n in range(1, args.max_order + 1):
             lines.append(row(n, Path(tmp)))

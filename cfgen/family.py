@@ -13,7 +13,7 @@ differentiated N - 2 times; computed from the flat output, whatever the controll
 controller tracks it with a plausible input. Here the exact-tracking input stays 4.4 at every N.
 
 Design rule (`design(n)`, a function of nothing but N; the paper's own parameters stay in
-examples/paper.toml). DESIGN, for N <= 6: compensation = "standard" (Farrell et al. 2009, stable at every order
+examples/paper.toml). DESIGN, for N <= 5: compensation = "standard" (Farrell et al. 2009, stable at every order
 where the paper's eq. 23 with a = b = 3 is not, docs/designs.md; its xi_N' = -k_N xi_N +
 g_N (sat(u0) - u0) absorbs the actuator clamp), reference = "exact" (no lag of filter 1),
 k_i = 3, eps_i = 0.3 (stronger network damping than the paper's 1), h = 20, sigma = 0.1,
@@ -29,10 +29,11 @@ How it was obtained: grids over k, beta, gamma, eps and the clamp of the compile
 (the start-up |u| reaches 1e5); with |u| <= 6 (or 10, 20) k = 2 and k = 3 track every N from
 1 to 6, k = 3 the closer.
 
-From N = HIGH = 7 the rule above diverges within 8 samples: each command filter's derivative
+From N = 7 the rule above diverges within 8 samples, and N = 6 tracks under it only from the
+exact start (1e-4 off in x_1(0) breaks it): each command filter's derivative
 estimate passes a fast mismatch between its state and its input on amplified by about beta,
 so a start-up mismatch at a low step grows by orders of magnitude up the chain. The high-order
-rule (HIGH_ORDER, for N >= 7) removes that mismatch at t = 0 and damps from the first sample:
+rule (HIGH_ORDER, for N >= HIGH = 6) removes that mismatch at t = 0 and damps from the first sample:
   - a consistent start (`consistent_start`, by the NumPy reference): every filter on its slow
     manifold, the state it would have after tracking its input for a long time (the derivative
     states of `slow_start`: the series of beta^2 / (s^2 + 2 gamma beta s + beta^2) in s, to s^8,
@@ -54,8 +55,10 @@ a few samples. The loops are far from normal: max_t ||e^{At}|| of the loop linea
 initial state grows about 30-fold per order (4.4 at N = 2, 1.2e5 at N = 5, 4.6e6 at N = 6,
 1.5e11 at N = 8), so what is left of the start-up transient at N = 9 is amplified past
 recovery. N >= 9 is NOT a working controller. And from N = 6 the members track from the
-documented start only: with x_1(0) offset by 1e-4 (the controller's start unchanged) N = 6 and 7
-diverge, N = 8 already with 1e-6, where N = 1..4 still track with 0.1 (benchmarks/family.py).
+start their controller was made for: the controller's start unchanged, N = 6 tolerates an x_1(0)
+offset of 1e-4 (not 1e-2), N = 7 1e-6 and N = 8 none, where N = 1..4 track with 0.1. With the
+controller's start made for the offset x(0) (`member(n, x0)`), N = 6..8 track with 0.1
+(benchmarks/family.py).
 """
 
 from __future__ import annotations
@@ -90,7 +93,7 @@ DESIGN: dict[str, Any] = {
 }
 
 
-HIGH = 7  # the first order of the high-order rule
+HIGH = 6  # the first order of the high-order rule
 HIGH_ORDER: dict[str, Any] = {  # what the high-order rule changes in DESIGN (see the docstring)
     "control": {"k": 1.5, "eps": 1.0, "theta_max": 5},
     "actuator": {"u_min": -20, "u_max": 20},
@@ -177,11 +180,17 @@ def start(n: int) -> tuple[list[float], list[float]]:
     return x, xd
 
 
-def member(n: int) -> dict[str, Any]:
-    """The spec content of order-n member, as a dict (the TOML structure)."""
+def member(n: int, x0: list[float] | None = None) -> dict[str, Any]:
+    """The spec content of order-n member, as a dict (the TOML structure). `x0`: the plant's initial
+    state when it is not the exact-tracking one; from N = HIGH the controller's start is then made
+    consistent with it (`consistent_start` at x0), which the high-order members need."""
     if not isinstance(n, int) or not 1 <= n <= MAX_ORDER:
         raise SpecError("--order", f"must be an integer from 1 to {MAX_ORDER}, got {n!r}")
     x, xd = start(n)
+    if x0 is not None:
+        if len(x0) != n:
+            raise SpecError("x0", f"expected {n} values, got {len(x0)}")
+        x = [float(v) for v in x0]
     rule = design(n)
     beta, gamma = float(rule["filter"]["beta"]), float(rule["filter"]["gamma"])
     initial: dict[str, Any] = {"x": x}
@@ -200,6 +209,18 @@ def member(n: int) -> dict[str, Any]:
     }
     if n >= HIGH:
         d["initial"] = consistent_start(d)
+    return d
+
+
+def offset(n: int, dx: float, restart: bool = False) -> dict[str, Any]:
+    """Member n with the plant's x_1(0) moved by dx (the robustness columns of benchmarks/family.py):
+    the controller's start left as it was, or with `restart` made for the new x(0) (`member(n, x0)`)."""
+    x0 = list(start(n)[0])
+    x0[0] += dx
+    if restart:
+        return member(n, x0)
+    d = member(n)
+    d["initial"]["x"] = x0
     return d
 
 

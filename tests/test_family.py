@@ -57,11 +57,12 @@ def test_member_9_diverges(tmp_path):
 
 
 def test_the_high_order_rule_starts_from_n_7_and_keeps_the_shipped_members():
-    """N <= 6 keep DESIGN and the start at each filter's command (generated/order1, 3, 5 unchanged);
-    from N = 7 the rule of HIGH_ORDER, the estimates at their bound and the consistent start."""
-    low, high = family.member(6), family.member(7)
-    assert family.design(6) == family.DESIGN and low["control"] == family.DESIGN["control"]
-    x, xd = family.start(6)
+    """N <= 5 keep DESIGN and the start at each filter's command (generated/order1, 3, 5 unchanged);
+    from N = 6 the rule of HIGH_ORDER, the estimates at their bound and the consistent start."""
+    assert family.HIGH == 6
+    low, high = family.member(5), family.member(7)
+    assert family.design(5) == family.DESIGN and low["control"] == family.DESIGN["control"]
+    x, xd = family.start(5)
     assert low["initial"]["z"] == [[a, b / 200.0] for a, b in zip(x, xd, strict=True)]
     assert "theta" not in low["initial"] and "xi" not in low["initial"]
     assert high["control"] == {**family.DESIGN["control"], **family.HIGH_ORDER["control"]}
@@ -71,7 +72,7 @@ def test_the_high_order_rule_starts_from_n_7_and_keeps_the_shipped_members():
     assert [r[1] for r in high["initial"]["z"]] == [r[1] for r in slow]  # the derivative states: slow
 
 
-@pytest.mark.parametrize("n", [7, 8])
+@pytest.mark.parametrize("n", [6, 7, 8])
 def test_consistent_start_zeroes_every_compensated_error(n):
     """At t = 0 of a high-order member, by the reference: S_i = e_i - xi_i = 0 for every step, and each
     filter i + 1 sits at alpha_i plus its slow-manifold lag (z_{i+1,1} - alpha_i = that of slow_start)."""
@@ -155,14 +156,15 @@ def test_verify_passes_member_7_within_its_own_conditioning(tmp_path):
     assert all(loop[k].tolerance == pytest.approx(verify.CONDITION_FACTOR * own[k]) for k in own)
 
 
-@pytest.mark.parametrize("n, dx, ok", [(3, 0.1, True), (8, 1e-4, False)])
-def test_offset_start(tmp_path, n, dx, ok):
+@pytest.mark.parametrize("n, dx, restart, ok", [(3, 0.1, False, True), (8, 1e-4, False, False), (8, 0.1, True, True)])
+def test_offset_start(tmp_path, n, dx, restart, ok):
     """The docstring's robustness claim: N = 1..4 track with x_1(0) off by 0.1 (the controller's start
-    unchanged), the high-order members only from the documented start."""
+    unchanged); a high-order member only from the start its controller was made for, which
+    family.member(n, x0) makes for any x0."""
     from cfgen.spec import from_dict
 
-    d = family.member(n)
-    d["initial"]["x"] = [d["initial"]["x"][0] + dx, *d["initial"]["x"][1:]]
+    d = family.offset(n, dx, restart)
+    assert d["initial"]["x"][0] == family.start(n)[0][0] + dx
     folder = tmp_path / f"order{n}"
     generate.build(from_dict(d, source="offset"), folder)
     r = harness.run(harness.compile_loop(folder, tmp_path, name="loop"), steps=STEPS, tail=0.5)
