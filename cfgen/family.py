@@ -143,8 +143,8 @@ def consistent_start(d: dict[str, Any]) -> dict[str, Any]:
     sp = from_dict(d, source="family")
     n, lay, ref = sp.n, designs.layout(sp), designs.reference(sp)
     beta, gamma = sp.filter.beta[0], sp.filter.gamma[0]
-    lag = [sum(cm * _dsin(i - 1 + m) for m, cm in enumerate(_filter_series(beta, gamma, SERIES_TERMS)) if m)
-           for i in range(2, n + 1)]  # filter i's z_{i,1} - v_i on its slow manifold
+    slow = slow_start(n, beta, gamma)
+    lag = [slow[i - 1][0] - _dsin(i - 1) for i in range(2, n + 1)]  # filter i's z_{i,1} - v_i(0), slow manifold
     state, x0 = np.array(lay.initial(sp)), np.array(sp.initial.x)
     r0: Any = np.array([0.0, _dsin(1)])  # r = (y_r, y_r') at t = 0 (reference = "exact")
     z1, xi = lay.slice("z", 0), lay.slice("xi")
