@@ -5,8 +5,9 @@ syntax tree, every node of which is checked against a small grammar: numbers,
 known names, + - * / ** ^, unary minus and plus, parentheses and calls to a
 fixed list of functions. The checked tree is then *lowered* onto a function
 library: CasADi SX for the symbolic controller, NumPy for the reference and
-the plant simulation. Lowering builds a tree of closures, so nothing the user
-wrote is ever run as Python.
+the plant simulation. The NumPy lowering prints the tree as straight-line Python
+over generated names only (`numpy_function`), so nothing the user wrote is ever
+run, or even printed, as Python.
 
 `^` means power, as in MATLAB (it is replaced by `**` before parsing, with
 columns in error messages mapped back to the user's text).
@@ -93,8 +94,7 @@ class Expr:
 
     def numpy(self, order: list[str]) -> Callable[..., Any]:
         """A NumPy callable taking the names in `order` as positional arguments."""
-        fn = _closure(self.tree, {n: i for i, n in enumerate(order)})
-        return lambda *args: fn(args)
+        return numpy_function([self], order, single=True)
 
     def derivative(self, name: str) -> Expr:
         """d/d(name) of the expression, as a new Expr (symbolic, over the checked tree; rules for
@@ -348,30 +348,55 @@ def _lower(node: ast.AST, env: dict[str, Any], lib: int) -> Any:
     return fn(*(_lower(a, env, lib) for a in node.args))
 
 
-def _closure(node: ast.AST, index: dict[str, int]) -> Callable[[tuple], Any]:
-    """Compile a checked tree to nested closures over NumPy (fast repeated evaluation)."""
-    if isinstance(node, ast.Constant):
-        v = _value(node)
-        return lambda a: v
-    if isinstance(node, ast.Name):
-        if node.id in CONSTANTS:
-            v = CONSTANTS[node.id]
-            return lambda a: v
-        k = index[node.id]
-        return lambda a: a[k]
-    if isinstance(node, ast.BinOp):
-        op, lf, rf = _BINOPS[type(node.op)], _closure(node.left, index), _closure(node.right, index)
-        return lambda a: op(lf(a), rf(a))
-    if isinstance(node, ast.UnaryOp):
-        f = _closure(node.operand, index)
-        return (lambda a: -f(a)) if isinstance(node.op, ast.USub) else f
-    assert isinstance(node, ast.Call) and isinstance(node.func, ast.Name)
-    fn = FUNCTIONS[node.func.id][2]
-    args = [_closure(x, index) for x in node.args]
-    if len(args) == 1:
-        (g,) = args
-        return lambda a: fn(g(a))
-    return lambda a: fn(*(g(a) for g in args))
+def affine(a: Expr, w: str, b: Expr) -> Expr:
+    """The expression a * w + b, w a name: one component of the plant, x_i' = g_i w + f_i (w is
+    x_{i+1} or u), for `numpy_function` (the reference's plant in one compiled function)."""
+    tree = ast.BinOp(ast.BinOp(a.tree, ast.Mult(), ast.Name(w, ast.Load())), ast.Add(), b.tree)
+    return Expr(canonical(tree), tree, a.names | b.names | {w})
+
+
+def numpy_function(exprs: list[Expr], order: list[str], single: bool = False) -> Callable[..., Any]:
+    """One callable of the names in `order` (positional) returning the tuple of the expressions'
+    values on NumPy (the bare value if `single`): the checked trees printed as straight-line Python,
+    one statement per operation, and compiled once. Only generated names appear in that source:
+    arguments `_a<k>`, temporaries `_t<k>`, and each constant and function bound by name (`_c<k>`,
+    `_f<k>`), so nothing of the user's text is printed, let alone run. The operations, their order
+    and their operand types are those of the tree (np.float64 in, IEEE inf and NaN out)."""
+    index = {name: f"_a{k}" for k, name in enumerate(order)}
+    lines: list[str] = []
+    bound: dict[str, Any] = {}
+    ops = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/", ast.Pow: "**"}
+
+    def bind(prefix: str, value: Any) -> str:
+        name = f"{prefix}{len(bound)}"
+        bound[name] = value
+        return name
+
+    def emit(node: ast.AST) -> str:
+        if isinstance(node, ast.Constant):
+            return bind("_c", _value(node))
+        if isinstance(node, ast.Name):
+            return bind("_c", CONSTANTS[node.id]) if node.id in CONSTANTS else index[node.id]
+        if isinstance(node, ast.UnaryOp):
+            v = emit(node.operand)
+            if not isinstance(node.op, ast.USub):
+                return v
+            code = f"-{v}"
+        elif isinstance(node, ast.BinOp):
+            code = f"{emit(node.left)} {ops[type(node.op)]} {emit(node.right)}"
+        else:
+            assert isinstance(node, ast.Call) and isinstance(node.func, ast.Name)
+            fn = bind("_f", FUNCTIONS[node.func.id][2])
+            code = f"{fn}({', '.join(emit(a) for a in node.args)})"
+        lines.append(f"    _t{len(lines)} = {code}")
+        return f"_t{len(lines) - 1}"
+
+    results = [emit(e.tree) for e in exprs]
+    ret = results[0] if single else "(" + "".join(f"{r}, " for r in results) + ")"
+    src = f"def _fn({', '.join(index.values())}):\n" + "\n".join(lines + [f"    return {ret}"]) + "\n"
+    namespace = dict(bound)
+    exec(compile(src, "<cfgen.expr.numpy_function>", "exec"), namespace)  # noqa: S102  (generated names only)
+    return namespace["_fn"]
 
 
 def register_function(name: str, arity: int, sx: Callable[..., Any], numpy: Callable[..., Any],

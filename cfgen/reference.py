@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from . import integrators
+from .expr import affine, numpy_function
 from .layout import StateLayout
 from .spec import Spec
 
@@ -65,8 +66,14 @@ class Reference:
         self.cols = spec.rbf.nodes + 1
         self.theta_max = vec(spec.control.theta_bounds(n))  # projection after every sample (inf: none)
         states = list(spec.plant.states)
-        self._f = [e.numpy(states) for e in spec.plant.f]
-        self._g = [e.numpy(states) for e in spec.plant.g]
+        self._g = numpy_function(list(spec.plant.g), states)  # (g_1(x), ..., g_n(x))
+        u_name = "u"
+        while u_name in states:  # the input's name in rhs: any name that is not a state's
+            u_name += "_"
+        nxt = [*states[1:], u_name]
+        # rhs(x_1, ..., x_n, u) -> (x_1', ..., x_n'), eq. 1, on np.float64 (IEEE inf/nan like C)
+        self.rhs = numpy_function([affine(g, w, f) for g, w, f in zip(spec.plant.g, nxt, spec.plant.f, strict=True)],
+                                  [*states, u_name])
         self._yr = spec.y_r.numpy(["t"])
         # [design] (docs/designs.md): the paper's design is evaluated by `evaluate`, the others by `_variant`
         self.compensation, self.exact = spec.design.compensation, spec.design.reference == "exact"
@@ -130,8 +137,7 @@ class Reference:
         return s
 
     def _gains(self, x: np.ndarray) -> np.ndarray:
-        xs = list(x)  # np.float64 items, see _plant
-        return np.array([g(*xs) for g in self._g], dtype=float)
+        return np.array(self._g(*x), dtype=float)  # np.float64 items, see plant
 
     def evaluate(self, s: np.ndarray, x, y_r: float) -> dict[str, Any]:
         """One evaluation at (s, x, y_r): v, dphi, S, e, Psi, alpha, g and u (alpha_n clamped).
@@ -393,12 +399,8 @@ class Reference:
     # -- plant and reference ---------------------------------------------------------------
     def plant(self, x, u) -> np.ndarray:
         """eq. 1: x_i' = g_i x_{i+1} + f_i (i < n), x_n' = g_n u + f_n."""
-        return np.array(self._plant(list(np.asarray(x, dtype=float)), np.float64(u)), dtype=float)
-
-    def _plant(self, xs: list, u) -> list:
-        # xs holds np.float64 (not float): IEEE inf/nan like C, never ZeroDivisionError or complex
-        nxt = xs[1:] + [u]
-        return [g(*xs) * w + f(*xs) for g, f, w in zip(self._g, self._f, nxt, strict=True)]
+        # np.float64 items (not float): IEEE inf/nan like C, never ZeroDivisionError or complex
+        return np.array(self.rhs(*np.asarray(x, dtype=float), np.float64(u)), dtype=float)
 
     def reference(self, t) -> float:
         return float(self._yr(np.float64(t)))

@@ -11,8 +11,11 @@ classic RK4 (`integrators.explicit_rk`), u held.
 
 from __future__ import annotations
 
+import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -31,6 +34,33 @@ def plant_rk4(plant, x: np.ndarray, u: float, dt: float, substeps: int) -> np.nd
     for _ in range(substeps):
         x = integrators.explicit_rk(lambda c, q: np.asarray(plant(q, u), dtype=float), x, h, integrators.RK4)
     return x
+
+
+@functools.cache
+def _flow_source(n: int) -> Callable[..., tuple]:
+    """RK4 on n scalars, printed as straight-line Python (generated names only) and compiled once per n."""
+    xs = [f"x{i}" for i in range(n)]
+
+    def stage(k: str, scale: str | None, prev: str | None) -> str:
+        args = xs if prev is None else [f"{x} + {scale} * {prev}{i}" for i, x in enumerate(xs)]
+        return f"        {''.join(f'{k}{i}, ' for i in range(n))}= rhs({', '.join(args)}, u)"
+
+    body = [stage("a", None, None), stage("b", "h2", "a"), stage("c", "h2", "b"), stage("d", "h", "c")]
+    body += [f"        x{i} = x{i} + h6 * (a{i} + 2 * b{i} + 2 * c{i} + d{i})" for i in range(n)]
+    src = (f"def flow(rhs, {', '.join(xs)}, u, h, h2, h6, m):\n    for _ in range(m):\n" + "\n".join(body)
+           + f"\n    return ({''.join(x + ', ' for x in xs)})\n")
+    namespace: dict[str, Any] = {}
+    exec(compile(src, "<cfgen.simulation.plant_flow>", "exec"), namespace)  # noqa: S102  (generated names only)
+    return namespace["flow"]
+
+
+def plant_flow(rhs: Callable[..., tuple], x: np.ndarray, u: float, dt: float, substeps: int) -> np.ndarray:
+    """`plant_rk4` on scalars: rhs(x_1, ..., x_n, u) -> (x_1', ..., x_n') on np.float64
+    (`Reference.rhs`). The same operations in the same order as RK4 by `integrators.explicit_rk` on
+    arrays, so the same doubles (tests/test_simulate.py), without an array per stage."""
+    h = dt / substeps
+    xs = np.asarray(x, dtype=float)
+    return np.array(_flow_source(len(xs))(rhs, *xs, np.float64(u), h, h / 2, h / 6, substeps), dtype=float)
 
 
 @dataclass
@@ -107,7 +137,8 @@ def _python_loop(controller, ref, plant, x, s, t, rows, dt: float, substeps: int
             STATUS[k] = int(getattr(controller, "status", 0))
             if _escape(X[k], ST[k], float(U[k])) or k == K:
                 return k
-            x = plant_rk4(ref.plant if plant is None else plant, x, u, dt, substeps)
+            x = plant_flow(ref.rhs, x, u, dt, substeps) if plant is None else \
+                plant_rk4(plant, x, u, dt, substeps)
             s = np.asarray(s_next, dtype=float)
     return K
 

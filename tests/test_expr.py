@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import casadi as ca
+import numpy as np
 import pytest
 
 from cfgen import expr
@@ -136,3 +137,32 @@ def test_canonical_refuses_unchecked_trees():
         expr.canonical(ast.Name(id="x */ system"))
     with pytest.raises(ValueError):
         expr.canonical(ast.Constant(value=float("nan")))
+
+
+def test_numpy_function_is_the_tree_walked_bit_for_bit():
+    """numpy_function (straight-line Python compiled from the tree) against Expr.lower on NumPy (a
+    walk of the same tree, one node at a time): the same doubles for random expressions of every
+    function and operator, NaN and infinity included, single and tuple forms."""
+    import fuzzing
+    from hypothesis import HealthCheck, given, settings
+    from hypothesis import strategies as st
+
+    names = ["x1", "x2"]
+
+    @settings(max_examples=400, deadline=None, derandomize=True, database=None,
+              suppress_health_check=list(HealthCheck))
+    @given(st.lists(fuzzing.expressions(tuple(names)), min_size=1, max_size=3),
+           st.tuples(st.floats(allow_nan=True, allow_infinity=True), st.floats(-1e3, 1e3)))
+    def prop(texts, xs):
+        try:
+            es = [expr.parse(t, set(names), "w") for t in texts]
+        except SpecError:
+            return
+        args = [np.float64(v) for v in xs]
+        with np.errstate(all="ignore"):
+            walked = [np.float64(e.lower(dict(zip(names, args, strict=True)), "np")) for e in es]
+            single = [np.float64(e.numpy(names)(*args)) for e in es]
+            together = [np.float64(v) for v in expr.numpy_function(es, names)(*args)]
+        assert np.array_equal(walked, single, equal_nan=True) and np.array_equal(walked, together, equal_nan=True)
+
+    prop()

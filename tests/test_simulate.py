@@ -139,3 +139,28 @@ def test_shipped_example_c_matches_the_reference(name):
     rep = verify.verify(ROOT / "generated" / name, points=200, duration=2.0)
     assert rep.ok, rep.table()
     assert rep.spec == specmod.load(ROOT / "examples" / f"{name}.toml")
+
+
+@pytest.mark.parametrize("name", sorted(EXAMPLES) + ["hostile"])
+def test_scalar_plant_flow_is_rk4_on_arrays_bit_for_bit(paper_dict, name):
+    """simulation.plant_flow (the reference's loop: RK4 on np.float64 scalars through Reference.rhs,
+    both compiled from printed Python) gives the doubles of plant_rk4 (integrators.explicit_rk on
+    arrays through Reference.plant), NaN and infinity included."""
+    from cfgen import designs
+    from cfgen.simulation import plant_flow, plant_rk4
+
+    if name == "hostile":  # divisions by a state, roots of negatives, overflow; a state named u
+        paper_dict["plant"] = {"order": 2, "states": ["u", "u_"], "g": ["1/u", "exp(u_)"],
+                               "f": ["u^0.5 - u_/u", "log(u) + 10^u_"]}
+        sp = specmod.from_dict(paper_dict, source="t.toml")
+    else:
+        sp = specmod.load(ROOT / "examples" / f"{name}.toml")
+    ref = designs.reference(sp)
+    rng = np.random.default_rng(5)
+    with np.errstate(all="ignore"):
+        for _ in range(200):
+            x = rng.standard_normal(sp.n) * 10.0 ** rng.uniform(-3, 3, sp.n)
+            x[rng.random(sp.n) < 0.1] = 0.0
+            u = float(rng.standard_normal() * 10.0 ** rng.uniform(-2, 3))
+            a, b = plant_rk4(ref.plant, x, u, 1e-3, 10), plant_flow(ref.rhs, x, u, 1e-3, 10)
+            assert np.array_equal(a, b, equal_nan=True), (x, u, a, b)
