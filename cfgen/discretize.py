@@ -12,7 +12,7 @@ with its inputs v held; theta (eq. 16) by the integrator's Runge-Kutta stages.
 With v held, lin = (z, phi) obeys lin' = A lin + B v, so over a time tau
     lin(tau) = lin + (A G(tau)) lin + (G(tau) B) v,   G(tau) = integral_0^tau e^{A s} ds,
 computed at generation time block by block: in closed form for a 2 x 2 block (each command filter),
-else from the exponential of an augmented matrix. Storing A G = e^{A tau} - I
+else by a series in integer fixed point (`_integral_fixed`). Storing A G = e^{A tau} - I
 rather than e^{A tau} keeps the small increments exact in float.
 
 Every constant that reaches the C must be the same on every machine, so these matrices are
@@ -27,6 +27,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
+from fractions import Fraction
 from typing import Any
 
 import casadi as ca
@@ -118,16 +119,65 @@ def _integral_2x2(a, b, c, d, tau):
 @functools.lru_cache(maxsize=512)
 def _block_integral(key: bytes, tau: float, digits: int) -> mpmath.matrix:
     """G(tau) of one diagonal block (`key`: its entries' bytes, then its size) at `digits`: in closed
-    form for a 2 x 2 block (every command filter), else from the exponential of the augmented matrix
-    [[A tau, tau I], [0, 0]]. Remembered: specs that share a filter or dt (and the precisions of
-    `zoh_matrices`) reuse it; callers only read the matrix."""
+    form for a 2 x 2 block (every command filter), else by a series in integer fixed point (an
+    unstable block by the exponential of the augmented matrix [[A tau, tau I], [0, 0]]).
+    Remembered: specs that share a filter or dt (and the precisions of `zoh_matrices`) reuse it;
+    callers only read the matrix."""
     k = key[-1]
     Ab = np.frombuffer(key[:-1], dtype=float).reshape(k, k)
     with mpmath.workdps(digits):
         if k == 2:
             a, b, c, d = (mpmath.mpf(float(v)) for v in Ab.ravel())
             return _integral_2x2(a, b, c, d, mpmath.mpf(tau))
-        return _integral_expm(Ab, tau)
+        fixed = _integral_fixed(Ab, tau)
+        return _integral_expm(Ab, tau) if fixed is None else fixed
+
+
+def _fixed_product(X: list[list[int]], Y: list[list[int]], bits: int) -> list[list[int]]:
+    """X Y of fixed-point matrices (integers over 2^bits), each entry rounded once."""
+    half, cols = 1 << (bits - 1), list(zip(*Y, strict=True))
+    return [[(sum(a * b for a, b in zip(row, col, strict=True)) + half) >> bits for col in cols]
+            for row in X]
+
+
+def _integral_fixed(Ab: np.ndarray, tau: float) -> mpmath.matrix | None:
+    """G(tau) of any square block at mpmath's working precision, in integer fixed point (Python
+    ints over 2^bits: the same bits on every machine, and 5-10x faster than mpmath's expm):
+    X = A tau / 2^s with |X| <= 1/2 (each double taken exactly), phi1(X) = sum_j X^j / (j+1)! by
+    Horner over X's nonzero entries, then s doublings of the time: E <- 2E + E^2 and
+    P <- P + E P / 2 (E = e^{X} - I = X P, P = phi1(X)); G = tau P. None if e^{A tau} leaves the
+    range of a double (an unstable block: the caller's mpmath expm says so)."""
+    k = Ab.shape[0]
+    exact = [[Fraction(float(v)) * Fraction(tau) for v in row] for row in Ab]
+    norm, s = max(sum(abs(v) for v in row) for row in exact), 0
+    while norm > Fraction(1, 2):
+        norm, s = norm / 2, s + 1
+    bits = mpmath.mp.prec + 32 + 2 * s + k.bit_length()  # guard bits for the rounding of each doubling
+    one, half = 1 << bits, 1 << (bits - 1)
+    X = [[round(v * one / (1 << s)) for v in row] for row in exact]
+    rows = [[(j, v) for j, v in enumerate(row) if v] for row in X]  # X is sparse (a chain of filters)
+    terms = 0  # J with |X|^J / (J+1)! below 2^-bits
+    if norm:
+        lg = math.log2(float(norm))
+        while terms * lg - math.lgamma(terms + 2) / math.log(2) > -bits:
+            terms += 1
+    P = [[one if i == j else 0 for j in range(k)] for i in range(k)]
+    for m in range(terms + 1, 1, -1):  # P <- I + X P / m: phi1 = I + X/2 (I + X/3 (I + ...))
+        XP = [[(sum(v * P[j][c] for j, v in row) + half) >> bits for c in range(k)] for row in rows]
+        P = [[(v + m // 2) // m + (one if i == c else 0) for c, v in enumerate(r)] for i, r in enumerate(XP)]
+    if s:
+        E = [[(sum(v * P[j][c] for j, v in row) + half) >> bits for c in range(k)] for row in rows]
+        for _ in range(s):
+            EP, EE = _fixed_product(E, P, bits), _fixed_product(E, E, bits)
+            P = [[a + (b >> 1) for a, b in zip(ra, rb, strict=True)] for ra, rb in zip(P, EP, strict=True)]
+            E = [[2 * a + b for a, b in zip(ra, rb, strict=True)] for ra, rb in zip(E, EE, strict=True)]
+            if max(abs(v) for r in E for v in r) >> (bits + 1100):  # beyond 2^1100 > the largest double
+                return None
+    out, t = mpmath.matrix(k, k), mpmath.mpf(tau)
+    for i in range(k):
+        for j in range(k):
+            out[i, j] = mpmath.ldexp(mpmath.mpf(P[i][j]), -bits) * t
+    return out
 
 
 def _integral_expm(Ab: np.ndarray, tau: float) -> mpmath.matrix:

@@ -91,8 +91,9 @@ def test_consistent_start_zeroes_every_compensated_error(n):
 
 @pytest.mark.parametrize("i", [1, 2, 3, 6])
 def test_slow_start_is_the_filters_steady_state(i):
-    """family.slow_start against the command filter (eq. 3) run for 30 s on its input
-    v_i(t) = sin^(i-1)(t) (the exact trajectory's x_{i-1}'), from rest, by an independent ODE solver."""
+    """family.slow_start against the command filter (eq. 3) run for 2 s on its input
+    v_i(t) = sin^(i-1)(t) (the exact trajectory's x_{i-1}'), from rest, by an independent ODE solver:
+    its slowest mode, beta (gamma - sqrt(gamma^2 - 1)) = 54/s, forgets the start by e^-107."""
     from scipy.integrate import solve_ivp
 
     beta, gamma = 200.0, 2.0
@@ -103,7 +104,7 @@ def test_slow_start_is_the_filters_steady_state(i):
     def rate(t, z):
         return [beta * z[1], -2 * gamma * beta * z[1] - beta * (z[0] - v(t))]
 
-    sol = solve_ivp(rate, (-30.0, 0.0), [0.0, 0.0], method="Radau", rtol=1e-12, atol=1e-14)
+    sol = solve_ivp(rate, (-2.0, 0.0), [0.0, 0.0], method="Radau", rtol=1e-12, atol=1e-14)
     z1, z2 = family.slow_start(i, beta, gamma)[i - 1]
     assert sol.y[0, -1] == pytest.approx(z1, abs=1e-10) and sol.y[1, -1] == pytest.approx(z2, abs=1e-12)
 

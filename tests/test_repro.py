@@ -3,6 +3,7 @@ check that decides or warns instead of guessing."""
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 import math
 import sys
@@ -85,6 +86,43 @@ def test_closed_form_2x2_integral_equals_the_expm_path(A, tau):
         P2 = discretize._to_double(discretize._mp_matrix(A) * G, 0.0)
         Q2 = discretize._to_double(G * discretize._mp_matrix(B), 0.0)
     assert np.array_equal(P, P2) and np.array_equal(Q, Q2)
+
+
+def _general_blocks():
+    """Blocks that take the general path: every shipped example's linear block under every
+    compensation (the paper's couples the filters and phi: one 3n+1 block), and random dense,
+    chain, stiff and unstable ones."""
+    out = []
+    for name in ("paper", "arm", "compressor", "varying_gain"):
+        for comp in ("paper", "standard", "none"):
+            sp = shipped.spec_of(f"examples/{name}.toml")
+            sp = dataclasses.replace(sp, design=dataclasses.replace(sp.design, compensation=comp))
+            A, _ = discretize.linear_block(controller.build(model.build(sp)))
+            out += [np.ascontiguousarray(A[np.ix_(b, b)]) for b in discretize.diagonal_blocks(A) if len(b) > 2]
+    out = list({A.tobytes(): A for A in out}.values())  # the compensations share some blocks
+    rng = np.random.default_rng(11)
+    for k in (3, 6):
+        out.append(rng.standard_normal((k, k)) * 30 - 40 * np.eye(k))  # dense, stable
+        out.append(np.diag(-rng.uniform(1, 1e4, k)) + np.diag(rng.uniform(1, 1e3, k - 1), 1))  # stiff chain
+        out.append(rng.standard_normal((k, k)) * 5)  # unstable
+    return out
+
+
+@pytest.mark.parametrize("tau", [1e-3, 0.05])
+def test_fixed_point_series_equals_the_expm_path(tau):
+    """discretize._integral_fixed (every block of more than 2 states) against mpmath's expm of the
+    augmented matrix [[A tau, tau I], [0, 0]] at 60 digits to spare: the same doubles for A G and G B, at
+    the precision zoh_matrices settles on; a block whose e^{A tau} overflows falls back to expm."""
+    for A in _general_blocks():
+        B = np.eye(A.shape[0])
+        P, Q = discretize.zoh_matrices(A, B, tau)
+        with mpmath.workdps(60 + math.ceil(float(np.max(np.sum(np.abs(A), axis=1))) * tau / math.log(10))):
+            G = discretize._integral_expm(A, tau)  # 60 digits beyond the cancellation of scaling and squaring
+            P2 = discretize._to_double(discretize._mp_matrix(A) * G, 0.0)
+            Q2 = discretize._to_double(G * discretize._mp_matrix(B), 0.0)
+        assert np.array_equal(P, P2) and np.array_equal(Q, Q2), A
+    with mpmath.workdps(40):
+        assert discretize._integral_fixed(np.array([[900.0, 1.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]), 1.0) is None
 
 
 def test_zoh_entries_below_the_smallest_normal_are_zero():
