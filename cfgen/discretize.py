@@ -149,7 +149,7 @@ def _integral_fixed(Ab: np.ndarray, tau: float) -> mpmath.matrix | None:
     range of a double (an unstable block: the caller's mpmath expm says so)."""
     k = Ab.shape[0]
     exact = [[Fraction(float(v)) * Fraction(tau) for v in row] for row in Ab]
-    norm, s = max(sum(abs(v) for v in row) for row in exact), 0
+    norm, s = Fraction(max(sum(abs(v) for v in row) for row in exact)), 0
     while norm > Fraction(1, 2):
         norm, s = norm / 2, s + 1
     bits = mpmath.mp.prec + 32 + 2 * s + k.bit_length()  # guard bits for the rounding of each doubling

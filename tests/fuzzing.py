@@ -365,7 +365,7 @@ class Fuzzer:
         try:
             sp = specmod.from_dict(d, source="fuzz.toml")
             gen = generate.generate(sp)
-            check.build_warning(sp)
+            check.build_warning(sp, gen.controller)  # as `cfgen build`: the controller built once
         except SpecError as exc:
             if "\n" in str(exc) or "\r" in str(exc) or not exc.where.startswith("fuzz.toml"):
                 self.counts[kind, "escapes"] += 1
