@@ -317,8 +317,8 @@ class Reference:
         status, alpha, nxt = self._input_status(x, y_r), math.nan, s
         if status == OK:
             with np.errstate(all="ignore"):
-                _, nxt = self._step(s, x, y_r)
-                alpha = float(self.evaluate(s, x, y_r)["alpha"][-1])
+                sig, nxt = self._step(s, x, y_r)
+                alpha = float(sig["alpha"][-1])
             status = self._u_status(alpha)
             if status == OK and not np.isfinite(nxt).all():
                 status = ERR_NONFINITE
@@ -328,10 +328,11 @@ class Reference:
         self.u_last = float(u)
         return float(u), nxt
 
-    def _step(self, s: np.ndarray, x, y_r) -> tuple[float, np.ndarray]:
-        """The unguarded step: eq. 3, 16, 23 integrated over dt by the spec's integrator."""
+    def _step(self, s: np.ndarray, x, y_r) -> tuple[dict[str, Any], np.ndarray]:
+        """The unguarded step: the evaluation at s, and eq. 3, 16, 23 integrated over dt by the
+        spec's integrator (its first stage is that evaluation)."""
         sig = self.evaluate(s, x, y_r)
-        return float(sig["u"]), self.project(self._method.step(NumpyProblem(self, s, x, y_r, sig), s, self.dt))
+        return sig, self.project(self._method.step(NumpyProblem(self, s, x, y_r, sig), s, self.dt))
 
     # -- zero-order hold of the linear block ----------------------------------------------
     def linear_block(self) -> tuple[np.ndarray, np.ndarray]:
