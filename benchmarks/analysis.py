@@ -75,13 +75,12 @@ def valgrind(folder: str, workdir: Path) -> list[str]:
 
 
 def _runs(exe: Path, prefix: tuple[str, ...], env: dict | None, steps: int) -> list[str]:
-    found = []
-    for args in RUNS:
-        try:
-            harness.run(exe, prefix=prefix, env=env, steps=steps, **args)
-        except RuntimeError as exc:  # a non-zero exit: the sanitizer or valgrind reported
-            found.append(str(exc))
-    return found
+    """The RUNS in one process (valgrind starts once); a finding per failing process."""
+    try:
+        harness.run_many(exe, [{"steps": steps, **args} for args in RUNS], prefix=prefix, env=env)
+    except RuntimeError as exc:  # a non-zero exit: the sanitizer or valgrind reported
+        return [str(exc)]
+    return []
 
 
 def cppcheck(folder: str, workdir: Path) -> list[str]:

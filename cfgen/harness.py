@@ -80,9 +80,16 @@ def compile_loop(folder: str | Path, workdir: str | Path, flags: tuple[str, ...]
 
 def run(exe: str | Path, prefix: tuple[str, ...] = (), env: dict | None = None, **args: float | str) -> Result:
     """Run the harness with key=value arguments; `prefix` is a wrapper command (valgrind ...)."""
-    cmd = [*prefix, str(exe), *(f"{k}={v}" for k, v in args.items())]
+    return run_many(exe, [args], prefix, env)[0]
+
+
+def run_many(exe: str | Path, runs: list[dict[str, float | str]], prefix: tuple[str, ...] = (),
+             env: dict | None = None) -> list[Result]:
+    """Several runs in one process (one start of a wrapper such as valgrind), a Result each."""
+    groups = [[f"{k}={v}" for k, v in args.items()] for args in runs]
+    cmd = [*prefix, str(exe), *[a for i, g in enumerate(groups) for a in (["--"] if i else []) + g]]
     res = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600)
     if res.returncode != 0:
         raise RuntimeError(f"{' '.join(cmd)} exited {res.returncode}:\n{res.stdout}\n{res.stderr}")
-    line = res.stdout.strip().splitlines()[-1]
-    return Result({k: float(v) for k, v in (item.split("=") for item in line.split())})
+    lines = res.stdout.strip().splitlines()[-len(runs):]
+    return [Result({k: float(v) for k, v in (item.split("=") for item in line.split())}) for line in lines]

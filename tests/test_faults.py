@@ -133,6 +133,17 @@ def test_header_documents_guard(loops):
     assert "x_max = [10, 20]" in h and "#define FLIMITS_ERR_MASK 30u" in h
 
 
+def test_runs_in_one_process_are_the_runs_alone(loops):
+    """harness.run_many (valgrind starts once for the sanitizer runs): each group's line is the
+    line of that run alone, in either order; the noise generator restarts with every run."""
+    exe = loops["plain"][0]
+    runs = [{"steps": 3000, "noise": 0.01}, {"steps": 2000, "fault": "add", "at": 300, "len": 3, "val": 0.5}]
+    alone = [harness.run(exe, **r) for r in runs]
+    assert harness.run_many(exe, runs) == alone
+    assert harness.run_many(exe, runs[::-1]) == alone[::-1]
+    assert alone[0].steps == 3000 and alone[1].steps == 2000 and alone[0].tail_rms != alone[1].tail_rms
+
+
 def test_robustness_benchmark_quick_mode():
     """benchmarks/robustness.py --quick (10^4 steps) runs and reports every example and build."""
     import subprocess
