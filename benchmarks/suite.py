@@ -4,10 +4,11 @@
     .venv/bin/python benchmarks/suite.py --from OUT.txt   # the same from a saved `pytest --durations=60` output
 
 The "before" sections are saved outputs: benchmarks/results/suite-before.txt, `pytest -q -p no:xdist
---durations=80` before the first speed-up (commit 509a965), and suite-before-2.txt, the README's
-command with --durations=80 before the second (commit 2242a35: 885 tests, 408 s wall and 506 s CPU
-while other jobs shared the 2 cores). Per-test times are setup + call + teardown as pytest reports
-them (--durations); with pytest-xdist they are each worker's own times, so their sum exceeds the
+--durations=80` before the first speed-up (commit 509a965); suite-before-2.txt, the README's command
+with --durations=80 before the second (commit 2242a35: 885 tests, 408 s wall and 506 s CPU while
+other jobs shared the 2 cores); suite-before-3.txt, the same with --durations=0 before the third
+(commit 2b71461: 926 tests, 215 s wall, 425 s CPU). Per-test times are setup + call + teardown as
+pytest reports them (--durations); with pytest-xdist they are each worker's own times, so their sum exceeds the
 wall time. CPU is user + sys of pytest and everything it started (workers, compilers, emulators):
 less sensitive than wall time to other jobs on the machine.
 """
@@ -26,7 +27,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "benchmarks" / "results"
-BEFORES = [(RESULTS / "suite-before-2.txt", "before (commit 2242a35, xdist on 2 cores)", 506.0),
+BEFORES = [(RESULTS / "suite-before-3.txt", "before (commit 2b71461, xdist on 2 cores)", 425.0),
+           (RESULTS / "suite-before-2.txt", "before (commit 2242a35, xdist on 2 cores)", 506.0),
            (RESULTS / "suite-before.txt", "before (commit 509a965, one process)", None)]
 LINE = re.compile(r"^\s*([\d.]+)s (setup|call|teardown)\s+(\S+)")
 

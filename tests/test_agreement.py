@@ -86,8 +86,9 @@ def test_sampled_c_approaches_continuous_as_dt_shrinks(tmp_path, paper_spec):
 def test_family_tracks_for_orders_1_to_3(n):
     """The built-in family's per-order defaults keep the loop bounded and tracking (continuous time).
     BDF at the default tolerances (rtol 1e-10, atol 1e-12): the loop is stiff, and on order 2 LSODA
-    takes ~290k evaluations where BDF takes ~9k; the two solutions agree to ~1e-8 in x."""
-    tr = simulate_continuous(family.spec(n), 20.0, method="BDF")
+    takes ~290k evaluations where BDF takes ~9k; the two solutions agree to ~1e-8 in x. The solution
+    is read on a 10 ms grid (the solver's steps do not depend on it; u at every point costs)."""
+    tr = simulate_continuous(family.spec(n), 20.0, t_eval=np.linspace(0.0, 20.0, 2001), method="BDF")
     assert not tr.diverged, n
     half = tr.t >= 10.0
     err = np.abs(tr.x[half, 0] - np.sin(tr.t[half]))
