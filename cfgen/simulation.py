@@ -102,6 +102,9 @@ def _bad(*arrays) -> bool:
 def _escape(x: np.ndarray, s: np.ndarray, u: float) -> str:
     """Why a sample of a sampled run stops it ("" when it does not): a non-finite value,
     |x| above X_LIMIT or a controller state above STATE_LIMIT."""
+    ax, as_ = float(np.max(np.abs(x))), float(np.max(np.abs(s))) if s.size else 0.0
+    if ax <= X_LIMIT and as_ <= STATE_LIMIT and math.isfinite(u):  # the usual sample (NaN fails <=)
+        return ""
     if not (np.all(np.isfinite(x)) and np.all(np.isfinite(s)) and math.isfinite(u)):
         return "non-finite value"
     if np.max(np.abs(x)) > X_LIMIT:
