@@ -67,3 +67,13 @@ def test_build_imports_neither_scipy_nor_matplotlib(tmp_path: Path) -> None:
     assert res.returncode == 0, res.stderr
     assert res.stdout.split()[-2:] == ["0", "-"], res.stdout
     assert (tmp_path / "o2" / "order2.c").is_file()
+
+
+def test_zoh_order_quick() -> None:
+    """benchmarks/zoh_order.py --quick: a row per order with its time, and the hash of the files."""
+    res = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "zoh_order.py"), "--quick"],
+                         capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr
+    rows = [ln for ln in res.stdout.splitlines() if ln.startswith("| ") and ln[2].isdigit()]
+    assert [r.split("|")[1].strip() for r in rows] == ["2 (7)", "4 (13)"]
+    assert all(0 < _number(r.split("|")[2]) < 30 for r in rows) and "this checkout: `" in res.stdout
