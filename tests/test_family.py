@@ -147,13 +147,13 @@ def test_verify_passes_member_7_within_its_own_conditioning(tmp_path):
 
     folder = tmp_path / "order7"
     generate.build(family.spec(7), folder)
-    report = verify.verify(folder, points=50, duration=3.0)
+    report = verify.verify(folder, points=50, duration=1.0)  # the start-up: u off by 2.6e-5 within 1 s
     loop = {r.check.split(": ")[1].rstrip(" *"): r for r in report.rows if r.check.startswith("closed loop")}
     assert report.ok, report.table()
     assert loop["u"].error > verify.TOLERANCE["double"][1]  # the fixed tolerance would fail it
     assert all(r.tolerance > verify.TOLERANCE["double"][1] and r.check.endswith("*") for r in loop.values())
     assert report.footnotes and "amplifies rounding" in report.table()
-    own = verify.conditioning(family.spec(7), 3.0, verify.simulate_sampled(family.spec(7), 3.0))
+    own = verify.conditioning(family.spec(7), 1.0, verify.simulate_sampled(family.spec(7), 1.0))
     assert all(loop[k].tolerance == pytest.approx(verify.CONDITION_FACTOR * own[k]) for k in own)
 
 
