@@ -9,13 +9,14 @@ import math
 
 import numpy as np
 import pytest
-from conftest import STRICT, STRICT_FLOAT, compile_c
+from conftest import STRICT, STRICT_FLOAT, compile_c, prefix
 
 from cfgen import designs, expr, generate, harness, overrides, verify
 from cfgen import spec as specmod
 from cfgen.binding import CController
 from cfgen.errors import SpecError
 from cfgen.numbers import relative_error
+from cfgen.simulation import simulate_sampled
 
 COMBOS = [(c, r) for c in ("paper", "standard", "none") for r in ("filter", "exact")]
 
@@ -42,8 +43,8 @@ def _order3(paper_dict: dict) -> dict:
     return d
 
 
-def _points(spec: specmod.Spec, count: int):
-    states, xs, rs, _ = verify.random_points(spec, count, seed=3)
+def _points(spec: specmod.Spec, count: int, run=None):
+    states, xs, rs, _ = verify.random_points(spec, count, seed=3, run=run)
     return zip(states, xs, rs, strict=True)
 
 
@@ -51,7 +52,8 @@ def _agree(folder, tmp_path, duration: float) -> None:
     c = CController(folder, workdir=tmp_path)
     ref = designs.reference(c.spec)
     assert c.nw == ref.size == designs.layout(c.spec).size
-    for s, x, r in _points(c.spec, 12):
+    run = simulate_sampled(c.spec, verify.DOMAIN_RUN)  # the points' domain, and the closed loop's start
+    for s, x, r in _points(c.spec, 12, run):
         assert relative_error(c.output(s, x, r), ref.output(s, x, r), per="value") < 1e-12
         assert c.status == ref.status
         assert relative_error(c.derivative(s, x, r), ref.derivative(s, x, r), per="value") < 1e-12
@@ -59,7 +61,7 @@ def _agree(folder, tmp_path, duration: float) -> None:
         (uc, sc), (ur, sr) = c.step(s, x, r), ref.step(s, x, r)
         assert c.status == ref.status
         assert relative_error(uc, ur, per="value") < 1e-12 and relative_error(sc, sr, per="value") < 1e-12
-    errs, rt, ct = verify.closed_loop(c, duration)
+    errs, rt, ct = verify.closed_loop(c, duration, None if run.diverged else prefix(run, duration))
     assert not rt.diverged and not ct.diverged
     assert max(errs.values()) < 1e-9, errs
 

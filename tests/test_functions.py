@@ -9,7 +9,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 import pytest
-from conftest import STRICT, STRICT_FLOAT, compile_c
+from conftest import STRICT, STRICT_FLOAT, compile_c, prefix
 
 from cfgen import expr, generate, model, verify
 from cfgen import spec as specmod
@@ -58,7 +58,7 @@ def check_folder(out: Path, real: str, tmp: Path, points: int = 300, duration: f
     err = verify.pointwise(c, ref, points, run=run)
     assert max(err.values()) < tol_point, err
     assert verify.statuses(c, ref, points, run=run) == 0
-    loop, _, _ = verify.closed_loop(c, duration)
+    loop, _, _ = verify.closed_loop(c, duration, prefix(run, duration))  # the run's start: bit for bit
     assert max(loop.values()) < tol_loop, loop
     return {**err, **{f"loop {k}": v for k, v in loop.items()}}
 
