@@ -141,24 +141,52 @@ def _fixed_product(X: list[list[int]], Y: list[list[int]], bits: int) -> list[li
 
 
 def _integral_fixed(Ab: np.ndarray, tau: float) -> mpmath.matrix | None:
-    """G(tau) of any square block at mpmath's working precision, in integer fixed point (Python
-    ints over 2^bits: the same bits on every machine, and 5-10x faster than mpmath's expm):
-    X = A tau / 2^s with |X| <= 1/2 (each double taken exactly), phi1(X) = sum_j X^j / (j+1)! by
-    Horner over X's nonzero entries, then s doublings of the time: E <- 2E + E^2 and
-    P <- P + E P / 2 (E = e^{X} - I = X P, P = phi1(X)); G = tau P. None if e^{A tau} leaves the
-    range of a double (an unstable block: the caller's mpmath expm says so)."""
-    k = Ab.shape[0]
+    """G(tau) of any square block in integer fixed point (Python ints over 2^bits: the same bits on
+    every machine, and 5-10x faster than mpmath's expm), every entry to mpmath's working precision.
+
+    X = A tau / 2^s with |X| <= 1/2 (each double taken exactly); phi1(X) = sum_j X^j / (j+1)! by
+    Horner over X's nonzero entries; then s doublings of the time, E <- 2E + E^2 and P <- P + E P / 2
+    (E = e^{X} - I = X P, P = phi1(X)); G = tau P. Fixed point resolves small entries less finely
+    than large ones, so the bits are raised until every entry that a path of A's nonzeros reaches
+    (where G can be nonzero) holds the working precision plus guard bits, or is known to be below
+    2^-1100, where every double is 0. None (the caller's mpmath expm decides) if e^{A tau} leaves
+    the range of a double: an unstable block."""
+    k, want = Ab.shape[0], mpmath.mp.prec + 16
     exact = [[Fraction(float(v)) * Fraction(tau) for v in row] for row in Ab]
     norm, s = Fraction(max(sum(abs(v) for v in row) for row in exact)), 0
     while norm > Fraction(1, 2):
         norm, s = norm / 2, s + 1
-    bits = mpmath.mp.prec + 32 + 2 * s + k.bit_length()  # guard bits for the rounding of each doubling
+    reach = _reachable(Ab)
+    lg_tau = math.log2(tau)
+    extra = 0  # bits beyond the working precision, for the smallest reachable entry
+    while True:
+        bits = mpmath.mp.prec + 32 + 2 * s + k.bit_length() + extra  # guard bits for each doubling
+        P = _phi1_fixed(exact, norm, s, bits)
+        if P is None:
+            return None
+        # an entry's significant bits (its error is a few units of 2^-bits); enough, or the entry
+        # times tau is below 2^-1100, where every double is 0
+        short = max((want - abs(P[i][j]).bit_length() for i, js in enumerate(reach) for j in js
+                     if (abs(P[i][j]) + 8).bit_length() - bits + lg_tau >= -1100), default=0)
+        if short <= 0:
+            break
+        extra += min(short, want) + 32
+    out, t = mpmath.matrix(k, k), mpmath.mpf(tau)
+    for i in range(k):
+        for j in range(k):
+            out[i, j] = mpmath.ldexp(mpmath.mpf(P[i][j]), -bits) * t
+    return out
+
+
+def _phi1_fixed(exact: list[list[Fraction]], norm: Fraction, s: int, bits: int) -> list[list[int]] | None:
+    """phi1(A tau) over 2^bits (see `_integral_fixed`), None if e^{A tau} exceeds 2^1100."""
+    k = len(exact)
     one, half = 1 << bits, 1 << (bits - 1)
     X = [[round(v * one / (1 << s)) for v in row] for row in exact]
     rows = [[(j, v) for j, v in enumerate(row) if v] for row in X]  # X is sparse (a chain of filters)
     terms = 0  # J with |X|^J / (J+1)! below 2^-bits
     if norm:
-        lg = math.log2(float(norm))
+        lg = math.log2(norm.numerator) - math.log2(norm.denominator)  # no underflow of a tiny norm
         while terms * lg - math.lgamma(terms + 2) / math.log(2) > -bits:
             terms += 1
     P = [[one if i == j else 0 for j in range(k)] for i in range(k)]
@@ -173,10 +201,23 @@ def _integral_fixed(Ab: np.ndarray, tau: float) -> mpmath.matrix | None:
             E = [[2 * a + b for a, b in zip(ra, rb, strict=True)] for ra, rb in zip(E, EE, strict=True)]
             if max(abs(v) for r in E for v in r) >> (bits + 1100):  # beyond 2^1100 > the largest double
                 return None
-    out, t = mpmath.matrix(k, k), mpmath.mpf(tau)
-    for i in range(k):
-        for j in range(k):
-            out[i, j] = mpmath.ldexp(mpmath.mpf(P[i][j]), -bits) * t
+    return P
+
+
+def _reachable(A: np.ndarray) -> list[set[int]]:
+    """For each i, the j that a path i -> ... -> j of A's nonzero entries reaches (i itself included):
+    where (A^m)_ij can be nonzero for some m >= 0."""
+    k = A.shape[0]
+    out = []
+    for start in range(k):
+        seen, todo = {start}, [start]
+        while todo:
+            i = todo.pop()
+            for j in np.flatnonzero(A[i]).tolist():
+                if j not in seen:
+                    seen.add(j)
+                    todo.append(j)
+        out.append(seen)
     return out
 
 

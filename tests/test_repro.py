@@ -100,6 +100,15 @@ def _general_blocks():
             A, _ = discretize.linear_block(controller.build(model.build(sp)))
             out += [np.ascontiguousarray(A[np.ix_(b, b)]) for b in discretize.diagonal_blocks(A) if len(b) > 2]
     out = list({A.tobytes(): A for A in out}.values())  # the compensations share some blocks
+    # a weak link (G's first row beyond its diagonal, about 1e-80 tau^2, is below the fixed-point
+    # resolution of 40 and 60 digits alike: more bits), and a stiff filter coupled to phi (transients
+    # decayed below any double)
+    out.append(np.array([[-50.0, 1e-80, 0.0], [0.0, -40.0, 2.0], [1.0, 0.0, -30.0]]))
+    stiff = np.zeros((5, 5))
+    stiff[:2, :2] = [[0.0, 1e7], [-1e7, -1.239e8]]
+    stiff[2:, 2:] = [[-5e-8, 3.0, 0.0], [-3.0, -5e-8, 3.0], [0.0, -3.0, -5e-8]]
+    stiff[2, 0], stiff[3, 1] = 3.0, 3.0
+    out.append(stiff)
     rng = np.random.default_rng(11)
     for k in (3, 6):
         out.append(rng.standard_normal((k, k)) * 30 - 40 * np.eye(k))  # dense, stable
@@ -111,13 +120,14 @@ def _general_blocks():
 @pytest.mark.parametrize("tau", [1e-3, 0.05])
 def test_fixed_point_series_equals_the_expm_path(tau):
     """discretize._integral_fixed (every block of more than 2 states) against mpmath's expm of the
-    augmented matrix [[A tau, tau I], [0, 0]] at 60 digits to spare: the same doubles for A G and G B, at
+    augmented matrix [[A tau, tau I], [0, 0]] at 100 digits to spare: the same doubles for A G and G B, at
     the precision zoh_matrices settles on; a block whose e^{A tau} overflows falls back to expm."""
     for A in _general_blocks():
         B = np.eye(A.shape[0])
         P, Q = discretize.zoh_matrices(A, B, tau)
-        with mpmath.workdps(60 + math.ceil(float(np.max(np.sum(np.abs(A), axis=1))) * tau / math.log(10))):
-            G = discretize._integral_expm(A, tau)  # 60 digits beyond the cancellation of scaling and squaring
+        cancel = math.ceil(float(np.max(np.sum(np.abs(A), axis=1))) * tau / math.log(10))
+        with mpmath.workdps(min(discretize._MAX_DIGITS, 40 + cancel) + 100):  # 100 digits beyond zoh_matrices'
+            G = discretize._integral_expm(A, tau)
             P2 = discretize._to_double(discretize._mp_matrix(A) * G, 0.0)
             Q2 = discretize._to_double(G * discretize._mp_matrix(B), 0.0)
         assert np.array_equal(P, P2) and np.array_equal(Q, Q2), A
