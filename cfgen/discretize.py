@@ -140,6 +140,12 @@ def _fixed_product(X: list[list[int]], Y: list[list[int]], bits: int) -> list[li
             for row in X]
 
 
+def _sparse_product(rows: list[list[tuple[int, int]]], Y: list[list[int]], bits: int) -> list[list[int]]:
+    """X Y of fixed-point matrices, X given by its nonzero entries (j, value) per row."""
+    half, k = 1 << (bits - 1), len(Y[0])
+    return [[(sum(v * Y[j][c] for j, v in row) + half) >> bits for c in range(k)] for row in rows]
+
+
 def _integral_fixed(Ab: np.ndarray, tau: float) -> mpmath.matrix | None:
     """G(tau) of any square block in integer fixed point (Python ints over 2^bits: the same bits on
     every machine, and 5-10x faster than mpmath's expm), every entry to mpmath's working precision.
@@ -181,7 +187,7 @@ def _integral_fixed(Ab: np.ndarray, tau: float) -> mpmath.matrix | None:
 def _phi1_fixed(exact: list[list[Fraction]], norm: Fraction, s: int, bits: int) -> list[list[int]] | None:
     """phi1(A tau) over 2^bits (see `_integral_fixed`), None if e^{A tau} exceeds 2^1100."""
     k = len(exact)
-    one, half = 1 << bits, 1 << (bits - 1)
+    one = 1 << bits
     X = [[round(v * one / (1 << s)) for v in row] for row in exact]
     rows = [[(j, v) for j, v in enumerate(row) if v] for row in X]  # X is sparse (a chain of filters)
     terms = 0  # J with |X|^J / (J+1)! below 2^-bits
@@ -191,10 +197,10 @@ def _phi1_fixed(exact: list[list[Fraction]], norm: Fraction, s: int, bits: int) 
             terms += 1
     P = [[one if i == j else 0 for j in range(k)] for i in range(k)]
     for m in range(terms + 1, 1, -1):  # P <- I + X P / m: phi1 = I + X/2 (I + X/3 (I + ...))
-        XP = [[(sum(v * P[j][c] for j, v in row) + half) >> bits for c in range(k)] for row in rows]
+        XP = _sparse_product(rows, P, bits)
         P = [[(v + m // 2) // m + (one if i == c else 0) for c, v in enumerate(r)] for i, r in enumerate(XP)]
     if s:
-        E = [[(sum(v * P[j][c] for j, v in row) + half) >> bits for c in range(k)] for row in rows]
+        E = _sparse_product(rows, P, bits)
         for _ in range(s):
             EP, EE = _fixed_product(E, P, bits), _fixed_product(E, E, bits)
             P = [[a + (b >> 1) for a, b in zip(ra, rb, strict=True)] for ra, rb in zip(P, EP, strict=True)]

@@ -219,3 +219,39 @@ def test_state_names_may_be_header_or_target_names(paper_dict):
     paper_dict["plant"]["states"] = ["time", "test"]
     paper_dict["plant"]["f"] = ["2*time^2", "time + cos(test)"]
     assert specmod.from_dict(paper_dict).plant.states == ("time", "test")
+
+
+def test_the_compiled_numpy_functions_hold_generated_names_only():
+    """expr.numpy_function and simulation.plant_flow compile printed Python (the reference's speed):
+    whatever the expression, the code object names only generated identifiers (arguments _a<k>,
+    temporaries _t<k>, bound constants and functions _c<k>, _f<k>) and holds no literal, so no text
+    of a spec can reach what runs."""
+    import fuzzing
+    from hypothesis import HealthCheck, given, settings
+    from hypothesis import strategies as st
+
+    from cfgen import expr
+    from cfgen.simulation import _flow_source
+
+    names = ["x1", "x2", "lambda_", "__import__"]
+    generated = re.compile(r"^_[act]\d+$|^_f\d+$")
+
+    @settings(max_examples=300, deadline=None, derandomize=True, database=None,
+              suppress_health_check=list(HealthCheck))
+    @given(st.lists(st.one_of(fuzzing.expressions(tuple(names)), st.sampled_from(fuzzing.FOREIGN)),
+                    min_size=1, max_size=3))
+    def prop(texts):
+        try:
+            es = [expr.parse(t, set(names), "w") for t in texts]
+        except SpecError:
+            return
+        for fn in (expr.numpy_function(es, names), es[0].numpy(names)):
+            code = fn.__code__
+            assert all(generated.match(v) for v in (*code.co_names, *code.co_varnames)), code.co_names
+            assert set(code.co_consts) <= {None}, code.co_consts
+
+    prop()
+    for n in (1, 4):  # the plant's RK4: printed from n alone
+        code = _flow_source(n).__code__
+        assert set(code.co_names) == {"range"} and set(code.co_consts) <= {None, 2}
+        assert all(re.match(r"^([xabcd]\d+|rhs|u|h|h2|h6|m|_)$", v) for v in code.co_varnames), code.co_varnames
