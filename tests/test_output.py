@@ -251,7 +251,19 @@ def test_a_kill_at_any_point_leaves_one_build_whole(built):
     assert outcomes[-1] == 0 and len(outcomes) > 20  # every call of a build was a kill point
 
 
-def test_a_sigint_at_any_point_stops_cleanly(built):
+@pytest.fixture
+def sigint_deliverable():
+    """These tests send real SIGINTs. A run that ignores SIGINT (a background job, `pytest &`) passes
+    the ignoring on to every child, and cfgen rightly keeps it ignored (cfgen.interrupt.install):
+    meanwhile this process takes Python's own handler, so its children start with SIGINT deliverable."""
+    old = signal.getsignal(signal.SIGINT)
+    if old is signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, old)
+
+
+def test_a_sigint_at_any_point_stops_cleanly(built, sigint_deliverable):
     seen = set()
     for stop_at in range(1, 200):
         rc = _in_child(built, stop_at, signal.SIGINT)
@@ -321,7 +333,7 @@ def _numpy_loaded(pid: int) -> bool:
         return False
 
 
-def test_sigint_during_imports_generation_and_writing(tmp_path):
+def test_sigint_during_imports_generation_and_writing(tmp_path, sigint_deliverable):
     """Eight real Ctrl-Cs, from the heavy imports (NumPy, CasADi) to the end of the build."""
     first = tmp_path / "first"
     assert cfgen("build", "--order", 1, "--dt", 0.002, "--out", first, cwd=tmp_path).returncode == 0
