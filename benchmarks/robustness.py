@@ -1,7 +1,7 @@
 """Long runs, model error and run-time faults of the shipped examples, in the compiled C loop.
 
     .venv/bin/python benchmarks/robustness.py            # 10^6 steps: writes benchmarks/results/
-    .venv/bin/python benchmarks/robustness.py --quick    # 10^4 steps, prints only (the CI test)
+    .venv/bin/python benchmarks/robustness.py --quick    # 10^4 steps a run, prints only (the CI test)
 
 Every shipped example is built in double and in float and run with cfgen.harness (NAME_step
 against NAME_plant, the plant in double by RK4 with 4 sub-steps, u held). robustness.md:
@@ -11,7 +11,8 @@ tracking error over the last 10 % of the run (RMS, and its ratio to the nominal 
 faults.md: one sensor fault at t = 10 s of a 40 s run (double builds): NaN, infinity or 1e30 on
 x_1 for one sample, a one-sample glitch on x_1, dropouts of 1 to 500 samples (sensor frozen, or
 NaN: refused by the guard). Survived: bounded, no refused sample in the last 4 s and a final
-tracking error within twice the fault-free run's plus 1e-3.
+tracking error within twice the fault-free run's plus 1e-3. --quick runs the same scenarios over
+10^4 steps (the fault a quarter of the way in), to show the benchmark still runs, not its verdicts.
 """
 
 from __future__ import annotations
@@ -73,6 +74,8 @@ def main() -> int:
         for f in EXAMPLES:
             dt = shipped.spec_of(shipped.SHIPPED[f]).codegen.dt
             k40, k10 = int(round(40 / dt)), int(round(10 / dt))
+            if args.quick:
+                k40, k10 = steps, steps // 4
             fault_runs[f, "none"] = pool.submit(harness.run, exes[f, "double"], steps=k40)
             for name, kw in faults(f).items():
                 fault_runs[f, name] = pool.submit(harness.run, exes[f, "double"], steps=k40, at=k10, **kw)
