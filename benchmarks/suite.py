@@ -11,17 +11,25 @@ other jobs shared the 2 cores); suite-before-3.txt, the same with --durations=0 
 pytest reports them (--durations); with pytest-xdist they are each worker's own times, so their sum exceeds the
 wall time. CPU is user + sys of pytest and everything it started (workers, compilers, emulators):
 less sensitive than wall time to other jobs on the machine.
+
+A run (not --from) also measures each test's CPU (benchmarks/suite_cpu.py, a pytest plugin: the
+worker's own CPU and its children's) and sums it by check: the checks that issues put in the
+README's test command (REQUIRED, with the issue that asks for each) against all the other tests.
+Their sum over the cores is the least wall time those checks alone can take. Each test's CPU
+goes to benchmarks/results/suite-cpu.json.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import platform
 import re
 import resource
 import subprocess
 import sys
+import tempfile
 from collections import defaultdict
 from pathlib import Path
 
@@ -31,6 +39,22 @@ BEFORES = [(RESULTS / "suite-before-3.txt", "before (commit 2b71461, xdist on 2 
            (RESULTS / "suite-before-2.txt", "before (commit 2242a35, xdist on 2 cores)", 506.0),
            (RESULTS / "suite-before.txt", "before (commit 509a965, one process)", None)]
 LINE = re.compile(r"^\s*([\d.]+)s (setup|call|teardown)\s+(\S+)")
+# checks that issues put in the README's test command, by test id prefix, with the issue's words
+REQUIRED = [
+    ("ruff and mypy (#10: 'inside the README's test command')", ("tests/test_lint.py::",)),
+    ("hypothesis fuzz of specs, expressions and text, 2,000 cases (#7; #10: 'in CI')", ("tests/test_fuzz.py::",)),
+    ("ASan+UBSan, valgrind, cppcheck, clang -Weverything over the 8 shipped folders (#7; #10: "
+     "'gated in the tests')", ("tests/test_sanitizers.py::",)),
+    ("cppcheck's MISRA addon over every shipped folder (#9: 'runs in the tests')",
+     ("tests/test_misra.py::test_misra_gate_",)),
+    ("the benchmarks' quick modes (#9: 'run in CI in a quick mode')",
+     ("tests/test_perf.py::", "tests/test_faults.py::test_robustness_benchmark_quick_mode",
+      "tests/test_scaling.py::test_scaling_quick", "tests/test_scaling.py::test_zoh_order_quick",
+      "tests/test_scaling.py::test_classical_grows_faster_than_command_filtering")),
+    ("zoh builds under five OpenBLAS core types (#7)",
+     ("tests/test_repro.py::test_zoh_builds_are_identical_across_blas_core_types",)),
+    ("the wheel built, installed and run outside the checkout (#7)", ("tests/test_install.py::",)),
+]
 
 
 def parse(text: str) -> tuple[float, dict[str, int], dict[str, float]]:
@@ -49,14 +73,46 @@ def parse(text: str) -> tuple[float, dict[str, int], dict[str, float]]:
     return wall, counts, dict(per)
 
 
-def run_suite() -> tuple[str, float]:
-    """pytest's output, and the CPU seconds (user + sys) of it and its children."""
+def run_suite() -> tuple[str, float, dict[str, float]]:
+    """pytest's output, the CPU seconds (user + sys) of it and its children, and each test's CPU."""
     cmd = [sys.executable, "-m", "pytest", "-q", "--durations=60", "-p", "no:cacheprovider"]
-    before = resource.getrusage(resource.RUSAGE_CHILDREN)
-    res = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
-    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    with tempfile.TemporaryDirectory(prefix="cfgen-suite-") as log:
+        env = {**os.environ, "CFGEN_SUITE_CPU": log}  # tests/conftest.py then loads benchmarks/suite_cpu.py
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        res = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, env=env)
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        per: dict[str, float] = defaultdict(float)
+        for f in Path(log).glob("*.jsonl"):
+            for line in f.read_text().splitlines():
+                row = json.loads(line)
+                per[row["test"]] += row["own"] + row["children"]
     cpu = after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime
-    return res.stdout + res.stderr, cpu
+    for line in (res.stdout + res.stderr).splitlines():  # pytest's short summary: what failed, and why
+        if line.startswith(("FAILED ", "ERROR ")):
+            print(line, file=sys.stderr)
+    return res.stdout + res.stderr, cpu, dict(per)
+
+
+def by_check(per: dict[str, float], cpu: float) -> str:
+    """CPU seconds by required check, the rest, and the least wall time the required checks take."""
+    cores = os.cpu_count() or 1
+    out = ["### CPU by check (this run)", "",
+           "| check that an issue puts in the README's test command | tests | CPU s |", "|---|---|---|"]
+    left, required = dict(per), 0.0
+    for title, prefixes in REQUIRED:
+        mine = {k: v for k, v in left.items() if k.startswith(prefixes)}
+        for k in mine:
+            del left[k]
+        required += sum(mine.values())
+        out.append(f"| {title} | {len(mine)} | {sum(mine.values()):.1f} |")
+    rest = sum(left.values())
+    out += [f"| **all of these** | {len(per) - len(left)} | **{required:.1f}** |",
+            f"| every other test | {len(left)} | {rest:.1f} |",
+            f"| pytest itself (start, collection, workers), not in a test | | {cpu - required - rest:.1f} |", "",
+            f"On {cores} cores the required checks alone take at least {required / cores:.0f} s of wall time. "
+            f"A 60 s suite leaves {max(0.0, 60 * cores - required - (cpu - required - rest)):.0f} s of CPU "
+            f"for the other {len(left)} tests, which take {rest:.0f} s now."]
+    return "\n".join(out) + "\n"
 
 
 def section(title: str, wall: float, counts: dict[str, int], per: dict[str, float], cpu: float | None = None,
@@ -74,11 +130,16 @@ def main() -> None:
     ap.add_argument("--from", dest="src", type=Path, help="a saved pytest -q --durations output")
     ap.add_argument("--cpu", type=float, help="with --from: the CPU seconds (user + sys) of that run")
     args = ap.parse_args()
-    after, cpu = (args.src.read_text(), args.cpu) if args.src else run_suite()
+    after, cpu, per = (args.src.read_text(), args.cpu, {}) if args.src else run_suite()
     text = (f"Test suite wall time (`.venv/bin/python -m pytest -q`), made by `benchmarks/suite.py`. Machine: "
             f"{platform.machine()}, {os.cpu_count()} cores, {platform.python_implementation()} "
             f"{platform.python_version()}; other jobs may have shared it (wall times vary with load).\n\n"
             + section("after", *parse(after), cpu=cpu))
+    if per and cpu is not None:
+        text += "\n" + by_check(per, cpu)
+        (RESULTS / "suite-cpu.json").write_text(json.dumps(
+            {"cpu": round(cpu, 1), "tests": {k: round(v, 3) for k, v in sorted(per.items(), key=lambda kv: -kv[1])}},
+            indent=0) + "\n")
     for path, title, before_cpu in BEFORES:
         text += "\n" + section(title, *parse(path.read_text()), cpu=before_cpu)
     (RESULTS / "suite.md").write_text(text)

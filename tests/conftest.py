@@ -93,6 +93,14 @@ def build(spec, tmp_path: Path) -> Path:
     return out
 
 
+def pytest_configure(config):
+    """benchmarks/suite.py sets CFGEN_SUITE_CPU=DIR to log each test's CPU (benchmarks/suite_cpu.py)."""
+    if os.environ.get("CFGEN_SUITE_CPU"):
+        import suite_cpu
+
+        config.pluginmanager.register(suite_cpu, "suite_cpu")
+
+
 def pytest_sessionfinish(session, exitstatus):
     """In CI a skipped test is a failed test: every tool a test needs must be installed."""
     reporter = session.config.pluginmanager.get_plugin("terminalreporter")
