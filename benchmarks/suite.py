@@ -106,12 +106,13 @@ def by_check(per: dict[str, float], cpu: float) -> str:
         required += sum(mine.values())
         out.append(f"| {title} | {len(mine)} | {sum(mine.values()):.1f} |")
     rest = sum(left.values())
+    pytest_own = cpu - required - rest
     out += [f"| **all of these** | {len(per) - len(left)} | **{required:.1f}** |",
             f"| every other test | {len(left)} | {rest:.1f} |",
-            f"| pytest itself (start, collection, workers), not in a test | | {cpu - required - rest:.1f} |", "",
+            f"| pytest itself (start, collection, workers), not in a test | | {pytest_own:.1f} |", "",
             f"The required checks are {required / cpu:.0%} of this run's CPU: on {cores} cores they alone take "
             f"at least {required / cores:.0f} s of wall time. "
-            f"A 60 s suite leaves {max(0.0, 60 * cores - required - (cpu - required - rest)):.0f} s of CPU "
+            f"A 60 s suite leaves {max(0.0, 60 * cores - required - pytest_own):.0f} s of CPU "
             f"for the other {len(left)} tests, which take {rest:.0f} s now."]
     return "\n".join(out) + "\n"
 

@@ -32,7 +32,5 @@ def pytest_runtest_protocol(item, nextitem):
     own, children = time.process_time(), _children()
     yield
     row = {"test": item.nodeid, "own": time.process_time() - own, "children": _children() - children}
-    out = os.environ.get(ENV)
-    if out:
-        with open(Path(out) / f"{os.getpid()}.jsonl", "a", encoding="utf-8") as fh:
-            fh.write(json.dumps(row) + "\n")
+    with open(Path(os.environ[ENV]) / f"{os.getpid()}.jsonl", "a", encoding="utf-8") as fh:
+        fh.write(json.dumps(row) + "\n")
