@@ -7,11 +7,16 @@ generation (NPY_DISABLE_CPU_FEATURES) and another PYTHONHASHSEED, and renders th
 zero-order-hold examples (compressor: zoh-euler; zoh-rk4 variants in double and float).
 Every rendered file must be byte-identical across the processes.
 
+Only the core types this CPU can execute run: OpenBLAS makes no fallback when a forced core
+type needs instructions the CPU lacks (SkylakeX on an AVX2-only AMD EPYC dies with SIGILL), so
+each core type's instruction sets are checked against the CPU's flags (/proc/cpuinfo) first.
+The report says which ran and which were left out, and why. On a CPU that is not x86-64, or
+whose flags cannot be read, only the unset core type runs.
+
 So that the comparison means something, each process also reports the OpenBLAS core it
-really ran (OPENBLAS_VERBOSE=2; a CPU without AVX-512 runs Haswell for SkylakeX, OpenBLAS's
-fallback) and the bits of scipy.linalg.expm on the compressor's ZOH matrix, the computation
-cfgen used to do: when those bits differ between processes, the core types really change
-the arithmetic, and the generated files still must not.
+really ran (OPENBLAS_VERBOSE=2) and the bits of scipy.linalg.expm on the compressor's ZOH
+matrix, the computation cfgen used to do: when those bits differ between processes, the core
+types really change the arithmetic, and the generated files still must not.
 
     .venv/bin/python benchmarks/blas_repro.py    # writes benchmarks/results/blas_repro.md
 """
@@ -31,6 +36,16 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 RESULT = ROOT / "benchmarks" / "results" / "blas_repro.md"
 CORE_TYPES = ("unset", "Haswell", "Prescott", "SkylakeX", "Sandybridge")
+# the x86-64 instruction sets each forced core type's kernels execute (/proc/cpuinfo flag names;
+# SSE3 is "pni" there)
+NEEDS = {
+    "unset": frozenset(),
+    "Prescott": frozenset({"sse2", "pni"}),
+    "Sandybridge": frozenset({"sse2", "pni", "avx"}),
+    "Haswell": frozenset({"sse2", "pni", "avx", "avx2", "fma"}),
+    "SkylakeX": frozenset({"sse2", "pni", "avx", "avx2", "fma", "avx512f", "avx512bw", "avx512vl", "avx512dq",
+                           "avx512cd"}),
+}
 # NumPy dispatch groups a CPU of that generation lacks (AVX-512: X86_V4; AVX2/FMA: X86_V3)
 _AVX512 = "X86_V4 AVX512_SKX AVX512_CLX AVX512_CNL AVX512_ICL AVX512_SPR"
 NUMPY_OFF = {"Haswell": _AVX512, "Sandybridge": f"X86_V3 {_AVX512}", "Prescott": f"X86_V3 {_AVX512}"}
@@ -76,6 +91,36 @@ def child(labels: list[str]) -> None:
     print(json.dumps({"files": out, "expm": hashlib.sha256(np.ascontiguousarray(old).tobytes()).hexdigest()}))
 
 
+def cpu_flags(cpuinfo: str | None = None) -> frozenset[str] | None:
+    """The CPU's instruction-set flags, or None when they cannot be read (not Linux, not x86)."""
+    if cpuinfo is None:
+        try:
+            cpuinfo = Path("/proc/cpuinfo").read_text()
+        except OSError:
+            return None
+    m = re.search(r"^flags\s*:(.*)$", cpuinfo, re.M)  # x86's name; ARM's "Features" has other names
+    return frozenset(m.group(1).split()) if m else None
+
+
+def runnable(flags: frozenset[str] | None) -> dict[str, str | None]:
+    """Per core type: None when this CPU can execute it, else why it is left out."""
+    out: dict[str, str | None] = {}
+    for core_type in CORE_TYPES:
+        if not NEEDS[core_type]:
+            out[core_type] = None
+        elif flags is None:
+            out[core_type] = "the CPU's x86 flags cannot be read"
+        else:
+            lacking = sorted(NEEDS[core_type] - flags)
+            out[core_type] = f"the CPU lacks {', '.join(lacking)}" if lacking else None
+    return out
+
+
+def core_types_here() -> tuple[str, ...]:
+    """The core types this CPU can execute, in CORE_TYPES's order."""
+    return tuple(c for c, why in runnable(cpu_flags()).items() if why is None)
+
+
 def environment(core_type: str, seed: int) -> dict[str, str]:
     env = {k: v for k, v in os.environ.items() if not k.startswith(("OPENBLAS_", "NPY_", "PYTHONHASHSEED"))}
     if core_type != "unset":
@@ -97,8 +142,10 @@ def _one(core_type: str, seed: int, cases: tuple[str, ...]) -> Run:
     return Run(core_type, tuple(re.findall(r"^Core: (\S+)", p.stderr, re.M)), res["expm"], res["files"])
 
 
-def runs(core_types: tuple[str, ...] = CORE_TYPES, cases: tuple[str, ...] = tuple(CASES), jobs: int = 2) -> list[Run]:
-    """One subprocess per core type (`jobs` at a time), each rendering the cases (labels of CASES)."""
+def runs(core_types: tuple[str, ...] | None = None, cases: tuple[str, ...] = tuple(CASES), jobs: int = 2) -> list[Run]:
+    """One subprocess per core type (`jobs` at a time; by default those this CPU can execute), each
+    rendering the cases (labels of CASES)."""
+    core_types = core_types_here() if core_types is None else core_types
     with ThreadPoolExecutor(max_workers=jobs) as pool:
         return list(pool.map(_one, core_types, range(1, len(core_types) + 1), [cases] * len(core_types)))
 
@@ -125,6 +172,10 @@ def report(rs: list[Run]) -> str:
         cores = ", ".join(sorted(set(r.cores))) or "not reported"
         lines.append(f"| {r.core_type} | {cores} | {NUMPY_OFF.get(r.core_type, '-')} | {r.expm_bits[:12]} |")
     distinct = len({r.expm_bits for r in rs})
+    left_out = {c: why for c, why in runnable(cpu_flags()).items() if why and c not in {r.core_type for r in rs}}
+    if left_out:
+        lines += ["", "Left out on this CPU (a forced core type it cannot execute dies with SIGILL): "
+                  + "; ".join(f"{c} ({why})" for c, why in left_out.items()) + "."]
     lines += [
         "",
         f"The old computation (scipy.linalg.expm) gave {distinct} different results over these {len(rs)} builds; "

@@ -81,7 +81,9 @@ def test_figures_are_sane(quick):
 def test_markdown_names_the_machine(quick):
     r, md = quick
     cpu = re.search(r"^model name\s*:\s*(.+)$", Path("/proc/cpuinfo").read_text(), re.M)
-    assert cpu is not None and cpu.group(1).strip() in md and r["machine"]["cpu"] == cpu.group(1).strip()
+    if cpu is not None:  # x86's name for it; an ARM's /proc/cpuinfo has none, and platform names the CPU
+        assert r["machine"]["cpu"] == cpu.group(1).strip()
+    assert r["machine"]["cpu"] and r["machine"]["cpu"] in md
     for key in ("host_cc", "cross_cc", "qemu", "valgrind"):
         assert r["machine"][key] and r["machine"][key] in md
     assert re.search(r"^\| paper \| double \| 2 \| 30 \| euler \| [0-9,]+ \|", md, re.M)

@@ -34,17 +34,42 @@ def _blas_repro():
 # -- the same C under every OpenBLAS core type -------------------------------------------------
 def test_zoh_builds_are_identical_across_blas_core_types():
     br = _blas_repro()
+    here = br.core_types_here()
     runs = br.runs(cases=("compressor (zoh-euler, double)", "paper (zoh-rk4, float)"))
     same = br.identical(runs)
     assert len(same) >= 2 * 8 and all(same.values()), [n for n, ok in same.items() if not ok]
     assert all(len(r.files) == len(same) for r in runs)
-    # the comparison means something: the core types really ran, and really change BLAS's bits
-    assert {r.core_type for r in runs} == set(br.CORE_TYPES)
-    cores = {c for r in runs for c in r.cores}
-    assert len(cores) >= 3, f"OPENBLAS_CORETYPE had no effect (cores run: {cores})"
-    assert len({r.expm_bits for r in runs}) >= 2, "scipy's expm gave the same bits under every core type"
+    # exactly the core types this CPU can execute ran, and each one really ran a kernel set
+    assert tuple(r.core_type for r in runs) == here and "unset" in here
+    assert all(r.cores for r in runs), "OpenBLAS reported no core"
+    if len(here) > 1:  # forcing a core type had an effect (an x86-64 CPU has at least SSE3)
+        assert len({c for r in runs for c in r.cores}) >= 2, [r.cores for r in runs]
     assert {"compressor (zoh-euler, double)/compressor.c", "paper (zoh-rk4, float)/paper.c"} <= set(same)
-    assert "zoh-rk4" in br.report(runs) and "5 builds: all identical" in br.report(runs)
+    assert "zoh-rk4" in br.report(runs) and f"{len(here)} builds: all identical" in br.report(runs)
+
+
+@pytest.mark.parametrize("flags, expected", [
+    # an AMD EPYC with AVX2 and no AVX-512: SkylakeX would die with SIGILL
+    ("fpu sse sse2 pni ssse3 fma sse4_1 sse4_2 avx avx2", ("unset", "Haswell", "Prescott", "Sandybridge")),
+    # a Skylake-SP: every core type
+    ("sse2 pni fma avx avx2 avx512f avx512dq avx512cd avx512bw avx512vl", None),
+    # an old Core 2: SSE3 only
+    ("fpu sse sse2 pni ssse3", ("unset", "Prescott")),
+])
+def test_blas_core_types_are_decided_by_the_cpu_flags(flags, expected):
+    br = _blas_repro()
+    ok = br.runnable(br.cpu_flags(f"processor\t: 0\nflags\t\t: {flags}\n"))
+    assert tuple(c for c, why in ok.items() if why is None) == (expected or br.CORE_TYPES)
+    if expected and "SkylakeX" not in expected:
+        assert "avx512f" in ok["SkylakeX"]
+
+
+def test_blas_core_types_without_x86_flags_run_only_unset():
+    """An ARM or a non-Linux machine: no forced x86 core type, whatever the CPU."""
+    br = _blas_repro()
+    assert br.cpu_flags("processor\t: 0\nFeatures\t: fp asimd evtstrm aes\n") is None
+    ok = br.runnable(None)
+    assert [c for c, why in ok.items() if why is None] == ["unset"]
 
 
 def ctrl_of(source: str):
