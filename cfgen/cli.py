@@ -24,14 +24,25 @@ DEBUG_ENV = "CFGEN_DEBUG"
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str):  # one line, status 2, like every other user error
-        raise SpecError(self.prog, message)
+        raise SpecError("" if self.prog == "cfgen" else self.prog, message)  # "cfgen: error: " says cfgen once
+
+
+class _TopParser(_Parser):
+    """`cfgen` itself: without a command it prints the usage and the commands (exit status 2)."""
+
+    def parse_known_args(self, args=None, namespace=None):
+        ns, rest = super().parse_known_args(args, namespace)
+        if ns.command is None:
+            self.print_help(sys.stderr)
+            self.exit(2, "cfgen: error: no command given (cfgen COMMAND --help describes one)\n")
+        return ns, rest
 
 
 def _parser() -> argparse.ArgumentParser:
-    ap = _Parser(prog="cfgen", description="Embeddable C for the adaptive command-filtered "
-                 "backstepping controller of H. Li (2025).")
+    ap = _TopParser(prog="cfgen", description="Embeddable C for the adaptive command-filtered "
+                    "backstepping controller of H. Li (2025).")
     ap.add_argument("--version", action="version", version=f"cfgen {__version__}")
-    sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    sub = ap.add_subparsers(dest="command", title="commands", metavar="COMMAND", parser_class=_Parser)
     b = sub.add_parser("build", help="generate the C of a controller")
     src = b.add_mutually_exclusive_group(required=True)
     src.add_argument("--order", type=int, metavar="N",

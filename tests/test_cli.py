@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 
@@ -73,6 +74,18 @@ def test_user_errors_are_one_line_and_status_2(tmp_path, args, message):
     assert len(lines) == 1 and lines[0].startswith("cfgen: error: ") and message in lines[0], res.stderr
     assert "Traceback" not in res.stderr
     assert not (tmp_path / "out").exists() and not (tmp_path / "generated").exists()
+
+
+def test_plain_cfgen_prints_the_usage_and_the_commands(tmp_path):
+    """Issue #18: plain `cfgen` said "cfgen: error: cfgen: ... required: command", no usage."""
+    res = cfgen(cwd=tmp_path)
+    assert res.returncode == 2 and res.stdout == "" and "Traceback" not in res.stderr
+    assert res.stderr.startswith("usage: cfgen ")
+    for command in ("build", "verify", "simulate", "check", "tune"):
+        assert re.search(rf"^ +{command} +\S", res.stderr, re.M), (command, res.stderr)
+    assert res.stderr.splitlines()[-1] == "cfgen: error: no command given (cfgen COMMAND --help describes one)"
+    assert "cfgen: error: cfgen:" not in cfgen("frobnicate", cwd=tmp_path).stderr  # "cfgen:" once
+    assert not any(tmp_path.iterdir())
 
 
 def test_bad_spec_file_writes_nothing(tmp_path):
