@@ -355,9 +355,12 @@ class SXProblem:
         return self._call("adaptive", lin, rest, self.x, self.y_r)
 
 
-def step_function(ctrl: Controller, dt: float, integrator: str, lean: bool = False) -> ca.Function:
+def step_function(ctrl: Controller, dt: float, integrator: str, lean: bool = False,
+                  params: ca.SX | None = None) -> ca.Function:
     """The SX Function (state, x, y_r) -> (u, next state) for one sample of length dt; lean: with the
-    RBF features as a fourth input psi (ctrl.lean), (state, x, y_r, psi) -> (u, next state)."""
+    RBF features as a fourth input psi (ctrl.lean), (state, x, y_r, psi) -> (u, next state); params:
+    the symbols of a controller built with its parameters as SX (cfgen.parametric), then the first
+    input, (p, state, x, y_r) -> (u, next state)."""
     s, x, y_r = ctrl.state, ctrl.x, ctrl.y_r
     psi = ctrl.lean.psi if lean and ctrl.lean is not None else None
     prob = SXProblem(ctrl, s, x, y_r, psi)
@@ -366,8 +369,9 @@ def step_function(ctrl: Controller, dt: float, integrator: str, lean: bool = Fal
     if ctrl.project is not None:  # docs/designs.md: the estimates' projection, after the whole step
         nxt = ctrl.project(nxt)
     extra, names = ([], []) if psi is None else ([psi], ["psi"])
-    return ca.Function("step", [s, x, y_r, *extra], [u, nxt], ["state", "x", "y_r", *names], ["u", "next"],
-                       {"cse": True})
+    first, first_names = ([], []) if params is None else ([params], ["p"])
+    return ca.Function("step", [*first, s, x, y_r, *extra], [u, nxt], [*first_names, "state", "x", "y_r", *names],
+                       ["u", "next"], {"cse": True})
 
 
 # -- stability limit -------------------------------------------------------------------------

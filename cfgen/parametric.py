@@ -4,8 +4,10 @@ The controller's SX is built by `designs.build_controller` from a copy of the sp
 parameters are SX symbols p (the spec's dataclasses hold them where they hold numbers; CasADi
 arithmetic takes either), so the printed C reads them from an array at run time. One call of
 the compiled `cfgen_tune_run(p, ...)` (templates/tune_loop.c.j2) runs a whole sampled-data
-closed loop in C: the controller's step (euler or rk4), the runtime guard, the actuator clamp,
-and the plant by RK4, and returns the metrics the tuner's cost needs. The controller is the
+closed loop in C: the controller's step, the runtime guard, the actuator clamp, and the plant by
+RK4, and returns the metrics the tuner's cost needs. The step is the product's own,
+`discretize.step_function` (euler or rk4, and the estimates' projection of [control] theta_max),
+with p as its first input: one code path, not a copy. The controller is the
 spec's design (`designs.build_controller`: its [design] compensation and reference, its state
 layout); the reference input is what that design reads, y_r or r = (y_r, y_r'), from
 `Controller.reference_input`.
@@ -38,7 +40,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from . import controller, cprint, designs, discretize, integrators, model
+from . import controller, cprint, designs, discretize, model
 from .binding import CFLAGS
 from .spec import Compensation, Filter, Spec, from_dict
 from .templating import environment
@@ -210,11 +212,8 @@ class Loop:
         ctrl = designs.build_controller(sym, replace(numeric, spec=sym), des)
         self.state_layout = ctrl.layout
         s, x, r = ctrl.state, ctrl.x, ctrl.y_r
-        u = ctrl.output(s, x, r)
-        nxt = integrators.get(integrator).step(discretize.SXProblem(ctrl, s, x, r), s, dt)
-        opts = {"cse": True}
-        step = ca.Function("step", [p, s, x, r], [u, nxt], opts)
-        output = ca.Function("output", [p, s, x, r], [u], opts)
+        step = discretize.step_function(ctrl, dt, integrator, params=p)  # the product's step (its projection too)
+        output = ca.Function("output", [p, s, x, r], [step(p, s, x, r)[0]], {"cse": True})
         r0 = ctrl.reference_input(0.0)  # y_r(0), or (y_r(0), y_r'(0)) with reference = exact
         m = ctrl.layout.offset("theta")  # the loop over w = [x; z; phi or xi], u = alpha_n, theta frozen (as check)
         rates = ca.vertcat(ctrl.plant(x, ctrl.output(s, x, r0)), ctrl.derivative(s, x, r0)[:m])

@@ -51,12 +51,12 @@ def _other(d: dict) -> dict:
     return d
 
 
-def _agree(loop: parametric.Loop, other: specmod.Spec, traj) -> None:
-    r = loop.run(loop.layout.values(other), 0.5, trajectory=True)
+def _agree(loop: parametric.Loop, other: specmod.Spec, traj, duration: float = 0.5) -> None:
+    r = loop.run(loop.layout.values(other), duration, trajectory=True)
     assert r.completed and not traj.diverged and r.samples == len(traj.t)
     assert np.max(np.abs(r.traj[:, :2] - traj.x)) < 1e-9
     assert np.max(np.abs(r.traj[:, 2] - traj.u)) < 1e-9 * max(1.0, np.max(np.abs(traj.u)))
-    late = traj.t >= 0.25
+    late = traj.t >= duration / 2
     assert abs(r.rms - np.sqrt(np.mean((traj.y - traj.y_r)[late] ** 2))) < 1e-9
 
 
@@ -69,6 +69,23 @@ def test_weights_loop_agrees_with_a_generated_build(small, tmp_path):
     assert 'network =\n * "weights"' in loop.source
     assert not np.array_equal(loop.layout.values(other), loop.layout.values(base))
     _agree(loop, other, simulate_sampled(other, 0.5, controller=CController(build(other, tmp_path), tmp_path)))
+
+
+def test_the_tune_loop_is_the_product_s_step_with_the_projection(small, tmp_path):
+    """Issue 18.1: with theta_max the product's step projects the estimates after the whole step
+    (discretize.step_function); the tune loop is that step, so it agrees with the generated C and the
+    reference while the bound acts, and diverges where they do (it reported "completed" without it)."""
+    d = _weights(small)
+    d["control"]["theta_max"] = 0.05
+    sp = specmod.from_dict(d)
+    loop = parametric.Loop(sp, "euler")
+    traj = simulate_sampled(sp, 1.0, controller=CController(build(sp, tmp_path), tmp_path))
+    th = traj.state[:, loop.state_layout.slice("theta")].reshape(len(traj.t), sp.n, -1)
+    assert np.max(np.linalg.norm(th, axis=2)) >= 0.05 * (1 - 1e-12)  # the projection acts within this run
+    _agree(loop, sp, traj, 1.0)
+    _agree(loop, sp, simulate_sampled(sp, 1.0), 1.0)
+    long_run, ref = loop.run(loop.layout.values(sp), 2.0), simulate_sampled(sp, 2.0)
+    assert ref.diverged and long_run.what == "diverged" and abs(long_run.samples - len(ref.t)) <= 1
 
 
 @pytest.mark.parametrize("network", ["norm", "weights"])
