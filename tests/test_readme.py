@@ -24,3 +24,14 @@ def test_readme_starts_with_the_two_commands():
         "scripts/setup && .venv/bin/python -m pytest -q",
     ]
     assert ".venv/bin/python -m pytest -q" in (ROOT / ".ci" / "run").read_text()
+
+
+def test_readme_lists_the_packages_scripts_setup_installs():
+    """Issue #18: the README's list omitted clang, cppcheck and valgrind."""
+    setup = (ROOT / "scripts" / "setup").read_text()
+    array = re.search(r"^packages=\(([^)]*)\)$", setup, re.M)
+    assert array, "scripts/setup has no packages=(...) line"
+    readme = " ".join((ROOT / "README.md").read_text().split())
+    listed = re.search(r"`scripts/setup` installs what is missing \(Debian packages: ([^;]*);", readme)
+    assert listed, "the README no longer says what scripts/setup installs"
+    assert listed.group(1).split(", ") == array.group(1).split()
