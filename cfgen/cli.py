@@ -60,7 +60,10 @@ def _parser() -> argparse.ArgumentParser:
                    help="if DIR holds anything cfgen did not write (or changed since), move it aside whole "
                         "to DIR.cfgen-kept-N instead of refusing (docs/output.md)")
     b.add_argument("--target", choices=targets.names(),
-                   help="also cross-compile for this target and report flash, RAM and stack")
+                   help="also cross-compile for this target and report flash, RAM, stack and the step's "
+                        "instructions on its emulator")
+    b.add_argument("--clock-hz", type=_clock_hz, default=None, metavar="HZ",
+                   help="the clock the CPU load is stated for (default: the target's, 168 MHz for cortex-m4)")
     v = sub.add_parser("verify", help="compile a generated folder and compare it with the Python reference")
     v.add_argument("folder", type=Path)
     v.add_argument("--points", type=int, default=1000, help="random evaluation points (default 1000)")
@@ -125,6 +128,17 @@ def _parser() -> argparse.ArgumentParser:
     return ap
 
 
+def _clock_hz(value: str) -> float:
+    """--clock-hz: a clock between 1 kHz and 10 GHz (argparse's one-line error otherwise)."""
+    try:
+        hz = float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {value[:40]!r}") from None
+    if not 1e3 <= hz <= 1e10:
+        raise argparse.ArgumentTypeError(f"{value[:40]} is outside [1e3, 1e10] Hz")
+    return hz
+
+
 def cmd_build(args) -> int:
     sp = family.spec(args.order) if args.order is not None else specmod.load(args.spec)
     if args.name:
@@ -138,7 +152,7 @@ def cmd_build(args) -> int:
     text.check_macro_name(sp.name, "name", sibling_names(out))  # Paper beside paper: the same PAPER_ macros
     notes = output.prepare(out, args.force)  # refuse the folder before any work
     try:
-        gen = generate.generate(sp, target=args.target)
+        gen = generate.generate(sp, target=args.target, clock_hz=args.clock_hz)
         from . import check  # the linearized loop at the initial state
 
         unstable = check.build_warning(sp, gen.controller)  # the controller built once
@@ -161,6 +175,14 @@ def cmd_build(args) -> int:
         from . import sizes
 
         print(sizes.format_size_report(gen.sizes))
+        if gen.cost is not None:
+            from . import stepcost
+
+            title = targets.get(args.target).title
+            print(stepcost.format_cost_report(gen.cost, title))
+            warning = stepcost.double_warning(gen.cost, title)
+            if warning:
+                print(f"cfgen: warning: {warning}", file=sys.stderr)
         leaks = sizes.double_precision_symbols(gen.sizes.undefined)
         if sp.codegen.real == "float" and leaks:
             print(f"cfgen: error: the float build uses double precision: {', '.join(leaks)}", file=sys.stderr)

@@ -6,6 +6,7 @@ cross-compiled and the size figures (flash, RAM, stack) go into the generated RE
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 import tempfile
@@ -17,6 +18,7 @@ from .controller import Controller
 from .errors import SpecError
 from .sizes import SizeReport
 from .spec import Spec
+from .stepcost import StepCost
 
 
 @dataclass(frozen=True)
@@ -27,6 +29,7 @@ class Generated:
     sizes: SizeReport | None = None  # when built for a target
     warnings: tuple[str, ...] = ()
     controller: Controller | None = None  # the symbolic controller, for the checks of the same command
+    cost: StepCost | None = None  # when built for a target with an emulator: NAME_step's instructions
 
     @property
     def state_size(self) -> int:
@@ -37,10 +40,11 @@ class Generated:
         return {k: getattr(self.kernels, k).operations for k in ("output", "derivative", "step", "plant")}
 
 
-def generate(spec: Spec, target: str | None = None) -> Generated:
-    """Everything for one spec, in memory (nothing is written to the output folder)."""
+def generate(spec: Spec, target: str | None = None, clock_hz: float | None = None) -> Generated:
+    """Everything for one spec, in memory (nothing is written to the output folder). With a target,
+    the sizes and the step's cost (at clock_hz, by default the target's) go into the README."""
     try:
-        return _generate(spec, target)
+        return _generate(spec, target, clock_hz)
     except cprint.LiteralError as exc:  # e.g. a parameter of 1e39 or 1e-50 in a float build
         key = blame(spec, exc.value)
         what = "" if key != "codegen.real" else " (derived from the spec's numbers)"
@@ -97,7 +101,7 @@ def check_numbers(spec: Spec) -> None:
             cprint.literal(v, spec.codegen.real)
 
 
-def _generate(spec: Spec, target: str | None) -> Generated:
+def _generate(spec: Spec, target: str | None, clock_hz: float | None = None, compare: bool = True) -> Generated:
     check_numbers(spec)  # the spec's own numbers first, so the error names their key
     mdl = model.build(spec)  # refuses a g_i that is zero; warns where it cannot decide
     ctrl = designs.build_controller(spec, mdl)  # the spec's [design]
@@ -108,20 +112,33 @@ def _generate(spec: Spec, target: str | None) -> Generated:
     rendered = render.render(spec, ks)
     if target is None:
         return Generated(spec, ks, rendered, None, warnings, ctrl)
+    tgt = targets.get(target)
     with tempfile.TemporaryDirectory(prefix="cfgen-size-") as tmp:
         output.write_files(rendered.files, Path(tmp))
-        sizes = targets.get(target).measure(Path(tmp), Path(tmp))
-    return Generated(spec, ks, render.render(spec, ks, sizes), sizes, warnings, ctrl)
+        sizes = tgt.measure(Path(tmp), Path(tmp))
+        cost = tgt.step_cost(Path(tmp), Path(tmp) / "cost", ks.reference.text, clock_hz)
+    if cost is not None and compare and cg.real == "double" and tgt.fpu == "single":
+        cost = _with_float_figure(spec, target, clock_hz, cost)
+    return Generated(spec, ks, render.render(spec, ks, sizes, cost), sizes, warnings, ctrl, cost=cost)
+
+
+def _with_float_figure(spec: Spec, target: str, clock_hz: float | None, cost: StepCost) -> StepCost:
+    """A double build's cost with the float build's worst step beside it (a single-precision FPU)."""
+    try:
+        other = _generate(spec.with_codegen(real="float"), target, clock_hz, compare=False).cost
+    except (SpecError, cprint.LiteralError) as exc:  # e.g. a constant a float cannot hold
+        return dataclasses.replace(cost, float_note=str(exc))
+    return dataclasses.replace(cost, float_worst=None if other is None else other.worst)
 
 
 def build(spec: Spec, out_dir: Path | str, target: str | None = None,
-          force: bool = False) -> tuple[Generated, output.Written]:
+          force: bool = False, clock_hz: float | None = None) -> tuple[Generated, output.Written]:
     """Generate the folder for `spec` and put it at out_dir, whole (the rules: cfgen.output).
 
     A folder at out_dir that cfgen did not make, or that was changed since, is refused
     (SpecError) before any work, unless force: then it is moved aside and kept."""
     notes = output.prepare(out_dir, force)
-    gen = generate(spec, target)
+    gen = generate(spec, target, clock_hz)
     written = output.write_folder(gen.rendered.files, out_dir, force)
     written.notes[:0] = notes
     return gen, written

@@ -17,6 +17,7 @@ from .kernels import Kernels
 from .numbers import fmt
 from .sizes import SizeReport
 from .spec import Spec
+from .stepcost import StepCost, target_json
 from .targets.cortex_m4 import TARGET as CORTEX_M4  # the generated build files name its flags
 from .templating import environment
 
@@ -51,7 +52,7 @@ def per_step_text(vals) -> str:
     return fmt(vals[0]) if len(set(vals)) == 1 else "[" + ", ".join(fmt(v) for v in vals) + "]"
 
 
-def context(spec: Spec, kernels: Kernels, sizes: SizeReport | None = None) -> dict:
+def context(spec: Spec, kernels: Kernels, sizes: SizeReport | None = None, cost: StepCost | None = None) -> dict:
     n, real = spec.n, spec.codegen.real
     p = spec.name
     P = text.macro_prefix(p)
@@ -95,6 +96,7 @@ def context(spec: Spec, kernels: Kernels, sizes: SizeReport | None = None) -> di
         "init": init,
         "init_zero": all(v == 0.0 for v in lay.initial(spec)),  # the paper's initial state
         "sizes": sizes,
+        "cost": cost,
         "status": STATUS,
         "status_notes": list(STATUS_NOTES.items()),
         "err_mask": ERR_MASK,
@@ -194,12 +196,15 @@ class Rendered:
     files: dict[str, bytes]  # file name -> content, in a fixed order
 
 
-def render(spec: Spec, kernels: Kernels, sizes: SizeReport | None = None) -> Rendered:
-    """All files of the folder; `sizes` (a target's size report) adds the target figures to the README."""
+def render(spec: Spec, kernels: Kernels, sizes: SizeReport | None = None, cost: StepCost | None = None) -> Rendered:
+    """All files of the folder; `sizes` (a target's size report) and `cost` (its step cost) add the
+    target figures to the README and target.json."""
     env = environment()
-    ctx = context(spec, kernels, sizes)
+    ctx = context(spec, kernels, sizes, cost)
     files = {}
     for pattern, tpl in TEMPLATES.items():
         files[pattern.format(p=spec.name)] = env.get_template(tpl).render(ctx).encode()
     files["spec.json"] = spec_file(spec)
+    if sizes is not None:
+        files["target.json"] = target_json(sizes, cost)
     return Rendered(files)

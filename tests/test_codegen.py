@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import re
 import subprocess
 
@@ -58,8 +59,10 @@ SIZES = re.compile(r"<!-- cfgen:sizes begin \(compiler: (.*?)\) -->\n.*?<!-- cfg
 
 
 def comparable(name: str, data: bytes, compiler: str) -> bytes:
-    """The bytes to compare: all of them, except the Cortex-M4F figures of a README stamped with
-    another arm-none-eabi-gcc than the local one (they are the compiler's, not cfgen's)."""
+    """The bytes to compare: all of them, except the Cortex-M4F figures of a README or target.json
+    stamped with another arm-none-eabi-gcc than the local one (they are the compiler's, not cfgen's)."""
+    if name == "target.json":
+        return data if json.loads(data)["compiler"] == compiler else b""
     if name != "README.md":
         return data
     text = data.decode()

@@ -18,9 +18,10 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from .. import sizes, toolchain
+from .. import sizes, stepcost, toolchain
 from ..folder import load_spec
 from ..templating import render_template, template_bytes
+from . import trace
 from .firmware import HARNESS, write_main
 
 WARNINGS = ("-Wall", "-Wextra", "-Werror")
@@ -35,6 +36,8 @@ class Target:
     harness: str = HARNESS           # templates/<harness>/: main.c.j2, startup.S.j2, link.ld, fault.c
     qemu: str = "qemu-system-arm"
     qemu_machine: str | None = None  # None: no emulator for this target (sizes only)
+    fpu: str = "single"              # "single", "double" or "none": what a double build costs
+    clock_hz: float = stepcost.DEFAULT_CLOCK_HZ  # the clock the CPU load is stated for, by default
 
     def tool(self, kind: str) -> str:
         """The path of one tool of the cross toolchain ("gcc", "size", "nm")."""
@@ -94,14 +97,15 @@ class Target:
         return path
 
     def build_firmware(self, folder: Path | str, workdir: Path | str, steps: int, x0: Sequence[float],
-                       y_r: str | Sequence[str], *, every: int = 1, substeps: int = 4, measure_stack: bool = False,
-                       count_instructions: bool = False, enable_fpu: bool = True) -> Path:
+                       y_r: str | Sequence[str] | None, *, every: int = 1, substeps: int = 4,
+                       measure_stack: bool = False, count_instructions: bool = False, enable_fpu: bool = True,
+                       reference: str | None = None) -> Path:
         """Build the bare-metal closed-loop image of the folder; returns the ELF.
 
         The controller and plant are compiled with the flags of `measure`. measure_stack adds a
         stack high-water mark of NAME_step; count_instructions counts instructions per NAME_step
         with SysTick (run with icount=True). enable_fpu=False leaves the FPU off, for testing the
-        fault path."""
+        fault path. y_r = None takes the reference from `reference` (see firmware.write_main)."""
         folder, workdir = Path(folder).resolve(), Path(workdir).resolve()
         workdir.mkdir(parents=True, exist_ok=True)
         if measure_stack and count_instructions:
@@ -110,7 +114,8 @@ class Target:
         link, fault = self._harness_file("link.ld", workdir), self._harness_file("fault.c", workdir)
         (workdir / "startup.S").write_text(render_template(f"{self.harness}/startup.S.j2", enable_fpu=enable_fpu))
         main = write_main(folder, workdir / "main.c", steps, x0, y_r, every=every, substeps=substeps,
-                          measure_stack=measure_stack, count_instructions=count_instructions, harness=self.harness)
+                          measure_stack=measure_stack, count_instructions=count_instructions, harness=self.harness,
+                          reference=reference)
         elf = workdir / f"{name}_qemu.elf"
         toolchain.run([self.tool("gcc"), *self.c_flags, "--specs=rdimon.specs", "-nostartfiles", "-T", str(link),
                        f"-Wl,-Map={workdir / (name + '_qemu.map')}", "-I", str(folder),
@@ -118,6 +123,22 @@ class Target:
                        str(folder / f"{name}.c"), str(folder / f"{name}_plant.c"), "-lm", "-o", str(elf)],
                       cwd=workdir)
         return elf
+
+    def step_cost(self, folder: Path | str, workdir: Path | str, reference: str,
+                  clock_hz: float | None = None) -> stepcost.StepCost | None:
+        """Instructions of NAME_step over the first samples of the folder's closed loop (from the
+        spec's initial state, its reference printed by cfgen: `reference` is the reference
+        kernel's C text), counted on the emulator; None when the target has none."""
+        if self.qemu_machine is None:
+            return None
+        spec = load_spec(folder)
+        steps = stepcost.steps_for(spec.codegen.dt)
+        elf = self.build_firmware(folder, workdir, steps, spec.initial.x, None, every=steps,
+                                  count_instructions=True, reference=reference)
+        run = trace.parse(self.run(elf, timeout=300, icount=True)[0])
+        return stepcost.StepCost(real=spec.codegen.real, steps=steps, mean=run.extra["instructions_per_step"],
+                                 worst=run.extra["instructions_worst_step"], refused=run.failures,
+                                 dt=spec.codegen.dt, clock_hz=self.clock_hz if clock_hz is None else clock_hz)
 
     def run_command(self, elf: Path | str, icount: bool = False) -> list[str]:
         """The emulator command line for an image (semihosting on, no serial, no monitor)."""

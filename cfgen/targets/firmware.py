@@ -32,16 +32,23 @@ def _c_literal(v: float) -> str:
     return f"(real){float(v).hex()}"
 
 
-def write_main(folder: Path | str, path: Path | str, steps: int, x0: Sequence[float], y_r: str | Sequence[str], *,
-               every: int = 1, substeps: int = 4, measure_stack: bool = False,
-               count_instructions: bool = False, stack_window: int = 4096, harness: str = HARNESS) -> Path:
+def write_main(folder: Path | str, path: Path | str, steps: int, x0: Sequence[float],
+               y_r: str | Sequence[str] | None, *, every: int = 1, substeps: int = 4, measure_stack: bool = False,
+               count_instructions: bool = False, stack_window: int = 4096, harness: str = HARNESS,
+               reference: str | None = None) -> Path:
     """Render the closed-loop main (templates/<harness>/main.c.j2) of the folder to `path`.
 
     y_r is a C expression in t (NAME_real, t = k * NAME_DT) and k (long),
     e.g. "sinf(t)" for a float build; for a folder with [design] reference = "exact" (whose step
-    takes r = (y_r, y_r')) it is the pair of expressions (y_r, y_r'), e.g. ("sinf(t)", "cosf(t)")."""
+    takes r = (y_r, y_r')) it is the pair of expressions (y_r, y_r'), e.g. ("sinf(t)", "cosf(t)").
+    y_r = None takes the reference from `reference`, the C text of the folder's reference kernel
+    (`kernels.Kernels.reference`: `reference_kernel(t, r)` in NAME_real, as example/main.c has it)."""
     spec = load_spec(folder)
     exact = spec.design.reference == "exact"
+    if y_r is None:
+        if reference is None:
+            raise ValueError("y_r = None needs the reference kernel's C text")
+        y_r = ("cfgen_r(t, 0)", "cfgen_r(t, 1)") if exact else "cfgen_r(t, 0)"
     pair = (y_r,) if isinstance(y_r, str) else tuple(y_r)
     if len(pair) != (2 if exact else 1):
         raise ValueError(f"y_r: expected {'(y_r, dy_r)' if exact else 'one C expression'} for the reference "
@@ -52,7 +59,7 @@ def write_main(folder: Path | str, path: Path | str, steps: int, x0: Sequence[fl
         raise ValueError("steps, every and substeps must be positive")
     text = render_template(f"{harness}/main.c.j2", name=spec.name, steps=int(steps), every=int(every),
                   substeps=int(substeps), x0=[_c_literal(v) for v in x0], r=pair, measure_stack=measure_stack,
-                  count_instructions=count_instructions, stack_window=int(stack_window))
+                  count_instructions=count_instructions, stack_window=int(stack_window), reference=reference)
     path = Path(path)
     path.write_text(text)
     return path

@@ -29,7 +29,8 @@ class FirmwareTrace:
     u: np.ndarray        # (rows,): control computed at sample k
     x_final: np.ndarray  # (n,): plant state after the last sample
     failures: int        # number of samples NAME_step refused (status & NAME_ERR_MASK)
-    extra: dict[str, Any] = field(default_factory=dict)  # "stack": bytes, "instructions_per_step": float
+    # "stack": bytes; "instructions_per_step" (mean), "instructions_worst_step": float
+    extra: dict[str, Any] = field(default_factory=dict)
 
     def deviation(self, x_ref: ArrayLike, u_ref: ArrayLike) -> float:
         """Largest |difference| of the x columns and u from a reference run of the same rows, each
@@ -76,6 +77,8 @@ def parse(text: str) -> FirmwareTrace:
                 per_tick = cal_insns / cal
                 extra["instructions_per_tick"] = per_tick
                 extra["instructions_per_step"] = (total / steps - reads) * per_tick
+                if len(p) > 7:  # the worst single sample of the run
+                    extra["instructions_worst_step"] = (int(p[7]) - reads) * per_tick
         elif p[0] == "S" and n is not None:
             if len(p) != n + 4:
                 raise ToolError(f"malformed trajectory line: {line!r}")
