@@ -5,6 +5,7 @@ from __future__ import annotations
 import re
 import subprocess
 import sys
+import tomllib
 
 from conftest import ROOT
 
@@ -35,3 +36,21 @@ def test_readme_lists_the_packages_scripts_setup_installs():
     listed = re.search(r"`scripts/setup` installs what is missing \(Debian packages: ([^;]*);", readme)
     assert listed, "the README no longer says what scripts/setup installs"
     assert listed.group(1).split(", ") == array.group(1).split()
+
+
+def test_readme_documents_every_initial_key_and_its_example_is_read_as_stated():
+    """Issue #18: the format of [initial] z was written down only in cfgen/spec.py and layout.py."""
+    from cfgen import designs
+    from cfgen import spec as specmod
+
+    text = (ROOT / "README.md").read_text()
+    table = re.findall(r"^\| `(\w+)` \| ", text.split("`[initial]` gives", 1)[-1].split("<!--", 1)[0], re.M)
+    assert table == list(specmod.keys(specmod.Initial))
+    block = re.search(r"<!-- initial-example -->\n```toml\n(.*?)```", text, re.S)
+    assert block, "the README's [initial] example is gone"
+    with open(ROOT / "examples" / "paper.toml", "rb") as fh:
+        d = tomllib.load(fh)
+    d.update(tomllib.loads(block.group(1)))
+    sp = specmod.from_dict(d)
+    assert sp.initial.x == (0.5, 0.0) and sp.initial.z == ((0.5, 0.0), (0.0, 0.0))
+    assert designs.layout(sp).initial(sp) == [0.5, 0, 0, 0, 0, 0, 0, 1, 0.5]  # z, phi (n + 1), theta
