@@ -17,7 +17,6 @@ from __future__ import annotations
 import ctypes
 import itertools
 import os
-import subprocess
 import tempfile
 from collections.abc import Sequence
 from pathlib import Path
@@ -30,7 +29,7 @@ from .layout import StateLayout
 from .render import ERR_MASK, STATUS
 from .spec import Spec
 from .templating import environment
-from .toolchain import ToolError, host_cc
+from .toolchain import ToolError, compile_c, host_cc
 
 CFLAGS = ["-std=c99", "-O2", "-ffp-contract=off", "-fPIC", "-shared"]
 _counter = itertools.count()
@@ -53,7 +52,7 @@ def compile_library(folder: Path, spec: Spec, workdir: Path, extra_flags: Sequen
     lib = workdir / f"lib{p}_{os.getpid()}_{next(_counter)}.so"
     cmd = [host_cc(), *CFLAGS, *extra_flags, f"-I{folder}", "-o", str(lib),
            str(folder / f"{p}.c"), str(folder / f"{p}_sim.c"), str(folder / f"{p}_plant.c"), str(shim), "-lm"]
-    res = subprocess.run(cmd, capture_output=True, text=True)
+    res = compile_c(cmd, str(folder))
     if res.returncode != 0:
         raise CompileError(f"compiling {folder} failed:\n{' '.join(cmd)}\n{res.stderr}")
     return lib

@@ -64,7 +64,15 @@ RANGES: dict[str, Range] = {
     "guard.x_min": Range(-1e12, 1e12),
     "guard.x_max": Range(-1e12, 1e12),
     "guard.u_abs_max": Range(1e-12, 1e15),
+    # plant parameters and the uncertainty of the plant (simulation only: never seen by the controller)
+    "plant.parameters": Range(-1e9, 1e9),
+    "uncertainty.f_scale": Range(0.0, 100.0),
+    "uncertainty.noise": Range(0.0, 1e6),
+    "uncertainty.x0_offset": Range(0.0, 1e9),
+    "uncertainty.scale": Range(1e-12, 1e9),
+    "uncertainty.tolerance": Range(1e-6, 10.0),
 }
+MAX_DELAY = 100  # [uncertainty] delay: samples of delay on u, at most
 # The generation budget: the RBF sums (n*N*(n+1)/2 Gaussian terms, step i sums over x_1..x_i for
 # each of N nodes) times the integrator's cost. Measured (benchmarks/results/budget.md): per
 # estimated operation 0.1-0.2 ms of generation, 50 bytes of C and about 1 ms of gcc -O2, growing
@@ -72,6 +80,11 @@ RANGES: dict[str, Range] = {
 # not compiled after 900 s). Within the budget a build takes seconds and its C (under 3 MB) compiles
 # in about a minute. Past the budget a spec is refused unless [codegen] max_operations raises it.
 MAX_OPERATIONS = 50_000
+# The most [codegen] max_operations may raise it to: a spec cannot lift its own budget without bound.
+# Order 32 with 1,000 nodes (an estimate of 528,000 with euler) generated in 28 s, but gcc -O2 then took
+# 271 s and 2.8 GB on its NAME_sim.c; at this cap the C compiles within the compile timeout
+# (toolchain.COMPILE_TIMEOUT), which ends any compiler call that still does not finish.
+MAX_OPERATIONS_CAP = 200_000
 
 
 class _Costs(Mapping[str, float]):

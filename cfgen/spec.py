@@ -23,7 +23,7 @@ from dataclasses import MISSING, Field, dataclass, field, fields, is_dataclass, 
 from pathlib import Path
 from typing import Any
 
-from . import expr, integrators, text
+from . import expr, integrators, limits, text
 from .errors import SpecError
 from .limits import INTEGRATOR_COST, MAX_OPERATIONS, RANGES, WIDTH_PER_SPACING, Range, narrow_width, operations_estimate  # noqa: F401
 from .limits import fmt as _fmt
@@ -501,7 +501,7 @@ class _Reader:
         allow = t.get("allow_unstable_dt", default(Codegen, "allow_unstable_dt"))
         if not isinstance(allow, bool):
             raise SpecError(self.where("codegen.allow_unstable_dt"), f"expected true or false, got {_show(allow)}")
-        budget = (self.integer(t, "codegen.max_operations", "max_operations", lo=1, hi=10**9)
+        budget = (self.integer(t, "codegen.max_operations", "max_operations", lo=1, hi=limits.MAX_OPERATIONS_CAP)
                   if "max_operations" in t else default(Codegen, "max_operations"))
         return Codegen(real, dt, integrator, allow, budget)
 

@@ -15,9 +15,12 @@ from __future__ import annotations
 import os
 import re
 import shutil
+import signal
 import subprocess
 import time
 from pathlib import Path
+
+from .errors import SpecError
 
 CC_ENV = "CC"
 HOST_CANDIDATES = ("cc", "gcc")
@@ -49,6 +52,41 @@ def host_cc() -> str:
         if path is not None:
             return path
     raise ToolError(f"no C compiler on PATH (tried {', '.join(HOST_CANDIDATES)}; set {CC_ENV}; {INSTALL_HINT})")
+
+
+# Seconds a C compiler call of verify (binding.compile_library) may take. The generation budget keeps a
+# build's C within about a minute of gcc -O2 (docs/limits.md); a compiler still running after this
+# is ended (with the processes it started) and the command refused in one line.
+COMPILE_TIMEOUT = 600.0
+
+
+def compile_c(cmd: list[str], what: str, timeout: float | None = None) -> subprocess.CompletedProcess[str]:
+    """Run a C compiler call to completion and return its result (the caller judges the exit status).
+
+    One that does not finish within `timeout` (default COMPILE_TIMEOUT) is killed with every process it
+    started (cc1, as), and SpecError names `what`: one line, never a compiler left running."""
+    limit = COMPILE_TIMEOUT if timeout is None else timeout
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        out, err = proc.communicate(timeout=limit)
+    except subprocess.TimeoutExpired:
+        _kill_group(proc)
+        raise SpecError(what, f"the C compiler did not finish within {limit:g} s ({Path(cmd[0]).name}): the "
+                              "generated C is too large to compile; lower plant.order or rbf.nodes "
+                              "(docs/limits.md)") from None
+    except BaseException:  # Ctrl-C: the compiler is in its own session and would keep running
+        _kill_group(proc)
+        raise
+    return subprocess.CompletedProcess(cmd, proc.returncode, out, err)
+
+
+def _kill_group(proc: subprocess.Popen[str]) -> None:
+    """End the process group `proc` leads (started with start_new_session) and reap `proc`."""
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+    proc.communicate()
 
 
 def run(cmd: list[str], cwd: Path | None = None, timeout: float = 120) -> str:

@@ -254,7 +254,8 @@ def centers(n: int, nodes: int) -> st.SearchStrategy[list[Any]]:
 
 
 CODEGEN = {"real": pick(specmod.REALS), "dt": number("codegen.dt"), "integrator": pick(specmod.INTEGRATORS),
-           "allow_unstable_dt": st.booleans(), "max_operations": pick((10**4, specmod.MAX_OPERATIONS, 10**9))}
+           "allow_unstable_dt": st.booleans(),
+           "max_operations": pick((10**4, specmod.MAX_OPERATIONS, specmod.limits.MAX_OPERATIONS_CAP))}
 
 
 @st.composite

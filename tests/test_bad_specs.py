@@ -249,6 +249,8 @@ CASES: list[tuple[dict[str, Any], str]] = [
     ({"codegen.max_operations": 0}, "codegen.max_operations"),
     ({"codegen.max_operations": 1.5}, "codegen.max_operations"),
     ({"codegen.max_operations": "many"}, "codegen.max_operations"),
+    ({"codegen.max_operations": 10**9}, "codegen.max_operations"),  # the spec cannot lift its own budget
+    ({"codegen.max_operations": 200_001}, "codegen.max_operations"),  # limits.MAX_OPERATIONS_CAP + 1
     ({"codegen.bogus": 1}, "codegen.bogus"),
     # -- actuator
     ({"actuator.u_min": 10, "actuator.u_max": 5}, "actuator.u_max"),
@@ -371,9 +373,13 @@ def test_a_build_beyond_the_budget_is_refused_naming_the_keys(tmp_path, capsys):
                  "max_operations"):
         assert word in err
     assert not (tmp_path / "out").exists()
-    # the budget can be raised in the spec (validated only: generating it is what the budget prevents)
-    d["codegen"]["max_operations"] = 1_000_000
-    assert specmod.from_dict(d).codegen.max_operations == 1_000_000
+    # the spec can raise its budget up to limits.MAX_OPERATIONS_CAP only: this one stays beyond it
+    cap = specmod.limits.MAX_OPERATIONS_CAP
+    d["codegen"]["max_operations"] = cap
+    with pytest.raises(SpecError, match=f"budget of {cap:,}"):
+        specmod.from_dict(d)
+    d["rbf"]["nodes"] = 300  # 32*300*33/2 x 1.2 = 190,080: within the raised budget (validated only)
+    assert specmod.from_dict(d).codegen.max_operations == cap
     assert specmod.from_dict(specmod.from_dict(d).to_dict()) == specmod.from_dict(d)
 
 
@@ -416,3 +422,17 @@ def test_the_ranges_are_documented():
     assert f"**{specmod.MAX_OPERATIONS:,}**" in doc
     for integ, cost in specmod.INTEGRATOR_COST.items():
         assert f"{integ} {cost:g}" in doc
+
+
+def test_a_compiler_that_does_not_finish_ends_verify_in_one_line(tmp_path, capsys, monkeypatch):
+    """Every compiler call of verify has a timeout (toolchain.COMPILE_TIMEOUT): past it, one line, exit 2,
+    and no compiler left running. The real compiler runs; only the timeout is made shorter than it needs."""
+    from conftest import ROOT
+
+    from cfgen import toolchain
+
+    monkeypatch.setattr(toolchain, "COMPILE_TIMEOUT", 0.01)
+    assert cli.main(["verify", str(ROOT / "generated" / "paper"), "--points", "1", "--duration", "0.01"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith(f"cfgen: error: {ROOT / 'generated' / 'paper'}: ")
+    assert "did not finish within 0.01 s" in err

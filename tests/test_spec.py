@@ -73,11 +73,11 @@ def test_to_dict_leaves_out_what_the_reader_treats_as_absent(paper_dict):
     assert out["reference"] == {"y_r": "sin(t)"} and "y_r" not in out
     paper_dict["actuator"] = {"u_max": 5}
     paper_dict["guard"] = {"x_min": [-1, -2], "u_abs_max": 100}
-    paper_dict["codegen"]["max_operations"] = 10**6
+    paper_dict["codegen"]["max_operations"] = 10**5
     out = specmod.from_dict(paper_dict).to_dict()
     assert out["actuator"] == {"u_max": 5.0}
     assert out["guard"]["x_min"] == [-1.0, -2.0] and out["guard"]["u_abs_max"] == 100.0
-    assert out["codegen"]["max_operations"] == 10**6
+    assert out["codegen"]["max_operations"] == 10**5
 
 
 def test_explicit_centers(paper_dict):
