@@ -72,3 +72,59 @@ def test_no_two_comment_lines_run_together_in_a_rendered_file(case):
     faults = [f for name, data in files.items() if name.endswith((".h", ".c"))
               for f in comment_faults(name, data.decode())]
     assert faults == []
+
+
+# -- docs/faults.md: its figures are the committed benchmarks/results/faults.md --------------------
+
+COPY = re.compile(r"<!-- (benchmarks/results/[\w.-]+\.md) -->\n(.*?)<!-- end -->", re.S)
+
+
+def fault_table() -> tuple[str, dict[str, dict[str, str]]]:
+    """The committed fault results: their heading, and each example's cell per scenario."""
+    text = (ROOT / "benchmarks" / "results" / "faults.md").read_text()
+    rows = [[c.strip() for c in line.strip("|").split("|")] for line in text.splitlines() if line.startswith("| ")]
+    head, body = rows[0], rows[1:]
+    return text.splitlines()[0], {r[0]: dict(zip(head[1:], r[1:], strict=True)) for r in body}
+
+
+def findings() -> str:
+    return " ".join((ROOT / "docs" / "faults.md").read_text().split("Findings (", 1)[1].split())
+
+
+@pytest.mark.parametrize("page", sorted(p.name for p in (ROOT / "docs").glob("*.md")))
+def test_a_results_table_copied_into_docs_is_the_committed_one(page):
+    text = (ROOT / "docs" / page).read_text()
+    for source, copy in COPY.findall(text):
+        assert copy == (ROOT / source).read_text(), f"docs/{page}: run scripts/update-readme"
+
+
+def test_faults_doc_quotes_the_committed_survival_count():
+    """Issue #18: docs/faults.md said 58 of 72 while the results said 65 of 84."""
+    heading, _ = fault_table()
+    counted = re.fullmatch(r"# Fault scenarios: (\d+) of (\d+) survived", heading)
+    assert counted, heading
+    doc = (ROOT / "docs" / "faults.md").read_text()
+    assert set(re.findall(r"\b(\d+) of (\d+)\b", doc)) == {counted.groups()}
+    assert "<!-- benchmarks/results/faults.md -->" in doc
+
+
+def test_faults_doc_findings_are_the_committed_table():
+    _, table = fault_table()
+    text = findings()
+    every = re.search(r"Every scenario survived: ([\w, ]+)\.", text)
+    assert every and every.group(1).split(", ") == [e for e, row in table.items() if set(row.values()) == {"yes"}]
+    first = {k: {row[k] for row in table.values()} for k in ("NaN x1, 1 sample", "inf x1, 1 sample")}
+    assert "NaN and infinity survived: every build." in text and first == {k: {"yes"} for k in first}
+    glitch = {e: row[next(k for k in row if k.startswith("glitch"))] for e, row in table.items()}
+    named = re.search(r"A one-sample glitch is not survived\*\* by ([^;]+);", text)
+    assert named and re.findall(r"(\w+) \(\+", named.group(1)) == [e for e, c in glitch.items() if c != "yes"]
+    assert "none of them diverges" in text and "unbounded" not in glitch.values()
+    assert "10 samples (5 ms on arm) are survived everywhere" in text
+    assert {row[k] for row in table.values() for k in ("frozen 10", "refused (NaN) 10")} == {"yes"}
+    # the dropout bullet, example by example: (frozen 100, refused 100, frozen 500, refused 500)
+    dropouts = {"arm": ("no", "no", "no", "no"), "compressor": ("no", "yes", "unbounded", "yes"),
+                "order3": ("yes", "yes", "unbounded", "unbounded"), "order5": ("no", "unbounded", "no", "no")}
+    for example, cells in dropouts.items():
+        got = tuple(table[example][f"{how} {k}"] for k in (100, 500) for how in ("frozen", "refused (NaN)"))
+        assert got == cells, example
+    assert "order3 survives 100 samples and diverges after 500, frozen or refused" in text
