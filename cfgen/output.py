@@ -5,9 +5,12 @@ The rules (user documentation: docs/output.md):
   file system), then swapped in by renames: target -> `.NAME.cfgen-old-XXXXXXXX`, new ->
   target, then the old one is removed. A kill at any point leaves the previous output whole
   (at the target, or at the -old name until the next build puts it back) or the new one.
-- Leftovers of a killed build are found at the start of the next one: an -old folder is put
-  back if the target is missing, the rest are removed, each with a note. A leftover that a
-  running build holds (flock) stops the build with an error.
+- Leftovers of a killed build are found at the start of the next one that is not refused: an
+  -old folder is put back if the target is missing, the rest are removed, each with a note.
+  Only cfgen's own are touched, by the test a target passes (`inspect`: empty, or cfgen's and
+  unchanged) or as a folder a build was still writing (it holds `PARTIAL`, which the build
+  removes before the swap); any other is left alone, with a note. A leftover that a running
+  build holds (flock) stops the build with an error.
 - `.cfgen-manifest.json` (the SHA-256 of every file) marks a folder as cfgen's. Only an
   absent folder, an empty one, or one of cfgen's whose files are all unchanged is replaced.
   Anything else (no manifest, an extra or edited file, a symbolic link) is refused; with
@@ -33,7 +36,7 @@ import signal
 import stat
 import threading
 from collections.abc import Iterator, Mapping
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -41,6 +44,7 @@ from . import interrupt
 from .errors import SpecError
 
 MANIFEST = ".cfgen-manifest.json"
+PARTIAL = ".cfgen-partial"  # an empty file: this temporary folder is one cfgen is still writing
 GENERATOR = "cfgen"
 _MANIFEST_MAX = 1 << 20  # bytes; a bigger file is not a manifest cfgen wrote
 
@@ -211,32 +215,67 @@ def _refuse_special(target: Path) -> None:
 
 # ---------------------------------------------------------------- leftovers of a killed build
 
+def _remove(path: Path) -> None:
+    """Remove the folder `path`, its marks (MANIFEST, PARTIAL) last: killed meanwhile, what is left
+    is still cfgen's by `_not_cfgens` (files gone from a manifest's folder are fine)."""
+    with os.scandir(path) as it:
+        entries = sorted(it, key=lambda e: (e.name in (MANIFEST, PARTIAL), e.name))
+    for e in entries:
+        if e.is_dir(follow_symlinks=False):
+            shutil.rmtree(e.path)
+        else:
+            os.unlink(e.path)
+    os.rmdir(path)
+
+
 def _temp_name(target: Path, kind: str) -> Path:
     return target.parent / f".{target.name}.cfgen-{kind}-{secrets.token_hex(4)}"
 
 
-def _recover(target: Path) -> list[str]:
-    """Put back or remove what a killed build left beside `target`; one note for each."""
+def _leftovers(target: Path) -> list[tuple[str, Path]]:
+    """The temporary folders of earlier builds beside `target`: ('old' | 'new', path), -old first."""
     try:
         names = sorted(os.listdir(target.parent))
     except FileNotFoundError:
         return []
-    notes = []
-    for kind in ("old", "new"):
-        prefix = f".{target.name}.cfgen-{kind}-"
-        for name in (n for n in names if n.startswith(prefix)):
-            path = target.parent / name
-            fd = _lock(path, target)
-            try:
-                if kind == "old" and not os.path.lexists(target):
-                    os.rename(path, target)
-                    notes.append(f"put back {target}, left aside by a build that was killed while swapping")
-                else:
-                    shutil.rmtree(path)
-                    notes.append(f"removed {path}, left by a build that was killed")
-            finally:
-                os.close(fd)
-    return notes
+    return [(kind, target.parent / n) for kind in ("old", "new") for n in names
+            if n.startswith(f".{target.name}.cfgen-{kind}-")]
+
+
+def _not_cfgens(path: Path) -> str | None:
+    """Why the leftover folder `path` is not cfgen's to remove or put back (None: it is)."""
+    if os.path.lexists(path / PARTIAL):  # a build was writing it when it was killed
+        return None
+    kind, reason = inspect(path)
+    return reason if kind == "foreign" else None
+
+
+def _recover(target: Path) -> list[str]:
+    """Put back or remove what a killed build left beside `target`; one note for each.
+
+    Every leftover is locked and judged first: one that a running build holds stops this build
+    before anything is changed, and one that is not cfgen's is left as it is."""
+    fds: list[int] = []
+    try:
+        owned, notes = [], []
+        for kind, path in _leftovers(target):
+            fds.append(_lock(path, target))
+            reason = _not_cfgens(path)
+            if reason is None:
+                owned.append((kind, path))
+            else:
+                notes.append(f"left {path} alone, not cfgen's to remove: {'it ' * reason.startswith('is ')}{reason}")
+        for kind, path in owned:
+            if kind == "old" and not os.path.lexists(target):
+                os.rename(path, target)
+                notes.append(f"put back {target}, left aside by a build that was killed while swapping")
+            else:
+                _remove(path)
+                notes.append(f"removed {path}, left by a build that was killed")
+        return notes
+    finally:
+        for fd in fds:
+            os.close(fd)
 
 
 def prepare(target: Path | str, force: bool = False) -> list[str]:
@@ -245,15 +284,14 @@ def prepare(target: Path | str, force: bool = False) -> list[str]:
     Cleans up after a killed build (returns the notes)."""
     target = Path(os.path.abspath(target))
     _refuse_special(target)
-    try:
-        notes = _recover(target)
-    except OSError as exc:
-        raise SpecError(str(target), f"cannot clean up after an earlier build: {exc.strerror}") from None
-    kind, reason = inspect(target)
+    kind, reason = inspect(target)  # refused: nothing beside it is touched either
     if kind == "foreign" and not force:
         raise SpecError(str(target), f"{reason}; cfgen replaces only a folder it made, unchanged "
                         f"(--force moves this one aside, whole, to {target.name}.cfgen-kept-N)")
-    return notes
+    try:
+        return _recover(target)
+    except OSError as exc:
+        raise SpecError(str(target), f"cannot clean up after an earlier build: {exc.strerror}") from None
 
 
 # ---------------------------------------------------------------- the build
@@ -289,10 +327,13 @@ def write_folder(files: Mapping[str, bytes], target: Path | str, force: bool = F
     lock = _lock(tmp, target)
     try:
         try:
+            _create(tmp / PARTIAL, b"")
             written = write_files(files, tmp)
             _create(tmp / MANIFEST, manifest(files))
-            for d in {tmp, *(p.parent for p in written)}:
+            for d in {*(p.parent for p in written)} - {tmp}:
                 _fsync_dir(d)
+            os.unlink(tmp / PARTIAL)  # complete: from now on it passes `inspect` as cfgen's
+            _fsync_dir(tmp)
         except OSError as exc:
             raise SpecError(str(target), f"cannot write the new files ({exc.strerror}); "
                             "the folder is left as it was") from None
@@ -302,8 +343,8 @@ def write_folder(files: Mapping[str, bytes], target: Path | str, force: bool = F
             interrupt.commit()
             notes += _swap(tmp, target, force)
     except BaseException:
-        with _sigint_held(redeliver=False):
-            shutil.rmtree(tmp, ignore_errors=True)
+        with _sigint_held(redeliver=False), suppress(OSError):
+            _remove(tmp)
         raise
     finally:
         os.close(lock)
@@ -336,7 +377,7 @@ def _swap(tmp: Path, target: Path, force: bool) -> list[str]:
         raise SpecError(str(target), f"cannot put the new folder in place ({exc.strerror}); "
                         "the folder is left as it was") from None
     try:
-        shutil.rmtree(old)
+        _remove(old)
     except OSError as exc:
         return [f"could not remove the previous build {old} ({exc.strerror}); the next build will"]
     return []

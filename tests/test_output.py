@@ -156,10 +156,12 @@ def test_leftovers_of_a_killed_build_are_put_back_or_removed(built):
     parent = built.parent
     os.rename(built, parent / ".ctl.cfgen-old-1234abcd")  # killed between the two renames
     (parent / ".ctl.cfgen-new-5678abcd" / "example").mkdir(parents=True)
+    (parent / ".ctl.cfgen-new-5678abcd" / output.PARTIAL).write_text("")  # killed while writing
     (parent / ".ctl.cfgen-new-5678abcd" / "c.h").write_text("half")
+    (parent / ".ctl.cfgen-new-9abcdef0").mkdir()  # killed before the first file
     notes = output.prepare(built)
     assert tree(built) == as_built(A) and beside(built) == []
-    assert [n.split()[0] for n in notes] == ["put", "removed"]
+    assert [n.split()[0] for n in notes] == ["put", "removed", "removed"]
     # a leftover that a running build holds stops another build
     (parent / ".ctl.cfgen-new-0000").mkdir()
     fd = os.open(parent / ".ctl.cfgen-new-0000", os.O_RDONLY | os.O_DIRECTORY)
@@ -170,6 +172,35 @@ def test_leftovers_of_a_killed_build_are_put_back_or_removed(built):
     finally:
         os.close(fd)
     assert tree(built) == as_built(A)
+
+
+def test_leftover_names_that_are_not_cfgens_are_left_alone(built):
+    """Issue #18: folders named like cfgen's temporary ones were removed, or renamed into the
+    target's place, whoever they belonged to, and even by a build that was then refused."""
+    parent = built.parent
+    shutil.rmtree(built)
+    users = {name: user_folder(parent / name) for name in (".ctl.cfgen-old-1234abcd", ".ctl.cfgen-new-5678abcd")}
+    edited = parent / ".ctl.cfgen-old-00000000"  # cfgen's once, edited since
+    output.write_folder(A, edited)
+    (edited / "c.h").write_bytes(b"the user's edit\n")
+    users[edited.name] = tree(edited)
+    notes = output.prepare(built)
+    assert not built.exists() and {n: tree(parent / n) for n in users} == users
+    assert len(notes) == 3 and all(n.startswith("left ") and "not cfgen's to remove" in n for n in notes), notes
+    assert any("c.h was changed after cfgen wrote it" in n for n in notes), notes
+    output.write_folder(B, built)
+    assert tree(built) == as_built(B) and {n: tree(parent / n) for n in users} == users
+
+
+def test_a_refused_build_cleans_up_nothing(tmp_path):
+    target = tmp_path / "ctl"
+    before = user_folder(target)
+    leftover = tmp_path / ".ctl.cfgen-new-5678abcd"
+    output.write_folder(A, leftover)  # cfgen's own: a build that is not refused removes it
+    with pytest.raises(SpecError, match="is not a folder cfgen made"):
+        output.prepare(target)
+    assert tree(target) == before and tree(leftover) == as_built(A)
+    assert output.prepare(target, force=True) == [f"removed {leftover}, left by a build that was killed"]
 
 
 # ---------------------------------------------------------------- faults
