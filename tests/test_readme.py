@@ -7,6 +7,7 @@ import subprocess
 import sys
 import tomllib
 
+import pytest
 from conftest import ROOT
 
 
@@ -54,3 +55,59 @@ def test_readme_documents_every_initial_key_and_its_example_is_read_as_stated():
     sp = specmod.from_dict(d)
     assert sp.initial.x == (0.5, 0.0) and sp.initial.z == ((0.5, 0.0), (0.0, 0.0))
     assert designs.layout(sp).initial(sp) == [0.5, 0, 0, 0, 0, 0, 0, 1, 0.5]  # z, phi (n + 1), theta
+
+
+# -- The C API section: both forms of NAME_step (issue #18: a tuned spec's reference = "exact") ---
+
+STUBS = """#include "paper.h"
+void SysTick_Handler(void);
+static void read_sensors(paper_real x[PAPER_N]) { int i; for (i = 0; i < PAPER_N; i++) { x[i] = 0; } }
+static void write_actuator(paper_real u) { (void)u; }
+static void count_refused_sample(void) { }
+"""
+REFERENCE = {"filter": "static paper_real reference(paper_real t) { return t; }\n",
+             "exact": "static void reference(paper_real t, paper_real r[PAPER_NR]) { r[0] = t; r[1] = 1; }\n"}
+
+
+def readme_interrupt_examples() -> dict[str, str]:
+    """The README's timer-interrupt examples by the form of NAME_step they call (PAPER_NR: "exact")."""
+    blocks = re.findall(r"```c\n(.*?)```", (ROOT / "README.md").read_text(), re.S)
+    found = [b for b in blocks if "void SysTick_Handler(void)" in b]
+    return {("exact" if "PAPER_NR" in b else "filter"): b for b in found} if len(found) == 2 else {}
+
+
+def paper_folder(tmp_path, reference: str):
+    from cfgen import generate
+    from cfgen import spec as specmod
+
+    with open(ROOT / "examples" / "paper.toml", "rb") as fh:
+        d = tomllib.load(fh)
+    d["design"] = {"reference": reference}
+    out = tmp_path / reference
+    generate.build(specmod.from_dict(d), out)
+    return out
+
+
+@pytest.mark.parametrize("reference", ["filter", "exact"])
+def test_readme_interrupt_example_compiles_for_both_forms_of_step(tmp_path, reference):
+    from conftest import STRICT, compile_c
+
+    examples = readme_interrupt_examples()
+    assert sorted(examples) == ["exact", "filter"], "the README must show the interrupt for both forms"
+    folder = paper_folder(tmp_path, reference)
+    body = examples[reference].replace('#include "paper.h"\n', "")
+    (tmp_path / "isr.c").write_text(STUBS + REFERENCE[reference] + body)
+    compile_c([*STRICT, f"-I{folder}", "-c", "isr.c"], cwd=tmp_path)
+
+
+@pytest.mark.parametrize("reference", ["filter", "exact"])
+def test_readme_api_prototypes_are_the_header_s(tmp_path, reference):
+    text = (ROOT / "README.md").read_text()
+    api = re.search(r"## The C API\n.*?```c\n(.*?)```", text, re.S)
+    assert api
+    header = " ".join((paper_folder(tmp_path, reference) / "paper.h").read_text().split())
+    wanted = "const NAME_real r[NAME_NR]" if reference == "exact" else "NAME_real y_r,"
+    protos = [p for p in re.findall(r"^NAME_status NAME_(?:output|step)\(.*?;", api.group(1), re.M) if wanted in p]
+    assert len(protos) == 2, protos
+    for p in protos:
+        assert p.replace("NAME_N", "PAPER_N").replace("NAME", "paper") in header
