@@ -29,6 +29,7 @@ the user's, is what generated files carry. See docs/expressions.md.
 from __future__ import annotations
 
 import ast
+import copy
 import math
 import re
 from collections.abc import Callable
@@ -546,3 +547,23 @@ def _d(node: ast.AST, name: str) -> ast.expr:
         "abs": lambda: _call("sign", a),
     }
     return _mul(outer[fn](), da)
+
+
+def bind(e: Expr, values: dict[str, float]) -> Expr:
+    """The expression with the names in `values` replaced by those numbers (named plant parameters
+    at their nominal values: what the controller is built from). The text stays the user's, so a
+    spec written back (Spec.to_dict) keeps the parameter names; the tree, and so everything printed
+    or lowered from it, holds the numbers."""
+    if not e.names & values.keys():
+        return e
+
+    class _Bind(ast.NodeTransformer):
+        def visit_Name(self, node: ast.Name) -> ast.AST:
+            if node.id not in values:
+                return node
+            v = float(values[node.id])
+            const = ast.copy_location(ast.Constant(abs(v)), node)
+            return ast.copy_location(ast.UnaryOp(ast.USub(), const), node) if v < 0 else const
+
+    tree = _Bind().visit(copy.deepcopy(e.tree))
+    return Expr(e.text, tree, e.names - values.keys())

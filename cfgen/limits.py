@@ -69,7 +69,7 @@ RANGES: dict[str, Range] = {
     "uncertainty.f_scale": Range(0.0, 100.0),
     "uncertainty.noise": Range(0.0, 1e6),
     "uncertainty.x0_offset": Range(0.0, 1e9),
-    "uncertainty.scale": Range(1e-12, 1e9),
+    "uncertainty.scale": Range(1e-12, 1e6),
     "uncertainty.tolerance": Range(1e-6, 10.0),
 }
 MAX_DELAY = 100  # [uncertainty] delay: samples of delay on u, at most

@@ -23,7 +23,7 @@ from dataclasses import MISSING, Field, dataclass, field, fields, is_dataclass, 
 from pathlib import Path
 from typing import Any
 
-from . import expr, integrators, limits, text
+from . import expr, integrators, limits, text, uncertainty
 from .errors import SpecError
 from .limits import INTEGRATOR_COST, MAX_OPERATIONS, RANGES, WIDTH_PER_SPACING, Range, narrow_width, operations_estimate  # noqa: F401
 from .limits import fmt as _fmt
@@ -51,6 +51,10 @@ class Plant:
     f: tuple[expr.Expr, ...]
     units: tuple[str, ...] | None = None
     input_unit: str | None = None
+    # [plant.parameters]: named parameters of f and g, which hold them at their nominal values
+    # (cfgen.uncertainty; the simulated plant of a campaign draws them)
+    parameters: tuple[uncertainty.Parameter, ...] = field(
+        default=(), metadata={"writer": uncertainty.parameters_to_toml})
 
 
 @dataclass(frozen=True)
@@ -178,6 +182,9 @@ class Spec:
     actuator: Actuator = field(default_factory=Actuator)
     guard: Guard = field(default_factory=Guard)
     design: Design = field(default_factory=Design, metadata={"omit_empty": True})  # [design]
+    # [uncertainty]: the plant that may be (simulation only); its defaults when the spec has none
+    uncertainty: uncertainty.Uncertainty = field(default_factory=uncertainty.Uncertainty,
+                                                 metadata={"writer": uncertainty.to_toml})
     # the file it came from, for error messages; not part of the content
     source: str = field(default="", compare=False, repr=False, metadata={"toml": False})
 
@@ -207,8 +214,10 @@ class Spec:
         for f, v in _content(self):
             if "section" in f.metadata:
                 out.setdefault(f.metadata["section"], {})[f.metadata.get("key", f.name)] = _toml(v)
+            elif "writer" in f.metadata:
+                out[f.name] = f.metadata["writer"](v)
             elif is_dataclass(v):
-                section = {g.metadata.get("key", g.name): _toml(w) for g, w in _content(v)}
+                section = {g.metadata.get("key", g.name): _written(g, w) for g, w in _content(v)}
                 if section or not f.metadata.get("omit_empty"):
                     out[f.name] = section
             else:
@@ -217,15 +226,22 @@ class Spec:
 
 
 def _content(obj: Any) -> Iterator[tuple[Field, Any]]:
-    """(field, value) of each key of dataclass `obj` that to_dict writes."""
+    """(field, value) of each key of dataclass `obj` that to_dict writes (a field with a `writer`
+    is left out when its writer gives nothing)."""
     for f in fields(obj):
         v = getattr(obj, f.name)
         derived = f.metadata.get("derived_from")
         if (not f.metadata.get("toml", True) or v is None or (isinstance(v, float) and not math.isfinite(v))
                 or (f.metadata.get("omit_default") and v == f.default)
-                or (derived is not None and getattr(obj, derived) is not None)):
+                or (derived is not None and getattr(obj, derived) is not None)
+                or ("writer" in f.metadata and not f.metadata["writer"](v))):
             continue
         yield f, v
+
+
+def _written(f: Field, v: Any) -> Any:
+    """A section key's TOML content: its writer's, or the value's."""
+    return f.metadata["writer"](v) if "writer" in f.metadata else _toml(v)
 
 
 def _toml(v: Any) -> Any:
@@ -358,8 +374,10 @@ class _Reader:
         self.budget(n, rbf.nodes, codegen)
         actuator = self.actuator(self.table(d, "actuator", keys(Actuator), required=False))
         guard = self.guard(self.table(d, "guard", keys(Guard), required=False), n)
+        unc = uncertainty.read(d.get("uncertainty"), n, plant.states, plant.parameters, rbf.centers,
+                               self.where("uncertainty"))
         return Spec(name, plant, y_r, filt, comp, control, rbf, initial, codegen, actuator, guard, design,
-                    self.source)
+                    unc, self.source)
 
     def theta_max(self, t: dict, n: int, network: str) -> tuple[float, ...] | None:
         """[control] theta_max: one bound or one per step; default none (norm) or THETA_MAX_WEIGHTS."""
@@ -384,9 +402,12 @@ class _Reader:
         for key in ("g", "f"):
             if key not in p:
                 raise SpecError(self.where(f"plant.{key}"), "missing key")
-        g = tuple(expr.parse(t, set(states), self.where(f"plant.g[{i + 1}]"))
+        params = (uncertainty.read_parameters(p["parameters"], self.where("plant.parameters"),
+                                              set(states) | set(expr.RESERVED)) if "parameters" in p else ())
+        names, nominal = set(states) | {q.name for q in params}, uncertainty.nominal_of(params)
+        g = tuple(expr.bind(expr.parse(t, names, self.where(f"plant.g[{i + 1}]")), nominal)
                   for i, t in enumerate(self.items(p, "plant.g", "g", n)))
-        f = tuple(expr.parse(t, set(states), self.where(f"plant.f[{i + 1}]"))
+        f = tuple(expr.bind(expr.parse(t, names, self.where(f"plant.f[{i + 1}]")), nominal)
                   for i, t in enumerate(self.items(p, "plant.f", "f", n)))
         units = default(Plant, "units")
         if "units" in p:
@@ -394,7 +415,7 @@ class _Reader:
                           for i, u in enumerate(self.strings(p, "plant.units", "units", n)))
         input_unit = (text.check_text(p["input_unit"], self.where("plant.input_unit")) if "input_unit" in p
                       else default(Plant, "input_unit"))
-        return Plant(n, states, g, f, units, input_unit)
+        return Plant(n, states, g, f, units, input_unit, params)
 
     def rbf(self, t: dict, n: int) -> Rbf:
         nodes = self.integer(t, "rbf.nodes", "nodes", lo=1, hi=MAX_NODES)

@@ -269,6 +269,31 @@ CASES: list[tuple[dict[str, Any], str]] = [
     ({"guard.safe_u": "none"}, "guard.safe_u"),
     ({"guard.safe_u": 0}, "guard.safe_u"),
     ({"guard.bogus": 1}, "guard.bogus"),
+    # -- plant parameters and the uncertainty (cfgen.uncertainty)
+    ({"plant.parameters": 5}, "plant.parameters"),
+    ({"plant.parameters.x1": {"nominal": 1}}, "plant.parameters.x1"),
+    ({"plant.parameters.sin": {"nominal": 1}}, "plant.parameters.sin"),
+    ({"plant.parameters.m": {"range": [0, 1]}}, "plant.parameters.m.nominal"),
+    ({"plant.parameters.m": {"nominal": 1, "range": [2, 3]}}, "plant.parameters.m.range"),
+    ({"plant.parameters.m": {"nominal": 1, "range": [0]}}, "plant.parameters.m.range"),
+    ({"plant.parameters.m": {"nominal": 1, "sd": -1}}, "plant.parameters.m.sd"),
+    ({"plant.parameters.m": {"nominal": 1, "colour": 2}}, "plant.parameters.m.colour"),
+    ({"plant.parameters.m": {"nominal": 1e10}}, "plant.parameters.m.nominal"),
+    ({"plant.f": ["q*x1^2", "x1"]}, "plant.f[1]"),  # not a parameter
+    ({"uncertainty": 5}, "uncertainty"),
+    ({"uncertainty.bogus": 1}, "uncertainty.bogus"),
+    ({"uncertainty.f_scale": [2, 1]}, "uncertainty.f_scale"),
+    ({"uncertainty.f_scale": [-1, 2]}, "uncertainty.f_scale"),
+    ({"uncertainty.f_scale": [1, 2, 3]}, "uncertainty.f_scale"),
+    ({"uncertainty.noise": -1}, "uncertainty.noise"),
+    ({"uncertainty.noise": [1, 2, 3]}, "uncertainty.noise"),
+    ({"uncertainty.delay": 1.5}, "uncertainty.delay"),
+    ({"uncertainty.delay": 1000}, "uncertainty.delay"),
+    ({"uncertainty.x0_offset": "a"}, "uncertainty.x0_offset"),
+    ({"uncertainty.disturbance": ["0"]}, "uncertainty.disturbance"),
+    ({"uncertainty.disturbance": ["0", "y*t"]}, "uncertainty.disturbance[2]"),
+    ({"uncertainty.tolerance": 0}, "uncertainty.tolerance"),
+    ({"uncertainty.scale": [1, 0]}, "uncertainty.scale[2]"),
 ]
 
 
@@ -401,6 +426,11 @@ def test_every_range_is_stated_and_its_ends_are_accepted(paper_dict):
                 d["rbf"].update(nodes=1, width=v)
             elif key.startswith(("actuator.", "guard.x_")):
                 d[section] = {name: v}
+            elif key == "plant.parameters":
+                lo, hi = min(v, 0.0), max(v, 0.0)
+                d["plant"]["parameters"] = {"m": {"nominal": v, "range": [lo, hi]}}
+            elif key == "uncertainty.f_scale":
+                d["uncertainty"] = {"f_scale": [v, v]}
             else:
                 d.setdefault(section, {})[name] = v
             if ok:
@@ -408,7 +438,9 @@ def test_every_range_is_stated_and_its_ends_are_accepted(paper_dict):
             else:
                 with pytest.raises(SpecError) as info:
                     specmod.from_dict(d, source="r.toml")
-                assert info.value.where in (f"r.toml: {key}", f"r.toml: {key}[1]"), (key, v, str(info.value))
+                assert info.value.where in (f"r.toml: {key}", f"r.toml: {key}[1]") or (
+                    key == "plant.parameters" and info.value.where == "r.toml: plant.parameters.m.nominal"), \
+                    (key, v, str(info.value))
 
 
 def test_the_ranges_are_documented():

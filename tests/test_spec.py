@@ -107,7 +107,7 @@ CASES = [
     ("rbf.nodes", 0, "rbf.nodes: must be between 1 and"),
     ("plant.order", 0, "plant.order: must be between 1 and"),
     ("compensation.c", 0, "compensation.c: must be > 0"),
-    ("plant.colour", "red", "plant.colour: unknown key (expected one of: order, states, g, f, units, input_unit)"),
+    ("plant.colour", "red", "plant.colour: unknown key (expected one of: order, states, g, f, units, input_unit, parameters)"),
     ("codegen.real", "half", "codegen.real: expected one of double, float, got 'half'"),
     ("codegen.integrator", "leapfrog", "codegen.integrator: expected one of"),
     ("name", "9lives", "name: '9lives' is not a plain C identifier"),
