@@ -20,6 +20,7 @@ import casadi as ca
 
 from . import cprint, model
 from .folder import load_spec
+from .spec import Spec
 from .templating import environment
 from .toolchain import host_cc
 
@@ -45,20 +46,26 @@ class Result:
         return {k: int(self.values[k]) for k in STATUS_KEYS}
 
 
-def source(folder: str | Path) -> str:
-    """The harness C for the folder's spec (its reference y_r(t) printed in double)."""
-    spec = load_spec(Path(folder))
+def reference_source(spec: Spec, name: str = "reference_kernel") -> str:
+    """`static void NAME(double t, double *y_r)` (with reference = exact `double *r`: r[0] = y_r(t),
+    r[1] = y_r'(t)): the spec's reference printed in double, whatever its real type."""
     m = model.build(spec)
     exact = spec.design.reference == "exact"  # the reference kernel gives r = (y_r, y_r')
     ref_fn = ca.Function("reference", [m.t], [ca.vertcat(m.y_r, m.dy_r) if exact else m.y_r], ["t"], ["y_r"],
                          {"cse": True})
-    reference = cprint.print_function(
-        ref_fn, "reference_kernel", f"double t, double *{'r' if exact else 'y_r'}", "double", "double",
+    return cprint.print_function(
+        ref_fn, name, f"double t, double *{'r' if exact else 'y_r'}", "double", "double",
         [lambda k: "t"], [(lambda k: f"r[{k}]") if exact else (lambda k: "*y_r")],
-        [lambda k: "y_r(t)" if k == 0 else "y_r'(t)"], ("t",))
+        [lambda k: "y_r(t)" if k == 0 else "y_r'(t)"], ("t",)).text
+
+
+def source(folder: str | Path) -> str:
+    """The harness C for the folder's spec (its reference y_r(t) printed in double)."""
+    spec = load_spec(Path(folder))
+    exact = spec.design.reference == "exact"  # the reference kernel gives r = (y_r, y_r')
     return environment().get_template("closed_loop.c.j2").render(
         p=spec.name, x0=", ".join(repr(float(v)) for v in spec.initial.x),
-        dt=repr(float(spec.codegen.dt)), reference=reference.text, exact=exact,
+        dt=repr(float(spec.codegen.dt)), reference=reference_source(spec), exact=exact,
         theta_cols=spec.rbf.nodes + 1 if spec.design.network == "weights" else 0)
 
 
