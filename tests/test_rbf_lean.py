@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 from conftest import STRICT, STRICT_FLOAT, build, compile_c
 
+from cfgen import family
 from cfgen import spec as specmod
 from cfgen.reference import Reference
 
@@ -85,7 +86,9 @@ def agree(c: np.ndarray, ref: np.ndarray, real: str, nodes: int) -> float:
     return float(np.max(np.abs(c - ref) / np.maximum(np.abs(ref), floor)))
 
 
-FLOAT_TOL = 64 * float(np.finfo(np.float32).eps)  # 7.6e-6: float rounding of the exponents up to ~80
+# 3.1e-5: a few float roundings of exponents up to ~80 (beyond it the terms fall below the floor of
+# `agree`); measured up to 150 FLT_EPSILON (docs/rbf.md), the direct sum in float up to 100
+FLOAT_TOL = 256 * float(np.finfo(np.float32).eps)
 
 
 def spec_of(paper: dict, name: str, real: str = "double", **rbf) -> specmod.Spec:
@@ -99,19 +102,41 @@ def spec_of(paper: dict, name: str, real: str = "double", **rbf) -> specmod.Spec
     return specmod.from_dict(d)
 
 
-def check(sp, tmp_path: Path, count: int = 1500, seed: int = 1) -> str:
+def edge(sp, count: int, seed: int) -> np.ndarray:
+    """Points where the float error is largest: beyond the grid [lo, hi] (one range), with the exponent
+    sum_k a (|x_k| - hi)^2 of the nearest corner spread over all n coordinates between 40 and 95 (the
+    terms underflow near 87), and as many with every |x_k| in 4..10 (the band of issue #18)."""
+    rng = np.random.default_rng(seed)
+    n, hi, a = sp.n, max(abs(v) for v in sp.rbf.range), 2.0 / sp.rbf.width ** 2
+    shares = rng.dirichlet(np.ones(n), count)
+    beyond = np.sqrt(shares * rng.uniform(40.0, 95.0, (count, 1)) / a)
+    band = rng.uniform(4.0, 10.0, (count, n))
+    return np.vstack([hi + beyond, band]) * rng.choice([-1.0, 1.0], (2 * count, n))
+
+
+def points(sp, count: int, seed: int, edges: int = 0) -> np.ndarray:
+    """The sweep, and `edges` edge points of each kind; in float rounded to float, as the C sees x."""
+    xs = np.vstack([sweep(sp.n, count, seed), edge(sp, edges, seed)]) if edges else sweep(sp.n, count, seed)
+    return xs.astype(np.float32).astype(np.float64) if sp.codegen.real == "float" else xs
+
+
+def measure(sp, tmp_path: Path, count: int = 1500, seed: int = 1, edges: int = 0) -> tuple[float, str]:
+    """The largest relative error of the compiled NAME_rbf over the sweep (and `edges` edge points
+    of each kind), and the text of NAME.c."""
     folder = build(sp, tmp_path)
     weights = sp.design.network == "weights"
     mp = sp.name.upper()  # the macros' prefix
     size = f"{mp}_N * {mp}_NODES" if weights else f"{mp}_N"
-    xs = sweep(sp.n, count, seed)
-    if sp.codegen.real == "float":  # the C sees x rounded to float: so does the reference
-        xs = xs.astype(np.float32).astype(np.float64)
+    xs = points(sp, count, seed, edges)
     c = rbf_of(folder, sp.name, size, xs, sp.codegen.real)
-    err = agree(c, direct(sp, xs), sp.codegen.real, sp.rbf.nodes)
+    return agree(c, direct(sp, xs), sp.codegen.real, sp.rbf.nodes), (folder / f"{sp.name}.c").read_text()
+
+
+def check(sp, tmp_path: Path, count: int = 1500, seed: int = 1, edges: int = 0) -> str:
+    err, text = measure(sp, tmp_path, count, seed, edges)
     tol = 1e-12 if sp.codegen.real == "double" else FLOAT_TOL
     assert err <= tol, f"{sp.name}: relative error {err:.3g} > {tol:.3g}"
-    return (folder / f"{sp.name}.c").read_text()
+    return text
 
 
 def exp_calls(text: str) -> int:
@@ -154,3 +179,64 @@ def test_large_explicit_network_loops_over_a_table(paper_dict, tmp_path):
     text = check(spec_of(paper_dict, "ltab", centers=centers), tmp_path, count=600, seed=5)
     assert "static const ltab_real centers[60][LTAB_N]" in text
     assert exp_calls(text) == 1  # the loop's one call
+
+
+ORDERS = (2, 4, 8, specmod.MAX_ORDER)  # issue #18: 2, 4, 8 and the largest order a spec may have
+
+
+def order_spec(n: int, real: str) -> specmod.Spec:
+    """The built-in order-n plant (cfgen/family.py) with the paper's design and RBF grid, Euler."""
+    d = family.spec(n).to_dict()
+    d["name"] = f"lo{n}_{real[0]}"
+    d.pop("design", None)
+    d["codegen"] = {"real": real, "dt": 0.001, "integrator": "euler"}
+    d["initial"].pop("xi", None)
+    return specmod.from_dict(d)
+
+
+@pytest.mark.parametrize("real", ["double", "float"])
+@pytest.mark.parametrize("n", ORDERS)
+def test_grid_recurrence_bound_holds_at_every_order(tmp_path, n, real):
+    """Issue #18: in float the error grows with n (1.7e-5 at n = 8 in |x_k| = 4..10, over the 64
+    FLT_EPSILON docs/rbf.md stated): the stated bound, FLOAT_TOL, at n = 2, 4, 8 and the largest order,
+    with the points where it is largest."""
+    sp = order_spec(n, real)
+    assert sp.rbf.range is not None and "_rbf_walk" in check(sp, tmp_path, count=600, seed=n, edges=EDGES)
+
+
+EDGES = 1500  # edge points of each kind per order
+
+
+def order_table() -> str:
+    """The errors docs/rbf.md quotes: the largest over the sweep and the edge points, per order and real."""
+    import tempfile
+
+    eps = float(np.finfo(np.float32).eps)
+    rows = ["| n | double | float | float / FLT_EPSILON | direct sum in float / FLT_EPSILON |",
+            "|---:|---:|---:|---:|---:|"]
+    with tempfile.TemporaryDirectory(prefix="cfgen-rbf-") as tmp:
+        for n in ORDERS:
+            errs = {real: measure(order_spec(n, real), Path(tmp) / real, count=600, seed=n, edges=EDGES)[0]
+                    for real in ("double", "float")}
+            sp = order_spec(n, "float")
+            xs = points(sp, 600, n, EDGES)
+            plain = agree(direct_float(sp, xs), direct(sp, xs), "float", sp.rbf.nodes)
+            rows.append(f"| {n} | {errs['double']:.2g} | {errs['float']:.2g} | {errs['float'] / eps:.0f} "
+                        f"| {plain / eps:.0f} |")
+    return "\n".join(rows)
+
+
+def direct_float(sp, xs: np.ndarray) -> np.ndarray:
+    """Psi_1..Psi_n by the direct sum (N exp calls each) in NumPy float32: the yardstick of the float error."""
+    f = np.float32
+    mu, a = np.array(sp.rbf.centers, dtype=f), f(2.0) / f(sp.rbf.width) ** 2
+    out = []
+    for x in xs.astype(f):
+        with np.errstate(over="ignore"):  # x = 1e30: the square is inf, the term 0, as in the reference
+            cum = np.cumsum((x[None, :] - mu) ** 2, axis=1, dtype=f)  # |xbar_i - mu_j|^2 for i = 1..n
+        out.append(np.sum(np.exp(-a * cum), axis=0, dtype=f))
+    return np.array(out, dtype=np.float64)
+
+
+if __name__ == "__main__":  # .venv/bin/python tests/test_rbf_lean.py: the table of docs/rbf.md
+    print(order_table())
