@@ -1,5 +1,4 @@
-"""The command line: `cfgen build`, `cfgen verify`, `cfgen simulate`, `cfgen check`, `cfgen tune`,
-`cfgen prove`.
+"""The command line: `cfgen build`, `cfgen verify`, `cfgen simulate`, `cfgen check`, `cfgen tune`, `cfgen fmu`.
 
 User errors print one line on stderr and exit with status 2, with nothing written;
 SIGINT exits with 130 (the handler is installed by cfgen/__main__.py, the entry point);
@@ -65,6 +64,9 @@ def _parser() -> argparse.ArgumentParser:
                         "instructions on its emulator")
     b.add_argument("--clock-hz", type=_clock_hz, default=None, metavar="HZ",
                    help="the clock the CPU load is stated for (default: the target's, 168 MHz for cortex-m4)")
+    b.add_argument("--fmu", nargs="?", const=True, type=Path, metavar="FMUDIR",
+                   help="also write the FMI 2.0 co-simulation FMUs of the controller and of the closed loop "
+                        "into FMUDIR (default fmu/NAME; docs/fmu.md)")
     v = sub.add_parser("verify", help="compile a generated folder and compare it with the Python reference")
     v.add_argument("folder", type=Path)
     v.add_argument("--points", type=int, default=1000, help="random evaluation points (default 1000)")
@@ -126,11 +128,14 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--keep-design", action="store_true", help="keep the spec's design options; tune numbers only")
     t.add_argument("--jobs", type=int, metavar="J", help="parallel C loops (default: 2 or the CPU count)")
     t.add_argument("--force", action="store_true", help="overwrite --out if it exists")
-    pr = sub.add_parser("prove", help="prove with Frama-C/Eva that NAME.c has no run-time errors",
-                        description="Frama-C's Eva on DIR/NAME.c for any input and state the design allows "
-                        "(docs/verification.md); each alarm is listed. Exit status 0: none, 1: alarms, 2: a user "
-                        "error (no frama-c: apt-get install frama-c-base).")
-    pr.add_argument("folder", type=Path, metavar="DIR", help="a generated folder")
+    fm = sub.add_parser("fmu", help="FMI 2.0 co-simulation FMUs of a generated folder (docs/fmu.md)",
+                        description="Write NAME.fmu (the controller: inputs x and the reference, outputs u and "
+                        "its status) and NAME_loop.fmu (the closed loop with the spec's plant) of a folder "
+                        "cfgen generated, as one folder FMUDIR (default fmu/NAME).")
+    fm.add_argument("folder", type=Path, help="a folder cfgen build wrote")
+    fm.add_argument("--out", type=Path, metavar="FMUDIR", help="output folder (default fmu/NAME)")
+    fm.add_argument("--force", action="store_true",
+                    help="if FMUDIR holds anything cfgen did not write, move it aside whole instead of refusing")
     return ap
 
 
@@ -157,6 +162,9 @@ def cmd_build(args) -> int:
 
     text.check_macro_name(sp.name, "name", sibling_names(out))  # Paper beside paper: the same PAPER_ macros
     notes = output.prepare(out, args.force)  # refuse the folder before any work
+    fmu_out = _fmu_out(args.fmu, sp.name, out)
+    if fmu_out is not None:
+        notes += output.prepare(fmu_out, args.force)
     try:
         gen = generate.generate(sp, target=args.target, clock_hz=args.clock_hz)
         from . import check  # the linearized loop at the initial state
@@ -174,6 +182,8 @@ def cmd_build(args) -> int:
           f"{sp.codegen.integrator}) in {out}")
     for f in written.files:
         print(f"  wrote {f}")
+    if fmu_out is not None:
+        _print_fmus(out, fmu_out, args.force)
     ops = gen.operations
     print(f"  state: {gen.state_size} reals; operations: output {ops['output']}, derivative {ops['derivative']}, "
           f"step {ops['step']}, plant {ops['plant']}")
@@ -193,6 +203,35 @@ def cmd_build(args) -> int:
         if sp.codegen.real == "float" and leaks:
             print(f"cfgen: error: the float build uses double precision: {', '.join(leaks)}", file=sys.stderr)
             return 1
+    return 0
+
+
+def _fmu_out(given: Path | bool | None, name: str, out: Path) -> Path | None:
+    """The FMU folder of `cfgen build --fmu [FMUDIR]` (None without --fmu, fmu/NAME for a bare --fmu);
+    never the controller's folder."""
+    if given is None:
+        return None
+    from . import fmu
+
+    target = fmu.default_out(name) if isinstance(given, bool) else given
+    if os.path.abspath(target) == os.path.abspath(out):
+        raise SpecError("--fmu", f"{target} is the controller's folder too; give the FMUs a folder of their own")
+    return target
+
+
+def _print_fmus(folder: Path, out: Path | None, force: bool) -> None:
+    from . import fmu
+
+    written = fmu.write(folder, out, force)
+    for note in written.notes:
+        print(f"cfgen: note: {note}", file=sys.stderr)
+    print(f"cfgen: wrote the FMI 2.0 co-simulation FMUs of '{folder}' in {written.folder}")
+    for f in written.files:
+        print(f"  wrote {f}")
+
+
+def cmd_fmu(args) -> int:
+    _print_fmus(args.folder, args.out, args.force)
     return 0
 
 
@@ -261,19 +300,12 @@ def cmd_tune(args) -> int:
     return 0
 
 
-def cmd_prove(args) -> int:
-    from . import prove
-
-    proof = prove.prove(args.folder)
-    print(proof.text())
-    return 0 if proof.ok else 1
-
-
 def main(argv: list[str] | None = None) -> int:
     try:
         args = _parser().parse_args(argv)
         return {"build": cmd_build, "verify": cmd_verify, "simulate": cmd_simulate,
-                "check": cmd_check, "tune": cmd_tune, "prove": cmd_prove}[args.command](args)
+                "check": cmd_check, "tune": cmd_tune,
+                "fmu": cmd_fmu}[args.command](args)
     except SpecError as exc:
         print(f"cfgen: error: {_one_line(str(exc))}", file=sys.stderr)
         return 2
