@@ -60,10 +60,11 @@ FUNCTIONS: dict[str, tuple[int, Callable[..., Any], Callable[..., Any]]] = {
     "abs": (1, ca.fabs, np.abs),
     "sign": (1, ca.sign, np.sign),
     "atan2": (2, ca.atan2, np.arctan2),
-    "min": (2, ca.fmin, np.minimum),
-    "max": (2, ca.fmax, np.maximum),
+    "min": (2, ca.fmin, np.fmin),  # C99 fmin/fmax on both sides: one NaN argument gives the other
+    "max": (2, ca.fmax, np.fmax),
     "pow": (2, lambda a, b: a**b, np.power),
 }
+BUILTIN = frozenset(FUNCTIONS)  # each a single CasADi operation (pow: a**b); a registered one is not
 CONSTANTS: dict[str, float] = {"pi": math.pi}
 RESERVED = frozenset(FUNCTIONS) | frozenset(CONSTANTS) | {"t"}
 
@@ -338,15 +339,43 @@ def _lower(node: ast.AST, env: dict[str, Any], lib: int) -> Any:
         return _value(node)
     if isinstance(node, ast.Name):
         return CONSTANTS[node.id] if node.id in CONSTANTS else env[node.id]
+    return apply(node, [_lower(a, env, lib) for a in operands(node)], lib)
+
+
+def operands(node: ast.AST) -> list[ast.expr]:
+    """The operands of an operation node of a checked tree (none for a number or a name)."""
     if isinstance(node, ast.BinOp):
-        return _BINOPS[type(node.op)](_lower(node.left, env, lib), _lower(node.right, env, lib))
+        return [node.left, node.right]
     if isinstance(node, ast.UnaryOp):
-        v = _lower(node.operand, env, lib)
-        return -v if isinstance(node.op, ast.USub) else v
+        return [node.operand]
+    return list(node.args) if isinstance(node, ast.Call) else []
+
+
+def apply(node: ast.AST, args: list[Any], lib: int = 1) -> Any:
+    """The operation of `node` (an operation of a checked tree) on the values `args` of its operands,
+    on CasADi SX (lib 1) or NumPy (lib 2)."""
+    if isinstance(node, ast.BinOp):
+        return _BINOPS[type(node.op)](args[0], args[1])
+    if isinstance(node, ast.UnaryOp):
+        return -args[0] if isinstance(node.op, ast.USub) else args[0]
     assert isinstance(node, ast.Call) and isinstance(node.func, ast.Name)
     fn = FUNCTIONS[node.func.id][1 if lib == 1 else 2]
     assert callable(fn)
-    return fn(*(_lower(a, env, lib) for a in node.args))
+    return fn(*args)
+
+
+def operations(e: Expr) -> list[ast.expr]:
+    """The operation nodes of an expression's tree, operands before the operation (post-order)."""
+    out: list[ast.expr] = []
+
+    def walk(node: ast.expr) -> None:
+        for a in operands(node):
+            walk(a)
+        if operands(node):
+            out.append(node)
+
+    walk(e.tree)
+    return out
 
 
 def affine(a: Expr, w: str, b: Expr) -> Expr:

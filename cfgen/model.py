@@ -20,11 +20,15 @@ floor on part of the range.
 
 from __future__ import annotations
 
+import ast
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 
+from . import expr
 from .errors import SpecError
 from .spec import Spec
 
@@ -50,16 +54,35 @@ class Model:
         return ca.jacobian(self.y_r, self.t)
 
 
+@contextmanager
+def as_written() -> Iterator[None]:
+    """CasADi builds SX without simplifying on the fly meanwhile: x2/x2 stays a division, 0*x1 a product."""
+    before = ca.GlobalOptions.getSimplificationOnTheFly()
+    ca.GlobalOptions.setSimplificationOnTheFly(False)
+    try:
+        yield
+    finally:
+        ca.GlobalOptions.setSimplificationOnTheFly(before)
+
+
+def _lower_all(spec: Spec, x: ca.SX, t: ca.SX) -> tuple[tuple[ca.SX, ...], tuple[ca.SX, ...], ca.SX]:
+    """f, g and y_r of the spec as SX."""
+    env = {name: x[i] for i, name in enumerate(spec.plant.states)}
+    f = tuple(ca.SX(e.lower(env)) for e in spec.plant.f)
+    g = tuple(ca.SX(e.lower(env)) for e in spec.plant.g)
+    return f, g, ca.SX(spec.y_r.lower({"t": t}))
+
+
 def build(spec: Spec) -> Model:
-    """Lower the spec's expressions to SX and check the strict-feedback structure."""
+    """Lower the spec's expressions to SX and check the strict-feedback structure.
+
+    The model holds them as written (`as_written`), what the C computes; the checks read them as
+    CasADi simplifies them, so that x2 - x2 does not depend on x2 and log(x1 - x1) is -inf."""
     n = spec.n
     states = spec.plant.states
     x = ca.SX.sym("x", n)
-    env = {name: x[i] for i, name in enumerate(states)}
     t = ca.SX.sym("t")
-    f = tuple(ca.SX(e.lower(env)) for e in spec.plant.f)
-    g = tuple(ca.SX(e.lower(env)) for e in spec.plant.g)
-    y_r = ca.SX(spec.y_r.lower({"t": t}))
+    f, g, y_r = _lower_all(spec, x, t)
     for key, e, v, sx in ([(f"plant.f[{i + 1}]", spec.plant.f[i], x, fi) for i, fi in enumerate(f)]
                           + [(f"plant.g[{i + 1}]", spec.plant.g[i], x, gi) for i, gi in enumerate(g)]
                           + [("reference.y_r", spec.y_r, t, y_r)]):
@@ -77,7 +100,60 @@ def build(spec: Spec) -> Model:
                         f"but strict-feedback form allows only {_span(states, i)}",
                     )
     warnings = tuple(w for i, gi in enumerate(g) if (w := gain_check(spec, i, gi, x)))
+    env = {name: x[i] for i, name in enumerate(states)}
+    for key, e, names in ([(f"plant.f[{i + 1}]", fi, env) for i, fi in enumerate(spec.plant.f)]
+                          + [(f"plant.g[{i + 1}]", gi, env) for i, gi in enumerate(spec.plant.g)]
+                          + [("reference.y_r", spec.y_r, {"t": t})]):
+        refuse_simplified_away(e, names, key)
     return Model(spec, x, t, f, g, y_r, warnings)
+
+
+def _keeps_value(node: ast.AST, args: list[ca.SX]) -> bool:
+    """Whether CasADi's rewrite of this operation keeps its value wherever it has one: -(-x) is x, a - (-b)
+    is a + b, and an
+    operation with a constant operand (x + 0 is x, 2*x is x + x, x^2 is sq(x), x^-1 is 1/x, x^0.5 is
+    sqrt(x): the same but for the sign of a zero and x = -inf) unless that constant is a zero factor
+    (0*x) or a zero numerator (0/x)."""
+    if isinstance(node, ast.UnaryOp):
+        return True
+    if isinstance(node, ast.BinOp) and not isinstance(node.op, ast.Pow) and any(a.is_op(ca.OP_NEG) for a in args):
+        return True  # a - (-b) is a + b, (-a)*(-b) is a*b: exactly
+    if not isinstance(node, ast.BinOp) or not any(a.is_constant() for a in args):
+        return False
+    if isinstance(node.op, ast.Mult):
+        return not any(a.is_constant() and float(a) == 0.0 for a in args)
+    return not (isinstance(node.op, ast.Div) and args[0].is_constant() and float(args[0]) == 0.0)
+
+
+def refuse_simplified_away(e: expr.Expr, env: dict[str, ca.SX], key: str) -> None:
+    """Refuse (SpecError naming `key`) an expression one of whose operations CasADi's simplification
+    replaces by a value that differs where the operation as written has none: x2/x2 is 1 in the C but
+    NaN at x2 = 0 in the reference, likewise x1 - x1 (inf - inf), 0*x1 (0*inf), 0/x1, x1*(1/x1),
+    log(exp(x1)) (overflow), sqrt(x1^2). Checked operation by operation, operands simplified as in the
+    C: each operation must be kept as written or rewritten only as in _KEEPS_VALUE."""
+    value: dict[int, ca.SX] = {}  # id(node) -> its SX, simplified: each operand lowered once
+
+    def lowered(node: ast.expr) -> ca.SX:
+        return value[id(node)] if id(node) in value else _lower_node(node, env)  # an operation or a leaf
+
+    for node in expr.operations(e):
+        args = [lowered(a) for a in expr.operands(node)]
+        simple = value[id(node)] = ca.SX(expr.apply(node, args))
+        if isinstance(node, ast.Call) and node.func.id not in expr.BUILTIN:  # type: ignore[attr-defined]
+            continue  # a registered function's own SX (register_function): its implementation, not a rewrite
+        with as_written():
+            kept = ca.SX(expr.apply(node, args))
+        if ca.is_equal(simple, kept, 1) or _keeps_value(node, args):
+            continue
+        to = f" to {float(simple):g}" if simple.is_constant() else ""
+        raise SpecError(key, f"CasADi simplifies '{expr.canonical(node)[:60]}'{to} in the C, which then differs "
+                             "from the expression as written where that has no value (0/0, inf - inf, 0*inf, "
+                             "overflow); write it simplified")
+
+
+def _lower_node(node: ast.expr, env: dict[str, ca.SX]) -> ca.SX:
+    """A subtree of a checked expression lowered onto SX (simplified, as in the C)."""
+    return ca.SX(expr.Expr(expr.canonical(node), node, frozenset()).lower(env))
 
 
 def _nonfinite_constant(expr: ca.SX, x: ca.SX) -> float | None:

@@ -89,6 +89,12 @@ CASES: list[tuple[dict[str, Any], str]] = [
     ({"plant.g": ["x2", "1"]}, "plant.g[1]"),
     ({"plant.g": ["0", "1"]}, "plant.g[1]"),
     ({"plant.g": ["1", "x1 - x1"]}, "plant.g[2]"),
+    # CasADi would simplify these where they have no value as written (docs/expressions.md)
+    ({"plant.g": ["1", "1 + x2/x2"]}, "plant.g[2]"),
+    ({"plant.g": ["1 + sin(x1)/sin(x1)", "1"]}, "plant.g[1]"),
+    ({"plant.f": ["0*exp(x1)", "x1"]}, "plant.f[1]"),
+    ({"plant.f": ["x1", "log(exp(x2))"]}, "plant.f[2]"),
+    ({"reference.y_r": "sin(t) + t/t"}, "reference.y_r"),
     ({"plant.g": ["1", "import os"]}, "plant.g[2]"),
     ({"plant.g": ["1", "__import__('os')"]}, "plant.g[2]"),
     ({"plant.g": ["1", "y"]}, "plant.g[2]"),

@@ -103,3 +103,47 @@ def test_a_registered_function_parses_lowers_prints_and_compiles(cube, tmp_path,
         generate.build(sp, tmp_path / sp.name)
         assert "cube(x1)" in (tmp_path / sp.name / f"{sp.name}.h").read_text()  # the header shows the gains
         check_folder(tmp_path / sp.name, real, tmp_path, points=100, duration=0.2)
+
+
+# -- what an expression computes: the same in the C and the reference (docs/expressions.md) ------
+def c_and_reference(paper_dict, tmp_path: Path, g2: str, name: str) -> tuple[CController, Reference]:
+    paper_dict["plant"]["g"] = ["1", g2]
+    paper_dict["rbf"]["nodes"] = 5
+    sp = specmod.from_dict(paper_dict).renamed(name)
+    generate.build(sp, tmp_path / name)
+    c = CController(tmp_path / name, workdir=tmp_path)
+    return c, Reference(c.spec)
+
+
+def agree_at(c: CController, ref: Reference, x: list[float]) -> tuple[float, float]:
+    """u of the C and of the reference at x (controller state zero, y_r = 0.5); their statuses must agree."""
+    s = np.zeros(c.nw)
+    u_c, u_r = c.output(s, x, 0.5), ref.output(s, x, 0.5)
+    assert c.status == ref.status, (x, c.status, ref.status)
+    return u_c, u_r
+
+
+def test_min_and_max_ignore_a_nan_argument_in_the_c_and_the_reference(paper_dict, tmp_path):
+    """C99 fmin/fmax on both sides: max(0.5, sqrt(x1)) is 0.5 where sqrt(x1) is NaN (x1 < 0), in the C
+    and in the reference alike (the reference's np.maximum made it NaN, and verify failed)."""
+    e = expr.parse("max(0.5, sqrt(x1)) + min(sqrt(x1), 2)", {"x1"}, "test")
+    with np.errstate(invalid="ignore"):
+        assert e.numpy(["x1"])(np.float64(-1.0)) == 2.5
+    c, ref = c_and_reference(paper_dict, tmp_path, "max(0.5, sqrt(x1))", "nanmax")
+    for x in ([-1.0, 0.2], [-0.01, -1.0], [0.81, 0.0], [4.0, 1.0]):
+        u_c, u_r = agree_at(c, ref, x)
+        assert np.isfinite(u_r) and abs(u_c - u_r) <= 1e-12 * max(1.0, abs(u_r)), (x, u_c, u_r)
+
+
+def test_an_expression_that_casadi_would_simplify_where_it_has_no_value_is_refused(paper_dict, tmp_path):
+    """x2/x2 is NaN at x2 = 0 in the reference, but CasADi simplified it to 1 in the C, which then accepted a
+    sample the reference refuses. Such an expression is refused in one line naming its key; the
+    rewrites that keep the value (x + 0, 2*x, x^2) are not."""
+    for key, changes in (("plant.g[2]", {"g": ["1", "1 + x2/x2"]}), ("plant.f[1]", {"f": ["x1 + 0*x1^2", "x2"]}),
+                         ("plant.f[2]", {"f": ["x1", "sqrt(x2^2) + x1*(1/x1)"]})):
+        d = {**paper_dict, "plant": {**paper_dict["plant"], **changes}}
+        with pytest.raises(SpecError) as info:
+            model.build(specmod.from_dict(d))
+        assert info.value.where == key and "\n" not in str(info.value), str(info.value)
+    d = {**paper_dict, "plant": {**paper_dict["plant"], "f": ["2*x1^2 + 0 + x1*1", "x1^0.5 + x2/2 - (-x2)"]}}
+    model.build(specmod.from_dict(d))
