@@ -1,4 +1,5 @@
-"""The command line: `cfgen build`, `cfgen verify`, `cfgen simulate`, `cfgen check`, `cfgen tune`, `cfgen fmu`.
+"""The command line: `cfgen build`, `cfgen verify`, `cfgen simulate`, `cfgen check`, `cfgen tune`,
+`cfgen prove`, `cfgen fmu`.
 
 User errors print one line on stderr and exit with status 2, with nothing written;
 SIGINT exits with 130 (the handler is installed by cfgen/__main__.py, the entry point);
@@ -128,6 +129,11 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--keep-design", action="store_true", help="keep the spec's design options; tune numbers only")
     t.add_argument("--jobs", type=int, metavar="J", help="parallel C loops (default: 2 or the CPU count)")
     t.add_argument("--force", action="store_true", help="overwrite --out if it exists")
+    pr = sub.add_parser("prove", help="prove with Frama-C/Eva that NAME.c has no run-time errors",
+                        description="Frama-C's Eva on DIR/NAME.c for any input and state the design allows "
+                        "(docs/verification.md); each alarm is listed. Exit status 0: none, 1: alarms, 2: a user "
+                        "error (no frama-c: apt-get install frama-c-base).")
+    pr.add_argument("folder", type=Path, metavar="DIR", help="a generated folder")
     fm = sub.add_parser("fmu", help="FMI 2.0 co-simulation FMUs of a generated folder (docs/fmu.md)",
                         description="Write NAME.fmu (the controller: inputs x and the reference, outputs u and "
                         "its status) and NAME_loop.fmu (the closed loop with the spec's plant) of a folder "
@@ -300,11 +306,19 @@ def cmd_tune(args) -> int:
     return 0
 
 
+def cmd_prove(args) -> int:
+    from . import prove
+
+    proof = prove.prove(args.folder)
+    print(proof.text())
+    return 0 if proof.ok else 1
+
+
 def main(argv: list[str] | None = None) -> int:
     try:
         args = _parser().parse_args(argv)
         return {"build": cmd_build, "verify": cmd_verify, "simulate": cmd_simulate,
-                "check": cmd_check, "tune": cmd_tune,
+                "check": cmd_check, "tune": cmd_tune, "prove": cmd_prove,
                 "fmu": cmd_fmu}[args.command](args)
     except SpecError as exc:
         print(f"cfgen: error: {_one_line(str(exc))}", file=sys.stderr)
