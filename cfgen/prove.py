@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import csv
 import io
+import os
 import re
 import shutil
 import subprocess
@@ -311,12 +312,17 @@ def command(exe: str, spec: Spec, c_file: str, harness: str, report: str) -> lis
             "-report-csv", report, *COVERAGE_OPTIONS]
 
 
-def _first_error(log: str) -> str:
-    """The first line of Frama-C's output that says what went wrong."""
+def _first_error(log: str, work: Path, folder: Path) -> str:
+    """Frama-C's first message that says what went wrong (a message: a "[plugin] ..." line and the
+    indented lines after it), on one line, with the copies' directory named as the folder."""
+    messages: list[list[str]] = []
     for line in log.splitlines():
-        if re.search(r"error|Error|User Error|fatal", line):
-            return line.strip()
-    return (log.strip().splitlines() or ["no output"])[-1].strip()
+        if line.startswith("[") or not messages:
+            messages.append([])
+        if line.strip():
+            messages[-1].append(line.strip())
+    bad = [m for m in messages if re.search(r"error|aborted|fatal", " ".join(m), re.I)] or messages or [["no output"]]
+    return " ".join(bad[0][:3]).replace(f"{work}{os.sep}", f"{folder}{os.sep}")
 
 
 def run_eva(folder: Path, spec: Spec) -> tuple[str, str, float]:
@@ -342,7 +348,8 @@ def run_eva(folder: Path, spec: Spec) -> tuple[str, str, float]:
         seconds = time.monotonic() - t0
         log = res.stdout + res.stderr
         if res.returncode != 0:
-            raise SpecError(str(folder / c_file), f"Frama-C stopped (exit {res.returncode}): {_first_error(log)}")
+            raise SpecError(str(folder / c_file),
+                            f"Frama-C stopped (exit {res.returncode}): {_first_error(log, work, folder)}")
         report = work / REPORT_FILE
         if not report.is_file():
             raise SpecError("frama-c", f"wrote no property report ({REPORT_FILE}): a version cfgen cannot read")

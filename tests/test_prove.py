@@ -111,6 +111,18 @@ def test_no_frama_c_is_one_line_naming_the_package(monkeypatch, tmp_path, capsys
     assert err.count("\n") == 1 and "frama-c-base" in err and "Traceback" not in err, err
 
 
+def test_c_that_frama_c_cannot_parse_is_one_line_naming_the_place(tmp_path, capsys):
+    folder = tmp_path / "paper"
+    shutil.copytree(GENERATED / "paper", folder)
+    lines = (folder / "paper.c").read_text().count("\n")
+    with (folder / "paper.c").open("a") as fh:
+        fh.write("int broken(\n")
+    assert cli.main(["prove", str(folder)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Frama-C stopped" in err, err
+    assert f"{folder}/paper.c:{lines + 1}: syntax error" in err, err
+
+
 def test_not_a_folder_is_a_user_error(tmp_path, capsys):
     assert cli.main(["prove", str(tmp_path)]) == 2
     assert "not a cfgen generated folder" in capsys.readouterr().err
