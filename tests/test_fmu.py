@@ -246,3 +246,23 @@ def test_cfgen_build_fmu_writes_both_fmus(tmp_path):
         assert validate_fmu(str(tmp_path / "fmu" / "order1" / name)) == []
     res = cfgen("build", "--order", 1, "--out", "o1", "--fmu", "o1", cwd=tmp_path)
     assert res.returncode == 2 and "a folder of their own" in res.stderr
+
+
+def test_the_spec_s_units_are_the_variables_units(tmp_path):
+    sp = specmod.load(ROOT / "examples" / "arm.toml")  # rad, rad/s, A; u in V
+    generate.build(sp, tmp_path / "arm")
+    for name, data in fmu.build(tmp_path / "arm").items():
+        (tmp_path / name).write_bytes(data)
+        assert validate_fmu(str(tmp_path / name)) == [], name
+        md = read_model_description(str(tmp_path / name))
+        units = {v.name: v.unit for v in md.modelVariables}
+        assert units == {"q": "rad", "w": "rad/s", "i": "A", "y_r": "rad", "u": "V", "status": None, "refused": None}
+        assert sorted(u.name for u in md.unitDefinitions) == ["A", "V", "rad", "rad/s"]
+
+
+def test_the_fmu_is_compiled_with_the_project_s_strict_flags():
+    from conftest import STRICT, STRICT_FLOAT
+
+    assert set(STRICT) - {"-std=c99"} <= set(fmu.WARNINGS) and "-Werror" in fmu.WARNINGS
+    assert set(STRICT_FLOAT) - set(STRICT) <= set(fmu.FLOAT_WARNINGS)
+    assert "-ffp-contract=off" in fmu.CFLAGS  # the binding's: bit for bit the loop of cfgen simulate --c
