@@ -145,6 +145,9 @@ def _parser() -> argparse.ArgumentParser:
     return ap
 
 
+    from .campaign import command as robust
+
+    robust.add_parser(sub)
 def _clock_hz(value: str) -> float:
     """--clock-hz: a clock between 1 kHz and 10 GHz (argparse's one-line error otherwise)."""
     try:
@@ -319,7 +322,7 @@ def main(argv: list[str] | None = None) -> int:
         args = _parser().parse_args(argv)
         return {"build": cmd_build, "verify": cmd_verify, "simulate": cmd_simulate,
                 "check": cmd_check, "tune": cmd_tune, "prove": cmd_prove,
-                "fmu": cmd_fmu}[args.command](args)
+                "fmu": cmd_fmu, "robust": cmd_robust}[args.command](args)
     except SpecError as exc:
         print(f"cfgen: error: {_one_line(str(exc))}", file=sys.stderr)
         return 2
@@ -329,6 +332,12 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # stdout closed early, e.g. `cfgen build ... | head`
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 141
+def cmd_robust(args) -> int:
+    from .campaign import command
+
+    return command.run(args)
+
+
     except OSError as exc:
         if exc.filename is None:  # not about a file the user named: e.g. jinja2.TemplateNotFound
             return _internal(exc)

@@ -121,3 +121,26 @@ def version(name: str) -> str:
     """The first line of `NAME --version`, made safe for Markdown and <!-- -->."""
     line = run([tool(name), "--version"]).splitlines()[0]
     return re.sub(r"-{2,}", "-", re.sub(r"[^\w .,()+:~/-]", "", line)).strip()
+
+
+# -- shared libraries --------------------------------------------------------------------------
+def compile_shared(sources: list[Path], flags: list[str], out_dir: Path, timeout: float = 600,
+                   headers: tuple[Path, ...] = ()) -> Path:
+    """Compile C sources into a shared library in out_dir, named by the hash of the compiler, the
+    flags and the content of the sources and the headers they include: the same inputs give the
+    same file, compiled once (the
+    library is written under a temporary name and renamed, so a concurrent build never sees a
+    half-written file). ToolError on failure or when the compiler does not finish in time."""
+    import hashlib
+
+    cc = host_cc()
+    h = hashlib.sha256("\0".join([cc, *flags]).encode())
+    for src in (*sources, *headers):
+        h.update(b"\0" + Path(src).read_bytes())
+    lib = Path(out_dir) / f"libcfgen_{h.hexdigest()[:20]}.so"
+    if lib.exists():
+        return lib
+    tmp = lib.with_name(f".{lib.name}.{os.getpid()}.tmp")
+    run([cc, *flags, "-o", str(tmp), *map(str, sources), "-lm"], timeout=timeout)
+    os.replace(tmp, lib)
+    return lib

@@ -9,7 +9,7 @@
     delay = 1                          # samples of delay on u, at most (0..delay)
     x0_offset = [0.1, 0.0]             # x(0) offset, at most, per state
     disturbance = ["0", "0.2*sin(3*t)"]  # added to each plant equation: an expression in t and states
-    tolerance = 0.1                    # a run tracks: peak |y - y_r| on its second half <= this x amplitude
+    tolerance = 0.2                    # a run tracks: peak |y - y_r| on its second half <= this x amplitude
 
 With no [uncertainty] section the default set applies (`of(spec)`): f x [0.5, 2], a noise sd of
 1e-3 times each state's scale and 1 sample of delay. A state's scale is stated in the spec by
@@ -38,7 +38,7 @@ from .limits import MAX_DELAY, RANGES
 DEFAULT_F_SCALE = (0.5, 2.0)
 DEFAULT_NOISE = 1e-3      # times each state's scale
 DEFAULT_DELAY = 1
-DEFAULT_TOLERANCE = 0.1   # of the reference's amplitude
+DEFAULT_TOLERANCE = 0.2   # of the reference's amplitude (as check's default --max-error-fraction)
 NOISE_SEEDS = 3           # seeded noise runs among the corners
 KEYS = ("f_scale", "noise", "delay", "x0_offset", "disturbance", "scale", "tolerance")
 PARAMETER_KEYS = ("nominal", "range", "sd")

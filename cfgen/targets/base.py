@@ -21,7 +21,7 @@ from pathlib import Path
 from .. import sizes, stepcost, toolchain
 from ..folder import load_spec
 from ..templating import render_template, template_bytes
-from . import trace
+from .trace import parse as parse_trace
 from .firmware import HARNESS, write_main
 
 WARNINGS = ("-Wall", "-Wextra", "-Werror")
@@ -135,7 +135,7 @@ class Target:
         steps = stepcost.steps_for(spec.codegen.dt)
         elf = self.build_firmware(folder, workdir, steps, spec.initial.x, None, every=steps,
                                   count_instructions=True, reference=reference)
-        run = trace.parse(self.run(elf, timeout=300, icount=True)[0])
+        run = parse_trace(self.run(elf, timeout=300, icount=True)[0])
         return stepcost.StepCost(real=spec.codegen.real, steps=steps, mean=run.extra["instructions_per_step"],
                                  worst=run.extra["instructions_worst_step"], refused=run.failures,
                                  dt=spec.codegen.dt, clock_hz=self.clock_hz if clock_hz is None else clock_hz)
