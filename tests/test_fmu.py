@@ -23,6 +23,7 @@ from cfgen import designs, family, fmu, generate, simulate
 from cfgen import spec as specmod
 from cfgen.errors import SpecError
 
+pytestmark = pytest.mark.xdist_group("fmu")  # one worker builds the FMUs of the module fixtures once
 DURATION = {"paper": 20.0, "order3": 5.0, "paper_float": 5.0}
 
 
