@@ -62,17 +62,25 @@ def tolerated(n: int, work: Path, restart: bool) -> str:
     return best
 
 
+def bounded_cell(r: harness.Result, refused: int) -> str:
+    """The *bounded* column: yes only for a run that stayed bounded with no refused sample. A run
+    with refused samples is not bounded (the controller gave up and applied its safe u): refused."""
+    if refused:
+        return f"**refused** ({refused:,} of {int(r.steps):,} samples)"
+    return "yes" if r.bounded else "**no**"
+
+
 def row(n: int, work: Path) -> str:
     sp = family.spec(n)
     r, refused, ok_track = tracks(sp, work, "")
     lin = check.linearize(sp)
     eig = max(e.real for e in lin.eigenvalues)
     sat = r.counts["saturated"]
-    track = (f"{r.tail_max:.3g} | {r.tail_rms:.3g}" if r.bounded else "- | -")
+    track = (f"{r.tail_max:.3g} | {r.tail_rms:.3g}" if r.bounded and not refused else "- | -")
     ok = "yes" if ok_track else "**no**"
     off = tolerated(n, work, False) if ok_track else "-"
     off_restart = tolerated(n, work, True) if ok_track else "-"
-    return (f"| {n} | {'yes' if r.bounded else '**no**'} | {track} | {r.max_u:.3g} | {sat} | {refused} | {eig:.3g} | "
+    return (f"| {n} | {bounded_cell(r, refused)} | {track} | {r.max_u:.3g} | {sat} | {refused} | {eig:.3g} | "
             f"{amplification(lin.A):.2g} | {ok} | {off} | {off_restart} |")
 
 
@@ -81,8 +89,10 @@ def main() -> None:
     ap.add_argument("--max-order", type=int, default=10)
     args = ap.parse_args()
     lines = ["# The --order N family", "", "Written by `.venv/bin/python benchmarks/family.py` (cfgen/family.py has "
-             "the plant and the design rule). Compiled C closed loop, 20 s; errors on [10, 20] s; tracks: bounded, "
-             "no refused sample and peak error <= 0.05. *x_1(0) offset*: the largest of "
+             "the plant and the design rule). Compiled C closed loop, 20 s; errors on [10, 20] s (- where the run was "
+             "not bounded or had refused samples); *bounded*: yes, no, or refused (the controller refused samples "
+             "and applied its safe u: not bounded); tracks: bounded, no refused sample and peak error <= 0.05. "
+             "*x_1(0) offset*: the largest of "
              f"{', '.join(map(str, OFFSETS))} added to the plant's x_1(0), the controller's start unchanged, "
              "with which the member still tracks; *controller started for it*: the same with the controller's "
              "start made for that x(0) (`family.member(n, x0)`: for N >= 7 the consistent start at x0).", "",

@@ -13,17 +13,22 @@ One report, five parts:
   4. the same for the sampled-data loop: one sample of the controller's step (the spec's dt
      and integrator, as generated) and of the plant (RK4, u held), linearized the same way;
      stable when every eigenvalue is inside the unit circle. This also sees what the limit of
-     part 2 does not: the feedback through alpha_{i-1} into filter i, held over the sample;
-  5. a short simulation (default 5 s) of the sampled-data loop and its metrics (`metrics`),
-     judged by `Thresholds`: the peak tracking error on its second half against a fraction of
-     the reference's amplitude, the peak |u| and each peak |x_i| against plausible bounds.
+     part 2 does not: the feedback through alpha_{i-1} into filter i, held over the sample.
+     The sample-time line of part 2 says ok only when this loop is stable too;
+  5. a simulation of the sampled-data loop and its metrics (`metrics`), judged by `Thresholds`:
+     the peak tracking error on its second half against a fraction of the reference's amplitude
+     (half its peak-to-peak), the share of saturated samples, the peak |u| and each peak |x_i|
+     against plausible bounds. Its window (`window`, unless given) is 2 x the larger of y_r's
+     period and the settling time of the loop's slowest mode (SETTLE time constants, from the
+     eigenvalues of part 3), at least CHECK_WINDOW = 5 s and at most MAX_WINDOW_SAMPLES samples:
+     the first half sees the start-up settle, the second a whole period of y_r.
 
 Before 3 and 4, each g_i is evaluated at the initial state: one that is not finite or below the
 guard's g_floor there is named (the laws divide by g_i, the linearization is not defined).
 
 The verdict is OK when every part passes; UNSTABLE when a linearized loop is unstable, else
 WARNING (dt beyond the limit, a marginal loop, a vanishing g_i, divergence or a refused sample,
-a large tracking error, an implausible u or x), each with its reason.
+a large tracking error, many saturated samples, an implausible u or x), each with its reason.
 """
 
 from __future__ import annotations
@@ -42,7 +47,8 @@ from .spec import Spec
 MARGIN = 1e-9  # within MARGIN * max(1, |eigenvalue|) of the stability boundary counts as marginal
 SHOWN = 8  # eigenvalues listed in the report (the least stable)
 SUBSTEPS = 10  # RK4 sub-steps of the plant over one sample, as in simulation.simulate_sampled
-MAX_ERROR_FRACTION = 0.2  # default: peak |y - y_r| on the 2nd half above 0.2 max |y_r| warns
+MAX_ERROR_FRACTION = 0.2  # default: peak |y - y_r| on the 2nd half above 0.2 x the amplitude of y_r warns
+MAX_SATURATED_FRACTION = 0.1  # default: more than 10 % of the samples with u clamped warns
 MAX_U = 1e4  # default bound on a plausible |u| (or less, see Thresholds.u_bound)
 MAX_X = 1e4  # default bound on a plausible |x_i|
 
@@ -51,8 +57,10 @@ MAX_X = 1e4  # default bound on a plausible |x_i|
 class Thresholds:
     """When the simulation of `check` warns (docs/tuning.md, "What the verdicts mean").
 
-    - error: peak |y - y_r| on t >= T/2 above `error_fraction` x max |y_r| over the run (1 in
-      place of max |y_r| when y_r is identically 0);
+    - error: peak |y - y_r| on t >= T/2 above `error_fraction` x the amplitude of y_r, half its
+      peak-to-peak over the run (1 in its place when y_r is constant: the offset of 10 + 2 sin(t)
+      is not amplitude);
+    - saturation: u clamped to the actuator limits on more than `saturated_fraction` of the samples;
     - u: peak |u| above `u_max`, by default the least of 1e4, the spec's [guard] u_abs_max and
       10 x the largest finite actuator limit;
     - x: some peak |x_i| above `x_max` (default 1e4; the [guard] x limits refuse a sample, which
@@ -62,6 +70,7 @@ class Thresholds:
     error_fraction: float = MAX_ERROR_FRACTION
     u_max: float | None = None  # None: the default above
     x_max: float = MAX_X
+    saturated_fraction: float = MAX_SATURATED_FRACTION
 
     def u_bound(self, spec: Spec) -> float:
         if self.u_max is not None:
@@ -148,17 +157,94 @@ def linearize_sampled(spec: Spec, ctrl: controller.Controller | None = None) -> 
     return _linearization(spec, ctrl or designs.build_controller(spec), sampled=True)
 
 
+# -- the simulation window (of check, and of verify's closed loop) ---------------------------
+
+CHECK_WINDOW = 5.0  # seconds: the shortest simulation of check
+SETTLE = 5.0  # time constants of the slowest mode: e^-5 (0.7 %) of a start-up transient is left
+MAX_WINDOW_SAMPLES = 50_000  # a derived window is capped at this many samples (the run's work)
+PEAK_FLOOR = 0.1  # a spectral peak below this fraction of the largest one does not set the period
+
+
+@dataclass(frozen=True)
+class Window:
+    """How long a run is, and why (said in the output)."""
+
+    duration: float
+    why: str
+
+    def text(self) -> str:
+        return f"{self.duration:.4g} s ({self.why})"
+
+
+def reference_period(spec: Spec, horizon: float) -> tuple[float | None, str]:
+    """The period of y_r's slowest component, from the spectrum of y_r sampled at dt on [0, horizon)
+    (Hann window, the lowest-frequency peak above PEAK_FLOOR of the largest, refined by a parabola on
+    the log magnitude), with a word on it: (None, why) when y_r is constant or not finite, and
+    (inf, why) when that peak is slower than horizon / 4 (a non-periodic y_r, a ramp or a transient,
+    looks so too)."""
+    dt = spec.codegen.dt
+    k = max(8, int(horizon / dt))
+    with np.errstate(all="ignore"):
+        y = designs.reference(spec).reference_array(np.arange(k) * dt)
+    if not np.all(np.isfinite(y)):
+        return None, "y_r is not finite on the horizon"
+    y = y - np.mean(y)
+    if np.ptp(y) <= 1e-12 * max(1.0, float(np.max(np.abs(y)))):
+        return None, "y_r is constant"
+    mag = np.abs(np.fft.rfft(y * np.hanning(k)))
+    mag[0] = 0.0
+    inner = mag[1:-1]
+    peaks = np.flatnonzero((inner > mag[:-2]) & (inner >= mag[2:]) & (inner >= PEAK_FLOOR * mag.max())) + 1
+    if not peaks.size:
+        return math.inf, f"y_r has no spectral peak up to {horizon / 4:.4g} s"
+    b = int(peaks[0])
+    lo, mid, hi = np.log(mag[b - 1:b + 2] + 1e-300)
+    curve = lo - 2.0 * mid + hi
+    shift = 0.5 * (lo - hi) / curve if curve < 0 else 0.0
+    period = k * dt / (b + shift)
+    if period > horizon / 4:
+        return math.inf, f"y_r varies more slowly than a period of {horizon / 4:.4g} s"
+    return period, f"y_r's period {period:.4g} s"
+
+
+def settling_time(lin: Linearization) -> float | None:
+    """SETTLE time constants of the slowest decaying mode of the linearized continuous loop (None
+    when no mode decays: the loop is unstable or marginal everywhere)."""
+    rates = [-complex(e).real for e in lin.eigenvalues if complex(e).real < -MARGIN]
+    return SETTLE / min(rates) if rates else None
+
+
+def window(spec: Spec, default: float, lin: Linearization) -> Window:
+    """The run that sees the loop settle and then one whole period of y_r: 2 x the larger of y_r's
+    period and `settling_time`, at least `default`, at most MAX_WINDOW_SAMPLES samples."""
+    cap = MAX_WINDOW_SAMPLES * spec.codegen.dt
+    period, said = reference_period(spec, 2.0 * cap)
+    settle = settling_time(lin)
+    parts = [said, f"the slowest loop mode's settling time {settle:.4g} s" if settle is not None
+             else "no decaying loop mode"]
+    need = 2.0 * max(period or 0.0, settle or 0.0)
+    if need <= default:
+        return Window(default, f"the default; {', '.join(parts)}")
+    if need > cap:
+        return Window(max(default, cap), f"capped at {MAX_WINDOW_SAMPLES:,} samples; {', '.join(parts)}")
+    return Window(need, f"2 x the larger of {' and '.join(parts)}")
+
+
 @dataclass
 class CheckReport:
     spec: Spec
     limit: discretize.Limit
     linear: Linearization
     sampled: Linearization
-    duration: float
+    window: Window
     sim: dict[str, Any]
     problems: list[str] = field(default_factory=list)
     unstable: bool = False  # a linearized loop is unstable (else the problems are warnings)
     gains: list[str] = field(default_factory=list)  # g_i that vanish at the initial state
+
+    @property
+    def duration(self) -> float:
+        return self.window.duration
 
     @property
     def ok(self) -> bool:
@@ -176,11 +262,12 @@ class CheckReport:
         lines = [f"cfgen check '{sp.name}': order {sp.n}, dt = {cg.dt:g} s, {cg.integrator}",
                  "  structure: strict-feedback form, g_i not identically zero: ok"]
         if math.isinf(lim.dt_max):
-            lines.append(f"  sample time: {cg.integrator} is unconditionally stable on the linear blocks: ok")
+            lines.append(f"  sample time: {cg.integrator} is unconditionally stable on the linear blocks: "
+                         f"{self._sample_time_verdict()}")
         else:
-            ok = "ok" if lim.allows(cg.dt) else "BEYOND THE LIMIT"
             lines.append(f"  sample time: dt = {cg.dt:g} s, limit of {cg.integrator} on the linear blocks "
-                         f"{lim.dt_max:.4g} s (set by the {lim.block}, eigenvalue {_fmt(lim.eigenvalue)}): {ok}")
+                         f"{lim.dt_max:.4g} s (set by the {lim.block}, eigenvalue {_fmt(lim.eigenvalue)}): "
+                         f"{self._sample_time_verdict()}")
         for g in self.gains:
             lines.append(f"  gain: {g}")
         for lin, what in ((self.linear, "continuous loop"), (self.sampled, f"sampled loop at dt = {cg.dt:g} s")):
@@ -194,11 +281,24 @@ class CheckReport:
         hidden = len(self.linear.eigenvalues) - SHOWN
         more = f" (+{hidden} further left)" if hidden > 0 else ""
         lines.append("    continuous eigenvalues: " + ", ".join(_fmt(complex(e)) for e in shown) + more)
-        lines.append(f"  simulation, {self.duration:g} s, sampled loop (reference controller at dt): "
+        lines.append(f"  simulation, {self.window.text()}, sampled loop (reference controller at dt): "
                      + (f"DIVERGED ({self.sim['message']})" if self.sim["diverged"] else "bounded"))
         lines += ["    " + row for row in metrics.table([("value", self.sim)]).splitlines()[1:]]
+        lines.append(f"    amplitude of y_r (half its peak-to-peak): {self.sim['amplitude_y_r']:.4g}")
         lines.append(f"  {self.verdict}")
         return "\n".join(lines)
+
+    def _sample_time_verdict(self) -> str:
+        """ok only when dt is within the limit on the linear blocks and the sampled loop is stable."""
+        if not self.limit.allows(self.spec.codegen.dt):
+            return "BEYOND THE LIMIT"
+        lin = self.sampled
+        if self.gains or lin.stable:
+            return "ok" if not self.gains else "ok on the linear blocks (the sampled loop is not defined)"
+        kind = "UNSTABLE" if lin.unstable else "MARGINAL"
+        cause = ("where the continuous loop is stable: dt is too large for this loop" if self.linear.stable
+                 else "as the continuous loop is not stable: not the sample time alone")
+        return f"{kind}: the sampled loop at this dt has {lin.describe()}, {cause}"
 
 
 def _loop_problem(lin: Linearization, what: str) -> str | None:
@@ -229,12 +329,16 @@ def simulation_problems(spec: Spec, sim: dict[str, Any], thresholds: Thresholds)
     out = []
     if sim["diverged"]:
         out.append(f"the simulation diverged ({sim['message']})")
-    amp = sim["peak_abs_y_r"] or 1.0  # y_r identically 0 (or not finite): 1
+    amp = sim["amplitude_y_r"] or 1.0  # y_r constant (or not finite): 1
     err = sim["peak_abs_error_2nd_half"]
     limit = thresholds.error_fraction * amp
     if err is not None and err > limit:
         out.append(f"large tracking error: peak |y - y_r| = {err:.4g} on the second half, above "
-                   f"{thresholds.error_fraction:g} x max |y_r| = {limit:.4g}")
+                   f"{thresholds.error_fraction:g} x the amplitude of y_r (half its peak-to-peak) = {limit:.4g}")
+    sat, samples = sim["saturated_samples"] or 0, sim["samples"]
+    if sat > thresholds.saturated_fraction * samples:
+        out.append(f"u saturated on {sat:,} of {samples:,} samples ({100 * sat / samples:.3g} %), above "
+                   f"{100 * thresholds.saturated_fraction:g} %: the actuator limits shape the loop (no anti-windup)")
     u, u_lim = sim["peak_abs_u"], thresholds.u_bound(spec)
     if u is not None and u > u_lim:
         out.append(f"implausible u: peak |u| = {u:.4g} above {u_lim:.4g}")
@@ -244,20 +348,31 @@ def simulation_problems(spec: Spec, sim: dict[str, Any], thresholds: Thresholds)
     return out
 
 
-def check(spec: Spec, duration: float = 5.0, thresholds: Thresholds | None = None) -> CheckReport:
+def amplitude(spec: Spec, duration: float) -> float:
+    """Half the peak-to-peak of y_r at the samples of a run of `duration` seconds (NaN if not finite)."""
+    with np.errstate(all="ignore"):
+        y = designs.reference(spec).reference_array(np.arange(int(round(duration / spec.codegen.dt)) + 1)
+                                                    * spec.codegen.dt)
+    return 0.5 * float(np.ptp(y)) if np.all(np.isfinite(y)) else math.nan
+
+
+def check(spec: Spec, duration: float | None = None, thresholds: Thresholds | None = None) -> CheckReport:
     """The whole report for `spec` (a structure error raises SpecError, as in `cfgen build`).
 
     The simulation is the sampled-data loop with the reference controller at the spec's dt and
     integrator (`simulation.simulate_sampled`): what the target will run, and a fixed amount of
-    work even when the loop diverges.
+    work even when the loop diverges. `duration` None: the `window` from y_r's period and the
+    loop's slowest mode, at least CHECK_WINDOW.
     """
     thresholds = thresholds or Thresholds()
     ctrl = designs.build_controller(spec)
     limit = discretize.stability_limit(spec)
     gains = vanishing_gains(spec)
     lin, lin_s = linearize(spec, ctrl), linearize_sampled(spec, ctrl)
-    traj = simulate_sampled(spec, duration)
-    sim = metrics.compute(spec, traj, duration)
+    win = window(spec, CHECK_WINDOW, lin) if duration is None else Window(float(duration), "as given")
+    traj = simulate_sampled(spec, win.duration)
+    sim = {**metrics.compute(spec, traj, win.duration), "samples": len(traj.t),
+           "amplitude_y_r": amplitude(spec, win.duration)}
     problems = list(gains)
     if not gains:  # else the linearization is NaN: the gain is the reason
         problems += [p for p in (_loop_problem(lin, "continuous loop"), _loop_problem(lin_s, "sampled loop")) if p]
@@ -266,7 +381,7 @@ def check(spec: Spec, duration: float = 5.0, thresholds: Thresholds | None = Non
         problems.append(f"dt = {spec.codegen.dt:g} s is beyond the {spec.codegen.integrator} limit "
                         f"{limit.dt_max:.4g} s on the linear blocks")
     problems += simulation_problems(spec, sim, thresholds)
-    return CheckReport(spec, limit, lin, lin_s, duration, sim, problems, unstable, gains)
+    return CheckReport(spec, limit, lin, lin_s, win, sim, problems, unstable, gains)
 
 
 def build_warning(spec: Spec, ctrl: controller.Controller | None = None) -> str | None:

@@ -71,7 +71,9 @@ def _parser() -> argparse.ArgumentParser:
     v = sub.add_parser("verify", help="compile a generated folder and compare it with the Python reference")
     v.add_argument("folder", type=Path)
     v.add_argument("--points", type=int, default=1000, help="random evaluation points (default 1000)")
-    v.add_argument("--duration", type=float, default=20.0, help="closed-loop run, seconds (default 20)")
+    v.add_argument("--duration", type=float, metavar="T",
+                   help="closed-loop run, seconds (default: 2 x the larger of y_r's period and the settling time "
+                        "of the loop's slowest mode, at least 20 s; the report says which)")
     v.add_argument("--spec", type=Path, metavar="FILE",
                    help="also check that the folder was made from this TOML spec (its hash, NAME_SPEC_HASH)")
     sets: dict[str, Any] = dict(action="append", default=[], metavar="KEY=VALUE ...",
@@ -100,11 +102,15 @@ def _parser() -> argparse.ArgumentParser:
                        "the adaptive estimates frozen, and a short simulation. Exit status 0 when the "
                        "verdict is OK, 1 when it is UNSTABLE or a WARNING, 2 on a user error.")
     k.add_argument("spec", type=Path, metavar="SPEC", help="a TOML spec file")
-    k.add_argument("--duration", type=float, default=5.0, help="simulation, seconds (default 5)")
+    k.add_argument("--duration", type=float, metavar="T",
+                   help="simulation, seconds (default: 2 x the larger of y_r's period and the settling time of "
+                        "the loop's slowest mode, at least 5 s; the report says which)")
     k.add_argument("--set", dest="sets", **sets)
     k.add_argument("--max-error-fraction", type=float, default=0.2, metavar="F",
                    help="warn when the peak tracking error on the second half of the simulation exceeds "
-                        "F x max |y_r| (default 0.2)")
+                        "F x the amplitude of y_r, half its peak-to-peak (default 0.2)")
+    k.add_argument("--max-saturated-fraction", type=float, default=0.1, metavar="S",
+                   help="warn when u is clamped to the actuator limits on more than S of the samples (default 0.1)")
     k.add_argument("--max-u", type=float, metavar="U", help="warn when peak |u| exceeds U (default: the least "
                    "of 1e4, [guard] u_abs_max and 10 x the actuator limits)")
     k.add_argument("--max-x", type=float, default=1e4, metavar="X", help="warn when some peak |x_i| exceeds X "
@@ -247,7 +253,7 @@ def cmd_fmu(args) -> int:
 def cmd_verify(args) -> int:
     from . import verify  # imports the reference and the C binding only when needed
 
-    if args.points < 1 or not args.duration > 0:
+    if args.points < 1 or (args.duration is not None and not args.duration > 0):
         raise SpecError("verify", "--points must be >= 1 and --duration > 0")
     from .folder import check_fresh
 
@@ -277,15 +283,15 @@ def cmd_simulate(args) -> int:
 def cmd_check(args) -> int:
     from . import check
 
-    if not args.duration > 0:
+    if args.duration is not None and not args.duration > 0:
         raise SpecError("--duration", f"must be > 0, got {args.duration:g}")
     from . import overrides
 
     for flag, v in (("--max-error-fraction", args.max_error_fraction), ("--max-u", args.max_u),
-                    ("--max-x", args.max_x)):
+                    ("--max-x", args.max_x), ("--max-saturated-fraction", args.max_saturated_fraction)):
         if v is not None and not v > 0:
             raise SpecError(flag, f"must be > 0, got {v:g}")
-    limits = check.Thresholds(args.max_error_fraction, args.max_u, args.max_x)
+    limits = check.Thresholds(args.max_error_fraction, args.max_u, args.max_x, args.max_saturated_fraction)
     report = check.check(overrides.apply(specmod.load(args.spec), args.sets), args.duration, limits)
     print(report.text())
     return 0 if report.ok else 1

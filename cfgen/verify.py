@@ -28,6 +28,7 @@ is made only when the C is off by more than the fixed tolerance.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -63,9 +64,20 @@ class Row:
     error: float
     tolerance: float
     note: str = ""  # why it failed, when that is more than the number
+    files: tuple[str, ...] = ()  # the generated C files the check exercises (`files_of`)
+
     @property
     def ok(self) -> bool:
         return bool(self.error <= self.tolerance)
+
+
+# which generated files each check runs: NAME.c is the firmware's, the rest simulation only
+FILES = {"output": ("{p}.c",), "derivative": ("{p}_sim.c",), "plant": ("{p}_plant.c",),
+         "guard": ("{p}.c",), "closed loop": ("{p}.c", "{p}_plant.c")}
+
+
+def files_of(spec: Spec, check: str) -> tuple[str, ...]:
+    return tuple(f.format(p=spec.name) for f in FILES[check])
 
 
 @dataclass(frozen=True)
@@ -74,34 +86,57 @@ class VerifyReport:
     spec: Spec
     rows: list[Row]
     footnotes: list[str] = field(default_factory=list)
+    window: str = ""  # the closed loop's duration and why (check.Window.text)
 
     @property
     def ok(self) -> bool:
         return all(r.ok for r in self.rows)
 
+    @property
+    def verdict(self) -> str:
+        """PASS, or FAIL naming the files that disagree: the firmware file NAME.c or only the
+        simulation-only files (NAME_sim.c, NAME_plant.c), which a firmware does not link."""
+        if self.ok:
+            return "verdict: PASS"
+        firmware = f"{self.spec.name}.c"
+        bad = sorted({f for r in self.rows if not r.ok for f in r.files})
+        if firmware in bad and len({r.files for r in self.rows if not r.ok}) == 1 and len(bad) > 1:
+            return f"verdict: FAIL (the closed loop of {' and '.join(bad)}; the pointwise checks of each agree)"
+        if firmware in bad:
+            return f"verdict: FAIL (the firmware file {firmware} disagrees with the reference)"
+        return (f"verdict: FAIL (only the simulation-only {', '.join(bad)}; the firmware file {firmware} agrees "
+                f"with the reference)")
+
     def table(self) -> str:
         head = (f"cfgen verify {self.folder}: '{self.spec.name}', order {self.spec.n}, "
                 f"{self.spec.codegen.real}, dt = {self.spec.codegen.dt} s, {self.spec.codegen.integrator}")
-        lines = [head, f"  {'check':<34} {'count':>7} {'max rel. error':>15} {'tolerance':>10}  result"]
+        lines = [head]
+        if self.window:
+            lines.append(f"  closed loop over {self.window}")
+        lines.append(f"  {'check':<36} {'file':<26} {'count':>7} {'max rel. error':>15} {'tolerance':>10}  result")
         for r in self.rows:
-            lines.append(f"  {r.check:<34} {r.count:>7} {r.error:>15.3e} {r.tolerance:>10.0e}  "
-                         f"{'ok' if r.ok else 'FAIL'}")
-            if r.note and not r.ok:
+            lines.append(f"  {r.check:<36} {' + '.join(r.files):<26} {r.count:>7} {r.error:>15.3e} "
+                         f"{r.tolerance:>10.1e}  {'ok' if r.ok else 'FAIL'}")
+            if r.note and (not r.ok or r.check.endswith(" +")):
                 lines.append(f"    {r.note}")
         lines += [f"  {note}" for note in self.footnotes]
-        lines.append(f"  verdict: {'PASS' if self.ok else 'FAIL'}")
+        lines.append(f"  {self.verdict}")
         return "\n".join(lines)
 
 
-NUDGE = 1e-15  # relative change of x(0) behind a closed loop's own conditioning (`conditioning`)
+# relative change of x(0) behind a closed loop's own conditioning (`conditioning`): about one
+# rounding of x(0) in the build's precision (float: its unit roundoff 2^-24 = 6.0e-8)
+NUDGE = {"double": 1e-15, "float": 2.0**-24}
 CONDITION_FACTOR = 100.0  # a closed-loop tolerance is at least this times the loop's own difference
 SIGNALS = ("x", "u", "state")
 
 
 def conditioning(spec: Spec, duration: float, run: Trajectory) -> dict[str, float]:
     """Per signal, how far the reference's closed loop moves from `run` when every x_i(0) changes by
-    NUDGE max(1, |x_i(0)|): what rounding alone can do to this loop (inf if the nudged run ends early)."""
-    x0 = tuple(v + NUDGE * max(1.0, abs(v)) for v in spec.initial.x)
+    NUDGE max(1, |x_i(0)|), NUDGE of the spec's precision: what rounding alone can do to this loop
+    (inf if the nudged run ends early)."""
+    nudge = NUDGE[spec.codegen.real]
+    x0 = tuple(v + nudge * max(1.0, abs(v)) for v in spec.initial.x)
     nudged = simulate_sampled(replace(spec, initial=replace(spec.initial, x=x0)), duration)
     if len(nudged.t) != len(run.t):
         return {key: math.inf for key in SIGNALS}
@@ -146,25 +181,97 @@ def domain_points(spec: Spec, run: Trajectory, count: int, seed: int = 0):
     return states, xs, y_r, u
 
 
-def pointwise(c: CController, ref: Reference, count: int, seed: int = 0,
-              run: Trajectory | None = None) -> dict[str, float]:
+# The rounding bound of a float (or double) evaluation: each input and the result rounded once.
+UNIT_ROUNDOFF = {"double": 2.0**-53, "float": 2.0**-24}
+ROUNDING_FACTOR = 16.0  # a point's derived tolerance: this many times its rounding bound
+
+
+def rounding_bound(fn, args: tuple, value: ArrayLike, u: float) -> np.ndarray:
+    """Per component of value = fn(*args): u |value| + sum over each nonzero input p_j of
+    |fn(args with p_j (1 + u)) - value|, by the reference in double: the first-order change of the
+    value when each input and the result are rounded once at unit roundoff u. Terms that cancel
+    (gravity against a magnetic force, z_{i,2}' of the filters) make it large where the value is small."""
+    value = np.atleast_1d(np.asarray(value, dtype=float))
+    bound = u * np.abs(value)
+    for k, a in enumerate(args):
+        flat = np.atleast_1d(np.asarray(a, dtype=float))
+        for j in np.flatnonzero(flat):
+            moved = flat.copy()
+            moved[j] *= 1.0 + u
+            new = list(args)
+            new[k] = moved if np.ndim(a) else float(moved[0])
+            with np.errstate(all="ignore"):
+                bound = bound + np.abs(np.atleast_1d(np.asarray(fn(*new), dtype=float)) - value)
+    return bound
+
+
+@dataclass
+class Judged:
+    """One pointwise check over its points: the largest error, and the point nearest its tolerance."""
+
+    max_error: float = 0.0
+    max_tolerance: float = 0.0  # the tolerance of the point with the largest error
+    error: float = 0.0  # at the point nearest its tolerance (largest error / tolerance)
+    tolerance: float = 0.0
+    raised: bool = False  # some point needed its derived (rounding) tolerance
+
+    def add(self, err: np.ndarray, tol: np.ndarray, floor: float) -> None:
+        k = int(np.argmax(err / tol)) if err.size else 0
+        if err.size and err.max() > self.max_error:
+            self.max_error, self.max_tolerance = float(err.max()), float(tol[int(np.argmax(err))])
+        self.raised = self.raised or bool(np.any((err > floor) & (err <= tol)))
+        if not self.tolerance or (err.size and err[k] / tol[k] > self.error / self.tolerance):
+            self.error, self.tolerance = float(err[k]), float(tol[k])
+
+
+def judge(cv: ArrayLike, rv: ArrayLike, floor: float, bound) -> tuple[np.ndarray, np.ndarray]:
+    """Per component: the error relative to max(1, |reference|) and its tolerance, `floor` or, where
+    the error is above it, ROUNDING_FACTOR x `bound()` (a `rounding_bound`) on the same scale."""
+    rv = np.atleast_1d(np.asarray(rv, dtype=float))
+    cv = np.atleast_1d(np.asarray(cv, dtype=float))
+    if not np.all(np.isfinite(rv)) or not np.all(np.isfinite(cv)):
+        return np.array([math.inf]), np.array([floor])
+    scale = np.maximum(1.0, np.abs(rv))
+    err = np.abs(cv - rv) / scale
+    tol = np.full_like(err, floor)
+    if np.any(err > floor):
+        tol = np.maximum(tol, ROUNDING_FACTOR * bound() / scale)
+    return err, tol
+
+
+def pointwise_judged(c: CController, ref: Reference, count: int, seed: int = 0, run: Trajectory | None = None,
+                     floor: float | None = None) -> dict[str, Judged]:
+    """output, derivative and plant at `random_points`, each point against its own tolerance (`judge`):
+    `floor` (default: TOLERANCE of the build's precision) or its rounding bound at the build's unit
+    roundoff. A status that differs from the reference's is an error of inf (output)."""
+    real = c.spec.codegen.real
+    floor = TOLERANCE[real][0] if floor is None else floor
+    u = UNIT_ROUNDOFF[real]
+    out = {key: Judged() for key in ("output", "derivative", "plant")}
     states, xs, yrs, us = random_points(c.spec, count, seed, run)
-    err = {"output": 0.0, "derivative": 0.0, "plant": 0.0}
-    for s, x, yr, u in zip(states, xs, yrs, us, strict=True):
+    for s, x, yr, uu in zip(states, xs, yrs, us, strict=True):
         if c.dtype == np.float32:  # compare at the inputs the float build actually sees
-            s, x, yr, u = (np.float32(v).astype(np.float64) for v in (s, x, yr, u))
+            s, x, yr, uu = (np.float32(v).astype(np.float64) for v in (s, x, yr, uu))
         u_c, u_r = c.output(s, x, yr), ref.output(s, x, yr)
         refused = bool(ref.status & REFUSED)
         if c.status != ref.status:
-            err["output"] = math.inf
+            out["output"].add(np.array([math.inf]), np.array([floor]), floor)
             continue
-        pairs: dict[str, tuple[ArrayLike, ArrayLike]] = {"plant": (c.plant(x, u), ref.plant(x, u))}
+        calls: dict[str, tuple[ArrayLike, Callable[..., ArrayLike], tuple]] = {
+            "plant": (c.plant(x, uu), ref.plant, (x, uu))}
         if not refused:  # a refused sample is compared as its status
-            pairs["output"] = (u_c, u_r)
-            pairs["derivative"] = (c.derivative(s, x, yr), ref.derivative(s, x, yr))
-        for key, (cv, rv) in pairs.items():
-            err[key] = max(err[key], compare(cv, rv))
-    return err
+            calls["output"] = (u_c, ref.output, (s, x, yr))
+            calls["derivative"] = (c.derivative(s, x, yr), ref.derivative, (s, x, yr))
+        for key, (cv, fn, args) in calls.items():
+            rv = u_r if key == "output" else fn(*args)
+            out[key].add(*judge(cv, rv, floor, lambda f=fn, a=args, r=rv: rounding_bound(f, a, r, u)), floor)
+    return out
+
+
+def pointwise(c: CController, ref: Reference, count: int, seed: int = 0,
+              run: Trajectory | None = None) -> dict[str, float]:
+    """The largest error of output, derivative and plant at `random_points` (`pointwise_judged`)."""
+    return {key: j.max_error for key, j in pointwise_judged(c, ref, count, seed, run).items()}
 
 
 def compare(c_value: ArrayLike, ref_value: ArrayLike) -> float:
@@ -204,14 +311,26 @@ def statuses(c: CController, ref: Reference, count: int, seed: int = 0, run: Tra
         if c.dtype == np.float32:
             s, x, yr = (np.float32(v).astype(np.float64) for v in (s, x, yr))
         u_c, u_r = c.output(s, x, yr), ref.output(s, x, yr)
-        same = c.status == ref.status and (not c.refused or u_c == u_r)
+        same = c.status == ref.status and (not c.refused or u_c == _in_build(c, u_r))
         c.reset()
         ref.reset()
         uc2, _ = c.step(s, x, yr)
         ur2, _ = ref.step(s, x, yr)
-        same = same and c.status == ref.status and (not c.refused or uc2 == ur2)
+        same = same and c.status == ref.status and (not c.refused or uc2 == _in_build(c, ur2))
         bad += not same
     return bad
+
+
+def _in_build(c: CController, value: float) -> float:
+    """`value` as the build's real holds it: a safe u of 0.1 is 0.1f, 0.100000001490116, in a float build."""
+    return float(np.float32(value)) if c.dtype == np.float32 else value
+
+
+def status_disagreements(c_status: np.ndarray, ref_status: np.ndarray) -> np.ndarray:
+    """Samples where the C and the reference disagree on the status: one refuses and the other does
+    not, or they refuse for different reasons. SATURATED against OK is not one: it follows u, and u is
+    compared with its tolerance (a loop that amplifies rounding puts u on either side of a limit)."""
+    return np.flatnonzero((c_status != ref_status) & (((c_status | ref_status) & REFUSED) != 0))
 
 
 def closed_loop(c: CController, duration: float, ref_traj: Trajectory | None = None):
@@ -223,7 +342,7 @@ def closed_loop(c: CController, duration: float, ref_traj: Trajectory | None = N
     m = min(len(c_traj.t), len(ref_traj.t))
     out = {key: relative_error(getattr(c_traj, key)[:m], getattr(ref_traj, key)[:m]) for key in SIGNALS}
     assert c_traj.status is not None and ref_traj.status is not None
-    differ = np.flatnonzero(c_traj.status[:m] != ref_traj.status[:m])
+    differ = status_disagreements(c_traj.status[:m], ref_traj.status[:m])
     if len(c_traj.t) != len(ref_traj.t) or differ.size or (ref_traj.diverged and c_traj.diverged):
         out = {key: math.inf for key in out}
     return out, ref_traj, c_traj
@@ -234,7 +353,7 @@ def diagnose(ref_traj: Trajectory, c_traj: Trajectory, errors: dict[str, float],
     with the reference (a status, where the runs end, or the values); "" when it passes."""
     m = min(len(c_traj.t), len(ref_traj.t))
     assert c_traj.status is not None and ref_traj.status is not None
-    differ = np.flatnonzero(c_traj.status[:m] != ref_traj.status[:m])
+    differ = status_disagreements(c_traj.status[:m], ref_traj.status[:m])
     note = ""
     if ref_traj.diverged and c_traj.diverged and len(c_traj.t) == len(ref_traj.t) and not differ.size:
         note = (f"the loop diverges, C and reference alike (reference: {ref_traj.message}): the design or its "
@@ -251,18 +370,33 @@ def diagnose(ref_traj: Trajectory, c_traj: Trajectory, errors: dict[str, float],
     return note
 
 
-def verify(folder: str | Path, points: int = 1000, duration: float = 20.0, seed: int = 0) -> VerifyReport:
-    folder = Path(folder)
-    c = CController(folder)
-    ref = designs.reference(c.spec)
-    tol_point, tol_loop = TOLERANCE[c.spec.codegen.real]
-    run = simulate_sampled(c.spec, duration)  # the reference's run: the domain of the points
-    rows = [Row(f"{k} at points near the loop", points, e, tol_point)
-            for k, e in pointwise(c, ref, points, seed, run).items()]
-    ref.reset()
-    rows.append(Row("guard statuses at hostile points", points, statuses(c, ref, points, seed, run), 0))
-    c.reset()
-    ref.reset()
+VERIFY_WINDOW = 20.0  # seconds: the shortest closed loop of verify
+
+
+def closed_loop_window(spec: Spec, duration: float | None):
+    """The closed loop's duration and why: `duration` as given, else `check.window` (y_r's period and
+    the loop's slowest mode) of at least VERIFY_WINDOW."""
+    from . import check  # the linearization (CasADi), only for a derived window
+
+    if duration is not None:
+        return check.Window(float(duration), "as given")
+    return check.window(spec, VERIFY_WINDOW, check.linearize(spec))
+
+
+def _pointwise_rows(c: CController, ref: Reference, points: int, seed: int, run: Trajectory) -> list[Row]:
+    rows = []
+    for key, j in pointwise_judged(c, ref, points, seed, run).items():
+        note = f"largest error at any point {j.max_error:.3e}" if j.max_error > j.error else ""
+        if j.raised:
+            note = f"largest error {j.max_error:.3e}, within its point's tolerance {j.max_tolerance:.2e} (+)"
+        rows.append(Row(f"{key} at points near the loop" + (" +" if j.raised else ""), points, j.error,
+                        j.tolerance, note, files_of(c.spec, key)))
+    return rows
+
+
+def _loop_rows(c: CController, run: Trajectory, duration: float) -> tuple[list[Row], bool]:
+    """The closed-loop rows, and whether a tolerance was raised to the loop's own conditioning."""
+    tol_loop = TOLERANCE[c.spec.codegen.real][1]
     loop, _, c_traj = closed_loop(c, duration, run)
     # the loop's own conditioning only matters (and costs a reference run) where the C is off by more
     over = any(math.isfinite(e) and e > tol_loop for e in loop.values())
@@ -270,13 +404,35 @@ def verify(folder: str | Path, points: int = 1000, duration: float = 20.0, seed:
     tols = {key: max(tol_loop, CONDITION_FACTOR * own[key]) if math.isfinite(own[key]) else tol_loop
             for key in SIGNALS}
     steps = int(round(duration / c.spec.codegen.dt))
+    rows = []
     for key, err in loop.items():
         note = diagnose(run, c_traj, {key: err}, tols[key])
-        raised = tols[key] > tol_loop
-        label = f"closed loop {duration:g} s: {key}" + (" *" if raised else "")
-        rows.append(Row(label, steps, err, tols[key], note))
-    report = VerifyReport(folder, c.spec, rows)
-    if any(tols[key] > tol_loop for key in SIGNALS):
+        label = f"closed loop {duration:g} s: {key}" + (" *" if tols[key] > tol_loop else "")
+        rows.append(Row(label, steps, err, tols[key], note, files_of(c.spec, "closed loop")))
+    return rows, any(tols[key] > tol_loop for key in SIGNALS)
+
+
+def verify(folder: str | Path, points: int = 1000, duration: float | None = None, seed: int = 0) -> VerifyReport:
+    """The report on a generated folder; `duration` None: the derived `closed_loop_window`."""
+    folder = Path(folder)
+    c = CController(folder)
+    ref = designs.reference(c.spec)
+    win = closed_loop_window(c.spec, duration)
+    run = simulate_sampled(c.spec, win.duration)  # the reference's run: the domain of the points
+    rows = _pointwise_rows(c, ref, points, seed, run)
+    ref.reset()
+    rows.append(Row("guard statuses at hostile points", points, statuses(c, ref, points, seed, run), 0,
+                    files=files_of(c.spec, "guard")))
+    c.reset()
+    ref.reset()
+    loop_rows, raised = _loop_rows(c, run, win.duration)
+    report = VerifyReport(folder, c.spec, rows + loop_rows, window=win.text())
+    u = UNIT_ROUNDOFF[c.spec.codegen.real]
+    if any(r.check.endswith(" +") for r in rows):
+        report.footnotes.append(f"+ at some points the error is above {TOLERANCE[c.spec.codegen.real][0]:g} and within "
+                                f"{ROUNDING_FACTOR:g} x that point's rounding bound: u |value| + the change of the "
+                                f"reference's value when each input moves by u = {u:.3g} ({c.spec.codegen.real})")
+    if raised:
         report.footnotes.append(f"* tolerance raised to {CONDITION_FACTOR:g} x the loop's own difference when x(0) "
-                                f"changes by {NUDGE:g}: this loop amplifies rounding")
+                                f"changes by {NUDGE[c.spec.codegen.real]:.3g}: this loop amplifies rounding")
     return report

@@ -107,8 +107,9 @@ def test_sampled_loop_sees_the_euler_limit(paper_spec):
 
 
 def test_paper_is_ok(paper_spec):
-    rep = check.check(paper_spec, duration=3.0)  # at 1 s the 2nd half is start-up: error 0.25 > 0.2
+    rep = check.check(paper_spec)  # the derived window: 2 x the period of sin(t)
     assert rep.ok and rep.verdict == "verdict: OK", rep.text()
+    assert rep.duration == pytest.approx(4 * np.pi, rel=2e-3) and rep.sim["amplitude_y_r"] == pytest.approx(1.0)
     assert rep.linear.stable and rep.linear.worst.real == pytest.approx(-1.987477, abs=1e-5)
     text = rep.text()
     assert "limit of euler on the linear blocks 0.01072 s" in text and text.endswith("verdict: OK")
@@ -123,7 +124,8 @@ def test_compressor_needs_the_sign_of_g_in_a():
 
 
 def test_cli_verdicts_and_exit_status(tmp_path):
-    res = cfgen("check", ROOT / "examples" / "paper.toml", "--duration", 3, cwd=tmp_path)
+    # one period of y_r (on a shorter window the amplitude of sin(t), half its peak-to-peak, is below 1)
+    res = cfgen("check", ROOT / "examples" / "paper.toml", "--duration", 6.3, cwd=tmp_path)
     assert res.returncode == 0 and res.stdout.rstrip().endswith("verdict: OK"), res.stdout + res.stderr
     p = tmp_path / "chain3.toml"
     p.write_text(chain_toml(3, 50, 5))
@@ -133,7 +135,7 @@ def test_cli_verdicts_and_exit_status(tmp_path):
     assert last.startswith("  verdict: UNSTABLE: the continuous loop linearized at the initial state is unstable")
     assert "rightmost eigenvalue 0.161+4.025j" in last
     # --set makes it stable
-    res = cfgen("check", p, "--duration", 3, "--set", "beta=100", cwd=tmp_path)
+    res = cfgen("check", p, "--duration", 6.3, "--set", "beta=100", cwd=tmp_path)
     assert res.returncode == 0 and "verdict: OK" in res.stdout, res.stdout
     res = cfgen("check", p, "--duration", 0, cwd=tmp_path)
     assert res.returncode == 2 and res.stderr.startswith("cfgen: error: --duration: must be > 0")
@@ -149,3 +151,47 @@ def test_build_warns_when_the_linearized_loop_is_unstable(tmp_path):
     assert (tmp_path / "c3" / "chain3.c").is_file()
     res = cfgen("build", "--spec", ROOT / "examples" / "paper.toml", "--out", tmp_path / "p", cwd=tmp_path)
     assert res.returncode == 0 and "warning" not in res.stderr
+
+
+def test_sample_time_is_not_ok_beside_an_unstable_sampled_loop():
+    """zoh-euler has no dt limit on the linear blocks, but at dt = 0.1 s the sampled loop of this spec
+    is unstable (spectral radius 1.012): before the fix the sample-time line said "ok" beside it."""
+    d = family.member(2)
+    d.pop("design")
+    d["plant"]["f"] = ["-x1", "-x2"]
+    d["filter"] = {"beta": 50, "gamma": 2}
+    d["control"] = {"k": [5, 20], "eps": 1, "sigma": 0.1, "h": 20}
+    d.pop("actuator")
+    d["initial"] = {"x": [0.0, 0.0]}
+    d["codegen"] = {"dt": 0.1, "integrator": "zoh-euler"}
+    rep = check.check(specmod.from_dict(d), duration=0.5)
+    line = next(line for line in rep.text().splitlines() if line.startswith("  sample time:"))
+    assert rep.sampled.unstable and abs(rep.sampled.worst) == pytest.approx(1.01234, abs=1e-5)
+    assert line.endswith("UNSTABLE: the sampled loop at this dt has spectral radius 1.01234 (eigenvalue -1.012), "
+                         "where the continuous loop is stable: dt is too large for this loop"), line
+    assert not line.endswith(": ok")
+
+
+def test_reference_period_and_the_derived_window(paper_spec):
+    """The period of y_r's slowest component from its spectrum; none for a constant y_r; a transient
+    or a slow y_r is beyond the horizon; the window is 2 x the larger of period and settling time."""
+    def with_yr(y_r: str, dt: float = 0.001):
+        d = specmod.load(ROOT / "examples" / "paper.toml").to_dict()
+        d["reference"] = {"y_r": y_r}
+        d["codegen"]["dt"] = dt
+        return specmod.from_dict(d)
+
+    for y_r, period in (("sin(t)", 2 * np.pi), ("10 + 2*sin(3*t)", 2 * np.pi / 3),
+                        ("sin(2*t) + 0.5*sin(0.5*t)", 4 * np.pi)):
+        got, said = check.reference_period(with_yr(y_r), 100.0)
+        assert got == pytest.approx(period, rel=2e-3) and said == f"y_r's period {got:.4g} s", (y_r, got)
+    assert check.reference_period(with_yr("0.5"), 100.0) == (None, "y_r is constant")
+    assert check.reference_period(with_yr("1 - exp(-t/40)"), 100.0)[0] == np.inf
+    lin = check.linearize(paper_spec)
+    assert check.settling_time(lin) == pytest.approx(check.SETTLE / 1.987477, rel=1e-5)
+    win = check.window(paper_spec, 5.0, lin)
+    assert win.duration == pytest.approx(4 * np.pi, rel=2e-3) and win.why.startswith("2 x the larger of y_r's period")
+    assert check.window(paper_spec, 20.0, lin).why.startswith("the default; y_r's period 6.2")
+    slow = with_yr("sin(0.01*t)")  # a period of 628 s at dt = 1 ms: beyond the 50,000-sample cap
+    capped = check.window(slow, 5.0, check.linearize(slow))
+    assert capped.duration == pytest.approx(50.0) and capped.why.startswith("capped at 50,000 samples; y_r varies")

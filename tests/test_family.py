@@ -54,6 +54,12 @@ def test_member_9_diverges(tmp_path):
     r = loop(9, tmp_path)
     refused = sum(v for k, v in r.counts.items() if k.startswith("err"))
     assert refused > 0 or not r.bounded, r.values
+    import family as family_benchmark  # benchmarks/family.py, which writes benchmarks/results/family.md
+
+    # bounded in the harness's sense (|x| stayed small) with 19,990 of 20,000 samples refused: before the
+    # fix the table said "bounded: yes"; a run with refused samples is reported as refused
+    cell = family_benchmark.bounded_cell(r, refused)
+    assert cell == ("**no**" if not refused else f"**refused** ({refused:,} of {STEPS:,} samples)"), cell
 
 
 def test_the_high_order_rule_starts_from_n_7_and_keeps_the_shipped_members():
