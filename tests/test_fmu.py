@@ -267,3 +267,20 @@ def test_the_fmu_is_compiled_with_the_project_s_strict_flags():
     assert set(STRICT) - {"-std=c99"} <= set(fmu.WARNINGS) and "-Werror" in fmu.WARNINGS
     assert set(STRICT_FLOAT) - set(STRICT) <= set(fmu.FLOAT_WARNINGS)
     assert "-ffp-contract=off" in fmu.CFLAGS  # the binding's: bit for bit the loop of cfgen simulate --c
+
+
+def test_the_wrapper_is_clean_under_asan_and_ubsan(paper, tmp_path):
+    """tests/data/fmu_driver.c, a small C master, runs two closed-loop instances and every refusal path of
+    the wrapper, compiled with the FMU's sources under AddressSanitizer and UndefinedBehaviorSanitizer."""
+    sp, _, unzipped, traj = paper
+    src = f"{unzipped['paper_loop.fmu']}/sources"
+    guid = read_model_description(unzipped["paper_loop.fmu"]).guid
+    exe, driver = tmp_path / "driver", ROOT / "tests" / "data" / "fmu_driver.c"
+    subprocess.run(["gcc", "-std=c99", "-O1", "-g", "-fsanitize=address,undefined", "-fno-sanitize-recover=all",
+                    "-ffp-contract=off", "-Wall", "-Wextra", "-pedantic", "-Werror", f"-I{src}", f'-DGUID="{guid}"',
+                    f"-DSTEPS={len(traj.t) - 1}", f"-DDT={sp.codegen.dt!r}", str(driver), f"{src}/paper.c",
+                    f"{src}/paper_plant.c", f"{src}/paper_loop.c", "-lm", "-o", str(exe)], check=True)
+    res = subprocess.run([str(exe)], capture_output=True, text=True)
+    assert res.returncode == 0 and res.stderr == "", res.stderr
+    xa, xb = map(float, res.stdout.split()[1:])
+    assert xa == xb and relative(xa, traj.x[-1, 0]) <= 1e-12
