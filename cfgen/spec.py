@@ -374,8 +374,7 @@ class _Reader:
         self.budget(n, rbf.nodes, codegen)
         actuator = self.actuator(self.table(d, "actuator", keys(Actuator), required=False))
         guard = self.guard(self.table(d, "guard", keys(Guard), required=False), n)
-        unc = uncertainty.read(d.get("uncertainty"), n, plant.states, plant.parameters, rbf.centers,
-                               self.where("uncertainty"))
+        unc = uncertainty.read(d.get("uncertainty"), n, plant.states, plant.parameters, self.where("uncertainty"))
         return Spec(name, plant, y_r, filt, comp, control, rbf, initial, codegen, actuator, guard, design,
                     unc, self.source)
 

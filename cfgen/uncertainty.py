@@ -11,10 +11,9 @@
     disturbance = ["0", "0.2*sin(3*t)"]  # added to each plant equation: an expression in t and states
     tolerance = 0.2                    # a run tracks: peak |y - y_r| on its second half <= this x amplitude
 
-With no [uncertainty] section the default set applies (`of(spec)`): f x [0.5, 2], a noise sd of
-1e-3 times each state's scale and 1 sample of delay. A state's scale is stated in the spec by
-[uncertainty] scale, else it is the extent of the RBF network's centers in that coordinate (the
-domain the designer gave the network), at least 1.
+With no [uncertainty] section the default set applies: f x [0.5, 2], a noise sd of 1e-3 times
+each state's scale and 1 sample of delay. A state's scale is stated in the spec by [uncertainty]
+scale (its typical magnitude, in its units), else it is 1.
 
 A `Scenario` is one plant: values for every uncertain quantity. `corners(spec)` are the fixed
 scenarios a robust tune scores and the tables report (nominal, each end of f_scale, seeded noise
@@ -156,10 +155,10 @@ def read_parameters(t: Any, where: str, reserved: set[str]) -> tuple[Parameter, 
     return tuple(out)
 
 
-def read(t: Any, n: int, states: tuple[str, ...], parameters: tuple[Parameter, ...], centers,
+def read(t: Any, n: int, states: tuple[str, ...], parameters: tuple[Parameter, ...],
          where: str) -> Uncertainty:
     """[uncertainty], or its defaults when the section is absent (t = None)."""
-    scale = _scale_of(centers, n)
+    scale = _scale_of(n)
     if t is None:
         return Uncertainty(noise=tuple(DEFAULT_NOISE * s for s in scale), x0_offset=(0.0,) * n, scale=scale)
     if not isinstance(t, dict):
@@ -202,9 +201,10 @@ def read(t: Any, n: int, states: tuple[str, ...], parameters: tuple[Parameter, .
     return Uncertainty(f_scale, noise, delay, x0, disturbance, scale, tol, given=True)
 
 
-def _scale_of(centers, n: int) -> tuple[float, ...]:
-    """Each state's scale by default: the largest |center| of the RBF network in its coordinate, at least 1."""
-    return tuple(max(1.0, max(abs(float(c[k])) for c in centers)) for k in range(n))
+def _scale_of(n: int) -> tuple[float, ...]:
+    """Each state's scale when the spec states none: 1 (the default noise is then 1e-3 in the
+    state's own units)."""
+    return (1.0,) * n
 
 
 def to_toml(u: Uncertainty) -> dict[str, Any] | None:

@@ -47,8 +47,8 @@ def test_defaults_when_the_section_is_absent(paper_dict):
     sp = specmod.from_dict(paper_dict)
     u = sp.uncertainty
     assert not u.given and u.f_scale == (0.5, 2.0) and u.delay == 1 and u.tolerance == 0.2
-    # the scale of each state: the RBF centers' extent ([-3, 3] for the paper), at least 1
-    assert u.scale == (3.0, 3.0) and u.noise == pytest.approx((3e-3, 3e-3))
+    # each state's scale is 1 unless the spec states it: a noise sd of 1e-3
+    assert u.scale == (1.0, 1.0) and u.noise == pytest.approx((1e-3, 1e-3))
     assert "uncertainty" not in sp.to_dict()  # the defaults are not written into spec.json
 
 

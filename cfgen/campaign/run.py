@@ -24,8 +24,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..folder import load_spec
+from ..folder import load_spec  # noqa: F401  (benchmarks read it here)
 from ..spec import Spec
+from .. import uncertainty
 from ..uncertainty import Scenario, draw
 from . import loop, worker
 
@@ -105,6 +106,17 @@ def case(folder: Path | str, seed: int, index: int, workdir: Path | str, duratio
         res, tr = worker.trace_row(str(lib.path), row, steps, tail_from)
         return Case(index, sc, _figures(res), tr)
     return Case(index, sc, _figures(worker.run_rows(str(lib.path), row, steps, tail_from)[0]))
+
+
+def corners(folder: Path | str, workdir: Path | str, duration: float = DURATION) -> list[Case]:
+    """The fixed scenarios of the folder's uncertainty (`uncertainty.corners`), each a closed loop."""
+    folder = Path(folder)
+    spec = load_spec(folder)
+    lib = loop.build(folder, workdir)
+    steps, tail_from, _ = window(spec, duration)
+    scs = uncertainty.corners(spec.uncertainty, spec.plant.parameters)
+    out = worker.run_rows(str(lib.path), np.array([loop.row(spec, s) for s in scs]), steps, tail_from)
+    return [Case(i, s, _figures(r)) for i, (s, r) in enumerate(zip(scs, out, strict=True))]
 
 
 def campaign(folder: Path | str, samples: int, seed: int, workdir: Path | str, jobs: int | None = None,
