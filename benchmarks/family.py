@@ -63,11 +63,12 @@ def tolerated(n: int, work: Path, restart: bool) -> str:
 
 
 def bounded_cell(r: harness.Result, refused: int) -> str:
-    """The *bounded* column: yes only for a run that stayed bounded with no refused sample. A run
-    with refused samples is not bounded (the controller gave up and applied its safe u): refused."""
-    if refused:
-        return f"**refused** ({refused:,} of {int(r.steps):,} samples)"
-    return "yes" if r.bounded else "**no**"
+    """The *bounded* column: yes only for a run that stayed bounded with no refused sample; no for
+    one that left the bounds (stopped early); refused for one that stayed within them only because
+    the controller refused samples and applied its safe u (that is not bounded either)."""
+    if not r.bounded:
+        return "**no**"
+    return f"**refused** ({refused:,} of {int(r.steps):,} samples)" if refused else "yes"
 
 
 def row(n: int, work: Path) -> str:
@@ -90,8 +91,9 @@ def main() -> None:
     args = ap.parse_args()
     lines = ["# The --order N family", "", "Written by `.venv/bin/python benchmarks/family.py` (cfgen/family.py has "
              "the plant and the design rule). Compiled C closed loop, 20 s; errors on [10, 20] s (- where the run was "
-             "not bounded or had refused samples); *bounded*: yes, no, or refused (the controller refused samples "
-             "and applied its safe u: not bounded); tracks: bounded, no refused sample and peak error <= 0.05. "
+             "not bounded or had refused samples); *bounded*: yes, no (left the bounds), or refused (kept "
+             "within them by refused samples and the safe u: not bounded); tracks: bounded, no refused sample "
+             "and peak error <= 0.05. "
              "*x_1(0) offset*: the largest of "
              f"{', '.join(map(str, OFFSETS))} added to the plant's x_1(0), the controller's start unchanged, "
              "with which the member still tracks; *controller started for it*: the same with the controller's "

@@ -18,11 +18,22 @@ Three checks, each reported with its largest difference (or count of disagreemen
     max(1, peak |reference signal|) per signal, and the status of every sample. A failure says
     whether the loop diverges (C and reference alike: the design, not the C) or the C
     disagrees with the reference.
-Tolerances depend on the folder's precision (double: 1e-12 pointwise, 1e-9 closed loop). A loop
-that amplifies rounding cannot be compared more closely than it agrees with itself: the reference
-is run a second time from x(0) changed by NUDGE of each value, and a closed-loop tolerance below
-CONDITION_FACTOR times that run's own difference is raised to it (the report says so). That run
-is made only when the C is off by more than the fixed tolerance.
+Tolerances come from the folder's arithmetic, unit roundoff u (UNIT_ROUNDOFF: 2^-53 double,
+2^-24 float). The fixed ones (TOLERANCE: double 1e-12 pointwise, 1e-9 closed loop; float 1e-3)
+hold unless the build's rounding allows more:
+  - pointwise, a point whose error is above the fixed tolerance is held to ROUNDING_FACTOR times
+    its `rounding_bound` (u |value| plus the change of the reference's value when each input alone
+    moves by a factor 1 + u): terms that cancel (gravity against a magnetic force in a plant) make
+    it large where the value is small. Such rows are marked "+";
+  - a loop that amplifies rounding cannot be compared more closely than it agrees with itself: the
+    reference is run a second time from x(0) changed by NUDGE (about one rounding of x(0) in the
+    build's precision), and a closed-loop tolerance below CONDITION_FACTOR times that run's own
+    difference is raised to it (marked "*"). That run is made only when the C is off by more than
+    the fixed tolerance. SATURATED against OK is no status disagreement: it follows u.
+Each row names the generated file it runs (`FILES`): NAME.c is the firmware's, NAME_sim.c and
+NAME_plant.c are simulation only, and the verdict says which disagree. The closed loop runs
+over `closed_loop_window` (derived from y_r's period and the loop's slowest mode, at least
+VERIFY_WINDOW = 20 s, unless given).
 """
 
 from __future__ import annotations
@@ -113,9 +124,10 @@ class VerifyReport:
         lines = [head]
         if self.window:
             lines.append(f"  closed loop over {self.window}")
-        lines.append(f"  {'check':<36} {'file':<26} {'count':>7} {'max rel. error':>15} {'tolerance':>10}  result")
+        w = max([4] + [len(" + ".join(r.files)) for r in self.rows])
+        lines.append(f"  {'check':<36} {'file':<{w}} {'count':>7} {'max rel. error':>15} {'tolerance':>10}  result")
         for r in self.rows:
-            lines.append(f"  {r.check:<36} {' + '.join(r.files):<26} {r.count:>7} {r.error:>15.3e} "
+            lines.append(f"  {r.check:<36} {' + '.join(r.files):<{w}} {r.count:>7} {r.error:>15.3e} "
                          f"{r.tolerance:>10.1e}  {'ok' if r.ok else 'FAIL'}")
             if r.note and (not r.ok or r.check.endswith(" +")):
                 lines.append(f"    {r.note}")

@@ -58,8 +58,9 @@ def test_member_9_diverges(tmp_path):
 
     # bounded in the harness's sense (|x| stayed small) with 19,990 of 20,000 samples refused: before the
     # fix the table said "bounded: yes"; a run with refused samples is reported as refused
+    assert r.bounded and refused > STEPS // 2, r.values
     cell = family_benchmark.bounded_cell(r, refused)
-    assert cell == ("**no**" if not refused else f"**refused** ({refused:,} of {STEPS:,} samples)"), cell
+    assert cell == f"**refused** ({refused:,} of {STEPS:,} samples)", cell
 
 
 def test_the_high_order_rule_starts_from_n_7_and_keeps_the_shipped_members():
