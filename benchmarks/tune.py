@@ -1,6 +1,7 @@
 """What `cfgen tune` reaches, and how fast its parametric C loop is: writes benchmarks/results/tune.md.
 
     .venv/bin/python benchmarks/tune.py [--budget SECONDS] [--evaluations N]
+    .venv/bin/python benchmarks/tune.py --timing      # only 3.: writes benchmarks/results/tune_time.md
 
 1. Evaluations per second of the parametric C loop (one compile, one call per candidate) against
    the Python reference's sampled loop (reference.simulate_sampled), on examples/paper.toml, 20 s.
@@ -10,13 +11,19 @@
    --u-max 100 (their specs written to benchmarks/results/tuned/inputs/), and on the other shipped
    examples within their own actuator limits (compressor: a 200 s run); the tuned specs go to
    benchmarks/results/tuned/.
+3. --timing: the wall and CPU time of `cfgen tune` as a user runs it (a process of its own, every default:
+   1500 evaluations, no time limit, the default --jobs) on examples/paper.toml --u-max 15 and on the
+   `--order 3` member with --u-max 100, with the load average around each run (the machine may be shared).
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import resource
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -53,15 +60,62 @@ def params(conf: tune.Confirmation) -> str:
     return ", ".join(f"{k} = {d[s][k]}" for s, k in keys if k in d[s])
 
 
+def order_input(n: int) -> Path:
+    """The spec of `cfgen build --order n`, written to benchmarks/results/tuned/inputs/ (relative to ROOT)."""
+    path = Path(f"benchmarks/results/tuned/inputs/order{n}.toml")
+    (ROOT / path).parent.mkdir(parents=True, exist_ok=True)
+    (ROOT / path).write_text(f"# cfgen.family.member({n}), the spec of `cfgen build --order {n}`\n"
+                             + tomli_w.dumps(family.member(n)))
+    return path
+
+
+def timing() -> None:
+    """3. of the module: `cfgen tune` with its defaults, timed as a process, into tune_time.md."""
+    os.chdir(ROOT)
+    cases = [("examples/paper.toml --u-max 15", Path("examples/paper.toml"), 15.0),
+             ("--order 3 --u-max 100", order_input(3), 100.0)]
+    lines = ["# cfgen tune: time of the defaults", "",
+             f"Written by `.venv/bin/python benchmarks/tune.py --timing` ({os.cpu_count()} cores). Each row is one "
+             "`cfgen tune SPEC --out ... --u-max U` with every other option at its default (1500 evaluations, "
+             "3 starts, seed 1, the designs searched, no time limit, default --jobs), run as its own process; "
+             "CPU is user + system of that process. The load average is the machine's (1 minute) before and "
+             "after the run: above 2 (the run's own two threads) means other work shared the cores.", "",
+             "| spec | wall | CPU | evaluations, stopped by | load average before, after |", "|---|---|---|---|---|"]
+    for label, path, u in cases:
+        with tempfile.TemporaryDirectory() as tmp:
+            load0 = os.getloadavg()[0]
+            cpu0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+            t = time.perf_counter()
+            res = subprocess.run([sys.executable, "-m", "cfgen", "tune", str(path), "--out", f"{tmp}/t.toml",
+                                  "--u-max", f"{u:g}"], capture_output=True, text=True)
+            wall = time.perf_counter() - t
+            cpu1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+            load1 = os.getloadavg()[0]
+        if res.returncode != 0:
+            raise SystemExit(f"cfgen tune {path} failed:\n{res.stderr}")
+        head = res.stdout.splitlines()[0]
+        stopped = head[head.index("(") + 1:head.rindex(")")]
+        cpu = (cpu1.ru_utime - cpu0.ru_utime) + (cpu1.ru_stime - cpu0.ru_stime)
+        lines.append(f"| {label} | {wall:.0f} s | {cpu:.0f} s | {stopped} | {load0:.1f}, {load1:.1f} |")
+        print(lines[-1], flush=True)
+    (OUT / "tune_time.md").write_text("\n".join(lines) + "\n")
+    print(f"wrote {OUT / 'tune_time.md'}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--budget", type=float, default=120.0)
+    ap.add_argument("--budget", type=float, default=None, help="seconds (default: no time limit, as cfgen tune)")
     ap.add_argument("--evaluations", type=int, default=1500)
+    ap.add_argument("--timing", action="store_true", help="only time the defaults (tune_time.md)")
     args = ap.parse_args()
+    if args.timing:
+        timing()
+        return
     paper = ROOT / "examples" / "paper.toml"
     c, py = speed(specmod.load(paper))
+    limit = "no time limit" if args.budget is None else f"at most {args.budget:g} s each"
     lines = ["# cfgen tune", "", f"Written by `.venv/bin/python benchmarks/tune.py` ({os.cpu_count()} cores; "
-             f"budget {args.evaluations} evaluations, at most {args.budget:g} s each).", "",
+             f"budget {args.evaluations} evaluations, {limit}).", "",
              "## Speed of one evaluation (examples/paper.toml, 20 s closed loop, euler, dt = 1 ms)", "",
              "| loop | evaluations per second |", "|---|---|",
              f"| parametric C (one compile for all candidates, one ctypes call per run) | {c:.3g} |",
@@ -80,10 +134,7 @@ def main() -> None:
     cases = [("examples/paper.toml", paper_rel, 15.0, False, 20.0),
              ("examples/paper.toml --keep-design", paper_rel, 15.0, True, 20.0)]
     for n in (3, 4):  # the family members as `cfgen build --order N` makes them
-        path = Path(f"benchmarks/results/tuned/inputs/order{n}.toml")
-        path.write_text(f"# cfgen.family.member({n}), the spec of `cfgen build --order {n}`\n"
-                        + tomli_w.dumps(family.member(n)))
-        cases.append((f"--order {n}", path, 100.0, False, 20.0))
+        cases.append((f"--order {n}", order_input(n), 100.0, False, 20.0))
     for name, seconds in (("varying_gain", 20.0), ("arm", 20.0), ("compressor", 200.0)):
         cases.append((f"examples/{name}.toml", Path(f"examples/{name}.toml"), None, False, seconds))
     for label, path, u, keep, seconds in cases:

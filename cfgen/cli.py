@@ -124,8 +124,9 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("spec", type=Path, metavar="SPEC", help="a TOML spec file")
     t.add_argument("--out", type=Path, required=True, metavar="TUNED.toml", help="the tuned spec to write")
     t.add_argument("--u-max", type=float, metavar="U", help="bound |u| <= U (with the spec's actuator limits, if any)")
-    t.add_argument("--budget", type=float, default=120.0, metavar="SECONDS",
-                   help="stop after this much time at the latest (default 120)")
+    t.add_argument("--budget", type=float, default=None, metavar="SECONDS",
+                   help="stop after this much time at the latest (default: no time limit; a run it stops is not "
+                        "reproducible)")
     t.add_argument("--evaluations", type=int, default=1500, metavar="N",
                    help="closed-loop evaluations (default 1500): the budget that makes a run reproducible")
     t.add_argument("--seed", type=int, default=1, help="seed of the search (default 1)")
@@ -303,15 +304,17 @@ def cmd_tune(args) -> int:
     out, conf, prob = tune.tune_file(args.spec, args.out, args.u_max, args.budget, args.evaluations, args.seed,
                                      args.starts, args.duration, args.keep_design, args.u_weight, args.force,
                                      args.jobs)
-    r, ref = conf.evaluation.run, conf.reference
-    assert r is not None
-    print(f"cfgen: tuned {args.spec} -> {args.out} ({out.evaluations} evaluations, stopped by {out.stopped_by})")
+    ref = conf.reference
+    print(f"cfgen: tuned {tune.comment_text(str(args.spec))} -> {tune.comment_text(str(args.out))} "
+          f"({out.evaluations} evaluations, stopped by {out.stopped_by})")
     print(f"  {tune.cost_text(prob)}")
-    print(f"  the spec's own: {out.own.summary()}")
-    print(f"  tuned:          {conf.evaluation.summary()}; {conf.rightmost}")
+    print(f"  the spec's own ({out.designs[0]}): {out.own.summary()}")
+    print(f"  tuned ({conf.design}): {conf.evaluation.summary()}; {conf.rightmost}")
     print(f"  reference:      rms {ref['rms_error_2nd_half']:.4g}, peak {ref['peak_abs_error_2nd_half']:.4g}, "
           f"peak|u| {ref['peak_abs_u']:.4g} ({conf.spec.codegen.integrator}, sampled at dt)")
-    print(f"  wrote {args.out}")
+    for line in tune.notes(out, conf):
+        print(f"  {line}")
+    print(f"  wrote {tune.comment_text(str(args.out))}")
     return 0
 
 

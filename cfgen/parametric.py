@@ -48,7 +48,7 @@ from .toolchain import host_cc
 
 PER_STEP = ("filter.beta", "filter.gamma")
 CONTROL = ("control.k", "control.eps", "control.sigma", "control.h")
-METRICS = 9  # entries of cfgen_tune_run's out[]
+METRICS = 11  # entries of cfgen_tune_run's out[]
 STATUS = {0: "completed", 1: "diverged", 2: "refused", 3: "u beyond bound"}
 
 
@@ -183,6 +183,8 @@ class Run:
     u_min: float  # smallest alpha_n
     peak_x: float
     saturated: int
+    applied_max: float = math.nan  # largest u applied (after the clamp)
+    applied_min: float = math.nan  # smallest u applied
     traj: np.ndarray | None = None  # (samples, n + 1): x and u per sample, when asked for
 
     @property
@@ -285,8 +287,9 @@ class Loop:
         self._run(pa.ctypes.data_as(dp), steps, duration / 2, substeps, x_bound, u_bound, out.ctypes.data_as(dp),
                   traj.ctypes.data_as(dp) if traj is not None else None)
         done = int(out[1])
-        return Run(int(out[0]), done, float(out[2]), float(out[3]), float(out[4]), float(out[5]), float(out[6]),
-                   float(out[7]), int(out[8]), traj[:done] if traj is not None else None)
+        f = [float(v) for v in out]
+        return Run(int(f[0]), done, f[2], f[3], f[4], f[5], f[6], f[7], int(f[8]), f[9], f[10],
+                   traj[:done] if traj is not None else None)
 
     def jacobian(self, p: np.ndarray) -> np.ndarray:
         """The continuous loop linearized at the initial state over [x; z; phi], theta frozen."""

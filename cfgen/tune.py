@@ -31,7 +31,8 @@ parameters that it does not read (a, b, c without the paper's compensation; beta
 with the exact reference; eps with weights) stay at the spec's values. --keep-design searches the spec's own
 design only. Every candidate's numbers are rounded to 6 significant digits before it is
 evaluated, so the file holds exactly what was measured. The budget counts evaluations (the
-result is a function of spec, seed and evaluations); --budget seconds only stops it early.
+result is a function of spec, seed and evaluations); --budget seconds, when given, stops it early
+(by default there is no time limit, so the evaluations always finish).
 """
 
 from __future__ import annotations
@@ -52,6 +53,7 @@ from . import parametric
 from .errors import SpecError
 from .limits import narrow_width
 from .spec import COMPENSATIONS, REFERENCES, THETA_MAX_WEIGHTS, Spec, from_dict  # the [design] options searched
+from .tunefile import api_changes, check_out, comment_text, tuned_dict, unread, write_atomic
 from .tunespace import DIGITS, Space, round_sig  # noqa: F401 (part of this module's API)
 
 W_U = 1e-3  # default weight of peak|u| / u_ref in the cost
@@ -116,6 +118,13 @@ def unused(spec: Spec) -> set[str]:
     if spec.design.network == "weights":  # the weights' laws have no eps_i
         out |= {f"control.eps[{i}]" for i in range(spec.n)}
     return out
+
+
+def absorbs_saturation(spec: Spec) -> bool:
+    """The design absorbs the actuator clamp: the standard compensation's xi_n' = ... + g_n (sat(u0) - u0)
+    (docs/designs.md) takes up u0 beyond the [actuator] limits, so only the applied u is bounded. Without
+    limits the C does not clamp, and the applied u is the commanded one."""
+    return spec.design.compensation == "standard" and spec.actuator.limited
 
 
 def refuse_unsupported(spec: Spec) -> None:
@@ -187,6 +196,12 @@ class Problem:
     def bounded(self) -> bool:
         return math.isfinite(self.u_lo) or math.isfinite(self.u_hi)
 
+    @property
+    def absorbs(self) -> bool:
+        """The bound holds for the applied u (after the actuator clamp), not the commanded alpha_n: the
+        design absorbs the clamp (`absorbs_saturation`)."""
+        return absorbs_saturation(self.spec)
+
     def screen(self, p: np.ndarray) -> Evaluation | None:
         """The cheap checks (dt, linearization) in Python; None when the C loop should run."""
         layout, n = self.loop.layout, self.spec.n
@@ -214,16 +229,18 @@ class Problem:
             return Evaluation(p, 1e2 + 1.0 - run.samples / (steps + 1), False, f"C loop {run.what}", run,
                               pre.rightmost)
         cost = run.rms + self.w_u * run.peak_u / self.u_ref
-        excess = max(0.0, run.u_max - self.u_hi, self.u_lo - run.u_min) / self.u_ref if self.bounded else 0.0
+        which, lo, hi = ("applied", run.applied_min, run.applied_max) if self.absorbs else \
+            ("commanded", run.u_min, run.u_max)
+        excess = max(0.0, hi - self.u_hi, self.u_lo - lo) / self.u_ref if self.bounded else 0.0
         if excess > 0:
             return Evaluation(p, cost + 1.0 + 10.0 * excess, False,
-                              f"u beyond [{self.u_lo:g}, {self.u_hi:g}] (commanded {run.u_min:.4g}..{run.u_max:.4g})",
+                              f"u beyond [{self.u_lo:g}, {self.u_hi:g}] ({which} {lo:.4g}..{hi:.4g})",
                               run, pre.rightmost)
         return Evaluation(p, cost, True, "", run, pre.rightmost)
 
     def u_stop(self) -> float:
-        """|alpha_n| at which a run is stopped (hopelessly infeasible)."""
-        return 100.0 * max(abs(self.u_lo), abs(self.u_hi)) if self.bounded else 1e12
+        """|alpha_n| at which a run is stopped (hopelessly infeasible; never when only the applied u counts)."""
+        return 100.0 * max(abs(self.u_lo), abs(self.u_hi)) if self.bounded and not self.absorbs else 1e12
 
     def evaluate_many(self, ps: list[np.ndarray], pool: ThreadPoolExecutor) -> list[Evaluation]:
         """Screen in order, run the C loops in parallel (ctypes releases the GIL); same results at any pool size."""
@@ -274,6 +291,7 @@ class Outcome:
     feasible: list[tuple[float, int, Evaluation, str]] = field(default_factory=list)  # (cost, order, ..., design)
     designs: tuple[str, ...] = ()  # the designs searched
     rounds: list[str] = field(default_factory=list)  # what each round of successive halving kept
+    spec: Spec | None = None  # the spec as given (its own parameters and design)
 
 
 @dataclass
@@ -310,10 +328,10 @@ class Arm:
 
 
 def search(spec: Spec, duration: float = 20.0, u_max: float | None = None, evaluations: int = 1500,
-           seconds: float = 120.0, seed: int = 1, starts: int = 3, keep_design: bool = False, w_u: float = W_U,
+           seconds: float | None = None, seed: int = 1, starts: int = 3, keep_design: bool = False, w_u: float = W_U,
            jobs: int | None = None, log: Callable[[str], None] | None = None) -> tuple[Outcome, dict[str, Problem]]:
     """Minimize the cost over designs x starts by successive halving; stop at `evaluations` (deterministic)
-    or `seconds`."""
+    or, when given, `seconds` (not reproducible)."""
     say = log or (lambda s: print(f"cfgen: tune: {s}", file=sys.stderr, flush=True))
     refuse_unsupported(spec)
     t0 = time.monotonic()
@@ -352,7 +370,7 @@ def search(spec: Spec, duration: float = 20.0, u_max: float | None = None, evalu
             allot = evaluations - used if last else max(1, round(share / es.popsize)) * es.popsize
             spent = 0
             while spent < allot and used < evaluations:
-                if time.monotonic() - t0 > seconds:
+                if seconds is not None and time.monotonic() - t0 > seconds:
                     stopped = f"the time budget ({seconds:g} s)"
                     break
                 es = arm.strategy()
@@ -387,7 +405,7 @@ def search(spec: Spec, duration: float = 20.0, u_max: float | None = None, evalu
                         f"evaluations (the spec's own: {own.reason}); raise --evaluations, relax --u-max, or "
                         "start from a spec whose loop is stable")
     feasible.sort(key=lambda t: (t[0], t[1]))
-    return Outcome(best[0], own, best[1], used, stopped, starts, seed, feasible, tuple(problems), kept), problems
+    return Outcome(best[0], own, best[1], used, stopped, starts, seed, feasible, tuple(problems), kept, spec), problems
 
 
 def report_values(out: Outcome) -> dict[str, Any]:
@@ -408,6 +426,7 @@ class Confirmation:
     reference: dict[str, Any]  # metrics.compute of the reference's sampled loop
     rightmost: str  # check.linearize's description
     dt_limit: float
+    own: bool = False  # the spec's own parameters and design, kept: no candidate tracks better
 
 
 def confirm(prob: Problem, ev: Evaluation, design: str) -> Confirmation | str:
@@ -450,14 +469,26 @@ def confirmation_ranks(count: int, tries: int = 3) -> list[int]:
     return ranks
 
 
+def tracks_no_worse(ev: Evaluation, own: Evaluation) -> bool:
+    """ev's rms_2nd_half is at most the spec's own; any, when the spec's own is not feasible (it cannot be kept)."""
+    return not own.feasible or (ev.run is not None and own.run is not None and ev.run.rms <= own.run.rms)
+
+
+def candidates(out: Outcome) -> list[tuple[float, int, Evaluation, str]]:
+    """The feasible candidates that may replace the spec's own, by cost: those that track no worse than it
+    (a lower cost from a smaller peak |u| never buys a larger error). The spec's own (order 0) is one."""
+    return [c for c in out.feasible if tracks_no_worse(c[2], out.own)]
+
+
 def confirm_best(problems: dict[str, Problem], out: Outcome, tries: int = 3) -> Confirmation:
-    """The best feasible candidate that the reference confirms (`confirmation_ranks`)."""
+    """The best of `candidates` that the reference confirms (`confirmation_ranks`); the spec's own when it is."""
     reasons: list[str] = []
-    for rank in confirmation_ranks(len(out.feasible), tries):
-        cost, _, ev, design = out.feasible[rank]
+    ranked = candidates(out)
+    for rank in confirmation_ranks(len(ranked), tries):
+        cost, order, ev, design = ranked[rank]
         res = confirm(problems[design], ev, design)
         if isinstance(res, Confirmation):
-            return res
+            return replace(res, own=order == 0)
         if len(reasons) < 3:
             reasons.append(f"cost {cost:.4g}: {res}")
     spec = next(iter(problems.values())).spec
@@ -472,7 +503,9 @@ def cost_text(prob: Problem) -> str:
 
 
 def constraints_text(prob: Problem) -> str:
-    u = f"{prob.u_lo:g} <= u <= {prob.u_hi:g} at every sample (commanded, before clamping)" if prob.bounded \
+    which = "applied, after the actuator clamp that the standard compensation absorbs" if prob.absorbs \
+        else "commanded, before clamping"
+    u = f"{prob.u_lo:g} <= u <= {prob.u_hi:g} at every sample ({which})" if prob.bounded \
         else "no bound on u (only its weight)"
     return (f"{u}; {' and '.join(prob.integrators)} stable at dt on the linear blocks; the loop linearized at "
             f"the initial state stable; no refused sample; |x| < {prob.x_bound:g}")
@@ -482,64 +515,69 @@ def _m(v: Any) -> str:
     return "-" if v is None else f"{v:.6g}"
 
 
+def figures(ev: Evaluation) -> str:
+    """The tracking figures of a C run: rms and peak on the second half, peak |u| (or why it has none)."""
+    r = ev.run
+    if r is None or not r.completed:
+        return f"no figures ({ev.reason})"
+    return f"rms_2nd_half {r.rms:.6g}, peak_2nd_half {r.peak:.6g}, peak|u| {r.peak_u:.6g}"
+
+
+def verdict(out: Outcome, conf: Confirmation) -> str:
+    """The tuned loop against the spec's own, in tracking (rms_2nd_half of the C loop): never "better" when
+    it tracks worse."""
+    own, r = out.own, conf.evaluation.run
+    assert r is not None
+    if conf.own:
+        return (f"the spec's own parameters and design ({out.designs[0]}) track best: no candidate of "
+                f"{out.evaluations} evaluations tracks better within the constraints, so the spec's own are kept")
+    if own.run is None or not own.run.completed:
+        return f"the spec's own loop fails ({own.reason}); the tuned one meets the constraints"
+    a, b = own.run.rms, r.rms
+    how = "better than" if b < a else "as well as" if b == a else "worse than"
+    tail = "" if own.feasible else f", which breaks the constraints ({own.reason})"
+    return f"the tuned loop tracks {how} the spec's own: rms_2nd_half {a:.6g} -> {b:.6g}{tail}"
+
+
+def notes(out: Outcome, conf: Confirmation) -> list[str]:
+    """What the command's output and the file's comments say beside the figures: the verdict, how the C API
+    differs from the spec's own build, the keys the design does not read."""
+    lines = [f"Verdict: {verdict(out, conf)}."]
+    lines += [f"The C API changes: {c}." for c in api_changes(out.spec or conf.spec, conf.spec)]
+    if unread(conf.spec):
+        lines.append(f"Not read by design {conf.design} (kept: the spec requires them): "
+                     f"{'; '.join(unread(conf.spec))}.")
+    return lines
+
+
 def render(source: str, prob: Problem, out: Outcome, conf: Confirmation) -> str:
-    """The tuned spec as TOML, the cost and the metrics as comments at the top."""
+    """The tuned spec as TOML, the cost, the metrics and the `notes` as comments at the top."""
     import tomli_w
 
     r, ref, own = conf.evaluation.run, conf.reference, out.own
     assert r is not None
     spec = conf.spec
     lines = [
-        f"# Tuned by cfgen tune from {source}: seed {out.seed}, {out.evaluations} evaluations, {out.starts} "
-        f"starts x {len(out.designs)} designs ({', '.join(out.designs)}), stopped by {out.stopped_by}.",
+        f"# Tuned by cfgen tune from {comment_text(source)}: seed {out.seed}, {out.evaluations} evaluations, "
+        f"{out.starts} starts x {len(out.designs)} designs ({', '.join(out.designs)}), stopped by {out.stopped_by}.",
         f"# {cost_text(prob)}.",
         f"# Constraints: {constraints_text(prob)}.",
-        f"# Tuned: cost {conf.evaluation.cost:.6g}; rms_2nd_half {r.rms:.6g}, peak_2nd_half {r.peak:.6g}, "
-        f"peak|u| {r.peak_u:.6g} (C loop, {prob.loop.integrator}); design {conf.design}; "
-        f"linearized loop's {conf.rightmost}.",
+        f"# Tuned: cost {conf.evaluation.cost:.6g}; {figures(conf.evaluation)} (C loop, {prob.loop.integrator}); "
+        f"design {conf.design}; linearized loop's {conf.rightmost}.",
+        f"# The spec's own ({out.designs[0]}): cost {own.cost:.6g}; {figures(own)}"
+        f"{'' if own.feasible else f'; infeasible: {own.reason}'}.",
         f"# Reference (cfgen.reference, sampled at dt, {spec.codegen.integrator}): rms_2nd_half "
         f"{_m(ref['rms_error_2nd_half'])}, peak_2nd_half {_m(ref['peak_abs_error_2nd_half'])}, "
         f"peak|u| {_m(ref['peak_abs_u'])}; {spec.codegen.integrator} dt limit {conf.dt_limit:.4g} s.",
-        f"# The spec's own parameters ({out.designs[0]}): {own.summary()}.",
+        *(f"# {line}" for line in notes(out, conf)),
     ]
     if prob.bounded and not spec.actuator.limited:
         lines.append("# The bound on u came from --u-max; the spec has no [actuator] section, so the generated C "
                      "does not clamp u (add one to clamp it).")
-    d = spec.to_dict()
-    d["design"] = {**d.get("design", {}), "compensation": spec.design.compensation,  # always stated
-                   "reference": spec.design.reference}
-    if spec.design.network == "weights" and not np.any(np.asarray(spec.initial.theta)):
-        d["initial"].pop("theta", None)  # zeros, the default of the weights (n rows of nodes + 1)
-    return "\n".join(lines) + "\n\n" + tomli_w.dumps(d)
+    return "\n".join(lines) + "\n\n" + tomli_w.dumps(tuned_dict(spec))
 
 
-def check_out(path: Path, force: bool) -> None:
-    """Refuse an --out that exists (unless force) or whose folder does not, before any work."""
-    if path.exists() and not force:
-        raise SpecError(str(path), "exists; cfgen tune overwrites it only with --force")
-    if path.is_dir():
-        raise SpecError(str(path), "is a folder; --out names the tuned TOML file")
-    if not path.parent.is_dir():
-        raise SpecError(str(path), f"folder {path.parent} does not exist")
-
-
-def write_atomic(path: Path, text: str, force: bool) -> None:
-    """Write through a temporary file in the same folder and a rename: a reader sees the old file or the new."""
-    check_out(path, force)
-    tmp = path.with_name(f".{path.name}.cfgen-{os.getpid()}.tmp")
-    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-
-
-def tune_file(spec_path: Path, out_path: Path, u_max: float | None = None, seconds: float = 120.0,
+def tune_file(spec_path: Path, out_path: Path, u_max: float | None = None, seconds: float | None = None,
               evaluations: int = 1500, seed: int = 1, starts: int = 3, duration: float = 20.0,
               keep_design: bool = False, w_u: float = W_U, force: bool = False, jobs: int | None = None,
               log: Callable[[str], None] | None = None) -> tuple[Outcome, Confirmation, Problem]:
@@ -549,7 +587,7 @@ def tune_file(spec_path: Path, out_path: Path, u_max: float | None = None, secon
     if u_max is not None and not (math.isfinite(u_max) and u_max > 0):
         raise SpecError("--u-max", f"must be a positive number, got {u_max:g}")
     for key, v in (("--budget", seconds), ("--duration", duration)):
-        if not (math.isfinite(v) and v > 0):
+        if v is not None and not (math.isfinite(v) and v > 0):
             raise SpecError(key, f"must be > 0, got {v:g}")
     if evaluations < 2 or starts < 1:
         raise SpecError("--evaluations", "needs at least 2 evaluations and 1 start")

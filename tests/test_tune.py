@@ -4,10 +4,16 @@ spec that loads, simulates, verifies and builds."""
 
 from __future__ import annotations
 
+import copy
+import inspect
+import re
+import tomllib
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import replace
 
 import numpy as np
 import pytest
+import tomli_w
 from conftest import ROOT, build, compile_c
 
 from cfgen import cli, parametric, tune
@@ -17,6 +23,16 @@ from cfgen.errors import SpecError
 from cfgen.simulation import simulate_sampled
 
 PAPER = ROOT / "examples" / "paper.toml"
+# Two tanks in cascade (levels in cm, pump in V): the standard compensation tracks within 0.02 cm with the pump
+# at its limits, its commanded u reaching 79 at start-up (xi_2 absorbs the clamp).
+TANK = {"name": "tank",
+        "plant": {"order": 2, "states": ["h1", "h2"], "units": ["cm", "cm"], "input_unit": "V", "g": ["0.5", "0.8"],
+                  "f": ["-0.1*sqrt(abs(h1) + 0.01)", "-0.5*h2"]},
+        "reference": {"y_r": "10 + sin(0.2*t)"}, "filter": {"beta": 50, "gamma": 1},
+        "compensation": {"a": 3, "b": 3, "c": 5}, "control": {"k": [5, 10], "eps": 0.3, "sigma": 0.1, "h": 20},
+        "rbf": {"nodes": 7, "width": 5, "range": [0, 20]}, "actuator": {"u_min": 0, "u_max": 1.5},
+        "initial": {"x": [9.8, 0.6], "z": [[10, 0], [0, 0]]}, "design": {"compensation": "standard"},
+        "codegen": {"dt": 0.01}}
 
 
 def _other(d: dict) -> dict:
@@ -152,3 +168,111 @@ def test_confirmation_tries_the_best_then_further_down_the_ranking():
     assert tune.confirmation_ranks(2) == [0, 1]
     assert tune.confirmation_ranks(5) == [0, 1, 2, 4]
     assert tune.confirmation_ranks(40) == [0, 1, 2, 4, 8, 16, 32, 39]
+
+
+def _own(prob: tune.Problem) -> tune.Evaluation:
+    """The spec's own parameters evaluated as the search evaluates a candidate."""
+    with ThreadPoolExecutor(1) as pool:
+        return prob.evaluate_many([prob.loop.layout.values(prob.spec)], pool)[0]
+
+
+def test_the_bound_is_on_the_applied_u_when_the_design_absorbs_the_clamp():
+    """Issue 18.2: the standard compensation absorbs the actuator clamp, so its commanded u may leave the limits
+    (the two tanks' own design was infeasible, cost 519, before); the applied u stays bounded, also by a tighter
+    --u-max, and a design without the saturation term is still held to its commanded u."""
+    sp = specmod.from_dict(copy.deepcopy(TANK))
+    own = _own(tune.problem(sp, 20.0, None))
+    assert own.feasible, own.reason
+    r = own.run
+    assert r.u_max > 10 * 1.5 and r.saturated > 0 and 0 <= r.applied_min and r.applied_max <= 1.5 and r.rms < 0.02
+    tighter = _own(tune.problem(sp, 20.0, 1.0))
+    assert not tighter.feasible and "applied" in tighter.reason
+    paper = replace(sp, design=replace(sp.design, compensation="paper"))
+    held = _own(tune.problem(paper, 20.0, None))
+    assert not held.feasible and "u beyond" in held.reason  # commanded, far beyond: the run was stopped
+
+
+def test_a_loop_that_tracks_worse_never_replaces_the_spec_s_own(paper_spec):
+    """Issue 18.2: with a heavy weight on u the least cost can come from a loop that tracks worse; it is not
+    chosen, and when no candidate tracks better the spec's own parameters are kept and said to be."""
+    out, problems = tune.search(paper_spec, 2.0, None, evaluations=24, starts=1, keep_design=True, w_u=1.0, jobs=1,
+                                log=lambda s: None)
+    rms = out.own.run.rms
+    worse = [c for c in out.feasible if c[0] < out.own.cost and c[2].run.rms > rms]
+    assert worse  # the cost alone would have chosen one of these
+    conf = tune.confirm_best(problems, out)
+    assert conf.evaluation.run.rms <= rms and "tracks better than the spec's own" in tune.verdict(out, conf)
+    only_worse = replace(out, feasible=[c for c in out.feasible if c[1] == 0 or c in worse])
+    kept = tune.confirm_best(problems, only_worse)
+    assert kept.own and kept.evaluation is out.own
+    text = tune.render("paper.toml", problems[kept.design], only_worse, kept)
+    assert "# Verdict: the spec's own parameters and design (paper/filter) track best" in text
+    assert f"# The spec's own (paper/filter): cost {out.own.cost:.6g}; rms_2nd_half {rms:.6g}" in text
+    assert np.array_equal(parametric.layout_of(paper_spec).values(specmod.from_dict(tomllib.loads(text))),
+                          out.own.p)
+
+
+def test_tune_states_when_the_tuned_design_changes_the_c_api(paper_spec):
+    """Issue 18.3: reference = "exact" makes NAME_step take r[NAME_NR], another compensation or network changes
+    NAME_state's fields; the tuned file (and the command's output, the same notes) says so."""
+    out, problems = tune.search(paper_spec, 0.5, 15.0, evaluations=4, starts=1, jobs=1, log=lambda s: None)
+    texts = {}
+    for name in ("paper/filter", "paper/exact", "standard/filter"):
+        conf = tune.confirm(problems[name], _own(problems[name]), name)
+        assert isinstance(conf, tune.Confirmation), conf
+        texts[name] = tune.render("paper.toml", problems[name], out, conf)
+    assert "C API" not in texts["paper/filter"]
+    assert ("# The C API changes: paper_step and paper_output take `const paper_real r[PAPER_NR]` in place of "
+            "`paper_real y_r`") in texts["paper/exact"]
+    assert ("# The C API changes: paper_state holds z[PAPER_N][2], xi[PAPER_N], theta[PAPER_N] in place of "
+            "z[PAPER_N][2], phi[PAPER_N + 1], theta[PAPER_N].") in texts["standard/filter"]
+
+
+def test_a_newline_in_the_spec_s_path_cannot_inject_keys_into_the_tuned_file(paper_dict, tmp_path):
+    """Issue 18.4: the path is escaped in the file's comment."""
+    paper_dict["rbf"]["nodes"] = 6
+    folder = tmp_path / "a\nrogue = 1\n#"
+    folder.mkdir()
+    src, dst = folder / "p.toml", tmp_path / "t.toml"
+    src.write_text(tomli_w.dumps(paper_dict))
+    tune.tune_file(src, dst, 15.0, evaluations=2, starts=1, duration=0.5, keep_design=True, jobs=1,
+                   log=lambda s: None)
+    text = dst.read_text()
+    assert "rogue" not in tomllib.loads(text) and specmod.load(dst).name == "paper"
+    assert text.startswith(f"# Tuned by cfgen tune from {tmp_path}/a\\nrogue = 1\\n#/p.toml: seed 1, 2 evaluations")
+    assert tune.comment_text("a\\b\r\x7f\u2028c") == "a\\\\b\\r\\u007F\\u2028c"
+
+
+def test_the_tuned_file_leaves_out_or_marks_what_its_design_does_not_read(paper_dict, tmp_path):
+    """Issue 18.5: [initial] phi is left out without the paper's compensation; a, b, c and beta_1, gamma_1 (which
+    the format requires) are marked as not read."""
+    paper_dict["rbf"]["nodes"], paper_dict["design"] = 6, {"compensation": "standard", "reference": "exact"}
+    src, dst = tmp_path / "p.toml", tmp_path / "t.toml"
+    src.write_text(tomli_w.dumps(paper_dict))
+    tune.tune_file(src, dst, 15.0, evaluations=2, starts=1, duration=0.5, keep_design=True, jobs=1,
+                   log=lambda s: None)
+    text = dst.read_text()
+    assert "phi" not in tomllib.loads(text)["initial"]
+    assert ('# Not read by design standard/exact (kept: the spec requires them): [compensation] a, b, c '
+            '(compensation = "standard"); [filter] beta_1, gamma_1 and [initial] z_1') in text
+
+
+def test_tune_has_no_default_time_limit():
+    """Issue 18.6: the evaluations decide, so the default always finishes them (120 s stopped an n = 3 tune at
+    1,440 of 1,500 on a 2-core machine); --budget is a limit the user asks for."""
+    assert cli._parser().parse_args(["tune", "s.toml", "--out", "t.toml"]).budget is None
+    for fn in (tune.search, tune.tune_file):
+        assert inspect.signature(fn).parameters["seconds"].default is None
+
+
+def test_the_tuning_doc_states_what_works_and_what_was_measured():
+    """Issue 18.7 and 18.6: per-coordinate RBF ranges and widths work (docs/designs.md); the time of the defaults
+    quoted is the measured one (benchmarks/results/tune_time.md)."""
+    doc = (ROOT / "docs" / "tuning.md").read_text()
+    assert "planned" not in doc and "not in this version" not in doc and "well under two minutes" not in doc
+    assert "width = [w_1, ..., w_n]" in doc.split("## Scaling and units")[1]
+    rows = re.findall(r"^\| (.+?) \| (\d+) s \| (\d+) s \| (.+?) \|", (ROOT / "benchmarks" / "results" /
+                                                                      "tune_time.md").read_text(), re.M)
+    assert len(rows) == 2 and all("the evaluation budget (1500 evaluations)" in r[3] for r in rows)
+    for spec, wall, _, _ in rows:
+        assert f"{spec}: {wall} s" in doc
