@@ -225,8 +225,11 @@ def window(spec: Spec, default: float, lin: Linearization) -> Window:
     need = 2.0 * max(period or 0.0, settle or 0.0)
     if need <= default:
         return Window(default, f"the default; {', '.join(parts)}")
+    if cap <= default:
+        return Window(default, f"the default: 2 x the larger of y_r's period and the settling time is beyond "
+                               f"{MAX_WINDOW_SAMPLES:,} samples; {', '.join(parts)}")
     if need > cap:
-        return Window(max(default, cap), f"capped at {MAX_WINDOW_SAMPLES:,} samples; {', '.join(parts)}")
+        return Window(cap, f"capped at {MAX_WINDOW_SAMPLES:,} samples; {', '.join(parts)}")
     return Window(need, f"2 x the larger of {' and '.join(parts)}")
 
 

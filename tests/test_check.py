@@ -195,3 +195,6 @@ def test_reference_period_and_the_derived_window(paper_spec):
     slow = with_yr("sin(0.01*t)")  # a period of 628 s at dt = 1 ms: beyond the 50,000-sample cap
     capped = check.window(slow, 5.0, check.linearize(slow))
     assert capped.duration == pytest.approx(50.0) and capped.why.startswith("capped at 50,000 samples; y_r varies")
+    fine = with_yr("sin(0.01*t)", dt=1e-5)  # the cap, 0.5 s, is below the default: the default stays
+    kept = check.window(fine, 5.0, lin)
+    assert kept.duration == 5.0 and kept.why.startswith("the default: 2 x the larger of y_r's period"), kept
