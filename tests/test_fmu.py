@@ -284,3 +284,25 @@ def test_the_wrapper_is_clean_under_asan_and_ubsan(paper, tmp_path):
     assert res.returncode == 0 and res.stderr == "", res.stderr
     xa, xb = map(float, res.stdout.split()[1:])
     assert xa == xb and relative(xa, traj.x[-1, 0]) <= 1e-12
+
+
+def test_the_closed_loop_fmu_stops_with_an_error_where_the_plant_diverges(paper_dict, tmp_path):
+    """x' = x^3 + u from x = 10 escapes in a few ms: the FMU refuses the step that would make x infinite,
+    and up to there it is the loop of cfgen simulate --c (which stops at |x| > 1e6)."""
+    paper_dict.update(plant={"order": 1, "g": ["1"], "f": ["x1^3"]}, initial={"x": [10]},
+                      control={"k": [1], "eps": 1, "sigma": 0.1, "h": 20}, filter={"beta": 50, "gamma": 2})
+    paper_dict.pop("guard", None)
+    sp = specmod.from_dict(paper_dict)
+    generate.build(sp, tmp_path / sp.name)
+    (tmp_path / "loop.fmu").write_bytes(fmu.build(tmp_path / sp.name)[f"{sp.name}_loop.fmu"])
+    traj = simulate.c_run(sp, 0.5).traj
+    assert traj.diverged
+    s, vr = _slave(extract(str(tmp_path / "loop.fmu")), "a")
+    x = [s.getReal([vr["x1"]])[0]]
+    with pytest.raises(Exception, match="fmi2DoStep"):
+        for k in range(500):
+            s.doStep(k * sp.codegen.dt, sp.codegen.dt)
+            x.append(s.getReal([vr["x1"]])[0])
+    finite = traj.x[np.isfinite(traj.x[:, 0]), 0]  # cfgen simulate's run ends with the escaping sample
+    assert s.getReal([vr["x1"]])[0] == x[-1] and len(x) == len(finite) < len(traj.t)
+    assert relative(x, finite) <= 1e-12
