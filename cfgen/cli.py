@@ -10,6 +10,7 @@ prints the traceback too).
 from __future__ import annotations
 
 import argparse
+import errno
 import os
 import sys
 import traceback
@@ -18,9 +19,10 @@ from typing import Any
 
 from . import __version__, family, generate, output, targets, text
 from . import spec as specmod
-from .errors import Interrupted, SpecError
+from .errors import Interrupted, Missing, SpecError, one_line
 
 DEBUG_ENV = "CFGEN_DEBUG"
+LINE_MAX = 1500  # characters of an error line at most (the user's text in it is bounded: cfgen.errors)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -347,18 +349,50 @@ def cmd_robust(args) -> int:
     return command.run(args)
 
 
-    except OSError as exc:
-        if exc.filename is None:  # not about a file the user named: e.g. jinja2.TemplateNotFound
-            return _internal(exc)
-        print(f"cfgen: error: {exc.filename}: {exc.strerror or exc}", file=sys.stderr)
+    except Missing as exc:  # e.g. toolchain.ToolMissing: no C compiler
+        print(f"cfgen: error: {_one_line(str(exc))} (this machine lacks it; not a bug in cfgen)", file=sys.stderr)
         return 2
+    except OSError as exc:
+        return _os_error(exc)
     except Exception as exc:
         return _internal(exc)
 
 
-def _one_line(text: str, limit: int | None = None) -> str:
-    text = text.replace("\r", " ").replace("\n", " ")
-    return text if limit is None or len(text) <= limit else text[:limit - 3] + "..."
+# errno -> what the machine lacks: not a bug in cfgen, whatever file it was writing
+_LACKS = {errno.ENOSPC: "free disk space", errno.EDQUOT: "disk quota", errno.EROFS: "a writable file system",
+          errno.ENOMEM: "free memory", errno.EMFILE: "free file descriptors", errno.ENFILE: "free file descriptors"}
+
+
+def _os_error(exc: OSError) -> int:
+    """An OSError as one line: the machine lacks something (exit 2), a file or program the user named or
+    cfgen runs is missing or refused (exit 2), or else a bug in cfgen (exit 1)."""
+    lacks = _LACKS.get(exc.errno) if exc.errno is not None else None
+    program = _raised_running_a_program(exc)
+    if exc.filename is None and lacks is None:  # not about a file: e.g. jinja2.TemplateNotFound
+        return _internal(exc)
+    name = "" if exc.filename is None else _one_line(os.fsdecode(exc.filename), 300)
+    what = exc.strerror or type(exc).__name__
+    if program:
+        line = f"cannot run {name} ({what}): this machine lacks the program (install it, or set PATH or CC)"
+    elif lacks:
+        line = f"{name + ': ' if name else ''}{what}: this machine lacks {lacks} (not a bug in cfgen)"
+    else:
+        line = f"{name}: {what}"
+    print(f"cfgen: error: {line}", file=sys.stderr)
+    return 2
+
+
+def _raised_running_a_program(exc: BaseException) -> bool:
+    """True when `exc` was raised where subprocess starts a program (its filename is that program)."""
+    tb = exc.__traceback__
+    while tb is not None and tb.tb_next is not None:
+        tb = tb.tb_next
+    return tb is not None and tb.tb_frame.f_code.co_name == "_execute_child"
+
+
+def _one_line(text: str, limit: int = LINE_MAX) -> str:
+    """Any text as one bounded line: control characters escaped, at most `limit` characters."""
+    return one_line(text, limit)
 
 
 def _internal(exc: Exception) -> int:

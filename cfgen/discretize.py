@@ -334,8 +334,8 @@ class SXProblem:
     def rate(self, s):
         return self._call("derivative", s, self.x, self.y_r)
 
-    def split(self, s):
-        return s[:self.m], s[self.m:]
+    def split(self, s):  # 2-D slices: a 1-by-1 SX sliced as s[:0] is 1-by-0, a row (order 1, no linear block)
+        return s[:self.m, :], s[self.m:, :]
 
     def join(self, lin, rest):
         return ca.vertcat(lin, rest)

@@ -279,7 +279,7 @@ def load(path: str | Path) -> Spec:
     except OSError as exc:
         raise SpecError(where, f"cannot read spec file ({exc.strerror or exc})") from None
     try:
-        data = tomllib.loads(raw.decode("utf-8"))
+        data = tomllib.loads(text.check_nesting(raw.decode("utf-8"), where))  # no RecursionError
     except UnicodeDecodeError:
         raise SpecError(where, "spec file is not UTF-8 text") from None
     except tomllib.TOMLDecodeError as exc:

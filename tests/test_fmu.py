@@ -306,3 +306,14 @@ def test_the_closed_loop_fmu_stops_with_an_error_where_the_plant_diverges(paper_
     finite = traj.x[np.isfinite(traj.x[:, 0]), 0]  # cfgen simulate's run ends with the escaping sample
     assert s.getReal([vr["x1"]])[0] == x[-1] and len(x) == len(finite) < len(traj.t)
     assert relative(x, finite) <= 1e-12
+
+
+def test_the_binaries_export_the_fmi2_functions_only(paper):
+    """-fvisibility=hidden: NAME_step and the wrapper's helpers stay inside the library."""
+    _, _, unzipped, _ = paper
+    for name, folder_path in unzipped.items():
+        lib = f"{folder_path}/binaries/linux64/{name.removesuffix('.fmu')}.so"
+        out = subprocess.run(["nm", "-D", "--defined-only", lib], capture_output=True, text=True, check=True).stdout
+        symbols = {line.split()[-1] for line in out.splitlines() if line.strip()}
+        assert {"fmi2Instantiate", "fmi2DoStep", "fmi2GetReal", "fmi2SetReal", "fmi2FreeInstance"} <= symbols
+        assert all(s.startswith("fmi2") for s in symbols), sorted(s for s in symbols if not s.startswith("fmi2"))
