@@ -127,18 +127,19 @@ def _fmt(lam: complex) -> str:
 def _linearization(spec: Spec, ctrl: controller.Controller, sampled: bool) -> Linearization:
     lay = ctrl.layout
     m = lay.offset("theta")  # every state but the estimates (filters, phi or xi), theta frozen
+    # 2-D slices below: CasADi slices a 1-by-1 SX (order 1, nothing but theta) as s[:0] into a 1-by-0 row
     s, x = ctrl.state, ctrl.x
     yr0 = ctrl.reference_input(0.0)  # y_r(0), or (y_r(0), y_r'(0)) with reference = exact
     if not sampled:  # [x'; z'; phi'] with u = alpha_n, theta held
-        out = ca.vertcat(ctrl.plant(x, ctrl.output(s, x, yr0)), ctrl.derivative(s, x, yr0)[:m])
+        out = ca.vertcat(ctrl.plant(x, ctrl.output(s, x, yr0)), ctrl.derivative(s, x, yr0)[:m, :])
     else:  # one sample: the controller's step, the plant by RK4 with u held
         cg = spec.codegen
         u, s_next = discretize.step_function(ctrl, cg.dt, cg.integrator)(s, x, yr0)
         h, xk = cg.dt / SUBSTEPS, x
         for _ in range(SUBSTEPS):
             xk = integrators.explicit_rk(lambda c, q: ctrl.plant(q, u), xk, h, integrators.RK4)
-        out = ca.vertcat(xk, s_next[:m])
-    jac = ca.Function("loop_jacobian", [x, s], [ca.jacobian(out, ca.vertcat(x, s[:m]))])
+        out = ca.vertcat(xk, s_next[:m, :])
+    jac = ca.Function("loop_jacobian", [x, s], [ca.jacobian(out, ca.vertcat(x, s[:m, :]))])
     A = np.array(jac(np.array(spec.initial.x, dtype=float), np.array(lay.initial(spec), dtype=float)))
     eig = np.linalg.eigvals(A) if np.all(np.isfinite(A)) else np.array([complex(math.nan)])
     key = np.abs(eig) if sampled else eig.real

@@ -23,6 +23,7 @@ from typing import Any
 
 from . import spec as specmod
 from .errors import SpecError
+from .text import check_nesting, show
 
 _KEY = re.compile(r"(?P<key>[A-Za-z_][A-Za-z0-9_]*(?:\.[A-Za-z_][A-Za-z0-9_]*)?)(?:\[(?P<index>\d+)\])?\Z")
 _SPLIT = re.compile(r"\s+(?=[A-Za-z_][A-Za-z0-9_.]*(?:\[\d+\])?\s*=)")
@@ -78,10 +79,10 @@ def parse_value(text: str, where: str) -> Any:
     if not text:
         raise SpecError(where, "missing value after '='")
     try:
-        return tomllib.loads(f"v = {text}")["v"]
+        return tomllib.loads(check_nesting(f"v = {text}", where))["v"]
     except tomllib.TOMLDecodeError as exc:
         if text[0] in "[{\"'":
-            raise SpecError(where, f"invalid value {text!r} ({exc})") from None
+            raise SpecError(where, f"invalid value {show(text)} ({exc})") from None
         return text
 
 

@@ -52,6 +52,10 @@ C_KEYWORDS = frozenset(
     "volatile while _Bool _Complex _Imaginary".split()
 )
 _IDENT = re.compile(r"[A-Za-z][A-Za-z0-9_]*\Z")
+MAX_NESTING = 16  # lists and inline tables in TOML text; a spec needs 3 (inline rbf = {centers = [[...]]})
+# A TOML string or comment, to the end of the text or line when unterminated (so never scanned twice).
+_TOML_STRING = re.compile(r'"""(?:[^\\]|\\.)*?(?:"""(?:""?(?!"))?|\Z)|\'\'\'.*?(?:\'\'\'(?:\'\'?(?!\'))?|\Z)'
+                          r'|"(?:[^"\\\n]|\\.)*+"?|\'[^\'\n]*+\'?|#[^\n]*', re.S)
 
 
 def show(value: object, limit: int = 40) -> str:
@@ -79,6 +83,27 @@ def check_text(value: object, where: str, limit: int = MAX_UNIT) -> str:
         raise SpecError(where, f"{show(value)}: '{seq}' at column {col + 1} is not allowed in free text "
                                "(it opens or closes a C comment)")
     return value
+
+
+def check_nesting(src: str, where: str, limit: int = MAX_NESTING) -> str:
+    """TOML text whose lists and inline tables nest at most `limit` deep (strings and comments
+    skipped), before a parser sees it: the parsers recurse once a level, so 600 brackets were a
+    RecursionError, at a depth that depends on the Python version."""
+    depth, line = 0, 1
+    for m in re.finditer(r"[\[\]{}\n]|" + _TOML_STRING.pattern, src, re.S):
+        c = m.group()
+        if c == "\n":
+            line += 1
+        elif c in "[{":
+            depth += 1
+            if depth > limit:
+                raise SpecError(where, f"line {line}: lists or tables nested deeper than {limit} levels "
+                                       "(a spec needs 3 at most)")
+        elif c in "]}":
+            depth = max(depth - 1, 0)
+        else:
+            line += c.count("\n")
+    return src
 
 
 def check_name(value: object, where: str, what: str = "name", limit: int = MAX_NAME,

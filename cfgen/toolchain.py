@@ -20,7 +20,7 @@ import subprocess
 import time
 from pathlib import Path
 
-from .errors import SpecError
+from .errors import Missing, SpecError
 
 CC_ENV = "CC"
 HOST_CANDIDATES = ("cc", "gcc")
@@ -31,11 +31,15 @@ class ToolError(RuntimeError):
     """A compiler, binary utility or emulator is missing, failed or did not finish."""
 
 
+class ToolMissing(ToolError, Missing):
+    """The tool is not installed (or not on PATH): the command line says so as a user error."""
+
+
 def tool(name: str) -> str:
     """The path of `name` on PATH, or ToolError."""
     path = shutil.which(name)
     if path is None:
-        raise ToolError(f"{name} not found on PATH ({INSTALL_HINT})")
+        raise ToolMissing(f"{name} not found on PATH ({INSTALL_HINT})")
     return path
 
 
@@ -45,13 +49,13 @@ def host_cc() -> str:
     if wanted:
         path = shutil.which(wanted)
         if path is None:
-            raise ToolError(f"C compiler '{wanted}' not found (set {CC_ENV})")
+            raise ToolMissing(f"C compiler '{wanted}' not found (set {CC_ENV})")
         return path
     for name in HOST_CANDIDATES:
         path = shutil.which(name)
         if path is not None:
             return path
-    raise ToolError(f"no C compiler on PATH (tried {', '.join(HOST_CANDIDATES)}; set {CC_ENV}; {INSTALL_HINT})")
+    raise ToolMissing(f"no C compiler on PATH (tried {', '.join(HOST_CANDIDATES)}; set {CC_ENV}; {INSTALL_HINT})")
 
 
 # Seconds a C compiler call of verify (binding.compile_library) may take. The generation budget keeps a

@@ -474,3 +474,71 @@ def test_a_compiler_that_does_not_finish_ends_verify_in_one_line(tmp_path, capsy
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith(f"cfgen: error: {ROOT / 'generated' / 'paper'}: ")
     assert "did not finish within 0.01 s" in err
+
+
+# ---------------------------------------------------------------- issue #18: hostile input (appended)
+
+def _refused_in_one_line(capsys, argv: list[str]) -> str:
+    assert cli.main(argv) == 2
+    cap = capsys.readouterr()
+    assert cap.out == "" and cap.err.count("\n") == 1 and cap.err.startswith("cfgen: error: "), cap.err[:300]
+    return cap.err
+
+
+@pytest.mark.parametrize("depth", [17, 600, 100_000])
+def test_deeply_nested_toml_is_refused_in_one_line(depth, paper_dict, tmp_path, capsys):
+    """600 nested brackets were a RecursionError (an internal error) in a file and in --set."""
+    from conftest import ROOT
+
+    f = tmp_path / "deep.toml"
+    f.write_text(to_toml(paper_dict).replace('"nodes" = 30', '"nodes" = ' + "[" * depth + "]" * depth))
+    err = _refused_in_one_line(capsys, ["build", "--spec", str(f), "--out", str(tmp_path / "out")])
+    assert err.startswith(f"cfgen: error: {f}: line ") and "nested deeper than 16 levels" in err, err
+    nested = "[" * depth + "1" + "]" * depth
+    err = _refused_in_one_line(capsys, ["check", str(ROOT / "examples" / "paper.toml"), "--set", f"nodes={nested}"])
+    assert "nested deeper than 16 levels" in err and len(err) < 400, err
+    assert not (tmp_path / "out").exists()
+
+
+def test_nesting_in_strings_and_comments_and_up_to_the_limit_is_accepted(paper_dict, tmp_path, capsys):
+    d = apply(paper_dict, {"plant.units": ["[[[[[[[[[[[[[[[[[[[[", "{{{{{{{{{{{{{{{{{{{{"]})
+    f = tmp_path / "ok.toml"
+    f.write_text("# " + "[" * 40 + "\n" + to_toml(d).replace("[rbf]", "[rbf]\n# " + "{" * 40))
+    with pytest.raises(SpecError, match="plant.units"):  # the units' characters, not their nesting
+        specmod.load(f)
+    from cfgen import text
+
+    assert text.check_nesting("v = " + "[" * 16 + "]" * 16, "w")
+
+
+def test_a_100_kb_key_is_refused_in_a_bounded_line(paper_dict, tmp_path, capsys):
+    from cfgen.errors import MESSAGE_MAX, WHERE_MAX
+
+    f = tmp_path / "big.toml"
+    f.write_text(to_toml(apply(paper_dict, {"rbf." + "n" * 100_000: 1})))
+    err = _refused_in_one_line(capsys, ["build", "--spec", str(f), "--out", str(tmp_path / "out")])
+    assert err.startswith(f"cfgen: error: {f}: rbf.nnnn") and "...nnnn" in err, err[:300]
+    assert len(err) <= len("cfgen: error: : \n") + WHERE_MAX + MESSAGE_MAX and "unknown key" in err
+
+
+# ---------------------------------------------------------------- issue #18: simulate, a loop that cannot start (appended)
+
+# Specs the checks accept whose continuous-time closed loop cannot leave t = 0: `cfgen simulate`
+# refuses them with one line naming the file and key, exit status 2, nothing written.
+SIMULATE_CASES: list[tuple[dict[str, Any], str, str]] = [
+    ({"plant.g": ["1e-20", "1"]}, "plant.g[1]", "the solver failed before its first step"),  # too stiff
+    ({"plant.g": ["1e-7*x1", "1"]}, "plant.g[1]", "its derivative is not finite"),  # g_1(x(0)) = 0
+]
+
+
+@pytest.mark.parametrize("case", SIMULATE_CASES, ids=[case_id(c[:2]) for c in SIMULATE_CASES])
+def test_a_loop_that_cannot_start_is_refused_by_simulate_in_one_line(case, paper_dict, tmp_path, capsys):
+    changes, key, why = case
+    f = tmp_path / "bad.toml"
+    f.write_text(to_toml(apply(paper_dict, changes)))
+    out = tmp_path / "out"
+    assert cli.main(["simulate", str(f), "--duration", "1", "--out", str(out)]) == 2
+    cap = capsys.readouterr()
+    assert cap.out == "" and cap.err.count("\n") == 1, cap.err
+    assert cap.err.startswith(f"cfgen: error: {f}: {key}: ") and why in cap.err, cap.err
+    assert not out.exists()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import re
 import subprocess
 import sys
@@ -107,3 +108,86 @@ def test_build_order_warns_for_a_member_that_does_not_track(tmp_path):
     assert bad.returncode == 0 and good.returncode == 0, (bad.stderr, good.stderr)
     assert "cfgen: warning: the built-in order-9 member does not track" in bad.stderr
     assert "does not track" not in good.stderr
+
+
+# ---------------------------------------------------------------- issue #18: error lines, environment, order 1
+
+def _one_error_line(res, status=2) -> str:
+    assert res.returncode == status and "Traceback" not in res.stderr, (res.returncode, res.stderr)
+    lines = res.stderr.splitlines()
+    assert len(lines) == 1 and res.stderr.endswith("\n"), res.stderr
+    return lines[0]
+
+
+def test_an_os_error_names_its_file_on_one_line(tmp_path, monkeypatch, capsys):
+    """The OSError branch printed the file name raw: a newline in it split the error line."""
+    from cfgen import cli, generate
+
+    missing = tmp_path / "no\nsuch" / "file"
+    monkeypatch.setattr(generate, "generate", lambda *a, **k: open(missing))  # a real FileNotFoundError
+    assert cli.main(["build", "--order", "1", "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err
+    shown = str(missing).replace("\n", "\\n")
+    assert err == f"cfgen: error: {shown}: No such file or directory\n", err
+
+
+def test_a_full_disk_is_what_the_machine_lacks_not_a_bug(tmp_path):
+    with open("/dev/full", "w") as full:  # every write fails with ENOSPC
+        res = subprocess.run([sys.executable, "-m", "cfgen", "build", "--order", "1", "--out", str(tmp_path / "o")],
+                             stdout=full, stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+    line = _one_error_line(res)
+    assert line == "cfgen: error: No space left on device: this machine lacks free disk space (not a bug in cfgen)"
+
+
+def test_a_missing_compiler_is_what_the_machine_lacks_not_a_bug(tmp_path):
+    out = tmp_path / "o1"
+    assert cfgen("build", "--order", 1, "--out", out).returncode == 0
+    env = {**os.environ, "CC": "no-such-cc"}
+    res = subprocess.run([sys.executable, "-m", "cfgen", "verify", str(out), "--points", "5", "--duration", "0.1"],
+                         capture_output=True, text=True, env=env, cwd=tmp_path)
+    assert _one_error_line(res) == ("cfgen: error: C compiler 'no-such-cc' not found (set CC) (this machine "
+                                    "lacks it; not a bug in cfgen)")
+    broken = tmp_path / "cc"  # found, but it cannot be started: its interpreter is missing
+    broken.write_text("#!/no/such/interpreter\n")
+    broken.chmod(0o755)
+    res = subprocess.run([sys.executable, "-m", "cfgen", "verify", str(out), "--points", "5", "--duration", "0.1"],
+                         capture_output=True, text=True, env={**env, "CC": str(broken)}, cwd=tmp_path)
+    assert _one_error_line(res).startswith(f"cfgen: error: cannot run {broken} (No such file or directory): "
+                                           "this machine lacks the program"), res.stderr
+
+
+def test_echoed_user_text_is_bounded(tmp_path):
+    """A 100 KB key made a 100 KB error line; every echo of the user's text is bounded now."""
+    from cfgen import cli
+
+    key = "k" * 100_000
+    spec = tmp_path / "big.toml"
+    spec.write_text((ROOT / "examples" / "paper.toml").read_text() + f"\n{key} = 1\n")
+    for args in (["build", "--spec", spec, "--out", tmp_path / "o"],
+                 ["check", ROOT / "examples" / "paper.toml", "--set", f"{key}=1"],
+                 ["check", ROOT / "examples" / "paper.toml", "--set", f"k=[{'1,' * 50_000}1"],
+                 ["build", "--order", 2, key]):
+        line = _one_error_line(cfgen(*args, cwd=tmp_path))
+        assert line.startswith("cfgen: error: ") and len(line) <= len("cfgen: error: ") + cli.LINE_MAX, len(line)
+        assert "..." in line, line[:300]
+    assert not (tmp_path / "o").exists()
+
+
+def test_order_1_exact_reference_without_compensation_builds_and_checks(tmp_path, capsys):
+    """Issue #18: with ZOH, compensation = "none" and reference = "exact" the order-1 state is theta
+    alone, 1-by-1, which CasADi slices as s[:0] into a 1-by-0 row: build and check crashed."""
+    from test_bad_specs import to_toml
+
+    from cfgen import cli, family, overrides
+
+    sp = overrides.apply(family.spec(1), ["codegen.integrator=zoh-euler design.compensation=none "
+                                          "design.reference=exact"])
+    assert sp.control.theta_max is not None
+    f = tmp_path / "o1.toml"
+    f.write_text(to_toml(sp.to_dict()))
+    assert cli.main(["build", "--spec", str(f), "--out", str(tmp_path / "o")]) == 0, capsys.readouterr().err
+    assert cli.main(["check", str(f), "--duration", "1"]) in (0, 1)
+    err = capsys.readouterr().err
+    assert "error" not in err, err
+    res = cfgen("verify", tmp_path / "o", "--points", 50, "--duration", 1)
+    assert res.returncode == 0 and "verdict: PASS" in res.stdout, res.stdout + res.stderr
