@@ -23,7 +23,7 @@ import tempfile
 import uuid
 import zipfile
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from xml.sax.saxutils import escape
 
@@ -144,8 +144,8 @@ def _attr(value: str) -> str:
 def model_description(spec: Spec, kind: str) -> str:
     """modelDescription.xml of one FMU."""
     vs = variables(spec, kind)
-    esc = [Variable(v.name and _attr(v.name), v.vr, v.type, v.causality, v.variability, _attr(v.description), v.c,
-                    v.unit and _attr(v.unit), v.start) for v in vs]
+    esc = [replace(v, name=_attr(v.name), description=_attr(v.description), unit=v.unit and _attr(v.unit))
+           for v in vs]
     what = ("the adaptive command-filtered backstepping controller" if kind == "controller"
             else "the closed loop of the controller and the plant")
     return environment().get_template("fmu/modelDescription.xml.j2").render(
