@@ -33,6 +33,15 @@ MAX_EXTERNAL = 31  # significant characters of an external identifier in C99 (5.
 EXTERNAL_SUFFIXES = ("_init", "_output", "_step", "_derivative", "_plant")
 MAX_NAME = MAX_EXTERNAL - max(len(s) for s in EXTERNAL_SUFFIXES)  # 20: NAME_derivative is 31 long
 MAX_STATE = 16
+# Endings cfgen itself puts after a name (NAME_sim.h, target NAME_plant, PAPER_PLANT_H, NAME_EXAMPLE_SRCS):
+# a controller whose name ends in one would collide with the controller named without it, side by side
+# (`paper_plant` against `paper`'s plant model). Compared case-insensitively; tests/test_injection.py
+# derives the list from the files a build renders.
+RESERVED_ENDINGS = {  # ending -> what of the controller named without it the name would collide with
+    "_sim": "{s}_sim.h, the CMake target {s}_sim, the header guard {S}_SIM_H",
+    "_plant": "{s}_plant.h, the CMake target {s}_plant, the header guard {S}_PLANT_H",
+    "_example": "the Make variable {s}_EXAMPLE_SRCS",
+}
 
 # C99, C11 and C23 standard headers (without .h): a generated NAME.h must not shadow one.
 C_HEADERS = frozenset(
@@ -125,6 +134,12 @@ def check_name(value: object, where: str, what: str = "name", limit: int = MAX_N
                                "and a generated file of that name would shadow it")
     if low in CMAKE_RESERVED:
         raise SpecError(where, f"{show(value)} is not usable as a {what}: it is a reserved CMake target name")
+    ending = next((e for e in RESERVED_ENDINGS if low.endswith(e)), None)
+    if ending is not None:
+        stem = value[:-len(ending)]
+        clash = RESERVED_ENDINGS[ending].format(s=stem, S=macro_prefix(stem))
+        raise SpecError(where, f"{show(value)} is not usable as a {what}: it ends in {ending}, which cfgen puts "
+                               f"after a name; beside a controller {show(stem)} it would collide with {clash}")
     return value
 
 

@@ -542,3 +542,13 @@ def test_a_loop_that_cannot_start_is_refused_by_simulate_in_one_line(case, paper
     assert cap.out == "" and cap.err.count("\n") == 1, cap.err
     assert cap.err.startswith(f"cfgen: error: {f}: {key}: ") and why in cap.err, cap.err
     assert not out.exists()
+
+
+@pytest.mark.parametrize("name", ["paper_plant", "paper_sim", "Paper_SIM", "order2_example"])
+def test_a_name_that_would_collide_with_a_neighbours_files_is_refused(name, paper_dict, tmp_path, capsys):
+    """`paper_plant` beside `paper` collided: the CMake target paper_plant, paper_plant.h, PAPER_PLANT_H."""
+    f = tmp_path / "bad.toml"
+    f.write_text(to_toml(apply(paper_dict, {"name": name})))
+    err = _refused_in_one_line(capsys, ["build", "--spec", str(f), "--out", str(tmp_path / "out")])
+    assert err.startswith(f"cfgen: error: {f}: name: '{name}' is not usable as a name: it ends in _"), err
+    assert "beside a controller" in err and not (tmp_path / "out").exists()

@@ -255,3 +255,80 @@ def test_the_compiled_numpy_functions_hold_generated_names_only():
         code = _flow_source(n).__code__
         assert set(code.co_names) == {"range"} and set(code.co_consts) <= {None, 2}
         assert all(re.match(r"^([xabcd]\d+|rhs|u|h|h2|h6|m|_)$", v) for v in code.co_varnames), code.co_varnames
+
+
+# ---------------------------------------------------------------- issue #18: neighbours that collide
+
+def _defined_names(name: str, spec_file: str = "arm.toml") -> dict[str, set[str]]:
+    """What a generated folder named `name` defines, by namespace, read from the files a build renders."""
+    files = generate.generate(specmod.load(ROOT / "examples" / spec_file).renamed(name)).rendered.files
+    sources = b"".join(v for k, v in files.items() if k.endswith((".h", ".c"))).decode()
+    return {
+        "file (case-insensitive)": {k.rsplit(".", 1)[0].lower() for k in files if k.endswith((".h", ".c", ".mk"))},
+        "CMake target": set(re.findall(r"^add_library\((\w+)", files["CMakeLists.txt"].decode(), re.M)),
+        "Make variable": set(re.findall(r"^(\w+) :=", files[f"{name}.mk"].decode(), re.M)),
+        # macros and identifiers share a translation unit that includes both folders' headers
+        "C name": set(re.findall(r"^#define (\w+)", sources, re.M))
+        | set(re.findall(rf"\b({name}_\w+)\s*[;(]", sources)) | set(re.findall(rf"\b({name}_\w+);", sources)),
+    }
+
+
+def test_the_refused_endings_are_exactly_those_that_collide():
+    """Every ending t such that controllers `p` and `p` + t define a common name (a file, target, Make
+    variable, macro or C identifier) is refused, and no other: derived from the names a folder `p`
+    renders, each the name (or its upper case, for macros) and a suffix."""
+    base = {ns: {n for n in names if n[:1] in "pP"} for ns, names in _defined_names("p").items()}
+    suffixes = {n[1:] for names in base.values() for n in names}
+    candidates = {s[:k].lower() for s in suffixes for k in range(2, len(s) + 1) if s[:1] == "_"}
+    colliding = set()
+    for t in sorted(c for c in candidates if re.fullmatch(r"_[a-z0-9_]*[a-z0-9]", c)):
+        for case in (str.lower, str.upper):  # `p_sim` and `p_SIM`: macros upper-case the name, make does not
+            q = "p" + case(t)
+            other = {ns: {(q if n[0] == "p" else q.upper()) + n[1:] for n in names} for ns, names in base.items()}
+            other["file (case-insensitive)"] = {n.lower() for n in other["file (case-insensitive)"]}
+            if any(base[ns] & other[ns] for ns in base):
+                colliding.add(t)
+    assert colliding == set(text.RESERVED_ENDINGS), colliding
+    for t in colliding:
+        for name in ("paper" + t, "Paper" + t.upper()):
+            with pytest.raises(SpecError, match=f"ends in {t}, which cfgen puts after a name"):
+                text.check_name(name, "name")
+    assert text.check_name("paper_float", "name") == "paper_float"  # the shipped neighbour of paper
+
+
+def test_a_name_ending_in_a_reserved_ending_is_refused_by_build_in_one_line(tmp_path):
+    res = subprocess.run([sys.executable, "-m", "cfgen", "build", "--order", "2", "--name", "paper_plant",
+                          "--out", str(tmp_path / "o")], capture_output=True, text=True, cwd=tmp_path)
+    assert res.returncode == 2 and res.stdout == "" and not (tmp_path / "o").exists()
+    assert res.stderr == ("cfgen: error: name: 'paper_plant' is not usable as a name: it ends in _plant, which "
+                          "cfgen puts after a name; beside a controller 'paper' it would collide with "
+                          "paper_plant.h, the CMake target paper_plant, the header guard PAPER_PLANT_H\n")
+
+
+def test_neighbours_with_a_common_prefix_build_side_by_side_in_one_cmake_project(tmp_path):
+    """`paper` and `paper_float` (and `order1`, `order10`) as subdirectories of one project: every
+    target, both headers of each in one translation unit, one executable linking all four."""
+    import shutil
+
+    if shutil.which("cmake") is None:
+        pytest.skip("cmake is not installed")
+    names = {"paper": "paper.toml", "paper_float": "paper.toml", "order1": None, "order10": None}
+    for name, f in names.items():
+        from cfgen import family
+
+        sp = specmod.load(ROOT / "examples" / f) if f else family.spec(1)
+        generate.build(sp.renamed(name), tmp_path / name)
+    includes = "".join(f'#include "{n}.h"\n#include "{n}_sim.h"\n#include "{n}_plant.h"\n' for n in names)
+    calls = "".join(f"    {{ {n}_state s; {n}_init(&s); (void)s; }}\n" for n in names)
+    (tmp_path / "main.c").write_text(f"{includes}int main(void)\n{{\n{calls}    return 0;\n}}\n")
+    libs = " ".join(f"{n} {n}_sim {n}_plant" for n in names)
+    (tmp_path / "CMakeLists.txt").write_text(
+        "cmake_minimum_required(VERSION 3.13)\nproject(neighbours C)\n"
+        + "".join(f"add_subdirectory({n})\n" for n in names)
+        + f"add_executable(both main.c)\ntarget_link_libraries(both PRIVATE {libs})\n")
+    build = tmp_path / "build"
+    for cmd in (["cmake", "-S", str(tmp_path), "-B", str(build), "-DCMAKE_C_FLAGS=-Wall -Werror"],
+                ["cmake", "--build", str(build)]):
+        res = subprocess.run(cmd, capture_output=True, text=True)
+        assert res.returncode == 0, res.stdout + res.stderr
+    assert subprocess.run([str(build / "both")]).returncode == 0
