@@ -101,9 +101,11 @@ class Expr:
     def derivative(self, name: str) -> Expr:
         """d/d(name) of the expression, as a new Expr (symbolic, over the checked tree; rules for
         every function of the language; min, max, abs and sign piecewise, sign' = 0). Used by the
-        NumPy reference for y_r'(t), independently of CasADi."""
-        tree = _d(self.tree, name)
-        return Expr(canonical(tree), tree, frozenset(n for n in _names(tree) if n not in CONSTANTS))
+        NumPy reference for y_r'(t), independently of CasADi. Its tree is a DAG (subtrees shared,
+        `_Derivative`): `numpy` computes each shared node once; its text names it, and `canonical`
+        would print the shared subtrees in full."""
+        tree = _d(self.tree, _Derivative(name))
+        return Expr(f"d/d{name} ({self.text})", tree, frozenset(n for n in _names(tree) if n not in CONSTANTS))
 
 
 def parse(text: object, names: set[str] | frozenset[str], where: str) -> Expr:
@@ -402,7 +404,14 @@ def numpy_function(exprs: list[Expr], order: list[str], single: bool = False) ->
         bound[name] = value
         return name
 
+    done: dict[int, tuple[ast.AST, str]] = {}  # a node shared in a DAG (Expr.derivative) is computed once
+
     def emit(node: ast.AST) -> str:
+        if id(node) not in done:
+            done[id(node)] = (node, emit_once(node))
+        return done[id(node)][1]
+
+    def emit_once(node: ast.AST) -> str:
         if isinstance(node, ast.Constant):
             return bind("_c", _value(node))
         if isinstance(node, ast.Name):
@@ -452,7 +461,38 @@ def register_function(name: str, arity: int, sx: Callable[..., Any], numpy: Call
 
 # -- symbolic derivative (Expr.derivative) ---------------------------------------------------
 def _names(node: ast.AST) -> set[str]:
-    return {n.id for n in ast.walk(node) if isinstance(n, ast.Name)} - set(FUNCTIONS)
+    """The names a tree or DAG uses, each shared node visited once."""
+    seen: set[int] = set()
+    out: set[str] = set()
+    stack = [node]
+    while stack:
+        n = stack.pop()
+        if id(n) in seen:
+            continue
+        seen.add(id(n))
+        if isinstance(n, ast.Name):
+            out.add(n.id)
+        stack.extend(operands(n))
+    return out - set(FUNCTIONS)
+
+
+@dataclass
+class _Derivative:
+    """d/d(name) of a tree, built once per node (`_d`): the rules of min, max, products, quotients and
+    powers use an operand and its derivative twice, and share them rather than copy them, so the
+    derivative is a DAG whose size is linear in the tree's (a copied tree doubles at every min/max)."""
+
+    name: str
+    memo: dict[int, tuple[ast.AST, ast.expr]] = field(default_factory=dict)
+    uses: dict[int, tuple[ast.AST, bool]] = field(default_factory=dict)
+
+    def depends(self, node: ast.AST) -> bool:
+        """Whether the subtree uses `name` (once per node)."""
+        key = id(node)
+        if key not in self.uses:
+            hit = node.id == self.name if isinstance(node, ast.Name) else any(self.depends(a) for a in operands(node))
+            self.uses[key] = (node, hit)
+        return self.uses[key][1]
 
 
 def _k(node: ast.AST) -> float | None:
@@ -515,40 +555,48 @@ def _pow(a, b):
     return ast.BinOp(a, ast.Pow(), b)
 
 
-def _d_pow(a: ast.expr, b: ast.expr, name: str) -> ast.expr:
-    da, db = _d(a, name), _d(b, name)
-    if name not in _names(b):  # b a^(b-1) a'
+def _d_pow(a: ast.expr, b: ast.expr, ctx: _Derivative) -> ast.expr:
+    da, db = _d(a, ctx), _d(b, ctx)
+    if not ctx.depends(b):  # b a^(b-1) a'
         return _mul(_mul(b, _pow(a, _sub(b, ast.Constant(1.0)))), da)
-    if name not in _names(a):  # a^b log(a) b'
+    if not ctx.depends(a):  # a^b log(a) b'
         return _mul(_mul(_pow(a, b), _call("log", a)), db)
     return _mul(_pow(a, b), _add(_mul(db, _call("log", a)), _div(_mul(b, da), a)))
 
 
-def _d(node: ast.AST, name: str) -> ast.expr:
-    """The derivative of a checked tree with respect to `name`, as a checked tree."""
+def _d(node: ast.AST, ctx: _Derivative) -> ast.expr:
+    """The derivative of a checked tree (or DAG) with respect to `ctx.name`, as a DAG: each node's once."""
+    key = id(node)
+    if key not in ctx.memo:
+        ctx.memo[key] = (node, _d_rule(node, ctx))  # the node kept alive: its id stays its own
+    return ctx.memo[key][1]
+
+
+def _d_rule(node: ast.AST, ctx: _Derivative) -> ast.expr:
+    """The derivative of one node, its operands' derivatives by `_d`."""
     if isinstance(node, ast.Constant):
         return ast.Constant(0.0)
     if isinstance(node, ast.Name):
-        return ast.Constant(1.0 if node.id == name else 0.0)
+        return ast.Constant(1.0 if node.id == ctx.name else 0.0)
     if isinstance(node, ast.UnaryOp):
-        d = _d(node.operand, name)
+        d = _d(node.operand, ctx)
         return _neg(d) if isinstance(node.op, ast.USub) else d
     if isinstance(node, ast.BinOp):
         a, b = node.left, node.right
         if isinstance(node.op, (ast.Add, ast.Sub)):
-            return _bin(node.op, _d(a, name), _d(b, name))
+            return _bin(node.op, _d(a, ctx), _d(b, ctx))
         if isinstance(node.op, ast.Mult):
-            return _add(_mul(_d(a, name), b), _mul(a, _d(b, name)))
+            return _add(_mul(_d(a, ctx), b), _mul(a, _d(b, ctx)))
         if isinstance(node.op, ast.Div):
-            return _sub(_div(_d(a, name), b), _div(_mul(a, _d(b, name)), _pow(b, ast.Constant(2.0))))
-        return _d_pow(a, b, name)
+            return _sub(_div(_d(a, ctx), b), _div(_mul(a, _d(b, ctx)), _pow(b, ast.Constant(2.0))))
+        return _d_pow(a, b, ctx)
     assert isinstance(node, ast.Call) and isinstance(node.func, ast.Name)
     fn, args = node.func.id, node.args
     if fn == "pow":
-        return _d_pow(args[0], args[1], name)
+        return _d_pow(args[0], args[1], ctx)
     if fn in ("atan2", "min", "max"):
         a, b = args
-        da, db = _d(a, name), _d(b, name)
+        da, db = _d(a, ctx), _d(b, ctx)
         if fn == "atan2":  # atan2(a, b)' = (b a' - a b') / (a^2 + b^2)
             return _div(_sub(_mul(b, da), _mul(a, db)), _add(_pow(a, ast.Constant(2.0)), _pow(b, ast.Constant(2.0))))
         # min/max piecewise: the derivative of the active argument (their mean where a = b)
@@ -556,7 +604,7 @@ def _d(node: ast.AST, name: str) -> ast.expr:
         swing = _mul(_call("sign", _sub(a, b)), _div(_sub(da, db), ast.Constant(2.0)))
         return _add(half, swing) if fn == "max" else _sub(half, swing)
     (a,) = args
-    da = _d(a, name)
+    da = _d(a, ctx)
     if _k(da) == 0.0 or fn == "sign":
         return ast.Constant(0.0)
     one, two = ast.Constant(1.0), ast.Constant(2.0)

@@ -166,3 +166,38 @@ def test_numpy_function_is_the_tree_walked_bit_for_bit():
         assert np.array_equal(walked, single, equal_nan=True) and np.array_equal(walked, together, equal_nan=True)
 
     prop()
+
+
+def nested_min_max(depth: int) -> str:
+    """min(max(min(...sin(t)..., 0.1*t), 0.2*t), ...): each level holds the one below once."""
+    e = "sin(t)"
+    for i in range(depth):
+        e = f"{'max' if i % 2 else 'min'}({e}, {0.1 * (i + 1):g}*t)"
+    return e
+
+
+def distinct_nodes(tree) -> int:
+    seen, stack = set(), [tree]
+    while stack:
+        n = stack.pop()
+        if id(n) not in seen:
+            seen.add(id(n))
+            stack.extend(expr.operands(n))
+    return len(seen)
+
+
+def test_the_derivative_of_nested_min_max_shares_its_subexpressions():
+    """The derivative of min/max uses each argument and its derivative twice: copied, it doubled at each
+    level (a 121-character y_r took 11 s and 743 MB in cfgen check, with reference = "exact"). Shared, it
+    is linear in the expression's size, and it equals CasADi's derivative away from the kinks."""
+    text = nested_min_max(12)
+    e = expr.parse(text, {"t"}, "reference.y_r")
+    d = e.derivative("t")
+    f = d.numpy(["t"])
+    # one temporary per operation computed: copied, over 2^12 of them
+    assert len(f.__code__.co_varnames) < 20 * distinct_nodes(e.tree)
+    t = ca.SX.sym("t")
+    jac = ca.Function("dy", [t], [ca.jacobian(e.lower({"t": t}), t)])
+    for tk in np.linspace(0.05, 12.0, 97):
+        assert f(np.float64(tk)) == pytest.approx(float(jac(tk)), rel=1e-12, abs=1e-12), tk
+    assert d.names == {"t"} and "d/dt" in d.text
