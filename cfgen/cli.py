@@ -143,6 +143,9 @@ def _parser() -> argparse.ArgumentParser:
                         "(docs/verification.md); each alarm is listed. Exit status 0: none, 1: alarms, 2: a user "
                         "error (no frama-c: apt-get install frama-c-base).")
     pr.add_argument("folder", type=Path, metavar="DIR", help="a generated folder")
+    from .campaign import command as robust
+
+    robust.add_parser(sub)
     fm = sub.add_parser("fmu", help="FMI 2.0 co-simulation FMUs of a generated folder (docs/fmu.md)",
                         description="Write NAME.fmu (the controller: inputs x and the reference, outputs u and "
                         "its status) and NAME_loop.fmu (the closed loop with the spec's plant) of a folder "
@@ -154,9 +157,6 @@ def _parser() -> argparse.ArgumentParser:
     return ap
 
 
-    from .campaign import command as robust
-
-    robust.add_parser(sub)
 def _clock_hz(value: str) -> float:
     """--clock-hz: a clock between 1 kHz and 10 GHz (argparse's one-line error otherwise)."""
     try:
@@ -328,6 +328,12 @@ def cmd_prove(args) -> int:
     return 0 if proof.ok else 1
 
 
+def cmd_robust(args) -> int:
+    from .campaign import command
+
+    return command.run(args)
+
+
 def main(argv: list[str] | None = None) -> int:
     try:
         args = _parser().parse_args(argv)
@@ -337,21 +343,15 @@ def main(argv: list[str] | None = None) -> int:
     except SpecError as exc:
         print(f"cfgen: error: {_one_line(str(exc))}", file=sys.stderr)
         return 2
+    except Missing as exc:  # e.g. toolchain.ToolMissing: no C compiler
+        print(f"cfgen: error: {_one_line(str(exc))} (this machine lacks it; not a bug in cfgen)", file=sys.stderr)
+        return 2
     except KeyboardInterrupt as exc:
-        print(f"cfgen: interrupted{'; ' + str(exc) if str(exc) else ''}", file=sys.stderr)
+        print(f"cfgen: interrupted{'; ' + _one_line(str(exc)) if str(exc) else ''}", file=sys.stderr)
         return 130
     except BrokenPipeError:  # stdout closed early, e.g. `cfgen build ... | head`
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 141
-def cmd_robust(args) -> int:
-    from .campaign import command
-
-    return command.run(args)
-
-
-    except Missing as exc:  # e.g. toolchain.ToolMissing: no C compiler
-        print(f"cfgen: error: {_one_line(str(exc))} (this machine lacks it; not a bug in cfgen)", file=sys.stderr)
-        return 2
     except OSError as exc:
         return _os_error(exc)
     except Exception as exc:
