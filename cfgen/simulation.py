@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import functools
 import math
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -20,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from . import designs, integrators
+from .errors import SpecError
 from .reference import REFUSED, SATURATED
 from .spec import Spec
 
@@ -207,8 +209,11 @@ def simulate_continuous(spec: Spec, duration: float, t_eval=None, rtol: float = 
     adaptive terms); on the paper's example over 20 s it needs ~6k evaluations where DOP853
     needs ~150k (20x slower) for the same result to ~1e-10 in x_1.
 
-    t_eval defaults to a 1 ms grid on [0, duration]. On divergence (|x| > 1e6, or the solver
-    failing) the arrays hold the t_eval points reached, plus the point where the event fired.
+    t_eval defaults to a 1 ms grid on [0, duration]. On divergence (|x| > 1e6, a controller state
+    > 1e6, a non-finite value, or the solver failing) the arrays hold the t_eval points reached,
+    plus the point where the limit event fired, and end at the first non-finite row (included).
+    A loop that cannot leave t = 0 (its derivative not finite at the initial state, or the solver
+    failing before its first step) is a SpecError: there is no run to report.
     """
     from scipy.integrate import solve_ivp  # scipy only where a command needs it (not `cfgen build`)
 
@@ -226,20 +231,31 @@ def simulate_continuous(spec: Spec, duration: float, t_eval=None, rtol: float = 
 
     def escape(t, y):  # crosses zero when max|x| or the controller state reaches its limit
         if not np.all(np.isfinite(y)):
-            return -1.0
+            return math.nan  # no sign change (a jump to -1 here broke the event search); truncated below
         return min(X_LIMIT - np.max(np.abs(y[:n])), STATE_LIMIT - np.max(np.abs(y[n:])))
     escape.terminal = True  # type: ignore[attr-defined]  # solve_ivp reads the event's attribute
 
     y0 = np.concatenate((ref.initial_x(), ref.initial_state()))
     with np.errstate(all="ignore"):
-        sol = solve_ivp(rhs, (0.0, t_end), y0, method=method, t_eval=t_eval, rtol=rtol, atol=atol,
-                        events=escape)
+        if not np.all(np.isfinite(rhs(0.0, y0))):
+            raise _cannot_start(spec, ref, y0, "its derivative is not finite at the initial state")
+        with warnings.catch_warnings(record=True) as caught:  # the solver's complaints go into the message
+            warnings.simplefilter("always")
+            sol = solve_ivp(rhs, (0.0, t_end), y0, method=method, t_eval=t_eval, rtol=rtol, atol=atol,
+                            events=escape)
+    solver = f"solve_ivp ({method}): {sol.message}" + "".join(f"; {w.message}" for w in caught[:1])
+    if sol.status == -1 and len(sol.t) == 0:
+        raise _cannot_start(spec, ref, y0, f"the solver failed before its first step ({solver})")
     t, Y = sol.t, sol.y.T
-    diverged, msg = sol.status != 0, "" if sol.status == 0 else sol.message
+    diverged, msg = sol.status != 0, "" if sol.status == 0 else solver
     if sol.status == 1 and len(sol.t_events[0]):
         t = np.append(t, sol.t_events[0][0])
         Y = np.vstack((Y, sol.y_events[0][0]))
         msg = f"|x| reached {X_LIMIT:g} or the controller state {STATE_LIMIT:g} at t = {t[-1]:g}"
+    bad = np.flatnonzero(~np.all(np.isfinite(Y), axis=1))
+    if bad.size:  # the solver went on through non-finite values: the run ends at the first one
+        t, Y = t[:bad[0] + 1], Y[:bad[0] + 1]
+        diverged, msg = True, f"non-finite value at t = {t[-1]:g}"
     X, ST = Y[:, :n], Y[:, n:]
     YR = ref.reference_array(t)
     with np.errstate(all="ignore"):
@@ -247,3 +263,18 @@ def simulate_continuous(spec: Spec, duration: float, t_eval=None, rtol: float = 
     if not diverged and _bad(X, ST, U):
         diverged, msg = True, "non-finite value or |x| > limit in the solution"
     return Trajectory(t, X, ST, U, YR, diverged, msg, int(sol.nfev))
+
+
+def _cannot_start(spec: Spec, ref, y0: np.ndarray, why: str) -> SpecError:
+    """The user error of a continuous loop that cannot leave t = 0: names the spec (its file, or the
+    --set that made it) and, when some |g_i(x(0))| is below guard.g_floor, plant.g[i]."""
+    x0, s0 = y0[:spec.n], y0[spec.n:]
+    with np.errstate(all="ignore"):
+        g = np.asarray(ref.evaluate(s0, x0, ref.reference_input(0.0))["g"], dtype=float)
+    floor = spec.guard.g_floor
+    small = [i for i, gi in enumerate(g) if not abs(gi) >= floor]  # NaN included
+    key = f"plant.g[{small[0] + 1}]" if small else ""
+    where = ": ".join(p for p in (spec.source, key) if p)
+    note = (f"; g_{small[0] + 1}(x(0)) = {g[small[0]]:g} is below guard.g_floor = {floor:g} "
+            "(the control law divides by it)") if small else ""
+    return SpecError(where, f"the continuous-time closed loop cannot start: {why}{note}")

@@ -521,7 +521,7 @@ def test_a_100_kb_key_is_refused_in_a_bounded_line(paper_dict, tmp_path, capsys)
     assert len(err) <= len("cfgen: error: : \n") + WHERE_MAX + MESSAGE_MAX and "unknown key" in err
 
 
-# ---------------------------------------------------------------- issue #18: simulate, a loop that cannot start (appended)
+# ------------------------------------------------ issue #18: simulate, a loop that cannot start (appended)
 
 # Specs the checks accept whose continuous-time closed loop cannot leave t = 0: `cfgen simulate`
 # refuses them with one line naming the file and key, exit status 2, nothing written.
