@@ -91,7 +91,11 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("spec", type=Path, metavar="SPEC", help="a TOML spec file")
     m.add_argument("--duration", type=float, default=20.0, help="seconds (default 20)")
     m.add_argument("--dt", type=float, metavar="T", help="sample time of the C loop (default: the spec's)")
-    m.add_argument("--out", type=Path, metavar="DIR", help="output folder (default: out/NAME)")
+    m.add_argument("--out", type=Path, metavar="DIR", help="output folder (default: out/NAME), written "
+                   "whole like a build's (docs/output.md)")
+    m.add_argument("--force", action="store_true",
+                   help="if DIR holds anything cfgen did not write (or changed since), move it aside whole "
+                        "to DIR.cfgen-kept-N instead of refusing (docs/output.md)")
     m.add_argument("--no-plots", action="store_true", help="metrics only, no figures")
     m.add_argument("--c", action="store_true", dest="with_c",
                    help="also generate, compile and run the C controller in the sampled-data loop")
@@ -273,7 +277,9 @@ def cmd_simulate(args) -> int:
     if args.dt is not None:
         base = base.with_codegen(dt=args.dt)
     res = simulate.simulate(base, args.duration, args.out, args.sets, compare=args.compare, with_c=args.with_c,
-                            plots=not args.no_plots)
+                            plots=not args.no_plots, force=args.force)
+    for note in res.notes:
+        print(f"cfgen: note: {note}", file=sys.stderr)
     print(res.table())
     for f in res.files:
         print(f"  wrote {f}")

@@ -6,8 +6,11 @@ All from a `simulation.Trajectory` and its spec:
     peak_abs_error_2nd_half, rms_error_2nd_half  the same on t >= duration/2 (after start-up)
     peak_abs_u                                   max |u|
     peak_abs_y_r                                 max |y_r| (the reference's amplitude)
-    peak_filter_error                            per i: max |z_{i,1} - v_i| (filter output vs input)
-    final_theta                                  per i: theta_i at the end of the run
+    peak_filter_error                            per filter i = 1..n: max |z_{i,1} - v_i| (filter output
+                                                 vs input); None for filter 1 with reference = exact,
+                                                 which does not exist (the list is still indexed by i)
+    final_theta                                  per i: theta_i at the end of the run (|theta_i|, the
+                                                 Euclidean norm, for a weight vector: network = "weights")
     peak_abs_x                                   per i: max |x_i|; largest_abs_x = their max
     diverged, message, t_end                     whether the run diverged, why, and where it ended
     refused_samples, saturated_samples           samples the runtime guard refused (status &
@@ -29,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from . import designs
+from .layout import StateLayout
 from .simulation import Trajectory
 from .spec import Spec
 
@@ -68,9 +72,7 @@ def compute(spec: Spec, traj: Trajectory, duration: float, v: np.ndarray | None 
     err = traj.y - traj.y_r
     late = traj.t >= duration / 2
     lay = designs.layout(spec)
-    has_z = "z" in [b.name for b in lay.blocks]  # reference = exact, n = 1: no filters
-    z1 = traj.state[:, lay.slice("z", 0)] if has_z else np.zeros((len(traj.t), 0))
-    theta = traj.state[-1, lay.slice("theta")] if len(traj.t) else np.full(n, np.nan)
+    theta = estimates(lay, traj.state[-1]) if len(traj.t) else np.full(n, np.nan)
     with np.errstate(all="ignore"):
         peak_x = [_peak(traj.x[:, i]) for i in range(n)]
         out = {
@@ -85,12 +87,38 @@ def compute(spec: Spec, traj: Trajectory, duration: float, v: np.ndarray | None 
             "rms_error_2nd_half": _rms(err[late]),
             "peak_abs_u": _peak(traj.u),
             "peak_abs_y_r": _peak(traj.y_r),
-            "peak_filter_error": [_peak(z1[:, i] - v[:, i]) for i in range(z1.shape[1])],
+            "peak_filter_error": _filter_errors(lay, traj.state, v),
             "final_theta": [_num(float(t)) for t in theta],
             "peak_abs_x": peak_x,
             "largest_abs_x": None if None in peak_x else max(v for v in peak_x if v is not None),
         }
     return out
+
+
+def filter_rows(lay: StateLayout) -> list[tuple[int, int]]:
+    """(filter number i, 1-based, and its row in the z block) of each command filter the layout has:
+    1..n, or 2..n with reference = exact (row r is filter r + 2), none for reference = exact, n = 1."""
+    if "z" not in [b.name for b in lay.blocks]:
+        return []
+    b = lay.block("z")
+    return [(r + b.first, r) for r in range(b.rows(lay.n))]
+
+
+def _filter_errors(lay: StateLayout, state: np.ndarray, v: np.ndarray) -> list[float | None]:
+    """max |z_{i,1} - v_i| per filter number i = 1..n (None for a filter the design does not have);
+    v: the filter inputs, one column per z row (filter_inputs)."""
+    out: list[float | None] = [None] * lay.n
+    for i, r in filter_rows(lay):
+        out[i - 1] = _peak(state[:, lay.index("z", r, 0)] - v[:, r])
+    return out
+
+
+def estimates(lay: StateLayout, state: np.ndarray) -> np.ndarray:
+    """theta_i per i of a state (..., size), shape (..., n): the estimate, or |theta_i| (the
+    Euclidean norm) for a weight vector (network = "weights")."""
+    cols = lay.block("theta").cols
+    theta = np.asarray(state, dtype=float)[..., lay.slice("theta")]
+    return theta if not cols else np.linalg.norm(theta.reshape(*theta.shape[:-1], lay.n, cols), axis=-1)
 
 
 def _cell(v: Any) -> str:

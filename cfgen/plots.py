@@ -1,30 +1,39 @@
-"""The five figures of a simulation, as PNG files (matplotlib, Agg; no display, no pyplot state).
+"""The five figures of a simulation, as PNG bytes (matplotlib, Agg; no display, no pyplot state).
 
     fig1_tracking.png      output y = x_1 and reference y_r, and the error y - y_r
-    fig2_filters.png       each command filter's output z_{i,1} and its input v_i
+    fig2_filters.png       each command filter's output z_{i,1} and its input v_i: filters 1..n,
+                           or 2..n with reference = exact (none for n = 1: the figure says so)
     fig3_control.png       the control signal u
-    fig4_compensation.png  the compensation signals phi_1..phi_{n+1}
+    fig4_compensation.png  the compensation signals: phi_1..phi_{n+1} (eq. 23), xi_1..xi_n
+                           (compensation = standard), or a note that there are none
     fig5_estimates.png     the adaptive estimates theta_i (the paper: neural-network norms)
 
 These match the paper's Figures 1-5. Several runs (a comparison, or the C controller next to
-the reference) are overlaid: one colour per run, the sampled C loop dashed. The files are
-written without a timestamp or version, so the same runs give the same bytes.
+the reference) are overlaid: one colour per run, the sampled C loop dashed; runs of different
+designs share a figure (a run without a signal says so in the legend). `render` makes every
+figure in memory, so a figure that fails leaves nothing half-written (the caller writes them,
+cfgen.output). The bytes hold no timestamp or version: the same runs give the same bytes.
+
+User text (titles, run labels: `--set` text; units) is escaped for matplotlib's mathtext
+(`tex`), and every text that holds some also holds math of cfgen's, so it is parsed as
+mathtext, where the escaped text shows as written.
 
 A run is any record with the fields of `Series` (simulate.Run is one): plots reads arrays and
-labels only, and imports nothing of the simulation.
+labels only; which filters and estimates a state holds it takes from `metrics` (filter_rows,
+estimates), so the figures and the metrics number them alike.
 """
 
 from __future__ import annotations
 
+import io
 from collections.abc import Iterable
-from pathlib import Path
 from typing import Protocol
 
 import numpy as np
 from matplotlib.figure import Figure
 
-from . import designs
-from .layout import StateLayout
+from . import designs, metrics
+from .layout import Block, StateLayout
 from .spec import Spec
 
 
@@ -66,12 +75,18 @@ _COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab
 DPI = 100
 
 
+def tex(text: str) -> str:
+    """User text for a mathtext string: every "$" escaped (shown as "$" outside cfgen's math)."""
+    return str(text).replace("$", r"\$")
+
+
 def _unit(units, i: int) -> str:
-    return f" [{units[i]}]" if units is not None and units[i] else ""
+    return f" [{tex(units[i])}]" if units is not None and units[i] else ""
 
 
-def _state_label(spec, i: int, symbol: str | None = None) -> str:
-    return f"{symbol or spec.plant.states[i]}{_unit(spec.plant.units, i)}"
+def _state_label(spec, i: int, symbol: str) -> str:
+    """An axis label: cfgen's math symbol, then the unit of x_i."""
+    return f"{symbol}{_unit(spec.plant.units, i)}"
 
 
 class _Style:
@@ -108,11 +123,21 @@ def _legend(ax) -> None:
         ax.legend(loc="best", fontsize=8)
 
 
-def _save(fig: Figure, path: Path) -> Path:
-    for ax in fig.axes:
-        _legend(ax)
-    fig.savefig(path, dpi=DPI, metadata={"Software": None})
-    return path
+def _png(fig: Figure) -> bytes:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=DPI, metadata={"Software": None})
+    return buf.getvalue()
+
+
+def _absent(ax, run: Series, style: _Style, what: str) -> None:
+    """A legend entry saying the run has no such signal (its design's)."""
+    ax.plot([], [], label=f"{what} ({tex(run.label)})", **style(run))
+
+
+def _empty(ax, runs: list[Series], note: str) -> None:
+    """An axis with nothing to plot: the note in its middle, over the runs' time span."""
+    ax.text(0.5, 0.5, note, transform=ax.transAxes, ha="center", va="center", fontsize=10)
+    ax.set_xlim(0.0, max((float(r.traj.t[-1]) for r in runs if len(r.traj.t)), default=0.0) or 1.0)
 
 
 def lay(run: Series) -> StateLayout:
@@ -124,88 +149,126 @@ def _one_reference(runs: list[Series]) -> bool:
     return len({r.spec.y_r.text for r in runs}) == 1
 
 
-def tracking(runs: list[Series], title: str, path: Path) -> Path:
+def tracking(runs: list[Series], title: str) -> Figure:
     spec0 = runs[0].spec
-    fig, (ax, ax_err) = _figure(2, f"{title}: output and reference")
+    fig, (ax, ax_err) = _figure(2, f"{tex(title)}: output $y$ and reference $y_r$")
     style = _Style(runs)
     one = _one_reference(runs)
     for j, r in enumerate(runs):
-        ax.plot(r.traj.t, r.traj.y, label=f"$y$ ({r.label})", **style(r))
+        ax.plot(r.traj.t, r.traj.y, label=f"$y$ ({tex(r.label)})", **style(r))
         if j == 0 or not one:
             ax.plot(r.traj.t, r.traj.y_r, color="black" if one else style(r)["color"], linestyle=":",
-                    linewidth=1.5, label="$y_r$" if one else f"$y_r$ ({r.label})")
-        ax_err.plot(r.traj.t, r.traj.y - r.traj.y_r, label=r.label, **style(r))
+                    linewidth=1.5, label="$y_r$" if one else f"$y_r$ ({tex(r.label)})")
+        ax_err.plot(r.traj.t, r.traj.y - r.traj.y_r, label=f"$y - y_r$ ({tex(r.label)})", **style(r))
     ax.set_ylabel(_state_label(spec0, 0, "$y$"))
     ax_err.set_ylabel(_state_label(spec0, 0, "$y - y_r$"))
-    return _save(fig, path)
+    return fig
 
 
-def filters(runs: list[Series], title: str, path: Path) -> Path:
-    spec0, n = runs[0].spec, runs[0].spec.n
-    fig, axes = _figure(n, f"{title}: command filters, output $z_{{i,1}}$ and input $v_i$")
-    style = _Style(runs)
-    for i, ax in enumerate(axes):
-        source = "y_r" if i == 0 else rf"\alpha_{{{i}}}"
-        for r in runs:
-            st = style(r)
-            ax.plot(r.traj.t, r.traj.state[:, lay(r).index("z", i, 0)], label=f"$z_{{{i + 1},1}}$ ({r.label})", **st)
-            ax.plot(r.traj.t, r.v[:, i], color=st["color"], linestyle=":", linewidth=1.5, alpha=0.8,
-                    label=f"$v_{{{i + 1}}} = {source}$ ({r.label})")
-        ax.set_ylabel(_state_label(spec0, i, f"filter {i + 1}"))
-    return _save(fig, path)
-
-
-def control(runs: list[Series], title: str, path: Path) -> Path:
+def filters(runs: list[Series], title: str) -> Figure:
+    """Each command filter any run has, by its number i (filter 1 is absent with reference = exact)."""
     spec0 = runs[0].spec
-    fig, (ax,) = _figure(1, f"{title}: control signal")
+    rows = [dict(metrics.filter_rows(lay(r))) for r in runs]  # filter number -> its row, per run
+    numbers = sorted({i for have in rows for i in have})
+    if not numbers:
+        fig, (ax,) = _figure(1, f"{tex(title)}: no command filters $z_{{i,1}}$")
+        _empty(ax, runs, "reference = exact with n = 1: $y_r$ and $\\dot{y}_r$ are used directly")
+        return fig
+    fig, axes = _figure(len(numbers), f"{tex(title)}: command filters, output $z_{{i,1}}$ and input $v_i$")
+    style = _Style(runs)
+    for ax, i in zip(axes, numbers, strict=True):
+        source = "y_r" if i == 1 else rf"\alpha_{{{i - 1}}}"
+        for r, have in zip(runs, rows, strict=True):
+            if i not in have:
+                _absent(ax, r, style, f"no filter {i}: $y_r$, $\\dot{{y}}_r$ used directly")
+                continue
+            st, k = style(r), lay(r).index("z", have[i], 0)
+            ax.plot(r.traj.t, r.traj.state[:, k], label=f"$z_{{{i},1}}$ ({tex(r.label)})", **st)
+            ax.plot(r.traj.t, r.v[:, have[i]], color=st["color"], linestyle=":", linewidth=1.5, alpha=0.8,
+                    label=f"$v_{{{i}}} = {source}$ ({tex(r.label)})")
+        ax.set_ylabel(_state_label(spec0, i - 1, f"$z_{{{i},1}}$, $v_{{{i}}}$"))
+    return fig
+
+
+def control(runs: list[Series], title: str) -> Figure:
+    spec0 = runs[0].spec
+    fig, (ax,) = _figure(1, f"{tex(title)}: control signal $u$")
     style = _Style(runs)
     for r in runs:
-        ax.plot(r.traj.t, r.traj.u, label=f"$u$ ({r.label})", **style(r))
+        ax.plot(r.traj.t, r.traj.u, label=f"$u$ ({tex(r.label)})", **style(r))
     unit = spec0.plant.input_unit
-    ax.set_ylabel(f"$u$ [{unit}]" if unit else "$u$")
-    return _save(fig, path)
+    ax.set_ylabel(f"$u$ [{tex(unit)}]" if unit else "$u$")
+    return fig
 
 
-def compensation(runs: list[Series], title: str, path: Path) -> Path:
+_GREEK = ("phi", "xi")  # compensation blocks written as a TeX symbol; any other block by its name
+
+
+def compensation_block(layout: StateLayout) -> Block | None:
+    """The block of compensation signals: phi (eq. 23) or xi (standard), None without (compensation = none).
+    Every vector block that is neither the filters nor the estimates is taken as compensation."""
+    rest = [b for b in layout.blocks if b.name not in ("z", "theta") and not b.cols]
+    return rest[0] if rest else None
+
+
+def _symbol(b: Block, i: int | str) -> str:
+    """phi_i as mathtext: $\\phi_{i}$ (another block name as text, then its index)."""
+    return rf"$\{b.name}_{{{i}}}$" if b.name in _GREEK else f"{tex(b.name)}$_{{{i}}}$"
+
+
+def compensation(runs: list[Series], title: str) -> Figure:
+    """The compensation signals of every run, row i holding signal i of each; a note when there are none."""
     spec0, n = runs[0].spec, runs[0].spec.n
-    fig, axes = _figure(n + 1, f"{title}: compensation signals")
+    blocks = [compensation_block(lay(r)) for r in runs]
+    present = [b for b in blocks if b is not None]
+    if not present:
+        fig, (ax,) = _figure(1, rf"{tex(title)}: no compensation signals $\phi_i$, $\xi_i$")
+        _empty(ax, runs, r"compensation = none: $S_i = x_i - x_i^c$, nothing to compensate")
+        return fig
+    kinds = list({b.name: b for b in present}.values())  # one of each block, in order
+    fig, axes = _figure(max(b.rows(n) for b in present),
+                        f"{tex(title)}: compensation signals " + ", ".join(_symbol(b, "i") for b in kinds))
     style = _Style(runs)
-    for i, ax in enumerate(axes):
-        for r in runs:
-            k = lay(r).index("phi", i)
-            ax.plot(r.traj.t, r.traj.state[:, k], label=rf"$\phi_{{{i + 1}}}$ ({r.label})", **style(r))
-        ax.set_ylabel(rf"$\phi_{{{i + 1}}}${_unit(spec0.plant.units, i) if i < n else ''}")
-    return _save(fig, path)
+    for r, b in zip(runs, blocks, strict=True):
+        if b is None:
+            _absent(axes[0], r, style, r"no compensation: $S_i = x_i - x_i^c$")
+            continue
+        for row in range(b.rows(n)):
+            axes[row].plot(r.traj.t, r.traj.state[:, lay(r).index(b.name, row)],
+                           label=f"{_symbol(b, row + 1)} ({tex(r.label)})", **style(r))
+    for row, ax in enumerate(axes):
+        symbols = ", ".join(dict.fromkeys(_symbol(b, row + 1) for b in present if row < b.rows(n)))
+        ax.set_ylabel(symbols + (_unit(spec0.plant.units, row) if row < n else ""))
+    return fig
 
 
-def _estimate(r: Series, i: int) -> np.ndarray:
-    """theta_i over the run: the estimate, or |theta_i| for a weight vector (network = "weights")."""
-    lo = lay(r)
-    cols = lo.block("theta").cols
-    if not cols:
-        return r.traj.state[:, lo.index("theta", i)]
-    k = lo.index("theta", i, 0)
-    return np.linalg.norm(r.traj.state[:, k:k + cols], axis=1)
-
-
-def estimates(runs: list[Series], title: str, path: Path) -> Path:
+def estimates(runs: list[Series], title: str) -> Figure:
     n = runs[0].spec.n
-    fig, axes = _figure(n, rf"{title}: adaptive estimates $\theta_i$ (the paper: neural-network norms)")
+    fig, axes = _figure(n, rf"{tex(title)}: adaptive estimates $\theta_i$ (the paper: neural-network norms)")
     style = _Style(runs)
+    for r in runs:
+        theta = metrics.estimates(lay(r), r.traj.state)  # |theta_i| for a weight vector
+        for i, ax in enumerate(axes):
+            ax.plot(r.traj.t, theta[:, i], label=rf"$\theta_{{{i + 1}}}$ ({tex(r.label)})", **style(r))
     for i, ax in enumerate(axes):
-        for r in runs:
-            ax.plot(r.traj.t, _estimate(r, i), label=rf"$\theta_{{{i + 1}}}$ ({r.label})", **style(r))
         ax.set_ylabel(rf"$\theta_{{{i + 1}}}$")
-    return _save(fig, path)
+    return fig
 
 
-def write(runs: Iterable[Series], out_dir: Path, title: str) -> list[Path]:
-    """All five figures of `runs` (same plant order) into out_dir; returns the paths, in FILES order."""
+def figures(runs: Iterable[Series], title: str) -> list[Figure]:
+    """The five figures of `runs` (same plant order), in FILES order, with their legends, not yet drawn."""
     runs = list(runs)
     if len({r.spec.n for r in runs}) != 1:
         raise ValueError("runs of different plant orders cannot share a figure")
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    makers = (tracking, filters, control, compensation, estimates)
     with np.errstate(all="ignore"):
-        return [make(runs, title, out_dir / name) for make, name in zip(makers, FILES, strict=True)]
+        figs = [make(runs, title) for make in (tracking, filters, control, compensation, estimates)]
+    for fig in figs:
+        for ax in fig.axes:
+            _legend(ax)
+    return figs
+
+
+def render(runs: Iterable[Series], title: str) -> dict[str, bytes]:
+    """All five figures of `runs` as PNG bytes, by file name (FILES order); nothing is written."""
+    with np.errstate(all="ignore"):
+        return {name: _png(fig) for name, fig in zip(FILES, figures(runs, title), strict=True)}

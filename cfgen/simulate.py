@@ -16,7 +16,10 @@ the limits of `simulation`) or, sampled, when the controller refused a sample (i
 ERR_MASK: ERR_INPUT, ERR_GAIN, ERR_NONFINITE, ERR_U_RANGE); `cfgen simulate` then exits 1.
 
 The output folder gets metrics.json (every run's metrics, see `metrics`) and, unless
-`plots=False`, the five figures of `plots`.
+`plots=False`, the five figures of `plots`. It is written like a build's (cfgen.output,
+docs/output.md): refused before any run when it is not cfgen's (with force: moved aside whole),
+then made whole in memory (a figure that fails leaves nothing written) and swapped in whole,
+never through a symbolic link.
 """
 
 from __future__ import annotations
@@ -30,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from . import metrics, overrides
+from . import metrics, output, overrides
 from .errors import SpecError
 from .simulation import Trajectory, simulate_continuous, simulate_sampled
 from .spec import Spec
@@ -102,6 +105,7 @@ class Result:
     duration: float
     runs: list[Run]
     files: list[Path]
+    notes: list[str] = field(default_factory=list)  # the output folder's: leftovers cleaned, a folder moved aside
 
     def to_json(self) -> dict[str, Any]:
         return {"spec": self.name, "duration": self.duration, "runs": [
@@ -122,10 +126,14 @@ class Result:
 
 
 def simulate(base: Spec, duration: float = 20.0, out: Path | None = None, groups: Sequence[str] = (),
-             compare: bool = False, with_c: bool = False, plots: bool = True) -> Result:
-    """Run every variant (and its C loop with `with_c`); write metrics.json and figures into `out`."""
+             compare: bool = False, with_c: bool = False, plots: bool = True, force: bool = False) -> Result:
+    """Run every variant (and its C loop with `with_c`); write metrics.json and figures as the folder
+    `out` (default out/NAME), whole, by the rules of cfgen.output (force: a folder in the way is moved
+    aside whole)."""
     if not duration > 0:
         raise SpecError("--duration", f"must be > 0, got {duration:g}")
+    out = Path("out") / base.name if out is None else Path(out)
+    notes = output.prepare(out, force)  # refuse the folder before any work
     specs = variants(base, list(groups), compare)
     runs: list[Run] = []
     for name, sp in specs:
@@ -133,15 +141,13 @@ def simulate(base: Spec, duration: float = 20.0, out: Path | None = None, groups
         runs.append(reference_run(sp, duration, name, f"{prefix}reference"))
         if with_c:
             runs.append(c_run(sp, duration, name, f"{prefix}C, dt = {sp.codegen.dt:g}"))
-    out = Path("out") / base.name if out is None else Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     result = Result(base.name, float(duration), runs, [])
-    path = out / "metrics.json"
-    path.write_text(json.dumps(result.to_json(), indent=2) + "\n")
-    result.files.append(path)
+    files = {"metrics.json": (json.dumps(result.to_json(), indent=2) + "\n").encode()}
     if plots:
         from . import plots as plotting  # matplotlib only when figures are wanted
 
         title = base.name if specs[0][0] == "base" else f"{base.name}, {specs[0][0]}"
-        result.files += plotting.write(runs, out, title)
+        files.update(plotting.render(runs, title))
+    written = output.write_folder(files, out, force)
+    result.files, result.notes = written.files, notes + written.notes
     return result

@@ -4,6 +4,7 @@ real pictures, and the generated C follows the reference in the same sampled-dat
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 
@@ -124,11 +125,10 @@ def test_c_and_reference_agree_in_the_sampled_loop(paper_spec, paper_sampled_20s
 
 def test_figures_overlay_runs_and_are_deterministic(tmp_path, paper_spec):
     run = simulate.reference_run(paper_spec, 1.0)
-    a = plots.write([run], tmp_path / "a", "paper")
-    b = plots.write([run], tmp_path / "b", "paper")
-    assert [p.name for p in a] == list(plots.FILES)
-    assert all(p.read_bytes() == q.read_bytes() for p, q in zip(a, b, strict=True))
-    _image_is_a_picture(a[0])
+    a, b = plots.render([run], "paper"), plots.render([run], "paper")
+    assert list(a) == list(plots.FILES) and a == b
+    (tmp_path / "fig1.png").write_bytes(a["fig1_tracking.png"])
+    _image_is_a_picture(tmp_path / "fig1.png")
 
 
 @pytest.mark.parametrize("name", ["arm", "compressor"])
@@ -164,3 +164,123 @@ def test_scalar_plant_flow_is_rk4_on_arrays_bit_for_bit(paper_dict, name):
             u = float(rng.standard_normal() * 10.0 ** rng.uniform(-2, 3))
             a, b = plant_rk4(ref.plant, x, u, 1e-3, 10), plant_flow(ref.rhs, x, u, 1e-3, 10)
             assert np.array_equal(a, b, equal_nan=True), (x, u, a, b)
+
+
+# ---------------------------------------------------------------- every design, every text, every write
+
+PAPER = str(ROOT / "examples" / "paper.toml")
+HOSTILE = r"k=[5,30] # $\x$ ^ _{ $a^$ \ % é"  # a valid --set: a TOML comment full of mathtext
+
+
+def test_exact_reference_filter_metrics_are_numbered_by_filter(paper_spec):
+    """reference = exact: filter 1 does not exist; the filter metric of filter 2 is entry 2 (table: [2])."""
+    from cfgen import designs, overrides
+
+    run = simulate.reference_run(overrides.apply(paper_spec, ["design.reference=exact"]), 0.5)
+    m, lay = run.metrics, designs.layout(run.spec)
+    z21 = run.traj.state[:, lay.index("z", 0, 0)]  # row 0 of z is filter 2
+    assert m["peak_filter_error"][0] is None
+    assert m["peak_filter_error"][1] == pytest.approx(np.max(np.abs(z21 - run.v[:, 0])))
+    rows = dict(metrics.rows(m))
+    assert rows["peak_filter_error[1]"] == "-" and rows["peak_filter_error[2]"] == f"{m['peak_filter_error'][1]:.4g}"
+
+
+def _shown(text: str) -> str:
+    """The characters matplotlib's mathtext draws for `text` (in order, spaces included)."""
+    from matplotlib.mathtext import MathTextParser
+
+    return "".join(chr(g[2]) for g in MathTextParser("path").parse(text).glyphs)
+
+
+def test_set_text_reaches_the_figures_as_written(tmp_path, capsys):
+    """--set text full of mathtext ($, \\, ^, _, {) is shown verbatim in titles and legends, not parsed."""
+    from cfgen import cli
+
+    out = tmp_path / "sim"
+    assert cli.main(["simulate", PAPER, "--duration", "0.2", "--set", HOSTILE, "--out", str(out)]) == 0, \
+        capsys.readouterr().err
+    assert sorted(p.name for p in out.iterdir()) == sorted(("metrics.json", ".cfgen-manifest.json") + plots.FILES)
+    res = simulate.simulate(specmod.load(PAPER), 0.2, tmp_path / "again", [HOSTILE], compare=True, plots=False)
+    seen = 0
+    for fig in plots.figures(res.runs, f"paper, {HOSTILE}"):
+        for t in fig.findobj(match=lambda a: hasattr(a, "get_text")):
+            if plots.tex(HOSTILE) in t.get_text():
+                assert HOSTILE in _shown(t.get_text()), t.get_text()
+                seen += 1
+    assert seen >= 5 + 10  # every title, and the variant's legend entries
+
+
+def test_a_figure_that_fails_leaves_nothing_written(tmp_path, paper_spec, monkeypatch):
+    """Fault injection: the last figure raises. The output folder is as it was (absent, or the last run's)."""
+    out = tmp_path / "sim"
+    simulate.simulate(paper_spec, 0.1, out)
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("figure 5 failed")
+
+    monkeypatch.setattr(plots, "estimates", broken)
+    for target in (out, tmp_path / "fresh"):
+        with pytest.raises(RuntimeError, match="figure 5 failed"):
+            simulate.simulate(paper_spec, 0.2, target)
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["sim"]  # no fresh folder, no temporary one
+
+
+def _simulate_cli(out, capsys, *extra):
+    from cfgen import cli
+
+    code = cli.main(["simulate", PAPER, "--duration", "0.1", "--no-plots", "--out", str(out), *extra])
+    return code, capsys.readouterr()
+
+
+def test_out_through_a_planted_link_is_refused(tmp_path, capsys):
+    """--out a symbolic link, or a folder with a link planted where metrics.json goes: refused, one line,
+    exit 2, and what the links point at is untouched."""
+    victim = tmp_path / "victim"
+    victim.mkdir()
+    (victim / "metrics.json").write_text("the user's own\n")
+    link = tmp_path / "link"
+    link.symlink_to(victim)
+    code, cap = _simulate_cli(link, capsys)
+    assert code == 2 and cap.err.count("\n") == 1 and "symbolic link" in cap.err, cap.err
+    planted = tmp_path / "planted"  # a folder of an earlier run, its metrics.json swapped for a link
+    assert _simulate_cli(planted, capsys)[0] == 0
+    (planted / "metrics.json").unlink()
+    (planted / "metrics.json").symlink_to(victim / "metrics.json")
+    code, cap = _simulate_cli(planted, capsys)
+    assert code == 2 and cap.err.count("\n") == 1 and "metrics.json is a symbolic link" in cap.err, cap.err
+    assert (victim / "metrics.json").read_text() == "the user's own\n" and os.listdir(victim) == ["metrics.json"]
+    assert (planted / "metrics.json").is_symlink()
+
+
+def test_out_over_a_foreign_file_is_refused_or_moved_aside_whole(tmp_path, capsys):
+    out = tmp_path / "sim"
+    out.mkdir()
+    (out / "metrics.json").write_text("the user's own\n")
+    code, cap = _simulate_cli(out, capsys)
+    assert code == 2 and cap.err.count("\n") == 1 and "not a folder cfgen made" in cap.err, cap.err
+    assert (out / "metrics.json").read_text() == "the user's own\n" and os.listdir(out) == ["metrics.json"]
+    code, cap = _simulate_cli(out, capsys, "--force")
+    assert code == 0 and f"moved the folder that was at {out} aside" in cap.err, cap.err
+    assert (tmp_path / "sim.cfgen-kept-1" / "metrics.json").read_text() == "the user's own\n"
+    assert json.loads((out / "metrics.json").read_text())["spec"] == "paper"
+    code, cap = _simulate_cli(out, capsys)  # its own folder, unchanged: replaced
+    assert code == 0 and cap.err == "", cap.err
+    (out / "metrics.json").write_text("edited\n")
+    code, cap = _simulate_cli(out, capsys)
+    assert code == 2 and "metrics.json was changed after cfgen wrote it" in cap.err, cap.err
+
+
+def test_a_loop_that_becomes_non_finite_diverges_where_it_did(paper_spec):
+    """f_1 = log(x1) from x1 = 0.1: the state turns NaN at t = 0.033 s. The run stops there (that row
+    included), diverged, instead of crashing the solver's event search (it did: a jump of the event
+    function)."""
+    from cfgen import overrides
+
+    sp = overrides.apply(paper_spec, ['f=["log(x1)","x1"] initial.x=[0.1,0]'])
+    run = simulate.reference_run(sp, 1.0)
+    tr = run.traj
+    assert tr.diverged and tr.message == f"non-finite value at t = {tr.t[-1]:g}" and 0 < tr.t[-1] < 0.1
+    assert not np.all(np.isfinite(tr.state[-1])) and np.all(np.isfinite(tr.x[:-1]))
+    assert run.metrics["diverged"] is True
