@@ -15,8 +15,12 @@ feasible when (checked in this order, the first failure ranks it):
        has every eigenvalue in the open left half-plane (cost 1e3 + ...);
     3. the C loop completes: no refused sample, |x_i| < x_bound, all finite (cost 1e2 + the
        fraction of the run not reached);
-    4. u_min <= alpha_n <= u_max at every sample (commanded, before any clamp; cost + 1 + 10 x
-       the relative excess).
+    4. u_min <= u <= u_max at every sample (cost + 1 + 10 x the relative excess): the commanded
+       alpha_n, before any clamp, or the applied u when the design absorbs the clamp (the standard
+       compensation with [actuator] limits, `absorbs_saturation`).
+
+Of the feasible candidates, only those that track no worse than the spec's own (rms_2nd_half) may
+replace it (`candidates`); when none does, the spec's own parameters and design are kept.
 
 The search (CMA-ES, pycma, fixed seeds) works in scaled coordinates: decades for the positive
 parameters, a zero plateau then decades for a and b (so a = 0 or b = 0 is reachable), the RBF
