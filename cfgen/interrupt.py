@@ -10,6 +10,9 @@ leaves either the previous output or the new one:
   and dropped still stops it there;
 - from the commit point on (the new folder is being put in place) a SIGINT is recorded and
   ignored: the build is done, cfgen finishes and exits 0.
+A launcher may start cfgen with SIGINT blocked (`env --block-signal=INT cfgen ...`: nothing
+before cfgen's first line can handle it, docs/output.md); `install` unblocks it once the handler
+is in, and a SIGINT that waited meanwhile is recorded then.
 This module imports nothing but `signal`: it must load in milliseconds.
 """
 
@@ -30,11 +33,13 @@ def _handler(signum: int, frame: object) -> None:
 
 
 def install() -> None:
-    """Take over SIGINT, recording only (unless SIGINT is ignored, e.g. in a background job)."""
+    """Take over SIGINT, recording only (unless SIGINT is ignored, e.g. in a background job), and
+    unblock it (a launcher's block: one that came meanwhile is delivered, and recorded, now)."""
     global _installed, _raising
     if signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:
         signal.signal(signal.SIGINT, _handler)
         _installed, _raising = True, False
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, [signal.SIGINT])
 
 
 def start() -> None:

@@ -401,3 +401,41 @@ def test_sigint_during_imports_generation_and_writing(tmp_path, sigint_deliverab
             assert state == fresh, delays[i]
     assert results[0][0] == 130  # a Ctrl-C as NumPy loads is caught: one line, no traceback
     assert not [n for n in os.listdir(tmp_path) if ".cfgen-" in n]
+
+
+def _env_blocks_signals() -> bool:
+    """GNU env (coreutils 8.31+) can start a program with a signal blocked, and /proc shows masks."""
+    try:
+        ok = subprocess.run(["env", "--block-signal=INT", "true"], capture_output=True).returncode == 0
+    except OSError:
+        return False
+    return ok and Path("/proc/self/status").is_file()
+
+
+@pytest.mark.skipif(not _env_blocks_signals(), reason="needs GNU env --block-signal and /proc")
+def test_sigint_from_the_first_instant_under_a_launcher_that_blocks_it(tmp_path, sigint_deliverable):
+    """Issue #18: a SIGINT in the first 100 ms gave a traceback or killed cfgen. Before any of cfgen's
+    code runs, SIGINT is the interpreter's; `env --block-signal=INT cfgen ...` (docs/output.md)
+    blocks it before Python starts, and cfgen unblocks it once its handler is in: every SIGINT from
+    0 to 200 ms after the block ends in one line and 130 (before, it stayed pending and the build
+    finished with 0). The runs are benchmarks/sigint_start.py's."""
+    import importlib.util
+
+    from conftest import ROOT
+
+    loader = importlib.util.spec_from_file_location("sigint_start", ROOT / "benchmarks" / "sigint_start.py")
+    bench = importlib.util.module_from_spec(loader)
+    loader.loader.exec_module(bench)
+    command = ["env", "--block-signal=INT", sys.executable, "-m", "cfgen"]
+    delays = [0.0, 0.0, 0.0, 0.002, 0.005, 0.01, 0.02, 0.04, 0.07, 0.1, 0.15, 0.2]
+    ends: list = [None] * len(delays)
+    for start in range(0, len(delays), 6):  # six at a time on a machine of two cores
+        batch = [threading.Thread(target=lambda i=i: ends.__setitem__(i, bench.one(command, tmp_path / f"t{i}",
+                                                                                  delays[i], blocked=True)))
+                 for i in range(start, min(start + 6, len(delays)))]
+        for t in batch:
+            t.start()
+        for t in batch:
+            t.join()
+    assert ends == ["interrupted"] * len(delays), list(zip(delays, ends, strict=True))
+    assert not [n for n in os.listdir(tmp_path) if n.startswith("t") or ".cfgen-" in n]
