@@ -17,7 +17,7 @@ import traceback
 from pathlib import Path
 from typing import Any
 
-from . import __version__, family, generate, output, targets, text
+from . import __version__, budget, family, generate, output, targets, text
 from . import spec as specmod
 from .errors import Interrupted, Missing, SpecError, one_line
 
@@ -82,6 +82,9 @@ def _parser() -> argparse.ArgumentParser:
                 help="override spec values, e.g. --set k=[5,30] --set \"beta=100 rbf.nodes=20\" (keys: "
                      "section.key as in the TOML file, or a key only one section has; values: TOML values; "
                      "k[2]=30 sets one entry)")
+    work: dict[str, Any] = dict(type=float, default=budget.MAX_WORK, metavar="UNITS",
+                help=f"refuse a run whose estimated work exceeds UNITS (default {budget.MAX_WORK:g}; docs/limits.md)")
+    v.add_argument("--max-work", **work)
     m = sub.add_parser("simulate", help="run the closed loop of a spec; write figures and metrics",
                        description="Run the closed loop of SPEC (continuous-time reference; with --c also "
                        "the generated C, sampled at the spec's dt) and write fig1..fig5 PNGs and metrics.json. "
@@ -100,6 +103,7 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("--c", action="store_true", dest="with_c",
                    help="also generate, compile and run the C controller in the sampled-data loop")
     m.add_argument("--set", dest="sets", **sets)
+    m.add_argument("--max-work", **work)
     m.add_argument("--compare", action="store_true",
                    help="overlay the spec and each --set variant (one run each) instead of applying all")
     k = sub.add_parser("check", help="structure, sample-time limit, linearized stability, short simulation",
@@ -112,6 +116,7 @@ def _parser() -> argparse.ArgumentParser:
                    help="simulation, seconds (default: 2 x the larger of y_r's period and the settling time of "
                         "the loop's slowest mode, at least 5 s; the report says which)")
     k.add_argument("--set", dest="sets", **sets)
+    k.add_argument("--max-work", **work)
     k.add_argument("--max-error-fraction", type=float, default=0.2, metavar="F",
                    help="warn when the peak tracking error on the second half of the simulation exceeds "
                         "F x the amplitude of y_r, half its peak-to-peak (default 0.2)")
@@ -142,6 +147,7 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--keep-design", action="store_true", help="keep the spec's design options; tune numbers only")
     t.add_argument("--jobs", type=int, metavar="J", help="parallel C loops (default: 2 or the CPU count)")
     t.add_argument("--force", action="store_true", help="overwrite --out if it exists")
+    t.add_argument("--max-work", **work)
     pr = sub.add_parser("prove", help="prove with Frama-C/Eva that NAME.c has no run-time errors",
                         description="Frama-C's Eva on DIR/NAME.c for any input and state the design allows "
                         "(docs/verification.md); each alarm is listed. Exit status 0: none, 1: alarms, 2: a user "
@@ -265,7 +271,12 @@ def cmd_verify(args) -> int:
     from .folder import check_fresh
 
     check_fresh(args.folder, specmod.load(args.spec) if args.spec is not None else None)  # stale or edited: exit 2
-    report = verify.verify(args.folder, points=args.points, duration=args.duration)
+    from .folder import load_spec
+
+    sp = load_spec(args.folder)
+    run = verify.closed_loop_window(sp, args.duration).duration
+    with budget.within(budget.verify_work(sp, args.points, run), args.max_work):
+        report = verify.verify(args.folder, points=args.points, duration=args.duration)
     print(report.table())
     return 0 if report.ok else 1
 
@@ -276,8 +287,10 @@ def cmd_simulate(args) -> int:
     base = specmod.load(args.spec)
     if args.dt is not None:
         base = base.with_codegen(dt=args.dt)
-    res = simulate.simulate(base, args.duration, args.out, args.sets, compare=args.compare, with_c=args.with_c,
-                            plots=not args.no_plots, force=args.force)
+    specs = [sp for _, sp in simulate.variants(base, list(args.sets), args.compare)]
+    with budget.within(budget.simulate_work(specs, args.duration, args.with_c), args.max_work):
+        res = simulate.simulate(base, args.duration, args.out, args.sets, compare=args.compare, with_c=args.with_c,
+                                plots=not args.no_plots, force=args.force)
     for note in res.notes:
         print(f"cfgen: note: {note}", file=sys.stderr)
     print(res.table())
@@ -301,7 +314,11 @@ def cmd_check(args) -> int:
         if v is not None and not v > 0:
             raise SpecError(flag, f"must be > 0, got {v:g}")
     limits = check.Thresholds(args.max_error_fraction, args.max_u, args.max_x, args.max_saturated_fraction)
-    report = check.check(overrides.apply(specmod.load(args.spec), args.sets), args.duration, limits)
+    sp = overrides.apply(specmod.load(args.spec), args.sets)
+    run = args.duration if args.duration is not None else \
+        check.window(sp, check.CHECK_WINDOW, check.linearize(sp)).duration
+    with budget.within(budget.check_work(sp, run), args.max_work):
+        report = check.check(sp, args.duration, limits)
     print(report.text())
     return 0 if report.ok else 1
 
@@ -309,9 +326,11 @@ def cmd_check(args) -> int:
 def cmd_tune(args) -> int:
     from . import tune
 
-    out, conf, prob = tune.tune_file(args.spec, args.out, args.u_max, args.budget, args.evaluations, args.seed,
-                                     args.starts, args.duration, args.keep_design, args.u_weight, args.force,
-                                     args.jobs)
+    work = budget.tune_work(specmod.load(args.spec), args.duration, args.evaluations)
+    with budget.within(work, args.max_work):
+        out, conf, prob = tune.tune_file(args.spec, args.out, args.u_max, args.budget, args.evaluations, args.seed,
+                                         args.starts, args.duration, args.keep_design, args.u_weight, args.force,
+                                         args.jobs)
     ref = conf.reference
     print(f"cfgen: tuned {tune.comment_text(str(args.spec))} -> {tune.comment_text(str(args.out))} "
           f"({out.evaluations} evaluations, stopped by {out.stopped_by})")

@@ -82,8 +82,8 @@ MAX_DELAY = 100  # [uncertainty] delay: samples of delay on u, at most
 MAX_OPERATIONS = 50_000
 # The most [codegen] max_operations may raise it to: a spec cannot lift its own budget without bound.
 # Order 32 with 1,000 nodes (an estimate of 528,000 with euler) generated in 28 s, but gcc -O2 then took
-# 271 s and 2.8 GB on its NAME_sim.c; at this cap the C compiles within the compile timeout
-# (toolchain.COMPILE_TIMEOUT), which ends any compiler call that still does not finish.
+# 271 s and 2.8 GB on its NAME_sim.c (issue #18); the compile timeout (toolchain.COMPILE_TIMEOUT) ends
+# any compiler call of verify that still does not finish.
 MAX_OPERATIONS_CAP = 200_000
 
 

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from . import designs, integrators
+from . import budget, designs, integrators
 from .errors import SpecError
 from .reference import REFUSED, SATURATED
 from .spec import Spec
@@ -124,13 +124,14 @@ def status_name(status: int) -> str:
     return "|".join(bits) or "OK"
 
 
-def _python_loop(controller, ref, plant, x, s, t, rows, dt: float, substeps: int) -> int:
+def _python_loop(controller, ref, plant, x, s, t, rows, dt: float, substeps: int, units: float = 0.0) -> int:
     """The sampled loop, one call per sample (and per plant evaluation): fills the rows
     (X, ST, U, YR, STATUS) up to the last one recorded, which it returns (the first that escapes, or K)."""
     X, ST, U, YR, STATUS = rows
     K = len(t) - 1
     with np.errstate(all="ignore"):
         for k in range(K + 1):
+            budget.tick(units)  # the running command's meter: progress (cfgen.budget)
             y = ref.reference(t[k])
             X[k], ST[k], YR[k] = x, s, y
             r = ref.reference_input(t[k])  # y_r, or (y_r, y_r') with reference = exact
@@ -183,10 +184,12 @@ def simulate_sampled(spec: Spec, duration: float, controller=None, plant=None, d
             YR[:] = [ref.reference(tk) for tk in t]
             r = np.array([np.atleast_1d(np.asarray(ref.reference_input(tk), dtype=float)) for tk in t])
             Xc, Sc, Uc, Stc = fast(x, s, r, dt, substeps, X_LIMIT, STATE_LIMIT)
+        budget.tick(len(t) * (budget.step_units(spec) + budget.PYTHON_UNITS))
         last = len(Uc) - 1
         X[:last + 1], ST[:last + 1], U[:last + 1], STATUS[:last + 1] = Xc, Sc, Uc, Stc
     else:
-        last = _python_loop(controller, ref, plant, x, s, t, (X, ST, U, YR, STATUS), dt, substeps)
+        last = _python_loop(controller, ref, plant, x, s, t, (X, ST, U, YR, STATUS), dt, substeps,
+                            budget.reference_units(spec))
     why = _escape(X[last], ST[last], float(U[last]))
     if why:
         diverged, msg = True, f"{why} at t = {t[last]:g}"
@@ -224,7 +227,10 @@ def simulate_continuous(spec: Spec, duration: float, t_eval=None, rtol: float = 
     t_eval = np.asarray(t_eval, dtype=float)
     t_end = max(float(duration), float(t_eval[-1]))
 
+    units = budget.evaluation_units(spec)
+
     def rhs(t, y):
+        budget.tick(units, "the continuous loop's solver, whose steps a stiff loop multiplies")  # known only as it runs
         x, s = y[:n], y[n:]
         sig = ref.evaluate(s, x, ref.reference_input(t))
         return np.concatenate((ref.plant(x, sig["u"]), ref.rates(s, sig)))

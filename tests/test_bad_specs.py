@@ -13,6 +13,9 @@ from __future__ import annotations
 import copy
 import json
 import math
+import subprocess
+import sys
+from pathlib import Path
 from typing import Any
 
 import pytest
@@ -552,3 +555,79 @@ def test_a_name_that_would_collide_with_a_neighbours_files_is_refused(name, pape
     err = _refused_in_one_line(capsys, ["build", "--spec", str(f), "--out", str(tmp_path / "out")])
     assert err.startswith(f"cfgen: error: {f}: name: '{name}' is not usable as a name: it ends in _"), err
     assert "beside a controller" in err and not (tmp_path / "out").exists()
+
+
+# -- the run-time budget (cfgen.budget, docs/limits.md) ------------------------------------------
+def cli_within(args: list[str], seconds: float = 120) -> subprocess.CompletedProcess:
+    """`cfgen ARGS` in its own process, which must end within `seconds` (without a budget these ran for hours)."""
+    return subprocess.run([sys.executable, "-m", "cfgen", *args], capture_output=True, text=True, timeout=seconds)
+
+
+def test_runs_beyond_the_work_budget_are_refused_before_they_start(tmp_path, paper_dict):
+    """dt = 1e-7 made verify --duration 0.1 take 311 s and 576 MB (17 h at the default 20 s), check and
+    simulate --c likewise: each is now estimated first and refused in one line, exit 2, nothing written."""
+    from cfgen import generate
+
+    fine = paper_dict | {"codegen": {**paper_dict["codegen"], "dt": 1e-7}, "name": "fine"}
+    spec_file = tmp_path / "fine.toml"
+    spec_file.write_text(to_toml(fine))
+    generate.build(specmod.from_dict(fine), tmp_path / "fine")
+    for args in (["verify", str(tmp_path / "fine"), "--duration", "0.1"],
+                 ["check", str(spec_file)],
+                 ["simulate", str(spec_file), "--c", "--no-plots", "--out", str(tmp_path / "sim")],
+                 ["tune", str(spec_file), "--out", str(tmp_path / "tuned.toml")]):
+        res = cli_within(args)
+        assert res.returncode == 2 and res.stdout == "", (args, res.stdout, res.stderr)
+        assert res.stderr.count("\n") == 1 and res.stderr.startswith(f"cfgen: error: cfgen {args[0]}: about "), \
+            res.stderr
+        assert "beyond the budget of 1e+11" in res.stderr and "--max-work" in res.stderr
+    assert not (tmp_path / "sim").exists() and not (tmp_path / "tuned.toml").exists()
+    # the flag raises the budget: the same estimate is then within it (refused here for another reason)
+    res = cli_within(["tune", str(spec_file), "--out", str(tmp_path), "--max-work", "1e20"])
+    assert res.returncode == 2 and "exists" in res.stderr and "budget" not in res.stderr
+
+
+def test_the_continuous_solver_is_stopped_at_the_budget(tmp_path, capsys):
+    """eps = 1e-9 made simulate take 103 s for 1 ms: the solver's steps cannot be estimated before, so they
+    are metered, and the run is stopped in one line at the budget, nothing written."""
+    from conftest import ROOT
+
+    out = tmp_path / "sim"
+    assert cli.main(["simulate", str(ROOT / "examples" / "paper.toml"), "--set", "eps=1e-9", "--duration", "0.001",
+                     "--no-plots", "--out", str(out), "--max-work", "2e9"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "the continuous loop's solver" in err and "passed the budget of 2e+09" in err
+    assert not out.exists()
+
+
+def test_a_long_run_reports_its_progress_on_stderr(monkeypatch, capsys):
+    from cfgen import budget
+    from cfgen.simulation import simulate_sampled
+
+    sp = specmod.load(Path(__file__).parent.parent / "examples" / "paper.toml")
+    work = budget.check_work(sp, 0.05)
+    monkeypatch.setattr(budget, "PROGRESS_SECONDS", 0.0)
+    monkeypatch.setattr(budget, "LONG", 0.0)
+    with budget.within(work, budget.MAX_WORK) as meter:
+        simulate_sampled(sp, 0.05)
+    lines = capsys.readouterr().err.splitlines()
+    assert len(lines) == samples(sp, 0.05) and lines[-1].startswith("cfgen: check: 97% of the estimate, ")
+    assert meter.done == pytest.approx(samples(sp, 0.05) * budget.reference_units(sp))
+
+
+def samples(sp, duration: float) -> int:
+    from cfgen import budget
+
+    return budget.samples(sp, duration)
+
+
+@pytest.mark.parametrize("source", ["examples/paper.toml", "order:5"])
+def test_the_shipped_examples_default_commands_are_within_the_budget(source):
+    from cfgen import budget, check, shipped, verify
+
+    sp = shipped.spec_of(source)
+    lin = check.linearize(sp)
+    for work in (budget.verify_work(sp, 1000, verify.closed_loop_window(sp, None).duration),
+                 budget.check_work(sp, check.window(sp, check.CHECK_WINDOW, lin).duration),
+                 budget.simulate_work([sp], 20.0, with_c=True), budget.tune_work(sp, 20.0, 1500)):
+        assert work.total < budget.MAX_WORK, work
