@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import os
 import re
+import shutil
+import subprocess
 import tomllib
+from pathlib import Path
 
 import pytest
 from conftest import ROOT
@@ -128,3 +132,160 @@ def test_faults_doc_findings_are_the_committed_table():
         got = tuple(table[example][f"{how} {k}"] for k in (100, 500) for how in ("frozen", "refused (NaN)"))
         assert got == cells, example
     assert "order3 survives 100 samples and diverges after 500, frozen or refused" in text
+
+
+# -- every command shown in docs/ runs ---------------------------------------------------------------
+# A command shown is a line of a code block (indented by four spaces, as the README's two commands that
+# tests/test_readme.py reads, or fenced as sh/bash/console) that starts with one of the programs below,
+# with its continuation lines (a trailing backslash) and its here-document; and an inline span that
+# starts with .venv/bin/. Each runs in page order, with bash, in a copy of the checkout (so nothing it
+# writes lands in the repository), with .venv/bin first on PATH, and must exit 0.
+
+PROGRAM = re.compile(r"^(\.venv/bin/\S+|cfgen|python3?|pip|scripts/\S+|cppcheck|cc|arm-none-eabi-gcc|cmake|make)( |$)")
+SHELL_FENCES = ("sh", "bash", "console", "shell")
+FAULTS_FULL = "10^6-step runs of every shipped build, about a minute and a half on 2 cores"
+
+# Run by another test of the suite (which names the script), not again here: command -> (test file, why).
+ELSEWHERE = {
+    ".venv/bin/python benchmarks/perf.py": ("tests/test_perf.py", "all shipped folders take minutes: the test "
+                                            "runs its --quick form"),
+    ".venv/bin/python benchmarks/perf.py --quick": ("tests/test_perf.py", "the test runs it (--out TMP) and checks "
+                                                    "its figures"),
+    ".venv/bin/python benchmarks/robustness.py": ("tests/test_faults.py", f"{FAULTS_FULL}: the test runs --quick"),
+    ".venv/bin/python benchmarks/fuzz.py": ("tests/test_fuzz.py", "2,000 cases: the test runs it at scale 0.02"),
+    ".venv/bin/python benchmarks/blas_repro.py": ("tests/test_repro.py", "the test runs its builds under the "
+                                                  "core types this CPU can execute"),
+}
+# Run in a quick form: command -> (the form run, why).
+QUICK = {
+    ".venv/bin/python -m pytest -q": (".venv/bin/python -m pytest -q --co tests/test_readme.py",
+                                      "it is the suite this test is part of: collected, not run"),
+    ".venv/bin/python -m pytest -q -n 0": (".venv/bin/python -m pytest -q -n 0 --co tests/test_readme.py",
+                                           "the suite in one process: collected, not run"),
+    ".venv/bin/python benchmarks/suite.py": (".venv/bin/python benchmarks/suite.py --from "
+                                             "benchmarks/results/suite-after.txt",
+                                             "it runs the whole suite: its documented --from form instead"),
+    ".venv/bin/python tests/test_rbf_lean.py": (".venv/bin/python tests/test_rbf_lean.py 2",
+                                                "order 2 only: the other orders are that file's own test cases"),
+    "cfgen fmu generated/paper --out DIR [--force]": ("cfgen fmu generated/paper --out fmu_dir --force",
+                                                      "a usage line: DIR and the option filled in"),
+    "cfgen build --spec examples/paper.toml --fmu [DIR]": ("cfgen build --spec examples/paper.toml --fmu",
+                                                           "a usage line: the default DIR"),
+    "cfgen tune examples/paper.toml --out paper_tuned.toml --u-max 15": (
+        "cfgen tune examples/paper.toml --out paper_tuned.toml --u-max 15 --evaluations 40 --starts 1",
+        "1500 evaluations take about a minute: 40, one start (the commands after it read paper_tuned.toml)"),
+    "cppcheck --addon=misra --std=c99 --language=c -q -I FOLDER --suppressions-list=$(python -c 'import "
+    "cfgen.misra as m; print(m.suppressions_file())') FOLDER": (
+        "cppcheck --addon=misra --std=c99 --language=c -q -I generated/paper --suppressions-list=$(python -c "
+        "'import cfgen.misra as m; print(m.suppressions_file())') generated/paper", "FOLDER filled in"),
+    "cfgen robust SPEC_OR_FOLDER [--samples N] [--seed S] [--jobs J] [--scheduler ADDRESS]": (
+        "cfgen robust examples/paper.toml --samples 8 --duration 2 --no-plots",
+        "a usage line: SPEC_OR_FOLDER filled in, 8 plants of 2 s (the default 1000 of 20 s take minutes)"),
+}
+TUNE_RUNS = ("seven cfgen tune runs, each compiling its designs and confirming with a 20 to 200 s reference run: "
+             "minutes even at 4 evaluations; cfgen tune itself runs above, in tuning.md's own example")
+NOT_RUN = {
+    "pip install fmpy": "it installs from the network into the shared venv; scripts/setup installs fmpy "
+                        "(constraints.txt) and tests/test_fmu.py uses it",
+    ".venv/bin/python benchmarks/tune.py": TUNE_RUNS,
+    "pip install 'cfgen[cluster]'": "it installs from the network into the shared venv",
+    "cfgen robust examples/paper.toml --samples 100000 --scheduler tcp://HOST:8786": "it needs a Dask scheduler "
+    "at HOST; the same campaign on this machine runs above in the usage line's quick form",
+    "cfgen tune SPEC --out TUNED.toml [--u-max U] [--budget SECONDS] [--evaluations N] [--seed S]": "a usage "
+    "line: the example that follows it is run (a tune compiles every design: a second run costs as much)",
+    ".venv/bin/python benchmarks/tune.py --timing": "it times two cfgen tune runs with every default (1500 "
+                                                    "evaluations, no time limit): several minutes",
+}
+
+# Known to fail: command -> (what its output says, why). The test runs it and requires that failure, so
+# the entry must go (and the command then runs as shown) once it is fixed.
+KNOWN_BROKEN = {
+    ".venv/bin/python benchmarks/budget.py": (
+        "max_operations=10**9",  # the child's spec, in the CalledProcessError (its refusal goes to its stderr)
+        "it measures generation beyond the budget on purpose (max_operations = 10**9), which the cap "
+        "limits.MAX_OPERATIONS_CAP refuses since commit 065de97"),
+}
+
+
+def shown_commands(text: str) -> list[str]:
+    """The commands a page shows, in order, each once (see above)."""
+    lines, found, fence, i = text.split("\n"), [], None, 0
+    while i < len(lines):
+        line = lines[i]
+        if line.startswith("```"):
+            fence = None if fence is not None else line[3:].strip()
+        body = line[4:] if line.startswith("    ") and fence is None else line if fence in SHELL_FENCES else None
+        if body is not None and PROGRAM.match(body):
+            cmd, i = joined(lines, i, body)
+            found.append(cmd)
+        i += 1
+    found += re.findall(r"`(\.venv/bin/[^`]+)`", text)
+    return list(dict.fromkeys(found))
+
+
+def joined(lines: list[str], i: int, cmd: str) -> tuple[str, int]:
+    """A command with its continuation lines and here-document; its trailing comment dropped."""
+    while cmd.endswith("\\") and i + 1 < len(lines):
+        i += 1
+        cmd = cmd[:-1].rstrip() + " " + lines[i].strip()
+    heredoc = re.search(r"<<\s*'?(\w+)'?", cmd)
+    if not heredoc:
+        return re.sub(r"\s+# .*$", "", cmd).rstrip(), i
+    body = []
+    while i + 1 < len(lines) and lines[i + 1].strip() != heredoc.group(1):
+        i += 1
+        body.append(lines[i][4:])
+    return "\n".join([cmd, *body, heredoc.group(1)]), i + 1
+
+
+def doc_commands() -> dict[str, list[str]]:
+    return {p.name: cmds for p in sorted((ROOT / "docs").glob("*.md")) if (cmds := shown_commands(p.read_text()))}
+
+
+def test_shown_commands_finds_blocks_continuations_heredocs_and_inline_spans():
+    text = ("Run\n\n    .venv/bin/cfgen verify generated/paper    # a comment\n    x_i' = g_i x_{i+1}\n"
+            "    cppcheck -q \\\n        FOLDER\n    python - <<'EOF'\n    print(1)\n    EOF\n\n"
+            "```sh\ncfgen check examples/paper.toml\n```\n```toml\ncfgen = 1\n```\n"
+            "and `.venv/bin/python benchmarks/x.py` writes; `cfgen verify` is a name.\n")
+    assert shown_commands(text) == [".venv/bin/cfgen verify generated/paper", "cppcheck -q FOLDER",
+                                    "python - <<'EOF'\nprint(1)\nEOF", "cfgen check examples/paper.toml",
+                                    ".venv/bin/python benchmarks/x.py"]
+
+
+def test_every_stated_exception_is_a_command_a_doc_shows():
+    shown = {c for cmds in doc_commands().values() for c in cmds}
+    stated = set(ELSEWHERE) | set(QUICK) | set(NOT_RUN) | set(KNOWN_BROKEN)
+    assert stated <= shown, stated - shown
+    for cmd, (test, _) in ELSEWHERE.items():
+        script = cmd.split()[1]
+        assert Path(script).stem in (ROOT / test).read_text(), f"{test} no longer runs {script}"
+
+
+def sandbox(tmp_path: Path) -> Path:
+    """A copy of the checkout for the commands to run in: its files but not the package (cfgen and its
+    templates come from the venv's editable install) and the venv itself (a link)."""
+    box = tmp_path / "checkout"
+    junk = shutil.ignore_patterns("__pycache__", "*.pyc", "out", "fmu")
+    for name in ("README.md", "pyproject.toml", "constraints.txt"):
+        (box / name).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(ROOT / name, box / name)
+    for name in ("benchmarks", "docs", "examples", "generated", "scripts", "tests"):
+        shutil.copytree(ROOT / name, box / name, ignore=junk)
+    (box / ".venv").symlink_to(ROOT / ".venv")
+    return box
+
+
+@pytest.mark.parametrize("page", sorted(doc_commands()))
+def test_every_command_shown_in_a_doc_page_runs(page, tmp_path):
+    box = sandbox(tmp_path)
+    env = {**os.environ, "PATH": f"{box / '.venv' / 'bin'}{os.pathsep}{os.environ.get('PATH', '')}"}
+    for cmd in doc_commands()[page]:
+        if cmd in NOT_RUN or cmd in ELSEWHERE:
+            continue
+        run = QUICK[cmd][0] if cmd in QUICK else cmd
+        res = subprocess.run(["bash", "-c", run], cwd=box, env=env, capture_output=True, text=True, timeout=900)
+        said = f"docs/{page}: `{run}` exited {res.returncode}:\n{res.stdout[-2000:]}\n{res.stderr[-2000:]}"
+        if cmd in KNOWN_BROKEN:
+            assert res.returncode != 0 and KNOWN_BROKEN[cmd][0] in res.stdout + res.stderr, f"fixed? {said}"
+            continue
+        assert res.returncode == 0, said

@@ -207,7 +207,7 @@ def test_grid_recurrence_bound_holds_at_every_order(tmp_path, n, real):
 EDGES = 1500  # edge points of each kind per order
 
 
-def order_table() -> str:
+def order_table(orders: tuple[int, ...] = ORDERS) -> str:
     """The errors docs/rbf.md quotes: the largest over the sweep and the edge points, per order and real."""
     import tempfile
 
@@ -215,7 +215,7 @@ def order_table() -> str:
     rows = ["| n | double | float | float / FLT_EPSILON | direct sum in float / FLT_EPSILON |",
             "|---:|---:|---:|---:|---:|"]
     with tempfile.TemporaryDirectory(prefix="cfgen-rbf-") as tmp:
-        for n in ORDERS:
+        for n in orders:
             errs = {real: measure(order_spec(n, real), Path(tmp) / real, count=600, seed=n, edges=EDGES)[0]
                     for real in ("double", "float")}
             sp = order_spec(n, "float")
@@ -238,5 +238,7 @@ def direct_float(sp, xs: np.ndarray) -> np.ndarray:
     return np.array(out, dtype=np.float64)
 
 
-if __name__ == "__main__":  # .venv/bin/python tests/test_rbf_lean.py: the table of docs/rbf.md
-    print(order_table())
+if __name__ == "__main__":  # .venv/bin/python tests/test_rbf_lean.py [N ...]: the table of docs/rbf.md
+    import sys
+
+    print(order_table(tuple(int(a) for a in sys.argv[1:]) or ORDERS))

@@ -37,6 +37,8 @@ def test_readme_lists_the_packages_scripts_setup_installs():
     listed = re.search(r"`scripts/setup` installs what is missing \(Debian packages: ([^;]*);", readme)
     assert listed, "the README no longer says what scripts/setup installs"
     assert listed.group(1).split(", ") == array.group(1).split()
+    header = setup.split("set -euo pipefail", 1)[0]  # the comment that says what it installs
+    assert [p for p in array.group(1).split() if not re.search(rf"[ (]{re.escape(p)}\b", header)] == []
 
 
 def test_readme_documents_every_initial_key_and_its_example_is_read_as_stated():
