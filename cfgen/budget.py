@@ -1,4 +1,4 @@
-"""The run-time budget of `cfgen verify`, `check`, `simulate` and `tune` (docs/limits.md).
+"""The run-time budget of `cfgen verify`, `check`, `simulate`, `tune` and `robust` (docs/limits.md).
 
 Before a command starts, its work is estimated from the spec and the command's arguments (samples x
 cost per sample, summed over the runs it makes), and a command whose estimate exceeds the budget is
@@ -131,6 +131,12 @@ def tune_work(spec: Spec, duration: float, evaluations: int) -> Work:
     run, units = _run(spec, duration, "one reference run")
     return Work("tune", ((f"{evaluations:,} evaluations x {what}", evaluations * per_run),
                          (f"{CONFIRMATIONS} confirmations x {run}", CONFIRMATIONS * units)))
+
+
+def robust_work(spec: Spec, plants: int, duration: float) -> Work:
+    """`cfgen robust`: every drawn plant's compiled loop, and the nominal plant's with its trace."""
+    what, per_run = _c_run(spec, duration, "one compiled loop", python=False)
+    return Work("robust", ((f"{plants:,} plants x {what}", plants * per_run), ("the nominal plant", per_run)))
 
 
 def refuse_beyond(work: Work, limit: float) -> None:

@@ -155,7 +155,8 @@ def test_a_hand_edited_folder_is_refused(tmp_path):
     assert "edited by hand" in res.stderr and not (tmp_path / "r").exists()
 
 
-@pytest.mark.parametrize("bad", [["--samples", "0"], ["--require", "1.5"], ["--duration", "-1"], ["--case", "-5"]])
+@pytest.mark.parametrize("bad", [["--samples", "0"], ["--require", "1.5"], ["--duration", "-1"], ["--case", "-5"],
+                                 ["--samples", "1000000", "--max-work", "1e9"]])
 def test_bad_arguments_are_one_line(bad, tmp_path):
     res = robust(str(PAPER), *bad, "--out", str(tmp_path / "r"))
     assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1, res.stderr

@@ -41,6 +41,9 @@ def add_parser(sub) -> None:
     r.add_argument("--duration", type=_duration, default=20.0, metavar="T", help="seconds per plant (default 20)")
     r.add_argument("--case", type=int, metavar="I", help="run plant I of --seed alone and print its figures")
     r.add_argument("--no-plots", action="store_true", help="report.json and report.txt only")
+    r.add_argument("--max-work", type=float, default=None, metavar="UNITS",
+                   help="refuse a campaign whose estimated work exceeds UNITS (default: cfgen's budget, "
+                        "docs/limits.md)")
 
 
 def _count(v: str) -> int:
@@ -101,6 +104,7 @@ def _folder(source: Path, tmp: Path) -> Path:
 
 
 def run(args) -> int:
+    from .. import budget
     from ..folder import load_spec
     from . import report
     from . import run as runmod
@@ -118,8 +122,10 @@ def run(args) -> int:
             print(f"cfgen robust: case {args.case} of seed {args.seed}: {vals}")
             print("  " + ", ".join(f"{k} = {v:.6g}" for k, v in one.figures.items()))
             return 0
-        c = runmod.campaign(folder, args.samples, args.seed, tmp / "work", jobs=args.jobs,
-                            scheduler=args.scheduler, duration=args.duration, progress=runmod.progress_bar())
+        limit = budget.MAX_WORK if args.max_work is None else args.max_work
+        with budget.within(budget.robust_work(load_spec(folder), args.samples, args.duration), limit):
+            c = runmod.campaign(folder, args.samples, args.seed, tmp / "work", jobs=args.jobs,
+                                scheduler=args.scheduler, duration=args.duration, progress=runmod.progress_bar())
         s = report.summary(c, command)
         print(report.text(s), end="")
         out = args.out if args.out is not None else Path("robust") / c.spec.name
