@@ -41,7 +41,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from . import interrupt
-from .errors import SpecError
+from .errors import SpecError, one_line
 
 MANIFEST = ".cfgen-manifest.json"
 PARTIAL = ".cfgen-partial"  # an empty file: this temporary folder is one cfgen is still writing
@@ -289,7 +289,7 @@ def prepare(target: Path | str, force: bool = False) -> list[str]:
         raise SpecError(str(target), f"{reason}; cfgen replaces only a folder it made, unchanged "
                         f"(--force moves this one aside, whole, to {target.name}.cfgen-kept-N)")
     try:
-        return _recover(target)
+        return [one_line(note) for note in _recover(target)]  # a path with a newline stays one line
     except OSError as exc:
         raise SpecError(str(target), f"cannot clean up after an earlier build: {exc.strerror}") from None
 
@@ -348,7 +348,7 @@ def write_folder(files: Mapping[str, bytes], target: Path | str, force: bool = F
         raise
     finally:
         os.close(lock)
-    return Written(given, [given / p.relative_to(tmp) for p in written], notes)
+    return Written(given, [given / p.relative_to(tmp) for p in written], [one_line(note) for note in notes])
 
 
 def _swap(tmp: Path, target: Path, force: bool) -> list[str]:

@@ -192,6 +192,17 @@ def test_leftover_names_that_are_not_cfgens_are_left_alone(built):
     assert tree(built) == as_built(B) and {n: tree(parent / n) for n in users} == users
 
 
+def test_notes_are_one_line_whatever_the_path(tmp_path):
+    target = tmp_path / "a\nb"
+    output.write_folder(A, target)
+    (tmp_path / ".a\nb.cfgen-new-5678abcd").mkdir()
+    notes = output.write_folder(B, target, force=True).notes + output.write_folder(B, target, force=True).notes
+    (tmp_path / ".a\nb.cfgen-new-9abcdef0").mkdir()
+    (target / "mine.txt").write_text("mine\n")
+    notes += output.write_folder(A, target, force=True).notes
+    assert len(notes) == 3 and all("\n" not in n and "a\\nb" in n for n in notes), notes
+
+
 def test_a_refused_build_cleans_up_nothing(tmp_path):
     target = tmp_path / "ctl"
     before = user_folder(target)
