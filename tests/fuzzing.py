@@ -30,10 +30,11 @@ from collections import Counter
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
 
-from cfgen import check, expr, generate, output, toolchain
+from cfgen import check, designs, expr, generate, output, toolchain
 from cfgen import spec as specmod
 from cfgen.errors import SpecError
 
@@ -132,9 +133,22 @@ def expressions(names: tuple[str, ...]) -> st.SearchStrategy[str]:
                        st.sampled_from(["^", "**"])).map(lambda t: t[2].join([t[0]] * t[1]))
     tricky = st.sampled_from(["1/0", "0**-1", "(-8)**(1/3)", "(-1)^0.5", "10.0**400", "9**9**9**9", "exp(1000)",
                               "sqrt(-1)", "log(0)", "x1/0", "0/0", "1e308*10", "-(1e308)*1e308", "asin(2)",
-                              "pow(-2, 0.5)", "1 - 1", "x1 - x1", "sin(pi)", "cosh(x1)^2 - sinh(x1)^2 - 1"])
+                              "pow(-2, 0.5)", "1 - 1", "x1 - x1", "sin(pi)", "cosh(x1)^2 - sinh(x1)^2 - 1",
+                              # issue #18: what CasADi simplifies where it has no value, NaN through min/max
+                              "1 + x1/x1", "0*exp(x1)", "log(exp(x1))", "x1*(1/x1)", "sqrt(x1^2)", "0/x1",
+                              "max(0.5, sqrt(x1))", "min(sqrt(-x1), 2) + 1", "max(log(x1), -1)"])
+    # min/max nested to any depth: each level uses the one below once (its derivative must stay that size)
+    nested = st.tuples(st.sampled_from([*names, "pi"]), st.integers(1, 40)).map(lambda t: nested_min_max(*t))
     foreign = st.tuples(tree, st.sampled_from(FOREIGN)).map(lambda t: f"{t[0]} + {t[1]}")
-    return st.one_of(tree, tree, tree, deep, towers, tricky, foreign, st.sampled_from(FOREIGN))
+    return st.one_of(tree, tree, tree, deep, towers, tricky, nested, foreign, st.sampled_from(FOREIGN))
+
+
+def nested_min_max(name: str, depth: int) -> str:
+    """min(max(min(...sin(name)..., 0.1*name), 0.2*name), ...), `depth` levels."""
+    e = f"sin({name})"
+    for i in range(depth):
+        e = f"{'max' if i % 2 else 'min'}({e}, {0.1 * (i + 1):g}*{name})"
+    return e
 
 
 def base_spec(n: int = 2, nodes: int = 3) -> dict[str, Any]:
@@ -159,6 +173,8 @@ def expression_specs(draw) -> dict[str, Any]:
     where = draw(st.sampled_from(["f", "g", "y_r"]))
     if where == "y_r":
         d["reference"]["y_r"] = draw(expressions(("t",)))
+        if draw(st.booleans()):  # y_r' too: CasADi's in the C, the reference's own (expr.derivative)
+            d["design"] = {"reference": "exact"}
     else:
         i = draw(st.integers(0, n - 1))
         d["plant"][where][i] = draw(expressions(tuple(d["plant"]["states"][: i + 1])))
@@ -367,6 +383,9 @@ class Fuzzer:
             sp = specmod.from_dict(d, source="fuzz.toml")
             gen = generate.generate(sp)
             check.build_warning(sp, gen.controller)  # as `cfgen build`: the controller built once
+            if sp.design.reference == "exact":  # the reference's y_r' (expr.derivative), at one time
+                with np.errstate(all="ignore"):
+                    designs.reference(sp).reference_input(0.5)
         except SpecError as exc:
             if "\n" in str(exc) or "\r" in str(exc) or not exc.where.startswith("fuzz.toml"):
                 self.counts[kind, "escapes"] += 1
