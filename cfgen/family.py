@@ -23,6 +23,13 @@ needs 4.4), integrator zoh-rk4 (the filters solved exactly, no dt limit from bet
 The initial state is the exact-tracking trajectory at t = 0 and each filter starts at its
 command (z_{i,1} = x_i(0), z_{i,2} = x_i'(0)/beta).
 
+Robust (ROBUST, issue #20): N = 2..5 change DESIGN per member so that they track to 0.05 under
+f x 0.5, f x 2, sensor noise sd 1e-3 (seeds 1..5), 1 sample of delay and x_1(0) + 0.1 started by
+NAME_init_at, in double and float (benchmarks/family_robust.py, tests/test_family.py): |u| <= 50
+at N = 2..4 (the clamp of 6 leaves no room for f x 2 or the noise), k = 5 at N = 2, beta = 100 at
+N = 4, and beta = 30, gamma = 0.7, k = 2, |u| <= 500 at N = 5 (the sensor noise alone drives |u|
+to about 220 there). N = 6..8 track the nominal plant but not the noise (docs/family.md).
+
 How it was obtained: grids over k, beta, gamma, eps and the clamp of the compiled C loop
 (cfgen.harness); `benchmarks/family_grid.py` reruns the one that decided it
 (benchmarks/results/family_grid.md). Without a clamp N = 6 diverges for every setting tried
@@ -101,13 +108,30 @@ HIGH_ORDER: dict[str, Any] = {  # what the high-order rule changes in DESIGN (se
 SERIES_TERMS = 8  # powers of s in the slow-manifold series of slow_start
 
 
-def design(n: int) -> dict[str, Any]:
-    """The rule of member n: DESIGN, with HIGH_ORDER over it from N = HIGH."""
-    out = {key: dict(val) for key, val in DESIGN.items()}
-    if n >= HIGH:
-        for key, val in HIGH_ORDER.items():
-            out[key].update(val)
+# What each member N <= 5 changes in DESIGN so that it tracks to 0.05 under every corner of the robust
+# set (f x 0.5, f x 2, noise sd 1e-3 on every state with seeds 1..5, 1 sample of delay, x_1(0) + 0.1
+# from NAME_init_at), in double and in float: found by the grids of benchmarks/family_robust.py, and
+# the actuator bound at about twice the largest |u| those corners apply (docs/family.md, "The robust
+# rule"). N = 1 keeps DESIGN; N >= HIGH keep HIGH_ORDER (noise makes them diverge: docs/family.md).
+ROBUST: dict[int, dict[str, Any]] = {
+    2: {"control": {"k": 5}, "actuator": {"u_min": -50, "u_max": 50}},
+    3: {"actuator": {"u_min": -50, "u_max": 50}},
+    4: {"filter": {"beta": 100}, "actuator": {"u_min": -50, "u_max": 50}},
+    5: {"filter": {"beta": 30, "gamma": 0.7}, "control": {"k": 2}, "actuator": {"u_min": -500, "u_max": 500}},
+}
+
+
+def with_changes(rule: dict[str, Any], changes: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    """A copy of `rule` with each section's keys in `changes` replaced."""
+    out = {key: dict(val) for key, val in rule.items()}
+    for key, val in changes.items():
+        out.setdefault(key, {}).update(val)
     return out
+
+
+def design(n: int) -> dict[str, Any]:
+    """The rule of member n: DESIGN, with HIGH_ORDER over it from N = HIGH and ROBUST's row for n."""
+    return with_changes(with_changes(DESIGN, HIGH_ORDER if n >= HIGH else {}), ROBUST.get(n, {}))
 
 
 def _filter_series(beta: float, gamma: float, terms: int) -> list[float]:
@@ -180,10 +204,11 @@ def start(n: int) -> tuple[list[float], list[float]]:
     return x, xd
 
 
-def member(n: int, x0: list[float] | None = None) -> dict[str, Any]:
+def member(n: int, x0: list[float] | None = None, rule: dict[str, Any] | None = None) -> dict[str, Any]:
     """The spec content of order-n member, as a dict (the TOML structure). `x0`: the plant's initial
     state when it is not the exact-tracking one; from N = HIGH the controller's start is then made
-    consistent with it (`consistent_start` at x0), which the high-order members need."""
+    consistent with it (`consistent_start` at x0), which the high-order members need. `rule`: a design
+    in place of `design(n)` (the grids of benchmarks/family_robust.py)."""
     if not isinstance(n, int) or not 1 <= n <= MAX_ORDER:
         raise SpecError("--order", f"must be an integer from 1 to {MAX_ORDER}, got {n!r}")
     x, xd = start(n)
@@ -191,7 +216,7 @@ def member(n: int, x0: list[float] | None = None) -> dict[str, Any]:
         if len(x0) != n:
             raise SpecError("x0", f"expected {n} values, got {len(x0)}")
         x = [float(v) for v in x0]
-    rule = design(n)
+    rule = design(n) if rule is None else rule
     beta, gamma = float(rule["filter"]["beta"]), float(rule["filter"]["gamma"])
     initial: dict[str, Any] = {"x": x}
     if n >= HIGH:

@@ -48,6 +48,30 @@ def test_members_in_tracks_are_bounded_and_track(tmp_path, n):
     assert check.linearize(sp).stable and check.linearize_sampled(sp).stable
 
 
+@pytest.mark.parametrize("real", ["double", "float"])
+@pytest.mark.parametrize("n", [1, *sorted(family.ROBUST)])
+def test_members_track_under_every_robust_corner(tmp_path, n, real):
+    """Issue #20, item 6: members 1..5 (family.ROBUST) track to 0.05 on [10, 20] s in their own C (double
+    and float) with the plant integrated independently, under f x 0.5, f x 2, noise sd 1e-3 on every state
+    (seeds 1..5), 1 sample of delay and x_1(0) + 0.1 started by NAME_init_at; no refused sample, |u| within
+    the bound. Under the rule before family.ROBUST (DESIGN, |u| <= 6) N = 2..5 diverge here (f x 2, noise)."""
+    import family_robust  # benchmarks/family_robust.py, which writes benchmarks/results/family_robust.md
+
+    cells, peak_u = family_robust.member_cells(n, real, tmp_path)
+    assert len(cells) == 10 and family_robust.tracks(cells), cells
+    assert peak_u <= family.design(n)["actuator"]["u_max"], peak_u
+
+
+def test_member_6_does_not_survive_noise(tmp_path):
+    """docs/family.md's admission: the high-order rule (N >= 6) tracks the nominal plant but diverges
+    under sensor noise sd 1e-3, every seed: samples refused (the guard), then diverged."""
+    import family_robust
+
+    cells, _ = family_robust.member_cells(6, "double", tmp_path)
+    assert float(cells["nominal"]) < 0.05, cells
+    assert all(cells[f"noise {k}"] in ("REF", "DIV") for k in family_robust.SEEDS), cells
+
+
 def test_member_9_diverges(tmp_path):
     """The docstring's admission: N >= 9 is not a working controller (refused after a few samples)."""
     assert family.TRACKS == range(1, 9) and family.caveat(8) is None and "order-9" in (family.caveat(9) or "")
@@ -64,13 +88,14 @@ def test_member_9_diverges(tmp_path):
 
 
 def test_the_high_order_rule_starts_from_n_7_and_keeps_the_shipped_members():
-    """N <= 5 keep DESIGN and the start at each filter's command (generated/order1, 3, 5 unchanged);
-    from N = 6 the rule of HIGH_ORDER, the estimates at their bound and the consistent start."""
-    assert family.HIGH == 6
+    """N <= 5 keep DESIGN with their row of ROBUST and the start at each filter's command; from N = 6 the
+    rule of HIGH_ORDER, the estimates at their bound and the consistent start."""
+    assert family.HIGH == 6 and max(family.ROBUST) < family.HIGH and family.design(1) == family.DESIGN
     low, high = family.member(5), family.member(7)
-    assert family.design(5) == family.DESIGN and low["control"] == family.DESIGN["control"]
+    assert family.design(5) == family.with_changes(family.DESIGN, family.ROBUST[5])
+    assert low["control"] == {**family.DESIGN["control"], "k": 2} and low["filter"] == {"beta": 30, "gamma": 0.7}
     x, xd = family.start(5)
-    assert low["initial"]["z"] == [[a, b / 200.0] for a, b in zip(x, xd, strict=True)]
+    assert low["initial"]["z"] == [[a, b / 30.0] for a, b in zip(x, xd, strict=True)]
     assert "theta" not in low["initial"] and "xi" not in low["initial"]
     assert high["control"] == {**family.DESIGN["control"], **family.HIGH_ORDER["control"]}
     assert high["actuator"] == family.HIGH_ORDER["actuator"]
