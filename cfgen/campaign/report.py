@@ -10,6 +10,7 @@ A diverged plant's error is infinite; the JSON writes it as null (JSON has no in
 
 from __future__ import annotations
 
+import hashlib
 import io
 import json
 import math
@@ -60,7 +61,9 @@ def summary(c: runmod.Campaign, command: str) -> dict[str, Any]:
     lo, hi = stats.wilson(int(ok.sum()), c.samples)
     nom = c.nominal.figures
     return {
-        "spec": c.spec.name, "spec_hash": spec_hash(c.spec), "samples": c.samples, "seed": c.seed,
+        "spec": c.spec.name, "spec_hash": spec_hash(c.spec),
+        "controller_sha256": hashlib.sha256((c.folder / f"{c.spec.name}.c").read_bytes()).hexdigest(),
+        "samples": c.samples, "seed": c.seed,
         "duration_s": c.duration, "dt": c.spec.codegen.dt, "scored_from_s": _num(c.tail_from * c.spec.codegen.dt),
         "amplitude": _num(c.amplitude), "tolerance": c.spec.uncertainty.tolerance, "threshold": _num(c.threshold),
         "uncertainty": {"given": c.spec.uncertainty.given, "f_scale": list(c.spec.uncertainty.f_scale),
