@@ -118,7 +118,8 @@ def c_and_reference(paper_dict, tmp_path: Path, g2: str, name: str) -> tuple[CCo
 def agree_at(c: CController, ref: Reference, x: list[float]) -> tuple[float, float]:
     """u of the C and of the reference at x (controller state zero, y_r = 0.5); their statuses must agree."""
     s = np.zeros(c.nw)
-    u_c, u_r = c.output(s, x, 0.5), ref.output(s, x, 0.5)
+    with np.errstate(invalid="ignore"):  # sqrt(x1 < 0) is NaN in the reference, as meant
+        u_c, u_r = c.output(s, x, 0.5), ref.output(s, x, 0.5)
     assert c.status == ref.status, (x, c.status, ref.status)
     return u_c, u_r
 
