@@ -56,16 +56,16 @@ k in {0.7, 1, 1.5, 2, 3}, h in {2, 20} and |u| <= {6, 10, 20, 50} (with the filt
 manifold, before the consistent start, which N = 8 needed: docs/family.md).
 
 Measured (compiled C closed loop, cfgen.harness, 20 s, dt = 1 ms; tests/test_family.py;
-benchmarks/results/family.md): N = 1..8 are bounded and track to 0.035 or better on
-[10, 20] s with no refused sample (u is clamped at start-up from N = 3). N >= 9 DIVERGE within
-a few samples. The loops are far from normal: max_t ||e^{At}|| of the loop linearized at the
-initial state grows about 30-fold per order (4.4 at N = 2, 1.2e5 at N = 5, 4.6e6 at N = 6,
-1.5e11 at N = 8), so what is left of the start-up transient at N = 9 is amplified past
-recovery. N >= 9 is NOT a working controller. And from N = 6 the members track from the
-start their controller was made for: the controller's start unchanged, N = 6 tolerates an x_1(0)
-offset of 1e-4 (not 1e-2), N = 7 1e-6 and N = 8 none, where N = 1..4 track with 0.1. With the
-controller's start made for the offset x(0) (`member(n, x0)`), N = 6..8 track with 0.1
-(benchmarks/family.py).
+benchmarks/results/family.md): N = 1..8 are bounded and track to 0.035 or better on [10, 20] s
+with no refused sample (u clamped at start-up at N = 3 and from N = 6). N >= 9 DIVERGE within a
+few samples. The loops are far from normal: max_t ||e^{At}|| of the loop linearized at the
+initial state grows about 30-fold per order (4.4 at N = 2, 1.2e5 at N = 5 under DESIGN, 9.8e3
+under ROBUST's slower filters, 4.6e6 at N = 6, 1.5e11 at N = 8), so what is left of the start-up
+transient at N = 9 is amplified past recovery. N >= 9 is NOT a working controller. And from
+N = 6 the members track from the start their controller was made for: the controller's start
+unchanged, N = 6 tolerates an x_1(0) offset of 1e-4 (not 1e-2), N = 7 1e-6 and N = 8 none, where
+N = 1..4 track with 0.1 (N = 5 1e-4, but 0.1 from NAME_init_at). With the controller's start
+made for the offset x(0) (`member(n, x0)`), N = 6..8 track with 0.1 (benchmarks/family.py).
 """
 
 from __future__ import annotations

@@ -62,6 +62,17 @@ def test_members_track_under_every_robust_corner(tmp_path, n, real):
     assert peak_u <= family.design(n)["actuator"]["u_max"], peak_u
 
 
+def test_docs_robust_table_is_the_benchmarks():
+    """docs/family.md's robust table is benchmarks/results/family_robust.md's (made by its command), and
+    the members it says track are those of family.ROBUST (and N = 1)."""
+    doc = (ROOT / "docs" / "family.md").read_text()
+    copy = doc.split("<!-- robust-table: benchmarks/results/family_robust.md -->\n")[1].split("\n<!-- end -->")[0]
+    made = (ROOT / "benchmarks" / "results" / "family_robust.md").read_text()
+    assert copy.splitlines() == [line for line in made.splitlines() if line.startswith("|")]
+    tracking = {int(row.split("|")[1]) for row in copy.splitlines()[2:] if row.rstrip().endswith("| yes |")}
+    assert tracking == {1, *family.ROBUST}, tracking
+
+
 def test_member_6_does_not_survive_noise(tmp_path):
     """docs/family.md's admission: the high-order rule (N >= 6) tracks the nominal plant but diverges
     under sensor noise sd 1e-3, every seed: samples refused (the guard), then diverged."""
@@ -142,7 +153,8 @@ def test_slow_start_is_the_filters_steady_state(i):
 
 
 def test_members_are_far_from_normal():
-    """The docstring's why: max_t ||e^{At}|| grows about 30-fold per order (stable N = 5, 6 included)."""
+    """The docstring's why: max_t ||e^{At}|| grows with the order (stable N = 5, 6 included); the robust
+    rule's slower filters at N = 4, 5 (beta 100, 30) lower it there to 9.1e2 and 9.8e3 (3.3e3, 1.2e5 before)."""
     from scipy.linalg import expm
 
     def peak(n: int) -> float:
@@ -154,7 +166,7 @@ def test_members_are_far_from_normal():
         return out
 
     amp = [peak(n) for n in (4, 5, 6)]
-    assert 1e3 < amp[0] < amp[1] < amp[2] and amp[2] > 1e6, amp
+    assert 5e2 < amp[0] < amp[1] < amp[2] and amp[2] > 1e6, amp
 
 
 @pytest.mark.parametrize("n", [1, 2, 4, 7])
