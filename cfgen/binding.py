@@ -3,6 +3,7 @@
     ctrl = CController("generated/paper")
     u = ctrl.output(state, x, y_r); ds = ctrl.derivative(state, x, y_r)
     u, next_state = ctrl.step(state, x, y_r); dx = ctrl.plant(x, u)
+    state = ctrl.init_at(x, y_r)                     # NAME_init_at: the start consistent with x
 
 States are flat NumPy vectors in the layout of the generated header (the spec's
 design's `StateLayout`: 4n+1 reals for the paper's). `step` runs the real `NAME_step`
@@ -89,11 +90,15 @@ class CController:
         self._output = getattr(self.lib, f"{p}_output")
         self._derivative = getattr(self.lib, f"{p}_derivative")
         self._step = getattr(self.lib, f"{p}_step")
+        self._init_at = getattr(self.lib, f"{p}_init_at", None)  # None: a folder from before NAME_init_at
         self.nr = 2 if self.spec.design.reference == "exact" else 1  # NAME_NR: r = (y_r, y_r')
         rin = rp if self.nr > 1 else self.real
         for fn in (self._output, self._step, self._derivative):
             fn.argtypes = [ctypes.c_void_p, rp, rin, rp]
             fn.restype = ctypes.c_uint8  # NAME_status: uint8_t
+        if self._init_at is not None:
+            self._init_at.argtypes = [ctypes.c_void_p, rp, rin]
+            self._init_at.restype = ctypes.c_uint8
         self._plant = getattr(self.lib, f"{p}_plant")
         self._plant.argtypes = [rp, self.real, rp]
         self._plant.restype = None
@@ -122,6 +127,18 @@ class CController:
     def reset(self) -> None:
         """NAME_init on the persistent struct (u_last back to its initial value)."""
         self._init(self._state)
+
+    def init_at(self, x, y_r) -> np.ndarray:
+        """NAME_init_at on the persistent struct `step` runs on (like `reset`, from the measurement x and
+        the reference); sets `status` and returns the start as a flat state."""
+        if self._init_at is None:
+            raise AttributeError(f"{self.folder} has no {self.spec.name}_init_at: it was generated before it "
+                                 "existed (build it again)")
+        _, xp = self._vec(x, self.n)
+        self.status = self._init_at(self._state, xp, self._rin(y_r))
+        out = np.empty(self.nw, dtype=self.dtype)
+        self._get(self._state, out.ctypes.data_as(ctypes.POINTER(self.real)))
+        return out.astype(np.float64)
 
     def _vec(self, v, size: int):
         a = np.ascontiguousarray(v, dtype=self.dtype).reshape(-1)

@@ -28,6 +28,7 @@ class Kernels:
     gains: cprint.Kernel
     plant: cprint.Kernel
     reference: cprint.Kernel
+    start: cprint.Kernel  # the consistent start of NAME_init_at (docs/designs.md), psi as an input
     layout: StateLayout  # the state the kernels read and write
     rbf: rbf.Helper  # NAME_rbf(x, psi): the RBF features that output, derivative and step take as psi
 
@@ -84,7 +85,56 @@ def build(ctrl: Controller, prefix: str, real: str, dt: float, integrator: str) 
         ctrl.plant, f"{prefix}_plant_kernel", f"const {rt} *x, {rt} u, {rt} *dx", rt, real,
         [read_x, lambda k: "u"], [lambda k: f"dx[{k}]"], [lambda k: f"x_{k + 1}' (eq. 1)"], ("x", "u"))
     reference = reference_kernel(ctrl, rt, real)
-    return Kernels(output, derivative, step, gains, plant, reference, lay, rbf.helper(ctrl, prefix, real))
+    start = cprint.print_function(
+        start_function(ctrl), f"{prefix}_start_kernel",
+        f"const {rt} *x, " + (f"const {rt} *r" if exact else f"{rt} y_r") + f", const {rt} *psi, {st} *next", rt,
+        real, [read_x, read_yr, lambda k: f"psi[{k}]"], [lambda k: lay.lvalue(k, "next")],
+        [lambda k: f"{labels[k]} at the start"], ("x", yname, "psi"))
+    return Kernels(output, derivative, step, gains, plant, reference, start, lay, rbf.helper(ctrl, prefix, real))
+
+
+def start_function(ctrl: Controller) -> ca.Function:
+    """(x, y_r or r, psi) -> the state of NAME_init_at (docs/designs.md, "A consistent start"), from the
+    controller's own signals: for i = 1..n in order, filter i at its input (z_{i,1} = v_i, z_{i,2} = 0),
+    the compensation signal i set to the error S_i it leaves (so that S_i = 0: S_i is x_i - x_i^c minus
+    it), then alpha_i there, the input of filter i + 1. alpha_i reads rows 1..i only, except the paper's
+    dphi_i, which reads phi_{i+1} = x_{i+1} - alpha_i: alpha_i is affine in it (slope B), solved as
+    alpha_i = (A + B x_{i+1}) / (1 + B). Every other entry (theta, phi_{n+1}) starts as NAME_init's."""
+    lean = ctrl.lean
+    if lean is None:
+        raise ValueError("start_function needs a controller with lean functions (controller.build)")
+    n, lay = ctrl.n, ctrl.layout
+    present = {b.name for b in lay.blocks}
+    x, r, psi = ca.SX.sym("x", n), ca.SX.sym("r", ctrl.nr), ca.SX.sym("psi", lean.psi.numel())
+    st: list = [ca.SX(v) for v in lay.initial(ctrl.model.spec)]
+    for name in present & {"z", "phi", "xi"}:
+        for k in range(*lay.slice(name).indices(lay.size)):
+            st[k] = ca.SX(0.0)
+    comp = next((c for c in ("phi", "xi") if c in present), None)
+    lag = 1 if ctrl.nr > 1 else 0  # reference = exact: no filter 1 (row r of z is filter r + 2)
+
+    def signals(state: list) -> list:
+        return list(lean.signals(ca.vertcat(*state), x, r if ctrl.nr > 1 else r[0], psi))
+
+    alpha: ca.SX = r[0]
+    for i in range(n):
+        if i >= lag and "z" in present:
+            st[lay.index("z", i - lag, 0)], st[lay.index("z", i - lag, 1)] = alpha, ca.SX(0.0)  # v_1 = y_r
+        if comp is not None:
+            st[lay.index(comp, i)] = signals(st)[2][i]  # S_i with its compensation signal at 0
+        if i == n - 1:
+            break
+        if comp == "phi":
+            p = ca.SX.sym("p")
+            st[lay.index("phi", i + 1)] = p
+            law = signals(st)[4][i]
+            slope, at0 = ca.jacobian(law, p), ca.substitute(law, p, ca.SX(0.0))
+            st[lay.index("phi", i + 1)] = ca.SX(0.0)
+            alpha = (at0 + slope * x[i + 1]) / (1.0 + slope)
+        else:
+            alpha = signals(st)[4][i]
+    return ca.Function("start", [x, r, psi], [ca.densify(ca.vertcat(*st))], ["x", "y_r", "psi"], ["state"],
+                       {"cse": True})
 
 
 # the outputs of Controller.signals by name: (signal name, what and equation) of entry i (1-based)

@@ -72,6 +72,7 @@ RANGES: dict[str, Range] = {
     "uncertainty.scale": Range(1e-12, 1e6),
     "uncertainty.tolerance": Range(1e-6, 10.0),
 }
+MAX_RESTART_AFTER = 10**9  # [guard] restart_after: refused samples in a row (the C struct counts them)
 MAX_DELAY = 100  # [uncertainty] delay: samples of delay on u, at most
 # The generation budget: the RBF sums (n*N*(n+1)/2 Gaussian terms, step i sums over x_1..x_i for
 # each of N nodes) times the integrator's cost. Measured (benchmarks/results/budget.md): per

@@ -56,6 +56,8 @@ class Reference:
         self.x_hi = vec(gd.x_max) if gd.x_max is not None else np.full(n, np.inf)
         self.u_zero = min(max(0.0, self.u_min), self.u_max)  # u_last after init: 0, or the limit nearest it
         self.u_last = self.u_zero  # u of the last good step (the safe u of "hold")
+        self.restart_after = int(gd.restart_after)  # 0: refusals latch; else step restarts after that many
+        self.refused_run = 0  # refused samples of step in a row (the C struct's refused_run)
         self.status = OK  # of the last output or step call
         # RBF (Lemma 1): centers as an (N, n) array; step i uses its first i columns.
         self.mu = vec(spec.rbf.centers).reshape(spec.rbf.nodes, n)
@@ -220,6 +222,59 @@ class Reference:
         return {"v": np.array(v[lag:]), "dphi": np.array(dcomp), "S": np.array(S), "e": np.array(e), "Psi": Psi,
                 "alpha": np.array(alpha), "g": g, "u": u}
 
+    # -- a consistent start (docs/designs.md, "A consistent start") ----------------------
+    def start(self, x, y_r) -> np.ndarray:
+        """The controller state consistent with the measurement x and the reference y_r (or r = (y_r,
+        y_r') with reference = exact), unguarded: for i = 1..n in order, filter i at its input
+        (z_{i,1} = v_i, z_{i,2} = 0), e_i = x_i - x_i^c, the compensation signal making the compensated
+        error zero (phi_i = e_i, paper; xi_i = e_i, standard), alpha_i evaluated there; phi_{n+1} = 0
+        and theta as [initial] gives it (NAME_init's)."""
+        n, lag = self.n, 1 if self.exact else 0
+        x = np.asarray(x, dtype=float).reshape(n)
+        s = np.zeros(self.size)
+        s[self._theta] = self.initial_state()[self._theta]
+        g, Psi = self._gains(x), self._psi(x)
+        y_r, dy_r = (float(y_r[0]), float(y_r[1])) if self.exact else (float(y_r), 0.0)
+        z1, phi = [0.0] * n, [0.0] * (n + 1)  # phi_0 = phi_{n+1} = 0 (phi[n])
+        alpha = 0.0
+        for i in range(n):
+            xc, dxc = (y_r, dy_r) if i < lag else ((y_r if i == 0 else alpha), 0.0)  # z_{i,1} = v_i, z_{i,2} = 0
+            z1[i] = xc
+            e = x[i] - xc
+            net0 = float(self._rows(s[self._theta])[i] @ self.nodes(x)[i]) if self.weights else 0.0  # N_i(0)
+            if self.compensation == "paper":
+                phi[i] = e  # S_i = e_i - phi_i = 0
+                below = phi[i - 1] if i > 0 else 0.0
+                rest = -net0 + dxc - self.a * below - self.c * phi[i]  # alpha_i g_i without a phi_{i+1}
+                # phi_{i+1} = x_{i+1} - z_{i+1,1} = x_{i+1} - alpha_i: alpha_i (g_i + a) = rest + a x_{i+1}
+                alpha = (rest + self.a * x[i + 1]) / (g[i] + self.a) if i < n - 1 else rest / g[i]
+            elif self.compensation == "standard":
+                s[self._xi.start + i] = e  # s_i = e_i - xi_i = 0, so g_{i-1} s_{i-1} = 0 too
+                alpha = (-self.k[i] * e - net0 + dxc) / g[i]
+            else:  # S_i = e_i (network = "norm": weights come with the paper's compensation only)
+                net = e * s[self._theta][i] * Psi[i] * self.inv_2eps2[i] + 0.5 * e
+                alpha = (-self.k[i] * e - net + dxc) / g[i]
+        if self.compensation == "paper":
+            s[self._phi] = phi
+        s[self._z1] = z1[lag:]
+        return s
+
+    def init_at(self, x, y_r) -> np.ndarray:
+        """NAME_init_at: the start of `start` with the guard of step (sets `status`): on refused inputs, or a
+        start that is not finite (ERR_NONFINITE), the state of NAME_init. u_last as after NAME_init."""
+        self.reset()
+        status = self._input_status(x, y_r)
+        s = self.initial_state()
+        if status == OK:
+            with np.errstate(all="ignore"):
+                start = self.start(x, y_r)
+            if np.isfinite(start).all():
+                s = start
+            else:
+                status = ERR_NONFINITE
+        self.status = status
+        return s
+
     def reference_input(self, t) -> Any:
         """What the controller takes at time t: y_r(t), or r = (y_r(t), y_r'(t)) with reference = exact."""
         if not self.exact:
@@ -263,7 +318,7 @@ class Reference:
     # -- runtime guard ---------------------------------------------------------------------
     def reset(self) -> None:
         """Like NAME_init for the guard's memory: u_last back to its initial value."""
-        self.u_last, self.status = self.u_zero, OK
+        self.u_last, self.status, self.refused_run = self.u_zero, OK, 0
 
     def _input_status(self, x, y_r) -> int:
         """ERR_INPUT: y_r or some x_i NaN/infinite or outside [x_min_i, x_max_i];
@@ -317,15 +372,17 @@ class Reference:
         status, alpha, nxt = self._input_status(x, y_r), math.nan, s
         if status == OK:
             with np.errstate(all="ignore"):
-                sig, nxt = self._step(s, x, y_r)
+                restart = 0 < self.restart_after <= self.refused_run  # [guard] restart_after (docs/faults.md)
+                sig, nxt = self._step(self.start(x, y_r) if restart else s, x, y_r)
                 alpha = float(sig["alpha"][-1])
             status = self._u_status(alpha)
             if status == OK and not np.isfinite(nxt).all():
                 status = ERR_NONFINITE
         self.status, u = self._deliver(status, alpha, self.u_last)
         if status != OK:
+            self.refused_run = min(self.refused_run + 1, self.restart_after)
             return float(u), s.copy()
-        self.u_last = float(u)
+        self.u_last, self.refused_run = float(u), 0
         return float(u), nxt
 
     def _step(self, s: np.ndarray, x, y_r) -> tuple[dict[str, Any], np.ndarray]:

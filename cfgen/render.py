@@ -33,7 +33,7 @@ TEMPLATES = {  # file in the generated folder (p: the prefix) -> template
     "example/main.c": "example_main.c.j2",
     "README.md": "README.md.j2",
 }
-KERNELS = ("output", "derivative", "step", "gains", "plant", "reference")
+KERNELS = ("output", "derivative", "step", "gains", "plant", "reference", "start")
 # status codes of NAME_step and NAME_output (NAME_OK, ...; documented in controller.h.j2), unsigned
 STATUS = {"OK": 0, "SATURATED": 1, "ERR_INPUT": 2, "ERR_GAIN": 4, "ERR_NONFINITE": 8, "ERR_U_RANGE": 16}
 ERR_MASK = sum(v for k, v in STATUS.items() if k.startswith("ERR_"))
@@ -171,7 +171,9 @@ def _guard(spec: Spec, u_zero: float) -> dict:
             "safe_name": "the last good u (hold)" if hold else fmt(u_zero),
             "x_min": limits["x_min"], "x_max": limits["x_max"], "x_limited": gd.x_limited,
             "u_abs_max": cprint.literal(u_abs, real) if math.isfinite(u_abs) else None,
-            "u_abs_max_text": fmt(u_abs) if math.isfinite(u_abs) else None}
+            "u_abs_max_text": fmt(u_abs) if math.isfinite(u_abs) else None,
+            "restart_after": gd.restart_after or None,  # [guard] restart_after (None: off)
+            "counter": "uint32_t" if real == "float" else "uint64_t"}  # its counter in the state: no padding
 
 
 def _clock(spec: Spec) -> dict:

@@ -148,6 +148,9 @@ class Guard:  # runtime input checks of NAME_step and NAME_output
     x_min: tuple[float, ...] | None = None
     x_max: tuple[float, ...] | None = None
     u_abs_max: float = math.inf  # a computed |u| (before actuator clamping) above this refuses (ERR_U_RANGE)
+    # after this many refused samples in a row, NAME_step restarts the controller by NAME_init_at from the
+    # next plausible measurement (0: never; refusals latch until NAME_init, docs/faults.md)
+    restart_after: int = field(default=0, metadata=OMIT_DEFAULT)
 
     @property
     def x_limited(self) -> bool:
@@ -559,7 +562,9 @@ class _Reader:
                                     f"expected x_min < x_max, got {_fmt(lo)} and {_fmt(hi)} (index {i + 1})")
         u_abs_max = (self.number(t, "guard", "u_abs_max", positive=True) if "u_abs_max" in t
                      else default(Guard, "u_abs_max"))
-        return Guard(floor, safe, x_min, x_max, u_abs_max)
+        restart = (self.integer(t, "guard.restart_after", "restart_after", lo=0, hi=limits.MAX_RESTART_AFTER)
+                   if "restart_after" in t else default(Guard, "restart_after"))
+        return Guard(floor, safe, x_min, x_max, u_abs_max, restart)
 
     # -- values -----------------------------------------------------------------------------
     def items(self, t: dict, where: str, key: str, n: int) -> list:
