@@ -82,15 +82,15 @@ def test_init_at_refuses_like_step_and_leaves_the_init_state(paper_dict, tmp_pat
             assert np.array_equal(s, init)
 
 
-def test_init_at_start_overflowing_is_refused(paper_dict, tmp_path):
-    """A start that is not finite (x = (1e308, -1e308): alpha_1 overflows) gives ERR_NONFINITE and NAME_init's
-    state, in the C and the reference."""
+def test_init_at_start_not_finite_is_refused(paper_dict, tmp_path):
+    """A start that is not finite (g_1 = x_1 - a, at x_1 = 0: the paper's alpha_1 (g_1 + a) = ... has no solution,
+    docs/designs.md) gives ERR_NONFINITE and NAME_init's state, in the C and the reference."""
     d = copy.deepcopy(paper_dict)
-    d["name"], d["guard"] = "iabig", {}
+    d["name"], d["plant"]["g"] = "iabig", [f"x1 - {d['compensation']['a']}", "1"]
     sp = specmod.from_dict(d)
     c = CController(build(sp, tmp_path), workdir=tmp_path)
     oracle = designs.reference(sp)
-    x = [1e308, -1e308]
+    x = [0.0, 0.2]
     s_c, s_ref = c.init_at(x, 0.0), oracle.init_at(x, 0.0)
     assert c.status == oracle.status == render.STATUS["ERR_NONFINITE"]
     assert np.array_equal(s_c, c.initial_state()) and np.array_equal(s_ref, oracle.initial_state())
@@ -132,6 +132,7 @@ def _arm(restart: int) -> specmod.Spec:
     with open(ROOT / "examples" / "arm.toml", "rb") as fh:
         d = tomllib.load(fh)
     d["name"] = f"armr{restart}"
+    d["control"]["theta_max"] = 1e9  # the estimates unbounded (the example's as written), whatever the default
     if restart:
         d.setdefault("guard", {})["restart_after"] = restart
     return specmod.from_dict(d)
