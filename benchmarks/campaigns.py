@@ -8,6 +8,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import tempfile
 from pathlib import Path
@@ -27,7 +28,7 @@ def row(name: str, s: dict) -> str:
         return "diverged" if v is None else f"{v:.3g}"
 
     return (f"| {name} | {sc['count']:,} of {s['samples']:,} | **{100 * sc['rate']:.1f}%** | "
-            f"{100 * lo:.1f}-{100 * hi:.1f}% | {show(s['nominal']['peak_error'])} | {show(pk['p50'])} | "
+            f"{100 * lo:.2f}-{100 * hi:.2f}% | {show(s['nominal']['peak_error'])} | {show(pk['p50'])} | "
             f"{show(pk['p99'])} | {show(pk['max'])} | {s['diverged']:,} | {s['refused']['plants']:,} | "
             f"{show(s['threshold'])} |")
 
@@ -35,18 +36,17 @@ def row(name: str, s: dict) -> str:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--table", action="store_true", help="only re-make campaigns.md from the committed reports")
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results")
     args = ap.parse_args(argv)
     samples, duration = (64, 5.0) if args.quick else (10_000, 20.0)
     command = "benchmarks/campaigns.py" + (" --quick" if args.quick else "")
-    lines = [f"Campaigns of {samples:,} plants per shipped example under its uncertainty (the default set: "
-             "f x [0.5, 2], sensor noise sd 1e-3 x each state's scale, 0-1 samples of delay), seed 1, "
-             f"{duration:g} s each, scored on the second half. Made by `{command}`; each row's report is in "
-             "campaigns/NAME.json (the worst plants, each with the command that re-runs it alone).",
-             "",
-             "| example | plants that track | success rate | 95% Wilson interval | nominal peak error | "
-             "peak error p50 | p99 | max | diverged | with refused samples | tolerance (x amplitude) |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines = header(samples, duration, command)
+    if args.table:
+        for name in sorted(shipped.SHIPPED):
+            lines.append(row(name, json.loads((args.out / "campaigns" / f"{name}.json").read_text())))
+        (args.out / "campaigns.md").write_text("\n".join(lines) + "\n")
+        return 0
     (args.out / "campaigns").mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="cfgen-campaigns-") as tmp:
         for name in sorted(shipped.SHIPPED):
@@ -58,6 +58,17 @@ def main(argv: list[str] | None = None) -> int:
             print(lines[-1], flush=True)
     (args.out / "campaigns.md").write_text("\n".join(lines) + "\n")
     return 0
+
+
+def header(samples: int, duration: float, command: str) -> list[str]:
+    return [f"Campaigns of {samples:,} plants per shipped example under its uncertainty (the default set: "
+             "f x [0.5, 2], sensor noise sd 1e-3 x each state's scale, 0-1 samples of delay), seed 1, "
+             f"{duration:g} s each, scored on the second half. Made by `{command}`; each row's report is in "
+             "campaigns/NAME.json (the worst plants, each with the command that re-runs it alone).",
+             "",
+             "| example | plants that track | success rate | 95% Wilson interval | nominal peak error | "
+             "peak error p50 | p99 | max | diverged | with refused samples | threshold (tolerance x amplitude) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
 
 
 if __name__ == "__main__":
