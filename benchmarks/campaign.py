@@ -107,7 +107,8 @@ def markdown(rs: list[dict], command: str) -> str:
     for r in rs:
         lines.append(
             f"| {r['folder']} | {r['steps']:,} | {r['instructions_per_loop']:,} | {100 * r['step_share']:.0f}% | "
-            f"{100 * (1 - r['step_share']):.0f}% | {r['instruction_rate'] / 1e9:.2f} G/s | {r['bound_loops_per_s']:.1f} | "
+            f"{100 * (1 - r['step_share']):.0f}% | {r['instruction_rate'] / 1e9:.2f} G/s | "
+            f"{r['bound_loops_per_s']:.1f} | "
             f"{r['loops_per_s_1_thread']:.1f} | {r['loops_per_s_per_core_2_threads']:.1f} | "
             f"{r['ratio_1_thread']:.2f} (1), {r['ratio_2_threads']:.2f} (2) |")
     lines += ["", "The bound is the C alone: the instructions of one loop at the rate the same code runs natively. "

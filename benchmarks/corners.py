@@ -21,6 +21,7 @@ sys.path.insert(0, str(ROOT))
 
 from cfgen import family, generate, shipped
 from cfgen.campaign import run
+from cfgen.folder import load_spec
 
 
 def _show(v: float) -> str:
@@ -29,7 +30,7 @@ def _show(v: float) -> str:
 
 def rows(name: str, folder: Path, work: Path) -> str:
     cases = run.corners(folder, work)
-    spec = run.load_spec(folder)
+    spec = load_spec(folder)
     _, _, amp = run.window(spec, run.DURATION)
     tol = spec.uncertainty.tolerance * amp
     nom = cases[0].figures

@@ -24,9 +24,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..folder import load_spec  # noqa: F401  (benchmarks read it here)
-from ..spec import Spec
 from .. import uncertainty
+from ..folder import load_spec
+from ..spec import Spec
 from ..uncertainty import Scenario, draw
 from . import loop, worker
 
