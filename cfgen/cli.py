@@ -19,6 +19,7 @@ from typing import Any
 
 from . import __version__, budget, family, generate, output, targets, text
 from . import spec as specmod
+from .argtypes import ranged
 from .errors import Interrupted, Missing, SpecError, one_line
 
 DEBUG_ENV = "CFGEN_DEBUG"
@@ -65,7 +66,7 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--target", choices=targets.names(),
                    help="also cross-compile for this target and report flash, RAM, stack and the step's "
                         "instructions on its emulator")
-    b.add_argument("--clock-hz", type=_clock_hz, default=None, metavar="HZ",
+    b.add_argument("--clock-hz", type=ranged(float, 1e3, 1e10, "a clock in Hz"), default=None, metavar="HZ",
                    help="the clock the CPU load is stated for (default: the target's, 168 MHz for cortex-m4)")
     b.add_argument("--fmu", nargs="?", const=True, type=Path, metavar="FMUDIR",
                    help="also write the FMI 2.0 co-simulation FMUs of the controller and of the closed loop "
@@ -165,17 +166,6 @@ def _parser() -> argparse.ArgumentParser:
     fm.add_argument("--force", action="store_true",
                     help="if FMUDIR holds anything cfgen did not write, move it aside whole instead of refusing")
     return ap
-
-
-def _clock_hz(value: str) -> float:
-    """--clock-hz: a clock between 1 kHz and 10 GHz (argparse's one-line error otherwise)."""
-    try:
-        hz = float(value)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {value[:40]!r}") from None
-    if not 1e3 <= hz <= 1e10:
-        raise argparse.ArgumentTypeError(f"{value[:40]} is outside [1e3, 1e10] Hz")
-    return hz
 
 
 def cmd_build(args) -> int:

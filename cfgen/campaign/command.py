@@ -9,15 +9,18 @@ spec is built into a temporary folder first. The report is printed and written t
 
 from __future__ import annotations
 
-import argparse
 import shlex
 import sys
 import tempfile
 from pathlib import Path
 
+from ..argtypes import fraction, ranged
 from ..errors import SpecError
 
 DEFAULT_SAMPLES = 1000
+_COUNT = ranged(int, 1, 10_000_000, "a whole number")
+_SEED = ranged(int, 0, 2**63, "a whole number", open_high=True)
+_SECONDS = ranged(float, 0.0, 1e5, "seconds", open_low=True)
 
 
 def add_parser(sub) -> None:
@@ -29,63 +32,23 @@ def add_parser(sub) -> None:
         "the worst plants, each with the command that re-runs it alone (docs/robustness.md). Exit status 1 "
         "when the success rate is below --require, 2 on a user error.")
     r.add_argument("source", type=Path, metavar="SPEC_OR_FOLDER", help="a TOML spec or a folder cfgen generated")
-    r.add_argument("--samples", type=_count, default=DEFAULT_SAMPLES, metavar="N",
+    r.add_argument("--samples", type=_COUNT, default=DEFAULT_SAMPLES, metavar="N",
                    help=f"plants to draw (default {DEFAULT_SAMPLES})")
-    r.add_argument("--seed", type=_seed, default=1, metavar="S", help="the campaign's seed (default 1)")
-    r.add_argument("--jobs", type=_count, metavar="J", help="threads on this machine (default: the CPU count)")
+    r.add_argument("--seed", type=_SEED, default=1, metavar="S",
+                   help="the campaign's seed (default 1)")
+    r.add_argument("--jobs", type=_COUNT, metavar="J", help="threads on this machine (default: the CPU count)")
     r.add_argument("--scheduler", metavar="ADDRESS",
                    help="a running Dask scheduler, tcp://host:port (pip install 'cfgen[cluster]')")
     r.add_argument("--out", type=Path, metavar="DIR", help="report folder (default: robust/NAME)")
-    r.add_argument("--require", type=_fraction, metavar="P",
+    r.add_argument("--require", type=fraction, metavar="P",
                    help="exit 1 when the success rate is below P (a fraction, 0.95, or a percentage, 95%%)")
-    r.add_argument("--duration", type=_duration, default=20.0, metavar="T", help="seconds per plant (default 20)")
+    r.add_argument("--duration", type=_SECONDS, default=20.0, metavar="T",
+                   help="seconds per plant (default 20)")
     r.add_argument("--case", type=int, metavar="I", help="run plant I of --seed alone and print its figures")
     r.add_argument("--no-plots", action="store_true", help="report.json and report.txt only")
     r.add_argument("--max-work", type=float, default=None, metavar="UNITS",
                    help="refuse a campaign whose estimated work exceeds UNITS (default: cfgen's budget, "
                         "docs/limits.md)")
-
-
-def _count(v: str) -> int:
-    try:
-        n = int(v)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {v[:40]!r}") from None
-    if not 1 <= n <= 10_000_000:
-        raise argparse.ArgumentTypeError(f"expected 1 to 10,000,000, got {n}")
-    return n
-
-
-def _seed(v: str) -> int:
-    try:
-        n = int(v)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {v[:40]!r}") from None
-    if not 0 <= n < 2**63:
-        raise argparse.ArgumentTypeError("expected 0 <= S < 2^63")
-    return n
-
-
-def _fraction(v: str) -> float:
-    text = v.strip()
-    scale = 100.0 if text.endswith("%") else 1.0
-    try:
-        p = float(text.rstrip("%")) / scale
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a fraction or a percentage, got {v[:40]!r}") from None
-    if not 0.0 <= p <= 1.0:
-        raise argparse.ArgumentTypeError(f"expected a rate between 0 and 1 (0% and 100%), got {v[:40]}")
-    return p
-
-
-def _duration(v: str) -> float:
-    try:
-        d = float(v)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected seconds, got {v[:40]!r}") from None
-    if not 0.0 < d <= 1e5:
-        raise argparse.ArgumentTypeError(f"expected 0 < T <= 1e5 s, got {v[:40]}")
-    return d
 
 
 def _folder(source: Path, tmp: Path) -> Path:
