@@ -11,8 +11,8 @@ One evaluation, for i = 1..n in order (causal: v_i needs alpha_{i-1} only):
     dphi_i  = a*phi_{i+1} + b*(z_{i,1} - v_i) - a*phi_{i-1} - c*phi_i,   phi_0 = 0
     S_i     = x_i - z_{i,1} - phi_i
     Psi_i   = sum_j exp(-2 |xbar_i - mu_ij|^2 / w^2)
-    alpha_i = (-k_i S_i - S_i theta_i Psi_i / (2 eps_i^2) - S_i/2 + beta_i z_{i,2} + dphi_i) / g_i
-    u = alpha_n
+    alpha_i = (-k_i S_i - S_i theta_i Psi_i / (2 eps_i^2) - S_i/2 + beta_i z_{i,2} + dphi_i - f_model_i) / g_i
+    u = alpha_n                     (f_model_i: [plant] f_model, the part of f_i known; 0 in the paper)
 
 That is the paper's design (compensation = "paper", reference = "filter"); `build` assembles
 the other compensations and the exact reference of docs/designs.md in `_build_variant`.
@@ -93,9 +93,15 @@ def weights_law(S, phi, theta, h, sigma):
     return [h * S * p - sigma * t for p, t in zip(phi, theta, strict=True)]
 
 
-def network_law(S, N, z2, dphi, g, k, beta):
-    """Eq. 14 with a network term N_i(S): alpha_i = (-k_i S - N_i(S) + beta_i z_{i,2} + dphi_i) / g_i."""
-    return (-k * S - N + beta * z2 + dphi) / g
+def known_cancelled(numerator, fm):
+    """docs/designs.md, [plant] f_model: the numerator of alpha_i less f_model_i(xbar_i), the part of f_i the
+    controller knows, so that alpha_i cancels it through g_i (fm None: the paper's design, f_model = 0)."""
+    return numerator if fm is None else numerator - fm
+
+
+def network_law(S, N, z2, dphi, g, k, beta, fm=None):
+    """Eq. 14 with a network term N_i(S): alpha_i = (-k_i S - N_i(S) + beta_i z_{i,2} + dphi_i - f_model_i) / g_i."""
+    return known_cancelled(-k * S - N + beta * z2 + dphi, fm) / g
 
 
 def projection_norm(theta, theta_max):
@@ -110,9 +116,10 @@ def projection_ball(theta, theta_max):
     return [t * scale for t in theta]
 
 
-def virtual_law(S, theta, Psi, z2, dphi, g, k, eps, beta):
-    """Eq. 14 (and 19 for i = n): alpha_i, with z_{i,1}' = beta_i z_{i,2} from the filter."""
-    return (-k * S - S * theta * Psi / (2.0 * eps**2) - S / 2.0 + beta * z2 + dphi) / g
+def virtual_law(S, theta, Psi, z2, dphi, g, k, eps, beta, fm=None):
+    """Eq. 14 (and 19 for i = n): alpha_i, with z_{i,1}' = beta_i z_{i,2} from the filter (less f_model_i:
+    known_cancelled)."""
+    return known_cancelled(-k * S - S * theta * Psi / (2.0 * eps**2) - S / 2.0 + beta * z2 + dphi, fm) / g
 
 
 def adaptive_law(S, Psi, theta, h, eps, sigma):
@@ -125,10 +132,10 @@ def network_term(s, theta, Psi, eps):
     return s * theta * Psi / (2.0 * eps**2) + s / 2.0
 
 
-def general_law(e, s, N, dxc, extra, g, k):
-    """alpha_i = (-k_i e_i - N_i(s_i) + x_i^c' + extra_i) / g_i (docs/designs.md): e = S_i, extra = dphi_i
-    (paper); e = S_i, extra = 0 (none); e = ztilde_i, extra = -g_{i-1} s_{i-1} (standard)."""
-    return (-k * e - N + dxc + extra) / g
+def general_law(e, s, N, dxc, extra, g, k, fm=None):
+    """alpha_i = (-k_i e_i - N_i(s_i) + x_i^c' + extra_i - f_model_i) / g_i (docs/designs.md): e = S_i,
+    extra = dphi_i (paper); e = S_i, extra = 0 (none); e = ztilde_i, extra = -g_{i-1} s_{i-1} (standard)."""
+    return known_cancelled(-k * e - N + dxc + extra, fm) / g
 
 
 def standard_rate(xi_i, xi_next, ferr_next, g, k):
@@ -338,12 +345,16 @@ class _Blocks:
     def weights(self) -> bool:
         return self.m.spec.design.network == "weights"
 
+    def known(self, i):
+        """f_model_i(xbar_i), the part of f_i the controller knows ([plant] f_model), or None (0, the paper's)."""
+        return None if self.m.f_model is None else self.m.f_model[i]
+
     def alpha(self, i, S, theta, x, Psi, z2, dphi):
-        """alpha_i (eq. 14) with the spec's network term."""
-        g, k, beta = self.m.g[i], self.kp.k[i], self.fp.beta[i]
+        """alpha_i (eq. 14) with the spec's network term, less the known f_model_i."""
+        g, k, beta, fm = self.m.g[i], self.kp.k[i], self.fp.beta[i], self.known(i)
         if self.weights:
-            return self.d.network_law(S, self.d.weights_term(S, theta, self.phi(i, x)), z2, dphi, g, k, beta)
-        return self.d.virtual_law(S, theta, Psi, z2, dphi, g, k, self.kp.eps[i], beta)
+            return self.d.network_law(S, self.d.weights_term(S, theta, self.phi(i, x)), z2, dphi, g, k, beta, fm)
+        return self.d.virtual_law(S, theta, Psi, z2, dphi, g, k, self.kp.eps[i], beta, fm)
 
     def rows(self, theta, n):
         """theta as one entry per step: scalars (norm) or lists of nodes + 1 (weights)."""
@@ -503,7 +514,7 @@ def _build_variant(model: Model, design: Design, layout: StateLayout | None) -> 
             else:
                 e = si = x[i] - xc
             N = design.network_term(si, th[i], Psi[i], kp.eps[i])
-            alpha.append(design.general_law(e, si, N, dxc, extra, model.g[i], kp.k[i]))
+            alpha.append(design.general_law(e, si, N, dxc, extra, model.g[i], kp.k[i], blk.known(i)))
             sadapt.append(si)
             s_prev = si
         if comp == "paper":

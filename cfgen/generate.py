@@ -64,7 +64,7 @@ def located(spec: Spec, exc: SpecError) -> SpecError:
 
 
 _NUMBER = re.compile(r"(?<![\w.])(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
-_EXPRESSIONS = ("plant.f[", "plant.g[", "reference.y_r")
+_EXPRESSIONS = ("plant.f[", "plant.g[", "plant.f_model[", "reference.y_r")
 
 
 def spec_numbers(spec: Spec):

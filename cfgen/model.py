@@ -42,6 +42,7 @@ class Model:
     g: tuple[ca.SX, ...]  # known gains
     y_r: ca.SX  # reference as a function of t
     warnings: tuple[str, ...] = ()  # from the gain check: cfgen could not decide, or g_i is small somewhere
+    f_model: tuple[ca.SX, ...] | None = None  # [plant] f_model: the part of f the controller knows (None: 0)
 
     @property
     def n(self) -> int:
@@ -65,12 +66,16 @@ def as_written() -> Iterator[None]:
         ca.GlobalOptions.setSimplificationOnTheFly(before)
 
 
-def _lower_all(spec: Spec, x: ca.SX, t: ca.SX) -> tuple[tuple[ca.SX, ...], tuple[ca.SX, ...], ca.SX]:
-    """f, g and y_r of the spec as SX."""
+def _plant_expressions(spec: Spec) -> list[tuple[str, tuple[expr.Expr, ...]]]:
+    """(kind, expressions) of the plant's functions of the states: f, g, and f_model when given."""
+    p = spec.plant
+    return [("f", p.f), ("g", p.g)] + ([("f_model", p.f_model)] if p.f_model is not None else [])
+
+
+def _lower_all(spec: Spec, x: ca.SX) -> dict[str, tuple[ca.SX, ...]]:
+    """f, g (and f_model when given) of the spec as SX, by kind."""
     env = {name: x[i] for i, name in enumerate(spec.plant.states)}
-    f = tuple(ca.SX(e.lower(env)) for e in spec.plant.f)
-    g = tuple(ca.SX(e.lower(env)) for e in spec.plant.g)
-    return f, g, ca.SX(spec.y_r.lower({"t": t}))
+    return {kind: tuple(ca.SX(e.lower(env)) for e in exprs) for kind, exprs in _plant_expressions(spec)}
 
 
 def build(spec: Spec) -> Model:
@@ -82,30 +87,31 @@ def build(spec: Spec) -> Model:
     states = spec.plant.states
     x = ca.SX.sym("x", n)
     t = ca.SX.sym("t")
-    f, g, y_r = _lower_all(spec, x, t)
-    for key, e, v, sx in ([(f"plant.f[{i + 1}]", spec.plant.f[i], x, fi) for i, fi in enumerate(f)]
-                          + [(f"plant.g[{i + 1}]", spec.plant.g[i], x, gi) for i, gi in enumerate(g)]
+    sx_of, y_r = _lower_all(spec, x), ca.SX(spec.y_r.lower({"t": t}))
+    exprs = dict(_plant_expressions(spec))
+    for key, e, v, sx in ([(f"plant.{kind}[{i + 1}]", exprs[kind][i], x, fi)
+                           for kind, funcs in sx_of.items() for i, fi in enumerate(funcs)]
                           + [("reference.y_r", spec.y_r, t, y_r)]):
         bad = _nonfinite_constant(sx, v)
         if bad is not None:
             raise SpecError(key, f"'{e.canonical[:60]}' simplifies to a non-finite constant ({bad!r}); "
                                  "a part of it divides by zero or leaves the domain of a function")
-    for kind, funcs in (("f", f), ("g", g)):
+    for kind, funcs in sx_of.items():
         for i, fn in enumerate(funcs):
             for j in range(i + 1, n):
                 if ca.depends_on(fn, x[j]):
                     raise SpecError(
                         f"plant.{kind}[{i + 1}]",
-                        f"{kind}_{i + 1} = '{getattr(spec.plant, kind)[i].text}' depends on {states[j]}, "
+                        f"{kind}_{i + 1} = '{exprs[kind][i].text}' depends on {states[j]}, "
                         f"but strict-feedback form allows only {_span(states, i)}",
                     )
+    g = sx_of["g"]
     warnings = tuple(w for i, gi in enumerate(g) if (w := gain_check(spec, i, gi, x)))
     env = {name: x[i] for i, name in enumerate(states)}
-    for key, e, names in ([(f"plant.f[{i + 1}]", fi, env) for i, fi in enumerate(spec.plant.f)]
-                          + [(f"plant.g[{i + 1}]", gi, env) for i, gi in enumerate(spec.plant.g)]
+    for key, e, names in ([(f"plant.{kind}[{i + 1}]", ei, env) for kind, es in exprs.items() for i, ei in enumerate(es)]
                           + [("reference.y_r", spec.y_r, {"t": t})]):
         refuse_simplified_away(e, names, key)
-    return Model(spec, x, t, f, g, y_r, warnings)
+    return Model(spec, x, t, sx_of["f"], g, y_r, warnings, sx_of.get("f_model"))
 
 
 def _keeps_value(node: ast.AST, args: list[ca.SX]) -> bool:

@@ -69,6 +69,8 @@ class Reference:
         self.theta_max = vec(spec.control.theta_bounds(n))  # projection after every sample (inf: none)
         states = list(spec.plant.states)
         self._g = numpy_function(list(spec.plant.g), states)  # (g_1(x), ..., g_n(x))
+        fm = spec.plant.f_model  # [plant] f_model, the part of f the controller knows (docs/designs.md)
+        self._fm = numpy_function(list(fm), states) if fm is not None else None
         u_name = "u"
         while u_name in states:  # the input's name in rhs: any name that is not a state's
             u_name += "_"
@@ -141,6 +143,11 @@ class Reference:
     def _gains(self, x: np.ndarray) -> np.ndarray:
         return np.array(self._g(*x), dtype=float)  # np.float64 items, see plant
 
+    def known(self, x: np.ndarray) -> np.ndarray:
+        """f_model_i(xbar_i), i = 1..n: what alpha_i subtracts before dividing by g_i (docs/designs.md;
+        zeros without [plant] f_model, the paper's design)."""
+        return np.zeros(self.n) if self._fm is None else np.array(self._fm(*x), dtype=float)
+
     def evaluate(self, s: np.ndarray, x, y_r: float) -> dict[str, Any]:
         """One evaluation at (s, x, y_r): v, dphi, S, e, Psi, alpha, g and u (alpha_n clamped).
         Designs other than the paper's take y_r = r = (y_r, y_r') with reference = exact."""
@@ -165,10 +172,11 @@ class Reference:
         # causal chain i = 1..n: v_i -> dphi_i (eq. 23) -> alpha_i -> v_{i+1}; scalars (n is small)
         z1l, phil, gl = z1.tolist(), phi.tolist(), list(g)  # g_i as np.float64: 1/0 -> inf
         v, dphi, alpha = [0.0] * n, [0.0] * (n + 1), [0.0] * n
+        fm = self.known(x).tolist()  # f_model_i: the known part of f_i, cancelled through g_i
         for i in range(n):
             v[i] = float(y_r) if i == 0 else alpha[i - 1]
             dphi[i] = self.compensation_rate(i, phil, z1l[i], v[i])
-            alpha[i] = (part[i] + dphi[i]) / gl[i]
+            alpha[i] = (part[i] + dphi[i] - fm[i]) / gl[i]
         dphi[n] = -c * phil[n] - a * phil[n - 1]  # phi_{n+1}' (eq. 23, last line)
         return {"v": np.array(v), "dphi": np.array(dphi), "S": S, "e": e, "Psi": Psi, "nodes": nodes,
                 "alpha": np.array(alpha), "g": g,
@@ -186,7 +194,7 @@ class Reference:
         z1, z2, theta = s[self._z1].tolist(), s[self._z2].tolist(), s[self._theta]
         phi, xi = s[self._phi].tolist(), s[self._xi].tolist()
         g = self._gains(x)
-        gl = list(g)
+        gl, fm = list(g), self.known(x).tolist()
         Psi = self._psi(x)
         y_r, dy_r = (float(r[0]), float(r[1])) if self.exact else (float(r), math.nan)
         v, fe, e, S, alpha = [0.0] * n, [0.0] * n, [0.0] * n, [0.0] * n, [0.0] * n
@@ -212,7 +220,7 @@ class Reference:
             else:
                 S[i] = e[i]
             net = S[i] * theta[i] * Psi[i] * self.inv_2eps2[i] + 0.5 * S[i]
-            alpha[i] = (-self.k[i] * e[i] - net + dxc + extra) / gl[i]
+            alpha[i] = (-self.k[i] * e[i] - net + dxc + extra - fm[i]) / gl[i]
         u = min(max(alpha[n - 1], self.u_min), self.u_max)
         if comp == "paper":
             dcomp.append(-self.c * phi[n] - self.a * phi[n - 1])
@@ -233,7 +241,7 @@ class Reference:
         x = np.asarray(x, dtype=float).reshape(n)
         s = np.zeros(self.size)
         s[self._theta] = self.initial_state()[self._theta]
-        g, Psi = self._gains(x), self._psi(x)
+        g, Psi, fm = self._gains(x), self._psi(x), self.known(x)  # fm: f_model_i, subtracted by every law
         y_r, dy_r = (float(y_r[0]), float(y_r[1])) if self.exact else (float(y_r), 0.0)
         z1, phi = [0.0] * n, [0.0] * (n + 1)  # phi_0 = phi_{n+1} = 0 (phi[n])
         alpha = 0.0
@@ -245,15 +253,15 @@ class Reference:
             if self.compensation == "paper":
                 phi[i] = e  # S_i = e_i - phi_i = 0
                 below = phi[i - 1] if i > 0 else 0.0
-                rest = -net0 + dxc - self.a * below - self.c * phi[i]  # alpha_i g_i without a phi_{i+1}
+                rest = -net0 + dxc - self.a * below - self.c * phi[i] - fm[i]  # alpha_i g_i without a phi_{i+1}
                 # phi_{i+1} = x_{i+1} - z_{i+1,1} = x_{i+1} - alpha_i: alpha_i (g_i + a) = rest + a x_{i+1}
                 alpha = (rest + self.a * x[i + 1]) / (g[i] + self.a) if i < n - 1 else rest / g[i]
             elif self.compensation == "standard":
                 s[self._xi.start + i] = e  # s_i = e_i - xi_i = 0, so g_{i-1} s_{i-1} = 0 too
-                alpha = (-self.k[i] * e - net0 + dxc) / g[i]
+                alpha = (-self.k[i] * e - net0 + dxc - fm[i]) / g[i]
             else:  # S_i = e_i (network = "norm": weights come with the paper's compensation only)
                 net = e * s[self._theta][i] * Psi[i] * self.inv_2eps2[i] + 0.5 * e
-                alpha = (-self.k[i] * e - net + dxc) / g[i]
+                alpha = (-self.k[i] * e - net + dxc - fm[i]) / g[i]
         if self.compensation == "paper":
             s[self._phi] = phi
         s[self._z1] = z1[lag:]

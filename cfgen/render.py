@@ -80,6 +80,7 @@ def context(spec: Spec, kernels: Kernels, sizes: SizeReport | None = None, cost:
         "states": list(spec.plant.states),
         "gains": [e.canonical for e in spec.plant.g],  # printed from the tree, never the user's text
         "f": [e.canonical for e in spec.plant.f],
+        "f_model": [e.canonical for e in spec.plant.f_model] if spec.plant.f_model is not None else None,
         "params": {
             "beta": per_step_text(fp.beta), "gamma": per_step_text(fp.gamma),
             "a": fmt(cp.a), "b": fmt(cp.b), "c": fmt(cp.c),

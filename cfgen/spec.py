@@ -55,6 +55,9 @@ class Plant:
     # (cfgen.uncertainty; the simulated plant of a campaign draws them)
     parameters: tuple[uncertainty.Parameter, ...] = field(
         default=(), metadata={"writer": uncertainty.parameters_to_toml})
+    # [plant] f_model: the part of each f_i the controller knows; alpha_i cancels it through g_i and the
+    # network learns only f_i - f_model_i (docs/designs.md). None: 0, the paper's design.
+    f_model: tuple[expr.Expr, ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -407,17 +410,24 @@ class _Reader:
         params = (uncertainty.read_parameters(p["parameters"], self.where("plant.parameters"),
                                               set(states) | set(expr.RESERVED)) if "parameters" in p else ())
         names, nominal = set(states) | {q.name for q in params}, uncertainty.nominal_of(params)
-        g = tuple(expr.bind(expr.parse(t, names, self.where(f"plant.g[{i + 1}]")), nominal)
-                  for i, t in enumerate(self.items(p, "plant.g", "g", n)))
-        f = tuple(expr.bind(expr.parse(t, names, self.where(f"plant.f[{i + 1}]")), nominal)
-                  for i, t in enumerate(self.items(p, "plant.f", "f", n)))
+        g, f = (self.plant_expressions(p, key, n, names, nominal) for key in ("g", "f"))
+        f_model = (self.plant_expressions(p, "f_model", n, names, nominal) if "f_model" in p
+                   else default(Plant, "f_model"))
         units = default(Plant, "units")
         if "units" in p:
             units = tuple(text.check_text(u, self.where(f"plant.units[{i + 1}]"))
                           for i, u in enumerate(self.strings(p, "plant.units", "units", n)))
         input_unit = (text.check_text(p["input_unit"], self.where("plant.input_unit")) if "input_unit" in p
                       else default(Plant, "input_unit"))
-        return Plant(n, states, g, f, units, input_unit, params)
+        return Plant(n, states, g, f, units, input_unit, params, f_model)
+
+    def plant_expressions(self, p: dict, key: str, n: int, names: set[str],
+                          nominal: dict[str, float]) -> tuple[expr.Expr, ...]:
+        """[plant] g, f or f_model: one expression per state in the states and the named parameters,
+        these bound to their nominal values (the controller sees numbers; the text keeps the names)."""
+        return tuple(expr.bind(expr.parse(t, names, self.where(f"plant.{key}[{i + 1}]")), nominal)
+                     for i, t in enumerate(self.items(p, f"plant.{key}", key, n)))
+
 
     def rbf(self, t: dict, n: int) -> Rbf:
         nodes = self.integer(t, "rbf.nodes", "nodes", lo=1, hi=MAX_NODES)

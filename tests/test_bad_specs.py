@@ -118,6 +118,16 @@ CASES: list[tuple[dict[str, Any], str]] = [
     ({"plant.units": ["m", 3]}, "plant.units"),
     ({"plant.input_unit": 5}, "plant.input_unit"),
     ({"plant.input_unit": ["V"]}, "plant.input_unit"),
+    # [plant] f_model: checked like f (docs/designs.md)
+    ({"plant.f_model": ["x1"]}, "plant.f_model"),
+    ({"plant.f_model": "x1"}, "plant.f_model"),
+    ({"plant.f_model": ["x1 + x2", "0"]}, "plant.f_model[1]"),
+    ({"plant.f_model": ["x1", "y"]}, "plant.f_model[2]"),
+    ({"plant.f_model": ["x1", "sin("]}, "plant.f_model[2]"),
+    ({"plant.f_model": [True, "0"]}, "plant.f_model[1]"),
+    ({"plant.f_model": ["x1", "log(x1 - x1)"]}, "plant.f_model[2]"),
+    ({"plant.f_model": ["x1", "x2/x2"]}, "plant.f_model[2]"),
+    ({"plant.f_model": ["0*exp(x1)", "0"]}, "plant.f_model[1]"),
     # -- reference
     ({"reference.y_r": DELETE}, "reference.y_r"),
     ({"reference.y_r": True}, "reference.y_r"),
