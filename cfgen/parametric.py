@@ -5,7 +5,10 @@ parameters are SX symbols p (the spec's dataclasses hold them where they hold nu
 arithmetic takes either), so the printed C reads them from an array at run time. One call of
 the compiled `cfgen_tune_run(p, ...)` (templates/tune_loop.c.j2) runs a whole sampled-data
 closed loop in C: the controller's step, the runtime guard, the actuator clamp, and the plant by
-RK4, and returns the metrics the tuner's cost needs. The step is the product's own,
+RK4, and returns the metrics the tuner's cost needs. The plant is a scenario of the spec's
+uncertainty given as runtime data (`cfgen.campaign.loop.row`: the f scale, the sensor noise, the delay on
+u, the x(0) offsets, the plant parameters, the disturbance; `cfgen.campaign.loop.plant_function`), so the
+same compile serves every candidate on every scenario. The step is the product's own,
 `discretize.step_function` (euler or rk4, and the estimates' projection of [control] theta_max),
 with p as its first input: one code path, not a copy. The controller is the
 spec's design (`designs.build_controller`: its [design] compensation and reference, its state
@@ -13,7 +16,8 @@ layout); the reference input is what that design reads, y_r or r = (y_r, y_r'), 
 `Controller.reference_input`.
 
     loop = Loop(spec, "euler")
-    r = loop.run(loop.layout.values(spec), steps=20000)      # a Run: r.rms, r.peak_u, ...
+    r = loop.run(loop.layout.values(spec), 20.0)             # a Run: r.rms, r.peak_u, ... (nominal plant)
+    r = loop.run(p, 20.0, row=loop.row(scenario))             # one scenario of uncertainty.corners
     loop.jacobian(p)       # the continuous loop linearized at the initial state (theta frozen)
     loop.linear_block(p)   # A of the filters and the paper's compensation, for the dt limit
 
@@ -29,9 +33,7 @@ result with the spec's own integrator.
 from __future__ import annotations
 
 import ctypes
-import hashlib
 import math
-import subprocess
 import tempfile
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -40,16 +42,21 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from . import controller, cprint, designs, discretize, model
-from .binding import CFLAGS
+from . import controller, cprint, designs, discretize, model, toolchain
+from .campaign import loop as campaign_loop
+from .errors import SpecError
+from .limits import MAX_DELAY
 from .spec import Compensation, Filter, Spec, from_dict
 from .templating import environment
-from .toolchain import host_cc
+from .uncertainty import Scenario
 
 PER_STEP = ("filter.beta", "filter.gamma")
 CONTROL = ("control.k", "control.eps", "control.sigma", "control.h")
 METRICS = 11  # entries of cfgen_tune_run's out[]
 STATUS = {0: "completed", 1: "diverged", 2: "refused", 3: "u beyond bound"}
+# The search loop's flags: those of the binding (C99, no contraction, so the same bits as the product's
+# arithmetic) at -O1, which compiles a large order's kernels in a fraction of -O2's time (benchmarks/tune.py)
+FLAGS = ("-std=c99", "-O1", "-ffp-contract=off", "-fPIC", "-shared")
 
 
 @dataclass(frozen=True)
@@ -196,8 +203,8 @@ class Run:
         return STATUS.get(self.status, f"status {self.status}")
 
 
-_LIBS: dict[str, ctypes.CDLL] = {}  # compiled libraries of this process, by source hash
-_TMP = tempfile.TemporaryDirectory(prefix="cfgen-tune-")
+_LIBS: dict[str, ctypes.CDLL] = {}  # loaded libraries of this process, by path
+_TMP = tempfile.TemporaryDirectory(prefix="cfgen-tune-")  # toolchain.compile_shared's content-hash cache
 
 
 class Loop:
@@ -237,6 +244,7 @@ class Loop:
             fn, name, sig, "double", real, ins, outs, None, nm).text
         sig = "const double *p, const double *s, const double *x, const double *r"
         gains = ca.Function("gains", [numeric.x], [ca.vertcat(*numeric.g)], {"cse": True})
+        plant = campaign_loop.plant_function(spec)  # the plant that may be: parameters, f scale, disturbance
         ref = ctrl.reference_input
         gd, act = spec.guard, spec.actuator
         lit = lambda v: "INFINITY" if v == math.inf else "-INFINITY" if v == -math.inf else repr(float(v))  # noqa: E731
@@ -244,6 +252,8 @@ class Loop:
         x_hi = gd.x_max if gd.x_max is not None else (math.inf,) * n
         return environment().get_template("tune_loop.c.j2").render(
             name=spec.name, integrator=self.integrator, dt=repr(float(spec.codegen.dt)), np=self.layout.size,
+            npp=len(spec.plant.parameters), max_delay=MAX_DELAY,
+            np_names=", ".join(q.name for q in spec.plant.parameters) or "none",
             n=n, nw=ctrl.layout.size, nr=ctrl.nr, design=spec.design, x0=", ".join(map(lit, self.x0)),
             s0=", ".join(map(lit, self.s0)),
             x_lo=", ".join(map(lit, x_lo)), x_hi=", ".join(map(lit, x_hi)), g_floor=lit(gd.g_floor),
@@ -252,31 +262,36 @@ class Loop:
             output=kern(output, "output_kernel", f"{sig}, double *u", [lambda k: "*u"]),
             gains=kern(gains, "gains_kernel", "const double *x, double *g", [lambda k: f"g[{k}]"],
                        [lambda k: f"x[{k}]"], ("x",)),
-            plant=kern(ctrl.plant, "plant_kernel", "const double *x, double u, double *dx", [lambda k: f"dx[{k}]"],
-                       [lambda k: f"x[{k}]", lambda k: "u"], ("x", "u")),
+            plant=kern(plant, "plant_kernel", "const double *x, double u, double t, const double *q, double fscale, "
+                       "double dist, double *dx", [lambda k: f"dx[{k}]"],
+                       [lambda k: f"x[{k}]", lambda k: "u", lambda k: "t", lambda k: f"q[{k}]", lambda k: "fscale",
+                        lambda k: "dist"], ("x", "u", "t", "q", "fscale", "dist")),
             reference=kern(ref, "reference_kernel", "double t, double *r", [lambda k: f"r[{k}]"],
                            [lambda k: "t"], ("t",)))
 
     def _load(self):
-        key = hashlib.sha256(self.source.encode()).hexdigest()[:16]
-        if key not in _LIBS:
-            work = Path(_TMP.name)
-            src, lib = work / f"tune_{key}.c", work / f"libtune_{key}.so"
-            src.write_text(self.source)
-            cmd = [host_cc(), *CFLAGS, "-o", str(lib), str(src), "-lm"]
-            res = subprocess.run(cmd, capture_output=True, text=True)
-            if res.returncode != 0:
-                raise RuntimeError(f"compiling the parametric loop failed:\n{' '.join(cmd)}\n{res.stderr}")
-            _LIBS[key] = ctypes.CDLL(str(lib))
-        fn = _LIBS[key].cfgen_tune_run
+        """Compile (once per content, toolchain.compile_shared) and load the loop's library."""
+        work = Path(_TMP.name)
+        src = work / f"tune_{self.spec.name}.c"
+        src.write_text(self.source)  # the file's name is not in the hash; its content is
+        lib = str(toolchain.compile_shared([src], list(FLAGS), work))
+        if lib not in _LIBS:
+            _LIBS[lib] = ctypes.CDLL(lib)
+        fn = _LIBS[lib].cfgen_tune_run
         dp = ctypes.POINTER(ctypes.c_double)
-        fn.argtypes = [dp, ctypes.c_long, ctypes.c_double, ctypes.c_int, ctypes.c_double, ctypes.c_double, dp, dp]
+        fn.argtypes = [dp, dp, ctypes.c_long, ctypes.c_double, ctypes.c_int, ctypes.c_double, ctypes.c_double, dp,
+                       dp]
         fn.restype = ctypes.c_int
         return fn
 
+    def row(self, scenario: Scenario | None = None) -> np.ndarray:
+        """A scenario of the spec's uncertainty (the nominal plant when None) as the loop's row of doubles."""
+        return np.array(campaign_loop.row(self.spec, scenario or Scenario("nominal")), dtype=np.float64)
+
     def run(self, p: np.ndarray, duration: float, substeps: int = 10, x_bound: float = 1e6,
-            u_bound: float = math.inf, trajectory: bool = False) -> Run:
-        """The closed loop over `duration` s with parameters p (steps = round(duration / dt))."""
+            u_bound: float = math.inf, trajectory: bool = False, row: np.ndarray | None = None) -> Run:
+        """The closed loop over `duration` s with parameters p (steps = round(duration / dt)) on the plant of
+        `row` (`Loop.row`; None: the nominal plant)."""
         steps = int(round(duration / float(self.spec.codegen.dt)))
         pa = np.ascontiguousarray(p, dtype=np.float64)
         if pa.shape != (self.layout.size,):
@@ -284,8 +299,10 @@ class Loop:
         out = np.zeros(METRICS)
         traj = np.full((steps + 1, self.spec.n + 1), np.nan) if trajectory else None
         dp = ctypes.POINTER(ctypes.c_double)
-        self._run(pa.ctypes.data_as(dp), steps, duration / 2, substeps, x_bound, u_bound, out.ctypes.data_as(dp),
-                  traj.ctypes.data_as(dp) if traj is not None else None)
+        ra = np.ascontiguousarray(self.row() if row is None else row, dtype=np.float64)
+        if self._run(pa.ctypes.data_as(dp), ra.ctypes.data_as(dp), steps, duration / 2, substeps, x_bound, u_bound,
+                     out.ctypes.data_as(dp), traj.ctypes.data_as(dp) if traj is not None else None) < 0:
+            raise SpecError("[uncertainty] delay", f"a scenario's delay is outside 0..{MAX_DELAY} samples")
         done = int(out[1])
         f = [float(v) for v in out]
         return Run(int(f[0]), done, f[2], f[3], f[4], f[5], f[6], f[7], int(f[8]), f[9], f[10],
