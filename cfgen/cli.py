@@ -146,6 +146,9 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--duration", type=float, default=20.0, help="closed-loop run, seconds (default 20)")
     t.add_argument("--u-weight", type=float, default=1e-3, metavar="W", help="weight of peak|u| (default 0.001)")
     t.add_argument("--keep-design", action="store_true", help="keep the spec's design options; tune numbers only")
+    t.add_argument("--nominal", action="store_true", help="score the nominal plant only (default: every corner of "
+                   "the spec's [uncertainty], the worst case, with a robust verdict: exit status 3 when the tuned "
+                   "loop does not track within its tolerance under every scenario)")
     t.add_argument("--jobs", type=int, metavar="J", help="parallel C loops (default: 2 or the CPU count)")
     t.add_argument("--force", action="store_true", help="overwrite --out if it exists")
     t.add_argument("--max-work", **work)
@@ -316,23 +319,26 @@ def cmd_check(args) -> int:
 def cmd_tune(args) -> int:
     from . import tune
 
-    work = budget.tune_work(specmod.load(args.spec), args.duration, args.evaluations)
+    sp = specmod.load(args.spec)
+    runs = len(tune.scenarios(sp, args.duration, not args.nominal))  # compiled loops per evaluation
+    work = budget.tune_work(sp, args.duration, args.evaluations * runs)
     with budget.within(work, args.max_work):
         out, conf, prob = tune.tune_file(args.spec, args.out, args.u_max, args.budget, args.evaluations, args.seed,
                                          args.starts, args.duration, args.keep_design, args.u_weight, args.force,
-                                         args.jobs)
+                                         args.jobs, robust=not args.nominal)
     ref = conf.reference
     print(f"cfgen: tuned {tune.comment_text(str(args.spec))} -> {tune.comment_text(str(args.out))} "
-          f"({out.evaluations} evaluations, stopped by {out.stopped_by})")
+          f"({out.evaluations} evaluations, {out.loops} closed loops, stopped by {out.stopped_by})")
     print(f"  {tune.cost_text(prob)}")
     print(f"  the spec's own ({out.designs[0]}): {out.own.summary()}")
     print(f"  tuned ({conf.design}): {conf.evaluation.summary()}; {conf.rightmost}")
     print(f"  reference:      rms {ref['rms_error_2nd_half']:.4g}, peak {ref['peak_abs_error_2nd_half']:.4g}, "
           f"peak|u| {ref['peak_abs_u']:.4g} ({conf.spec.codegen.integrator}, sampled at dt)")
-    for line in tune.notes(out, conf):
+    for line in tune.notes(out, conf, prob):
         print(f"  {line}")
     print(f"  wrote {tune.comment_text(str(args.out))}")
-    return 0
+    rv = tune.robust_verdict(prob, conf.evaluation)
+    return tune.NOT_TRACKED if rv is not None and not rv.tracks else 0
 
 
 def cmd_prove(args) -> int:

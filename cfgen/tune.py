@@ -1,8 +1,13 @@
 """`cfgen tune`: search a spec's parameters for a closed loop that tracks within its actuator.
 
-The cost of a candidate (stated in the output file, docs/tuning.md):
+The cost of a candidate (stated in the output file, docs/tuning.md) on one scenario of the plant:
 
     cost = rms_2nd_half + w_u * peak|u| / u_ref
+
+and, in a robust tune (the default), the worst of it over the scenarios of the spec's uncertainty
+(`tunescore.scenarios`: the corners of [uncertainty]), every constraint below holding in every scenario;
+the tune ends with a robust verdict (`robust_verdict`: within tolerance x amplitude under every
+scenario, or not: exit status NOT_TRACKED = 3). --nominal scores the nominal plant alone.
 
 rms_2nd_half: RMS of y - y_r over the samples t_k >= duration/2 of the sampled-data loop at the
 spec's dt; peak|u|: the largest |u| over the whole run; u_ref: the actuator bound max(|u_min|,
@@ -53,75 +58,18 @@ from typing import Any
 
 import numpy as np
 
-from . import parametric
+from . import parametric, tunescore
+from .campaign import loop as campaign_loop
 from .errors import SpecError
-from .limits import narrow_width
-from .spec import COMPENSATIONS, REFERENCES, THETA_MAX_WEIGHTS, Spec, from_dict  # the [design] options searched
+from .spec import Spec
 from .tunefile import api_changes, check_out, comment_text, tuned_dict, unread, write_atomic
-from .tunespace import DIGITS, Space, round_sig  # noqa: F401 (part of this module's API)
+from .tunescore import NOT_TRACKED, Evaluation, Scenarios, dt_failure, rbf_overlap, scenarios  # noqa: F401
+from .tunespace import DIGITS, Space, design_choices, label, round_sig, rule_point, unused, with_network  # noqa: F401
 
 W_U = 1e-3  # default weight of peak|u| / u_ref in the cost
 SIGMA0 = 0.3  # CMA-ES initial step, in scaled units (decades)
 X_BOUND = 1e4  # |x_i| above X_BOUND * max(1, |x0|, |rbf range|) counts as diverged
 MARGIN = 1e-9  # an eigenvalue with real part above -MARGIN * max(1, |lambda|) is not stable
-
-
-def label(spec: Spec) -> str:
-    """The design options of a spec as one word: "standard/exact", "paper/filter/weights"."""
-    tail = "" if spec.design.network == "norm" else f"/{spec.design.network}"
-    return f"{spec.design.compensation}/{spec.design.reference}{tail}"
-
-
-def with_network(spec: Spec, network: str) -> Spec:
-    """The spec with another [design] network, validated: [initial] theta zeros (the shape differs) and,
-    going from weights to norm, the weights' default theta_max dropped (norm's default is no bound)."""
-    if spec.design.network == network:
-        return spec
-    d = spec.to_dict()
-    d.setdefault("design", {})["network"] = network
-    d.get("initial", {}).pop("theta", None)
-    if network == "norm" and spec.control.theta_max == (THETA_MAX_WEIGHTS,) * spec.n:
-        d["control"].pop("theta_max", None)
-    return from_dict(d, source=spec.source)
-
-
-def design_choices(spec: Spec, keep_design: bool) -> list[tuple[str, Spec]]:
-    """The designs searched, as (label, the spec with that design): the spec's own first, then the other
-    combinations of COMPENSATIONS x REFERENCES with network = "norm" in order, and "paper/filter/weights"
-    (the spec's own only, with --keep-design). network = "weights" is implemented with the paper's
-    compensation and filter only (spec.py refuses the others); it is left out when that spec is not valid."""
-    if keep_design:
-        return [(label(spec), spec)]
-    own = (spec.design.compensation, spec.design.reference, spec.design.network)
-    norm = with_network(spec, "norm")
-    out = [(label(spec), spec)]
-    for c in COMPENSATIONS:
-        for r in REFERENCES:
-            if (c, r, "norm") != own:
-                sp = replace(norm, design=replace(norm.design, compensation=c, reference=r))
-                if c != "standard":  # [initial] xi is the standard compensation's state
-                    sp = replace(sp, initial=replace(sp.initial, xi=None))
-                out.append((label(sp), sp))
-    if own != ("paper", "filter", "weights"):
-        try:
-            sp = with_network(replace(spec, design=replace(spec.design, compensation="paper", reference="filter"),
-                                      initial=replace(spec.initial, xi=None)),
-                              "weights")
-        except SpecError:  # e.g. beyond the generation budget with the weights' larger state: not an arm
-            return out
-        out.append((label(sp), sp))
-    return out
-
-
-def unused(spec: Spec) -> set[str]:
-    """Parameters the spec's design does not read, as "key[i]": they stay at the spec's values."""
-    out = set() if spec.design.compensation == "paper" else {"compensation.a[0]", "compensation.b[0]",
-                                                              "compensation.c[0]"}
-    if spec.design.reference == "exact":
-        out |= {"filter.beta[0]", "filter.gamma[0]"}
-    if spec.design.network == "weights":  # the weights' laws have no eps_i
-        out |= {f"control.eps[{i}]" for i in range(spec.n)}
-    return out
 
 
 def absorbs_saturation(spec: Spec) -> bool:
@@ -140,48 +88,6 @@ def refuse_unsupported(spec: Spec) -> None:
 
 
 # -- one candidate -----------------------------------------------------------------------------
-@dataclass(frozen=True)
-class Evaluation:
-    p: np.ndarray
-    cost: float
-    feasible: bool
-    reason: str  # "" when feasible, else the first failed constraint
-    run: parametric.Run | None = None
-    rightmost: float = math.nan  # largest real part of the linearized loop
-
-    def summary(self) -> str:
-        if self.run is None or not self.run.completed:
-            return f"cost {self.cost:.6g} ({self.reason})"
-        r = self.run
-        tail = "" if self.feasible else f"; {self.reason}"
-        return f"cost {self.cost:.6g} (rms {r.rms:.4g}, peak {r.peak:.4g}, peak|u| {r.peak_u:.4g}{tail})"
-
-
-def _amplification(z: np.ndarray, method: str) -> np.ndarray:
-    return np.abs(1 + z) if method == "euler" else np.abs(1 + z + z**2 / 2 + z**3 / 6 + z**4 / 24)
-
-
-def dt_failure(eigs: np.ndarray, sigma: np.ndarray, dt: float, integrators: tuple[str, ...]) -> float:
-    """0 when every integrator is stable at dt, else the worst |R(dt lambda)| - 1 (> 0)."""
-    worst = 0.0
-    for integ in integrators:
-        method = "euler" if integ in ("euler", "zoh-euler") else "rk4"
-        lam = -np.asarray(sigma, dtype=complex) if integ.startswith("zoh-") else np.concatenate([eigs, -sigma])
-        lam = lam[lam != 0]
-        if lam.size:
-            worst = max(worst, float(np.max(_amplification(dt * lam, method))) - 1.0 + 1e-15)
-    return max(worst, 0.0) if worst > 0 else 0.0
-
-
-def rbf_overlap(layout: parametric.Layout, p: np.ndarray, nodes: int) -> bool:
-    """The ranges of p ordered (lo < hi) and its widths overlapping as spec.py accepts them
-    (limits.narrow_width)."""
-    cw = [layout.coordinate(p, k) for k in range(layout.n)]
-    if not all(hi > lo for _, lo, hi in cw):
-        return False
-    return narrow_width([w for w, _, _ in cw], [(hi - lo) / (nodes - 1) for _, lo, hi in cw]) is None
-
-
 @dataclass
 class Problem:
     """A spec, its parametric loop and the cost's settings."""
@@ -195,6 +101,22 @@ class Problem:
     u_ref: float = 1.0
     x_bound: float = 1e6
     integrators: tuple[str, ...] = ()
+    scen: Scenarios | None = None  # the plants a candidate is scored on (None: the nominal alone)
+    substeps: int = 10  # RK4 sub-steps of the plant per sample (the reference's 10; cfgen robust's 4 when robust)
+    hard: int = 0  # the scenario that set the cost of the last best candidate: run first after the nominal
+    loops: int = 0  # closed loops run so far (an evaluation runs one per scenario, fewer when it stops early)
+
+    @property
+    def rows(self) -> tuple[np.ndarray | None, ...]:
+        return self.scen.rows if self.scen is not None else (None,)
+
+    def label(self, j: int) -> str:
+        return self.scen.labels[j] if self.scen is not None else "nominal"
+
+    def hardest(self, ev: Evaluation) -> int:
+        """The index of the scenario that set ev's cost (the nominal's, 0, when unknown)."""
+        labels = self.scen.labels if self.scen is not None else ()
+        return labels.index(ev.worst) if ev.worst in labels else 0
 
     @property
     def bounded(self) -> bool:
@@ -226,8 +148,21 @@ class Problem:
         del n
         return Evaluation(p, math.nan, True, "", None, right)
 
-    def finish(self, pre: Evaluation, run: parametric.Run) -> Evaluation:
-        """The cost of a candidate that passed `screen`, from its C run."""
+    def finish(self, pre: Evaluation, by: dict[int, parametric.Run]) -> Evaluation:
+        """The cost of a candidate that passed `screen`, from its C runs (the scenarios in order, as far as they
+        were run): the worst scenario's, every constraint holding in every scenario; when one fails, the
+        largest cost of those that fail (named by their scenario). `by`: the runs by scenario index."""
+        order = sorted(by)
+        evs = {j: self.finish_one(pre, by[j]) for j in order}
+        bad = [j for j in order if not evs[j].feasible]
+        j = max(bad or order, key=lambda i: (evs[i].cost, -i))
+        e = evs[j]
+        reason = e.reason if e.feasible or self.scen is None or len(self.scen) == 1 else \
+            f"{self.label(j)}: {e.reason}"
+        return replace(e, reason=reason, run=by[order[0]], runs=tuple(by[i] for i in order), worst=self.label(j))
+
+    def finish_one(self, pre: Evaluation, run: parametric.Run) -> Evaluation:
+        """The cost of a candidate that passed `screen`, from one C run."""
         p, steps = pre.p, int(round(self.duration / float(self.spec.codegen.dt)))
         if not run.completed:
             return Evaluation(p, 1e2 + 1.0 - run.samples / (steps + 1), False, f"C loop {run.what}", run,
@@ -246,23 +181,49 @@ class Problem:
         """|alpha_n| at which a run is stopped (hopelessly infeasible; never when only the applied u counts)."""
         return 100.0 * max(abs(self.u_lo), abs(self.u_hi)) if self.bounded and not self.absorbs else 1e12
 
-    def evaluate_many(self, ps: list[np.ndarray], pool: ThreadPoolExecutor) -> list[Evaluation]:
-        """Screen in order, run the C loops in parallel (ctypes releases the GIL); same results at any pool size."""
+    def _runs(self, pairs: list[tuple[np.ndarray, int]], pool: ThreadPoolExecutor) -> list[parametric.Run]:
+        rows = self.rows
+        self.loops += len(pairs)
+        return list(pool.map(lambda q: self.loop.run(q[0], self.duration, self.substeps, x_bound=self.x_bound,
+                                                     u_bound=self.u_stop(), row=rows[q[1]]), pairs))
+
+    def _stage(self, pre: list[Evaluation | None], ps: list[np.ndarray], todo: list[int], js: list[int],
+               runs: dict[int, dict[int, parametric.Run]], pool: ThreadPoolExecutor) -> list[int]:
+        """Run scenarios js of the candidates todo (into runs); those still feasible in every scenario run."""
+        pairs = [(i, j) for i in todo for j in js if j not in runs.setdefault(i, {})]
+        for (i, j), r in zip(pairs, self._runs([(ps[i], j) for i, j in pairs], pool), strict=True):
+            runs[i][j] = r
+        return [i for i in todo if self.finish(pre[i], runs[i]).feasible]  # type: ignore[arg-type]
+
+    def evaluate_many(self, ps: list[np.ndarray], pool: ThreadPoolExecutor,
+                      bound: float = math.inf) -> list[Evaluation]:
+        """Screen in order, run the C loops in parallel (ctypes releases the GIL); same results at any pool size.
+        The nominal scenario and the `hard` one first: a candidate that fails either is not run on the others
+        (it is infeasible), nor one whose cost there is at least `bound` (the least cost its arm has seen: its
+        worst case is no smaller, so it cannot improve on it; its cost is that lower bound, and it is marked
+        "not scored on every scenario" so that it is never chosen)."""
         pre = [self.screen(p) for p in ps]
         todo = [i for i, e in enumerate(pre) if e is not None and e.feasible]
-        runs = pool.map(lambda i: self.loop.run(ps[i], self.duration, x_bound=self.x_bound, u_bound=self.u_stop()),
-                        todo)
-        out = list(pre)
-        for i, run in zip(todo, runs, strict=True):
-            out[i] = self.finish(pre[i], run)  # type: ignore[arg-type]
-        return out  # type: ignore[return-value]
+        runs: dict[int, dict[int, parametric.Run]] = {}
+        more = self._stage(pre, ps, todo, [0], runs, pool)
+        more = self._stage(pre, ps, more, [self.hard], runs, pool)
+        more = [i for i in more if self.finish(pre[i], runs[i]).cost < bound]  # type: ignore[arg-type]
+        self._stage(pre, ps, more, list(range(len(self.rows))), runs, pool)
+        out: list[Evaluation] = []
+        for i, e in enumerate(pre):
+            if i in runs:
+                e = self.finish(e, runs[i])  # type: ignore[arg-type]
+                if e.feasible and len(runs[i]) < len(self.rows):
+                    e = replace(e, feasible=False, reason=f"not scored on every scenario (cost at least {e.cost:.4g})")
+            out.append(e)  # type: ignore[arg-type]
+        return out
 
 
 def problem(spec: Spec, duration: float, u_max: float | None, w_u: float = W_U,
-            u_ref: float | None = None) -> Problem:
+            u_ref: float | None = None, robust: bool = False) -> Problem:
     """The tuning problem of a spec with its design: its loop (euler for euler and zoh-euler, rk4 for
-    rk4 and zoh-rk4) and cost (u_ref: given, so that the costs of several designs compare, else as the
-    module states)."""
+    rk4 and zoh-rk4), its scenarios (the corners of its uncertainty when robust, else the nominal plant)
+    and cost (u_ref: given, so that the costs of several designs compare, else as the module states)."""
     integ = spec.codegen.integrator
     tuning = "euler" if integ in ("euler", "zoh-euler") else "rk4"  # the explicit method of the same order
     loop = parametric.Loop(spec, tuning)
@@ -271,7 +232,8 @@ def problem(spec: Spec, duration: float, u_max: float | None, w_u: float = W_U,
         lo, hi = max(lo, -u_max), min(hi, u_max)
     rb = spec.rbf.range_values() or (0.0, 0.0)
     scale = max(1.0, *(abs(v) for v in spec.initial.x), *(abs(v) for v in rb))
-    prob = Problem(spec, loop, duration, lo, hi, w_u, 1.0, X_BOUND * scale, tuple(dict.fromkeys((integ, tuning))))
+    prob = Problem(spec, loop, duration, lo, hi, w_u, 1.0, X_BOUND * scale, tuple(dict.fromkeys((integ, tuning))),
+                   scenarios(spec, duration, robust), campaign_loop.SUBSTEPS if robust else 10)
     if prob.bounded:
         prob.u_ref = max(abs(v) for v in (lo, hi) if math.isfinite(v))
     elif u_ref is not None:
@@ -296,6 +258,7 @@ class Outcome:
     designs: tuple[str, ...] = ()  # the designs searched
     rounds: list[str] = field(default_factory=list)  # what each round of successive halving kept
     spec: Spec | None = None  # the spec as given (its own parameters and design)
+    loops: int = 0  # closed loops run by the search (evaluations x scenarios, less what stopped early)
 
 
 @dataclass
@@ -313,6 +276,7 @@ class Arm:
     best_y: np.ndarray | None = None
     restarts: int = 0
     es: Any = None
+    ruled: bool = False  # start 1 is cfgen's design rule
 
     def strategy(self) -> Any:
         """The arm's CMA-ES, made anew (from its best point so far) when the last one stopped."""
@@ -328,24 +292,32 @@ class Arm:
 
     @property
     def name(self) -> str:
-        return f"{self.design} from {'the spec' if self.start == 0 else f'random point {self.start}'}"
+        if self.start == 0:
+            return f"{self.design} from the spec"
+        return f"{self.design} from " + ("the design rule" if self.ruled and self.start == 1
+                                         else f"random point {self.start}")
 
 
 def search(spec: Spec, duration: float = 20.0, u_max: float | None = None, evaluations: int = 1500,
            seconds: float | None = None, seed: int = 1, starts: int = 3, keep_design: bool = False, w_u: float = W_U,
-           jobs: int | None = None, log: Callable[[str], None] | None = None) -> tuple[Outcome, dict[str, Problem]]:
+           jobs: int | None = None, log: Callable[[str], None] | None = None,
+           robust: bool = True) -> tuple[Outcome, dict[str, Problem]]:
     """Minimize the cost over designs x starts by successive halving; stop at `evaluations` (deterministic)
-    or, when given, `seconds` (not reproducible)."""
+    or, when given, `seconds` (not reproducible). Robust: every candidate scored on the corners of the spec's
+    uncertainty, and the second start is cfgen's own design rule for the spec's order (`rule_point`)."""
     say = log or (lambda s: print(f"cfgen: tune: {s}", file=sys.stderr, flush=True))
     refuse_unsupported(spec)
     t0 = time.monotonic()
     choices = design_choices(spec, keep_design)
     own_name, own_spec = choices[0]
-    problems = {own_name: problem(own_spec, duration, u_max, w_u)}
+    problems = {own_name: problem(own_spec, duration, u_max, w_u, robust=robust)}
     for name, sp in choices[1:]:
-        problems[name] = problem(sp, duration, u_max, w_u, problems[own_name].u_ref)
+        problems[name] = problem(sp, duration, u_max, w_u, problems[own_name].u_ref, robust)
+    sc = problems[own_name].scen
+    assert sc is not None
     say(f"{len(choices)} design{'s' if len(choices) > 1 else ''} ({', '.join(problems)}) x {starts} "
-        f"start{'s' if starts > 1 else ''}, compiled in {time.monotonic() - t0:.1f} s")
+        f"start{'s' if starts > 1 else ''} x {len(sc)} scenario{'s' if len(sc) > 1 else ''} "
+        f"({', '.join(sc.labels)}), compiled in {time.monotonic() - t0:.1f} s")
     pool = ThreadPoolExecutor(max_workers=max(1, jobs or min(2, os.cpu_count() or 1)))
     first = problems[own_name]
     own = first.evaluate_many([first.loop.layout.values(spec)], pool)[0]
@@ -355,13 +327,17 @@ def search(spec: Spec, duration: float = 20.0, u_max: float | None = None, evalu
     feasible: list[tuple[float, int, Evaluation, str]] = [(own.cost, 0, own, own_name)] if own.feasible else []
     rng = np.random.default_rng(seed)
     full = Space(spec, first.loop.layout)  # every coordinate: the random starts, shared by the designs
-    points = [full.y0] + [rng.uniform(full.lower + (full.upper - full.lower) / 4,
-                                      full.upper - (full.upper - full.lower) / 4) for _ in range(starts - 1)]
+    ruled = robust and starts > 1  # the design rule is the second start
+    points = [full.y0] + ([full.pick(full.to_y(rule_point(spec, first.loop.layout, sc.center, sc.amplitude)))]
+                          if ruled else [])
+    points += [rng.uniform(full.lower + (full.upper - full.lower) / 4, full.upper - (full.upper - full.lower) / 4)
+               for _ in range(starts - len(points))]
     arms: list[Arm] = []
     for s, y in enumerate(points):
         for name, sp in choices:
             space = Space(spec, first.loop.layout, unused(sp))
-            arms.append(Arm(len(arms), name, s, problems[name], space, space.pick(y), seed * 1000 + len(arms) + 1))
+            arms.append(Arm(len(arms), name, s, problems[name], space, space.pick(y), seed * 1000 + len(arms) + 1,
+                            ruled=ruled))
     rounds = math.ceil(math.log2(len(arms))) + 1
     alive, kept = list(arms), []
     for rnd in range(rounds):
@@ -379,11 +355,12 @@ def search(spec: Spec, duration: float = 20.0, u_max: float | None = None, evalu
                     break
                 es = arm.strategy()
                 ys = es.ask()[: min(allot - spent, evaluations - used)]
-                evs = arm.prob.evaluate_many([arm.space.to_p(y) for y in ys], pool)
+                evs = arm.prob.evaluate_many([arm.space.to_p(y) for y in ys], pool, arm.best)
                 for y, e in zip(ys, evs, strict=True):
                     order += 1
                     if e.cost < arm.best:
                         arm.best, arm.best_y = e.cost, np.asarray(y, dtype=float)
+                        arm.prob.hard = arm.prob.hardest(e)
                     if e.feasible:
                         feasible.append((e.cost, order, e, arm.design))
                         if best is None or e.cost < best[0].cost:
@@ -409,13 +386,14 @@ def search(spec: Spec, duration: float = 20.0, u_max: float | None = None, evalu
                         f"evaluations (the spec's own: {own.reason}); raise --evaluations, relax --u-max, or "
                         "start from a spec whose loop is stable")
     feasible.sort(key=lambda t: (t[0], t[1]))
-    return Outcome(best[0], own, best[1], used, stopped, starts, seed, feasible, tuple(problems), kept, spec), problems
+    loops = sum(p.loops for p in problems.values())
+    return (Outcome(best[0], own, best[1], used, stopped, starts, seed, feasible, tuple(problems), kept, spec, loops),
+            problems)
 
 
 def report_values(out: Outcome) -> dict[str, Any]:
-    r = out.best.run
-    assert r is not None
-    return {"cost": out.best.cost, "rms_2nd_half": r.rms, "peak_2nd_half": r.peak, "peak_abs_u": r.peak_u,
+    b = out.best
+    return {"cost": b.cost, "rms_2nd_half": b.rms, "peak_2nd_half": b.peak, "peak_abs_u": b.peak_u,
             "rightmost_eigenvalue": out.best.rightmost, "evaluations": out.evaluations, "seed": out.seed}
 
 
@@ -475,7 +453,7 @@ def confirmation_ranks(count: int, tries: int = 3) -> list[int]:
 
 def tracks_no_worse(ev: Evaluation, own: Evaluation) -> bool:
     """ev's rms_2nd_half is at most the spec's own; any, when the spec's own is not feasible (it cannot be kept)."""
-    return not own.feasible or (ev.run is not None and own.run is not None and ev.run.rms <= own.run.rms)
+    return not own.feasible or (ev.run is not None and own.run is not None and ev.rms <= own.rms)
 
 
 def candidates(out: Outcome) -> list[tuple[float, int, Evaluation, str]]:
@@ -501,9 +479,12 @@ def confirm_best(problems: dict[str, Problem], out: Outcome, tries: int = 3) -> 
 
 
 def cost_text(prob: Problem) -> str:
-    return (f"cost = rms_2nd_half + {prob.w_u:g} * peak|u| / {prob.u_ref:.6g}, rms_2nd_half = RMS of y - y_r "
-            f"over t >= {prob.duration / 2:g} s of a {prob.duration:g} s run (sampled loop, dt = "
-            f"{prob.spec.codegen.dt:g} s), peak|u| over the whole run")
+    sc = prob.scen
+    one = f"rms_2nd_half + {prob.w_u:g} * peak|u| / {prob.u_ref:.6g}"
+    head = f"cost = {one}" if sc is None or len(sc) == 1 else \
+        f"cost = the worst over {len(sc)} scenarios ({', '.join(sc.labels)}) of {one}"
+    return (f"{head}, rms_2nd_half = RMS of y - y_r over t >= {prob.duration / 2:g} s of a {prob.duration:g} s run "
+            f"(sampled loop, dt = {prob.spec.codegen.dt:g} s), peak|u| over the whole run")
 
 
 def constraints_text(prob: Problem) -> str:
@@ -511,8 +492,9 @@ def constraints_text(prob: Problem) -> str:
         else "commanded, before clamping"
     u = f"{prob.u_lo:g} <= u <= {prob.u_hi:g} at every sample ({which})" if prob.bounded \
         else "no bound on u (only its weight)"
-    return (f"{u}; {' and '.join(prob.integrators)} stable at dt on the linear blocks; the loop linearized at "
-            f"the initial state stable; no refused sample; |x| < {prob.x_bound:g}")
+    every = " in every scenario" if prob.scen is not None and len(prob.scen) > 1 else ""
+    return (f"{u}{every}; {' and '.join(prob.integrators)} stable at dt on the linear blocks; the loop linearized "
+            f"at the initial state stable; no refused sample; |x| < {prob.x_bound:g}{every}")
 
 
 def _m(v: Any) -> str:
@@ -524,7 +506,17 @@ def figures(ev: Evaluation) -> str:
     r = ev.run
     if r is None or not r.completed:
         return f"no figures ({ev.reason})"
-    return f"rms_2nd_half {r.rms:.6g}, peak_2nd_half {r.peak:.6g}, peak|u| {r.peak_u:.6g}"
+    worst = f" (the worst of {len(ev.runs)} scenarios)" if len(ev.runs) > 1 else ""
+    return f"rms_2nd_half {ev.rms:.6g}, peak_2nd_half {ev.peak:.6g}, peak|u| {ev.peak_u:.6g}{worst}"
+
+
+def robust_verdict(prob: Problem, ev: Evaluation) -> tunescore.Verdict | None:
+    """Whether the candidate tracks within tolerance x amplitude under every scenario (None: a nominal tune)."""
+    sc = prob.scen
+    if sc is None or not sc.robust:
+        return None
+    return tunescore.verdict(sc, ev.feasible, ev.reason or "no figures", [r.peak for r in ev.runs],
+                             [r.rms for r in ev.runs])
 
 
 def verdict(out: Outcome, conf: Confirmation) -> str:
@@ -537,16 +529,20 @@ def verdict(out: Outcome, conf: Confirmation) -> str:
                 f"{out.evaluations} evaluations tracks better within the constraints, so the spec's own are kept")
     if own.run is None or not own.run.completed:
         return f"the spec's own loop fails ({own.reason}); the tuned one meets the constraints"
-    a, b = own.run.rms, r.rms
+    a, b = own.rms, conf.evaluation.rms
     how = "better than" if b < a else "as well as" if b == a else "worse than"
     tail = "" if own.feasible else f", which breaks the constraints ({own.reason})"
     return f"the tuned loop tracks {how} the spec's own: rms_2nd_half {a:.6g} -> {b:.6g}{tail}"
 
 
-def notes(out: Outcome, conf: Confirmation) -> list[str]:
-    """What the command's output and the file's comments say beside the figures: the verdict, how the C API
-    differs from the spec's own build, the keys the design does not read."""
+def notes(out: Outcome, conf: Confirmation, prob: Problem | None = None) -> list[str]:
+    """What the command's output and the file's comments say beside the figures: the verdict, the robust
+    verdict (with prob, of a robust tune), how the C API differs from the spec's own build, the keys the
+    design does not read."""
     lines = [f"Verdict: {verdict(out, conf)}."]
+    rv = robust_verdict(prob, conf.evaluation) if prob is not None else None
+    if rv is not None:
+        lines.append(f"Robust verdict: {rv.text}.")
     lines += [f"The C API changes: {c}." for c in api_changes(out.spec or conf.spec, conf.spec)]
     if unread(conf.spec):
         lines.append(f"Not read by design {conf.design} (kept: the spec requires them): "
@@ -573,7 +569,7 @@ def render(source: str, prob: Problem, out: Outcome, conf: Confirmation) -> str:
         f"# Reference (cfgen.reference, sampled at dt, {spec.codegen.integrator}): rms_2nd_half "
         f"{_m(ref['rms_error_2nd_half'])}, peak_2nd_half {_m(ref['peak_abs_error_2nd_half'])}, "
         f"peak|u| {_m(ref['peak_abs_u'])}; {spec.codegen.integrator} dt limit {conf.dt_limit:.4g} s.",
-        *(f"# {line}" for line in notes(out, conf)),
+        *(f"# {line}" for line in notes(out, conf, prob)),
     ]
     if prob.bounded and not spec.actuator.limited:
         lines.append("# The bound on u came from --u-max; the spec has no [actuator] section, so the generated C "
@@ -584,8 +580,10 @@ def render(source: str, prob: Problem, out: Outcome, conf: Confirmation) -> str:
 def tune_file(spec_path: Path, out_path: Path, u_max: float | None = None, seconds: float | None = None,
               evaluations: int = 1500, seed: int = 1, starts: int = 3, duration: float = 20.0,
               keep_design: bool = False, w_u: float = W_U, force: bool = False, jobs: int | None = None,
-              log: Callable[[str], None] | None = None) -> tuple[Outcome, Confirmation, Problem]:
-    """`cfgen tune`: search, confirm, write the tuned spec to out_path (atomically)."""
+              log: Callable[[str], None] | None = None,
+              robust: bool = True) -> tuple[Outcome, Confirmation, Problem]:
+    """`cfgen tune`: search, confirm, write the tuned spec to out_path (atomically). Robust (the default):
+    scored on the corners of the spec's uncertainty, with a robust verdict (`robust_verdict`)."""
     from . import spec as specmod
 
     if u_max is not None and not (math.isfinite(u_max) and u_max > 0):
@@ -599,7 +597,8 @@ def tune_file(spec_path: Path, out_path: Path, u_max: float | None = None, secon
         raise SpecError("--u-weight", f"must be >= 0, got {w_u:g}")
     check_out(out_path, force)
     sp = specmod.load(spec_path)
-    out, problems = search(sp, duration, u_max, evaluations, seconds, seed, starts, keep_design, w_u, jobs, log)
+    out, problems = search(sp, duration, u_max, evaluations, seconds, seed, starts, keep_design, w_u, jobs, log,
+                           robust)
     conf = confirm_best(problems, out)
     prob = problems[conf.design]
     write_atomic(out_path, render(str(spec_path), prob, out, conf), force)

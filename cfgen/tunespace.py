@@ -1,25 +1,86 @@
 """The search space of `cfgen tune`: scaled coordinates y <-> the parameter vector p of a
 `parametric.Layout` (docs/tuning.md, "What it searches"): positive parameters in decades around
 the spec's value within cfgen's accepted ranges, a and b on a zero plateau then in decades, each
-RBF range as its center and half-span; every number rounded to DIGITS significant digits."""
+RBF range as its center and half-span; every number rounded to DIGITS significant digits. The design
+options are a categorical choice beside it (`design_choices`), and the starts include cfgen's own design
+rule for the spec's order (`rule_point`)."""
 
 from __future__ import annotations
 
 import math
 from collections.abc import Collection
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-from . import parametric
+from . import family, parametric
+from .errors import SpecError
 from .limits import RANGES
-from .spec import Spec
+from .spec import COMPENSATIONS, REFERENCES, THETA_MAX_WEIGHTS, Spec, from_dict  # the [design] options searched
 
 DIGITS = 6  # significant digits of every tuned number
 
 
 def round_sig(v: float, digits: int = DIGITS) -> float:
     return 0.0 if v == 0 else float(f"{v:.{digits}g}")
+
+
+def label(spec: Spec) -> str:
+    """The design options of a spec as one word: "standard/exact", "paper/filter/weights"."""
+    tail = "" if spec.design.network == "norm" else f"/{spec.design.network}"
+    return f"{spec.design.compensation}/{spec.design.reference}{tail}"
+
+
+def with_network(spec: Spec, network: str) -> Spec:
+    """The spec with another [design] network, validated: [initial] theta zeros (the shape differs) and,
+    going from weights to norm, the weights' default theta_max dropped (norm's default is no bound)."""
+    if spec.design.network == network:
+        return spec
+    d = spec.to_dict()
+    d.setdefault("design", {})["network"] = network
+    d.get("initial", {}).pop("theta", None)
+    if network == "norm" and spec.control.theta_max == (THETA_MAX_WEIGHTS,) * spec.n:
+        d["control"].pop("theta_max", None)
+    return from_dict(d, source=spec.source)
+
+
+def design_choices(spec: Spec, keep_design: bool) -> list[tuple[str, Spec]]:
+    """The designs searched, as (label, the spec with that design): the spec's own first, then the other
+    combinations of COMPENSATIONS x REFERENCES with network = "norm" in order, and "paper/filter/weights"
+    (the spec's own only, with --keep-design). network = "weights" is implemented with the paper's
+    compensation and filter only (spec.py refuses the others); it is left out when that spec is not valid."""
+    if keep_design:
+        return [(label(spec), spec)]
+    own = (spec.design.compensation, spec.design.reference, spec.design.network)
+    norm = with_network(spec, "norm")
+    out = [(label(spec), spec)]
+    for c in COMPENSATIONS:
+        for r in REFERENCES:
+            if (c, r, "norm") != own:
+                sp = replace(norm, design=replace(norm.design, compensation=c, reference=r))
+                if c != "standard":  # [initial] xi is the standard compensation's state
+                    sp = replace(sp, initial=replace(sp.initial, xi=None))
+                out.append((label(sp), sp))
+    if own != ("paper", "filter", "weights"):
+        try:
+            sp = with_network(replace(spec, design=replace(spec.design, compensation="paper", reference="filter"),
+                                      initial=replace(spec.initial, xi=None)),
+                              "weights")
+        except SpecError:  # e.g. beyond the generation budget with the weights' larger state: not an arm
+            return out
+        out.append((label(sp), sp))
+    return out
+
+
+def unused(spec: Spec) -> set[str]:
+    """Parameters the spec's design does not read, as "key[i]": they stay at the spec's values."""
+    out = set() if spec.design.compensation == "paper" else {"compensation.a[0]", "compensation.b[0]",
+                                                              "compensation.c[0]"}
+    if spec.design.reference == "exact":
+        out |= {"filter.beta[0]", "filter.gamma[0]"}
+    if spec.design.network == "weights":  # the weights' laws have no eps_i
+        out |= {f"control.eps[{i}]" for i in range(spec.n)}
+    return out
 
 
 @dataclass(frozen=True)
@@ -104,3 +165,28 @@ class Space:
             else:
                 y.append((v - c.base) / c.scale if c.scale else 0.0)
         return np.array(y)
+
+
+def rule_point(spec: Spec, layout: parametric.Layout, center: float, amplitude: float) -> np.ndarray:
+    """p of cfgen's own design rule for the spec's order (`family.design(n)`: its filter, compensation,
+    control and RBF numbers), scaled to the spec: the family's reference is sin(t) and its states are of
+    order 1, so its RBF width and range (a half-span of 3 around 0) are scaled by s_k = max(amplitude of y_r,
+    the state's [uncertainty] scale) and the range is centred on y_r's mid-value for x_1 (0 for the others)."""
+    rule = family.design(spec.n)
+    scale = [max(amplitude, sc) for sc in spec.uncertainty.scale]
+    lo, hi = rule["rbf"]["range"]
+    half, mid = (hi - lo) / 2, (hi + lo) / 2
+
+    def value(key: str, i: int) -> float:
+        section, name = key.split(".")
+        if key == "rbf.width":
+            return float(rule["rbf"]["width"]) * (scale[i] if layout.per_width else max(scale))
+        if key == "rbf.range":
+            k = i // 2 if layout.per_range else 0
+            s = scale[k] if layout.per_range else max(scale)
+            m = mid * s + (center if k == 0 else 0.0)
+            return m - half * s if i % 2 == 0 else m + half * s
+        v = rule[section][name]
+        return float(v[i] if isinstance(v, list) else v)
+
+    return np.array([round_sig(value(k, i)) for k, i in layout.keys])

@@ -93,9 +93,10 @@ def test_screen_rejects_an_unstable_dt_and_loop(paper_spec):
 
 def test_tune_searches_the_designs_improves_its_cost_within_u_max_and_is_reproducible(tmp_path):
     a, b = tmp_path / "a.toml", tmp_path / "b.toml"
-    args = ["--u-max", "15", "--evaluations", "80", "--starts", "1", "--duration", "2", "--seed", "3", "--jobs", "1"]
+    args = ["--u-max", "15", "--evaluations", "80", "--starts", "1", "--duration", "2", "--seed", "3", "--jobs", "1",
+            "--nominal"]
     out, conf, prob = tune.tune_file(PAPER, a, 15.0, evaluations=80, starts=1, duration=2.0, seed=3, jobs=1,
-                                     log=lambda s: None)
+                                     log=lambda s: None, robust=False)
     assert out.stopped_by.startswith("the evaluation budget") and out.evaluations == 80
     assert len(out.designs) == 7 and out.designs[0] == "paper/filter" and out.design == conf.design
     assert out.designs[-1] == "paper/filter/weights"
@@ -128,7 +129,7 @@ def test_tune_searches_the_designs_improves_its_cost_within_u_max_and_is_reprodu
 def test_keep_design_tunes_the_numbers_of_the_spec_s_design(paper_dict):
     paper_dict["design"] = {"compensation": "standard", "reference": "exact"}
     own = specmod.from_dict(paper_dict)
-    out, problems = tune.search(own, 2.0, 15.0, evaluations=30, starts=1, keep_design=True, jobs=1,
+    out, problems = tune.search(own, 2.0, 15.0, evaluations=30, starts=1, keep_design=True, jobs=1, robust=False,
                                 log=lambda s: None)
     assert out.designs == ("standard/exact",) and out.design == "standard/exact" and list(problems) == [out.design]
     tuned = problems[out.design].loop.layout.apply(problems[out.design].spec, out.best.p)
@@ -196,6 +197,7 @@ def test_a_loop_that_tracks_worse_never_replaces_the_spec_s_own(paper_spec):
     """Issue 18.2: with a heavy weight on u the least cost can come from a loop that tracks worse; it is not
     chosen, and when no candidate tracks better the spec's own parameters are kept and said to be."""
     out, problems = tune.search(paper_spec, 2.0, None, evaluations=24, starts=1, keep_design=True, w_u=1.0, jobs=1,
+                                robust=False,
                                 log=lambda s: None)
     rms = out.own.run.rms
     worse = [c for c in out.feasible if c[0] < out.own.cost and c[2].run.rms > rms]
@@ -276,3 +278,85 @@ def test_the_tuning_doc_states_what_works_and_what_was_measured():
     assert len(rows) == 2 and all("the evaluation budget (1500 evaluations)" in r[3] for r in rows)
     for spec, wall, _, _ in rows:
         assert f"{spec}: {wall} s" in doc
+
+
+# -- robust tuning (issue #20, item 2) ----------------------------------------------------------
+def test_the_tune_loop_runs_a_scenario_as_cfgen_robust_does(paper_spec, tmp_path):
+    """One compile of the parametric loop, given a scenario's row (f scale, noise, delay, offsets), tracks the
+    same as the campaign library of a generated build on the same row: the same plant and the same noise draws
+    (templates/noise.c.j2), within rounding."""
+    from cfgen.campaign import loop as campaign_loop
+    from cfgen.campaign import worker
+    from cfgen.uncertainty import Scenario, corners
+
+    sp = replace(paper_spec, uncertainty=replace(paper_spec.uncertainty, x0_offset=(0.05, 0.0)))
+    lib = campaign_loop.build(build(sp, tmp_path), tmp_path / "campaign")
+    loop = parametric.Loop(sp, "euler")
+    p = loop.layout.values(sp)
+    chosen = [s for s in corners(sp.uncertainty, ()) if s.label in ("f x 2", "noise (seed 2)", "delay 1",
+                                                                     "x0 +offset")]
+    assert len(chosen) == 4
+    for sc in [*chosen, Scenario("all", 0.5, (0.01, 0.01), 7, 1, (0.05, 0.0))]:
+        row = loop.row(sc)
+        r = loop.run(p, 2.0, substeps=campaign_loop.SUBSTEPS, row=row)
+        c = worker.run_rows(str(lib.path), row, 2001, 1000)[0]  # peak, rms, peak|u| applied, refused, ...
+        assert r.completed and c[3] == 0 and c[5] == 0, sc.label
+        assert abs(r.peak - c[0]) < 1e-9 and abs(r.rms - c[1]) < 1e-9, (sc.label, r.peak, c[0])
+    nominal = loop.run(p, 2.0, substeps=campaign_loop.SUBSTEPS)
+    assert nominal.rms != r.rms  # the scenario reached the loop
+
+
+def _robust_tune(tmp_path, **kw):
+    logs: list[str] = []
+    got = tune.tune_file(PAPER, tmp_path / "r.toml", 15.0, evaluations=30, starts=2, duration=5.0, keep_design=True,
+                         jobs=1, log=logs.append, **kw)
+    return (*got, logs)
+
+
+def test_a_robust_tune_improves_the_worst_case_it_states_and_bounds_u_in_every_scenario(tmp_path):
+    out, conf, prob, logs = _robust_tune(tmp_path)
+    labels = prob.scen.labels
+    assert labels[0] == "nominal" and {"f x 0.5", "f x 2", "noise (seed 1)", "delay 1"} <= set(labels)
+    ev = conf.evaluation
+    assert ev.feasible and len(ev.runs) == len(labels)
+    # the cost it states is the worst case over the scenarios, measured again here run by run
+    costs = []
+    for row, r in zip(prob.rows, ev.runs, strict=True):
+        again = prob.loop.run(ev.p, 5.0, prob.substeps, x_bound=prob.x_bound, row=row)
+        assert again == r and r.completed and -15 <= r.u_min and r.u_max <= 15  # |u| <= 15 in every scenario
+        costs.append(r.rms + prob.w_u * r.peak_u / prob.u_ref)
+    assert ev.cost == max(costs) and ev.worst == labels[int(np.argmax(costs))]
+    # it improves on the spec's own worst case (which breaks |u| <= 15 under f x 2), and says so in the file
+    assert not out.own.feasible and "f x 2: u beyond" in out.own.reason and ev.cost < out.own.cost
+    text = (tmp_path / "r.toml").read_text()
+    assert f"# cost = the worst over {len(labels)} scenarios ({', '.join(labels)}) of rms_2nd_half" in text
+    assert f"# Tuned: cost {ev.cost:.6g}; rms_2nd_half {ev.rms:.6g}" in text
+    assert "# Robust verdict: the tuned loop tracks within 0.2 x the amplitude" in text
+    assert any("from the design rule" in line for line in logs)  # the second start is cfgen's rule
+
+
+def test_the_design_rule_start_is_the_family_s_rule_scaled_to_the_spec(paper_spec):
+    from cfgen import family, tunespace
+
+    lay = parametric.layout_of(paper_spec)
+    p = tunespace.rule_point(paper_spec, lay, 10.0, 2.0)  # y_r about 10 +- 2: the range follows it
+    rule = family.design(2)
+    got = dict(zip([f"{k}[{i}]" for k, i in lay.keys], p, strict=True))
+    assert got["filter.beta[1]"] == rule["filter"]["beta"] and got["control.k[0]"] == rule["control"]["k"]
+    assert got["rbf.width[0]"] == rule["rbf"]["width"] * 2.0
+    assert (got["rbf.range[0]"], got["rbf.range[1]"]) == (10.0 - 6.0, 10.0 + 6.0)
+
+
+def test_a_tune_that_cannot_meet_the_verdict_exits_with_its_own_status(paper_dict, tmp_path, capsys):
+    paper_dict["uncertainty"] = {"tolerance": 1e-6}  # no loop tracks within 1e-6 x the amplitude
+    src = tmp_path / "strict.toml"
+    src.write_text(tomli_w.dumps(paper_dict))
+    args = ["tune", str(src), "--u-max", "15", "--evaluations", "6", "--starts", "1", "--duration", "2",
+            "--keep-design", "--jobs", "1"]
+    assert cli.main([*args, "--out", str(tmp_path / "a.toml")]) == tune.NOT_TRACKED == 3
+    printed = capsys.readouterr().out
+    assert "Robust verdict: the tuned loop does NOT track within 1e-06 x the amplitude" in printed
+    assert "best worst-case figures: worst peak" in printed
+    assert "# Robust verdict: the tuned loop does NOT track" in (tmp_path / "a.toml").read_text()
+    assert cli.main([*args, "--out", str(tmp_path / "b.toml"), "--nominal"]) == 0  # today's tune: no verdict
+    assert "Robust verdict" not in (tmp_path / "b.toml").read_text()
