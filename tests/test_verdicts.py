@@ -278,10 +278,12 @@ def test_float_closed_loop_is_judged_by_the_loops_own_float_conditioning(tmp_pat
     the clamp (SATURATED) at t = 0.429 s where the reference is at 5.96 (OK), and u differs by 0.23 of
     its peak within 1 s, as the reference differs from itself (0.0057) when x(0) moves by one float
     rounding (2^-24). Before the fix: "the C disagrees with the reference" (inf); now it passes
-    within 100 x that difference, and a SATURATED against OK status is judged by u."""
+    within 100 x that difference, and a SATURATED against OK status is judged by u. The member under the
+    family's first rule (family.DESIGN, |u| <= 6, beta 200): its robust row (family.ROBUST) no longer
+    amplifies rounding this much."""
     from cfgen import family, verify
 
-    sp = family.spec(5).with_codegen(real="float")
+    sp = specmod.from_dict(family.member(5, rule=family.DESIGN), source="order5").with_codegen(real="float")
     rep = verify.verify(build(sp, tmp_path), points=50, duration=1.0)
     loop = {r.check.split(": ")[1].rstrip(" *"): r for r in rep.rows if r.check.startswith("closed loop")}
     assert rep.ok, rep.table()
