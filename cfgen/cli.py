@@ -320,7 +320,7 @@ def cmd_tune(args) -> int:
     from . import tune
 
     sp = specmod.load(args.spec)
-    runs = len(tune.scenarios(sp, args.duration, not args.nominal))  # compiled loops per evaluation
+    runs = len(tune.tunescore.chosen(sp, not args.nominal))  # compiled loops per evaluation, at most
     work = budget.tune_work(sp, args.duration, args.evaluations * runs)
     with budget.within(work, args.max_work):
         out, conf, prob = tune.tune_file(args.spec, args.out, args.u_max, args.budget, args.evaluations, args.seed,

@@ -48,14 +48,20 @@ class Scenarios:
         return len(self.rows)
 
 
+def chosen(spec: Spec, robust: bool = True) -> list[Scenario]:
+    """The scenarios a candidate runs: the corners of the spec's uncertainty (robust) or the nominal plant
+    (cheap: no sampling of y_r, so the CLI counts them before its work budget)."""
+    return corners(spec.uncertainty, spec.plant.parameters) if robust else [Scenario("nominal")]
+
+
 def scenarios(spec: Spec, duration: float, robust: bool = True) -> Scenarios:
-    """The corners of the spec's uncertainty (robust) or the nominal plant, as the loop's rows."""
-    chosen = corners(spec.uncertainty, spec.plant.parameters) if robust else [Scenario("nominal")]
-    rows = tuple(np.array(campaign_loop.row(spec, s), dtype=np.float64) for s in chosen)
+    """The `chosen` scenarios as the loop's rows, with the verdict's amplitude on the scored window."""
+    chosen_ = chosen(spec, robust)
+    rows = tuple(np.array(campaign_loop.row(spec, s), dtype=np.float64) for s in chosen_)
     steps, tail_from, amplitude = window(spec, duration)
     t = np.arange(tail_from, steps) * spec.codegen.dt
     y = np.broadcast_to(np.asarray(spec.y_r.numpy(["t"])(t), dtype=float), t.shape)
-    return Scenarios(tuple(s.label for s in chosen), rows, spec.uncertainty.tolerance, amplitude, robust,
+    return Scenarios(tuple(s.label for s in chosen_), rows, spec.uncertainty.tolerance, amplitude, robust,
                      0.5 * float(y.max() + y.min()) if np.all(np.isfinite(y)) else 0.0)
 
 
