@@ -78,12 +78,18 @@ from .errors import SpecError
 from .spec import MAX_ORDER, Spec, from_dict
 
 TRACKS = range(1, 9)  # the members that track in the documented loop (the docstring, tests/test_family.py)
+ROBUST_TRACKS = range(1, 6)  # the members that track under every corner of the robust set (ROBUST below)
 
 
 def caveat(n: int) -> str | None:
-    """The warning of `cfgen build --order n` for a member that does not track, else None."""
-    if n in TRACKS:
+    """The warning of `cfgen build --order n` for a member that does not track, or tracks only the
+    nominal plant; else None."""
+    if n in ROBUST_TRACKS:
         return None
+    if n in TRACKS:
+        return (f"the built-in order-{n} member tracks the nominal plant but diverges under sensor noise "
+                f"of sd 1e-3 (the family tracks robustly for N = {ROBUST_TRACKS.start}..{ROBUST_TRACKS.stop - 1}; "
+                "docs/family.md)")
     return (f"the built-in order-{n} member does not track: its documented closed loop diverges "
             f"(the family's rule works for N = {TRACKS.start}..{TRACKS.stop - 1}; docs/family.md)")
 
@@ -110,9 +116,10 @@ SERIES_TERMS = 8  # powers of s in the slow-manifold series of slow_start
 
 # What each member N <= 5 changes in DESIGN so that it tracks to 0.05 under every corner of the robust
 # set (f x 0.5, f x 2, noise sd 1e-3 on every state with seeds 1..5, 1 sample of delay, x_1(0) + 0.1
-# from NAME_init_at), in double and in float: found by the grids of benchmarks/family_robust.py, and
-# the actuator bound at about twice the largest |u| those corners apply (docs/family.md, "The robust
-# rule"). N = 1 keeps DESIGN; N >= HIGH keep HIGH_ORDER (noise makes them diverge: docs/family.md).
+# from NAME_init_at), in double and in float: found by the grids of benchmarks/family_robust.py. The
+# actuator bound leaves the tracking |u| of every corner room (at N = 3, 4 it clamps only the start-up
+# from [initial]; at N = 5 the noise-driven u needs 500: docs/family.md, "The robust rule"). N = 1
+# keeps DESIGN; N >= HIGH keep HIGH_ORDER (noise makes them diverge: docs/family.md).
 ROBUST: dict[int, dict[str, Any]] = {
     2: {"control": {"k": 5}, "actuator": {"u_min": -50, "u_max": 50}},
     3: {"actuator": {"u_min": -50, "u_max": 50}},

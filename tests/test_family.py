@@ -75,7 +75,10 @@ def test_docs_robust_table_is_the_benchmarks():
 
 def test_member_6_does_not_survive_noise(tmp_path):
     """docs/family.md's admission: the high-order rule (N >= 6) tracks the nominal plant but diverges
-    under sensor noise sd 1e-3, every seed: samples refused (the guard), then diverged."""
+    under sensor noise sd 1e-3, every seed: samples refused (the guard), then diverged; so
+    family.ROBUST_TRACKS ends at 5 and `cfgen build --order 6` warns (family.caveat)."""
+    assert family.ROBUST_TRACKS == range(1, 6) and max(family.ROBUST) == 5
+    assert "diverges under sensor noise" in (family.caveat(6) or "")
     import family_robust
 
     cells, _ = family_robust.member_cells(6, "double", tmp_path)
@@ -85,7 +88,8 @@ def test_member_6_does_not_survive_noise(tmp_path):
 
 def test_member_9_diverges(tmp_path):
     """The docstring's admission: N >= 9 is not a working controller (refused after a few samples)."""
-    assert family.TRACKS == range(1, 9) and family.caveat(8) is None and "order-9" in (family.caveat(9) or "")
+    assert family.TRACKS == range(1, 9) and "order-9 member does not track" in (family.caveat(9) or "")
+    assert family.caveat(5) is None and "order-8 member tracks the nominal plant" in (family.caveat(8) or "")
     r = loop(9, tmp_path)
     refused = sum(v for k, v in r.counts.items() if k.startswith("err"))
     assert refused > 0 or not r.bounded, r.values
