@@ -4,7 +4,7 @@
     m = { nominal = 0.1, range = [0.08, 0.12] }           # drawn uniform on the range
     k = { nominal = 2.0, sd = 0.1, range = [1.5, 2.5] }   # drawn normal, clipped to the range
     [uncertainty]                      # simulation only: the controller never sees any of it
-    f_scale = [0.5, 2.0]               # each unknown f_i scaled by one factor in [lo, hi]
+    f_scale = [0.5, 2.0]               # the unknown part of each f_i (f_i - f_model_i) scaled
     noise = 1e-3                       # sensor noise sd: one value, or one per state (state units)
     delay = 1                          # samples of delay on u, at most (0..delay)
     x0_offset = [0.1, 0.0]             # x(0) offset, at most, per state

@@ -204,3 +204,19 @@ def test_committed_campaigns_table_row(small):
     s = report.summary(c, "x")
     line = mod.row("paper", s)
     assert line.startswith(f"| paper | {s['success']['count']} of 48 | **{100 * s['success']['rate']:.1f}%** |")
+
+
+def test_f_scale_scales_only_what_the_controller_does_not_know(tmp_path):
+    """With [plant] f_model, the drawn plant is f_model + f_scale (f - f_model): f x 2 of a plant whose
+    f is all known is the nominal plant."""
+    import casadi as ca
+
+    from cfgen import spec as specmod
+
+    d = {"name": "known", "plant": {"order": 1, "g": ["1"], "f": ["-9.81 + 0.5*x1"], "f_model": ["-9.81"]},
+         "reference": {"y_r": "sin(t)"}, "filter": {"beta": 50, "gamma": 2},
+         "compensation": {"a": 3, "b": 3, "c": 5}, "control": {"k": 5, "eps": 1, "sigma": 0.1, "h": 20},
+         "rbf": {"nodes": 3, "width": 3}}
+    fn = loop.plant_function(specmod.from_dict(d))
+    dx = float(fn(ca.DM([2.0]), 0.0, 0.0, ca.DM(0, 1), 2.0, 0.0))
+    assert dx == pytest.approx(-9.81 + 2 * 0.5 * 2.0)  # the known -9.81 once, the unknown 0.5 x1 doubled

@@ -45,8 +45,10 @@ class Library:
 
 
 def plant_function(spec: Spec) -> ca.Function:
-    """dx(x, u, t, p, f_scale, d) = f_scale f(x; p) + g(x; p) (x_{i+1} or u) + d disturbance(t, x; p),
-    from the spec's text with the parameters as symbols (the plant that is drawn, not the model)."""
+    """dx(x, u, t, p, f_scale, d) = f_model(x; p) + f_scale (f(x; p) - f_model(x; p)) + g(x; p) (x_{i+1} or
+    u) + d disturbance(t, x; p), from the spec's text with the parameters as symbols (the plant that is
+    drawn, not the model): f_scale scales what the controller does not know, f - f_model (all of f
+    without [plant] f_model)."""
     n, states = spec.n, spec.plant.states
     names = [q.name for q in spec.plant.parameters]
     x, u, t = ca.SX.sym("x", n), ca.SX.sym("u"), ca.SX.sym("t")
@@ -59,8 +61,10 @@ def plant_function(spec: Spec) -> ca.Function:
         for i in range(n):
             fi = expr.parse(spec.plant.f[i].text, allowed, f"plant.f[{i + 1}]").lower(env)
             gi = expr.parse(spec.plant.g[i].text, allowed, f"plant.g[{i + 1}]").lower(env)
+            known = spec.plant.f_model
+            fm = expr.parse(known[i].text, allowed, f"plant.f_model[{i + 1}]").lower(env) if known else 0.0
             d = unc.disturbance[i].lower(env) if unc.disturbance is not None else 0.0
-            dx.append(fscale * fi + gi * (x[i + 1] if i + 1 < n else u) + dist * d)
+            dx.append(fm + fscale * (fi - fm) + gi * (x[i + 1] if i + 1 < n else u) + dist * d)
         return ca.Function("campaign_plant", [x, u, t, p, fscale, dist], [ca.vertcat(*dx)])
 
 
