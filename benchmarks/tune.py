@@ -2,6 +2,7 @@
 
     .venv/bin/python benchmarks/tune.py [--budget SECONDS] [--evaluations N]
     .venv/bin/python benchmarks/tune.py --timing      # only 3.: writes benchmarks/results/tune_time.md
+    .venv/bin/python benchmarks/tune.py --robust      # only 4.: writes benchmarks/results/tune_robust.md
 
 1. Evaluations per second of the parametric C loop (one compile, one call per candidate) against
    the Python reference's sampled loop (reference.simulate_sampled), on examples/paper.toml, 20 s.
@@ -14,6 +15,10 @@
 3. --timing: the wall and CPU time of `cfgen tune` as a user runs it (a process of its own, every default:
    1500 evaluations, no time limit, the default --jobs) on examples/paper.toml --u-max 15 and on the
    `--order 3` member with --u-max 100, with the load average around each run (the machine may be shared).
+4. --robust: the robust tune (the default: every candidate scored on the corners of [uncertainty]) of
+   examples/paper.toml --u-max 15 with the default budget, timed as a process (wall, CPU, closed loops, the
+   robust verdict and the exit status), beside the same with --nominal; and the compile of the search loop of
+   the `--order 9` member at the search loop's flags (-O1, parametric.FLAGS) and at -O2.
 """
 
 from __future__ import annotations
@@ -69,6 +74,18 @@ def order_input(n: int) -> Path:
     return path
 
 
+def _timed(argv: list[str]) -> tuple[subprocess.CompletedProcess[str], float, float, float, float]:
+    """(the process, wall s, CPU s, load average before, after) of `cfgen ARGV` run as its own process."""
+    load0 = os.getloadavg()[0]
+    cpu0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t = time.perf_counter()
+    res = subprocess.run([sys.executable, "-m", "cfgen", *argv], capture_output=True, text=True)
+    wall = time.perf_counter() - t
+    cpu1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (cpu1.ru_utime - cpu0.ru_utime) + (cpu1.ru_stime - cpu0.ru_stime)
+    return res, wall, cpu, load0, os.getloadavg()[0]
+
+
 def timing() -> None:
     """3. of the module: `cfgen tune` with its defaults, timed as a process, into tune_time.md."""
     os.chdir(ROOT)
@@ -83,23 +100,65 @@ def timing() -> None:
              "| spec | wall | CPU | evaluations, stopped by | load average before, after |", "|---|---|---|---|---|"]
     for label, path, u in cases:
         with tempfile.TemporaryDirectory() as tmp:
-            load0 = os.getloadavg()[0]
-            cpu0 = resource.getrusage(resource.RUSAGE_CHILDREN)
-            t = time.perf_counter()
-            res = subprocess.run([sys.executable, "-m", "cfgen", "tune", str(path), "--out", f"{tmp}/t.toml",
-                                  "--u-max", f"{u:g}"], capture_output=True, text=True)
-            wall = time.perf_counter() - t
-            cpu1 = resource.getrusage(resource.RUSAGE_CHILDREN)
-            load1 = os.getloadavg()[0]
+            res, wall, cpu, load0, load1 = _timed(["tune", str(path), "--out", f"{tmp}/t.toml", "--u-max", f"{u:g}"])
         if res.returncode != 0:
             raise SystemExit(f"cfgen tune {path} failed:\n{res.stderr}")
         head = res.stdout.splitlines()[0]
         stopped = head[head.index("(") + 1:head.rindex(")")]
-        cpu = (cpu1.ru_utime - cpu0.ru_utime) + (cpu1.ru_stime - cpu0.ru_stime)
         lines.append(f"| {label} | {wall:.0f} s | {cpu:.0f} s | {stopped} | {load0:.1f}, {load1:.1f} |")
         print(lines[-1], flush=True)
     (OUT / "tune_time.md").write_text("\n".join(lines) + "\n")
     print(f"wrote {OUT / 'tune_time.md'}")
+
+
+def compile_seconds(sp, flags: tuple[str, ...]) -> float:
+    """The wall time of building one parametric loop of sp (SX, printing, compile) at `flags`, cache empty."""
+    saved, parametric.FLAGS = parametric.FLAGS, flags
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            saved_tmp, parametric._TMP = parametric._TMP, tempfile.TemporaryDirectory(dir=tmp)
+            t = time.perf_counter()
+            parametric.Loop(sp, "rk4")
+            secs = time.perf_counter() - t
+            parametric._TMP = saved_tmp
+    finally:
+        parametric.FLAGS = saved
+    return secs
+
+
+def robust_timing() -> None:
+    """4. of the module: the robust tune's time with the default budget, into tune_robust.md."""
+    os.chdir(ROOT)
+    lines = ["# cfgen tune: the robust tune's time", "",
+             f"Written by `.venv/bin/python benchmarks/tune.py --robust` ({os.cpu_count()} cores). Each row is one "
+             "`cfgen tune examples/paper.toml --out ... --u-max 15` with every other option at its default (1500 "
+             "evaluations, 3 starts: the spec, cfgen's design rule, a random point; seed 1, the designs searched, "
+             "no time limit, default --jobs), run as its own process; CPU is user + system of that process: it "
+             "waits for nothing but the CPU, so on 2 idle cores its wall time is at most that. The load average is "
+             "the machine's (1 minute) before and after: above 2 means other work shared the cores.", "",
+             "| mode | wall | CPU | closed loops | exit status | verdict | load average before, after |",
+             "|---|---|---|---|---|---|---|"]
+    for mode, extra in (("robust (default)", []), ("--nominal", ["--nominal"])):
+        with tempfile.TemporaryDirectory() as tmp:
+            res, wall, cpu, load0, load1 = _timed(["tune", "examples/paper.toml", "--out", f"{tmp}/t.toml",
+                                                   "--u-max", "15", *extra])
+        if res.returncode not in (0, 3):
+            raise SystemExit(f"cfgen tune failed:\n{res.stderr}")
+        head = res.stdout.splitlines()[0]
+        loops = head.split(" evaluations, ")[1].split(" closed loops")[0]
+        said = [ln.strip() for ln in res.stdout.splitlines() if "Robust verdict" in ln]
+        verdict = said[0].split(": ", 1)[-1].split(" (")[0] if said else "none (a nominal tune)"
+        lines.append(f"| {mode} | {wall:.0f} s | {cpu:.0f} s | {loops} | {res.returncode} | {verdict} | "
+                     f"{load0:.1f}, {load1:.1f} |")
+        print(lines[-1], flush=True)
+    nine = specmod.from_dict(family.member(9))
+    lines += ["", "## Compiling the search loop of `--order 9` (one design, rk4; SX, printing and compile)", "",
+              "| flags | seconds |", "|---|---|"]
+    for flags in (parametric.FLAGS, ("-std=c99", "-O2", "-ffp-contract=off", "-fPIC", "-shared")):
+        lines.append(f"| `{' '.join(flags)}` | {compile_seconds(nine, flags):.1f} |")
+        print(lines[-1], flush=True)
+    (OUT / "tune_robust.md").write_text("\n".join(lines) + "\n")
+    print(f"wrote {OUT / 'tune_robust.md'}")
 
 
 def main() -> None:
@@ -107,9 +166,13 @@ def main() -> None:
     ap.add_argument("--budget", type=float, default=None, help="seconds (default: no time limit, as cfgen tune)")
     ap.add_argument("--evaluations", type=int, default=1500)
     ap.add_argument("--timing", action="store_true", help="only time the defaults (tune_time.md)")
+    ap.add_argument("--robust", action="store_true", help="only time the robust tune (tune_robust.md)")
     args = ap.parse_args()
     if args.timing:
         timing()
+        return
+    if args.robust:
+        robust_timing()
         return
     paper = ROOT / "examples" / "paper.toml"
     c, py = speed(specmod.load(paper))
