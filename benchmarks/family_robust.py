@@ -129,6 +129,8 @@ def table(orders: range, work: Path) -> list[str]:
 # The searches behind family.ROBUST (docs/family.md): (order, base changes, axes "section.key": values).
 GRIDS: list[tuple[int, dict[str, dict[str, Any]], dict[str, list[Any]]]] = [
     (2, {}, {"control.k": [3, 5, 8], "control.eps": [0.3, 0.2], "actuator.u_max": [20, 50]}),
+    (3, {}, {"actuator.u_max": [6, 20, 50, 200, 1000]}),
+    (4, {}, {"filter.beta": [100, 200], "actuator.u_max": [6, 20, 50, 100, 1000]}),
     (5, {}, {"filter.gamma": [0.7, 1, 1.4], "filter.beta": [20, 30, 40, 60], "control.k": [1, 1.5, 2],
              "control.eps": [0.3, 0.6], "actuator.u_max": [1000]}),
     (5, {"filter": {"gamma": 0.7, "beta": 30}, "control": {"k": 2}},
