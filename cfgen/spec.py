@@ -34,6 +34,13 @@ REALS = ("double", "float")
 MAX_ORDER = 32
 MAX_NODES = 1000
 THETA_MAX_WEIGHTS = 1000.0  # the default [control] theta_max of network = "weights"
+# the default [control] theta_max of network = "norm": chosen by measurement (docs/faults.md, the fault
+# scenarios of benchmarks/robustness.py); above every estimate of the shipped examples' fault-free runs but arm's
+THETA_MAX_NORM = 40.0
+# the default [guard] x_min, x_max: the box of the RBF centers and x(0), this many times as wide about its
+# middle (docs/limits.md); one finite 1e30 sample is then refused (ERR_INPUT), not run on
+X_LIMIT_FACTOR = 1000.0
+NO_X_LIMIT = {"x_min": -math.inf, "x_max": math.inf}  # [guard] x_min = -inf, x_max = inf: no limit
 
 
 SHOWN = 60  # characters of a bad value echoed in an error message
@@ -79,8 +86,9 @@ class Control:  # eq. 14, 16, one value per step
     eps: tuple[float, ...]
     sigma: tuple[float, ...]
     h: tuple[float, ...]
-    # projection bound of the estimates (docs/designs.md); inf: none (the default of network = "norm")
-    theta_max: tuple[float, ...] | None = None
+    # projection bound of the estimates (docs/designs.md); None: none (written as inf). The reader's default
+    # when the spec gives none: THETA_MAX_NORM (network = "norm") or THETA_MAX_WEIGHTS (network = "weights")
+    theta_max: tuple[float, ...] | None = field(default=None, metadata={"none": math.inf})
 
     def theta_bounds(self, n: int) -> tuple[float, ...]:
         return self.theta_max if self.theta_max is not None else (math.inf,) * n
@@ -147,9 +155,10 @@ class Guard:  # runtime input checks of NAME_step and NAME_output
     g_floor: float = 1e-6  # |g_i(x)| below this refuses the sample (the laws divide by g_i)
     safe_u: str = "zero"  # u on a refused sample: "zero" or "hold" (the last good u)
     # plausibility limits per state: x_i outside [x_min_i, x_max_i] refuses the sample (ERR_INPUT);
-    # None: no limits (only finiteness)
-    x_min: tuple[float, ...] | None = None
-    x_max: tuple[float, ...] | None = None
+    # None: no limits (only finiteness; written as -inf / inf). The reader's default when the spec gives
+    # neither key: derived from the RBF centers and x(0) (`derived_x_limits`, docs/limits.md)
+    x_min: tuple[float, ...] | None = field(default=None, metadata={"none": NO_X_LIMIT["x_min"]})
+    x_max: tuple[float, ...] | None = field(default=None, metadata={"none": NO_X_LIMIT["x_max"]})
     u_abs_max: float = math.inf  # a computed |u| (before actuator clamping) above this refuses (ERR_U_RANGE)
     # after this many refused samples in a row, NAME_step restarts the controller by NAME_init_at from the
     # next plausible measurement (0: never; refusals latch until NAME_init, docs/faults.md)
@@ -237,7 +246,8 @@ def _content(obj: Any) -> Iterator[tuple[Field, Any]]:
     for f in fields(obj):
         v = getattr(obj, f.name)
         derived = f.metadata.get("derived_from")
-        if (not f.metadata.get("toml", True) or v is None or (isinstance(v, float) and not math.isfinite(v))
+        if (not f.metadata.get("toml", True) or (v is None and "none" not in f.metadata)
+                or (isinstance(v, float) and not math.isfinite(v))
                 or (f.metadata.get("omit_default") and v == f.default)
                 or (derived is not None and getattr(obj, derived) is not None)
                 or ("writer" in f.metadata and not f.metadata["writer"](v))):
@@ -246,7 +256,9 @@ def _content(obj: Any) -> Iterator[tuple[Field, Any]]:
 
 
 def _written(f: Field, v: Any) -> Any:
-    """A section key's TOML content: its writer's, or the value's."""
+    """A section key's TOML content: its writer's, the value written for None (metadata `none`), or the value's."""
+    if v is None:
+        return f.metadata["none"]
     return f.metadata["writer"](v) if "writer" in f.metadata else _toml(v)
 
 
@@ -379,16 +391,19 @@ class _Reader:
         codegen = self.codegen(self.table(d, "codegen", keys(Codegen), required=False))
         self.budget(n, rbf.nodes, codegen)
         actuator = self.actuator(self.table(d, "actuator", keys(Actuator), required=False))
-        guard = self.guard(self.table(d, "guard", keys(Guard), required=False), n)
+        guard = self.guard(self.table(d, "guard", keys(Guard), required=False), n,
+                           derived_x_limits(rbf, initial.x))
         unc = uncertainty.read(d.get("uncertainty"), n, plant.states, plant.parameters, self.where("uncertainty"))
         return Spec(name, plant, y_r, filt, comp, control, rbf, initial, codegen, actuator, guard, design,
                     unc, self.source)
 
     def theta_max(self, t: dict, n: int, network: str) -> tuple[float, ...] | None:
-        """[control] theta_max: one bound or one per step; default none (norm) or THETA_MAX_WEIGHTS."""
+        """[control] theta_max: one bound or one per step, inf for none; default THETA_MAX_NORM or THETA_MAX_WEIGHTS."""
         if "theta_max" in t:
+            if isinstance(t["theta_max"], float) and t["theta_max"] == math.inf:
+                return None
             return self.per_step(t, "control", "theta_max", n, positive=True)
-        return (THETA_MAX_WEIGHTS,) * n if network == "weights" else None
+        return (THETA_MAX_WEIGHTS if network == "weights" else THETA_MAX_NORM,) * n
 
     # -- sections ---------------------------------------------------------------------------
     def plant(self, p: dict, n: int) -> Plant:
@@ -554,7 +569,7 @@ class _Reader:
             raise SpecError(self.where("actuator.u_max"), f"expected u_min < u_max, got {_fmt(lo)} and {_fmt(hi)}")
         return Actuator(lo, hi)
 
-    def guard(self, t: dict, n: int) -> Guard:
+    def guard(self, t: dict, n: int, derived: tuple[tuple[float, ...], tuple[float, ...]]) -> Guard:
         w = self.where("guard.g_floor")
         floor = _finite(t["g_floor"], w) if "g_floor" in t else default(Guard, "g_floor")
         if floor < 0:
@@ -563,8 +578,12 @@ class _Reader:
         safe = t.get("safe_u", default(Guard, "safe_u"))
         if safe not in SAFE_U:
             raise SpecError(self.where("guard.safe_u"), f"expected one of {', '.join(SAFE_U)}, got {_show(safe)}")
-        x_min = self.per_step(t, "guard", "x_min", n) if "x_min" in t else default(Guard, "x_min")
-        x_max = self.per_step(t, "guard", "x_max", n) if "x_max" in t else default(Guard, "x_max")
+        x_min: tuple[float, ...] | None
+        x_max: tuple[float, ...] | None
+        if "x_min" not in t and "x_max" not in t:  # the spec gives no limits: the derived ones
+            x_min, x_max = derived
+        else:  # the spec's own; a side it leaves out has none
+            x_min, x_max = (self.x_limit(t, key, n) for key in ("x_min", "x_max"))
         if x_min is not None and x_max is not None:
             for i, (lo, hi) in enumerate(zip(x_min, x_max, strict=True)):
                 if not lo < hi:
@@ -575,6 +594,13 @@ class _Reader:
         restart = (self.integer(t, "guard.restart_after", "restart_after", lo=0, hi=limits.MAX_RESTART_AFTER)
                    if "restart_after" in t else default(Guard, "restart_after"))
         return Guard(floor, safe, x_min, x_max, u_abs_max, restart)
+
+    def x_limit(self, t: dict, key: str, n: int) -> tuple[float, ...] | None:
+        """[guard] x_min or x_max as the spec gives it: one value or one per state; absent, or -inf (x_min)
+        or inf (x_max): no limit."""
+        if key not in t or (isinstance(t[key], float) and t[key] == NO_X_LIMIT[key]):
+            return None
+        return self.per_step(t, "guard", key, n)
 
     # -- values -----------------------------------------------------------------------------
     def items(self, t: dict, where: str, key: str, n: int) -> list:
@@ -633,6 +659,20 @@ class _Reader:
                 raise SpecError(w, f"must be non-zero (it divides the adaptive terms), got 0 (index {i + 1})")
             _in_range(v, f"{section}.{key}", w, i + 1 if n > 1 else None)
         return vals
+
+
+def derived_x_limits(rbf: Rbf, x0: tuple[float, ...]) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """The default [guard] x_min, x_max (docs/limits.md): per state, the interval spanned by the RBF
+    centers' coordinate and x_i(0), at least one kernel width either side of its middle, widened
+    X_LIMIT_FACTOR times about its middle (within the accepted range of the keys)."""
+    lo, hi = [], []
+    for k, x in enumerate(x0):
+        vals = [c[k] for c in rbf.centers] + [x]
+        mid = (min(vals) + max(vals)) / 2
+        half = X_LIMIT_FACTOR * max((max(vals) - min(vals)) / 2, rbf.width_of(k))
+        lo.append(max(mid - half, RANGES["guard.x_min"].lo))
+        hi.append(min(mid + half, RANGES["guard.x_max"].hi))
+    return tuple(lo), tuple(hi)
 
 
 def _finite(v: Any, where: str, key: str | None = None) -> float:

@@ -163,7 +163,8 @@ def test_bias_node_removes_the_steady_offset(folders, tmp_path):
 
 def test_spec_json_unchanged_for_scalar_forms(paper_spec):
     d = paper_spec.to_dict()
-    assert "theta_max" not in d["control"] and "design" not in d
+    assert "design" not in d
+    assert d["control"]["theta_max"] == [specmod.THETA_MAX_NORM] * 2  # the default projection (docs/limits.md)
     assert d["rbf"] == {"nodes": 30, "width": 3.0, "range": [-3.0, 3.0]}
 
 

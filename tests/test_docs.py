@@ -117,21 +117,25 @@ def test_faults_doc_findings_are_the_committed_table():
     text = findings()
     every = re.search(r"Every scenario survived: ([\w, ]+)\.", text)
     assert every and every.group(1).split(", ") == [e for e, row in table.items() if set(row.values()) == {"yes"}]
-    first = {k: {row[k] for row in table.values()} for k in ("NaN x1, 1 sample", "inf x1, 1 sample")}
-    assert "NaN and infinity survived: every build." in text and first == {k: {"yes"} for k in first}
+    first = {k: {row[k] for row in table.values()}
+             for k in ("NaN x1, 1 sample", "inf x1, 1 sample", "1e30 x1, 1 sample")}
+    assert "NaN and infinity survived: every build." in text and "1e30 survived: every build." in text
+    assert first == {k: {"yes"} for k in first}
     glitch = {e: row[next(k for k in row if k.startswith("glitch"))] for e, row in table.items()}
     named = re.search(r"A one-sample glitch is not survived\*\* by ([^;]+);", text)
     assert named and re.findall(r"(\w+) \(\+", named.group(1)) == [e for e, c in glitch.items() if c != "yes"]
-    assert "none of them diverges" in text and "unbounded" not in glitch.values()
+    assert "order5 diverges, its estimates within their bound" in text
+    assert [e for e, c in glitch.items() if c == "unbounded"] == ["order5"]
     assert "10 samples (5 ms on arm) are survived everywhere" in text
     assert {row[k] for row in table.values() for k in ("frozen 10", "refused (NaN) 10")} == {"yes"}
     # the dropout bullet, example by example: (frozen 100, refused 100, frozen 500, refused 500)
-    dropouts = {"arm": ("no", "no", "no", "no"), "compressor": ("no", "yes", "unbounded", "yes"),
-                "order3": ("yes", "yes", "unbounded", "unbounded"), "order5": ("no", "unbounded", "no", "no")}
+    dropouts = {"arm": ("yes", "yes", "no", "no"), "compressor": ("no", "yes", "unbounded", "yes"),
+                "order3": ("yes", "yes", "yes", "yes"), "order5": ("unbounded",) * 4}
     for example, cells in dropouts.items():
         got = tuple(table[example][f"{how} {k}"] for k in (100, 500) for how in ("frozen", "refused (NaN)"))
         assert got == cells, example
-    assert "order3 survives 100 samples and diverges after 500, frozen or refused" in text
+    assert "order3 survives 100 and 500 samples, frozen or refused" in text
+    assert "order5 diverges after 100 and after 500, frozen or refused" in text
 
 
 # -- every command shown in docs/ runs ---------------------------------------------------------------

@@ -9,12 +9,13 @@ fault-free run's (plus 1e-3).
 
 from __future__ import annotations
 
+import math
 import tomllib
 
 import pytest
 from conftest import ROOT, build
 
-from cfgen import harness, verify
+from cfgen import family, harness, verify
 from cfgen import spec as specmod
 from cfgen.binding import CController
 from cfgen.errors import SpecError
@@ -29,7 +30,7 @@ LIMITS = {"x_min": -10, "x_max": [10, 20], "u_abs_max": 1e3}
 def paper(name: str, **sections) -> specmod.Spec:
     with open(ROOT / "examples" / "paper.toml", "rb") as fh:
         d = tomllib.load(fh)
-    d["guard"] = {}  # the example's plausibility limits off: each test sets its own
+    d["guard"] = {}  # the example's plausibility limits off (the derived defaults, |x| <= 3000): each test sets its own
     for k, v in sections.items():
         d.setdefault(k, {}).update(v)
     d["name"] = name
@@ -42,6 +43,7 @@ def loops(tmp_path_factory):
     specs = {
         "plain": paper("fplain"),
         "limits": paper("flimits", guard=LIMITS),
+        "unlimited": paper("funlim", guard={"x_min": -math.inf, "x_max": math.inf}),
         # g_1 = x1 + 2 vanishes at x1 = -2, out of the loop's way unless a sample puts it there
         "gain": paper("fgain", plant={"g": ["x1 + 2", "1"]}, guard={"u_abs_max": 1e3}),
         "sat": paper("fsat", actuator={"u_min": -12, "u_max": 12}),  # the start-up peak is |u| = 14.8
@@ -66,10 +68,42 @@ def test_nonfinite_sample_refused_and_survived(loops, value, status):
 
 
 def test_huge_value_passes_without_limits_and_is_refused_with_them(loops):
-    r, _ = run(loops, "plain", fault="set", at=AT, len=1, idx=0, val=1e30)
+    r, _ = run(loops, "unlimited", fault="set", at=AT, len=1, idx=0, val=1e30)
     assert r.refused == 0 and r.max_u > 1e30  # the issue's finding: status OK, u = 1.65e31
-    r, nominal = run(loops, "limits", fault="set", at=AT, len=1, idx=0, val=1e30)
-    assert r.counts["err_input"] == 1 and r.max_u < 100 and survived(r, nominal)
+    for which in ("limits", "plain"):  # the spec's limits, and the default ones derived from the domain
+        r, nominal = run(loops, which, fault="set", at=AT, len=1, idx=0, val=1e30)
+        assert r.counts["err_input"] == 1 and r.max_u < 100 and survived(r, nominal), which
+
+
+@pytest.mark.parametrize("order", [1, 3])
+def test_family_member_survives_1e30_by_default(tmp_path, order):
+    """Issue #20, item 7: a family member gives no x limits; the defaults derived from its RBF domain
+    refuse the one 1e30 sample (ERR_INPUT), where it used to pass and latch ERR_NONFINITE to the end."""
+    sp = family.spec(order)
+    assert sp.guard.x_min == (-3000.0,) * order and sp.guard.x_max == (3000.0,) * order
+    exe = harness.compile_loop(build(sp, tmp_path), tmp_path)
+    steps, at = 40_000, 10_000
+    nominal = harness.run(exe, steps=steps)
+    r = harness.run(exe, steps=steps, fault="set", at=at, len=1, idx=0, val=1e30)
+    assert r.counts["err_input"] == 1 and r.refused == 1 and survived(r, nominal), r.values
+
+
+def test_arm_survives_glitch_and_dropouts_with_the_default_projection(tmp_path):
+    """Issue #20, item 7: the shipped arm (no theta_max) wound its estimates up to 1e87 after a one-sample
+    glitch or a 100-sample dropout and latched ERR_NONFINITE; the default projection theta_max =
+    THETA_MAX_NORM bounds them and the arm tracks again."""
+    with open(ROOT / "examples" / "arm.toml", "rb") as fh:
+        d = tomllib.load(fh)
+    assert "theta_max" not in d["control"]
+    sp = specmod.from_dict(d)
+    assert sp.control.theta_max == (specmod.THETA_MAX_NORM,) * 3
+    exe = harness.compile_loop(build(sp, tmp_path), tmp_path)
+    steps, at = 80_000, 20_000  # 40 s and 10 s at dt = 0.5 ms
+    nominal = harness.run(exe, steps=steps)
+    for fault in ({"fault": "add", "val": 1.5, "len": 1}, {"fault": "freeze", "len": 100},
+                  {"fault": "nan", "len": 100}):
+        r = harness.run(exe, steps=steps, at=at, **fault)
+        assert r.counts["err_nonfinite"] == 0 and survived(r, nominal), (fault, r.values)
 
 
 def test_glitch_survived(loops):
@@ -119,6 +153,26 @@ def test_guard_spec_keys():
     sp = paper("g", guard=LIMITS)
     assert sp.guard.x_min == (-10.0, -10.0) and sp.guard.x_max == (10.0, 20.0) and sp.guard.u_abs_max == 1e3
     assert specmod.from_dict(sp.to_dict()) == sp
+
+
+def test_default_x_limits_and_projection():
+    """docs/limits.md: x limits derived from the RBF centers and x(0) when the spec gives neither x_min
+    nor x_max (the spec's own win, a side it leaves out has none); -inf / inf for none;
+    theta_max = THETA_MAX_NORM by default, inf for none."""
+    sp = paper("g")  # rbf.range = [-3, 3], width 3, x(0) = 0
+    assert sp.guard.x_min == (-3000.0, -3000.0) and sp.guard.x_max == (3000.0, 3000.0)
+    assert sp.control.theta_max == (specmod.THETA_MAX_NORM,) * 2
+    sp = paper("g", rbf={"range": [0, 20]}, initial={"x": [30, 0]})  # x_1: [0, 30] with x(0); x_2: [0, 20]
+    assert sp.guard.x_min == (15 - 15_000.0, 10 - 10_000.0) and sp.guard.x_max == (15 + 15_000.0, 10 + 10_000.0)
+    narrow = paper("g", rbf={"range": [-1, 1]})  # half-span 1 < width 3: the width counts
+    assert narrow.guard.x_max == (3000.0, 3000.0)
+    one = paper("g", guard={"x_max": [10, 20]})
+    assert one.guard.x_min is None and one.guard.x_max == (10.0, 20.0)
+    none = paper("g", guard={"x_min": -math.inf, "x_max": math.inf}, control={"theta_max": math.inf})
+    assert none.guard.x_min is None and none.guard.x_max is None and none.control.theta_max is None
+    assert paper("g", control={"theta_max": 7}).control.theta_max == (7.0, 7.0)
+    for s in (sp, one, none):
+        assert specmod.from_dict(s.to_dict()) == s
     for bad, key in (({"x_min": 5, "x_max": 1}, "guard.x_max"), ({"u_abs_max": 0}, "guard.u_abs_max"),
                      ({"x_min": [1, 2, 3]}, "guard.x_min"), ({"x_max": "a"}, "guard.x_max")):
         with pytest.raises(SpecError) as exc:

@@ -13,6 +13,7 @@ exits non-zero. The folders are built in a temporary directory from the paper's 
 
 from __future__ import annotations
 
+import math
 import subprocess
 import tomllib
 
@@ -290,7 +291,8 @@ CASES = [(f, c) for f, (_, _, _, _, extra) in FOLDERS.items() for c in COMMON + 
 
 def make_spec(paper_dict, name: str, changes: dict, real: str) -> specmod.Spec:
     d = {k: (dict(v) if isinstance(v, dict) else v) for k, v in paper_dict.items()}
-    d["guard"] = {}  # without the example's plausibility limits: the cases reach the other checks
+    d["guard"] = {"x_min": -math.inf, "x_max": math.inf}  # no plausibility limits: the cases reach the other checks
+    d["control"] = {**d["control"], "theta_max": math.inf}  # no projection: an overflowing theta stays non-finite
     for section, values in changes.items():
         d.setdefault(section, {}).update(values)
     d["name"] = name

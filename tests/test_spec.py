@@ -54,11 +54,14 @@ def test_to_dict_round_trips_every_valid_spec(d):
 
 
 def test_defaults_are_the_dataclass_defaults(paper_dict):
-    """A spec without [codegen], [actuator] and [guard] gets exactly the dataclasses' defaults."""
+    """A spec without [codegen], [actuator] and [guard] gets exactly the dataclasses' defaults (the x
+    limits derived from the spec: docs/limits.md)."""
     for key in ("codegen", "actuator", "guard"):
         paper_dict.pop(key, None)
     s = specmod.from_dict(paper_dict)
-    assert (s.codegen, s.actuator, s.guard) == (specmod.Codegen(), specmod.Actuator(), specmod.Guard())
+    lo, hi = specmod.derived_x_limits(s.rbf, s.initial.x)
+    assert (s.codegen, s.actuator, s.guard) == (specmod.Codegen(), specmod.Actuator(),
+                                                 specmod.Guard(x_min=lo, x_max=hi))
     assert s.plant.units is None and s.plant.input_unit is None
     del paper_dict["rbf"]["range"]
     assert specmod.from_dict(paper_dict).rbf.range == specmod.DEFAULT_RANGE
@@ -68,7 +71,7 @@ def test_to_dict_leaves_out_what_the_reader_treats_as_absent(paper_dict):
     del paper_dict["guard"]
     out = specmod.from_dict(paper_dict).to_dict()
     assert out["actuator"] == {} and "source" not in out
-    assert set(out["guard"]) == {"g_floor", "safe_u"}  # no x limits, u_abs_max infinite
+    assert set(out["guard"]) == {"g_floor", "safe_u", "x_min", "x_max"}  # derived x limits, u_abs_max infinite
     assert "max_operations" not in out["codegen"] and "units" not in out["plant"]
     assert out["reference"] == {"y_r": "sin(t)"} and "y_r" not in out
     paper_dict["actuator"] = {"u_max": 5}
