@@ -6,7 +6,8 @@
 
 1. Evaluations per second of the parametric C loop (one compile, one call per candidate) against
    the Python reference's sampled loop (reference.simulate_sampled), on examples/paper.toml, 20 s.
-2. `cfgen tune` (the defaults: 1500 evaluations, 3 starts, seed 1, the design options searched) on
+2. `cfgen tune --nominal` (the nominal tune, as the table was measured; 1500 evaluations, 3 starts, seed 1,
+   the design options searched) on
    examples/paper.toml with --u-max 15, the same with --keep-design (the paper's design, numbers
    only), and on the order-3 and order-4 members of `cfgen build --order N` (cfgen/family.py) with
    --u-max 100 (their specs written to benchmarks/results/tuned/inputs/), and on the other shipped
@@ -206,7 +207,7 @@ def main() -> None:
         bound = "the actuator" if u is None else f"{u:g}"
         try:
             out, conf, prob = tune.tune_file(path, OUT / "tuned" / f"{stem}.toml", u, args.budget, args.evaluations,
-                                             keep_design=keep, force=True, duration=seconds)
+                                             keep_design=keep, force=True, duration=seconds, robust=False)
         except SpecError as exc:  # tune's own one-line refusal, e.g. no candidate the reference confirms
             (OUT / "tuned" / f"{stem}.toml").unlink(missing_ok=True)
             lines.append(f"| {label} | {bound} | | | **not confirmed**: {exc.message} | | "
