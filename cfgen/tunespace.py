@@ -16,7 +16,14 @@ import numpy as np
 from . import family, parametric
 from .errors import SpecError
 from .limits import RANGES
-from .spec import COMPENSATIONS, REFERENCES, THETA_MAX_WEIGHTS, Spec, from_dict  # the [design] options searched
+from .spec import (  # the [design] options searched, and the networks' default theta_max
+    COMPENSATIONS,
+    REFERENCES,
+    THETA_MAX_NORM,
+    THETA_MAX_WEIGHTS,
+    Spec,
+    from_dict,
+)
 
 DIGITS = 6  # significant digits of every tuned number
 
@@ -32,14 +39,15 @@ def label(spec: Spec) -> str:
 
 
 def with_network(spec: Spec, network: str) -> Spec:
-    """The spec with another [design] network, validated: [initial] theta zeros (the shape differs) and,
-    going from weights to norm, the weights' default theta_max dropped (norm's default is no bound)."""
+    """The spec with another [design] network, validated: [initial] theta zeros (the shape differs) and
+    theta_max at the other network's default when it was at this one's (40 for norm, 1000 for weights)."""
     if spec.design.network == network:
         return spec
     d = spec.to_dict()
     d.setdefault("design", {})["network"] = network
     d.get("initial", {}).pop("theta", None)
-    if network == "norm" and spec.control.theta_max == (THETA_MAX_WEIGHTS,) * spec.n:
+    own_default = THETA_MAX_WEIGHTS if spec.design.network == "weights" else THETA_MAX_NORM
+    if spec.control.theta_max == (own_default,) * spec.n:
         d["control"].pop("theta_max", None)
     return from_dict(d, source=spec.source)
 

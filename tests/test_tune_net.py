@@ -111,12 +111,14 @@ def test_design_choices_include_the_weights_arm(small):
                       "none/exact", "paper/filter/weights"]
     arm = dict(tune.design_choices(norm, False))["paper/filter/weights"]
     assert arm.design.network == "weights" and np.shape(arm.initial.theta) == (2, 7)
+    assert arm.control.theta_max == (specmod.THETA_MAX_WEIGHTS,) * 2  # the weights' default, not norm's
     assert tune.design_choices(norm, True) == [("paper/filter", norm)]
     w = specmod.from_dict(_weights(small))
     choices = dict(tune.design_choices(w, False))
     assert list(choices)[0] == "paper/filter/weights" and len(choices) == 7
-    back = choices["paper/filter"]  # the norm arms of a weights spec: scalar estimates, no weights' bound
-    assert back.design.network == "norm" and back.initial.theta == (0.0, 0.0) and back.control.theta_max is None
+    back = choices["paper/filter"]  # the norm arms of a weights spec: scalar estimates, norm's default bound
+    assert back.design.network == "norm" and back.initial.theta == (0.0, 0.0)
+    assert back.control.theta_max == (specmod.THETA_MAX_NORM,) * 2
     assert [n for n, _ in tune.design_choices(w, True)] == ["paper/filter/weights"]
     assert "control.eps[1]" in tune.unused(w) and "control.eps[1]" not in tune.unused(norm)
 
