@@ -13,11 +13,12 @@
  *   z_{i,1}' = beta_i z_{i,2},  z_{i,2}' = -2 gamma_i beta_i z_{i,2} - beta_i (z_{i,1} - v_i)   eq. 3
  *   phi_i' = dphi_i,  phi_{n+1}' = -c phi_{n+1} - a phi_n                          eq. 23
  *   theta_i' = h_i S_i^2 Psi_i / (2 eps_i^2) - sigma_i theta_i                      eq. 16
+ * After every sample the step projects the estimates: theta_i <- min(theta_i, theta_max_i), theta_max = 40.
  *
  * The kernels below are printed from the CasADi expression graph of these equations
  * (common subexpressions shared); w0, w1, ... are its work registers. A register that holds one
  * of the signals above when it is computed is marked with the signal's name and equation.
- * Operations: output 59, step 114, gains 0 (arm_derivative, for
+ * Operations: output 59, step 117, gains 0 (arm_derivative, for
  * simulation only, is in arm_sim.c).
  *
  * Runtime guard of arm_step and arm_output (status codes in arm.h): finite x and y_r,
@@ -414,21 +415,21 @@ static void arm_step_kernel(const arm_state *s, const arm_real *x, arm_real y_r,
     w4 = w4 / w29;                           /* alpha_3 (u, eq. 14, 19) */
     *u = w4;                                 /* u = alpha_3 (eq. 14, 19) */
     w4 = 0.1;
-    w29 = w4 * w6;
-    w22 = w22 + w29;
+    w25 = w4 * w6;
+    w22 = w22 + w25;
     next->z[0][0] = w22;                     /* z_{1,1} at the next sample */
     w22 = 0.0005;
-    w29 = -400.0;
-    w25 = w29 * w6;
+    w25 = -400.0;
+    w10 = w25 * w6;
     w27 = w8 * w27;
-    w25 = w25 - w27;
-    w25 = w22 * w25;
-    w6 = w6 + w25;
+    w10 = w10 - w27;
+    w10 = w22 * w10;
+    w6 = w6 + w10;
     next->z[0][1] = w6;                      /* z_{1,2} at the next sample */
     w6 = w4 * w17;
     w14 = w14 + w6;
     next->z[1][0] = w14;                     /* z_{2,1} at the next sample */
-    w14 = w29 * w17;
+    w14 = w25 * w17;
     w20 = w8 * w20;
     w14 = w14 - w20;
     w14 = w22 * w14;
@@ -437,11 +438,11 @@ static void arm_step_kernel(const arm_state *s, const arm_real *x, arm_real y_r,
     w17 = w4 * w9;
     w2 = w2 + w17;
     next->z[2][0] = w2;                      /* z_{3,1} at the next sample */
-    w29 = w29 * w9;
+    w25 = w25 * w9;
     w8 = w8 * w0;
-    w29 = w29 - w8;
-    w29 = w22 * w29;
-    w9 = w9 + w29;
+    w25 = w25 - w8;
+    w25 = w22 * w25;
+    w9 = w9 + w25;
     next->z[2][1] = w9;                      /* z_{3,2} at the next sample */
     w28 = w22 * w28;
     w23 = w23 + w28;
@@ -467,6 +468,7 @@ static void arm_step_kernel(const arm_state *s, const arm_real *x, arm_real y_r,
     w21 = w21 - w26;
     w21 = w22 * w21;
     w24 = w24 + w21;
+    w24 = fmin(w24, w29);
     next->theta[0] = w24;                    /* theta_1 at the next sample */
     w13 = w13 * w13;
     w13 = w11 * w13;
@@ -476,6 +478,7 @@ static void arm_step_kernel(const arm_state *s, const arm_real *x, arm_real y_r,
     w13 = w13 - w18;
     w13 = w22 * w13;
     w16 = w16 + w13;
+    w16 = fmin(w16, w29);
     next->theta[1] = w16;                    /* theta_2 at the next sample */
     w1 = w1 * w1;
     w11 = w11 * w1;
@@ -485,6 +488,7 @@ static void arm_step_kernel(const arm_state *s, const arm_real *x, arm_real y_r,
     w11 = w11 - w4;
     w22 = w22 * w11;
     w5 = w5 + w22;
+    w5 = fmin(w5, w29);
     next->theta[2] = w5;                     /* theta_3 at the next sample */
 }
 
@@ -499,6 +503,66 @@ static void arm_gains_kernel(const arm_real *x, arm_real *g)
     g[1] = w0;                               /* g_2(xbar_2) (eq. 1) */
     w0 = 40.0;
     g[2] = w0;                               /* g_3(xbar_3) (eq. 1) */
+}
+
+/* The consistent start of arm_init_at (docs/designs.md of cfgen, "A consistent start"): for i = 1..n,
+ * filter i at its input (z_{i,1} = v_i, z_{i,2} = 0; v_1 = y_r, v_i = alpha_{i-1}, eq. 3), the compensation
+ * signal making the compensated error zero (phi_i = e_i, eq. 23; xi_i = e_i, standard), alpha_i there (eq. 14);
+ * theta (eq. 16) and phi_{n+1} as arm_init sets them. psi: the RBF features of x (arm_rbf). */
+static void arm_start_kernel(const arm_real *x, arm_real y_r, const arm_real *psi, arm_state *next)
+{
+    arm_real w0;
+    arm_real w1;
+    arm_real w2;
+    arm_real w3;
+    arm_real w4;
+    arm_real w5;
+    arm_real w6;
+    arm_real w7;
+    (void)psi;
+    w0 = y_r;
+    next->z[0][0] = w0;                      /* z_{1,1} at the start */
+    w1 = 0.0;
+    next->z[0][1] = w1;                      /* z_{1,2} at the start */
+    w2 = 3.0;
+    w3 = x[1];
+    w4 = w2 * w3;
+    w5 = 5.0;
+    w6 = x[0];
+    w6 = w6 - w0;
+    w0 = w5 * w6;
+    w4 = w4 - w0;
+    w7 = 4.0;
+    w4 = w4 / w7;
+    next->z[1][0] = w4;                      /* z_{2,1} at the start */
+    next->z[1][1] = w1;                      /* z_{2,2} at the start */
+    w3 = w3 - w4;
+    w7 = w2 * w3;
+    w7 = w7 - w0;
+    w4 = w4 - w7;
+    w4 = w2 * w4;
+    w2 = w2 * w6;
+    w4 = w4 - w2;
+    w5 = w5 * w3;
+    w4 = w4 - w5;
+    w5 = 15.58;
+    w4 = w4 / w5;
+    w5 = 0.1925545571245186;
+    w2 = x[2];
+    w5 = w5 * w2;
+    w4 = w4 + w5;
+    w5 = 1.1925545571245186;
+    w4 = w4 / w5;
+    next->z[2][0] = w4;                      /* z_{3,1} at the start */
+    next->z[2][1] = w1;                      /* z_{3,2} at the start */
+    next->phi[0] = w6;                       /* phi_1 at the start */
+    next->phi[1] = w3;                       /* phi_2 at the start */
+    w2 = w2 - w4;
+    next->phi[2] = w2;                       /* phi_3 at the start */
+    next->phi[3] = w1;                       /* phi_4 at the start */
+    next->theta[0] = w1;                     /* theta_1 at the start */
+    next->theta[1] = w1;                     /* theta_2 at the start */
+    next->theta[2] = w1;                     /* theta_3 at the start */
 }
 
 /* ARM_OK, or ARM_ERR_INPUT (x or y_r not finite, or x outside the plausibility limits),
@@ -597,7 +661,8 @@ static arm_status arm_finish(const arm_state *s, arm_status status, arm_real v, 
     return result;
 }
 
-void arm_init(arm_state *s)
+/* The spec's initial state ([initial]), u_last = 0: what arm_init sets, and arm_init_at first. */
+static void arm_set_initial(arm_state *s)
 {
     s->z[0][0] = 0.0;
     s->z[0][1] = 0.0;
@@ -613,6 +678,32 @@ void arm_init(arm_state *s)
     s->theta[1] = 0.0;
     s->theta[2] = 0.0;
     s->u_last = 0.0;
+}
+
+void arm_init(arm_state *s)
+{
+    arm_set_initial(s);
+}
+
+arm_status arm_init_at(arm_state *s, const arm_real x[ARM_N], arm_real y_r)
+{
+    arm_status status = arm_check_inputs(x, y_r);
+
+    arm_set_initial(s);  /* a defined state whatever follows: arm_init's */
+    if (status == ARM_OK) {
+        arm_real psi[ARM_N];
+        arm_state start;
+
+        start = *s;
+        arm_rbf(x, psi);
+        arm_start_kernel(x, y_r, psi, &start);
+        if (arm_state_is_finite(&start)) {
+            *s = start;
+        } else {
+            status = ARM_ERR_NONFINITE;
+        }
+    }
+    return status;
 }
 
 arm_status arm_output(const arm_state *s, const arm_real x[ARM_N], arm_real y_r, arm_real *u)

@@ -19,10 +19,11 @@
  *   compensation (eq. 23)        a = 3, b = 3, c = 5
  *   virtual laws (eq. 14, 19)    k = [10, 20, 20], eps = 0.5
  *   adaptive laws (eq. 16)       h = 20, sigma = 0.1
+ *   projection                   |theta_i| <= 40 after every arm_step (theta_i <- min(theta_i, theta_max_i))
  *   RBF network (Lemma 1)        30 nodes, width 3, centers evenly spaced on [-3, 3] in every coordinate
  *   sampling                     dt = 0.0005 s, euler integrator, double precision
- *   runtime guard                |g_i| >= 1e-06, safe u = 0; actuator limits [-12, 12] *   plausible x                  x >= [-3.2, -50, -20], x <= [3.2, 50, 20] (per state, in the order above)
-
+ *   runtime guard                |g_i| >= 1e-06, safe u = 0; actuator limits [-12, 12]
+ *   plausible x                  x >= [-3.2, -50, -20], x <= [3.2, 50, 20] (per state, in the order above)
  */
 #ifndef ARM_H
 #define ARM_H
@@ -46,7 +47,7 @@ extern "C" {
 /** Actuator limit: u is clamped to <= this. */
 #define ARM_U_MAX (12.0)
 /** The spec this file was made from: the first 16 hex digits of the SHA-256 of its normalized form (spec.json); cfgen verify checks it. */
-#define ARM_SPEC_HASH "6d13dbec89b51304"
+#define ARM_SPEC_HASH "a921102dd37b312b"
 
 /**
  * Status of arm_step and arm_output. Exactly one of the values below is returned; they are
@@ -64,12 +65,14 @@ extern "C" {
  *     |g_i(x)| < ARM_G_FLOOR = 1e-06 (the laws divide by g_i, eq. 14).
  * ARM_ERR_NONFINITE (8): refused: the inputs passed, but the computed u or next state is
  *     not finite (an overflow: the loop is diverging, or the inputs are absurd).
- * ARM_ERR_U_RANGE (16): refused: the computed u is finite but |u| > ARM_U_ABS_MAX *     (never returned here: the spec sets no [guard] u_abs_max).
+ * ARM_ERR_U_RANGE (16): refused: the computed u is finite but |u| > ARM_U_ABS_MAX
+ *     (never returned here: the spec sets no [guard] u_abs_max).
  *
  * The checks run in this order and the first that fails gives the status (arm_step checks the
  * next state after u). On a refused
  * sample the state is left untouched (not one byte of *s is written, u_last included)
- * and *u is the safe value: 0 (safe_u = "zero").
+ * and *u is the safe value: 0 (safe_u = "zero"). Refusals latch until arm_init or
+ * arm_init_at (or set [guard] restart_after).
  * The checks need IEEE NaN and infinity: arm.c stops with an #error under -ffast-math
  * or -ffinite-math-only.
  */
@@ -111,6 +114,18 @@ typedef struct {
 
 /** Set the state to the spec's initial values (the paper: all zero) and u_last to 0. */
 void arm_init(arm_state *s);
+
+/**
+ * Start the controller consistent with the first measurement x and reference y_r (docs/designs.md
+ * of cfgen, "A consistent start"), in place of arm_init when the plant does not start where the spec's
+ * [initial] says. For i = 1..n in order: command filter i at its input (z_{i,1} = v_i, z_{i,2} = 0;
+ * v_1 = y_r, v_i = alpha_{i-1}, eq. 3), phi_i = x_i - z_{i,1}, so that S_i = 0
+ * (eq. 23; phi_{n+1} = 0), and alpha_i (eq. 14) at that start. The estimates theta
+ * (eq. 16) and u_last are arm_init's. Same input checks as arm_step: returns ARM_OK, or
+ * ARM_ERR_INPUT / ARM_ERR_GAIN (refused input), or ARM_ERR_NONFINITE (the start overflowed);
+ * on any of those *s is left as arm_init sets it.
+ */
+arm_status arm_init_at(arm_state *s, const arm_real x[ARM_N], arm_real y_r);
 
 /**
  * Control u = alpha_n (eq. 14, 19) at state s, measured plant state x and reference y_r,

@@ -13,11 +13,12 @@
  *   z_{i,1}' = beta_i z_{i,2},  z_{i,2}' = -2 gamma_i beta_i z_{i,2} - beta_i (z_{i,1} - v_i)   eq. 3
  *   phi_i' = dphi_i,  phi_{n+1}' = -c phi_{n+1} - a phi_n                          eq. 23
  *   theta_i' = h_i S_i^2 Psi_i / (2 eps_i^2) - sigma_i theta_i                      eq. 16
+ * After every sample the step projects the estimates: theta_i <- min(theta_i, theta_max_i), theta_max = 40.
  *
  * The kernels below are printed from the CasADi expression graph of these equations
  * (common subexpressions shared); w0, w1, ... are its work registers. A register that holds one
  * of the signals above when it is computed is marked with the signal's name and equation.
- * Operations: output 38, step 132, gains 0 (compressor_derivative, for
+ * Operations: output 38, step 134, gains 0 (compressor_derivative, for
  * simulation only, is in compressor_sim.c).
  *
  * Runtime guard of compressor_step and compressor_output (status codes in compressor.h): finite x and y_r,
@@ -463,6 +464,8 @@ static void compressor_step_kernel(const compressor_state *s, const compressor_r
     w13 = w13 - w11;
     w13 = w10 * w13;
     w17 = w17 + w13;
+    w13 = 40.0;
+    w17 = fmin(w17, w13);
     next->theta[0] = w17;                    /* theta_1 at the next sample */
     w1 = w1 * w1;
     w7 = w7 * w1;
@@ -472,6 +475,7 @@ static void compressor_step_kernel(const compressor_state *s, const compressor_r
     w7 = w7 - w19;
     w10 = w10 * w7;
     w4 = w4 + w10;
+    w4 = fmin(w4, w13);
     next->theta[1] = w4;                     /* theta_2 at the next sample */
 }
 
@@ -484,6 +488,42 @@ static void compressor_gains_kernel(const compressor_real *x, compressor_real *g
     g[0] = w0;                               /* g_1(xbar_1) (eq. 1) */
     w0 = 1.0;
     g[1] = w0;                               /* g_2(xbar_2) (eq. 1) */
+}
+
+/* The consistent start of compressor_init_at (docs/designs.md of cfgen, "A consistent start"): for i = 1..n,
+ * filter i at its input (z_{i,1} = v_i, z_{i,2} = 0; v_1 = y_r, v_i = alpha_{i-1}, eq. 3), the compensation
+ * signal making the compensated error zero (phi_i = e_i, eq. 23; xi_i = e_i, standard), alpha_i there (eq. 14);
+ * theta (eq. 16) and phi_{n+1} as compressor_init sets them. psi: the RBF features of x (compressor_rbf). */
+static void compressor_start_kernel(const compressor_real *x, compressor_real y_r, const compressor_real *psi, compressor_state *next)
+{
+    compressor_real w0;
+    compressor_real w1;
+    compressor_real w2;
+    compressor_real w3;
+    compressor_real w4;
+    (void)psi;
+    w0 = y_r;
+    next->z[0][0] = w0;                      /* z_{1,1} at the start */
+    w1 = 0.0;
+    next->z[0][1] = w1;                      /* z_{1,2} at the start */
+    w2 = 5.0;
+    w3 = x[0];
+    w3 = w3 - w0;
+    w2 = w2 * w3;
+    w0 = 3.0;
+    w4 = x[1];
+    w0 = w0 * w4;
+    w2 = w2 + w0;
+    w0 = 4.0;
+    w2 = w2 / w0;
+    next->z[1][0] = w2;                      /* z_{2,1} at the start */
+    next->z[1][1] = w1;                      /* z_{2,2} at the start */
+    next->phi[0] = w3;                       /* phi_1 at the start */
+    w4 = w4 - w2;
+    next->phi[1] = w4;                       /* phi_2 at the start */
+    next->phi[2] = w1;                       /* phi_3 at the start */
+    next->theta[0] = w1;                     /* theta_1 at the start */
+    next->theta[1] = w1;                     /* theta_2 at the start */
 }
 
 /* COMPRESSOR_OK, or COMPRESSOR_ERR_INPUT (x or y_r not finite, or x outside the plausibility limits),
@@ -574,7 +614,8 @@ static compressor_status compressor_finish(const compressor_state *s, compressor
     return result;
 }
 
-void compressor_init(compressor_state *s)
+/* The spec's initial state ([initial]), u_last = 0: what compressor_init sets, and compressor_init_at first. */
+static void compressor_set_initial(compressor_state *s)
 {
     s->z[0][0] = 0.0;
     s->z[0][1] = 0.0;
@@ -586,6 +627,32 @@ void compressor_init(compressor_state *s)
     s->theta[0] = 0.0;
     s->theta[1] = 0.0;
     s->u_last = 0.0;
+}
+
+void compressor_init(compressor_state *s)
+{
+    compressor_set_initial(s);
+}
+
+compressor_status compressor_init_at(compressor_state *s, const compressor_real x[COMPRESSOR_N], compressor_real y_r)
+{
+    compressor_status status = compressor_check_inputs(x, y_r);
+
+    compressor_set_initial(s);  /* a defined state whatever follows: compressor_init's */
+    if (status == COMPRESSOR_OK) {
+        compressor_real psi[COMPRESSOR_N];
+        compressor_state start;
+
+        start = *s;
+        compressor_rbf(x, psi);
+        compressor_start_kernel(x, y_r, psi, &start);
+        if (compressor_state_is_finite(&start)) {
+            *s = start;
+        } else {
+            status = COMPRESSOR_ERR_NONFINITE;
+        }
+    }
+    return status;
 }
 
 compressor_status compressor_output(const compressor_state *s, const compressor_real x[COMPRESSOR_N], compressor_real y_r, compressor_real *u)

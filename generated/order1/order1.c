@@ -19,7 +19,8 @@
  * Operations: output 10, step 105, gains 0 (order1_derivative, for
  * simulation only, is in order1_sim.c).
  *
- * Runtime guard of order1_step and order1_output (status codes in order1.h): finite x and y_r, |g_i(x)| >= ORDER1_G_FLOOR for every i (eq. 14 divides by g_i),
+ * Runtime guard of order1_step and order1_output (status codes in order1.h): finite x and y_r,
+ * x within the plausibility limits, |g_i(x)| >= ORDER1_G_FLOOR for every i (eq. 14 divides by g_i),
  * a finite result, then u clamped to the actuator limits.
  */
 #include "order1.h"
@@ -367,11 +368,32 @@ static void order1_gains_kernel(const order1_real *x, order1_real *g)
     g[0] = w0;                               /* g_1(xbar_1) (eq. 1) */
 }
 
-/* ORDER1_OK, or ORDER1_ERR_INPUT (x or y_r not finite),
+/* The consistent start of order1_init_at (docs/designs.md of cfgen, "A consistent start"): for i = 1..n,
+ * filter i at its input (z_{i,1} = v_i, z_{i,2} = 0; v_1 = y_r, v_i = alpha_{i-1}, eq. 3), the compensation
+ * signal making the compensated error zero (phi_i = e_i, eq. 23; xi_i = e_i, standard), alpha_i there (eq. 14);
+ * theta (eq. 16) and phi_{n+1} as order1_init sets them. psi: the RBF features of x (order1_rbf). */
+static void order1_start_kernel(const order1_real *x, const order1_real *r, const order1_real *psi, order1_state *next)
+{
+    order1_real w0;
+    order1_real w1;
+    (void)psi;
+    w0 = x[0];
+    w1 = r[0];
+    w0 = w0 - w1;
+    next->xi[0] = w0;                        /* xi_1 at the start */
+    w0 = 0.0;
+    next->theta[0] = w0;                     /* theta_1 at the start */
+}
+
+/* ORDER1_OK, or ORDER1_ERR_INPUT (x or y_r not finite, or x outside the plausibility limits),
  * or ORDER1_ERR_GAIN (some g_i(x) not finite or |g_i(x)| < ORDER1_G_FLOOR). Every loop runs to its end:
  * the time taken does not depend on which check fails. */
 static order1_status order1_check_inputs(const order1_real x[ORDER1_N], const order1_real r[ORDER1_NR])
 {
+    /* Plausibility limits of the guard: x[i] below x_min[i] is refused. */
+    static const order1_real x_min[ORDER1_N] = { -3000.0 };
+    /* Plausibility limits of the guard: x[i] above x_max[i] is refused. */
+    static const order1_real x_max[ORDER1_N] = { 3000.0 };
     order1_status status = ORDER1_OK;
     int i;
 
@@ -380,6 +402,12 @@ static order1_status order1_check_inputs(const order1_real x[ORDER1_N], const or
     }
     for (i = 0; i < ORDER1_N; i++) {
         if (isfinite(x[i]) == 0) {
+            status = ORDER1_ERR_INPUT;
+        }
+        if (x[i] < x_min[i]) {
+            status = ORDER1_ERR_INPUT;
+        }
+        if (x[i] > x_max[i]) {
             status = ORDER1_ERR_INPUT;
         }
     }
@@ -448,11 +476,38 @@ static order1_status order1_finish(const order1_state *s, order1_status status, 
     return result;
 }
 
-void order1_init(order1_state *s)
+/* The spec's initial state ([initial]), u_last = 0: what order1_init sets, and order1_init_at first. */
+static void order1_set_initial(order1_state *s)
 {
     s->xi[0] = 0.0;
     s->theta[0] = 0.0;
     s->u_last = 0.0;
+}
+
+void order1_init(order1_state *s)
+{
+    order1_set_initial(s);
+}
+
+order1_status order1_init_at(order1_state *s, const order1_real x[ORDER1_N], const order1_real r[ORDER1_NR])
+{
+    order1_status status = order1_check_inputs(x, r);
+
+    order1_set_initial(s);  /* a defined state whatever follows: order1_init's */
+    if (status == ORDER1_OK) {
+        order1_real psi[ORDER1_N];
+        order1_state start;
+
+        start = *s;
+        order1_rbf(x, psi);
+        order1_start_kernel(x, r, psi, &start);
+        if (order1_state_is_finite(&start)) {
+            *s = start;
+        } else {
+            status = ORDER1_ERR_NONFINITE;
+        }
+    }
+    return status;
 }
 
 order1_status order1_output(const order1_state *s, const order1_real x[ORDER1_N], const order1_real r[ORDER1_NR], order1_real *u)

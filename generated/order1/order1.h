@@ -21,6 +21,7 @@
  *   RBF network (Lemma 1)        30 nodes, width 3, centers evenly spaced on [-3, 3] in every coordinate
  *   sampling                     dt = 0.001 s, zoh-rk4 integrator, double precision
  *   runtime guard                |g_i| >= 1e-06, safe u = 0; actuator limits [-6, 6]
+ *   plausible x                  x >= -3000, x <= 3000 (per state, in the order above)
  */
 #ifndef ORDER1_H
 #define ORDER1_H
@@ -46,7 +47,7 @@ extern "C" {
 /** Actuator limit: u is clamped to <= this. */
 #define ORDER1_U_MAX (6.0)
 /** The spec this file was made from: the first 16 hex digits of the SHA-256 of its normalized form (spec.json); cfgen verify checks it. */
-#define ORDER1_SPEC_HASH "c56e3e19f4ae6a0d"
+#define ORDER1_SPEC_HASH "fc815aff5e330de2"
 
 /**
  * Status of order1_step and order1_output. Exactly one of the values below is returned; they are
@@ -58,17 +59,20 @@ extern "C" {
  *     [-6, 6]: u is the limit. order1_step advanced the state exactly as with an
  *     unclamped u, except xi_n, which absorbs the clamped part: xi_n' = -k_n xi_n + g_n (u - u0)
  *     (standard compensation: no adaptation windup), and set u_last = u.
- * ORDER1_ERR_INPUT (2): refused: some x[i] or r[0], r[1] is NaN or infinite.
+ * ORDER1_ERR_INPUT (2): refused: some x[i] or r[0], r[1] is NaN or infinite, or some x[i] is outside
+ *     its plausibility limit ([guard] x_min = -3000, x_max = 3000).
  * ORDER1_ERR_GAIN (4): refused: x and y_r are finite, but for some i g_i(x) is not finite or
  *     |g_i(x)| < ORDER1_G_FLOOR = 1e-06 (the laws divide by g_i, eq. 14).
  * ORDER1_ERR_NONFINITE (8): refused: the inputs passed, but the computed u or next state is
  *     not finite (an overflow: the loop is diverging, or the inputs are absurd).
- * ORDER1_ERR_U_RANGE (16): refused: the computed u is finite but |u| > ORDER1_U_ABS_MAX *     (never returned here: the spec sets no [guard] u_abs_max).
+ * ORDER1_ERR_U_RANGE (16): refused: the computed u is finite but |u| > ORDER1_U_ABS_MAX
+ *     (never returned here: the spec sets no [guard] u_abs_max).
  *
  * The checks run in this order and the first that fails gives the status (order1_step checks the
  * next state after u). On a refused
  * sample the state is left untouched (not one byte of *s is written, u_last included)
- * and *u is the safe value: 0 (safe_u = "zero").
+ * and *u is the safe value: 0 (safe_u = "zero"). Refusals latch until order1_init or
+ * order1_init_at (or set [guard] restart_after).
  * The checks need IEEE NaN and infinity: order1.c stops with an #error under -ffast-math
  * or -ffinite-math-only.
  */
@@ -108,6 +112,18 @@ typedef struct {
 
 /** Set the state to the spec's initial values (the paper: all zero) and u_last to 0. */
 void order1_init(order1_state *s);
+
+/**
+ * Start the controller consistent with the first measurement x and reference r (docs/designs.md
+ * of cfgen, "A consistent start"), in place of order1_init when the plant does not start where the spec's
+ * [initial] says. For i = 1..n in order: command filter i at its input (z_{i,1} = v_i, z_{i,2} = 0;
+ * v_1 = y_r, v_i = alpha_{i-1}, eq. 3) (no filter 1: x_1^c = r[0], x_1^c' = r[1]), xi_i = x_i - x_i^c, so that the
+ * compensated error s_i = 0, and alpha_i (eq. 14) at that start. The estimates theta
+ * (eq. 16) and u_last are order1_init's. Same input checks as order1_step: returns ORDER1_OK, or
+ * ORDER1_ERR_INPUT / ORDER1_ERR_GAIN (refused input), or ORDER1_ERR_NONFINITE (the start overflowed);
+ * on any of those *s is left as order1_init sets it.
+ */
+order1_status order1_init_at(order1_state *s, const order1_real x[ORDER1_N], const order1_real r[ORDER1_NR]);
 
 /**
  * The reference input (reference = "exact", docs/designs.md of cfgen): r[0] = y_r(t) and

@@ -19,7 +19,8 @@
  * Operations: output 14, step 377, gains 0 (order3_derivative, for
  * simulation only, is in order3_sim.c).
  *
- * Runtime guard of order3_step and order3_output (status codes in order3.h): finite x and y_r, |g_i(x)| >= ORDER3_G_FLOOR for every i (eq. 14 divides by g_i),
+ * Runtime guard of order3_step and order3_output (status codes in order3.h): finite x and y_r,
+ * x within the plausibility limits, |g_i(x)| >= ORDER3_G_FLOOR for every i (eq. 14 divides by g_i),
  * a finite result, then u clamped to the actuator limits.
  */
 #include "order3.h"
@@ -472,9 +473,9 @@ static void order3_step_kernel(const order3_state *s, const order3_real *x, cons
     w50 = w37 - w50;
     w48 = w48 + w50;
     w50 = w0 * w5;
-    w34 = 6.0;
+    w34 = 50.0;
     w27 = fmin(w4, w34);
-    w13 = -6.0;
+    w13 = -50.0;
     w27 = fmax(w27, w13);
     w27 = w27 - w4;
     w50 = w50 + w27;                         /* dxi_3 (compensation rate, Farrell et al. 2009) */
@@ -716,11 +717,52 @@ static void order3_gains_kernel(const order3_real *x, order3_real *g)
     g[2] = w0;                               /* g_3(xbar_3) (eq. 1) */
 }
 
-/* ORDER3_OK, or ORDER3_ERR_INPUT (x or y_r not finite),
+/* The consistent start of order3_init_at (docs/designs.md of cfgen, "A consistent start"): for i = 1..n,
+ * filter i at its input (z_{i,1} = v_i, z_{i,2} = 0; v_1 = y_r, v_i = alpha_{i-1}, eq. 3), the compensation
+ * signal making the compensated error zero (phi_i = e_i, eq. 23; xi_i = e_i, standard), alpha_i there (eq. 14);
+ * theta (eq. 16) and phi_{n+1} as order3_init sets them. psi: the RBF features of x (order3_rbf). */
+static void order3_start_kernel(const order3_real *x, const order3_real *r, const order3_real *psi, order3_state *next)
+{
+    order3_real w0;
+    order3_real w1;
+    order3_real w2;
+    order3_real w3;
+    order3_real w4;
+    (void)psi;
+    w0 = -3.0;
+    w1 = x[0];
+    w2 = r[0];
+    w1 = w1 - w2;
+    w2 = w0 * w1;
+    w3 = r[1];
+    w2 = w2 + w3;
+    next->z[0][0] = w2;                      /* z_{2,1} at the start */
+    w3 = 0.0;
+    next->z[0][1] = w3;                      /* z_{2,2} at the start */
+    w4 = x[1];
+    w4 = w4 - w2;
+    w0 = w0 * w4;
+    next->z[1][0] = w0;                      /* z_{3,1} at the start */
+    next->z[1][1] = w3;                      /* z_{3,2} at the start */
+    next->xi[0] = w1;                        /* xi_1 at the start */
+    next->xi[1] = w4;                        /* xi_2 at the start */
+    w4 = x[2];
+    w4 = w4 - w0;
+    next->xi[2] = w4;                        /* xi_3 at the start */
+    next->theta[0] = w3;                     /* theta_1 at the start */
+    next->theta[1] = w3;                     /* theta_2 at the start */
+    next->theta[2] = w3;                     /* theta_3 at the start */
+}
+
+/* ORDER3_OK, or ORDER3_ERR_INPUT (x or y_r not finite, or x outside the plausibility limits),
  * or ORDER3_ERR_GAIN (some g_i(x) not finite or |g_i(x)| < ORDER3_G_FLOOR). Every loop runs to its end:
  * the time taken does not depend on which check fails. */
 static order3_status order3_check_inputs(const order3_real x[ORDER3_N], const order3_real r[ORDER3_NR])
 {
+    /* Plausibility limits of the guard: x[i] below x_min[i] is refused. */
+    static const order3_real x_min[ORDER3_N] = { -3000.0, -3000.0, -3000.0 };
+    /* Plausibility limits of the guard: x[i] above x_max[i] is refused. */
+    static const order3_real x_max[ORDER3_N] = { 3000.0, 3000.0, 3000.0 };
     order3_status status = ORDER3_OK;
     int i;
 
@@ -729,6 +771,12 @@ static order3_status order3_check_inputs(const order3_real x[ORDER3_N], const or
     }
     for (i = 0; i < ORDER3_N; i++) {
         if (isfinite(x[i]) == 0) {
+            status = ORDER3_ERR_INPUT;
+        }
+        if (x[i] < x_min[i]) {
+            status = ORDER3_ERR_INPUT;
+        }
+        if (x[i] > x_max[i]) {
             status = ORDER3_ERR_INPUT;
         }
     }
@@ -779,7 +827,7 @@ static order3_status order3_check_u(order3_real v)
 }
 
 /* The end of a sample: a refused one (status != ORDER3_OK) gets the safe u, 0;
- * a good one gets u = v, clamped to [-6, 6] (ORDER3_SATURATED when it was). */
+ * a good one gets u = v, clamped to [-50, 50] (ORDER3_SATURATED when it was). */
 static order3_status order3_finish(const order3_state *s, order3_status status, order3_real v, order3_real *u)
 {
     order3_status result = status;
@@ -802,7 +850,8 @@ static order3_status order3_finish(const order3_state *s, order3_status status, 
     return result;
 }
 
-void order3_init(order3_state *s)
+/* The spec's initial state ([initial]), u_last = 0: what order3_init sets, and order3_init_at first. */
+static void order3_set_initial(order3_state *s)
 {
     s->z[0][0] = 1.0;
     s->z[0][1] = 0.0;
@@ -815,6 +864,32 @@ void order3_init(order3_state *s)
     s->theta[1] = 0.0;
     s->theta[2] = 0.0;
     s->u_last = 0.0;
+}
+
+void order3_init(order3_state *s)
+{
+    order3_set_initial(s);
+}
+
+order3_status order3_init_at(order3_state *s, const order3_real x[ORDER3_N], const order3_real r[ORDER3_NR])
+{
+    order3_status status = order3_check_inputs(x, r);
+
+    order3_set_initial(s);  /* a defined state whatever follows: order3_init's */
+    if (status == ORDER3_OK) {
+        order3_real psi[ORDER3_N];
+        order3_state start;
+
+        start = *s;
+        order3_rbf(x, psi);
+        order3_start_kernel(x, r, psi, &start);
+        if (order3_state_is_finite(&start)) {
+            *s = start;
+        } else {
+            status = ORDER3_ERR_NONFINITE;
+        }
+    }
+    return status;
 }
 
 order3_status order3_output(const order3_state *s, const order3_real x[ORDER3_N], const order3_real r[ORDER3_NR], order3_real *u)

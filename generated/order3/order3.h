@@ -22,7 +22,8 @@
  *   projection                   |theta_i| <= 20 after every order3_step (theta_i <- min(theta_i, theta_max_i))
  *   RBF network (Lemma 1)        30 nodes, width 3, centers evenly spaced on [-3, 3] in every coordinate
  *   sampling                     dt = 0.001 s, zoh-rk4 integrator, double precision
- *   runtime guard                |g_i| >= 1e-06, safe u = 0; actuator limits [-6, 6]
+ *   runtime guard                |g_i| >= 1e-06, safe u = 0; actuator limits [-50, 50]
+ *   plausible x                  x >= -3000, x <= 3000 (per state, in the order above)
  */
 #ifndef ORDER3_H
 #define ORDER3_H
@@ -44,11 +45,11 @@ extern "C" {
 /** Runtime guard: |g_i(x)| below this refuses a sample. */
 #define ORDER3_G_FLOOR 1e-06
 /** Actuator limit: u is clamped to >= this. */
-#define ORDER3_U_MIN (-6.0)
+#define ORDER3_U_MIN (-50.0)
 /** Actuator limit: u is clamped to <= this. */
-#define ORDER3_U_MAX (6.0)
+#define ORDER3_U_MAX (50.0)
 /** The spec this file was made from: the first 16 hex digits of the SHA-256 of its normalized form (spec.json); cfgen verify checks it. */
-#define ORDER3_SPEC_HASH "f8456221f5c4c603"
+#define ORDER3_SPEC_HASH "1004866c758c2fd0"
 
 /**
  * Status of order3_step and order3_output. Exactly one of the values below is returned; they are
@@ -57,20 +58,23 @@ extern "C" {
  * ORDER3_OK (0): the sample is good. u is the control law (eq. 19); order3_step advanced the
  *     state by ORDER3_DT and set u_last = u.
  * ORDER3_SATURATED (1): the sample is good but u was clamped to the actuator limits
- *     [-6, 6]: u is the limit. order3_step advanced the state exactly as with an
+ *     [-50, 50]: u is the limit. order3_step advanced the state exactly as with an
  *     unclamped u, except xi_n, which absorbs the clamped part: xi_n' = -k_n xi_n + g_n (u - u0)
  *     (standard compensation: no adaptation windup), and set u_last = u.
- * ORDER3_ERR_INPUT (2): refused: some x[i] or r[0], r[1] is NaN or infinite.
+ * ORDER3_ERR_INPUT (2): refused: some x[i] or r[0], r[1] is NaN or infinite, or some x[i] is outside
+ *     its plausibility limit ([guard] x_min = -3000, x_max = 3000).
  * ORDER3_ERR_GAIN (4): refused: x and y_r are finite, but for some i g_i(x) is not finite or
  *     |g_i(x)| < ORDER3_G_FLOOR = 1e-06 (the laws divide by g_i, eq. 14).
  * ORDER3_ERR_NONFINITE (8): refused: the inputs passed, but the computed u or next state is
  *     not finite (an overflow: the loop is diverging, or the inputs are absurd).
- * ORDER3_ERR_U_RANGE (16): refused: the computed u is finite but |u| > ORDER3_U_ABS_MAX *     (never returned here: the spec sets no [guard] u_abs_max).
+ * ORDER3_ERR_U_RANGE (16): refused: the computed u is finite but |u| > ORDER3_U_ABS_MAX
+ *     (never returned here: the spec sets no [guard] u_abs_max).
  *
  * The checks run in this order and the first that fails gives the status (order3_step checks the
  * next state after u). On a refused
  * sample the state is left untouched (not one byte of *s is written, u_last included)
- * and *u is the safe value: 0 (safe_u = "zero").
+ * and *u is the safe value: 0 (safe_u = "zero"). Refusals latch until order3_init or
+ * order3_init_at (or set [guard] restart_after).
  * The checks need IEEE NaN and infinity: order3.c stops with an #error under -ffast-math
  * or -ffinite-math-only.
  */
@@ -114,12 +118,24 @@ typedef struct {
 void order3_init(order3_state *s);
 
 /**
+ * Start the controller consistent with the first measurement x and reference r (docs/designs.md
+ * of cfgen, "A consistent start"), in place of order3_init when the plant does not start where the spec's
+ * [initial] says. For i = 1..n in order: command filter i at its input (z_{i,1} = v_i, z_{i,2} = 0;
+ * v_1 = y_r, v_i = alpha_{i-1}, eq. 3) (no filter 1: x_1^c = r[0], x_1^c' = r[1]), xi_i = x_i - x_i^c, so that the
+ * compensated error s_i = 0, and alpha_i (eq. 14) at that start. The estimates theta
+ * (eq. 16) and u_last are order3_init's. Same input checks as order3_step: returns ORDER3_OK, or
+ * ORDER3_ERR_INPUT / ORDER3_ERR_GAIN (refused input), or ORDER3_ERR_NONFINITE (the start overflowed);
+ * on any of those *s is left as order3_init sets it.
+ */
+order3_status order3_init_at(order3_state *s, const order3_real x[ORDER3_N], const order3_real r[ORDER3_NR]);
+
+/**
  * The reference input (reference = "exact", docs/designs.md of cfgen): r[0] = y_r(t) and
  * r[1] = y_r'(t), its time derivative, both at the sample's time. There is no command filter 1:
  * step 1 uses y_r and y_r' directly. Both must be finite (else ORDER3_ERR_INPUT).
  *
  * Control u = alpha_n (eq. 14, 19) at state s, measured plant state x and reference r,
- * clamped to [-6, 6]. Same checks and status as order3_step; s is not
+ * clamped to [-50, 50]. Same checks and status as order3_step; s is not
  * changed, so on a refused sample *u = 0.
  */
 order3_status order3_output(const order3_state *s, const order3_real x[ORDER3_N], const order3_real r[ORDER3_NR], order3_real *u);

@@ -705,9 +705,9 @@ static void order3_derivative_kernel(const order3_state *s, const order3_real *x
     w8 = w8 - w3;
     w8 = w8 + w11;
     w8 = w8 - w4;                            /* alpha_3 (u, eq. 14, 19) */
-    w11 = 6.0;
+    w11 = 50.0;
     w11 = fmin(w8, w11);
-    w3 = -6.0;
+    w3 = -50.0;
     w11 = fmax(w11, w3);
     w11 = w11 - w8;
     w76 = w76 + w11;                         /* dxi_3 (compensation rate, Farrell et al. 2009) */

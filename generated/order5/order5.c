@@ -19,7 +19,8 @@
  * Operations: output 14, step 649, gains 0 (order5_derivative, for
  * simulation only, is in order5_sim.c).
  *
- * Runtime guard of order5_step and order5_output (status codes in order5.h): finite x and y_r, |g_i(x)| >= ORDER5_G_FLOOR for every i (eq. 14 divides by g_i),
+ * Runtime guard of order5_step and order5_output (status codes in order5.h): finite x and y_r,
+ * x within the plausibility limits, |g_i(x)| >= ORDER5_G_FLOOR for every i (eq. 14 divides by g_i),
  * a finite result, then u clamped to the actuator limits.
  */
 #include "order5.h"
@@ -186,7 +187,7 @@ static void order5_output_kernel(const order5_state *s, const order5_real *x, co
     order5_real w2;
     order5_real w3;
     (void)r;
-    w0 = -3.0;
+    w0 = -2.0;
     w1 = x[4];
     w2 = s->z[3][0];
     w1 = w1 - w2;
@@ -203,7 +204,7 @@ static void order5_output_kernel(const order5_state *s, const order5_real *x, co
     w1 = w1 / w3;
     w2 = w2 + w1;
     w0 = w0 - w2;
-    w2 = 200.0;
+    w2 = 30.0;
     w1 = s->z[3][1];
     w2 = w2 * w1;
     w0 = w0 + w2;
@@ -297,7 +298,7 @@ static void order5_step_kernel(const order5_state *s, const order5_real *x, cons
     order5_real w75;
     order5_real w76;
     order5_real w77;
-    w0 = -3.0;
+    w0 = -2.0;
     w1 = x[4];
     w2 = s->z[3][0];
     w3 = w1 - w2;
@@ -314,7 +315,7 @@ static void order5_step_kernel(const order5_state *s, const order5_real *x, cons
     w11 = w3 / w10;
     w7 = w7 + w11;
     w4 = w4 - w7;
-    w7 = 200.0;
+    w7 = 30.0;
     w11 = s->z[3][1];
     w12 = w7 * w11;
     w4 = w4 + w12;
@@ -326,14 +327,14 @@ static void order5_step_kernel(const order5_state *s, const order5_real *x, cons
     w4 = w4 - w16;                           /* alpha_5 (u, eq. 14, 19) */
     *u = w4;                                 /* u = alpha_5 (eq. 14, 19) */
     w17 = s->z[0][0];
-    w18 = -0.015534100726789431;
+    w18 = -0.0004437324102946703;
     w19 = w18 * w17;
-    w20 = 0.13676142311387007;
+    w20 = 0.029374321681135244;
     w21 = s->z[0][1];
     w22 = w20 * w21;
     w19 = w19 + w22;
     w19 = w17 + w19;
-    w22 = 0.015534100726789431;
+    w22 = 0.0004437324102946703;
     w23 = x[0];
     w24 = r[0];
     w23 = w23 - w24;
@@ -353,9 +354,9 @@ static void order5_step_kernel(const order5_state *s, const order5_real *x, cons
     w31 = w22 * w28;
     w19 = w19 + w31;
     next->z[0][0] = w19;                     /* z_{2,1} at the next sample */
-    w31 = -0.13676142311387007;
+    w31 = -0.029374321681135244;
     w32 = w31 * w17;
-    w33 = -0.5625797931822697;
+    w33 = -0.041567782763884016;
     w34 = w33 * w21;
     w32 = w32 + w34;
     w32 = w21 + w32;
@@ -460,13 +461,13 @@ static void order5_step_kernel(const order5_state *s, const order5_real *x, cons
     w54 = w22 * w33;
     w54 = w25 + w54;
     w56 = w0 * w54;
-    w57 = -0.004391442161370453;
+    w57 = -0.00011171452533799452;
     w58 = w57 * w17;
-    w59 = 0.08228305517119056;
+    w59 = 0.014843040111575957;
     w60 = w59 * w21;
     w58 = w58 + w60;
     w58 = w17 + w58;
-    w60 = 0.004391442161370453;
+    w60 = 0.00011171452533799452;
     w61 = w60 * w28;
     w58 = w58 + w61;
     w54 = w23 - w54;
@@ -543,9 +544,9 @@ static void order5_step_kernel(const order5_state *s, const order5_real *x, cons
     w73 = w65 / w10;
     w72 = w72 + w73;
     w72 = w70 - w72;
-    w73 = -0.08228305517119056;
+    w73 = -0.014843040111575957;
     w17 = w73 * w17;
-    w74 = -0.33352366284613266;
+    w74 = -0.020891970681544334;
     w75 = w74 * w21;
     w17 = w17 + w75;
     w21 = w21 + w17;
@@ -744,13 +745,13 @@ static void order5_step_kernel(const order5_state *s, const order5_real *x, cons
     w36 = w36 - w54;
     w36 = w57 - w36;
     w21 = w21 + w36;
-    w36 = w0 * w5;
-    w54 = 6.0;
+    w36 = w0 * w5;                           /* dxi_5 (compensation rate, Farrell et al. 2009) */
+    w54 = 500.0;
     w48 = fmin(w4, w54);
-    w13 = -6.0;
+    w13 = -500.0;
     w48 = fmax(w48, w13);
     w48 = w48 - w4;
-    w36 = w36 + w48;                         /* dxi_5 (compensation rate, Farrell et al. 2009) */
+    w36 = w36 + w48;
     w48 = w22 * w36;
     w48 = w5 + w48;
     w21 = w21 + w48;
@@ -1031,11 +1032,68 @@ static void order5_gains_kernel(const order5_real *x, order5_real *g)
     g[4] = w0;                               /* g_5(xbar_5) (eq. 1) */
 }
 
-/* ORDER5_OK, or ORDER5_ERR_INPUT (x or y_r not finite),
+/* The consistent start of order5_init_at (docs/designs.md of cfgen, "A consistent start"): for i = 1..n,
+ * filter i at its input (z_{i,1} = v_i, z_{i,2} = 0; v_1 = y_r, v_i = alpha_{i-1}, eq. 3), the compensation
+ * signal making the compensated error zero (phi_i = e_i, eq. 23; xi_i = e_i, standard), alpha_i there (eq. 14);
+ * theta (eq. 16) and phi_{n+1} as order5_init sets them. psi: the RBF features of x (order5_rbf). */
+static void order5_start_kernel(const order5_real *x, const order5_real *r, const order5_real *psi, order5_state *next)
+{
+    order5_real w0;
+    order5_real w1;
+    order5_real w2;
+    order5_real w3;
+    order5_real w4;
+    order5_real w5;
+    order5_real w6;
+    (void)psi;
+    w0 = -2.0;
+    w1 = x[0];
+    w2 = r[0];
+    w1 = w1 - w2;
+    w2 = w0 * w1;
+    w3 = r[1];
+    w2 = w2 + w3;
+    next->z[0][0] = w2;                      /* z_{2,1} at the start */
+    w3 = 0.0;
+    next->z[0][1] = w3;                      /* z_{2,2} at the start */
+    w4 = x[1];
+    w4 = w4 - w2;
+    w2 = w0 * w4;
+    next->z[1][0] = w2;                      /* z_{3,1} at the start */
+    next->z[1][1] = w3;                      /* z_{3,2} at the start */
+    w5 = x[2];
+    w5 = w5 - w2;
+    w2 = w0 * w5;
+    next->z[2][0] = w2;                      /* z_{4,1} at the start */
+    next->z[2][1] = w3;                      /* z_{4,2} at the start */
+    w6 = x[3];
+    w6 = w6 - w2;
+    w0 = w0 * w6;
+    next->z[3][0] = w0;                      /* z_{5,1} at the start */
+    next->z[3][1] = w3;                      /* z_{5,2} at the start */
+    next->xi[0] = w1;                        /* xi_1 at the start */
+    next->xi[1] = w4;                        /* xi_2 at the start */
+    next->xi[2] = w5;                        /* xi_3 at the start */
+    next->xi[3] = w6;                        /* xi_4 at the start */
+    w6 = x[4];
+    w6 = w6 - w0;
+    next->xi[4] = w6;                        /* xi_5 at the start */
+    next->theta[0] = w3;                     /* theta_1 at the start */
+    next->theta[1] = w3;                     /* theta_2 at the start */
+    next->theta[2] = w3;                     /* theta_3 at the start */
+    next->theta[3] = w3;                     /* theta_4 at the start */
+    next->theta[4] = w3;                     /* theta_5 at the start */
+}
+
+/* ORDER5_OK, or ORDER5_ERR_INPUT (x or y_r not finite, or x outside the plausibility limits),
  * or ORDER5_ERR_GAIN (some g_i(x) not finite or |g_i(x)| < ORDER5_G_FLOOR). Every loop runs to its end:
  * the time taken does not depend on which check fails. */
 static order5_status order5_check_inputs(const order5_real x[ORDER5_N], const order5_real r[ORDER5_NR])
 {
+    /* Plausibility limits of the guard: x[i] below x_min[i] is refused. */
+    static const order5_real x_min[ORDER5_N] = { -3000.0, -3000.0, -3000.0, -3000.0, -3000.0 };
+    /* Plausibility limits of the guard: x[i] above x_max[i] is refused. */
+    static const order5_real x_max[ORDER5_N] = { 3000.0, 3000.0, 3000.0, 3000.0, 3000.0 };
     order5_status status = ORDER5_OK;
     int i;
 
@@ -1044,6 +1102,12 @@ static order5_status order5_check_inputs(const order5_real x[ORDER5_N], const or
     }
     for (i = 0; i < ORDER5_N; i++) {
         if (isfinite(x[i]) == 0) {
+            status = ORDER5_ERR_INPUT;
+        }
+        if (x[i] < x_min[i]) {
+            status = ORDER5_ERR_INPUT;
+        }
+        if (x[i] > x_max[i]) {
             status = ORDER5_ERR_INPUT;
         }
     }
@@ -1094,7 +1158,7 @@ static order5_status order5_check_u(order5_real v)
 }
 
 /* The end of a sample: a refused one (status != ORDER5_OK) gets the safe u, 0;
- * a good one gets u = v, clamped to [-6, 6] (ORDER5_SATURATED when it was). */
+ * a good one gets u = v, clamped to [-500, 500] (ORDER5_SATURATED when it was). */
 static order5_status order5_finish(const order5_state *s, order5_status status, order5_real v, order5_real *u)
 {
     order5_status result = status;
@@ -1117,16 +1181,17 @@ static order5_status order5_finish(const order5_state *s, order5_status status, 
     return result;
 }
 
-void order5_init(order5_state *s)
+/* The spec's initial state ([initial]), u_last = 0: what order5_init sets, and order5_init_at first. */
+static void order5_set_initial(order5_state *s)
 {
     s->z[0][0] = 1.0;
     s->z[0][1] = 0.0;
     s->z[1][0] = 0.0;
-    s->z[1][1] = -0.005;
+    s->z[1][1] = -0.03333333333333333;
     s->z[2][0] = -1.0;
     s->z[2][1] = 0.0;
     s->z[3][0] = -2.0;
-    s->z[3][1] = 0.005;
+    s->z[3][1] = 0.03333333333333333;
     s->xi[0] = 0.0;
     s->xi[1] = 0.0;
     s->xi[2] = 0.0;
@@ -1138,6 +1203,32 @@ void order5_init(order5_state *s)
     s->theta[3] = 0.0;
     s->theta[4] = 0.0;
     s->u_last = 0.0;
+}
+
+void order5_init(order5_state *s)
+{
+    order5_set_initial(s);
+}
+
+order5_status order5_init_at(order5_state *s, const order5_real x[ORDER5_N], const order5_real r[ORDER5_NR])
+{
+    order5_status status = order5_check_inputs(x, r);
+
+    order5_set_initial(s);  /* a defined state whatever follows: order5_init's */
+    if (status == ORDER5_OK) {
+        order5_real psi[ORDER5_N];
+        order5_state start;
+
+        start = *s;
+        order5_rbf(x, psi);
+        order5_start_kernel(x, r, psi, &start);
+        if (order5_state_is_finite(&start)) {
+            *s = start;
+        } else {
+            status = ORDER5_ERR_NONFINITE;
+        }
+    }
+    return status;
 }
 
 order5_status order5_output(const order5_state *s, const order5_real x[ORDER5_N], const order5_real r[ORDER5_NR], order5_real *u)

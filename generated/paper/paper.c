@@ -13,11 +13,12 @@
  *   z_{i,1}' = beta_i z_{i,2},  z_{i,2}' = -2 gamma_i beta_i z_{i,2} - beta_i (z_{i,1} - v_i)   eq. 3
  *   phi_i' = dphi_i,  phi_{n+1}' = -c phi_{n+1} - a phi_n                          eq. 23
  *   theta_i' = h_i S_i^2 Psi_i / (2 eps_i^2) - sigma_i theta_i                      eq. 16
+ * After every sample the step projects the estimates: theta_i <- min(theta_i, theta_max_i), theta_max = 40.
  *
  * The kernels below are printed from the CasADi expression graph of these equations
  * (common subexpressions shared); w0, w1, ... are its work registers. A register that holds one
  * of the signals above when it is computed is marked with the signal's name and equation.
- * Operations: output 38, step 76, gains 0 (paper_derivative, for
+ * Operations: output 38, step 78, gains 0 (paper_derivative, for
  * simulation only, is in paper_sim.c).
  *
  * Runtime guard of paper_step and paper_output (status codes in paper.h): finite x and y_r,
@@ -386,6 +387,8 @@ static void paper_step_kernel(const paper_state *s, const paper_real *x, paper_r
     w13 = w13 - w12;
     w13 = w14 * w13;
     w17 = w17 + w13;
+    w13 = 40.0;
+    w17 = fmin(w17, w13);
     next->theta[0] = w17;                    /* theta_1 at the next sample */
     w1 = w1 * w1;
     w10 = w10 * w1;
@@ -395,6 +398,7 @@ static void paper_step_kernel(const paper_state *s, const paper_real *x, paper_r
     w10 = w10 - w19;
     w14 = w14 * w10;
     w4 = w4 + w14;
+    w4 = fmin(w4, w13);
     next->theta[1] = w4;                     /* theta_2 at the next sample */
 }
 
@@ -406,6 +410,43 @@ static void paper_gains_kernel(const paper_real *x, paper_real *g)
     w0 = 1.0;
     g[0] = w0;                               /* g_1(xbar_1) (eq. 1) */
     g[1] = w0;                               /* g_2(xbar_2) (eq. 1) */
+}
+
+/* The consistent start of paper_init_at (docs/designs.md of cfgen, "A consistent start"): for i = 1..n,
+ * filter i at its input (z_{i,1} = v_i, z_{i,2} = 0; v_1 = y_r, v_i = alpha_{i-1}, eq. 3), the compensation
+ * signal making the compensated error zero (phi_i = e_i, eq. 23; xi_i = e_i, standard), alpha_i there (eq. 14);
+ * theta (eq. 16) and phi_{n+1} as paper_init sets them. psi: the RBF features of x (paper_rbf). */
+static void paper_start_kernel(const paper_real *x, paper_real y_r, const paper_real *psi, paper_state *next)
+{
+    paper_real w0;
+    paper_real w1;
+    paper_real w2;
+    paper_real w3;
+    paper_real w4;
+    paper_real w5;
+    (void)psi;
+    w0 = y_r;
+    next->z[0][0] = w0;                      /* z_{1,1} at the start */
+    w1 = 0.0;
+    next->z[0][1] = w1;                      /* z_{1,2} at the start */
+    w2 = 3.0;
+    w3 = x[1];
+    w2 = w2 * w3;
+    w4 = 5.0;
+    w5 = x[0];
+    w5 = w5 - w0;
+    w4 = w4 * w5;
+    w2 = w2 - w4;
+    w4 = 4.0;
+    w2 = w2 / w4;
+    next->z[1][0] = w2;                      /* z_{2,1} at the start */
+    next->z[1][1] = w1;                      /* z_{2,2} at the start */
+    next->phi[0] = w5;                       /* phi_1 at the start */
+    w3 = w3 - w2;
+    next->phi[1] = w3;                       /* phi_2 at the start */
+    next->phi[2] = w1;                       /* phi_3 at the start */
+    next->theta[0] = w1;                     /* theta_1 at the start */
+    next->theta[1] = w1;                     /* theta_2 at the start */
 }
 
 /* PAPER_OK, or PAPER_ERR_INPUT (x or y_r not finite, or x outside the plausibility limits),
@@ -496,7 +537,8 @@ static paper_status paper_finish(const paper_state *s, paper_status status, pape
     return result;
 }
 
-void paper_init(paper_state *s)
+/* The spec's initial state ([initial]), u_last = 0: what paper_init sets, and paper_init_at first. */
+static void paper_set_initial(paper_state *s)
 {
     s->z[0][0] = 0.0;
     s->z[0][1] = 0.0;
@@ -508,6 +550,32 @@ void paper_init(paper_state *s)
     s->theta[0] = 0.0;
     s->theta[1] = 0.0;
     s->u_last = 0.0;
+}
+
+void paper_init(paper_state *s)
+{
+    paper_set_initial(s);
+}
+
+paper_status paper_init_at(paper_state *s, const paper_real x[PAPER_N], paper_real y_r)
+{
+    paper_status status = paper_check_inputs(x, y_r);
+
+    paper_set_initial(s);  /* a defined state whatever follows: paper_init's */
+    if (status == PAPER_OK) {
+        paper_real psi[PAPER_N];
+        paper_state start;
+
+        start = *s;
+        paper_rbf(x, psi);
+        paper_start_kernel(x, y_r, psi, &start);
+        if (paper_state_is_finite(&start)) {
+            *s = start;
+        } else {
+            status = PAPER_ERR_NONFINITE;
+        }
+    }
+    return status;
 }
 
 paper_status paper_output(const paper_state *s, const paper_real x[PAPER_N], paper_real y_r, paper_real *u)

@@ -18,10 +18,11 @@
  *   compensation (eq. 23)        a = 3, b = 3, c = 5
  *   virtual laws (eq. 14, 19)    k = [5, 20], eps = 1
  *   adaptive laws (eq. 16)       h = 20, sigma = 0.1
+ *   projection                   |theta_i| <= 40 after every paper_step (theta_i <- min(theta_i, theta_max_i))
  *   RBF network (Lemma 1)        30 nodes, width 3, centers evenly spaced on [-3, 3] in every coordinate
  *   sampling                     dt = 0.001 s, euler integrator, double precision
- *   runtime guard                |g_i| >= 1e-06, safe u = 0 *   plausible x                  x >= -10000, x <= 10000 (per state, in the order above)
-
+ *   runtime guard                |g_i| >= 1e-06, safe u = 0
+ *   plausible x                  x >= -10000, x <= 10000 (per state, in the order above)
  */
 #ifndef PAPER_H
 #define PAPER_H
@@ -41,7 +42,7 @@ extern "C" {
 /** Runtime guard: |g_i(x)| below this refuses a sample. */
 #define PAPER_G_FLOOR 1e-06
 /** The spec this file was made from: the first 16 hex digits of the SHA-256 of its normalized form (spec.json); cfgen verify checks it. */
-#define PAPER_SPEC_HASH "9b9f8579a5e1c71a"
+#define PAPER_SPEC_HASH "0756d040261782ec"
 
 /**
  * Status of paper_step and paper_output. Exactly one of the values below is returned; they are
@@ -57,12 +58,14 @@ extern "C" {
  *     |g_i(x)| < PAPER_G_FLOOR = 1e-06 (the laws divide by g_i, eq. 14).
  * PAPER_ERR_NONFINITE (8): refused: the inputs passed, but the computed u or next state is
  *     not finite (an overflow: the loop is diverging, or the inputs are absurd).
- * PAPER_ERR_U_RANGE (16): refused: the computed u is finite but |u| > PAPER_U_ABS_MAX *     (never returned here: the spec sets no [guard] u_abs_max).
+ * PAPER_ERR_U_RANGE (16): refused: the computed u is finite but |u| > PAPER_U_ABS_MAX
+ *     (never returned here: the spec sets no [guard] u_abs_max).
  *
  * The checks run in this order and the first that fails gives the status (paper_step checks the
  * next state after u). On a refused
  * sample the state is left untouched (not one byte of *s is written, u_last included)
- * and *u is the safe value: 0 (safe_u = "zero").
+ * and *u is the safe value: 0 (safe_u = "zero"). Refusals latch until paper_init or
+ * paper_init_at (or set [guard] restart_after).
  * The checks need IEEE NaN and infinity: paper.c stops with an #error under -ffast-math
  * or -ffinite-math-only.
  */
@@ -104,6 +107,18 @@ typedef struct {
 
 /** Set the state to the spec's initial values (the paper: all zero) and u_last to 0. */
 void paper_init(paper_state *s);
+
+/**
+ * Start the controller consistent with the first measurement x and reference y_r (docs/designs.md
+ * of cfgen, "A consistent start"), in place of paper_init when the plant does not start where the spec's
+ * [initial] says. For i = 1..n in order: command filter i at its input (z_{i,1} = v_i, z_{i,2} = 0;
+ * v_1 = y_r, v_i = alpha_{i-1}, eq. 3), phi_i = x_i - z_{i,1}, so that S_i = 0
+ * (eq. 23; phi_{n+1} = 0), and alpha_i (eq. 14) at that start. The estimates theta
+ * (eq. 16) and u_last are paper_init's. Same input checks as paper_step: returns PAPER_OK, or
+ * PAPER_ERR_INPUT / PAPER_ERR_GAIN (refused input), or PAPER_ERR_NONFINITE (the start overflowed);
+ * on any of those *s is left as paper_init sets it.
+ */
+paper_status paper_init_at(paper_state *s, const paper_real x[PAPER_N], paper_real y_r);
 
 /**
  * Control u = alpha_n (eq. 14, 19) at state s, measured plant state x and reference y_r,

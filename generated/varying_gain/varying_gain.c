@@ -13,11 +13,12 @@
  *   z_{i,1}' = beta_i z_{i,2},  z_{i,2}' = -2 gamma_i beta_i z_{i,2} - beta_i (z_{i,1} - v_i)   eq. 3
  *   phi_i' = dphi_i,  phi_{n+1}' = -c phi_{n+1} - a phi_n                          eq. 23
  *   theta_i' = h_i S_i^2 Psi_i / (2 eps_i^2) - sigma_i theta_i                      eq. 16
+ * After every sample the step projects the estimates: theta_i <- min(theta_i, theta_max_i), theta_max = 40.
  *
  * The kernels below are printed from the CasADi expression graph of these equations
  * (common subexpressions shared); w0, w1, ... are its work registers. A register that holds one
  * of the signals above when it is computed is marked with the signal's name and equation.
- * Operations: output 46, step 84, gains 6 (varying_gain_derivative, for
+ * Operations: output 46, step 86, gains 6 (varying_gain_derivative, for
  * simulation only, is in varying_gain_sim.c).
  *
  * Runtime guard of varying_gain_step and varying_gain_output (status codes in varying_gain.h): finite x and y_r,
@@ -410,6 +411,8 @@ static void varying_gain_step_kernel(const varying_gain_state *s, const varying_
     w16 = w16 - w13;
     w16 = w15 * w16;
     w19 = w19 + w16;
+    w16 = 40.0;
+    w19 = fmin(w19, w16);
     next->theta[0] = w19;                    /* theta_1 at the next sample */
     w3 = w3 * w3;
     w11 = w11 * w3;
@@ -419,6 +422,7 @@ static void varying_gain_step_kernel(const varying_gain_state *s, const varying_
     w11 = w11 - w21;
     w15 = w15 * w11;
     w5 = w5 + w15;
+    w5 = fmin(w5, w16);
     next->theta[1] = w5;                     /* theta_2 at the next sample */
 }
 
@@ -442,6 +446,51 @@ static void varying_gain_gains_kernel(const varying_gain_real *x, varying_gain_r
     w2 = w2 * w1;
     w0 = w0 + w2;
     g[1] = w0;                               /* g_2(xbar_2) (eq. 1) */
+}
+
+/* The consistent start of varying_gain_init_at (docs/designs.md of cfgen, "A consistent start"): for i = 1..n,
+ * filter i at its input (z_{i,1} = v_i, z_{i,2} = 0; v_1 = y_r, v_i = alpha_{i-1}, eq. 3), the compensation
+ * signal making the compensated error zero (phi_i = e_i, eq. 23; xi_i = e_i, standard), alpha_i there (eq. 14);
+ * theta (eq. 16) and phi_{n+1} as varying_gain_init sets them. psi: the RBF features of x (varying_gain_rbf). */
+static void varying_gain_start_kernel(const varying_gain_real *x, varying_gain_real y_r, const varying_gain_real *psi, varying_gain_state *next)
+{
+    varying_gain_real w0;
+    varying_gain_real w1;
+    varying_gain_real w2;
+    varying_gain_real w3;
+    varying_gain_real w4;
+    varying_gain_real w5;
+    varying_gain_real w6;
+    varying_gain_real w7;
+    (void)psi;
+    w0 = y_r;
+    next->z[0][0] = w0;                      /* z_{1,1} at the start */
+    w1 = 0.0;
+    next->z[0][1] = w1;                      /* z_{1,2} at the start */
+    w2 = 3.0;
+    w3 = 2.0;
+    w4 = x[0];
+    w5 = sin(w4);
+    w3 = w3 + w5;
+    w2 = w2 / w3;
+    w5 = x[1];
+    w6 = w2 * w5;
+    w7 = 5.0;
+    w4 = w4 - w0;
+    w7 = w7 * w4;
+    w7 = w7 / w3;
+    w6 = w6 - w7;
+    w7 = 1.0;
+    w7 = w7 + w2;
+    w6 = w6 / w7;
+    next->z[1][0] = w6;                      /* z_{2,1} at the start */
+    next->z[1][1] = w1;                      /* z_{2,2} at the start */
+    next->phi[0] = w4;                       /* phi_1 at the start */
+    w5 = w5 - w6;
+    next->phi[1] = w5;                       /* phi_2 at the start */
+    next->phi[2] = w1;                       /* phi_3 at the start */
+    next->theta[0] = w1;                     /* theta_1 at the start */
+    next->theta[1] = w1;                     /* theta_2 at the start */
 }
 
 /* VARYING_GAIN_OK, or VARYING_GAIN_ERR_INPUT (x or y_r not finite, or x outside the plausibility limits),
@@ -532,7 +581,8 @@ static varying_gain_status varying_gain_finish(const varying_gain_state *s, vary
     return result;
 }
 
-void varying_gain_init(varying_gain_state *s)
+/* The spec's initial state ([initial]), u_last = 0: what varying_gain_init sets, and varying_gain_init_at first. */
+static void varying_gain_set_initial(varying_gain_state *s)
 {
     s->z[0][0] = 0.0;
     s->z[0][1] = 0.0;
@@ -544,6 +594,32 @@ void varying_gain_init(varying_gain_state *s)
     s->theta[0] = 0.0;
     s->theta[1] = 0.0;
     s->u_last = 0.0;
+}
+
+void varying_gain_init(varying_gain_state *s)
+{
+    varying_gain_set_initial(s);
+}
+
+varying_gain_status varying_gain_init_at(varying_gain_state *s, const varying_gain_real x[VARYING_GAIN_N], varying_gain_real y_r)
+{
+    varying_gain_status status = varying_gain_check_inputs(x, y_r);
+
+    varying_gain_set_initial(s);  /* a defined state whatever follows: varying_gain_init's */
+    if (status == VARYING_GAIN_OK) {
+        varying_gain_real psi[VARYING_GAIN_N];
+        varying_gain_state start;
+
+        start = *s;
+        varying_gain_rbf(x, psi);
+        varying_gain_start_kernel(x, y_r, psi, &start);
+        if (varying_gain_state_is_finite(&start)) {
+            *s = start;
+        } else {
+            status = VARYING_GAIN_ERR_NONFINITE;
+        }
+    }
+    return status;
 }
 
 varying_gain_status varying_gain_output(const varying_gain_state *s, const varying_gain_real x[VARYING_GAIN_N], varying_gain_real y_r, varying_gain_real *u)

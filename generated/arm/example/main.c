@@ -51,7 +51,8 @@ static void write_actuator(arm_real u)
  * ARM_ERR_NONFINITE (overflow) or ARM_ERR_U_RANGE (|u| beyond [guard] u_abs_max); the
  * controller kept its state and gave the safe u, 0. Count and log it, and after
  * too many in a row bring the plant to a safe state (for example, disable the drive) and
- * re-initialise with arm_init before restarting: see docs/faults.md of cfgen. */
+ * start again with arm_init_at from a fresh measurement ([guard] restart_after makes arm_step
+ * do that itself): see docs/faults.md of cfgen. */
 static void on_refused(arm_status status)
 {
     static unsigned long refused;  /* samples arm_step refused */
@@ -106,7 +107,17 @@ void SysTick_Handler(void)
 
 int main(void)
 {
-    arm_init(&controller);  /* before the timer starts */
+    arm_real x0[ARM_N];
+    arm_real y_r0;
+
+    /* Before the timer starts: the controller's start consistent with the first measurement
+     * (arm_init_at: every filter at its input, the compensated errors zero). arm_init would start
+     * from the spec's [initial] values instead. A refused measurement leaves arm_init's state. */
+    read_sensors(x0);                                /* STUB */
+    reference_kernel(0.0, &y_r0);
+    if ((arm_init_at(&controller, x0, y_r0) & ARM_ERR_MASK) != 0u) {
+        /* STUB: no plausible first measurement; the controller holds arm_init's state */
+    }
     /* STUB: set up clocks, sensors and actuator, then start the timer at 2000 Hz. With CMSIS:
      *     SysTick_Config(SystemCoreClock / 2000u);
      * The controller runs in the interrupt; main only waits. */

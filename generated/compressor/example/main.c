@@ -50,7 +50,8 @@ static void write_actuator(compressor_real u)
  * COMPRESSOR_ERR_NONFINITE (overflow) or COMPRESSOR_ERR_U_RANGE (|u| beyond [guard] u_abs_max); the
  * controller kept its state and gave the safe u, 0. Count and log it, and after
  * too many in a row bring the plant to a safe state (for example, disable the drive) and
- * re-initialise with compressor_init before restarting: see docs/faults.md of cfgen. */
+ * start again with compressor_init_at from a fresh measurement ([guard] restart_after makes compressor_step
+ * do that itself): see docs/faults.md of cfgen. */
 static void on_refused(compressor_status status)
 {
     static unsigned long refused;  /* samples compressor_step refused */
@@ -107,7 +108,17 @@ void SysTick_Handler(void)
 
 int main(void)
 {
-    compressor_init(&controller);  /* before the timer starts */
+    compressor_real x0[COMPRESSOR_N];
+    compressor_real y_r0;
+
+    /* Before the timer starts: the controller's start consistent with the first measurement
+     * (compressor_init_at: every filter at its input, the compensated errors zero). compressor_init would start
+     * from the spec's [initial] values instead. A refused measurement leaves compressor_init's state. */
+    read_sensors(x0);                                /* STUB */
+    reference_kernel(0.0, &y_r0);
+    if ((compressor_init_at(&controller, x0, y_r0) & COMPRESSOR_ERR_MASK) != 0u) {
+        /* STUB: no plausible first measurement; the controller holds compressor_init's state */
+    }
     /* STUB: set up clocks, sensors and actuator, then start the timer at 50 Hz. With CMSIS:
      *     SysTick_Config(SystemCoreClock / 50u);
      * The controller runs in the interrupt; main only waits. */

@@ -49,7 +49,8 @@ static void write_actuator(order1_real u)
  * ORDER1_ERR_NONFINITE (overflow) or ORDER1_ERR_U_RANGE (|u| beyond [guard] u_abs_max); the
  * controller kept its state and gave the safe u, 0. Count and log it, and after
  * too many in a row bring the plant to a safe state (for example, disable the drive) and
- * re-initialise with order1_init before restarting: see docs/faults.md of cfgen. */
+ * start again with order1_init_at from a fresh measurement ([guard] restart_after makes order1_step
+ * do that itself): see docs/faults.md of cfgen. */
 static void on_refused(order1_status status)
 {
     static unsigned long refused;  /* samples order1_step refused */
@@ -104,7 +105,17 @@ void SysTick_Handler(void)
 
 int main(void)
 {
-    order1_init(&controller);  /* before the timer starts */
+    order1_real x0[ORDER1_N];
+    order1_real r0[ORDER1_NR];
+
+    /* Before the timer starts: the controller's start consistent with the first measurement
+     * (order1_init_at: every filter at its input, the compensated errors zero). order1_init would start
+     * from the spec's [initial] values instead. A refused measurement leaves order1_init's state. */
+    read_sensors(x0);                                /* STUB */
+    reference_kernel(0.0, r0);
+    if ((order1_init_at(&controller, x0, r0) & ORDER1_ERR_MASK) != 0u) {
+        /* STUB: no plausible first measurement; the controller holds order1_init's state */
+    }
     /* STUB: set up clocks, sensors and actuator, then start the timer at 1000 Hz. With CMSIS:
      *     SysTick_Config(SystemCoreClock / 1000u);
      * The controller runs in the interrupt; main only waits. */

@@ -51,7 +51,8 @@ static void write_actuator(order3_real u)
  * ORDER3_ERR_NONFINITE (overflow) or ORDER3_ERR_U_RANGE (|u| beyond [guard] u_abs_max); the
  * controller kept its state and gave the safe u, 0. Count and log it, and after
  * too many in a row bring the plant to a safe state (for example, disable the drive) and
- * re-initialise with order3_init before restarting: see docs/faults.md of cfgen. */
+ * start again with order3_init_at from a fresh measurement ([guard] restart_after makes order3_step
+ * do that itself): see docs/faults.md of cfgen. */
 static void on_refused(order3_status status)
 {
     static unsigned long refused;  /* samples order3_step refused */
@@ -99,14 +100,24 @@ void SysTick_Handler(void)
     } else {
         refused_run = 0u;
     }
-    /* u is always defined: the control law (clamped to [-6, 6]: status ORDER3_SATURATED)
+    /* u is always defined: the control law (clamped to [-50, 50]: status ORDER3_SATURATED)
      * or, on a refused sample, the safe value. */
     write_actuator(u);                               /* STUB */
 }
 
 int main(void)
 {
-    order3_init(&controller);  /* before the timer starts */
+    order3_real x0[ORDER3_N];
+    order3_real r0[ORDER3_NR];
+
+    /* Before the timer starts: the controller's start consistent with the first measurement
+     * (order3_init_at: every filter at its input, the compensated errors zero). order3_init would start
+     * from the spec's [initial] values instead. A refused measurement leaves order3_init's state. */
+    read_sensors(x0);                                /* STUB */
+    reference_kernel(0.0, r0);
+    if ((order3_init_at(&controller, x0, r0) & ORDER3_ERR_MASK) != 0u) {
+        /* STUB: no plausible first measurement; the controller holds order3_init's state */
+    }
     /* STUB: set up clocks, sensors and actuator, then start the timer at 1000 Hz. With CMSIS:
      *     SysTick_Config(SystemCoreClock / 1000u);
      * The controller runs in the interrupt; main only waits. */

@@ -53,7 +53,8 @@ static void write_actuator(order5_real u)
  * ORDER5_ERR_NONFINITE (overflow) or ORDER5_ERR_U_RANGE (|u| beyond [guard] u_abs_max); the
  * controller kept its state and gave the safe u, 0. Count and log it, and after
  * too many in a row bring the plant to a safe state (for example, disable the drive) and
- * re-initialise with order5_init before restarting: see docs/faults.md of cfgen. */
+ * start again with order5_init_at from a fresh measurement ([guard] restart_after makes order5_step
+ * do that itself): see docs/faults.md of cfgen. */
 static void on_refused(order5_status status)
 {
     static unsigned long refused;  /* samples order5_step refused */
@@ -101,14 +102,24 @@ void SysTick_Handler(void)
     } else {
         refused_run = 0u;
     }
-    /* u is always defined: the control law (clamped to [-6, 6]: status ORDER5_SATURATED)
+    /* u is always defined: the control law (clamped to [-500, 500]: status ORDER5_SATURATED)
      * or, on a refused sample, the safe value. */
     write_actuator(u);                               /* STUB */
 }
 
 int main(void)
 {
-    order5_init(&controller);  /* before the timer starts */
+    order5_real x0[ORDER5_N];
+    order5_real r0[ORDER5_NR];
+
+    /* Before the timer starts: the controller's start consistent with the first measurement
+     * (order5_init_at: every filter at its input, the compensated errors zero). order5_init would start
+     * from the spec's [initial] values instead. A refused measurement leaves order5_init's state. */
+    read_sensors(x0);                                /* STUB */
+    reference_kernel(0.0, r0);
+    if ((order5_init_at(&controller, x0, r0) & ORDER5_ERR_MASK) != 0u) {
+        /* STUB: no plausible first measurement; the controller holds order5_init's state */
+    }
     /* STUB: set up clocks, sensors and actuator, then start the timer at 1000 Hz. With CMSIS:
      *     SysTick_Config(SystemCoreClock / 1000u);
      * The controller runs in the interrupt; main only waits. */

@@ -50,7 +50,8 @@ static void write_actuator(paper_real u)
  * PAPER_ERR_NONFINITE (overflow) or PAPER_ERR_U_RANGE (|u| beyond [guard] u_abs_max); the
  * controller kept its state and gave the safe u, 0. Count and log it, and after
  * too many in a row bring the plant to a safe state (for example, disable the drive) and
- * re-initialise with paper_init before restarting: see docs/faults.md of cfgen. */
+ * start again with paper_init_at from a fresh measurement ([guard] restart_after makes paper_step
+ * do that itself): see docs/faults.md of cfgen. */
 static void on_refused(paper_status status)
 {
     static unsigned long refused;  /* samples paper_step refused */
@@ -101,7 +102,17 @@ void SysTick_Handler(void)
 
 int main(void)
 {
-    paper_init(&controller);  /* before the timer starts */
+    paper_real x0[PAPER_N];
+    paper_real y_r0;
+
+    /* Before the timer starts: the controller's start consistent with the first measurement
+     * (paper_init_at: every filter at its input, the compensated errors zero). paper_init would start
+     * from the spec's [initial] values instead. A refused measurement leaves paper_init's state. */
+    read_sensors(x0);                                /* STUB */
+    reference_kernel(0.0, &y_r0);
+    if ((paper_init_at(&controller, x0, y_r0) & PAPER_ERR_MASK) != 0u) {
+        /* STUB: no plausible first measurement; the controller holds paper_init's state */
+    }
     /* STUB: set up clocks, sensors and actuator, then start the timer at 1000 Hz. With CMSIS:
      *     SysTick_Config(SystemCoreClock / 1000u);
      * The controller runs in the interrupt; main only waits. */

@@ -50,7 +50,8 @@ static void write_actuator(varying_gain_real u)
  * VARYING_GAIN_ERR_NONFINITE (overflow) or VARYING_GAIN_ERR_U_RANGE (|u| beyond [guard] u_abs_max); the
  * controller kept its state and gave the safe u, 0. Count and log it, and after
  * too many in a row bring the plant to a safe state (for example, disable the drive) and
- * re-initialise with varying_gain_init before restarting: see docs/faults.md of cfgen. */
+ * start again with varying_gain_init_at from a fresh measurement ([guard] restart_after makes varying_gain_step
+ * do that itself): see docs/faults.md of cfgen. */
 static void on_refused(varying_gain_status status)
 {
     static unsigned long refused;  /* samples varying_gain_step refused */
@@ -101,7 +102,17 @@ void SysTick_Handler(void)
 
 int main(void)
 {
-    varying_gain_init(&controller);  /* before the timer starts */
+    varying_gain_real x0[VARYING_GAIN_N];
+    varying_gain_real y_r0;
+
+    /* Before the timer starts: the controller's start consistent with the first measurement
+     * (varying_gain_init_at: every filter at its input, the compensated errors zero). varying_gain_init would start
+     * from the spec's [initial] values instead. A refused measurement leaves varying_gain_init's state. */
+    read_sensors(x0);                                /* STUB */
+    reference_kernel(0.0, &y_r0);
+    if ((varying_gain_init_at(&controller, x0, y_r0) & VARYING_GAIN_ERR_MASK) != 0u) {
+        /* STUB: no plausible first measurement; the controller holds varying_gain_init's state */
+    }
     /* STUB: set up clocks, sensors and actuator, then start the timer at 1000 Hz. With CMSIS:
      *     SysTick_Config(SystemCoreClock / 1000u);
      * The controller runs in the interrupt; main only waits. */
