@@ -13,6 +13,12 @@ x_1 for one sample, a one-sample glitch on x_1, dropouts of 1 to 500 samples (se
 NaN: refused by the guard). Survived: bounded, no refused sample in the last 4 s and a final
 tracking error within twice the fault-free run's plus 1e-3. --quick runs the same scenarios over
 10^4 steps (the fault a quarter of the way in), to show the benchmark still runs, not its verdicts.
+
+    .venv/bin/python benchmarks/robustness.py --theta-max 40 70 100 1e9   # prints only
+
+runs the fault scenarios of every example whose spec leaves [control] theta_max at its default
+(network = "norm": spec.THETA_MAX_NORM) with each bound in its place (1e9: none to speak of), the
+measurement that chose the default (docs/faults.md).
 """
 
 from __future__ import annotations
@@ -27,6 +33,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from cfgen import generate, harness, shipped  # noqa: E402
+from cfgen import spec as specmod  # noqa: E402
 
 EXAMPLES = [f for f, src in shipped.SHIPPED.items() if not src.endswith(":float")]
 MODEL_ERROR = {"nominal": {}, "f x 0.5": {"fscale": 0.5}, "f x 2": {"fscale": 2.0},
@@ -46,9 +53,19 @@ def faults(folder: str) -> dict[str, dict]:
     return out
 
 
-def build(folder: str, real: str, work: Path) -> Path:
+def at_default_bound(sp: specmod.Spec) -> bool:
+    """The spec's estimates have the default projection of network = "norm"."""
+    return sp.design.network == "norm" and sp.control.theta_max == (specmod.THETA_MAX_NORM,) * sp.n
+
+
+def build(folder: str, real: str, work: Path, theta_max: float | None = None) -> Path:
+    """The closed loop of a shipped example; `theta_max`: in place of the default projection bound."""
     sp = shipped.spec_of(shipped.SHIPPED[folder])
     sp = sp.renamed(f"{folder}_{real}").with_codegen(real=real)
+    if theta_max is not None:
+        d = sp.to_dict()
+        d["control"]["theta_max"] = theta_max
+        sp = specmod.from_dict(d)
     out = work / sp.name
     generate.build(sp, out)
     return harness.compile_loop(out, work)
@@ -58,11 +75,48 @@ def survived(r: harness.Result, nominal: harness.Result) -> bool:
     return r.bounded and r.tail_refused == 0 and r.tail_max <= 2 * nominal.tail_max + 1e-3
 
 
+def submit_faults(pool: ThreadPoolExecutor, exes: dict[str, Path], quick_steps: int | None) -> dict:
+    """(example, scenario) -> the future of its run: the fault-free run ("none") and every fault, 40 s
+    with the fault at 10 s (quick_steps: that many steps, the fault a quarter of the way in)."""
+    out = {}
+    for f, exe in exes.items():
+        dt = shipped.spec_of(shipped.SHIPPED[f]).codegen.dt
+        k40, k10 = (quick_steps, quick_steps // 4) if quick_steps else (int(round(40 / dt)), int(round(10 / dt)))
+        out[f, "none"] = pool.submit(harness.run, exe, steps=k40)
+        for name, kw in faults(f).items():
+            out[f, name] = pool.submit(harness.run, exe, steps=k40, at=k10, **kw)
+    return out
+
+
+def theta_sweep(bounds: list[float]) -> int:
+    """The fault scenarios of the examples at the default projection, with each bound in its place."""
+    chosen = [f for f in EXAMPLES if at_default_bound(shipped.spec_of(shipped.SHIPPED[f]))]
+    print("| theta_max | example | survived | fault-free peak error | not survived (peak error) |")
+    print("|---|---|---|---|---|")
+    with tempfile.TemporaryDirectory(prefix="cfgen-theta-") as tmp, ThreadPoolExecutor(2) as pool:
+        for i, bound in enumerate(bounds):
+            (Path(tmp) / str(i)).mkdir()
+            exes = {f: pool.submit(build, f, "double", Path(tmp) / str(i), bound) for f in chosen}
+            runs = submit_faults(pool, {f: v.result() for f, v in exes.items()}, None)
+            res = {k: v.result() for k, v in runs.items()}
+            for f in chosen:
+                nom = res[f, "none"]
+                bad = [f"{name} ({res[f, name].tail_max:.3g})" if res[f, name].bounded else f"{name} (unbounded)"
+                       for name in faults(f) if not survived(res[f, name], nom)]
+                print(f"| {bound:g} | {f} | {len(faults(f)) - len(bad)} of {len(faults(f))} | {nom.tail_max:.3g} | "
+                      f"{', '.join(bad) or '-'} |")
+    return 0
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="10^4 steps, print only")
     ap.add_argument("--steps", type=int, default=None)
+    ap.add_argument("--theta-max", type=float, nargs="+", default=None,
+                    help="the fault scenarios with each bound in place of the default theta_max (prints only)")
     args = ap.parse_args()
+    if args.theta_max:
+        return theta_sweep(args.theta_max)
     steps = args.steps or (10_000 if args.quick else 1_000_000)
     with tempfile.TemporaryDirectory(prefix="cfgen-robust-") as tmp, ThreadPoolExecutor(2) as pool:
         work = Path(tmp)
@@ -70,15 +124,7 @@ def main() -> int:
         exes = {k: v.result() for k, v in exes.items()}
         runs = {(f, r, name): pool.submit(harness.run, exes[f, r], steps=steps, **kw)
                 for (f, r) in exes for name, kw in MODEL_ERROR.items()}
-        fault_runs = {}
-        for f in EXAMPLES:
-            dt = shipped.spec_of(shipped.SHIPPED[f]).codegen.dt
-            k40, k10 = int(round(40 / dt)), int(round(10 / dt))
-            if args.quick:
-                k40, k10 = steps, steps // 4
-            fault_runs[f, "none"] = pool.submit(harness.run, exes[f, "double"], steps=k40)
-            for name, kw in faults(f).items():
-                fault_runs[f, name] = pool.submit(harness.run, exes[f, "double"], steps=k40, at=k10, **kw)
+        fault_runs = submit_faults(pool, {f: exes[f, "double"] for f in EXAMPLES}, steps if args.quick else None)
         res = {k: v.result() for k, v in runs.items()}
         fres = {k: v.result() for k, v in fault_runs.items()}
     robust = [f"# Long runs and model error ({steps:,} steps per run)", "",
