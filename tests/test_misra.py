@@ -48,7 +48,7 @@ def test_firmware_file_defines_only_what_firmware_calls(tmp_path):
     for src in ("paper.c", "paper_sim.c", "paper_plant.c"):
         objs[src] = tmp_path / (src + ".o")
         compile_c([*STRICT, "-O2", f"-I{d}", "-c", str(d / src), "-o", str(objs[src])])
-    assert _defined(objs["paper.c"]) == {"paper_init", "paper_output", "paper_step"}
+    assert _defined(objs["paper.c"]) == {"paper_init", "paper_init_at", "paper_output", "paper_step"}
     assert _defined(objs["paper_sim.c"]) == {"paper_derivative"}
     assert "paper_derivative" not in (d / "paper.h").read_text()
     assert "paper_SIM_SRCS := $(paper_DIR)/paper_sim.c" in (d / "paper.mk").read_text()
