@@ -92,7 +92,8 @@ def target_json(sizes: SizeReport, cost: StepCost | None) -> bytes:
             **{k: v for k, v in asdict(cost).items() if k not in ("float_note",)},
             "mean": round(cost.mean, 1), "worst": round(cost.worst, 1),
             "float_worst": None if cost.float_worst is None else round(cost.float_worst, 1),
-            "load": round(cost.load, 6), "float_load": None if cost.float_load is None else round(cost.float_load, 6),
+            "load": float(f"{cost.load:.6g}"),
+            "float_load": None if cost.float_load is None else float(f"{cost.float_load:.6g}"),
             "unit": "instructions per NAME_step (QEMU -icount shift=0); load at one instruction per cycle",
         },
     }
