@@ -342,7 +342,7 @@ class SXProblem:
 
     def linear_exact(self, tau: float):
         if self.m == 0:  # no linear block (reference = exact, n = 1, no phi)
-            return self.s0[:0]
+            return self.s0[:0, :]
         if self._AB is None:
             self._AB = linear_block(self.ctrl)
             self._v = self._call("signals", self.s0, self.x, self.y_r)[0]

@@ -443,7 +443,6 @@ class _Reader:
         return tuple(expr.bind(expr.parse(t, names, self.where(f"plant.{key}[{i + 1}]")), nominal)
                      for i, t in enumerate(self.items(p, f"plant.{key}", key, n)))
 
-
     def rbf(self, t: dict, n: int) -> Rbf:
         nodes = self.integer(t, "rbf.nodes", "nodes", lo=1, hi=MAX_NODES)
         widths: tuple[float, ...] | None = None

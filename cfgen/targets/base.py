@@ -21,8 +21,8 @@ from pathlib import Path
 from .. import sizes, stepcost, toolchain
 from ..folder import load_spec
 from ..templating import render_template, template_bytes
-from .trace import parse as parse_trace
 from .firmware import HARNESS, write_main
+from .trace import parse as parse_trace
 
 WARNINGS = ("-Wall", "-Wextra", "-Werror")
 
