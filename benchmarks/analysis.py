@@ -8,7 +8,7 @@ figures and the CI gate are one code path:
     (--error-exitcode) over each folder's closed loop (cfgen.harness), nominal and with refused
     samples (a NaN dropout, a 1e30 value), so the guard's refusal paths run too;
   - cppcheck --enable=all over NAME.c, NAME_sim.c, NAME_plant.c and example/main.c; the only suppressions are
-    unusedFunction for the public API by symbol name (NAME_output, NAME_derivative, NAME_plant,
+    unusedFunction for the public API by symbol name (NAME_init, NAME_output, NAME_derivative, NAME_plant,
     SysTick_Handler: called by the user's firmware, not in the folder) and missingIncludeSystem
     (cppcheck is not given the libc headers);
   - clang -Weverything -Werror over the same files, with no -Wno-... at all.
@@ -53,7 +53,7 @@ def sources(folder: str) -> list[str]:
 
 def suppressions(folder: str, path: Path) -> str:
     """unusedFunction suppressed for this folder's public API by symbol name, nothing else."""
-    names = ["SysTick_Handler"] + [f"{folder}_{fn}" for fn in ("output", "derivative", "plant")]
+    names = ["SysTick_Handler"] + [f"{folder}_{fn}" for fn in ("init", "output", "derivative", "plant")]
     path.write_text("<?xml version=\"1.0\"?>\n<suppressions>\n" + "".join(
         f"<suppress><id>unusedFunction</id><symbolName>{n}</symbolName></suppress>\n" for n in names)
         + "<suppress><id>missingIncludeSystem</id></suppress>\n</suppressions>\n")

@@ -42,8 +42,11 @@ def test_verify_fails_on_a_wrong_controller(tmp_path):
     out = tmp_path / "p"
     assert cfgen("build", "--order", 2, "--out", out).returncode == 0
     c = (out / "order2.c").read_text()
-    assert "w0 = -3.0;" in c  # -k, the first constant of the output kernel
-    (out / "order2.c").write_text(c.replace("w0 = -3.0;", "w0 = -3.000001;", 1))
+    from cfgen import family
+
+    first = f"w0 = {-float(family.design(2)['control']['k'])!r};"  # -k, the first constant of the output kernel
+    assert first in c
+    (out / "order2.c").write_text(c.replace(first, first.replace(";", "00001;"), 1))
     res = cfgen("verify", out, "--points", 50, "--duration", 1)  # caught as a hand edit first
     assert res.returncode == 2 and "order2.c was changed after cfgen wrote it" in res.stderr
     # a wrong controller whose files are consistent (as a bug in cfgen would make it): the numbers fail
