@@ -171,6 +171,8 @@ QUICK = {
                                              "it runs the whole suite: its documented --from form instead"),
     ".venv/bin/python benchmarks/robustness.py --theta-max 30 40 50 70 100 1e9": (
         ".venv/bin/python benchmarks/robustness.py --theta-max 40", "one bound: the six take half a minute"),
+    ".venv/bin/python benchmarks/sigint_start.py": (".venv/bin/python benchmarks/sigint_start.py --runs 4",
+                                                    "4 SIGINTs: each of the 40 starts a cfgen build"),
     ".venv/bin/python tests/test_rbf_lean.py": (".venv/bin/python tests/test_rbf_lean.py 2",
                                                 "order 2 only: the other orders are that file's own test cases"),
     "cfgen fmu generated/paper --out DIR [--force]": ("cfgen fmu generated/paper --out fmu_dir --force",
