@@ -220,3 +220,20 @@ def test_f_scale_scales_only_what_the_controller_does_not_know(tmp_path):
     fn = loop.plant_function(specmod.from_dict(d))
     dx = float(fn(ca.DM([2.0]), 0.0, 0.0, ca.DM(0, 1), 2.0, 0.0))
     assert dx == pytest.approx(-9.81 + 2 * 0.5 * 2.0)  # the known -9.81 once, the unknown 0.5 x1 doubled
+
+
+@pytest.mark.parametrize("folder", sorted(shipped.SHIPPED))
+def test_committed_campaign_is_of_the_shipped_controller(folder):
+    """benchmarks/results/campaigns/NAME.json ran the NAME.c that generated/ ships (a change of the C
+    makes it stale: re-run benchmarks/campaigns.py), 10,000 plants, and campaigns.md quotes it."""
+    import hashlib
+    import importlib.util
+
+    s = json.loads((ROOT / "benchmarks" / "results" / "campaigns" / f"{folder}.json").read_text())
+    c = (ROOT / "generated" / folder / f"{folder}.c").read_bytes()
+    assert s["controller_sha256"] == hashlib.sha256(c).hexdigest(), "stale: run benchmarks/campaigns.py"
+    assert s["samples"] == 10_000 and s["seed"] == 1 and s["duration_s"] == 20
+    spec = importlib.util.spec_from_file_location("campaigns", ROOT / "benchmarks" / "campaigns.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert mod.row(folder, s) in (ROOT / "benchmarks" / "results" / "campaigns.md").read_text()
