@@ -18,6 +18,7 @@ sys.path.insert(0, str(ROOT))
 
 from cfgen import shipped
 from cfgen.campaign import report, run
+from cfgen.folder import load_spec
 
 
 def row(name: str, s: dict) -> str:
@@ -37,11 +38,12 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--table", action="store_true", help="only re-make campaigns.md from the committed reports")
+    ap.add_argument("--only", nargs="*", metavar="NAME", help="re-run these examples, keep the others' reports")
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results")
     args = ap.parse_args(argv)
-    samples, duration = (64, 5.0) if args.quick else (10_000, 20.0)
+    samples = 64 if args.quick else 10_000
     command = "benchmarks/campaigns.py" + (" --quick" if args.quick else "")
-    lines = header(samples, duration, command)
+    lines = header(samples, command)
     if args.table:
         for name in sorted(shipped.SHIPPED):
             lines.append(row(name, json.loads((args.out / "campaigns" / f"{name}.json").read_text())))
@@ -50,9 +52,13 @@ def main(argv: list[str] | None = None) -> int:
     (args.out / "campaigns").mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="cfgen-campaigns-") as tmp:
         for name in sorted(shipped.SHIPPED):
-            c = run.campaign(ROOT / "generated" / name, samples, 1, Path(tmp), duration=duration,
-                             progress=run.progress_bar())
-            s = report.summary(c, f"cfgen robust generated/{name} --duration {duration:g}")
+            if args.only and name not in args.only:
+                lines.append(row(name, json.loads((args.out / "campaigns" / f"{name}.json").read_text())))
+                continue
+            folder = ROOT / "generated" / name
+            duration = 5.0 if args.quick else run.duration_of(load_spec(folder))[0]
+            c = run.campaign(folder, samples, 1, Path(tmp), duration=duration, progress=run.progress_bar())
+            s = report.summary(c, f"cfgen robust generated/{name} --duration {duration:.12g}")
             (args.out / "campaigns" / f"{name}.json").write_bytes(report.to_json(s))
             lines.append(row(name, s))
             print(lines[-1], flush=True)
@@ -60,10 +66,11 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def header(samples: int, duration: float, command: str) -> list[str]:
+def header(samples: int, command: str) -> list[str]:
     return [f"Campaigns of {samples:,} plants per shipped example under its uncertainty (the default set: "
              "f x [0.5, 2], sensor noise sd 1e-3 x each state's scale, 0-1 samples of delay), seed 1, "
-             f"{duration:g} s each, scored on the second half. Made by `{command}`; each row's report is in "
+             "each over cfgen verify's window (20 s; 125.7 s for the compressor's slow reference), scored on "
+             f"the second half. Made by `{command}`; each row's report is in "
              "campaigns/NAME.json (the worst plants, each with the command that re-runs it alone).",
              "",
              "| example | plants that track | success rate | 95% Wilson interval | nominal peak error | "

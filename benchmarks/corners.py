@@ -1,8 +1,9 @@
 """Nominal against the worst case: each shipped example and each `--order N` member (N = 1..8) in its
 own C closed loop under every corner of its uncertainty (the spec's [uncertainty], else the default
 set: f x 0.5, f x 2, sensor noise sd 1e-3 x each state's scale with 3 seeds, 1 sample of delay),
-20 s, scored on [10, 20] s. The plant is integrated independently of the controller (the campaign
-library's RK4, in double, from the spec's expressions).
+over cfgen verify's window (20 s, longer for a slow reference), scored on its second half. The plant
+is integrated independently of the controller (the campaign library's RK4, in double, from the
+spec's expressions).
 
     .venv/bin/python benchmarks/corners.py             # benchmarks/results/corners.md
     .venv/bin/python benchmarks/corners.py --quick --out DIR    # 2 examples, orders 1 and 2
@@ -29,9 +30,10 @@ def _show(v: float) -> str:
 
 
 def rows(name: str, folder: Path, work: Path) -> str:
-    cases = run.corners(folder, work)
     spec = load_spec(folder)
-    _, _, amp = run.window(spec, run.DURATION)
+    duration = run.duration_of(spec)[0]
+    cases = run.corners(folder, work, duration)
+    _, _, amp = run.window(spec, duration)
     tol = spec.uncertainty.tolerance * amp
     nom = cases[0].figures
     bad = [c for c in cases[1:] if c.figures["diverged"] or c.figures["refused"] or c.figures["peak_error"] > tol]
@@ -51,8 +53,9 @@ def main(argv: list[str] | None = None) -> int:
     examples = ["paper", "order3"] if args.quick else sorted(shipped.SHIPPED)
     orders = [1, 2] if args.quick else list(range(1, 9))
     command = "benchmarks/corners.py" + (" --quick" if args.quick else "")
-    lines = [f"Nominal against the worst corner of each loop's uncertainty, in its C closed loop (20 s, scored on "
-             f"[10, 20] s; tolerance: the spec's, 0.2 x the reference's amplitude by default). Made by `{command}`.",
+    lines = [f"Nominal against the worst corner of each loop's uncertainty, in its C closed loop (over cfgen "
+             f"verify's window: 20 s, 125.7 s for the compressor's slow reference; scored on its second half; "
+             f"tolerance: the spec's, 0.2 x the reference's amplitude by default). Made by `{command}`.",
              "",
              "| loop | nominal peak error | nominal RMS | nominal peak abs(u) | worst corner | its peak error | "
              "its RMS | its peak abs(u) | tolerance | corners that track | corners that do not |",

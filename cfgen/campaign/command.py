@@ -42,8 +42,9 @@ def add_parser(sub) -> None:
     r.add_argument("--out", type=Path, metavar="DIR", help="report folder (default: robust/NAME)")
     r.add_argument("--require", type=fraction, metavar="P",
                    help="exit 1 when the success rate is below P (a fraction, 0.95, or a percentage, 95%%)")
-    r.add_argument("--duration", type=_SECONDS, default=20.0, metavar="T",
-                   help="seconds per plant (default 20)")
+    r.add_argument("--duration", type=_SECONDS, default=None, metavar="T",
+                   help="seconds per plant (default: cfgen verify's window, 2 x the larger of y_r's period and "
+                        "the loop's slowest settling time, at least 20 s)")
     r.add_argument("--case", type=int, metavar="I", help="run plant I of --seed alone and print its figures")
     r.add_argument("--no-plots", action="store_true", help="report.json and report.txt only")
     r.add_argument("--max-work", type=float, default=None, metavar="UNITS",
@@ -77,7 +78,10 @@ def run(args) -> int:
     with tempfile.TemporaryDirectory(prefix="cfgen-robust-") as tmpdir:
         tmp = Path(tmpdir)
         folder = _folder(args.source, tmp)
-        command = f"cfgen robust {shlex.quote(str(args.source))} --duration {args.duration:g}"
+        if args.duration is None:
+            args.duration, why = runmod.duration_of(load_spec(folder))
+            print(f"cfgen robust: each plant over {why}")
+        command = f"cfgen robust {shlex.quote(str(args.source))} --duration {args.duration:.12g}"
         if args.case is not None:
             one = runmod.case(folder, args.seed, args.case, tmp / "work", args.duration, trace=False)
             names = tuple(q.name for q in load_spec(folder).plant.parameters)
