@@ -12,6 +12,7 @@ host build of the firmware main and the tests.
 
 from __future__ import annotations
 
+import hashlib
 import os
 import re
 import shutil
@@ -135,8 +136,6 @@ def compile_shared(sources: list[Path], flags: list[str], out_dir: Path, timeout
     same file, compiled once (the
     library is written under a temporary name and renamed, so a concurrent build never sees a
     half-written file). ToolError on failure or when the compiler does not finish in time."""
-    import hashlib
-
     cc = host_cc()
     h = hashlib.sha256("\0".join([cc, *flags]).encode())
     for src in (*sources, *headers):

@@ -101,7 +101,7 @@ def run(args) -> int:
 
             output.write_folder({"report.json": report.to_json(s), "report.txt": report.text(s).encode()}, out)
         else:
-            report.write(c, s, out, tmp / "work")
+            report.write(c, s, out)
         print(f"  wrote {out}/report.json")
         rate = s["success"]["rate"] or 0.0
         if args.require is not None and rate < args.require:

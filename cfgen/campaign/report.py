@@ -2,7 +2,7 @@
 
     s = summary(c, command)          # dict: success rate and Wilson interval, percentiles, counts, worst
     text(s)                          # what `cfgen robust` prints
-    write(c, s, out_dir, workdir)    # report.json and robust-*.png (output's rules: atomic, never foreign)
+    write(c, s, out_dir)             # report.json and robust-*.png (output's rules: atomic, never foreign)
 
 A diverged plant's error is infinite; the JSON writes it as null (JSON has no infinity), its
 `diverged` flag says why. The same campaign gives the same JSON, byte for byte.
@@ -129,7 +129,7 @@ def _png(fig) -> bytes:
     return buf.getvalue()
 
 
-def figures(c: runmod.Campaign, s: dict[str, Any], workdir: Path) -> dict[str, bytes]:
+def figures(c: runmod.Campaign, s: dict[str, Any]) -> dict[str, bytes]:
     """robust-hist.png (the peak error's histogram), robust-worst.png (the worst plants' error
     against the nominal's), robust-drivers.png (the peak error against each uncertain quantity)."""
     import matplotlib
@@ -161,7 +161,7 @@ def figures(c: runmod.Campaign, s: dict[str, Any], workdir: Path) -> dict[str, b
         if tr is not None:
             ax.plot(tr[:, 0], tr[:, 1] - tr[:, 2], color="black", lw=1.2, label="nominal")
         for w in s["worst"]:
-            one = runmod.case(c.folder, c.seed, w["case"], workdir, c.duration)
+            one = c.trace(w["case"])
             if one.trace is not None and len(one.trace):
                 err = np.clip(one.trace[:, 1] - one.trace[:, 2], -1e3, 1e3)
                 ax.plot(one.trace[:, 0], err, lw=0.8, label=f"case {w['case']}")
@@ -196,8 +196,8 @@ def figures(c: runmod.Campaign, s: dict[str, Any], workdir: Path) -> dict[str, b
     return out
 
 
-def write(c: runmod.Campaign, s: dict[str, Any], out_dir: Path, workdir: Path) -> list[Path]:
+def write(c: runmod.Campaign, s: dict[str, Any], out_dir: Path) -> list[Path]:
     """report.json, report.txt and the figures, as a folder of cfgen's written whole (output's rules:
     a folder that is not cfgen's is refused, nothing is half-written)."""
-    files = {"report.json": to_json(s), "report.txt": text(s).encode(), **figures(c, s, workdir)}
+    files = {"report.json": to_json(s), "report.txt": text(s).encode(), **figures(c, s)}
     return output.write_folder(files, Path(out_dir)).files

@@ -62,6 +62,11 @@ class Campaign:
     scenarios: list[Scenario]
     results: np.ndarray       # (samples, len(RESULT))
     nominal: Case
+    library: Path             # the campaign library its plants ran in
+
+    def trace(self, index: int) -> Case:
+        """Plant `index` again, alone, with its trajectory (the same library: the same figures)."""
+        return _one(self.library, self.spec, index, self.scenarios[index], self.steps, self.tail_from, trace=True)
 
     @property
     def threshold(self) -> float:
@@ -103,19 +108,25 @@ def _figures(values: np.ndarray) -> dict[str, float]:
     return {k: float(v) for k, v in zip(RESULT, values, strict=True)}
 
 
+def _one(lib: Path, spec: Spec, index: int, sc: Scenario, steps: int, tail_from: int, trace: bool) -> Case:
+    row = np.array(loop.row(spec, sc))
+    if trace:
+        res, tr = worker.trace_row(str(lib), row, steps, tail_from)
+        return Case(index, sc, _figures(res), tr)
+    return Case(index, sc, _figures(worker.run_rows(str(lib), row, steps, tail_from)[0]))
+
+
+def _scenario(spec: Spec, seed: int, index: int) -> Scenario:
+    return Scenario("nominal") if index < 0 else draw(spec.uncertainty, spec.plant.parameters, seed, index)
+
+
 def case(folder: Path | str, seed: int, index: int, workdir: Path | str, duration: float = DURATION,
          trace: bool = True) -> Case:
     """Plant `index` of campaign `seed` alone (index -1: the nominal plant), with its trajectory."""
     folder = Path(folder)
     spec = load_spec(folder)
-    lib = loop.build(folder, workdir)
     steps, tail_from, _ = window(spec, duration)
-    sc = Scenario("nominal") if index < 0 else draw(spec.uncertainty, spec.plant.parameters, seed, index)
-    row = np.array(loop.row(spec, sc))
-    if trace:
-        res, tr = worker.trace_row(str(lib.path), row, steps, tail_from)
-        return Case(index, sc, _figures(res), tr)
-    return Case(index, sc, _figures(worker.run_rows(str(lib.path), row, steps, tail_from)[0]))
+    return _one(loop.build(folder, workdir).path, spec, index, _scenario(spec, seed, index), steps, tail_from, trace)
 
 
 def corners(folder: Path | str, workdir: Path | str, duration: float | None = DURATION) -> list[Case]:
@@ -141,12 +152,13 @@ def campaign(folder: Path | str, samples: int, seed: int, workdir: Path | str, j
     steps, tail_from, amp = window(spec, duration)
     scenarios = [draw(spec.uncertainty, spec.plant.parameters, seed, i) for i in range(samples)]
     rows = np.array([loop.row(spec, s) for s in scenarios], dtype=np.float64).reshape(samples, lib.row_width)
-    nominal = case(folder, seed, -1, workdir, duration)
+    nominal = _one(lib.path, spec, -1, _scenario(spec, seed, -1), steps, tail_from, trace=True)
     if scheduler is not None:
         results = _on_cluster(lib.path, rows, steps, tail_from, scheduler, progress)
     else:
         results = _on_threads(lib.path, rows, steps, tail_from, jobs or os.cpu_count() or 1, progress)
-    return Campaign(spec, folder, samples, seed, duration, steps, tail_from, amp, scenarios, results, nominal)
+    return Campaign(spec, folder, samples, seed, duration, steps, tail_from, amp, scenarios, results, nominal,
+                    lib.path)
 
 
 def _batches(count: int, size: int) -> list[slice]:
