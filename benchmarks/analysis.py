@@ -5,7 +5,7 @@
 The same checks run in the tests (tests/test_sanitizers.py imports this module), so the README's
 figures and the CI gate are one code path:
   - ASan+UBSan (-fno-sanitize-recover=all: the first finding aborts) and valgrind memcheck
-    (--error-exitcode) over each folder's closed loop (cfgen.harness), nominal and with refused
+    (--error-exitcode) over each folder's closed loop (cfgen.verify.harness), nominal and with refused
     samples (a NaN dropout, a 1e30 value), so the guard's refusal paths run too;
   - cppcheck --enable=all over NAME.c, NAME_sim.c, NAME_plant.c and example/main.c; the only suppressions are
     unusedFunction for the public API by symbol name (NAME_init, NAME_output, NAME_derivative, NAME_plant,
@@ -26,8 +26,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from cfgen import harness  # noqa: E402
-from cfgen.shipped import SHIPPED  # noqa: E402
+from cfgen.app.shipped import SHIPPED  # noqa: E402
+from cfgen.verify import harness  # noqa: E402
 
 SANITIZE = ("-O1", "-g", "-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-fno-omit-frame-pointer")
 RUNS: tuple[dict, ...] = ({}, {"fault": "nan", "at": 200, "len": 50},

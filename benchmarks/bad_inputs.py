@@ -27,9 +27,10 @@ from typing import Any
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from cfgen import generate, text  # noqa: E402
+from cfgen import generate
 from cfgen import spec as specmod
-from cfgen.errors import SpecError, one_line  # noqa: E402
+from cfgen.core import text  # noqa: E402
+from cfgen.core.errors import SpecError, one_line  # noqa: E402
 
 Mutation = tuple[str, Any]  # (key path, value), e.g. ("plant.units[2]", "m */")
 

@@ -49,7 +49,7 @@ NEEDS = {
 # NumPy dispatch groups a CPU of that generation lacks (AVX-512: X86_V4; AVX2/FMA: X86_V3)
 _AVX512 = "X86_V4 AVX512_SKX AVX512_CLX AVX512_CNL AVX512_ICL AVX512_SPR"
 NUMPY_OFF = {"Haswell": _AVX512, "Sandybridge": f"X86_V3 {_AVX512}", "Prescott": f"X86_V3 {_AVX512}"}
-# label -> (spec source as in cfgen.shipped, integrator override, real override)
+# label -> (spec source as in cfgen.app.shipped, integrator override, real override)
 CASES = {
     "compressor (zoh-euler, double)": ("examples/compressor.toml", None, None),
     "compressor (zoh-rk4, double)": ("examples/compressor.toml", "zoh-rk4", None),
@@ -71,7 +71,10 @@ def child(labels: list[str]) -> None:
     import numpy as np
     from scipy.linalg import expm
 
-    from cfgen import controller, discretize, generate, model, shipped
+    from cfgen import generate
+    from cfgen.app import shipped
+    from cfgen.codegen import discretize
+    from cfgen.design import controller, model
 
     out: dict[str, str] = {}
     for label in labels:

@@ -17,7 +17,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from cfgen import toolchain
+from cfgen.core import toolchain
 
 ROOT = Path(__file__).resolve().parent.parent
 CASES = ((2, 30, "euler"), (8, 100, "euler"), (8, 100, "rk4"), (8, 100, "zoh-euler"),
@@ -26,7 +26,9 @@ CASES = ((2, 30, "euler"), (8, 100, "euler"), (8, 100, "rk4"), (8, 100, "zoh-eul
 CHILD = r"""
 import json, resource, sys, time
 from pathlib import Path
-from cfgen import family, generate, output, spec as S
+from cfgen import generate, spec as S
+from cfgen.core import output
+from cfgen.spec import family
 n, nodes, integ, out = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3], Path(sys.argv[4])
 d = family.spec(n).to_dict()
 d["rbf"]["nodes"] = nodes

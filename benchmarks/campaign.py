@@ -31,9 +31,10 @@ sys.path.insert(0, str(ROOT))
 
 import numpy as np
 
-from cfgen import toolchain, uncertainty
 from cfgen.campaign import loop, worker
-from cfgen.folder import load_spec
+from cfgen.core import toolchain
+from cfgen.spec import uncertainty
+from cfgen.spec.folder import load_spec
 
 FOLDERS = ("paper", "order3")
 

@@ -16,9 +16,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from cfgen import shipped
+from cfgen.app import shipped
 from cfgen.campaign import report, run
-from cfgen.folder import load_spec
+from cfgen.spec.folder import load_spec
 
 
 def row(name: str, s: dict) -> str:

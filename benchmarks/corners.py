@@ -20,9 +20,11 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from cfgen import family, generate, shipped
+from cfgen import generate
+from cfgen.app import shipped
 from cfgen.campaign import run
-from cfgen.folder import load_spec
+from cfgen.spec import family
+from cfgen.spec.folder import load_spec
 
 
 def _show(v: float) -> str:

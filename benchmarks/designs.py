@@ -3,11 +3,11 @@ of a chain of integrators against the order. Writes benchmarks/results/designs.m
 
 1. Each shipped example (examples/*.toml) with each design (its own parameters, the design's keys
    changed; or its tuned spec from benchmarks/results/tuned/), the generated C (double) in a
-   compiled closed loop (cfgen.harness: C step, C plant by RK4, u held): peak and RMS |y - y_r|
+   compiled closed loop (cfgen.verify.harness: C step, C plant by RK4, u held): peak and RMS |y - y_r|
    on the second half of the run and peak |u| over the run.
 2. The chain of integrators x_i' = x_{i+1}, x_n' = u (f = 0, g = 1), k_i = 5, gamma = 2,
    beta = 1000, a = b = 3, c = 5, reference filter: the largest real part of the continuous loop
-   linearized at rest with theta frozen (cfgen.check.linearize), n = 1..10, per compensation.
+   linearized at rest with theta frozen (cfgen.verify.check.linearize), n = 1..10, per compensation.
 
     .venv/bin/python benchmarks/designs.py
 """
@@ -19,8 +19,9 @@ import tempfile
 import tomllib
 from pathlib import Path
 
-from cfgen import check, generate, harness
+from cfgen import generate
 from cfgen import spec as specmod
+from cfgen.verify import check, harness
 
 ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "benchmarks" / "results" / "designs.md"
@@ -106,8 +107,9 @@ def main() -> None:
              "(benchmarks/results/tuned/, `.venv/bin/python benchmarks/tune.py`).", "", *track, "",
              "## Linearized loop of a chain of integrators at rest (theta frozen)", "",
              "f = 0, g = 1, k_i = 5, gamma = 2, beta = 1000, a = b = 3, c = 5, reference filter: the largest real "
-             "part of the eigenvalues of the continuous loop (cfgen.check.linearize; negative: stable). The weights "
-             "network linearizes like the norm one at rest (theta = 0), so its column follows its compensation's.",
+             "part of the eigenvalues of the continuous loop (cfgen.verify.check.linearize; negative: stable). "
+             "The weights network linearizes like the norm one at rest (theta = 0), so its column follows its "
+             "compensation's.",
              "",
              *stability(), ""]
     OUT.write_text("\n".join(lines))

@@ -5,7 +5,7 @@
 tests/data/maglev.toml: x1' = x2, x2' = -g0 - 0.4 x2 + km u with gravity g0 = 9.81 in f_model (the
 drag 0.4 x2 stays unknown), against the same plant with f_model left out (the paper's design: the
 RBF network must dominate gravity too), each with the paper's 30 nodes and with fewer. Each row is
-the generated C (NAME_step through cfgen.binding) in the sampled loop of cfgen.simulation against
+the generated C (NAME_step through cfgen.verify.binding) in the sampled loop of cfgen.oracle.simulation against
 the spec's plant (RK4, u held), 40 s at dt = 1 ms; the error e = y - y_r on the second half
 [20, 40] s: its mean over whole periods of y_r (the steady offset) and its peak. The tests
 (tests/test_f_model.py) use the helpers below on shorter runs.
@@ -27,8 +27,8 @@ sys.path.insert(0, str(ROOT))
 
 from cfgen import generate  # noqa: E402
 from cfgen import spec as specmod  # noqa: E402
-from cfgen.binding import CController  # noqa: E402
-from cfgen.simulation import simulate_sampled  # noqa: E402
+from cfgen.oracle.simulation import simulate_sampled  # noqa: E402
+from cfgen.verify.binding import CController  # noqa: E402
 
 SPEC = ROOT / "tests" / "data" / "maglev.toml"
 DURATION = 40.0

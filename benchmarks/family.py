@@ -1,9 +1,9 @@
-"""The `cfgen build --order N` family (cfgen/family.py) measured: writes benchmarks/results/family.md.
+"""The `cfgen build --order N` family (cfgen/spec/family.py) measured: writes benchmarks/results/family.md.
 
-For N = 1..10: the member's generated C (double) in the compiled closed loop (cfgen.harness: C
+For N = 1..10: the member's generated C (double) in the compiled closed loop (cfgen.verify.harness: C
 step, C plant by RK4, u held), 20 s at the member's dt: bounded or not, peak and RMS
 |y - sin(t)| on [10, 20] s, peak |u| over the run, refused samples; and the largest real part of
-the loop linearized at the initial state (continuous, theta frozen; cfgen.check.linearize), with
+the loop linearized at the initial state (continuous, theta frozen; cfgen.verify.check.linearize), with
 its transient amplification max_t ||e^{At}||_2 over t in (0, 1] s (how far from normal the loop
 is: a perturbation can grow by that factor before it decays, even where the loop is stable).
 N = 9 and 10 are beyond the family's documented range (1..8) and are built the same way.
@@ -20,8 +20,9 @@ from pathlib import Path
 import numpy as np
 from scipy.linalg import expm
 
-from cfgen import check, family, generate, harness
-from cfgen.spec import from_dict
+from cfgen import generate
+from cfgen.spec import family, from_dict
+from cfgen.verify import check, harness
 
 ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "benchmarks" / "results" / "family.md"
@@ -89,9 +90,9 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--max-order", type=int, default=10)
     args = ap.parse_args()
-    lines = ["# The --order N family", "", "Written by `.venv/bin/python benchmarks/family.py` (cfgen/family.py has "
-             "the plant and the design rule). Compiled C closed loop, 20 s; errors on [10, 20] s (- where the run was "
-             "not bounded or had refused samples); *bounded*: yes, no (left the bounds), or refused (kept "
+    lines = ["# The --order N family", "", "Written by `.venv/bin/python benchmarks/family.py` (cfgen/spec/family.py "
+             "has the plant and the design rule). Compiled C closed loop, 20 s; errors on [10, 20] s (- where the run "
+             "was not bounded or had refused samples); *bounded*: yes, no (left the bounds), or refused (kept "
              "within them by refused samples and the safe u: not bounded); tracks: bounded, no refused sample "
              "and peak error <= 0.05. "
              "*x_1(0) offset*: the largest of "

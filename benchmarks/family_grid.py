@@ -1,10 +1,10 @@
-"""The grid behind the family's first design rule (cfgen/family.py DESIGN, N <= 6): writes
+"""The grid behind the family's first design rule (cfgen/spec/family.py DESIGN, N <= 6): writes
 benchmarks/results/family_grid.md.
 
 Each cell is the member's spec on that rule at every N (the high-order rule of N >= 7 is not
 this grid's: docs/family.md), with k, beta, gamma and the actuator clamp replaced (the filters
 restarted at their commands for the new beta), generated, compiled with the C closed-loop
-harness (cfgen.harness) and run for 20 s at dt = 1 ms: the peak |y - sin(t)| on [10, 20] s when
+harness (cfgen.verify.harness) and run for 20 s at dt = 1 ms: the peak |y - sin(t)| on [10, 20] s when
 the loop completed without a refused sample, else "diverged".
 
     .venv/bin/python benchmarks/family_grid.py [--orders 5,6,7,8]
@@ -19,8 +19,9 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
-from cfgen import family, generate, harness
-from cfgen.spec import from_dict
+from cfgen import generate
+from cfgen.spec import family, from_dict
+from cfgen.verify import harness
 
 ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "benchmarks" / "results" / "family_grid.md"
@@ -59,7 +60,7 @@ def main() -> None:
     with ThreadPoolExecutor(2) as pool:  # each cell is a compile and a C run: two at a time
         cells = {n: list(pool.map(lambda c, n=n: cell(n, *c), combos)) for n in orders}
     lines = ["# The family's design grid", "", "Written by `.venv/bin/python benchmarks/family_grid.py` "
-             "(the grid behind the design rule in cfgen/family.py). Each cell: the family member with k, beta, "
+             "(the grid behind the design rule in cfgen/spec/family.py). Each cell: the family member with k, beta, "
              "gamma and the actuator clamp replaced, compiled C closed loop for 20 s; peak |y - sin(t)| on "
              "[10, 20] s, or diverged (stopped, or a refused sample). The rule: k = 3, beta = 200, gamma = 2, "
              "|u| <= 6.", "",

@@ -29,10 +29,12 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from cfgen import designs, family, generate, render  # noqa: E402
+from cfgen import generate
 from cfgen.campaign import loop, run, worker  # noqa: E402
-from cfgen.spec import Spec, from_dict  # noqa: E402
-from cfgen.uncertainty import Scenario  # noqa: E402
+from cfgen.core import status as codes  # noqa: E402
+from cfgen.design import designs
+from cfgen.spec import Spec, family, from_dict  # noqa: E402
+from cfgen.spec.uncertainty import Scenario  # noqa: E402
 
 OUT = ROOT / "benchmarks" / "results"
 BAR = 0.05          # peak |y - y_r| on [10, 20] s
@@ -79,7 +81,7 @@ def campaign_cells(sp: Spec, folder: Path) -> tuple[dict[str, str], float]:
 def init_at_cell(sp: Spec, folder: Path) -> str:
     """x_1(0) + OFFSET, the controller started by NAME_init_at at that x(0): the binding's C loop, 20 s.
     '-' where the folder has no NAME_init_at."""
-    from cfgen.binding import CController
+    from cfgen.verify.binding import CController
 
     c = CController(folder, workdir=folder.parent)
     if not hasattr(c, "init_at"):
@@ -93,7 +95,7 @@ def init_at_cell(sp: Spec, folder: Path) -> str:
     if c.status:
         return "REF"
     X, _, _, status = c.sampled_loop(x0, s0, r, sp.codegen.dt, 4, 1e6, 1e12)
-    refused = int(np.count_nonzero(np.asarray(status) & render.ERR_MASK))
+    refused = int(np.count_nonzero(np.asarray(status) & codes.ERR_MASK))
     tail = t[: len(X)] >= 10.0
     peak = float(np.abs(X[tail, 0] - np.sin(t[: len(X)][tail])).max()) if len(X) == len(t) else math.inf
     return cell(peak, refused, len(X) < len(t))

@@ -19,10 +19,11 @@ from pathlib import Path
 
 import numpy as np
 
-from cfgen import discretize, generate
+from cfgen import generate
 from cfgen import spec as specmod
-from cfgen.binding import CController
-from cfgen.simulation import simulate_continuous, simulate_sampled
+from cfgen.codegen import discretize
+from cfgen.oracle.simulation import simulate_continuous, simulate_sampled
+from cfgen.verify.binding import CController
 
 ROOT = Path(__file__).resolve().parent.parent
 DTS = (0.0001, 0.001, 0.005, 0.01)

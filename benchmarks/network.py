@@ -25,8 +25,9 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import robustness  # noqa: E402
 
-from cfgen import generate, harness  # noqa: E402
+from cfgen import generate
 from cfgen import spec as specmod  # noqa: E402
+from cfgen.verify import harness  # noqa: E402
 
 
 def load(name: str) -> dict[str, Any]:
@@ -64,7 +65,7 @@ PAPER = {  # label -> changes to examples/paper.toml
 
 def main() -> int:
     lines = ["# Network term: norm (the paper) and weights", "",
-             "Made by `.venv/bin/python benchmarks/network.py`, C closed loop (cfgen.harness: NAME_step",
+             "Made by `.venv/bin/python benchmarks/network.py`, C closed loop (cfgen.verify.harness: NAME_step",
              "against NAME_plant, RK4 with 4 sub-steps, u held). theta_max: the default (none for norm,",
              "1000 for weights; never reached in these runs: max |theta_i| is shown).", "",
              "## examples/paper.toml, 20 s", "",

@@ -1,6 +1,6 @@
 """Cost of one controller step: instructions, time, flash, RAM and stack, with three yardsticks.
 
-For each shipped folder of generated/ (cfgen.shipped):
+For each shipped folder of generated/ (cfgen.app.shipped):
   - instructions per step on the host (x86-64), callgrind, gcc -O2: the step replayed over
     recorded closed-loop inputs, counted inside NAME_step only (--toggle-collect), as the
     difference of two run lengths divided by the step difference, so that setup cost (the first
@@ -8,12 +8,12 @@ For each shipped folder of generated/ (cfgen.shipped):
   - median ns per step on the host (noisy: reported, never asserted);
   - instructions per step on the emulated Cortex-M4F (QEMU -icount, SysTick around NAME_step:
     cfgen.targets' firmware harness, count_instructions=True);
-  - flash per function (arm-none-eabi-nm --size-sort), total flash and RAM (cfgen.sizes via
+  - flash per function (arm-none-eabi-nm --size-sort), total flash and RAM (cfgen.targets.sizes via
     Target.measure: text + rodata, sizeof state + data + bss), and stack (-fstack-usage frames
     and the worst chain from NAME_step).
 Next to the paper example: a hand-written C of the same step (benchmarks/handwritten/, double
 on the host, float on the M4F), CasADi's own C code generator applied to cfgen's discretized
-step function (cfgen.discretize.step_function), and the Python reference (cfgen.reference).
+step function (cfgen.codegen.discretize.step_function), and the Python reference (cfgen.oracle.reference).
 Writes OUT/perf.md and OUT/perf.json (OUT defaults to benchmarks/results). See docs/benchmarks.md.
 
     .venv/bin/python benchmarks/perf.py            # every shipped folder, a few minutes
@@ -39,12 +39,16 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from cfgen import designs, discretize, shipped, targets, toolchain
-from cfgen.folder import load_spec
-from cfgen.numbers import relative_error
-from cfgen.reference import REFUSED
-from cfgen.simulation import simulate_sampled
+from cfgen import targets
+from cfgen.app import shipped
+from cfgen.codegen import discretize
+from cfgen.core import toolchain
+from cfgen.core.numbers import relative_error
+from cfgen.design import designs
+from cfgen.oracle.reference import REFUSED
+from cfgen.oracle.simulation import simulate_sampled
 from cfgen.spec import Spec
+from cfgen.spec.folder import load_spec
 from cfgen.targets import trace
 
 BENCH = ROOT / "benchmarks"
@@ -168,7 +172,7 @@ def handwritten_driver(workdir: Path) -> tuple[Path, str]:
 
 def casadi_function(spec: Spec) -> ca.Function:
     """cfgen's discretized step (state, x, y_r) -> (u, next state), the SX Function of
-    cfgen.discretize.step_function, under the C name CASADI_STEP."""
+    cfgen.codegen.discretize.step_function, under the C name CASADI_STEP."""
     f = discretize.step_function(designs.build_controller(spec), float(spec.codegen.dt), spec.codegen.integrator)
     ins = f.sx_in()
     return ca.Function(CASADI_STEP, ins, f.call(ins), f.name_in(), f.name_out(), {"cse": True})
@@ -472,7 +476,7 @@ def markdown(r: dict[str, Any], command: str) -> str:
         f"{hw['agreement']['u_relative_error']:.1e} |",
         f"| CasADi `CodeGenerator` on `discretize.step_function` | {cas['host']['instructions_per_step']:,.0f} | "
         f"{cas['host']['ns_per_step']:,.0f} |  |  | {cas['agreement']['u_relative_error']:.1e} |",
-        f"| Python reference (`cfgen.reference`, `Reference.step`) |  | {y['reference']['ns_per_step']:,.0f} "
+        f"| Python reference (`cfgen.oracle.reference`, `Reference.step`) |  | {y['reference']['ns_per_step']:,.0f} "
         "|  |  |  |",
         "",
         f"Generated / hand-written instructions per step: **{q['host_double_generated_over_handwritten']:.2f}** "

@@ -17,8 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
-from cfgen import shipped, targets
-from cfgen.simulation import simulate_sampled
+from cfgen import targets
+from cfgen.app import shipped
+from cfgen.oracle.simulation import simulate_sampled
 from cfgen.targets import firmware, trace
 
 ROOT = Path(__file__).resolve().parent.parent

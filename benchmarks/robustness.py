@@ -3,7 +3,7 @@
     .venv/bin/python benchmarks/robustness.py            # 10^6 steps: writes benchmarks/results/
     .venv/bin/python benchmarks/robustness.py --quick    # 10^4 steps a run, prints only (the CI test)
 
-Every shipped example is built in double and in float and run with cfgen.harness (NAME_step
+Every shipped example is built in double and in float and run with cfgen.verify.harness (NAME_step
 against NAME_plant, the plant in double by RK4 with 4 sub-steps, u held). robustness.md:
 nominal, f_i scaled by 0.5 and by 2, measurement noise (uniform +-0.01 on every state) and an
 input disturbance (0.5 (0.5 + sin 2t) added to u at the plant); for each, bounded or not and the
@@ -32,8 +32,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from cfgen import generate, harness, shipped  # noqa: E402
+from cfgen import generate
 from cfgen import spec as specmod  # noqa: E402
+from cfgen.app import shipped  # noqa: E402
+from cfgen.verify import harness
 
 EXAMPLES = [f for f, src in shipped.SHIPPED.items() if not src.endswith(":float")]
 MODEL_ERROR = {"nominal": {}, "f x 0.5": {"fscale": 0.5}, "f x 2": {"fscale": 2.0},
@@ -129,7 +131,7 @@ def main() -> int:
         fres = {k: v.result() for k, v in fault_runs.items()}
     robust = [f"# Long runs and model error ({steps:,} steps per run)", "",
               "Made by `.venv/bin/python benchmarks/robustness.py`: each shipped example in double and float,",
-              "C closed loop (cfgen.harness). Each cell: bounded or not, and the RMS tracking error over the",
+              "C closed loop (cfgen.verify.harness). Each cell: bounded or not, and the RMS tracking error over the",
               "last 10 % of the run with, in brackets, its ratio to the nominal run's of the same build.", "",
               "| example | real | " + " | ".join(MODEL_ERROR) + " |", "|---|---|" + "---|" * len(MODEL_ERROR)]
     longest = 0

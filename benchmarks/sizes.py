@@ -15,9 +15,10 @@ import sys
 import tempfile
 from pathlib import Path
 
-from cfgen import family, generate, sizes, targets
+from cfgen import generate, targets
 from cfgen import spec as specmod
-from cfgen.targets import trace
+from cfgen.spec import family
+from cfgen.targets import sizes, trace
 
 ROOT = Path(__file__).resolve().parent.parent
 STEPS = 2000  # 2 s

@@ -9,7 +9,7 @@
 2. `cfgen tune --nominal` (the nominal tune, as the table was measured; 1500 evaluations, 3 starts, seed 1,
    the design options searched) on
    examples/paper.toml with --u-max 15, the same with --keep-design (the paper's design, numbers
-   only), and on the order-3 and order-4 members of `cfgen build --order N` (cfgen/family.py) with
+   only), and on the order-3 and order-4 members of `cfgen build --order N` (cfgen/spec/family.py) with
    --u-max 100 (their specs written to benchmarks/results/tuned/inputs/), and on the other shipped
    examples within their own actuator limits (compressor: a 200 s run); the tuned specs go to
    benchmarks/results/tuned/.
@@ -38,10 +38,12 @@ import tomli_w
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from cfgen import family, parametric, tune  # noqa: E402
 from cfgen import spec as specmod  # noqa: E402
-from cfgen.errors import SpecError  # noqa: E402
-from cfgen.simulation import simulate_sampled  # noqa: E402
+from cfgen.core.errors import SpecError  # noqa: E402
+from cfgen.oracle.simulation import simulate_sampled  # noqa: E402
+from cfgen.spec import family
+from cfgen.tune import parametric  # noqa: E402
+from cfgen.tune import search as tune
 
 OUT = ROOT / "benchmarks" / "results"
 
@@ -70,7 +72,7 @@ def order_input(n: int) -> Path:
     """The spec of `cfgen build --order n`, written to benchmarks/results/tuned/inputs/ (relative to ROOT)."""
     path = Path(f"benchmarks/results/tuned/inputs/order{n}.toml")
     (ROOT / path).parent.mkdir(parents=True, exist_ok=True)
-    (ROOT / path).write_text(f"# cfgen.family.member({n}), the spec of `cfgen build --order {n}`\n"
+    (ROOT / path).write_text(f"# cfgen.spec.family.member({n}), the spec of `cfgen build --order {n}`\n"
                              + tomli_w.dumps(family.member(n)))
     return path
 

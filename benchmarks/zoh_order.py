@@ -42,7 +42,7 @@ for n in orders:
         d["codegen"] = {"integrator": "zoh-rk4", "dt": 0.001, "real": real}
         spec = specmod.from_dict(d, source="chain.toml")
         for _ in range(3 if real == "double" else 1):
-            from cfgen import discretize
+            from cfgen.codegen import discretize
             discretize._block_integral.cache_clear()  # each run computes its blocks
             t = time.perf_counter()
             gen = generate.generate(spec)

@@ -1,8 +1,8 @@
 """`python -m cfgen` and the `cfgen` console command (pyproject: cfgen = "cfgen.__main__:main").
 
-The SIGINT handler goes in before anything else is imported: cfgen.cli pulls in NumPy
+The SIGINT handler goes in before anything else is imported: cfgen.app.cli pulls in NumPy
 and CasADi (a good part of a build's time), and a Ctrl-C during those imports must end
-like any other, with exit status 130 and one line (cfgen.interrupt).
+like any other, with exit status 130 and one line (cfgen.core.interrupt).
 
 OpenBLAS is asked for one thread unless the environment says otherwise: cfgen's matrices are
 tiny (nothing it writes depends on BLAS), and the threads OpenBLAS starts at NumPy's import
@@ -17,15 +17,15 @@ import os
 import signal
 import sys
 
-from . import interrupt
+from cfgen.core import interrupt
 
 
 def main(argv: list[str] | None = None) -> int:
-    """The entry point: it takes over SIGINT for the rest of the process (from Python, use cfgen.cli.main)."""
+    """The entry point: it takes over SIGINT for the rest of the process (from Python, use cfgen.app.cli.main)."""
     interrupt.install()
-    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before NumPy's import (cfgen.cli)
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before NumPy's import (cfgen.app.cli)
     try:
-        from .cli import main as cli_main  # a SIGINT meanwhile is recorded, not raised
+        from cfgen.app.cli import main as cli_main  # a SIGINT meanwhile is recorded, not raised
 
         if interrupt.seen():
             print("cfgen: interrupted", file=sys.stderr)

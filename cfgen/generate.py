@@ -13,12 +13,15 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from . import cprint, designs, discretize, kernels, model, output, render, targets
-from .controller import Controller
-from .errors import SpecError
-from .sizes import SizeReport
-from .spec import Spec
-from .stepcost import StepCost
+from cfgen import targets
+from cfgen.codegen import cprint, discretize, kernels, render
+from cfgen.core import output
+from cfgen.core.errors import SpecError
+from cfgen.design import designs, model
+from cfgen.design.controller import Controller
+from cfgen.spec import Spec
+from cfgen.targets.sizes import SizeReport
+from cfgen.targets.stepcost import StepCost
 
 
 @dataclass(frozen=True)
@@ -109,17 +112,17 @@ def _generate(spec: Spec, target: str | None, clock_hz: float | None = None, com
     warnings = mdl.warnings + ((warning,) if warning else ())
     cg = spec.codegen
     ks = kernels.build(ctrl, spec.name, cg.real, cg.dt, cg.integrator)
-    rendered = render.render(spec, ks)
+    tgt = targets.get(target or targets.DEFAULT)  # whose flags the build files name
+    rendered = render.render(spec, ks, tgt)
     if target is None:
         return Generated(spec, ks, rendered, None, warnings, ctrl)
-    tgt = targets.get(target)
     with tempfile.TemporaryDirectory(prefix="cfgen-size-") as tmp:
         output.write_files(rendered.files, Path(tmp))
         sizes = tgt.measure(Path(tmp), Path(tmp))
         cost = tgt.step_cost(Path(tmp), Path(tmp) / "cost", ks.reference.text, clock_hz)
     if cost is not None and compare and cg.real == "double" and tgt.fpu == "single":
         cost = _with_float_figure(spec, target, clock_hz, cost)
-    return Generated(spec, ks, render.render(spec, ks, sizes, cost), sizes, warnings, ctrl, cost=cost)
+    return Generated(spec, ks, render.render(spec, ks, tgt, sizes, cost), sizes, warnings, ctrl, cost=cost)
 
 
 def _with_float_figure(spec: Spec, target: str, clock_hz: float | None, cost: StepCost) -> StepCost:
@@ -133,7 +136,7 @@ def _with_float_figure(spec: Spec, target: str, clock_hz: float | None, cost: St
 
 def build(spec: Spec, out_dir: Path | str, target: str | None = None,
           force: bool = False, clock_hz: float | None = None) -> tuple[Generated, output.Written]:
-    """Generate the folder for `spec` and put it at out_dir, whole (the rules: cfgen.output).
+    """Generate the folder for `spec` and put it at out_dir, whole (the rules: cfgen.core.output).
 
     A folder at out_dir that cfgen did not make, or that was changed since, is refused
     (SpecError) before any work, unless force: then it is moved aside and kept."""

@@ -22,8 +22,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from cfgen import overrides, simulate  # noqa: E402
 from cfgen import spec as specmod
+from cfgen.app import simulate  # noqa: E402
+from cfgen.spec import overrides
 
 DURATION, FROM = 20.0, 10.0
 VARIANTS = [

@@ -15,8 +15,9 @@ from typing import Any
 
 import pytest
 
-from cfgen import generate, toolchain
+from cfgen import generate
 from cfgen import spec as specmod
+from cfgen.core import toolchain
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "benchmarks"))  # the benchmark scripts double as test helpers
@@ -58,7 +59,7 @@ def shared(tmp_path_factory: pytest.TempPathFactory, key: str, make: Callable[[]
 def paper_sampled_20s(tmp_path_factory):
     """The reference's sampled loop of the paper's example over 20 s (dt = 1 ms, RK4 x 10): one
     Python run (~10 s) shared by every test (and xdist worker) that needs it. Treat it as read-only."""
-    from cfgen.simulation import simulate_sampled
+    from cfgen.oracle.simulation import simulate_sampled
 
     return shared(tmp_path_factory, "paper_sampled_20s",
                   lambda: simulate_sampled(specmod.load(ROOT / "examples" / "paper.toml"), 20.0))
@@ -67,7 +68,7 @@ def paper_sampled_20s(tmp_path_factory):
 def prefix(run, duration: float):
     """The first `duration` seconds of a sampled run that did not diverge: the same arrays, bit for
     bit, as a run of that duration (the loop is deterministic, and row k depends on rows < k only)."""
-    from cfgen.simulation import Trajectory
+    from cfgen.oracle.simulation import Trajectory
 
     assert not run.diverged
     k = int(round(duration / float(run.t[1] - run.t[0]))) + 1

@@ -34,9 +34,13 @@ import numpy as np
 from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
 
-from cfgen import check, designs, expr, generate, output, toolchain
+from cfgen import generate
 from cfgen import spec as specmod
-from cfgen.errors import SpecError
+from cfgen.core import output, toolchain
+from cfgen.core.errors import SpecError
+from cfgen.design import designs
+from cfgen.spec import expr, limits
+from cfgen.verify import check
 
 STRICT = ["-std=c99", "-Wall", "-Wextra", "-pedantic", "-Werror", "-Wshadow", "-Wstrict-prototypes",
           "-Wmissing-prototypes", "-Wcast-qual", "-Wundef"]  # as tests/conftest.py
@@ -271,7 +275,7 @@ def centers(n: int, nodes: int) -> st.SearchStrategy[list[Any]]:
 
 CODEGEN = {"real": pick(specmod.REALS), "dt": number("codegen.dt"), "integrator": pick(specmod.INTEGRATORS),
            "allow_unstable_dt": st.booleans(),
-           "max_operations": pick((10**4, specmod.MAX_OPERATIONS, specmod.limits.MAX_OPERATIONS_CAP))}
+           "max_operations": pick((10**4, specmod.MAX_OPERATIONS, limits.MAX_OPERATIONS_CAP))}
 
 
 @st.composite

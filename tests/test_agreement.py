@@ -1,4 +1,4 @@
-"""The generated C against the independent Python reference (cfgen/reference.py)."""
+"""The generated C against the independent Python reference (cfgen/oracle/reference.py)."""
 
 from __future__ import annotations
 
@@ -8,10 +8,12 @@ import numpy as np
 import pytest
 from conftest import ROOT, build
 
-from cfgen import designs, family, verify
-from cfgen.binding import CController
-from cfgen.reference import Reference
-from cfgen.simulation import simulate_continuous, simulate_sampled
+from cfgen.design import designs
+from cfgen.oracle.reference import Reference
+from cfgen.oracle.simulation import simulate_continuous, simulate_sampled
+from cfgen.spec import family
+from cfgen.verify import verify
+from cfgen.verify.binding import CController
 
 POINTWISE = ["paper", "varying_gain", "order1", "order3", "order5"]
 

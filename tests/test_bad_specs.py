@@ -20,9 +20,11 @@ from typing import Any
 
 import pytest
 
-from cfgen import cli, generate
+from cfgen import generate
 from cfgen import spec as specmod
-from cfgen.errors import SpecError
+from cfgen.app import cli
+from cfgen.core.errors import SpecError
+from cfgen.spec import limits, schema
 
 DELETE = object()  # remove the key
 NAN, INF = math.nan, math.inf
@@ -288,7 +290,7 @@ CASES: list[tuple[dict[str, Any], str]] = [
     ({"guard.safe_u": "none"}, "guard.safe_u"),
     ({"guard.safe_u": 0}, "guard.safe_u"),
     ({"guard.bogus": 1}, "guard.bogus"),
-    # -- plant parameters and the uncertainty (cfgen.uncertainty)
+    # -- plant parameters and the uncertainty (cfgen.spec.uncertainty)
     ({"plant.parameters": 5}, "plant.parameters"),
     ({"plant.parameters.x1": {"nominal": 1}}, "plant.parameters.x1"),
     ({"plant.parameters.sin": {"nominal": 1}}, "plant.parameters.sin"),
@@ -367,7 +369,7 @@ def case_id(case: tuple[dict[str, Any], str]) -> str:
 
 def test_the_table_covers_every_section_and_100_cases():
     keys = {key.split(".")[0].split("[")[0] for _, key in CASES}
-    assert set(specmod._Reader.SECTIONS) <= keys
+    assert set(schema._Reader.SECTIONS) <= keys
     assert len(CASES) >= 100
 
 
@@ -403,7 +405,7 @@ def test_bad_spec_is_refused_in_one_line_naming_the_key(case, paper_dict, tmp_pa
 
 def test_a_build_beyond_the_budget_is_refused_naming_the_keys(tmp_path, capsys):
     """Order 32 with 1,000 nodes and rk4 (the audit's 243 s, 742 MB build) is refused at once."""
-    from cfgen import family
+    from cfgen.spec import family
 
     d = family.spec(32).to_dict()
     d["rbf"]["nodes"] = 1000
@@ -418,7 +420,7 @@ def test_a_build_beyond_the_budget_is_refused_naming_the_keys(tmp_path, capsys):
         assert word in err
     assert not (tmp_path / "out").exists()
     # the spec can raise its budget up to limits.MAX_OPERATIONS_CAP only: this one stays beyond it
-    cap = specmod.limits.MAX_OPERATIONS_CAP
+    cap = limits.MAX_OPERATIONS_CAP
     d["codegen"]["max_operations"] = cap
     with pytest.raises(SpecError, match=f"budget of {cap:,}"):
         specmod.from_dict(d)
@@ -480,7 +482,7 @@ def test_a_compiler_that_does_not_finish_ends_verify_in_one_line(tmp_path, capsy
     and no compiler left running. The real compiler runs; only the timeout is made shorter than it needs."""
     from conftest import ROOT
 
-    from cfgen import toolchain
+    from cfgen.core import toolchain
 
     monkeypatch.setattr(toolchain, "COMPILE_TIMEOUT", 0.01)
     assert cli.main(["verify", str(ROOT / "generated" / "paper"), "--points", "1", "--duration", "0.01"]) == 2
@@ -519,13 +521,13 @@ def test_nesting_in_strings_and_comments_and_up_to_the_limit_is_accepted(paper_d
     f.write_text("# " + "[" * 40 + "\n" + to_toml(d).replace("[rbf]", "[rbf]\n# " + "{" * 40))
     with pytest.raises(SpecError, match="plant.units"):  # the units' characters, not their nesting
         specmod.load(f)
-    from cfgen import text
+    from cfgen.core import text
 
     assert text.check_nesting("v = " + "[" * 16 + "]" * 16, "w")
 
 
 def test_a_100_kb_key_is_refused_in_a_bounded_line(paper_dict, tmp_path, capsys):
-    from cfgen.errors import MESSAGE_MAX, WHERE_MAX
+    from cfgen.core.errors import MESSAGE_MAX, WHERE_MAX
 
     f = tmp_path / "big.toml"
     f.write_text(to_toml(apply(paper_dict, {"rbf." + "n" * 100_000: 1})))
@@ -567,7 +569,7 @@ def test_a_name_that_would_collide_with_a_neighbours_files_is_refused(name, pape
     assert "beside a controller" in err and not (tmp_path / "out").exists()
 
 
-# -- the run-time budget (cfgen.budget, docs/limits.md) ------------------------------------------
+# -- the run-time budget (cfgen.spec.budget, docs/limits.md) ------------------------------------------
 def cli_within(args: list[str], seconds: float = 120) -> subprocess.CompletedProcess:
     """`cfgen ARGS` in its own process, which must end within `seconds` (without a budget these ran for hours)."""
     return subprocess.run([sys.executable, "-m", "cfgen", *args], capture_output=True, text=True, timeout=seconds)
@@ -611,8 +613,8 @@ def test_the_continuous_solver_is_stopped_at_the_budget(tmp_path, capsys):
 
 
 def test_a_long_run_reports_its_progress_on_stderr(monkeypatch, capsys):
-    from cfgen import budget
-    from cfgen.simulation import simulate_sampled
+    from cfgen.oracle.simulation import simulate_sampled
+    from cfgen.spec import budget
 
     sp = specmod.load(Path(__file__).parent.parent / "examples" / "paper.toml")
     work = budget.check_work(sp, 0.05)
@@ -626,14 +628,16 @@ def test_a_long_run_reports_its_progress_on_stderr(monkeypatch, capsys):
 
 
 def samples(sp, duration: float) -> int:
-    from cfgen import budget
+    from cfgen.spec import budget
 
     return budget.samples(sp, duration)
 
 
 @pytest.mark.parametrize("source", ["examples/paper.toml", "order:5"])
 def test_the_shipped_examples_default_commands_are_within_the_budget(source):
-    from cfgen import budget, check, shipped, verify
+    from cfgen.app import shipped
+    from cfgen.spec import budget
+    from cfgen.verify import check, verify
 
     sp = shipped.spec_of(source)
     lin = check.linearize(sp)

@@ -10,7 +10,7 @@ import sys
 import pytest
 from conftest import ROOT
 
-from cfgen import output
+from cfgen.core import output
 
 
 def cfgen(*args, cwd=None):
@@ -42,7 +42,7 @@ def test_verify_fails_on_a_wrong_controller(tmp_path):
     out = tmp_path / "p"
     assert cfgen("build", "--order", 2, "--out", out).returncode == 0
     c = (out / "order2.c").read_text()
-    from cfgen import family
+    from cfgen.spec import family
 
     first = f"w0 = {-float(family.design(2)['control']['k'])!r};"  # -k, the first constant of the output kernel
     assert first in c
@@ -105,7 +105,7 @@ def test_bad_spec_file_writes_nothing(tmp_path):
 
 
 def test_build_order_warns_for_a_member_that_does_not_track(tmp_path):
-    """cfgen/family.py's caveat: N = 9 diverges in the documented loop; N = 3 is quiet about it."""
+    """cfgen/spec/family.py's caveat: N = 9 diverges in the documented loop; N = 3 is quiet about it."""
     bad = cfgen("build", "--order", 9, "--out", tmp_path / "o9")
     good = cfgen("build", "--order", 3, "--out", tmp_path / "o3")
     assert bad.returncode == 0 and good.returncode == 0, (bad.stderr, good.stderr)
@@ -124,7 +124,8 @@ def _one_error_line(res, status=2) -> str:
 
 def test_an_os_error_names_its_file_on_one_line(tmp_path, monkeypatch, capsys):
     """The OSError branch printed the file name raw: a newline in it split the error line."""
-    from cfgen import cli, generate
+    from cfgen import generate
+    from cfgen.app import cli
 
     missing = tmp_path / "no\nsuch" / "file"
     monkeypatch.setattr(generate, "generate", lambda *a, **k: open(missing))  # a real FileNotFoundError
@@ -161,7 +162,7 @@ def test_a_missing_compiler_is_what_the_machine_lacks_not_a_bug(tmp_path):
 
 def test_echoed_user_text_is_bounded(tmp_path):
     """A 100 KB key made a 100 KB error line; every echo of the user's text is bounded now."""
-    from cfgen import cli
+    from cfgen.app import cli
 
     key = "k" * 100_000
     spec = tmp_path / "big.toml"
@@ -181,7 +182,8 @@ def test_order_1_exact_reference_without_compensation_builds_and_checks(tmp_path
     alone, 1-by-1, which CasADi slices as s[:0] into a 1-by-0 row: build and check crashed."""
     from test_bad_specs import to_toml
 
-    from cfgen import cli, family, overrides
+    from cfgen.app import cli
+    from cfgen.spec import family, overrides
 
     sp = overrides.apply(family.spec(1), ["codegen.integrator=zoh-euler design.compensation=none "
                                           "design.reference=exact"])

@@ -9,8 +9,10 @@ import subprocess
 import pytest
 from conftest import ROOT, STRICT, STRICT_FLOAT, build, cc, compile_c
 
-from cfgen import family, generate, shipped, targets
+from cfgen import generate, targets
 from cfgen import spec as specmod
+from cfgen.app import shipped
+from cfgen.spec import family
 
 FOLDERS = sorted(shipped.SHIPPED)
 
@@ -81,7 +83,7 @@ def test_generated_folder_is_in_sync(tmp_path):
             if name == "README.md":  # the fresh README is stamped with the local compiler
                 assert SIZES.search(new.decode()).group(1) == compiler
             assert comparable(name, new, compiler) == comparable(name, old, compiler), \
-                f"generated/{folder}/{name} is stale: run `python -m cfgen.shipped`"
+                f"generated/{folder}/{name} is stale: run `python -m cfgen.app.shipped`"
 
 
 def test_size_figures_are_compared_only_under_their_compiler():

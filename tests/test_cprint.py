@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from conftest import STRICT, STRICT_FLOAT, compile_c
 
-from cfgen import cprint
+from cfgen.codegen import cprint
 
 # -- literals ---------------------------------------------------------------------------------
 LITERALS = [  # value, double literal, float literal

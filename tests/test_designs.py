@@ -1,4 +1,4 @@
-"""cfgen.designs: the spec's [design] name, and a toy design added at test time, end to end
+"""cfgen.design.designs: the spec's [design] name, and a toy design added at test time, end to end
 (generate, compile, verify against its own reference)."""
 
 from __future__ import annotations
@@ -10,11 +10,13 @@ import numpy as np
 import pytest
 from conftest import ROOT
 
-from cfgen import controller, designs, generate, verify
+from cfgen import generate
 from cfgen import spec as specmod
-from cfgen.binding import CController
-from cfgen.errors import SpecError
-from cfgen.reference import Reference
+from cfgen.core.errors import SpecError
+from cfgen.design import controller, designs
+from cfgen.oracle.reference import Reference
+from cfgen.verify import verify
+from cfgen.verify.binding import CController
 
 
 def toy_compensation_rate(phi_prev, phi_i, phi_next, z1, v, a, b, c):

@@ -11,12 +11,15 @@ import numpy as np
 import pytest
 from conftest import STRICT, STRICT_FLOAT, compile_c, prefix
 
-from cfgen import designs, expr, generate, harness, overrides, verify
+from cfgen import generate
 from cfgen import spec as specmod
-from cfgen.binding import CController
-from cfgen.errors import SpecError
-from cfgen.numbers import relative_error
-from cfgen.simulation import simulate_sampled
+from cfgen.core.errors import SpecError
+from cfgen.core.numbers import relative_error
+from cfgen.design import designs
+from cfgen.oracle.simulation import simulate_sampled
+from cfgen.spec import expr, overrides
+from cfgen.verify import harness, verify
+from cfgen.verify.binding import CController
 
 COMBOS = [(c, r) for c in ("paper", "standard", "none") for r in ("filter", "exact")]
 

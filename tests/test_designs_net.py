@@ -10,11 +10,13 @@ import numpy as np
 import pytest
 from conftest import ROOT, STRICT_FLOAT, build, compile_c
 
-from cfgen import designs, family, harness, verify
 from cfgen import spec as specmod
-from cfgen.binding import CController
-from cfgen.errors import SpecError
-from cfgen.simulation import simulate_sampled
+from cfgen.core.errors import SpecError
+from cfgen.design import designs
+from cfgen.oracle.simulation import simulate_sampled
+from cfgen.spec import family
+from cfgen.verify import harness, verify
+from cfgen.verify.binding import CController
 
 # one worker runs the whole module: its module fixture is built once, not once per worker
 pytestmark = pytest.mark.xdist_group("designs_net")

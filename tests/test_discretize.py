@@ -8,9 +8,12 @@ import numpy as np
 import pytest
 from conftest import STRICT_FLOAT, build, compile_c
 
-from cfgen import controller, discretize, generate, model, verify
-from cfgen.binding import CController
-from cfgen.errors import SpecError
+from cfgen import generate
+from cfgen.codegen import discretize
+from cfgen.core.errors import SpecError
+from cfgen.design import controller, model
+from cfgen.verify import verify
+from cfgen.verify.binding import CController
 
 
 def ctrl_of(spec):

@@ -183,9 +183,9 @@ QUICK = {
         "cfgen tune examples/paper.toml --out paper_tuned.toml --u-max 15 --evaluations 40 --starts 1",
         "1500 evaluations take about a minute: 40, one start (the commands after it read paper_tuned.toml)"),
     "cppcheck --addon=misra --std=c99 --language=c -q -I FOLDER --suppressions-list=$(python -c 'import "
-    "cfgen.misra as m; print(m.suppressions_file())') FOLDER": (
+    "cfgen.verify.misra as m; print(m.suppressions_file())') FOLDER": (
         "cppcheck --addon=misra --std=c99 --language=c -q -I generated/paper --suppressions-list=$(python -c "
-        "'import cfgen.misra as m; print(m.suppressions_file())') generated/paper", "FOLDER filled in"),
+        "'import cfgen.verify.misra as m; print(m.suppressions_file())') generated/paper", "FOLDER filled in"),
     "cfgen robust SPEC_OR_FOLDER [--samples N] [--seed S] [--jobs J] [--scheduler ADDRESS]": (
         "cfgen robust examples/paper.toml --samples 8 --duration 2 --no-plots",
         "a usage line: SPEC_OR_FOLDER filled in, 8 plants of 2 s (the default 1000 of 20 s take minutes)"),

@@ -20,7 +20,10 @@ from pathlib import Path
 import pytest
 from conftest import ROOT, STRICT, STRICT_FLOAT, compile_c
 
-from cfgen import generate, render, shipped, sizes, targets
+from cfgen import generate, targets
+from cfgen.app import shipped
+from cfgen.codegen import render
+from cfgen.targets import sizes
 
 FOLDERS = sorted(shipped.SHIPPED)
 WARNINGS = "-Wall -Wextra -pedantic -Werror"

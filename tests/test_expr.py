@@ -8,8 +8,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from cfgen import expr
-from cfgen.errors import SpecError
+from cfgen.core.errors import SpecError
+from cfgen.spec import expr
 
 
 @pytest.mark.parametrize("text,value", [

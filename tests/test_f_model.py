@@ -13,11 +13,14 @@ import numpy as np
 import pytest
 from conftest import ROOT, build
 
-from cfgen import check, designs, generate, parametric, verify
+from cfgen import generate
 from cfgen import spec as specmod
-from cfgen.binding import CController
-from cfgen.errors import SpecError
-from cfgen.numbers import relative_error
+from cfgen.core.errors import SpecError
+from cfgen.core.numbers import relative_error
+from cfgen.design import designs
+from cfgen.tune import parametric
+from cfgen.verify import check, verify
+from cfgen.verify.binding import CController
 
 DESIGNS = [("paper", "filter", "norm"), ("paper", "exact", "norm"), ("standard", "filter", "norm"),
            ("standard", "exact", "norm"), ("none", "filter", "norm"), ("none", "exact", "norm"),

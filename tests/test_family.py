@@ -1,6 +1,6 @@
-"""The built-in family (`cfgen build --order N`): what cfgen/family.py's docstring claims about it.
+"""The built-in family (`cfgen build --order N`): what cfgen/spec/family.py's docstring claims about it.
 
-Each member is compiled with the C closed-loop harness (cfgen.harness: NAME_step against the
+Each member is compiled with the C closed-loop harness (cfgen.verify.harness: NAME_step against the
 plant in double, RK4, dt = 1 ms) and run for 20 s; the shipped members (generated/order1, 3, 5,
 kept in sync with the family by tests/test_shipped.py) are used as they are, the others generated.
 """
@@ -14,7 +14,9 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from cfgen import check, family, generate, harness
+from cfgen import generate
+from cfgen.spec import family
+from cfgen.verify import check, harness
 
 ROOT = Path(__file__).resolve().parent.parent
 STEPS = 20_000  # 20 s at dt = 1 ms
@@ -123,7 +125,7 @@ def test_the_high_order_rule_starts_from_n_7_and_keeps_the_shipped_members():
 def test_consistent_start_zeroes_every_compensated_error(n):
     """At t = 0 of a high-order member, by the reference: S_i = e_i - xi_i = 0 for every step, and each
     filter i + 1 sits at alpha_i plus its slow-manifold lag (z_{i+1,1} - alpha_i = that of slow_start)."""
-    from cfgen import designs
+    from cfgen.design import designs
 
     sp = family.spec(n)
     lay, ref = designs.layout(sp), designs.reference(sp)
@@ -191,7 +193,7 @@ def test_verify_passes_member_7_within_its_own_conditioning(tmp_path):
     """The order-7 loop amplifies rounding: C and reference differ by more than the fixed 1e-9 over
     its start-up, as the reference differs from itself when x(0) moves by 1e-15. cfgen verify
     raises the tolerance to 100 times that difference, says so, and passes."""
-    from cfgen import verify
+    from cfgen.verify import verify
 
     folder = tmp_path / "order7"
     generate.build(family.spec(7), folder)

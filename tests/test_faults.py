@@ -1,4 +1,4 @@
-"""Faults at run time, in the compiled C closed loop (cfgen.harness): bad values, glitches,
+"""Faults at run time, in the compiled C closed loop (cfgen.verify.harness): bad values, glitches,
 dropouts, a gain near zero, saturation; the [guard] plausibility limits and u bound; and the
 reference's model of the guard agreeing with the C on every status.
 
@@ -15,10 +15,11 @@ import tomllib
 import pytest
 from conftest import ROOT, build
 
-from cfgen import family, harness, verify
 from cfgen import spec as specmod
-from cfgen.binding import CController
-from cfgen.errors import SpecError
+from cfgen.core.errors import SpecError
+from cfgen.spec import family
+from cfgen.verify import harness, verify
+from cfgen.verify.binding import CController
 
 # one worker runs the whole module: its module fixture is built once, not once per worker
 pytestmark = pytest.mark.xdist_group("faults")
@@ -145,7 +146,7 @@ def test_reference_guard_agrees_with_c(loops):
     for which in ("limits", "gain"):
         folder = loops[which][0].parent / loops[which][1].name
         c = CController(folder)
-        from cfgen.reference import Reference
+        from cfgen.oracle.reference import Reference
         assert verify.statuses(c, Reference(c.spec), 300, seed=3) == 0
 
 

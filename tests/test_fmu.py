@@ -19,9 +19,13 @@ from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
-from cfgen import designs, family, fmu, generate, simulate
+from cfgen import generate
 from cfgen import spec as specmod
-from cfgen.errors import SpecError
+from cfgen.app import simulate
+from cfgen.core.errors import SpecError
+from cfgen.design import designs
+from cfgen.spec import family
+from cfgen.verify import fmu
 
 pytestmark = pytest.mark.xdist_group("fmu")  # one worker builds the FMUs of the module fixtures once
 DURATION = {"paper": 20.0, "order3": 5.0, "paper_float": 5.0}

@@ -11,12 +11,15 @@ import numpy as np
 import pytest
 from conftest import STRICT, STRICT_FLOAT, compile_c, prefix
 
-from cfgen import expr, generate, model, verify
+from cfgen import generate
 from cfgen import spec as specmod
-from cfgen.binding import CController, load_spec
-from cfgen.errors import SpecError
-from cfgen.reference import Reference
-from cfgen.simulation import simulate_sampled
+from cfgen.core.errors import SpecError
+from cfgen.design import model
+from cfgen.oracle.reference import Reference
+from cfgen.oracle.simulation import simulate_sampled
+from cfgen.spec import expr
+from cfgen.verify import verify
+from cfgen.verify.binding import CController, load_spec
 
 ALL = Path(__file__).parent / "data" / "all_functions.toml"
 

@@ -21,7 +21,7 @@ import pytest
 from conftest import ROOT, STRICT, STRICT_FLOAT, build, cc, compile_c
 
 from cfgen import spec as specmod
-from cfgen.binding import CController
+from cfgen.verify.binding import CController
 
 # one worker runs the whole module: its module fixture is built once, not once per worker
 pytestmark = pytest.mark.xdist_group("guards")

@@ -51,7 +51,7 @@ def import_graph(sources: dict[str, str]) -> dict[str, set[str]]:
                 found.update(f"{base_name}.{a.name}" for a in node.names)
         own = set(_ancestors(mod))
         for name in found:
-            if name in sources:
+            if name in sources and name not in own:  # a module's own packages are being imported already
                 graph[mod].add(name)
                 graph[mod].update(a for a in _ancestors(name) if a in sources and a not in own and a != mod)
         graph[mod].discard(mod)
@@ -94,7 +94,7 @@ def test_the_checker_finds_a_lazy_cycle():
 def test_no_import_cycles():
     sources = module_sources()
     graph = import_graph(sources)
-    assert {"cfgen.render", "cfgen.targets", "cfgen.targets.cortex_m4", "cfgen.plots"} <= set(graph)
-    assert "cfgen.targets.cortex_m4" in graph["cfgen.render"]  # the edges are really read
+    assert {"cfgen.codegen.render", "cfgen.targets", "cfgen.targets.cortex_m4", "cfgen.app.plots"} <= set(graph)
+    assert "cfgen.targets.base" in graph["cfgen.codegen.render"]  # the edges are really read
     cycle = find_cycle(graph)
     assert cycle is None, "import cycle: " + " -> ".join(cycle or [])

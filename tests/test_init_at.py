@@ -13,16 +13,19 @@ import numpy as np
 import pytest
 from conftest import ROOT, build
 
-from cfgen import designs, family, harness, render
 from cfgen import spec as specmod
-from cfgen.binding import CController
-from cfgen.errors import SpecError
-from cfgen.numbers import relative_error
+from cfgen.core import status as codes
+from cfgen.core.errors import SpecError
+from cfgen.core.numbers import relative_error
+from cfgen.design import designs
+from cfgen.spec import family
+from cfgen.verify import harness
+from cfgen.verify.binding import CController
 
 DESIGNS = [("paper", "filter", "norm"), ("paper", "exact", "norm"), ("standard", "filter", "norm"),
            ("standard", "exact", "norm"), ("none", "filter", "norm"), ("none", "exact", "norm"),
            ("paper", "filter", "weights")]
-ERR = render.ERR_MASK
+ERR = codes.ERR_MASK
 
 
 def _order3(paper_dict: dict, comp: str, ref: str, net: str) -> specmod.Spec:
@@ -51,7 +54,7 @@ def test_c_init_at_equals_the_reference_and_zeroes_the_compensated_errors(paper_
         x = rng.uniform(-1.5, 1.5, sp.n)
         r = oracle.reference_input(rng.uniform(0, 10))
         s_c, s_ref = c.init_at(x, r), oracle.init_at(x, r)
-        assert c.status == oracle.status == render.STATUS["OK"]
+        assert c.status == oracle.status == codes.STATUS["OK"]
         assert relative_error(s_c, s_ref, per="value") < 1e-12
         sig = oracle.evaluate(s_ref, x, r)
         if comp != "none":  # the compensated errors are zero at the start
@@ -75,7 +78,7 @@ def test_init_at_refuses_like_step_and_leaves_the_init_state(paper_dict, tmp_pat
                            ([3.0, 0.0], 0.1, "ERR_INPUT"), ([0.5, 0.2], 0.1, "OK")):
         c.step(init + 1.0, [0.1, 0.1], 0.2)  # a state and u_last that init_at must replace
         s, s_ref = c.init_at(x, y_r), oracle.init_at(x, y_r)
-        assert c.status == oracle.status == render.STATUS[status]
+        assert c.status == oracle.status == codes.STATUS[status]
         assert c.u_last == 0.0  # NAME_init's
         assert relative_error(s, s_ref, per="value") < 1e-12
         if status != "OK":
@@ -92,7 +95,7 @@ def test_init_at_start_not_finite_is_refused(paper_dict, tmp_path):
     oracle = designs.reference(sp)
     x = [0.0, 0.2]
     s_c, s_ref = c.init_at(x, 0.0), oracle.init_at(x, 0.0)
-    assert c.status == oracle.status == render.STATUS["ERR_NONFINITE"]
+    assert c.status == oracle.status == codes.STATUS["ERR_NONFINITE"]
     assert np.array_equal(s_c, c.initial_state()) and np.array_equal(s_ref, oracle.initial_state())
 
 
@@ -187,7 +190,7 @@ def test_restart_build_is_warning_free_and_misra_clean(paper_dict, tmp_path, rea
     import shutil
     import subprocess
 
-    from cfgen import misra
+    from cfgen.verify import misra
 
     d = copy.deepcopy(paper_dict)
     d["name"], d["guard"], d["codegen"]["real"] = "iastrict", {"restart_after": 7}, real

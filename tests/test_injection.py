@@ -20,9 +20,10 @@ from pathlib import Path
 import pytest
 from conftest import ROOT, STRICT, STRICT_FLOAT, cc, compile_c
 
-from cfgen import generate, text
+from cfgen import generate
 from cfgen import spec as specmod
-from cfgen.errors import SpecError
+from cfgen.core import text
+from cfgen.core.errors import SpecError
 
 _spec = importlib.util.spec_from_file_location("bad_inputs", ROOT / "benchmarks" / "bad_inputs.py")
 bad_inputs = importlib.util.module_from_spec(_spec)
@@ -195,7 +196,10 @@ def test_templates_escape_free_text_even_past_the_spec_checks(paper_spec, tmp_pa
     """A Spec built by hand in Python skips the reader's checks: the templates' filters still hold."""
     from dataclasses import replace
 
-    from cfgen import controller, kernels, model, output, render
+    from cfgen import targets
+    from cfgen.codegen import kernels, render
+    from cfgen.core import output
+    from cfgen.design import controller, model
 
     evil = "*/ __attribute__((constructor)) void p(void) { system(\"id\"); } /*\n#define X ??/"
     f1 = replace(paper_spec.plant.f[0], text=evil)  # text is never printed; the tree is
@@ -203,7 +207,7 @@ def test_templates_escape_free_text_even_past_the_spec_checks(paper_spec, tmp_pa
                                            f=(f1, paper_spec.plant.f[1])))
     ctrl = controller.build(model.build(sp))
     ks = kernels.build(ctrl, sp.name, "double", sp.codegen.dt, sp.codegen.integrator)
-    files = render.render(sp, ks).files
+    files = render.render(sp, ks, targets.get(targets.DEFAULT)).files
     output.write_files(files, tmp_path)
     for name, data in files.items():
         if name.endswith((".c", ".h")):
@@ -230,8 +234,8 @@ def test_the_compiled_numpy_functions_hold_generated_names_only():
     from hypothesis import HealthCheck, given, settings
     from hypothesis import strategies as st
 
-    from cfgen import expr
-    from cfgen.simulation import _flow_source
+    from cfgen.oracle.simulation import _flow_source
+    from cfgen.spec import expr
 
     names = ["x1", "x2", "lambda_", "__import__"]
     generated = re.compile(r"^_[act]\d+$|^_f\d+$")
@@ -314,7 +318,7 @@ def test_neighbours_with_a_common_prefix_build_side_by_side_in_one_cmake_project
         pytest.skip("cmake is not installed")
     names = {"paper": "paper.toml", "paper_float": "paper.toml", "order1": None, "order10": None}
     for name, f in names.items():
-        from cfgen import family
+        from cfgen.spec import family
 
         sp = specmod.load(ROOT / "examples" / f) if f else family.spec(1)
         generate.build(sp.renamed(name), tmp_path / name)

@@ -1,4 +1,4 @@
-"""cfgen.integrators: the explicit Runge-Kutta helper, and a toy integrator (Heun) added
+"""cfgen.numerics.integrators: the explicit Runge-Kutta helper, and a toy integrator (Heun) added
 through the interface alone, built into C and verified."""
 
 from __future__ import annotations
@@ -10,11 +10,14 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from cfgen import discretize, generate, integrators, verify
+from cfgen import generate
 from cfgen import spec as specmod
-from cfgen.binding import CController
-from cfgen.integrators import RK4, ExplicitRK, Tableau, explicit_rk, rk_dt_max
-from cfgen.reference import Reference
+from cfgen.codegen import discretize
+from cfgen.numerics import integrators
+from cfgen.numerics.integrators import RK4, ExplicitRK, Tableau, explicit_rk, rk_dt_max
+from cfgen.oracle.reference import Reference
+from cfgen.verify import verify
+from cfgen.verify.binding import CController
 
 HEUN = Tableau.of([[], [1]], ["1/2", "1/2"])
 

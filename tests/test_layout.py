@@ -1,4 +1,4 @@
-"""cfgen.layout: the one description of the controller state, and a layout with extra state."""
+"""cfgen.design.layout: the one description of the controller state, and a layout with extra state."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from cfgen import designs
-from cfgen.layout import PAPER_BLOCKS, Block, StateLayout
+from cfgen.design import designs
+from cfgen.design.layout import PAPER_BLOCKS, Block, StateLayout
 
 
 def test_paper_layout_offsets_lvalues_labels():

@@ -15,10 +15,11 @@ from pathlib import Path
 import pytest
 from conftest import ROOT, STRICT, compile_c
 
-from cfgen import folder as folder_mod
-from cfgen import misra, output, text
-from cfgen.errors import SpecError
-from cfgen.shipped import SHIPPED
+from cfgen.app.shipped import SHIPPED
+from cfgen.core import output, text
+from cfgen.core.errors import SpecError
+from cfgen.spec import folder as folder_mod
+from cfgen.verify import misra
 
 GENERATED = ROOT / "generated"
 

@@ -20,8 +20,10 @@ from pathlib import Path
 
 import pytest
 
-from cfgen import cli, generate, interrupt, output
-from cfgen.errors import SpecError
+from cfgen import generate
+from cfgen.app import cli
+from cfgen.core import interrupt, output
+from cfgen.core.errors import SpecError
 
 A = {"c.h": b"old header\n", "c.c": b"old code\n", "example/main.c": b"old main\n", "old_only.txt": b"gone\n"}
 B = {"c.h": b"new header\n", "c.c": b"new code\n" * 100, "example/main.c": b"new main\n", "spec.json": b"{}\n"}
@@ -296,7 +298,7 @@ def test_a_kill_at_any_point_leaves_one_build_whole(built):
 @pytest.fixture
 def sigint_deliverable():
     """These tests send real SIGINTs. A run that ignores SIGINT (a background job, `pytest &`) passes
-    the ignoring on to every child, and cfgen rightly keeps it ignored (cfgen.interrupt.install):
+    the ignoring on to every child, and cfgen rightly keeps it ignored (cfgen.core.interrupt.install):
     meanwhile this process takes Python's own handler, so its children start with SIGINT deliverable."""
     old = signal.getsignal(signal.SIGINT)
     if old is signal.SIG_IGN:
@@ -361,7 +363,7 @@ def test_internal_errors_exit_1_in_one_line(tmp_path, monkeypatch, capsys):
 
 
 def test_a_missing_template_is_an_internal_error(tmp_path, monkeypatch, capsys):
-    from cfgen import render
+    from cfgen.codegen import render
 
     monkeypatch.setitem(render.TEMPLATES, "extra.h", "no_such_template.j2")
     assert cli.main(["build", "--order", "1", "--out", str(tmp_path / "x")]) == 1

@@ -8,8 +8,8 @@ import sys
 import pytest
 from conftest import ROOT
 
-from cfgen import overrides
-from cfgen.errors import SpecError
+from cfgen.core.errors import SpecError
+from cfgen.spec import overrides
 
 PAPER = ROOT / "examples" / "paper.toml"
 

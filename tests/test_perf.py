@@ -110,7 +110,7 @@ def test_committed_results_come_from_the_command():
     and both come from the full command, over shipped folders (re-run it when the C changes)."""
     import perf
 
-    from cfgen import shipped
+    from cfgen.app import shipped
 
     results = ROOT / "benchmarks" / "results"
     r = json.loads((results / "perf.json").read_text())

@@ -11,11 +11,13 @@ from pathlib import Path
 import pytest
 from conftest import ROOT
 
-from cfgen import cli, generate, prove
+from cfgen import generate
 from cfgen import spec as specmod
-from cfgen.errors import SpecError
-from cfgen.folder import load_spec
-from cfgen.shipped import SHIPPED
+from cfgen.app import cli
+from cfgen.app.shipped import SHIPPED
+from cfgen.core.errors import SpecError
+from cfgen.spec.folder import load_spec
+from cfgen.verify import prove
 
 GENERATED = ROOT / "generated"
 
@@ -94,7 +96,7 @@ def test_the_generated_readme_says_what_is_proved(paper_spec):
 def test_the_harness_covers_the_layout_and_the_projection():
     sp = load_spec(GENERATED / "order3")
     bounds = prove.state_bounds(sp)
-    from cfgen import designs
+    from cfgen.design import designs
 
     assert [b.element for b in bounds] == [e.element for e in designs.layout(sp).entries] + ["u_last"]
     assert {b.element: b.hi for b in bounds if b.element.startswith("theta")} == {f"theta[{i}]": "20.0"

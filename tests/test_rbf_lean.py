@@ -1,4 +1,4 @@
-"""The lean RBF evaluation (cfgen.rbf, docs/rbf.md): NAME_rbf of the compiled C against the direct
+"""The lean RBF evaluation (cfgen.codegen.rbf, docs/rbf.md): NAME_rbf of the compiled C against the direct
 formulas of the independent NumPy reference, over a wide random sweep (|x| up to 1e3 and beyond),
 for the grid recurrence (norm and weights, one and per-coordinate ranges and widths, restarts),
 explicit irregular centers (unrolled) and a large explicit network (a loop over a static table)."""
@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 from conftest import STRICT, STRICT_FLOAT, build, compile_c
 
-from cfgen import family
 from cfgen import spec as specmod
-from cfgen.reference import Reference
+from cfgen.oracle.reference import Reference
+from cfgen.spec import family
 
 DRIVER = r"""
 #include "NAME.c"
@@ -71,7 +71,7 @@ def sweep(n: int, count: int, seed: int) -> np.ndarray:
 
 
 def direct(sp, xs: np.ndarray) -> np.ndarray:
-    """The direct formulas (cfgen.reference): Psi_1..Psi_n, or the nodes, row by row."""
+    """The direct formulas (cfgen.oracle.reference): Psi_1..Psi_n, or the nodes, row by row."""
     ref = Reference(sp)
     if sp.design.network == "weights":
         return np.array([ref.nodes(x)[:, :-1].ravel() for x in xs])
@@ -185,7 +185,7 @@ ORDERS = (2, 4, 8, specmod.MAX_ORDER)  # issue #18: 2, 4, 8 and the largest orde
 
 
 def order_spec(n: int, real: str) -> specmod.Spec:
-    """The built-in order-n plant (cfgen/family.py) with the paper's design and RBF grid, Euler."""
+    """The built-in order-n plant (cfgen/spec/family.py) with the paper's design and RBF grid, Euler."""
     d = family.spec(n).to_dict()
     d["name"] = f"lo{n}_{real[0]}"
     d.pop("design", None)

@@ -42,9 +42,9 @@ def test_readme_lists_the_packages_scripts_setup_installs():
 
 
 def test_readme_documents_every_initial_key_and_its_example_is_read_as_stated():
-    """Issue #18: the format of [initial] z was written down only in cfgen/spec.py and layout.py."""
-    from cfgen import designs
+    """Issue #18: the format of [initial] z was written down only in cfgen/spec/schema.py and layout.py."""
     from cfgen import spec as specmod
+    from cfgen.design import designs
 
     text = (ROOT / "README.md").read_text()
     table = re.findall(r"^\| `(\w+)` \| ", text.split("`[initial]` gives", 1)[-1].split("<!--", 1)[0], re.M)

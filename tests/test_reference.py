@@ -14,8 +14,8 @@ from conftest import prefix, shared
 from scipy.linalg import expm
 
 from cfgen import spec as specmod
-from cfgen.reference import Reference
-from cfgen.simulation import Trajectory, simulate_continuous, simulate_sampled
+from cfgen.oracle.reference import Reference
+from cfgen.oracle.simulation import Trajectory, simulate_continuous, simulate_sampled
 
 PAPER = "examples/paper.toml"
 
@@ -372,7 +372,7 @@ def test_continuous_run_stops_when_only_the_controller_state_explodes():
     from pathlib import Path
 
     from cfgen import spec as _spec
-    from cfgen.simulation import simulate_continuous as _sim
+    from cfgen.oracle.simulation import simulate_continuous as _sim
 
     d = _spec.load(Path(__file__).parent.parent / "examples" / "compressor.toml").to_dict()
     d["compensation"]["a"] = 3

@@ -18,9 +18,12 @@ from packaging.requirements import Requirement
 from packaging.utils import canonicalize_name
 from scipy.linalg import expm
 
-from cfgen import controller, cprint, discretize, generate, model, shipped
+from cfgen import generate
 from cfgen import spec as specmod
-from cfgen.errors import SpecError
+from cfgen.app import shipped
+from cfgen.codegen import cprint, discretize
+from cfgen.core.errors import SpecError
+from cfgen.design import controller, model
 
 
 def _blas_repro():

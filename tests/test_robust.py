@@ -14,9 +14,10 @@ import numpy as np
 import pytest
 from conftest import ROOT
 
-from cfgen import shipped, uncertainty
+from cfgen.app import shipped
 from cfgen.campaign import loop, report, run, stats, worker
-from cfgen.folder import load_spec
+from cfgen.spec import uncertainty
+from cfgen.spec.folder import load_spec
 
 PAPER = ROOT / "generated" / "paper"
 
@@ -120,7 +121,8 @@ def test_drawn_values_reach_the_plant(tmp_path):
                                                  uncertainty.Scenario("d", delay=3))])
     out = worker.run_rows(str(lib.path), rows, steps, tail)
     assert out[0, 0] != out[1, 0] and out[0, 0] != out[2, 0]
-    from cfgen import binding, simulation
+    from cfgen.oracle import simulation
+    from cfgen.verify import binding
 
     c = binding.CController(PAPER)
     tr = simulation.simulate_sampled(spec, 2.0, controller=c, plant=c.plant)

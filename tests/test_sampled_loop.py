@@ -10,10 +10,11 @@ import numpy as np
 import pytest
 from conftest import ROOT
 
-from cfgen import designs, generate
+from cfgen import generate
 from cfgen import spec as specmod
-from cfgen.binding import CController
-from cfgen.simulation import simulate_sampled
+from cfgen.design import designs
+from cfgen.oracle.simulation import simulate_sampled
+from cfgen.verify.binding import CController
 
 FIELDS = ("t", "x", "state", "u", "y_r", "status")
 

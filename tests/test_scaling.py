@@ -54,7 +54,7 @@ def test_classical_grows_faster_than_command_filtering(tmp_path: Path) -> None:
 
 CHILD = r"""
 import sys
-from cfgen import cli
+from cfgen.app import cli
 status = cli.main(["build", "--order", "2", "--out", sys.argv[1]])
 heavy = sorted({m.split(".")[0] for m in sys.modules} & {"scipy", "matplotlib"})
 print(status, ",".join(heavy) or "-")

@@ -13,9 +13,10 @@ import pytest
 from conftest import ROOT, prefix
 from matplotlib.image import imread
 
-from cfgen import metrics, plots, simulate
 from cfgen import spec as specmod
-from cfgen.numbers import relative_error
+from cfgen.app import plots, simulate
+from cfgen.core.numbers import relative_error
+from cfgen.oracle import metrics
 
 # example -> (seconds to run in the test, bound on max |x_i| for "bounded")
 EXAMPLES = {"paper": (4.0, 5.0), "varying_gain": (4.0, 5.0), "arm": (4.0, 5.0), "compressor": (30.0, 5.0)}
@@ -48,7 +49,7 @@ def test_example_runs_bounded_and_metrics_have_every_field(tmp_path, name):
 
 def test_metrics_by_hand(paper_spec):
     """A trajectory with known numbers: the metrics are what the definitions say."""
-    from cfgen.simulation import Trajectory
+    from cfgen.oracle.simulation import Trajectory
 
     t = np.linspace(0.0, 2.0, 5)  # second half: t >= 1, the last three points
     n = paper_spec.n
@@ -134,7 +135,7 @@ def test_figures_overlay_runs_and_are_deterministic(tmp_path, paper_spec):
 @pytest.mark.parametrize("name", ["arm", "compressor"])
 def test_shipped_example_c_matches_the_reference(name):
     """generated/NAME (committed, in sync: test_codegen) against the reference, as `cfgen verify` does."""
-    from cfgen import verify
+    from cfgen.verify import verify
 
     rep = verify.verify(ROOT / "generated" / name, points=200, duration=2.0)
     assert rep.ok, rep.table()
@@ -146,8 +147,8 @@ def test_scalar_plant_flow_is_rk4_on_arrays_bit_for_bit(paper_dict, name):
     """simulation.plant_flow (the reference's loop: RK4 on np.float64 scalars through Reference.rhs,
     both compiled from printed Python) gives the doubles of plant_rk4 (integrators.explicit_rk on
     arrays through Reference.plant), NaN and infinity included."""
-    from cfgen import designs
-    from cfgen.simulation import plant_flow, plant_rk4
+    from cfgen.design import designs
+    from cfgen.oracle.simulation import plant_flow, plant_rk4
 
     if name == "hostile":  # divisions by a state, roots of negatives, overflow; a state named u
         paper_dict["plant"] = {"order": 2, "states": ["u", "u_"], "g": ["1/u", "exp(u_)"],
@@ -174,7 +175,8 @@ HOSTILE = r"k=[5,30] # $\x$ ^ _{ $a^$ \ % é"  # a valid --set: a TOML comment f
 
 def test_exact_reference_filter_metrics_are_numbered_by_filter(paper_spec):
     """reference = exact: filter 1 does not exist; the filter metric of filter 2 is entry 2 (table: [2])."""
-    from cfgen import designs, overrides
+    from cfgen.design import designs
+    from cfgen.spec import overrides
 
     run = simulate.reference_run(overrides.apply(paper_spec, ["design.reference=exact"]), 0.5)
     m, lay = run.metrics, designs.layout(run.spec)
@@ -194,7 +196,7 @@ def _shown(text: str) -> str:
 
 def test_set_text_reaches_the_figures_as_written(tmp_path, capsys):
     """--set text full of mathtext ($, \\, ^, _, {) is shown verbatim in titles and legends, not parsed."""
-    from cfgen import cli
+    from cfgen.app import cli
 
     out = tmp_path / "sim"
     assert cli.main(["simulate", PAPER, "--duration", "0.2", "--set", HOSTILE, "--out", str(out)]) == 0, \
@@ -228,7 +230,7 @@ def test_a_figure_that_fails_leaves_nothing_written(tmp_path, paper_spec, monkey
 
 
 def _simulate_cli(out, capsys, *extra):
-    from cfgen import cli
+    from cfgen.app import cli
 
     code = cli.main(["simulate", PAPER, "--duration", "0.1", "--no-plots", "--out", str(out), *extra])
     return code, capsys.readouterr()
@@ -276,7 +278,7 @@ def test_a_loop_that_becomes_non_finite_diverges_where_it_did(paper_spec):
     """f_1 = log(x1) from x1 = 0.1: the state turns NaN at t = 0.033 s. The run stops there (that row
     included), diverged, instead of crashing the solver's event search (it did: a jump of the event
     function)."""
-    from cfgen import overrides
+    from cfgen.spec import overrides
 
     sp = overrides.apply(paper_spec, ['f=["log(x1)","x1"] initial.x=[0.1,0]'])
     run = simulate.reference_run(sp, 1.0)

@@ -8,9 +8,9 @@ import fuzzing
 import pytest
 from hypothesis import HealthCheck, given, settings
 
-from cfgen import model
 from cfgen import spec as specmod
-from cfgen.errors import SpecError
+from cfgen.core.errors import SpecError
+from cfgen.design import model
 
 
 def refused(d) -> str:
@@ -193,7 +193,7 @@ def test_deep_nesting_is_an_error_not_a_crash(paper_dict):
 def test_initial_xi_belongs_to_the_standard_compensation(paper_dict):
     """[initial] xi: the standard compensation's state, read, written back and in the C's initial
     state; refused in one line with another compensation (it would be ignored)."""
-    from cfgen import designs
+    from cfgen.design import designs
 
     paper_dict["design"] = {"compensation": "standard"}
     paper_dict["initial"]["xi"] = [0.25, -0.5]

@@ -1,4 +1,4 @@
-"""The step's instructions in the build report (cfgen.stepcost, Target.step_cost): counted on the
+"""The step's instructions in the build report (cfgen.targets.stepcost, Target.step_cost): counted on the
 emulated Cortex-M4F, the worst and mean of a closed loop, the CPU load at a stated clock, the float
 figure beside a double build, the same numbers in the README and target.json."""
 
@@ -13,8 +13,10 @@ import sys
 import pytest
 from conftest import ROOT
 
-from cfgen import family, generate, shipped, stepcost, targets
-from cfgen.targets import trace
+from cfgen import generate, targets
+from cfgen.app import shipped
+from cfgen.spec import family
+from cfgen.targets import stepcost, trace
 
 FOLDERS = sorted(shipped.SHIPPED)
 

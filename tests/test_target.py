@@ -17,11 +17,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cfgen import cli, family, generate, shipped, sizes, targets, toolchain
+from cfgen import generate, targets
 from cfgen import spec as specmod
-from cfgen.numbers import relative_error
-from cfgen.simulation import simulate_sampled
-from cfgen.targets import firmware, trace
+from cfgen.app import cli, shipped
+from cfgen.core import toolchain
+from cfgen.core.numbers import relative_error
+from cfgen.oracle.simulation import simulate_sampled
+from cfgen.spec import family
+from cfgen.targets import firmware, sizes, trace
 
 M4 = targets.get("cortex-m4")
 

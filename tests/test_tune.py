@@ -16,11 +16,13 @@ import pytest
 import tomli_w
 from conftest import ROOT, build, compile_c
 
-from cfgen import cli, parametric, tune
 from cfgen import spec as specmod
-from cfgen.binding import CController
-from cfgen.errors import SpecError
-from cfgen.simulation import simulate_sampled
+from cfgen.app import cli
+from cfgen.core.errors import SpecError
+from cfgen.oracle.simulation import simulate_sampled
+from cfgen.tune import parametric
+from cfgen.tune import search as tune
+from cfgen.verify.binding import CController
 
 PAPER = ROOT / "examples" / "paper.toml"
 # Two tanks in cascade (levels in cm, pump in V): the standard compensation tracks within 0.02 cm with the pump
@@ -287,7 +289,7 @@ def test_the_tune_loop_runs_a_scenario_as_cfgen_robust_does(paper_spec, tmp_path
     (templates/noise.c.j2), within rounding."""
     from cfgen.campaign import loop as campaign_loop
     from cfgen.campaign import worker
-    from cfgen.uncertainty import Scenario, corners
+    from cfgen.spec.uncertainty import Scenario, corners
 
     sp = replace(paper_spec, uncertainty=replace(paper_spec.uncertainty, x0_offset=(0.05, 0.0)))
     lib = campaign_loop.build(build(sp, tmp_path), tmp_path / "campaign")
@@ -336,7 +338,8 @@ def test_a_robust_tune_improves_the_worst_case_it_states_and_bounds_u_in_every_s
 
 
 def test_the_design_rule_start_is_the_family_s_rule_scaled_to_the_spec(paper_spec):
-    from cfgen import family, tunespace
+    from cfgen.spec import family
+    from cfgen.tune import space as tunespace
 
     lay = parametric.layout_of(paper_spec)
     p = tunespace.rule_point(paper_spec, lay, 10.0, 2.0)  # y_r about 10 +- 2: the range follows it

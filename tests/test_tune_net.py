@@ -13,10 +13,12 @@ import pytest
 import tomli_w
 from conftest import ROOT, build, compile_c
 
-from cfgen import cli, parametric, tune
 from cfgen import spec as specmod
-from cfgen.binding import CController
-from cfgen.simulation import simulate_sampled
+from cfgen.app import cli
+from cfgen.oracle.simulation import simulate_sampled
+from cfgen.tune import parametric
+from cfgen.tune import search as tune
+from cfgen.verify.binding import CController
 
 
 @pytest.fixture

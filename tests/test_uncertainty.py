@@ -1,4 +1,4 @@
-"""[plant.parameters] and [uncertainty] (cfgen.uncertainty): read, defaults, round trip, corners, draws."""
+"""[plant.parameters] and [uncertainty] (cfgen.spec.uncertainty): read, defaults, round trip, corners, draws."""
 
 from __future__ import annotations
 
@@ -7,8 +7,9 @@ import copy
 import numpy as np
 import pytest
 
-from cfgen import expr, model, uncertainty
 from cfgen import spec as specmod
+from cfgen.design import model
+from cfgen.spec import expr, uncertainty
 
 
 @pytest.fixture

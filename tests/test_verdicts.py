@@ -20,8 +20,9 @@ import numpy as np
 import pytest
 from conftest import build
 
-from cfgen import check, simulate
 from cfgen import spec as specmod
+from cfgen.app import simulate
+from cfgen.verify import check
 
 BASE = """name = "{name}"
 [plant]
@@ -215,7 +216,7 @@ def test_check_window_covers_a_slow_reference_and_says_so(tmp_path):
 def test_verify_draws_points_from_the_loop_domain(tmp_path):
     """g_2 = sqrt(x1 + 1.2) is NaN for x1 < -1.2, inside the old fixed box [-1.5, 1.5]^2 (where
     the C and the reference both gave NaN: FAIL); the loop itself stays at |x1| < 0.6."""
-    from cfgen import verify
+    from cfgen.verify import verify
 
     sp = spec(name="sqrtgain", g=("1", "sqrt(x1 + 1.2)"), y_r="0.5*sin(t)")
     folder = build(sp, tmp_path)
@@ -226,8 +227,8 @@ def test_verify_draws_points_from_the_loop_domain(tmp_path):
 
 
 def test_verify_fails_a_non_finite_reference_value_and_names_a_diverging_loop(tmp_path):
-    from cfgen import verify
-    from cfgen.binding import CController
+    from cfgen.verify import verify
+    from cfgen.verify.binding import CController
 
     assert verify.compare([np.nan], [np.nan]) == np.inf and verify.compare([1.0], [1.0]) == 0.0
     c = CController(build(spec(**OVERFLOW), tmp_path), workdir=tmp_path)
@@ -249,7 +250,7 @@ def test_float_verify_passes_a_plant_whose_terms_cancel_and_names_the_simulation
     0, which float rounds to 6e-3 of max(1, |x2'|) (fixed tolerance 1e-3). Before the fix verify
     failed the float build on it (plant 5.9e-03 FAIL) and said only FAIL; now each point is held
     to 16 x its rounding bound, and a failure of the plant alone names the simulation-only file."""
-    from cfgen import verify
+    from cfgen.verify import verify
 
     sp = spec(name="maglev", f=("0", "1e5 - 1e5*x1^2/100"), y_r="10 + 0.1*sin(t)", x0=(10, 0),
               extra='real = "float"')
@@ -271,8 +272,9 @@ def test_float_verify_passes_a_plant_whose_terms_cancel_and_names_the_simulation
 def test_float_guard_compares_a_safe_u_as_float_holds_it(tmp_path):
     """[actuator] u_min = 0.1: the safe u is 0.1, which float holds as 0.100000001490116. Before the fix
     the guard check compared it with the double 0.1 exactly: 110 of these 200 points disagreed."""
-    from cfgen import designs, verify
-    from cfgen.binding import CController
+    from cfgen.design import designs
+    from cfgen.verify import verify
+    from cfgen.verify.binding import CController
 
     sp = spec(name="safe01", extra='real = "float"\n[actuator]\nu_min = 0.1\nu_max = 10')
     c = CController(build(sp, tmp_path), workdir=tmp_path)
@@ -287,7 +289,8 @@ def test_float_closed_loop_is_judged_by_the_loops_own_float_conditioning(tmp_pat
     within 100 x that difference, and a SATURATED against OK status is judged by u. The member under the
     family's first rule (family.DESIGN, |u| <= 6, beta 200): its robust row (family.ROBUST) no longer
     amplifies rounding this much."""
-    from cfgen import family, verify
+    from cfgen.spec import family
+    from cfgen.verify import verify
 
     sp = specmod.from_dict(family.member(5, rule=family.DESIGN), source="order5").with_codegen(real="float")
     rep = verify.verify(build(sp, tmp_path), points=50, duration=1.0)

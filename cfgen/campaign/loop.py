@@ -16,13 +16,15 @@ from pathlib import Path
 
 import casadi as ca
 
-from .. import cprint, expr, model, toolchain
-from ..folder import load_spec
-from ..harness import reference_source
-from ..limits import MAX_DELAY
-from ..spec import Spec
-from ..templating import environment
-from ..uncertainty import Scenario
+from cfgen.codegen import cprint
+from cfgen.core import toolchain
+from cfgen.core.templating import environment
+from cfgen.design import model
+from cfgen.spec import Spec, expr
+from cfgen.spec.folder import load_spec
+from cfgen.spec.limits import MAX_DELAY
+from cfgen.spec.uncertainty import Scenario
+from cfgen.verify.harness import reference_source
 
 SUBSTEPS = 4  # RK4 sub-steps per sample, as the harness and the firmware main
 FLAGS = ("-std=c99", "-O2", "-ffp-contract=off", "-fPIC", "-shared")

@@ -19,10 +19,10 @@ from typing import Any
 
 import numpy as np
 
-from .. import output
-from ..folder import spec_hash
-from . import run as runmod
-from . import stats
+from cfgen.campaign import run as runmod
+from cfgen.campaign import stats
+from cfgen.core import output
+from cfgen.spec.folder import spec_hash
 
 WORST = 5
 

@@ -24,11 +24,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import uncertainty
-from ..folder import load_spec
-from ..spec import Spec
-from ..uncertainty import Scenario, draw
-from . import loop, worker
+from cfgen.campaign import loop, worker
+from cfgen.spec import Spec, uncertainty
+from cfgen.spec.folder import load_spec
+from cfgen.spec.uncertainty import Scenario, draw
 
 BATCH = 256          # plants per Dask task
 DURATION = 20.0      # seconds of closed loop per plant, by default
@@ -83,7 +82,7 @@ def duration_of(spec: Spec) -> tuple[float, str]:
     """A plant's closed-loop duration when none is given, and why: `cfgen verify`'s window (2 x the
     larger of y_r's period and the loop's slowest settling time, at least 20 s), so a slow reference
     is scored over whole periods."""
-    from ..verify import closed_loop_window  # the linearization (CasADi): on the client only
+    from cfgen.verify.verify import closed_loop_window  # the linearization (CasADi): on the client only
 
     w = closed_loop_window(spec, None)
     return float(w.duration), w.text()

@@ -16,7 +16,7 @@ from __future__ import annotations
 import importlib
 import pkgutil
 
-from .base import Target
+from cfgen.targets.base import Target
 
 DEFAULT = "cortex-m4"
 _registry: dict[str, Target] = {}

@@ -18,11 +18,12 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from .. import sizes, stepcost, toolchain
-from ..folder import load_spec
-from ..templating import render_template, template_bytes
-from .firmware import HARNESS, write_main
-from .trace import parse as parse_trace
+from cfgen.core import toolchain
+from cfgen.core.templating import render_template, template_bytes
+from cfgen.spec.folder import load_spec
+from cfgen.targets import sizes, stepcost
+from cfgen.targets.firmware import HARNESS, write_main
+from cfgen.targets.trace import parse as parse_trace
 
 WARNINGS = ("-Wall", "-Wextra", "-Werror")
 

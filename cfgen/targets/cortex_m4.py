@@ -6,7 +6,7 @@ a `Target` (cfgen.targets finds it; `cfgen build --target NAME` then accepts it)
 
 from __future__ import annotations
 
-from .base import Target
+from cfgen.targets.base import Target
 
 TARGET = Target(
     name="cortex-m4",

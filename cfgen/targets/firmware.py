@@ -19,9 +19,9 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
-from ..folder import load_spec
-from ..templating import render_template
-from ..toolchain import host_cc, run, run_timed
+from cfgen.core.templating import render_template
+from cfgen.core.toolchain import host_cc, run, run_timed
+from cfgen.spec.folder import load_spec
 
 HOST_FLAGS = ["-std=c99", "-O2", "-ffp-contract=off", "-Wall", "-Wextra", "-Werror"]
 HARNESS = "cortex_m"  # the templates folder of the Cortex-M harness (main, startup, linker script, fault handler)

@@ -15,8 +15,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..numbers import relative_error
-from ..toolchain import ToolError
+from cfgen.core.numbers import relative_error
+from cfgen.core.toolchain import ToolError
 
 
 @dataclass(frozen=True)

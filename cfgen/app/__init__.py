@@ -1,0 +1,2 @@
+"""Stage 11, app: the command line, its figures and the shipped examples.
+"""

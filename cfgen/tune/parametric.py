@@ -1,0 +1,332 @@
+"""The parametric closed loop behind `cfgen tune`: one C compile for every candidate.
+
+The controller's SX is built by `designs.build_controller` from a copy of the spec whose tunable
+parameters are SX symbols p (the spec's dataclasses hold them where they hold numbers; CasADi
+arithmetic takes either), so the printed C reads them from an array at run time. One call of
+the compiled `cfgen_tune_run(p, ...)` (templates/tune_loop.c.j2) runs a whole sampled-data
+closed loop in C: the controller's step, the runtime guard, the actuator clamp, and the plant by
+RK4, and returns the metrics the tuner's cost needs. The plant is a scenario of the spec's
+uncertainty given as runtime data (`cfgen.campaign.loop.row`: the f scale, the sensor noise, the delay on
+u, the x(0) offsets, the plant parameters, the disturbance; `cfgen.campaign.loop.plant_function`), so the
+same compile serves every candidate on every scenario. The step is the product's own,
+`discretize.step_function` (euler or rk4, and the estimates' projection of [control] theta_max),
+with p as its first input: one code path, not a copy. The controller is the
+spec's design (`designs.build_controller`: its [design] compensation and reference, its state
+layout); the reference input is what that design reads, y_r or r = (y_r, y_r'), from
+`Controller.reference_input`.
+
+    loop = Loop(spec, "euler")
+    r = loop.run(loop.layout.values(spec), 20.0)             # a Run: r.rms, r.peak_u, ... (nominal plant)
+    r = loop.run(p, 20.0, row=loop.row(scenario))             # one scenario of uncertainty.corners
+    loop.jacobian(p)       # the continuous loop linearized at the initial state (theta frozen)
+    loop.linear_block(p)   # A of the filters and the paper's compensation, for the dt limit
+
+The parameter vector (Layout): beta[n], gamma[n], a, b, c, k[n], eps[n], sigma[n], h[n],
+width (or one width per coordinate, when the spec gives them so), and, when the RBF centers come
+from a range, its low and high ends (or lo_k, hi_k per coordinate k; centers
+lo_k + (hi_k - lo_k) j / (N - 1), as spec.py computes them). Both networks: network = "weights"
+has the design's own layout (an n x (N + 1) theta block) and RBF nodes on the mapped centers.
+Only the ZOH forms need numeric matrices; the tuner uses euler or rk4 here and confirms the
+result with the spec's own integrator.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import tempfile
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from cfgen.campaign import loop as campaign_loop
+from cfgen.codegen import cprint, discretize
+from cfgen.core import toolchain
+from cfgen.core.errors import SpecError
+from cfgen.core.templating import environment
+from cfgen.design import controller, designs, model
+from cfgen.spec import Compensation, Filter, Spec, from_dict
+from cfgen.spec.limits import MAX_DELAY
+from cfgen.spec.uncertainty import Scenario
+
+PER_STEP = ("filter.beta", "filter.gamma")
+CONTROL = ("control.k", "control.eps", "control.sigma", "control.h")
+METRICS = 11  # entries of cfgen_tune_run's out[]
+STATUS = {0: "completed", 1: "diverged", 2: "refused", 3: "u beyond bound"}
+# The search loop's flags: those of the binding (C99, no contraction, so the same bits as the product's
+# arithmetic) at -O1, which compiles a large order's kernels in a fraction of -O2's time (benchmarks/tune.py)
+FLAGS = ("-std=c99", "-O1", "-ffp-contract=off", "-fPIC", "-shared")
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Where each tunable parameter sits in p, for a spec of order n."""
+
+    n: int
+    ranged: bool  # RBF centers from [rbf] range (lo, hi tunable) rather than listed
+    per_width: bool = False  # [rbf] width given per coordinate (n widths), else one
+    per_range: bool = False  # [rbf] range given per coordinate (n pairs lo_k, hi_k), else one
+
+    @property
+    def keys(self) -> list[tuple[str, int]]:
+        """(key, index) per entry of p: ("filter.beta", 0), ..., ("rbf.range", 1)."""
+        n = self.n
+        out = [(k, i) for k in PER_STEP for i in range(n)]
+        out += [("compensation.a", 0), ("compensation.b", 0), ("compensation.c", 0)]
+        out += [(k, i) for k in CONTROL for i in range(n)]
+        out += [("rbf.width", k) for k in range(n if self.per_width else 1)]
+        if self.ranged:
+            out += [("rbf.range", j) for j in range(2 * (n if self.per_range else 1))]
+        return out
+
+    @property
+    def size(self) -> int:
+        return len(self.keys)
+
+    def index(self, key: str) -> list[int]:
+        return [j for j, (k, _) in enumerate(self.keys) if k == key]
+
+    def range_pairs(self) -> list[tuple[int, int]]:
+        """The indices in p of (lo, hi) of each RBF range (one, or one per coordinate; none without one)."""
+        r = self.index("rbf.range")
+        return list(zip(r[0::2], r[1::2], strict=True))
+
+    def coordinate(self, p: Any, k: int) -> tuple[Any, Any, Any]:
+        """(width, lo, hi) of RBF coordinate k (0-based) in p; lo, hi None without a range."""
+        w = self.index("rbf.width")
+        pairs = self.range_pairs()
+        lo, hi = (p[j] for j in pairs[k if self.per_range else 0]) if pairs else (None, None)
+        return p[w[k if self.per_width else 0]], lo, hi
+
+    def values(self, spec: Spec) -> np.ndarray:
+        """p of the spec's own parameters."""
+        d = _flat(spec)
+        return np.array([d[k][i] for k, i in self.keys], dtype=float)
+
+    def spec_dict(self, spec: Spec, p: np.ndarray) -> dict:
+        """The spec's content (Spec.to_dict) with the parameters p (the RBF width and range per coordinate
+        when the layout has them so, as the spec's file gives them)."""
+        d = spec.to_dict()
+        vals: dict[str, list[float]] = {}
+        for (k, _), v in zip(self.keys, p, strict=True):
+            vals.setdefault(k, []).append(float(v))
+        for key, v in vals.items():
+            section, name = key.split(".")
+            if key == "rbf.range":
+                d[section][name] = [v[j:j + 2] for j in range(0, len(v), 2)] if self.per_range else v
+            elif key == "rbf.width":
+                d[section][name] = v if self.per_width else v[0]
+            else:
+                d[section][name] = v[0] if key in ("compensation.a", "compensation.b", "compensation.c") else v
+        return d
+
+    def apply(self, spec: Spec, p: np.ndarray) -> Spec:
+        """A validated spec with the parameters p (a SpecError when they are out of range)."""
+        return from_dict(self.spec_dict(spec, p), source=spec.source)
+
+
+def layout_of(spec: Spec) -> Layout:
+    rb = spec.rbf
+    per_range = rb.range is not None and isinstance(rb.range[0], tuple)
+    return Layout(spec.n, rb.range is not None, rb.widths is not None, per_range)
+
+
+def _flat(spec: Spec) -> dict[str, list[float]]:
+    fp, cp, kp, rb = spec.filter, spec.compensation, spec.control, spec.rbf
+    d = {"filter.beta": list(fp.beta), "filter.gamma": list(fp.gamma), "compensation.a": [cp.a],
+         "compensation.b": [cp.b], "compensation.c": [cp.c], "control.k": list(kp.k), "control.eps": list(kp.eps),
+         "control.sigma": list(kp.sigma), "control.h": list(kp.h),
+         "rbf.width": list(rb.widths) if rb.widths is not None else [rb.width]}
+    if rb.range is not None:
+        d["rbf.range"] = list(rb.range_values())
+    return d
+
+
+def symbolic(spec: Spec, p: ca.SX, design: controller.Design = controller.PAPER) -> tuple[Spec, controller.Design]:
+    """A copy of the spec whose tunable parameters are the entries of p, and the design to build it with
+    (with a range, the centers are the node indices j and the design's RBF blocks, Psi_i or the weights'
+    nodes, map them to lo_k + (hi_k - lo_k) j/(N-1) per coordinate k)."""
+    lay = layout_of(spec)
+
+    def get(key: str) -> tuple[Any, ...]:  # SX entries where the spec holds floats
+        return tuple(p[j] for j in lay.index(key))
+
+    sym = replace(spec, filter=Filter(get("filter.beta"), get("filter.gamma")),
+                  compensation=Compensation(get("compensation.a")[0], get("compensation.b")[0],
+                                            get("compensation.c")[0]),
+                  control=replace(spec.control, k=get("control.k"), eps=get("control.eps"),
+                                  sigma=get("control.sigma"), h=get("control.h")))
+    widths = get("rbf.width")
+    rbf = replace(spec.rbf, width=widths[0], widths=widths if lay.per_width else None)
+    if not lay.ranged:
+        return replace(sym, rbf=rbf), design
+    nodes = spec.rbf.nodes
+
+    def center(k: int, j: float):  # coordinate k of node j
+        _, lo, hi = lay.coordinate(p, k)
+        return lo + (hi - lo) * j / (nodes - 1) if nodes > 1 else (lo + hi) / 2
+
+    def mapped(centers) -> list[list[Any]]:
+        return [[center(k, float(j)) for k, j in enumerate(row)] for row in centers]
+
+    energy, nodes_of = design.rbf_energy, design.rbf_nodes  # the design's own RBF blocks, on the mapped centers
+    idx = tuple((float(j),) * spec.n for j in range(nodes))
+    return (replace(sym, rbf=replace(rbf, centers=idx, range=None)),
+            replace(design, rbf_energy=lambda xbar, centers, w: energy(xbar, mapped(centers), w),
+                    rbf_nodes=lambda xbar, centers, w: nodes_of(xbar, mapped(centers), w)))
+
+
+@dataclass(frozen=True)
+class Run:
+    """One closed loop of the parametric C."""
+
+    status: int  # 0 completed, 1 diverged, 2 refused, 3 |u| beyond the bound
+    samples: int  # samples reached (steps + 1 when completed)
+    rms: float  # RMS of y - y_r over t >= t_half
+    peak: float  # peak |y - y_r| over t >= t_half
+    peak_u: float  # peak |u| applied (after the actuator clamp), whole run
+    u_max: float  # largest alpha_n (commanded, before the clamp)
+    u_min: float  # smallest alpha_n
+    peak_x: float
+    saturated: int
+    applied_max: float = math.nan  # largest u applied (after the clamp)
+    applied_min: float = math.nan  # smallest u applied
+    traj: np.ndarray | None = None  # (samples, n + 1): x and u per sample, when asked for
+
+    @property
+    def completed(self) -> bool:
+        return self.status == 0
+
+    @property
+    def what(self) -> str:
+        return STATUS.get(self.status, f"status {self.status}")
+
+
+_LIBS: dict[str, ctypes.CDLL] = {}  # loaded libraries of this process, by path
+_TMP = tempfile.TemporaryDirectory(prefix="cfgen-tune-")  # toolchain.compile_shared's content-hash cache
+
+
+class Loop:
+    """The parametric controller of a spec compiled with its plant into a closed loop."""
+
+    def __init__(self, spec: Spec, integrator: str):
+        if integrator not in ("euler", "rk4"):
+            raise ValueError(f"the parametric loop integrates by euler or rk4, not {integrator!r}")
+        self.spec, self.integrator, self.layout = spec, integrator, layout_of(spec)
+        dt = float(spec.codegen.dt)
+        p = ca.SX.sym("p", self.layout.size)
+        sym, des = symbolic(spec, p, designs.blocks_of(spec))
+        numeric = model.build(spec)
+        ctrl = designs.build_controller(sym, replace(numeric, spec=sym), des)
+        self.state_layout = ctrl.layout
+        s, x, r = ctrl.state, ctrl.x, ctrl.y_r
+        step = discretize.step_function(ctrl, dt, integrator, params=p)  # the product's step (its projection too)
+        output = ca.Function("output", [p, s, x, r], [step(p, s, x, r)[0]], {"cse": True})
+        r0 = ctrl.reference_input(0.0)  # y_r(0), or (y_r(0), y_r'(0)) with reference = exact
+        m = ctrl.layout.offset("theta")  # the loop over w = [x; z; phi or xi], u = alpha_n, theta frozen (as check)
+        rates = ca.vertcat(ctrl.plant(x, ctrl.output(s, x, r0)), ctrl.derivative(s, x, r0)[:m])
+        self._jac = ca.Function("loop_jacobian", [p, x, s], [ca.jacobian(rates, ca.vertcat(x, s[:m]))])
+        ml = ctrl.layout.linear_size
+        lin, v = ca.SX.sym("lin", ml), ca.SX.sym("v", ctrl.nf)
+        self._lin = ca.Function("linear_block", [p, lin, v], [ca.jacobian(ctrl.linear(lin, v), lin)])
+        ini = spec.initial
+        self.x0 = np.array(ini.x, dtype=float)
+        self.s0 = np.array(ctrl.layout.initial(spec), dtype=float)
+        self.source = self._source(spec, ctrl, numeric, step, output)
+        self._run = self._load()
+
+    def _source(self, spec: Spec, ctrl, numeric, step, output) -> str:
+        n, real = spec.n, "double"
+        rd = [lambda k: f"p[{k}]", lambda k: f"s[{k}]", lambda k: f"x[{k}]", lambda k: f"r[{k}]"]
+        names = ("p", "s", "x", "r")
+        kern = lambda fn, name, sig, outs, ins=rd, nm=names: cprint.print_function(  # noqa: E731
+            fn, name, sig, "double", real, ins, outs, None, nm).text
+        sig = "const double *p, const double *s, const double *x, const double *r"
+        gains = ca.Function("gains", [numeric.x], [ca.vertcat(*numeric.g)], {"cse": True})
+        plant = campaign_loop.plant_function(spec)  # the plant that may be: parameters, f scale, disturbance
+        ref = ctrl.reference_input
+        gd, act = spec.guard, spec.actuator
+        lit = lambda v: "INFINITY" if v == math.inf else "-INFINITY" if v == -math.inf else repr(float(v))  # noqa: E731
+        x_lo = gd.x_min if gd.x_min is not None else (-math.inf,) * n
+        x_hi = gd.x_max if gd.x_max is not None else (math.inf,) * n
+        return environment().get_template("tune_loop.c.j2").render(
+            name=spec.name, integrator=self.integrator, dt=repr(float(spec.codegen.dt)), np=self.layout.size,
+            npp=len(spec.plant.parameters), max_delay=MAX_DELAY,
+            np_names=", ".join(q.name for q in spec.plant.parameters) or "none",
+            n=n, nw=ctrl.layout.size, nr=ctrl.nr, design=spec.design, x0=", ".join(map(lit, self.x0)),
+            s0=", ".join(map(lit, self.s0)),
+            x_lo=", ".join(map(lit, x_lo)), x_hi=", ".join(map(lit, x_hi)), g_floor=lit(gd.g_floor),
+            u_abs_max=lit(gd.u_abs_max), u_min=lit(act.u_min), u_max=lit(act.u_max),
+            step=kern(step, "step_kernel", f"{sig}, double *u, double *next", [lambda k: "*u", lambda k: f"next[{k}]"]),
+            output=kern(output, "output_kernel", f"{sig}, double *u", [lambda k: "*u"]),
+            gains=kern(gains, "gains_kernel", "const double *x, double *g", [lambda k: f"g[{k}]"],
+                       [lambda k: f"x[{k}]"], ("x",)),
+            plant=kern(plant, "plant_kernel", "const double *x, double u, double t, const double *q, double fscale, "
+                       "double dist, double *dx", [lambda k: f"dx[{k}]"],
+                       [lambda k: f"x[{k}]", lambda k: "u", lambda k: "t", lambda k: f"q[{k}]", lambda k: "fscale",
+                        lambda k: "dist"], ("x", "u", "t", "q", "fscale", "dist")),
+            reference=kern(ref, "reference_kernel", "double t, double *r", [lambda k: f"r[{k}]"],
+                           [lambda k: "t"], ("t",)))
+
+    def _load(self):
+        """Compile (once per content, toolchain.compile_shared) and load the loop's library."""
+        work = Path(_TMP.name)
+        src = work / f"tune_{self.spec.name}.c"
+        src.write_text(self.source)  # the file's name is not in the hash; its content is
+        lib = str(toolchain.compile_shared([src], list(FLAGS), work))
+        if lib not in _LIBS:
+            _LIBS[lib] = ctypes.CDLL(lib)
+        fn = _LIBS[lib].cfgen_tune_run
+        dp = ctypes.POINTER(ctypes.c_double)
+        fn.argtypes = [dp, dp, ctypes.c_long, ctypes.c_double, ctypes.c_int, ctypes.c_double, ctypes.c_double, dp,
+                       dp]
+        fn.restype = ctypes.c_int
+        return fn
+
+    def row(self, scenario: Scenario | None = None) -> np.ndarray:
+        """A scenario of the spec's uncertainty (the nominal plant when None) as the loop's row of doubles."""
+        return np.array(campaign_loop.row(self.spec, scenario or Scenario("nominal")), dtype=np.float64)
+
+    def run(self, p: np.ndarray, duration: float, substeps: int = 10, x_bound: float = 1e6,
+            u_bound: float = math.inf, trajectory: bool = False, row: np.ndarray | None = None) -> Run:
+        """The closed loop over `duration` s with parameters p (steps = round(duration / dt)) on the plant of
+        `row` (`Loop.row`; None: the nominal plant)."""
+        steps = int(round(duration / float(self.spec.codegen.dt)))
+        pa = np.ascontiguousarray(p, dtype=np.float64)
+        if pa.shape != (self.layout.size,):
+            raise ValueError(f"expected {self.layout.size} parameters, got shape {pa.shape}")
+        out = np.zeros(METRICS)
+        traj = np.full((steps + 1, self.spec.n + 1), np.nan) if trajectory else None
+        dp = ctypes.POINTER(ctypes.c_double)
+        ra = np.ascontiguousarray(self.row() if row is None else row, dtype=np.float64)
+        if self._run(pa.ctypes.data_as(dp), ra.ctypes.data_as(dp), steps, duration / 2, substeps, x_bound, u_bound,
+                     out.ctypes.data_as(dp), traj.ctypes.data_as(dp) if traj is not None else None) < 0:
+            raise SpecError("[uncertainty] delay", f"a scenario's delay is outside 0..{MAX_DELAY} samples")
+        done = int(out[1])
+        f = [float(v) for v in out]
+        return Run(int(f[0]), done, f[2], f[3], f[4], f[5], f[6], f[7], int(f[8]), f[9], f[10],
+                   traj[:done] if traj is not None else None)
+
+    def jacobian(self, p: np.ndarray) -> np.ndarray:
+        """The continuous loop linearized at the initial state over [x; z; phi], theta frozen."""
+        return np.array(self._jac(p, self.x0, self.s0))
+
+    def linear_block(self, p: np.ndarray) -> np.ndarray:
+        """A of lin' = A lin + B v (the filters, eq. 3, and the paper's compensation, eq. 23; empty for
+        n = 1 with compensation = "none" and reference = "exact")."""
+        lay = self.state_layout
+        m = lay.linear_size
+        if m == 0:
+            return np.zeros((0, 0))
+        return np.array(self._lin(p, np.zeros(m), np.zeros(self._lin.size1_in(2))))
+
+    def explicit_rates(self, p: np.ndarray) -> np.ndarray:
+        """The decay rates of the blocks integrated explicitly outside the linear block (every integrator,
+        the ZOH forms included): sigma_i (eq. 16) and, with compensation = "standard", k_i (xi_i)."""
+        sigma = p[self.layout.index("control.sigma")]
+        if "xi" in [b.name for b in self.state_layout.blocks]:
+            return np.concatenate([sigma, p[self.layout.index("control.k")]])
+        return sigma

@@ -1,0 +1,150 @@
+"""The scenarios a `cfgen tune` candidate is scored on, and the robust verdict (docs/tuning.md, "Robust
+tuning").
+
+A robust tune (the default) scores every candidate on the fixed scenarios of the spec's uncertainty,
+`uncertainty.corners` (nominal, each end of f_scale, the seeded noise runs, the delay, the x(0) offsets,
+the parameters' ends, the disturbance), each a row of doubles that the one compiled loop takes as runtime
+data (`parametric.Loop.row`); `--nominal` scores the nominal plant alone. The verdict: the tuned loop
+tracks when, under every scenario, its C loop completes within the constraints and its peak |y - y_r| on
+the scored window (t >= T/2) is within the spec's [uncertainty] tolerance x the reference's amplitude
+there (half its peak-to-peak; `campaign.run.window`, the rule of `cfgen robust`). Beside them: one
+candidate's `Evaluation` and the cheap checks that screen it before its C loops (the dt limit, the RBF
+overlap).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from cfgen.campaign import loop as campaign_loop
+from cfgen.campaign.run import window
+from cfgen.spec import Spec
+from cfgen.spec.limits import narrow_width
+from cfgen.spec.uncertainty import Scenario, corners
+from cfgen.tune import parametric
+
+NOT_TRACKED = 3  # exit status of a robust `cfgen tune` whose verdict is that the tuned loop does not track
+
+
+@dataclass(frozen=True)
+class Scenarios:
+    """The plants a candidate runs on, in order (the nominal first), and the verdict's threshold."""
+
+    labels: tuple[str, ...]
+    rows: tuple[np.ndarray, ...]
+    tolerance: float  # [uncertainty] tolerance, a fraction of the amplitude
+    amplitude: float  # of y_r on the scored window
+    robust: bool  # the spec's corners (else the nominal plant alone)
+    center: float = 0.0  # y_r's mid-value on the scored window (where the design rule's RBF range is centred)
+
+    @property
+    def threshold(self) -> float:
+        return self.tolerance * self.amplitude
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+
+def chosen(spec: Spec, robust: bool = True) -> list[Scenario]:
+    """The scenarios a candidate runs: the corners of the spec's uncertainty (robust) or the nominal plant
+    (cheap: no sampling of y_r, so the CLI counts them before its work budget)."""
+    return corners(spec.uncertainty, spec.plant.parameters) if robust else [Scenario("nominal")]
+
+
+def scenarios(spec: Spec, duration: float, robust: bool = True) -> Scenarios:
+    """The `chosen` scenarios as the loop's rows, with the verdict's amplitude on the scored window."""
+    chosen_ = chosen(spec, robust)
+    rows = tuple(np.array(campaign_loop.row(spec, s), dtype=np.float64) for s in chosen_)
+    steps, tail_from, amplitude = window(spec, duration)
+    t = np.arange(tail_from, steps) * spec.codegen.dt
+    y = np.broadcast_to(np.asarray(spec.y_r.numpy(["t"])(t), dtype=float), t.shape)
+    return Scenarios(tuple(s.label for s in chosen_), rows, spec.uncertainty.tolerance, amplitude, robust,
+                     0.5 * float(y.max() + y.min()) if np.all(np.isfinite(y)) else 0.0)
+
+
+@dataclass(frozen=True)
+class Verdict:
+    tracks: bool
+    text: str
+
+
+def verdict(sc: Scenarios, feasible: bool, reason: str, peaks: list[float], rms: list[float]) -> Verdict:
+    """Whether a candidate (its feasibility and the peak and RMS error of each scenario's run, in order) tracks
+    within tolerance x amplitude under every scenario, in one sentence with its worst figures."""
+    n = len(sc)
+    bound = (f"within {sc.tolerance:g} x the amplitude ({sc.threshold:.4g}: peak |y - y_r| on the second half) "
+             f"under every scenario ({n}: {', '.join(sc.labels)})")
+    if not feasible or len(peaks) < n:
+        return Verdict(False, f"the tuned loop does NOT track {bound}: {reason}")
+    j, k = int(np.argmax(peaks)), int(np.argmax(rms))
+    worst = f"worst peak {peaks[j]:.6g} ({sc.labels[j]}), worst rms {rms[k]:.6g} ({sc.labels[k]})"
+    if peaks[j] <= sc.threshold:
+        return Verdict(True, f"the tuned loop tracks {bound}: {worst}")
+    over = [sc.labels[i] for i, v in enumerate(peaks) if v > sc.threshold]
+    return Verdict(False, f"the tuned loop does NOT track {bound}: beyond it under {', '.join(over)}; its best "
+                   f"worst-case figures: {worst}")
+
+
+# -- one candidate -----------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Evaluation:
+    p: np.ndarray
+    cost: float
+    feasible: bool
+    reason: str  # "" when feasible, else the first failed constraint
+    run: parametric.Run | None = None  # the nominal scenario's
+    rightmost: float = math.nan  # largest real part of the linearized loop
+    runs: tuple[parametric.Run, ...] = ()  # every scenario's, in order (fewer when one failed: the rest not run)
+    worst: str = ""  # the scenario that sets the cost, or that failed
+
+    def _late(self, name: str) -> float:
+        return max((getattr(r, name) for r in self.runs or (self.run,) if r is not None), default=math.nan)
+
+    @property
+    def rms(self) -> float:
+        """The worst rms_2nd_half over the scenarios run (the nominal's alone when there is one)."""
+        return self._late("rms")
+
+    @property
+    def peak(self) -> float:
+        return self._late("peak")
+
+    @property
+    def peak_u(self) -> float:
+        return self._late("peak_u")
+
+    def summary(self) -> str:
+        if self.run is None or not self.run.completed:
+            return f"cost {self.cost:.6g} ({self.reason})"
+        tail = "" if self.feasible else f"; {self.reason}"
+        where = f", worst of {len(self.runs)} scenarios: {self.worst}" if len(self.runs) > 1 else ""
+        return (f"cost {self.cost:.6g} (rms {self.rms:.4g}, peak {self.peak:.4g}, peak|u| {self.peak_u:.4g}"
+                f"{where}{tail})")
+
+
+def _amplification(z: np.ndarray, method: str) -> np.ndarray:
+    return np.abs(1 + z) if method == "euler" else np.abs(1 + z + z**2 / 2 + z**3 / 6 + z**4 / 24)
+
+
+def dt_failure(eigs: np.ndarray, sigma: np.ndarray, dt: float, integrators: tuple[str, ...]) -> float:
+    """0 when every integrator is stable at dt, else the worst |R(dt lambda)| - 1 (> 0)."""
+    worst = 0.0
+    for integ in integrators:
+        method = "euler" if integ in ("euler", "zoh-euler") else "rk4"
+        lam = -np.asarray(sigma, dtype=complex) if integ.startswith("zoh-") else np.concatenate([eigs, -sigma])
+        lam = lam[lam != 0]
+        if lam.size:
+            worst = max(worst, float(np.max(_amplification(dt * lam, method))) - 1.0 + 1e-15)
+    return max(worst, 0.0) if worst > 0 else 0.0
+
+
+def rbf_overlap(layout: parametric.Layout, p: np.ndarray, nodes: int) -> bool:
+    """The ranges of p ordered (lo < hi) and its widths overlapping as spec.py accepts them
+    (limits.narrow_width)."""
+    cw = [layout.coordinate(p, k) for k in range(layout.n)]
+    if not all(hi > lo for _, lo, hi in cw):
+        return False
+    return narrow_width([w for w, _, _ in cw], [(hi - lo) / (nodes - 1) for _, lo, hi in cw]) is None

@@ -1,0 +1,2 @@
+"""Stage 7, verify: a generated folder compiled and checked (binding, harness, check, verify, proof, FMU, MISRA).
+"""
