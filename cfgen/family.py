@@ -151,12 +151,20 @@ def _filter_series(beta: float, gamma: float, terms: int) -> list[float]:
     return c
 
 
-def slow_start(n: int, beta: float, gamma: float, terms: int = SERIES_TERMS) -> list[list[float]]:
+def _per_filter(value: Any, n: int) -> list[float]:
+    """One value per filter from one value or one per step."""
+    return [float(v) for v in value] if isinstance(value, list | tuple) else [float(value)] * n
+
+
+def slow_start(n: int, beta: Any, gamma: Any, terms: int = SERIES_TERMS) -> list[list[float]]:
     """[z_{i,1}, z_{i,2}] of filters i = 1..n on their slow manifold along the exact-tracking
-    trajectory: filter i tracks v_i = x_{i-1}' = sin^(i-1)(t) (v_1 = y_r), see the docstring."""
-    c = _filter_series(beta, gamma, terms)
+    trajectory: filter i tracks v_i = x_{i-1}' = sin^(i-1)(t) (v_1 = y_r), see the docstring.
+    beta, gamma: one value, or one per filter (filter i its own series)."""
+    betas, gammas = _per_filter(beta, n), _per_filter(gamma, n)
     rows = []
     for i in range(1, n + 1):
+        beta = betas[i - 1]
+        c = _filter_series(beta, gammas[i - 1], terms)
         z1 = sum(cm * _dsin(i - 1 + m) for m, cm in enumerate(c))
         z2 = sum(cm * _dsin(i + m) for m, cm in enumerate(c)) / beta
         rows.append([z1, z2])
@@ -173,8 +181,7 @@ def consistent_start(d: dict[str, Any]) -> dict[str, Any]:
 
     sp = from_dict(d, source="family")
     n, lay, ref = sp.n, designs.layout(sp), designs.reference(sp)
-    beta, gamma = sp.filter.beta[0], sp.filter.gamma[0]
-    slow = slow_start(n, beta, gamma)
+    slow = slow_start(n, list(sp.filter.beta), list(sp.filter.gamma))
     lag = [slow[i - 1][0] - _dsin(i - 1) for i in range(2, n + 1)]  # filter i's z_{i,1} - v_i(0), slow manifold
     state, x0 = np.array(lay.initial(sp)), np.array(sp.initial.x)
     r0: Any = np.array([0.0, _dsin(1)])  # r = (y_r, y_r') at t = 0 (reference = "exact")
@@ -224,13 +231,14 @@ def member(n: int, x0: list[float] | None = None, rule: dict[str, Any] | None = 
             raise SpecError("x0", f"expected {n} values, got {len(x0)}")
         x = [float(v) for v in x0]
     rule = design(n) if rule is None else rule
-    beta, gamma = float(rule["filter"]["beta"]), float(rule["filter"]["gamma"])
+    beta, gamma = rule["filter"]["beta"], rule["filter"]["gamma"]  # one value, or one per step
     initial: dict[str, Any] = {"x": x}
     if n >= HIGH:
         initial["z"] = slow_start(n, beta, gamma)
-        initial["theta"] = [rule["control"]["theta_max"]] * n
+        tm = rule["control"]["theta_max"]  # one bound, or one per step
+        initial["theta"] = [float(v) for v in tm] if isinstance(tm, list | tuple) else [tm] * n
     else:
-        initial["z"] = [[xi, di / beta] for xi, di in zip(x, xd, strict=True)]
+        initial["z"] = [[xi, di / bi] for xi, di, bi in zip(x, xd, _per_filter(beta, n), strict=True)]
     d = {
         "name": f"order{n}",
         "plant": {"order": n, "states": [f"x{i}" for i in range(1, n + 1)], "g": ["1"] * n, "f": plant_f(n)},

@@ -219,3 +219,18 @@ def test_offset_start(tmp_path, n, dx, restart, ok):
     r = harness.run(harness.compile_loop(folder, tmp_path, name="loop"), steps=STEPS, tail=0.5)
     refused = sum(v for k, v in r.counts.items() if k.startswith("err"))
     assert (r.bounded and refused == 0 and r.tail_max < 0.05) == ok, r.values
+
+
+def test_slow_start_takes_a_value_per_filter():
+    """family.slow_start with one beta and gamma per filter (the grids of benchmarks/family_noise.py): filter
+    i's row is that of its own values; one value is the same as that value for every filter, and
+    member(n) of a rule with a per-step beta starts each filter on its own slow manifold."""
+    betas, gammas = [30.0, 40.0, 50.0, 60.0, 70.0, 80.0], [0.7, 1.0, 0.7, 1.0, 0.7, 1.0]
+    rows = family.slow_start(6, betas, gammas)
+    for i in range(6):
+        assert rows[i] == family.slow_start(6, betas[i], gammas[i])[i]
+    assert family.slow_start(6, [200.0] * 6, [2.0] * 6) == family.slow_start(6, 200.0, 2.0)
+    rule = family.with_changes(family.design(6), {"filter": {"beta": betas, "gamma": 0.7}})
+    d = family.member(6, rule=rule)
+    slow = family.slow_start(6, betas, 0.7)
+    assert [r[1] for r in d["initial"]["z"]] == [r[1] for r in slow]
