@@ -27,10 +27,9 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import family_robust as fr  # noqa: E402
 
-from cfgen import family  # noqa: E402
 from cfgen.campaign import loop, run, worker  # noqa: E402
-from cfgen.spec import from_dict  # noqa: E402
-from cfgen.uncertainty import Scenario  # noqa: E402
+from cfgen.spec import family, from_dict  # noqa: E402
+from cfgen.spec.uncertainty import Scenario  # noqa: E402
 
 OUT = ROOT / "benchmarks" / "results" / "family_noise.md"
 LEVELS = [10.0 ** e for e in range(-9, -2)]  # 1e-9 .. 1e-3
@@ -50,9 +49,12 @@ def candidates(n: int) -> list[tuple[str, dict[str, dict[str, Any]]]]:
     return [
         ("the rule (family.design)", {}),
         ("A: eps_i = 10 below step N - 1", {"control": low}),
-        ("A, beta 100, gamma 1, |u| <= 500", {"control": low, "filter": {"beta": 100, "gamma": 1}, "actuator": u(500)}),
-        ("A, beta 50, gamma 0.7, |u| <= 500", {"control": low, "filter": {"beta": 50, "gamma": 0.7}, "actuator": u(500)}),
-        ("A, beta 40, gamma 0.7, |u| <= 5000", {"control": low, "filter": {"beta": 40, "gamma": 0.7}, "actuator": u(5000)}),
+        ("A, beta 100, gamma 1, |u| <= 500",
+         {"control": low, "filter": {"beta": 100, "gamma": 1}, "actuator": u(500)}),
+        ("A, beta 50, gamma 0.7, |u| <= 500",
+         {"control": low, "filter": {"beta": 50, "gamma": 0.7}, "actuator": u(500)}),
+        ("A, beta 40, gamma 0.7, |u| <= 5000",
+         {"control": low, "filter": {"beta": 40, "gamma": 0.7}, "actuator": u(5000)}),
         ("A, beta 30..80 rising, gamma 0.7, |u| <= 5000",
          {"control": low, "filter": {"beta": rising, "gamma": 0.7}, "actuator": u(5000)}),
     ]
