@@ -40,6 +40,10 @@ THETA_MAX_NORM = 40.0
 # the default [guard] x_min, x_max: the box of the RBF centers and x(0), this many times as wide about its
 # middle (docs/limits.md); one finite 1e30 sample is then refused (ERR_INPUT), not run on
 X_LIMIT_FACTOR = 1000.0
+# the default [guard] restart_after: this many of the loop's slowest designed error time constants,
+# 1 / min_i k_i, in samples (at least RESTART_MIN_SAMPLES); chosen by measurement (docs/faults.md)
+RESTART_TIME_CONSTANTS = 1.0
+RESTART_MIN_SAMPLES = 10
 NO_X_LIMIT = {"x_min": -math.inf, "x_max": math.inf}  # [guard] x_min = -inf, x_max = inf: no limit
 
 
@@ -161,8 +165,9 @@ class Guard:  # runtime input checks of NAME_step and NAME_output
     x_max: tuple[float, ...] | None = field(default=None, metadata={"none": NO_X_LIMIT["x_max"]})
     u_abs_max: float = math.inf  # a computed |u| (before actuator clamping) above this refuses (ERR_U_RANGE)
     # after this many refused samples in a row, NAME_step restarts the controller by NAME_init_at from the
-    # next plausible measurement (0: never; refusals latch until NAME_init, docs/faults.md)
-    restart_after: int = field(default=0, metadata=OMIT_DEFAULT)
+    # next plausible measurement (0: never; refusals latch until NAME_init, docs/faults.md). The reader's
+    # default when the spec leaves it out: derived from k and dt (`derived_restart_after`, docs/faults.md)
+    restart_after: int = 0
 
     @property
     def x_limited(self) -> bool:
@@ -392,7 +397,7 @@ class _Reader:
         self.budget(n, rbf.nodes, codegen)
         actuator = self.actuator(self.table(d, "actuator", keys(Actuator), required=False))
         guard = self.guard(self.table(d, "guard", keys(Guard), required=False), n,
-                           derived_x_limits(rbf, initial.x))
+                           derived_x_limits(rbf, initial.x), derived_restart_after(control.k, codegen.dt))
         unc = uncertainty.read(d.get("uncertainty"), n, plant.states, plant.parameters, self.where("uncertainty"))
         return Spec(name, plant, y_r, filt, comp, control, rbf, initial, codegen, actuator, guard, design,
                     unc, self.source)
@@ -568,7 +573,8 @@ class _Reader:
             raise SpecError(self.where("actuator.u_max"), f"expected u_min < u_max, got {_fmt(lo)} and {_fmt(hi)}")
         return Actuator(lo, hi)
 
-    def guard(self, t: dict, n: int, derived: tuple[tuple[float, ...], tuple[float, ...]]) -> Guard:
+    def guard(self, t: dict, n: int, derived: tuple[tuple[float, ...], tuple[float, ...]],
+              derived_restart: int) -> Guard:
         w = self.where("guard.g_floor")
         floor = _finite(t["g_floor"], w) if "g_floor" in t else default(Guard, "g_floor")
         if floor < 0:
@@ -591,7 +597,7 @@ class _Reader:
         u_abs_max = (self.number(t, "guard", "u_abs_max", positive=True) if "u_abs_max" in t
                      else default(Guard, "u_abs_max"))
         restart = (self.integer(t, "guard.restart_after", "restart_after", lo=0, hi=limits.MAX_RESTART_AFTER)
-                   if "restart_after" in t else default(Guard, "restart_after"))
+                   if "restart_after" in t else derived_restart)
         return Guard(floor, safe, x_min, x_max, u_abs_max, restart)
 
     def x_limit(self, t: dict, key: str, n: int) -> tuple[float, ...] | None:
@@ -658,6 +664,15 @@ class _Reader:
                 raise SpecError(w, f"must be non-zero (it divides the adaptive terms), got 0 (index {i + 1})")
             _in_range(v, f"{section}.{key}", w, i + 1 if n > 1 else None)
         return vals
+
+
+def derived_restart_after(k: tuple[float, ...], dt: float) -> int:
+    """The default [guard] restart_after (docs/faults.md): RESTART_TIME_CONSTANTS of the slowest designed
+    error time constant, 1 / min_i k_i, in samples of dt, rounded up, at least RESTART_MIN_SAMPLES (and at
+    most limits.MAX_RESTART_AFTER). After that long open loop the controller's filters and compensation
+    signals no longer describe the plant: NAME_step restarts from the measurement."""
+    samples = RESTART_TIME_CONSTANTS / (min(k) * dt)
+    return int(min(max(RESTART_MIN_SAMPLES, math.ceil(samples * (1 - 1e-12))), limits.MAX_RESTART_AFTER))
 
 
 def derived_x_limits(rbf: Rbf, x0: tuple[float, ...]) -> tuple[tuple[float, ...], tuple[float, ...]]:

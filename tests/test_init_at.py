@@ -133,8 +133,7 @@ def _arm(restart: int) -> specmod.Spec:
         d = tomllib.load(fh)
     d["name"] = f"armr{restart}"
     d["control"]["theta_max"] = 1e9  # the estimates unbounded (the example's as written), whatever the default
-    if restart:
-        d.setdefault("guard", {})["restart_after"] = restart
+    d.setdefault("guard", {})["restart_after"] = restart  # 0: off (the default is derived, on)
     return specmod.from_dict(d)
 
 
@@ -202,9 +201,18 @@ def test_restart_build_is_warning_free_and_misra_clean(paper_dict, tmp_path, rea
         assert res.returncode == 0, res.stderr
 
 
-def test_restart_after_off_by_default_and_checked(paper_dict):
+def test_restart_after_derived_by_default_and_checked(paper_dict):
+    """Without the key: 1 / min_i k_i in samples (at least 10), written back; 0 turns it off and stays 0."""
     sp = specmod.from_dict(paper_dict)
-    assert sp.guard.restart_after == 0 and "restart_after" not in sp.to_dict().get("guard", {})
+    k, dt = min(sp.control.k), sp.codegen.dt
+    assert sp.guard.restart_after == max(10, math.ceil(1 / (k * dt) - 1e-9)) > 0
+    assert specmod.from_dict(sp.to_dict()).guard == sp.guard
+    assert specmod.derived_restart_after((1000.0,), 1e-3) == specmod.RESTART_MIN_SAMPLES
+    assert specmod.derived_restart_after((5.0, 20.0), 1e-3) == 200
+    d = copy.deepcopy(paper_dict)
+    d["guard"] = {"restart_after": 0}
+    off = specmod.from_dict(d)
+    assert off.guard.restart_after == 0 and specmod.from_dict(off.to_dict()).guard.restart_after == 0
     for bad in (-1, 1.5, True, "10", 10**10):
         d = copy.deepcopy(paper_dict)
         d["guard"] = {"restart_after": bad}
