@@ -678,6 +678,7 @@ static void arm_set_initial(arm_state *s)
     s->theta[1] = 0.0;
     s->theta[2] = 0.0;
     s->u_last = 0.0;
+    s->refused_run = 0u;
 }
 
 void arm_init(arm_state *s)
@@ -724,6 +725,8 @@ arm_status arm_output(const arm_state *s, const arm_real x[ARM_N], arm_real y_r,
 arm_status arm_step(arm_state *s, const arm_real x[ARM_N], arm_real y_r, arm_real *u)
 {
     arm_state next;
+    arm_state fresh;
+    const arm_state *from = s;  /* the state this sample starts from: *s, or the restart */
     arm_real v = 0.0;
     arm_status status = arm_check_inputs(x, y_r);
 
@@ -732,7 +735,12 @@ arm_status arm_step(arm_state *s, const arm_real x[ARM_N], arm_real y_r, arm_rea
         arm_real psi[ARM_N];
 
         arm_rbf(x, psi);
-        arm_step_kernel(s, x, y_r, psi, &v, &next);
+        if (s->refused_run >= ARM_RESTART_AFTER) {  /* [guard] restart_after: start again at this x */
+            fresh = *s;
+            arm_start_kernel(x, y_r, psi, &fresh);
+            from = &fresh;
+        }
+        arm_step_kernel(from, x, y_r, psi, &v, &next);
         status = arm_check_u(v);
         if ((status == ARM_OK) && !arm_state_is_finite(&next)) {
             status = ARM_ERR_NONFINITE;
@@ -741,7 +749,14 @@ arm_status arm_step(arm_state *s, const arm_real x[ARM_N], arm_real y_r, arm_rea
     status = arm_finish(s, status, v, u);
     if ((status & ARM_ERR_MASK) == 0u) {  /* a good sample: advance; a refused one leaves *s alone */
         next.u_last = *u;
+        next.refused_run = 0u;
         *s = next;
+    }
+    else if (s->refused_run < ARM_RESTART_AFTER) {  /* the one field a refused sample writes */
+        s->refused_run++;
+    }
+    else {
+        /* the count stays at ARM_RESTART_AFTER: the next plausible sample restarts */
     }
     return status;
 }

@@ -46,8 +46,10 @@ extern "C" {
 #define ARM_U_MIN (-12.0)
 /** Actuator limit: u is clamped to <= this. */
 #define ARM_U_MAX (12.0)
+/** Runtime guard ([guard] restart_after): after this many refused samples in a row, arm_step restarts the controller as arm_init_at does from the next plausible measurement. */
+#define ARM_RESTART_AFTER 200u
 /** The spec this file was made from: the first 16 hex digits of the SHA-256 of its normalized form (spec.json); cfgen verify checks it. */
-#define ARM_SPEC_HASH "a921102dd37b312b"
+#define ARM_SPEC_HASH "824005a53d635ad1"
 
 /**
  * Status of arm_step and arm_output. Exactly one of the values below is returned; they are
@@ -70,9 +72,11 @@ extern "C" {
  *
  * The checks run in this order and the first that fails gives the status (arm_step checks the
  * next state after u). On a refused
- * sample the state is left untouched (not one byte of *s is written, u_last included)
- * and *u is the safe value: 0 (safe_u = "zero"). Refusals latch until arm_init or
- * arm_init_at (or set [guard] restart_after).
+ * sample the state is left untouched but for refused_run, which counts the refusals in a row
+ * (the reals and u_last are not written), and *u is the safe value: 0 (safe_u = "zero").
+ * After ARM_RESTART_AFTER = 200 refusals in a row ([guard] restart_after), the next sample
+ * whose inputs pass the checks starts from the state arm_init_at would give at its x and y_r
+ * (theta from the spec's initial values) instead of *s: refusals do not latch.
  * The checks need IEEE NaN and infinity: arm.c stops with an #error under -ffast-math
  * or -ffinite-math-only.
  */
@@ -110,6 +114,7 @@ typedef struct {
     arm_real phi[ARM_N + 1];
     arm_real theta[ARM_N];
     arm_real u_last;
+    uint64_t refused_run;  /**< refused samples of arm_step in a row, up to ARM_RESTART_AFTER (the real's size: no padding) */
 } arm_state;
 
 /** Set the state to the spec's initial values (the paper: all zero) and u_last to 0. */

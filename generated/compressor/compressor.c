@@ -627,6 +627,7 @@ static void compressor_set_initial(compressor_state *s)
     s->theta[0] = 0.0;
     s->theta[1] = 0.0;
     s->u_last = 0.0;
+    s->refused_run = 0u;
 }
 
 void compressor_init(compressor_state *s)
@@ -673,6 +674,8 @@ compressor_status compressor_output(const compressor_state *s, const compressor_
 compressor_status compressor_step(compressor_state *s, const compressor_real x[COMPRESSOR_N], compressor_real y_r, compressor_real *u)
 {
     compressor_state next;
+    compressor_state fresh;
+    const compressor_state *from = s;  /* the state this sample starts from: *s, or the restart */
     compressor_real v = 0.0;
     compressor_status status = compressor_check_inputs(x, y_r);
 
@@ -681,7 +684,12 @@ compressor_status compressor_step(compressor_state *s, const compressor_real x[C
         compressor_real psi[COMPRESSOR_N];
 
         compressor_rbf(x, psi);
-        compressor_step_kernel(s, x, y_r, psi, &v, &next);
+        if (s->refused_run >= COMPRESSOR_RESTART_AFTER) {  /* [guard] restart_after: start again at this x */
+            fresh = *s;
+            compressor_start_kernel(x, y_r, psi, &fresh);
+            from = &fresh;
+        }
+        compressor_step_kernel(from, x, y_r, psi, &v, &next);
         status = compressor_check_u(v);
         if ((status == COMPRESSOR_OK) && !compressor_state_is_finite(&next)) {
             status = COMPRESSOR_ERR_NONFINITE;
@@ -690,7 +698,14 @@ compressor_status compressor_step(compressor_state *s, const compressor_real x[C
     status = compressor_finish(s, status, v, u);
     if ((status & COMPRESSOR_ERR_MASK) == 0u) {  /* a good sample: advance; a refused one leaves *s alone */
         next.u_last = *u;
+        next.refused_run = 0u;
         *s = next;
+    }
+    else if (s->refused_run < COMPRESSOR_RESTART_AFTER) {  /* the one field a refused sample writes */
+        s->refused_run++;
+    }
+    else {
+        /* the count stays at COMPRESSOR_RESTART_AFTER: the next plausible sample restarts */
     }
     return status;
 }

@@ -41,8 +41,10 @@ extern "C" {
 #define COMPRESSOR_DT 0.02
 /** Runtime guard: |g_i(x)| below this refuses a sample. */
 #define COMPRESSOR_G_FLOOR 1e-06
+/** Runtime guard ([guard] restart_after): after this many refused samples in a row, compressor_step restarts the controller as compressor_init_at does from the next plausible measurement. */
+#define COMPRESSOR_RESTART_AFTER 17u
 /** The spec this file was made from: the first 16 hex digits of the SHA-256 of its normalized form (spec.json); cfgen verify checks it. */
-#define COMPRESSOR_SPEC_HASH "60e1181e0e44ce4c"
+#define COMPRESSOR_SPEC_HASH "256dfeda3151c988"
 
 /**
  * Status of compressor_step and compressor_output. Exactly one of the values below is returned; they are
@@ -63,9 +65,11 @@ extern "C" {
  *
  * The checks run in this order and the first that fails gives the status (compressor_step checks the
  * next state after u). On a refused
- * sample the state is left untouched (not one byte of *s is written, u_last included)
- * and *u is the safe value: 0 (safe_u = "zero"). Refusals latch until compressor_init or
- * compressor_init_at (or set [guard] restart_after).
+ * sample the state is left untouched but for refused_run, which counts the refusals in a row
+ * (the reals and u_last are not written), and *u is the safe value: 0 (safe_u = "zero").
+ * After COMPRESSOR_RESTART_AFTER = 17 refusals in a row ([guard] restart_after), the next sample
+ * whose inputs pass the checks starts from the state compressor_init_at would give at its x and y_r
+ * (theta from the spec's initial values) instead of *s: refusals do not latch.
  * The checks need IEEE NaN and infinity: compressor.c stops with an #error under -ffast-math
  * or -ffinite-math-only.
  */
@@ -103,6 +107,7 @@ typedef struct {
     compressor_real phi[COMPRESSOR_N + 1];
     compressor_real theta[COMPRESSOR_N];
     compressor_real u_last;
+    uint64_t refused_run;  /**< refused samples of compressor_step in a row, up to COMPRESSOR_RESTART_AFTER (the real's size: no padding) */
 } compressor_state;
 
 /** Set the state to the spec's initial values (the paper: all zero) and u_last to 0. */

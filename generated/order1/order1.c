@@ -482,6 +482,7 @@ static void order1_set_initial(order1_state *s)
     s->xi[0] = 0.0;
     s->theta[0] = 0.0;
     s->u_last = 0.0;
+    s->refused_run = 0u;
 }
 
 void order1_init(order1_state *s)
@@ -528,6 +529,8 @@ order1_status order1_output(const order1_state *s, const order1_real x[ORDER1_N]
 order1_status order1_step(order1_state *s, const order1_real x[ORDER1_N], const order1_real r[ORDER1_NR], order1_real *u)
 {
     order1_state next;
+    order1_state fresh;
+    const order1_state *from = s;  /* the state this sample starts from: *s, or the restart */
     order1_real v = 0.0;
     order1_status status = order1_check_inputs(x, r);
 
@@ -536,7 +539,12 @@ order1_status order1_step(order1_state *s, const order1_real x[ORDER1_N], const 
         order1_real psi[ORDER1_N];
 
         order1_rbf(x, psi);
-        order1_step_kernel(s, x, r, psi, &v, &next);
+        if (s->refused_run >= ORDER1_RESTART_AFTER) {  /* [guard] restart_after: start again at this x */
+            fresh = *s;
+            order1_start_kernel(x, r, psi, &fresh);
+            from = &fresh;
+        }
+        order1_step_kernel(from, x, r, psi, &v, &next);
         status = order1_check_u(v);
         if ((status == ORDER1_OK) && !order1_state_is_finite(&next)) {
             status = ORDER1_ERR_NONFINITE;
@@ -545,7 +553,14 @@ order1_status order1_step(order1_state *s, const order1_real x[ORDER1_N], const 
     status = order1_finish(s, status, v, u);
     if ((status & ORDER1_ERR_MASK) == 0u) {  /* a good sample: advance; a refused one leaves *s alone */
         next.u_last = *u;
+        next.refused_run = 0u;
         *s = next;
+    }
+    else if (s->refused_run < ORDER1_RESTART_AFTER) {  /* the one field a refused sample writes */
+        s->refused_run++;
+    }
+    else {
+        /* the count stays at ORDER1_RESTART_AFTER: the next plausible sample restarts */
     }
     return status;
 }

@@ -46,8 +46,10 @@ extern "C" {
 #define ORDER1_U_MIN (-6.0)
 /** Actuator limit: u is clamped to <= this. */
 #define ORDER1_U_MAX (6.0)
+/** Runtime guard ([guard] restart_after): after this many refused samples in a row, order1_step restarts the controller as order1_init_at does from the next plausible measurement. */
+#define ORDER1_RESTART_AFTER 334u
 /** The spec this file was made from: the first 16 hex digits of the SHA-256 of its normalized form (spec.json); cfgen verify checks it. */
-#define ORDER1_SPEC_HASH "fc815aff5e330de2"
+#define ORDER1_SPEC_HASH "eba9e49e016e93a8"
 
 /**
  * Status of order1_step and order1_output. Exactly one of the values below is returned; they are
@@ -70,9 +72,11 @@ extern "C" {
  *
  * The checks run in this order and the first that fails gives the status (order1_step checks the
  * next state after u). On a refused
- * sample the state is left untouched (not one byte of *s is written, u_last included)
- * and *u is the safe value: 0 (safe_u = "zero"). Refusals latch until order1_init or
- * order1_init_at (or set [guard] restart_after).
+ * sample the state is left untouched but for refused_run, which counts the refusals in a row
+ * (the reals and u_last are not written), and *u is the safe value: 0 (safe_u = "zero").
+ * After ORDER1_RESTART_AFTER = 334 refusals in a row ([guard] restart_after), the next sample
+ * whose inputs pass the checks starts from the state order1_init_at would give at its x and r
+ * (theta from the spec's initial values) instead of *s: refusals do not latch.
  * The checks need IEEE NaN and infinity: order1.c stops with an #error under -ffast-math
  * or -ffinite-math-only.
  */
@@ -108,6 +112,7 @@ typedef struct {
     order1_real xi[ORDER1_N];
     order1_real theta[ORDER1_N];
     order1_real u_last;
+    uint64_t refused_run;  /**< refused samples of order1_step in a row, up to ORDER1_RESTART_AFTER (the real's size: no padding) */
 } order1_state;
 
 /** Set the state to the spec's initial values (the paper: all zero) and u_last to 0. */

@@ -864,6 +864,7 @@ static void order3_set_initial(order3_state *s)
     s->theta[1] = 0.0;
     s->theta[2] = 0.0;
     s->u_last = 0.0;
+    s->refused_run = 0u;
 }
 
 void order3_init(order3_state *s)
@@ -910,6 +911,8 @@ order3_status order3_output(const order3_state *s, const order3_real x[ORDER3_N]
 order3_status order3_step(order3_state *s, const order3_real x[ORDER3_N], const order3_real r[ORDER3_NR], order3_real *u)
 {
     order3_state next;
+    order3_state fresh;
+    const order3_state *from = s;  /* the state this sample starts from: *s, or the restart */
     order3_real v = 0.0;
     order3_status status = order3_check_inputs(x, r);
 
@@ -918,7 +921,12 @@ order3_status order3_step(order3_state *s, const order3_real x[ORDER3_N], const 
         order3_real psi[ORDER3_N];
 
         order3_rbf(x, psi);
-        order3_step_kernel(s, x, r, psi, &v, &next);
+        if (s->refused_run >= ORDER3_RESTART_AFTER) {  /* [guard] restart_after: start again at this x */
+            fresh = *s;
+            order3_start_kernel(x, r, psi, &fresh);
+            from = &fresh;
+        }
+        order3_step_kernel(from, x, r, psi, &v, &next);
         status = order3_check_u(v);
         if ((status == ORDER3_OK) && !order3_state_is_finite(&next)) {
             status = ORDER3_ERR_NONFINITE;
@@ -927,7 +935,14 @@ order3_status order3_step(order3_state *s, const order3_real x[ORDER3_N], const 
     status = order3_finish(s, status, v, u);
     if ((status & ORDER3_ERR_MASK) == 0u) {  /* a good sample: advance; a refused one leaves *s alone */
         next.u_last = *u;
+        next.refused_run = 0u;
         *s = next;
+    }
+    else if (s->refused_run < ORDER3_RESTART_AFTER) {  /* the one field a refused sample writes */
+        s->refused_run++;
+    }
+    else {
+        /* the count stays at ORDER3_RESTART_AFTER: the next plausible sample restarts */
     }
     return status;
 }

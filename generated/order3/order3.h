@@ -48,8 +48,10 @@ extern "C" {
 #define ORDER3_U_MIN (-50.0)
 /** Actuator limit: u is clamped to <= this. */
 #define ORDER3_U_MAX (50.0)
+/** Runtime guard ([guard] restart_after): after this many refused samples in a row, order3_step restarts the controller as order3_init_at does from the next plausible measurement. */
+#define ORDER3_RESTART_AFTER 334u
 /** The spec this file was made from: the first 16 hex digits of the SHA-256 of its normalized form (spec.json); cfgen verify checks it. */
-#define ORDER3_SPEC_HASH "1004866c758c2fd0"
+#define ORDER3_SPEC_HASH "89c37885d2008f1b"
 
 /**
  * Status of order3_step and order3_output. Exactly one of the values below is returned; they are
@@ -72,9 +74,11 @@ extern "C" {
  *
  * The checks run in this order and the first that fails gives the status (order3_step checks the
  * next state after u). On a refused
- * sample the state is left untouched (not one byte of *s is written, u_last included)
- * and *u is the safe value: 0 (safe_u = "zero"). Refusals latch until order3_init or
- * order3_init_at (or set [guard] restart_after).
+ * sample the state is left untouched but for refused_run, which counts the refusals in a row
+ * (the reals and u_last are not written), and *u is the safe value: 0 (safe_u = "zero").
+ * After ORDER3_RESTART_AFTER = 334 refusals in a row ([guard] restart_after), the next sample
+ * whose inputs pass the checks starts from the state order3_init_at would give at its x and r
+ * (theta from the spec's initial values) instead of *s: refusals do not latch.
  * The checks need IEEE NaN and infinity: order3.c stops with an #error under -ffast-math
  * or -ffinite-math-only.
  */
@@ -112,6 +116,7 @@ typedef struct {
     order3_real xi[ORDER3_N];
     order3_real theta[ORDER3_N];
     order3_real u_last;
+    uint64_t refused_run;  /**< refused samples of order3_step in a row, up to ORDER3_RESTART_AFTER (the real's size: no padding) */
 } order3_state;
 
 /** Set the state to the spec's initial values and u_last to 0. */

@@ -1203,6 +1203,7 @@ static void order5_set_initial(order5_state *s)
     s->theta[3] = 0.0;
     s->theta[4] = 0.0;
     s->u_last = 0.0;
+    s->refused_run = 0u;
 }
 
 void order5_init(order5_state *s)
@@ -1249,6 +1250,8 @@ order5_status order5_output(const order5_state *s, const order5_real x[ORDER5_N]
 order5_status order5_step(order5_state *s, const order5_real x[ORDER5_N], const order5_real r[ORDER5_NR], order5_real *u)
 {
     order5_state next;
+    order5_state fresh;
+    const order5_state *from = s;  /* the state this sample starts from: *s, or the restart */
     order5_real v = 0.0;
     order5_status status = order5_check_inputs(x, r);
 
@@ -1257,7 +1260,12 @@ order5_status order5_step(order5_state *s, const order5_real x[ORDER5_N], const 
         order5_real psi[ORDER5_N];
 
         order5_rbf(x, psi);
-        order5_step_kernel(s, x, r, psi, &v, &next);
+        if (s->refused_run >= ORDER5_RESTART_AFTER) {  /* [guard] restart_after: start again at this x */
+            fresh = *s;
+            order5_start_kernel(x, r, psi, &fresh);
+            from = &fresh;
+        }
+        order5_step_kernel(from, x, r, psi, &v, &next);
         status = order5_check_u(v);
         if ((status == ORDER5_OK) && !order5_state_is_finite(&next)) {
             status = ORDER5_ERR_NONFINITE;
@@ -1266,7 +1274,14 @@ order5_status order5_step(order5_state *s, const order5_real x[ORDER5_N], const 
     status = order5_finish(s, status, v, u);
     if ((status & ORDER5_ERR_MASK) == 0u) {  /* a good sample: advance; a refused one leaves *s alone */
         next.u_last = *u;
+        next.refused_run = 0u;
         *s = next;
+    }
+    else if (s->refused_run < ORDER5_RESTART_AFTER) {  /* the one field a refused sample writes */
+        s->refused_run++;
+    }
+    else {
+        /* the count stays at ORDER5_RESTART_AFTER: the next plausible sample restarts */
     }
     return status;
 }

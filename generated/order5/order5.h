@@ -50,8 +50,10 @@ extern "C" {
 #define ORDER5_U_MIN (-500.0)
 /** Actuator limit: u is clamped to <= this. */
 #define ORDER5_U_MAX (500.0)
+/** Runtime guard ([guard] restart_after): after this many refused samples in a row, order5_step restarts the controller as order5_init_at does from the next plausible measurement. */
+#define ORDER5_RESTART_AFTER 500u
 /** The spec this file was made from: the first 16 hex digits of the SHA-256 of its normalized form (spec.json); cfgen verify checks it. */
-#define ORDER5_SPEC_HASH "835ef292993e3263"
+#define ORDER5_SPEC_HASH "5a1b04c8fcf1f1a8"
 
 /**
  * Status of order5_step and order5_output. Exactly one of the values below is returned; they are
@@ -74,9 +76,11 @@ extern "C" {
  *
  * The checks run in this order and the first that fails gives the status (order5_step checks the
  * next state after u). On a refused
- * sample the state is left untouched (not one byte of *s is written, u_last included)
- * and *u is the safe value: 0 (safe_u = "zero"). Refusals latch until order5_init or
- * order5_init_at (or set [guard] restart_after).
+ * sample the state is left untouched but for refused_run, which counts the refusals in a row
+ * (the reals and u_last are not written), and *u is the safe value: 0 (safe_u = "zero").
+ * After ORDER5_RESTART_AFTER = 500 refusals in a row ([guard] restart_after), the next sample
+ * whose inputs pass the checks starts from the state order5_init_at would give at its x and r
+ * (theta from the spec's initial values) instead of *s: refusals do not latch.
  * The checks need IEEE NaN and infinity: order5.c stops with an #error under -ffast-math
  * or -ffinite-math-only.
  */
@@ -114,6 +118,7 @@ typedef struct {
     order5_real xi[ORDER5_N];
     order5_real theta[ORDER5_N];
     order5_real u_last;
+    uint64_t refused_run;  /**< refused samples of order5_step in a row, up to ORDER5_RESTART_AFTER (the real's size: no padding) */
 } order5_state;
 
 /** Set the state to the spec's initial values and u_last to 0. */

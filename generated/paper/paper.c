@@ -550,6 +550,7 @@ static void paper_set_initial(paper_state *s)
     s->theta[0] = 0.0;
     s->theta[1] = 0.0;
     s->u_last = 0.0;
+    s->refused_run = 0u;
 }
 
 void paper_init(paper_state *s)
@@ -596,6 +597,8 @@ paper_status paper_output(const paper_state *s, const paper_real x[PAPER_N], pap
 paper_status paper_step(paper_state *s, const paper_real x[PAPER_N], paper_real y_r, paper_real *u)
 {
     paper_state next;
+    paper_state fresh;
+    const paper_state *from = s;  /* the state this sample starts from: *s, or the restart */
     paper_real v = 0.0;
     paper_status status = paper_check_inputs(x, y_r);
 
@@ -604,7 +607,12 @@ paper_status paper_step(paper_state *s, const paper_real x[PAPER_N], paper_real 
         paper_real psi[PAPER_N];
 
         paper_rbf(x, psi);
-        paper_step_kernel(s, x, y_r, psi, &v, &next);
+        if (s->refused_run >= PAPER_RESTART_AFTER) {  /* [guard] restart_after: start again at this x */
+            fresh = *s;
+            paper_start_kernel(x, y_r, psi, &fresh);
+            from = &fresh;
+        }
+        paper_step_kernel(from, x, y_r, psi, &v, &next);
         status = paper_check_u(v);
         if ((status == PAPER_OK) && !paper_state_is_finite(&next)) {
             status = PAPER_ERR_NONFINITE;
@@ -613,7 +621,14 @@ paper_status paper_step(paper_state *s, const paper_real x[PAPER_N], paper_real 
     status = paper_finish(s, status, v, u);
     if ((status & PAPER_ERR_MASK) == 0u) {  /* a good sample: advance; a refused one leaves *s alone */
         next.u_last = *u;
+        next.refused_run = 0u;
         *s = next;
+    }
+    else if (s->refused_run < PAPER_RESTART_AFTER) {  /* the one field a refused sample writes */
+        s->refused_run++;
+    }
+    else {
+        /* the count stays at PAPER_RESTART_AFTER: the next plausible sample restarts */
     }
     return status;
 }

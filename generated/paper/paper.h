@@ -41,8 +41,10 @@ extern "C" {
 #define PAPER_DT 0.001
 /** Runtime guard: |g_i(x)| below this refuses a sample. */
 #define PAPER_G_FLOOR 1e-06
+/** Runtime guard ([guard] restart_after): after this many refused samples in a row, paper_step restarts the controller as paper_init_at does from the next plausible measurement. */
+#define PAPER_RESTART_AFTER 200u
 /** The spec this file was made from: the first 16 hex digits of the SHA-256 of its normalized form (spec.json); cfgen verify checks it. */
-#define PAPER_SPEC_HASH "0756d040261782ec"
+#define PAPER_SPEC_HASH "d5358abce4578c91"
 
 /**
  * Status of paper_step and paper_output. Exactly one of the values below is returned; they are
@@ -63,9 +65,11 @@ extern "C" {
  *
  * The checks run in this order and the first that fails gives the status (paper_step checks the
  * next state after u). On a refused
- * sample the state is left untouched (not one byte of *s is written, u_last included)
- * and *u is the safe value: 0 (safe_u = "zero"). Refusals latch until paper_init or
- * paper_init_at (or set [guard] restart_after).
+ * sample the state is left untouched but for refused_run, which counts the refusals in a row
+ * (the reals and u_last are not written), and *u is the safe value: 0 (safe_u = "zero").
+ * After PAPER_RESTART_AFTER = 200 refusals in a row ([guard] restart_after), the next sample
+ * whose inputs pass the checks starts from the state paper_init_at would give at its x and y_r
+ * (theta from the spec's initial values) instead of *s: refusals do not latch.
  * The checks need IEEE NaN and infinity: paper.c stops with an #error under -ffast-math
  * or -ffinite-math-only.
  */
@@ -103,6 +107,7 @@ typedef struct {
     paper_real phi[PAPER_N + 1];
     paper_real theta[PAPER_N];
     paper_real u_last;
+    uint64_t refused_run;  /**< refused samples of paper_step in a row, up to PAPER_RESTART_AFTER (the real's size: no padding) */
 } paper_state;
 
 /** Set the state to the spec's initial values (the paper: all zero) and u_last to 0. */

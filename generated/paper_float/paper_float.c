@@ -550,6 +550,7 @@ static void paper_float_set_initial(paper_float_state *s)
     s->theta[0] = 0.0f;
     s->theta[1] = 0.0f;
     s->u_last = 0.0f;
+    s->refused_run = 0u;
 }
 
 void paper_float_init(paper_float_state *s)
@@ -596,6 +597,8 @@ paper_float_status paper_float_output(const paper_float_state *s, const paper_fl
 paper_float_status paper_float_step(paper_float_state *s, const paper_float_real x[PAPER_FLOAT_N], paper_float_real y_r, paper_float_real *u)
 {
     paper_float_state next;
+    paper_float_state fresh;
+    const paper_float_state *from = s;  /* the state this sample starts from: *s, or the restart */
     paper_float_real v = 0.0f;
     paper_float_status status = paper_float_check_inputs(x, y_r);
 
@@ -604,7 +607,12 @@ paper_float_status paper_float_step(paper_float_state *s, const paper_float_real
         paper_float_real psi[PAPER_FLOAT_N];
 
         paper_float_rbf(x, psi);
-        paper_float_step_kernel(s, x, y_r, psi, &v, &next);
+        if (s->refused_run >= PAPER_FLOAT_RESTART_AFTER) {  /* [guard] restart_after: start again at this x */
+            fresh = *s;
+            paper_float_start_kernel(x, y_r, psi, &fresh);
+            from = &fresh;
+        }
+        paper_float_step_kernel(from, x, y_r, psi, &v, &next);
         status = paper_float_check_u(v);
         if ((status == PAPER_FLOAT_OK) && !paper_float_state_is_finite(&next)) {
             status = PAPER_FLOAT_ERR_NONFINITE;
@@ -613,7 +621,14 @@ paper_float_status paper_float_step(paper_float_state *s, const paper_float_real
     status = paper_float_finish(s, status, v, u);
     if ((status & PAPER_FLOAT_ERR_MASK) == 0u) {  /* a good sample: advance; a refused one leaves *s alone */
         next.u_last = *u;
+        next.refused_run = 0u;
         *s = next;
+    }
+    else if (s->refused_run < PAPER_FLOAT_RESTART_AFTER) {  /* the one field a refused sample writes */
+        s->refused_run++;
+    }
+    else {
+        /* the count stays at PAPER_FLOAT_RESTART_AFTER: the next plausible sample restarts */
     }
     return status;
 }

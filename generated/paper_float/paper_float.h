@@ -41,8 +41,10 @@ extern "C" {
 #define PAPER_FLOAT_DT 0.001f
 /** Runtime guard: |g_i(x)| below this refuses a sample. */
 #define PAPER_FLOAT_G_FLOOR 1e-06f
+/** Runtime guard ([guard] restart_after): after this many refused samples in a row, paper_float_step restarts the controller as paper_float_init_at does from the next plausible measurement. */
+#define PAPER_FLOAT_RESTART_AFTER 200u
 /** The spec this file was made from: the first 16 hex digits of the SHA-256 of its normalized form (spec.json); cfgen verify checks it. */
-#define PAPER_FLOAT_SPEC_HASH "a87afca7936ea6ca"
+#define PAPER_FLOAT_SPEC_HASH "ee262e26d4f047ab"
 
 /**
  * Status of paper_float_step and paper_float_output. Exactly one of the values below is returned; they are
@@ -63,9 +65,11 @@ extern "C" {
  *
  * The checks run in this order and the first that fails gives the status (paper_float_step checks the
  * next state after u). On a refused
- * sample the state is left untouched (not one byte of *s is written, u_last included)
- * and *u is the safe value: 0 (safe_u = "zero"). Refusals latch until paper_float_init or
- * paper_float_init_at (or set [guard] restart_after).
+ * sample the state is left untouched but for refused_run, which counts the refusals in a row
+ * (the reals and u_last are not written), and *u is the safe value: 0 (safe_u = "zero").
+ * After PAPER_FLOAT_RESTART_AFTER = 200 refusals in a row ([guard] restart_after), the next sample
+ * whose inputs pass the checks starts from the state paper_float_init_at would give at its x and y_r
+ * (theta from the spec's initial values) instead of *s: refusals do not latch.
  * The checks need IEEE NaN and infinity: paper_float.c stops with an #error under -ffast-math
  * or -ffinite-math-only.
  */
@@ -103,6 +107,7 @@ typedef struct {
     paper_float_real phi[PAPER_FLOAT_N + 1];
     paper_float_real theta[PAPER_FLOAT_N];
     paper_float_real u_last;
+    uint32_t refused_run;  /**< refused samples of paper_float_step in a row, up to PAPER_FLOAT_RESTART_AFTER (the real's size: no padding) */
 } paper_float_state;
 
 /** Set the state to the spec's initial values (the paper: all zero) and u_last to 0. */

@@ -594,6 +594,7 @@ static void varying_gain_set_initial(varying_gain_state *s)
     s->theta[0] = 0.0;
     s->theta[1] = 0.0;
     s->u_last = 0.0;
+    s->refused_run = 0u;
 }
 
 void varying_gain_init(varying_gain_state *s)
@@ -640,6 +641,8 @@ varying_gain_status varying_gain_output(const varying_gain_state *s, const varyi
 varying_gain_status varying_gain_step(varying_gain_state *s, const varying_gain_real x[VARYING_GAIN_N], varying_gain_real y_r, varying_gain_real *u)
 {
     varying_gain_state next;
+    varying_gain_state fresh;
+    const varying_gain_state *from = s;  /* the state this sample starts from: *s, or the restart */
     varying_gain_real v = 0.0;
     varying_gain_status status = varying_gain_check_inputs(x, y_r);
 
@@ -648,7 +651,12 @@ varying_gain_status varying_gain_step(varying_gain_state *s, const varying_gain_
         varying_gain_real psi[VARYING_GAIN_N];
 
         varying_gain_rbf(x, psi);
-        varying_gain_step_kernel(s, x, y_r, psi, &v, &next);
+        if (s->refused_run >= VARYING_GAIN_RESTART_AFTER) {  /* [guard] restart_after: start again at this x */
+            fresh = *s;
+            varying_gain_start_kernel(x, y_r, psi, &fresh);
+            from = &fresh;
+        }
+        varying_gain_step_kernel(from, x, y_r, psi, &v, &next);
         status = varying_gain_check_u(v);
         if ((status == VARYING_GAIN_OK) && !varying_gain_state_is_finite(&next)) {
             status = VARYING_GAIN_ERR_NONFINITE;
@@ -657,7 +665,14 @@ varying_gain_status varying_gain_step(varying_gain_state *s, const varying_gain_
     status = varying_gain_finish(s, status, v, u);
     if ((status & VARYING_GAIN_ERR_MASK) == 0u) {  /* a good sample: advance; a refused one leaves *s alone */
         next.u_last = *u;
+        next.refused_run = 0u;
         *s = next;
+    }
+    else if (s->refused_run < VARYING_GAIN_RESTART_AFTER) {  /* the one field a refused sample writes */
+        s->refused_run++;
+    }
+    else {
+        /* the count stays at VARYING_GAIN_RESTART_AFTER: the next plausible sample restarts */
     }
     return status;
 }

@@ -51,8 +51,8 @@ static void write_actuator(arm_real u)
  * ARM_ERR_NONFINITE (overflow) or ARM_ERR_U_RANGE (|u| beyond [guard] u_abs_max); the
  * controller kept its state and gave the safe u, 0. Count and log it, and after
  * too many in a row bring the plant to a safe state (for example, disable the drive) and
- * start again with arm_init_at from a fresh measurement ([guard] restart_after makes arm_step
- * do that itself): see docs/faults.md of cfgen. */
+ * start again with arm_init_at from a fresh measurement (arm_step itself does after
+ * ARM_RESTART_AFTER refusals in a row: [guard] restart_after): see docs/faults.md of cfgen. */
 static void on_refused(arm_status status)
 {
     static unsigned long refused;  /* samples arm_step refused */

@@ -49,8 +49,8 @@ static void write_actuator(order1_real u)
  * ORDER1_ERR_NONFINITE (overflow) or ORDER1_ERR_U_RANGE (|u| beyond [guard] u_abs_max); the
  * controller kept its state and gave the safe u, 0. Count and log it, and after
  * too many in a row bring the plant to a safe state (for example, disable the drive) and
- * start again with order1_init_at from a fresh measurement ([guard] restart_after makes order1_step
- * do that itself): see docs/faults.md of cfgen. */
+ * start again with order1_init_at from a fresh measurement (order1_step itself does after
+ * ORDER1_RESTART_AFTER refusals in a row: [guard] restart_after): see docs/faults.md of cfgen. */
 static void on_refused(order1_status status)
 {
     static unsigned long refused;  /* samples order1_step refused */

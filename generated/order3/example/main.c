@@ -51,8 +51,8 @@ static void write_actuator(order3_real u)
  * ORDER3_ERR_NONFINITE (overflow) or ORDER3_ERR_U_RANGE (|u| beyond [guard] u_abs_max); the
  * controller kept its state and gave the safe u, 0. Count and log it, and after
  * too many in a row bring the plant to a safe state (for example, disable the drive) and
- * start again with order3_init_at from a fresh measurement ([guard] restart_after makes order3_step
- * do that itself): see docs/faults.md of cfgen. */
+ * start again with order3_init_at from a fresh measurement (order3_step itself does after
+ * ORDER3_RESTART_AFTER refusals in a row: [guard] restart_after): see docs/faults.md of cfgen. */
 static void on_refused(order3_status status)
 {
     static unsigned long refused;  /* samples order3_step refused */

@@ -53,8 +53,8 @@ static void write_actuator(order5_real u)
  * ORDER5_ERR_NONFINITE (overflow) or ORDER5_ERR_U_RANGE (|u| beyond [guard] u_abs_max); the
  * controller kept its state and gave the safe u, 0. Count and log it, and after
  * too many in a row bring the plant to a safe state (for example, disable the drive) and
- * start again with order5_init_at from a fresh measurement ([guard] restart_after makes order5_step
- * do that itself): see docs/faults.md of cfgen. */
+ * start again with order5_init_at from a fresh measurement (order5_step itself does after
+ * ORDER5_RESTART_AFTER refusals in a row: [guard] restart_after): see docs/faults.md of cfgen. */
 static void on_refused(order5_status status)
 {
     static unsigned long refused;  /* samples order5_step refused */

@@ -50,8 +50,8 @@ static void write_actuator(paper_real u)
  * PAPER_ERR_NONFINITE (overflow) or PAPER_ERR_U_RANGE (|u| beyond [guard] u_abs_max); the
  * controller kept its state and gave the safe u, 0. Count and log it, and after
  * too many in a row bring the plant to a safe state (for example, disable the drive) and
- * start again with paper_init_at from a fresh measurement ([guard] restart_after makes paper_step
- * do that itself): see docs/faults.md of cfgen. */
+ * start again with paper_init_at from a fresh measurement (paper_step itself does after
+ * PAPER_RESTART_AFTER refusals in a row: [guard] restart_after): see docs/faults.md of cfgen. */
 static void on_refused(paper_status status)
 {
     static unsigned long refused;  /* samples paper_step refused */

@@ -50,8 +50,8 @@ static void write_actuator(varying_gain_real u)
  * VARYING_GAIN_ERR_NONFINITE (overflow) or VARYING_GAIN_ERR_U_RANGE (|u| beyond [guard] u_abs_max); the
  * controller kept its state and gave the safe u, 0. Count and log it, and after
  * too many in a row bring the plant to a safe state (for example, disable the drive) and
- * start again with varying_gain_init_at from a fresh measurement ([guard] restart_after makes varying_gain_step
- * do that itself): see docs/faults.md of cfgen. */
+ * start again with varying_gain_init_at from a fresh measurement (varying_gain_step itself does after
+ * VARYING_GAIN_RESTART_AFTER refusals in a row: [guard] restart_after): see docs/faults.md of cfgen. */
 static void on_refused(varying_gain_status status)
 {
     static unsigned long refused;  /* samples varying_gain_step refused */
