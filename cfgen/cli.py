@@ -143,7 +143,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="closed-loop evaluations (default 1500): the budget that makes a run reproducible")
     t.add_argument("--seed", type=int, default=1, help="seed of the search (default 1)")
     t.add_argument("--starts", type=int, default=3, help="starts of the search (default 3)")
-    t.add_argument("--duration", type=float, default=20.0, help="closed-loop run, seconds (default 20)")
+    t.add_argument("--duration", type=float, default=None, metavar="T",
+                   help="closed-loop run, seconds (default: cfgen verify's window, as cfgen robust: 2 x the larger of "
+                        "y_r's period and the slowest settling time, at least 20 s; it says which)")
     t.add_argument("--u-weight", type=float, default=1e-3, metavar="W", help="weight of peak|u| (default 0.001)")
     t.add_argument("--keep-design", action="store_true", help="keep the spec's design options; tune numbers only")
     t.add_argument("--nominal", action="store_true", help="score the nominal plant only (default: every corner of "
@@ -320,6 +322,9 @@ def cmd_tune(args) -> int:
     from . import tune
 
     sp = specmod.load(args.spec)
+    if args.duration is None:  # cfgen robust's and cfgen verify's window
+        args.duration, why = tune.scoring_window(sp)
+        print(f"cfgen tune: each closed loop over {why}")
     runs = len(tune.tunescore.chosen(sp, not args.nominal))  # compiled loops per evaluation, at most
     work = budget.tune_work(sp, args.duration, args.evaluations * runs)
     with budget.within(work, args.max_work):

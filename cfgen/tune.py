@@ -577,13 +577,23 @@ def render(source: str, prob: Problem, out: Outcome, conf: Confirmation) -> str:
     return "\n".join(lines) + "\n\n" + tomli_w.dumps(tuned_dict(spec))
 
 
+def scoring_window(spec: Spec) -> tuple[float, str]:
+    """The default closed-loop duration of `cfgen tune` and why: `cfgen robust`'s (`campaign.run.duration_of`,
+    cfgen verify's window: 2 x the larger of y_r's period and the slowest settling time, at least 20 s), so a
+    slow reference is scored over whole periods, as the campaign that judges the tuned spec scores it."""
+    from .campaign.run import duration_of
+
+    return duration_of(spec)
+
+
 def tune_file(spec_path: Path, out_path: Path, u_max: float | None = None, seconds: float | None = None,
-              evaluations: int = 1500, seed: int = 1, starts: int = 3, duration: float = 20.0,
+              evaluations: int = 1500, seed: int = 1, starts: int = 3, duration: float | None = None,
               keep_design: bool = False, w_u: float = W_U, force: bool = False, jobs: int | None = None,
               log: Callable[[str], None] | None = None,
               robust: bool = True) -> tuple[Outcome, Confirmation, Problem]:
     """`cfgen tune`: search, confirm, write the tuned spec to out_path (atomically). Robust (the default):
-    scored on the corners of the spec's uncertainty, with a robust verdict (`robust_verdict`)."""
+    scored on the corners of the spec's uncertainty, with a robust verdict (`robust_verdict`). duration None:
+    `scoring_window`, cfgen robust's."""
     from . import spec as specmod
 
     if u_max is not None and not (math.isfinite(u_max) and u_max > 0):
@@ -597,6 +607,8 @@ def tune_file(spec_path: Path, out_path: Path, u_max: float | None = None, secon
         raise SpecError("--u-weight", f"must be >= 0, got {w_u:g}")
     check_out(out_path, force)
     sp = specmod.load(spec_path)
+    if duration is None:
+        duration, _ = scoring_window(sp)
     out, problems = search(sp, duration, u_max, evaluations, seconds, seed, starts, keep_design, w_u, jobs, log,
                            robust)
     conf = confirm_best(problems, out)

@@ -5,6 +5,7 @@ spec that loads, simulates, verifies and builds."""
 from __future__ import annotations
 
 import copy
+import math
 import inspect
 import re
 import tomllib
@@ -360,3 +361,21 @@ def test_a_tune_that_cannot_meet_the_verdict_exits_with_its_own_status(paper_dic
     assert "# Robust verdict: the tuned loop does NOT track" in (tmp_path / "a.toml").read_text()
     assert cli.main([*args, "--out", str(tmp_path / "b.toml"), "--nominal"]) == 0  # today's tune: no verdict
     assert "Robust verdict" not in (tmp_path / "b.toml").read_text()
+
+
+def test_tune_scores_over_cfgen_robusts_window_by_default(tmp_path, capsys):
+    """Without --duration a tune runs each closed loop over cfgen robust's window (cfgen verify's: the
+    compressor's y_r = 0.5 sin(0.1 t) over 2 periods, 125.7 s, not 20 s) and says so; --duration still wins."""
+    from cfgen.campaign.run import duration_of
+
+    src = ROOT / "examples" / "compressor.toml"
+    want, why = duration_of(specmod.load(src))
+    assert want == pytest.approx(4 * math.pi / 0.1, rel=2e-3) and tune.scoring_window(specmod.load(src)) == (want, why)
+    args = ["tune", str(src), "--evaluations", "2", "--starts", "1", "--keep-design", "--nominal", "--jobs", "1"]
+    assert cli.main([*args, "--out", str(tmp_path / "a.toml")]) == 0
+    printed = capsys.readouterr().out
+    assert f"cfgen tune: each closed loop over {why}" in printed and "period" in why
+    assert f"of a {want:g} s run" in printed
+    assert cli.main([*args, "--duration", "20", "--out", str(tmp_path / "b.toml")]) == 0
+    printed = capsys.readouterr().out
+    assert "each closed loop over" not in printed and "of a 20 s run" in printed
