@@ -58,6 +58,8 @@ def at_default_bound(sp: specmod.Spec) -> bool:
     return sp.design.network == "norm" and sp.control.theta_max == (specmod.THETA_MAX_NORM,) * sp.n
 
 
+# SEQUENTIAL: the builds run one at a time (only the compiled runs in the pool): two generate.build calls on
+# two threads at once failed in CasADi ("start::init: ... variables [p, p] are free")
 def build(folder: str, real: str, work: Path, theta_max: float | None = None) -> Path:
     """The closed loop of a shipped example; `theta_max`: in place of the default projection bound."""
     sp = shipped.spec_of(shipped.SHIPPED[folder])
@@ -96,8 +98,8 @@ def theta_sweep(bounds: list[float]) -> int:
     with tempfile.TemporaryDirectory(prefix="cfgen-theta-") as tmp, ThreadPoolExecutor(2) as pool:
         for i, bound in enumerate(bounds):
             (Path(tmp) / str(i)).mkdir()
-            exes = {f: pool.submit(build, f, "double", Path(tmp) / str(i), bound) for f in chosen}
-            runs = submit_faults(pool, {f: v.result() for f, v in exes.items()}, None)
+            exes = {f: build(f, "double", Path(tmp) / str(i), bound) for f in chosen}  # one at a time: SEQUENTIAL
+            runs = submit_faults(pool, exes, None)
             res = {k: v.result() for k, v in runs.items()}
             for f in chosen:
                 nom = res[f, "none"]
@@ -120,8 +122,7 @@ def main() -> int:
     steps = args.steps or (10_000 if args.quick else 1_000_000)
     with tempfile.TemporaryDirectory(prefix="cfgen-robust-") as tmp, ThreadPoolExecutor(2) as pool:
         work = Path(tmp)
-        exes = {(f, r): pool.submit(build, f, r, work) for f in EXAMPLES for r in ("double", "float")}
-        exes = {k: v.result() for k, v in exes.items()}
+        exes = {(f, r): build(f, r, work) for f in EXAMPLES for r in ("double", "float")}  # SEQUENTIAL
         runs = {(f, r, name): pool.submit(harness.run, exes[f, r], steps=steps, **kw)
                 for (f, r) in exes for name, kw in MODEL_ERROR.items()}
         fault_runs = submit_faults(pool, {f: exes[f, "double"] for f in EXAMPLES}, steps if args.quick else None)
