@@ -88,6 +88,24 @@ def test_family_member_survives_1e30_by_default(tmp_path, order):
     assert r.counts["err_input"] == 1 and r.refused == 1 and survived(r, nominal), r.values
 
 
+def test_a_latched_refusal_restarts_by_default(tmp_path):
+    """Issue #20, item 7: order3's +3 glitch on x1 drives its compensation signals to 1e62 and every later
+    sample is ERR_NONFINITE with restart_after = 0; the default restart_after (1 / min k in samples: 334)
+    restarts it from the measurement and it tracks again."""
+    sp = family.spec(3)
+    assert sp.guard.restart_after == specmod.derived_restart_after(sp.control.k, sp.codegen.dt) == 334
+    d = sp.to_dict()
+    d["name"], d["guard"]["restart_after"] = "order3latch", 0
+    steps, at = 40_000, 10_000
+    fault = {"fault": "add", "val": 3.0, "len": 1, "idx": 0, "at": at}
+    for s, restarts in ((sp, True), (specmod.from_dict(d), False)):
+        exe = harness.compile_loop(build(s, tmp_path), tmp_path)
+        nominal = harness.run(exe, steps=steps)
+        r = harness.run(exe, steps=steps, **fault)
+        assert r.counts["err_nonfinite"] > 0, r.values
+        assert survived(r, nominal) == restarts and (r.tail_refused == 0) == restarts, r.values
+
+
 def test_arm_survives_glitch_and_dropouts_with_the_default_projection(tmp_path):
     """Issue #20, item 7: the shipped arm (no theta_max) wound its estimates up to 1e87 after a one-sample
     glitch or a 100-sample dropout and latched ERR_NONFINITE; the default projection theta_max =
