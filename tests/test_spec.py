@@ -60,8 +60,9 @@ def test_defaults_are_the_dataclass_defaults(paper_dict):
         paper_dict.pop(key, None)
     s = specmod.from_dict(paper_dict)
     lo, hi = specmod.derived_x_limits(s.rbf, s.initial.x)
+    restart = specmod.derived_restart_after(s.control.k, s.codegen.dt)  # derived too: docs/limits.md
     assert (s.codegen, s.actuator, s.guard) == (specmod.Codegen(), specmod.Actuator(),
-                                                 specmod.Guard(x_min=lo, x_max=hi))
+                                                 specmod.Guard(x_min=lo, x_max=hi, restart_after=restart))
     assert s.plant.units is None and s.plant.input_unit is None
     del paper_dict["rbf"]["range"]
     assert specmod.from_dict(paper_dict).rbf.range == specmod.DEFAULT_RANGE
@@ -71,7 +72,8 @@ def test_to_dict_leaves_out_what_the_reader_treats_as_absent(paper_dict):
     del paper_dict["guard"]
     out = specmod.from_dict(paper_dict).to_dict()
     assert out["actuator"] == {} and "source" not in out
-    assert set(out["guard"]) == {"g_floor", "safe_u", "x_min", "x_max"}  # derived x limits, u_abs_max infinite
+    # derived x limits and restart_after, u_abs_max infinite
+    assert set(out["guard"]) == {"g_floor", "safe_u", "x_min", "x_max", "restart_after"}
     assert "max_operations" not in out["codegen"] and "units" not in out["plant"]
     assert out["reference"] == {"y_r": "sin(t)"} and "y_r" not in out
     paper_dict["actuator"] = {"u_max": 5}
