@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import copy
 import inspect
+import math
 import re
 import tomllib
 from concurrent.futures import ThreadPoolExecutor
@@ -53,7 +54,8 @@ def test_parametric_loop_agrees_with_a_generated_build(paper_dict, tmp_path):
     assert not np.array_equal(p, loop.layout.values(base))
     r = loop.run(p, 5.0, trajectory=True)
     ctrl = CController(build(other, tmp_path), tmp_path)
-    traj = simulate_sampled(other, 5.0, controller=ctrl, plant=ctrl.plant)  # the whole loop in C, one call
+    # the whole loop in C, one call; both started as a firmware starts (NAME_init_at)
+    traj = simulate_sampled(other, 5.0, controller=ctrl, plant=ctrl.plant, start="init_at")
     assert r.completed and not traj.diverged and r.samples == len(traj.t)
     assert np.max(np.abs(r.traj[:, :2] - traj.x)) < 1e-9
     assert np.max(np.abs(r.traj[:, 2] - traj.u)) < 1e-9 * max(1.0, np.max(np.abs(traj.u)))
@@ -74,7 +76,7 @@ def test_parametric_loop_agrees_with_the_reference_for_each_design(paper_dict, d
     loop = parametric.Loop(base, "euler")
     assert loop.state_layout.size == len(loop.s0) and f"compensation = \"{design[0]}\"" in loop.source
     r = loop.run(loop.layout.values(other), 0.5, trajectory=True)
-    traj = simulate_sampled(other, 0.5)
+    traj = simulate_sampled(other, 0.5, start="init_at")
     assert r.completed and not traj.diverged and r.samples == len(traj.t)
     assert np.max(np.abs(r.traj[:, :2] - traj.x)) < 1e-9
     assert np.max(np.abs(r.traj[:, 2] - traj.u)) < 1e-9 * max(1.0, np.max(np.abs(traj.u)))
@@ -363,3 +365,21 @@ def test_a_tune_that_cannot_meet_the_verdict_exits_with_its_own_status(paper_dic
     assert "# Robust verdict: the tuned loop does NOT track" in (tmp_path / "a.toml").read_text()
     assert cli.main([*args, "--out", str(tmp_path / "b.toml"), "--nominal"]) == 0  # today's tune: no verdict
     assert "Robust verdict" not in (tmp_path / "b.toml").read_text()
+
+
+def test_tune_scores_over_cfgen_robusts_window_by_default(tmp_path, capsys):
+    """Without --duration a tune runs each closed loop over cfgen robust's window (cfgen verify's: the
+    compressor's y_r = 0.5 sin(0.1 t) over 2 periods, 125.7 s, not 20 s) and says so; --duration still wins."""
+    from cfgen.campaign.run import duration_of
+
+    src = ROOT / "examples" / "compressor.toml"
+    want, why = duration_of(specmod.load(src))
+    assert want == pytest.approx(4 * math.pi / 0.1, rel=2e-3) and tune.scoring_window(specmod.load(src)) == (want, why)
+    args = ["tune", str(src), "--evaluations", "2", "--starts", "1", "--keep-design", "--nominal", "--jobs", "1"]
+    assert cli.main([*args, "--out", str(tmp_path / "a.toml")]) == 0
+    printed = capsys.readouterr().out
+    assert f"cfgen tune: each closed loop over {why}" in printed and "period" in why
+    assert f"of a {want:g} s run" in printed
+    assert cli.main([*args, "--duration", "20", "--out", str(tmp_path / "b.toml")]) == 0
+    printed = capsys.readouterr().out
+    assert "each closed loop over" not in printed and "of a 20 s run" in printed

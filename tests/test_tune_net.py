@@ -70,7 +70,8 @@ def test_weights_loop_agrees_with_a_generated_build(small, tmp_path):
     assert loop.state_layout.block("theta").cols == 7 and len(loop.s0) == loop.state_layout.size
     assert 'network =\n * "weights"' in loop.source
     assert not np.array_equal(loop.layout.values(other), loop.layout.values(base))
-    _agree(loop, other, simulate_sampled(other, 0.5, controller=CController(build(other, tmp_path), tmp_path)))
+    c = CController(build(other, tmp_path), tmp_path)
+    _agree(loop, other, simulate_sampled(other, 0.5, controller=c, start="init_at"))
 
 
 def test_the_tune_loop_is_the_product_s_step_with_the_projection(small, tmp_path):
@@ -81,12 +82,12 @@ def test_the_tune_loop_is_the_product_s_step_with_the_projection(small, tmp_path
     d["control"]["theta_max"] = 0.05
     sp = specmod.from_dict(d)
     loop = parametric.Loop(sp, "euler")
-    traj = simulate_sampled(sp, 1.0, controller=CController(build(sp, tmp_path), tmp_path))
+    traj = simulate_sampled(sp, 1.0, controller=CController(build(sp, tmp_path), tmp_path), start="init_at")
     th = traj.state[:, loop.state_layout.slice("theta")].reshape(len(traj.t), sp.n, -1)
     assert np.max(np.linalg.norm(th, axis=2)) >= 0.05 * (1 - 1e-12)  # the projection acts within this run
     _agree(loop, sp, traj, 1.0)
-    _agree(loop, sp, simulate_sampled(sp, 1.0), 1.0)
-    long_run, ref = loop.run(loop.layout.values(sp), 2.0), simulate_sampled(sp, 2.0)
+    _agree(loop, sp, simulate_sampled(sp, 1.0, start="init_at"), 1.0)
+    long_run, ref = loop.run(loop.layout.values(sp), 2.0), simulate_sampled(sp, 2.0, start="init_at")
     assert ref.diverged and long_run.what == "diverged" and abs(long_run.samples - len(ref.t)) <= 1
 
 
@@ -99,7 +100,7 @@ def test_per_coordinate_loop_agrees_with_the_reference(small, network):
     loop = parametric.Loop(base, "euler")
     lay = loop.layout
     assert lay.index("rbf.width") == [lay.size - 6, lay.size - 5] and len(lay.range_pairs()) == 2
-    _agree(loop, other, simulate_sampled(other, 0.5))
+    _agree(loop, other, simulate_sampled(other, 0.5, start="init_at"))
     # the layout writes the spec's structure back: per-coordinate lists, the same spec
     rbf = lay.spec_dict(other, lay.values(other))["rbf"]
     assert rbf["width"] == [2.5, 3.5] and rbf["range"] == [[-1.5, 2.5], [-4.0, 2.0]]

@@ -94,13 +94,15 @@ def build(ctrl: Controller, prefix: str, real: str, dt: float, integrator: str) 
     return Kernels(output, derivative, step, gains, plant, reference, start, lay, rbf.helper(ctrl, prefix, real))
 
 
-def start_function(ctrl: Controller) -> ca.Function:
+def start_function(ctrl: Controller, params: ca.SX | None = None) -> ca.Function:
     """(x, y_r or r, psi) -> the state of NAME_init_at (docs/designs.md, "A consistent start"), from the
     controller's own signals: for i = 1..n in order, filter i at its input (z_{i,1} = v_i, z_{i,2} = 0),
     the compensation signal i set to the error S_i it leaves (so that S_i = 0: S_i is x_i - x_i^c minus
     it), then alpha_i there, the input of filter i + 1. alpha_i reads rows 1..i only, except the paper's
     dphi_i, which reads phi_{i+1} = x_{i+1} - alpha_i: alpha_i is affine in it (slope B), solved as
-    alpha_i = (A + B x_{i+1}) / (1 + B). Every other entry (theta, phi_{n+1}) starts as NAME_init's."""
+    alpha_i = (A + B x_{i+1}) / (1 + B). Every other entry (theta, phi_{n+1}) starts as NAME_init's.
+    params: the symbols of a controller built with its parameters as SX (cfgen.tune.parametric), then the
+    first input, (p, x, y_r, psi) -> state."""
     lean = ctrl.lean
     if lean is None:
         raise ValueError("start_function needs a controller with lean functions (controller.build)")
@@ -134,8 +136,9 @@ def start_function(ctrl: Controller) -> ca.Function:
             alpha = (at0 + slope * x[i + 1]) / (1.0 + slope)
         else:
             alpha = signals(st)[4][i]
-    return ca.Function("start", [x, r, psi], [ca.densify(ca.vertcat(*st))], ["x", "y_r", "psi"], ["state"],
-                       {"cse": True})
+    first, first_names = ([], []) if params is None else ([params], ["p"])
+    return ca.Function("start", [*first, x, r, psi], [ca.densify(ca.vertcat(*st))], [*first_names, "x", "y_r", "psi"],
+                       ["state"], {"cse": True})
 
 
 # the outputs of Controller.signals by name: (signal name, what and equation) of entry i (1-based)

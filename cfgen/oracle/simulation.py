@@ -151,9 +151,12 @@ def _python_loop(controller, ref, plant, x, s, t, rows, dt: float, substeps: int
 
 
 def simulate_sampled(spec: Spec, duration: float, controller=None, plant=None, dt: float | None = None,
-                     substeps: int = 10) -> Trajectory:
+                     substeps: int = 10, start: str = "initial") -> Trajectory:
     """Sampled-data closed loop: the controller steps once per sample, u held over the sample,
-    the plant integrated by classic RK4 with `substeps` sub-steps per sample.
+    the plant integrated by classic RK4 with `substeps` sub-steps per sample. The controller starts at
+    the spec's [initial] state (start = "initial", NAME_init), or as a firmware starts it (start =
+    "init_at": NAME_init_at from x(0) and the reference input at t = 0; the loops of cfgen tune and
+    cfgen robust start so).
 
     If any value becomes non-finite, |x| > X_LIMIT or a controller state > STATE_LIMIT, the
     run stops: the arrays end at the first sample k where x_k, state_k or u_k failed that check
@@ -177,6 +180,10 @@ def simulate_sampled(spec: Spec, duration: float, controller=None, plant=None, d
     U, YR = np.full(K + 1, np.nan), np.full(K + 1, np.nan)
     STATUS = np.zeros(K + 1, dtype=np.int64)
     x, s = ref.initial_x(), ref.initial_state()
+    if start == "init_at":
+        s = ref.init_at(x, ref.reference_input(0.0))
+    elif start != "initial":
+        raise ValueError(f"start is 'initial' or 'init_at', not {start!r}")
     diverged, msg = False, ""
     fast = getattr(controller, "sampled_loop", None)
     if fast is not None and plant is not None and plant == getattr(controller, "plant", None):

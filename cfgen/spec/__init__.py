@@ -32,6 +32,7 @@ from cfgen.spec.schema import (
     Plant,
     Rbf,
     Spec,
+    derived_restart_after,
     derived_x_limits,
     from_dict,
     keys,
@@ -41,4 +42,4 @@ from cfgen.spec.schema import (
 __all__ = ["COMPENSATIONS", "NETWORKS", "REFERENCES", "DEFAULT_RANGE", "INTEGRATOR_COST", "INTEGRATORS",
            "MAX_NODES", "MAX_OPERATIONS", "MAX_ORDER", "RANGES", "REALS", "SAFE_U", "THETA_MAX_NORM",
            "THETA_MAX_WEIGHTS", "Actuator", "Codegen", "Compensation", "Control", "Design", "Filter", "Guard",
-           "Initial", "Plant", "Rbf", "Spec", "derived_x_limits", "from_dict", "keys", "load"]
+           "Initial", "Plant", "Rbf", "Spec", "derived_restart_after", "derived_x_limits", "from_dict", "keys", "load"]

@@ -43,7 +43,7 @@ import casadi as ca
 import numpy as np
 
 from cfgen.campaign import loop as campaign_loop
-from cfgen.codegen import cprint, discretize
+from cfgen.codegen import cprint, discretize, kernels
 from cfgen.core import toolchain
 from cfgen.core.errors import SpecError
 from cfgen.core.templating import environment
@@ -225,6 +225,10 @@ class Loop:
         s, x, r = ctrl.state, ctrl.x, ctrl.y_r
         step = discretize.step_function(ctrl, dt, integrator, params=p)  # the product's step (its projection too)
         output = ca.Function("output", [p, s, x, r], [step(p, s, x, r)[0]], {"cse": True})
+        # NAME_init_at's start (the product's start_function), its RBF features computed from x
+        first, lean = kernels.start_function(ctrl, params=p), ctrl.lean
+        assert lean is not None  # start_function needs it (controller.build makes it)
+        start = ca.Function("start", [p, x, r], [first(p, x, r, lean.features(x))], {"cse": True})
         r0 = ctrl.reference_input(0.0)  # y_r(0), or (y_r(0), y_r'(0)) with reference = exact
         m = ctrl.layout.offset("theta")  # the loop over w = [x; z; phi or xi], u = alpha_n, theta frozen (as check)
         rates = ca.vertcat(ctrl.plant(x, ctrl.output(s, x, r0)), ctrl.derivative(s, x, r0)[:m])
@@ -235,10 +239,10 @@ class Loop:
         ini = spec.initial
         self.x0 = np.array(ini.x, dtype=float)
         self.s0 = np.array(ctrl.layout.initial(spec), dtype=float)
-        self.source = self._source(spec, ctrl, numeric, step, output)
+        self.source = self._source(spec, ctrl, numeric, step, output, start)
         self._run = self._load()
 
-    def _source(self, spec: Spec, ctrl, numeric, step, output) -> str:
+    def _source(self, spec: Spec, ctrl, numeric, step, output, start) -> str:
         n, real = spec.n, "double"
         rd = [lambda k: f"p[{k}]", lambda k: f"s[{k}]", lambda k: f"x[{k}]", lambda k: f"r[{k}]"]
         names = ("p", "s", "x", "r")
@@ -262,6 +266,9 @@ class Loop:
             u_abs_max=lit(gd.u_abs_max), u_min=lit(act.u_min), u_max=lit(act.u_max),
             step=kern(step, "step_kernel", f"{sig}, double *u, double *next", [lambda k: "*u", lambda k: f"next[{k}]"]),
             output=kern(output, "output_kernel", f"{sig}, double *u", [lambda k: "*u"]),
+            start=kern(start, "start_kernel", "const double *p, const double *x, const double *r, double *s",
+                       [lambda k: f"s[{k}]"], [lambda k: f"p[{k}]", lambda k: f"x[{k}]", lambda k: f"r[{k}]"],
+                       ("p", "x", "r")),
             gains=kern(gains, "gains_kernel", "const double *x, double *g", [lambda k: f"g[{k}]"],
                        [lambda k: f"x[{k}]"], ("x",)),
             plant=kern(plant, "plant_kernel", "const double *x, double u, double t, const double *q, double fscale, "
