@@ -28,7 +28,7 @@ import json, resource, sys, time
 from pathlib import Path
 from cfgen import generate, spec as S
 from cfgen.core import output
-from cfgen.spec import family
+from cfgen import family
 n, nodes, integ, out = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3], Path(sys.argv[4])
 d = family.spec(n).to_dict()
 d["rbf"]["nodes"] = nodes

@@ -3,7 +3,7 @@
 Classical backstepping has no command filters: alpha_i needs the time derivative of
 alpha_{i-1}, written out analytically along the closed-loop dynamics, so each step
 differentiates everything before it. Here it is built symbolically with CasADi for the family
-plants of `cfgen build --order n` (cfgen/spec/family.py: g_i = 1, f_1 = 2 x1^2, f_i = x_{i-1} + cos(x_i),
+plants of `cfgen build --order n` (cfgen/family/rule.py: g_i = 1, f_1 = 2 x1^2, f_i = x_{i-1} + cos(x_i),
 y_r = sin(t)), with the same gains k_i, eps_i, h_i, sigma_i and the same RBF network (the same
 `controller.rbf_energy` block, the same centers and width) as cfgen's controller:
 
@@ -46,9 +46,9 @@ import casadi as ca
 import numpy as np
 
 from benchmarks import figure
+from cfgen import family
 from cfgen.codegen import cprint
 from cfgen.design import controller, designs, model
-from cfgen.spec import family
 
 ORDERS = tuple(range(1, 9))
 QUICK_ORDERS = (1, 2, 3, 4)

@@ -20,10 +20,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from cfgen import generate
+from cfgen import family, generate
 from cfgen.app import shipped
 from cfgen.campaign import run
-from cfgen.spec import family
 from cfgen.spec.folder import load_spec
 
 

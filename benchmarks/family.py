@@ -1,4 +1,4 @@
-"""The `cfgen build --order N` family (cfgen/spec/family.py) measured: writes benchmarks/results/family.md.
+"""The `cfgen build --order N` family (cfgen/family/rule.py) measured: writes benchmarks/results/family.md.
 
 For N = 1..10: the member's generated C (double) in the compiled closed loop (cfgen.verify.harness: C
 step, C plant by RK4, u held), 20 s at the member's dt: bounded or not, peak and RMS
@@ -20,8 +20,8 @@ from pathlib import Path
 import numpy as np
 from scipy.linalg import expm
 
-from cfgen import generate
-from cfgen.spec import family, from_dict
+from cfgen import family, generate
+from cfgen.spec import from_dict
 from cfgen.verify import check, harness
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -90,7 +90,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--max-order", type=int, default=10)
     args = ap.parse_args()
-    lines = ["# The --order N family", "", "Written by `.venv/bin/python benchmarks/family.py` (cfgen/spec/family.py "
+    lines = ["# The --order N family", "", "Written by `.venv/bin/python benchmarks/family.py` (cfgen/family/rule.py "
              "has the plant and the design rule). Compiled C closed loop, 20 s; errors on [10, 20] s (- where the run "
              "was not bounded or had refused samples); *bounded*: yes, no (left the bounds), or refused (kept "
              "within them by refused samples and the safe u: not bounded); tracks: bounded, no refused sample "

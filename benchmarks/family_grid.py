@@ -1,4 +1,4 @@
-"""The grid behind the family's first design rule (cfgen/spec/family.py DESIGN, N <= 6): writes
+"""The grid behind the family's first design rule (cfgen/family/rule.py DESIGN, N <= 6): writes
 benchmarks/results/family_grid.md.
 
 Each cell is the member's spec on that rule at every N (the high-order rule of N >= 7 is not
@@ -19,8 +19,8 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
-from cfgen import generate
-from cfgen.spec import family, from_dict
+from cfgen import family, generate
+from cfgen.spec import from_dict
 from cfgen.verify import harness
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -60,7 +60,7 @@ def main() -> None:
     with ThreadPoolExecutor(2) as pool:  # each cell is a compile and a C run: two at a time
         cells = {n: list(pool.map(lambda c, n=n: cell(n, *c), combos)) for n in orders}
     lines = ["# The family's design grid", "", "Written by `.venv/bin/python benchmarks/family_grid.py` "
-             "(the grid behind the design rule in cfgen/spec/family.py). Each cell: the family member with k, beta, "
+             "(the grid behind the design rule in cfgen/family/rule.py). Each cell: the family member with k, beta, "
              "gamma and the actuator clamp replaced, compiled C closed loop for 20 s; peak |y - sin(t)| on "
              "[10, 20] s, or diverged (stopped, or a refused sample). The rule: k = 3, beta = 200, gamma = 2, "
              "|u| <= 6.", "",

@@ -27,8 +27,9 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import family_robust as fr  # noqa: E402
 
+from cfgen import family  # noqa: E402
 from cfgen.campaign import loop, run, worker  # noqa: E402
-from cfgen.spec import family, from_dict  # noqa: E402
+from cfgen.spec import from_dict  # noqa: E402
 from cfgen.spec.uncertainty import Scenario  # noqa: E402
 
 OUT = ROOT / "benchmarks" / "results" / "family_noise.md"

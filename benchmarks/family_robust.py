@@ -29,11 +29,14 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from cfgen import generate
+from cfgen import (
+    family,  # noqa: E402
+    generate,
+)
 from cfgen.campaign import loop, run, worker  # noqa: E402
 from cfgen.core import status as codes  # noqa: E402
-from cfgen.design import designs
-from cfgen.spec import Spec, family, from_dict  # noqa: E402
+from cfgen.oracle import twins  # noqa: E402
+from cfgen.spec import Spec, from_dict  # noqa: E402
 from cfgen.spec.uncertainty import Scenario  # noqa: E402
 
 OUT = ROOT / "benchmarks" / "results"
@@ -86,7 +89,7 @@ def init_at_cell(sp: Spec, folder: Path) -> str:
     c = CController(folder, workdir=folder.parent)
     if not hasattr(c, "init_at"):
         return "-"
-    ref = designs.reference(sp)
+    ref = twins.of(sp)
     t = np.arange(int(round(20.0 / sp.codegen.dt)) + 1) * sp.codegen.dt
     r = np.array([ref.reference_input(tk) for tk in t]).reshape(len(t), -1)
     x0 = list(family.start(sp.n)[0])

@@ -45,6 +45,7 @@ from cfgen.codegen import discretize
 from cfgen.core import toolchain
 from cfgen.core.numbers import relative_error
 from cfgen.design import designs
+from cfgen.oracle import twins  # noqa: E402
 from cfgen.oracle.reference import REFUSED
 from cfgen.oracle.simulation import simulate_sampled
 from cfgen.spec import Spec
@@ -103,7 +104,7 @@ def record_inputs(spec: Spec, steps: int) -> np.ndarray:
     m = min(m, steps)
     if m < 4:
         raise SystemExit(f"{spec.name}: the closed loop gives only {m} good samples to replay")
-    ref = designs.reference(spec)  # the step's reference input: y_r, or (y_r, y_r') with reference = exact
+    ref = twins.of(spec)  # the step's reference input: y_r, or (y_r, y_r') with reference = exact
     r = np.array([np.atleast_1d(np.asarray(ref.reference_input(t), dtype=float)) for t in tr.t[:m]])
     return np.column_stack([tr.x[:m], r]).astype(np.float64)
 
@@ -186,7 +187,7 @@ def casadi_driver(spec: Spec, workdir: Path) -> tuple[Path, str]:
     gen.add(f)
     gen.generate(str(workdir) + "/")
     nw = f.size1_in(0)
-    s0 = ", ".join(repr(float(v)) for v in designs.reference(spec).initial_state())
+    s0 = ", ".join(repr(float(v)) for v in twins.of(spec).initial_state())
     body = (f"#include <string.h>\n"
             f"static const casadi_real bench_s0[{nw}] = {{ {s0} }};\n"
             f"static casadi_real bench_s[{nw}], bench_next[{nw}], bench_w[{f.sz_w() + 1}];\n"
@@ -333,7 +334,7 @@ def handwritten_firmware_folder(workdir: Path) -> Path:
 def reference_ns(spec: Spec, replay: Replay, steps: int, repeats: int = 3) -> float:
     """Median ns per `Reference.step` over the replayed inputs."""
     rows = np.fromfile(replay.path).reshape(replay.rows, spec.n + 1)[:steps]
-    ref = designs.reference(spec)
+    ref = twins.of(spec)
     per = []
     for _ in range(repeats):
         ref.reset()

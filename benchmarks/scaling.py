@@ -1,7 +1,7 @@
 """Scaling of cfgen with the order n and the RBF node count N, and the speed of `cfgen build`.
 
 For each n = 1..10 and N in 10..200: the family plant of `cfgen build --order n`
-(cfgen.spec.family.member) with [rbf] nodes = N, and for it
+(cfgen.family.member) with [rbf] nodes = N, and for it
   - the generation time: `generate.generate` in this process, median of a few runs (after one
     warm-up build, so imports and template compilation are not counted);
   - the operation count: cfgen's budget estimate (`limits.operations_estimate`, n*N*(n+1)/2 RBF
@@ -44,11 +44,10 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from benchmarks import figure
-from cfgen import generate
+from cfgen import family, generate
 from cfgen import spec as specmod
 from cfgen.core import output, toolchain
 from cfgen.core.errors import SpecError
-from cfgen.spec import family
 from cfgen.spec.limits import operations_estimate
 
 ORDERS = tuple(range(1, 11))
@@ -238,7 +237,7 @@ def main(argv: list[str] | None = None) -> int:
     lines = ["# Scaling with the order n and the RBF node count N", "",
              f"Made by `.venv/bin/python benchmarks/scaling.py{' --quick' if args.quick else ''}` "
              f"({machine}; {toolchain.version(cc)}). Family plants of `cfgen build --order n` "
-             "(cfgen/spec/family.py) with `[rbf] nodes = N`, euler, double, dt = 1 ms. *budget estimate*: "
+             "(cfgen/family/rule.py) with `[rbf] nodes = N`, euler, double, dt = 1 ms. *budget estimate*: "
              "`limits.operations_estimate` (the generation budget refuses above "
              f"{specmod.MAX_OPERATIONS:,}); *step operations*: arithmetic operations of NAME_step's kernel as "
              f"printed; *generate*: `generate.generate` in process, median of {reps} after a warm-up; "

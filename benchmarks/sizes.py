@@ -15,9 +15,8 @@ import sys
 import tempfile
 from pathlib import Path
 
-from cfgen import generate, targets
+from cfgen import family, generate, targets
 from cfgen import spec as specmod
-from cfgen.spec import family
 from cfgen.targets import sizes, trace
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -9,7 +9,7 @@
 2. `cfgen tune --nominal` (the nominal tune, as the table was measured; 1500 evaluations, 3 starts, seed 1,
    the design options searched) on
    examples/paper.toml with --u-max 15, the same with --keep-design (the paper's design, numbers
-   only), and on the order-3 and order-4 members of `cfgen build --order N` (cfgen/spec/family.py) with
+   only), and on the order-3 and order-4 members of `cfgen build --order N` (cfgen/family/rule.py) with
    --u-max 100 (their specs written to benchmarks/results/tuned/inputs/), and on the other shipped
    examples within their own actuator limits (compressor: a 200 s run); the tuned specs go to
    benchmarks/results/tuned/.
@@ -38,10 +38,10 @@ import tomli_w
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from cfgen import family
 from cfgen import spec as specmod  # noqa: E402
 from cfgen.core.errors import SpecError  # noqa: E402
 from cfgen.oracle.simulation import simulate_sampled  # noqa: E402
-from cfgen.spec import family
 from cfgen.tune import parametric  # noqa: E402
 from cfgen.tune import search as tune
 
@@ -72,7 +72,7 @@ def order_input(n: int) -> Path:
     """The spec of `cfgen build --order n`, written to benchmarks/results/tuned/inputs/ (relative to ROOT)."""
     path = Path(f"benchmarks/results/tuned/inputs/order{n}.toml")
     (ROOT / path).parent.mkdir(parents=True, exist_ok=True)
-    (ROOT / path).write_text(f"# cfgen.spec.family.member({n}), the spec of `cfgen build --order {n}`\n"
+    (ROOT / path).write_text(f"# cfgen.family.member({n}), the spec of `cfgen build --order {n}`\n"
                              + tomli_w.dumps(family.member(n)))
     return path
 
@@ -106,7 +106,7 @@ def timing() -> None:
             res, wall, cpu, load0, load1 = _timed(["tune", str(path), "--out", f"{tmp}/t.toml", "--u-max", f"{u:g}"])
         if res.returncode != 0:
             raise SystemExit(f"cfgen tune {path} failed:\n{res.stderr}")
-        head = res.stdout.splitlines()[0]
+        head = next(ln for ln in res.stdout.splitlines() if " evaluations, " in ln)  # after the window line
         stopped = head[head.index("(") + 1:head.rindex(")")]
         lines.append(f"| {label} | {wall:.0f} s | {cpu:.0f} s | {stopped} | {load0:.1f}, {load1:.1f} |")
         print(lines[-1], flush=True)
@@ -147,7 +147,7 @@ def robust_timing() -> None:
                                                    "--u-max", "15", *extra])
         if res.returncode not in (0, 3):
             raise SystemExit(f"cfgen tune failed:\n{res.stderr}")
-        head = res.stdout.splitlines()[0]
+        head = next(ln for ln in res.stdout.splitlines() if " evaluations, " in ln)  # after the window line
         loops = head.split(" evaluations, ")[1].split(" closed loops")[0]
         said = [ln.strip() for ln in res.stdout.splitlines() if "Robust verdict" in ln]
         verdict = said[0].split(": ", 1)[-1].split(" (")[0] if said else "none (a nominal tune)"

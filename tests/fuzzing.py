@@ -38,7 +38,7 @@ from cfgen import generate
 from cfgen import spec as specmod
 from cfgen.core import output, toolchain
 from cfgen.core.errors import SpecError
-from cfgen.design import designs
+from cfgen.oracle import twins
 from cfgen.spec import expr, limits
 from cfgen.verify import check
 
@@ -389,7 +389,7 @@ class Fuzzer:
             check.build_warning(sp, gen.controller)  # as `cfgen build`: the controller built once
             if sp.design.reference == "exact":  # the reference's y_r' (expr.derivative), at one time
                 with np.errstate(all="ignore"):
-                    designs.reference(sp).reference_input(0.5)
+                    twins.of(sp).reference_input(0.5)
         except SpecError as exc:
             if "\n" in str(exc) or "\r" in str(exc) or not exc.where.startswith("fuzz.toml"):
                 self.counts[kind, "escapes"] += 1

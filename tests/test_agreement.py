@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from conftest import ROOT, build
 
-from cfgen.design import designs
+from cfgen import family
+from cfgen.oracle import twins
 from cfgen.oracle.reference import Reference
 from cfgen.oracle.simulation import simulate_continuous, simulate_sampled
-from cfgen.spec import family
 from cfgen.verify import verify
 from cfgen.verify.binding import CController
 
@@ -38,7 +38,7 @@ def controllers(tmp_path_factory):
 @pytest.mark.parametrize("name", POINTWISE)
 def test_pointwise_double(controllers, name):
     c = controllers[name]
-    err = verify.pointwise(c, designs.reference(c.spec), count=1000, seed=1)
+    err = verify.pointwise(c, twins.of(c.spec), count=1000, seed=1)
     assert max(err.values()) < 1e-12, err
 
 

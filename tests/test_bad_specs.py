@@ -405,7 +405,7 @@ def test_bad_spec_is_refused_in_one_line_naming_the_key(case, paper_dict, tmp_pa
 
 def test_a_build_beyond_the_budget_is_refused_naming_the_keys(tmp_path, capsys):
     """Order 32 with 1,000 nodes and rk4 (the audit's 243 s, 742 MB build) is refused at once."""
-    from cfgen.spec import family
+    from cfgen import family
 
     d = family.spec(32).to_dict()
     d["rbf"]["nodes"] = 1000

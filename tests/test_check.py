@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 from conftest import ROOT
 
+from cfgen import family
 from cfgen import spec as specmod
-from cfgen.spec import family, overrides
+from cfgen.spec import overrides
 from cfgen.verify import check
 
 

@@ -42,7 +42,7 @@ def test_verify_fails_on_a_wrong_controller(tmp_path):
     out = tmp_path / "p"
     assert cfgen("build", "--order", 2, "--out", out).returncode == 0
     c = (out / "order2.c").read_text()
-    from cfgen.spec import family
+    from cfgen import family
 
     first = f"w0 = {-float(family.design(2)['control']['k'])!r};"  # -k, the first constant of the output kernel
     assert first in c
@@ -105,7 +105,7 @@ def test_bad_spec_file_writes_nothing(tmp_path):
 
 
 def test_build_order_warns_for_a_member_that_does_not_track(tmp_path):
-    """cfgen/spec/family.py's caveat: N = 9 diverges in the documented loop; N = 3 is quiet about it."""
+    """cfgen/family/rule.py's caveat: N = 9 diverges in the documented loop; N = 3 is quiet about it."""
     bad = cfgen("build", "--order", 9, "--out", tmp_path / "o9")
     good = cfgen("build", "--order", 3, "--out", tmp_path / "o3")
     assert bad.returncode == 0 and good.returncode == 0, (bad.stderr, good.stderr)
@@ -182,8 +182,9 @@ def test_order_1_exact_reference_without_compensation_builds_and_checks(tmp_path
     alone, 1-by-1, which CasADi slices as s[:0] into a 1-by-0 row: build and check crashed."""
     from test_bad_specs import to_toml
 
+    from cfgen import family
     from cfgen.app import cli
-    from cfgen.spec import family, overrides
+    from cfgen.spec import overrides
 
     sp = overrides.apply(family.spec(1), ["codegen.integrator=zoh-euler design.compensation=none "
                                           "design.reference=exact"])

@@ -9,10 +9,9 @@ import subprocess
 import pytest
 from conftest import ROOT, STRICT, STRICT_FLOAT, build, cc, compile_c
 
-from cfgen import generate, targets
+from cfgen import family, generate, targets
 from cfgen import spec as specmod
 from cfgen.app import shipped
-from cfgen.spec import family
 
 FOLDERS = sorted(shipped.SHIPPED)
 

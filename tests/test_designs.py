@@ -14,6 +14,7 @@ from cfgen import generate
 from cfgen import spec as specmod
 from cfgen.core.errors import SpecError
 from cfgen.design import controller, designs
+from cfgen.oracle import twins
 from cfgen.oracle.reference import Reference
 from cfgen.verify import verify
 from cfgen.verify.binding import CController
@@ -35,9 +36,11 @@ class ToyReference(Reference):
 @pytest.fixture
 def toy():
     v = designs.register(designs.Variant("toy", controller.Design(compensation_rate=toy_compensation_rate),
-                                         reference=ToyReference, doc="tests/test_designs.py"))
+                                         doc="tests/test_designs.py"))
+    twins.register("toy", ToyReference)  # its twin in the oracle, registered apart
     yield v
     designs.unregister("toy")
+    twins.unregister("toy")
 
 
 def _toy_spec(paper_dict, name="toy"):
@@ -81,4 +84,4 @@ def test_toy_design_generates_compiles_and_verifies(toy, paper_dict, tmp_path):
     diff = max(np.max(np.abs(c.derivative(s, x, y) - paper.derivative(s, x, y))[lay.slice("phi")])
                for s, x, y in zip(states, xs, yrs, strict=True))
     assert diff > 1e-3
-    assert verify.pointwise(c, designs.reference(sp), 20)["derivative"] < 1e-12
+    assert verify.pointwise(c, twins.of(sp), 20)["derivative"] < 1e-12

@@ -16,7 +16,9 @@ from cfgen import spec as specmod
 from cfgen.core.errors import SpecError
 from cfgen.core.numbers import relative_error
 from cfgen.design import designs
+from cfgen.oracle import twins
 from cfgen.oracle.simulation import simulate_sampled
+from cfgen.plan import plan
 from cfgen.spec import expr, overrides
 from cfgen.verify import harness, verify
 from cfgen.verify.binding import CController
@@ -53,8 +55,8 @@ def _points(spec: specmod.Spec, count: int, run=None):
 
 def _agree(folder, tmp_path, duration: float) -> None:
     c = CController(folder, workdir=tmp_path)
-    ref = designs.reference(c.spec)
-    assert c.nw == ref.size == designs.layout(c.spec).size
+    ref = twins.of(c.spec)
+    assert c.nw == ref.size == plan.layout_of(c.spec).size
     run = simulate_sampled(c.spec, verify.DOMAIN_RUN)  # the points' domain, and the closed loop's start
     for s, x, r in _points(c.spec, 12, run):
         assert relative_error(c.output(s, x, r), ref.output(s, x, r), per="value") < 1e-12
@@ -100,16 +102,16 @@ def test_design_options_can_be_set(paper_spec):
 
 
 def test_layouts(paper_dict):
-    lay = designs.layout(_with(paper_dict, "standard", "exact"))
+    lay = plan.layout_of(_with(paper_dict, "standard", "exact"))
     assert [b.name for b in lay.blocks] == ["z", "xi", "theta"] and lay.size == 2 + 2 + 2
     assert lay.labels()[:2] == ["z_{2,1}", "z_{2,2}"]  # row 0 of z is filter 2
-    assert [b.name for b in designs.layout(_with(paper_dict, "none", "filter")).blocks] == ["z", "theta"]
+    assert [b.name for b in plan.layout_of(_with(paper_dict, "none", "filter")).blocks] == ["z", "theta"]
     d = copy.deepcopy(paper_dict)
     d["plant"] = {"order": 1, "states": ["x1"], "g": ["1"], "f": ["x1"]}
     d["control"] = {"k": 5, "eps": 1, "sigma": 0.1, "h": 20}
     d["initial"] = {"x": [0]}
     one = _with(d, "none", "exact")
-    assert [b.name for b in designs.layout(one).blocks] == ["theta"]  # no z at all for n = 1
+    assert [b.name for b in plan.layout_of(one).blocks] == ["theta"]  # no z at all for n = 1
 
 
 def test_order1_exact_none_builds_and_agrees(paper_dict, tmp_path):
@@ -178,7 +180,7 @@ def test_standard_absorbs_saturation_where_paper_winds_up(paper_dict, tmp_path):
 
 def test_saturation_term_is_u_minus_u0(paper_dict):
     sp = _with(paper_dict, "standard", "filter", actuator={"u_min": -1.0, "u_max": 1.0})
-    ref = designs.reference(sp)
+    ref = twins.of(sp)
     lay = ref.layout
     s = np.zeros(lay.size)
     s[lay.slice("xi")] = [0.1, 0.2]
@@ -210,7 +212,7 @@ def test_derivative_against_central_differences(text):
 
 def test_exact_reference_derivative_matches_casadi(paper_dict):
     sp = _with(paper_dict, "paper", "exact", reference={"y_r": "0.5*sin(t) + 0.2*cos(2*t)^2 + exp(-t)"})
-    ctrl, ref = designs.build_controller(sp), designs.reference(sp)
+    ctrl, ref = designs.build_controller(sp), twins.of(sp)
     for t in (0.0, 0.7, 3.1, 11.0):
         cas = np.array(ctrl.reference_input(t)).ravel()
         assert relative_error(cas, ref.reference_input(t), per="value") < 1e-14

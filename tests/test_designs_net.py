@@ -10,11 +10,12 @@ import numpy as np
 import pytest
 from conftest import ROOT, STRICT_FLOAT, build, compile_c
 
+from cfgen import family
 from cfgen import spec as specmod
 from cfgen.core.errors import SpecError
-from cfgen.design import designs
+from cfgen.oracle import twins
 from cfgen.oracle.simulation import simulate_sampled
-from cfgen.spec import family
+from cfgen.plan import plan
 from cfgen.verify import harness, verify
 from cfgen.verify.binding import CController
 
@@ -67,7 +68,7 @@ def folders(tmp_path_factory):
 
 
 def _step_error(c: CController, count: int, seed: int) -> float:
-    ref = designs.reference(c.spec)
+    ref = twins.of(c.spec)
     states, xs, yrs, _ = verify.random_points(c.spec, count, seed)
     err = 0.0
     for s, x, yr in zip(states, xs, yrs, strict=True):
@@ -83,7 +84,7 @@ def _step_error(c: CController, count: int, seed: int) -> float:
 @pytest.mark.parametrize("name", ["pw", "o3w", "pc_norm", "pc_weights"])
 def test_pointwise_double(folders, name):
     c = CController(folders[0][name], workdir=folders[1])
-    err = verify.pointwise(c, designs.reference(c.spec), count=200, seed=1)
+    err = verify.pointwise(c, twins.of(c.spec), count=200, seed=1)
     err["step"] = _step_error(c, 200, 2)
     assert max(err.values()) < 1e-12, err
 
@@ -96,7 +97,7 @@ def test_projection_step_agrees(folders, tmp_path):
     assert _step_error(c, 200, 3) < 1e-12
     s = np.full(c.nw, 2.0)
     _, nxt = c.step(s, np.array([0.1, 0.2]), 0.3)
-    lay = designs.layout(c.spec)
+    lay = plan.layout_of(c.spec)
     rows = nxt[lay.slice("theta")].reshape(2, -1)
     assert np.linalg.norm(rows, axis=1) == pytest.approx([3.0, 0.5], rel=1e-12)
 
@@ -114,7 +115,7 @@ def test_float_strict_and_verified(folders, tmp_path):
     compile_c([*STRICT_FLOAT, "-c", str(folder / "pwf.c"), "-o", str(tmp_path / "pwf.o")])
     c = CController(folder, workdir=folders[1])
     tol = verify.TOLERANCE["float"]
-    err = verify.pointwise(c, designs.reference(c.spec), count=100, seed=4)
+    err = verify.pointwise(c, twins.of(c.spec), count=100, seed=4)
     assert max(err.values()) < tol[0], err
     loop, _, _ = verify.closed_loop(c, 0.5)
     assert max(loop.values()) < tol[1], loop
@@ -175,7 +176,7 @@ def test_weights_spec_round_trip(folders):
     assert specmod.from_dict(sp.to_dict()) == sp
     assert sp.control.theta_max == (1000.0, 1000.0)
     assert len(sp.initial.theta) == 2 and len(sp.initial.theta[0]) == 10
-    assert designs.layout(sp).size == 2 * 2 + 3 + 2 * 10  # z, phi, theta
+    assert plan.layout_of(sp).size == 2 * 2 + 3 + 2 * 10  # z, phi, theta
 
 
 @pytest.mark.parametrize("change, where", [
@@ -197,4 +198,4 @@ def test_reference_trajectory_is_the_reference_module(folders):
     """simulate_sampled runs the weights design through the reference (layout and projection)."""
     sp = specmod.from_dict(paper_weights(folders[2]))
     t = simulate_sampled(sp, 0.5)
-    assert not t.diverged and t.state.shape[1] == designs.layout(sp).size
+    assert not t.diverged and t.state.shape[1] == plan.layout_of(sp).size

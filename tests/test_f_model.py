@@ -17,7 +17,8 @@ from cfgen import generate
 from cfgen import spec as specmod
 from cfgen.core.errors import SpecError
 from cfgen.core.numbers import relative_error
-from cfgen.design import designs
+from cfgen.oracle import twins
+from cfgen.plan import plan
 from cfgen.tune import parametric
 from cfgen.verify import check, verify
 from cfgen.verify.binding import CController
@@ -82,7 +83,7 @@ def test_known_gravity_adds_g0_over_km_to_u_in_every_design(comp, ref, net):
     """f_model_1 = 0 leaves alpha_1 (and so every filter input) as it was: u = alpha_2 moves by
     -f_model_2 / g_2 = g0 / km exactly, at any state."""
     known, free = (specmod.from_dict(_design(bench.maglev(k, 5), comp, ref, net)) for k in (True, False))
-    rk, rf = designs.reference(known), designs.reference(free)
+    rk, rf = twins.of(known), twins.of(free)
     rng = np.random.default_rng(5)
     for _ in range(20):
         s, x = rng.normal(size=rk.size), rng.normal(size=2) + [0.5, 0.0]
@@ -94,7 +95,7 @@ def test_known_gravity_adds_g0_over_km_to_u_in_every_design(comp, ref, net):
 @pytest.mark.parametrize("comp,ref,net", DESIGNS)
 def test_c_agrees_with_the_reference(comp, ref, net, tmp_path):
     c = CController(build(_order3(comp, ref, net), tmp_path), workdir=tmp_path)
-    rf = designs.reference(c.spec)
+    rf = twins.of(c.spec)
     err = verify.pointwise(c, rf, count=100, seed=1)
     states, xs, rs, _ = verify.random_points(c.spec, 50, seed=2)
     for s, x, r in zip(states, xs, rs, strict=True):
@@ -108,7 +109,7 @@ def test_c_agrees_with_the_reference(comp, ref, net, tmp_path):
         x, r = rng.uniform(-1.5, 1.5, 3), rf.reference_input(rng.uniform(0, 10))
         s_c, s_r = c.init_at(x, r), rf.init_at(x, r)
         assert c.status == rf.status == 0 and relative_error(s_c, s_r, per="value") < 1e-12
-        z1 = s_r[designs.layout(c.spec).slice("z", 0)]
+        z1 = s_r[plan.layout_of(c.spec).slice("z", 0)]
         assert np.allclose(z1[-2:], rf.evaluate(s_r, x, r)["alpha"][:2], rtol=1e-12, atol=1e-12)
     loop, rt, ct = verify.closed_loop(c, 0.3)
     assert not rt.diverged and not ct.diverged

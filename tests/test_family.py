@@ -1,4 +1,4 @@
-"""The built-in family (`cfgen build --order N`): what cfgen/spec/family.py's docstring claims about it.
+"""The built-in family (`cfgen build --order N`): what cfgen/family/rule.py's docstring claims about it.
 
 Each member is compiled with the C closed-loop harness (cfgen.verify.harness: NAME_step against the
 plant in double, RK4, dt = 1 ms) and run for 20 s; the shipped members (generated/order1, 3, 5,
@@ -14,8 +14,10 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from cfgen import generate
-from cfgen.spec import family
+from cfgen import family, generate
+from cfgen import spec as specmod
+from cfgen.oracle import twins
+from cfgen.plan import plan
 from cfgen.verify import check, harness
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -92,15 +94,21 @@ def test_member_9_diverges(tmp_path):
     """The docstring's admission: N >= 9 is not a working controller (refused after a few samples)."""
     assert family.TRACKS == range(1, 9) and "order-9 member does not track" in (family.caveat(9) or "")
     assert family.caveat(5) is None and "order-8 member tracks the nominal plant" in (family.caveat(8) or "")
-    r = loop(9, tmp_path)
-    refused = sum(v for k, v in r.counts.items() if k.startswith("err"))
-    assert refused > 0 or not r.bounded, r.values
     import family as family_benchmark  # benchmarks/family.py, which writes benchmarks/results/family.md
 
-    # bounded in the harness's sense (|x| stayed small) with 19,990 of 20,000 samples refused: before the
-    # fix the table said "bounded: yes"; a run with refused samples is reported as refused
-    assert r.bounded and refused > STEPS // 2, r.values
-    cell = family_benchmark.bounded_cell(r, refused)
+    r = loop(9, tmp_path)  # restarting after its refusals ([guard] restart_after, on by default): it diverges
+    refused = sum(v for k, v in r.counts.items() if k.startswith("err"))
+    assert refused > 0 and not r.bounded, r.values
+    assert family_benchmark.bounded_cell(r, refused) == "**no**"
+    # with the refusals latched (restart_after = 0) it stays bounded in the harness's sense (|x| small) with
+    # nearly every sample refused: before issue #20 the table said "bounded: yes"; now "refused"
+    folder = tmp_path / "latched"
+    generate.build(specmod.from_dict({**family.member(9), "name": "order9",
+                                      "guard": {"restart_after": 0}}), folder)
+    latched = harness.run(harness.compile_loop(folder, tmp_path, name="latched9"), steps=STEPS, tail=0.5)
+    refused = sum(v for k, v in latched.counts.items() if k.startswith("err"))
+    assert latched.bounded and refused > STEPS // 2, latched.values
+    cell = family_benchmark.bounded_cell(latched, refused)
     assert cell == f"**refused** ({refused:,} of {STEPS:,} samples)", cell
 
 
@@ -125,10 +133,9 @@ def test_the_high_order_rule_starts_from_n_7_and_keeps_the_shipped_members():
 def test_consistent_start_zeroes_every_compensated_error(n):
     """At t = 0 of a high-order member, by the reference: S_i = e_i - xi_i = 0 for every step, and each
     filter i + 1 sits at alpha_i plus its slow-manifold lag (z_{i+1,1} - alpha_i = that of slow_start)."""
-    from cfgen.design import designs
 
     sp = family.spec(n)
-    lay, ref = designs.layout(sp), designs.reference(sp)
+    lay, ref = plan.layout_of(sp), twins.of(sp)
     sig = ref.evaluate(np.array(lay.initial(sp)), np.array(sp.initial.x), np.array([0.0, 1.0]))
     assert np.max(np.abs(sig["S"])) < 1e-15
     slow = family.slow_start(n, 200.0, 2.0)

@@ -15,9 +15,9 @@ import tomllib
 import pytest
 from conftest import ROOT, build
 
+from cfgen import family
 from cfgen import spec as specmod
 from cfgen.core.errors import SpecError
-from cfgen.spec import family
 from cfgen.verify import harness, verify
 from cfgen.verify.binding import CController
 

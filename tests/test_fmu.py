@@ -19,12 +19,11 @@ from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
-from cfgen import generate
+from cfgen import family, generate
 from cfgen import spec as specmod
 from cfgen.app import simulate
 from cfgen.core.errors import SpecError
-from cfgen.design import designs
-from cfgen.spec import family
+from cfgen.oracle import twins
 from cfgen.verify import fmu
 
 pytestmark = pytest.mark.xdist_group("fmu")  # one worker builds the FMUs of the module fixtures once
@@ -63,7 +62,7 @@ def recorded_input(sp: specmod.Spec, traj) -> np.ndarray:
     sig["time"] = traj.t
     for i, s in enumerate(sp.plant.states):
         sig[s] = traj.x[:, i]
-    reference = designs.reference(sp)
+    reference = twins.of(sp)
     r = np.array([np.atleast_1d(np.asarray(reference.reference_input(t), dtype=float)) for t in traj.t])
     for j, name in enumerate(refs):
         sig[name] = r[:, j]

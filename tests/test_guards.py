@@ -291,7 +291,9 @@ CASES = [(f, c) for f, (_, _, _, _, extra) in FOLDERS.items() for c in COMMON + 
 
 def make_spec(paper_dict, name: str, changes: dict, real: str) -> specmod.Spec:
     d = {k: (dict(v) if isinstance(v, dict) else v) for k, v in paper_dict.items()}
-    d["guard"] = {"x_min": -math.inf, "x_max": math.inf}  # no plausibility limits: the cases reach the other checks
+    # no plausibility limits: the cases reach the other checks; no restart: a refused sample leaves the whole
+    # state untouched (the restart, on by default, is tested in test_faults.py and test_init_at.py)
+    d["guard"] = {"x_min": -math.inf, "x_max": math.inf, "restart_after": 0}
     d["control"] = {**d["control"], "theta_max": math.inf}  # no projection: an overflowing theta stays non-finite
     for section, values in changes.items():
         d.setdefault(section, {}).update(values)

@@ -13,12 +13,14 @@ import numpy as np
 import pytest
 from conftest import ROOT, build
 
+from cfgen import family
 from cfgen import spec as specmod
 from cfgen.core import status as codes
 from cfgen.core.errors import SpecError
 from cfgen.core.numbers import relative_error
-from cfgen.design import designs
-from cfgen.spec import family, schema
+from cfgen.oracle import twins
+from cfgen.plan import plan
+from cfgen.spec import schema
 from cfgen.verify import harness
 from cfgen.verify.binding import CController
 
@@ -48,7 +50,7 @@ def _order3(paper_dict: dict, comp: str, ref: str, net: str) -> specmod.Spec:
 def test_c_init_at_equals_the_reference_and_zeroes_the_compensated_errors(paper_dict, tmp_path, comp, ref, net):
     sp = _order3(paper_dict, comp, ref, net)
     c = CController(build(sp, tmp_path), workdir=tmp_path)
-    oracle = designs.reference(sp)
+    oracle = twins.of(sp)
     rng = np.random.default_rng(7)
     for _ in range(8):
         x = rng.uniform(-1.5, 1.5, sp.n)
@@ -59,11 +61,11 @@ def test_c_init_at_equals_the_reference_and_zeroes_the_compensated_errors(paper_
         sig = oracle.evaluate(s_ref, x, r)
         if comp != "none":  # the compensated errors are zero at the start
             assert np.abs(sig["S"]).max() < 1e-12
-        z1 = s_ref[designs.layout(sp).slice("z", 0)]  # every filter at its input: y_r (filter 1), alpha_{i-1}
+        z1 = s_ref[plan.layout_of(sp).slice("z", 0)]  # every filter at its input: y_r (filter 1), alpha_{i-1}
         inputs = ([] if ref == "exact" else [r]) + list(sig["alpha"][: sp.n - 1])
         assert np.allclose(z1, inputs, rtol=1e-12, atol=1e-12)
-        assert not s_ref[designs.layout(sp).slice("z", 1)].any()  # z_{i,2} = 0
-        theta = designs.layout(sp).slice("theta")
+        assert not s_ref[plan.layout_of(sp).slice("z", 1)].any()  # z_{i,2} = 0
+        theta = plan.layout_of(sp).slice("theta")
         assert np.array_equal(s_ref[theta], oracle.initial_state()[theta])  # [initial] theta, as NAME_init
 
 
@@ -72,7 +74,7 @@ def test_init_at_refuses_like_step_and_leaves_the_init_state(paper_dict, tmp_pat
     d["name"], d["guard"] = "iaguard", {"x_max": [2, 5], "safe_u": "hold"}
     sp = specmod.from_dict(d)
     c = CController(build(sp, tmp_path), workdir=tmp_path)
-    oracle = designs.reference(sp)
+    oracle = twins.of(sp)
     init = c.initial_state()
     for x, y_r, status in (([math.nan, 0.0], 0.1, "ERR_INPUT"), ([0.1, 0.0], math.inf, "ERR_INPUT"),
                            ([3.0, 0.0], 0.1, "ERR_INPUT"), ([0.5, 0.2], 0.1, "OK")):
@@ -92,7 +94,7 @@ def test_init_at_start_not_finite_is_refused(paper_dict, tmp_path):
     d["name"], d["plant"]["g"] = "iabig", [f"x1 - {d['compensation']['a']}", "1"]
     sp = specmod.from_dict(d)
     c = CController(build(sp, tmp_path), workdir=tmp_path)
-    oracle = designs.reference(sp)
+    oracle = twins.of(sp)
     x = [0.0, 0.2]
     s_c, s_ref = c.init_at(x, 0.0), oracle.init_at(x, 0.0)
     assert c.status == oracle.status == codes.STATUS["ERR_NONFINITE"]
@@ -101,7 +103,7 @@ def test_init_at_start_not_finite_is_refused(paper_dict, tmp_path):
 
 def _loop(c: CController, x0, seconds: float):
     """The binding's C loop (the plant by RK4 in C from NAME_plant) from init_at(x0, r(0))."""
-    ref = designs.reference(c.spec)
+    ref = twins.of(c.spec)
     t = np.arange(int(round(seconds / c.dt)) + 1) * c.dt
     r = np.array([ref.reference_input(tk) for tk in t]).reshape(len(t), -1)
     s0 = c.init_at(x0, r[0])
@@ -166,7 +168,7 @@ def test_restart_after_c_equals_the_reference(tmp_path):
     d["name"], d["guard"] = "iarestart", {"restart_after": 2, "safe_u": "hold"}
     sp = specmod.from_dict(d)
     c = CController(build(sp, tmp_path), workdir=tmp_path)
-    oracle = designs.reference(sp)
+    oracle = twins.of(sp)
     s_c = s_ref = oracle.initial_state()
     xs = [[0.2, 0.1], [0.3, 0.0], [math.nan, 0.0], [math.nan, 0.0], [math.nan, 0.0], [0.6, -0.4], [0.5, -0.3]]
     restarted = False
@@ -177,7 +179,7 @@ def test_restart_after_c_equals_the_reference(tmp_path):
         assert c.status == oracle.status and relative_error(u_c, u_ref, per="value") < 1e-12
         assert relative_error(s_c, s_ref, per="value") < 1e-12
         if k == 5:  # the first good sample after 3 refused ones: it starts from init_at's state
-            u_fresh, _ = designs.reference(sp).step(oracle.start(x, y_r), x, y_r)
+            u_fresh, _ = twins.of(sp).step(oracle.start(x, y_r), x, y_r)
             restarted = relative_error(u_ref, u_fresh, per="value") < 1e-12
     assert restarted
 

@@ -318,7 +318,7 @@ def test_neighbours_with_a_common_prefix_build_side_by_side_in_one_cmake_project
         pytest.skip("cmake is not installed")
     names = {"paper": "paper.toml", "paper_float": "paper.toml", "order1": None, "order10": None}
     for name, f in names.items():
-        from cfgen.spec import family
+        from cfgen import family
 
         sp = specmod.load(ROOT / "examples" / f) if f else family.spec(1)
         generate.build(sp.renamed(name), tmp_path / name)

@@ -1,4 +1,4 @@
-"""cfgen.design.layout: the one description of the controller state, and a layout with extra state."""
+"""cfgen.plan.layout: the one description of the controller state, and a layout with extra state."""
 
 from __future__ import annotations
 
@@ -7,8 +7,9 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from cfgen.design import designs
-from cfgen.design.layout import PAPER_BLOCKS, Block, StateLayout
+from cfgen.oracle import twins
+from cfgen.plan import plan
+from cfgen.plan.layout import PAPER_BLOCKS, Block, StateLayout
 
 
 def test_paper_layout_offsets_lvalues_labels():
@@ -35,8 +36,8 @@ def test_initial_values_come_from_the_spec(paper_dict):
 
     paper_dict["initial"] = {"z": [[1, 2], [3, 4]], "phi": [5, 6, 7], "theta": [8, 9]}
     sp = specmod.from_dict(paper_dict)
-    assert designs.layout(sp).initial(sp) == [float(v) for v in range(1, 10)]
-    assert list(designs.reference(sp).initial_state()) == [float(v) for v in range(1, 10)]
+    assert plan.layout_of(sp).initial(sp) == [float(v) for v in range(1, 10)]
+    assert list(twins.of(sp).initial_state()) == [float(v) for v in range(1, 10)]
 
 
 def test_a_layout_with_extra_state_changes_in_one_place():

@@ -16,6 +16,7 @@ from cfgen import spec as specmod
 from cfgen.app import cli
 from cfgen.app.shipped import SHIPPED
 from cfgen.core.errors import SpecError
+from cfgen.plan import plan
 from cfgen.spec.folder import load_spec
 from cfgen.verify import prove
 
@@ -96,9 +97,8 @@ def test_the_generated_readme_says_what_is_proved(paper_spec):
 def test_the_harness_covers_the_layout_and_the_projection():
     sp = load_spec(GENERATED / "order3")
     bounds = prove.state_bounds(sp)
-    from cfgen.design import designs
 
-    assert [b.element for b in bounds] == [e.element for e in designs.layout(sp).entries] + ["u_last"]
+    assert [b.element for b in bounds] == [e.element for e in plan.layout_of(sp).entries] + ["u_last"]
     assert {b.element: b.hi for b in bounds if b.element.startswith("theta")} == {f"theta[{i}]": "20.0"
                                                                                    for i in range(3)}
     src = prove.harness_source(sp)

@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 from conftest import STRICT, STRICT_FLOAT, build, compile_c
 
+from cfgen import family
 from cfgen import spec as specmod
 from cfgen.oracle.reference import Reference
-from cfgen.spec import family
 
 DRIVER = r"""
 #include "NAME.c"
@@ -185,7 +185,7 @@ ORDERS = (2, 4, 8, specmod.MAX_ORDER)  # issue #18: 2, 4, 8 and the largest orde
 
 
 def order_spec(n: int, real: str) -> specmod.Spec:
-    """The built-in order-n plant (cfgen/spec/family.py) with the paper's design and RBF grid, Euler."""
+    """The built-in order-n plant (cfgen/family/rule.py) with the paper's design and RBF grid, Euler."""
     d = family.spec(n).to_dict()
     d["name"] = f"lo{n}_{real[0]}"
     d.pop("design", None)

@@ -10,6 +10,8 @@ import tomllib
 import pytest
 from conftest import ROOT
 
+from cfgen.plan import plan
+
 
 def test_readme_tables_match_benchmark_results():
     res = subprocess.run([sys.executable, str(ROOT / "scripts" / "update-readme"), "--check"],
@@ -44,7 +46,6 @@ def test_readme_lists_the_packages_scripts_setup_installs():
 def test_readme_documents_every_initial_key_and_its_example_is_read_as_stated():
     """Issue #18: the format of [initial] z was written down only in cfgen/spec/schema.py and layout.py."""
     from cfgen import spec as specmod
-    from cfgen.design import designs
 
     text = (ROOT / "README.md").read_text()
     table = re.findall(r"^\| `(\w+)` \| ", text.split("`[initial]` gives", 1)[-1].split("<!--", 1)[0], re.M)
@@ -56,7 +57,7 @@ def test_readme_documents_every_initial_key_and_its_example_is_read_as_stated():
     d.update(tomllib.loads(block.group(1)))
     sp = specmod.from_dict(d)
     assert sp.initial.x == (0.5, 0.0) and sp.initial.z == ((0.5, 0.0), (0.0, 0.0))
-    assert designs.layout(sp).initial(sp) == [0.5, 0, 0, 0, 0, 0, 0, 1, 0.5]  # z, phi (n + 1), theta
+    assert plan.layout_of(sp).initial(sp) == [0.5, 0, 0, 0, 0, 0, 0, 1, 0.5]  # z, phi (n + 1), theta
 
 
 # -- The C API section: both forms of NAME_step (issue #18: a tuned spec's reference = "exact") ---

@@ -16,6 +16,7 @@ from conftest import ROOT
 
 from cfgen.app import shipped
 from cfgen.campaign import loop, report, run, stats, worker
+from cfgen.oracle import twins
 from cfgen.spec import uncertainty
 from cfgen.spec.folder import load_spec
 
@@ -134,7 +135,6 @@ def test_a_campaign_starts_from_the_first_measurement(tmp_path):
     """Each plant's controller starts as a firmware does, NAME_init_at from the first (offset) measurement
     and y_r(0) (example/main.c), not from [initial]: the first samples' u are the reference's after its
     init_at at x(0) + offset, and differ from a start by NAME_init."""
-    from cfgen.design import designs
 
     spec = load_spec(PAPER)
     lib = loop.build(PAPER, tmp_path)
@@ -142,11 +142,11 @@ def test_a_campaign_starts_from_the_first_measurement(tmp_path):
     row = np.array(loop.row(spec, uncertainty.Scenario("x0", x0_offset=off)))
     _, tr = worker.trace_row(str(lib.path), row, 3, 1)
     x = np.array(spec.initial.x) + off
-    ref = designs.reference(spec)
+    ref = twins.of(spec)
     s = ref.init_at(x, ref.reference_input(0.0))
     u0, _ = ref.step(s, x, ref.reference_input(0.0))
     assert tr[0, 3] == pytest.approx(u0, rel=1e-12, abs=1e-12)
-    ref2 = designs.reference(spec)
+    ref2 = twins.of(spec)
     u_init, _ = ref2.step(ref2.initial_state(), x, ref2.reference_input(0.0))
     assert abs(u_init - u0) > 1e-3  # the start matters: NAME_init would give another u
 

@@ -12,7 +12,7 @@ from conftest import ROOT
 
 from cfgen import generate
 from cfgen import spec as specmod
-from cfgen.design import designs
+from cfgen.oracle import twins
 from cfgen.oracle.simulation import simulate_sampled
 from cfgen.verify.binding import CController
 
@@ -53,7 +53,7 @@ def test_compiled_loop_is_the_per_sample_loop(tmp_path, name):
     fast = simulate_sampled(c.spec, 0.5, controller=c, plant=c.plant)
     assert_same(fast, per_sample(c, 0.5))
     assert len(fast.t) > 1 and np.any(fast.u != 0)
-    ref = designs.reference(c.spec)  # the reference input per sample: y_r, or (y_r, y_r') with reference = exact
+    ref = twins.of(c.spec)  # the reference input per sample: y_r, or (y_r, y_r') with reference = exact
     r = np.array([np.atleast_1d(np.asarray(ref.reference_input(t), dtype=float)) for t in fast.t])
     X, S, U, st = c.sampled_loop(fast.x[0], fast.state[0], r, c.dt, 10, 1e6, 1e6)
     assert np.array_equal(X, fast.x) and np.array_equal(U, fast.u) and np.array_equal(st, fast.status)

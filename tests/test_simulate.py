@@ -16,7 +16,8 @@ from matplotlib.image import imread
 from cfgen import spec as specmod
 from cfgen.app import plots, simulate
 from cfgen.core.numbers import relative_error
-from cfgen.oracle import metrics
+from cfgen.oracle import metrics, twins
+from cfgen.plan import plan
 
 # example -> (seconds to run in the test, bound on max |x_i| for "bounded")
 EXAMPLES = {"paper": (4.0, 5.0), "varying_gain": (4.0, 5.0), "arm": (4.0, 5.0), "compressor": (30.0, 5.0)}
@@ -147,7 +148,6 @@ def test_scalar_plant_flow_is_rk4_on_arrays_bit_for_bit(paper_dict, name):
     """simulation.plant_flow (the reference's loop: RK4 on np.float64 scalars through Reference.rhs,
     both compiled from printed Python) gives the doubles of plant_rk4 (integrators.explicit_rk on
     arrays through Reference.plant), NaN and infinity included."""
-    from cfgen.design import designs
     from cfgen.oracle.simulation import plant_flow, plant_rk4
 
     if name == "hostile":  # divisions by a state, roots of negatives, overflow; a state named u
@@ -156,7 +156,7 @@ def test_scalar_plant_flow_is_rk4_on_arrays_bit_for_bit(paper_dict, name):
         sp = specmod.from_dict(paper_dict, source="t.toml")
     else:
         sp = specmod.load(ROOT / "examples" / f"{name}.toml")
-    ref = designs.reference(sp)
+    ref = twins.of(sp)
     rng = np.random.default_rng(5)
     with np.errstate(all="ignore"):
         for _ in range(200):
@@ -175,11 +175,10 @@ HOSTILE = r"k=[5,30] # $\x$ ^ _{ $a^$ \ % é"  # a valid --set: a TOML comment f
 
 def test_exact_reference_filter_metrics_are_numbered_by_filter(paper_spec):
     """reference = exact: filter 1 does not exist; the filter metric of filter 2 is entry 2 (table: [2])."""
-    from cfgen.design import designs
     from cfgen.spec import overrides
 
     run = simulate.reference_run(overrides.apply(paper_spec, ["design.reference=exact"]), 0.5)
-    m, lay = run.metrics, designs.layout(run.spec)
+    m, lay = run.metrics, plan.layout_of(run.spec)
     z21 = run.traj.state[:, lay.index("z", 0, 0)]  # row 0 of z is filter 2
     assert m["peak_filter_error"][0] is None
     assert m["peak_filter_error"][1] == pytest.approx(np.max(np.abs(z21 - run.v[:, 0])))

@@ -12,10 +12,10 @@ import json
 import pytest
 from matplotlib.figure import Figure
 
+from cfgen import family
 from cfgen import spec as specmod
 from cfgen.app import plots, simulate
 from cfgen.core.errors import SpecError
-from cfgen.spec import family
 
 PRODUCT = list(itertools.product(("paper", "standard", "none"), ("filter", "exact"), ("norm", "weights")))
 IMPLEMENTED = {("paper", "filter", "norm"), ("paper", "filter", "weights"), ("standard", "filter", "norm"),

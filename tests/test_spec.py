@@ -11,6 +11,7 @@ from hypothesis import HealthCheck, given, settings
 from cfgen import spec as specmod
 from cfgen.core.errors import SpecError
 from cfgen.design import model
+from cfgen.plan import plan
 
 
 def refused(d) -> str:
@@ -72,8 +73,8 @@ def test_to_dict_leaves_out_what_the_reader_treats_as_absent(paper_dict):
     del paper_dict["guard"]
     out = specmod.from_dict(paper_dict).to_dict()
     assert out["actuator"] == {} and "source" not in out
-    # derived x limits and restart_after, u_abs_max infinite
-    assert set(out["guard"]) == {"g_floor", "safe_u", "x_min", "x_max", "restart_after"}
+    # derived x limits; restart_after at its value derived from k and dt (re-derived on reading), u_abs_max infinite
+    assert set(out["guard"]) == {"g_floor", "safe_u", "x_min", "x_max"}
     assert "max_operations" not in out["codegen"] and "units" not in out["plant"]
     assert out["reference"] == {"y_r": "sin(t)"} and "y_r" not in out
     paper_dict["actuator"] = {"u_max": 5}
@@ -195,14 +196,13 @@ def test_deep_nesting_is_an_error_not_a_crash(paper_dict):
 def test_initial_xi_belongs_to_the_standard_compensation(paper_dict):
     """[initial] xi: the standard compensation's state, read, written back and in the C's initial
     state; refused in one line with another compensation (it would be ignored)."""
-    from cfgen.design import designs
 
     paper_dict["design"] = {"compensation": "standard"}
     paper_dict["initial"]["xi"] = [0.25, -0.5]
     sp = specmod.from_dict(paper_dict)
     assert sp.initial.xi == (0.25, -0.5)
     assert specmod.from_dict(sp.to_dict()) == sp and sp.to_dict()["initial"]["xi"] == [0.25, -0.5]
-    lay = designs.layout(sp)
+    lay = plan.layout_of(sp)
     assert list(lay.initial(sp)[lay.slice("xi")]) == [0.25, -0.5]
     paper_dict["design"] = {"compensation": "paper"}
     with pytest.raises(SpecError, match=r"initial\.xi: the compensation signals xi belong to \[design\] "

@@ -13,9 +13,8 @@ import sys
 import pytest
 from conftest import ROOT
 
-from cfgen import generate, targets
+from cfgen import family, generate, targets
 from cfgen.app import shipped
-from cfgen.spec import family
 from cfgen.targets import stepcost, trace
 
 FOLDERS = sorted(shipped.SHIPPED)

@@ -17,13 +17,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cfgen import generate, targets
+from cfgen import family, generate, targets
 from cfgen import spec as specmod
 from cfgen.app import cli, shipped
 from cfgen.core import toolchain
 from cfgen.core.numbers import relative_error
 from cfgen.oracle.simulation import simulate_sampled
-from cfgen.spec import family
 from cfgen.targets import firmware, sizes, trace
 
 M4 = targets.get("cortex-m4")

@@ -340,7 +340,7 @@ def test_a_robust_tune_improves_the_worst_case_it_states_and_bounds_u_in_every_s
 
 
 def test_the_design_rule_start_is_the_family_s_rule_scaled_to_the_spec(paper_spec):
-    from cfgen.spec import family
+    from cfgen import family
     from cfgen.tune import space as tunespace
 
     lay = parametric.layout_of(paper_spec)

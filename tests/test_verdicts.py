@@ -22,6 +22,7 @@ from conftest import build
 
 from cfgen import spec as specmod
 from cfgen.app import simulate
+from cfgen.oracle import twins
 from cfgen.verify import check
 
 BASE = """name = "{name}"
@@ -272,13 +273,12 @@ def test_float_verify_passes_a_plant_whose_terms_cancel_and_names_the_simulation
 def test_float_guard_compares_a_safe_u_as_float_holds_it(tmp_path):
     """[actuator] u_min = 0.1: the safe u is 0.1, which float holds as 0.100000001490116. Before the fix
     the guard check compared it with the double 0.1 exactly: 110 of these 200 points disagreed."""
-    from cfgen.design import designs
     from cfgen.verify import verify
     from cfgen.verify.binding import CController
 
     sp = spec(name="safe01", extra='real = "float"\n[actuator]\nu_min = 0.1\nu_max = 10')
     c = CController(build(sp, tmp_path), workdir=tmp_path)
-    assert verify.statuses(c, designs.reference(sp), 200) == 0
+    assert verify.statuses(c, twins.of(sp), 200) == 0
 
 
 def test_float_closed_loop_is_judged_by_the_loops_own_float_conditioning(tmp_path):
@@ -289,7 +289,7 @@ def test_float_closed_loop_is_judged_by_the_loops_own_float_conditioning(tmp_pat
     within 100 x that difference, and a SATURATED against OK status is judged by u. The member under the
     family's first rule (family.DESIGN, |u| <= 6, beta 200): its robust row (family.ROBUST) no longer
     amplifies rounding this much."""
-    from cfgen.spec import family
+    from cfgen import family
     from cfgen.verify import verify
 
     sp = specmod.from_dict(family.member(5, rule=family.DESIGN), source="order5").with_codegen(real="float")

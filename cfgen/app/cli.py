@@ -17,12 +17,12 @@ import traceback
 from pathlib import Path
 from typing import Any
 
-from cfgen import __version__, generate, targets
+from cfgen import __version__, family, generate, targets
 from cfgen import spec as specmod
 from cfgen.app.argtypes import ranged
 from cfgen.core import output, text
 from cfgen.core.errors import Interrupted, Missing, SpecError, one_line
-from cfgen.spec import budget, family
+from cfgen.spec import budget
 
 DEBUG_ENV = "CFGEN_DEBUG"
 LINE_MAX = 1500  # characters of an error line at most (the user's text in it is bounded: cfgen.core.errors)
@@ -324,12 +324,14 @@ def cmd_tune(args) -> int:
     from cfgen.tune import search as tune
 
     sp = specmod.load(args.spec)
+    why = None
     if args.duration is None:  # cfgen robust's and cfgen verify's window
         args.duration, why = tune.scoring_window(sp)
-        print(f"cfgen tune: each closed loop over {why}")
     runs = len(tune.tunescore.chosen(sp, not args.nominal))  # compiled loops per evaluation, at most
     work = budget.tune_work(sp, args.duration, args.evaluations * runs)
-    with budget.within(work, args.max_work):
+    with budget.within(work, args.max_work):  # a refused run prints nothing but its one line
+        if why is not None:
+            print(f"cfgen tune: each closed loop over {why}")
         out, conf, prob = tune.tune_file(args.spec, args.out, args.u_max, args.budget, args.evaluations, args.seed,
                                          args.starts, args.duration, args.keep_design, args.u_weight, args.force,
                                          args.jobs, robust=not args.nominal)

@@ -32,9 +32,9 @@ from typing import Protocol
 import numpy as np
 from matplotlib.figure import Figure
 
-from cfgen.design import designs
-from cfgen.design.layout import Block, StateLayout
 from cfgen.oracle import metrics
+from cfgen.plan import plan
+from cfgen.plan.layout import Block, StateLayout
 from cfgen.spec import Spec
 
 
@@ -143,7 +143,7 @@ def _empty(ax, runs: list[Series], note: str) -> None:
 
 def lay(run: Series) -> StateLayout:
     """The state layout of a run's spec (its design's)."""
-    return designs.layout(run.spec)
+    return plan.layout_of(run.spec)
 
 
 def _one_reference(runs: list[Series]) -> bool:

@@ -10,10 +10,9 @@ import shutil
 import sys
 from pathlib import Path
 
-from cfgen import generate, targets
+from cfgen import family, generate, targets
 from cfgen import spec as specmod
 from cfgen.core import output, text
-from cfgen.spec import family
 
 ROOT = Path(__file__).resolve().parents[2]  # the checkout: cfgen/app/shipped.py
 

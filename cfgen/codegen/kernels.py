@@ -18,7 +18,7 @@ import numpy as np
 from cfgen.codegen import cprint, discretize, rbf
 from cfgen.core import text
 from cfgen.design.controller import Controller
-from cfgen.design.layout import StateLayout
+from cfgen.plan.layout import StateLayout
 
 
 @dataclass(frozen=True)

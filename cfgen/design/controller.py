@@ -28,8 +28,8 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from cfgen.design.layout import StateLayout
 from cfgen.design.model import Model
+from cfgen.plan.layout import StateLayout
 
 
 # -- the blocks ------------------------------------------------------------------------------

@@ -31,9 +31,10 @@ from typing import Any
 
 import numpy as np
 
-from cfgen.design import designs
-from cfgen.design.layout import StateLayout
+from cfgen.oracle import twins
 from cfgen.oracle.simulation import Trajectory
+from cfgen.plan import plan
+from cfgen.plan.layout import StateLayout
 from cfgen.spec import Spec
 
 FIELDS = ("diverged", "message", "t_end", "refused_samples", "saturated_samples", "peak_abs_error", "rms_error",
@@ -43,7 +44,7 @@ FIELDS = ("diverged", "message", "t_end", "refused_samples", "saturated_samples"
 
 def filter_inputs(spec: Spec, traj: Trajectory) -> np.ndarray:
     """v_i along the run, shape (K, n): the input of command filter i (v_1 = y_r, v_i = alpha_{i-1})."""
-    ref = designs.reference(spec)
+    ref = twins.of(spec)
     def r(y: float, t: float):  # the run's own y_r (and, with reference = exact, y_r'(t))
         return np.array([y, ref.reference_input(t)[1]]) if ref.exact else y
 
@@ -71,7 +72,7 @@ def compute(spec: Spec, traj: Trajectory, duration: float, v: np.ndarray | None 
         v = filter_inputs(spec, traj)
     err = traj.y - traj.y_r
     late = traj.t >= duration / 2
-    lay = designs.layout(spec)
+    lay = plan.layout_of(spec)
     theta = estimates(lay, traj.state[-1]) if len(traj.t) else np.full(n, np.nan)
     with np.errstate(all="ignore"):
         peak_x = [_peak(traj.x[:, i]) for i in range(n)]

@@ -4,7 +4,7 @@ Written from the equations of H. Li (2025) (numbers below are the paper's) as th
 own documentation states them (README.md, "The equations"; docs/paper-reproduction.md), without
 the symbolic (CasADi) construction: the tests compare this module with the generated C, so the
 two must not share equations. Shared are only the spec, the NumPy lowering of its expressions,
-the state layout (`cfgen.design.layout`, which is API: names and offsets, no equations) and the
+the state layout (`cfgen.plan.layout`, which is API: names and offsets, no equations) and the
 integrators' algorithms (`cfgen.numerics.integrators`, run here on NumPy through `NumpyProblem`).
 
 One `Reference` evaluates the controller (`signals`, `output`, `derivative`), steps it over one
@@ -19,8 +19,9 @@ from typing import Any
 
 import numpy as np
 
-from cfgen.design.layout import StateLayout
 from cfgen.numerics import integrators
+from cfgen.plan import plan
+from cfgen.plan.layout import StateLayout
 from cfgen.spec import Spec
 from cfgen.spec.expr import affine, numpy_function
 
@@ -36,8 +37,7 @@ class Reference:
     def __init__(self, spec: Spec, layout: StateLayout | None = None):
         self.spec = spec
         n = self.n = spec.n
-        self.layout = layout or (StateLayout(n).with_weights(spec.rbf.nodes) if spec.design.network == "weights"
-                                 else StateLayout(n))
+        self.layout = layout or plan.layout_of(spec)
         self.size = self.layout.size
         self.dt = float(spec.codegen.dt)
         self.integrator = spec.codegen.integrator

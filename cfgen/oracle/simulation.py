@@ -21,8 +21,8 @@ from typing import Any
 import numpy as np
 
 from cfgen.core.errors import SpecError
-from cfgen.design import designs
 from cfgen.numerics import integrators
+from cfgen.oracle import twins
 from cfgen.oracle.reference import REFUSED, SATURATED
 from cfgen.spec import Spec, budget
 
@@ -166,10 +166,10 @@ def simulate_sampled(spec: Spec, duration: float, controller=None, plant=None, d
     """
     dt = float(spec.codegen.dt if dt is None else dt)
     if controller is None:
-        ref = designs.reference(spec if dt == spec.codegen.dt else spec.with_codegen(dt=dt))
+        ref = twins.of(spec if dt == spec.codegen.dt else spec.with_codegen(dt=dt))
         controller = ref
     else:
-        ref = designs.reference(spec)
+        ref = twins.of(spec)
         cdt = getattr(controller, "dt", None)
         if isinstance(cdt, (int, float)) and abs(cdt - dt) > 1e-12 * dt:
             raise ValueError(f"controller samples at dt={cdt}, simulation asked for dt={dt}")
@@ -180,6 +180,8 @@ def simulate_sampled(spec: Spec, duration: float, controller=None, plant=None, d
     U, YR = np.full(K + 1, np.nan), np.full(K + 1, np.nan)
     STATUS = np.zeros(K + 1, dtype=np.int64)
     x, s = ref.initial_x(), ref.initial_state()
+    if controller is not ref and hasattr(controller, "reset"):
+        controller.reset()  # a fresh start of what the state vector does not carry (u_last, the refusal count)
     if start == "init_at":
         s = ref.init_at(x, ref.reference_input(0.0))
     elif start != "initial":
@@ -228,7 +230,7 @@ def simulate_continuous(spec: Spec, duration: float, t_eval=None, rtol: float = 
     """
     from scipy.integrate import solve_ivp  # scipy only where a command needs it (not `cfgen build`)
 
-    ref = designs.reference(spec)
+    ref = twins.of(spec)
     n = spec.n
     if t_eval is None:
         t_eval = np.arange(int(round(duration / 1e-3)) + 1) * 1e-3

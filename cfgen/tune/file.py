@@ -13,7 +13,7 @@ import numpy as np
 from cfgen.codegen.render import reference_input
 from cfgen.core import text
 from cfgen.core.errors import SpecError
-from cfgen.design import designs
+from cfgen.plan import plan
 from cfgen.spec import Spec
 
 
@@ -40,7 +40,7 @@ def api_changes(own: Spec, tuned: Spec) -> list[str]:
         r = "; r[0] = y_r, r[1] = dy_r/dt" if tuned.design.reference == "exact" else ""
         out.append(f"{p}_step and {p}_output take `{now}` in place of `{was}` (reference = "
                    f"\"{tuned.design.reference}\"{r})")
-    fa, fb = designs.layout(own).c_fields(P), designs.layout(tuned).c_fields(P)
+    fa, fb = plan.layout_of(own).c_fields(P), plan.layout_of(tuned).c_fields(P)
     if fa != fb:
         out.append(f"{p}_state holds {', '.join(fb)} in place of {', '.join(fa)}")
     return out

@@ -13,8 +13,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from cfgen import family
 from cfgen.core.errors import SpecError
-from cfgen.spec import COMPENSATIONS, REFERENCES, THETA_MAX_NORM, THETA_MAX_WEIGHTS, Spec, family, from_dict
+from cfgen.spec import COMPENSATIONS, REFERENCES, THETA_MAX_NORM, THETA_MAX_WEIGHTS, Spec, from_dict
 from cfgen.spec.limits import RANGES
 from cfgen.tune import parametric
 

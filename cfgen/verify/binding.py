@@ -27,8 +27,8 @@ import numpy as np
 from cfgen.core.status import ERR_MASK, STATUS
 from cfgen.core.templating import environment
 from cfgen.core.toolchain import ToolError, compile_c, host_cc
-from cfgen.design import designs
-from cfgen.design.layout import StateLayout
+from cfgen.plan import plan
+from cfgen.plan.layout import StateLayout
 from cfgen.spec import Spec
 from cfgen.spec.folder import load_spec
 
@@ -46,7 +46,7 @@ def compile_library(folder: Path, spec: Spec, workdir: Path, extra_flags: Sequen
     plant with the shim into a uniquely named shared library."""
     folder = Path(folder).resolve()
     p = spec.name
-    lay = layout or designs.layout(spec)
+    lay = layout or plan.layout_of(spec)
     shim = workdir / f"{p}_shim.c"
     shim.write_text(environment().get_template("binding_shim.c.j2").render(
         p=p, fields=[e.element for e in lay.entries], nr=2 if spec.design.reference == "exact" else 1))
@@ -69,7 +69,7 @@ class CController:
         if workdir is None:
             self._tmp = tempfile.TemporaryDirectory(prefix="cfgen-")
             workdir = self._tmp.name
-        self.layout = designs.layout(self.spec)
+        self.layout = plan.layout_of(self.spec)
         self.lib_path = compile_library(self.folder, self.spec, Path(workdir), layout=self.layout)
         self.lib = ctypes.CDLL(str(self.lib_path))
         self.n = self.spec.n

@@ -43,7 +43,7 @@ import numpy as np
 from cfgen.codegen import discretize
 from cfgen.design import controller, designs
 from cfgen.numerics import integrators
-from cfgen.oracle import metrics
+from cfgen.oracle import metrics, twins
 from cfgen.oracle.simulation import simulate_sampled
 from cfgen.spec import Spec
 
@@ -189,7 +189,7 @@ def reference_period(spec: Spec, horizon: float) -> tuple[float | None, str]:
     dt = spec.codegen.dt
     k = max(8, int(horizon / dt))
     with np.errstate(all="ignore"):
-        y = designs.reference(spec).reference_array(np.arange(k) * dt)
+        y = twins.of(spec).reference_array(np.arange(k) * dt)
     if not np.all(np.isfinite(y)):
         return None, "y_r is not finite on the horizon"
     y = y - np.mean(y)
@@ -358,7 +358,7 @@ def simulation_problems(spec: Spec, sim: dict[str, Any], thresholds: Thresholds)
 def amplitude(spec: Spec, duration: float) -> float:
     """Half the peak-to-peak of y_r at the samples of a run of `duration` seconds (NaN if not finite)."""
     with np.errstate(all="ignore"):
-        y = designs.reference(spec).reference_array(np.arange(int(round(duration / spec.codegen.dt)) + 1)
+        y = twins.of(spec).reference_array(np.arange(int(round(duration / spec.codegen.dt)) + 1)
                                                     * spec.codegen.dt)
     return 0.5 * float(np.ptp(y)) if np.all(np.isfinite(y)) else math.nan
 

@@ -38,7 +38,7 @@ from cfgen.codegen.render import reference_input
 from cfgen.core import text
 from cfgen.core.errors import SpecError
 from cfgen.core.templating import render_template
-from cfgen.design import designs
+from cfgen.plan import plan
 from cfgen.spec import Spec
 from cfgen.spec.folder import load_spec
 
@@ -185,7 +185,7 @@ def state_bounds(spec: Spec) -> list[Bound]:
     estimates within the projection bound (docs/designs.md) or at their initial value, when the spec
     has a bound."""
     top = _real_max(spec.codegen.real)
-    lay = designs.layout(spec)
+    lay = plan.layout_of(spec)
     out = []
     for e, start in zip(lay.entries, lay.initial(spec), strict=True):
         if e.block.name == "theta":

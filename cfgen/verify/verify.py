@@ -47,7 +47,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from cfgen.core.numbers import relative_error
-from cfgen.design import designs
+from cfgen.oracle import twins
 from cfgen.oracle.reference import REFUSED, Reference
 from cfgen.oracle.simulation import Trajectory, simulate_sampled, status_name
 from cfgen.spec import Spec
@@ -428,7 +428,7 @@ def verify(folder: str | Path, points: int = 1000, duration: float | None = None
     """The report on a generated folder; `duration` None: the derived `closed_loop_window`."""
     folder = Path(folder)
     c = CController(folder)
-    ref = designs.reference(c.spec)
+    ref = twins.of(c.spec)
     win = closed_loop_window(c.spec, duration)
     run = simulate_sampled(c.spec, win.duration)  # the reference's run: the domain of the points
     rows = _pointwise_rows(c, ref, points, seed, run)

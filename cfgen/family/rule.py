@@ -75,6 +75,8 @@ from typing import Any
 import numpy as np
 
 from cfgen.core.errors import SpecError
+from cfgen.oracle import twins
+from cfgen.plan import plan
 from cfgen.spec.schema import MAX_ORDER, Spec, from_dict
 
 TRACKS = range(1, 9)  # the members that track in the documented loop (the docstring, tests/test_family.py)
@@ -177,10 +179,9 @@ def consistent_start(d: dict[str, Any]) -> dict[str, Any]:
     error S_i(0) = e_i - xi_i is 0 (no damping or cross term acts on the filters' lag), and each filter
     i + 1 at alpha_i(0) plus the slow-manifold lag (the series of `slow_start` from its s^1 term on).
     alpha_i reads filters 2..i and xi_1..xi_i only, so n sweeps reach the fixed point."""
-    from cfgen.design import designs  # the reference (NumPy), only for the members that need it
 
     sp = from_dict(d, source="family")
-    n, lay, ref = sp.n, designs.layout(sp), designs.reference(sp)
+    n, lay, ref = sp.n, plan.layout_of(sp), twins.of(sp)
     slow = slow_start(n, list(sp.filter.beta), list(sp.filter.gamma))
     lag = [slow[i - 1][0] - _dsin(i - 1) for i in range(2, n + 1)]  # filter i's z_{i,1} - v_i(0), slow manifold
     state, x0 = np.array(lay.initial(sp)), np.array(sp.initial.x)
