@@ -10,7 +10,7 @@ import functools
 from test_imports import import_graph, module_sources
 
 # low -> high; a stage may import its own modules and those of the stages before it
-STAGES = ("core", "numerics", "spec", "targets", "plan", "design", "oracle", "family", "codegen", "verify", "campaign",
+STAGES = ("core", "numerics", "spec", "plan", "targets", "design", "oracle", "family", "codegen", "verify", "campaign",
           "tune", "generate", "app", "__main__")
 APART = {("oracle", "design"), ("design", "oracle")}  # (importer, imported): never, whatever the order
 # the longest import chain, in modules (a package's __init__ counts as one); issue #19 asks for 10

@@ -20,6 +20,7 @@ from cfgen.codegen import cprint
 from cfgen.core import toolchain
 from cfgen.core.templating import environment
 from cfgen.design import model
+from cfgen.plan import plan
 from cfgen.spec import Spec, expr
 from cfgen.spec.folder import load_spec
 from cfgen.spec.limits import MAX_DELAY
@@ -82,7 +83,7 @@ def source(spec: Spec) -> str:
         p=spec.name, np=len(spec.plant.parameters), np_names=", ".join(q.name for q in spec.plant.parameters)
         or "none", substeps=SUBSTEPS, max_delay=MAX_DELAY, dt=repr(float(spec.codegen.dt)),
         x0=", ".join(repr(float(v)) for v in spec.initial.x), reference=reference_source(spec),
-        plant=plant.text, exact=spec.design.reference == "exact",
+        plant=plant.text, exact=plan.of(spec).exact,
         nominal=[repr(float(q.nominal)) for q in spec.plant.parameters])
 
 

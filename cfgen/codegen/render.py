@@ -17,6 +17,7 @@ from cfgen.codegen.kernels import Kernels
 from cfgen.core import status, text
 from cfgen.core.numbers import fmt
 from cfgen.core.templating import environment
+from cfgen.plan import plan
 from cfgen.spec import Spec
 from cfgen.spec.folder import spec_file, spec_hash
 from cfgen.targets.base import Target
@@ -116,7 +117,7 @@ def reference_input(spec: Spec) -> dict:
     """How the generated functions take the reference: `NAME_real y_r`, or with reference = exact
     `const NAME_real r[NAME_NR]` (r[0] = y_r, r[1] = y_r'; docs/designs.md)."""
     p, P = spec.name, text.macro_prefix(spec.name)
-    if spec.design.reference == "exact":
+    if plan.of(spec).exact:
         return {"exact": True, "decl": f"const {p}_real r[{P}_NR]", "arg": "r", "text": "r",
                 "nonfinite": "(isfinite(r[0]) == 0) || (isfinite(r[1]) == 0)", "local": f"r[{P}_NR]"}
     return {"exact": False, "decl": f"{p}_real y_r", "arg": "y_r", "text": "y_r", "nonfinite": "isfinite(y_r) == 0",

@@ -80,7 +80,7 @@ class Reference:
                                   [*states, u_name])
         self._yr = spec.y_r.numpy(["t"])
         # [design] (docs/designs.md): the paper's design is evaluated by `evaluate`, the others by `_variant`
-        self.compensation, self.exact = spec.design.compensation, spec.design.reference == "exact"
+        self.compensation, self.exact = spec.design.compensation, plan.of(spec).exact
         self.paper = self.compensation == "paper" and not self.exact
         self.nf = n - 1 if self.exact else n  # command filters: 2..n with the exact reference
         self._dyr = spec.y_r.derivative("t").numpy(["t"]) if self.exact else None  # y_r' (cfgen.spec.expr, not CasADi)

@@ -21,6 +21,7 @@ from pathlib import Path
 
 from cfgen.core.templating import render_template
 from cfgen.core.toolchain import host_cc, run, run_timed
+from cfgen.plan import plan
 from cfgen.spec.folder import load_spec
 
 HOST_FLAGS = ["-std=c99", "-O2", "-ffp-contract=off", "-Wall", "-Wextra", "-Werror"]
@@ -44,7 +45,7 @@ def write_main(folder: Path | str, path: Path | str, steps: int, x0: Sequence[fl
     y_r = None takes the reference from `reference`, the C text of the folder's reference kernel
     (`kernels.Kernels.reference`: `reference_kernel(t, r)` in NAME_real, as example/main.c has it)."""
     spec = load_spec(folder)
-    exact = spec.design.reference == "exact"
+    exact = plan.of(spec).exact
     if y_r is None:
         if reference is None:
             raise ValueError("y_r = None needs the reference kernel's C text")

@@ -37,7 +37,7 @@ def api_changes(own: Spec, tuned: Spec) -> list[str]:
     out = []
     was, now = reference_input(own)["decl"], reference_input(tuned)["decl"]
     if was != now:
-        r = "; r[0] = y_r, r[1] = dy_r/dt" if tuned.design.reference == "exact" else ""
+        r = "; r[0] = y_r, r[1] = dy_r/dt" if plan.of(tuned).exact else ""
         out.append(f"{p}_step and {p}_output take `{now}` in place of `{was}` (reference = "
                    f"\"{tuned.design.reference}\"{r})")
     fa, fb = plan.layout_of(own).c_fields(P), plan.layout_of(tuned).c_fields(P)
@@ -51,7 +51,7 @@ def unread(spec: Spec) -> list[str]:
     n, out = spec.n, []
     if spec.design.compensation != "paper":
         out.append(f"[compensation] a, b, c (compensation = \"{spec.design.compensation}\")")
-    if spec.design.reference == "exact":
+    if plan.of(spec).exact:
         out.append("[filter] beta_1, gamma_1 and [initial] z_1 (reference = \"exact\" has no filter 1)")
     if spec.design.network == "weights":
         out.append(f"[control] eps_1..eps_{n} (network = \"weights\")")

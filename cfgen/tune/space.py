@@ -15,6 +15,7 @@ import numpy as np
 
 from cfgen import family
 from cfgen.core.errors import SpecError
+from cfgen.plan import plan
 from cfgen.spec import COMPENSATIONS, REFERENCES, THETA_MAX_NORM, THETA_MAX_WEIGHTS, Spec, from_dict
 from cfgen.spec.limits import RANGES
 from cfgen.tune import parametric
@@ -78,7 +79,7 @@ def unused(spec: Spec) -> set[str]:
     """Parameters the spec's design does not read, as "key[i]": they stay at the spec's values."""
     out = set() if spec.design.compensation == "paper" else {"compensation.a[0]", "compensation.b[0]",
                                                               "compensation.c[0]"}
-    if spec.design.reference == "exact":
+    if plan.of(spec).exact:
         out |= {"filter.beta[0]", "filter.gamma[0]"}
     if spec.design.network == "weights":  # the weights' laws have no eps_i
         out |= {f"control.eps[{i}]" for i in range(spec.n)}

@@ -49,7 +49,7 @@ def compile_library(folder: Path, spec: Spec, workdir: Path, extra_flags: Sequen
     lay = layout or plan.layout_of(spec)
     shim = workdir / f"{p}_shim.c"
     shim.write_text(environment().get_template("binding_shim.c.j2").render(
-        p=p, fields=[e.element for e in lay.entries], nr=2 if spec.design.reference == "exact" else 1))
+        p=p, fields=[e.element for e in lay.entries], nr=plan.of(spec).nr))
     lib = workdir / f"lib{p}_{os.getpid()}_{next(_counter)}.so"
     cmd = [host_cc(), *CFLAGS, *extra_flags, f"-I{folder}", "-o", str(lib),
            str(folder / f"{p}.c"), str(folder / f"{p}_sim.c"), str(folder / f"{p}_plant.c"), str(shim), "-lm"]
@@ -91,7 +91,7 @@ class CController:
         self._derivative = getattr(self.lib, f"{p}_derivative")
         self._step = getattr(self.lib, f"{p}_step")
         self._init_at = getattr(self.lib, f"{p}_init_at", None)  # None: a folder from before NAME_init_at
-        self.nr = 2 if self.spec.design.reference == "exact" else 1  # NAME_NR: r = (y_r, y_r')
+        self.nr = plan.of(self.spec).nr  # NAME_NR: r = (y_r, y_r')
         rin = rp if self.nr > 1 else self.real
         for fn in (self._output, self._step, self._derivative):
             fn.argtypes = [ctypes.c_void_p, rp, rin, rp]

@@ -32,6 +32,7 @@ from cfgen.core import output
 from cfgen.core.errors import SpecError
 from cfgen.core.templating import environment, template_bytes
 from cfgen.core.toolchain import host_cc, run
+from cfgen.plan import plan
 from cfgen.spec import Spec, folder
 from cfgen.verify import harness
 from cfgen.verify.binding import CFLAGS
@@ -68,7 +69,7 @@ def identifier(spec: Spec, kind: str) -> str:
 
 
 def _nr(spec: Spec) -> int:
-    return 2 if spec.design.reference == "exact" else 1  # NAME_NR: r = (y_r, y_r')
+    return plan.of(spec).nr  # NAME_NR: r = (y_r, y_r')
 
 
 def _unit(spec: Spec, i: int | None) -> str | None:

@@ -22,6 +22,7 @@ from cfgen.codegen import cprint
 from cfgen.core.templating import environment
 from cfgen.core.toolchain import host_cc
 from cfgen.design import model
+from cfgen.plan import plan
 from cfgen.spec import Spec
 from cfgen.spec.folder import load_spec
 
@@ -51,7 +52,7 @@ def reference_source(spec: Spec, name: str = "reference_kernel") -> str:
     """`static void NAME(double t, double *y_r)` (with reference = exact `double *r`: r[0] = y_r(t),
     r[1] = y_r'(t)): the spec's reference printed in double, whatever its real type."""
     m = model.build(spec)
-    exact = spec.design.reference == "exact"  # the reference kernel gives r = (y_r, y_r')
+    exact = plan.of(spec).exact  # the reference kernel gives r = (y_r, y_r')
     ref_fn = ca.Function("reference", [m.t], [ca.vertcat(m.y_r, m.dy_r) if exact else m.y_r], ["t"], ["y_r"],
                          {"cse": True})
     return cprint.print_function(
@@ -63,7 +64,7 @@ def reference_source(spec: Spec, name: str = "reference_kernel") -> str:
 def source(folder: str | Path) -> str:
     """The harness C for the folder's spec (its reference y_r(t) printed in double)."""
     spec = load_spec(Path(folder))
-    exact = spec.design.reference == "exact"  # the reference kernel gives r = (y_r, y_r')
+    exact = plan.of(spec).exact  # the reference kernel gives r = (y_r, y_r')
     return environment().get_template("closed_loop.c.j2").render(
         p=spec.name, x0=", ".join(repr(float(v)) for v in spec.initial.x),
         dt=repr(float(spec.codegen.dt)), reference=reference_source(spec), exact=exact,

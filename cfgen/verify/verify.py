@@ -50,6 +50,7 @@ from cfgen.core.numbers import relative_error
 from cfgen.oracle import twins
 from cfgen.oracle.reference import REFUSED, Reference
 from cfgen.oracle.simulation import Trajectory, simulate_sampled, status_name
+from cfgen.plan import plan
 from cfgen.spec import Spec
 from cfgen.verify.binding import CController
 
@@ -187,7 +188,7 @@ def domain_points(spec: Spec, run: Trajectory, count: int, seed: int = 0):
         lo = np.array(gd.x_min if gd.x_min is not None else [-np.inf] * spec.n)
         hi = np.array(gd.x_max if gd.x_max is not None else [np.inf] * spec.n)
         xs = np.clip(xs, lo, hi)
-    if spec.design.reference == "exact":  # r = (y_r, y_r'): y_r' along the run, perturbed alike
+    if plan.of(spec).exact:  # r = (y_r, y_r'): y_r' along the run, perturbed alike
         dy = np.gradient(run.y_r, run.t) if len(run.t) > 1 else np.zeros_like(run.y_r)
         y_r = np.column_stack((y_r, near(dy)[:, 0]))
     return states, xs, y_r, u
