@@ -2,7 +2,7 @@
 
     .venv/bin/python benchmarks/analysis.py      # writes benchmarks/results/analysis.md
 
-The same checks run in the tests (tests/test_sanitizers.py imports this module), so the README's
+The same checks run in the tests (tests/verify/test_sanitizers.py imports this module), so the README's
 figures and the CI gate are one code path:
   - ASan+UBSan (-fno-sanitize-recover=all: the first finding aborts) and valgrind memcheck
     (--error-exitcode) over each folder's closed loop (cfgen.verify.harness), nominal and with refused
@@ -116,7 +116,7 @@ def table() -> str:
                 total += len(fn(folder, Path(tmp)))
         rows.append(f"| {name} | {len(folders)} | {total} |")
     return ("Sanitizers and static analysis over the shipped generated C. Made by `benchmarks/analysis.py`\n"
-            "(the same checks gate the tests: tests/test_sanitizers.py).\n\n"
+            "(the same checks gate the tests: tests/verify/test_sanitizers.py).\n\n"
             "| tool | shipped folders | findings |\n|---|---|---|\n" + "\n".join(rows) + "\n")
 
 

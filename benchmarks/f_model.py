@@ -8,7 +8,7 @@ RBF network must dominate gravity too), each with the paper's 30 nodes and with 
 the generated C (NAME_step through cfgen.verify.binding) in the sampled loop of cfgen.oracle.simulation against
 the spec's plant (RK4, u held), 40 s at dt = 1 ms; the error e = y - y_r on the second half
 [20, 40] s: its mean over whole periods of y_r (the steady offset) and its peak. The tests
-(tests/test_f_model.py) use the helpers below on shorter runs.
+(tests/design/test_f_model.py) use the helpers below on shorter runs.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Fuzz counts: random expressions, specs and text fields through cfgen, by kind.
 
-Runs the strategies of tests/fuzzing.py (the same ones tests/test_fuzz.py checks) and
+Runs the strategies of tests/fuzzing.py (the same ones tests/spec/test_fuzz.py checks) and
 counts, per kind, the cases run, accepted (generated; every n-th compiled strictly in
 double and float), refused with cfgen's one-line SpecError, and escapes (anything else:
 must be 0). Writes benchmarks/results/fuzz.md.

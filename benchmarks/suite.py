@@ -41,19 +41,19 @@ BEFORES = [(RESULTS / "suite-before-3.txt", "before (commit 2b71461, xdist on 2 
 LINE = re.compile(r"^\s*([\d.]+)s (setup|call|teardown)\s+(\S+)")
 # checks that issues put in the README's test command, by test id prefix, with the issue's words
 REQUIRED = [
-    ("ruff and mypy (#10: 'inside the README's test command')", ("tests/test_lint.py::",)),
-    ("hypothesis fuzz of specs, expressions and text, 2,000 cases (#7; #10: 'in CI')", ("tests/test_fuzz.py::",)),
+    ("ruff and mypy (#10: 'inside the README's test command')", ("tests/repo/test_lint.py::",)),
+    ("hypothesis fuzz of specs, expressions and text, 2,000 cases (#7; #10: 'in CI')", ("tests/spec/test_fuzz.py::",)),
     ("ASan+UBSan, valgrind, cppcheck, clang -Weverything over the 8 shipped folders (#7; #10: "
-     "'gated in the tests')", ("tests/test_sanitizers.py::",)),
+     "'gated in the tests')", ("tests/verify/test_sanitizers.py::",)),
     ("cppcheck's MISRA addon over every shipped folder (#9: 'runs in the tests')",
-     ("tests/test_misra.py::test_misra_gate_",)),
+     ("tests/verify/test_misra.py::test_misra_gate_",)),
     ("the benchmarks' quick modes (#9: 'run in CI in a quick mode')",
-     ("tests/test_perf.py::", "tests/test_faults.py::test_robustness_benchmark_quick_mode",
-      "tests/test_scaling.py::test_scaling_quick", "tests/test_scaling.py::test_zoh_order_quick",
-      "tests/test_scaling.py::test_classical_grows_faster_than_command_filtering")),
+     ("tests/targets/test_perf.py::", "tests/verify/test_faults.py::test_robustness_benchmark_quick_mode",
+      "tests/codegen/test_scaling.py::test_scaling_quick", "tests/codegen/test_scaling.py::test_zoh_order_quick",
+      "tests/codegen/test_scaling.py::test_classical_grows_faster_than_command_filtering")),
     ("zoh builds under five OpenBLAS core types (#7)",
-     ("tests/test_repro.py::test_zoh_builds_are_identical_across_blas_core_types",)),
-    ("the wheel built, installed and run outside the checkout (#7)", ("tests/test_install.py::",)),
+     ("tests/codegen/test_repro.py::test_zoh_builds_are_identical_across_blas_core_types",)),
+    ("the wheel built, installed and run outside the checkout (#7)", ("tests/repo/test_install.py::",)),
 ]
 
 

@@ -14,7 +14,7 @@ linearized-loop warning `cfgen build` prints) and its C compiles strictly in dou
 float, or refuses it with a one-line SpecError; any other exception is an escape. Compiling
 is the slow part, so only every COMPILE_EVERY-th accepted case of a kind is compiled.
 
-Used by tests/test_fuzz.py (the properties, quick in CI) and benchmarks/fuzz.py (the counts).
+Used by tests/spec/test_fuzz.py (the properties, quick in CI) and benchmarks/fuzz.py (the counts).
 """
 
 from __future__ import annotations

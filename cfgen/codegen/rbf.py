@@ -38,7 +38,7 @@ from cfgen.design.controller import Controller
 
 # restart the recurrence with an exact exp every BLOCK nodes (the products drift by about
 # BLOCK^2 / 2 rounding errors between restarts); a walk of at most SHORT_WALK nodes needs none
-# (tests/test_rbf_lean.py's sweep: in float the same error with and without restarts at N = 30,
+# (tests/codegen/test_rbf_lean.py's sweep: in float the same error with and without restarts at N = 30,
 # and 1.2e-13 in double at N = 200 with blocks of 32)
 BLOCK = {"double": 32, "float": 16}
 SHORT_WALK = 32

@@ -35,7 +35,7 @@ MAX_NAME = MAX_EXTERNAL - max(len(s) for s in EXTERNAL_SUFFIXES)  # 20: NAME_der
 MAX_STATE = 16
 # Endings cfgen itself puts after a name (NAME_sim.h, target NAME_plant, PAPER_PLANT_H, NAME_EXAMPLE_SRCS):
 # a controller whose name ends in one would collide with the controller named without it, side by side
-# (`paper_plant` against `paper`'s plant model). Compared case-insensitively; tests/test_injection.py
+# (`paper_plant` against `paper`'s plant model). Compared case-insensitively; tests/codegen/test_injection.py
 # derives the list from the files a build renders.
 RESERVED_ENDINGS = {  # ending -> what of the controller named without it the name would collide with
     "_sim": "{s}_sim.h, the CMake target {s}_sim, the header guard {S}_SIM_H",

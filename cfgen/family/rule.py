@@ -25,7 +25,7 @@ command (z_{i,1} = x_i(0), z_{i,2} = x_i'(0)/beta).
 
 Robust (ROBUST, issue #20): N = 2..5 change DESIGN per member so that they track to 0.05 under
 f x 0.5, f x 2, sensor noise sd 1e-3 (seeds 1..5), 1 sample of delay and x_1(0) + 0.1 started by
-NAME_init_at, in double and float (benchmarks/family_robust.py, tests/test_family.py): |u| <= 50
+NAME_init_at, in double and float (benchmarks/family_robust.py, tests/family/test_family.py): |u| <= 50
 at N = 2..4 (the clamp of 6 leaves no room for f x 2 or the noise), k = 5 at N = 2, beta = 100 at
 N = 4, and beta = 30, gamma = 0.7, k = 2, |u| <= 500 at N = 5 (the sensor noise alone drives |u|
 to about 220 there). N = 6..8 track the nominal plant but not the noise (docs/family.md).
@@ -55,7 +55,7 @@ Found by grids of the compiled C loop over theta(0) = theta_max in {3, 5, 8}, ep
 k in {0.7, 1, 1.5, 2, 3}, h in {2, 20} and |u| <= {6, 10, 20, 50} (with the filters on their slow
 manifold, before the consistent start, which N = 8 needed: docs/family.md).
 
-Measured (compiled C closed loop, cfgen.verify.harness, 20 s, dt = 1 ms; tests/test_family.py;
+Measured (compiled C closed loop, cfgen.verify.harness, 20 s, dt = 1 ms; tests/family/test_family.py;
 benchmarks/results/family.md): N = 1..8 are bounded and track to 0.035 or better on [10, 20] s
 with no refused sample (u clamped at start-up at N = 3 and from N = 6). N >= 9 DIVERGE within a
 few samples. The loops are far from normal: max_t ||e^{At}|| of the loop linearized at the
@@ -79,7 +79,7 @@ from cfgen.oracle import twins
 from cfgen.plan import plan
 from cfgen.spec.schema import MAX_ORDER, Spec, from_dict
 
-TRACKS = range(1, 9)  # the members that track in the documented loop (the docstring, tests/test_family.py)
+TRACKS = range(1, 9)  # the members that track in the documented loop (the docstring, tests/family/test_family.py)
 ROBUST_TRACKS = range(1, 6)  # the members that track under every corner of the robust set (ROBUST below)
 
 

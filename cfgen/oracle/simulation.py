@@ -60,7 +60,7 @@ def _flow_source(n: int) -> Callable[..., tuple]:
 def plant_flow(rhs: Callable[..., tuple], x: np.ndarray, u: float, dt: float, substeps: int) -> np.ndarray:
     """`plant_rk4` on scalars: rhs(x_1, ..., x_n, u) -> (x_1', ..., x_n') on np.float64
     (`Reference.rhs`). The same operations in the same order as RK4 by `integrators.explicit_rk` on
-    arrays, so the same doubles (tests/test_simulate.py), without an array per stage."""
+    arrays, so the same doubles (tests/app/test_simulate.py), without an array per stage."""
     h = dt / substeps
     xs = np.asarray(x, dtype=float)
     return np.array(_flow_source(len(xs))(rhs, *xs, np.float64(u), h, h / 2, h / 6, substeps), dtype=float)

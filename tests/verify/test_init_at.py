@@ -187,7 +187,7 @@ def test_restart_after_c_equals_the_reference(tmp_path):
 @pytest.mark.parametrize("real", ["double", "float"])
 def test_restart_build_is_warning_free_and_misra_clean(paper_dict, tmp_path, real):
     """The restart's counter and code under clang -Weverything (no padding: the counter is a real's size)
-    and the MISRA gate; init_at itself is in every folder (its gate: tests/test_misra.py)."""
+    and the MISRA gate; init_at itself is in every folder (its gate: tests/verify/test_misra.py)."""
     import shutil
     import subprocess
 
@@ -268,5 +268,5 @@ def offset_table(orders=range(1, 9), offsets=(0.0, 0.01, 0.1, 0.3, 1.0)) -> str:
     return "\n".join(rows)
 
 
-if __name__ == "__main__":  # python tests/test_init_at.py: the table of docs/family.md
+if __name__ == "__main__":  # python tests/verify/test_init_at.py: the table of docs/family.md
     print(offset_table())

@@ -36,7 +36,7 @@ class ToyReference(Reference):
 @pytest.fixture
 def toy():
     v = designs.register(designs.Variant("toy", controller.Design(compensation_rate=toy_compensation_rate),
-                                         doc="tests/test_designs.py"))
+                                         doc="tests/design/test_designs.py"))
     twins.register("toy", ToyReference)  # its twin in the oracle, registered apart
     yield v
     designs.unregister("toy")

@@ -140,7 +140,7 @@ def test_faults_doc_findings_are_the_committed_table():
 
 # -- every command shown in docs/ runs ---------------------------------------------------------------
 # A command shown is a line of a code block (indented by four spaces, as the README's two commands that
-# tests/test_readme.py reads, or fenced as sh/bash/console) that starts with one of the programs below,
+# tests/repo/test_readme.py reads, or fenced as sh/bash/console) that starts with one of the programs below,
 # with its continuation lines (a trailing backslash) and its here-document; and an inline span that
 # starts with .venv/bin/. Each runs in page order, with bash, in a copy of the checkout (so nothing it
 # writes lands in the repository), with .venv/bin first on PATH, and must exit 0.
@@ -151,20 +151,21 @@ FAULTS_FULL = "10^6-step runs of every shipped build, about a minute and a half 
 
 # Run by another test of the suite (which names the script), not again here: command -> (test file, why).
 ELSEWHERE = {
-    ".venv/bin/python benchmarks/perf.py": ("tests/test_perf.py", "all shipped folders take minutes: the test "
+    ".venv/bin/python benchmarks/perf.py": ("tests/targets/test_perf.py", "all shipped folders take minutes: the test "
                                             "runs its --quick form"),
-    ".venv/bin/python benchmarks/perf.py --quick": ("tests/test_perf.py", "the test runs it (--out TMP) and checks "
-                                                    "its figures"),
-    ".venv/bin/python benchmarks/robustness.py": ("tests/test_faults.py", f"{FAULTS_FULL}: the test runs --quick"),
-    ".venv/bin/python benchmarks/fuzz.py": ("tests/test_fuzz.py", "2,000 cases: the test runs it at scale 0.02"),
-    ".venv/bin/python benchmarks/blas_repro.py": ("tests/test_repro.py", "the test runs its builds under the "
+    ".venv/bin/python benchmarks/perf.py --quick": ("tests/targets/test_perf.py",
+                                                    "the test runs it (--out TMP) and checks its figures"),
+    ".venv/bin/python benchmarks/robustness.py": ("tests/verify/test_faults.py",
+                                                  f"{FAULTS_FULL}: the test runs --quick"),
+    ".venv/bin/python benchmarks/fuzz.py": ("tests/spec/test_fuzz.py", "2,000 cases: the test runs it at scale 0.02"),
+    ".venv/bin/python benchmarks/blas_repro.py": ("tests/codegen/test_repro.py", "the test runs its builds under the "
                                                   "core types this CPU can execute"),
 }
 # Run in a quick form: command -> (the form run, why).
 QUICK = {
-    ".venv/bin/python -m pytest -q": (".venv/bin/python -m pytest -q --co tests/test_readme.py",
+    ".venv/bin/python -m pytest -q": (".venv/bin/python -m pytest -q --co tests/repo/test_readme.py",
                                       "it is the suite this test is part of: collected, not run"),
-    ".venv/bin/python -m pytest -q -n 0": (".venv/bin/python -m pytest -q -n 0 --co tests/test_readme.py",
+    ".venv/bin/python -m pytest -q -n 0": (".venv/bin/python -m pytest -q -n 0 --co tests/repo/test_readme.py",
                                            "the suite in one process: collected, not run"),
     ".venv/bin/python benchmarks/suite.py": (".venv/bin/python benchmarks/suite.py --from "
                                              "benchmarks/results/suite-after.txt",
@@ -173,7 +174,7 @@ QUICK = {
         ".venv/bin/python benchmarks/robustness.py --theta-max 40", "one bound: the six take half a minute"),
     ".venv/bin/python benchmarks/sigint_start.py": (".venv/bin/python benchmarks/sigint_start.py --runs 4",
                                                     "4 SIGINTs: each of the 40 starts a cfgen build"),
-    ".venv/bin/python tests/test_rbf_lean.py": (".venv/bin/python tests/test_rbf_lean.py 2",
+    ".venv/bin/python tests/codegen/test_rbf_lean.py": (".venv/bin/python tests/codegen/test_rbf_lean.py 2",
                                                 "order 2 only: the other orders are that file's own test cases"),
     "cfgen fmu generated/paper --out DIR [--force]": ("cfgen fmu generated/paper --out fmu_dir --force",
                                                       "a usage line: DIR and the option filled in"),
@@ -194,7 +195,7 @@ TUNE_RUNS = ("seven cfgen tune runs, each compiling its designs and confirming w
              "minutes even at 4 evaluations; cfgen tune itself runs above, in tuning.md's own example")
 NOT_RUN = {
     "pip install fmpy": "it installs from the network into the shared venv; scripts/setup installs fmpy "
-                        "(constraints.txt) and tests/test_fmu.py uses it",
+                        "(constraints.txt) and tests/verify/test_fmu.py uses it",
     ".venv/bin/python benchmarks/tune.py": TUNE_RUNS,
     "pip install 'cfgen[cluster]'": "it installs from the network into the shared venv",
     "cfgen robust examples/paper.toml --samples 100000 --scheduler tcp://HOST:8786": "it needs a Dask scheduler "

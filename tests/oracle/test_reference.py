@@ -374,7 +374,7 @@ def test_continuous_run_stops_when_only_the_controller_state_explodes():
     from cfgen import spec as _spec
     from cfgen.oracle.simulation import simulate_continuous as _sim
 
-    d = _spec.load(Path(__file__).parent.parent / "examples" / "compressor.toml").to_dict()
+    d = _spec.load(Path(__file__).resolve().parents[2] / "examples" / "compressor.toml").to_dict()
     d["compensation"]["a"] = 3
     d["control"]["k"] = [5, 10]
     tr = _sim(_spec.from_dict(d), 20.0)

@@ -21,7 +21,7 @@ from cfgen.spec import expr
 from cfgen.verify import verify
 from cfgen.verify.binding import CController, load_spec
 
-ALL = Path(__file__).parent / "data" / "all_functions.toml"
+ALL = Path(__file__).resolve().parents[1] / "data" / "all_functions.toml"
 
 
 def used(e: expr.Expr) -> set[str]:

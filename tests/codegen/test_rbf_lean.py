@@ -238,7 +238,7 @@ def direct_float(sp, xs: np.ndarray) -> np.ndarray:
     return np.array(out, dtype=np.float64)
 
 
-if __name__ == "__main__":  # .venv/bin/python tests/test_rbf_lean.py [N ...]: the table of docs/rbf.md
+if __name__ == "__main__":  # .venv/bin/python tests/codegen/test_rbf_lean.py [N ...]: the table of docs/rbf.md
     import sys
 
     print(order_table(tuple(int(a) for a in sys.argv[1:]) or ORDERS))

@@ -2,7 +2,7 @@
 
 Each member is compiled with the C closed-loop harness (cfgen.verify.harness: NAME_step against the
 plant in double, RK4, dt = 1 ms) and run for 20 s; the shipped members (generated/order1, 3, 5,
-kept in sync with the family by tests/test_shipped.py) are used as they are, the others generated.
+kept in sync with the family by tests/codegen/test_codegen.py) are used as they are, the others generated.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from cfgen.oracle import twins
 from cfgen.plan import plan
 from cfgen.verify import check, harness
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 STEPS = 20_000  # 20 s at dt = 1 ms
 SHIPPED = {1, 3, 5}
 

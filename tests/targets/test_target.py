@@ -151,7 +151,7 @@ class Controller:
     x0: tuple        # the plant's initial state
 
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")

@@ -616,7 +616,7 @@ def test_a_long_run_reports_its_progress_on_stderr(monkeypatch, capsys):
     from cfgen.oracle.simulation import simulate_sampled
     from cfgen.spec import budget
 
-    sp = specmod.load(Path(__file__).parent.parent / "examples" / "paper.toml")
+    sp = specmod.load(Path(__file__).resolve().parents[2] / "examples" / "paper.toml")
     work = budget.check_work(sp, 0.05)
     monkeypatch.setattr(budget, "PROGRESS_SECONDS", 0.0)
     monkeypatch.setattr(budget, "LONG", 0.0)

@@ -180,7 +180,7 @@ def test_echoed_user_text_is_bounded(tmp_path):
 def test_order_1_exact_reference_without_compensation_builds_and_checks(tmp_path, capsys):
     """Issue #18: with ZOH, compensation = "none" and reference = "exact" the order-1 state is theta
     alone, 1-by-1, which CasADi slices as s[:0] into a 1-by-0 row: build and check crashed."""
-    from test_bad_specs import to_toml
+    import tomli_w
 
     from cfgen import family
     from cfgen.app import cli
@@ -190,7 +190,7 @@ def test_order_1_exact_reference_without_compensation_builds_and_checks(tmp_path
                                           "design.reference=exact"])
     assert sp.control.theta_max is not None
     f = tmp_path / "o1.toml"
-    f.write_text(to_toml(sp.to_dict()))
+    f.write_text(tomli_w.dumps(sp.to_dict()))
     assert cli.main(["build", "--spec", str(f), "--out", str(tmp_path / "o")]) == 0, capsys.readouterr().err
     assert cli.main(["check", str(f), "--duration", "1"]) in (0, 1)
     err = capsys.readouterr().err
