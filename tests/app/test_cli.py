@@ -18,6 +18,7 @@ def cfgen(*args, cwd=None):
                           cwd=cwd or ROOT)
 
 
+@pytest.mark.slow
 def test_build_order3_and_verify(tmp_path):
     out = tmp_path / "o3"
     res = cfgen("build", "--order", 3, "--out", out)
@@ -38,6 +39,7 @@ def test_build_default_folder_and_options(tmp_path):
     assert "typedef float mine_real;" in h and "#define MINE_DT 0.002f" in h
 
 
+@pytest.mark.slow
 def test_verify_fails_on_a_wrong_controller(tmp_path):
     out = tmp_path / "p"
     assert cfgen("build", "--order", 2, "--out", out).returncode == 0
@@ -80,6 +82,7 @@ def test_user_errors_are_one_line_and_status_2(tmp_path, args, message):
     assert not (tmp_path / "out").exists() and not (tmp_path / "generated").exists()
 
 
+@pytest.mark.slow
 def test_plain_cfgen_prints_the_usage_and_the_commands(tmp_path):
     """Issue #18: plain `cfgen` said "cfgen: error: cfgen: ... required: command", no usage."""
     res = cfgen(cwd=tmp_path)
@@ -104,6 +107,7 @@ def test_bad_spec_file_writes_nothing(tmp_path):
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.slow
 def test_build_order_warns_for_a_member_that_does_not_track(tmp_path):
     """cfgen/family/rule.py's caveat: N = 9 diverges in the documented loop; N = 3 is quiet about it."""
     bad = cfgen("build", "--order", 9, "--out", tmp_path / "o9")
@@ -143,6 +147,7 @@ def test_a_full_disk_is_what_the_machine_lacks_not_a_bug(tmp_path):
     assert line == "cfgen: error: No space left on device: this machine lacks free disk space (not a bug in cfgen)"
 
 
+@pytest.mark.slow
 def test_a_missing_compiler_is_what_the_machine_lacks_not_a_bug(tmp_path):
     out = tmp_path / "o1"
     assert cfgen("build", "--order", 1, "--out", out).returncode == 0
@@ -160,6 +165,7 @@ def test_a_missing_compiler_is_what_the_machine_lacks_not_a_bug(tmp_path):
                                            "this machine lacks the program"), res.stderr
 
 
+@pytest.mark.slow
 def test_echoed_user_text_is_bounded(tmp_path):
     """A 100 KB key made a 100 KB error line; every echo of the user's text is bounded now."""
     from cfgen.app import cli
@@ -177,6 +183,7 @@ def test_echoed_user_text_is_bounded(tmp_path):
     assert not (tmp_path / "o").exists()
 
 
+@pytest.mark.slow
 def test_order_1_exact_reference_without_compensation_builds_and_checks(tmp_path, capsys):
     """Issue #18: with ZOH, compensation = "none" and reference = "exact" the order-1 state is theta
     alone, 1-by-1, which CasADi slices as s[:0] into a 1-by-0 row: build and check crashed."""

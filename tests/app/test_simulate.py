@@ -27,6 +27,7 @@ def test_every_example_is_listed():
     assert {p.stem for p in (ROOT / "examples").glob("*.toml")} == set(EXAMPLES)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(EXAMPLES))
 def test_example_runs_bounded_and_metrics_have_every_field(tmp_path, name):
     duration, bound = EXAMPLES[name]
@@ -79,6 +80,7 @@ def _image_is_a_picture(path):
     assert rgb.std() > 0.05
 
 
+@pytest.mark.slow
 def test_cli_compare_with_c_writes_figures_and_metrics(tmp_path):
     """--c --compare --set: both variants, reference and C each, on one figure set."""
     out = tmp_path / "sim"
@@ -112,6 +114,7 @@ def test_sets_without_compare_are_applied_together(tmp_path, paper_spec):
     assert np.all(run.traj.state[:, 2 * 2:3 * 2 + 1] == 0.0)  # b = 0, phi(0) = 0: no compensation
 
 
+@pytest.mark.slow
 def test_c_and_reference_agree_in_the_sampled_loop(paper_spec, paper_sampled_20s):
     """The C run of `cfgen simulate --c` against the reference controller in the same loop: 1e-9."""
     duration = 5.0
@@ -125,6 +128,7 @@ def test_c_and_reference_agree_in_the_sampled_loop(paper_spec, paper_sampled_20s
     assert np.max(np.abs(np.interp(c.traj.t, cont.traj.t, cont.traj.y) - c.traj.y)) < 0.01
 
 
+@pytest.mark.slow
 def test_figures_overlay_runs_and_are_deterministic(tmp_path, paper_spec):
     run = simulate.reference_run(paper_spec, 1.0)
     a, b = plots.render([run], "paper"), plots.render([run], "paper")
@@ -133,6 +137,7 @@ def test_figures_overlay_runs_and_are_deterministic(tmp_path, paper_spec):
     _image_is_a_picture(tmp_path / "fig1.png")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["arm", "compressor"])
 def test_shipped_example_c_matches_the_reference(name):
     """generated/NAME (committed, in sync: test_codegen) against the reference, as `cfgen verify` does."""
@@ -193,6 +198,7 @@ def _shown(text: str) -> str:
     return "".join(chr(g[2]) for g in MathTextParser("path").parse(text).glyphs)
 
 
+@pytest.mark.slow
 def test_set_text_reaches_the_figures_as_written(tmp_path, capsys):
     """--set text full of mathtext ($, \\, ^, _, {) is shown verbatim in titles and legends, not parsed."""
     from cfgen.app import cli
@@ -211,6 +217,7 @@ def test_set_text_reaches_the_figures_as_written(tmp_path, capsys):
     assert seen >= 5 + 10  # every title, and the variant's legend entries
 
 
+@pytest.mark.slow
 def test_a_figure_that_fails_leaves_nothing_written(tmp_path, paper_spec, monkeypatch):
     """Fault injection: the last figure raises. The output folder is as it was (absent, or the last run's)."""
     out = tmp_path / "sim"

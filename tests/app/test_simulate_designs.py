@@ -39,6 +39,7 @@ def texts(fig: Figure) -> str:
     return " | ".join(t.get_text() for t in fig.findobj(match=lambda a: hasattr(a, "get_text")))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("design", PRODUCT, ids=["/".join(d) for d in PRODUCT])
 def test_simulate_writes_every_figure_for_every_design(tmp_path, paper_dict, design):
     compensation, reference, network = design
@@ -68,6 +69,7 @@ def test_simulate_writes_every_figure_for_every_design(tmp_path, paper_dict, des
         assert [y.split(" ")[0] for y in ylabels(fig4)] == [f"${symbol}_{{{i}}}$" for i in range(1, rows + 1)]
 
 
+@pytest.mark.slow
 def test_filters_figure_without_filters_says_so(tmp_path):
     """reference = exact with n = 1: no command filter at all; the figure says so, the metric is None."""
     d = family.spec(1).to_dict()
@@ -80,6 +82,7 @@ def test_filters_figure_without_filters_says_so(tmp_path):
     assert len(fig2.axes) == 1 and "reference = exact with n = 1" in texts(fig2)
 
 
+@pytest.mark.slow
 def test_designs_compared_in_one_figure_set(tmp_path, paper_spec):
     """--compare across designs: each run shows the signals it has, and says which it lacks."""
     res = simulate.simulate(paper_spec, 0.1, tmp_path / "out", ["design.compensation=none",

@@ -58,6 +58,7 @@ def small(tmp_path_factory):
     return run.campaign(PAPER, 48, 5, work, jobs=1, duration=4.0), work
 
 
+@pytest.mark.slow
 def test_summary_percentiles_and_counts_come_from_the_raw_results(small):
     c, _ = small
     s = report.summary(c, "cfgen robust generated/paper")
@@ -76,6 +77,7 @@ def test_summary_percentiles_and_counts_come_from_the_raw_results(small):
     assert len(s["worst"]) == 5 and s["worst"][0]["peak_error"] == pytest.approx(r[:, 0].max(), rel=1e-5)
 
 
+@pytest.mark.slow
 def test_the_worst_case_alone_gives_the_reported_figures(small):
     c, work = small
     s = report.summary(c, "x")
@@ -91,6 +93,7 @@ def test_the_worst_case_alone_gives_the_reported_figures(small):
     assert np.abs(tr[c.tail_from:, 1] - tr[c.tail_from:, 2]).max() == pytest.approx(w["peak_error"], rel=1e-5)
 
 
+@pytest.mark.slow
 def test_the_same_seed_gives_the_same_report_on_one_thread_two_and_a_cluster(tmp_path, small):
     c1, work = small
     c2 = run.campaign(PAPER, 48, 5, work, jobs=2, duration=4.0)
@@ -112,6 +115,7 @@ def test_a_worker_needs_only_the_library_bytes(small, tmp_path):
     assert np.array_equal(worker.run_batch(lib.path.read_bytes(), rows, c.steps, c.tail_from), c.results[:4])
 
 
+@pytest.mark.slow
 def test_drawn_values_reach_the_plant(tmp_path):
     """f x 2 and noise change the loop; the nominal row is the nominal plant (the folder's own plant
     model, compiled as it ships, gives the same trajectory over the first samples)."""
@@ -152,6 +156,7 @@ def test_a_campaign_starts_from_the_first_measurement(tmp_path):
 
 
 # -- the command -------------------------------------------------------------------------------
+@pytest.mark.slow
 def test_require_sets_the_exit_status_and_the_report_is_written(tmp_path):
     ok = robust(str(PAPER), "--samples", "16", "--duration", "2", "--require", "0%", "--no-plots",
                 "--out", str(tmp_path / "a"))
@@ -178,6 +183,7 @@ def test_a_hand_edited_folder_is_refused(tmp_path):
     assert "edited by hand" in res.stderr and not (tmp_path / "r").exists()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("bad", [["--samples", "0"], ["--require", "1.5"], ["--duration", "-1"], ["--case", "-5"],
                                  ["--samples", "1000000", "--max-work", "1e9"]])
 def test_bad_arguments_are_one_line(bad, tmp_path):
@@ -185,6 +191,7 @@ def test_bad_arguments_are_one_line(bad, tmp_path):
     assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1, res.stderr
 
 
+@pytest.mark.slow
 def test_a_spec_is_built_and_its_figures_written(tmp_path):
     res = robust(str(ROOT / "examples" / "paper.toml"), "--samples", "8", "--duration", "2", "--out",
                  str(tmp_path / "r"), cwd=tmp_path)
@@ -194,6 +201,7 @@ def test_a_spec_is_built_and_its_figures_written(tmp_path):
     assert (tmp_path / "r" / "report.txt").read_text() in res.stdout
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("folder", sorted(shipped.SHIPPED))
 def test_small_campaign_of_each_shipped_example(folder, tmp_path):
     c = run.campaign(ROOT / "generated" / folder, 64, 1, tmp_path, jobs=2)
@@ -203,6 +211,7 @@ def test_small_campaign_of_each_shipped_example(folder, tmp_path):
     assert not np.isnan(c.results).any()
 
 
+@pytest.mark.slow
 def test_throughput_benchmark_quick(tmp_path):
     res = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "campaign.py"), "--quick", "--out",
                           str(tmp_path)], capture_output=True, text=True, timeout=600)

@@ -22,6 +22,7 @@ def sources(folder):
     return folder / f"{name}.c", folder / f"{name}_sim.c", folder / f"{name}_plant.c"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("folder", FOLDERS)
 def test_strict_compile(folder, tmp_path):
     d = ROOT / "generated" / folder
@@ -71,6 +72,7 @@ def comparable(name: str, data: bytes, compiler: str) -> bytes:
     return data if m is None or m.group(1) == compiler else SIZES.sub("", text).encode()
 
 
+@pytest.mark.slow
 def test_generated_folder_is_in_sync(tmp_path):
     shipped.regenerate(tmp_path)
     compiler = targets.get("cortex-m4").compiler_version()

@@ -70,6 +70,7 @@ def test_unstable_dt_can_be_allowed_with_a_warning(paper_spec):
     assert generate.generate(paper_spec.with_codegen(dt=0.011, integrator="zoh-euler")).warnings == ()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("integrator,dt", [("rk4", 0.002), ("zoh-euler", 0.005), ("zoh-rk4", 0.011)])
 def test_c_step_matches_reference(tmp_path, paper_spec, integrator, dt):
     sp = paper_spec.renamed("d").with_codegen(dt=dt, integrator=integrator)
@@ -79,6 +80,7 @@ def test_c_step_matches_reference(tmp_path, paper_spec, integrator, dt):
     assert max(loop.values()) < 1e-9, loop
 
 
+@pytest.mark.slow
 def test_zoh_float_build_is_strict_single_precision(tmp_path, paper_spec):
     d = build(paper_spec.renamed("zf").with_codegen(real="float", integrator="zoh-rk4"), tmp_path)
     compile_c([*STRICT_FLOAT, "-c", str(d / "zf.c")], cwd=tmp_path)

@@ -66,6 +66,7 @@ def check_folder(out: Path, real: str, tmp: Path, points: int = 300, duration: f
     return {**err, **{f"loop {k}": v for k, v in loop.items()}}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("real", ["double", "float"])
 def test_the_all_functions_spec_is_generated_compiled_and_verified(tmp_path, real):
     sp = specmod.load(ALL).with_codegen(real=real).renamed(f"allfn_{real}")
@@ -84,6 +85,7 @@ def cube(monkeypatch):
     yield "cube"
 
 
+@pytest.mark.slow
 def test_a_registered_function_parses_lowers_prints_and_compiles(cube, tmp_path, paper_dict):
     e = expr.parse("cube(x1 - 1) + cube(2)", {"x1"}, "test")
     assert e.canonical == "cube(x1 - 1) + cube(2)"

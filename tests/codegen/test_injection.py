@@ -225,6 +225,7 @@ def test_state_names_may_be_header_or_target_names(paper_dict):
     assert specmod.from_dict(paper_dict).plant.states == ("time", "test")
 
 
+@pytest.mark.slow
 def test_the_compiled_numpy_functions_hold_generated_names_only():
     """expr.numpy_function and simulation.plant_flow compile printed Python (the reference's speed):
     whatever the expression, the code object names only generated identifiers (arguments _a<k>,
@@ -309,6 +310,7 @@ def test_a_name_ending_in_a_reserved_ending_is_refused_by_build_in_one_line(tmp_
                           "paper_plant.h, the CMake target paper_plant, the header guard PAPER_PLANT_H\n")
 
 
+@pytest.mark.slow
 def test_neighbours_with_a_common_prefix_build_side_by_side_in_one_cmake_project(tmp_path):
     """`paper` and `paper_float` (and `order1`, `order10`) as subdirectories of one project: every
     target, both headers of each in one translation unit, one executable linking all four."""

@@ -158,6 +158,7 @@ def test_per_coordinate_grid_with_restarts(paper_dict, tmp_path, real):
     check(sp, tmp_path, count=800, seed=2)
 
 
+@pytest.mark.slow
 def test_weights_design_grid(paper_dict, tmp_path):
     d = copy.deepcopy(paper_dict)
     d["design"] = {"network": "weights"}
@@ -194,6 +195,7 @@ def order_spec(n: int, real: str) -> specmod.Spec:
     return specmod.from_dict(d)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("real", ["double", "float"])
 @pytest.mark.parametrize("n", ORDERS)
 def test_grid_recurrence_bound_holds_at_every_order(tmp_path, n, real):

@@ -35,6 +35,7 @@ def _blas_repro():
 
 
 # -- the same C under every OpenBLAS core type -------------------------------------------------
+@pytest.mark.slow
 def test_zoh_builds_are_identical_across_blas_core_types():
     br = _blas_repro()
     here = br.core_types_here()
@@ -145,6 +146,7 @@ def _general_blocks():
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("tau", [1e-3, 0.05])
 def test_fixed_point_series_equals_the_expm_path(tau):
     """discretize._integral_fixed (every block of more than 2 states) against mpmath's expm of the

@@ -7,6 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -27,6 +29,7 @@ def _number(cell: str) -> float:
     return float(cell.replace(",", "").split()[0])
 
 
+@pytest.mark.slow
 def test_scaling_quick(tmp_path: Path) -> None:
     _run("scaling.py", tmp_path)
     md, png = tmp_path / "scaling.md", tmp_path / "scaling.png"
@@ -39,6 +42,7 @@ def test_scaling_quick(tmp_path: Path) -> None:
     assert per_step[1] > per_step[0]  # order 2 does more per step than order 1
 
 
+@pytest.mark.slow
 def test_classical_grows_faster_than_command_filtering(tmp_path: Path) -> None:
     _run("classical.py", tmp_path)
     assert (tmp_path / "classical.png").stat().st_size > 10_000
@@ -61,6 +65,7 @@ print(status, ",".join(heavy) or "-")
 """
 
 
+@pytest.mark.slow
 def test_build_imports_neither_scipy_nor_matplotlib(tmp_path: Path) -> None:
     res = subprocess.run([sys.executable, "-c", CHILD, str(tmp_path / "o2")], capture_output=True, text=True,
                          timeout=300, cwd=ROOT)
@@ -69,6 +74,7 @@ def test_build_imports_neither_scipy_nor_matplotlib(tmp_path: Path) -> None:
     assert (tmp_path / "o2" / "order2.c").is_file()
 
 
+@pytest.mark.slow
 def test_zoh_order_quick() -> None:
     """benchmarks/zoh_order.py --quick: a row per order with its time, and the hash of the files."""
     res = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "zoh_order.py"), "--quick"],

@@ -8,6 +8,8 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[2]
 PACKAGE = ROOT / "cfgen"
 
@@ -91,6 +93,7 @@ def test_the_checker_finds_a_lazy_cycle():
     assert find_cycle(import_graph(sources)) is None
 
 
+@pytest.mark.slow
 def test_no_import_cycles():
     sources = module_sources()
     graph = import_graph(sources)

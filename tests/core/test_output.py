@@ -275,6 +275,7 @@ def _in_child(target: Path, stop_at: int, how: signal.Signals) -> int:
     return -os.WTERMSIG(status) if os.WIFSIGNALED(status) else os.WEXITSTATUS(status)
 
 
+@pytest.mark.slow
 def test_a_kill_at_any_point_leaves_one_build_whole(built):
     outcomes = []
     for stop_at in range(1, 200):
@@ -328,6 +329,7 @@ def cfgen(*args, cwd, **kw) -> subprocess.CompletedProcess:
                           cwd=cwd, **kw)
 
 
+@pytest.mark.slow
 def test_cli_refuses_a_users_folder_then_force_keeps_it(tmp_path):
     target = tmp_path / "mine"
     before = user_folder(target)
@@ -377,6 +379,7 @@ def _numpy_loaded(pid: int) -> bool:
         return False
 
 
+@pytest.mark.slow
 def test_sigint_during_imports_generation_and_writing(tmp_path, sigint_deliverable):
     """Eight real Ctrl-Cs, from the heavy imports (NumPy, CasADi) to the end of the build."""
     first = tmp_path / "first"
@@ -425,6 +428,7 @@ def _env_blocks_signals() -> bool:
     return ok and Path("/proc/self/status").is_file()
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not _env_blocks_signals(), reason="needs GNU env --block-signal and /proc")
 def test_sigint_from_the_first_instant_under_a_launcher_that_blocks_it(tmp_path, sigint_deliverable):
     """Issue #18: a SIGINT in the first 100 ms gave a traceback or killed cfgen. Before any of cfgen's

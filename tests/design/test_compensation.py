@@ -71,6 +71,7 @@ def _agree(folder, tmp_path, duration: float) -> None:
     assert max(errs.values()) < 1e-9, errs
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("comp,ref", COMBOS)
 def test_paper_example_c_agrees_with_reference(paper_dict, tmp_path, comp, ref):
     sp = _with(paper_dict, comp, ref)
@@ -78,6 +79,7 @@ def test_paper_example_c_agrees_with_reference(paper_dict, tmp_path, comp, ref):
     _agree(tmp_path / "paper", tmp_path, 0.3)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("comp,ref", COMBOS)
 def test_order3_negative_gain_c_agrees_with_reference(paper_dict, tmp_path, comp, ref):
     sp = _with(_order3(paper_dict), comp, ref)
@@ -114,6 +116,7 @@ def test_layouts(paper_dict):
     assert [b.name for b in plan.layout_of(one).blocks] == ["theta"]  # no z at all for n = 1
 
 
+@pytest.mark.slow
 def test_order1_exact_none_builds_and_agrees(paper_dict, tmp_path):
     d = copy.deepcopy(paper_dict)
     d["plant"] = {"order": 1, "states": ["x1"], "g": ["1"], "f": ["x1"]}
@@ -126,6 +129,7 @@ def test_order1_exact_none_builds_and_agrees(paper_dict, tmp_path):
     _agree(tmp_path / "one", tmp_path, 0.2)
 
 
+@pytest.mark.slow
 def test_exact_api_header_and_example(paper_dict, tmp_path):
     folder = tmp_path / "paper"
     generate.build(_with(paper_dict, "standard", "exact"), folder)
@@ -152,6 +156,7 @@ def test_filter_design_keeps_the_old_api(paper_dict, tmp_path):
     assert "PAPER_NR" not in h and "paper_real y_r, paper_real *u);" in h
 
 
+@pytest.mark.slow
 def test_float_build_strict_and_verifies(paper_dict, tmp_path):
     d = copy.deepcopy(paper_dict)
     d["codegen"] = {"real": "float", "dt": 0.001, "integrator": "euler"}
@@ -163,6 +168,7 @@ def test_float_build_strict_and_verifies(paper_dict, tmp_path):
     assert rep.ok, rep.table()
 
 
+@pytest.mark.slow
 def test_standard_absorbs_saturation_where_paper_winds_up(paper_dict, tmp_path):
     """The paper example with |u| <= 8, run in the compiled C loop for 20 s (measured: the paper's
     design escapes at t = 2.8 s with theta_2 ~ 1e4; standard saturates 341 samples, stays within
@@ -218,6 +224,7 @@ def test_exact_reference_derivative_matches_casadi(paper_dict):
         assert relative_error(cas, ref.reference_input(t), per="value") < 1e-14
 
 
+@pytest.mark.slow
 def test_closed_loop_tracks_better_with_exact_reference(paper_dict, tmp_path):
     """The exact reference removes filter 1's lag (compiled C loop, 20 s, RMS error on [10, 20] s;
     measured 0.0547 against 0.0755; benchmarks/results/designs.md)."""
@@ -231,6 +238,7 @@ def test_closed_loop_tracks_better_with_exact_reference(paper_dict, tmp_path):
     assert rms["exact"] < 0.9 * rms["filter"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("comp,ref", [("standard", "exact"), ("none", "filter")])
 def test_theta_max_projection_with_other_designs(paper_dict, tmp_path, comp, ref):
     """[control] theta_max (norm projection) works with every compensation and reference: the C

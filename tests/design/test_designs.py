@@ -69,6 +69,7 @@ def test_unknown_design_is_one_line_exit_2_and_writes_nothing(tmp_path):
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.slow
 def test_toy_design_generates_compiles_and_verifies(toy, paper_dict, tmp_path):
     sp = _toy_spec(paper_dict)
     folder = tmp_path / "toy"

@@ -92,6 +92,7 @@ def test_known_gravity_adds_g0_over_km_to_u_in_every_design(comp, ref, net):
         assert rk.evaluate(s, x, r)["alpha"][0] == rf.evaluate(s, x, r)["alpha"][0]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("comp,ref,net", DESIGNS)
 def test_c_agrees_with_the_reference(comp, ref, net, tmp_path):
     c = CController(build(_order3(comp, ref, net), tmp_path), workdir=tmp_path)
@@ -116,6 +117,7 @@ def test_c_agrees_with_the_reference(comp, ref, net, tmp_path):
     assert max(loop.values()) < 1e-9, loop
 
 
+@pytest.mark.slow
 def test_the_c_output_moves_by_the_known_part(tmp_path):
     """The C of the maglev with and without gravity in f_model: u differs by g0 / km at every point."""
     cs = [CController(build(_maglev(k), tmp_path), workdir=tmp_path) for k in (True, False)]
@@ -149,6 +151,7 @@ def test_check_linearizes_through_the_known_part():
     assert check.linearize_sampled(_maglev(True)).stable
 
 
+@pytest.mark.slow
 def test_tune_loop_runs_the_known_part():
     """cfgen tune's parametric closed loop (the product's step) with gravity known tracks as the plant
     without gravity; left unknown, it tracks three times worse (the network dominates it)."""
@@ -163,6 +166,7 @@ def test_tune_loop_runs_the_known_part():
 
 
 # -- the maglev: no steady offset, fewer nodes --------------------------------------------------
+@pytest.mark.slow
 def test_maglev_with_gravity_in_f_model_tracks_with_no_offset_on_a_smaller_network(tmp_path):
     """benchmarks/f_model.py's rows on 20 s: gravity in f_model with 5 RBF nodes against the paper's
     design (f_model left out) with its 30 nodes. Measured (40 s): y_r = 0.5, offset 8e-14 against

@@ -81,6 +81,7 @@ def _step_error(c: CController, count: int, seed: int) -> float:
     return err
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["pw", "o3w", "pc_norm", "pc_weights"])
 def test_pointwise_double(folders, name):
     c = CController(folders[0][name], workdir=folders[1])
@@ -89,6 +90,7 @@ def test_pointwise_double(folders, name):
     assert max(err.values()) < 1e-12, err
 
 
+@pytest.mark.slow
 def test_projection_step_agrees(folders, tmp_path):
     """A small theta_max: the random states' weights are projected in every step, C as the reference."""
     d = paper_weights(folders[2])
@@ -102,6 +104,7 @@ def test_projection_step_agrees(folders, tmp_path):
     assert np.linalg.norm(rows, axis=1) == pytest.approx([3.0, 0.5], rel=1e-12)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["pw", "o3w"])
 def test_closed_loop_double(folders, name):
     c = CController(folders[0][name], workdir=folders[1])
@@ -110,6 +113,7 @@ def test_closed_loop_double(folders, name):
     assert max(loop.values()) < 1e-9, loop
 
 
+@pytest.mark.slow
 def test_float_strict_and_verified(folders, tmp_path):
     folder = folders[0]["pwf"]
     compile_c([*STRICT_FLOAT, "-c", str(folder / "pwf.c"), "-o", str(tmp_path / "pwf.o")])
@@ -121,6 +125,7 @@ def test_float_strict_and_verified(folders, tmp_path):
     assert max(loop.values()) < tol[1], loop
 
 
+@pytest.mark.slow
 def test_projection_bounds_weights_over_a_million_steps(folders, tmp_path):
     d = paper_weights(folders[2])
     d["name"], d["control"]["h"], d["control"]["theta_max"] = "pwh", [1e4, 1e3], [4.0, 2.0]
@@ -133,6 +138,7 @@ def test_projection_bounds_weights_over_a_million_steps(folders, tmp_path):
         assert top > 0.99 * bound  # the aggressive h does reach the bound
 
 
+@pytest.mark.slow
 def test_projection_bounds_norm(folders, tmp_path):
     d = copy.deepcopy(folders[2])
     d["name"], d["control"]["theta_max"] = "pnp", 2.0  # the paper's theta_1 reaches 3.45 unbounded
@@ -151,6 +157,7 @@ def _gravity(paper: dict, network: str) -> dict:
     return d
 
 
+@pytest.mark.slow
 def test_bias_node_removes_the_steady_offset(folders, tmp_path):
     """With weights the bias weight learns -9.81 and the error vanishes; the norm design's
     nonlinear damping only shrinks it (measured: see benchmarks/results/network.md)."""

@@ -41,6 +41,7 @@ def test_member_2_is_the_papers_plant(paper_dict):
     assert sp.y_r.text == paper_dict["reference"]["y_r"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("n", list(family.TRACKS))
 def test_members_in_tracks_are_bounded_and_track(tmp_path, n):
     r = loop(n, tmp_path)
@@ -52,6 +53,7 @@ def test_members_in_tracks_are_bounded_and_track(tmp_path, n):
     assert check.linearize(sp).stable and check.linearize_sampled(sp).stable
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("real", ["double", "float"])
 @pytest.mark.parametrize("n", [1, *sorted(family.ROBUST)])
 def test_members_track_under_every_robust_corner(tmp_path, n, real):
@@ -77,6 +79,7 @@ def test_docs_robust_table_is_the_benchmarks():
     assert tracking == {1, *family.ROBUST}, tracking
 
 
+@pytest.mark.slow
 def test_member_6_does_not_survive_noise(tmp_path):
     """docs/family.md's admission: the high-order rule (N >= 6) tracks the nominal plant but diverges
     under sensor noise sd 1e-3, every seed: samples refused (the guard), then diverged; so
@@ -90,6 +93,7 @@ def test_member_6_does_not_survive_noise(tmp_path):
     assert all(cells[f"noise {k}"] in ("REF", "DIV") for k in family_robust.SEEDS), cells
 
 
+@pytest.mark.slow
 def test_member_9_diverges(tmp_path):
     """The docstring's admission: N >= 9 is not a working controller (refused after a few samples)."""
     assert family.TRACKS == range(1, 9) and "order-9 member does not track" in (family.caveat(9) or "")
@@ -145,6 +149,7 @@ def test_consistent_start_zeroes_every_compensated_error(n):
     assert sp.initial.xi is not None and np.allclose(sp.initial.xi, sig["e"], rtol=0, atol=1e-15)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("i", [1, 2, 3, 6])
 def test_slow_start_is_the_filters_steady_state(i):
     """family.slow_start against the command filter (eq. 3) run for 2 s on its input
@@ -196,6 +201,7 @@ def test_start_is_on_the_exact_tracking_trajectory(n):
     assert family.start(n) == (pytest.approx(x0), pytest.approx(xd0))
 
 
+@pytest.mark.slow
 def test_verify_passes_member_7_within_its_own_conditioning(tmp_path):
     """The order-7 loop amplifies rounding: C and reference differ by more than the fixed 1e-9 over
     its start-up, as the reference differs from itself when x(0) moves by 1e-15. cfgen verify
@@ -214,6 +220,7 @@ def test_verify_passes_member_7_within_its_own_conditioning(tmp_path):
     assert all(loop[k].tolerance == pytest.approx(verify.CONDITION_FACTOR * own[k]) for k in own)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("n, dx, restart, ok", [(3, 0.1, False, True), (8, 1e-4, False, False), (8, 0.1, True, True)])
 def test_offset_start(tmp_path, n, dx, restart, ok):
     """The docstring's robustness claim: N = 1..4 track with x_1(0) off by 0.1 (the controller's start

@@ -42,6 +42,7 @@ def heun():
     integrators.unregister("heun")
 
 
+@pytest.mark.slow
 def test_toy_integrator_builds_and_verifies(heun, paper_dict, tmp_path):
     paper_dict["rbf"]["nodes"] = 5
     paper_dict["codegen"] = {"integrator": "heun", "dt": 0.001}

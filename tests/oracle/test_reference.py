@@ -283,6 +283,7 @@ def test_sampled_dt_argument_and_mismatch():
         simulate_sampled(sp, 0.02, controller=Reference(sp), dt=0.002)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("integrator", ["euler", "rk4"])
 def test_sampled_converges_to_continuous(integrator):
     """Zero-order hold and Euler are first order: the error roughly halves with dt."""
@@ -305,6 +306,7 @@ def paper_run(tmp_path_factory):
     return shared(tmp_path_factory, "paper_continuous_20s", lambda: simulate_continuous(paper_spec(), 20.0))
 
 
+@pytest.mark.slow
 def test_paper_example_continuous_20s(paper_run):
     tr = paper_run
     assert not tr.diverged and len(tr.t) == 20001 and tr.t[-1] == pytest.approx(20.0)
@@ -319,6 +321,7 @@ def test_paper_example_continuous_20s(paper_run):
     assert tr.u[k] == Reference(paper_spec()).output(tr.state[k], tr.x[k], math.sin(tr.t[k]))
 
 
+@pytest.mark.slow
 def test_paper_example_sampled_20s_matches_continuous(paper_run, paper_sampled_20s):
     tr = paper_sampled_20s
     assert not tr.diverged and len(tr.t) == 20001
@@ -327,6 +330,7 @@ def test_paper_example_sampled_20s_matches_continuous(paper_run, paper_sampled_2
     assert np.abs(tr.x[late, 0] - tr.y_r[late]).max() == pytest.approx(0.149, abs=0.002)
 
 
+@pytest.mark.slow
 def test_a_prefix_of_the_shared_run_is_the_shorter_run(paper_sampled_20s):
     """What tests that slice paper_sampled_20s (conftest.prefix) rely on: bit for bit the run of that length."""
     short = simulate_sampled(paper_spec(), 0.3)
@@ -337,6 +341,7 @@ def test_a_prefix_of_the_shared_run_is_the_shorter_run(paper_sampled_20s):
 
 
 # -- divergence --------------------------------------------------------------------------------
+@pytest.mark.slow
 def test_divergence_sampled_truncates():
     sp = make()
     tr = simulate_sampled(sp, 3.0, plant=lambda x, u: x**2 + 1)  # x = tan(t): escapes at pi/2
@@ -364,6 +369,7 @@ def test_divergence_continuous_and_sampled_finite_escape():
 
 
 
+@pytest.mark.slow
 def test_continuous_run_stops_when_only_the_controller_state_explodes():
     """The compressor example with a = +3 (wrong sign for g_1 = -1) diverges in its controller
     state while |x| stays near 1e3: the run must end with diverged set, not crawl for minutes.

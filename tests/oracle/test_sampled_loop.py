@@ -46,6 +46,7 @@ def folder_of(d: dict, tmp_path, name: str):
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["paper", "paper_float", "order3", "compressor"])
 def test_compiled_loop_is_the_per_sample_loop(tmp_path, name):
     """compressor's default loop is refused and stops early: the truncation and message agree too."""
@@ -59,6 +60,7 @@ def test_compiled_loop_is_the_per_sample_loop(tmp_path, name):
     assert np.array_equal(X, fast.x) and np.array_equal(U, fast.u) and np.array_equal(st, fast.status)
 
 
+@pytest.mark.slow
 def test_compiled_loop_with_refused_samples_exact_reference_and_substeps(tmp_path, paper_dict):
     """A guard that refuses samples (x1 > 0.5, the safe u held), r = (y_r, y_r') and 3 sub-steps."""
     d = copy.deepcopy(paper_dict)

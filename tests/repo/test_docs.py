@@ -284,6 +284,7 @@ def sandbox(tmp_path: Path) -> Path:
     return box
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("page", sorted(doc_commands()))
 def test_every_command_shown_in_a_doc_page_runs(page, tmp_path):
     box = sandbox(tmp_path)

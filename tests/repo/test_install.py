@@ -12,9 +12,11 @@ from __future__ import annotations
 import subprocess
 import sys
 
+import pytest
 from conftest import ROOT
 
 
+@pytest.mark.slow
 def test_the_wheel_installs_and_works_outside_the_checkout(tmp_path):
     res = subprocess.run([sys.executable, str(ROOT / "scripts" / "check-install"), "--reuse-deps"],
                          capture_output=True, text=True, cwd=tmp_path)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import subprocess
 import sys
 
+import pytest
 from conftest import ROOT
 
 
@@ -21,11 +22,13 @@ def test_ruff_is_clean():
     assert res.returncode == 0, res.stdout + res.stderr
 
 
+@pytest.mark.slow
 def test_mypy_is_clean():
     res = run("mypy", "--no-incremental", "--cache-dir", "/dev/null")
     assert res.returncode == 0, res.stdout + res.stderr
 
 
+@pytest.mark.slow
 def test_the_checks_can_fail(tmp_path):
     """Both tools report a planted error (so a clean result means something)."""
     bad = tmp_path / "bad.py"

@@ -575,6 +575,7 @@ def cli_within(args: list[str], seconds: float = 120) -> subprocess.CompletedPro
     return subprocess.run([sys.executable, "-m", "cfgen", *args], capture_output=True, text=True, timeout=seconds)
 
 
+@pytest.mark.slow
 def test_runs_beyond_the_work_budget_are_refused_before_they_start(tmp_path, paper_dict):
     """dt = 1e-7 made verify --duration 0.1 take 311 s and 576 MB (17 h at the default 20 s), check and
     simulate --c likewise: each is now estimated first and refused in one line, exit 2, nothing written."""
@@ -599,6 +600,7 @@ def test_runs_beyond_the_work_budget_are_refused_before_they_start(tmp_path, pap
     assert res.returncode == 2 and "exists" in res.stderr and "budget" not in res.stderr
 
 
+@pytest.mark.slow
 def test_the_continuous_solver_is_stopped_at_the_budget(tmp_path, capsys):
     """eps = 1e-9 made simulate take 103 s for 1 ms: the solver's steps cannot be estimated before, so they
     are metered, and the run is stopped in one line at the budget, nothing written."""

@@ -139,6 +139,7 @@ def test_canonical_refuses_unchecked_trees():
         expr.canonical(ast.Constant(value=float("nan")))
 
 
+@pytest.mark.slow
 def test_numpy_function_is_the_tree_walked_bit_for_bit():
     """numpy_function (straight-line Python compiled from the tree) against Expr.lower on NumPy (a
     walk of the same tree, one node at a time): the same doubles for random expressions of every

@@ -40,18 +40,22 @@ def run_kind(fz: fuzzing.Fuzzer, kind: str) -> None:
     assert c[kind, "accepted"] > 0 and c[kind, "refused"] > 0 and c[kind, "compiled"] > 0, dict(c)
 
 
+@pytest.mark.slow
 def test_random_specs_are_accepted_or_refused_in_one_line(fuzzer):
     run_kind(fuzzer, "spec")
 
 
+@pytest.mark.slow
 def test_random_expressions_are_accepted_or_refused_in_one_line(fuzzer):
     run_kind(fuzzer, "expression")
 
 
+@pytest.mark.slow
 def test_random_text_fields_are_accepted_or_refused_in_one_line(fuzzer):
     run_kind(fuzzer, "text")
 
 
+@pytest.mark.slow
 def test_the_fuzz_report_counts_every_case(tmp_path):
     """benchmarks/fuzz.py at a small scale: its table adds up and it finds no escape."""
     spec = importlib.util.spec_from_file_location("fuzz_bench", ROOT / "benchmarks" / "fuzz.py")

@@ -40,6 +40,7 @@ def test_round_trip(paper_spec):
     assert specmod.from_dict(paper_spec.to_dict()) == paper_spec
 
 
+@pytest.mark.slow
 @settings(max_examples=300, deadline=None, derandomize=True, database=None,
           suppress_health_check=[HealthCheck.too_slow])
 @given(fuzzing.valid_specs())

@@ -19,7 +19,7 @@ import pytest
 from conftest import ROOT, STRICT, STRICT_FLOAT, compile_c
 
 # one worker runs the whole module: its module fixture is built once, not once per worker
-pytestmark = pytest.mark.xdist_group("perf")
+pytestmark = [pytest.mark.xdist_group("perf"), pytest.mark.slow]  # slow: its module fixtures build and run C
 
 HANDWRITTEN = ROOT / "benchmarks" / "handwritten"
 
@@ -33,6 +33,7 @@ def quick(tmp_path_factory) -> tuple[dict, str]:
     return json.loads((out / "perf.json").read_text()), (out / "perf.md").read_text()
 
 
+@pytest.mark.slow
 def test_handwritten_agrees_with_generated(quick):
     """Same equations, integrator and dt: u of every replayed closed-loop sample within 1e-12
     relative (|du| / max(1, |u|)) of the generated paper_step, in double. CasADi's C of cfgen's
@@ -44,6 +45,7 @@ def test_handwritten_agrees_with_generated(quick):
     assert cas["u_relative_error"] <= 1e-12
 
 
+@pytest.mark.slow
 def test_figures_are_sane(quick):
     r, _ = quick
     assert r["command"] == ".venv/bin/python benchmarks/perf.py --quick"

@@ -18,6 +18,7 @@ def test_every_shipped_folder_has_a_band():
     assert sorted(BANDS["folders"]) == FOLDERS
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", FOLDERS)
 def test_size_within_band(name, tmp_path):
     band, lo, hi = BANDS["folders"][name], BANDS["low"], BANDS["high"]

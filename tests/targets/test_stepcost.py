@@ -66,6 +66,7 @@ def test_shipped_readme_and_target_json_state_the_cost(folder):
         assert f"{step['float_worst']:,.0f} instructions worst" in readme.replace("\n", " ")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("folder", ["paper", "paper_float", "order3"])
 def test_cost_agrees_with_the_perf_benchmark(folder, tmp_path):
     """benchmarks/perf.py's M4F count (its own firmware main, y_r spelled in C by hand) over the same
@@ -78,6 +79,7 @@ def test_cost_agrees_with_the_perf_benchmark(folder, tmp_path):
     assert theirs == pytest.approx(step["mean"], rel=5e-3)
 
 
+@pytest.mark.slow
 def test_build_reports_cost_and_clock(tmp_path):
     out = tmp_path / "order1"
     res = subprocess.run([sys.executable, "-m", "cfgen", "build", "--order", "1", "--target", "cortex-m4",
@@ -101,6 +103,7 @@ def test_bad_clock_is_one_line(clock, tmp_path):
     assert "--clock-hz" in res.stderr and not (tmp_path / "x").exists()
 
 
+@pytest.mark.slow
 def test_float_build_has_no_double_warning():
     gen = generate.generate(family.spec(1).with_codegen(real="float"), target="cortex-m4")
     assert gen.cost is not None and gen.cost.float_worst is None and gen.cost.real == "float"

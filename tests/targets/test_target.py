@@ -185,6 +185,7 @@ def test_size_report(controller, size_report):
     assert (r.target, r.title) == ("cortex-m4", "Cortex-M4F")
 
 
+@pytest.mark.slow
 def test_double_symbol_detector(tmp_path):
     ok = ["expf", "sqrtf", "cosf", "__aeabi_fmul", "__aeabi_f2iz", "memcpy", "isfinite"]
     bad = ["exp", "sqrt", "cos", "atan2", "fabs", "__aeabi_dmul", "__aeabi_d2f", "__aeabi_f2d",
@@ -212,6 +213,7 @@ def _compare(q: trace.FirmwareTrace, h: trace.FirmwareTrace, rtol: float) -> flo
     return worst
 
 
+@pytest.mark.slow
 def test_qemu_run_matches_host(controller, tmp_path):
     """20 s at 1 ms in closed loop, on the emulated Cortex-M4F and on the host.
 
@@ -237,6 +239,7 @@ def test_qemu_run_matches_host(controller, tmp_path):
           f"{same:.0%} of samples bit-identical")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("real", ["float", "double"])
 def test_bit_identical_without_transcendentals(real, tmp_path):
     """Without libm transcendentals, QEMU and host agree bit for bit."""
@@ -252,6 +255,7 @@ def test_bit_identical_without_transcendentals(real, tmp_path):
     assert np.array_equal(q.x, h.x) and np.array_equal(q.u, h.u) and np.array_equal(q.x_final, h.x_final)
 
 
+@pytest.mark.slow
 def test_stack_and_instruction_count(controller, size_report, tmp_path):
     """Stack high-water mark of NAME_step in QEMU (includes libm, which the static
     figure leaves out) and instructions per step (-icount shift=0, SysTick)."""
@@ -276,6 +280,7 @@ def test_fault_is_reported(controller, tmp_path):
         M4.run(elf, timeout=20)
 
 
+@pytest.mark.slow
 def test_qemu_run_matches_double_reference(controller, tmp_path):
     """The emulated float run against cfgen's double-precision reference, same loop (RK4 plant with
     4 sub-steps, u held), 20 s at 1 ms.
@@ -297,6 +302,7 @@ def test_qemu_run_matches_double_reference(controller, tmp_path):
     assert worst < 1e-3
 
 
+@pytest.mark.slow
 def test_exact_reference_design_on_qemu(tmp_path):
     """A [design] reference = "exact" firmware (step takes r = (y_r, y_r')) in the emulator: it
     runs the same loop as the double reference, to the float tolerance of the test above."""
@@ -315,6 +321,7 @@ def test_exact_reference_design_on_qemu(tmp_path):
     assert q.deviation(ref.x[:5000], ref.u[:5000]) < 1e-3
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("target", targets.names())
 @pytest.mark.parametrize("order", [2, 3, 5])
 def test_float_builds_use_no_double_precision(order, target, tmp_path):
@@ -353,6 +360,7 @@ def cortex_m7(tmp_path, monkeypatch):
     targets.reset()
 
 
+@pytest.mark.slow
 def test_a_new_target_is_one_file(cortex_m7, tmp_path, capsys):
     """The toy Cortex-M7: found by the registry, accepted by `cfgen build --target`, measured and
     reported under its own name and flags, its image built for FPv5 (the M4F's is not), and its

@@ -45,6 +45,7 @@ def _other(d: dict) -> dict:
     return d
 
 
+@pytest.mark.slow
 def test_parametric_loop_agrees_with_a_generated_build(paper_dict, tmp_path):
     """One compile of the parametric loop, run with other parameters, against the normal build of those."""
     base = specmod.from_dict(paper_dict)
@@ -95,6 +96,7 @@ def test_screen_rejects_an_unstable_dt_and_loop(paper_spec):
     assert prob.screen(p) is not None and prob.screen(p).feasible  # passes on to the C loop
 
 
+@pytest.mark.slow
 def test_tune_searches_the_designs_improves_its_cost_within_u_max_and_is_reproducible(tmp_path):
     a, b = tmp_path / "a.toml", tmp_path / "b.toml"
     args = ["--u-max", "15", "--evaluations", "80", "--starts", "1", "--duration", "2", "--seed", "3", "--jobs", "1",
@@ -197,6 +199,7 @@ def test_the_bound_is_on_the_applied_u_when_the_design_absorbs_the_clamp():
     assert not held.feasible and "u beyond" in held.reason  # commanded, far beyond: the run was stopped
 
 
+@pytest.mark.slow
 def test_a_loop_that_tracks_worse_never_replaces_the_spec_s_own(paper_spec):
     """Issue 18.2: with a heavy weight on u the least cost can come from a loop that tracks worse; it is not
     chosen, and when no candidate tracks better the spec's own parameters are kept and said to be."""
@@ -218,6 +221,7 @@ def test_a_loop_that_tracks_worse_never_replaces_the_spec_s_own(paper_spec):
                           out.own.p)
 
 
+@pytest.mark.slow
 def test_tune_states_when_the_tuned_design_changes_the_c_api(paper_spec):
     """Issue 18.3: reference = "exact" makes NAME_step take r[NAME_NR], another compensation or network changes
     NAME_state's fields; the tuned file (and the command's output, the same notes) says so."""
@@ -317,6 +321,7 @@ def _robust_tune(tmp_path, **kw):
     return (*got, logs)
 
 
+@pytest.mark.slow
 def test_a_robust_tune_improves_the_worst_case_it_states_and_bounds_u_in_every_scenario(tmp_path):
     out, conf, prob, logs = _robust_tune(tmp_path)
     labels = prob.scen.labels
@@ -352,6 +357,7 @@ def test_the_design_rule_start_is_the_family_s_rule_scaled_to_the_spec(paper_spe
     assert (got["rbf.range[0]"], got["rbf.range[1]"]) == (10.0 - 6.0, 10.0 + 6.0)
 
 
+@pytest.mark.slow
 def test_a_tune_that_cannot_meet_the_verdict_exits_with_its_own_status(paper_dict, tmp_path, capsys):
     paper_dict["uncertainty"] = {"tolerance": 1e-6}  # no loop tracks within 1e-6 x the amplitude
     src = tmp_path / "strict.toml"
@@ -367,6 +373,7 @@ def test_a_tune_that_cannot_meet_the_verdict_exits_with_its_own_status(paper_dic
     assert "Robust verdict" not in (tmp_path / "b.toml").read_text()
 
 
+@pytest.mark.slow
 def test_tune_scores_over_cfgen_robusts_window_by_default(tmp_path, capsys):
     """Without --duration a tune runs each closed loop over cfgen robust's window (cfgen verify's: the
     compressor's y_r = 0.5 sin(0.1 t) over 2 periods, 125.7 s, not 20 s) and says so; --duration still wins."""

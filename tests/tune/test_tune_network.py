@@ -62,6 +62,7 @@ def _agree(loop: parametric.Loop, other: specmod.Spec, traj, duration: float = 0
     assert abs(r.rms - np.sqrt(np.mean((traj.y - traj.y_r)[late] ** 2))) < 1e-9
 
 
+@pytest.mark.slow
 def test_weights_loop_agrees_with_a_generated_build(small, tmp_path):
     """Compiled for the spec's own parameters, run at another point: the normal build of that point (its C)."""
     base = specmod.from_dict(_weights(small))
@@ -74,6 +75,7 @@ def test_weights_loop_agrees_with_a_generated_build(small, tmp_path):
     _agree(loop, other, simulate_sampled(other, 0.5, controller=c, start="init_at"))
 
 
+@pytest.mark.slow
 def test_the_tune_loop_is_the_product_s_step_with_the_projection(small, tmp_path):
     """Issue 18.1: with theta_max the product's step projects the estimates after the whole step
     (discretize.step_function); the tune loop is that step, so it agrees with the generated C and the
@@ -126,6 +128,7 @@ def test_design_choices_include_the_weights_arm(small):
     assert "control.eps[1]" in tune.unused(w) and "control.eps[1]" not in tune.unused(norm)
 
 
+@pytest.mark.slow
 def test_tune_of_a_per_coordinate_weights_spec_writes_a_spec_that_builds(small, tmp_path):
     src, out_path = tmp_path / "pcw.toml", tmp_path / "tuned.toml"
     src.write_text(tomli_w.dumps(_per_coordinate(_weights(small))))
@@ -147,6 +150,7 @@ def test_tune_of_a_per_coordinate_weights_spec_writes_a_spec_that_builds(small, 
     compile_c(["-std=c99", "-c", str(folder / "small.c"), "-o", str(tmp_path / "small.o")])
 
 
+@pytest.mark.slow
 def test_the_weights_arm_of_a_norm_spec_confirms_and_writes_its_network(small):
     """The weights arm searched from a norm spec (no bound on u): its own point confirmed by the reference
     and written with [design] network = "weights" and no [initial] theta."""

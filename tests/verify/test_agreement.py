@@ -35,6 +35,7 @@ def controllers(tmp_path_factory):
     return _Libs(tmp_path_factory.mktemp("libs"))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", POINTWISE)
 def test_pointwise_double(controllers, name):
     c = controllers[name]
@@ -42,6 +43,7 @@ def test_pointwise_double(controllers, name):
     assert max(err.values()) < 1e-12, err
 
 
+@pytest.mark.slow
 def test_pointwise_float(controllers):
     c = controllers["paper_float"]
     err = verify.pointwise(c, Reference(c.spec), count=300, seed=2)
@@ -58,6 +60,7 @@ def test_nonconstant_gain_is_used(controllers):
     assert abs(a - b) > 1e-3
 
 
+@pytest.mark.slow
 def test_closed_loop_paper_20s(controllers, paper_sampled_20s):
     loop, ref, c = verify.closed_loop(controllers["paper"], 20.0, paper_sampled_20s)
     assert not ref.diverged and len(ref.t) == 20001
@@ -66,6 +69,7 @@ def test_closed_loop_paper_20s(controllers, paper_sampled_20s):
     assert np.max(np.abs(ref.x[:, 0])) > 0.5
 
 
+@pytest.mark.slow
 def test_sampled_c_approaches_continuous_as_dt_shrinks(tmp_path, paper_spec):
     """Euler + zero-order hold: the error against the continuous loop falls about linearly with dt."""
     T = 5.0
@@ -84,6 +88,7 @@ def test_sampled_c_approaches_continuous_as_dt_shrinks(tmp_path, paper_spec):
     assert errors[-1] < 5e-3
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("n", [1, 2, 3])
 def test_family_tracks_for_orders_1_to_3(n):
     """The built-in family's per-order defaults keep the loop bounded and tracking (continuous time).

@@ -108,6 +108,7 @@ def test_sampled_loop_sees_the_euler_limit(paper_spec):
     assert check.linearize_sampled(paper_spec.with_codegen(dt=0.012, integrator="zoh-euler")).stable
 
 
+@pytest.mark.slow
 def test_paper_is_ok(paper_spec):
     rep = check.check(paper_spec)  # the derived window: 2 x the period of sin(t)
     assert rep.ok and rep.verdict == "verdict: OK", rep.text()
@@ -125,6 +126,7 @@ def test_compressor_needs_the_sign_of_g_in_a():
     assert check.linearize(bad).unstable
 
 
+@pytest.mark.slow
 def test_cli_verdicts_and_exit_status(tmp_path):
     # one period of y_r (on a shorter window the amplitude of sin(t), half its peak-to-peak, is below 1)
     res = cfgen("check", ROOT / "examples" / "paper.toml", "--duration", 6.3, cwd=tmp_path)
@@ -143,6 +145,7 @@ def test_cli_verdicts_and_exit_status(tmp_path):
     assert res.returncode == 2 and res.stderr.startswith("cfgen: error: --duration: must be > 0")
 
 
+@pytest.mark.slow
 def test_build_warns_when_the_linearized_loop_is_unstable(tmp_path):
     p = tmp_path / "chain3.toml"
     p.write_text(chain_toml(3, 50, 5))

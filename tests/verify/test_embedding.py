@@ -87,6 +87,7 @@ int main(void)
 """
 
 
+@pytest.mark.slow
 def test_cmake_add_subdirectory(tmp_path):
     """A parent project links `paper` into its program; `paper_plant` is built only for `sim`."""
     (tmp_path / "firmware.c").write_text(FIRMWARE)
@@ -112,6 +113,7 @@ def test_cmake_add_subdirectory(tmp_path):
     check_app_output(run([str(build / "sim")]))
 
 
+@pytest.mark.slow
 def test_cmake_cross_build_for_cortex_m4(tmp_path):
     """The folder alone as a CMake project, cross-compiled: the float library uses no double."""
     name = "paper_float"

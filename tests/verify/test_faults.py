@@ -22,7 +22,7 @@ from cfgen.verify import harness, verify
 from cfgen.verify.binding import CController
 
 # one worker runs the whole module: its module fixture is built once, not once per worker
-pytestmark = pytest.mark.xdist_group("faults")
+pytestmark = [pytest.mark.xdist_group("faults"), pytest.mark.slow]  # slow: its module fixtures build and run C
 
 STEPS, AT = 40_000, 10_000
 LIMITS = {"x_min": -10, "x_max": [10, 20], "u_abs_max": 1e3}
@@ -62,12 +62,14 @@ def run(loops, which: str, **fault) -> tuple[harness.Result, harness.Result]:
     return harness.run(exe, steps=STEPS, **fault), harness.run(exe, steps=STEPS)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("value,status", [("nan", "err_input"), ("inf", "err_input"), ("-inf", "err_input")])
 def test_nonfinite_sample_refused_and_survived(loops, value, status):
     r, nominal = run(loops, "plain", fault="set", at=AT, len=1, idx=1, val=value)
     assert r.counts[status] == 1 and r.refused == 1 and survived(r, nominal)
 
 
+@pytest.mark.slow
 def test_huge_value_passes_without_limits_and_is_refused_with_them(loops):
     r, _ = run(loops, "unlimited", fault="set", at=AT, len=1, idx=0, val=1e30)
     assert r.refused == 0 and r.max_u > 1e30  # the issue's finding: status OK, u = 1.65e31
@@ -76,6 +78,7 @@ def test_huge_value_passes_without_limits_and_is_refused_with_them(loops):
         assert r.counts["err_input"] == 1 and r.max_u < 100 and survived(r, nominal), which
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("order", [1, 3])
 def test_family_member_survives_1e30_by_default(tmp_path, order):
     """Issue #20, item 7: a family member gives no x limits; the defaults derived from its RBF domain
@@ -89,6 +92,7 @@ def test_family_member_survives_1e30_by_default(tmp_path, order):
     assert r.counts["err_input"] == 1 and r.refused == 1 and survived(r, nominal), r.values
 
 
+@pytest.mark.slow
 def test_a_latched_refusal_restarts_by_default(tmp_path):
     """Issue #20, item 7: order3's +3 glitch on x1 drives its compensation signals to 1e62 and every later
     sample is ERR_NONFINITE with restart_after = 0; the default restart_after (1 / min k in samples: 334)
@@ -107,6 +111,7 @@ def test_a_latched_refusal_restarts_by_default(tmp_path):
         assert survived(r, nominal) == restarts and (r.tail_refused == 0) == restarts, r.values
 
 
+@pytest.mark.slow
 def test_arm_survives_glitch_and_dropouts_with_the_default_projection(tmp_path):
     """Issue #20, item 7: the shipped arm (no theta_max) wound its estimates up to 1e87 after a one-sample
     glitch or a 100-sample dropout and latched ERR_NONFINITE; the default projection theta_max =
@@ -159,6 +164,7 @@ def test_saturation(loops):
     assert r.saturated > 0 and not r.bounded
 
 
+@pytest.mark.slow
 def test_reference_guard_agrees_with_c(loops):
     """The reference's own model of the guard (limits, u bound, gain floor) gives the C's statuses."""
     for which in ("limits", "gain"):
@@ -217,6 +223,7 @@ def test_runs_in_one_process_are_the_runs_alone(loops):
     assert alone[0].steps == 3000 and alone[1].steps == 2000 and alone[0].tail_rms != alone[1].tail_rms
 
 
+@pytest.mark.slow
 def test_robustness_benchmark_quick_mode():
     """benchmarks/robustness.py --quick (10^4 steps) runs and reports every example and build."""
     import subprocess

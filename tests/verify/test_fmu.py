@@ -26,7 +26,7 @@ from cfgen.core.errors import SpecError
 from cfgen.oracle import twins
 from cfgen.verify import fmu
 
-pytestmark = pytest.mark.xdist_group("fmu")  # one worker builds the FMUs of the module fixtures once
+pytestmark = [pytest.mark.xdist_group("fmu"), pytest.mark.slow]  # one worker builds the module fixtures' FMUs once
 DURATION = {"paper": 20.0, "order3": 5.0, "paper_float": 5.0}
 
 
@@ -69,6 +69,7 @@ def recorded_input(sp: specmod.Spec, traj) -> np.ndarray:
     return sig
 
 
+@pytest.mark.slow
 def test_both_fmus_pass_fmpy_validation(case):
     sp, _, files, _ = case
     for name, path in files.items():
@@ -82,6 +83,7 @@ def test_both_fmus_pass_fmpy_validation(case):
         assert f"sources/{sp.name}.c" in names and "sources/fmi2Functions.h" in names
 
 
+@pytest.mark.slow
 def test_closed_loop_fmu_equals_cfgen_simulate_c(case):
     sp, _, files, traj = case
     res = simulate_fmu(str(files[f"{sp.name}_loop.fmu"]), stop_time=DURATION[sp.name], output_interval=sp.codegen.dt)
@@ -95,6 +97,7 @@ def test_closed_loop_fmu_equals_cfgen_simulate_c(case):
     assert res["refused"][-1] == 0
 
 
+@pytest.mark.slow
 def test_controller_fmu_on_a_recorded_trajectory_gives_the_c_u(case):
     """Driven by FMPy with the closed loop's x_k and reference as inputs, the FMU's u after the step from
     t_k is the C's u_k."""
@@ -132,6 +135,7 @@ def paper(tmp_path_factory):
     return sp, root, unzipped, simulate.c_run(sp, 2.0).traj
 
 
+@pytest.mark.slow
 def test_two_controller_instances_in_one_process_do_not_share_state(paper):
     sp, _, unzipped, traj = paper
     sig = recorded_input(sp, traj)
@@ -151,6 +155,7 @@ def test_two_controller_instances_in_one_process_do_not_share_state(paper):
     assert relative(ub, traj.u[:-1]) > 1e-3  # b really ran on other inputs
 
 
+@pytest.mark.slow
 def test_two_closed_loop_instances_in_one_process_do_not_share_state(paper):
     sp, _, unzipped, traj = paper
     dt = sp.codegen.dt
@@ -178,6 +183,7 @@ def test_a_step_must_be_whole_samples(paper):
     a.terminate(), a.freeInstance()
 
 
+@pytest.mark.slow
 def test_the_sources_alone_build_the_same_fmu(paper, tmp_path):
     """The FMU without its binary, compiled by FMPy from sources/ (its CMake project), gives the same loop."""
     from fmpy.build import build_platform_binary
@@ -193,6 +199,7 @@ def test_the_sources_alone_build_the_same_fmu(paper, tmp_path):
     assert relative(res["u"], traj.u) <= 1e-12 and relative(res["x1"], traj.x[:, 0]) <= 1e-12
 
 
+@pytest.mark.slow
 def test_the_fmu_zip_is_the_same_bytes_on_every_build(paper, tmp_path):
     sp, root, _, _ = paper
     generate.build(sp, tmp_path / "elsewhere" / "paper")  # another path, another time
@@ -227,6 +234,7 @@ def test_cfgen_fmu_refuses_a_folder_that_is_not_cfgens_in_one_line(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["mine"]  # nothing written
 
 
+@pytest.mark.slow
 def test_cfgen_fmu_refuses_an_edited_folder_and_a_foreign_target(paper, tmp_path):
     sp, root, _, _ = paper
     shutil.copytree(root / "paper", tmp_path / "paper")
@@ -242,6 +250,7 @@ def test_cfgen_fmu_refuses_an_edited_folder_and_a_foreign_target(paper, tmp_path
     assert not (tmp_path / "fmu").exists()
 
 
+@pytest.mark.slow
 def test_cfgen_build_fmu_writes_both_fmus(tmp_path):
     res = cfgen("build", "--order", 1, "--out", "o1", "--fmu", cwd=tmp_path)
     assert res.returncode == 0, res.stderr
@@ -252,6 +261,7 @@ def test_cfgen_build_fmu_writes_both_fmus(tmp_path):
     assert res.returncode == 2 and "a folder of their own" in res.stderr
 
 
+@pytest.mark.slow
 def test_the_spec_s_units_are_the_variables_units(tmp_path):
     sp = specmod.load(ROOT / "examples" / "arm.toml")  # rad, rad/s, A; u in V
     generate.build(sp, tmp_path / "arm")
@@ -272,6 +282,7 @@ def test_the_fmu_is_compiled_with_the_project_s_strict_flags():
     assert "-ffp-contract=off" in fmu.CFLAGS  # the binding's: bit for bit the loop of cfgen simulate --c
 
 
+@pytest.mark.slow
 def test_the_wrapper_is_clean_under_asan_and_ubsan(paper, tmp_path):
     """tests/data/fmu_driver.c, a small C master, runs two closed-loop instances and every refusal path of
     the wrapper, compiled with the FMU's sources under AddressSanitizer and UndefinedBehaviorSanitizer."""
@@ -289,6 +300,7 @@ def test_the_wrapper_is_clean_under_asan_and_ubsan(paper, tmp_path):
     assert xa == xb and relative(xa, traj.x[-1, 0]) <= 1e-12
 
 
+@pytest.mark.slow
 def test_the_closed_loop_fmu_stops_with_an_error_where_the_plant_diverges(paper_dict, tmp_path):
     """x' = x^3 + u from x = 10 escapes in a few ms: the FMU refuses the step that would make x infinite,
     and up to there it is the loop of cfgen simulate --c (which stops at |x| > 1e6)."""

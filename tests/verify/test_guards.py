@@ -24,7 +24,7 @@ from cfgen import spec as specmod
 from cfgen.verify.binding import CController
 
 # one worker runs the whole module: its module fixture is built once, not once per worker
-pytestmark = pytest.mark.xdist_group("guards")
+pytestmark = [pytest.mark.xdist_group("guards"), pytest.mark.slow]  # slow: its module fixtures build and run C
 
 GUARDS = r"""
 #include <float.h>
@@ -329,12 +329,14 @@ def programs(tmp_path_factory):
     return {"exes": exes, "folders": folders}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("folder,case", CASES)
 def test_guard_case(programs, folder, case):
     res = subprocess.run([str(programs["exes"][folder]), case], capture_output=True, text=True, timeout=30)
     assert res.returncode == 0, f"{folder} {case}:\n{res.stdout}{res.stderr}"
 
 
+@pytest.mark.slow
 def test_fast_math_is_refused(programs, tmp_path):
     src = programs["folders"]["gh"] / "gh.c"
     res = subprocess.run([cc(), "-std=c99", "-ffast-math", "-c", str(src), "-o", str(tmp_path / "gh.o")],

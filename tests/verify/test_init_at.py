@@ -46,6 +46,7 @@ def _order3(paper_dict: dict, comp: str, ref: str, net: str) -> specmod.Spec:
     return specmod.from_dict(d, source="t.toml")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("comp", "ref", "net"), DESIGNS)
 def test_c_init_at_equals_the_reference_and_zeroes_the_compensated_errors(paper_dict, tmp_path, comp, ref, net):
     sp = _order3(paper_dict, comp, ref, net)
@@ -112,6 +113,7 @@ def _loop(c: CController, x0, seconds: float):
     return t[: len(X)], X, status
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("n", [6, 8])
 def test_family_member_started_by_init_at_from_an_offset_state_tracks(tmp_path, n):
     """docs/family.md: the high-order members need a start consistent with x(0); NAME_init_at gives it in C
@@ -125,6 +127,7 @@ def test_family_member_started_by_init_at_from_an_offset_state_tracks(tmp_path, 
     assert np.abs(X[tail, 0] - np.sin(t[tail])).max() < 0.05
 
 
+@pytest.mark.slow
 def test_family_order7_does_not_track_from_init_at(tmp_path):
     """Measured, and said in docs/family.md: N = 7 diverges from NAME_init_at's start (z_{i,2} = 0), even at
     the exact-tracking x(0); its tracking needs the trajectory's derivatives (family.member(7, x0))."""
@@ -142,6 +145,7 @@ def _arm(restart: int) -> specmod.Spec:
     return specmod.from_dict(d)
 
 
+@pytest.mark.slow
 def test_restart_after_recovers_a_dropout_that_latches_without_it(tmp_path):
     """arm, a NaN dropout of 500 samples at t = 10 s of 40 s (harness, C loop): without restart_after the
     controller refuses every sample after it (ERR_NONFINITE to the end); with restart_after = 100 it restarts
@@ -184,6 +188,7 @@ def test_restart_after_c_equals_the_reference(tmp_path):
     assert restarted
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("real", ["double", "float"])
 def test_restart_build_is_warning_free_and_misra_clean(paper_dict, tmp_path, real):
     """The restart's counter and code under clang -Weverything (no padding: the counter is a real's size)

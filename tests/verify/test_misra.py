@@ -24,12 +24,14 @@ from cfgen.verify import misra
 GENERATED = ROOT / "generated"
 
 
+@pytest.mark.slow
 def test_misra_gate_every_shipped_folder():
     with ThreadPoolExecutor(2) as pool:
         found = dict(zip(SHIPPED, pool.map(lambda f: misra.findings(GENERATED / f), SHIPPED), strict=True))
     assert found == {f: [] for f in SHIPPED}
 
 
+@pytest.mark.slow
 def test_misra_gate_can_fail(tmp_path):
     (tmp_path / "bad.c").write_text("int bad(int a);\nint bad(int a)\n{\n    if (a)\n        return 1;\n"
                                     "    return 0;\n}\n")

@@ -27,6 +27,7 @@ def _snapshot(folder: Path) -> dict[str, bytes]:
     return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", SHIPPED)
 def test_every_shipped_folder_is_proved(name):
     folder = GENERATED / name
@@ -46,6 +47,7 @@ BREAKS = {"index": ("x[i] > x_max[i]", "x[i] > x_max[i + 1]", "index_bound"),
           "uninitialised": ("const paper_real dk = t[k] ", "const paper_real dk = t[k + 1] ", "initialization")}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("which", sorted(BREAKS))
 def test_an_error_written_into_a_copy_is_caught(which, tmp_path, capsys):
     old, new, kind = BREAKS[which]
@@ -62,6 +64,7 @@ def test_an_error_written_into_a_copy_is_caught(which, tmp_path, capsys):
     assert [(a.file, a.line, a.kind) for a in proof.alarms] == [("paper.c", line, kind)], proof.text()
 
 
+@pytest.mark.slow
 def test_a_weights_network_in_float_with_explicit_centers_is_proved(paper_dict, tmp_path):
     """The state bounds of the projection (every weight within theta_max), the float builtins, the RBF
     as a direct sum over given centers, the actuator clamp and safe_u = hold."""

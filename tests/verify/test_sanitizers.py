@@ -14,11 +14,13 @@ import analysis
 import pytest
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("folder", list(analysis.SHIPPED))
 def test_asan_ubsan_closed_loop(folder, tmp_path):
     assert analysis.asan(folder, tmp_path) == []
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("folder", analysis.VALGRIND_FOLDERS)
 def test_valgrind_closed_loop(folder, tmp_path):
     assert analysis.valgrind(folder, tmp_path) == []

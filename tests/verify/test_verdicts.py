@@ -81,6 +81,7 @@ def cfgen(*args, cwd: Path) -> subprocess.CompletedProcess:
 OVERFLOW = dict(name="overflow", dt=0.03, extra="[actuator]\nu_min = -10\nu_max = 10")
 
 
+@pytest.mark.slow
 def test_simulate_c_marks_an_overflowing_loop_diverged_and_exits_1(tmp_path):
     p = tmp_path / "overflow.toml"
     p.write_text(toml(**OVERFLOW))
@@ -105,6 +106,7 @@ def test_refused_samples_mark_a_c_run_diverged(tmp_path):
 # -- check -----------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_check_warns_about_large_tracking_error_and_implausible_u_and_x():
     """Both loops are stable when linearized and bounded; before the fix both were OK."""
     fast_spec = spec(name="fast", y_r="sin(20*t)")  # filters of beta = 50 lag a 20 rad/s y_r
@@ -122,6 +124,7 @@ def test_check_warns_about_large_tracking_error_and_implausible_u_and_x():
     assert check.Thresholds().u_bound(capped) == pytest.approx(1.0)
 
 
+@pytest.mark.slow
 def test_check_names_a_gain_that_vanishes_at_the_initial_state(tmp_path):
     """Before the fix: "UNSTABLE: ... rightmost eigenvalue nan"."""
     sp = spec(name="zero_gain", g=("1", "x1 - 1"), x0=(1, 0))
@@ -138,6 +141,7 @@ def test_check_names_a_gain_that_vanishes_at_the_initial_state(tmp_path):
     assert res.returncode == 2 and res.stderr.startswith("cfgen: error: --max-x: must be > 0"), res.stderr
 
 
+@pytest.mark.slow
 def test_check_judges_the_error_against_the_amplitude_of_y_r_not_its_offset():
     """y_r = 10 + 2 sin(1.5 t): the amplitude is 2, not max |y_r| = 12. Before the fix the peak error
     of 1.85 passed under 0.2 x 12 = 2.4 (verdict OK) with 93 % of the amplitude as error."""
@@ -147,6 +151,7 @@ def test_check_judges_the_error_against_the_amplitude_of_y_r_not_its_offset():
     assert not rep.ok and "amplitude of y_r (half its peak-to-peak): 2" in rep.text()
 
 
+@pytest.mark.slow
 def test_check_warns_when_many_samples_are_saturated():
     """|u| <= 2.5 against the loop's 3.5: about 1,500 of 4,001 samples clamped (1,496 with the default
     projection of the estimates); before the fix: verdict OK."""
@@ -192,6 +197,7 @@ integrator = "zoh-euler"
 """
 
 
+@pytest.mark.slow
 def test_check_window_covers_a_slow_reference_and_says_so(tmp_path):
     """A two-tank-like loop whose y_r has a period of 125.7 s: before the fix check ran 5 s (a
     twenty-fifth of a period: an "amplitude" of 0.012 on the window). The window is now 2 x that
@@ -214,6 +220,7 @@ def test_check_window_covers_a_slow_reference_and_says_so(tmp_path):
 # -- verify ----------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_verify_draws_points_from_the_loop_domain(tmp_path):
     """g_2 = sqrt(x1 + 1.2) is NaN for x1 < -1.2, inside the old fixed box [-1.5, 1.5]^2 (where
     the C and the reference both gave NaN: FAIL); the loop itself stays at |x1| < 0.6."""
@@ -246,6 +253,7 @@ def _judged_rows(report) -> dict[str, object]:
     return {r.check.split(" at ")[0].split(":")[-1].strip(" *+"): r for r in report.rows}
 
 
+@pytest.mark.slow
 def test_float_verify_passes_a_plant_whose_terms_cancel_and_names_the_simulation_only_file(tmp_path, monkeypatch):
     """A maglev-like plant, x2' = 1e5 - 1e5 x1^2 / 100 + u near x1 = 10: terms of 1e5 cancel to about
     0, which float rounds to 6e-3 of max(1, |x2'|) (fixed tolerance 1e-3). Before the fix verify
@@ -270,6 +278,7 @@ def test_float_verify_passes_a_plant_whose_terms_cancel_and_names_the_simulation
                            "agrees with the reference)"), old.table()
 
 
+@pytest.mark.slow
 def test_float_guard_compares_a_safe_u_as_float_holds_it(tmp_path):
     """[actuator] u_min = 0.1: the safe u is 0.1, which float holds as 0.100000001490116. Before the fix
     the guard check compared it with the double 0.1 exactly: 110 of these 200 points disagreed."""
@@ -281,6 +290,7 @@ def test_float_guard_compares_a_safe_u_as_float_holds_it(tmp_path):
     assert verify.statuses(c, twins.of(sp), 200) == 0
 
 
+@pytest.mark.slow
 def test_float_closed_loop_is_judged_by_the_loops_own_float_conditioning(tmp_path):
     """The order-5 family member in float: its start-up amplifies rounding, so the float C puts u on
     the clamp (SATURATED) at t = 0.429 s where the reference is at 5.96 (OK), and u differs by 0.23 of
