@@ -35,6 +35,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "benchmarks" / "results"
+BEFORE_4 = RESULTS / "suite-before-4.md"  # before issue #19's test tiers (its section as this script wrote it)
 BEFORES = [(RESULTS / "suite-before-3.txt", "before (commit 2b71461, xdist on 2 cores)", 425.0),
            (RESULTS / "suite-before-2.txt", "before (commit 2242a35, xdist on 2 cores)", 506.0),
            (RESULTS / "suite-before.txt", "before (commit 509a965, one process)", None)]
@@ -142,6 +143,7 @@ def main() -> None:
         (RESULTS / "suite-cpu.json").write_text(json.dumps(
             {"cpu": round(cpu, 1), "tests": {k: round(v, 3) for k, v in sorted(per.items(), key=lambda kv: -kv[1])}},
             indent=0) + "\n")
+    text += "\n" + BEFORE_4.read_text()  # a run of this script, its after section kept as it was
     for path, title, before_cpu in BEFORES:
         text += "\n" + section(title, *parse(path.read_text()), cpu=before_cpu)
     (RESULTS / "suite.md").write_text(text)
