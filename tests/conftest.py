@@ -6,8 +6,10 @@ import copy
 import fcntl
 import os
 import pickle
+import shutil
 import subprocess
 import sys
+import tempfile
 import tomllib
 from collections.abc import Callable
 from pathlib import Path
@@ -95,11 +97,24 @@ def build(spec, tmp_path: Path) -> Path:
 
 
 def pytest_configure(config):
-    """benchmarks/suite.py sets CFGEN_SUITE_CPU=DIR to log each test's CPU (benchmarks/suite_cpu.py)."""
+    """benchmarks/suite.py sets CFGEN_SUITE_CPU=DIR to log each test's CPU (benchmarks/suite_cpu.py).
+
+    One cache of compiled libraries for the run (toolchain.compile_shared, named by their content): made by
+    the controlling process, inherited by the xdist workers it starts, removed at the end of the run."""
     if os.environ.get("CFGEN_SUITE_CPU"):
         import suite_cpu
 
         config.pluginmanager.register(suite_cpu, "suite_cpu")
+    if not hasattr(config, "workerinput") and toolchain.CACHE_ENV not in os.environ:
+        config._cfgen_cache = tempfile.mkdtemp(prefix="cfgen-test-libs-")
+        os.environ[toolchain.CACHE_ENV] = config._cfgen_cache
+
+
+def pytest_unconfigure(config):
+    cache = getattr(config, "_cfgen_cache", None)
+    if cache is not None:
+        shutil.rmtree(cache, ignore_errors=True)
+        os.environ.pop(toolchain.CACHE_ENV, None)
 
 
 def pytest_sessionfinish(session, exitstatus):

@@ -18,6 +18,7 @@ import re
 import shutil
 import signal
 import subprocess
+import tempfile
 import time
 from pathlib import Path
 
@@ -65,13 +66,15 @@ def host_cc() -> str:
 COMPILE_TIMEOUT = 600.0
 
 
-def compile_c(cmd: list[str], what: str, timeout: float | None = None) -> subprocess.CompletedProcess[str]:
+def compile_c(cmd: list[str], what: str, timeout: float | None = None,
+              cwd: Path | None = None) -> subprocess.CompletedProcess[str]:
     """Run a C compiler call to completion and return its result (the caller judges the exit status).
 
     One that does not finish within `timeout` (default COMPILE_TIMEOUT) is killed with every process it
     started (cc1, as), and SpecError names `what`: one line, never a compiler left running."""
     limit = COMPILE_TIMEOUT if timeout is None else timeout
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+                            cwd=cwd)
     try:
         out, err = proc.communicate(timeout=limit)
     except subprocess.TimeoutExpired:
@@ -129,21 +132,46 @@ def version(name: str) -> str:
 
 
 # -- shared libraries --------------------------------------------------------------------------
-def compile_shared(sources: list[Path], flags: list[str], out_dir: Path, timeout: float = 600,
-                   headers: tuple[Path, ...] = ()) -> Path:
-    """Compile C sources into a shared library in out_dir, named by the hash of the compiler, the
-    flags and the content of the sources and the headers they include: the same inputs give the
-    same file, compiled once (the
-    library is written under a temporary name and renamed, so a concurrent build never sees a
-    half-written file). ToolError on failure or when the compiler does not finish in time."""
+CACHE_ENV = "CFGEN_CACHE"  # the folder of compile_shared's libraries (the tests share one per run)
+_CACHE: tempfile.TemporaryDirectory[str] | None = None
+
+
+def cache_dir() -> Path:
+    """Where compile_shared keeps its libraries: $CFGEN_CACHE (created if need be), else one temporary
+    folder for this process (removed at its exit)."""
+    global _CACHE
+    wanted = os.environ.get(CACHE_ENV)
+    if wanted:
+        path = Path(wanted)
+        path.mkdir(parents=True, exist_ok=True)
+        return path
+    if _CACHE is None:
+        _CACHE = tempfile.TemporaryDirectory(prefix="cfgen-libs-")
+    return Path(_CACHE.name)
+
+
+def compile_shared(sources: list[Path], flags: list[str], out_dir: Path | None = None, timeout: float | None = None,
+                   headers: tuple[Path, ...] = (), cwd: Path | None = None, what: str = "") -> Path:
+    """The one place cfgen compiles a shared library: C `sources` (relative to `cwd` when given, so that no
+    path of this machine is in the binary) with `flags`, into `out_dir` (default `cache_dir()`), named by the
+    hash of the compiler, the flags but their -I folders, and the content of the sources and of the
+    `headers` they include: the same inputs give the same file, compiled once. The library is written
+    under a temporary name and renamed, so a concurrent build never sees a half-written file.
+    ToolError (with the compiler's output) when it fails; SpecError naming `what` when it does not finish
+    within `timeout` (default COMPILE_TIMEOUT), the compiler killed."""
     cc = host_cc()
-    h = hashlib.sha256("\0".join([cc, *flags]).encode())
+    base = Path(cwd) if cwd is not None else Path()
+    h = hashlib.sha256("\0".join([cc, *(f for f in flags if not f.startswith("-I"))]).encode())
     for src in (*sources, *headers):
-        h.update(b"\0" + Path(src).read_bytes())
-    lib = Path(out_dir) / f"libcfgen_{h.hexdigest()[:20]}.so"
+        h.update(b"\0" + (base / src).read_bytes())
+    lib = Path(out_dir or cache_dir()).resolve() / f"libcfgen_{h.hexdigest()[:20]}.so"
     if lib.exists():
         return lib
     tmp = lib.with_name(f".{lib.name}.{os.getpid()}.tmp")
-    run([cc, *flags, "-o", str(tmp), *map(str, sources), "-lm"], timeout=timeout)
+    cmd = [cc, *flags, "-o", str(tmp), *map(str, sources), "-lm"]
+    res = compile_c(cmd, what or str(sources[0]), timeout, cwd=cwd)
+    if res.returncode != 0:
+        tmp.unlink(missing_ok=True)
+        raise ToolError(f"failed (exit {res.returncode}): {' '.join(cmd)}\n{res.stdout}{res.stderr}")
     os.replace(tmp, lib)
     return lib

@@ -206,7 +206,7 @@ class Run:
 
 
 _LIBS: dict[str, ctypes.CDLL] = {}  # loaded libraries of this process, by path
-_TMP = tempfile.TemporaryDirectory(prefix="cfgen-tune-")  # toolchain.compile_shared's content-hash cache
+_TMP = tempfile.TemporaryDirectory(prefix="cfgen-tune-")  # the loops' sources
 
 
 class Loop:
@@ -283,7 +283,7 @@ class Loop:
         work = Path(_TMP.name)
         src = work / f"tune_{self.spec.name}.c"
         src.write_text(self.source)  # the file's name is not in the hash; its content is
-        lib = str(toolchain.compile_shared([src], list(FLAGS), work))
+        lib = str(toolchain.compile_shared([src], list(FLAGS)))  # into toolchain.cache_dir()
         if lib not in _LIBS:
             _LIBS[lib] = ctypes.CDLL(lib)
         fn = _LIBS[lib].cfgen_tune_run

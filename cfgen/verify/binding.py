@@ -16,8 +16,6 @@ With [design] reference = "exact" the reference argument `y_r` is r = (y_r, y_r'
 from __future__ import annotations
 
 import ctypes
-import itertools
-import os
 import tempfile
 from collections.abc import Sequence
 from pathlib import Path
@@ -26,14 +24,13 @@ import numpy as np
 
 from cfgen.core.status import ERR_MASK, STATUS
 from cfgen.core.templating import environment
-from cfgen.core.toolchain import ToolError, compile_c, host_cc
+from cfgen.core.toolchain import ToolError, compile_shared
 from cfgen.plan import plan
 from cfgen.plan.layout import StateLayout
 from cfgen.spec import Spec
 from cfgen.spec.folder import load_spec
 
 CFLAGS = ["-std=c99", "-O2", "-ffp-contract=off", "-fPIC", "-shared"]
-_counter = itertools.count()
 
 
 class CompileError(ToolError):
@@ -50,12 +47,12 @@ def compile_library(folder: Path, spec: Spec, workdir: Path, extra_flags: Sequen
     shim = workdir / f"{p}_shim.c"
     shim.write_text(environment().get_template("binding_shim.c.j2").render(
         p=p, fields=[e.element for e in lay.entries], nr=plan.of(spec).nr))
-    lib = workdir / f"lib{p}_{os.getpid()}_{next(_counter)}.so"
-    cmd = [host_cc(), *CFLAGS, *extra_flags, f"-I{folder}", "-o", str(lib),
-           str(folder / f"{p}.c"), str(folder / f"{p}_sim.c"), str(folder / f"{p}_plant.c"), str(shim), "-lm"]
-    res = compile_c(cmd, str(folder))
-    if res.returncode != 0:
-        raise CompileError(f"compiling {folder} failed:\n{' '.join(cmd)}\n{res.stderr}")
+    try:  # the library of this content, compiled once (toolchain.compile_shared; the tests share its cache)
+        lib = compile_shared([folder / f"{p}.c", folder / f"{p}_sim.c", folder / f"{p}_plant.c", shim],
+                             [*CFLAGS, *extra_flags, f"-I{folder}"], headers=tuple(sorted(folder.glob("*.h"))),
+                             what=str(folder))
+    except ToolError as e:
+        raise CompileError(f"compiling {folder} failed:\n{e}") from None
     return lib
 
 

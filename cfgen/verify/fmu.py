@@ -31,7 +31,7 @@ from cfgen import __version__
 from cfgen.core import output
 from cfgen.core.errors import SpecError
 from cfgen.core.templating import environment, template_bytes
-from cfgen.core.toolchain import host_cc, run
+from cfgen.core.toolchain import compile_shared
 from cfgen.plan import plan
 from cfgen.spec import Spec, folder
 from cfgen.verify import harness
@@ -202,11 +202,11 @@ def compile_binary(files: Mapping[str, bytes], spec: Spec, kind: str, workdir: P
     machine is in the binary) with the strict warnings as errors; only the fmi2 functions are exported."""
     for name, data in files.items():
         (workdir / name).write_bytes(data)
-    lib = f"{identifier(spec, kind)}.so"
     warnings = WARNINGS + (FLOAT_WARNINGS if spec.codegen.real == "float" else ())
-    run([host_cc(), *CFLAGS, "-fvisibility=hidden", *warnings, "-I.", *_c_files(spec, kind), "-o", lib, "-lm"],
-        cwd=workdir)
-    return (workdir / lib).read_bytes()
+    lib = compile_shared([Path(f) for f in _c_files(spec, kind)], [*CFLAGS, "-fvisibility=hidden", *warnings, "-I."],
+                         headers=tuple(Path(n) for n in sorted(files) if n.endswith(".h")), cwd=workdir,
+                         what=f"cfgen fmu {spec.name}")
+    return lib.read_bytes()
 
 
 def archive(files: Mapping[str, bytes]) -> bytes:
