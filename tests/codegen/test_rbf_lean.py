@@ -8,15 +8,19 @@ from __future__ import annotations
 import copy
 import re
 import subprocess
+import sys
 from pathlib import Path
 
-import numpy as np
-import pytest
-from conftest import STRICT, STRICT_FLOAT, build, compile_c
+if __name__ == "__main__":  # run as a script (docs/rbf.md): the tests' conftest is one folder up
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from cfgen import family
-from cfgen import spec as specmod
-from cfgen.oracle.reference import Reference
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+from conftest import STRICT, STRICT_FLOAT, build, compile_c  # noqa: E402
+
+from cfgen import family  # noqa: E402
+from cfgen import spec as specmod  # noqa: E402
+from cfgen.oracle.reference import Reference  # noqa: E402
 
 DRIVER = r"""
 #include "NAME.c"

@@ -167,6 +167,10 @@ QUICK = {
                                       "it is the suite this test is part of: collected, not run"),
     ".venv/bin/python -m pytest -q -n 0": (".venv/bin/python -m pytest -q -n 0 --co tests/repo/test_readme.py",
                                            "the suite in one process: collected, not run"),
+    '.venv/bin/python -m pytest -q -m "not slow"': ('.venv/bin/python -m pytest -q -m "not slow" --co tests/core',
+                                                   "the fast tier of the suite this test is part of: collected"),
+    ".venv/bin/python -m pytest -q tests/codegen": (".venv/bin/python -m pytest -q --co tests/codegen",
+                                                   "one stage of the suite this test is part of: collected"),
     ".venv/bin/python benchmarks/suite.py": (".venv/bin/python benchmarks/suite.py --from "
                                              "benchmarks/results/suite-after.txt",
                                              "it runs the whole suite: its documented --from form instead"),
@@ -204,6 +208,9 @@ NOT_RUN = {
     "line: the example that follows it is run (a tune compiles every design: a second run costs as much)",
     ".venv/bin/python benchmarks/tune.py --timing": "it times two cfgen tune runs with every default (1500 "
                                                     "evaluations, no time limit): several minutes",
+    ".venv/bin/python benchmarks/tune.py --robust": "it times two cfgen tune runs of the paper with every default "
+                                                    "(a robust and a nominal one): about 3 minutes of CPU; the tune "
+                                                    "itself runs above, in tuning.md's own example",
 }
 
 # Known to fail: command -> (what its output says, why). The test runs it and requires that failure, so
