@@ -24,7 +24,7 @@ import numpy as np
 
 from cfgen.core.status import ERR_MASK, STATUS
 from cfgen.core.templating import environment
-from cfgen.core.toolchain import ToolError, compile_shared
+from cfgen.core.toolchain import ToolError, ToolMissing, compile_shared
 from cfgen.plan import plan
 from cfgen.plan.layout import StateLayout
 from cfgen.spec import Spec
@@ -51,6 +51,8 @@ def compile_library(folder: Path, spec: Spec, workdir: Path, extra_flags: Sequen
         lib = compile_shared([folder / f"{p}.c", folder / f"{p}_sim.c", folder / f"{p}_plant.c", shim],
                              [*CFLAGS, *extra_flags, f"-I{folder}"], headers=tuple(sorted(folder.glob("*.h"))),
                              what=str(folder))
+    except ToolMissing:
+        raise  # what the machine lacks, not a compile error
     except ToolError as e:
         raise CompileError(f"compiling {folder} failed:\n{e}") from None
     return lib

@@ -485,6 +485,7 @@ def test_a_compiler_that_does_not_finish_ends_verify_in_one_line(tmp_path, capsy
     from cfgen.core import toolchain
 
     monkeypatch.setattr(toolchain, "COMPILE_TIMEOUT", 0.01)
+    monkeypatch.setenv(toolchain.CACHE_ENV, str(tmp_path / "libs"))  # an empty cache: the library is compiled
     assert cli.main(["verify", str(ROOT / "generated" / "paper"), "--points", "1", "--duration", "0.01"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith(f"cfgen: error: {ROOT / 'generated' / 'paper'}: ")
