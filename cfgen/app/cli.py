@@ -261,7 +261,7 @@ def cmd_fmu(args) -> int:
 
 
 def cmd_verify(args) -> int:
-    from cfgen.verify import verify  # imports the reference and the C binding only when needed
+    from cfgen.verify import check, verify  # imports the reference and the C binding only when needed
 
     if args.points < 1 or (args.duration is not None and not args.duration > 0):
         raise SpecError("verify", "--points must be >= 1 and --duration > 0")
@@ -271,7 +271,7 @@ def cmd_verify(args) -> int:
     from cfgen.spec.folder import load_spec
 
     sp = load_spec(args.folder)
-    run = verify.closed_loop_window(sp, args.duration).duration
+    run = check.closed_loop_window(sp, args.duration).duration
     with budget.within(budget.verify_work(sp, args.points, run), args.max_work):
         report = verify.verify(args.folder, points=args.points, duration=args.duration)
     print(report.table())

@@ -82,7 +82,7 @@ def duration_of(spec: Spec) -> tuple[float, str]:
     """A plant's closed-loop duration when none is given, and why: `cfgen verify`'s window (2 x the
     larger of y_r's period and the loop's slowest settling time, at least 20 s), so a slow reference
     is scored over whole periods."""
-    from cfgen.verify.verify import closed_loop_window  # the linearization (CasADi): on the client only
+    from cfgen.verify.check import closed_loop_window  # the linearization (CasADi): on the client only
 
     w = closed_loop_window(spec, None)
     return float(w.duration), w.text()

@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from cfgen.oracle import twins
-from cfgen.oracle.simulation import Trajectory
+from cfgen.oracle.trajectory import Trajectory
 from cfgen.plan import plan
 from cfgen.plan.layout import StateLayout
 from cfgen.spec import Spec

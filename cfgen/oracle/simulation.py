@@ -15,7 +15,6 @@ import functools
 import math
 import warnings
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -23,7 +22,8 @@ import numpy as np
 from cfgen.core.errors import SpecError
 from cfgen.numerics import integrators
 from cfgen.oracle import twins
-from cfgen.oracle.reference import REFUSED, SATURATED
+from cfgen.oracle.reference import REFUSED
+from cfgen.oracle.trajectory import Trajectory
 from cfgen.spec import Spec, budget
 
 X_LIMIT = 1e6  # |x| above this counts as divergence
@@ -64,35 +64,6 @@ def plant_flow(rhs: Callable[..., tuple], x: np.ndarray, u: float, dt: float, su
     h = dt / substeps
     xs = np.asarray(x, dtype=float)
     return np.array(_flow_source(len(xs))(rhs, *xs, np.float64(u), h, h / 2, h / 6, substeps), dtype=float)
-
-
-@dataclass
-class Trajectory:
-    t: np.ndarray       # (K+1,)
-    x: np.ndarray       # (K+1, n)
-    state: np.ndarray   # (K+1, 4n+1)
-    u: np.ndarray       # (K+1,) sampled: u[k] applied over [t_k, t_k+dt), u[K] = output at t_K
-    y_r: np.ndarray     # (K+1,)
-    diverged: bool = False
-    message: str = ""   # why the run stopped early, if it did
-    evaluations: int = 0  # right-hand side evaluations of the continuous run's solver
-    # sampled runs: the controller's status per sample (reference.OK, SATURATED or refused bits);
-    # None for the continuous run, which has no runtime guard
-    status: np.ndarray | None = None
-
-    @property
-    def refused(self) -> int | None:
-        """Samples the controller refused (status & REFUSED), None for a continuous run."""
-        return None if self.status is None else int(np.count_nonzero(self.status & REFUSED))
-
-    @property
-    def saturated(self) -> int | None:
-        """Samples whose u the actuator limits clamped, None for a continuous run."""
-        return None if self.status is None else int(np.count_nonzero(self.status == SATURATED))
-
-    @property
-    def y(self) -> np.ndarray:
-        return self.x[:, 0]
 
 
 def _bad(*arrays) -> bool:

@@ -237,6 +237,17 @@ def window(spec: Spec, default: float, lin: Linearization) -> Window:
     return Window(need, f"2 x the larger of {' and '.join(parts)}")
 
 
+VERIFY_WINDOW = 20.0  # seconds: the shortest closed loop of verify, robust and tune
+
+
+def closed_loop_window(spec: Spec, duration: float | None):
+    """The closed loop's duration of cfgen verify, robust and tune, and why: `duration` as given, else
+    `window` (y_r's period and the loop's slowest mode) of at least VERIFY_WINDOW."""
+    if duration is not None:
+        return Window(float(duration), "as given")
+    return window(spec, VERIFY_WINDOW, linearize(spec))
+
+
 @dataclass
 class CheckReport:
     spec: Spec

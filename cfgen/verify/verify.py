@@ -32,7 +32,7 @@ hold unless the build's rounding allows more:
     the fixed tolerance. SATURATED against OK is no status disagreement: it follows u.
 Each row names the generated file it runs (`FILES`): NAME.c is the firmware's, NAME_sim.c and
 NAME_plant.c are simulation only, and the verdict says which disagree. The closed loop runs
-over `closed_loop_window` (derived from y_r's period and the loop's slowest mode, at least
+over `check.closed_loop_window` (derived from y_r's period and the loop's slowest mode, at least
 VERIFY_WINDOW = 20 s, unless given).
 """
 
@@ -383,17 +383,6 @@ def diagnose(ref_traj: Trajectory, c_traj: Trajectory, errors: dict[str, float],
     return note
 
 
-VERIFY_WINDOW = 20.0  # seconds: the shortest closed loop of verify
-
-
-def closed_loop_window(spec: Spec, duration: float | None):
-    """The closed loop's duration and why: `duration` as given, else `check.window` (y_r's period and
-    the loop's slowest mode) of at least VERIFY_WINDOW."""
-    from cfgen.verify import check  # the linearization (CasADi), only for a derived window
-
-    if duration is not None:
-        return check.Window(float(duration), "as given")
-    return check.window(spec, VERIFY_WINDOW, check.linearize(spec))
 
 
 def _pointwise_rows(c: CController, ref: Reference, points: int, seed: int, run: Trajectory) -> list[Row]:
@@ -426,11 +415,13 @@ def _loop_rows(c: CController, run: Trajectory, duration: float) -> tuple[list[R
 
 
 def verify(folder: str | Path, points: int = 1000, duration: float | None = None, seed: int = 0) -> VerifyReport:
-    """The report on a generated folder; `duration` None: the derived `closed_loop_window`."""
+    """The report on a generated folder; `duration` None: the derived `check.closed_loop_window`."""
     folder = Path(folder)
     c = CController(folder)
     ref = twins.of(c.spec)
-    win = closed_loop_window(c.spec, duration)
+    from cfgen.verify import check  # the linearization (CasADi), only for a derived window
+
+    win = check.closed_loop_window(c.spec, duration)
     run = simulate_sampled(c.spec, win.duration)  # the reference's run: the domain of the points
     rows = _pointwise_rows(c, ref, points, seed, run)
     ref.reset()

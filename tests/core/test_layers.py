@@ -14,7 +14,7 @@ STAGES = ("core", "numerics", "spec", "plan", "targets", "design", "oracle", "fa
           "tune", "generate", "app", "__main__")
 APART = {("oracle", "design"), ("design", "oracle")}  # (importer, imported): never, whatever the order
 # the longest import chain, in modules (a package's __init__ counts as one); issue #19 asks for 10
-MAX_LEVELS = 18
+MAX_LEVELS = 16
 
 
 def stage_of(module: str) -> str:

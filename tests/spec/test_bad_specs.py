@@ -640,11 +640,11 @@ def samples(sp, duration: float) -> int:
 def test_the_shipped_examples_default_commands_are_within_the_budget(source):
     from cfgen.app import shipped
     from cfgen.spec import budget
-    from cfgen.verify import check, verify
+    from cfgen.verify import check
 
     sp = shipped.spec_of(source)
     lin = check.linearize(sp)
-    for work in (budget.verify_work(sp, 1000, verify.closed_loop_window(sp, None).duration),
+    for work in (budget.verify_work(sp, 1000, check.closed_loop_window(sp, None).duration),
                  budget.check_work(sp, check.window(sp, check.CHECK_WINDOW, lin).duration),
                  budget.simulate_work([sp], 20.0, with_c=True), budget.tune_work(sp, 20.0, 1500)):
         assert work.total < budget.MAX_WORK, work
