@@ -35,6 +35,7 @@ from typing import Any
 from cfgen.codegen import cprint
 from cfgen.core import text
 from cfgen.design.controller import Controller
+from cfgen.spec.schema import grid_spacing
 
 # restart the recurrence with an exact exp every BLOCK nodes (the products drift by about
 # BLOCK^2 / 2 rounding errors between restarts); a walk of at most SHORT_WALK nodes needs none
@@ -105,7 +106,7 @@ def _grid(base: dict, rb, a: list[float], real: str) -> Helper:
     n, N = len(a), rb.nodes
     spans = rb.range if isinstance(rb.range[0], tuple) else (rb.range,) * n
     lo = [float(s[0]) for s in spans]
-    d = [(float(s[1]) - float(s[0])) / (N - 1) for s in spans]
+    d = [grid_spacing(float(s[0]), float(s[1]), N) for s in spans]
     A = [sum(a[k] * d[k] ** 2 for k in range(i + 1)) for i in range(n)]
     block = BLOCK[real] if N - 1 > SHORT_WALK else N
     tables = {"lo": _finite(lo, real), "d": _finite(d, real), "a": _finite(a, real),

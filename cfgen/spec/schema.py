@@ -94,6 +94,17 @@ class Compensation:  # eq. 23
     c: float
 
 
+def grid_point(lo: Any, hi: Any, j: Any, nodes: int) -> Any:
+    """Coordinate j (0-based) of `nodes` points evenly spaced on [lo, hi], the middle for one node: the one
+    formula of the RBF grid of a [rbf] range (the reader's centers, the tune loop's centers as SX)."""
+    return lo + (hi - lo) * j / (nodes - 1) if nodes > 1 else (lo + hi) / 2
+
+
+def grid_spacing(lo: Any, hi: Any, nodes: int) -> Any:
+    """The spacing of that grid (nodes > 1)."""
+    return (hi - lo) / (nodes - 1)
+
+
 @dataclass(frozen=True)
 class Control:  # eq. 14, 16, one value per step
     k: tuple[float, ...]
@@ -490,14 +501,13 @@ class _Reader:
                     centers.append((_finite(c, w, "rbf.centers"),) * n)
             self.overlap(wk, nodes, centers)
             return Rbf(nodes, width, None, tuple(centers), widths)
-        rg = t.get("range", [-3.0, 3.0])
+        rg = t.get("range", list(DEFAULT_RANGE))
         per_state = isinstance(rg, list) and len(rg) > 0 and all(isinstance(r, list) for r in rg)
         if per_state and len(rg) != n:
             raise SpecError(self.where("rbf.range"), f"expected [low, high] or a list of {n} [low_k, high_k] (one "
                             f"per state), got a list of {len(rg)}")
         spans = [self.span(r, nodes) for r in rg] if per_state else [self.span(rg, nodes)] * n
-        grid = [[lo + (hi - lo) * j / (nodes - 1) for j in range(nodes)] if nodes > 1 else [(lo + hi) / 2]
-                for lo, hi in spans]
+        grid = [[grid_point(lo, hi, j, nodes) for j in range(nodes)] for lo, hi in spans]
         centers = [tuple(grid[k][j] for k in range(n)) for j in range(nodes)]
         self.overlap(wk, nodes, centers)
         rng = tuple(spans) if per_state else spans[0]
@@ -518,7 +528,7 @@ class _Reader:
         if nodes < 2:
             return
         dims = range(len(centers[0]))
-        spacing = [(max(c[k] for c in centers) - min(c[k] for c in centers)) / (nodes - 1) for k in dims]
+        spacing = [grid_spacing(min(c[k] for c in centers), max(c[k] for c in centers), nodes) for k in dims]
         bad = narrow_width(widths, spacing)
         if bad is not None:
             w, sp = bad

@@ -24,7 +24,7 @@ layout); the reference input is what that design reads, y_r or r = (y_r, y_r'), 
 The parameter vector (Layout): beta[n], gamma[n], a, b, c, k[n], eps[n], sigma[n], h[n],
 width (or one width per coordinate, when the spec gives them so), and, when the RBF centers come
 from a range, its low and high ends (or lo_k, hi_k per coordinate k; centers
-lo_k + (hi_k - lo_k) j / (N - 1), as spec.py computes them). Both networks: network = "weights"
+lo_k + (hi_k - lo_k) j / (N - 1), by the spec's own spec.schema.grid_point). Both networks: network = "weights"
 has the design's own layout (an n x (N + 1) theta block) and RBF nodes on the mapped centers.
 Only the ZOH forms need numeric matrices; the tuner uses euler or rk4 here and confirms the
 result with the spec's own integrator.
@@ -50,6 +50,7 @@ from cfgen.core.templating import environment
 from cfgen.design import controller, designs, model
 from cfgen.spec import Compensation, Filter, Spec, from_dict
 from cfgen.spec.limits import MAX_DELAY
+from cfgen.spec.schema import grid_point
 from cfgen.spec.uncertainty import Scenario
 
 PER_STEP = ("filter.beta", "filter.gamma")
@@ -167,7 +168,7 @@ def symbolic(spec: Spec, p: ca.SX, design: controller.Design = controller.PAPER)
 
     def center(k: int, j: float):  # coordinate k of node j
         _, lo, hi = lay.coordinate(p, k)
-        return lo + (hi - lo) * j / (nodes - 1) if nodes > 1 else (lo + hi) / 2
+        return grid_point(lo, hi, j, nodes)
 
     def mapped(centers) -> list[list[Any]]:
         return [[center(k, float(j)) for k, j in enumerate(row)] for row in centers]

@@ -23,6 +23,7 @@ from cfgen.campaign import loop as campaign_loop
 from cfgen.campaign.run import window
 from cfgen.spec import Spec
 from cfgen.spec.limits import narrow_width
+from cfgen.spec.schema import grid_spacing
 from cfgen.spec.uncertainty import Scenario, corners
 from cfgen.tune import parametric
 
@@ -147,4 +148,4 @@ def rbf_overlap(layout: parametric.Layout, p: np.ndarray, nodes: int) -> bool:
     cw = [layout.coordinate(p, k) for k in range(layout.n)]
     if not all(hi > lo for _, lo, hi in cw):
         return False
-    return narrow_width([w for w, _, _ in cw], [(hi - lo) / (nodes - 1) for _, lo, hi in cw]) is None
+    return narrow_width([w for w, _, _ in cw], [grid_spacing(lo, hi, nodes) for _, lo, hi in cw]) is None
