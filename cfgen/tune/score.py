@@ -21,6 +21,7 @@ import numpy as np
 
 from cfgen.campaign import loop as campaign_loop
 from cfgen.campaign.run import window
+from cfgen.numerics import integrators
 from cfgen.spec import Spec
 from cfgen.spec.limits import narrow_width
 from cfgen.spec.schema import grid_spacing
@@ -126,19 +127,23 @@ class Evaluation:
                 f"{where}{tail})")
 
 
-def _amplification(z: np.ndarray, method: str) -> np.ndarray:
-    return np.abs(1 + z) if method == "euler" else np.abs(1 + z + z**2 / 2 + z**3 / 6 + z**4 / 24)
-
-
-def dt_failure(eigs: np.ndarray, sigma: np.ndarray, dt: float, integrators: tuple[str, ...]) -> float:
-    """0 when every integrator is stable at dt, else the worst |R(dt lambda)| - 1 (> 0)."""
+def dt_failure(eigs: np.ndarray, sigma: np.ndarray, dt: float, names: tuple[str, ...]) -> float:
+    """0 when every integrator `names` is stable at dt on the loop's eigenvalues (`eigs`, and the estimates'
+    -sigma), else the worst excess (> 0): |R(dt lambda)| - 1 by the integrator's own stability function
+    (integrators.stability_gain of its tableau), or dt / dt_max - 1 for one without a tableau. An
+    integrator that solves the linear block exactly (the zoh family) sees -sigma only."""
     worst = 0.0
-    for integ in integrators:
-        method = "euler" if integ in ("euler", "zoh-euler") else "rk4"
-        lam = -np.asarray(sigma, dtype=complex) if integ.startswith("zoh-") else np.concatenate([eigs, -sigma])
-        lam = lam[lam != 0]
-        if lam.size:
-            worst = max(worst, float(np.max(_amplification(dt * lam, method))) - 1.0 + 1e-15)
+    for name in names:
+        method = integrators.get(name)
+        exact = isinstance(method, integrators.ExactLinear)
+        lam = -np.asarray(sigma, dtype=complex) if exact else np.concatenate([eigs, -np.asarray(sigma)])
+        tableau = getattr(method, "tableau", None)
+        for z in lam[lam != 0]:
+            if tableau is not None:
+                worst = max(worst, integrators.stability_gain(tableau, dt * complex(z)) - 1.0 + 1e-15)
+            else:
+                limit = method.dt_max(complex(z), False)
+                worst = max(worst, dt / limit - 1.0 if limit > 0 else math.inf)
     return max(worst, 0.0) if worst > 0 else 0.0
 
 
