@@ -21,7 +21,7 @@ layout); the reference input is what that design reads, y_r or r = (y_r, y_r'), 
     loop.jacobian(p)       # the continuous loop linearized at the initial state (theta frozen)
     loop.linear_block(p)   # A of the filters and the paper's compensation, for the dt limit
 
-The parameter vector (Layout): beta[n], gamma[n], a, b, c, k[n], eps[n], sigma[n], h[n],
+The parameter vector (ParameterLayout): beta[n], gamma[n], a, b, c, k[n], eps[n], sigma[n], h[n],
 width (or one width per coordinate, when the spec gives them so), and, when the RBF centers come
 from a range, its low and high ends (or lo_k, hi_k per coordinate k; centers
 lo_k + (hi_k - lo_k) j / (N - 1), by the spec's own spec.schema.grid_point). Both networks: network = "weights"
@@ -63,7 +63,7 @@ FLAGS = ("-std=c99", "-O1", "-ffp-contract=off", "-fPIC", "-shared")
 
 
 @dataclass(frozen=True)
-class Layout:
+class ParameterLayout:
     """Where each tunable parameter sits in p, for a spec of order n."""
 
     n: int
@@ -129,10 +129,10 @@ class Layout:
         return from_dict(self.spec_dict(spec, p), source=spec.source)
 
 
-def layout_of(spec: Spec) -> Layout:
+def layout_of(spec: Spec) -> ParameterLayout:
     rb = spec.rbf
     per_range = rb.range is not None and isinstance(rb.range[0], tuple)
-    return Layout(spec.n, rb.range is not None, rb.widths is not None, per_range)
+    return ParameterLayout(spec.n, rb.range is not None, rb.widths is not None, per_range)
 
 
 def _flat(spec: Spec) -> dict[str, list[float]]:

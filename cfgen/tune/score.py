@@ -147,7 +147,7 @@ def dt_failure(eigs: np.ndarray, sigma: np.ndarray, dt: float, names: tuple[str,
     return max(worst, 0.0) if worst > 0 else 0.0
 
 
-def rbf_overlap(layout: parametric.Layout, p: np.ndarray, nodes: int) -> bool:
+def rbf_overlap(layout: parametric.ParameterLayout, p: np.ndarray, nodes: int) -> bool:
     """The ranges of p ordered (lo < hi) and its widths overlapping as spec.py accepts them
     (limits.narrow_width)."""
     cw = [layout.coordinate(p, k) for k in range(layout.n)]

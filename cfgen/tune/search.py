@@ -90,7 +90,7 @@ def refuse_unsupported(spec: Spec) -> None:
 
 # -- one candidate -----------------------------------------------------------------------------
 @dataclass
-class Problem:
+class TuneProblem:
     """A spec, its parametric loop and the cost's settings."""
 
     spec: Spec
@@ -221,7 +221,7 @@ class Problem:
 
 
 def problem(spec: Spec, duration: float, u_max: float | None, w_u: float = W_U,
-            u_ref: float | None = None, robust: bool = False) -> Problem:
+            u_ref: float | None = None, robust: bool = False) -> TuneProblem:
     """The tuning problem of a spec with its design: its loop (euler for euler and zoh-euler, rk4 for
     rk4 and zoh-rk4), its scenarios (the corners of its uncertainty when robust, else the nominal plant)
     and cost (u_ref: given, so that the costs of several designs compare, else as the module states)."""
@@ -233,7 +233,7 @@ def problem(spec: Spec, duration: float, u_max: float | None, w_u: float = W_U,
         lo, hi = max(lo, -u_max), min(hi, u_max)
     rb = spec.rbf.range_values() or (0.0, 0.0)
     scale = max(1.0, *(abs(v) for v in spec.initial.x), *(abs(v) for v in rb))
-    prob = Problem(spec, loop, duration, lo, hi, w_u, 1.0, X_BOUND * scale, tuple(dict.fromkeys((integ, tuning))),
+    prob = TuneProblem(spec, loop, duration, lo, hi, w_u, 1.0, X_BOUND * scale, tuple(dict.fromkeys((integ, tuning))),
                    scenarios(spec, duration, robust), campaign_loop.SUBSTEPS if robust else 10)
     if prob.bounded:
         prob.u_ref = max(abs(v) for v in (lo, hi) if math.isfinite(v))
@@ -269,7 +269,7 @@ class Arm:
     index: int
     design: str
     start: int
-    prob: Problem
+    prob: TuneProblem
     space: Space
     y0: np.ndarray
     seed: int
@@ -302,7 +302,7 @@ class Arm:
 def search(spec: Spec, duration: float = 20.0, u_max: float | None = None, evaluations: int = 1500,
            seconds: float | None = None, seed: int = 1, starts: int = 3, keep_design: bool = False, w_u: float = W_U,
            jobs: int | None = None, log: Callable[[str], None] | None = None,
-           robust: bool = True) -> tuple[Outcome, dict[str, Problem]]:
+           robust: bool = True) -> tuple[Outcome, dict[str, TuneProblem]]:
     """Minimize the cost over designs x starts by successive halving; stop at `evaluations` (deterministic)
     or, when given, `seconds` (not reproducible). Robust: every candidate scored on the corners of the spec's
     uncertainty, and the second start is cfgen's own design rule for the spec's order (`rule_point`)."""
@@ -412,7 +412,7 @@ class Confirmation:
     own: bool = False  # the spec's own parameters and design, kept: no candidate tracks better
 
 
-def confirm(prob: Problem, ev: Evaluation, design: str) -> Confirmation | str:
+def confirm(prob: TuneProblem, ev: Evaluation, design: str) -> Confirmation | str:
     """Validate, check (public dt limit and linearization) and simulate one candidate with the
     reference and the spec's own integrator; the reason as a string when it fails."""
     from cfgen.codegen import discretize
@@ -465,7 +465,7 @@ def candidates(out: Outcome) -> list[tuple[float, int, Evaluation, str]]:
     return [c for c in out.feasible if tracks_no_worse(c[2], out.own)]
 
 
-def confirm_best(problems: dict[str, Problem], out: Outcome, tries: int = 3) -> Confirmation:
+def confirm_best(problems: dict[str, TuneProblem], out: Outcome, tries: int = 3) -> Confirmation:
     """The best of `candidates` that the reference confirms (`confirmation_ranks`); the spec's own when it is."""
     reasons: list[str] = []
     ranked = candidates(out)
@@ -481,7 +481,7 @@ def confirm_best(problems: dict[str, Problem], out: Outcome, tries: int = 3) -> 
                     "the reference confirmed none of the best candidates (" + "; ".join(reasons) + ")")
 
 
-def cost_text(prob: Problem) -> str:
+def cost_text(prob: TuneProblem) -> str:
     sc = prob.scen
     one = f"rms_2nd_half + {prob.w_u:g} * peak|u| / {prob.u_ref:.6g}"
     head = f"cost = {one}" if sc is None or len(sc) == 1 else \
@@ -490,7 +490,7 @@ def cost_text(prob: Problem) -> str:
             f"(sampled loop, dt = {prob.spec.codegen.dt:g} s), peak|u| over the whole run")
 
 
-def constraints_text(prob: Problem) -> str:
+def constraints_text(prob: TuneProblem) -> str:
     which = "applied, after the actuator clamp that the standard compensation absorbs" if prob.absorbs \
         else "commanded, before clamping"
     u = f"{prob.u_lo:g} <= u <= {prob.u_hi:g} at every sample ({which})" if prob.bounded \
@@ -513,7 +513,7 @@ def figures(ev: Evaluation) -> str:
     return f"rms_2nd_half {ev.rms:.6g}, peak_2nd_half {ev.peak:.6g}, peak|u| {ev.peak_u:.6g}{worst}"
 
 
-def robust_verdict(prob: Problem, ev: Evaluation) -> tunescore.Verdict | None:
+def robust_verdict(prob: TuneProblem, ev: Evaluation) -> tunescore.Verdict | None:
     """Whether the candidate tracks within tolerance x amplitude under every scenario (None: a nominal tune)."""
     sc = prob.scen
     if sc is None or not sc.robust:
@@ -538,7 +538,7 @@ def verdict(out: Outcome, conf: Confirmation) -> str:
     return f"the tuned loop tracks {how} the spec's own: rms_2nd_half {a:.6g} -> {b:.6g}{tail}"
 
 
-def notes(out: Outcome, conf: Confirmation, prob: Problem | None = None) -> list[str]:
+def notes(out: Outcome, conf: Confirmation, prob: TuneProblem | None = None) -> list[str]:
     """What the command's output and the file's comments say beside the figures: the verdict, the robust
     verdict (with prob, of a robust tune), how the C API differs from the spec's own build, the keys the
     design does not read."""
@@ -553,7 +553,7 @@ def notes(out: Outcome, conf: Confirmation, prob: Problem | None = None) -> list
     return lines
 
 
-def render(source: str, prob: Problem, out: Outcome, conf: Confirmation) -> str:
+def render(source: str, prob: TuneProblem, out: Outcome, conf: Confirmation) -> str:
     """The tuned spec as TOML, the cost, the metrics and the `notes` as comments at the top."""
     import tomli_w
 
@@ -593,7 +593,7 @@ def tune_file(spec_path: Path, out_path: Path, u_max: float | None = None, secon
               evaluations: int = 1500, seed: int = 1, starts: int = 3, duration: float | None = None,
               keep_design: bool = False, w_u: float = W_U, force: bool = False, jobs: int | None = None,
               log: Callable[[str], None] | None = None,
-              robust: bool = True) -> tuple[Outcome, Confirmation, Problem]:
+              robust: bool = True) -> tuple[Outcome, Confirmation, TuneProblem]:
     """`cfgen tune`: search, confirm, write the tuned spec to out_path (atomically). Robust (the default):
     scored on the corners of the spec's uncertainty, with a robust verdict (`robust_verdict`). duration None:
     `scoring_window`, cfgen robust's."""

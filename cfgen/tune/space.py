@@ -1,5 +1,5 @@
 """The search space of `cfgen tune`: scaled coordinates y <-> the parameter vector p of a
-`parametric.Layout` (docs/tuning.md, "What it searches"): positive parameters in decades around
+`parametric.ParameterLayout` (docs/tuning.md, "What it searches"): positive parameters in decades around
 the spec's value within cfgen's accepted ranges, a and b on a zero plateau then in decades, each
 RBF range as its center and half-span; every number rounded to DIGITS significant digits. The design
 options are a categorical choice beside it (`design_choices`), and the starts include cfgen's own design
@@ -97,10 +97,10 @@ class Coordinate:
 
 
 class Space:
-    """Scaled search coordinates y <-> the parameter vector p of a Layout. An RBF range (one, or one per
+    """Scaled search coordinates y <-> the parameter vector p of a ParameterLayout. An RBF range (one, or one per
     coordinate) is searched as its center (lo + hi) / 2 ("shift") and half-span (hi - lo) / 2 ("log")."""
 
-    def __init__(self, spec: Spec, layout: parametric.Layout, frozen: Collection[str] = ()):
+    def __init__(self, spec: Spec, layout: parametric.ParameterLayout, frozen: Collection[str] = ()):
         self.layout = layout
         self.pairs = layout.range_pairs()
         p0 = layout.values(spec)
@@ -170,7 +170,7 @@ class Space:
         return np.array(y)
 
 
-def rule_point(spec: Spec, layout: parametric.Layout, center: float, amplitude: float) -> np.ndarray:
+def rule_point(spec: Spec, layout: parametric.ParameterLayout, center: float, amplitude: float) -> np.ndarray:
     """p of cfgen's own design rule for the spec's order (`family.design(n)`: its filter, compensation,
     control and RBF numbers), scaled to the spec: the family's reference is sin(t) and its states are of
     order 1, so its RBF width and range (a half-span of 3 around 0) are scaled by s_k = max(amplitude of y_r,

@@ -177,7 +177,7 @@ def test_confirmation_tries_the_best_then_further_down_the_ranking():
     assert tune.confirmation_ranks(40) == [0, 1, 2, 4, 8, 16, 32, 39]
 
 
-def _own(prob: tune.Problem) -> tune.Evaluation:
+def _own(prob: tune.TuneProblem) -> tune.Evaluation:
     """The spec's own parameters evaluated as the search evaluates a candidate."""
     with ThreadPoolExecutor(1) as pool:
         return prob.evaluate_many([prob.loop.layout.values(prob.spec)], pool)[0]
