@@ -139,6 +139,7 @@ def test_an_os_error_names_its_file_on_one_line(tmp_path, monkeypatch, capsys):
     assert err == f"cfgen: error: {shown}: No such file or directory\n", err
 
 
+@pytest.mark.slow
 def test_a_full_disk_is_what_the_machine_lacks_not_a_bug(tmp_path):
     with open("/dev/full", "w") as full:  # every write fails with ENOSPC
         res = subprocess.run([sys.executable, "-m", "cfgen", "build", "--order", "1", "--out", str(tmp_path / "o")],

@@ -106,6 +106,7 @@ def test_cli_compare_with_c_writes_figures_and_metrics(tmp_path):
         _image_is_a_picture(out / name)
 
 
+@pytest.mark.slow
 def test_sets_without_compare_are_applied_together(tmp_path, paper_spec):
     res = simulate.simulate(paper_spec, 0.5, tmp_path, ["k=[5,30]", "beta=100 b=0"], plots=False)
     (run,) = res.runs
@@ -242,6 +243,7 @@ def _simulate_cli(out, capsys, *extra):
     return code, capsys.readouterr()
 
 
+@pytest.mark.slow
 def test_out_through_a_planted_link_is_refused(tmp_path, capsys):
     """--out a symbolic link, or a folder with a link planted where metrics.json goes: refused, one line,
     exit 2, and what the links point at is untouched."""

@@ -108,6 +108,7 @@ def test_the_same_seed_gives_the_same_report_on_one_thread_two_and_a_cluster(tmp
     assert not np.array_equal(c1.results, run.campaign(PAPER, 48, 6, work, jobs=1, duration=4.0).results)
 
 
+@pytest.mark.slow
 def test_a_worker_needs_only_the_library_bytes(small, tmp_path):
     c, work = small
     lib = loop.build(PAPER, work)
@@ -173,6 +174,7 @@ def test_require_sets_the_exit_status_and_the_report_is_written(tmp_path):
     assert one.returncode == 0 and "peak_error = " in one.stdout
 
 
+@pytest.mark.slow
 def test_a_hand_edited_folder_is_refused(tmp_path):
     d = tmp_path / "paper"
     shutil.copytree(PAPER, d)

@@ -38,6 +38,7 @@ def _refusal(d: dict) -> SpecError | None:
     return None
 
 
+@pytest.mark.slow
 def test_the_exploit_is_refused_by_the_cli_in_one_line_and_writes_nothing(tmp_path):
     toml = (ROOT / "examples" / "paper.toml").read_text()
     exploit = bad_inputs.EXPLOIT.replace('"', '\\"')
@@ -82,6 +83,7 @@ TRICKY_TEXT = {"plant.units[1]": "N*m / s * /", "plant.units[2]": "(m/s)^2 % 'x'
 TRICKY_EXPR = {"plant.f[1]": "2 * x1 ** 2 ^ 1 + ((0))", "reference.y_r": "sin( t )*1.0e0"}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("real,flags", [("double", STRICT), ("float", STRICT_FLOAT)])
 def test_accepted_awkward_text_only_changes_comments_and_compiles_strictly(tmp_path, real, flags):
     plain = bad_inputs.base()
@@ -301,6 +303,7 @@ def test_the_refused_endings_are_exactly_those_that_collide():
     assert text.check_name("paper_float", "name") == "paper_float"  # the shipped neighbour of paper
 
 
+@pytest.mark.slow
 def test_a_name_ending_in_a_reserved_ending_is_refused_by_build_in_one_line(tmp_path):
     res = subprocess.run([sys.executable, "-m", "cfgen", "build", "--order", "2", "--name", "paper_plant",
                           "--out", str(tmp_path / "o")], capture_output=True, text=True, cwd=tmp_path)

@@ -308,6 +308,7 @@ def sigint_deliverable():
     signal.signal(signal.SIGINT, old)
 
 
+@pytest.mark.slow
 def test_a_sigint_at_any_point_stops_cleanly(built, sigint_deliverable):
     seen = set()
     for stop_at in range(1, 200):

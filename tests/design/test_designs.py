@@ -59,6 +59,7 @@ def test_design_key_defaults_to_paper_and_is_left_out_of_spec_json(paper_spec, p
         specmod.from_dict({**paper_spec.to_dict(), "design": {"name": 3}})
 
 
+@pytest.mark.slow
 def test_unknown_design_is_one_line_exit_2_and_writes_nothing(tmp_path):
     p = tmp_path / "bad.toml"
     p.write_text((ROOT / "examples" / "paper.toml").read_text() + '\n[design]\nname = "nope"\n')

@@ -178,6 +178,7 @@ def test_spec_json_unchanged_for_scalar_forms(paper_spec):
     assert d["rbf"] == {"nodes": 30, "width": 3.0, "range": [-3.0, 3.0]}
 
 
+@pytest.mark.slow
 def test_weights_spec_round_trip(folders):
     sp = specmod.from_dict(per_coordinate(folders[2], "weights"))
     assert specmod.from_dict(sp.to_dict()) == sp

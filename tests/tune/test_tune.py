@@ -132,6 +132,7 @@ def test_tune_searches_the_designs_improves_its_cost_within_u_max_and_is_reprodu
     assert a.read_bytes() == before
 
 
+@pytest.mark.slow
 def test_keep_design_tunes_the_numbers_of_the_spec_s_design(paper_dict):
     paper_dict["design"] = {"compensation": "standard", "reference": "exact"}
     own = specmod.from_dict(paper_dict)
@@ -253,6 +254,7 @@ def test_a_newline_in_the_spec_s_path_cannot_inject_keys_into_the_tuned_file(pap
     assert tune.comment_text("a\\b\r\x7f\u2028c") == "a\\\\b\\r\\u007F\\u2028c"
 
 
+@pytest.mark.slow
 def test_the_tuned_file_leaves_out_or_marks_what_its_design_does_not_read(paper_dict, tmp_path):
     """Issue 18.5: [initial] phi is left out without the paper's compensation; a, b, c and beta_1, gamma_1 (which
     the format requires) are marked as not read."""

@@ -51,6 +51,7 @@ def test_pointwise_float(controllers):
     assert max(err.values()) > 1e-9  # it really is single precision
 
 
+@pytest.mark.slow
 def test_nonconstant_gain_is_used(controllers):
     """varying_gain differs from paper only by g: the outputs must differ (g is not ignored)."""
     s = np.full(9, 0.1)
