@@ -45,10 +45,32 @@ class _TopParser(_Parser):
 
 
 def _parser() -> argparse.ArgumentParser:
+    """The command line: one sub-parser per command (`_add_NAME`), and cfgen robust's from its module."""
     ap = _TopParser(prog="cfgen", description="Embeddable C for the adaptive command-filtered "
                     "backstepping controller of H. Li (2025).")
     ap.add_argument("--version", action="version", version=f"cfgen {__version__}")
     sub = ap.add_subparsers(dest="command", title="commands", metavar="COMMAND", parser_class=_Parser)
+    sets: dict[str, Any] = dict(action="append", default=[], metavar="KEY=VALUE ...",
+                help="override spec values, e.g. --set k=[5,30] --set \"beta=100 rbf.nodes=20\" (keys: "
+                     "section.key as in the TOML file, or a key only one section has; values: TOML values; "
+                     "k[2]=30 sets one entry)")
+    work: dict[str, Any] = dict(type=float, default=budget.MAX_WORK, metavar="UNITS",
+                help=f"refuse a run whose estimated work exceeds UNITS (default {budget.MAX_WORK:g}; docs/limits.md)")
+    _add_build(sub)
+    _add_verify(sub, work)
+    _add_simulate(sub, sets, work)
+    _add_check(sub, sets, work)
+    _add_tune(sub, work)
+    _add_prove(sub)
+    from cfgen.app import robust as robust
+
+    robust.add_parser(sub)
+    _add_fmu(sub)
+    return ap
+
+
+def _add_build(sub) -> None:
+    """cfgen build."""
     b = sub.add_parser("build", help="generate the C of a controller")
     src = b.add_mutually_exclusive_group(required=True)
     src.add_argument("--order", type=int, metavar="N",
@@ -73,6 +95,10 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--fmu", nargs="?", const=True, type=Path, metavar="FMUDIR",
                    help="also write the FMI 2.0 co-simulation FMUs of the controller and of the closed loop "
                         "into FMUDIR (default fmu/NAME; docs/fmu.md)")
+
+
+def _add_verify(sub, work: dict[str, Any]) -> None:
+    """cfgen verify."""
     v = sub.add_parser("verify", help="compile a generated folder and compare it with the Python reference")
     v.add_argument("folder", type=Path)
     v.add_argument("--points", type=int, default=1000, help="random evaluation points (default 1000)")
@@ -81,13 +107,11 @@ def _parser() -> argparse.ArgumentParser:
                         "of the loop's slowest mode, at least 20 s; the report says which)")
     v.add_argument("--spec", type=Path, metavar="FILE",
                    help="also check that the folder was made from this TOML spec (its hash, NAME_SPEC_HASH)")
-    sets: dict[str, Any] = dict(action="append", default=[], metavar="KEY=VALUE ...",
-                help="override spec values, e.g. --set k=[5,30] --set \"beta=100 rbf.nodes=20\" (keys: "
-                     "section.key as in the TOML file, or a key only one section has; values: TOML values; "
-                     "k[2]=30 sets one entry)")
-    work: dict[str, Any] = dict(type=float, default=budget.MAX_WORK, metavar="UNITS",
-                help=f"refuse a run whose estimated work exceeds UNITS (default {budget.MAX_WORK:g}; docs/limits.md)")
     v.add_argument("--max-work", **work)
+
+
+def _add_simulate(sub, sets: dict[str, Any], work: dict[str, Any]) -> None:
+    """cfgen simulate."""
     m = sub.add_parser("simulate", help="run the closed loop of a spec; write figures and metrics",
                        description="Run the closed loop of SPEC (continuous-time reference; with --c also "
                        "the generated C, sampled at the spec's dt) and write fig1..fig5 PNGs and metrics.json. "
@@ -109,6 +133,10 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("--max-work", **work)
     m.add_argument("--compare", action="store_true",
                    help="overlay the spec and each --set variant (one run each) instead of applying all")
+
+
+def _add_check(sub, sets: dict[str, Any], work: dict[str, Any]) -> None:
+    """cfgen check."""
     k = sub.add_parser("check", help="structure, sample-time limit, linearized stability, short simulation",
                        description="One report on SPEC: structure checks, the integrator's dt limit on the "
                        "linear blocks, the eigenvalues of the loop linearized at the initial state with "
@@ -129,6 +157,10 @@ def _parser() -> argparse.ArgumentParser:
                    "of 1e4, [guard] u_abs_max and 10 x the actuator limits)")
     k.add_argument("--max-x", type=float, default=1e4, metavar="X", help="warn when some peak |x_i| exceeds X "
                    "(default 1e4)")
+
+
+def _add_tune(sub, work: dict[str, Any]) -> None:
+    """cfgen tune."""
     t = sub.add_parser("tune", help="search the parameters of a spec; write the tuned spec",
                        description="Search the controller parameters of SPEC for the least cost (RMS tracking "
                        "error on the second half plus a weighted peak |u|) subject to |u| within the actuator "
@@ -156,14 +188,19 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--jobs", type=int, metavar="J", help="parallel C loops (default: 2 or the CPU count)")
     t.add_argument("--force", action="store_true", help="overwrite --out if it exists")
     t.add_argument("--max-work", **work)
+
+
+def _add_prove(sub) -> None:
+    """cfgen prove."""
     pr = sub.add_parser("prove", help="prove with Frama-C/Eva that NAME.c has no run-time errors",
                         description="Frama-C's Eva on DIR/NAME.c for any input and state the design allows "
                         "(docs/verification.md); each alarm is listed. Exit status 0: none, 1: alarms, 2: a user "
                         "error (no frama-c: apt-get install frama-c-base).")
     pr.add_argument("folder", type=Path, metavar="DIR", help="a generated folder")
-    from cfgen.app import robust as robust
 
-    robust.add_parser(sub)
+
+def _add_fmu(sub) -> None:
+    """cfgen fmu."""
     fm = sub.add_parser("fmu", help="FMI 2.0 co-simulation FMUs of a generated folder (docs/fmu.md)",
                         description="Write NAME.fmu (the controller: inputs x and the reference, outputs u and "
                         "its status) and NAME_loop.fmu (the closed loop with the spec's plant) of a folder "
@@ -172,7 +209,6 @@ def _parser() -> argparse.ArgumentParser:
     fm.add_argument("--out", type=Path, metavar="FMUDIR", help="output folder (default fmu/NAME)")
     fm.add_argument("--force", action="store_true",
                     help="if FMUDIR holds anything cfgen did not write, move it aside whole instead of refusing")
-    return ap
 
 
 def cmd_build(args) -> int:
