@@ -50,13 +50,6 @@ def context(spec: Spec, kernels: Kernels, target: Target, sizes: SizeReport | No
     p = spec.name
     P = text.macro_prefix(p)
     u_zero = min(max(0.0, spec.actuator.u_min), spec.actuator.u_max)  # 0, or the limit nearest to it
-    fp, cp, kp, rb = spec.filter, spec.compensation, spec.control, spec.rbf
-    if rb.range is not None and isinstance(rb.range[0], tuple):
-        centers = "evenly spaced on " + ", ".join(f"[{fmt(lo)}, {fmt(hi)}]" for lo, hi in rb.range) + " per state"
-    elif rb.range is not None:
-        centers = f"evenly spaced on [{fmt(rb.range[0])}, {fmt(rb.range[1])}] in every coordinate"
-    else:
-        centers = "as given in the spec"
     lay = kernels.layout
     init = [f"{lay.lvalue(k, 's')} = {cprint.literal(v, real)};" for k, v in enumerate(lay.initial(spec))]
     return {
@@ -74,15 +67,7 @@ def context(spec: Spec, kernels: Kernels, target: Target, sizes: SizeReport | No
         "gains": [e.canonical for e in spec.plant.g],  # printed from the tree, never the user's text
         "f": [e.canonical for e in spec.plant.f],
         "f_model": [e.canonical for e in spec.plant.f_model] if spec.plant.f_model is not None else None,
-        "params": {
-            "beta": per_step_text(fp.beta), "gamma": per_step_text(fp.gamma),
-            "a": fmt(cp.a), "b": fmt(cp.b), "c": fmt(cp.c),
-            "k": per_step_text(kp.k), "eps": per_step_text(kp.eps), "h": per_step_text(kp.h),
-            "sigma": per_step_text(kp.sigma),
-            "nodes": rb.nodes, "width": fmt(rb.width) if rb.widths is None else per_step_text(rb.widths) + " per state",
-            "centers": centers,
-            "dt": fmt(spec.codegen.dt), "integrator": spec.codegen.integrator,
-        },
+        "params": _params(spec),
         "network": _network(spec),
         "kernels": {k: getattr(kernels, k).text for k in KERNELS},
         "rbf": kernels.rbf,
@@ -110,6 +95,26 @@ def context(spec: Spec, kernels: Kernels, target: Target, sizes: SizeReport | No
         "y_r": spec.y_r.canonical,
         "rin": reference_input(spec),
         "design": {"compensation": spec.design.compensation, "reference": spec.design.reference},
+    }
+
+
+def _params(spec: Spec) -> dict:
+    """The parameters as the generated comments state them."""
+    fp, cp, kp, rb = spec.filter, spec.compensation, spec.control, spec.rbf
+    if rb.range is not None and isinstance(rb.range[0], tuple):
+        centers = "evenly spaced on " + ", ".join(f"[{fmt(lo)}, {fmt(hi)}]" for lo, hi in rb.range) + " per state"
+    elif rb.range is not None:
+        centers = f"evenly spaced on [{fmt(rb.range[0])}, {fmt(rb.range[1])}] in every coordinate"
+    else:
+        centers = "as given in the spec"
+    return {
+        "beta": per_step_text(fp.beta), "gamma": per_step_text(fp.gamma),
+        "a": fmt(cp.a), "b": fmt(cp.b), "c": fmt(cp.c),
+        "k": per_step_text(kp.k), "eps": per_step_text(kp.eps), "h": per_step_text(kp.h),
+        "sigma": per_step_text(kp.sigma),
+        "nodes": rb.nodes, "width": fmt(rb.width) if rb.widths is None else per_step_text(rb.widths) + " per state",
+        "centers": centers,
+        "dt": fmt(spec.codegen.dt), "integrator": spec.codegen.integrator,
     }
 
 
