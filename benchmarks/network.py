@@ -13,6 +13,7 @@
 from __future__ import annotations
 
 import copy
+import math
 import sys
 import tempfile
 import tomllib
@@ -27,6 +28,7 @@ import robustness  # noqa: E402
 
 from cfgen import generate
 from cfgen import spec as specmod  # noqa: E402
+from cfgen.spec import THETA_MAX_NORM  # noqa: E402
 from cfgen.verify import harness  # noqa: E402
 
 
@@ -66,7 +68,7 @@ PAPER = {  # label -> changes to examples/paper.toml
 def main() -> int:
     lines = ["# Network term: norm (the paper) and weights", "",
              "Made by `.venv/bin/python benchmarks/network.py`, C closed loop (cfgen.verify.harness: NAME_step",
-             "against NAME_plant, RK4 with 4 sub-steps, u held). theta_max: the default (none for norm,",
+             "against NAME_plant, RK4 with 4 sub-steps, u held). theta_max: the default (40 for norm,",
              "1000 for weights; never reached in these runs: max |theta_i| is shown).", "",
              "## examples/paper.toml, 20 s", "",
              "| design | bounded | peak error [10, 20] s | RMS error [10, 20] s | peak abs(u) | max abs(theta_i) |",
@@ -102,12 +104,14 @@ def arm(work: Path) -> list[str]:
     """examples/arm.toml: the fault scenarios of benchmarks/robustness.py against theta_max."""
     base = load("arm")
     steps, at = 40000, 10000
-    nominal_exe = loop(variant(base, "arm_none"), work)
-    free = harness.run(nominal_exe, steps=steps)
     n = len(base["plant"]["f"])
+    nominal_exe = loop(variant(base, "arm_none", control__theta_max=math.inf), work)  # no bound
+    free = harness.run(nominal_exe, steps=steps)
     top = [free.values[f"max_theta{i + 1}"] for i in range(n)]
     faults = robustness.faults("arm")
-    rows = {"none (the default)": (nominal_exe, free)}
+    default_exe = loop(variant(base, "arm_default"), work)
+    rows = {"none (inf)": (nominal_exe, free),
+            f"the default ({THETA_MAX_NORM:g})": (default_exe, harness.run(default_exe, steps=steps))}
     for scale in (1.5, 3.0, 10.0):
         exe = loop(variant(base, f"arm_{int(scale * 10)}", control__theta_max=[scale * t for t in top]), work)
         rows[f"{scale:g} x the fault-free max"] = (exe, harness.run(exe, steps=steps))
