@@ -188,7 +188,8 @@ class Guard:  # runtime input checks of NAME_step and NAME_output
     # after this many refused samples in a row, NAME_step restarts the controller by NAME_init_at from the
     # next plausible measurement (0: never; refusals latch until NAME_init, docs/faults.md). The reader's
     # default when the spec leaves it out: derived from k and dt (`derived_restart_after`, docs/faults.md)
-    restart_after: int = 0
+    restart_after: int = field(default=0, metadata={"derived_by": lambda sp: derived_restart_after(sp.control.k,
+                                                                                               sp.codegen.dt)})
 
     @property
     def x_limited(self) -> bool:
@@ -249,9 +250,9 @@ class Spec:
         A walk over the dataclasses: a dataclass field is a section, any other field a top-level
         key or, with metadata `section`, a key of that section; keys are the field names. Left out
         is what the reader treats as absent: None, an infinite number (no limit), a key marked
-        OMIT_DEFAULT at its default, a key `derived_from` another that is set, and [guard] restart_after
-        while it is the value derived from k and dt (so that a spec whose k changes, as `cfgen tune`'s, derives
-        its own).
+        OMIT_DEFAULT at its default, a key `derived_from` another that is set, and a key at the value its
+        metadata `derived_by` (a function of the spec) gives, which the reader derives again: [guard]
+        restart_after from k and dt, so that a spec whose k changes (cfgen tune's) derives its own.
         """
         out: dict[str, Any] = {}
         for f, v in _content(self):
@@ -260,15 +261,12 @@ class Spec:
             elif "writer" in f.metadata:
                 out[f.name] = f.metadata["writer"](v)
             elif is_dataclass(v):
-                section = {g.metadata.get("key", g.name): _written(g, w) for g, w in _content(v)}
+                section = {g.metadata.get("key", g.name): _written(g, w) for g, w in _content(v)
+                           if "derived_by" not in g.metadata or w != g.metadata["derived_by"](self)}
                 if section or not f.metadata.get("omit_empty"):
                     out[f.name] = section
             else:
                 out[f.name] = _toml(v)
-        if self.guard.restart_after == derived_restart_after(self.control.k, self.codegen.dt):
-            del out["guard"]["restart_after"]
-            if not out["guard"]:
-                del out["guard"]
         return out
 
 
