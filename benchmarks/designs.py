@@ -9,11 +9,13 @@ of a chain of integrators against the order. Writes benchmarks/results/designs.m
    beta = 1000, a = b = 3, c = 5, reference filter: the largest real part of the continuous loop
    linearized at rest with theta frozen (cfgen.verify.check.linearize), n = 1..10, per compensation.
 
-    .venv/bin/python benchmarks/designs.py
+    .venv/bin/python benchmarks/designs.py          # writes benchmarks/results/designs.md
+    .venv/bin/python benchmarks/designs.py --quick  # paper only, 2 s, one case per design, n = 1..3, prints only
 """
 
 from __future__ import annotations
 
+import argparse
 import copy
 import tempfile
 import tomllib
@@ -56,14 +58,14 @@ def case_spec(name: str, design: dict | None, compensation: dict) -> specmod.Spe
     return specmod.from_dict(d, source=f"examples/{name}.toml")
 
 
-def tracking(work: Path) -> list[str]:
+def tracking(work: Path, examples=EXAMPLES, cases=CASES) -> list[str]:
     """One row per design, one column per example: peak / RMS |y - y_r| on the run's second half,
     peak |u| over the run, of the generated C (double) in the compiled closed loop."""
-    head = " | ".join(f"{n} ({t:g} s)" for n, t in EXAMPLES)
-    rows = [f"| design | {head} |", "|---|" + "---|" * len(EXAMPLES)]
-    for k, (label, design, compensation) in enumerate(CASES):
+    head = " | ".join(f"{n} ({t:g} s)" for n, t in examples)
+    rows = [f"| design | {head} |", "|---|" + "---|" * len(examples)]
+    for k, (label, design, compensation) in enumerate(cases):
         cells = []
-        for name, seconds in EXAMPLES:
+        for name, seconds in examples:
             sp = case_spec(name, design, compensation)
             if sp is None:
                 cells.append("no tune confirmed (tune.md)")
@@ -87,19 +89,25 @@ def chain(n: int, comp: str, network: str = "norm") -> specmod.Spec:
         "codegen": {"integrator": "zoh-rk4", "dt": 0.001}, "design": {"compensation": comp, "network": network}})
 
 
-def stability() -> list[str]:
+def stability(orders=range(1, 11)) -> list[str]:
     designs = (("paper", "paper", "norm"), ("standard", "standard", "norm"), ("none", "none", "norm"),
                ("weights (paper compensation)", "paper", "weights"))
     rows = ["| n | " + " | ".join(d[0] for d in designs) + " |", "|---:|" + "---:|" * len(designs)]
-    for n in range(1, 11):
+    for n in orders:
         vals = [max(e.real for e in check.linearize(chain(n, c, net)).eigenvalues) for _, c, net in designs]
         rows.append(f"| {n} | " + " | ".join(f"{v:.4g}" for v in vals) + " |")
     return rows
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true", help="the paper example over 2 s, the designs but the tuned "
+                    "one and the b = 0 variants, orders 1 to 3; prints only")
+    quick = ap.parse_args(argv).quick
+    examples = (("paper", 2.0),) if quick else EXAMPLES
+    cases = tuple(c for c in CASES if c[1] is not None and not c[2]) if quick else CASES
     with tempfile.TemporaryDirectory(prefix="cfgen-designs-") as tmp:
-        track = tracking(Path(tmp))
+        track = tracking(Path(tmp), examples, cases)
     lines = ["# Designs compared", "", "Written by `.venv/bin/python benchmarks/designs.py` (docs/designs.md has the "
              "equations).", "", "## Each design on each shipped example, generated C in a closed loop",
              "", "Cells: peak / RMS \\|y - y_r\\| on the second half of the run, peak \\|u\\| over the run; "
@@ -111,7 +119,10 @@ def main() -> None:
              "The weights network linearizes like the norm one at rest (theta = 0), so its column follows its "
              "compensation's.",
              "",
-             *stability(), ""]
+             *stability(range(1, 4) if quick else range(1, 11)), ""]
+    if quick:
+        print("\n".join(lines))
+        return
     OUT.write_text("\n".join(lines))
     print("\n".join(lines))
 

@@ -1,6 +1,7 @@
 """[plant] f_model, the known part of f (docs/designs.md): a maglev-style plant with gravity known.
 
-    .venv/bin/python benchmarks/f_model.py      # writes benchmarks/results/f_model.md
+    .venv/bin/python benchmarks/f_model.py          # writes benchmarks/results/f_model.md
+    .venv/bin/python benchmarks/f_model.py --quick  # the constant y_r, two rows, 4 s runs, prints only (CI)
 
 tests/data/maglev.toml: x1' = x2, x2' = -g0 - 0.4 x2 + km u with gravity g0 = 9.81 in f_model (the
 drag 0.4 x2 stays unknown), against the same plant with f_model left out (the paper's design: the
@@ -13,6 +14,7 @@ the spec's plant (RK4, u held), 40 s at dt = 1 ms; the error e = y - y_r on the 
 
 from __future__ import annotations
 
+import argparse
 import copy
 import sys
 import tempfile
@@ -70,26 +72,36 @@ def second_half(traj, period: float | None) -> tuple[float, float, float]:
     return mean, float(np.abs(e[traj.t >= end / 2]).max()), float(np.abs(traj.u).max())
 
 
-def main() -> int:
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true", help="the constant y_r with gravity known and left out at 5 "
+                    "nodes, 4 s runs; prints only")
+    quick = ap.parse_args(argv).quick
+    duration = 4.0 if quick else DURATION
+    references = dict(list(REFERENCES.items())[1:]) if quick else REFERENCES
+    rows = [(False, 5), (True, 5)] if quick else ROWS
     lines = ["Gravity in [plant] f_model. Made by `.venv/bin/python benchmarks/f_model.py`:",
              "tests/data/maglev.toml (x1' = x2, x2' = -g0 - 0.4 x2 + km u, g0 = 9.81, km = 2, the paper's",
              "parameters otherwise), the generated C in the sampled loop against the plant (RK4, u held),",
-             f"{DURATION:g} s at dt = 1 ms. Offset: the mean of y - y_r over the whole periods of y_r in the",
+             f"{duration:g} s at dt = 1 ms. Offset: the mean of y - y_r over the whole periods of y_r in the",
              "second half (all of it for a constant y_r); peak: the largest magnitude of y - y_r on the",
              "second half.", "",
              "| y_r | f_model | RBF nodes | offset | peak error | peak abs(u) |", "|---|---|---:|---:|---:|---:|"]
     with tempfile.TemporaryDirectory(prefix="cfgen-fmodel-") as tmp:
-        for label, (y_r, period) in REFERENCES.items():
-            for k, (known, nodes) in enumerate(ROWS):
+        for label, (y_r, period) in references.items():
+            for k, (known, nodes) in enumerate(rows):
                 d = maglev(known, nodes, y_r)
                 d["name"] += f"_{len(y_r)}{k}"
-                traj = c_loop(d, Path(tmp), DURATION)
+                traj = c_loop(d, Path(tmp), duration)
                 if traj.diverged:
                     lines.append(f"| {label} | {'gravity' if known else '0'} | {nodes} | diverged | - | - |")
                     continue
                 offset, peak, peak_u = second_half(traj, period)
                 lines.append(f"| {label} | {'[0, -g0]' if known else '0 (left out)'} | {nodes} | {offset:.3g} | "
                              f"{peak:.3g} | {peak_u:.4g} |")
+    if quick:
+        print("\n".join(lines))
+        return 0
     out = ROOT / "benchmarks" / "results" / "f_model.md"
     out.write_text("\n".join(lines) + "\n")
     print(out.read_text())

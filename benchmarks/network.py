@@ -1,6 +1,7 @@
 """network = "norm" against "weights", and the projection bound theta_max, in the compiled C loop.
 
-    .venv/bin/python benchmarks/network.py      # writes benchmarks/results/network.md
+    .venv/bin/python benchmarks/network.py          # writes benchmarks/results/network.md
+    .venv/bin/python benchmarks/network.py --quick  # one case of each section, short runs, prints only (CI)
 
 1. examples/paper.toml over 20 s: peak and RMS |y - y_r| on [10, 20] s and peak |u|, for the
    paper as printed (norm), norm with b = 0, and weights (b = 0: with the paper's b = 3 every
@@ -12,6 +13,7 @@
 
 from __future__ import annotations
 
+import argparse
 import copy
 import math
 import sys
@@ -65,7 +67,12 @@ PAPER = {  # label -> changes to examples/paper.toml
 }
 
 
-def main() -> int:
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true", help="a norm and a weights paper row, norm gravity and two arm "
+                    "bounds, each run a tenth as long; prints only")
+    quick = ap.parse_args(argv).quick
+    scale = 10 if quick else 1  # runs a tenth as long
     lines = ["# Network term: norm (the paper) and weights", "",
              "Made by `.venv/bin/python benchmarks/network.py`, C closed loop (cfgen.verify.harness: NAME_step",
              "against NAME_plant, RK4 with 4 sub-steps, u held). theta_max: the default (40 for norm,",
@@ -76,8 +83,8 @@ def main() -> int:
     with tempfile.TemporaryDirectory(prefix="cfgen-net-") as tmp:
         work = Path(tmp)
         paper = load("paper")
-        for k, (label, (net, sets)) in enumerate(PAPER.items()):
-            r = harness.run(loop(variant(paper, f"p{k}", net, **sets), work), steps=20000, tail=0.5)
+        for k, (label, (net, sets)) in enumerate([list(PAPER.items())[i] for i in (0, 2)] if quick else PAPER.items()):
+            r = harness.run(loop(variant(paper, f"p{k}", net, **sets), work), steps=20000 // scale, tail=0.5)
             th = ", ".join(f"{r.values[f'max_theta{i + 1}']:.3g}" for i in range(2))
             if r.bounded:
                 lines.append(f"| {label} | yes | {r.tail_max:.4g} | {r.tail_rms:.4g} | {r.max_u:.4g} | {th} |")
@@ -87,23 +94,27 @@ def main() -> int:
                   "The paper's example with f = [0, -9.81], b = 0, sigma = 0.01, 10 nodes (weights: h = [10, 2]).",
                   "With sigma > 0 the leak itself leaves an offset of order sigma theta / h.", "",
                   "| design | peak error [54, 60] s | peak abs(u) | final abs(theta_2) |", "|---|---|---|---|"]
-        for net in ("norm", "weights"):
+        for net in ("norm",) if quick else ("norm", "weights"):
             d = variant(paper, f"g_{net}", net, plant__f=["0", "-9.81"], reference__y_r="0.5",
                         compensation__b=0.0, control__sigma=0.01, rbf__nodes=10,
                         **({"control__h": [10, 2]} if net == "weights" else {}))
-            r = harness.run(loop(d, work), steps=60000, tail=0.1)
+            r = harness.run(loop(d, work), steps=60000 // scale, tail=0.1)
             lines.append(f"| {net} | {r.tail_max:.3g} | {r.max_u:.4g} | {r.theta2:.4g} |")
-        lines += arm(work)
+        lines += arm(work, quick)
+    if quick:
+        print("\n".join(lines))
+        return 0
     out = ROOT / "benchmarks" / "results" / "network.md"
     out.write_text("\n".join(lines) + "\n")
     print(out.read_text())
     return 0
 
 
-def arm(work: Path) -> list[str]:
-    """examples/arm.toml: the fault scenarios of benchmarks/robustness.py against theta_max."""
+def arm(work: Path, quick: bool = False) -> list[str]:
+    """examples/arm.toml: the fault scenarios of benchmarks/robustness.py against theta_max (quick: no bound
+    and the default, a tenth as long)."""
     base = load("arm")
-    steps, at = 40000, 10000
+    steps, at = (4000, 1000) if quick else (40000, 10000)
     n = len(base["plant"]["f"])
     nominal_exe = loop(variant(base, "arm_none", control__theta_max=math.inf), work)  # no bound
     free = harness.run(nominal_exe, steps=steps)
@@ -112,7 +123,7 @@ def arm(work: Path) -> list[str]:
     default_exe = loop(variant(base, "arm_default"), work)
     rows = {"none (inf)": (nominal_exe, free),
             f"the default ({THETA_MAX_NORM:g})": (default_exe, harness.run(default_exe, steps=steps))}
-    for scale in (1.5, 3.0, 10.0):
+    for scale in () if quick else (1.5, 3.0, 10.0):
         exe = loop(variant(base, f"arm_{int(scale * 10)}", control__theta_max=[scale * t for t in top]), work)
         rows[f"{scale:g} x the fault-free max"] = (exe, harness.run(exe, steps=steps))
     head = " | ".join(faults)

@@ -163,17 +163,24 @@ ELSEWHERE = {
 }
 # Run in a quick form: command -> (the form run, why).
 QUICK = {
-    ".venv/bin/python -m pytest -q": (".venv/bin/python -m pytest -q --co tests/repo/test_readme.py",
+    ".venv/bin/python -m pytest -q": (".venv/bin/python -m pytest -q -n 0 --co tests/repo/test_readme.py",
                                       "it is the suite this test is part of: collected, not run"),
     ".venv/bin/python -m pytest -q -n 0": (".venv/bin/python -m pytest -q -n 0 --co tests/repo/test_readme.py",
                                            "the suite in one process: collected, not run"),
-    '.venv/bin/python -m pytest -q -m "not slow"': ('.venv/bin/python -m pytest -q -m "not slow" --co tests/core',
+    '.venv/bin/python -m pytest -q -m "not slow"': ('.venv/bin/python -m pytest -q -n 0 -m "not slow" --co tests/core',
                                                    "the fast tier of the suite this test is part of: collected"),
-    ".venv/bin/python -m pytest -q tests/codegen": (".venv/bin/python -m pytest -q --co tests/codegen",
+    ".venv/bin/python -m pytest -q tests/codegen": (".venv/bin/python -m pytest -q -n 0 --co tests/codegen",
                                                    "one stage of the suite this test is part of: collected"),
     ".venv/bin/python benchmarks/suite.py": (".venv/bin/python benchmarks/suite.py --from "
                                              "benchmarks/results/suite-after.txt",
                                              "it runs the whole suite: its documented --from form instead"),
+    ".venv/bin/python benchmarks/network.py": (".venv/bin/python benchmarks/network.py --quick",
+                                               "its quick mode: the full run compiles 14 loops and runs 2 minutes of "
+                                               "simulated time"),
+    ".venv/bin/python benchmarks/f_model.py": (".venv/bin/python benchmarks/f_model.py --quick",
+                                               "its quick mode: the full run is 8 loops of 40 s"),
+    ".venv/bin/python benchmarks/designs.py": (".venv/bin/python benchmarks/designs.py --quick",
+                                               "its quick mode: the full run compiles 32 loops"),
     ".venv/bin/python benchmarks/robustness.py --theta-max 30 40 50 70 100 1e9": (
         ".venv/bin/python benchmarks/robustness.py --theta-max 40", "one bound: the six take half a minute"),
     ".venv/bin/python benchmarks/sigint_start.py": (".venv/bin/python benchmarks/sigint_start.py --runs 4",
@@ -185,8 +192,9 @@ QUICK = {
     "cfgen build --spec examples/paper.toml --fmu [DIR]": ("cfgen build --spec examples/paper.toml --fmu",
                                                            "a usage line: the default DIR"),
     "cfgen tune examples/paper.toml --out paper_tuned.toml --u-max 15": (
-        "cfgen tune examples/paper.toml --out paper_tuned.toml --u-max 15 --evaluations 40 --starts 1",
-        "1500 evaluations take about a minute: 40, one start (the commands after it read paper_tuned.toml)"),
+        "cfgen tune examples/paper.toml --out paper_tuned.toml --u-max 15 --evaluations 40 --starts 1 --keep-design",
+        "1500 evaluations take about a minute: 40, one start, the spec's design (the commands after it read "
+        "paper_tuned.toml; tests/tune/test_tune.py searches the designs)"),
     "cppcheck --addon=misra --std=c99 --language=c -q -I FOLDER --suppressions-list=$(python -c 'import "
     "cfgen.verify.misra as m; print(m.suppressions_file())') FOLDER": (
         "cppcheck --addon=misra --std=c99 --language=c -q -I generated/paper --suppressions-list=$(python -c "
