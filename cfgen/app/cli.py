@@ -25,6 +25,8 @@ from cfgen.core.errors import Interrupted, Missing, SpecError, one_line
 from cfgen.spec import budget
 
 DEBUG_ENV = "CFGEN_DEBUG"
+TUNE_EVALUATIONS = 1500  # cfgen tune's default evaluations, lowered to fit --max-work (not below MIN_FITTED)
+MIN_FITTED = 100
 LINE_MAX = 1500  # characters of an error line at most (the user's text in it is bounded: cfgen.core.errors)
 
 
@@ -173,8 +175,9 @@ def _add_tune(sub, work: dict[str, Any]) -> None:
     t.add_argument("--budget", type=float, default=None, metavar="SECONDS",
                    help="stop after this much time at the latest (default: no time limit; a run it stops is not "
                         "reproducible)")
-    t.add_argument("--evaluations", type=int, default=1500, metavar="N",
-                   help="closed-loop evaluations (default 1500): the budget that makes a run reproducible")
+    t.add_argument("--evaluations", type=int, default=None, metavar="N",
+                   help=f"closed-loop evaluations (default {TUNE_EVALUATIONS}, or as many as --max-work allows): the "
+                        "budget that makes a run reproducible")
     t.add_argument("--seed", type=int, default=1, help="seed of the search (default 1)")
     t.add_argument("--starts", type=int, default=3, help="starts of the search (default 3)")
     t.add_argument("--duration", type=float, default=None, metavar="T",
@@ -364,6 +367,12 @@ def cmd_tune(args) -> int:
     if args.duration is None:  # cfgen robust's and cfgen verify's window
         args.duration, why = tune.scoring_window(sp)
     runs = len(tune.tunescore.chosen(sp, not args.nominal))  # compiled loops per evaluation, at most
+    if args.evaluations is None:  # the default, lowered to what the work budget allows (at least MIN_FITTED)
+        fits = budget.tune_evaluations_within(sp, args.duration, runs, args.max_work, TUNE_EVALUATIONS)
+        args.evaluations = fits if fits >= MIN_FITTED else TUNE_EVALUATIONS
+        if args.evaluations < TUNE_EVALUATIONS:
+            print(f"cfgen tune: {args.evaluations:,} evaluations (of the default {TUNE_EVALUATIONS:,}): what fits "
+                  f"--max-work {args.max_work:g} with {runs} closed loops each; --evaluations or --max-work choose")
     work = budget.tune_work(sp, args.duration, args.evaluations * runs)
     with budget.within(work, args.max_work):  # a refused run prints nothing but its one line
         if why is not None:

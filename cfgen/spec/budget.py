@@ -133,6 +133,14 @@ def tune_work(spec: Spec, duration: float, evaluations: int) -> Work:
                          (f"{CONFIRMATIONS} confirmations x {run}", CONFIRMATIONS * units)))
 
 
+def tune_evaluations_within(spec: Spec, duration: float, runs: int, limit: float, wanted: int) -> int:
+    """The most evaluations, up to `wanted`, whose `cfgen tune` work (`runs` compiled loops each) fits `limit`
+    (0 when not even one does)."""
+    fixed = tune_work(spec, duration, 0).total
+    per = tune_work(spec, duration, runs).total - fixed
+    return max(0, min(wanted, int((limit - fixed) // per) if per > 0 else wanted))
+
+
 def robust_work(spec: Spec, plants: int, duration: float) -> Work:
     """`cfgen robust`: every drawn plant's compiled loop, and the nominal plant's with its trace."""
     what, per_run = _c_run(spec, duration, "one compiled loop", python=False)
@@ -144,7 +152,8 @@ def refuse_beyond(work: Work, limit: float) -> None:
     if work.total > limit:
         raise SpecError(f"cfgen {work.command}", (
             f"about {work.total:.3g} units of work, beyond the budget of {limit:.3g} (mostly {work.largest()}); "
-            "shorten --duration, raise codegen.dt, or raise --max-work (docs/limits.md)"))
+            f"shorten --duration{', lower --evaluations' if work.command == 'tune' else ''}, raise codegen.dt, or "
+            "raise --max-work (docs/limits.md)"))
 
 
 class Meter:

@@ -648,3 +648,21 @@ def test_the_shipped_examples_default_commands_are_within_the_budget(source):
                  budget.check_work(sp, check.window(sp, check.CHECK_WINDOW, lin).duration),
                  budget.simulate_work([sp], 20.0, with_c=True), budget.tune_work(sp, 20.0, 1500)):
         assert work.total < budget.MAX_WORK, work
+
+
+def test_tune_lowers_its_default_evaluations_to_the_budget():
+    """The robust tune of examples/arm.toml (7 scenarios of 40,001 samples) would need 1.6e11 units at the
+    default 1500 evaluations: without --evaluations cfgen tune runs the most that fit --max-work."""
+    from cfgen.spec import budget
+    from cfgen.tune import score, search
+
+    sp = specmod.load(Path(__file__).resolve().parents[2] / "examples" / "arm.toml")
+    duration, _ = search.scoring_window(sp)
+    runs = len(score.chosen(sp, True))
+    assert budget.tune_work(sp, duration, cli.TUNE_EVALUATIONS * runs).total > budget.MAX_WORK
+    fits = budget.tune_evaluations_within(sp, duration, runs, budget.MAX_WORK, cli.TUNE_EVALUATIONS)
+    assert cli.MIN_FITTED <= fits < cli.TUNE_EVALUATIONS
+    assert budget.tune_work(sp, duration, fits * runs).total <= budget.MAX_WORK
+    assert budget.tune_work(sp, duration, (fits + 1) * runs).total > budget.MAX_WORK
+    assert budget.tune_evaluations_within(sp, duration, runs, 1e20, cli.TUNE_EVALUATIONS) == cli.TUNE_EVALUATIONS
+    assert budget.tune_evaluations_within(sp, duration, runs, 1.0, cli.TUNE_EVALUATIONS) == 0
