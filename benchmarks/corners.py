@@ -23,6 +23,7 @@ sys.path.insert(0, str(ROOT))
 from cfgen import family, generate
 from cfgen.app import shipped
 from cfgen.campaign import run
+from cfgen.design import flat
 from cfgen.spec.folder import load_spec
 
 
@@ -41,9 +42,13 @@ def rows(name: str, folder: Path, work: Path) -> str:
     worst = max(cases, key=lambda c: (c.figures["diverged"], c.figures["peak_error"]))
     w = worst.figures
     fails = ", ".join(c.scenario.label for c in bad) or "none"
+    lo, hi = spec.uncertainty.f_scale
+    need = " / ".join(_show(flat.peak_input(spec, duration / 2, duration, s)) for s in (1.0, lo, hi))
+    act = spec.actuator
+    bound = _show(max(abs(act.u_min), abs(act.u_max))) if act.limited else "none"
     return (f"| {name} | {_show(nom['peak_error'])} | {_show(nom['rms_error'])} | {_show(nom['peak_u'])} | "
             f"{worst.scenario.label} | {_show(w['peak_error'])} | {_show(w['rms_error'])} | {_show(w['peak_u'])} | "
-            f"{_show(tol)} | {len(cases) - 1 - len(bad)} of {len(cases) - 1} | {fails} |")
+            f"{_show(tol)} | {len(cases) - 1 - len(bad)} of {len(cases) - 1} | {fails} | {need} | {bound} |")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -56,11 +61,15 @@ def main(argv: list[str] | None = None) -> int:
     command = "benchmarks/corners.py" + (" --quick" if args.quick else "")
     lines = [f"Nominal against the worst corner of each loop's uncertainty, in its C closed loop (over cfgen "
              f"verify's window: 20 s, 125.7 s for the compressor's slow reference; scored on its second half; "
-             f"tolerance: the spec's, 0.2 x the reference's amplitude by default). Made by `{command}`.",
+             f"tolerance: the spec's, 0.2 x the reference's amplitude by default). Exact tracking's peak abs(u): "
+             f"the input that makes x_1 = y_r exactly on the scored half (cfgen.design.flat), for the nominal plant "
+             f"and the uncertainty's lowest and highest f scale: what any controller needs. Beyond the actuator "
+             f"bound, no controller tracks that plant within it. Made by `{command}`.",
              "",
              "| loop | nominal peak error | nominal RMS | nominal peak abs(u) | worst corner | its peak error | "
-             "its RMS | its peak abs(u) | tolerance | corners that track | corners that do not |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "its RMS | its peak abs(u) | tolerance | corners that track | corners that do not | "
+             "exact tracking's peak abs(u): nominal / f lo / f hi | actuator bound abs(u) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     with tempfile.TemporaryDirectory(prefix="cfgen-corners-") as tmp:
         work = Path(tmp)
         for name in examples:
