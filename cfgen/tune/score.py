@@ -21,6 +21,7 @@ import numpy as np
 
 from cfgen.campaign import loop as campaign_loop
 from cfgen.campaign.run import window
+from cfgen.design import flat
 from cfgen.numerics import integrators
 from cfgen.spec import Spec
 from cfgen.spec.limits import narrow_width
@@ -41,6 +42,7 @@ class Scenarios:
     amplitude: float  # of y_r on the scored window
     robust: bool  # the spec's corners (else the nominal plant alone)
     center: float = 0.0  # y_r's mid-value on the scored window (where the design rule's RBF range is centred)
+    needs: tuple[float, ...] = ()  # exact tracking's peak |u| on the scored window per scenario (nan: not computed)
 
     @property
     def threshold(self) -> float:
@@ -64,7 +66,21 @@ def scenarios(spec: Spec, duration: float, robust: bool = True) -> Scenarios:
     t = np.arange(tail_from, steps) * spec.codegen.dt
     y = np.broadcast_to(np.asarray(spec.y_r.numpy(["t"])(t), dtype=float), t.shape)
     return Scenarios(tuple(s.label for s in chosen_), rows, spec.uncertainty.tolerance, amplitude, robust,
-                     0.5 * float(y.max() + y.min()) if np.all(np.isfinite(y)) else 0.0)
+                     0.5 * float(y.max() + y.min()) if np.all(np.isfinite(y)) else 0.0,
+                     tuple(exact_need(spec, s, tail_from * spec.codegen.dt, duration) for s in chosen_))
+
+
+def exact_need(spec: Spec, s: Scenario, start: float, end: float) -> float:
+    """The peak |u| of exact tracking on [start, end] for a scenario that changes only f's scale (cfgen.design.flat:
+    what any controller needs on that plant); nan for the others (noise, delay, offsets, parameters,
+    disturbance) or when the recursion has no finite value."""
+    if s.noise or s.delay or s.x0_offset or s.disturbance or s.parameters:
+        return math.nan
+    try:
+        need = flat.peak_input(spec, start, end, s.f_scale, points=2001)
+    except (RuntimeError, ZeroDivisionError):  # a CasADi evaluation that fails
+        return math.nan
+    return need if math.isfinite(need) else math.nan
 
 
 @dataclass(frozen=True)
@@ -73,9 +89,11 @@ class Verdict:
     text: str
 
 
-def verdict(sc: Scenarios, feasible: bool, reason: str, peaks: list[float], rms: list[float]) -> Verdict:
+def verdict(sc: Scenarios, feasible: bool, reason: str, peaks: list[float], rms: list[float],
+            u_bound: float = math.inf) -> Verdict:
     """Whether a candidate (its feasibility and the peak and RMS error of each scenario's run, in order) tracks
-    within tolerance x amplitude under every scenario, in one sentence with its worst figures."""
+    within tolerance x amplitude under every scenario, in one sentence with its worst figures; a scenario
+    whose exact tracking needs more than u_bound (the bound on |u|) is named as beyond any controller."""
     n = len(sc)
     bound = (f"within {sc.tolerance:g} x the amplitude ({sc.threshold:.4g}: peak |y - y_r| on the second half) "
              f"under every scenario ({n}: {', '.join(sc.labels)})")
@@ -85,9 +103,19 @@ def verdict(sc: Scenarios, feasible: bool, reason: str, peaks: list[float], rms:
     worst = f"worst peak {peaks[j]:.6g} ({sc.labels[j]}), worst rms {rms[k]:.6g} ({sc.labels[k]})"
     if peaks[j] <= sc.threshold:
         return Verdict(True, f"the tuned loop tracks {bound}: {worst}")
-    over = [sc.labels[i] for i, v in enumerate(peaks) if v > sc.threshold]
-    return Verdict(False, f"the tuned loop does NOT track {bound}: beyond it under {', '.join(over)}; its best "
-                   f"worst-case figures: {worst}")
+    over = [i for i, v in enumerate(peaks) if v > sc.threshold]
+    return Verdict(False, f"the tuned loop does NOT track {bound}: beyond it under "
+                   f"{', '.join(sc.labels[i] for i in over)}; its best worst-case figures: {worst}"
+                   f"{beyond_any(sc, over, u_bound)}")
+
+
+def beyond_any(sc: Scenarios, over: list[int], u_bound: float) -> str:
+    """"; no controller tracks f x 2 within |u| <= 12: exact tracking needs 21.6" for the scenarios of `over`
+    whose exact tracking needs more than u_bound ("" when none does)."""
+    needs = sc.needs or (math.nan,) * len(sc)
+    out = [f"{sc.labels[i]} within |u| <= {u_bound:g}: exact tracking needs {needs[i]:.3g}" for i in over
+           if needs[i] > u_bound]  # nan compares False
+    return f"; no controller tracks {'; nor '.join(out)}" if out else ""
 
 
 # -- one candidate -----------------------------------------------------------------------------

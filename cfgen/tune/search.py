@@ -519,7 +519,7 @@ def robust_verdict(prob: TuneProblem, ev: Evaluation) -> tunescore.Verdict | Non
     if sc is None or not sc.robust:
         return None
     return tunescore.verdict(sc, ev.feasible, ev.reason or "no figures", [r.peak for r in ev.runs],
-                             [r.rms for r in ev.runs])
+                             [r.rms for r in ev.runs], max(abs(prob.u_lo), abs(prob.u_hi)))
 
 
 def verdict(out: Outcome, conf: Confirmation) -> str:
