@@ -127,6 +127,13 @@ ROBUST: dict[int, dict[str, Any]] = {
     3: {"actuator": {"u_min": -50, "u_max": 50}},
     4: {"filter": {"beta": 100}, "actuator": {"u_min": -50, "u_max": 50}},
     5: {"filter": {"beta": 30, "gamma": 0.7}, "control": {"k": 2}, "actuator": {"u_min": -500, "u_max": 500}},
+    # N >= HIGH: one value per step, found by benchmarks/family_high.py (docs/family.md, "The high-order members
+    # under noise"): theta_i = theta_max = 1 held (sigma = 0, h = 1e-6), so the network term is the fixed damping
+    # Psi_i / (2 eps_i^2), weak where f_i = 0 and strong at step N - 1; slow filters in the middle of the chain
+    6: {"filter": {"beta": [200, 175.9, 452.7, 10.01, 16.5, 625.3], "gamma": [2, 3.106, 0.84, 1.759, 3.144, 0.5211]},
+        "control": {"k": [0.4168, 2.764, 2.138, 29.63, 2.519, 2.613], "eps": [22.33, 27.67, 1.306, 28.36, 0.09848, 0.4801],
+                    "theta_max": [1.0] * 6, "sigma": [0.0] * 6, "h": [1e-6] * 6},
+        "actuator": {"u_min": -1000, "u_max": 1000}},
 }
 
 
