@@ -28,7 +28,24 @@ f x 0.5, f x 2, sensor noise sd 1e-3 (seeds 1..5), 1 sample of delay and x_1(0) 
 NAME_init_at, in double and float (benchmarks/family_robust.py, tests/family/test_family.py): |u| <= 50
 at N = 2..4 (the clamp of 6 leaves no room for f x 2 or the noise), k = 5 at N = 2, beta = 100 at
 N = 4, and beta = 30, gamma = 0.7, k = 2, |u| <= 500 at N = 5 (the sensor noise alone drives |u|
-to about 220 there). N = 6..8 track the nominal plant but not the noise (docs/family.md).
+to about 220 there). N = 6 has a row of its own, one value per step (below); N = 7, 8 track the
+nominal plant but not the noise (docs/family.md).
+
+The robust row of N = 6 (issue #20, item 6; benchmarks/family_high.py, docs/family.md "The high-order
+members under noise"). Each command filter differentiates its noisy input, so under the high-order
+rule the sensor noise reaches x_{N-1} (whose f_{N-1} = 2 x_{N-1}^2 then escapes) amplified through
+the whole chain. A linear model of the loop (the network term as the fixed damping D_i =
+theta_i Psi_i / (2 eps_i^2) + 1/2, the plant a chain, the noise held for dt) gives the stationary
+noise RMS of every state (a discrete Lyapunov equation) and the tracking error at w = 1: under the
+high-order rule at sd 1e-3 the RMS of x_5 is 2.5, of u 4.6e6; beta 40, gamma 0.7 with no damping below
+step N - 1 (benchmarks/results/family_noise.md: margin 1e-4) 3.0 and 4.2e3. Minimising that RMS
+(CMA-ES over k_i, D_i, beta_i, gamma_i per step, with the error at w = 1 at most 0.025 and every
+eigenvalue left of -0.5) and then CMA-ES on the compiled C loop over the robust set (26 evaluations)
+give: theta_i held at theta_max = 1 (sigma = 0, h = 1e-6: the network a fixed damping), D_i about 0.5
+at steps 1, 2 and 4, 3.1 at step 3, 270 at step N - 1 (where f_{N-1} acts) and 9 at step N; k_4 = 30
+and slow filters 4 and 5 (beta 10 and 16.5); the x_5 RMS 0.054 and u RMS 240 (linear). It tracks every
+corner to 0.033 in double and float; the actuator: |u| <= 200 diverges under noise, 500 tracks to 0.036,
+1000 to 0.033 (unclamped peak 1187, noise-driven).
 
 How it was obtained: grids over k, beta, gamma, eps and the clamp of the compiled C loop
 (cfgen.verify.harness); `benchmarks/family_grid.py` reruns the one that decided it
@@ -80,7 +97,7 @@ from cfgen.plan import plan
 from cfgen.spec.schema import MAX_ORDER, Spec, from_dict
 
 TRACKS = range(1, 9)  # the members that track in the documented loop (the docstring, tests/family/test_family.py)
-ROBUST_TRACKS = range(1, 6)  # the members that track under every corner of the robust set (ROBUST below)
+ROBUST_TRACKS = range(1, 7)  # the members that track under every corner of the robust set (ROBUST below)
 
 
 def caveat(n: int) -> str | None:
@@ -121,7 +138,8 @@ SERIES_TERMS = 8  # powers of s in the slow-manifold series of slow_start
 # from NAME_init_at), in double and in float: found by the grids of benchmarks/family_robust.py. The
 # actuator bound leaves the tracking |u| of every corner room (at N = 3, 4 it clamps only the start-up
 # from [initial]; at N = 5 the noise-driven u needs 500: docs/family.md, "The robust rule"). N = 1
-# keeps DESIGN; N >= HIGH keep HIGH_ORDER (noise makes them diverge: docs/family.md).
+# keeps DESIGN; N = HIGH has its own per-step row (below); N > HIGH keep HIGH_ORDER (noise makes them
+# diverge: docs/family.md).
 ROBUST: dict[int, dict[str, Any]] = {
     2: {"control": {"k": 5}, "actuator": {"u_min": -50, "u_max": 50}},
     3: {"actuator": {"u_min": -50, "u_max": 50}},
@@ -131,7 +149,8 @@ ROBUST: dict[int, dict[str, Any]] = {
     # under noise"): theta_i = theta_max = 1 held (sigma = 0, h = 1e-6), so the network term is the fixed damping
     # Psi_i / (2 eps_i^2), weak where f_i = 0 and strong at step N - 1; slow filters in the middle of the chain
     6: {"filter": {"beta": [200, 175.9, 452.7, 10.01, 16.5, 625.3], "gamma": [2, 3.106, 0.84, 1.759, 3.144, 0.5211]},
-        "control": {"k": [0.4168, 2.764, 2.138, 29.63, 2.519, 2.613], "eps": [22.33, 27.67, 1.306, 28.36, 0.09848, 0.4801],
+        "control": {"k": [0.4168, 2.764, 2.138, 29.63, 2.519, 2.613],
+                    "eps": [22.33, 27.67, 1.306, 28.36, 0.09848, 0.4801],
                     "theta_max": [1.0] * 6, "sigma": [0.0] * 6, "h": [1e-6] * 6},
         "actuator": {"u_min": -1000, "u_max": 1000}},
 }

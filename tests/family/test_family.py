@@ -57,7 +57,7 @@ def test_members_in_tracks_are_bounded_and_track(tmp_path, n):
 @pytest.mark.parametrize("real", ["double", "float"])
 @pytest.mark.parametrize("n", [1, *sorted(family.ROBUST)])
 def test_members_track_under_every_robust_corner(tmp_path, n, real):
-    """Issue #20, item 6: members 1..5 (family.ROBUST) track to 0.05 on [10, 20] s in their own C (double
+    """Issue #20, item 6: members 1..6 (family.ROBUST) track to 0.05 on [10, 20] s in their own C (double
     and float) with the plant integrated independently, under f x 0.5, f x 2, noise sd 1e-3 on every state
     (seeds 1..5), 1 sample of delay and x_1(0) + 0.1 started by NAME_init_at; no refused sample, |u| within
     the bound. Under the rule before family.ROBUST (DESIGN, |u| <= 6) N = 2..5 diverge here (f x 2, noise)."""
@@ -80,16 +80,15 @@ def test_docs_robust_table_is_the_benchmarks():
 
 
 @pytest.mark.slow
-def test_member_6_does_not_survive_noise(tmp_path):
-    """docs/family.md's admission: the high-order rule (N >= 6) tracks the nominal plant but diverges
-    under sensor noise sd 1e-3, every seed: samples refused (the guard), then diverged; so
-    family.ROBUST_TRACKS ends at 5 and `cfgen build --order 6` warns (family.caveat)."""
-    assert family.ROBUST_TRACKS == range(1, 6) and max(family.ROBUST) == 5
-    assert "diverges under sensor noise" in (family.caveat(6) or "")
+def test_member_7_does_not_survive_noise(tmp_path):
+    """docs/family.md's admission: from N = 7 the high-order rule diverges under sensor noise sd 1e-3, every
+    seed (samples refused, or diverged); so family.ROBUST_TRACKS ends at 6 (its per-step row, family.ROBUST)
+    and `cfgen build --order 7` warns (family.caveat)."""
+    assert family.ROBUST_TRACKS == range(1, 7) and max(family.ROBUST) == 6
+    assert "diverges under sensor noise" in (family.caveat(7) or "") and family.caveat(6) is None
     import family_robust
 
-    cells, _ = family_robust.member_cells(6, "double", tmp_path)
-    assert float(cells["nominal"]) < 0.05, cells
+    cells, _ = family_robust.member_cells(7, "double", tmp_path)
     assert all(cells[f"noise {k}"] in ("REF", "DIV") for k in family_robust.SEEDS), cells
 
 
@@ -118,8 +117,9 @@ def test_member_9_diverges(tmp_path):
 
 def test_the_high_order_rule_starts_from_n_7_and_keeps_the_shipped_members():
     """N <= 5 keep DESIGN with their row of ROBUST and the start at each filter's command; from N = 6 the
-    rule of HIGH_ORDER, the estimates at their bound and the consistent start."""
-    assert family.HIGH == 6 and max(family.ROBUST) < family.HIGH and family.design(1) == family.DESIGN
+    rule of HIGH_ORDER (N = 6 with its per-step row of ROBUST), the estimates at their bound and the
+    consistent start."""
+    assert family.HIGH == 6 and sorted(family.ROBUST) == [2, 3, 4, 5, 6] and family.design(1) == family.DESIGN
     low, high = family.member(5), family.member(7)
     assert family.design(5) == family.with_changes(family.DESIGN, family.ROBUST[5])
     assert low["control"] == {**family.DESIGN["control"], "k": 2} and low["filter"] == {"beta": 30, "gamma": 0.7}
@@ -142,7 +142,7 @@ def test_consistent_start_zeroes_every_compensated_error(n):
     lay, ref = plan.layout_of(sp), twins.of(sp)
     sig = ref.evaluate(np.array(lay.initial(sp)), np.array(sp.initial.x), np.array([0.0, 1.0]))
     assert np.max(np.abs(sig["S"])) < 1e-15
-    slow = family.slow_start(n, 200.0, 2.0)
+    slow = family.slow_start(n, list(sp.filter.beta), list(sp.filter.gamma))  # N = 6: one per filter
     lag = [slow[i][0] - math.sin(i * math.pi / 2) for i in range(1, n)]  # z_{i+1,1} - v_{i+1}(0), trajectory
     z1 = [row[0] for row in sp.initial.z[1:]]
     assert np.allclose(np.array(z1) - sig["alpha"][: n - 1], lag, rtol=0, atol=1e-14)
@@ -171,8 +171,9 @@ def test_slow_start_is_the_filters_steady_state(i):
 
 
 def test_members_are_far_from_normal():
-    """The docstring's why: max_t ||e^{At}|| grows with the order (stable N = 5, 6 included); the robust
-    rule's slower filters at N = 4, 5 (beta 100, 30) lower it there to 9.1e2 and 9.8e3 (3.3e3, 1.2e5 before)."""
+    """The docstring's why: max_t ||e^{At}|| grows with the order (stable N = 5, 7 included); the robust
+    rule's slower filters at N = 4, 5 (beta 100, 30) lower it there to 9.1e2 and 9.8e3 (3.3e3, 1.2e5 before),
+    and N = 6's per-step row to 9.1e3 (4.6e6 under the high-order rule)."""
     from scipy.linalg import expm
 
     def peak(n: int) -> float:
@@ -183,8 +184,8 @@ def test_members_are_far_from_normal():
             E = E @ step
         return out
 
-    amp = [peak(n) for n in (4, 5, 6)]
-    assert 5e2 < amp[0] < amp[1] < amp[2] and amp[2] > 1e6, amp
+    amp = {n: peak(n) for n in (4, 5, 6, 7)}
+    assert 5e2 < amp[4] < amp[5] < amp[7] and amp[7] > 1e6 and amp[6] < 1e4, amp
 
 
 @pytest.mark.parametrize("n", [1, 2, 4, 7])
