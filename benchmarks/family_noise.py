@@ -1,7 +1,8 @@
 """How much sensor noise the high-order members (N >= 6) survive (issue #20, item 4): writes
 benchmarks/results/family_noise.md.
 
-For each member and each candidate design (family.design(n) with a few keys changed), its own NAME.c
+For each member and each candidate design (the rule, family.design(n); then the high-order rule, DESIGN with
+HIGH_ORDER, with a few keys changed: `candidates`), its own NAME.c
 (double) in the campaign library's C loop (cfgen.campaign: the plant from the spec's text, RK4 in
 double, 4 sub-steps, 20 s): the nominal plant, f x 0.5 and f x 2, and the noise margin, the largest
 sensor-noise sd of 1e-9, 1e-8, ..., 1e-3 (on every state) at which seeds 1 and 2 both track to 0.05 on
@@ -35,10 +36,12 @@ from cfgen.spec.uncertainty import Scenario  # noqa: E402
 OUT = ROOT / "benchmarks" / "results" / "family_noise.md"
 LEVELS = [10.0 ** e for e in range(-9, -2)]  # 1e-9 .. 1e-3
 SEEDS = (1, 2)
+HIGH_RULE: dict[str, dict[str, Any]] = {"control": {}}  # no change to the high-order rule (a non-empty dict: `base`)
 
 
 def candidates(n: int) -> list[tuple[str, dict[str, dict[str, Any]]]]:
-    """(label, changes to family.design(n)): the rule, then without the network damping below step N - 1
+    """(label, changes to the high-order rule, `base`): the rule (family.design(n)), at N = 6 the high-order
+    rule that its per-step row replaced, then without the network damping below step N - 1
     (eps_i = 10 for i <= N - 2, where f_i = 0: the damping gain theta Psi / (2 eps^2) drops from 44 to
     0.4 at step 1), then slower filters and a wider actuator bound over that."""
     low = {"eps": [10.0] * (n - 2) + [1.0, 1.0]}
@@ -47,8 +50,10 @@ def candidates(n: int) -> list[tuple[str, dict[str, dict[str, Any]]]]:
         return {"u_min": -b, "u_max": b}
 
     rising = [float(round(v, 3)) for v in np.linspace(30, 80, n)]
+    own = [("the high-order rule (HIGH_ORDER)", HIGH_RULE)] if n in family.ROBUST else []  # N = 6's row replaces it
     return [
         ("the rule (family.design)", {}),
+        *own,
         ("A: eps_i = 10 below step N - 1", {"control": low}),
         ("A, beta 100, gamma 1, |u| <= 500",
          {"control": low, "filter": {"beta": 100, "gamma": 1}, "actuator": u(500)}),
@@ -61,9 +66,15 @@ def candidates(n: int) -> list[tuple[str, dict[str, dict[str, Any]]]]:
     ]
 
 
+def base(n: int, changes: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    """The rule a candidate changes: family.design(n) for the rule itself, else the high-order rule
+    (DESIGN with HIGH_ORDER), which the candidates were made for (also at N = 6, whose own row is per step)."""
+    return family.design(n) if not changes else family.with_changes(family.DESIGN, family.HIGH_ORDER)
+
+
 def measure(n: int, changes: dict[str, dict[str, Any]], work: Path) -> list[str]:
-    """nominal, f x 0.5, f x 2 cells and the noise margin of member n with `changes`."""
-    sp = from_dict(family.member(n, rule=family.with_changes(family.design(n), changes)), source=f"order{n}")
+    """nominal, f x 0.5, f x 2 cells and the noise margin of member n with `changes` (to `base`)."""
+    sp = from_dict(family.member(n, rule=family.with_changes(base(n, changes), changes)), source=f"order{n}")
     folder = fr.build(sp, work, "noise")
     lib = loop.build(folder, folder.parent)
     steps, tail_from, _ = run.window(sp, 20.0)

@@ -38,7 +38,7 @@ the whole chain. A linear model of the loop (the network term as the fixed dampi
 theta_i Psi_i / (2 eps_i^2) + 1/2, the plant a chain, the noise held for dt) gives the stationary
 noise RMS of every state (a discrete Lyapunov equation) and the tracking error at w = 1: under the
 high-order rule at sd 1e-3 the RMS of x_5 is 2.5, of u 4.6e6; beta 40, gamma 0.7 with no damping below
-step N - 1 (benchmarks/results/family_noise.md: margin 1e-4) 3.0 and 4.2e3. Minimising that RMS
+step N - 1 (a noise margin of 1e-4 from [initial]) 3.0 and 4.2e3. Minimising that RMS
 (CMA-ES over k_i, D_i, beta_i, gamma_i per step, with the error at w = 1 at most 0.025 and every
 eigenvalue left of -0.5) and then CMA-ES on the compiled C loop over the robust set (26 evaluations)
 give: theta_i held at theta_max = 1 (sigma = 0, h = 1e-6: the network a fixed damping), D_i about 0.5
