@@ -5,7 +5,7 @@ alpha_{i-1}, written out analytically along the closed-loop dynamics, so each st
 differentiates everything before it. Here it is built symbolically with CasADi for the family
 plants of `cfgen build --order n` (cfgen/family/rule.py: g_i = 1, f_1 = 2 x1^2, f_i = x_{i-1} + cos(x_i),
 y_r = sin(t)), with the same gains k_i, eps_i, h_i, sigma_i and the same RBF network (the same
-`controller.rbf_energy` block, the same centers and width) as cfgen's controller:
+`network.rbf_energy` block, the same centers and width) as cfgen's controller:
 
     e_1 = x_1 - y_r(t),   e_i = x_i - alpha_{i-1}
     alpha_i = (-k_i e_i - e_i theta_i Psi_i(xbar_i) / (2 eps_i^2) - e_i/2 - g_{i-1} e_{i-1} + d_{i-1}) / g_i
@@ -48,7 +48,7 @@ import numpy as np
 from benchmarks import figure
 from cfgen import family
 from cfgen.codegen import cprint
-from cfgen.design import controller, designs, model
+from cfgen.design import designs, model, network
 
 ORDERS = tuple(range(1, 9))
 QUICK_ORDERS = (1, 2, 3, 4)
@@ -82,10 +82,10 @@ def classical_law(n: int, known_f: bool) -> tuple[ca.Function, float]:
         if known_f:
             alpha.append((-kp.k[i] * e[i] - cross - f[i] + d) / g[i])
         else:
-            Psi = controller.rbf_energy([x[k] for k in range(i + 1)], centers[:, : i + 1], rb.width)
+            Psi = network.rbf_energy([x[k] for k in range(i + 1)], centers[:, : i + 1], rb.width)
             alpha.append((-kp.k[i] * e[i] - e[i] * theta[i] * Psi / (2.0 * kp.eps[i] ** 2) - e[i] / 2.0 - cross + d)
                          / g[i])
-            dtheta.append(controller.adaptive_law(e[i], Psi, theta[i], kp.h[i], kp.eps[i], kp.sigma[i]))
+            dtheta.append(kp.h[i] * e[i] ** 2 * Psi / (2.0 * kp.eps[i] ** 2) - kp.sigma[i] * theta[i])  # eq. 16
     ins, names = ([x, t], ["x", "t"]) if known_f else ([theta, x, t], ["theta", "x", "t"])
     fn = ca.Function("classical", ins, [alpha[-1]], names, ["u"], {"cse": True})
     return fn, time.perf_counter() - t0

@@ -68,18 +68,6 @@ EXACT_FILTERS = Block("z", -1, 2, "eq. 3", "command filter i+1", " (z[i][0] trac
 XI = Block("xi", 0, 0, "Farrell et al. 2009", "compensation signals (standard)", initial="xi")
 
 
-def design_blocks(n: int, compensation: str = "paper", reference: str = "filter",
-                  estimates: tuple[Block, ...] = (THETA,)) -> tuple[Block, ...]:
-    """The blocks of a design (docs/designs.md, "State layout"), in order; absent blocks left out."""
-    out: list[Block] = []
-    if reference == "filter":
-        out.append(FILTERS)
-    elif n > 1:  # C99 has no zero-size arrays
-        out.append(EXACT_FILTERS)
-    out += {"paper": [PHI], "standard": [XI], "none": []}[compensation]
-    return (*out, *estimates)
-
-
 def weights_block(nodes: int) -> Block:
     """network = "weights" (docs/designs.md): theta[i][0..nodes-1] the RBF weights of step i,
     theta[i][nodes] its bias node's weight."""
@@ -119,11 +107,6 @@ class StateLayout:
             raise ValueError("the linear blocks must come first in the layout")
         if len({b.name for b in self.blocks}) != len(self.blocks):
             raise ValueError("block names must differ")
-
-    def with_weights(self, nodes: int) -> StateLayout:
-        """The same layout with the scalar estimates replaced by a weight vector per step."""
-        blocks = tuple(weights_block(nodes) if b.name == "theta" else b for b in self.blocks)
-        return StateLayout(self.n, blocks)
 
     # -- sizes and offsets -----------------------------------------------------------------
     @property

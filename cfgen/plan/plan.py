@@ -6,8 +6,12 @@ campaign) read from the spec's options, decided here once.
     p.layout               # the controller state's layout (plan.layout.StateLayout)
     p.compensation, p.network
 
-A design option that brings its own state layout registers it here (`register_layout`), under its
-[design] name; its symbolic blocks register in the design stage and its NumPy twin in the oracle.
+Each value of a [design] option (compensation, reference, network) is registered here once
+(`register_option`) with what the plan decides from it (`Choice`: the state blocks it adds, the reals
+of the reference input); that registration also makes the spec accept the name (cfgen.spec.options).
+Its SX strategy registers in the design stage (cfgen.design.options) and its NumPy twin in the oracle
+(cfgen.oracle.twins), each under the same name. A named design whose state differs from its options'
+registers its layout here (`register_layout`), under its [design] name.
 """
 
 from __future__ import annotations
@@ -16,12 +20,25 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from cfgen.core.registry import Registry
-from cfgen.plan.layout import StateLayout, design_blocks
-from cfgen.spec import Spec
+from cfgen.plan import layout
+from cfgen.plan.layout import Block, StateLayout
+from cfgen.spec import Spec, options
 
 REFERENCE_NAMES = {1: ("y_r",), 2: ("y_r", "dy_r")}  # the reals of the reference input, by NAME_NR
 
 _LAYOUTS: Registry[Callable[[int], StateLayout]] = Registry("design layout")
+
+
+@dataclass(frozen=True)
+class Choice:
+    """What the plan decides from one value of a [design] option."""
+
+    blocks: Callable[[Spec], tuple[Block, ...]] = lambda spec: ()  # the state blocks it adds, in layout order
+    nr: int = 1  # reference option: the reals of the reference input (2: r = (y_r, y_r'))
+
+
+LAYOUT_ORDER = ("reference", "compensation", "network")  # whose blocks come first: filters, compensation, estimates
+_CHOICES: dict[str, Registry[Choice]] = {o: Registry(f"{o} choice") for o in options.OPTIONS}
 
 
 @dataclass(frozen=True)
@@ -40,16 +57,34 @@ class Plan:
     @property
     def exact(self) -> bool:
         """reference = "exact": step 1 takes y_r and y_r' directly (no filter 1; docs/designs.md)."""
-        return self.spec.design.reference == "exact"
+        return self.nr > 1
 
     @property
     def nr(self) -> int:
         """NAME_NR: the reals of the reference input of NAME_step (r[0] = y_r, r[1] = y_r' when exact)."""
-        return 2 if self.exact else 1
+        return choice(self.spec, "reference").nr
 
     @property
     def reference_names(self) -> tuple[str, ...]:
         return REFERENCE_NAMES[self.nr]
+
+
+def register_option(option: str, name: str, chosen: Choice, value: options.Value | None = None) -> Choice:
+    """A new value `name` of the [design] option `option`: what the plan decides from it, and what the spec
+    reads of it (`value`, default: nothing special); the spec accepts the name from now on. Returns `chosen`."""
+    options.add(option, value or options.Value(name))
+    return _CHOICES[option].add(name, chosen)
+
+
+def unregister_option(option: str, name: str) -> None:
+    """Remove a value added by `register_option` (for tests); the built-ins stay."""
+    _CHOICES[option].remove(name)
+    options.remove(option, name)
+
+
+def choice(spec: Spec, option: str) -> Choice:
+    """The plan's facts of the spec's value of `option`."""
+    return _CHOICES[option].get(getattr(spec.design, option))
 
 
 def register_layout(name: str, factory: Callable[[int], StateLayout]) -> None:
@@ -58,20 +93,33 @@ def register_layout(name: str, factory: Callable[[int], StateLayout]) -> None:
 
 
 def unregister_layout(name: str) -> None:
+    """Remove a layout added by `register_layout` (for tests)."""
     _LAYOUTS.remove(name)
 
 
 def layout_of(spec: Spec) -> StateLayout:
-    """The state layout of the spec's design: its registered one, or that of its [design] options; with
-    network = "weights" each step's estimate is a weight vector."""
-    d = spec.design
-    if d.name in _LAYOUTS.names():
-        lay = _LAYOUTS.get(d.name)(spec.n)
-    else:
-        lay = StateLayout(spec.n, design_blocks(spec.n, d.compensation, d.reference))
-    return lay.with_weights(spec.rbf.nodes) if d.network == "weights" else lay
+    """The state layout of the spec's design: its registered one, or the blocks its [design] options add
+    (reference, compensation, network, in this order: docs/designs.md, "State layout")."""
+    if spec.design.name in _LAYOUTS.names():
+        return _LAYOUTS.get(spec.design.name)(spec.n)
+    return StateLayout(spec.n, tuple(b for o in LAYOUT_ORDER for b in choice(spec, o).blocks(spec)))
 
 
 def of(spec: Spec) -> Plan:
     """The spec's plan."""
     return Plan(spec, layout_of(spec))
+
+
+def _builtin(option: str, name: str, chosen: Choice) -> None:
+    _CHOICES[option].add(name, chosen)
+
+
+_builtin("reference", "filter", Choice(lambda spec: (layout.FILTERS,)))
+_builtin("reference", "exact", Choice(lambda spec: (layout.EXACT_FILTERS,) if spec.n > 1 else (), nr=2))  # C99: no
+_builtin("compensation", "paper", Choice(lambda spec: (layout.PHI,)))                                      # 0-size z
+_builtin("compensation", "standard", Choice(lambda spec: (layout.XI,)))
+_builtin("compensation", "none", Choice())
+_builtin("network", "norm", Choice(lambda spec: (layout.THETA,)))
+_builtin("network", "weights", Choice(lambda spec: (layout.weights_block(spec.rbf.nodes),)))
+for _registry in _CHOICES.values():
+    _registry.seal()

@@ -26,7 +26,7 @@ from typing import Any
 from cfgen.core import text
 from cfgen.core.errors import SpecError
 from cfgen.numerics import integrators
-from cfgen.spec import expr, limits, uncertainty
+from cfgen.spec import expr, limits, options, uncertainty
 from cfgen.spec.limits import (  # noqa: F401
     INTEGRATOR_COST,
     MAX_OPERATIONS,
@@ -43,10 +43,10 @@ SAFE_U = ("zero", "hold")
 REALS = ("double", "float")
 MAX_ORDER = 32
 MAX_NODES = 1000
-THETA_MAX_WEIGHTS = 1000.0  # the default [control] theta_max of network = "weights"
-# the default [control] theta_max of network = "norm": chosen by measurement (docs/faults.md, the fault
-# scenarios of benchmarks/robustness.py); above every estimate of the shipped examples' fault-free runs but arm's
-THETA_MAX_NORM = 40.0
+# the default [control] theta_max (cfgen.spec.options): of a weight vector, and of a scalar estimate, chosen by
+# measurement (docs/faults.md, the fault scenarios of benchmarks/robustness.py); above every estimate of the
+# shipped examples' fault-free runs but arm's
+THETA_MAX_NORM, THETA_MAX_WEIGHTS = options.THETA_MAX_NORM, options.THETA_MAX_WEIGHTS
 # the default [guard] x_min, x_max: the box of the RBF centers and x(0), this many times as wide about its
 # middle (docs/limits.md); one finite 1e30 sample is then refused (ERR_INPUT), not run on
 X_LIMIT_FACTOR = 1000.0
@@ -196,9 +196,8 @@ class Guard:  # runtime input checks of NAME_step and NAME_output
         return self.x_min is not None or self.x_max is not None
 
 
-COMPENSATIONS = ("paper", "standard", "none")  # docs/designs.md
-REFERENCES = ("filter", "exact")
-NETWORKS = ("norm", "weights")
+# the built-in values of the [design] options (docs/designs.md); the spec accepts any registered one
+COMPENSATIONS, REFERENCES, NETWORKS = (options.names(o) for o in ("compensation", "reference", "network"))
 
 
 @dataclass(frozen=True)
@@ -370,17 +369,21 @@ class _Reader:
         name = t.get("name", default(Design, "name"))
         if not isinstance(name, str) or not name:
             raise SpecError(self.where("design.name"), f"expected a design name, got {_show(name)}")
-        chosen = {}
-        for key, allowed in (("compensation", COMPENSATIONS), ("reference", REFERENCES), ("network", NETWORKS)):
-            v = t.get(key, default(Design, key))
-            if v not in allowed:
-                raise SpecError(self.where(f"design.{key}"),
-                                f"expected one of {', '.join(map(repr, allowed))}, got {_show(v)}")
-            chosen[key] = v
-        if chosen["network"] == "weights" and (chosen["compensation"], chosen["reference"]) != ("paper", "filter"):
-            raise SpecError(self.where("design.network"), 'is implemented with compensation = "paper" and '
-                            'reference = "filter" only (docs/designs.md)')
+        chosen = {key: self.option(t, key) for key in options.OPTIONS}
+        for key, value in chosen.items():
+            needs = options.get(key, value).requires
+            if any(chosen[other] != needed for other, needed in needs.items()):
+                raise SpecError(self.where(f"design.{key}"), "is implemented with " + " and ".join(
+                    f'{o} = "{v}"' for o, v in needs.items()) + " only (docs/designs.md)")
         return Design(name, **chosen)
+
+    def option(self, t: dict, key: str) -> str:
+        """[design] KEY: one of the option's registered values (cfgen.spec.options)."""
+        v, allowed = t.get(key, default(Design, key)), options.names(key)
+        if v not in allowed:
+            raise SpecError(self.where(f"design.{key}"),
+                            f"expected one of {', '.join(map(repr, allowed))}, got {_show(v)}")
+        return v
 
     def known(self, t: dict, allowed: tuple[str, ...], prefix: str) -> None:
         for key in t:
@@ -414,10 +417,11 @@ class _Reader:
         control = Control(self.per_step(kt, "control", "k", n, positive=True), eps,
                           self.per_step(kt, "control", "sigma", n, nonneg=True),
                           self.per_step(kt, "control", "h", n, positive=True),
-                          self.theta_max(kt, n, design.network))
+                          self.theta_max(kt, n, options.get("network", design.network)))
         rbf = self.rbf(self.table(d, "rbf", keys(Rbf, key=True)), n)
         initial = self.initial(self.table(d, "initial", keys(Initial), required=False), n,
-                               rbf.nodes if design.network == "weights" else None, design.compensation)
+                               rbf.nodes if options.get("network", design.network).vector else None,
+                               design.compensation)
         codegen = self.codegen(self.table(d, "codegen", keys(Codegen), required=False))
         self.budget(n, rbf.nodes, codegen)
         actuator = self.actuator(self.table(d, "actuator", keys(Actuator), required=False))
@@ -427,13 +431,13 @@ class _Reader:
         return Spec(name, plant, y_r, filt, comp, control, rbf, initial, codegen, actuator, guard, design,
                     unc, self.source)
 
-    def theta_max(self, t: dict, n: int, network: str) -> tuple[float, ...] | None:
-        """[control] theta_max: one bound or one per step, inf for none; default THETA_MAX_NORM or THETA_MAX_WEIGHTS."""
+    def theta_max(self, t: dict, n: int, network: options.Value) -> tuple[float, ...] | None:
+        """[control] theta_max: one bound or one per step, inf for none; default the network's (options.Value)."""
         if "theta_max" in t:
             if isinstance(t["theta_max"], float) and t["theta_max"] == math.inf:
                 return None
             return self.per_step(t, "control", "theta_max", n, positive=True)
-        return (THETA_MAX_WEIGHTS if network == "weights" else THETA_MAX_NORM,) * n
+        return (network.theta_max,) * n
 
     # -- sections ---------------------------------------------------------------------------
     def plant(self, p: dict, n: int) -> Plant:
@@ -534,8 +538,8 @@ class _Reader:
                             f"center spacing {sp:.4g}: the kernels would not overlap")
 
     def initial(self, t: dict, n: int, weights: int | None = None, compensation: str = "paper") -> Initial:
-        """[initial]; `weights`: the RBF nodes of network = "weights" (theta: n rows of nodes + 1);
-        xi only with compensation = "standard", whose state it is."""
+        """[initial]; `weights`: the RBF nodes of a weight-vector network (theta: n rows of nodes + 1);
+        xi only with a compensation whose state it is (options.Value.state: "standard")."""
         x = self.per_step(t, "initial", "x", n) if "x" in t else (0.0,) * n
         phi = self.per_step(t, "initial", "phi", n + 1) if "phi" in t else (0.0,) * (n + 1)
         theta: tuple[Any, ...] = (self.weights(t, n, weights + 1) if weights is not None
@@ -549,9 +553,10 @@ class _Reader:
             z = tuple((_finite(a, w, "initial.z"), _finite(b, w, "initial.z")) for a, b in raw)
         xi = None
         if "xi" in t:
-            if compensation != "standard":
+            owners = [v for v in options.names("compensation") if options.get("compensation", v).state == "xi"]
+            if compensation not in owners:
                 raise SpecError(self.where("initial.xi"), "the compensation signals xi belong to [design] "
-                                f"compensation = \"standard\", not \"{compensation}\"")
+                                "compensation = " + " or ".join(f'"{o}"' for o in owners) + f', not "{compensation}"')
             xi = self.per_step(t, "initial", "xi", n)
         return Initial(x, z, phi, theta, xi)
 

@@ -35,6 +35,7 @@ from __future__ import annotations
 import ctypes
 import math
 import tempfile
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -47,7 +48,7 @@ from cfgen.codegen import cprint, discretize, kernels
 from cfgen.core import toolchain
 from cfgen.core.errors import SpecError
 from cfgen.core.templating import environment
-from cfgen.design import controller, designs, model
+from cfgen.design import designs, model
 from cfgen.spec import Compensation, Filter, Spec, from_dict
 from cfgen.spec.limits import MAX_DELAY
 from cfgen.spec.schema import grid_point
@@ -146,10 +147,10 @@ def _flat(spec: Spec) -> dict[str, list[float]]:
     return d
 
 
-def symbolic(spec: Spec, p: ca.SX, design: controller.Design = controller.PAPER) -> tuple[Spec, controller.Design]:
-    """A copy of the spec whose tunable parameters are the entries of p, and the design to build it with
-    (with a range, the centers are the node indices j and the design's RBF blocks, Psi_i or the weights'
-    nodes, map them to lo_k + (hi_k - lo_k) j/(N-1) per coordinate k)."""
+def symbolic(spec: Spec, p: ca.SX) -> tuple[Spec, Callable | None]:
+    """A copy of the spec whose tunable parameters are the entries of p, and the map of its RBF centers to
+    their SX values to build it with (with a range, the centers are the node indices j, which the map
+    takes to lo_k + (hi_k - lo_k) j/(N-1) per coordinate k; None without a range)."""
     lay = layout_of(spec)
 
     def get(key: str) -> tuple[Any, ...]:  # SX entries where the spec holds floats
@@ -163,7 +164,7 @@ def symbolic(spec: Spec, p: ca.SX, design: controller.Design = controller.PAPER)
     widths = get("rbf.width")
     rbf = replace(spec.rbf, width=widths[0], widths=widths if lay.per_width else None)
     if not lay.ranged:
-        return replace(sym, rbf=rbf), design
+        return replace(sym, rbf=rbf), None
     nodes = spec.rbf.nodes
 
     def center(k: int, j: float):  # coordinate k of node j
@@ -173,11 +174,8 @@ def symbolic(spec: Spec, p: ca.SX, design: controller.Design = controller.PAPER)
     def mapped(centers) -> list[list[Any]]:
         return [[center(k, float(j)) for k, j in enumerate(row)] for row in centers]
 
-    energy, nodes_of = design.rbf_energy, design.rbf_nodes  # the design's own RBF blocks, on the mapped centers
     idx = tuple((float(j),) * spec.n for j in range(nodes))
-    return (replace(sym, rbf=replace(rbf, centers=idx, range=None)),
-            replace(design, rbf_energy=lambda xbar, centers, w: energy(xbar, mapped(centers), w),
-                    rbf_nodes=lambda xbar, centers, w: nodes_of(xbar, mapped(centers), w)))
+    return replace(sym, rbf=replace(rbf, centers=idx, range=None)), mapped
 
 
 @dataclass(frozen=True)
@@ -219,9 +217,9 @@ class Loop:
         self.spec, self.integrator, self.layout = spec, integrator, layout_of(spec)
         dt = float(spec.codegen.dt)
         p = ca.SX.sym("p", self.layout.size)
-        sym, des = symbolic(spec, p, designs.blocks_of(spec))
+        sym, center_map = symbolic(spec, p)
         numeric = model.build(spec)
-        ctrl = designs.build_controller(sym, replace(numeric, spec=sym), des)
+        ctrl = designs.build_controller(sym, replace(numeric, spec=sym), center_map)
         self.state_layout = ctrl.layout
         s, x, r = ctrl.state, ctrl.x, ctrl.y_r
         step = discretize.step_function(ctrl, dt, integrator, params=p)  # the product's step (its projection too)

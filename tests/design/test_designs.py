@@ -13,16 +13,20 @@ from conftest import ROOT
 from cfgen import generate
 from cfgen import spec as specmod
 from cfgen.core.errors import SpecError
-from cfgen.design import controller, designs
+from cfgen.design import compensation, designs
 from cfgen.oracle import twins
 from cfgen.oracle.reference import Reference
 from cfgen.verify import verify
 from cfgen.verify.binding import CController
 
 
-def toy_compensation_rate(phi_prev, phi_i, phi_next, z1, v, a, b, c):
+class ToyPaper(compensation.Paper):
     """eq. 23 with the damping of phi_i doubled (rows 1..n)."""
-    return a * phi_next + b * (z1 - v) - a * phi_prev - 2.0 * c * phi_i
+
+    def rate(self, phi, i, fe):
+        a, b, c = self.cp.a, self.cp.b, self.cp.c
+        prev = phi[i - 1] if i > 0 else 0.0
+        return a * phi[i + 1] + b * fe - a * prev - 2.0 * c * phi[i]
 
 
 class ToyReference(Reference):
@@ -35,7 +39,7 @@ class ToyReference(Reference):
 
 @pytest.fixture
 def toy():
-    v = designs.register(designs.Variant("toy", controller.Design(compensation_rate=toy_compensation_rate),
+    v = designs.register(designs.Variant("toy", {"compensation": ToyPaper},
                                          doc="tests/design/test_designs.py"))
     twins.register("toy", ToyReference)  # its twin in the oracle, registered apart
     yield v
