@@ -332,7 +332,7 @@ def handwritten_firmware_folder(workdir: Path) -> Path:
 
 # -- the Python reference --------------------------------------------------------------------
 def reference_ns(spec: Spec, replay: Replay, steps: int, repeats: int = 3) -> float:
-    """Median ns per `Reference.step` over the replayed inputs."""
+    """Median ns per `NumpyTwin.step` over the replayed inputs."""
     rows = np.fromfile(replay.path).reshape(replay.rows, spec.n + 1)[:steps]
     ref = twins.of(spec)
     per = []
@@ -477,7 +477,7 @@ def markdown(r: dict[str, Any], command: str) -> str:
         f"{hw['agreement']['u_relative_error']:.1e} |",
         f"| CasADi `CodeGenerator` on `discretize.step_function` | {cas['host']['instructions_per_step']:,.0f} | "
         f"{cas['host']['ns_per_step']:,.0f} |  |  | {cas['agreement']['u_relative_error']:.1e} |",
-        f"| Python reference (`cfgen.oracle.reference`, `Reference.step`) |  | {y['reference']['ns_per_step']:,.0f} "
+        f"| Python reference (`cfgen.oracle.reference`, `NumpyTwin.step`) |  | {y['reference']['ns_per_step']:,.0f} "
         "|  |  |  |",
         "",
         f"Generated / hand-written instructions per step: **{q['host_double_generated_over_handwritten']:.2f}** "

@@ -37,3 +37,4 @@ class Registry(Generic[T]):
         """Mark the entries so far as built in; returns their names."""
         self._builtin = self.names()
         return self._builtin
+

@@ -2,7 +2,7 @@
 
 An `Integrator` advances the controller state over one sample dt with x and y_r held. It
 is written once, against a `Problem` (what is integrated), and runs on CasADi SX (the
-generated C: `discretize.step_function`) and on NumPy (the reference: `Reference.step`)
+generated C: `discretize.step_function`) and on NumPy (the reference: `NumpyTwin.step`)
 alike. Each has a name (the spec's `codegen.integrator`), its dt limit on an eigenvalue of
 the controller's linear parts, and its cost factor for the generation budget. The registry
 holds the built-ins; `register` adds one (spec.py, discretize and the reference then accept it):

@@ -7,8 +7,10 @@ two must not share equations. Shared are only the spec, the NumPy lowering of it
 the state layout (`cfgen.plan.layout`, which is API: names and offsets, no equations) and the
 integrators' algorithms (`cfgen.numerics.integrators`, run here on NumPy through `NumpyProblem`).
 
-One `Reference` evaluates the controller (`signals`, `output`, `derivative`), steps it over one
-sample with the runtime guard (`step`), and evaluates the plant and y_r. The closed-loop
+One `NumpyTwin` (the NumPy twin of the generated controller) evaluates the controller (`signals`,
+`output`, `derivative`) by one generic causal chain over the NumPy twins of the spec's [design]
+options (cfgen.oracle.options: `command`, `compensation`, `network`, each from docs/designs.md), steps
+it over one sample with the runtime guard (`step`), and evaluates the plant and y_r. The closed-loop
 drivers that use it are in `cfgen.oracle.simulation`.
 """
 
@@ -20,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from cfgen.numerics import integrators
+from cfgen.oracle import options as oracle_options
 from cfgen.plan import plan
 from cfgen.plan.layout import StateLayout
 from cfgen.spec import Spec
@@ -31,11 +34,13 @@ OK, SATURATED, ERR_INPUT, ERR_GAIN, ERR_NONFINITE, ERR_U_RANGE = 0, 1, 2, 4, 8, 
 REFUSED = ERR_INPUT | ERR_GAIN | ERR_NONFINITE | ERR_U_RANGE
 
 
-class Reference:
-    """The controller of eq. 3, 14, 16, 19, 23 and the plant of eq. 1, in NumPy."""
+class NumpyTwin:
+    """The NumPy twin of the generated controller (eq. 3, 14, 16, 19, 23 and the [design] options'
+    equations) and the plant of eq. 1."""
 
     def __init__(self, spec: Spec, layout: StateLayout | None = None):
         self.spec = spec
+        self.exact = plan.of(spec).exact
         n = self.n = spec.n
         self.layout = layout or plan.layout_of(spec)
         self.size = self.layout.size
@@ -48,7 +53,6 @@ class Reference:
                                   float(spec.compensation.c))
         ctl = spec.control
         self.k, self.sigma, self.h = vec(ctl.k), vec(ctl.sigma), vec(ctl.h)
-        self.inv_2eps2 = 1.0 / (2.0 * vec(ctl.eps) ** 2)  # 1/(2 eps_i^2), eq. 14 and 16
         self.u_min, self.u_max = float(spec.actuator.u_min), float(spec.actuator.u_max)  # u = clamp(alpha_n)
         gd = spec.guard  # the runtime guard of step and output
         self.g_floor, self.hold, self.u_abs_max = float(gd.g_floor), gd.safe_u == "hold", float(gd.u_abs_max)
@@ -59,13 +63,10 @@ class Reference:
         self.restart_after = int(gd.restart_after)  # 0: refusals latch; else step restarts after that many
         self.refused_run = 0  # refused samples of step in a row (the C struct's refused_run)
         self.status = OK  # of the last output or step call
-        # RBF (Lemma 1): centers as an (N, n) array; step i uses its first i columns.
-        self.mu = vec(spec.rbf.centers).reshape(spec.rbf.nodes, n)
-        self.psi_scale = -2.0 / float(spec.rbf.width) ** 2  # xi^T xi has exponent -2|.|^2/w^2
-        # docs/designs.md: widths per coordinate (None: the one width above, the paper's network)
-        self.w2 = vec(spec.rbf.widths) ** 2 if spec.rbf.widths is not None else None
-        self.weights = spec.design.network == "weights"  # theta_i in R^{N+1} (docs/designs.md) instead of a scalar
-        self.cols = spec.rbf.nodes + 1
+        # the [design] options' NumPy twins (cfgen.oracle.options; docs/designs.md), one generic chain below
+        self.command = oracle_options.twin(spec, "reference")(self)
+        self.comp = oracle_options.twin(spec, "compensation")(self)
+        self.net = oracle_options.twin(spec, "network")(self)
         self.theta_max = vec(spec.control.theta_bounds(n))  # projection after every sample (inf: none)
         states = list(spec.plant.states)
         self._g = numpy_function(list(spec.plant.g), states)  # (g_1(x), ..., g_n(x))
@@ -79,20 +80,9 @@ class Reference:
         self.rhs = numpy_function([affine(g, w, f) for g, w, f in zip(spec.plant.g, nxt, spec.plant.f, strict=True)],
                                   [*states, u_name])
         self._yr = spec.y_r.numpy(["t"])
-        # [design] (docs/designs.md): the paper's design is evaluated by `evaluate`, the others by `_variant`
-        self.compensation, self.exact = spec.design.compensation, plan.of(spec).exact
-        self.paper = self.compensation == "paper" and not self.exact
-        self.nf = n - 1 if self.exact else n  # command filters: 2..n with the exact reference
-        self._dyr = spec.y_r.derivative("t").numpy(["t"]) if self.exact else None  # y_r' (cfgen.spec.expr, not CasADi)
-        # views into the flat state
-        lay = self.layout
-        present = {b.name for b in lay.blocks}
-        self._z1 = lay.slice("z", 0) if "z" in present else slice(0, 0)
-        self._z2 = lay.slice("z", 1) if "z" in present else slice(0, 0)
-        self._phi = lay.slice("phi") if "phi" in present else slice(0, 0)
-        self._xi = lay.slice("xi") if "xi" in present else slice(0, 0)
-        self._theta = lay.slice("theta")
-        self.linear_size = lay.linear_size  # lin = s[:linear_size] = (z, phi)
+        self.nf = self.command.rows  # command filters: 2..n with the exact reference
+        self._theta = self.layout.slice("theta")
+        self.linear_size = self.layout.linear_size  # lin = s[:linear_size] = (z, phi)
         self._zoh: dict[float, tuple[np.ndarray, np.ndarray]] = {}  # tau -> exact propagators, computed once
 
     # -- state -----------------------------------------------------------------------------
@@ -103,41 +93,12 @@ class Reference:
         return np.array(self.spec.initial.x, dtype=float)
 
     # -- one evaluation --------------------------------------------------------------------
-    def _psi(self, x: np.ndarray) -> np.ndarray:
-        """Psi_i = xi_i^T xi_i = sum_j exp(-2|xbar_i - mu_ij|^2 / w^2), all i and j at once."""
-        if self.w2 is not None:  # sum_j exp(-2 sum_{k<=i} (x_k - mu_jk)^2 / w_k^2)
-            return np.exp(-2.0 * self._scaled(x)).sum(axis=0)
-        d2 = np.cumsum((x - self.mu) ** 2, axis=1)  # column i-1: |xbar_i - mu_ij|^2
-        return np.exp(self.psi_scale * d2).sum(axis=0)
-
-    def _scaled(self, x: np.ndarray) -> np.ndarray:
-        """(N, n): column i-1 holds sum_{k<=i} (x_k - mu_jk)^2 / w_k^2 for every node j."""
-        w2 = self.w2 if self.w2 is not None else np.full(self.n, float(self.spec.rbf.width) ** 2)
-        return np.cumsum((x - self.mu) ** 2 / w2, axis=1)
-
-    def nodes(self, x: np.ndarray) -> np.ndarray:
-        """(n, N+1): row i-1 is phi_i = (xi_i1, ..., xi_iN, 1) of docs/designs.md (bias node last)."""
-        xi = np.exp(-self._scaled(np.asarray(x, dtype=float).reshape(self.n))).T
-        return np.hstack([xi, np.ones((self.n, 1))])
-
-    def _rows(self, theta: np.ndarray) -> np.ndarray:
-        return theta.reshape(self.n, self.cols)
-
     def project(self, s: np.ndarray) -> np.ndarray:
-        """docs/designs.md, after every sample: theta_i <- min(theta_i, theta_max_i) (norm), or
-        theta_i scaled into the ball |theta_i| <= theta_max_i (weights)."""
+        """docs/designs.md, after every sample: the estimates projected by the network's rule."""
         if not np.isfinite(self.theta_max).any():
             return s
         s = s.copy()
-        if not self.weights:
-            s[self._theta] = np.fmin(s[self._theta], self.theta_max)  # C fmin: a NaN gives theta_max
-            return s
-        rows = self._rows(s[self._theta]).copy()
-        for i in range(self.n):
-            norm = float(np.sqrt(np.dot(rows[i], rows[i])))
-            if norm > self.theta_max[i]:
-                rows[i] *= self.theta_max[i] / norm
-        s[self._theta] = rows.reshape(-1)
+        s[self._theta] = self.net.project(s[self._theta], self.theta_max)
         return s
 
     def _gains(self, x: np.ndarray) -> np.ndarray:
@@ -148,87 +109,27 @@ class Reference:
         zeros without [plant] f_model, the paper's design)."""
         return np.zeros(self.n) if self._fm is None else np.array(self._fm(*x), dtype=float)
 
-    def evaluate(self, s: np.ndarray, x, y_r: float) -> dict[str, Any]:
-        """One evaluation at (s, x, y_r): v, dphi, S, e, Psi, alpha, g and u (alpha_n clamped).
-        Designs other than the paper's take y_r = r = (y_r, y_r') with reference = exact."""
-        if not self.paper:
-            return self._variant(np.asarray(s, dtype=float), np.asarray(x, dtype=float).reshape(self.n), y_r)
-        n, a, c = self.n, self.a, self.c
-        s = np.asarray(s, dtype=float)
-        x = np.asarray(x, dtype=float).reshape(n)
-        z1, z2, phi, theta = s[self._z1], s[self._z2], s[self._phi], s[self._theta]
-        g = self._gains(x)
-        e = x - z1                      # e_i = x_i - z_{i,1}
-        S = e - phi[:n]                 # S_i = e_i - phi_i
-        Psi = self._psi(x)
-        if self.weights:  # docs/designs.md: N_i(S) = theta_i^T phi_i + S/2
-            nodes = self.nodes(x)
-            net = (self._rows(theta) * nodes).sum(axis=1) + 0.5 * S
-        else:  # eq. 14: N_i(S) = S theta_i Psi_i / (2 eps_i^2) + S/2
-            nodes = None
-            net = S * theta * Psi * self.inv_2eps2 + 0.5 * S
-        # eq. 14/19 without dphi_i: -k S - N_i(S) + z_{i,1}' (= beta z_{i,2}, eq. 3)
-        part = (-self.k * S - net + self.beta * z2).tolist()
-        # causal chain i = 1..n: v_i -> dphi_i (eq. 23) -> alpha_i -> v_{i+1}; scalars (n is small)
-        z1l, phil, gl = z1.tolist(), phi.tolist(), list(g)  # g_i as np.float64: 1/0 -> inf
-        v, dphi, alpha = [0.0] * n, [0.0] * (n + 1), [0.0] * n
-        fm = self.known(x).tolist()  # f_model_i: the known part of f_i, cancelled through g_i
+    def evaluate(self, s: np.ndarray, x, y_r) -> dict[str, Any]:
+        """One evaluation at (s, x, y_r): v, dphi (the compensation's rates), S, e (x_i - x_i^c), Psi, nodes,
+        alpha, g and u (alpha_n clamped); y_r = r = (y_r, y_r') with reference = exact. The causal chain
+        i = 1..n: v_i -> x_i^c, filter error -> e_i, s_i, extra_i (compensation) -> N_i(s_i) -> alpha_i."""
+        n, cmd, comp = self.n, self.command, self.comp
+        s, x = np.asarray(s, dtype=float), np.asarray(x, dtype=float).reshape(n)
+        z, own, theta = cmd.read(s), comp.read(s), self.net.rows(s[self._theta])
+        g, feat = self._gains(x), self.net.features(x)
+        gl, fm = list(g), self.known(x).tolist()  # g_i as np.float64: 1/0 -> inf
+        y, dy = cmd.split(y_r)
+        v, fe, ztilde, e, S, extra, alpha = ([0.0] * n for _ in range(7))
         for i in range(n):
-            v[i] = float(y_r) if i == 0 else alpha[i - 1]
-            dphi[i] = self.compensation_rate(i, phil, z1l[i], v[i])
-            alpha[i] = (part[i] + dphi[i] - fm[i]) / gl[i]
-        dphi[n] = -c * phil[n] - a * phil[n - 1]  # phi_{n+1}' (eq. 23, last line)
-        return {"v": np.array(v), "dphi": np.array(dphi), "S": S, "e": e, "Psi": Psi, "nodes": nodes,
-                "alpha": np.array(alpha), "g": g,
-                "u": min(max(alpha[n - 1], self.u_min), self.u_max)}  # actuator limits, if any
-
-    def compensation_rate(self, i: int, phi: list, z1_i: float, v_i: float) -> float:
-        """eq. 23, row i (0-based): dphi_i = a phi_{i+1} + b (z_{i,1} - v_i) - a phi_{i-1} - c phi_i, phi_0 = 0."""
-        a, b, c = self.a, self.b, self.c
-        prev = phi[i - 1] if i > 0 else 0.0
-        return a * phi[i + 1] + b * (z1_i - v_i) - a * prev - c * phi[i]
-
-    def _variant(self, s: np.ndarray, x: np.ndarray, r) -> dict[str, Any]:
-        """docs/designs.md: compensation paper | standard | none, reference filter | exact."""
-        n, comp, lag = self.n, self.compensation, 1 if self.exact else 0  # step i has filter row i - lag
-        z1, z2, theta = s[self._z1].tolist(), s[self._z2].tolist(), s[self._theta]
-        phi, xi = s[self._phi].tolist(), s[self._xi].tolist()
-        g = self._gains(x)
-        gl, fm = list(g), self.known(x).tolist()
-        Psi = self._psi(x)
-        y_r, dy_r = (float(r[0]), float(r[1])) if self.exact else (float(r), math.nan)
-        v, fe, e, S, alpha = [0.0] * n, [0.0] * n, [0.0] * n, [0.0] * n, [0.0] * n
-        dcomp: list[float] = []
-        for i in range(n):
-            v[i] = y_r if i == 0 else alpha[i - 1]
-            if i < lag:  # x_1^c = y_r, x_1^c' = y_r'; no filter error
-                xc, dxc = y_r, dy_r
-            else:
-                xc, dxc = z1[i - lag], self.beta[i] * z2[i - lag]
-                fe[i] = xc - v[i]
-            e[i] = x[i] - xc
-            extra = 0.0
-            if comp == "paper":
-                below = phi[i - 1] if i > 0 else 0.0
-                dcomp.append(self.a * (phi[i + 1] - below) + self.b * fe[i] - self.c * phi[i])
-                e[i] -= phi[i]  # S_i = x_i - x_i^c - phi_i drives everything
-                extra = dcomp[i]
-                S[i] = e[i]
-            elif comp == "standard":
-                S[i] = e[i] - xi[i]  # s_i = ztilde_i - xi_i
-                extra = -gl[i - 1] * S[i - 1] if i > 0 else 0.0
-            else:
-                S[i] = e[i]
-            net = S[i] * theta[i] * Psi[i] * self.inv_2eps2[i] + 0.5 * S[i]
-            alpha[i] = (-self.k[i] * e[i] - net + dxc + extra - fm[i]) / gl[i]
-        u = min(max(alpha[n - 1], self.u_min), self.u_max)
-        if comp == "paper":
-            dcomp.append(-self.c * phi[n] - self.a * phi[n - 1])
-        elif comp == "standard":
-            dcomp = [-self.k[i] * xi[i] + gl[i] * (fe[i + 1] + xi[i + 1]) for i in range(n - 1)]
-            dcomp.append(-self.k[n - 1] * xi[n - 1] + gl[n - 1] * (u - alpha[n - 1]))
-        return {"v": np.array(v[lag:]), "dphi": np.array(dcomp), "S": np.array(S), "e": np.array(e), "Psi": Psi,
-                "alpha": np.array(alpha), "g": g, "u": u}
+            v[i] = y if i == 0 else alpha[i - 1]
+            xc, dxc, fe[i] = cmd.command(i, v[i], z, y, dy)
+            ztilde[i] = x[i] - xc
+            e[i], S[i], extra[i] = comp.errors(i, ztilde[i], fe[i], own, S, gl)
+            alpha[i] = (-self.k[i] * e[i] - self.net.term(i, S[i], theta, feat) + dxc + extra[i] - fm[i]) / gl[i]
+        u = min(max(alpha[n - 1], self.u_min), self.u_max)  # actuator limits, if any
+        return {"v": np.array(v[cmd.lag:]), "dphi": comp.rates(own, extra, fe, alpha, u, gl), "S": np.array(S),
+                "e": np.array(ztilde), "Psi": feat["Psi"], "nodes": feat["nodes"], "alpha": np.array(alpha), "g": g,
+                "u": u}
 
     # -- a consistent start (docs/designs.md, "A consistent start") ----------------------
     def start(self, x, y_r) -> np.ndarray:
@@ -237,34 +138,22 @@ class Reference:
         (z_{i,1} = v_i, z_{i,2} = 0), e_i = x_i - x_i^c, the compensation signal making the compensated
         error zero (phi_i = e_i, paper; xi_i = e_i, standard), alpha_i evaluated there; phi_{n+1} = 0
         and theta as [initial] gives it (NAME_init's)."""
-        n, lag = self.n, 1 if self.exact else 0
+        n, cmd, comp = self.n, self.command, self.comp
         x = np.asarray(x, dtype=float).reshape(n)
         s = np.zeros(self.size)
         s[self._theta] = self.initial_state()[self._theta]
-        g, Psi, fm = self._gains(x), self._psi(x), self.known(x)  # fm: f_model_i, subtracted by every law
-        y_r, dy_r = (float(y_r[0]), float(y_r[1])) if self.exact else (float(y_r), 0.0)
-        z1, phi = [0.0] * n, [0.0] * (n + 1)  # phi_0 = phi_{n+1} = 0 (phi[n])
-        alpha = 0.0
+        theta = self.net.rows(s[self._theta])
+        g, feat, fm = self._gains(x), self.net.features(x), self.known(x)  # fm: f_model_i, subtracted by every law
+        y, dy = cmd.start_input(y_r)
+        z1, own, alpha = [0.0] * n, comp.read(s), 0.0
         for i in range(n):
-            xc, dxc = (y_r, dy_r) if i < lag else ((y_r if i == 0 else alpha), 0.0)  # z_{i,1} = v_i, z_{i,2} = 0
+            xc, dxc = (y, dy) if i < cmd.lag else ((y if i == 0 else alpha), 0.0)  # z_{i,1} = v_i, z_{i,2} = 0
             z1[i] = xc
             e = x[i] - xc
-            net0 = float(self._rows(s[self._theta])[i] @ self.nodes(x)[i]) if self.weights else 0.0  # N_i(0)
-            if self.compensation == "paper":
-                phi[i] = e  # S_i = e_i - phi_i = 0
-                below = phi[i - 1] if i > 0 else 0.0
-                rest = -net0 + dxc - self.a * below - self.c * phi[i] - fm[i]  # alpha_i g_i without a phi_{i+1}
-                # phi_{i+1} = x_{i+1} - z_{i+1,1} = x_{i+1} - alpha_i: alpha_i (g_i + a) = rest + a x_{i+1}
-                alpha = (rest + self.a * x[i + 1]) / (g[i] + self.a) if i < n - 1 else rest / g[i]
-            elif self.compensation == "standard":
-                s[self._xi.start + i] = e  # s_i = e_i - xi_i = 0, so g_{i-1} s_{i-1} = 0 too
-                alpha = (-self.k[i] * e - net0 + dxc - fm[i]) / g[i]
-            else:  # S_i = e_i (network = "norm": weights come with the paper's compensation only)
-                net = e * s[self._theta][i] * Psi[i] * self.inv_2eps2[i] + 0.5 * e
-                alpha = (-self.k[i] * e - net + dxc - fm[i]) / g[i]
-        if self.compensation == "paper":
-            s[self._phi] = phi
-        s[self._z1] = z1[lag:]
+            s_i = comp.start(i, e, own)
+            alpha = comp.start_law(i, e, self.net.term(i, s_i, theta, feat), dxc, fm[i], g[i], x, own)
+        comp.place_start(s, own)
+        cmd.place_start(s, z1)
         return s
 
     def init_at(self, x, y_r) -> np.ndarray:
@@ -285,43 +174,16 @@ class Reference:
 
     def reference_input(self, t) -> Any:
         """What the controller takes at time t: y_r(t), or r = (y_r(t), y_r'(t)) with reference = exact."""
-        if not self.exact:
-            return self.reference(t)
-        assert self._dyr is not None
-        return np.array([self.reference(t), float(self._dyr(np.float64(t)))])
+        return self.command.reference_input(t)
 
     def rates(self, s: np.ndarray, sig: dict) -> np.ndarray:
-        """The controller state's derivative at s, given its evaluation `sig` (eq. 3, 23, 16)."""
+        """The controller state's derivative at s, given its evaluation `sig` (eq. 3, the compensation's, eq. 16)."""
         s = np.asarray(s, dtype=float)
-        if not self.paper:
-            return self._variant_rates(s, sig)
-        z1, z2, theta = s[self._z1], s[self._z2], s[self._theta]
-        S, Psi = sig["S"], sig["Psi"]
         ds = np.empty(self.size)
-        ds[self._z1] = self.beta * z2                                                # eq. 3
-        ds[self._z2] = -2.0 * self.gamma * self.beta * z2 - self.beta * (z1 - sig["v"])
-        ds[self._phi] = sig["dphi"]                                                  # eq. 23
-        ds[self._theta] = self.theta_rate(S, theta, Psi, sig["nodes"])
+        self.command.rates(ds, s, sig["v"])
+        self.comp.write(ds, sig["dphi"])
+        ds[self._theta] = self.net.rates(sig["S"], s[self._theta], sig)
         return ds
-
-    def _variant_rates(self, s: np.ndarray, sig: dict) -> np.ndarray:
-        lag = 1 if self.exact else 0
-        ds = np.empty(self.size)
-        beta, gamma = self.beta[lag:], self.gamma[lag:]
-        ds[self._z1] = beta * s[self._z2]
-        ds[self._z2] = -2.0 * gamma * beta * s[self._z2] - beta * (s[self._z1] - sig["v"])
-        ds[self._phi if self.compensation == "paper" else self._xi] = sig["dphi"]
-        S = sig["S"]
-        ds[self._theta] = self.h * S * S * sig["Psi"] * self.inv_2eps2 - self.sigma * s[self._theta]
-        return ds
-
-    def theta_rate(self, S: np.ndarray, theta: np.ndarray, Psi: np.ndarray, nodes: np.ndarray | None) -> np.ndarray:
-        """eq. 16 (norm), or theta_i' = h_i S_i phi_i - sigma_i theta_i (weights, docs/designs.md), flat."""
-        if self.weights:
-            assert nodes is not None
-            rate = (self.h * S)[:, None] * nodes - self.sigma[:, None] * self._rows(theta)
-            return rate.reshape(-1)
-        return self.h * S * S * Psi * self.inv_2eps2 - self.sigma * theta  # eq. 16
 
     # -- runtime guard ---------------------------------------------------------------------
     def reset(self) -> None:
@@ -401,45 +263,11 @@ class Reference:
 
     # -- zero-order hold of the linear block ----------------------------------------------
     def linear_block(self) -> tuple[np.ndarray, np.ndarray]:
-        """A, B of lin' = A lin + B v for lin = (z_11, z_12, ..., z_n2, phi_1..phi_{n+1}), from eq. 3, 23."""
-        n, a, b, c = self.n, self.a, self.b, self.c
-        m, lay = self.linear_size, self.layout
-        if not self.paper:
-            return self._variant_linear_block()
-        A, B = np.zeros((m, m)), np.zeros((m, n))
-        for i in range(n):
-            z1, z2, p = lay.index("z", i, 0), lay.index("z", i, 1), lay.index("phi", i)
-            A[z1, z2] = self.beta[i]                                       # z_{i,1}' = beta z_{i,2}
-            A[z2, z2], A[z2, z1] = -2.0 * self.gamma[i] * self.beta[i], -self.beta[i]
-            B[z2, i] = self.beta[i]                                        # ... - beta (z_{i,1} - v_i)
-            A[p, p + 1], A[p, p], A[p, z1] = a, -c, b                      # eq. 23, row i
-            if i > 0:
-                A[p, p - 1] = -a
-            B[p, i] = -b
-        last, prev = lay.index("phi", n), lay.index("phi", n - 1)
-        A[last, last], A[last, prev] = -c, -a                              # phi_{n+1}'
-        return A, B
-
-    def _variant_linear_block(self) -> tuple[np.ndarray, np.ndarray]:
-        """A, B for lin = (filters, phi with the paper's compensation), v the filters' inputs."""
-        n, m, lay, lag = self.n, self.linear_size, self.layout, 1 if self.exact else 0
+        """A, B of lin' = A lin + B v for lin = (filters, phi with the paper's compensation), v the filters' inputs."""
+        m = self.linear_size
         A, B = np.zeros((m, m)), np.zeros((m, self.nf))
-        for row in range(self.nf):
-            i = row + lag
-            z1, z2 = lay.index("z", row, 0), lay.index("z", row, 1)
-            A[z1, z2] = self.beta[i]
-            A[z2, z2], A[z2, z1], B[z2, row] = -2.0 * self.gamma[i] * self.beta[i], -self.beta[i], self.beta[i]
-        if self.compensation == "paper":
-            for i in range(n + 1):
-                p = lay.index("phi", i)
-                A[p, p] = -self.c
-                if i > 0:
-                    A[p, p - 1] = -self.a
-                if i < n:
-                    A[p, p + 1] = self.a
-                if i < n and i >= lag:  # b (z_{i,1} - v_i) of an existing filter
-                    A[p, lay.index("z", i - lag, 0)] += self.b
-                    B[p, i - lag] -= self.b
+        self.command.linear(A, B)
+        self.comp.linear(A, B, self.command)
         return A, B
 
     def propagators(self, tau: float) -> tuple[np.ndarray, np.ndarray]:
@@ -454,13 +282,6 @@ class Reference:
             M = expm(big)
             self._zoh[tau] = (M[:m, :m], M[:m, m:])
         return self._zoh[tau]
-
-    def adaptive_rate(self, lin: np.ndarray, theta: np.ndarray, x, Psi: np.ndarray,
-                      nodes: np.ndarray | None = None) -> np.ndarray:
-        """theta' with S_i = x_i - z_{i,1} - phi_i from the linear block's value lin, x held."""
-        n = self.n
-        S = np.asarray(x, dtype=float).reshape(n) - lin[self._z1] - lin[self._phi][:n]
-        return self.theta_rate(S, theta, Psi, nodes)
 
     # -- plant and reference ---------------------------------------------------------------
     def plant(self, x, u) -> np.ndarray:
@@ -479,7 +300,7 @@ class Reference:
 class NumpyProblem:
     """One sample of the reference controller, x and y_r held, for an `integrators.Integrator`."""
 
-    def __init__(self, ref: Reference, s: np.ndarray, x, y_r: float, sig: dict[str, Any]):
+    def __init__(self, ref: NumpyTwin, s: np.ndarray, x, y_r: float, sig: dict[str, Any]):
         self.ref, self.s0, self.x, self.y_r, self.sig = ref, s, x, y_r, sig
 
     def rate(self, s: np.ndarray) -> np.ndarray:
@@ -500,7 +321,6 @@ class NumpyProblem:
         return E @ self.s0[:self.ref.linear_size] + F @ self.sig["v"]
 
     def rest_rate(self, lin: np.ndarray, rest: np.ndarray) -> np.ndarray:
-        if not self.ref.paper:  # the rest's rows of the whole derivative at (lin, rest), x and y_r held
-            s = self.join(lin, rest)
-            return self.ref.rates(s, self.ref.evaluate(s, self.x, self.y_r))[self.ref.linear_size:]
-        return self.ref.adaptive_rate(lin, rest, self.x, self.sig["Psi"], self.sig["nodes"])  # x only: held
+        """The rest's rows of the whole derivative at (lin, rest), x and y_r held."""
+        s = self.join(lin, rest)
+        return self.ref.rates(s, self.ref.evaluate(s, self.x, self.y_r))[self.ref.linear_size:]

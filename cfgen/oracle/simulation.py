@@ -4,7 +4,7 @@
     simulate_sampled(spec, T, controller=c, plant=c.plant)   any controller with .step/.output
     simulate_continuous(spec, duration)           [x; controller state] by solve_ivp, u = alpha_n
 
-Both drive a `reference.Reference` (the spec's design's, from `cfgen.design.designs`) through its
+Both drive a `reference.NumpyTwin` (the spec's design's, from `cfgen.design.designs`) through its
 public methods only, and return a `Trajectory`. Between samples the plant is integrated by
 classic RK4 (`integrators.explicit_rk`), u held.
 """
@@ -59,7 +59,7 @@ def _flow_source(n: int) -> Callable[..., tuple]:
 
 def plant_flow(rhs: Callable[..., tuple], x: np.ndarray, u: float, dt: float, substeps: int) -> np.ndarray:
     """`plant_rk4` on scalars: rhs(x_1, ..., x_n, u) -> (x_1', ..., x_n') on np.float64
-    (`Reference.rhs`). The same operations in the same order as RK4 by `integrators.explicit_rk` on
+    (`NumpyTwin.rhs`). The same operations in the same order as RK4 by `integrators.explicit_rk` on
     arrays, so the same doubles (tests/app/test_simulate.py), without an array per stage."""
     h = dt / substeps
     xs = np.asarray(x, dtype=float)

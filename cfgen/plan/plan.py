@@ -10,7 +10,7 @@ Each value of a [design] option (compensation, reference, network) is registered
 (`register_option`) with what the plan decides from it (`Choice`: the state blocks it adds, the reals
 of the reference input); that registration also makes the spec accept the name (cfgen.spec.options).
 Its SX strategy registers in the design stage (cfgen.design.options) and its NumPy twin in the oracle
-(cfgen.oracle.twins), each under the same name. A named design whose state differs from its options'
+(cfgen.oracle.options), each under the same name. A named design whose state differs from its options'
 registers its layout here (`register_layout`), under its [design] name.
 """
 
@@ -19,6 +19,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from cfgen.core.options import DESIGN_OPTIONS, Options
 from cfgen.core.registry import Registry
 from cfgen.plan import layout
 from cfgen.plan.layout import Block, StateLayout
@@ -37,8 +38,13 @@ class Choice:
     nr: int = 1  # reference option: the reals of the reference input (2: r = (y_r, y_r'))
 
 
-LAYOUT_ORDER = ("reference", "compensation", "network")  # whose blocks come first: filters, compensation, estimates
-_CHOICES: dict[str, Registry[Choice]] = {o: Registry(f"{o} choice") for o in options.OPTIONS}
+_CHOICES: Options[Choice] = Options("plan choice", {
+    "reference": {"filter": Choice(lambda spec: (layout.FILTERS,)),  # exact: no filter 1 (and no z at n = 1: C99)
+                  "exact": Choice(lambda spec: (layout.EXACT_FILTERS,) if spec.n > 1 else (), nr=2)},
+    "compensation": {"paper": Choice(lambda spec: (layout.PHI,)), "standard": Choice(lambda spec: (layout.XI,)),
+                     "none": Choice()},
+    "network": {"norm": Choice(lambda spec: (layout.THETA,)),
+                "weights": Choice(lambda spec: (layout.weights_block(spec.rbf.nodes),))}})
 
 
 @dataclass(frozen=True)
@@ -73,18 +79,18 @@ def register_option(option: str, name: str, chosen: Choice, value: options.Value
     """A new value `name` of the [design] option `option`: what the plan decides from it, and what the spec
     reads of it (`value`, default: nothing special); the spec accepts the name from now on. Returns `chosen`."""
     options.add(option, value or options.Value(name))
-    return _CHOICES[option].add(name, chosen)
+    return _CHOICES.register(option, name, chosen)
 
 
 def unregister_option(option: str, name: str) -> None:
     """Remove a value added by `register_option` (for tests); the built-ins stay."""
-    _CHOICES[option].remove(name)
+    _CHOICES.unregister(option, name)
     options.remove(option, name)
 
 
 def choice(spec: Spec, option: str) -> Choice:
     """The plan's facts of the spec's value of `option`."""
-    return _CHOICES[option].get(getattr(spec.design, option))
+    return _CHOICES.of(spec, option)
 
 
 def register_layout(name: str, factory: Callable[[int], StateLayout]) -> None:
@@ -102,24 +108,9 @@ def layout_of(spec: Spec) -> StateLayout:
     (reference, compensation, network, in this order: docs/designs.md, "State layout")."""
     if spec.design.name in _LAYOUTS.names():
         return _LAYOUTS.get(spec.design.name)(spec.n)
-    return StateLayout(spec.n, tuple(b for o in LAYOUT_ORDER for b in choice(spec, o).blocks(spec)))
+    return StateLayout(spec.n, tuple(b for o in DESIGN_OPTIONS for b in choice(spec, o).blocks(spec)))
 
 
 def of(spec: Spec) -> Plan:
     """The spec's plan."""
     return Plan(spec, layout_of(spec))
-
-
-def _builtin(option: str, name: str, chosen: Choice) -> None:
-    _CHOICES[option].add(name, chosen)
-
-
-_builtin("reference", "filter", Choice(lambda spec: (layout.FILTERS,)))
-_builtin("reference", "exact", Choice(lambda spec: (layout.EXACT_FILTERS,) if spec.n > 1 else (), nr=2))  # C99: no
-_builtin("compensation", "paper", Choice(lambda spec: (layout.PHI,)))                                      # 0-size z
-_builtin("compensation", "standard", Choice(lambda spec: (layout.XI,)))
-_builtin("compensation", "none", Choice())
-_builtin("network", "norm", Choice(lambda spec: (layout.THETA,)))
-_builtin("network", "weights", Choice(lambda spec: (layout.weights_block(spec.rbf.nodes),)))
-for _registry in _CHOICES.values():
-    _registry.seal()

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from cfgen.core.options import DESIGN_OPTIONS
 from cfgen.core.registry import Registry
 
 THETA_MAX_NORM = 40.0  # the default [control] theta_max of a scalar estimate (measured: docs/faults.md)
@@ -33,7 +34,7 @@ class Value:
         return THETA_MAX_WEIGHTS if self.vector else THETA_MAX_NORM
 
 
-OPTIONS: dict[str, Registry[Value]] = {o: Registry(f"{o} option") for o in ("compensation", "reference", "network")}
+OPTIONS: dict[str, Registry[Value]] = {o: Registry(f"{o} option") for o in DESIGN_OPTIONS}
 
 
 def add(option: str, value: Value) -> Value:

@@ -48,7 +48,7 @@ from numpy.typing import ArrayLike
 
 from cfgen.core.numbers import relative_error
 from cfgen.oracle import twins
-from cfgen.oracle.reference import REFUSED, Reference
+from cfgen.oracle.reference import REFUSED, NumpyTwin
 from cfgen.oracle.simulation import Trajectory, simulate_sampled, status_name
 from cfgen.plan import plan
 from cfgen.spec import Spec
@@ -252,7 +252,7 @@ def judge(cv: ArrayLike, rv: ArrayLike, floor: float, bound) -> tuple[np.ndarray
     return err, tol
 
 
-def pointwise_judged(c: CController, ref: Reference, count: int, seed: int = 0, run: Trajectory | None = None,
+def pointwise_judged(c: CController, ref: NumpyTwin, count: int, seed: int = 0, run: Trajectory | None = None,
                      floor: float | None = None) -> dict[str, Judged]:
     """output, derivative and plant at `random_points`, each point against its own tolerance (`judge`):
     `floor` (default: TOLERANCE of the build's precision) or its rounding bound at the build's unit
@@ -281,7 +281,7 @@ def pointwise_judged(c: CController, ref: Reference, count: int, seed: int = 0, 
     return out
 
 
-def pointwise(c: CController, ref: Reference, count: int, seed: int = 0,
+def pointwise(c: CController, ref: NumpyTwin, count: int, seed: int = 0,
               run: Trajectory | None = None) -> dict[str, float]:
     """The largest error of output, derivative and plant at `random_points` (`pointwise_judged`)."""
     return {key: j.max_error for key, j in pointwise_judged(c, ref, count, seed, run).items()}
@@ -316,7 +316,7 @@ def hostile_points(spec: Spec, count: int, seed: int = 0, run: Trajectory | None
     return states, xs, yrs
 
 
-def statuses(c: CController, ref: Reference, count: int, seed: int = 0, run: Trajectory | None = None) -> int:
+def statuses(c: CController, ref: NumpyTwin, count: int, seed: int = 0, run: Trajectory | None = None) -> int:
     """Points where NAME_output or NAME_step (from init) and the reference disagree on the status
     or on the safe u of a refused sample."""
     bad = 0
@@ -385,7 +385,7 @@ def diagnose(ref_traj: Trajectory, c_traj: Trajectory, errors: dict[str, float],
 
 
 
-def _pointwise_rows(c: CController, ref: Reference, points: int, seed: int, run: Trajectory) -> list[Row]:
+def _pointwise_rows(c: CController, ref: NumpyTwin, points: int, seed: int, run: Trajectory) -> list[Row]:
     rows = []
     for key, j in pointwise_judged(c, ref, points, seed, run).items():
         note = f"largest error at any point {j.max_error:.3e}" if j.max_error > j.error else ""

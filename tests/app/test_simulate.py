@@ -151,9 +151,9 @@ def test_shipped_example_c_matches_the_reference(name):
 
 @pytest.mark.parametrize("name", sorted(EXAMPLES) + ["hostile"])
 def test_scalar_plant_flow_is_rk4_on_arrays_bit_for_bit(paper_dict, name):
-    """simulation.plant_flow (the reference's loop: RK4 on np.float64 scalars through Reference.rhs,
+    """simulation.plant_flow (the reference's loop: RK4 on np.float64 scalars through NumpyTwin.rhs,
     both compiled from printed Python) gives the doubles of plant_rk4 (integrators.explicit_rk on
-    arrays through Reference.plant), NaN and infinity included."""
+    arrays through NumpyTwin.plant), NaN and infinity included."""
     from cfgen.oracle.simulation import plant_flow, plant_rk4
 
     if name == "hostile":  # divisions by a state, roots of negatives, overflow; a state named u

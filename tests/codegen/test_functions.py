@@ -15,7 +15,7 @@ from cfgen import generate
 from cfgen import spec as specmod
 from cfgen.core.errors import SpecError
 from cfgen.design import model
-from cfgen.oracle.reference import Reference
+from cfgen.oracle.reference import NumpyTwin
 from cfgen.oracle.simulation import simulate_sampled
 from cfgen.spec import expr
 from cfgen.verify import verify
@@ -55,7 +55,7 @@ def check_folder(out: Path, real: str, tmp: Path, points: int = 300, duration: f
                "example/main.c",
                "-I."], cwd=out)
     c = CController(out, workdir=tmp)
-    ref = Reference(c.spec)
+    ref = NumpyTwin(c.spec)
     tol_point, tol_loop = verify.TOLERANCE[real]
     run = simulate_sampled(c.spec, verify.DOMAIN_RUN)  # the run both draw their points from (as cfgen verify)
     err = verify.pointwise(c, ref, points, run=run)
@@ -111,16 +111,16 @@ def test_a_registered_function_parses_lowers_prints_and_compiles(cube, tmp_path,
 
 
 # -- what an expression computes: the same in the C and the reference (docs/expressions.md) ------
-def c_and_reference(paper_dict, tmp_path: Path, g2: str, name: str) -> tuple[CController, Reference]:
+def c_and_reference(paper_dict, tmp_path: Path, g2: str, name: str) -> tuple[CController, NumpyTwin]:
     paper_dict["plant"]["g"] = ["1", g2]
     paper_dict["rbf"]["nodes"] = 5
     sp = specmod.from_dict(paper_dict).renamed(name)
     generate.build(sp, tmp_path / name)
     c = CController(tmp_path / name, workdir=tmp_path)
-    return c, Reference(c.spec)
+    return c, NumpyTwin(c.spec)
 
 
-def agree_at(c: CController, ref: Reference, x: list[float]) -> tuple[float, float]:
+def agree_at(c: CController, ref: NumpyTwin, x: list[float]) -> tuple[float, float]:
     """u of the C and of the reference at x (controller state zero, y_r = 0.5); their statuses must agree."""
     s = np.zeros(c.nw)
     with np.errstate(invalid="ignore"):  # sqrt(x1 < 0) is NaN in the reference, as meant

@@ -20,7 +20,7 @@ from conftest import STRICT, STRICT_FLOAT, build, compile_c  # noqa: E402
 
 from cfgen import family  # noqa: E402
 from cfgen import spec as specmod  # noqa: E402
-from cfgen.oracle.reference import Reference  # noqa: E402
+from cfgen.oracle.reference import NumpyTwin  # noqa: E402
 
 DRIVER = r"""
 #include "NAME.c"
@@ -76,9 +76,9 @@ def sweep(n: int, count: int, seed: int) -> np.ndarray:
 
 def direct(sp, xs: np.ndarray) -> np.ndarray:
     """The direct formulas (cfgen.oracle.reference): Psi_1..Psi_n, or the nodes, row by row."""
-    ref = Reference(sp)
+    ref = NumpyTwin(sp)
     if sp.design.network == "weights":
-        return np.array([ref.nodes(x)[:, :-1].ravel() for x in xs])
+        return np.array([ref.net.nodes(x)[:, :-1].ravel() for x in xs])
     s0 = ref.initial_state()
     return np.array([ref.signals(s0, x, 0.0)["Psi"] for x in xs])
 

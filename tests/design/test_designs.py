@@ -15,7 +15,8 @@ from cfgen import spec as specmod
 from cfgen.core.errors import SpecError
 from cfgen.design import compensation, designs
 from cfgen.oracle import twins
-from cfgen.oracle.reference import Reference
+from cfgen.oracle.compensation import PaperTwin
+from cfgen.oracle.reference import NumpyTwin
 from cfgen.verify import verify
 from cfgen.verify.binding import CController
 
@@ -29,19 +30,27 @@ class ToyPaper(compensation.Paper):
         return a * phi[i + 1] + b * fe - a * prev - 2.0 * c * phi[i]
 
 
-class ToyReference(Reference):
-    """The toy's own NumPy reference: only its compensation row differs, written out here."""
+class ToyPaperTwin(PaperTwin):
+    """The toy's own NumPy twin of its compensation: only its rows differ, written out here."""
 
-    def compensation_rate(self, i, phi, z1_i, v_i):
-        below = 0.0 if i == 0 else phi[i - 1]
-        return self.a * (phi[i + 1] - below) + self.b * (z1_i - v_i) - 2.0 * self.c * phi[i]
+    def dphi(self, phi, i, fe_i):
+        r, below = self.ref, 0.0 if i == 0 else phi[i - 1]
+        return r.a * (phi[i + 1] - below) + r.b * fe_i - 2.0 * r.c * phi[i]
+
+
+class ToyTwin(NumpyTwin):
+    """The toy design's NumPy twin: the paper's with the toy compensation."""
+
+    def __init__(self, spec, layout=None):
+        super().__init__(spec, layout)
+        self.comp = ToyPaperTwin(self)
 
 
 @pytest.fixture
 def toy():
     v = designs.register(designs.Variant("toy", {"compensation": ToyPaper},
                                          doc="tests/design/test_designs.py"))
-    twins.register("toy", ToyReference)  # its twin in the oracle, registered apart
+    twins.register("toy", ToyTwin)  # its twin in the oracle, registered apart
     yield v
     designs.unregister("toy")
     twins.unregister("toy")
@@ -84,7 +93,7 @@ def test_toy_design_generates_compiles_and_verifies(toy, paper_dict, tmp_path):
     assert rep.ok, rep.table()
     # the C really is the toy: against the paper's reference its phi rates disagree
     c = CController(folder, workdir=tmp_path)
-    paper = Reference(sp)
+    paper = NumpyTwin(sp)
     states, xs, yrs, _ = verify.random_points(sp, 20)
     lay = c.layout
     diff = max(np.max(np.abs(c.derivative(s, x, y) - paper.derivative(s, x, y))[lay.slice("phi")])

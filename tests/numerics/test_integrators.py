@@ -15,7 +15,7 @@ from cfgen import spec as specmod
 from cfgen.codegen import discretize
 from cfgen.numerics import integrators
 from cfgen.numerics.integrators import RK4, ExplicitRK, Tableau, explicit_rk, rk_dt_max
-from cfgen.oracle.reference import Reference
+from cfgen.oracle.reference import NumpyTwin
 from cfgen.verify import verify
 from cfgen.verify.binding import CController
 
@@ -55,7 +55,7 @@ def test_toy_integrator_builds_and_verifies(heun, paper_dict, tmp_path):
     rep = verify.verify(folder, points=50, duration=0.2)
     assert rep.ok, rep.table()
     # the C step against Heun written out by hand on the reference's derivative
-    c, ref = CController(folder, workdir=tmp_path), Reference(sp)
+    c, ref = CController(folder, workdir=tmp_path), NumpyTwin(sp)
     states, xs, yrs, _ = verify.random_points(sp, 10)
     for s, x, y in zip(states, xs, yrs, strict=True):
         k1 = ref.derivative(s, x, y)

@@ -14,7 +14,7 @@ from conftest import prefix, shared
 from scipy.linalg import expm
 
 from cfgen import spec as specmod
-from cfgen.oracle.reference import Reference
+from cfgen.oracle.reference import NumpyTwin
 from cfgen.oracle.simulation import Trajectory, simulate_continuous, simulate_sampled
 
 PAPER = "examples/paper.toml"
@@ -44,12 +44,12 @@ def paper_spec(**codegen):
 def test_state_layout_and_initial_state():
     d = specmod.load(PAPER).to_dict()
     d["initial"] = {"x": [0, 0], "z": [[1, 2], [3, 4]], "phi": [5, 6, 7], "theta": [8, 9]}
-    ref = Reference(specmod.from_dict(d))
+    ref = NumpyTwin(specmod.from_dict(d))
     s = ref.initial_state()
     assert s.dtype == np.float64 and s.shape == (9,)
     assert s.tolist() == [1, 2, 3, 4, 5, 6, 7, 8, 9]
     # paper: all zero
-    assert Reference(paper_spec()).initial_state().tolist() == [0.0] * 9
+    assert NumpyTwin(paper_spec()).initial_state().tolist() == [0.0] * 9
     # derivative places each entry where the state has it: z_{i,1}' = beta_i z_{i,2}
     ds = ref.derivative(s, [0.1, 0.2], 0.0)
     assert ds[0] == 50 * 2 and ds[2] == 50 * 4
@@ -61,7 +61,7 @@ def test_state_layout_and_initial_state():
 
 # -- hand evaluations --------------------------------------------------------------------------
 def test_hand_evaluation_n1():
-    ref = Reference(make())
+    ref = NumpyTwin(make())
     state = [0.3, -0.2, 0.1, 0.05, 0.7]  # z11, z12, phi1, phi2, theta1
     x, yr = [0.5], 0.2
     sig = ref.signals(state, x, yr)
@@ -103,7 +103,7 @@ def test_hand_evaluation_n2_chain():
         "control": {"k": [1, 2], "eps": [1, 2], "sigma": [0, 0.5], "h": [1, 4]},
         "rbf": {"nodes": 2, "width": 1, "centers": [[0, 1], [1, -1]]},
     })
-    ref = Reference(sp)
+    ref = NumpyTwin(sp)
     state = [0.1, 0.2, 0.3, -0.4, 0.05, -0.1, 0.2, 1.0, 2.0]
     x, yr = [0.5, -0.5], 0.4
     g1, g2 = 1 + 0.5**2, 3 + 0.5 * (-0.5)
@@ -138,7 +138,7 @@ def test_hand_evaluation_n2_chain():
 
 def test_default_centers_paper():
     """Paper: 30 centers evenly on [-3, 3], same value in every coordinate, width 3."""
-    ref = Reference(paper_spec())
+    ref = NumpyTwin(paper_spec())
     x = [0.3, -0.2]
     cs = [-3 + 6 * j / 29 for j in range(30)]
     psi1 = sum(math.exp(-2 * (0.3 - c) ** 2 / 9) for c in cs)
@@ -151,7 +151,7 @@ def test_theta_law_by_hand():
     # one node at x: Psi = 1 exactly; eps negative (only eps^2 counts)
     sp = make(control={"k": 4, "eps": -2, "sigma": 0.25, "h": 3},
               rbf={"nodes": 1, "width": 1, "centers": [0.8]})
-    ref = Reference(sp)
+    ref = NumpyTwin(sp)
     state = [0.1, 0.0, 0.2, 0.0, 1.5]
     S = 0.8 - 0.1 - 0.2
     assert ref.derivative(state, [0.8], 0.0)[4] == pytest.approx(3 * S**2 / (2 * 4) - 0.25 * 1.5, rel=1e-14)
@@ -161,7 +161,7 @@ def test_theta_law_by_hand():
 def test_theta_decay_at_equilibrium(integrator):
     """z = (y_r, 0), phi = 0, x = y_r: everything is at rest except theta' = -sigma theta."""
     sp = make(control={"k": 4, "eps": 0.5, "sigma": 0.3, "h": 7}, codegen={"dt": 0.01, "integrator": integrator})
-    ref = Reference(sp)
+    ref = NumpyTwin(sp)
     yr, s = 0.6, np.array([0.6, 0.0, 0.0, 0.0, 2.0])
     for _ in range(1000):
         u, s = ref.step(s, [yr], yr)
@@ -192,7 +192,7 @@ def test_euler_and_rk4_step_on_linear_filter_block():
     errs = {}
     for integrator in ("euler", "rk4"):
         for dt in (0.004, 0.002):
-            ref = Reference(make(codegen={"dt": dt, "integrator": integrator}, **base))
+            ref = NumpyTwin(make(codegen={"dt": dt, "integrator": integrator}, **base))
             u, s1 = ref.step(s0, [0.5], 0.2)
             assert u == ref.output(s0, [0.5], 0.2)
             assert abs(s1[4]) < 1e-14
@@ -216,7 +216,7 @@ def test_rk4_step_n2_holds_x_and_yr_across_stages():
     d["control"].update(h=[1e-12, 1e-12], sigma=[0, 0])  # the least h a spec accepts: theta moves by ~1e-14
     d["initial"]["theta"] = [0.8, 1.3]
     d["codegen"].update(dt=0.004, integrator="rk4")
-    ref = Reference(specmod.from_dict(d))
+    ref = NumpyTwin(specmod.from_dict(d))
     x, yr = np.array([0.4, -0.3]), 0.25
     s0 = ref.initial_state() + np.array([0.1, -0.2, 0.05, 0.3, 0.02, -0.04, 0.01, 0, 0])
     f = lambda s: ref.derivative(s, x, yr)
@@ -236,7 +236,7 @@ class Wrapped:
     """A controller given from outside (as the C binding will be): same step/output protocol."""
 
     def __init__(self, spec):
-        self.inner, self.calls = Reference(spec), 0
+        self.inner, self.calls = NumpyTwin(spec), 0
 
     def step(self, state, x, y_r):
         self.calls += 1
@@ -248,7 +248,7 @@ class Wrapped:
 
 def test_sampled_protocol_and_bookkeeping():
     sp = paper_spec()
-    ref = Reference(sp)
+    ref = NumpyTwin(sp)
     tr = simulate_sampled(sp, 0.0504)
     K = 50
     assert isinstance(tr, Trajectory) and not tr.diverged
@@ -277,10 +277,10 @@ def test_sampled_dt_argument_and_mismatch():
     sp = paper_spec()
     tr = simulate_sampled(sp, 0.02, dt=0.002)
     assert len(tr.t) == 11 and tr.t[-1] == 10 * 0.002
-    ref2 = Reference(sp.with_codegen(dt=0.002))
+    ref2 = NumpyTwin(sp.with_codegen(dt=0.002))
     assert np.array_equal(tr.state[1], ref2.step(tr.state[0], tr.x[0], tr.y_r[0])[1])
     with pytest.raises(ValueError):
-        simulate_sampled(sp, 0.02, controller=Reference(sp), dt=0.002)
+        simulate_sampled(sp, 0.02, controller=NumpyTwin(sp), dt=0.002)
 
 
 @pytest.mark.slow
@@ -318,7 +318,7 @@ def test_paper_example_continuous_20s(paper_run):
     assert np.abs(tr.u).max() == pytest.approx(14.7, abs=0.1)            # measured 14.71
     # u is alpha_2 of the stored solution
     k = 12345
-    assert tr.u[k] == Reference(paper_spec()).output(tr.state[k], tr.x[k], math.sin(tr.t[k]))
+    assert tr.u[k] == NumpyTwin(paper_spec()).output(tr.state[k], tr.x[k], math.sin(tr.t[k]))
 
 
 @pytest.mark.slow

@@ -10,7 +10,7 @@ from conftest import ROOT, build
 
 from cfgen import family
 from cfgen.oracle import twins
-from cfgen.oracle.reference import Reference
+from cfgen.oracle.reference import NumpyTwin
 from cfgen.oracle.simulation import simulate_continuous, simulate_sampled
 from cfgen.verify import verify
 from cfgen.verify.binding import CController
@@ -46,7 +46,7 @@ def test_pointwise_double(controllers, name):
 @pytest.mark.slow
 def test_pointwise_float(controllers):
     c = controllers["paper_float"]
-    err = verify.pointwise(c, Reference(c.spec), count=300, seed=2)
+    err = verify.pointwise(c, NumpyTwin(c.spec), count=300, seed=2)
     assert max(err.values()) < verify.TOLERANCE["float"][0], err
     assert max(err.values()) > 1e-9  # it really is single precision
 

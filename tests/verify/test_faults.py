@@ -170,8 +170,8 @@ def test_reference_guard_agrees_with_c(loops):
     for which in ("limits", "gain"):
         folder = loops[which][0].parent / loops[which][1].name
         c = CController(folder)
-        from cfgen.oracle.reference import Reference
-        assert verify.statuses(c, Reference(c.spec), 300, seed=3) == 0
+        from cfgen.oracle.reference import NumpyTwin
+        assert verify.statuses(c, NumpyTwin(c.spec), 300, seed=3) == 0
 
 
 def test_guard_spec_keys():
