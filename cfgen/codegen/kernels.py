@@ -150,7 +150,7 @@ _SIGNALS = {"v": ("v", "input of command filter {i}, eq. 3"), "dphi": ("dphi", "
 def signal_names(ctrl: Controller) -> list[list[str]]:
     """The comment naming each entry of each output of ctrl.signals: 'S_2 (error of step 2, sec. 3)'."""
     out = []
-    standard = ctrl.model.spec.design.compensation == "standard"
+    standard = any(b.name == "xi" for b in ctrl.layout.blocks)  # its compensation's state: xi (docs/designs.md)
     for j in range(ctrl.signals.n_out()):
         name, eq = _SIGNALS[ctrl.signals.name_out(j)]
         if name == "dphi" and standard:  # the compensation rates are xi_i' (docs/designs.md)

@@ -79,7 +79,10 @@ def helper(ctrl: Controller, prefix: str, real: str) -> Helper:
     """NAME_rbf for the controller: the recurrence on a grid, else the direct sum."""
     sp = ctrl.model.spec
     rb, n = sp.rbf, sp.n
-    weights = sp.design.network == "weights"
+    lean = ctrl.lean
+    if lean is None:
+        raise ValueError("the controller has no lean functions")
+    weights = lean.kind == "nodes"  # the features are the weights' nodes xi_ij (else Psi_i)
     a_num = 1.0 if weights else 2.0
     suffix = "f" if real == "float" else ""
     mp = text.macro_prefix(prefix)
@@ -87,9 +90,6 @@ def helper(ctrl: Controller, prefix: str, real: str) -> Helper:
                             "nodes": rb.nodes, "exp": "exp" + suffix, "zero": cprint.literal(0.0, real),
                             "one": cprint.literal(1.0, real), "half": cprint.literal(0.5, real),
                             "two": cprint.literal(2.0, real)}
-    lean = ctrl.lean
-    if lean is None:
-        raise ValueError("the controller has no lean functions")
     a = [a_num / rb.width_of(k) ** 2 for k in range(n)]
     try:
         if lean.standard and rb.range is not None and rb.nodes > 1:

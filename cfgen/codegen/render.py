@@ -131,7 +131,7 @@ def reference_input(spec: Spec) -> dict:
 
 def _network(spec: Spec) -> dict:
     """The network term and the projection of the estimates, for the comments (docs/designs.md)."""
-    weights = spec.design.network == "weights"
+    weights = plan.of(spec).vector_estimates
     bounds = spec.control.theta_bounds(spec.n)
     finite = any(math.isfinite(b) for b in bounds)
     return {"weights": weights,

@@ -71,6 +71,11 @@ class Plan:
         return choice(self.spec, "reference").nr
 
     @property
+    def vector_estimates(self) -> bool:
+        """Each step's estimate is a weight vector (network = "weights"; cfgen.spec.options.Value.vector)."""
+        return options.get("network", self.spec.design.network).vector
+
+    @property
     def reference_names(self) -> tuple[str, ...]:
         return REFERENCE_NAMES[self.nr]
 

@@ -68,7 +68,7 @@ def source(folder: str | Path) -> str:
     return environment().get_template("closed_loop.c.j2").render(
         p=spec.name, x0=", ".join(repr(float(v)) for v in spec.initial.x),
         dt=repr(float(spec.codegen.dt)), reference=reference_source(spec), exact=exact,
-        theta_cols=spec.rbf.nodes + 1 if spec.design.network == "weights" else 0)
+        theta_cols=plan.of(spec).layout.block("theta").cols)
 
 
 def compile_loop(folder: str | Path, workdir: str | Path, flags: tuple[str, ...] = ("-O2",),

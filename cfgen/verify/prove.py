@@ -222,7 +222,7 @@ def _inputs(spec: Spec) -> tuple[str, ...]:
 
 def harness_source(spec: Spec) -> str:
     """The C of the harness for a spec (templates/prove_harness.c.j2)."""
-    weights = spec.design.network == "weights"
+    weights = plan.of(spec).vector_estimates
     bounds = state_bounds(spec)
     return render_template(
         "prove_harness.c.j2", p=spec.name, P=text.macro_prefix(spec.name), real=spec.codegen.real,
