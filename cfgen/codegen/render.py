@@ -79,7 +79,8 @@ def context(spec: Spec, kernels: Kernels, target: Target, sizes: SizeReport | No
         "status": status.STATUS,
         "status_notes": list(status.NOTES.items()),
         "err_mask": status.ERR_MASK,
-        "state_bytes": (lay.size + 1) * (4 if real == "float" else 8),  # and u_last
+        "state_words": _state_words(spec, lay.size),
+        "state_bytes": _state_words(spec, lay.size) * (4 if real == "float" else 8),
         "zero": cprint.literal(0.0, real),
         "u_zero": cprint.literal(u_zero, real),
         "u_zero_text": fmt(u_zero),
@@ -124,9 +125,9 @@ def reference_input(spec: Spec) -> dict:
     p, P = spec.name, text.macro_prefix(spec.name)
     if plan.of(spec).exact:
         return {"exact": True, "decl": f"const {p}_real r[{P}_NR]", "arg": "r", "text": "r",
-                "nonfinite": "(isfinite(r[0]) == 0) || (isfinite(r[1]) == 0)", "local": f"r[{P}_NR]"}
+                "nonfinite": "(isfinite(r[0]) == 0) || (isfinite(r[1]) == 0)", "local": f"r[{P}_NR]", "y": "r[0]"}
     return {"exact": False, "decl": f"{p}_real y_r", "arg": "y_r", "text": "y_r", "nonfinite": "isfinite(y_r) == 0",
-            "local": "y_r"}
+            "y": "y_r", "local": "y_r"}
 
 
 def _network(spec: Spec) -> dict:
@@ -146,6 +147,13 @@ def _actuator(spec: Spec) -> dict:
     lo, hi = (cprint.literal(v, real) if math.isfinite(v) else None for v in (act.u_min, act.u_max))
     text = f"{'[' + fmt(act.u_min) if lo else '(-inf'}, {fmt(act.u_max) + ']' if hi else '+inf)'}"
     return {"limited": act.limited, "u_min": lo, "u_max": hi, "range": text}
+
+
+def _state_words(spec: Spec, nw: int) -> int:
+    """sizeof(NAME_state) in reals: the NW reals, u_last, the restart's counter and the stale check's
+    x_last[N], y_r_last and counter (each counter a real's size: no padding)."""
+    gd = spec.guard
+    return nw + 1 + (1 if gd.restart_after else 0) + (spec.n + 2 if gd.stale_after else 0)
 
 
 def _guard(spec: Spec, u_zero: float) -> dict:
@@ -172,6 +180,7 @@ def _guard(spec: Spec, u_zero: float) -> dict:
             "u_abs_max": cprint.literal(u_abs, real) if math.isfinite(u_abs) else None,
             "u_abs_max_text": fmt(u_abs) if math.isfinite(u_abs) else None,
             "restart_after": gd.restart_after or None,  # [guard] restart_after (None: off)
+            "stale_after": gd.stale_after or None,  # [guard] stale_after (None: off)
             "counter": "uint32_t" if real == "float" else "uint64_t"}  # its counter in the state: no padding
 
 

@@ -58,6 +58,8 @@ class Reference:
         self.u_last = self.u_zero  # u of the last good step (the safe u of "hold")
         self.restart_after = int(gd.restart_after)  # 0: refusals latch; else step restarts after that many
         self.refused_run = 0  # refused samples of step in a row (the C struct's refused_run)
+        self.stale_after = int(gd.stale_after)  # 0: no stale check; else x unchanged that long is refused
+        self.x_last, self.y_r_last, self.stale_run = np.zeros(n), 0.0, 0  # the C struct's stale memory
         self.status = OK  # of the last output or step call
         # RBF (Lemma 1): centers as an (N, n) array; step i uses its first i columns.
         self.mu = vec(spec.rbf.centers).reshape(spec.rbf.nodes, n)
@@ -327,6 +329,19 @@ class Reference:
     def reset(self) -> None:
         """Like NAME_init for the guard's memory: u_last back to its initial value."""
         self.u_last, self.status, self.refused_run = self.u_zero, OK, 0
+        self.x_last, self.y_r_last, self.stale_run = np.zeros(self.n), 0.0, 0
+
+    def _stale_count(self, x, y_r) -> int:
+        """[guard] stale_after (docs/faults.md, "A frozen sensor"): the stale run after a sample of step whose
+        inputs pass the checks, given x_last and y_r_last of the last good sample: 0 if some x_i differs
+        from x_last_i, one more (up to stale_after) if x equals it while y_r (r[0]) is above or below
+        y_r_last, else unchanged."""
+        xa = np.asarray(x, dtype=float).reshape(self.n)
+        if (xa != self.x_last).any():
+            return 0
+        y = float(np.asarray(y_r, dtype=float).reshape(-1)[0])
+        moved = y < self.y_r_last or y > self.y_r_last
+        return min(self.stale_run + 1, self.stale_after) if moved else self.stale_run
 
     def _input_status(self, x, y_r) -> int:
         """ERR_INPUT: y_r or some x_i NaN/infinite or outside [x_min_i, x_max_i];
@@ -378,6 +393,10 @@ class Reference:
         the state unchanged; u_last carries over from call to call like the C struct's."""
         s = np.asarray(state, dtype=float)
         status, alpha, nxt = self._input_status(x, y_r), math.nan, s
+        if self.stale_after and status == OK:  # counted on samples whose inputs pass, refused ones after too
+            self.stale_run = self._stale_count(x, y_r)
+            if self.stale_run >= self.stale_after:
+                status = ERR_INPUT
         if status == OK:
             with np.errstate(all="ignore"):
                 restart = 0 < self.restart_after <= self.refused_run  # [guard] restart_after (docs/faults.md)
@@ -391,6 +410,8 @@ class Reference:
             self.refused_run = min(self.refused_run + 1, self.restart_after)
             return float(u), s.copy()
         self.u_last, self.refused_run = float(u), 0
+        self.x_last = np.array(x, dtype=float).reshape(self.n)
+        self.y_r_last = float(np.asarray(y_r, dtype=float).reshape(-1)[0])
         return float(u), nxt
 
     def _step(self, s: np.ndarray, x, y_r) -> tuple[dict[str, Any], np.ndarray]:

@@ -190,6 +190,11 @@ class Guard:  # runtime input checks of NAME_step and NAME_output
     # default when the spec leaves it out: derived from k and dt (`derived_restart_after`, docs/faults.md)
     restart_after: int = field(default=0, metadata={"derived_by": lambda sp: derived_restart_after(sp.control.k,
                                                                                                sp.codegen.dt)})
+    # a measurement x bit-identical to the last good sample's for this many samples in a row while y_r
+    # changes is refused as stale (ERR_INPUT; 0: never). The reader's default when the spec leaves it out:
+    # restart_after's derived value (`derived_restart_after`, docs/faults.md, "A frozen sensor")
+    stale_after: int = field(default=0, metadata={"derived_by": lambda sp: derived_restart_after(sp.control.k,
+                                                                                             sp.codegen.dt)})
 
     @property
     def x_limited(self) -> bool:
@@ -252,7 +257,7 @@ class Spec:
         is what the reader treats as absent: None, an infinite number (no limit), a key marked
         OMIT_DEFAULT at its default, a key `derived_from` another that is set, and a key at the value its
         metadata `derived_by` (a function of the spec) gives, which the reader derives again: [guard]
-        restart_after from k and dt, so that a spec whose k changes (cfgen tune's) derives its own.
+        restart_after and stale_after from k and dt, so that a spec whose k changes (cfgen tune's) derives its own.
         """
         out: dict[str, Any] = {}
         for f, v in _content(self):
@@ -620,9 +625,9 @@ class _Reader:
                                     f"expected x_min < x_max, got {_fmt(lo)} and {_fmt(hi)} (index {i + 1})")
         u_abs_max = (self.number(t, "guard", "u_abs_max", positive=True) if "u_abs_max" in t
                      else default(Guard, "u_abs_max"))
-        restart = (self.integer(t, "guard.restart_after", "restart_after", lo=0, hi=limits.MAX_RESTART_AFTER)
-                   if "restart_after" in t else derived_restart)
-        return Guard(floor, safe, x_min, x_max, u_abs_max, restart)
+        restart, stale = (self.integer(t, f"guard.{key}", key, lo=0, hi=limits.MAX_RESTART_AFTER)
+                          if key in t else derived_restart for key in ("restart_after", "stale_after"))
+        return Guard(floor, safe, x_min, x_max, u_abs_max, restart, stale)
 
     def x_limit(self, t: dict, key: str, n: int) -> tuple[float, ...] | None:
         """[guard] x_min or x_max as the spec gives it: one value or one per state; absent, or -inf (x_min)

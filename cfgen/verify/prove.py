@@ -230,7 +230,7 @@ def harness_source(spec: Spec) -> str:
         references=references(spec), special=special_cases(spec),
         interval="Frama_C_float_interval" if spec.codegen.real == "float" else "Frama_C_double_interval",
         projected=any(b.why.startswith("projection") for b in bounds),
-        restart_after=spec.guard.restart_after or None,
+        restart_after=spec.guard.restart_after or None, stale_after=spec.guard.stale_after or None,
         projection="|theta_i| <= theta_max_i" if weights else "theta_i <= theta_max_i")
 
 

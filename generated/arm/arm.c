@@ -637,6 +637,45 @@ static arm_status arm_check_u(arm_real v)
     return status;
 }
 
+/* [guard] stale_after: the stale run after a sample whose inputs passed the checks, from x_last and
+ * y_r_last of the last good sample: 0 if some x[i] differs from x_last[i], one more (up to
+ * ARM_STALE_AFTER) if x equals x_last while y_r is above or below y_r_last, else unchanged
+ * (compared by < and >: no float equality). */
+static uint64_t arm_stale_count(const arm_state *s, const arm_real x[ARM_N], arm_real y_r)
+{
+    uint64_t run = s->stale_run;
+    bool same = true;
+    int i;
+
+    for (i = 0; i < ARM_N; i++) {
+        if ((x[i] < s->x_last[i]) || (x[i] > s->x_last[i])) {
+            same = false;
+        }
+    }
+    if (!same) {
+        run = 0u;
+    }
+    else if (((y_r < s->y_r_last) || (y_r > s->y_r_last)) && (run < ARM_STALE_AFTER)) {
+        run++;
+    }
+    else {
+        /* y_r did not move, or the count is at ARM_STALE_AFTER: unchanged */
+    }
+    return run;
+}
+
+/* A good sample's x and y_r as the stale check's last good ones, with its stale run. */
+static void arm_remember(arm_state *s, const arm_real x[ARM_N], arm_real y_r, uint64_t run)
+{
+    int i;
+
+    for (i = 0; i < ARM_N; i++) {
+        s->x_last[i] = x[i];
+    }
+    s->y_r_last = y_r;
+    s->stale_run = run;
+}
+
 /* The end of a sample: a refused one (status != ARM_OK) gets the safe u, 0;
  * a good one gets u = v, clamped to [-12, 12] (ARM_SATURATED when it was). */
 static arm_status arm_finish(const arm_state *s, arm_status status, arm_real v, arm_real *u)
@@ -664,6 +703,8 @@ static arm_status arm_finish(const arm_state *s, arm_status status, arm_real v, 
 /* The spec's initial state ([initial]), u_last = 0: what arm_init sets, and arm_init_at first. */
 static void arm_set_initial(arm_state *s)
 {
+    int i;
+
     s->z[0][0] = 0.0;
     s->z[0][1] = 0.0;
     s->z[1][0] = 0.0;
@@ -679,6 +720,11 @@ static void arm_set_initial(arm_state *s)
     s->theta[2] = 0.0;
     s->u_last = 0.0;
     s->refused_run = 0u;
+    for (i = 0; i < ARM_N; i++) {
+        s->x_last[i] = 0.0;
+    }
+    s->y_r_last = 0.0;
+    s->stale_run = 0u;
 }
 
 void arm_init(arm_state *s)
@@ -729,6 +775,14 @@ arm_status arm_step(arm_state *s, const arm_real x[ARM_N], arm_real y_r, arm_rea
     const arm_state *from = s;  /* the state this sample starts from: *s, or the restart */
     arm_real v = 0.0;
     arm_status status = arm_check_inputs(x, y_r);
+    uint64_t stale = s->stale_run;  /* the stale run: counted on samples whose inputs pass */
+
+    if (status == ARM_OK) {
+        stale = arm_stale_count(s, x, y_r);
+        if (stale >= ARM_STALE_AFTER) {  /* [guard] stale_after: a frozen sensor */
+            status = ARM_ERR_INPUT;
+        }
+    }
 
     next = *s;
     if (status == ARM_OK) {
@@ -750,6 +804,7 @@ arm_status arm_step(arm_state *s, const arm_real x[ARM_N], arm_real y_r, arm_rea
     if ((status & ARM_ERR_MASK) == 0u) {  /* a good sample: advance; a refused one leaves *s alone */
         next.u_last = *u;
         next.refused_run = 0u;
+        arm_remember(&next, x, y_r, stale);
         *s = next;
     }
     else if (s->refused_run < ARM_RESTART_AFTER) {  /* the one field a refused sample writes */
@@ -757,6 +812,9 @@ arm_status arm_step(arm_state *s, const arm_real x[ARM_N], arm_real y_r, arm_rea
     }
     else {
         /* the count stays at ARM_RESTART_AFTER: the next plausible sample restarts */
+    }
+    if ((status & ARM_ERR_MASK) != 0u) {
+        s->stale_run = stale;
     }
     return status;
 }

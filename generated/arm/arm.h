@@ -48,6 +48,8 @@ extern "C" {
 #define ARM_U_MAX (12.0)
 /** Runtime guard ([guard] restart_after): after this many refused samples in a row, arm_step restarts the controller as arm_init_at does from the next plausible measurement. */
 #define ARM_RESTART_AFTER 200u
+/** Runtime guard ([guard] stale_after): arm_step refuses a measurement x bit-identical to the last good sample's for this many samples in a row while y_r changes (a frozen sensor). */
+#define ARM_STALE_AFTER 200u
 /** The spec this file was made from: the first 16 hex digits of the SHA-256 of its normalized form (spec.json); cfgen verify checks it. */
 #define ARM_SPEC_HASH "a921102dd37b312b"
 
@@ -62,7 +64,9 @@ extern "C" {
  *     unclamped u (the state's update does not use u = alpha_n, only alpha_1..alpha_{n-1}:
  *     this design has no anti-windup) and set u_last = u.
  * ARM_ERR_INPUT (2): refused: some x[i] or y_r is NaN or infinite, or some x[i] is outside
- *     its plausibility limit ([guard] x_min = [-3.2, -50, -20], x_max = [3.2, 50, 20]).
+ *     its plausibility limit ([guard] x_min = [-3.2, -50, -20], x_max = [3.2, 50, 20]), or
+ *     (arm_step only) x is stale: bit-identical to x_last, the last good sample's, for
+ *     ARM_STALE_AFTER samples in a row while y_r differs from y_r_last (a frozen sensor).
  * ARM_ERR_GAIN (4): refused: x and y_r are finite, but for some i g_i(x) is not finite or
  *     |g_i(x)| < ARM_G_FLOOR = 1e-06 (the laws divide by g_i, eq. 14).
  * ARM_ERR_NONFINITE (8): refused: the inputs passed, but the computed u or next state is
@@ -72,8 +76,8 @@ extern "C" {
  *
  * The checks run in this order and the first that fails gives the status (arm_step checks the
  * next state after u). On a refused
- * sample the state is left untouched but for refused_run, which counts the refusals in a row
- * (the reals and u_last are not written), and *u is the safe value: 0 (safe_u = "zero").
+ * sample the state is left untouched but for refused_run, which counts the refusals in a row, and stale_run
+ * (the reals, u_last, x_last and y_r_last are not written), and *u is the safe value: 0 (safe_u = "zero").
  * After ARM_RESTART_AFTER = 200 refusals in a row ([guard] restart_after), the next sample
  * whose inputs pass the checks starts from the state arm_init_at would give at its x and y_r
  * (theta from the spec's initial values) instead of *s: refusals do not latch.
@@ -115,6 +119,9 @@ typedef struct {
     arm_real theta[ARM_N];
     arm_real u_last;
     uint64_t refused_run;  /**< refused samples of arm_step in a row, up to ARM_RESTART_AFTER (the real's size: no padding) */
+    arm_real x_last[ARM_N];  /**< x of the last good sample of arm_step (0 after arm_init): the stale check's */
+    arm_real y_r_last;  /**< y_r of the last good sample (0 after arm_init) */
+    uint64_t stale_run;  /**< samples in a row with x = x_last while y_r moved, up to ARM_STALE_AFTER */
 } arm_state;
 
 /** Set the state to the spec's initial values (the paper: all zero) and u_last to 0. */

@@ -598,6 +598,45 @@ static compressor_status compressor_check_u(compressor_real v)
     return status;
 }
 
+/* [guard] stale_after: the stale run after a sample whose inputs passed the checks, from x_last and
+ * y_r_last of the last good sample: 0 if some x[i] differs from x_last[i], one more (up to
+ * COMPRESSOR_STALE_AFTER) if x equals x_last while y_r is above or below y_r_last, else unchanged
+ * (compared by < and >: no float equality). */
+static uint64_t compressor_stale_count(const compressor_state *s, const compressor_real x[COMPRESSOR_N], compressor_real y_r)
+{
+    uint64_t run = s->stale_run;
+    bool same = true;
+    int i;
+
+    for (i = 0; i < COMPRESSOR_N; i++) {
+        if ((x[i] < s->x_last[i]) || (x[i] > s->x_last[i])) {
+            same = false;
+        }
+    }
+    if (!same) {
+        run = 0u;
+    }
+    else if (((y_r < s->y_r_last) || (y_r > s->y_r_last)) && (run < COMPRESSOR_STALE_AFTER)) {
+        run++;
+    }
+    else {
+        /* y_r did not move, or the count is at COMPRESSOR_STALE_AFTER: unchanged */
+    }
+    return run;
+}
+
+/* A good sample's x and y_r as the stale check's last good ones, with its stale run. */
+static void compressor_remember(compressor_state *s, const compressor_real x[COMPRESSOR_N], compressor_real y_r, uint64_t run)
+{
+    int i;
+
+    for (i = 0; i < COMPRESSOR_N; i++) {
+        s->x_last[i] = x[i];
+    }
+    s->y_r_last = y_r;
+    s->stale_run = run;
+}
+
 /* The end of a sample: a refused one (status != COMPRESSOR_OK) gets the safe u, 0;
  * a good one gets u = v. */
 static compressor_status compressor_finish(const compressor_state *s, compressor_status status, compressor_real v, compressor_real *u)
@@ -617,6 +656,8 @@ static compressor_status compressor_finish(const compressor_state *s, compressor
 /* The spec's initial state ([initial]), u_last = 0: what compressor_init sets, and compressor_init_at first. */
 static void compressor_set_initial(compressor_state *s)
 {
+    int i;
+
     s->z[0][0] = 0.0;
     s->z[0][1] = 0.0;
     s->z[1][0] = 0.0;
@@ -628,6 +669,11 @@ static void compressor_set_initial(compressor_state *s)
     s->theta[1] = 0.0;
     s->u_last = 0.0;
     s->refused_run = 0u;
+    for (i = 0; i < COMPRESSOR_N; i++) {
+        s->x_last[i] = 0.0;
+    }
+    s->y_r_last = 0.0;
+    s->stale_run = 0u;
 }
 
 void compressor_init(compressor_state *s)
@@ -678,6 +724,14 @@ compressor_status compressor_step(compressor_state *s, const compressor_real x[C
     const compressor_state *from = s;  /* the state this sample starts from: *s, or the restart */
     compressor_real v = 0.0;
     compressor_status status = compressor_check_inputs(x, y_r);
+    uint64_t stale = s->stale_run;  /* the stale run: counted on samples whose inputs pass */
+
+    if (status == COMPRESSOR_OK) {
+        stale = compressor_stale_count(s, x, y_r);
+        if (stale >= COMPRESSOR_STALE_AFTER) {  /* [guard] stale_after: a frozen sensor */
+            status = COMPRESSOR_ERR_INPUT;
+        }
+    }
 
     next = *s;
     if (status == COMPRESSOR_OK) {
@@ -699,6 +753,7 @@ compressor_status compressor_step(compressor_state *s, const compressor_real x[C
     if ((status & COMPRESSOR_ERR_MASK) == 0u) {  /* a good sample: advance; a refused one leaves *s alone */
         next.u_last = *u;
         next.refused_run = 0u;
+        compressor_remember(&next, x, y_r, stale);
         *s = next;
     }
     else if (s->refused_run < COMPRESSOR_RESTART_AFTER) {  /* the one field a refused sample writes */
@@ -706,6 +761,9 @@ compressor_status compressor_step(compressor_state *s, const compressor_real x[C
     }
     else {
         /* the count stays at COMPRESSOR_RESTART_AFTER: the next plausible sample restarts */
+    }
+    if ((status & COMPRESSOR_ERR_MASK) != 0u) {
+        s->stale_run = stale;
     }
     return status;
 }

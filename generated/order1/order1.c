@@ -452,6 +452,45 @@ static order1_status order1_check_u(order1_real v)
     return status;
 }
 
+/* [guard] stale_after: the stale run after a sample whose inputs passed the checks, from x_last and
+ * y_r_last of the last good sample: 0 if some x[i] differs from x_last[i], one more (up to
+ * ORDER1_STALE_AFTER) if x equals x_last while r[0] is above or below y_r_last, else unchanged
+ * (compared by < and >: no float equality). */
+static uint64_t order1_stale_count(const order1_state *s, const order1_real x[ORDER1_N], const order1_real r[ORDER1_NR])
+{
+    uint64_t run = s->stale_run;
+    bool same = true;
+    int i;
+
+    for (i = 0; i < ORDER1_N; i++) {
+        if ((x[i] < s->x_last[i]) || (x[i] > s->x_last[i])) {
+            same = false;
+        }
+    }
+    if (!same) {
+        run = 0u;
+    }
+    else if (((r[0] < s->y_r_last) || (r[0] > s->y_r_last)) && (run < ORDER1_STALE_AFTER)) {
+        run++;
+    }
+    else {
+        /* r[0] did not move, or the count is at ORDER1_STALE_AFTER: unchanged */
+    }
+    return run;
+}
+
+/* A good sample's x and r[0] as the stale check's last good ones, with its stale run. */
+static void order1_remember(order1_state *s, const order1_real x[ORDER1_N], const order1_real r[ORDER1_NR], uint64_t run)
+{
+    int i;
+
+    for (i = 0; i < ORDER1_N; i++) {
+        s->x_last[i] = x[i];
+    }
+    s->y_r_last = r[0];
+    s->stale_run = run;
+}
+
 /* The end of a sample: a refused one (status != ORDER1_OK) gets the safe u, 0;
  * a good one gets u = v, clamped to [-6, 6] (ORDER1_SATURATED when it was). */
 static order1_status order1_finish(const order1_state *s, order1_status status, order1_real v, order1_real *u)
@@ -479,10 +518,17 @@ static order1_status order1_finish(const order1_state *s, order1_status status, 
 /* The spec's initial state ([initial]), u_last = 0: what order1_init sets, and order1_init_at first. */
 static void order1_set_initial(order1_state *s)
 {
+    int i;
+
     s->xi[0] = 0.0;
     s->theta[0] = 0.0;
     s->u_last = 0.0;
     s->refused_run = 0u;
+    for (i = 0; i < ORDER1_N; i++) {
+        s->x_last[i] = 0.0;
+    }
+    s->y_r_last = 0.0;
+    s->stale_run = 0u;
 }
 
 void order1_init(order1_state *s)
@@ -533,6 +579,14 @@ order1_status order1_step(order1_state *s, const order1_real x[ORDER1_N], const 
     const order1_state *from = s;  /* the state this sample starts from: *s, or the restart */
     order1_real v = 0.0;
     order1_status status = order1_check_inputs(x, r);
+    uint64_t stale = s->stale_run;  /* the stale run: counted on samples whose inputs pass */
+
+    if (status == ORDER1_OK) {
+        stale = order1_stale_count(s, x, r);
+        if (stale >= ORDER1_STALE_AFTER) {  /* [guard] stale_after: a frozen sensor */
+            status = ORDER1_ERR_INPUT;
+        }
+    }
 
     next = *s;
     if (status == ORDER1_OK) {
@@ -554,6 +608,7 @@ order1_status order1_step(order1_state *s, const order1_real x[ORDER1_N], const 
     if ((status & ORDER1_ERR_MASK) == 0u) {  /* a good sample: advance; a refused one leaves *s alone */
         next.u_last = *u;
         next.refused_run = 0u;
+        order1_remember(&next, x, r, stale);
         *s = next;
     }
     else if (s->refused_run < ORDER1_RESTART_AFTER) {  /* the one field a refused sample writes */
@@ -561,6 +616,9 @@ order1_status order1_step(order1_state *s, const order1_real x[ORDER1_N], const 
     }
     else {
         /* the count stays at ORDER1_RESTART_AFTER: the next plausible sample restarts */
+    }
+    if ((status & ORDER1_ERR_MASK) != 0u) {
+        s->stale_run = stale;
     }
     return status;
 }

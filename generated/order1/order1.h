@@ -48,6 +48,8 @@ extern "C" {
 #define ORDER1_U_MAX (6.0)
 /** Runtime guard ([guard] restart_after): after this many refused samples in a row, order1_step restarts the controller as order1_init_at does from the next plausible measurement. */
 #define ORDER1_RESTART_AFTER 334u
+/** Runtime guard ([guard] stale_after): order1_step refuses a measurement x bit-identical to the last good sample's for this many samples in a row while r[0] changes (a frozen sensor). */
+#define ORDER1_STALE_AFTER 334u
 /** The spec this file was made from: the first 16 hex digits of the SHA-256 of its normalized form (spec.json); cfgen verify checks it. */
 #define ORDER1_SPEC_HASH "fc815aff5e330de2"
 
@@ -62,7 +64,9 @@ extern "C" {
  *     unclamped u, except xi_n, which absorbs the clamped part: xi_n' = -k_n xi_n + g_n (u - u0)
  *     (standard compensation: no adaptation windup), and set u_last = u.
  * ORDER1_ERR_INPUT (2): refused: some x[i] or r[0], r[1] is NaN or infinite, or some x[i] is outside
- *     its plausibility limit ([guard] x_min = -3000, x_max = 3000).
+ *     its plausibility limit ([guard] x_min = -3000, x_max = 3000), or
+ *     (order1_step only) x is stale: bit-identical to x_last, the last good sample's, for
+ *     ORDER1_STALE_AFTER samples in a row while r[0] differs from y_r_last (a frozen sensor).
  * ORDER1_ERR_GAIN (4): refused: x and y_r are finite, but for some i g_i(x) is not finite or
  *     |g_i(x)| < ORDER1_G_FLOOR = 1e-06 (the laws divide by g_i, eq. 14).
  * ORDER1_ERR_NONFINITE (8): refused: the inputs passed, but the computed u or next state is
@@ -72,8 +76,8 @@ extern "C" {
  *
  * The checks run in this order and the first that fails gives the status (order1_step checks the
  * next state after u). On a refused
- * sample the state is left untouched but for refused_run, which counts the refusals in a row
- * (the reals and u_last are not written), and *u is the safe value: 0 (safe_u = "zero").
+ * sample the state is left untouched but for refused_run, which counts the refusals in a row, and stale_run
+ * (the reals, u_last, x_last and y_r_last are not written), and *u is the safe value: 0 (safe_u = "zero").
  * After ORDER1_RESTART_AFTER = 334 refusals in a row ([guard] restart_after), the next sample
  * whose inputs pass the checks starts from the state order1_init_at would give at its x and r
  * (theta from the spec's initial values) instead of *s: refusals do not latch.
@@ -113,6 +117,9 @@ typedef struct {
     order1_real theta[ORDER1_N];
     order1_real u_last;
     uint64_t refused_run;  /**< refused samples of order1_step in a row, up to ORDER1_RESTART_AFTER (the real's size: no padding) */
+    order1_real x_last[ORDER1_N];  /**< x of the last good sample of order1_step (0 after order1_init): the stale check's */
+    order1_real y_r_last;  /**< r[0] of the last good sample (0 after order1_init) */
+    uint64_t stale_run;  /**< samples in a row with x = x_last while r[0] moved, up to ORDER1_STALE_AFTER */
 } order1_state;
 
 /** Set the state to the spec's initial values (the paper: all zero) and u_last to 0. */

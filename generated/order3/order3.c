@@ -826,6 +826,45 @@ static order3_status order3_check_u(order3_real v)
     return status;
 }
 
+/* [guard] stale_after: the stale run after a sample whose inputs passed the checks, from x_last and
+ * y_r_last of the last good sample: 0 if some x[i] differs from x_last[i], one more (up to
+ * ORDER3_STALE_AFTER) if x equals x_last while r[0] is above or below y_r_last, else unchanged
+ * (compared by < and >: no float equality). */
+static uint64_t order3_stale_count(const order3_state *s, const order3_real x[ORDER3_N], const order3_real r[ORDER3_NR])
+{
+    uint64_t run = s->stale_run;
+    bool same = true;
+    int i;
+
+    for (i = 0; i < ORDER3_N; i++) {
+        if ((x[i] < s->x_last[i]) || (x[i] > s->x_last[i])) {
+            same = false;
+        }
+    }
+    if (!same) {
+        run = 0u;
+    }
+    else if (((r[0] < s->y_r_last) || (r[0] > s->y_r_last)) && (run < ORDER3_STALE_AFTER)) {
+        run++;
+    }
+    else {
+        /* r[0] did not move, or the count is at ORDER3_STALE_AFTER: unchanged */
+    }
+    return run;
+}
+
+/* A good sample's x and r[0] as the stale check's last good ones, with its stale run. */
+static void order3_remember(order3_state *s, const order3_real x[ORDER3_N], const order3_real r[ORDER3_NR], uint64_t run)
+{
+    int i;
+
+    for (i = 0; i < ORDER3_N; i++) {
+        s->x_last[i] = x[i];
+    }
+    s->y_r_last = r[0];
+    s->stale_run = run;
+}
+
 /* The end of a sample: a refused one (status != ORDER3_OK) gets the safe u, 0;
  * a good one gets u = v, clamped to [-50, 50] (ORDER3_SATURATED when it was). */
 static order3_status order3_finish(const order3_state *s, order3_status status, order3_real v, order3_real *u)
@@ -853,6 +892,8 @@ static order3_status order3_finish(const order3_state *s, order3_status status, 
 /* The spec's initial state ([initial]), u_last = 0: what order3_init sets, and order3_init_at first. */
 static void order3_set_initial(order3_state *s)
 {
+    int i;
+
     s->z[0][0] = 1.0;
     s->z[0][1] = 0.0;
     s->z[1][0] = -2.0;
@@ -865,6 +906,11 @@ static void order3_set_initial(order3_state *s)
     s->theta[2] = 0.0;
     s->u_last = 0.0;
     s->refused_run = 0u;
+    for (i = 0; i < ORDER3_N; i++) {
+        s->x_last[i] = 0.0;
+    }
+    s->y_r_last = 0.0;
+    s->stale_run = 0u;
 }
 
 void order3_init(order3_state *s)
@@ -915,6 +961,14 @@ order3_status order3_step(order3_state *s, const order3_real x[ORDER3_N], const 
     const order3_state *from = s;  /* the state this sample starts from: *s, or the restart */
     order3_real v = 0.0;
     order3_status status = order3_check_inputs(x, r);
+    uint64_t stale = s->stale_run;  /* the stale run: counted on samples whose inputs pass */
+
+    if (status == ORDER3_OK) {
+        stale = order3_stale_count(s, x, r);
+        if (stale >= ORDER3_STALE_AFTER) {  /* [guard] stale_after: a frozen sensor */
+            status = ORDER3_ERR_INPUT;
+        }
+    }
 
     next = *s;
     if (status == ORDER3_OK) {
@@ -936,6 +990,7 @@ order3_status order3_step(order3_state *s, const order3_real x[ORDER3_N], const 
     if ((status & ORDER3_ERR_MASK) == 0u) {  /* a good sample: advance; a refused one leaves *s alone */
         next.u_last = *u;
         next.refused_run = 0u;
+        order3_remember(&next, x, r, stale);
         *s = next;
     }
     else if (s->refused_run < ORDER3_RESTART_AFTER) {  /* the one field a refused sample writes */
@@ -943,6 +998,9 @@ order3_status order3_step(order3_state *s, const order3_real x[ORDER3_N], const 
     }
     else {
         /* the count stays at ORDER3_RESTART_AFTER: the next plausible sample restarts */
+    }
+    if ((status & ORDER3_ERR_MASK) != 0u) {
+        s->stale_run = stale;
     }
     return status;
 }

@@ -50,6 +50,8 @@ extern "C" {
 #define ORDER3_U_MAX (50.0)
 /** Runtime guard ([guard] restart_after): after this many refused samples in a row, order3_step restarts the controller as order3_init_at does from the next plausible measurement. */
 #define ORDER3_RESTART_AFTER 334u
+/** Runtime guard ([guard] stale_after): order3_step refuses a measurement x bit-identical to the last good sample's for this many samples in a row while r[0] changes (a frozen sensor). */
+#define ORDER3_STALE_AFTER 334u
 /** The spec this file was made from: the first 16 hex digits of the SHA-256 of its normalized form (spec.json); cfgen verify checks it. */
 #define ORDER3_SPEC_HASH "1004866c758c2fd0"
 
@@ -64,7 +66,9 @@ extern "C" {
  *     unclamped u, except xi_n, which absorbs the clamped part: xi_n' = -k_n xi_n + g_n (u - u0)
  *     (standard compensation: no adaptation windup), and set u_last = u.
  * ORDER3_ERR_INPUT (2): refused: some x[i] or r[0], r[1] is NaN or infinite, or some x[i] is outside
- *     its plausibility limit ([guard] x_min = -3000, x_max = 3000).
+ *     its plausibility limit ([guard] x_min = -3000, x_max = 3000), or
+ *     (order3_step only) x is stale: bit-identical to x_last, the last good sample's, for
+ *     ORDER3_STALE_AFTER samples in a row while r[0] differs from y_r_last (a frozen sensor).
  * ORDER3_ERR_GAIN (4): refused: x and y_r are finite, but for some i g_i(x) is not finite or
  *     |g_i(x)| < ORDER3_G_FLOOR = 1e-06 (the laws divide by g_i, eq. 14).
  * ORDER3_ERR_NONFINITE (8): refused: the inputs passed, but the computed u or next state is
@@ -74,8 +78,8 @@ extern "C" {
  *
  * The checks run in this order and the first that fails gives the status (order3_step checks the
  * next state after u). On a refused
- * sample the state is left untouched but for refused_run, which counts the refusals in a row
- * (the reals and u_last are not written), and *u is the safe value: 0 (safe_u = "zero").
+ * sample the state is left untouched but for refused_run, which counts the refusals in a row, and stale_run
+ * (the reals, u_last, x_last and y_r_last are not written), and *u is the safe value: 0 (safe_u = "zero").
  * After ORDER3_RESTART_AFTER = 334 refusals in a row ([guard] restart_after), the next sample
  * whose inputs pass the checks starts from the state order3_init_at would give at its x and r
  * (theta from the spec's initial values) instead of *s: refusals do not latch.
@@ -117,6 +121,9 @@ typedef struct {
     order3_real theta[ORDER3_N];
     order3_real u_last;
     uint64_t refused_run;  /**< refused samples of order3_step in a row, up to ORDER3_RESTART_AFTER (the real's size: no padding) */
+    order3_real x_last[ORDER3_N];  /**< x of the last good sample of order3_step (0 after order3_init): the stale check's */
+    order3_real y_r_last;  /**< r[0] of the last good sample (0 after order3_init) */
+    uint64_t stale_run;  /**< samples in a row with x = x_last while r[0] moved, up to ORDER3_STALE_AFTER */
 } order3_state;
 
 /** Set the state to the spec's initial values and u_last to 0. */

@@ -1157,6 +1157,45 @@ static order5_status order5_check_u(order5_real v)
     return status;
 }
 
+/* [guard] stale_after: the stale run after a sample whose inputs passed the checks, from x_last and
+ * y_r_last of the last good sample: 0 if some x[i] differs from x_last[i], one more (up to
+ * ORDER5_STALE_AFTER) if x equals x_last while r[0] is above or below y_r_last, else unchanged
+ * (compared by < and >: no float equality). */
+static uint64_t order5_stale_count(const order5_state *s, const order5_real x[ORDER5_N], const order5_real r[ORDER5_NR])
+{
+    uint64_t run = s->stale_run;
+    bool same = true;
+    int i;
+
+    for (i = 0; i < ORDER5_N; i++) {
+        if ((x[i] < s->x_last[i]) || (x[i] > s->x_last[i])) {
+            same = false;
+        }
+    }
+    if (!same) {
+        run = 0u;
+    }
+    else if (((r[0] < s->y_r_last) || (r[0] > s->y_r_last)) && (run < ORDER5_STALE_AFTER)) {
+        run++;
+    }
+    else {
+        /* r[0] did not move, or the count is at ORDER5_STALE_AFTER: unchanged */
+    }
+    return run;
+}
+
+/* A good sample's x and r[0] as the stale check's last good ones, with its stale run. */
+static void order5_remember(order5_state *s, const order5_real x[ORDER5_N], const order5_real r[ORDER5_NR], uint64_t run)
+{
+    int i;
+
+    for (i = 0; i < ORDER5_N; i++) {
+        s->x_last[i] = x[i];
+    }
+    s->y_r_last = r[0];
+    s->stale_run = run;
+}
+
 /* The end of a sample: a refused one (status != ORDER5_OK) gets the safe u, 0;
  * a good one gets u = v, clamped to [-500, 500] (ORDER5_SATURATED when it was). */
 static order5_status order5_finish(const order5_state *s, order5_status status, order5_real v, order5_real *u)
@@ -1184,6 +1223,8 @@ static order5_status order5_finish(const order5_state *s, order5_status status, 
 /* The spec's initial state ([initial]), u_last = 0: what order5_init sets, and order5_init_at first. */
 static void order5_set_initial(order5_state *s)
 {
+    int i;
+
     s->z[0][0] = 1.0;
     s->z[0][1] = 0.0;
     s->z[1][0] = 0.0;
@@ -1204,6 +1245,11 @@ static void order5_set_initial(order5_state *s)
     s->theta[4] = 0.0;
     s->u_last = 0.0;
     s->refused_run = 0u;
+    for (i = 0; i < ORDER5_N; i++) {
+        s->x_last[i] = 0.0;
+    }
+    s->y_r_last = 0.0;
+    s->stale_run = 0u;
 }
 
 void order5_init(order5_state *s)
@@ -1254,6 +1300,14 @@ order5_status order5_step(order5_state *s, const order5_real x[ORDER5_N], const 
     const order5_state *from = s;  /* the state this sample starts from: *s, or the restart */
     order5_real v = 0.0;
     order5_status status = order5_check_inputs(x, r);
+    uint64_t stale = s->stale_run;  /* the stale run: counted on samples whose inputs pass */
+
+    if (status == ORDER5_OK) {
+        stale = order5_stale_count(s, x, r);
+        if (stale >= ORDER5_STALE_AFTER) {  /* [guard] stale_after: a frozen sensor */
+            status = ORDER5_ERR_INPUT;
+        }
+    }
 
     next = *s;
     if (status == ORDER5_OK) {
@@ -1275,6 +1329,7 @@ order5_status order5_step(order5_state *s, const order5_real x[ORDER5_N], const 
     if ((status & ORDER5_ERR_MASK) == 0u) {  /* a good sample: advance; a refused one leaves *s alone */
         next.u_last = *u;
         next.refused_run = 0u;
+        order5_remember(&next, x, r, stale);
         *s = next;
     }
     else if (s->refused_run < ORDER5_RESTART_AFTER) {  /* the one field a refused sample writes */
@@ -1282,6 +1337,9 @@ order5_status order5_step(order5_state *s, const order5_real x[ORDER5_N], const 
     }
     else {
         /* the count stays at ORDER5_RESTART_AFTER: the next plausible sample restarts */
+    }
+    if ((status & ORDER5_ERR_MASK) != 0u) {
+        s->stale_run = stale;
     }
     return status;
 }

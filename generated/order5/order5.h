@@ -52,6 +52,8 @@ extern "C" {
 #define ORDER5_U_MAX (500.0)
 /** Runtime guard ([guard] restart_after): after this many refused samples in a row, order5_step restarts the controller as order5_init_at does from the next plausible measurement. */
 #define ORDER5_RESTART_AFTER 500u
+/** Runtime guard ([guard] stale_after): order5_step refuses a measurement x bit-identical to the last good sample's for this many samples in a row while r[0] changes (a frozen sensor). */
+#define ORDER5_STALE_AFTER 500u
 /** The spec this file was made from: the first 16 hex digits of the SHA-256 of its normalized form (spec.json); cfgen verify checks it. */
 #define ORDER5_SPEC_HASH "835ef292993e3263"
 
@@ -66,7 +68,9 @@ extern "C" {
  *     unclamped u, except xi_n, which absorbs the clamped part: xi_n' = -k_n xi_n + g_n (u - u0)
  *     (standard compensation: no adaptation windup), and set u_last = u.
  * ORDER5_ERR_INPUT (2): refused: some x[i] or r[0], r[1] is NaN or infinite, or some x[i] is outside
- *     its plausibility limit ([guard] x_min = -3000, x_max = 3000).
+ *     its plausibility limit ([guard] x_min = -3000, x_max = 3000), or
+ *     (order5_step only) x is stale: bit-identical to x_last, the last good sample's, for
+ *     ORDER5_STALE_AFTER samples in a row while r[0] differs from y_r_last (a frozen sensor).
  * ORDER5_ERR_GAIN (4): refused: x and y_r are finite, but for some i g_i(x) is not finite or
  *     |g_i(x)| < ORDER5_G_FLOOR = 1e-06 (the laws divide by g_i, eq. 14).
  * ORDER5_ERR_NONFINITE (8): refused: the inputs passed, but the computed u or next state is
@@ -76,8 +80,8 @@ extern "C" {
  *
  * The checks run in this order and the first that fails gives the status (order5_step checks the
  * next state after u). On a refused
- * sample the state is left untouched but for refused_run, which counts the refusals in a row
- * (the reals and u_last are not written), and *u is the safe value: 0 (safe_u = "zero").
+ * sample the state is left untouched but for refused_run, which counts the refusals in a row, and stale_run
+ * (the reals, u_last, x_last and y_r_last are not written), and *u is the safe value: 0 (safe_u = "zero").
  * After ORDER5_RESTART_AFTER = 500 refusals in a row ([guard] restart_after), the next sample
  * whose inputs pass the checks starts from the state order5_init_at would give at its x and r
  * (theta from the spec's initial values) instead of *s: refusals do not latch.
@@ -119,6 +123,9 @@ typedef struct {
     order5_real theta[ORDER5_N];
     order5_real u_last;
     uint64_t refused_run;  /**< refused samples of order5_step in a row, up to ORDER5_RESTART_AFTER (the real's size: no padding) */
+    order5_real x_last[ORDER5_N];  /**< x of the last good sample of order5_step (0 after order5_init): the stale check's */
+    order5_real y_r_last;  /**< r[0] of the last good sample (0 after order5_init) */
+    uint64_t stale_run;  /**< samples in a row with x = x_last while r[0] moved, up to ORDER5_STALE_AFTER */
 } order5_state;
 
 /** Set the state to the spec's initial values and u_last to 0. */

@@ -521,6 +521,45 @@ static paper_status paper_check_u(paper_real v)
     return status;
 }
 
+/* [guard] stale_after: the stale run after a sample whose inputs passed the checks, from x_last and
+ * y_r_last of the last good sample: 0 if some x[i] differs from x_last[i], one more (up to
+ * PAPER_STALE_AFTER) if x equals x_last while y_r is above or below y_r_last, else unchanged
+ * (compared by < and >: no float equality). */
+static uint64_t paper_stale_count(const paper_state *s, const paper_real x[PAPER_N], paper_real y_r)
+{
+    uint64_t run = s->stale_run;
+    bool same = true;
+    int i;
+
+    for (i = 0; i < PAPER_N; i++) {
+        if ((x[i] < s->x_last[i]) || (x[i] > s->x_last[i])) {
+            same = false;
+        }
+    }
+    if (!same) {
+        run = 0u;
+    }
+    else if (((y_r < s->y_r_last) || (y_r > s->y_r_last)) && (run < PAPER_STALE_AFTER)) {
+        run++;
+    }
+    else {
+        /* y_r did not move, or the count is at PAPER_STALE_AFTER: unchanged */
+    }
+    return run;
+}
+
+/* A good sample's x and y_r as the stale check's last good ones, with its stale run. */
+static void paper_remember(paper_state *s, const paper_real x[PAPER_N], paper_real y_r, uint64_t run)
+{
+    int i;
+
+    for (i = 0; i < PAPER_N; i++) {
+        s->x_last[i] = x[i];
+    }
+    s->y_r_last = y_r;
+    s->stale_run = run;
+}
+
 /* The end of a sample: a refused one (status != PAPER_OK) gets the safe u, 0;
  * a good one gets u = v. */
 static paper_status paper_finish(const paper_state *s, paper_status status, paper_real v, paper_real *u)
@@ -540,6 +579,8 @@ static paper_status paper_finish(const paper_state *s, paper_status status, pape
 /* The spec's initial state ([initial]), u_last = 0: what paper_init sets, and paper_init_at first. */
 static void paper_set_initial(paper_state *s)
 {
+    int i;
+
     s->z[0][0] = 0.0;
     s->z[0][1] = 0.0;
     s->z[1][0] = 0.0;
@@ -551,6 +592,11 @@ static void paper_set_initial(paper_state *s)
     s->theta[1] = 0.0;
     s->u_last = 0.0;
     s->refused_run = 0u;
+    for (i = 0; i < PAPER_N; i++) {
+        s->x_last[i] = 0.0;
+    }
+    s->y_r_last = 0.0;
+    s->stale_run = 0u;
 }
 
 void paper_init(paper_state *s)
@@ -601,6 +647,14 @@ paper_status paper_step(paper_state *s, const paper_real x[PAPER_N], paper_real 
     const paper_state *from = s;  /* the state this sample starts from: *s, or the restart */
     paper_real v = 0.0;
     paper_status status = paper_check_inputs(x, y_r);
+    uint64_t stale = s->stale_run;  /* the stale run: counted on samples whose inputs pass */
+
+    if (status == PAPER_OK) {
+        stale = paper_stale_count(s, x, y_r);
+        if (stale >= PAPER_STALE_AFTER) {  /* [guard] stale_after: a frozen sensor */
+            status = PAPER_ERR_INPUT;
+        }
+    }
 
     next = *s;
     if (status == PAPER_OK) {
@@ -622,6 +676,7 @@ paper_status paper_step(paper_state *s, const paper_real x[PAPER_N], paper_real 
     if ((status & PAPER_ERR_MASK) == 0u) {  /* a good sample: advance; a refused one leaves *s alone */
         next.u_last = *u;
         next.refused_run = 0u;
+        paper_remember(&next, x, y_r, stale);
         *s = next;
     }
     else if (s->refused_run < PAPER_RESTART_AFTER) {  /* the one field a refused sample writes */
@@ -629,6 +684,9 @@ paper_status paper_step(paper_state *s, const paper_real x[PAPER_N], paper_real 
     }
     else {
         /* the count stays at PAPER_RESTART_AFTER: the next plausible sample restarts */
+    }
+    if ((status & PAPER_ERR_MASK) != 0u) {
+        s->stale_run = stale;
     }
     return status;
 }

@@ -521,6 +521,45 @@ static paper_float_status paper_float_check_u(paper_float_real v)
     return status;
 }
 
+/* [guard] stale_after: the stale run after a sample whose inputs passed the checks, from x_last and
+ * y_r_last of the last good sample: 0 if some x[i] differs from x_last[i], one more (up to
+ * PAPER_FLOAT_STALE_AFTER) if x equals x_last while y_r is above or below y_r_last, else unchanged
+ * (compared by < and >: no float equality). */
+static uint32_t paper_float_stale_count(const paper_float_state *s, const paper_float_real x[PAPER_FLOAT_N], paper_float_real y_r)
+{
+    uint32_t run = s->stale_run;
+    bool same = true;
+    int i;
+
+    for (i = 0; i < PAPER_FLOAT_N; i++) {
+        if ((x[i] < s->x_last[i]) || (x[i] > s->x_last[i])) {
+            same = false;
+        }
+    }
+    if (!same) {
+        run = 0u;
+    }
+    else if (((y_r < s->y_r_last) || (y_r > s->y_r_last)) && (run < PAPER_FLOAT_STALE_AFTER)) {
+        run++;
+    }
+    else {
+        /* y_r did not move, or the count is at PAPER_FLOAT_STALE_AFTER: unchanged */
+    }
+    return run;
+}
+
+/* A good sample's x and y_r as the stale check's last good ones, with its stale run. */
+static void paper_float_remember(paper_float_state *s, const paper_float_real x[PAPER_FLOAT_N], paper_float_real y_r, uint32_t run)
+{
+    int i;
+
+    for (i = 0; i < PAPER_FLOAT_N; i++) {
+        s->x_last[i] = x[i];
+    }
+    s->y_r_last = y_r;
+    s->stale_run = run;
+}
+
 /* The end of a sample: a refused one (status != PAPER_FLOAT_OK) gets the safe u, 0;
  * a good one gets u = v. */
 static paper_float_status paper_float_finish(const paper_float_state *s, paper_float_status status, paper_float_real v, paper_float_real *u)
@@ -540,6 +579,8 @@ static paper_float_status paper_float_finish(const paper_float_state *s, paper_f
 /* The spec's initial state ([initial]), u_last = 0: what paper_float_init sets, and paper_float_init_at first. */
 static void paper_float_set_initial(paper_float_state *s)
 {
+    int i;
+
     s->z[0][0] = 0.0f;
     s->z[0][1] = 0.0f;
     s->z[1][0] = 0.0f;
@@ -551,6 +592,11 @@ static void paper_float_set_initial(paper_float_state *s)
     s->theta[1] = 0.0f;
     s->u_last = 0.0f;
     s->refused_run = 0u;
+    for (i = 0; i < PAPER_FLOAT_N; i++) {
+        s->x_last[i] = 0.0f;
+    }
+    s->y_r_last = 0.0f;
+    s->stale_run = 0u;
 }
 
 void paper_float_init(paper_float_state *s)
@@ -601,6 +647,14 @@ paper_float_status paper_float_step(paper_float_state *s, const paper_float_real
     const paper_float_state *from = s;  /* the state this sample starts from: *s, or the restart */
     paper_float_real v = 0.0f;
     paper_float_status status = paper_float_check_inputs(x, y_r);
+    uint32_t stale = s->stale_run;  /* the stale run: counted on samples whose inputs pass */
+
+    if (status == PAPER_FLOAT_OK) {
+        stale = paper_float_stale_count(s, x, y_r);
+        if (stale >= PAPER_FLOAT_STALE_AFTER) {  /* [guard] stale_after: a frozen sensor */
+            status = PAPER_FLOAT_ERR_INPUT;
+        }
+    }
 
     next = *s;
     if (status == PAPER_FLOAT_OK) {
@@ -622,6 +676,7 @@ paper_float_status paper_float_step(paper_float_state *s, const paper_float_real
     if ((status & PAPER_FLOAT_ERR_MASK) == 0u) {  /* a good sample: advance; a refused one leaves *s alone */
         next.u_last = *u;
         next.refused_run = 0u;
+        paper_float_remember(&next, x, y_r, stale);
         *s = next;
     }
     else if (s->refused_run < PAPER_FLOAT_RESTART_AFTER) {  /* the one field a refused sample writes */
@@ -629,6 +684,9 @@ paper_float_status paper_float_step(paper_float_state *s, const paper_float_real
     }
     else {
         /* the count stays at PAPER_FLOAT_RESTART_AFTER: the next plausible sample restarts */
+    }
+    if ((status & PAPER_FLOAT_ERR_MASK) != 0u) {
+        s->stale_run = stale;
     }
     return status;
 }

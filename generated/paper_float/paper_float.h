@@ -43,6 +43,8 @@ extern "C" {
 #define PAPER_FLOAT_G_FLOOR 1e-06f
 /** Runtime guard ([guard] restart_after): after this many refused samples in a row, paper_float_step restarts the controller as paper_float_init_at does from the next plausible measurement. */
 #define PAPER_FLOAT_RESTART_AFTER 200u
+/** Runtime guard ([guard] stale_after): paper_float_step refuses a measurement x bit-identical to the last good sample's for this many samples in a row while y_r changes (a frozen sensor). */
+#define PAPER_FLOAT_STALE_AFTER 200u
 /** The spec this file was made from: the first 16 hex digits of the SHA-256 of its normalized form (spec.json); cfgen verify checks it. */
 #define PAPER_FLOAT_SPEC_HASH "a87afca7936ea6ca"
 
@@ -55,7 +57,9 @@ extern "C" {
  * PAPER_FLOAT_SATURATED (1): the sample is good but u was clamped to the actuator limits
  *     (never returned here: the spec sets no actuator limits).
  * PAPER_FLOAT_ERR_INPUT (2): refused: some x[i] or y_r is NaN or infinite, or some x[i] is outside
- *     its plausibility limit ([guard] x_min = -10000, x_max = 10000).
+ *     its plausibility limit ([guard] x_min = -10000, x_max = 10000), or
+ *     (paper_float_step only) x is stale: bit-identical to x_last, the last good sample's, for
+ *     PAPER_FLOAT_STALE_AFTER samples in a row while y_r differs from y_r_last (a frozen sensor).
  * PAPER_FLOAT_ERR_GAIN (4): refused: x and y_r are finite, but for some i g_i(x) is not finite or
  *     |g_i(x)| < PAPER_FLOAT_G_FLOOR = 1e-06 (the laws divide by g_i, eq. 14).
  * PAPER_FLOAT_ERR_NONFINITE (8): refused: the inputs passed, but the computed u or next state is
@@ -65,8 +69,8 @@ extern "C" {
  *
  * The checks run in this order and the first that fails gives the status (paper_float_step checks the
  * next state after u). On a refused
- * sample the state is left untouched but for refused_run, which counts the refusals in a row
- * (the reals and u_last are not written), and *u is the safe value: 0 (safe_u = "zero").
+ * sample the state is left untouched but for refused_run, which counts the refusals in a row, and stale_run
+ * (the reals, u_last, x_last and y_r_last are not written), and *u is the safe value: 0 (safe_u = "zero").
  * After PAPER_FLOAT_RESTART_AFTER = 200 refusals in a row ([guard] restart_after), the next sample
  * whose inputs pass the checks starts from the state paper_float_init_at would give at its x and y_r
  * (theta from the spec's initial values) instead of *s: refusals do not latch.
@@ -108,6 +112,9 @@ typedef struct {
     paper_float_real theta[PAPER_FLOAT_N];
     paper_float_real u_last;
     uint32_t refused_run;  /**< refused samples of paper_float_step in a row, up to PAPER_FLOAT_RESTART_AFTER (the real's size: no padding) */
+    paper_float_real x_last[PAPER_FLOAT_N];  /**< x of the last good sample of paper_float_step (0 after paper_float_init): the stale check's */
+    paper_float_real y_r_last;  /**< y_r of the last good sample (0 after paper_float_init) */
+    uint32_t stale_run;  /**< samples in a row with x = x_last while y_r moved, up to PAPER_FLOAT_STALE_AFTER */
 } paper_float_state;
 
 /** Set the state to the spec's initial values (the paper: all zero) and u_last to 0. */

@@ -565,6 +565,45 @@ static varying_gain_status varying_gain_check_u(varying_gain_real v)
     return status;
 }
 
+/* [guard] stale_after: the stale run after a sample whose inputs passed the checks, from x_last and
+ * y_r_last of the last good sample: 0 if some x[i] differs from x_last[i], one more (up to
+ * VARYING_GAIN_STALE_AFTER) if x equals x_last while y_r is above or below y_r_last, else unchanged
+ * (compared by < and >: no float equality). */
+static uint64_t varying_gain_stale_count(const varying_gain_state *s, const varying_gain_real x[VARYING_GAIN_N], varying_gain_real y_r)
+{
+    uint64_t run = s->stale_run;
+    bool same = true;
+    int i;
+
+    for (i = 0; i < VARYING_GAIN_N; i++) {
+        if ((x[i] < s->x_last[i]) || (x[i] > s->x_last[i])) {
+            same = false;
+        }
+    }
+    if (!same) {
+        run = 0u;
+    }
+    else if (((y_r < s->y_r_last) || (y_r > s->y_r_last)) && (run < VARYING_GAIN_STALE_AFTER)) {
+        run++;
+    }
+    else {
+        /* y_r did not move, or the count is at VARYING_GAIN_STALE_AFTER: unchanged */
+    }
+    return run;
+}
+
+/* A good sample's x and y_r as the stale check's last good ones, with its stale run. */
+static void varying_gain_remember(varying_gain_state *s, const varying_gain_real x[VARYING_GAIN_N], varying_gain_real y_r, uint64_t run)
+{
+    int i;
+
+    for (i = 0; i < VARYING_GAIN_N; i++) {
+        s->x_last[i] = x[i];
+    }
+    s->y_r_last = y_r;
+    s->stale_run = run;
+}
+
 /* The end of a sample: a refused one (status != VARYING_GAIN_OK) gets the safe u, 0;
  * a good one gets u = v. */
 static varying_gain_status varying_gain_finish(const varying_gain_state *s, varying_gain_status status, varying_gain_real v, varying_gain_real *u)
@@ -584,6 +623,8 @@ static varying_gain_status varying_gain_finish(const varying_gain_state *s, vary
 /* The spec's initial state ([initial]), u_last = 0: what varying_gain_init sets, and varying_gain_init_at first. */
 static void varying_gain_set_initial(varying_gain_state *s)
 {
+    int i;
+
     s->z[0][0] = 0.0;
     s->z[0][1] = 0.0;
     s->z[1][0] = 0.0;
@@ -595,6 +636,11 @@ static void varying_gain_set_initial(varying_gain_state *s)
     s->theta[1] = 0.0;
     s->u_last = 0.0;
     s->refused_run = 0u;
+    for (i = 0; i < VARYING_GAIN_N; i++) {
+        s->x_last[i] = 0.0;
+    }
+    s->y_r_last = 0.0;
+    s->stale_run = 0u;
 }
 
 void varying_gain_init(varying_gain_state *s)
@@ -645,6 +691,14 @@ varying_gain_status varying_gain_step(varying_gain_state *s, const varying_gain_
     const varying_gain_state *from = s;  /* the state this sample starts from: *s, or the restart */
     varying_gain_real v = 0.0;
     varying_gain_status status = varying_gain_check_inputs(x, y_r);
+    uint64_t stale = s->stale_run;  /* the stale run: counted on samples whose inputs pass */
+
+    if (status == VARYING_GAIN_OK) {
+        stale = varying_gain_stale_count(s, x, y_r);
+        if (stale >= VARYING_GAIN_STALE_AFTER) {  /* [guard] stale_after: a frozen sensor */
+            status = VARYING_GAIN_ERR_INPUT;
+        }
+    }
 
     next = *s;
     if (status == VARYING_GAIN_OK) {
@@ -666,6 +720,7 @@ varying_gain_status varying_gain_step(varying_gain_state *s, const varying_gain_
     if ((status & VARYING_GAIN_ERR_MASK) == 0u) {  /* a good sample: advance; a refused one leaves *s alone */
         next.u_last = *u;
         next.refused_run = 0u;
+        varying_gain_remember(&next, x, y_r, stale);
         *s = next;
     }
     else if (s->refused_run < VARYING_GAIN_RESTART_AFTER) {  /* the one field a refused sample writes */
@@ -673,6 +728,9 @@ varying_gain_status varying_gain_step(varying_gain_state *s, const varying_gain_
     }
     else {
         /* the count stays at VARYING_GAIN_RESTART_AFTER: the next plausible sample restarts */
+    }
+    if ((status & VARYING_GAIN_ERR_MASK) != 0u) {
+        s->stale_run = stale;
     }
     return status;
 }

@@ -43,6 +43,8 @@ extern "C" {
 #define VARYING_GAIN_G_FLOOR 1e-06
 /** Runtime guard ([guard] restart_after): after this many refused samples in a row, varying_gain_step restarts the controller as varying_gain_init_at does from the next plausible measurement. */
 #define VARYING_GAIN_RESTART_AFTER 200u
+/** Runtime guard ([guard] stale_after): varying_gain_step refuses a measurement x bit-identical to the last good sample's for this many samples in a row while y_r changes (a frozen sensor). */
+#define VARYING_GAIN_STALE_AFTER 200u
 /** The spec this file was made from: the first 16 hex digits of the SHA-256 of its normalized form (spec.json); cfgen verify checks it. */
 #define VARYING_GAIN_SPEC_HASH "34aea0ed85d57848"
 
@@ -55,7 +57,9 @@ extern "C" {
  * VARYING_GAIN_SATURATED (1): the sample is good but u was clamped to the actuator limits
  *     (never returned here: the spec sets no actuator limits).
  * VARYING_GAIN_ERR_INPUT (2): refused: some x[i] or y_r is NaN or infinite, or some x[i] is outside
- *     its plausibility limit ([guard] x_min = -10000, x_max = 10000).
+ *     its plausibility limit ([guard] x_min = -10000, x_max = 10000), or
+ *     (varying_gain_step only) x is stale: bit-identical to x_last, the last good sample's, for
+ *     VARYING_GAIN_STALE_AFTER samples in a row while y_r differs from y_r_last (a frozen sensor).
  * VARYING_GAIN_ERR_GAIN (4): refused: x and y_r are finite, but for some i g_i(x) is not finite or
  *     |g_i(x)| < VARYING_GAIN_G_FLOOR = 1e-06 (the laws divide by g_i, eq. 14).
  * VARYING_GAIN_ERR_NONFINITE (8): refused: the inputs passed, but the computed u or next state is
@@ -65,8 +69,8 @@ extern "C" {
  *
  * The checks run in this order and the first that fails gives the status (varying_gain_step checks the
  * next state after u). On a refused
- * sample the state is left untouched but for refused_run, which counts the refusals in a row
- * (the reals and u_last are not written), and *u is the safe value: 0 (safe_u = "zero").
+ * sample the state is left untouched but for refused_run, which counts the refusals in a row, and stale_run
+ * (the reals, u_last, x_last and y_r_last are not written), and *u is the safe value: 0 (safe_u = "zero").
  * After VARYING_GAIN_RESTART_AFTER = 200 refusals in a row ([guard] restart_after), the next sample
  * whose inputs pass the checks starts from the state varying_gain_init_at would give at its x and y_r
  * (theta from the spec's initial values) instead of *s: refusals do not latch.
@@ -108,6 +112,9 @@ typedef struct {
     varying_gain_real theta[VARYING_GAIN_N];
     varying_gain_real u_last;
     uint64_t refused_run;  /**< refused samples of varying_gain_step in a row, up to VARYING_GAIN_RESTART_AFTER (the real's size: no padding) */
+    varying_gain_real x_last[VARYING_GAIN_N];  /**< x of the last good sample of varying_gain_step (0 after varying_gain_init): the stale check's */
+    varying_gain_real y_r_last;  /**< y_r of the last good sample (0 after varying_gain_init) */
+    uint64_t stale_run;  /**< samples in a row with x = x_last while y_r moved, up to VARYING_GAIN_STALE_AFTER */
 } varying_gain_state;
 
 /** Set the state to the spec's initial values (the paper: all zero) and u_last to 0. */

@@ -64,7 +64,8 @@ def test_defaults_are_the_dataclass_defaults(paper_dict):
     lo, hi = specmod.derived_x_limits(s.rbf, s.initial.x)
     restart = specmod.derived_restart_after(s.control.k, s.codegen.dt)  # derived too: docs/limits.md
     assert (s.codegen, s.actuator, s.guard) == (specmod.Codegen(), specmod.Actuator(),
-                                                 specmod.Guard(x_min=lo, x_max=hi, restart_after=restart))
+                                                 specmod.Guard(x_min=lo, x_max=hi, restart_after=restart,
+                                                               stale_after=restart))
     assert s.plant.units is None and s.plant.input_unit is None
     del paper_dict["rbf"]["range"]
     assert specmod.from_dict(paper_dict).rbf.range == specmod.DEFAULT_RANGE

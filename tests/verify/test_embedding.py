@@ -172,4 +172,4 @@ def test_readme_lists_every_file(paper_spec):
     readme = files["README.md"].decode()
     for f in files:
         assert f"`{f}`" in readme, f
-    assert "sizeof(paper_state)` = 10 x 8 = 80 bytes" in readme
+    assert "sizeof(paper_state)` = 15 x 8 = 120 bytes" in readme  # 9 reals, u_last, the two counts, x_last[2], y_r_last

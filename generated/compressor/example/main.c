@@ -17,7 +17,7 @@
 
 void SysTick_Handler(void);   /* the timer interrupt, in the vector table of your startup code */
 
-static compressor_state controller;  /* all of the controller's memory (80 bytes) */
+static compressor_state controller;  /* all of the controller's memory (120 bytes) */
 /* Time as two integers, never a float sum: t = sec * 1 + tick * COMPRESSOR_DT, with tick wrapping at
  * TICKS_PER_BLOCK (50 samples = 1 s). Both stay exact: sec wraps after 2^32 blocks
  * (136 years), and the time passed to the reference never stalls (a float t = tick * DT
