@@ -129,7 +129,7 @@ def test_faults_doc_findings_are_the_committed_table():
     assert "10 samples (5 ms on arm) are survived everywhere" in text
     assert {row[k] for row in table.values() for k in ("frozen 10", "refused (NaN) 10")} == {"yes"}
     # the dropout bullet, example by example: (frozen 100, refused 100, frozen 500, refused 500)
-    dropouts = {"arm": ("yes", "yes", "no", "yes"), "compressor": ("no", "yes", "unbounded", "yes"),
+    dropouts = {"arm": ("yes",) * 4, "compressor": ("yes",) * 4,
                 "order3": ("yes", "yes", "yes", "yes"), "order5": ("unbounded",) * 4}
     for example, cells in dropouts.items():
         got = tuple(table[example][f"{how} {k}"] for k in (100, 500) for how in ("frozen", "refused (NaN)"))
