@@ -141,7 +141,8 @@ def test_dropouts_survived(loops, length):
     r, nominal = run(loops, "plain", fault="nan", at=AT, len=length)
     assert r.counts["err_input"] == length and r.longest_refused == length and survived(r, nominal)
     r, nominal = run(loops, "plain", fault="freeze", at=AT, len=length)
-    assert r.refused == 0 and survived(r, nominal)
+    stale = loops["plain"][1].guard.stale_after  # [guard] stale_after (derived: 200): its K-th repeat on is refused
+    assert r.counts["err_input"] == r.refused == max(0, length - stale + 1) and survived(r, nominal), r.values
 
 
 def test_gain_near_zero(loops):
