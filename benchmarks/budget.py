@@ -1,7 +1,7 @@
 """Calibration of the generation budget: real builds of the order-n family, timed and sized.
 
 For a few (order, nodes, integrator), each in a fresh process: the estimate of
-`spec.operations_estimate`, the seconds and peak memory of `generate.generate`, the
+`limits.operations_estimate`, the seconds and peak memory of `generate.generate`, the
 size of the generated .c, and the seconds of `cc -O2 -c` on it. Writes a Markdown table
 to benchmarks/results/budget.md (figures depend on the machine; the estimate does not).
 
@@ -29,6 +29,7 @@ from pathlib import Path
 from cfgen import generate, spec as S
 from cfgen.core import output
 from cfgen import family
+from cfgen.spec.limits import operations_estimate
 n, nodes, integ, out = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3], Path(sys.argv[4])
 d = family.spec(n).to_dict()
 d["rbf"]["nodes"] = nodes
@@ -38,7 +39,7 @@ t = time.perf_counter()
 gen = generate.generate(sp)
 seconds = time.perf_counter() - t
 output.write_folder(gen.rendered.files, out)
-print(json.dumps({"estimate": S.operations_estimate(n, nodes, integ), "seconds": seconds,
+print(json.dumps({"estimate": operations_estimate(n, nodes, S.INTEGRATOR_COST[integ]), "seconds": seconds,
                   "mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
                   "step_ops": gen.kernels.step.operations, "name": sp.name}))
 """
@@ -61,7 +62,7 @@ def measure(n: int, nodes: int, integ: str, tmp: Path) -> dict:
 def main() -> int:
     lines = ["# Generation budget: calibration", "",
              "Real builds of the order-n family (`cfgen build --order n`, nodes and integrator changed), one "
-             "process each. *estimate* is `spec.operations_estimate` (n*N*(n+1)/2 RBF terms times the "
+             "process each. *estimate* is `limits.operations_estimate` (n*N*(n+1)/2 RBF terms times the "
              "integrator's cost), which `cfgen` compares with the budget `spec.MAX_OPERATIONS` (overridable "
              "by `[codegen] max_operations`). Made by `.venv/bin/python benchmarks/budget.py`.", "",
              "| order | nodes | integrator | estimate | generate (s) | peak memory (MB) | .c (kB) | step ops "

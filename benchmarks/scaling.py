@@ -48,6 +48,7 @@ from cfgen import family, generate
 from cfgen import spec as specmod
 from cfgen.core import output, toolchain
 from cfgen.core.errors import SpecError
+from cfgen.numerics.integrators import COSTS as INTEGRATOR_COST
 from cfgen.spec.limits import operations_estimate
 
 ORDERS = tuple(range(1, 11))
@@ -112,7 +113,7 @@ def callgrind_instructions(exe: Path, steps: int, tmp: Path) -> tuple[int, int]:
 
 
 def measure(n: int, nodes: int, reps: int, steps: tuple[int, int], tmp: Path) -> dict:
-    row: dict = {"n": n, "N": nodes, "estimate": operations_estimate(n, nodes, "euler")}
+    row: dict = {"n": n, "N": nodes, "estimate": operations_estimate(n, nodes, INTEGRATOR_COST["euler"])}
     try:
         sp = member_spec(n, nodes)
     except SpecError as exc:

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Any, Protocol
@@ -250,6 +250,24 @@ def get(name: str) -> Integrator:
 
 def names() -> tuple[str, ...]:
     return _REGISTRY.names()
+
+
+class _Costs(Mapping[str, float]):
+    """integrator name -> its cost factor (euler 1), read from the registry at each look-up."""
+
+    def __getitem__(self, name: str) -> float:
+        if name not in names():
+            raise KeyError(name)
+        return get(name).cost
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(names())
+
+    def __len__(self) -> int:
+        return len(names())
+
+
+COSTS: Mapping[str, float] = _Costs()  # the generation budget's factors (spec.limits.operations_estimate)
 
 
 for _i in (ExplicitRK("euler", "forward Euler on the whole state", 1.0, EULER),

@@ -29,7 +29,8 @@ from dataclasses import dataclass
 
 from cfgen.core.errors import SpecError
 from cfgen.core.numbers import fmt
-from cfgen.spec.limits import INTEGRATOR_COST, operations_estimate
+from cfgen.numerics.integrators import COSTS as INTEGRATOR_COST
+from cfgen.spec.limits import operations_estimate
 from cfgen.spec.schema import Spec
 
 MAX_WORK = 1e11  # the default budget, in units (about 100 s of work where 1 unit takes 1 ns)
@@ -69,7 +70,7 @@ def samples(spec: Spec, duration: float) -> int:
 def step_units(spec: Spec) -> float:
     """One sample of the generated C: the step's estimated operations and the plant's RK4."""
     cg = spec.codegen
-    return float(operations_estimate(spec.n, spec.rbf.nodes, cg.integrator)) + PLANT_UNITS * spec.n
+    return float(operations_estimate(spec.n, spec.rbf.nodes, INTEGRATOR_COST[cg.integrator])) + PLANT_UNITS * spec.n
 
 
 def reference_units(spec: Spec) -> float:

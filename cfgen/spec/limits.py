@@ -8,12 +8,10 @@ minutes and whose C a compiler would hardly finish.
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 
 from cfgen.core.errors import SpecError
 from cfgen.core.numbers import fmt
-from cfgen.numerics import integrators
 
 
 @dataclass(frozen=True)
@@ -88,22 +86,6 @@ MAX_OPERATIONS = 50_000
 MAX_OPERATIONS_CAP = 200_000
 
 
-class _Costs(Mapping[str, float]):
-    """integrator name -> its cost factor (euler 1), read from the integrator registry."""
-
-    def __getitem__(self, name: str) -> float:
-        if name not in integrators.names():
-            raise KeyError(name)
-        return integrators.get(name).cost
-
-    def __iter__(self) -> Iterator[str]:
-        return iter(integrators.names())
-
-    def __len__(self) -> int:
-        return len(integrators.names())
-
-
-INTEGRATOR_COST: Mapping[str, float] = _Costs()
 WIDTH_PER_SPACING = 0.01  # rbf.width below this fraction of the center spacing: the kernels would not overlap
 
 
@@ -120,6 +102,7 @@ def narrow_width(widths, spacings) -> tuple[float, float] | None:
     return None
 
 
-def operations_estimate(n: int, nodes: int, integrator: str) -> int:
-    """Estimated size of the generation for order n, `nodes` RBF nodes and the integrator."""
-    return round(n * nodes * (n + 1) / 2 * INTEGRATOR_COST[integrator])
+def operations_estimate(n: int, nodes: int, cost: float) -> int:
+    """Estimated size of the generation for order n, `nodes` RBF nodes and an integrator of cost
+    factor `cost` (its `Integrator.cost`, `numerics.integrators.COSTS[name]`)."""
+    return round(n * nodes * (n + 1) / 2 * cost)

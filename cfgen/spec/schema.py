@@ -26,9 +26,9 @@ from typing import Any
 from cfgen.core import text
 from cfgen.core.errors import SpecError
 from cfgen.numerics import integrators
+from cfgen.numerics.integrators import COSTS as INTEGRATOR_COST
 from cfgen.spec import expr, limits, uncertainty
 from cfgen.spec.limits import (  # noqa: F401
-    INTEGRATOR_COST,
     MAX_OPERATIONS,
     RANGES,
     WIDTH_PER_SPACING,
@@ -582,7 +582,7 @@ class _Reader:
         return Codegen(real, dt, integrator, allow, budget)
 
     def budget(self, n: int, nodes: int, cg: Codegen) -> None:
-        est = operations_estimate(n, nodes, cg.integrator)
+        est = operations_estimate(n, nodes, INTEGRATOR_COST[cg.integrator])
         if est > cg.max_operations:
             raise SpecError(self.where("rbf.nodes"), (
                 f"order {n} with {nodes} nodes and {cg.integrator} is about {est:,} operations to generate "
