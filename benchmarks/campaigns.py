@@ -19,6 +19,7 @@ sys.path.insert(0, str(ROOT))
 from cfgen.app import shipped
 from cfgen.campaign import report, run
 from cfgen.spec.folder import load_spec
+from cfgen.verify import check
 
 
 def row(name: str, s: dict) -> str:
@@ -56,7 +57,7 @@ def main(argv: list[str] | None = None) -> int:
                 lines.append(row(name, json.loads((args.out / "campaigns" / f"{name}.json").read_text())))
                 continue
             folder = ROOT / "generated" / name
-            duration = 5.0 if args.quick else run.duration_of(load_spec(folder))[0]
+            duration = 5.0 if args.quick else check.duration_of(load_spec(folder))[0]
             c = run.campaign(folder, samples, 1, Path(tmp), duration=duration, progress=run.progress_bar())
             s = report.summary(c, f"cfgen robust generated/{name} --duration {duration:.12g}")
             (args.out / "campaigns" / f"{name}.json").write_bytes(report.to_json(s))

@@ -24,6 +24,7 @@ from cfgen import family, generate
 from cfgen.app import shipped
 from cfgen.campaign import run
 from cfgen.spec.folder import load_spec
+from cfgen.verify import check
 
 
 def _show(v: float) -> str:
@@ -32,7 +33,7 @@ def _show(v: float) -> str:
 
 def rows(name: str, folder: Path, work: Path) -> str:
     spec = load_spec(folder)
-    duration = run.duration_of(spec)[0]
+    duration = check.duration_of(spec)[0]
     cases = run.corners(folder, work, duration)
     _, _, amp = run.window(spec, duration)
     tol = spec.uncertainty.tolerance * amp

@@ -22,6 +22,7 @@ import numpy as np
 from cfgen import generate
 from cfgen import spec as specmod
 from cfgen.codegen import discretize
+from cfgen.design import designs
 from cfgen.oracle.simulation import simulate_continuous, simulate_sampled
 from cfgen.verify.binding import CController
 
@@ -40,7 +41,7 @@ def main() -> int:
         for integ in INTEGRATORS:
             for dt in DTS:
                 sp = base.renamed("bench").with_codegen(dt=dt, integrator=integ)
-                limit = discretize.stability_limit(sp).dt_max
+                limit = discretize.stability_limit(designs.build_controller(sp)).dt_max
                 folder = Path(tmp) / f"{integ}_{dt}"
                 generate.build(sp, folder)
                 c = CController(folder, workdir=tmp)

@@ -39,7 +39,6 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from cfgen import targets
 from cfgen.app import shipped
 from cfgen.codegen import discretize
 from cfgen.core import toolchain
@@ -50,7 +49,7 @@ from cfgen.oracle.reference import REFUSED
 from cfgen.oracle.simulation import simulate_sampled
 from cfgen.spec import Spec
 from cfgen.spec.folder import load_spec
-from cfgen.targets import trace
+from cfgen.targets import registry, trace
 
 BENCH = ROOT / "benchmarks"
 HANDWRITTEN = BENCH / "handwritten"
@@ -85,7 +84,7 @@ def machine() -> dict[str, str]:
         cpu = found.group(1).strip() if found else cpu
     except OSError:
         pass
-    target = targets.get(targets.DEFAULT)
+    target = registry.get(registry.DEFAULT)
     return {"cpu": cpu, "host_cc": toolchain.version(Path(toolchain.host_cc()).name),
             "cross_cc": target.compiler_version(), "qemu": toolchain.version(target.qemu),
             "valgrind": toolchain.run([toolchain.tool("valgrind"), "--version"]).strip(),
@@ -275,7 +274,7 @@ def host_figures(exe: Path, function: str, replay: Replay, plan: Plan) -> dict[s
 def m4_instructions(folder: Path, workdir: Path, steps: int) -> float:
     """Instructions per NAME_step in QEMU (-icount shift=0, SysTick), over a closed loop of `steps`."""
     spec = load_spec(folder)
-    target = targets.get(targets.DEFAULT)
+    target = registry.get(registry.DEFAULT)
     elf = target.build_firmware(folder, workdir, steps, spec.initial.x, c_reference(spec), every=steps,
                                 count_instructions=True)
     run = trace.parse(target.run(elf, timeout=600, icount=True)[0])
@@ -287,7 +286,7 @@ def m4_instructions(folder: Path, workdir: Path, steps: int) -> float:
 def m4_sizes(folder: Path, workdir: Path) -> dict[str, Any]:
     """Target.measure's figures, plus flash per function (nm --size-sort) and each function's
     own stack frame (-fstack-usage)."""
-    target = targets.get(targets.DEFAULT)
+    target = registry.get(registry.DEFAULT)
     r = target.measure(folder, workdir)
     obj = workdir / f"{r.name}.o"
     functions: dict[str, int] = {}

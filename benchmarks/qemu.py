@@ -17,10 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
-from cfgen import targets
 from cfgen.app import shipped
 from cfgen.oracle.simulation import simulate_sampled
-from cfgen.targets import firmware, trace
+from cfgen.targets import firmware, registry, trace
 
 ROOT = Path(__file__).resolve().parent.parent
 NAME, STEPS = "paper_float", 20_000
@@ -29,7 +28,7 @@ NAME, STEPS = "paper_float", 20_000
 def main() -> int:
     folder = ROOT / "generated" / NAME
     spec = shipped.spec_of(shipped.SHIPPED[NAME])
-    target = targets.get(targets.DEFAULT)
+    target = registry.get(registry.DEFAULT)
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.time()
         elf = target.build_firmware(folder, Path(tmp) / "fw", STEPS, (0.0, 0.0), "sinf(t)")

@@ -15,16 +15,16 @@ import sys
 import tempfile
 from pathlib import Path
 
-from cfgen import family, generate, targets
+from cfgen import family, generate
 from cfgen import spec as specmod
-from cfgen.targets import sizes, trace
+from cfgen.targets import registry, sizes, trace
 
 ROOT = Path(__file__).resolve().parent.parent
 STEPS = 2000  # 2 s
 
 
 def main() -> int:
-    target = targets.get(targets.DEFAULT)
+    target = registry.get(registry.DEFAULT)
     cases = [("paper", specmod.load(ROOT / "examples" / "paper.toml")), ("order3", family.spec(3)),
              ("order5", family.spec(5))]
     lines = ["| controller | real | flash (B) | RAM (B) | stack of step, own code (B) | instructions per step (QEMU) "

@@ -1,6 +1,6 @@
 """The pipeline: spec -> validated model -> symbolic controller -> kernels -> rendered files.
 
-With a target (a name of `targets.names()`: the modules of cfgen/targets/), the rendered C is also
+With a target (a name of `registry.names()`: the modules of cfgen/targets/), the rendered C is also
 cross-compiled and the size figures (flash, RAM, stack) go into the generated README.
 """
 
@@ -13,13 +13,14 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from cfgen import targets
 from cfgen.codegen import cprint, discretize, kernels, render
+from cfgen.codegen.printed import Kernels
 from cfgen.core import output
 from cfgen.core.errors import SpecError
 from cfgen.design import designs, model
 from cfgen.design.controller import Controller
-from cfgen.spec import Spec
+from cfgen.spec.schema import Spec
+from cfgen.targets import registry
 from cfgen.targets.sizes import SizeReport
 from cfgen.targets.stepcost import StepCost
 
@@ -27,7 +28,7 @@ from cfgen.targets.stepcost import StepCost
 @dataclass(frozen=True)
 class Generated:
     spec: Spec
-    kernels: kernels.Kernels
+    kernels: Kernels
     rendered: render.Rendered
     sizes: SizeReport | None = None  # when built for a target
     warnings: tuple[str, ...] = ()
@@ -112,7 +113,7 @@ def _generate(spec: Spec, target: str | None, clock_hz: float | None = None, com
     warnings = mdl.warnings + ((warning,) if warning else ())
     cg = spec.codegen
     ks = kernels.build(ctrl, spec.name, cg.real, cg.dt, cg.integrator)
-    tgt = targets.get(target or targets.DEFAULT)  # whose flags the build files name
+    tgt = registry.get(target or registry.DEFAULT)  # whose flags the build files name
     rendered = render.render(spec, ks, tgt)
     if target is None:
         return Generated(spec, ks, rendered, None, warnings, ctrl)

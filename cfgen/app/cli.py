@@ -17,12 +17,13 @@ import traceback
 from pathlib import Path
 from typing import Any
 
-from cfgen import __version__, family, generate, targets
-from cfgen import spec as specmod
+from cfgen import __version__, family, generate
 from cfgen.app.argtypes import ranged
 from cfgen.core import output, text
 from cfgen.core.errors import Interrupted, Missing, SpecError, one_line
 from cfgen.spec import budget
+from cfgen.spec import schema as specmod
+from cfgen.targets import registry
 
 DEBUG_ENV = "CFGEN_DEBUG"
 LINE_MAX = 1500  # characters of an error line at most (the user's text in it is bounded: cfgen.core.errors)
@@ -87,7 +88,7 @@ def _add_build(sub) -> None:
     b.add_argument("--force", action="store_true",
                    help="if DIR holds anything cfgen did not write (or changed since), move it aside whole "
                         "to DIR.cfgen-kept-N instead of refusing (docs/output.md)")
-    b.add_argument("--target", choices=targets.names(),
+    b.add_argument("--target", choices=registry.names(),
                    help="also cross-compile for this target and report flash, RAM, stack and the step's "
                         "instructions on its emulator")
     b.add_argument("--clock-hz", type=ranged(float, 1e3, 1e10, "a clock in Hz"), default=None, metavar="HZ",
@@ -255,7 +256,7 @@ def cmd_build(args) -> int:
         if gen.cost is not None:
             from cfgen.targets import stepcost
 
-            title = targets.get(args.target).title
+            title = registry.get(args.target).title
             print(stepcost.format_cost_report(gen.cost, title))
             warning = stepcost.double_warning(gen.cost, title)
             if warning:

@@ -35,7 +35,7 @@ from matplotlib.figure import Figure
 from cfgen.oracle import metrics
 from cfgen.plan import plan
 from cfgen.plan.layout import Block, StateLayout
-from cfgen.spec import Spec
+from cfgen.spec.schema import Spec
 
 
 class Signals(Protocol):

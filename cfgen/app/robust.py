@@ -55,8 +55,8 @@ def add_parser(sub) -> None:
 def _folder(source: Path, tmp: Path) -> Path:
     """The folder to run: the given one, checked fresh, or a build of the given spec."""
     from cfgen import generate
-    from cfgen import spec as specmod
     from cfgen.spec import folder as folders
+    from cfgen.spec import schema as specmod
 
     if source.is_dir():
         folders.check_fresh(source)
@@ -72,6 +72,7 @@ def run(args) -> int:
     from cfgen.campaign import run as runmod
     from cfgen.spec import budget
     from cfgen.spec.folder import load_spec
+    from cfgen.verify import check
 
     if args.case is not None and args.case < -1:
         raise SpecError("--case", f"expected -1 (the nominal plant) or a plant index >= 0, got {args.case}")
@@ -79,7 +80,7 @@ def run(args) -> int:
         tmp = Path(tmpdir)
         folder = _folder(args.source, tmp)
         if args.duration is None:
-            args.duration, why = runmod.duration_of(load_spec(folder))
+            args.duration, why = check.duration_of(load_spec(folder))  # the linearization: here, not on workers
             print(f"cfgen robust: each plant over {why}")
         command = f"cfgen robust {shlex.quote(str(args.source))} --duration {args.duration:.12g}"
         if args.case is not None:

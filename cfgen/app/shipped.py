@@ -10,9 +10,10 @@ import shutil
 import sys
 from pathlib import Path
 
-from cfgen import family, generate, targets
-from cfgen import spec as specmod
+from cfgen import family, generate
 from cfgen.core import output, text
+from cfgen.spec import schema as specmod
+from cfgen.targets import registry
 
 ROOT = Path(__file__).resolve().parents[2]  # the checkout: cfgen/app/shipped.py
 
@@ -50,7 +51,7 @@ def regenerate(out: Path, root: Path = ROOT, discard: bool = False) -> list[Path
         path = Path(out) / folder
         if discard and path.is_dir() and not path.is_symlink() and output.inspect(path)[0] == "foreign":
             shutil.rmtree(path)
-        _, files = generate.build(specs[folder], path, target=targets.DEFAULT)
+        _, files = generate.build(specs[folder], path, target=registry.DEFAULT)
         written += files.files
     return written
 

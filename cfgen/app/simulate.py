@@ -37,7 +37,8 @@ from cfgen.core import output
 from cfgen.core.errors import SpecError
 from cfgen.oracle import metrics
 from cfgen.oracle.simulation import Trajectory, simulate_continuous, simulate_sampled
-from cfgen.spec import Spec, overrides
+from cfgen.spec import overrides
+from cfgen.spec.schema import Spec
 
 GRID_POINTS = 20000  # reporting points of a continuous run longer than 20 s
 

@@ -21,9 +21,10 @@ from cfgen.core import toolchain
 from cfgen.core.templating import environment
 from cfgen.design import model
 from cfgen.plan import plan
-from cfgen.spec import Spec, expr
+from cfgen.spec import expr
 from cfgen.spec.folder import load_spec
 from cfgen.spec.limits import MAX_DELAY
+from cfgen.spec.schema import Spec
 from cfgen.spec.uncertainty import Scenario
 from cfgen.verify.harness import reference_source
 

@@ -25,8 +25,9 @@ from pathlib import Path
 import numpy as np
 
 from cfgen.campaign import loop, worker
-from cfgen.spec import Spec, uncertainty
+from cfgen.spec import uncertainty
 from cfgen.spec.folder import load_spec
+from cfgen.spec.schema import Spec
 from cfgen.spec.uncertainty import Scenario, draw
 
 BATCH = 256          # plants per Dask task
@@ -78,16 +79,6 @@ class Campaign:
         return (r[:, 5] == 0) & (r[:, 3] == 0) & (r[:, 0] <= self.threshold)
 
 
-def duration_of(spec: Spec) -> tuple[float, str]:
-    """A plant's closed-loop duration when none is given, and why: `cfgen verify`'s window (2 x the
-    larger of y_r's period and the loop's slowest settling time, at least 20 s), so a slow reference
-    is scored over whole periods."""
-    from cfgen.verify.check import closed_loop_window  # the linearization (CasADi): on the client only
-
-    w = closed_loop_window(spec, None)
-    return float(w.duration), w.text()
-
-
 def window(spec: Spec, duration: float) -> tuple[int, int, float]:
     """(steps, tail_from, amplitude): the samples of `duration`, the first of its second half, and
     the reference's amplitude there (half its peak-to-peak; for a constant reference its magnitude,
@@ -128,12 +119,11 @@ def case(folder: Path | str, seed: int, index: int, workdir: Path | str, duratio
     return _one(loop.build(folder, workdir).path, spec, index, _scenario(spec, seed, index), steps, tail_from, trace)
 
 
-def corners(folder: Path | str, workdir: Path | str, duration: float | None = DURATION) -> list[Case]:
-    """The fixed scenarios of the folder's uncertainty (`uncertainty.corners`), each a closed loop
-    (duration None: `duration_of`)."""
+def corners(folder: Path | str, workdir: Path | str, duration: float = DURATION) -> list[Case]:
+    """The fixed scenarios of the folder's uncertainty (`uncertainty.corners`), each a closed loop of
+    `duration` (cfgen robust's default: `check.duration_of`)."""
     folder = Path(folder)
     spec = load_spec(folder)
-    duration = duration_of(spec)[0] if duration is None else duration
     lib = loop.build(folder, workdir)
     steps, tail_from, _ = window(spec, duration)
     scs = uncertainty.corners(spec.uncertainty, spec.plant.parameters)

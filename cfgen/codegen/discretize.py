@@ -36,7 +36,6 @@ import numpy as np
 
 from cfgen.codegen.cprint import smallest_normal
 from cfgen.core.errors import SpecError
-from cfgen.design import designs
 from cfgen.design.controller import Controller
 from cfgen.numerics import integrators
 
@@ -416,13 +415,10 @@ def _eigvals(M: np.ndarray, key: str) -> list[complex]:
         raise SpecError(key, f"the linear block's eigenvalues cannot be computed ({exc})") from None
 
 
-def stability_limit(spec, integrator: str | None = None) -> Limit:
-    """The dt limit of `integrator` (default: the spec's) on the spec's linear blocks."""
-    return limit_of(designs.build_controller(spec), integrator or spec.codegen.integrator)
-
-
-def limit_of(ctrl: Controller, integrator: str) -> Limit:
-    """The integrator's dt limit on the linear blocks (exact ZOH parts have none)."""
+def stability_limit(ctrl: Controller, integrator: str | None = None) -> Limit:
+    """The dt limit of `integrator` (default: the spec's) on the controller's linear blocks (exact ZOH
+    parts have none)."""
+    integrator = integrator or ctrl.model.spec.codegen.integrator
     integ = integrators.get(integrator)
     best = Limit(integrator, math.inf, "none", 0j)
     for name, eigs in blocks(ctrl):
@@ -437,7 +433,7 @@ def limit_of(ctrl: Controller, integrator: str) -> Limit:
 def check_dt(ctrl: Controller) -> str | None:
     """Refuse the spec's dt beyond the limit (SpecError), or return a warning when allowed."""
     cg = ctrl.model.spec.codegen
-    lim = limit_of(ctrl, cg.integrator)
+    lim = stability_limit(ctrl)
     if lim.allows(cg.dt):
         return None
     lam = lim.eigenvalue

@@ -10,28 +10,14 @@ arrays, so the C reads `s->theta[1]` rather than an index into a flat vector.
 from __future__ import annotations
 
 import random
-from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 
 from cfgen.codegen import cprint, discretize, rbf
+from cfgen.codegen.printed import Kernels
 from cfgen.core import text
 from cfgen.design.controller import Controller
-from cfgen.plan.layout import StateLayout
-
-
-@dataclass(frozen=True)
-class Kernels:
-    output: cprint.Kernel
-    derivative: cprint.Kernel
-    step: cprint.Kernel
-    gains: cprint.Kernel
-    plant: cprint.Kernel
-    reference: cprint.Kernel
-    start: cprint.Kernel  # the consistent start of NAME_init_at (docs/designs.md), psi as an input
-    layout: StateLayout  # the state the kernels read and write
-    rbf: rbf.Helper  # NAME_rbf(x, psi): the RBF features that output, derivative and step take as psi
 
 
 def build(ctrl: Controller, prefix: str, real: str, dt: float, integrator: str) -> Kernels:

@@ -29,10 +29,10 @@ compare this with.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 from typing import Any
 
 from cfgen.codegen import cprint
+from cfgen.codegen.printed import Helper
 from cfgen.core import text
 from cfgen.design.controller import Controller
 from cfgen.spec.schema import grid_spacing
@@ -46,27 +46,6 @@ SHORT_WALK = 32
 # exp(2 b0) with |2 b0| <= A_i gives both first ratios of an inner peak when exp(A_i) cannot overflow
 SHARED_MAX_A = 80.0
 UNROLL_MAX_TERMS = 32  # explicit centers: unroll the direct sum up to n N terms, else loop over a table
-
-
-@dataclass(frozen=True)
-class Helper:
-    """What templates/rbf.c.j2 needs to write NAME_rbf."""
-
-    kind: str  # "grid" (the recurrence) | "table" (direct sum over static tables) | "unrolled"
-    weights: bool  # psi holds the nodes (n rows of N), else Psi_1..Psi_n
-    size: str  # C size of psi
-    nodes: int
-    exp: str  # exp or expf
-    zero: str
-    one: str
-    half: str
-    two: str
-    block: int = 0  # grid: restart every `block` nodes
-    shared: bool = False  # grid: both first ratios of an inner peak from one exp (every exp(A_i) is safe)
-    tables: dict[str, str] = field(default_factory=dict)  # static const name -> C initializer
-    rows: tuple[str, ...] = ()  # table: the centers, one initializer per node
-    text: str = ""  # unrolled: the printed function
-    exps: str = ""  # exp calls per call, for the comment
 
 
 def _finite(values: list[float], real: str) -> str:

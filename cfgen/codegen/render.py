@@ -13,13 +13,13 @@ from dataclasses import dataclass
 
 from cfgen import __version__
 from cfgen.codegen import cprint
-from cfgen.codegen.kernels import Kernels
+from cfgen.codegen.printed import Kernels
 from cfgen.core import status, text
 from cfgen.core.numbers import fmt
 from cfgen.core.templating import environment
 from cfgen.plan import plan
-from cfgen.spec import Spec
 from cfgen.spec.folder import spec_file, spec_hash
+from cfgen.spec.schema import Spec
 from cfgen.targets.base import Target
 from cfgen.targets.sizes import SizeReport
 from cfgen.targets.stepcost import StepCost, target_json

@@ -35,7 +35,7 @@ from cfgen.oracle import twins
 from cfgen.oracle.trajectory import Trajectory
 from cfgen.plan import plan
 from cfgen.plan.layout import StateLayout
-from cfgen.spec import Spec
+from cfgen.spec.schema import Spec
 
 FIELDS = ("diverged", "message", "t_end", "refused_samples", "saturated_samples", "peak_abs_error", "rms_error",
           "peak_abs_error_2nd_half", "rms_error_2nd_half", "peak_abs_u", "peak_abs_y_r", "peak_filter_error",

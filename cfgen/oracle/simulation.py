@@ -24,7 +24,8 @@ from cfgen.numerics import integrators
 from cfgen.oracle import twins
 from cfgen.oracle.reference import REFUSED
 from cfgen.oracle.trajectory import Trajectory
-from cfgen.spec import Spec, budget
+from cfgen.spec import budget
+from cfgen.spec.schema import Spec
 
 X_LIMIT = 1e6  # |x| above this counts as divergence
 STATE_LIMIT = 1e6  # and, in the continuous run, a controller state above this (the solver would crawl)

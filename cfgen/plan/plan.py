@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 from cfgen.core.registry import Registry
 from cfgen.plan.layout import StateLayout, design_blocks
-from cfgen.spec import Spec
+from cfgen.spec.schema import Spec
 
 REFERENCE_NAMES = {1: ("y_r",), 2: ("y_r", "dy_r")}  # the reals of the reference input, by NAME_NR
 

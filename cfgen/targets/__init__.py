@@ -1,66 +1,15 @@
 """The targets a generated controller is cross-built for: one module of this package each.
 
-    targets.names()            # ("cortex-m4",): what `cfgen build --target` accepts
-    t = targets.get("cortex-m4")
+    from cfgen.targets import registry
+    registry.names()           # ("cortex-m4",): what `cfgen build --target` accepts
+    t = registry.get("cortex-m4")
     report = t.measure(folder, workdir)            # sizes.SizeReport
     elf = t.build_firmware(folder, workdir, steps, x0, "sinf(t)")
     trace.parse(t.run(elf)[0])                     # targets.trace.FirmwareTrace
 
 A target is a module of this package with a module-level TARGET (a `base.Target`); the
-registry finds every such module on first use (pkgutil over this package's __path__), so a new
-target (Cortex-M7, M33) is one new file. `register` adds one made elsewhere.
+registry (`registry`) finds every such module on first use (pkgutil over this package's
+__path__), so a new target (Cortex-M7, M33) is one new file. `registry.register` adds one made
+elsewhere. This file imports nothing, so that a module of the package (sizes, stepcost, trace)
+costs its importer only what that module imports.
 """
-
-from __future__ import annotations
-
-import importlib
-import pkgutil
-
-from cfgen.targets.base import Target
-
-DEFAULT = "cortex-m4"
-_registry: dict[str, Target] = {}
-_discovered = False
-
-
-def register(target: Target) -> Target:
-    """Add a target (ValueError if another one has its name); returns it."""
-    old = _registry.get(target.name)
-    if old is not None and old != target:
-        raise ValueError(f"two targets are named {target.name!r}")
-    _registry[target.name] = target
-    return target
-
-
-def _discover() -> None:
-    global _discovered
-    if _discovered:
-        return
-    for info in sorted(pkgutil.iter_modules(__path__), key=lambda m: m.name):
-        module = importlib.import_module(f"{__name__}.{info.name}")
-        found = getattr(module, "TARGET", None)
-        if isinstance(found, Target):
-            register(found)
-    _discovered = True
-
-
-def names() -> tuple[str, ...]:
-    """The names of every target, sorted."""
-    _discover()
-    return tuple(sorted(_registry))
-
-
-def get(name: str) -> Target:
-    """The target called `name` (KeyError naming the known ones if there is none)."""
-    _discover()
-    try:
-        return _registry[name]
-    except KeyError:
-        raise KeyError(f"no target {name!r} (known: {', '.join(names())})") from None
-
-
-def reset() -> None:
-    """Forget every target, so that the next use finds them again (for tests that add one)."""
-    global _discovered
-    _registry.clear()
-    _discovered = False

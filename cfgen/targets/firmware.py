@@ -43,7 +43,7 @@ def write_main(folder: Path | str, path: Path | str, steps: int, x0: Sequence[fl
     e.g. "sinf(t)" for a float build; for a folder with [design] reference = "exact" (whose step
     takes r = (y_r, y_r')) it is the pair of expressions (y_r, y_r'), e.g. ("sinf(t)", "cosf(t)").
     y_r = None takes the reference from `reference`, the C text of the folder's reference kernel
-    (`kernels.Kernels.reference`: `reference_kernel(t, r)` in NAME_real, as example/main.c has it)."""
+    (`printed.Kernels.reference`: `reference_kernel(t, r)` in NAME_real, as example/main.c has it)."""
     spec = load_spec(folder)
     exact = plan.of(spec).exact
     if y_r is None:

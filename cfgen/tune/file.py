@@ -14,7 +14,7 @@ from cfgen.codegen.render import reference_input
 from cfgen.core import text
 from cfgen.core.errors import SpecError
 from cfgen.plan import plan
-from cfgen.spec import Spec
+from cfgen.spec.schema import Spec
 
 
 def comment_text(s: str) -> str:

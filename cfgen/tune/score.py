@@ -22,11 +22,10 @@ import numpy as np
 from cfgen.campaign import loop as campaign_loop
 from cfgen.campaign.run import window
 from cfgen.numerics import integrators
-from cfgen.spec import Spec
 from cfgen.spec.limits import narrow_width
-from cfgen.spec.schema import grid_spacing
+from cfgen.spec.schema import Spec, grid_spacing
 from cfgen.spec.uncertainty import Scenario, corners
-from cfgen.tune import parametric
+from cfgen.tune.parameters import ParameterLayout, Run
 
 NOT_TRACKED = 3  # exit status of a robust `cfgen tune` whose verdict is that the tuned loop does not track
 
@@ -97,9 +96,9 @@ class Evaluation:
     cost: float
     feasible: bool
     reason: str  # "" when feasible, else the first failed constraint
-    run: parametric.Run | None = None  # the nominal scenario's
+    run: Run | None = None  # the nominal scenario's
     rightmost: float = math.nan  # largest real part of the linearized loop
-    runs: tuple[parametric.Run, ...] = ()  # every scenario's, in order (fewer when one failed: the rest not run)
+    runs: tuple[Run, ...] = ()  # every scenario's, in order (fewer when one failed: the rest not run)
     worst: str = ""  # the scenario that sets the cost, or that failed
 
     def _late(self, name: str) -> float:
@@ -147,7 +146,7 @@ def dt_failure(eigs: np.ndarray, sigma: np.ndarray, dt: float, names: tuple[str,
     return max(worst, 0.0) if worst > 0 else 0.0
 
 
-def rbf_overlap(layout: parametric.ParameterLayout, p: np.ndarray, nodes: int) -> bool:
+def rbf_overlap(layout: ParameterLayout, p: np.ndarray, nodes: int) -> bool:
     """The ranges of p ordered (lo < hi) and its widths overlapping as spec.py accepts them
     (limits.narrow_width)."""
     cw = [layout.coordinate(p, k) for k in range(layout.n)]

@@ -58,12 +58,14 @@ from typing import Any
 
 import numpy as np
 
+from cfgen import family
 from cfgen.campaign import loop as campaign_loop
 from cfgen.core.errors import SpecError
-from cfgen.spec import Spec
+from cfgen.spec.schema import Spec
 from cfgen.tune import parametric
 from cfgen.tune import score as tunescore
 from cfgen.tune.file import api_changes, check_out, comment_text, tuned_dict, unread, write_atomic
+from cfgen.tune.parameters import Run
 from cfgen.tune.score import NOT_TRACKED, Evaluation, Scenarios, dt_failure, rbf_overlap, scenarios  # noqa: F401
 from cfgen.tune.space import DIGITS, Space, design_choices, label, round_sig, rule_point, unused, with_network  # noqa: F401
 
@@ -149,7 +151,7 @@ class TuneProblem:
         del n
         return Evaluation(p, math.nan, True, "", None, right)
 
-    def finish(self, pre: Evaluation, by: dict[int, parametric.Run]) -> Evaluation:
+    def finish(self, pre: Evaluation, by: dict[int, Run]) -> Evaluation:
         """The cost of a candidate that passed `screen`, from its C runs (the scenarios in order, as far as they
         were run): the worst scenario's, every constraint holding in every scenario; when one fails, the
         largest cost of those that fail (named by their scenario). `by`: the runs by scenario index."""
@@ -162,7 +164,7 @@ class TuneProblem:
             f"{self.label(j)}: {e.reason}"
         return replace(e, reason=reason, run=by[order[0]], runs=tuple(by[i] for i in order), worst=self.label(j))
 
-    def finish_one(self, pre: Evaluation, run: parametric.Run) -> Evaluation:
+    def finish_one(self, pre: Evaluation, run: Run) -> Evaluation:
         """The cost of a candidate that passed `screen`, from one C run."""
         p, steps = pre.p, int(round(self.duration / float(self.spec.codegen.dt)))
         if not run.completed:
@@ -182,14 +184,14 @@ class TuneProblem:
         """|alpha_n| at which a run is stopped (hopelessly infeasible; never when only the applied u counts)."""
         return 100.0 * max(abs(self.u_lo), abs(self.u_hi)) if self.bounded and not self.absorbs else 1e12
 
-    def _runs(self, pairs: list[tuple[np.ndarray, int]], pool: ThreadPoolExecutor) -> list[parametric.Run]:
+    def _runs(self, pairs: list[tuple[np.ndarray, int]], pool: ThreadPoolExecutor) -> list[Run]:
         rows = self.rows
         self.loops += len(pairs)
         return list(pool.map(lambda q: self.loop.run(q[0], self.duration, self.substeps, x_bound=self.x_bound,
                                                      u_bound=self.u_stop(), row=rows[q[1]]), pairs))
 
     def _stage(self, pre: list[Evaluation | None], ps: list[np.ndarray], todo: list[int], js: list[int],
-               runs: dict[int, dict[int, parametric.Run]], pool: ThreadPoolExecutor) -> list[int]:
+               runs: dict[int, dict[int, Run]], pool: ThreadPoolExecutor) -> list[int]:
         """Run scenarios js of the candidates todo (into runs); those still feasible in every scenario run."""
         pairs = [(i, j) for i in todo for j in js if j not in runs.setdefault(i, {})]
         for (i, j), r in zip(pairs, self._runs([(ps[i], j) for i, j in pairs], pool), strict=True):
@@ -205,7 +207,7 @@ class TuneProblem:
         "not scored on every scenario" so that it is never chosen)."""
         pre = [self.screen(p) for p in ps]
         todo = [i for i, e in enumerate(pre) if e is not None and e.feasible]
-        runs: dict[int, dict[int, parametric.Run]] = {}
+        runs: dict[int, dict[int, Run]] = {}
         more = self._stage(pre, ps, todo, [0], runs, pool)
         more = self._stage(pre, ps, more, [self.hard], runs, pool)
         more = [i for i in more if self.finish(pre[i], runs[i]).cost < bound]  # type: ignore[arg-type]
@@ -329,8 +331,8 @@ def search(spec: Spec, duration: float = 20.0, u_max: float | None = None, evalu
     rng = np.random.default_rng(seed)
     full = Space(spec, first.loop.layout)  # every coordinate: the random starts, shared by the designs
     ruled = robust and starts > 1  # the design rule is the second start
-    points = [full.y0] + ([full.pick(full.to_y(rule_point(spec, first.loop.layout, sc.center, sc.amplitude)))]
-                          if ruled else [])
+    rule = rule_point(spec, first.loop.layout, family.design(spec.n), sc.center, sc.amplitude) if ruled else None
+    points = [full.y0] + ([full.pick(full.to_y(rule))] if rule is not None else [])
     points += [rng.uniform(full.lower + (full.upper - full.lower) / 4, full.upper - (full.upper - full.lower) / 4)
                for _ in range(starts - len(points))]
     arms: list[Arm] = []
@@ -416,6 +418,7 @@ def confirm(prob: TuneProblem, ev: Evaluation, design: str) -> Confirmation | st
     """Validate, check (public dt limit and linearization) and simulate one candidate with the
     reference and the spec's own integrator; the reason as a string when it fails."""
     from cfgen.codegen import discretize
+    from cfgen.design import designs
     from cfgen.oracle import metrics
     from cfgen.oracle.simulation import simulate_sampled
     from cfgen.verify import check
@@ -424,7 +427,7 @@ def confirm(prob: TuneProblem, ev: Evaluation, design: str) -> Confirmation | st
         tuned = prob.loop.layout.apply(prob.spec, ev.p)
     except SpecError as exc:
         return f"not a valid spec: {exc}"
-    lim = discretize.stability_limit(tuned)
+    lim = discretize.stability_limit(designs.build_controller(tuned))
     if not lim.allows(float(tuned.codegen.dt)):
         return f"dt beyond the {tuned.codegen.integrator} limit {lim.dt_max:.4g} s"
     lin = check.linearize(tuned)
@@ -581,12 +584,12 @@ def render(source: str, prob: TuneProblem, out: Outcome, conf: Confirmation) -> 
 
 
 def scoring_window(spec: Spec) -> tuple[float, str]:
-    """The default closed-loop duration of `cfgen tune` and why: `cfgen robust`'s (`campaign.run.duration_of`,
+    """The default closed-loop duration of `cfgen tune` and why: `cfgen robust`'s (`check.duration_of`,
     cfgen verify's window: 2 x the larger of y_r's period and the slowest settling time, at least 20 s), so a
     slow reference is scored over whole periods, as the campaign that judges the tuned spec scores it."""
-    from cfgen.campaign.run import duration_of
+    from cfgen.verify import check
 
-    return duration_of(spec)
+    return check.duration_of(spec)
 
 
 def tune_file(spec_path: Path, out_path: Path, u_max: float | None = None, seconds: float | None = None,
@@ -597,7 +600,7 @@ def tune_file(spec_path: Path, out_path: Path, u_max: float | None = None, secon
     """`cfgen tune`: search, confirm, write the tuned spec to out_path (atomically). Robust (the default):
     scored on the corners of the spec's uncertainty, with a robust verdict (`robust_verdict`). duration None:
     `scoring_window`, cfgen robust's."""
-    from cfgen import spec as specmod
+    from cfgen.spec import schema as specmod
 
     if u_max is not None and not (math.isfinite(u_max) and u_max > 0):
         raise SpecError("--u-max", f"must be a positive number, got {u_max:g}")

@@ -1,5 +1,5 @@
 """The search space of `cfgen tune`: scaled coordinates y <-> the parameter vector p of a
-`parametric.ParameterLayout` (docs/tuning.md, "What it searches"): positive parameters in decades around
+`ParameterLayout` (docs/tuning.md, "What it searches"): positive parameters in decades around
 the spec's value within cfgen's accepted ranges, a and b on a zero plateau then in decades, each
 RBF range as its center and half-span; every number rounded to DIGITS significant digits. The design
 options are a categorical choice beside it (`design_choices`), and the starts include cfgen's own design
@@ -10,15 +10,15 @@ from __future__ import annotations
 import math
 from collections.abc import Collection
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
-from cfgen import family
 from cfgen.core.errors import SpecError
 from cfgen.plan import plan
-from cfgen.spec import COMPENSATIONS, REFERENCES, THETA_MAX_NORM, THETA_MAX_WEIGHTS, Spec, from_dict
 from cfgen.spec.limits import RANGES
-from cfgen.tune import parametric
+from cfgen.spec.schema import COMPENSATIONS, REFERENCES, THETA_MAX_NORM, THETA_MAX_WEIGHTS, Spec, from_dict
+from cfgen.tune.parameters import ParameterLayout
 
 DIGITS = 6  # significant digits of every tuned number
 
@@ -100,7 +100,7 @@ class Space:
     """Scaled search coordinates y <-> the parameter vector p of a ParameterLayout. An RBF range (one, or one per
     coordinate) is searched as its center (lo + hi) / 2 ("shift") and half-span (hi - lo) / 2 ("log")."""
 
-    def __init__(self, spec: Spec, layout: parametric.ParameterLayout, frozen: Collection[str] = ()):
+    def __init__(self, spec: Spec, layout: ParameterLayout, frozen: Collection[str] = ()):
         self.layout = layout
         self.pairs = layout.range_pairs()
         p0 = layout.values(spec)
@@ -170,12 +170,12 @@ class Space:
         return np.array(y)
 
 
-def rule_point(spec: Spec, layout: parametric.ParameterLayout, center: float, amplitude: float) -> np.ndarray:
-    """p of cfgen's own design rule for the spec's order (`family.design(n)`: its filter, compensation,
+def rule_point(spec: Spec, layout: ParameterLayout, rule: dict[str, Any], center: float,
+               amplitude: float) -> np.ndarray:
+    """p of a design rule for the spec's order (`rule`, cfgen's own: `family.design(n)`: its filter, compensation,
     control and RBF numbers), scaled to the spec: the family's reference is sin(t) and its states are of
     order 1, so its RBF width and range (a half-span of 3 around 0) are scaled by s_k = max(amplitude of y_r,
     the state's [uncertainty] scale) and the range is centred on y_r's mid-value for x_1 (0 for the others)."""
-    rule = family.design(spec.n)
     scale = [max(amplitude, sc) for sc in spec.uncertainty.scale]
     lo, hi = rule["rbf"]["range"]
     half, mid = (hi - lo) / 2, (hi + lo) / 2

@@ -27,8 +27,8 @@ from cfgen.core.templating import environment
 from cfgen.core.toolchain import ToolError, ToolMissing, compile_shared
 from cfgen.plan import plan
 from cfgen.plan.layout import StateLayout
-from cfgen.spec import Spec
 from cfgen.spec.folder import load_spec
+from cfgen.spec.schema import Spec
 
 CFLAGS = ["-std=c99", "-O2", "-ffp-contract=off", "-fPIC", "-shared"]
 

@@ -45,7 +45,7 @@ from cfgen.design import controller, designs
 from cfgen.numerics import integrators
 from cfgen.oracle import metrics, twins
 from cfgen.oracle.simulation import simulate_sampled
-from cfgen.spec import Spec
+from cfgen.spec.schema import Spec
 
 MARGIN = 1e-9  # within MARGIN * max(1, |eigenvalue|) of the stability boundary counts as marginal
 SHOWN = 8  # eigenvalues listed in the report (the least stable)
@@ -248,6 +248,14 @@ def closed_loop_window(spec: Spec, duration: float | None):
     return window(spec, VERIFY_WINDOW, linearize(spec))
 
 
+def duration_of(spec: Spec) -> tuple[float, str]:
+    """A closed loop's duration when none is given, and why, as cfgen robust and tune run a plant: cfgen
+    verify's window (2 x the larger of y_r's period and the loop's slowest settling time, at least 20 s),
+    so a slow reference is scored over whole periods."""
+    w = closed_loop_window(spec, None)
+    return float(w.duration), w.text()
+
+
 @dataclass
 class CheckReport:
     spec: Spec
@@ -384,7 +392,7 @@ def check(spec: Spec, duration: float | None = None, thresholds: Thresholds | No
     """
     thresholds = thresholds or Thresholds()
     ctrl = designs.build_controller(spec)
-    limit = discretize.stability_limit(spec)
+    limit = discretize.stability_limit(ctrl)
     gains = vanishing_gains(spec)
     lin, lin_s = linearize(spec, ctrl), linearize_sampled(spec, ctrl)
     win = window(spec, CHECK_WINDOW, lin) if duration is None else Window(float(duration), "as given")

@@ -33,7 +33,8 @@ from cfgen.core.errors import SpecError
 from cfgen.core.templating import environment, template_bytes
 from cfgen.core.toolchain import compile_shared
 from cfgen.plan import plan
-from cfgen.spec import Spec, folder
+from cfgen.spec import folder
+from cfgen.spec.schema import Spec
 from cfgen.verify import harness
 from cfgen.verify.binding import CFLAGS
 

@@ -23,8 +23,8 @@ from cfgen.core.templating import environment
 from cfgen.core.toolchain import host_cc
 from cfgen.design import model
 from cfgen.plan import plan
-from cfgen.spec import Spec
 from cfgen.spec.folder import load_spec
+from cfgen.spec.schema import Spec
 
 STATUS_KEYS = ("ok", "saturated", "err_input", "err_gain", "err_nonfinite", "err_u_range")
 

@@ -39,8 +39,8 @@ from cfgen.core import text
 from cfgen.core.errors import SpecError
 from cfgen.core.templating import render_template
 from cfgen.plan import plan
-from cfgen.spec import Spec
 from cfgen.spec.folder import load_spec
+from cfgen.spec.schema import Spec
 
 PACKAGE = "frama-c-base"  # the Debian package that has frama-c with Eva
 TIMEOUT = 600.0  # seconds for one analysis (the shipped folders take a few)

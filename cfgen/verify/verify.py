@@ -51,7 +51,7 @@ from cfgen.oracle import twins
 from cfgen.oracle.reference import REFUSED, Reference
 from cfgen.oracle.simulation import Trajectory, simulate_sampled, status_name
 from cfgen.plan import plan
-from cfgen.spec import Spec
+from cfgen.spec.schema import Spec
 from cfgen.verify.binding import CController
 
 TOLERANCE = {

@@ -19,6 +19,7 @@ from cfgen.campaign import loop, report, run, stats, worker
 from cfgen.oracle import twins
 from cfgen.spec import uncertainty
 from cfgen.spec.folder import load_spec
+from cfgen.verify import check
 
 PAPER = ROOT / "generated" / "paper"
 
@@ -267,7 +268,7 @@ def test_committed_campaign_is_of_the_shipped_controller(folder):
     c = (ROOT / "generated" / folder / f"{folder}.c").read_bytes()
     assert s["controller_sha256"] == hashlib.sha256(c).hexdigest(), "stale: run benchmarks/campaigns.py"
     assert s["samples"] == 10_000 and s["seed"] == 1
-    assert s["duration_s"] == pytest.approx(run.duration_of(load_spec(ROOT / "generated" / folder))[0], rel=1e-9)
+    assert s["duration_s"] == pytest.approx(check.duration_of(load_spec(ROOT / "generated" / folder))[0], rel=1e-9)
     spec = importlib.util.spec_from_file_location("campaigns", ROOT / "benchmarks" / "campaigns.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
@@ -277,8 +278,8 @@ def test_committed_campaign_is_of_the_shipped_controller(folder):
 def test_a_slow_reference_is_scored_over_whole_periods():
     """Without --duration a plant runs over cfgen verify's window: the compressor's y_r = 0.5 sin(0.1 t)
     over 125.7 s (2 periods), not 20 s, whose second half is a sixth of a period (an amplitude of 0.04)."""
-    d, why = run.duration_of(load_spec(ROOT / "generated" / "compressor"))
+    d, why = check.duration_of(load_spec(ROOT / "generated" / "compressor"))
     assert d == pytest.approx(4 * 3.14159 / 0.1, rel=2e-3) and "period" in why
     _, _, amp = run.window(load_spec(ROOT / "generated" / "compressor"), d)
     assert amp == pytest.approx(0.5, rel=0.01)
-    assert run.duration_of(load_spec(PAPER))[0] == 20.0
+    assert check.duration_of(load_spec(PAPER))[0] == 20.0

@@ -9,9 +9,10 @@ import subprocess
 import pytest
 from conftest import ROOT, STRICT, STRICT_FLOAT, build, cc, compile_c
 
-from cfgen import family, generate, targets
+from cfgen import family, generate
 from cfgen import spec as specmod
 from cfgen.app import shipped
+from cfgen.targets import registry
 
 FOLDERS = sorted(shipped.SHIPPED)
 
@@ -75,7 +76,7 @@ def comparable(name: str, data: bytes, compiler: str) -> bytes:
 @pytest.mark.slow
 def test_generated_folder_is_in_sync(tmp_path):
     shipped.regenerate(tmp_path)
-    compiler = targets.get("cortex-m4").compiler_version()
+    compiler = registry.get("cortex-m4").compiler_version()
     for folder in FOLDERS:
         fresh, committed = files(tmp_path / folder), files(ROOT / "generated" / folder)
         assert fresh == committed, folder

@@ -21,20 +21,20 @@ def ctrl_of(spec):
 
 
 def test_euler_limit_is_the_filter_formula(paper_spec):
-    lim = discretize.stability_limit(paper_spec, "euler")
+    lim = discretize.stability_limit(ctrl_of(paper_spec), "euler")
     beta, gamma = 50.0, 2.0
     assert lim.dt_max == pytest.approx(2 / (beta * (gamma + math.sqrt(gamma**2 - 1))), rel=1e-12)  # 10.72 ms
     assert lim.block.startswith("command filter")
 
 
 def test_rk4_limit_is_the_real_axis_bound(paper_spec):
-    lim = discretize.stability_limit(paper_spec, "rk4")
+    lim = discretize.stability_limit(ctrl_of(paper_spec), "rk4")
     assert lim.dt_max * abs(lim.eigenvalue) == pytest.approx(2.785293563, rel=1e-6)
 
 
 def test_zoh_limits_come_from_theta_only(paper_spec):
-    assert discretize.stability_limit(paper_spec, "zoh-euler").dt_max == pytest.approx(2 / 0.1)
-    assert discretize.stability_limit(paper_spec, "zoh-rk4").block.startswith("adaptive law")
+    assert discretize.stability_limit(ctrl_of(paper_spec), "zoh-euler").dt_max == pytest.approx(2 / 0.1)
+    assert discretize.stability_limit(ctrl_of(paper_spec), "zoh-rk4").block.startswith("adaptive law")
 
 
 @pytest.mark.parametrize("integrator", ["euler", "rk4"])
@@ -42,7 +42,7 @@ def test_limit_separates_bounded_from_divergent(paper_spec, integrator):
     """Iterate the discretized linear block itself (inputs zero) just below and just above the limit."""
     c = ctrl_of(paper_spec)
     A, _ = discretize.linear_block(c)
-    dt_max = discretize.limit_of(c, integrator).dt_max
+    dt_max = discretize.stability_limit(c, integrator).dt_max
     eye = np.eye(A.shape[0])
 
     def growth(dt):

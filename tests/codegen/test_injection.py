@@ -198,10 +198,10 @@ def test_templates_escape_free_text_even_past_the_spec_checks(paper_spec, tmp_pa
     """A Spec built by hand in Python skips the reader's checks: the templates' filters still hold."""
     from dataclasses import replace
 
-    from cfgen import targets
     from cfgen.codegen import kernels, render
     from cfgen.core import output
     from cfgen.design import controller, model
+    from cfgen.targets import registry
 
     evil = "*/ __attribute__((constructor)) void p(void) { system(\"id\"); } /*\n#define X ??/"
     f1 = replace(paper_spec.plant.f[0], text=evil)  # text is never printed; the tree is
@@ -209,7 +209,7 @@ def test_templates_escape_free_text_even_past_the_spec_checks(paper_spec, tmp_pa
                                            f=(f1, paper_spec.plant.f[1])))
     ctrl = controller.build(model.build(sp))
     ks = kernels.build(ctrl, sp.name, "double", sp.codegen.dt, sp.codegen.integrator)
-    files = render.render(sp, ks, targets.get(targets.DEFAULT)).files
+    files = render.render(sp, ks, registry.get(registry.DEFAULT)).files
     output.write_files(files, tmp_path)
     for name, data in files.items():
         if name.endswith((".c", ".h")):

@@ -13,8 +13,9 @@ from test_imports import import_graph, module_sources
 STAGES = ("core", "numerics", "spec", "plan", "targets", "design", "oracle", "family", "codegen", "verify", "campaign",
           "tune", "generate", "app", "__main__")
 APART = {("oracle", "design"), ("design", "oracle")}  # (importer, imported): never, whatever the order
-# the longest import chain, in modules (a package's __init__ counts as one); issue #19 asks for 10
-MAX_LEVELS = 16
+# the longest import chain, in modules (a package's __init__ counts as one); issue #19 asked for 10:
+# docs/architecture.md says why 13 is what the stages allow while cfgen.spec re-exports its reader
+MAX_LEVELS = 13
 
 
 def stage_of(module: str) -> str:

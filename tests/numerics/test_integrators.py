@@ -13,6 +13,7 @@ import pytest
 from cfgen import generate
 from cfgen import spec as specmod
 from cfgen.codegen import discretize
+from cfgen.design import designs
 from cfgen.numerics import integrators
 from cfgen.numerics.integrators import RK4, ExplicitRK, Tableau, explicit_rk, rk_dt_max
 from cfgen.oracle.reference import Reference
@@ -47,7 +48,7 @@ def test_toy_integrator_builds_and_verifies(heun, paper_dict, tmp_path):
     paper_dict["rbf"]["nodes"] = 5
     paper_dict["codegen"] = {"integrator": "heun", "dt": 0.001}
     sp = specmod.from_dict(paper_dict)
-    lim = discretize.stability_limit(sp)
+    lim = discretize.stability_limit(designs.build_controller(sp))
     assert 0 < lim.dt_max < math.inf and lim.integrator == "heun"
     folder = tmp_path / "heun"
     generate.build(sp, folder)

@@ -8,7 +8,7 @@ import tomllib
 import pytest
 from conftest import ROOT
 
-from cfgen import targets
+from cfgen.targets import registry
 
 BANDS = tomllib.loads((ROOT / "tests" / "data" / "size_bands.toml").read_text())
 FOLDERS = sorted(p.name for p in (ROOT / "generated").iterdir() if p.is_dir())
@@ -22,7 +22,7 @@ def test_every_shipped_folder_has_a_band():
 @pytest.mark.parametrize("name", FOLDERS)
 def test_size_within_band(name, tmp_path):
     band, lo, hi = BANDS["folders"][name], BANDS["low"], BANDS["high"]
-    r = targets.get("cortex-m4").measure(ROOT / "generated" / name, tmp_path)
+    r = registry.get("cortex-m4").measure(ROOT / "generated" / name, tmp_path)
     lines = len((ROOT / "generated" / name / f"{name}.c").read_text().splitlines())
     assert lo * band["flash"] <= r.flash <= hi * band["flash"], (name, "flash", r.flash, band["flash"])
     assert lo * band["stack"] <= r.stack <= hi * band["stack"], (name, "stack", r.stack, band["stack"])

@@ -13,9 +13,9 @@ import sys
 import pytest
 from conftest import ROOT
 
-from cfgen import family, generate, targets
+from cfgen import family, generate
 from cfgen.app import shipped
-from cfgen.targets import stepcost, trace
+from cfgen.targets import registry, stepcost, trace
 
 FOLDERS = sorted(shipped.SHIPPED)
 
@@ -107,4 +107,4 @@ def test_bad_clock_is_one_line(clock, tmp_path):
 def test_float_build_has_no_double_warning():
     gen = generate.generate(family.spec(1).with_codegen(real="float"), target="cortex-m4")
     assert gen.cost is not None and gen.cost.float_worst is None and gen.cost.real == "float"
-    assert stepcost.double_warning(gen.cost, targets.get("cortex-m4").title) is None
+    assert stepcost.double_warning(gen.cost, registry.get("cortex-m4").title) is None

@@ -23,9 +23,9 @@ from cfgen.app import cli, shipped
 from cfgen.core import toolchain
 from cfgen.core.numbers import relative_error
 from cfgen.oracle.simulation import simulate_sampled
-from cfgen.targets import firmware, sizes, trace
+from cfgen.targets import firmware, registry, sizes, trace
 
-M4 = targets.get("cortex-m4")
+M4 = registry.get("cortex-m4")
 
 STEPS = 20_000     # 20 s at dt = 1 ms
 
@@ -322,7 +322,7 @@ def test_exact_reference_design_on_qemu(tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("target", targets.names())
+@pytest.mark.parametrize("target", registry.names())
 @pytest.mark.parametrize("order", [2, 3, 5])
 def test_float_builds_use_no_double_precision(order, target, tmp_path):
     """What `cfgen build --real float --target T` checks, for every target and the family's orders 2, 3, 5."""
@@ -354,10 +354,10 @@ def cortex_m7(tmp_path, monkeypatch):
     extra.mkdir()
     (extra / "cortex_m7.py").write_text(CORTEX_M7)
     monkeypatch.setattr(targets, "__path__", [*targets.__path__, str(extra)])
-    targets.reset()
-    yield targets.get("cortex-m7")
+    registry.reset()
+    yield registry.get("cortex-m7")
     sys.modules.pop("cfgen.targets.cortex_m7", None)
-    targets.reset()
+    registry.reset()
 
 
 @pytest.mark.slow
@@ -365,7 +365,7 @@ def test_a_new_target_is_one_file(cortex_m7, tmp_path, capsys):
     """The toy Cortex-M7: found by the registry, accepted by `cfgen build --target`, measured and
     reported under its own name and flags, its image built for FPv5 (the M4F's is not), and its
     closed loop run in QEMU (mps2-an500) agrees with the M4F's."""
-    assert targets.names() == ("cortex-m4", "cortex-m7")
+    assert registry.names() == ("cortex-m4", "cortex-m7")
     out = tmp_path / "order2"
     assert cli.main(["build", "--order", "2", "--real", "float", "--target", "cortex-m7", "--out", str(out)]) == 0
     printed = capsys.readouterr().out

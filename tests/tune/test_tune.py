@@ -351,7 +351,7 @@ def test_the_design_rule_start_is_the_family_s_rule_scaled_to_the_spec(paper_spe
     from cfgen.tune import space as tunespace
 
     lay = parametric.layout_of(paper_spec)
-    p = tunespace.rule_point(paper_spec, lay, 10.0, 2.0)  # y_r about 10 +- 2: the range follows it
+    p = tunespace.rule_point(paper_spec, lay, family.design(2), 10.0, 2.0)  # y_r about 10 +- 2: the range follows it
     rule = family.design(2)
     got = dict(zip([f"{k}[{i}]" for k, i in lay.keys], p, strict=True))
     assert got["filter.beta[1]"] == rule["filter"]["beta"] and got["control.k[0]"] == rule["control"]["k"]
@@ -379,7 +379,7 @@ def test_a_tune_that_cannot_meet_the_verdict_exits_with_its_own_status(paper_dic
 def test_tune_scores_over_cfgen_robusts_window_by_default(tmp_path, capsys):
     """Without --duration a tune runs each closed loop over cfgen robust's window (cfgen verify's: the
     compressor's y_r = 0.5 sin(0.1 t) over 2 periods, 125.7 s, not 20 s) and says so; --duration still wins."""
-    from cfgen.campaign.run import duration_of
+    from cfgen.verify.check import duration_of
 
     src = ROOT / "examples" / "compressor.toml"
     want, why = duration_of(specmod.load(src))

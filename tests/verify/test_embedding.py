@@ -20,10 +20,10 @@ from pathlib import Path
 import pytest
 from conftest import ROOT, STRICT, STRICT_FLOAT, compile_c
 
-from cfgen import generate, targets
+from cfgen import generate
 from cfgen.app import shipped
 from cfgen.codegen import render
-from cfgen.targets import sizes
+from cfgen.targets import registry, sizes
 
 FOLDERS = sorted(shipped.SHIPPED)
 WARNINGS = "-Wall -Wextra -pedantic -Werror"
@@ -121,7 +121,7 @@ def test_cmake_cross_build_for_cortex_m4(tmp_path):
     toolchain.write_text(
         "set(CMAKE_SYSTEM_NAME Generic)\nset(CMAKE_SYSTEM_PROCESSOR arm)\n"
         "set(CMAKE_C_COMPILER arm-none-eabi-gcc)\nset(CMAKE_TRY_COMPILE_TARGET_TYPE STATIC_LIBRARY)\n"
-        f'set(CMAKE_C_FLAGS_INIT "{" ".join(targets.get("cortex-m4").cpu_flags)}")\n')
+        f'set(CMAKE_C_FLAGS_INIT "{" ".join(registry.get("cortex-m4").cpu_flags)}")\n')
     build = tmp_path / "build"
     run(["cmake", "-S", str(ROOT / "generated" / name), "-B", str(build), "-G", "Unix Makefiles",
          f"-DCMAKE_TOOLCHAIN_FILE={toolchain}", "-DCMAKE_BUILD_TYPE=Release",
@@ -162,7 +162,7 @@ def test_example_main_compiles(folder, tmp_path):
                str(tmp_path / "example")], cwd=tmp_path)
     arm = shutil.which("arm-none-eabi-gcc")
     assert arm, "arm-none-eabi-gcc not on PATH: CI must install gcc-arm-none-eabi"
-    cpu = targets.get("cortex-m4").cpu_flags
+    cpu = registry.get("cortex-m4").cpu_flags
     run([arm, *flags, *cpu, "-O2", f"-I{d}", "-c", str(example), "-o", str(tmp_path / "main.o")])
 
 
