@@ -4,9 +4,9 @@
     simulate_sampled(spec, T, controller=c, plant=c.plant)   any controller with .step/.output
     simulate_continuous(spec, duration)           [x; controller state] by solve_ivp, u = alpha_n
 
-Both drive a `reference.Reference` (the spec's design's, from `cfgen.design.designs`) through its
+Both drive a `reference.Reference` (the twin of the spec's design, `twins.of`) through its
 public methods only, and return a `Trajectory`. Between samples the plant is integrated by
-classic RK4 (`integrators.explicit_rk`), u held.
+classic RK4 (`plant_rk4`, the operations of `integrators.explicit_rk` and of the C loops), u held.
 """
 
 from __future__ import annotations
@@ -20,7 +20,6 @@ from typing import Any
 import numpy as np
 
 from cfgen.core.errors import SpecError
-from cfgen.numerics import integrators
 from cfgen.oracle import twins
 from cfgen.oracle.reference import REFUSED
 from cfgen.oracle.trajectory import Trajectory
@@ -31,18 +30,9 @@ X_LIMIT = 1e6  # |x| above this counts as divergence
 STATE_LIMIT = 1e6  # and, in the continuous run, a controller state above this (the solver would crawl)
 
 
-def plant_rk4(plant, x: np.ndarray, u: float, dt: float, substeps: int) -> np.ndarray:
-    """x after dt with u held: classic RK4 in `substeps` equal sub-steps of plant(x, u) -> x'."""
-    h, u = dt / substeps, np.float64(u)
-    x = np.asarray(x, dtype=float)
-    for _ in range(substeps):
-        x = integrators.explicit_rk(lambda c, q: np.asarray(plant(q, u), dtype=float), x, h, integrators.RK4)
-    return x
-
-
 @functools.cache
-def _flow_source(n: int) -> Callable[..., tuple]:
-    """RK4 on n scalars, printed as straight-line Python (generated names only) and compiled once per n."""
+def _rk4_source(n: int) -> Callable[..., tuple]:
+    """Classic RK4 on n scalars, printed as straight-line Python (generated names only) and compiled once per n."""
     xs = [f"x{i}" for i in range(n)]
 
     def stage(k: str, scale: str | None, prev: str | None) -> str:
@@ -54,17 +44,25 @@ def _flow_source(n: int) -> Callable[..., tuple]:
     src = (f"def flow(rhs, {', '.join(xs)}, u, h, h2, h6, m):\n    for _ in range(m):\n" + "\n".join(body)
            + f"\n    return ({''.join(x + ', ' for x in xs)})\n")
     namespace: dict[str, Any] = {}
-    exec(compile(src, "<cfgen.oracle.simulation.plant_flow>", "exec"), namespace)  # noqa: S102  (generated names only)
+    exec(compile(src, "<cfgen.oracle.simulation.plant_rk4>", "exec"), namespace)  # noqa: S102  (generated names only)
     return namespace["flow"]
 
 
-def plant_flow(rhs: Callable[..., tuple], x: np.ndarray, u: float, dt: float, substeps: int) -> np.ndarray:
-    """`plant_rk4` on scalars: rhs(x_1, ..., x_n, u) -> (x_1', ..., x_n') on np.float64
-    (`Reference.rhs`). The same operations in the same order as RK4 by `integrators.explicit_rk` on
-    arrays, so the same doubles (tests/app/test_simulate.py), without an array per stage."""
+def plant_rk4(rhs: Callable[..., Any], x: np.ndarray, u: float, dt: float, substeps: int) -> np.ndarray:
+    """x after dt with u held: classic RK4 in `substeps` equal sub-steps of rhs(x_1, ..., x_n, u) ->
+    (x_1', ..., x_n') on np.float64 scalars (`Reference.rhs`; `on_scalars(plant)` for a plant(x, u) -> x'
+    on arrays). The operations and their order are those of `integrators.explicit_rk` with RK4 on arrays
+    and of the C loops' templates/plant_rk4.c.j2, so the same doubles (tests/app/test_simulate.py), without
+    an array per stage."""
     h = dt / substeps
     xs = np.asarray(x, dtype=float)
-    return np.array(_flow_source(len(xs))(rhs, *xs, np.float64(u), h, h / 2, h / 6, substeps), dtype=float)
+    return np.array(_rk4_source(len(xs))(rhs, *xs, np.float64(u), h, h / 2, h / 6, substeps), dtype=float)
+
+
+def on_scalars(plant: Callable[[np.ndarray, Any], Any]) -> Callable[..., Any]:
+    """A plant(x, u) -> x' on arrays (a compiled controller's `plant`, a test's function) as the
+    rhs(x_1, ..., x_n, u) that `plant_rk4` takes."""
+    return lambda *xu: np.asarray(plant(np.array(xu[:-1], dtype=float), xu[-1]), dtype=float)
 
 
 def _bad(*arrays) -> bool:
@@ -102,6 +100,7 @@ def _python_loop(controller, ref, plant, x, s, t, rows, dt: float, substeps: int
     (X, ST, U, YR, STATUS) up to the last one recorded, which it returns (the first that escapes, or K)."""
     X, ST, U, YR, STATUS = rows
     K = len(t) - 1
+    rhs = ref.rhs if plant is None else on_scalars(plant)
     with np.errstate(all="ignore"):
         for k in range(K + 1):
             budget.tick(units)  # the running command's meter: progress (cfgen.spec.budget)
@@ -116,8 +115,7 @@ def _python_loop(controller, ref, plant, x, s, t, rows, dt: float, substeps: int
             STATUS[k] = int(getattr(controller, "status", 0))
             if _escape(X[k], ST[k], float(U[k])) or k == K:
                 return k
-            x = plant_flow(ref.rhs, x, u, dt, substeps) if plant is None else \
-                plant_rk4(plant, x, u, dt, substeps)
+            x = plant_rk4(rhs, x, u, dt, substeps)
             s = np.asarray(s_next, dtype=float)
     return K
 

@@ -150,11 +150,18 @@ def test_shipped_example_c_matches_the_reference(name):
 
 
 @pytest.mark.parametrize("name", sorted(EXAMPLES) + ["hostile"])
-def test_scalar_plant_flow_is_rk4_on_arrays_bit_for_bit(paper_dict, name):
-    """simulation.plant_flow (the reference's loop: RK4 on np.float64 scalars through Reference.rhs,
-    both compiled from printed Python) gives the doubles of plant_rk4 (integrators.explicit_rk on
-    arrays through Reference.plant), NaN and infinity included."""
-    from cfgen.oracle.simulation import plant_flow, plant_rk4
+def test_the_plant_s_rk4_on_scalars_is_rk4_on_arrays_bit_for_bit(paper_dict, name):
+    """simulation.plant_rk4 (the sampled loop's: RK4 on np.float64 scalars, compiled from printed Python)
+    through Reference.rhs and through an array plant (`on_scalars(Reference.plant)`) gives the doubles of
+    integrators.explicit_rk's RK4 on arrays through Reference.plant, NaN and infinity included."""
+    from cfgen.numerics.integrators import RK4, explicit_rk
+    from cfgen.oracle.simulation import on_scalars, plant_rk4
+
+    def on_arrays(x, u, dt, substeps):
+        h, u = dt / substeps, np.float64(u)
+        for _ in range(substeps):
+            x = explicit_rk(lambda c, q: np.asarray(ref.plant(q, u), dtype=float), x, h, RK4)
+        return x
 
     if name == "hostile":  # divisions by a state, roots of negatives, overflow; a state named u
         paper_dict["plant"] = {"order": 2, "states": ["u", "u_"], "g": ["1/u", "exp(u_)"],
@@ -169,8 +176,9 @@ def test_scalar_plant_flow_is_rk4_on_arrays_bit_for_bit(paper_dict, name):
             x = rng.standard_normal(sp.n) * 10.0 ** rng.uniform(-3, 3, sp.n)
             x[rng.random(sp.n) < 0.1] = 0.0
             u = float(rng.standard_normal() * 10.0 ** rng.uniform(-2, 3))
-            a, b = plant_rk4(ref.plant, x, u, 1e-3, 10), plant_flow(ref.rhs, x, u, 1e-3, 10)
+            a, b = on_arrays(x, u, 1e-3, 10), plant_rk4(ref.rhs, x, u, 1e-3, 10)
             assert np.array_equal(a, b, equal_nan=True), (x, u, a, b)
+            assert np.array_equal(a, plant_rk4(on_scalars(ref.plant), x, u, 1e-3, 10), equal_nan=True), (x, u)
 
 
 # ---------------------------------------------------------------- every design, every text, every write

@@ -229,7 +229,7 @@ def test_state_names_may_be_header_or_target_names(paper_dict):
 
 @pytest.mark.slow
 def test_the_compiled_numpy_functions_hold_generated_names_only():
-    """expr.numpy_function and simulation.plant_flow compile printed Python (the reference's speed):
+    """expr.numpy_function and simulation.plant_rk4 compile printed Python (the reference's speed):
     whatever the expression, the code object names only generated identifiers (arguments _a<k>,
     temporaries _t<k>, bound constants and functions _c<k>, _f<k>) and holds no literal, so no text
     of a spec can reach what runs."""
@@ -237,7 +237,7 @@ def test_the_compiled_numpy_functions_hold_generated_names_only():
     from hypothesis import HealthCheck, given, settings
     from hypothesis import strategies as st
 
-    from cfgen.oracle.simulation import _flow_source
+    from cfgen.oracle.simulation import _rk4_source
     from cfgen.spec import expr
 
     names = ["x1", "x2", "lambda_", "__import__"]
@@ -259,7 +259,7 @@ def test_the_compiled_numpy_functions_hold_generated_names_only():
 
     prop()
     for n in (1, 4):  # the plant's RK4: printed from n alone
-        code = _flow_source(n).__code__
+        code = _rk4_source(n).__code__
         assert set(code.co_names) == {"range"} and set(code.co_consts) <= {None, 2}
         assert all(re.match(r"^([xabcd]\d+|rhs|u|h|h2|h6|m|_)$", v) for v in code.co_varnames), code.co_varnames
 
