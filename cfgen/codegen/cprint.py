@@ -116,54 +116,68 @@ def print_function(
     """
     if not fn.is_a("SXFunction"):
         raise TypeError("print_function needs an SX Function")
-    suffix = "f" if real == "float" else ""
-    one, zero = literal(1.0, real), literal(0.0, real)
-    lines: list[str] = []
-    used: set[int] = set()
-    read: set[int] = set()
-    ops = 0
+    body = _Body(fn, real, inputs, outputs, comments, marks or {})
+    for k in range(fn.n_instructions()):
+        body.add(k)
+    decl = [f"{real_type} w{i};" for i in sorted(body.used)]  # one declaration per line
+    unused = [p for i, p in enumerate(input_names) if i not in body.read]
+    lines = ["    " + d for d in decl] + [f"    (void){p};" for p in unused] + ["    " + ln for ln in body.lines]
+    text = f"static void {c_name}({signature})\n{{\n" + "\n".join(lines) + "\n}\n"
+    return Kernel(text, body.ops)
 
-    marks = marks or {}
 
-    def w(i: int) -> str:
-        used.add(i)
+class _Body:
+    """The statements of one printed function, instruction by instruction: `lines`, the registers
+    `used`, the inputs `read` and the arithmetic operations counted (`ops`)."""
+
+    def __init__(self, fn: ca.Function, real: str, inputs: list[Callable[[int], str]],
+                 outputs: list[Callable[[int], str]], comments: list[Callable[[int], str]] | None,
+                 marks: Mapping[int, str]):
+        self.fn, self.real, self.inputs, self.outputs, self.comments, self.marks = (
+            fn, real, inputs, outputs, comments, marks)
+        self.one, self.zero = literal(1.0, real), literal(0.0, real)
+        self.lines: list[str] = []
+        self.used: set[int] = set()
+        self.read: set[int] = set()
+        self.ops = 0
+
+    def w(self, i: int) -> str:
+        self.used.add(i)
         return f"w{i}"
 
-    def line(k: int, code: str) -> str:
-        return f"{code:<40} /* {marks[k]} */" if k in marks else code
+    def _marked(self, k: int, code: str) -> str:
+        return f"{code:<40} /* {self.marks[k]} */" if k in self.marks else code
 
-    for k in range(fn.n_instructions()):
+    def add(self, k: int) -> None:
+        """The statement of instruction k: an input read, an output written, a constant or an operation."""
+        fn = self.fn
         iid = fn.instruction_id(k)
         op = _OPS[iid] if iid in _OPS else str(iid)
         o, a = fn.instruction_output(k), fn.instruction_input(k)
         if op == "INPUT":
-            read.add(a[0])
-            lines.append(line(k, f"{w(o[0])} = {inputs[a[0]](a[1])};"))
-            continue
-        if op == "OUTPUT":
-            note = comments[o[0]](o[1]) if comments else ""
-            code = f"{outputs[o[0]](o[1])} = {w(a[0])};"
-            lines.append(f"{code:<40} /* {note} */" if note else code)
-            continue
-        if op == "CONST":
-            lines.append(f"{w(o[0])} = {literal(fn.instruction_constant(k), real)};")
-            continue
-        ops += 1
-        A = w(a[0]) if a else ""
-        B = w(a[1]) if len(a) > 1 else ""
-        if op in _INFIX:
-            rhs = f"{A} {_INFIX[op]} {B}"
-        elif op in _UNARY_CALL:
-            rhs = f"{_UNARY_CALL[op]}{suffix}({A})"
-        elif op in _BINARY_CALL:
-            rhs = f"{_BINARY_CALL[op]}{suffix}({A}, {B})"
-        elif op in _TEMPLATE:
-            rhs = _TEMPLATE[op].format(A=A, B=B, one=one, zero=zero)
+            self.read.add(a[0])
+            self.lines.append(self._marked(k, f"{self.w(o[0])} = {self.inputs[a[0]](a[1])};"))
+        elif op == "OUTPUT":
+            note = self.comments[o[0]](o[1]) if self.comments else ""
+            code = f"{self.outputs[o[0]](o[1])} = {self.w(a[0])};"
+            self.lines.append(f"{code:<40} /* {note} */" if note else code)
+        elif op == "CONST":
+            self.lines.append(f"{self.w(o[0])} = {literal(fn.instruction_constant(k), self.real)};")
         else:
-            raise ValueError(f"CasADi operation {op} is not supported by the C printer")
-        lines.append(line(k, f"{w(o[0])} = {rhs};"))
-    decl = [f"{real_type} w{i};" for i in sorted(used)]  # one declaration per line
-    unused = [p for i, p in enumerate(input_names) if i not in read]
-    body = ["    " + d for d in decl] + [f"    (void){p};" for p in unused] + ["    " + ln for ln in lines]
-    text = f"static void {c_name}({signature})\n{{\n" + "\n".join(body) + "\n}\n"
-    return Kernel(text, ops)
+            self.ops += 1
+            A = self.w(a[0]) if a else ""
+            B = self.w(a[1]) if len(a) > 1 else ""
+            self.lines.append(self._marked(k, f"{self.w(o[0])} = {self._operation(op, A, B)};"))
+
+    def _operation(self, op: str, A: str, B: str) -> str:
+        """The C expression of one arithmetic operation on the registers A and B."""
+        suffix = "f" if self.real == "float" else ""
+        if op in _INFIX:
+            return f"{A} {_INFIX[op]} {B}"
+        if op in _UNARY_CALL:
+            return f"{_UNARY_CALL[op]}{suffix}({A})"
+        if op in _BINARY_CALL:
+            return f"{_BINARY_CALL[op]}{suffix}({A}, {B})"
+        if op in _TEMPLATE:
+            return _TEMPLATE[op].format(A=A, B=B, one=self.one, zero=self.zero)
+        raise ValueError(f"CasADi operation {op} is not supported by the C printer")

@@ -10,6 +10,8 @@ arrays, so the C reads `s->theta[1]` rather than an index into a flat vector.
 from __future__ import annotations
 
 import random
+from collections.abc import Callable
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
@@ -18,66 +20,115 @@ from cfgen.codegen import cprint, discretize, rbf
 from cfgen.codegen.printed import Kernels
 from cfgen.core import text
 from cfgen.design.controller import Controller
+from cfgen.plan.layout import StateLayout
+
+
+@dataclass(frozen=True)
+class _Io:
+    """How the kernels of one controller read their inputs in C: the state struct `s`, the measurement
+    `x`, the reference input (`y_r`, or `r` = (y_r, y_r') with reference = exact: docs/designs.md) and the
+    RBF features `psi` (cfgen.codegen.rbf)."""
+
+    prefix: str
+    layout: StateLayout
+    exact: bool
+
+    @property
+    def rt(self) -> str:
+        return f"{self.prefix}_real"
+
+    @property
+    def reference(self) -> str:
+        """The reference input's C parameter, and its name."""
+        return f"const {self.rt} *r" if self.exact else f"{self.rt} y_r"
+
+    @property
+    def yname(self) -> str:
+        return "r" if self.exact else "y_r"
+
+    @property
+    def ins(self) -> str:
+        """The parameters of a kernel of the controller's state: s, x and the reference input."""
+        return f"const {self.prefix}_state *s, const {self.rt} *x, {self.reference}"
+
+    def read_state(self, k: int) -> str:
+        return self.layout.lvalue(k, "s")
+
+    @staticmethod
+    def read_x(k: int) -> str:
+        return f"x[{k}]"
+
+    def read_yr(self, k: int) -> str:
+        return f"r[{k}]" if self.exact else "y_r"
 
 
 def build(ctrl: Controller, prefix: str, real: str, dt: float, integrator: str) -> Kernels:
-    n = ctrl.n
-    rt = f"{prefix}_real"
-    st = f"{prefix}_state"
-    lay = ctrl.layout
-    labels, equations = lay.labels(), lay.equations()
-    read_state = lambda k: lay.lvalue(k, "s")  # noqa: E731
-    read_x = lambda k: f"x[{k}]"  # noqa: E731
-    exact = ctrl.nr > 1  # reference = exact: r[0] = y_r, r[1] = y_r' (docs/designs.md)
-    read_yr = (lambda k: f"r[{k}]") if exact else (lambda k: "y_r")  # noqa: E731
-    yname = "r" if exact else "y_r"
-    ins = f"const {st} *s, const {rt} *x, " + (f"const {rt} *r" if exact else f"{rt} y_r")
-
-    def rate_note(k: int) -> str:
-        return f"{labels[k]}' ({equations[k]})"
-
-    u_note = lambda k: f"u = alpha_{n} (eq. 14, 19)"  # noqa: E731
-
-    ins_plain = ins
-    ins += f", const {rt} *psi"  # the RBF features of x (cfgen.codegen.rbf)
+    """The printed kernels of the controller (see the module's docstring), in `real`, its step for `dt`
+    and `integrator`."""
+    io = _Io(prefix, ctrl.layout, ctrl.nr > 1)
+    lean = _lean(ctrl, "kernels.build")
     names = signal_names(ctrl)
+    u_note = lambda k: f"u = alpha_{ctrl.n} (eq. 14, 19)"  # noqa: E731
 
-    lean = ctrl.lean
-    if lean is None:
-        raise ValueError("kernels.build needs a controller with lean functions (controller.build)")
-    lean_signals = lean.signals
+    def lean_kernel(fn: ca.Function, what: str, sig: str, outs: list, notes: list) -> cprint.Kernel:
+        """A kernel that takes psi (`controller.Lean`), its named signals marked."""
+        return cprint.print_function(fn, f"{prefix}_{what}_kernel", f"{io.ins}, const {io.rt} *psi, {sig}", io.rt,
+                                     real, [io.read_state, io.read_x, io.read_yr, lambda k: f"psi[{k}]"], outs, notes,
+                                     ("s", "x", io.yname, "psi"), signal_marks(fn, lean.signals, names))
 
-    def kernel(fn, what, sig, outs, notes):
-        return cprint.print_function(fn, f"{prefix}_{what}_kernel", sig, rt, real,
-                                     [read_state, read_x, read_yr, lambda k: f"psi[{k}]"], outs, notes,
-                                     ("s", "x", yname, "psi"), signal_marks(fn, lean_signals, names))
+    output = lean_kernel(lean.output, "output", f"{io.rt} *u", [lambda k: "*u"], [u_note])
+    derivative = _derivative_kernel(ctrl, io, real, names)
+    step = lean_kernel(discretize.step_function(ctrl, dt, integrator, lean=True), "step",
+                       f"{io.rt} *u, {prefix}_state *next", [lambda k: "*u", lambda k: io.layout.lvalue(k, "next")],
+                       [u_note, lambda k: f"{io.layout.labels()[k]} at the next sample"])
+    return Kernels(output, derivative, step, _gains_kernel(ctrl, io, real), _plant_kernel(ctrl, io, real),
+                   reference_kernel(ctrl, io.rt, real), _start_kernel(ctrl, io, real), io.layout,
+                   rbf.helper(ctrl, prefix, real))
 
-    output = kernel(lean.output, "output", f"{ins}, {rt} *u", [lambda k: "*u"], [u_note])
-    # NAME_sim.c (simulation only) evaluates the RBF terms by the direct formulas: no psi input, so
-    # the firmware file's NAME_rbf stays its only internal helper of that name (MISRA rule 5.9)
-    derivative = cprint.print_function(ctrl.derivative, f"{prefix}_derivative_kernel", f"{ins_plain}, {rt} *dstate",
-                                       rt, real, [read_state, read_x, read_yr], [lambda k: f"dstate[{k}]"],
-                                       [rate_note], ("s", "x", yname), signal_marks(ctrl.derivative, ctrl.signals,
-                                                                                   names))
-    step_fn = discretize.step_function(ctrl, dt, integrator, lean=True)
-    step = kernel(step_fn, "step", f"{ins}, {rt} *u, {st} *next",
-                  [lambda k: "*u", lambda k: lay.lvalue(k, "next")],
-                  [u_note, lambda k: f"{labels[k]} at the next sample"])
-    m = ctrl.model
+
+def _lean(ctrl: Controller, who: str):
+    """The controller's lean functions (`controller.Lean`: psi an input), which the kernels print."""
+    if ctrl.lean is None:
+        raise ValueError(f"{who} needs a controller with lean functions (controller.build)")
+    return ctrl.lean
+
+
+def _derivative_kernel(ctrl: Controller, io: _Io, real: str, names: list[list[str]]) -> cprint.Kernel:
+    """NAME_derivative_kernel, for NAME_sim.c (simulation only): it evaluates the RBF terms by the direct
+    formulas, no psi input, so the firmware file's NAME_rbf stays its only internal helper of that name
+    (MISRA rule 5.9)."""
+    labels, equations = io.layout.labels(), io.layout.equations()
+    return cprint.print_function(ctrl.derivative, f"{io.prefix}_derivative_kernel", f"{io.ins}, {io.rt} *dstate",
+                                 io.rt, real, [io.read_state, io.read_x, io.read_yr], [lambda k: f"dstate[{k}]"],
+                                 [lambda k: f"{labels[k]}' ({equations[k]})"], ("s", "x", io.yname),
+                                 signal_marks(ctrl.derivative, ctrl.signals, names))
+
+
+def _gains_kernel(ctrl: Controller, io: _Io, real: str) -> cprint.Kernel:
+    """NAME_gains_kernel: g_i(x), for the runtime guard of NAME_step and NAME_output (the laws divide by them)."""
+    m, rt = ctrl.model, io.rt
     gains_fn = ca.Function("gains", [m.x], [ca.vertcat(*m.g)], ["x"], ["g"], {"cse": True})
-    gains = cprint.print_function(
-        gains_fn, f"{prefix}_gains_kernel", f"const {rt} *x, {rt} *g", rt, real, [read_x],
-        [lambda k: f"g[{k}]"], [lambda k: f"g_{k + 1}(xbar_{k + 1}) (eq. 1)"], ("x",))
-    plant = cprint.print_function(
-        ctrl.plant, f"{prefix}_plant_kernel", f"const {rt} *x, {rt} u, {rt} *dx", rt, real,
-        [read_x, lambda k: "u"], [lambda k: f"dx[{k}]"], [lambda k: f"x_{k + 1}' (eq. 1)"], ("x", "u"))
-    reference = reference_kernel(ctrl, rt, real)
-    start = cprint.print_function(
-        start_function(ctrl), f"{prefix}_start_kernel",
-        f"const {rt} *x, " + (f"const {rt} *r" if exact else f"{rt} y_r") + f", const {rt} *psi, {st} *next", rt,
-        real, [read_x, read_yr, lambda k: f"psi[{k}]"], [lambda k: lay.lvalue(k, "next")],
-        [lambda k: f"{labels[k]} at the start"], ("x", yname, "psi"))
-    return Kernels(output, derivative, step, gains, plant, reference, start, lay, rbf.helper(ctrl, prefix, real))
+    return cprint.print_function(gains_fn, f"{io.prefix}_gains_kernel", f"const {rt} *x, {rt} *g", rt, real,
+                                 [io.read_x], [lambda k: f"g[{k}]"], [lambda k: f"g_{k + 1}(xbar_{k + 1}) (eq. 1)"],
+                                 ("x",))
+
+
+def _plant_kernel(ctrl: Controller, io: _Io, real: str) -> cprint.Kernel:
+    """NAME_plant_kernel: the plant's x' (eq. 1) at x and u."""
+    rt = io.rt
+    return cprint.print_function(ctrl.plant, f"{io.prefix}_plant_kernel", f"const {rt} *x, {rt} u, {rt} *dx", rt, real,
+                                 [io.read_x, lambda k: "u"], [lambda k: f"dx[{k}]"],
+                                 [lambda k: f"x_{k + 1}' (eq. 1)"], ("x", "u"))
+
+
+def _start_kernel(ctrl: Controller, io: _Io, real: str) -> cprint.Kernel:
+    """NAME_start_kernel: the consistent start of NAME_init_at (`start_function`), psi as an input."""
+    labels, rt = io.layout.labels(), io.rt
+    return cprint.print_function(
+        start_function(ctrl), f"{io.prefix}_start_kernel",
+        f"const {rt} *x, {io.reference}, const {rt} *psi, {io.prefix}_state *next", rt, real,
+        [io.read_x, io.read_yr, lambda k: f"psi[{k}]"], [lambda k: io.layout.lvalue(k, "next")],
+        [lambda k: f"{labels[k]} at the start"], ("x", io.yname, "psi"))
 
 
 def start_function(ctrl: Controller, params: ca.SX | None = None) -> ca.Function:
@@ -89,16 +140,11 @@ def start_function(ctrl: Controller, params: ca.SX | None = None) -> ca.Function
     alpha_i = (A + B x_{i+1}) / (1 + B). Every other entry (theta, phi_{n+1}) starts as NAME_init's.
     params: the symbols of a controller built with its parameters as SX (cfgen.tune.parametric), then the
     first input, (p, x, y_r, psi) -> state."""
-    lean = ctrl.lean
-    if lean is None:
-        raise ValueError("start_function needs a controller with lean functions (controller.build)")
+    lean = _lean(ctrl, "start_function")
     n, lay = ctrl.n, ctrl.layout
     present = {b.name for b in lay.blocks}
     x, r, psi = ca.SX.sym("x", n), ca.SX.sym("r", ctrl.nr), ca.SX.sym("psi", lean.psi.numel())
-    st: list = [ca.SX(v) for v in lay.initial(ctrl.model.spec)]
-    for name in present & {"z", "phi", "xi"}:
-        for k in range(*lay.slice(name).indices(lay.size)):
-            st[k] = ca.SX(0.0)
+    st = _start_state(ctrl, present)
     comp = next((c for c in ("phi", "xi") if c in present), None)
     lag = 1 if ctrl.nr > 1 else 0  # reference = exact: no filter 1 (row r of z is filter r + 2)
 
@@ -113,18 +159,33 @@ def start_function(ctrl: Controller, params: ca.SX | None = None) -> ca.Function
             st[lay.index(comp, i)] = signals(st)[2][i]  # S_i with its compensation signal at 0
         if i == n - 1:
             break
-        if comp == "phi":
-            p = ca.SX.sym("p")
-            st[lay.index("phi", i + 1)] = p
-            law = signals(st)[4][i]
-            slope, at0 = ca.jacobian(law, p), ca.substitute(law, p, ca.SX(0.0))
-            st[lay.index("phi", i + 1)] = ca.SX(0.0)
-            alpha = (at0 + slope * x[i + 1]) / (1.0 + slope)
-        else:
-            alpha = signals(st)[4][i]
+        alpha = _alpha_through_phi(signals, st, lay, i, x) if comp == "phi" else signals(st)[4][i]
     first, first_names = ([], []) if params is None else ([params], ["p"])
     return ca.Function("start", [*first, x, r, psi], [ca.densify(ca.vertcat(*st))], [*first_names, "x", "y_r", "psi"],
                        ["state"], {"cse": True})
+
+
+def _start_state(ctrl: Controller, present: set[str]) -> list:
+    """NAME_init's state as SX entries, those of the filters and the compensation 0 (`start_function`
+    sets them)."""
+    lay = ctrl.layout
+    st: list = [ca.SX(v) for v in lay.initial(ctrl.model.spec)]
+    for name in present & {"z", "phi", "xi"}:
+        for k in range(*lay.slice(name).indices(lay.size)):
+            st[k] = ca.SX(0.0)
+    return st
+
+
+def _alpha_through_phi(signals: Callable[[list], list], st: list, lay: StateLayout, i: int, x: ca.SX) -> ca.SX:
+    """alpha_i at the start with the paper's compensation, whose dphi_i reads phi_{i+1} = x_{i+1} - alpha_i:
+    alpha_i is affine in phi_{i+1} (A at 0, slope B), so alpha_i = (A + B x_{i+1}) / (1 + B); phi_{i+1}
+    stays 0 in `st`."""
+    p = ca.SX.sym("p")
+    st[lay.index("phi", i + 1)] = p
+    law = signals(st)[4][i]
+    slope, at0 = ca.jacobian(law, p), ca.substitute(law, p, ca.SX(0.0))
+    st[lay.index("phi", i + 1)] = ca.SX(0.0)
+    return (at0 + slope * x[i + 1]) / (1.0 + slope)
 
 
 # the outputs of Controller.signals by name: (signal name, what and equation) of entry i (1-based)

@@ -18,6 +18,7 @@ from cfgen.core import status, text
 from cfgen.core.numbers import fmt
 from cfgen.core.templating import environment
 from cfgen.plan import plan
+from cfgen.plan.layout import StateLayout
 from cfgen.spec.folder import spec_file, spec_hash
 from cfgen.spec.schema import Spec
 from cfgen.targets.base import Target
@@ -37,6 +38,8 @@ TEMPLATES = {  # file in the generated folder (p: the prefix) -> template
     "README.md": "README.md.j2",
 }
 KERNELS = ("output", "derivative", "step", "gains", "plant", "reference", "start")
+
+
 def per_step_text(vals) -> str:
     """A per-step parameter as the comments show it: one number when all are equal, else a list."""
     vals = list(vals)
@@ -46,40 +49,29 @@ def per_step_text(vals) -> str:
 def context(spec: Spec, kernels: Kernels, target: Target, sizes: SizeReport | None = None,
             cost: StepCost | None = None) -> dict:
     """The templates' variables; `target`: the build's target, whose flags the build files name."""
-    n, real = spec.n, spec.codegen.real
-    p = spec.name
-    P = text.macro_prefix(p)
+    real = spec.codegen.real
+    P = text.macro_prefix(spec.name)
     u_zero = min(max(0.0, spec.actuator.u_min), spec.actuator.u_max)  # 0, or the limit nearest to it
-    lay = kernels.layout
-    init = [f"{lay.lvalue(k, 's')} = {cprint.literal(v, real)};" for k, v in enumerate(lay.initial(spec))]
     return {
-        "p": p,
+        "p": spec.name,
         "P": P,
         "spec_hash": spec_hash(spec),
-        "n": n,
-        "nw": lay.size,
-        "state": {"fields": lay.c_fields(P), "doc": lay.c_doc(), "finite": lay.c_finite_loops(P, "s"),
-                  "names": ", ".join(b.name for b in lay.blocks), "formula": lay.size_formula},
+        "n": spec.n,
         "real": real,
         "version": __version__,
         "dt_literal": cprint.literal(spec.codegen.dt, real),
-        "states": list(spec.plant.states),
-        "gains": [e.canonical for e in spec.plant.g],  # printed from the tree, never the user's text
-        "f": [e.canonical for e in spec.plant.f],
-        "f_model": [e.canonical for e in spec.plant.f_model] if spec.plant.f_model is not None else None,
+        **_state(spec, kernels.layout, P),
+        **_plant(spec),
         "params": _params(spec),
         "network": _network(spec),
         "kernels": {k: getattr(kernels, k).text for k in KERNELS},
         "rbf": kernels.rbf,
         "ops": {k: getattr(kernels, k).operations for k in KERNELS},
-        "init": init,
-        "init_zero": all(v == 0.0 for v in lay.initial(spec)),  # the paper's initial state
         "sizes": sizes,
         "cost": cost,
         "status": status.STATUS,
         "status_notes": list(status.NOTES.items()),
         "err_mask": status.ERR_MASK,
-        "state_bytes": (lay.size + 1) * (4 if real == "float" else 8),  # and u_last
         "zero": cprint.literal(0.0, real),
         "u_zero": cprint.literal(u_zero, real),
         "u_zero_text": fmt(u_zero),
@@ -89,12 +81,36 @@ def context(spec: Spec, kernels: Kernels, target: Target, sizes: SizeReport | No
         **_clock(spec),
         "cpu_flags": " ".join(target.cpu_flags),
         "target": target,
-        "sensors": [f"x[{i}] = {s}" + (f" ({spec.plant.units[i]})" if spec.plant.units else "")
-                    for i, s in enumerate(spec.plant.states)],
-        "input_unit": spec.plant.input_unit,
-        "y_r": spec.y_r.canonical,
         "rin": reference_input(spec),
         "design": {"compensation": spec.design.compensation, "reference": spec.design.reference},
+    }
+
+
+def _state(spec: Spec, lay: StateLayout, P: str) -> dict:
+    """The controller state as the templates declare and start it: its struct's fields and comments,
+    NAME_init's assignments, and its size."""
+    real, initial = spec.codegen.real, lay.initial(spec)
+    return {
+        "nw": lay.size,
+        "state": {"fields": lay.c_fields(P), "doc": lay.c_doc(), "finite": lay.c_finite_loops(P, "s"),
+                  "names": ", ".join(b.name for b in lay.blocks), "formula": lay.size_formula},
+        "init": [f"{lay.lvalue(k, 's')} = {cprint.literal(v, real)};" for k, v in enumerate(initial)],
+        "init_zero": all(v == 0.0 for v in initial),  # the paper's initial state
+        "state_bytes": (lay.size + 1) * (4 if real == "float" else 8),  # and u_last
+    }
+
+
+def _plant(spec: Spec) -> dict:
+    """The plant and the reference as the comments state them, printed from the trees (never the user's text)."""
+    pl = spec.plant
+    return {
+        "states": list(pl.states),
+        "gains": [e.canonical for e in pl.g],
+        "f": [e.canonical for e in pl.f],
+        "f_model": [e.canonical for e in pl.f_model] if pl.f_model is not None else None,
+        "sensors": [f"x[{i}] = {s}" + (f" ({pl.units[i]})" if pl.units else "") for i, s in enumerate(pl.states)],
+        "input_unit": pl.input_unit,
+        "y_r": spec.y_r.canonical,
     }
 
 
