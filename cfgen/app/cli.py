@@ -213,12 +213,7 @@ def _add_fmu(sub) -> None:
 
 
 def cmd_build(args) -> int:
-    sp = family.spec(args.order) if args.order is not None else specmod.load(args.spec)
-    if args.name:
-        sp = sp.renamed(args.name)
-    if args.real or args.dt is not None or args.integrator or args.allow_unstable_dt:
-        sp = sp.with_codegen(real=args.real, dt=args.dt, integrator=args.integrator,
-                             allow_unstable_dt=args.allow_unstable_dt or None)
+    sp = _build_spec(args)
     out = args.out if args.out is not None else Path("generated") / sp.name
     from cfgen.spec.folder import sibling_names
 
@@ -249,22 +244,40 @@ def cmd_build(args) -> int:
     ops = gen.operations
     print(f"  state: {gen.state_size} reals; operations: output {ops['output']}, derivative {ops['derivative']}, "
           f"step {ops['step']}, plant {ops['plant']}")
-    if gen.sizes is not None:
-        from cfgen.targets import sizes
+    return _print_target_figures(gen, args.target) if gen.sizes is not None else 0
 
-        print(sizes.format_size_report(gen.sizes))
-        if gen.cost is not None:
-            from cfgen.targets import stepcost
 
-            title = registry.get(args.target).title
-            print(stepcost.format_cost_report(gen.cost, title))
-            warning = stepcost.double_warning(gen.cost, title)
-            if warning:
-                print(f"cfgen: warning: {warning}", file=sys.stderr)
-        leaks = sizes.double_precision_symbols(gen.sizes.undefined)
-        if sp.codegen.real == "float" and leaks:
-            print(f"cfgen: error: the float build uses double precision: {', '.join(leaks)}", file=sys.stderr)
-            return 1
+def _build_spec(args) -> specmod.Spec:
+    """The spec `cfgen build` builds: --order N's or --spec's, with --name, --real, --dt, --integrator and
+    --allow-unstable-dt applied."""
+    sp = family.spec(args.order) if args.order is not None else specmod.load(args.spec)
+    if args.name:
+        sp = sp.renamed(args.name)
+    if args.real or args.dt is not None or args.integrator or args.allow_unstable_dt:
+        sp = sp.with_codegen(real=args.real, dt=args.dt, integrator=args.integrator,
+                             allow_unstable_dt=args.allow_unstable_dt or None)
+    return sp
+
+
+def _print_target_figures(gen: generate.Generated, target: str) -> int:
+    """The --target report of a build: its sizes and step cost (and the warning of a double step on a
+    single-precision FPU); 1 when a float build uses double precision, else 0."""
+    from cfgen.targets import sizes
+
+    assert gen.sizes is not None
+    print(sizes.format_size_report(gen.sizes))
+    if gen.cost is not None:
+        from cfgen.targets import stepcost
+
+        title = registry.get(target).title
+        print(stepcost.format_cost_report(gen.cost, title))
+        warning = stepcost.double_warning(gen.cost, title)
+        if warning:
+            print(f"cfgen: warning: {warning}", file=sys.stderr)
+    leaks = sizes.double_precision_symbols(gen.sizes.undefined)
+    if gen.spec.codegen.real == "float" and leaks:
+        print(f"cfgen: error: the float build uses double precision: {', '.join(leaks)}", file=sys.stderr)
+        return 1
     return 0
 
 
