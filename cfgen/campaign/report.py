@@ -137,63 +137,76 @@ def figures(c: runmod.Campaign, s: dict[str, Any]) -> dict[str, bytes]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    out = {}
     with plt.rc_context({"text.usetex": False, "text.parse_math": False}):
-        out = {}
-        peak = c.results[:, 0]
-        finite = peak[np.isfinite(peak)]
-        fig, ax = plt.subplots(figsize=(6, 3.6))
-        if finite.size:
-            lo, hi = max(float(finite.min()), 1e-12), max(float(finite.max()), 1e-11)
-            bins = list(np.logspace(math.log10(lo), math.log10(hi * 1.0001), 40)) if hi > lo else 10
-            ax.hist(finite, bins=bins, color="tab:blue")
-            if hi > lo:
-                ax.set_xscale("log")
-        ax.axvline(c.threshold, color="tab:red", label="tolerance")
-        ax.set_xlabel("peak |y - y_r| on the second half")
-        ax.set_ylabel("plants")
-        ax.set_title(f"{c.spec.name}: {c.samples} plants, {s['diverged']} diverged (not shown)")
-        ax.legend()
-        out["robust-hist.png"] = _png(fig)
-        plt.close(fig)
-
-        fig, ax = plt.subplots(figsize=(6, 3.6))
-        tr = c.nominal.trace
-        if tr is not None:
-            ax.plot(tr[:, 0], tr[:, 1] - tr[:, 2], color="black", lw=1.2, label="nominal")
-        for w in s["worst"]:
-            one = c.trace(w["case"])
-            if one.trace is not None and len(one.trace):
-                err = np.clip(one.trace[:, 1] - one.trace[:, 2], -1e3, 1e3)
-                ax.plot(one.trace[:, 0], err, lw=0.8, label=f"case {w['case']}")
-        ax.set_yscale("symlog", linthresh=max(c.threshold, 1e-9))
-        ax.set_xlabel("t (s)")
-        ax.set_ylabel("y - y_r")
-        ax.set_title("the worst plants against the nominal")
-        ax.legend(fontsize=7)
-        out["robust-worst.png"] = _png(fig)
-        plt.close(fig)
-
-        names = list(c.scenarios[0].values(_names(c))) if c.samples else []
-        varying = [k for k in names if len({sc.values(_names(c))[k] for sc in c.scenarios}) > 1 and k != "noise_seed"]
-        cols = max(1, min(3, len(varying)))
-        rows_ = max(1, math.ceil(len(varying) / cols))
-        fig, axes = plt.subplots(rows_, cols, figsize=(3.2 * cols, 2.6 * rows_), squeeze=False)
-        shown = np.where(np.isfinite(peak), peak, np.nan)
-        top = float(np.nanmax(shown)) * 2 if np.isfinite(shown).any() else 1.0
-        for ax, k in zip(axes.flat, varying, strict=False):
-            v = np.array([sc.values(_names(c))[k] for sc in c.scenarios])
-            ax.scatter(v, np.where(np.isfinite(peak), peak, top), s=3,
-                       c=np.where(np.isfinite(peak), 0, 1), cmap="coolwarm", vmin=0, vmax=1)
-            ax.axhline(c.threshold, color="tab:red", lw=0.8)
-            ax.set_yscale("log")
-            ax.set_xlabel(k)
-        for ax in list(axes.flat)[len(varying):]:
-            ax.axis("off")
-        fig.suptitle("peak error against each uncertain quantity (diverged at the top, red)")
-        fig.tight_layout()
-        out["robust-drivers.png"] = _png(fig)
-        plt.close(fig)
+        for name, draw in (("robust-hist.png", _histogram), ("robust-worst.png", _worst),
+                           ("robust-drivers.png", _drivers)):
+            fig = draw(plt, c, s)
+            out[name] = _png(fig)
+            plt.close(fig)
     return out
+
+
+def _histogram(plt, c: runmod.Campaign, s: dict[str, Any]):
+    """The peak error's histogram (log bins when it spreads), the tolerance marked."""
+    peak = c.results[:, 0]
+    finite = peak[np.isfinite(peak)]
+    fig, ax = plt.subplots(figsize=(6, 3.6))
+    if finite.size:
+        lo, hi = max(float(finite.min()), 1e-12), max(float(finite.max()), 1e-11)
+        bins = list(np.logspace(math.log10(lo), math.log10(hi * 1.0001), 40)) if hi > lo else 10
+        ax.hist(finite, bins=bins, color="tab:blue")
+        if hi > lo:
+            ax.set_xscale("log")
+    ax.axvline(c.threshold, color="tab:red", label="tolerance")
+    ax.set_xlabel("peak |y - y_r| on the second half")
+    ax.set_ylabel("plants")
+    ax.set_title(f"{c.spec.name}: {c.samples} plants, {s['diverged']} diverged (not shown)")
+    ax.legend()
+    return fig
+
+
+def _worst(plt, c: runmod.Campaign, s: dict[str, Any]):
+    """The worst plants' tracking error against the nominal plant's, each run again with its trace."""
+    fig, ax = plt.subplots(figsize=(6, 3.6))
+    tr = c.nominal.trace
+    if tr is not None:
+        ax.plot(tr[:, 0], tr[:, 1] - tr[:, 2], color="black", lw=1.2, label="nominal")
+    for w in s["worst"]:
+        one = c.trace(w["case"])
+        if one.trace is not None and len(one.trace):
+            err = np.clip(one.trace[:, 1] - one.trace[:, 2], -1e3, 1e3)
+            ax.plot(one.trace[:, 0], err, lw=0.8, label=f"case {w['case']}")
+    ax.set_yscale("symlog", linthresh=max(c.threshold, 1e-9))
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("y - y_r")
+    ax.set_title("the worst plants against the nominal")
+    ax.legend(fontsize=7)
+    return fig
+
+
+def _drivers(plt, c: runmod.Campaign, s: dict[str, Any]):
+    """The peak error against each quantity the plants drew differently (a diverged plant at the top, red)."""
+    peak = c.results[:, 0]
+    names = list(c.scenarios[0].values(_names(c))) if c.samples else []
+    varying = [k for k in names if len({sc.values(_names(c))[k] for sc in c.scenarios}) > 1 and k != "noise_seed"]
+    cols = max(1, min(3, len(varying)))
+    rows_ = max(1, math.ceil(len(varying) / cols))
+    fig, axes = plt.subplots(rows_, cols, figsize=(3.2 * cols, 2.6 * rows_), squeeze=False)
+    shown = np.where(np.isfinite(peak), peak, np.nan)
+    top = float(np.nanmax(shown)) * 2 if np.isfinite(shown).any() else 1.0
+    for ax, k in zip(axes.flat, varying, strict=False):
+        v = np.array([sc.values(_names(c))[k] for sc in c.scenarios])
+        ax.scatter(v, np.where(np.isfinite(peak), peak, top), s=3,
+                   c=np.where(np.isfinite(peak), 0, 1), cmap="coolwarm", vmin=0, vmax=1)
+        ax.axhline(c.threshold, color="tab:red", lw=0.8)
+        ax.set_yscale("log")
+        ax.set_xlabel(k)
+    for ax in list(axes.flat)[len(varying):]:
+        ax.axis("off")
+    fig.suptitle("peak error against each uncertain quantity (diverged at the top, red)")
+    fig.tight_layout()
+    return fig
 
 
 def write(c: runmod.Campaign, s: dict[str, Any], out_dir: Path) -> list[Path]:
