@@ -120,6 +120,20 @@ def _python_loop(controller, ref, plant, x, s, t, rows, dt: float, substeps: int
     return K
 
 
+def _compiled_loop(fast, ref, x, s, t, rows, dt: float, substeps: int, units: float) -> int:
+    """The sampled loop of a compiled controller with its own compiled plant, in one C call
+    (`fast`: its `sampled_loop`): fills the rows as `_python_loop` does and returns the last one."""
+    X, ST, U, YR, STATUS = rows
+    with np.errstate(all="ignore"):
+        YR[:] = [ref.reference(tk) for tk in t]
+        r = np.array([np.atleast_1d(np.asarray(ref.reference_input(tk), dtype=float)) for tk in t])
+        Xc, Sc, Uc, Stc = fast(x, s, r, dt, substeps, X_LIMIT, STATE_LIMIT)
+    budget.tick(len(t) * units)
+    last = len(Uc) - 1
+    X[:last + 1], ST[:last + 1], U[:last + 1], STATUS[:last + 1] = Xc, Sc, Uc, Stc
+    return last
+
+
 def simulate_sampled(spec: Spec, duration: float, controller=None, plant=None, dt: float | None = None,
                      substeps: int = 10, start: str = "initial") -> Trajectory:
     """Sampled-data closed loop: the controller steps once per sample, u held over the sample,
@@ -135,20 +149,39 @@ def simulate_sampled(spec: Spec, duration: float, controller=None, plant=None, d
     as on a target) but marks it diverged too, the message naming the count and the first one.
     """
     dt = float(spec.codegen.dt if dt is None else dt)
-    if controller is None:
-        ref = twins.of(spec if dt == spec.codegen.dt else spec.with_codegen(dt=dt))
-        controller = ref
-    else:
-        ref = twins.of(spec)
-        cdt = getattr(controller, "dt", None)
-        if isinstance(cdt, (int, float)) and abs(cdt - dt) > 1e-12 * dt:
-            raise ValueError(f"controller samples at dt={cdt}, simulation asked for dt={dt}")
+    controller, ref = _controller_and_reference(spec, controller, dt)
     K = int(round(duration / dt))
     n = spec.n
     t = np.arange(K + 1) * dt  # t_k = k*dt, never accumulated
     X, ST = np.full((K + 1, n), np.nan), np.full((K + 1, ref.size), np.nan)
     U, YR = np.full(K + 1, np.nan), np.full(K + 1, np.nan)
     STATUS = np.zeros(K + 1, dtype=np.int64)
+    x, s = _start(controller, ref, start)
+    rows = (X, ST, U, YR, STATUS)
+    fast = getattr(controller, "sampled_loop", None)
+    if fast is not None and plant is not None and plant == getattr(controller, "plant", None):
+        last = _compiled_loop(fast, ref, x, s, t, rows, dt, substeps, budget.step_units(spec) + budget.PYTHON_UNITS)
+    else:
+        last = _python_loop(controller, ref, plant, x, s, t, rows, dt, substeps, budget.reference_units(spec))
+    m = last + 1
+    return _sampled_trajectory(t[:m], X[:m], ST[:m], U[:m], YR[:m], STATUS[:m])
+
+
+def _controller_and_reference(spec: Spec, controller, dt: float) -> tuple[Any, Any]:
+    """The loop's controller (the reference's own when none is given, at `dt`) and the reference that
+    gives the loop its plant, reference input and start (a given controller must sample at `dt`)."""
+    if controller is None:
+        ref = twins.of(spec if dt == spec.codegen.dt else spec.with_codegen(dt=dt))
+        return ref, ref
+    cdt = getattr(controller, "dt", None)
+    if isinstance(cdt, (int, float)) and abs(cdt - dt) > 1e-12 * dt:
+        raise ValueError(f"controller samples at dt={cdt}, simulation asked for dt={dt}")
+    return controller, twins.of(spec)
+
+
+def _start(controller, ref, start: str) -> tuple[np.ndarray, np.ndarray]:
+    """x(0) and the controller's first state: the spec's [initial] state ("initial", NAME_init) or
+    NAME_init_at's from x(0) and the reference input at t = 0 ("init_at"); a given controller reset."""
     x, s = ref.initial_x(), ref.initial_state()
     if controller is not ref and hasattr(controller, "reset"):
         controller.reset()  # a fresh start of what the state vector does not carry (u_last, the refusal count)
@@ -156,32 +189,24 @@ def simulate_sampled(spec: Spec, duration: float, controller=None, plant=None, d
         s = ref.init_at(x, ref.reference_input(0.0))
     elif start != "initial":
         raise ValueError(f"start is 'initial' or 'init_at', not {start!r}")
+    return x, s
+
+
+def _sampled_trajectory(t: np.ndarray, X: np.ndarray, ST: np.ndarray, U: np.ndarray, YR: np.ndarray,
+                        STATUS: np.ndarray) -> Trajectory:
+    """The run up to its last sample, diverged when that sample escaped or when the controller refused
+    any sample (the message names the escape, and the count and the first of the refused ones)."""
     diverged, msg = False, ""
-    fast = getattr(controller, "sampled_loop", None)
-    if fast is not None and plant is not None and plant == getattr(controller, "plant", None):
-        # a compiled controller with its own compiled plant: the same loop in one C call
-        with np.errstate(all="ignore"):
-            YR[:] = [ref.reference(tk) for tk in t]
-            r = np.array([np.atleast_1d(np.asarray(ref.reference_input(tk), dtype=float)) for tk in t])
-            Xc, Sc, Uc, Stc = fast(x, s, r, dt, substeps, X_LIMIT, STATE_LIMIT)
-        budget.tick(len(t) * (budget.step_units(spec) + budget.PYTHON_UNITS))
-        last = len(Uc) - 1
-        X[:last + 1], ST[:last + 1], U[:last + 1], STATUS[:last + 1] = Xc, Sc, Uc, Stc
-    else:
-        last = _python_loop(controller, ref, plant, x, s, t, (X, ST, U, YR, STATUS), dt, substeps,
-                            budget.reference_units(spec))
-    why = _escape(X[last], ST[last], float(U[last]))
+    why = _escape(X[-1], ST[-1], float(U[-1]))
     if why:
-        diverged, msg = True, f"{why} at t = {t[last]:g}"
-    m = last + 1
-    STATUS = STATUS[:m]
+        diverged, msg = True, f"{why} at t = {t[-1]:g}"
     refused = np.flatnonzero(STATUS & REFUSED)
     if refused.size:
         k0 = int(refused[0])
-        note = (f"the controller refused {refused.size} of {m} samples (first at t = {t[k0]:g}: "
+        note = (f"the controller refused {refused.size} of {len(t)} samples (first at t = {t[k0]:g}: "
                 f"{status_name(int(STATUS[k0]))})")
         diverged, msg = True, f"{note}; {msg}" if msg else note
-    return Trajectory(t[:m], X[:m], ST[:m], U[:m], YR[:m], diverged, msg, status=STATUS)
+    return Trajectory(t, X, ST, U, YR, diverged, msg, status=STATUS)
 
 
 def simulate_continuous(spec: Spec, duration: float, t_eval=None, rtol: float = 1e-10,
@@ -201,26 +226,11 @@ def simulate_continuous(spec: Spec, duration: float, t_eval=None, rtol: float = 
     from scipy.integrate import solve_ivp  # scipy only where a command needs it (not `cfgen build`)
 
     ref = twins.of(spec)
-    n = spec.n
     if t_eval is None:
         t_eval = np.arange(int(round(duration / 1e-3)) + 1) * 1e-3
     t_eval = np.asarray(t_eval, dtype=float)
     t_end = max(float(duration), float(t_eval[-1]))
-
-    units = budget.evaluation_units(spec)
-
-    def rhs(t, y):
-        budget.tick(units, "the continuous loop's solver, whose steps a stiff loop multiplies")  # known only as it runs
-        x, s = y[:n], y[n:]
-        sig = ref.evaluate(s, x, ref.reference_input(t))
-        return np.concatenate((ref.plant(x, sig["u"]), ref.rates(s, sig)))
-
-    def escape(t, y):  # crosses zero when max|x| or the controller state reaches its limit
-        if not np.all(np.isfinite(y)):
-            return math.nan  # no sign change (a jump to -1 here broke the event search); truncated below
-        return min(X_LIMIT - np.max(np.abs(y[:n])), STATE_LIMIT - np.max(np.abs(y[n:])))
-    escape.terminal = True  # type: ignore[attr-defined]  # solve_ivp reads the event's attribute
-
+    rhs, escape = _continuous_loop(spec, ref)
     y0 = np.concatenate((ref.initial_x(), ref.initial_state()))
     with np.errstate(all="ignore"):
         if not np.all(np.isfinite(rhs(0.0, y0))):
@@ -232,6 +242,34 @@ def simulate_continuous(spec: Spec, duration: float, t_eval=None, rtol: float = 
     solver = f"solve_ivp ({method}): {sol.message}" + "".join(f"; {w.message}" for w in caught[:1])
     if sol.status == -1 and len(sol.t) == 0:
         raise _cannot_start(spec, ref, y0, f"the solver failed before its first step ({solver})")
+    return _continuous_trajectory(spec, ref, sol, solver)
+
+
+def _continuous_loop(spec: Spec, ref) -> tuple[Callable, Callable]:
+    """The continuous loop's rate of [x; controller state] at (t, y), u = alpha_n (each evaluation
+    metered by the budget), and the solver's terminal event: it crosses zero when max|x| or the
+    controller state reaches its limit."""
+    n = spec.n
+    units = budget.evaluation_units(spec)
+
+    def rhs(t, y):
+        budget.tick(units, "the continuous loop's solver, whose steps a stiff loop multiplies")  # known only as it runs
+        x, s = y[:n], y[n:]
+        sig = ref.evaluate(s, x, ref.reference_input(t))
+        return np.concatenate((ref.plant(x, sig["u"]), ref.rates(s, sig)))
+
+    def escape(t, y):
+        if not np.all(np.isfinite(y)):
+            return math.nan  # no sign change (a jump to -1 here broke the event search); truncated below
+        return min(X_LIMIT - np.max(np.abs(y[:n])), STATE_LIMIT - np.max(np.abs(y[n:])))
+    escape.terminal = True  # type: ignore[attr-defined]  # solve_ivp reads the event's attribute
+    return rhs, escape
+
+
+def _continuous_trajectory(spec: Spec, ref, sol, solver: str) -> Trajectory:
+    """solve_ivp's solution as a Trajectory: the t_eval points reached, plus the point where the escape
+    event fired, ending at the first non-finite row (included); u = alpha_n at each point."""
+    n = spec.n
     t, Y = sol.t, sol.y.T
     diverged, msg = sol.status != 0, "" if sol.status == 0 else solver
     if sol.status == 1 and len(sol.t_events[0]):
