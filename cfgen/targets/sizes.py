@@ -106,45 +106,69 @@ def worst_stack(ci_text: str, root: str) -> tuple[int, tuple[str, ...], bool, tu
     frame size here and are not included; a dynamic frame, a recursion or an
     indirect call makes the result unbounded (bounded=False).
     """
-    frames: dict[str, tuple[int, str]] = {}
-    labels: dict[str, str] = {}
-    for title, label in _CI_NODE.findall(ci_text):
-        labels[title] = label.split("\\n")[0]
-        m = _CI_STACK.search(label)
-        if m:
-            frames[title] = (int(m.group(1)), m.group(2))
-    calls: dict[str, list[str]] = {}
-    for src, dst in _CI_EDGE.findall(ci_text):
-        calls.setdefault(src, []).append(dst)
-    root_title = next((t for t in frames if labels[t] == root), None)
+    graph = _CallGraph.parse(ci_text)
+    root_title = next((t for t in graph.frames if graph.labels[t] == root), None)
     if root_title is None:
         raise ToolError(f"{root} not found in the call graph")
-    bounded = True
-    external: set[str] = set()
-    memo: dict[str, tuple[int, tuple[str, ...]]] = {}
+    walk = _StackWalk(graph)
+    total, chain = walk.visit(root_title, frozenset({root_title}))
+    return total, chain, walk.bounded, tuple(sorted(walk.external))
 
-    def visit(title: str, active: frozenset[str]) -> tuple[int, tuple[str, ...]]:
-        nonlocal bounded
-        if title in memo:
-            return memo[title]
-        size, kind = frames[title]
+
+@dataclass(frozen=True)
+class _CallGraph:
+    """A .ci file's call graph: node title -> (frame bytes, kind: "static", "dynamic", ...), its
+    function's name, and the titles it calls."""
+
+    frames: dict[str, tuple[int, str]]
+    labels: dict[str, str]
+    calls: dict[str, list[str]]
+
+    @staticmethod
+    def parse(ci_text: str) -> _CallGraph:
+        frames: dict[str, tuple[int, str]] = {}
+        labels: dict[str, str] = {}
+        for title, label in _CI_NODE.findall(ci_text):
+            labels[title] = label.split("\\n")[0]
+            m = _CI_STACK.search(label)
+            if m:
+                frames[title] = (int(m.group(1)), m.group(2))
+        calls: dict[str, list[str]] = {}
+        for src, dst in _CI_EDGE.findall(ci_text):
+            calls.setdefault(src, []).append(dst)
+        return _CallGraph(frames, labels, calls)
+
+
+class _StackWalk:
+    """The worst case of each function of a call graph, memoized, and what makes it unbounded on the way
+    (`bounded` False) or lies outside the graph (`external`)."""
+
+    def __init__(self, graph: _CallGraph):
+        self.graph = graph
+        self.bounded = True
+        self.external: set[str] = set()
+        self.memo: dict[str, tuple[int, tuple[str, ...]]] = {}
+
+    def visit(self, title: str, active: frozenset[str]) -> tuple[int, tuple[str, ...]]:
+        """(bytes, chain of function names) of the worst case from `title`; `active`: the titles on the way."""
+        if title in self.memo:
+            return self.memo[title]
+        g = self.graph
+        size, kind = g.frames[title]
         if kind != "static":
-            bounded = False     # "dynamic" or "dynamic,bounded": alloca or a VLA
+            self.bounded = False     # "dynamic" or "dynamic,bounded": alloca or a VLA
         best: tuple[int, tuple[str, ...]] = (0, ())
-        for callee in calls.get(title, []):
+        for callee in g.calls.get(title, []):
             if callee in active:
-                bounded = False  # recursion
-            elif callee in frames:
-                best = max(best, visit(callee, active | {callee}))
+                self.bounded = False  # recursion
+            elif callee in g.frames:
+                best = max(best, self.visit(callee, active | {callee}))
             else:
                 if callee == "__indirect_call":
-                    bounded = False
-                external.add(labels.get(callee, callee))
-        memo[title] = (size + best[0], (labels[title],) + best[1])
-        return memo[title]
-
-    total, chain = visit(root_title, frozenset({root_title}))
-    return total, chain, bounded, tuple(sorted(external))
+                    self.bounded = False
+                self.external.add(g.labels.get(callee, callee))
+        self.memo[title] = (size + best[0], (g.labels[title],) + best[1])
+        return self.memo[title]
 
 
 def double_precision_symbols(undefined: Iterable[str]) -> list[str]:

@@ -76,21 +76,22 @@ class CController:
         self.real = ctypes.c_float if self.spec.codegen.real == "float" else ctypes.c_double
         self.dtype = np.float32 if self.spec.codegen.real == "float" else np.float64
         self.dt = self.spec.codegen.dt
-        p = self.spec.name
-        rp = ctypes.POINTER(self.real)
-        size = self.lib.cfgen_shim_state_size
-        size.restype = ctypes.c_size_t
-        self._state = ctypes.create_string_buffer(int(size()))
-        self._scratch = ctypes.create_string_buffer(int(size()))
-        self._set, self._get = self.lib.cfgen_shim_set, self.lib.cfgen_shim_get
-        self._set.argtypes = self._get.argtypes = [ctypes.c_void_p, rp]
+        self.nr = plan.of(self.spec).nr  # NAME_NR: r = (y_r, y_r')
+        self._bind_controller()
+        self._bind_shim()
+        self._init(self._state)
+        self.status = STATUS["OK"]  # of the last output, derivative or step call
+
+    def _bind_controller(self) -> None:
+        """The folder's functions, typed: NAME_init, _init_at (None: a folder from before it), _output,
+        _derivative, _step and _plant."""
+        p, rp = self.spec.name, ctypes.POINTER(self.real)
         self._init = getattr(self.lib, f"{p}_init")
         self._init.argtypes = [ctypes.c_void_p]
         self._output = getattr(self.lib, f"{p}_output")
         self._derivative = getattr(self.lib, f"{p}_derivative")
         self._step = getattr(self.lib, f"{p}_step")
         self._init_at = getattr(self.lib, f"{p}_init_at", None)  # None: a folder from before NAME_init_at
-        self.nr = plan.of(self.spec).nr  # NAME_NR: r = (y_r, y_r')
         rin = rp if self.nr > 1 else self.real
         for fn in (self._output, self._step, self._derivative):
             fn.argtypes = [ctypes.c_void_p, rp, rin, rp]
@@ -101,6 +102,17 @@ class CController:
         self._plant = getattr(self.lib, f"{p}_plant")
         self._plant.argtypes = [rp, self.real, rp]
         self._plant.restype = None
+
+    def _bind_shim(self) -> None:
+        """The shim's functions (templates/binding_shim.c.j2), typed, and the state structs they fill:
+        the persistent one `step` runs on and a scratch one."""
+        rp = ctypes.POINTER(self.real)
+        size = self.lib.cfgen_shim_state_size
+        size.restype = ctypes.c_size_t
+        self._state = ctypes.create_string_buffer(int(size()))
+        self._scratch = ctypes.create_string_buffer(int(size()))
+        self._set, self._get = self.lib.cfgen_shim_set, self.lib.cfgen_shim_get
+        self._set.argtypes = self._get.argtypes = [ctypes.c_void_p, rp]
         self._u_last = self.lib.cfgen_shim_u_last
         self._u_last.argtypes = [ctypes.c_void_p]
         self._u_last.restype = self.real
@@ -110,8 +122,6 @@ class CController:
                                ctypes.c_long, ctypes.c_double, ctypes.c_double, dp, dp, dp,
                                ctypes.POINTER(ctypes.c_long)]
         self._loop.restype = ctypes.c_long
-        self._init(self._state)
-        self.status = STATUS["OK"]  # of the last output, derivative or step call
 
     @property
     def refused(self) -> bool:
