@@ -1,9 +1,10 @@
-"""The parameter vector p of `cfgen tune` and what one closed loop of it returns.
+"""The parameter vector p of `cfgen tune`, what one closed loop of it returns, and a candidate's evaluation.
 
 `ParameterLayout` says where each tunable parameter of a spec sits in p (beta[n], gamma[n], a, b, c,
 k[n], eps[n], sigma[n], h[n], the RBF width or widths, and the range's ends when the centers come
 from a range) and maps p back to a spec; `Run` is the figures of one closed loop of the parametric C
-(`parametric.Loop.run`). Records and their arithmetic only: the search space (`space`) and the
+(`parametric.Loop.run`); `Evaluation` is one candidate's cost and runs (`search.TuneProblem`). Records
+and their arithmetic only: the search space (`space`) and the
 scoring (`score`) read them without the parametric loop's CasADi build.
 """
 
@@ -130,3 +131,41 @@ class Run:
     @property
     def what(self) -> str:
         return STATUS.get(self.status, f"status {self.status}")
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """One candidate p: its cost, whether it is feasible (else the first constraint it fails), its runs."""
+
+    p: np.ndarray
+    cost: float
+    feasible: bool
+    reason: str  # "" when feasible, else the first failed constraint
+    run: Run | None = None  # the nominal scenario's
+    rightmost: float = math.nan  # largest real part of the linearized loop
+    runs: tuple[Run, ...] = ()  # every scenario's, in order (fewer when one failed: the rest not run)
+    worst: str = ""  # the scenario that sets the cost, or that failed
+
+    def _late(self, name: str) -> float:
+        return max((getattr(r, name) for r in self.runs or (self.run,) if r is not None), default=math.nan)
+
+    @property
+    def rms(self) -> float:
+        """The worst rms_2nd_half over the scenarios run (the nominal's alone when there is one)."""
+        return self._late("rms")
+
+    @property
+    def peak(self) -> float:
+        return self._late("peak")
+
+    @property
+    def peak_u(self) -> float:
+        return self._late("peak_u")
+
+    def summary(self) -> str:
+        if self.run is None or not self.run.completed:
+            return f"cost {self.cost:.6g} ({self.reason})"
+        tail = "" if self.feasible else f"; {self.reason}"
+        where = f", worst of {len(self.runs)} scenarios: {self.worst}" if len(self.runs) > 1 else ""
+        return (f"cost {self.cost:.6g} (rms {self.rms:.4g}, peak {self.peak:.4g}, peak|u| {self.peak_u:.4g}"
+                f"{where}{tail})")

@@ -7,9 +7,8 @@ the parameters' ends, the disturbance), each a row of doubles that the one compi
 data (`parametric.Loop.row`); `--nominal` scores the nominal plant alone. The verdict: the tuned loop
 tracks when, under every scenario, its C loop completes within the constraints and its peak |y - y_r| on
 the scored window (t >= T/2) is within the spec's [uncertainty] tolerance x the reference's amplitude
-there (half its peak-to-peak; `campaign.run.window`, the rule of `cfgen robust`). Beside them: one
-candidate's `Evaluation` and the cheap checks that screen it before its C loops (the dt limit, the RBF
-overlap).
+there (half its peak-to-peak; `campaign.run.window`, the rule of `cfgen robust`). Beside them: the
+cheap checks that screen a candidate before its C loops (the dt limit, the RBF overlap).
 """
 
 from __future__ import annotations
@@ -25,7 +24,7 @@ from cfgen.numerics import integrators
 from cfgen.spec.limits import narrow_width
 from cfgen.spec.schema import Spec, grid_spacing
 from cfgen.spec.uncertainty import Scenario, corners
-from cfgen.tune.parameters import ParameterLayout, Run
+from cfgen.tune.parameters import ParameterLayout
 
 NOT_TRACKED = 3  # exit status of a robust `cfgen tune` whose verdict is that the tuned loop does not track
 
@@ -87,43 +86,6 @@ def verdict(sc: Scenarios, feasible: bool, reason: str, peaks: list[float], rms:
     over = [sc.labels[i] for i, v in enumerate(peaks) if v > sc.threshold]
     return Verdict(False, f"the tuned loop does NOT track {bound}: beyond it under {', '.join(over)}; its best "
                    f"worst-case figures: {worst}")
-
-
-# -- one candidate -----------------------------------------------------------------------------
-@dataclass(frozen=True)
-class Evaluation:
-    p: np.ndarray
-    cost: float
-    feasible: bool
-    reason: str  # "" when feasible, else the first failed constraint
-    run: Run | None = None  # the nominal scenario's
-    rightmost: float = math.nan  # largest real part of the linearized loop
-    runs: tuple[Run, ...] = ()  # every scenario's, in order (fewer when one failed: the rest not run)
-    worst: str = ""  # the scenario that sets the cost, or that failed
-
-    def _late(self, name: str) -> float:
-        return max((getattr(r, name) for r in self.runs or (self.run,) if r is not None), default=math.nan)
-
-    @property
-    def rms(self) -> float:
-        """The worst rms_2nd_half over the scenarios run (the nominal's alone when there is one)."""
-        return self._late("rms")
-
-    @property
-    def peak(self) -> float:
-        return self._late("peak")
-
-    @property
-    def peak_u(self) -> float:
-        return self._late("peak_u")
-
-    def summary(self) -> str:
-        if self.run is None or not self.run.completed:
-            return f"cost {self.cost:.6g} ({self.reason})"
-        tail = "" if self.feasible else f"; {self.reason}"
-        where = f", worst of {len(self.runs)} scenarios: {self.worst}" if len(self.runs) > 1 else ""
-        return (f"cost {self.cost:.6g} (rms {self.rms:.4g}, peak {self.peak:.4g}, peak|u| {self.peak_u:.4g}"
-                f"{where}{tail})")
 
 
 def dt_failure(eigs: np.ndarray, sigma: np.ndarray, dt: float, names: tuple[str, ...]) -> float:

@@ -65,8 +65,9 @@ from cfgen.spec.schema import Spec
 from cfgen.tune import parametric
 from cfgen.tune import score as tunescore
 from cfgen.tune.file import api_changes, check_out, comment_text, tuned_dict, unread, write_atomic
-from cfgen.tune.parameters import Run
-from cfgen.tune.score import NOT_TRACKED, Evaluation, Scenarios, dt_failure, rbf_overlap, scenarios  # noqa: F401
+from cfgen.tune.outcome import Confirmation, Outcome, candidates, confirmation_ranks, figures, number_text, verdict
+from cfgen.tune.parameters import Evaluation, Run
+from cfgen.tune.score import NOT_TRACKED, Scenarios, dt_failure, rbf_overlap, scenarios  # noqa: F401
 from cfgen.tune.space import DIGITS, Space, design_choices, label, round_sig, rule_point, unused, with_network  # noqa: F401
 
 W_U = 1e-3  # default weight of peak|u| / u_ref in the cost
@@ -249,22 +250,6 @@ def problem(spec: Spec, duration: float, u_max: float | None, w_u: float = W_U,
 
 # -- the search --------------------------------------------------------------------------------
 @dataclass
-class Outcome:
-    best: Evaluation
-    own: Evaluation  # the spec's own parameters (and design)
-    design: str  # the label of the best's design
-    evaluations: int
-    stopped_by: str
-    starts: int
-    seed: int
-    feasible: list[tuple[float, int, Evaluation, str]] = field(default_factory=list)  # (cost, order, ..., design)
-    designs: tuple[str, ...] = ()  # the designs searched
-    rounds: list[str] = field(default_factory=list)  # what each round of successive halving kept
-    spec: Spec | None = None  # the spec as given (its own parameters and design)
-    loops: int = 0  # closed loops run by the search (evaluations x scenarios, less what stopped early)
-
-
-@dataclass
 class Arm:
     """One CMA-ES run: one design from one start."""
 
@@ -312,25 +297,52 @@ def search(spec: Spec, duration: float = 20.0, u_max: float | None = None, evalu
     refuse_unsupported(spec)
     t0 = time.monotonic()
     choices = design_choices(spec, keep_design)
-    own_name, own_spec = choices[0]
-    problems = {own_name: problem(own_spec, duration, u_max, w_u, robust=robust)}
-    for name, sp in choices[1:]:
-        problems[name] = problem(sp, duration, u_max, w_u, problems[own_name].u_ref, robust)
-    sc = problems[own_name].scen
+    own_name = choices[0][0]
+    problems = _problems(choices, duration, u_max, w_u, robust)
+    first = problems[own_name]
+    sc = first.scen
     assert sc is not None
     say(f"{len(choices)} design{'s' if len(choices) > 1 else ''} ({', '.join(problems)}) x {starts} "
         f"start{'s' if starts > 1 else ''} x {len(sc)} scenario{'s' if len(sc) > 1 else ''} "
         f"({', '.join(sc.labels)}), compiled in {time.monotonic() - t0:.1f} s")
     pool = ThreadPoolExecutor(max_workers=max(1, jobs or min(2, os.cpu_count() or 1)))
-    first = problems[own_name]
     own = first.evaluate_many([first.loop.layout.values(spec)], pool)[0]
     say(f"the spec's own parameters ({own_name}): {own.summary()}")
-    used, stopped, order = 1, "", 0
-    best: tuple[Evaluation, str] | None = (own, own_name) if own.feasible else None
-    feasible: list[tuple[float, int, Evaluation, str]] = [(own.cost, 0, own, own_name)] if own.feasible else []
+    tally = _Tally(evaluations, seconds, t0, say, pool)
+    if own.feasible:
+        tally.best, tally.feasible = (own, own_name), [(own.cost, 0, own, own_name)]
+    kept = tally.halve(_arms(spec, choices, problems, first, starts, seed, robust and starts > 1))
+    pool.shutdown()
+    stopped = tally.stopped or f"the evaluation budget ({evaluations} evaluations)"
+    if tally.best is None:
+        raise SpecError(str(spec.source or spec.name), f"cfgen tune found no feasible candidate in {tally.used} "
+                        f"evaluations (the spec's own: {own.reason}); raise --evaluations, relax --u-max, or "
+                        "start from a spec whose loop is stable")
+    best, design = tally.best
+    feasible = sorted(tally.feasible, key=lambda t: (t[0], t[1]))
+    loops = sum(p.loops for p in problems.values())
+    return (Outcome(best, own, design, tally.used, stopped, starts, seed, feasible, tuple(problems), kept, spec,
+                    loops), problems)
+
+
+def _problems(choices: list[tuple[str, Spec]], duration: float, u_max: float | None, w_u: float,
+              robust: bool) -> dict[str, TuneProblem]:
+    """The tuning problem of each design choice, by label; the others' costs on the spec's own u_ref."""
+    own_name, own_spec = choices[0]
+    problems = {own_name: problem(own_spec, duration, u_max, w_u, robust=robust)}
+    for name, sp in choices[1:]:
+        problems[name] = problem(sp, duration, u_max, w_u, problems[own_name].u_ref, robust)
+    return problems
+
+
+def _arms(spec: Spec, choices: list[tuple[str, Spec]], problems: dict[str, TuneProblem], first: TuneProblem,
+          starts: int, seed: int, ruled: bool) -> list[Arm]:
+    """One arm per start and design, the same points for every design: the spec's own values, then (`ruled`)
+    cfgen's design rule for the spec's order, then seeded random points in the middle half of the space."""
+    sc = first.scen
+    assert sc is not None
     rng = np.random.default_rng(seed)
     full = Space(spec, first.loop.layout)  # every coordinate: the random starts, shared by the designs
-    ruled = robust and starts > 1  # the design rule is the second start
     rule = rule_point(spec, first.loop.layout, family.design(spec.n), sc.center, sc.amplitude) if ruled else None
     points = [full.y0] + ([full.pick(full.to_y(rule))] if rule is not None else [])
     points += [rng.uniform(full.lower + (full.upper - full.lower) / 4, full.upper - (full.upper - full.lower) / 4)
@@ -341,79 +353,83 @@ def search(spec: Spec, duration: float = 20.0, u_max: float | None = None, evalu
             space = Space(spec, first.loop.layout, unused(sp))
             arms.append(Arm(len(arms), name, s, problems[name], space, space.pick(y), seed * 1000 + len(arms) + 1,
                             ruled=ruled))
-    rounds = math.ceil(math.log2(len(arms))) + 1
-    alive, kept = list(arms), []
-    for rnd in range(rounds):
-        last = len(alive) == 1
-        share = (evaluations - used) / ((rounds - rnd) * len(alive))
-        say(f"round {rnd + 1}/{rounds}: {len(alive)} arm{'s' if len(alive) > 1 else ''}, "
-            + ("the rest of the budget" if last else f"about {share:.0f} evaluations each"))
-        for arm in alive:
-            es = arm.strategy()
-            allot = evaluations - used if last else max(1, round(share / es.popsize)) * es.popsize
-            spent = 0
-            while spent < allot and used < evaluations:
-                if seconds is not None and time.monotonic() - t0 > seconds:
-                    stopped = f"the time budget ({seconds:g} s)"
+    return arms
+
+
+@dataclass
+class _Tally:
+    """A search's evaluations as they run: how many are used (the spec's own first), the order they were met
+    in, every feasible one (cost, order, evaluation, design), the best, and what stopped it, if anything."""
+
+    evaluations: int
+    seconds: float | None
+    t0: float
+    say: Callable[[str], None]
+    pool: ThreadPoolExecutor
+    used: int = 1
+    order: int = 0
+    best: tuple[Evaluation, str] | None = None
+    feasible: list[tuple[float, int, Evaluation, str]] = field(default_factory=list)
+    stopped: str = ""
+
+    def halve(self, arms: list[Arm]) -> list[str]:
+        """Successive halving: each round gives every surviving arm the same number of whole generations and
+        keeps the better half (by the best cost each has found), until one arm has the rest of the budget.
+        Returns what each round kept."""
+        rounds = math.ceil(math.log2(len(arms))) + 1
+        alive, kept = list(arms), []
+        for rnd in range(rounds):
+            last = len(alive) == 1
+            share = (self.evaluations - self.used) / ((rounds - rnd) * len(alive))
+            self.say(f"round {rnd + 1}/{rounds}: {len(alive)} arm{'s' if len(alive) > 1 else ''}, "
+                     + ("the rest of the budget" if last else f"about {share:.0f} evaluations each"))
+            for arm in alive:
+                self.spend(arm, self.evaluations - self.used if last else None, share)
+                if self.stopped:
                     break
-                es = arm.strategy()
-                ys = es.ask()[: min(allot - spent, evaluations - used)]
-                evs = arm.prob.evaluate_many([arm.space.to_p(y) for y in ys], pool, arm.best)
-                for y, e in zip(ys, evs, strict=True):
-                    order += 1
-                    if e.cost < arm.best:
-                        arm.best, arm.best_y = e.cost, np.asarray(y, dtype=float)
-                        arm.prob.hard = arm.prob.hardest(e)
-                    if e.feasible:
-                        feasible.append((e.cost, order, e, arm.design))
-                        if best is None or e.cost < best[0].cost:
-                            best = (e, arm.design)
-                            say(f"  evaluation {order + 1} ({arm.name}): {e.summary()}")
-                spent += len(evs)
-                used += len(evs)
-                if len(ys) < es.popsize:
-                    break
-                es.tell(ys, [e.cost for e in evs])
-            if stopped:
+            if self.stopped or self.used >= self.evaluations or last:
                 break
-        if stopped or used >= evaluations or last:
-            break
-        alive = sorted(alive, key=lambda a: (a.best, a.index))[: math.ceil(len(alive) / 2)]
-        kept.append(", ".join(f"{a.name} ({a.best:.4g})" for a in alive))
-        say(f"  kept {kept[-1]}")
-    pool.shutdown()
-    if not stopped:
-        stopped = f"the evaluation budget ({evaluations} evaluations)"
-    if best is None:
-        raise SpecError(str(spec.source or spec.name), f"cfgen tune found no feasible candidate in {used} "
-                        f"evaluations (the spec's own: {own.reason}); raise --evaluations, relax --u-max, or "
-                        "start from a spec whose loop is stable")
-    feasible.sort(key=lambda t: (t[0], t[1]))
-    loops = sum(p.loops for p in problems.values())
-    return (Outcome(best[0], own, best[1], used, stopped, starts, seed, feasible, tuple(problems), kept, spec, loops),
-            problems)
+            alive = sorted(alive, key=lambda a: (a.best, a.index))[: math.ceil(len(alive) / 2)]
+            kept.append(", ".join(f"{a.name} ({a.best:.4g})" for a in alive))
+            self.say(f"  kept {kept[-1]}")
+        return kept
 
+    def spend(self, arm: Arm, rest: int | None, share: float) -> None:
+        """One arm's turn: `rest` evaluations (the last arm's), else whole generations of its CMA-ES near
+        `share`; it stops early at the time budget (`stopped`) or at a generation cut short by the budget."""
+        es = arm.strategy()
+        allot = rest if rest is not None else max(1, round(share / es.popsize)) * es.popsize
+        spent = 0
+        while spent < allot and self.used < self.evaluations:
+            if self.seconds is not None and time.monotonic() - self.t0 > self.seconds:
+                self.stopped = f"the time budget ({self.seconds:g} s)"
+                return
+            es = arm.strategy()
+            ys = es.ask()[: min(allot - spent, self.evaluations - self.used)]
+            evs = arm.prob.evaluate_many([arm.space.to_p(y) for y in ys], self.pool, arm.best)
+            for y, e in zip(ys, evs, strict=True):
+                self.record(arm, y, e)
+            spent += len(evs)
+            self.used += len(evs)
+            if len(ys) < es.popsize:
+                return
+            es.tell(ys, [e.cost for e in evs])
 
-def report_values(out: Outcome) -> dict[str, Any]:
-    b = out.best
-    return {"cost": b.cost, "rms_2nd_half": b.rms, "peak_2nd_half": b.peak, "peak_abs_u": b.peak_u,
-            "rightmost_eigenvalue": out.best.rightmost, "evaluations": out.evaluations, "seed": out.seed}
+    def record(self, arm: Arm, y: Any, e: Evaluation) -> None:
+        """One evaluation: the arm's best so far (and its problem's hardest scenario), the feasible list,
+        the search's best (said when it improves)."""
+        self.order += 1
+        if e.cost < arm.best:
+            arm.best, arm.best_y = e.cost, np.asarray(y, dtype=float)
+            arm.prob.hard = arm.prob.hardest(e)
+        if e.feasible:
+            self.feasible.append((e.cost, self.order, e, arm.design))
+            if self.best is None or e.cost < self.best[0].cost:
+                self.best = (e, arm.design)
+                self.say(f"  evaluation {self.order + 1} ({arm.name}): {e.summary()}")
 
 
 # -- confirmation and the tuned file ---------------------------------------------------------
-@dataclass(frozen=True)
-class Confirmation:
-    """The chosen candidate as a validated spec, run by the Python reference at the spec's dt."""
-
-    spec: Spec
-    evaluation: Evaluation
-    design: str
-    reference: dict[str, Any]  # metrics.compute of the reference's sampled loop
-    rightmost: str  # check.linearize's description
-    dt_limit: float
-    own: bool = False  # the spec's own parameters and design, kept: no candidate tracks better
-
-
 def confirm(prob: TuneProblem, ev: Evaluation, design: str) -> Confirmation | str:
     """Validate, check (public dt limit and linearization) and simulate one candidate with the
     reference and the spec's own integrator; the reason as a string when it fails."""
@@ -441,31 +457,6 @@ def confirm(prob: TuneProblem, ev: Evaluation, design: str) -> Confirmation | st
     if prob.bounded and (u.max() > prob.u_hi or u.min() < prob.u_lo):
         return f"the reference's u leaves [{prob.u_lo:g}, {prob.u_hi:g}]"
     return Confirmation(tuned, ev, design, m, lin.describe(), lim.dt_max)
-
-
-def confirmation_ranks(count: int, tries: int = 3) -> list[int]:
-    """The ranks of the feasible candidates tried, best first: the `tries` best, then ranks 4, 8, 16, ...
-    (the best's neighbours tend to fail the same way when the search loop's integrator is the explicit
-    stand-in of a zoh-* one; further down the ranking are other regions), and the last (often the spec's own)."""
-    ranks = list(range(min(tries, count)))
-    r = 4
-    while r < count:
-        ranks.append(r)
-        r *= 2
-    if count and count - 1 not in ranks:
-        ranks.append(count - 1)
-    return ranks
-
-
-def tracks_no_worse(ev: Evaluation, own: Evaluation) -> bool:
-    """ev's rms_2nd_half is at most the spec's own; any, when the spec's own is not feasible (it cannot be kept)."""
-    return not own.feasible or (ev.run is not None and own.run is not None and ev.rms <= own.rms)
-
-
-def candidates(out: Outcome) -> list[tuple[float, int, Evaluation, str]]:
-    """The feasible candidates that may replace the spec's own, by cost: those that track no worse than it
-    (a lower cost from a smaller peak |u| never buys a larger error). The spec's own (order 0) is one."""
-    return [c for c in out.feasible if tracks_no_worse(c[2], out.own)]
 
 
 def confirm_best(problems: dict[str, TuneProblem], out: Outcome, tries: int = 3) -> Confirmation:
@@ -503,19 +494,6 @@ def constraints_text(prob: TuneProblem) -> str:
             f"at the initial state stable; no refused sample; |x| < {prob.x_bound:g}{every}")
 
 
-def _m(v: Any) -> str:
-    return "-" if v is None else f"{v:.6g}"
-
-
-def figures(ev: Evaluation) -> str:
-    """The tracking figures of a C run: rms and peak on the second half, peak |u| (or why it has none)."""
-    r = ev.run
-    if r is None or not r.completed:
-        return f"no figures ({ev.reason})"
-    worst = f" (the worst of {len(ev.runs)} scenarios)" if len(ev.runs) > 1 else ""
-    return f"rms_2nd_half {ev.rms:.6g}, peak_2nd_half {ev.peak:.6g}, peak|u| {ev.peak_u:.6g}{worst}"
-
-
 def robust_verdict(prob: TuneProblem, ev: Evaluation) -> tunescore.Verdict | None:
     """Whether the candidate tracks within tolerance x amplitude under every scenario (None: a nominal tune)."""
     sc = prob.scen
@@ -523,22 +501,6 @@ def robust_verdict(prob: TuneProblem, ev: Evaluation) -> tunescore.Verdict | Non
         return None
     return tunescore.verdict(sc, ev.feasible, ev.reason or "no figures", [r.peak for r in ev.runs],
                              [r.rms for r in ev.runs])
-
-
-def verdict(out: Outcome, conf: Confirmation) -> str:
-    """The tuned loop against the spec's own, in tracking (rms_2nd_half of the C loop): never "better" when
-    it tracks worse."""
-    own, r = out.own, conf.evaluation.run
-    assert r is not None
-    if conf.own:
-        return (f"the spec's own parameters and design ({out.designs[0]}) track best: no candidate of "
-                f"{out.evaluations} evaluations tracks better within the constraints, so the spec's own are kept")
-    if own.run is None or not own.run.completed:
-        return f"the spec's own loop fails ({own.reason}); the tuned one meets the constraints"
-    a, b = own.rms, conf.evaluation.rms
-    how = "better than" if b < a else "as well as" if b == a else "worse than"
-    tail = "" if own.feasible else f", which breaks the constraints ({own.reason})"
-    return f"the tuned loop tracks {how} the spec's own: rms_2nd_half {a:.6g} -> {b:.6g}{tail}"
 
 
 def notes(out: Outcome, conf: Confirmation, prob: TuneProblem | None = None) -> list[str]:
@@ -573,8 +535,8 @@ def render(source: str, prob: TuneProblem, out: Outcome, conf: Confirmation) -> 
         f"# The spec's own ({out.designs[0]}): cost {own.cost:.6g}; {figures(own)}"
         f"{'' if own.feasible else f'; infeasible: {own.reason}'}.",
         f"# Reference (cfgen.oracle.reference, sampled at dt, {spec.codegen.integrator}): rms_2nd_half "
-        f"{_m(ref['rms_error_2nd_half'])}, peak_2nd_half {_m(ref['peak_abs_error_2nd_half'])}, "
-        f"peak|u| {_m(ref['peak_abs_u'])}; {spec.codegen.integrator} dt limit {conf.dt_limit:.4g} s.",
+        f"{number_text(ref['rms_error_2nd_half'])}, peak_2nd_half {number_text(ref['peak_abs_error_2nd_half'])}, "
+        f"peak|u| {number_text(ref['peak_abs_u'])}; {spec.codegen.integrator} dt limit {conf.dt_limit:.4g} s.",
         *(f"# {line}" for line in notes(out, conf, prob)),
     ]
     if prob.bounded and not spec.actuator.limited:
