@@ -45,6 +45,9 @@ GRID_POINTS = 20000  # reporting points of a continuous run longer than 20 s
 
 @dataclass
 class Run:
+    """One run of `cfgen simulate`: a variant's trajectory (the continuous reference's, or the sampled C
+    loop's) and its metrics, for the table and the figures."""
+
     variant: str  # which spec variant ("base" or the --set text); runs of one variant share a colour
     label: str  # legend and table column
     spec: Spec

@@ -317,7 +317,7 @@ def eigenvalues(M: np.ndarray) -> list[complex]:
 
 
 class SXProblem:
-    """One sample of the controller in SX, for an `integrators.Integrator`: the whole state's
+    """One sample of the controller in SX, the `integrators.Problem` of the generated step: the whole state's
     derivative, and for the exact linear block its zero-order-hold solution (matrices in mpmath).
     With `psi` (the symbols of `ctrl.lean`), the RBF features are that input, not expressions in x."""
 

@@ -161,7 +161,8 @@ def rk_dt_max(tableau: Tableau, lam: complex) -> float:
 
 # -- integrators ---------------------------------------------------------------------------
 class Problem(Protocol):
-    """One sample of the controller, x and y_r held, as an integrator sees it (SX or NumPy)."""
+    """What an integrator advances: one sample of the controller, x and y_r held, in SX
+    (`discretize.SXProblem`, for the generated step) or NumPy (`reference.NumpyProblem`, for the oracle)."""
 
     def rate(self, s: Any) -> Any:
         """The whole state's derivative at s."""

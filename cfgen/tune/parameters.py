@@ -109,7 +109,7 @@ def _flat(spec: Spec) -> dict[str, list[float]]:
 
 @dataclass(frozen=True)
 class Run:
-    """One closed loop of the parametric C."""
+    """The figures of one closed loop of the parametric C (`parametric.Loop.run`)."""
 
     status: int  # 0 completed, 1 diverged, 2 refused, 3 |u| beyond the bound
     samples: int  # samples reached (steps + 1 when completed)

@@ -94,7 +94,8 @@ def refuse_unsupported(spec: Spec) -> None:
 # -- one candidate -----------------------------------------------------------------------------
 @dataclass
 class TuneProblem:
-    """A spec, its parametric loop and the cost's settings."""
+    """The tuning problem of one design: a spec, its parametric loop, the plants a candidate is scored on and
+    the cost's settings."""
 
     spec: Spec
     loop: parametric.Loop
