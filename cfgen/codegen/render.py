@@ -96,7 +96,8 @@ def _state(spec: Spec, lay: StateLayout, P: str) -> dict:
                   "names": ", ".join(b.name for b in lay.blocks), "formula": lay.size_formula},
         "init": [f"{lay.lvalue(k, 's')} = {cprint.literal(v, real)};" for k, v in enumerate(initial)],
         "init_zero": all(v == 0.0 for v in initial),  # the paper's initial state
-        "state_bytes": (lay.size + 1) * (4 if real == "float" else 8),  # and u_last
+        "state_words": _state_words(spec, lay.size),
+        "state_bytes": _state_words(spec, lay.size) * (4 if real == "float" else 8),
     }
 
 
@@ -140,14 +141,14 @@ def reference_input(spec: Spec) -> dict:
     p, P = spec.name, text.macro_prefix(spec.name)
     if plan.of(spec).exact:
         return {"exact": True, "decl": f"const {p}_real r[{P}_NR]", "arg": "r", "text": "r",
-                "nonfinite": "(isfinite(r[0]) == 0) || (isfinite(r[1]) == 0)", "local": f"r[{P}_NR]"}
+                "nonfinite": "(isfinite(r[0]) == 0) || (isfinite(r[1]) == 0)", "local": f"r[{P}_NR]", "y": "r[0]"}
     return {"exact": False, "decl": f"{p}_real y_r", "arg": "y_r", "text": "y_r", "nonfinite": "isfinite(y_r) == 0",
-            "local": "y_r"}
+            "y": "y_r", "local": "y_r"}
 
 
 def _network(spec: Spec) -> dict:
     """The network term and the projection of the estimates, for the comments (docs/designs.md)."""
-    weights = spec.design.network == "weights"
+    weights = plan.of(spec).vector_estimates
     bounds = spec.control.theta_bounds(spec.n)
     finite = any(math.isfinite(b) for b in bounds)
     return {"weights": weights,
@@ -162,6 +163,13 @@ def _actuator(spec: Spec) -> dict:
     lo, hi = (cprint.literal(v, real) if math.isfinite(v) else None for v in (act.u_min, act.u_max))
     text = f"{'[' + fmt(act.u_min) if lo else '(-inf'}, {fmt(act.u_max) + ']' if hi else '+inf)'}"
     return {"limited": act.limited, "u_min": lo, "u_max": hi, "range": text}
+
+
+def _state_words(spec: Spec, nw: int) -> int:
+    """sizeof(NAME_state) in reals: the NW reals, u_last, the restart's counter and the stale check's
+    x_last[N], y_r_last and counter (each counter a real's size: no padding)."""
+    gd = spec.guard
+    return nw + 1 + (1 if gd.restart_after else 0) + (spec.n + 2 if gd.stale_after else 0)
 
 
 def _guard(spec: Spec, u_zero: float) -> dict:
@@ -188,6 +196,7 @@ def _guard(spec: Spec, u_zero: float) -> dict:
             "u_abs_max": cprint.literal(u_abs, real) if math.isfinite(u_abs) else None,
             "u_abs_max_text": fmt(u_abs) if math.isfinite(u_abs) else None,
             "restart_after": gd.restart_after or None,  # [guard] restart_after (None: off)
+            "stale_after": gd.stale_after or None,  # [guard] stale_after (None: off)
             "counter": "uint32_t" if real == "float" else "uint64_t"}  # its counter in the state: no padding
 
 

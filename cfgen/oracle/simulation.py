@@ -4,7 +4,7 @@
     simulate_sampled(spec, T, controller=c, plant=c.plant)   any controller with .step/.output
     simulate_continuous(spec, duration)           [x; controller state] by solve_ivp, u = alpha_n
 
-Both drive a `reference.Reference` (the twin of the spec's design, `twins.of`) through its
+Both drive a `reference.NumpyTwin` (the twin of the spec's design, `twins.of`) through its
 public methods only, and return a `Trajectory`. Between samples the plant is integrated by
 classic RK4 (`plant_rk4`, the operations of `integrators.explicit_rk` and of the C loops), u held.
 """
@@ -50,7 +50,7 @@ def _rk4_source(n: int) -> Callable[..., tuple]:
 
 def plant_rk4(rhs: Callable[..., Any], x: np.ndarray, u: float, dt: float, substeps: int) -> np.ndarray:
     """x after dt with u held: classic RK4 in `substeps` equal sub-steps of rhs(x_1, ..., x_n, u) ->
-    (x_1', ..., x_n') on np.float64 scalars (`Reference.rhs`; `on_scalars(plant)` for a plant(x, u) -> x'
+    (x_1', ..., x_n') on np.float64 scalars (`NumpyTwin.rhs`; `on_scalars(plant)` for a plant(x, u) -> x'
     on arrays). The operations and their order are those of `integrators.explicit_rk` with RK4 on arrays
     and of the C loops' templates/plant_rk4.c.j2, so the same doubles (tests/app/test_simulate.py), without
     an array per stage."""

@@ -27,7 +27,7 @@ from cfgen.core import text
 from cfgen.core.errors import SpecError
 from cfgen.numerics import integrators
 from cfgen.numerics.integrators import COSTS as INTEGRATOR_COST
-from cfgen.spec import expr, limits, uncertainty
+from cfgen.spec import expr, limits, options, uncertainty
 from cfgen.spec.limits import (  # noqa: F401
     MAX_OPERATIONS,
     RANGES,
@@ -43,10 +43,10 @@ SAFE_U = ("zero", "hold")
 REALS = ("double", "float")
 MAX_ORDER = 32
 MAX_NODES = 1000
-THETA_MAX_WEIGHTS = 1000.0  # the default [control] theta_max of network = "weights"
-# the default [control] theta_max of network = "norm": chosen by measurement (docs/faults.md, the fault
-# scenarios of benchmarks/robustness.py); above every estimate of the shipped examples' fault-free runs but arm's
-THETA_MAX_NORM = 40.0
+# the default [control] theta_max (cfgen.spec.options): of a weight vector, and of a scalar estimate, chosen by
+# measurement (docs/faults.md, the fault scenarios of benchmarks/robustness.py); above every estimate of the
+# shipped examples' fault-free runs but arm's
+THETA_MAX_NORM, THETA_MAX_WEIGHTS = options.THETA_MAX_NORM, options.THETA_MAX_WEIGHTS
 # the default [guard] x_min, x_max: the box of the RBF centers and x(0), this many times as wide about its
 # middle (docs/limits.md); one finite 1e30 sample is then refused (ERR_INPUT), not run on
 X_LIMIT_FACTOR = 1000.0
@@ -190,15 +190,19 @@ class Guard:  # runtime input checks of NAME_step and NAME_output
     # default when the spec leaves it out: derived from k and dt (`derived_restart_after`, docs/faults.md)
     restart_after: int = field(default=0, metadata={"derived_by": lambda sp: derived_restart_after(sp.control.k,
                                                                                                sp.codegen.dt)})
+    # a measurement x bit-identical to the last good sample's for this many samples in a row while y_r
+    # changes is refused as stale (ERR_INPUT; 0: never). The reader's default when the spec leaves it out:
+    # restart_after's derived value (`derived_restart_after`, docs/faults.md, "A frozen sensor")
+    stale_after: int = field(default=0, metadata={"derived_by": lambda sp: derived_restart_after(sp.control.k,
+                                                                                             sp.codegen.dt)})
 
     @property
     def x_limited(self) -> bool:
         return self.x_min is not None or self.x_max is not None
 
 
-COMPENSATIONS = ("paper", "standard", "none")  # docs/designs.md
-REFERENCES = ("filter", "exact")
-NETWORKS = ("norm", "weights")
+# the built-in values of the [design] options (docs/designs.md); the spec accepts any registered one
+COMPENSATIONS, REFERENCES, NETWORKS = (options.names(o) for o in ("compensation", "reference", "network"))
 
 
 @dataclass(frozen=True)
@@ -252,7 +256,7 @@ class Spec:
         is what the reader treats as absent: None, an infinite number (no limit), a key marked
         OMIT_DEFAULT at its default, a key `derived_from` another that is set, and a key at the value its
         metadata `derived_by` (a function of the spec) gives, which the reader derives again: [guard]
-        restart_after from k and dt, so that a spec whose k changes (cfgen tune's) derives its own.
+        restart_after and stale_after from k and dt, so that a spec whose k changes (cfgen tune's) derives its own.
         """
         out: dict[str, Any] = {}
         for f, v in _content(self):
@@ -370,17 +374,21 @@ class _Reader:
         name = t.get("name", default(Design, "name"))
         if not isinstance(name, str) or not name:
             raise SpecError(self.where("design.name"), f"expected a design name, got {_show(name)}")
-        chosen = {}
-        for key, allowed in (("compensation", COMPENSATIONS), ("reference", REFERENCES), ("network", NETWORKS)):
-            v = t.get(key, default(Design, key))
-            if v not in allowed:
-                raise SpecError(self.where(f"design.{key}"),
-                                f"expected one of {', '.join(map(repr, allowed))}, got {_show(v)}")
-            chosen[key] = v
-        if chosen["network"] == "weights" and (chosen["compensation"], chosen["reference"]) != ("paper", "filter"):
-            raise SpecError(self.where("design.network"), 'is implemented with compensation = "paper" and '
-                            'reference = "filter" only (docs/designs.md)')
+        chosen = {key: self.option(t, key) for key in options.OPTIONS}
+        for key, value in chosen.items():
+            needs = options.get(key, value).requires
+            if any(chosen[other] != needed for other, needed in needs.items()):
+                raise SpecError(self.where(f"design.{key}"), "is implemented with " + " and ".join(
+                    f'{o} = "{v}"' for o, v in needs.items()) + " only (docs/designs.md)")
         return Design(name, **chosen)
+
+    def option(self, t: dict, key: str) -> str:
+        """[design] KEY: one of the option's registered values (cfgen.spec.options)."""
+        v, allowed = t.get(key, default(Design, key)), options.names(key)
+        if v not in allowed:
+            raise SpecError(self.where(f"design.{key}"),
+                            f"expected one of {', '.join(map(repr, allowed))}, got {_show(v)}")
+        return v
 
     def known(self, t: dict, allowed: tuple[str, ...], prefix: str) -> None:
         for key in t:
@@ -414,10 +422,11 @@ class _Reader:
         control = Control(self.per_step(kt, "control", "k", n, positive=True), eps,
                           self.per_step(kt, "control", "sigma", n, nonneg=True),
                           self.per_step(kt, "control", "h", n, positive=True),
-                          self.theta_max(kt, n, design.network))
+                          self.theta_max(kt, n, options.get("network", design.network)))
         rbf = self.rbf(self.table(d, "rbf", keys(Rbf, key=True)), n)
         initial = self.initial(self.table(d, "initial", keys(Initial), required=False), n,
-                               rbf.nodes if design.network == "weights" else None, design.compensation)
+                               rbf.nodes if options.get("network", design.network).vector else None,
+                               design.compensation)
         codegen = self.codegen(self.table(d, "codegen", keys(Codegen), required=False))
         self.budget(n, rbf.nodes, codegen)
         actuator = self.actuator(self.table(d, "actuator", keys(Actuator), required=False))
@@ -427,13 +436,13 @@ class _Reader:
         return Spec(name, plant, y_r, filt, comp, control, rbf, initial, codegen, actuator, guard, design,
                     unc, self.source)
 
-    def theta_max(self, t: dict, n: int, network: str) -> tuple[float, ...] | None:
-        """[control] theta_max: one bound or one per step, inf for none; default THETA_MAX_NORM or THETA_MAX_WEIGHTS."""
+    def theta_max(self, t: dict, n: int, network: options.Value) -> tuple[float, ...] | None:
+        """[control] theta_max: one bound or one per step, inf for none; default the network's (options.Value)."""
         if "theta_max" in t:
             if isinstance(t["theta_max"], float) and t["theta_max"] == math.inf:
                 return None
             return self.per_step(t, "control", "theta_max", n, positive=True)
-        return (THETA_MAX_WEIGHTS if network == "weights" else THETA_MAX_NORM,) * n
+        return (network.theta_max,) * n
 
     # -- sections ---------------------------------------------------------------------------
     def plant(self, p: dict, n: int) -> Plant:
@@ -534,8 +543,8 @@ class _Reader:
                             f"center spacing {sp:.4g}: the kernels would not overlap")
 
     def initial(self, t: dict, n: int, weights: int | None = None, compensation: str = "paper") -> Initial:
-        """[initial]; `weights`: the RBF nodes of network = "weights" (theta: n rows of nodes + 1);
-        xi only with compensation = "standard", whose state it is."""
+        """[initial]; `weights`: the RBF nodes of a weight-vector network (theta: n rows of nodes + 1);
+        xi only with a compensation whose state it is (options.Value.state: "standard")."""
         x = self.per_step(t, "initial", "x", n) if "x" in t else (0.0,) * n
         phi = self.per_step(t, "initial", "phi", n + 1) if "phi" in t else (0.0,) * (n + 1)
         theta: tuple[Any, ...] = (self.weights(t, n, weights + 1) if weights is not None
@@ -549,9 +558,10 @@ class _Reader:
             z = tuple((_finite(a, w, "initial.z"), _finite(b, w, "initial.z")) for a, b in raw)
         xi = None
         if "xi" in t:
-            if compensation != "standard":
+            owners = [v for v in options.names("compensation") if options.get("compensation", v).state == "xi"]
+            if compensation not in owners:
                 raise SpecError(self.where("initial.xi"), "the compensation signals xi belong to [design] "
-                                f"compensation = \"standard\", not \"{compensation}\"")
+                                "compensation = " + " or ".join(f'"{o}"' for o in owners) + f', not "{compensation}"')
             xi = self.per_step(t, "initial", "xi", n)
         return Initial(x, z, phi, theta, xi)
 
@@ -620,9 +630,9 @@ class _Reader:
                                     f"expected x_min < x_max, got {_fmt(lo)} and {_fmt(hi)} (index {i + 1})")
         u_abs_max = (self.number(t, "guard", "u_abs_max", positive=True) if "u_abs_max" in t
                      else default(Guard, "u_abs_max"))
-        restart = (self.integer(t, "guard.restart_after", "restart_after", lo=0, hi=limits.MAX_RESTART_AFTER)
-                   if "restart_after" in t else derived_restart)
-        return Guard(floor, safe, x_min, x_max, u_abs_max, restart)
+        restart, stale = (self.integer(t, f"guard.{key}", key, lo=0, hi=limits.MAX_RESTART_AFTER)
+                          if key in t else derived_restart for key in ("restart_after", "stale_after"))
+        return Guard(floor, safe, x_min, x_max, u_abs_max, restart, stale)
 
     def x_limit(self, t: dict, key: str, n: int) -> tuple[float, ...] | None:
         """[guard] x_min or x_max as the spec gives it: one value or one per state; absent, or -inf (x_min)

@@ -222,7 +222,7 @@ def _inputs(spec: Spec) -> tuple[str, ...]:
 
 def harness_source(spec: Spec) -> str:
     """The C of the harness for a spec (templates/prove_harness.c.j2)."""
-    weights = spec.design.network == "weights"
+    weights = plan.of(spec).vector_estimates
     bounds = state_bounds(spec)
     return render_template(
         "prove_harness.c.j2", p=spec.name, P=text.macro_prefix(spec.name), real=spec.codegen.real,
@@ -230,7 +230,7 @@ def harness_source(spec: Spec) -> str:
         references=references(spec), special=special_cases(spec),
         interval="Frama_C_float_interval" if spec.codegen.real == "float" else "Frama_C_double_interval",
         projected=any(b.why.startswith("projection") for b in bounds),
-        restart_after=spec.guard.restart_after or None,
+        restart_after=spec.guard.restart_after or None, stale_after=spec.guard.stale_after or None,
         projection="|theta_i| <= theta_max_i" if weights else "theta_i <= theta_max_i")
 
 

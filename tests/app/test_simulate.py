@@ -152,8 +152,8 @@ def test_shipped_example_c_matches_the_reference(name):
 @pytest.mark.parametrize("name", sorted(EXAMPLES) + ["hostile"])
 def test_the_plant_s_rk4_on_scalars_is_rk4_on_arrays_bit_for_bit(paper_dict, name):
     """simulation.plant_rk4 (the sampled loop's: RK4 on np.float64 scalars, compiled from printed Python)
-    through Reference.rhs and through an array plant (`on_scalars(Reference.plant)`) gives the doubles of
-    integrators.explicit_rk's RK4 on arrays through Reference.plant, NaN and infinity included."""
+    through NumpyTwin.rhs and through an array plant (`on_scalars(NumpyTwin.plant)`) gives the doubles of
+    integrators.explicit_rk's RK4 on arrays through NumpyTwin.plant, NaN and infinity included."""
     from cfgen.numerics.integrators import RK4, explicit_rk
     from cfgen.oracle.simulation import on_scalars, plant_rk4
 

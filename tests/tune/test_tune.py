@@ -21,7 +21,7 @@ from cfgen import spec as specmod
 from cfgen.app import cli
 from cfgen.core.errors import SpecError
 from cfgen.oracle.simulation import simulate_sampled
-from cfgen.tune import parametric
+from cfgen.tune import parameters, parametric
 from cfgen.tune import search as tune
 from cfgen.verify.binding import CController
 
@@ -218,7 +218,7 @@ def test_a_loop_that_tracks_worse_never_replaces_the_spec_s_own(paper_spec):
     text = tune.render("paper.toml", problems[kept.design], only_worse, kept)
     assert "# Verdict: the spec's own parameters and design (paper/filter) track best" in text
     assert f"# The spec's own (paper/filter): cost {out.own.cost:.6g}; rms_2nd_half {rms:.6g}" in text
-    assert np.array_equal(parametric.layout_of(paper_spec).values(specmod.from_dict(tomllib.loads(text))),
+    assert np.array_equal(parameters.layout_of(paper_spec).values(specmod.from_dict(tomllib.loads(text))),
                           out.own.p)
 
 
@@ -350,7 +350,7 @@ def test_the_design_rule_start_is_the_family_s_rule_scaled_to_the_spec(paper_spe
     from cfgen import family
     from cfgen.tune import space as tunespace
 
-    lay = parametric.layout_of(paper_spec)
+    lay = parameters.layout_of(paper_spec)
     p = tunespace.rule_point(paper_spec, lay, family.design(2), 10.0, 2.0)  # y_r about 10 +- 2: the range follows it
     rule = family.design(2)
     got = dict(zip([f"{k}[{i}]" for k, i in lay.keys], p, strict=True))

@@ -141,7 +141,8 @@ def test_dropouts_survived(loops, length):
     r, nominal = run(loops, "plain", fault="nan", at=AT, len=length)
     assert r.counts["err_input"] == length and r.longest_refused == length and survived(r, nominal)
     r, nominal = run(loops, "plain", fault="freeze", at=AT, len=length)
-    assert r.refused == 0 and survived(r, nominal)
+    stale = loops["plain"][1].guard.stale_after  # [guard] stale_after (derived: 200): its K-th repeat on is refused
+    assert r.counts["err_input"] == r.refused == max(0, length - stale + 1) and survived(r, nominal), r.values
 
 
 def test_gain_near_zero(loops):
@@ -170,8 +171,8 @@ def test_reference_guard_agrees_with_c(loops):
     for which in ("limits", "gain"):
         folder = loops[which][0].parent / loops[which][1].name
         c = CController(folder)
-        from cfgen.oracle.reference import Reference
-        assert verify.statuses(c, Reference(c.spec), 300, seed=3) == 0
+        from cfgen.oracle.reference import NumpyTwin
+        assert verify.statuses(c, NumpyTwin(c.spec), 300, seed=3) == 0
 
 
 def test_guard_spec_keys():
