@@ -25,6 +25,7 @@ from cfgen.app import shipped
 from cfgen.campaign import run
 from cfgen.design import flat
 from cfgen.spec.folder import load_spec
+from cfgen.verify import check
 
 
 def _show(v: float) -> str:
@@ -33,7 +34,7 @@ def _show(v: float) -> str:
 
 def rows(name: str, folder: Path, work: Path) -> str:
     spec = load_spec(folder)
-    duration = run.duration_of(spec)[0]
+    duration = check.duration_of(spec)[0]
     cases = run.corners(folder, work, duration)
     _, _, amp = run.window(spec, duration)
     tol = spec.uncertainty.tolerance * amp

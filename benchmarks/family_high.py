@@ -48,6 +48,7 @@ from cfgen import family  # noqa: E402
 from cfgen.spec import from_dict  # noqa: E402
 from cfgen.spec.uncertainty import Scenario  # noqa: E402
 from cfgen.tune import parametric  # noqa: E402
+from cfgen.tune.parameters import Run  # noqa: E402
 
 PSI = [17.5, 11.4, 9.0, 5.8, 5.2, 4.0, 3.5, 3.0, 2.6, 2.3]  # Psi_i at the start (30 nodes, width 3, on [-3, 3])
 DT, SD = 1e-3, 1e-3
@@ -198,7 +199,7 @@ class CLoop:
             p[idx] = 10 ** np.asarray(part)
         return np.array([float(f"{v:.4g}") for v in p])
 
-    def runs(self, y: np.ndarray) -> dict[str, parametric.Run]:
+    def runs(self, y: np.ndarray) -> dict[str, Run]:
         p = self.p_of(y)
         return {label: self.loop.run(p, 20.0, substeps=4, row=row) for label, row in self.rows}
 

@@ -23,7 +23,8 @@ from cfgen.core.options import DESIGN_OPTIONS, Options
 from cfgen.core.registry import Registry
 from cfgen.plan import layout
 from cfgen.plan.layout import Block, StateLayout
-from cfgen.spec import Spec, options
+from cfgen.spec import options
+from cfgen.spec.schema import Spec
 
 REFERENCE_NAMES = {1: ("y_r",), 2: ("y_r", "dy_r")}  # the reals of the reference input, by NAME_NR
 

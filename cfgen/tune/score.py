@@ -7,9 +7,8 @@ the parameters' ends, the disturbance), each a row of doubles that the one compi
 data (`parametric.Loop.row`); `--nominal` scores the nominal plant alone. The verdict: the tuned loop
 tracks when, under every scenario, its C loop completes within the constraints and its peak |y - y_r| on
 the scored window (t >= T/2) is within the spec's [uncertainty] tolerance x the reference's amplitude
-there (half its peak-to-peak; `campaign.run.window`, the rule of `cfgen robust`). Beside them: one
-candidate's `Evaluation` and the cheap checks that screen it before its C loops (the dt limit, the RBF
-overlap).
+there (half its peak-to-peak; `campaign.run.window`, the rule of `cfgen robust`). Beside them: the
+cheap checks that screen a candidate before its C loops (the dt limit, the RBF overlap).
 """
 
 from __future__ import annotations
@@ -23,11 +22,10 @@ from cfgen.campaign import loop as campaign_loop
 from cfgen.campaign.run import window
 from cfgen.design import flat
 from cfgen.numerics import integrators
-from cfgen.spec import Spec
 from cfgen.spec.limits import narrow_width
-from cfgen.spec.schema import grid_spacing
+from cfgen.spec.schema import Spec, grid_spacing
 from cfgen.spec.uncertainty import Scenario, corners
-from cfgen.tune import parametric
+from cfgen.tune.parameters import ParameterLayout
 
 NOT_TRACKED = 3  # exit status of a robust `cfgen tune` whose verdict is that the tuned loop does not track
 
@@ -118,43 +116,6 @@ def beyond_any(sc: Scenarios, over: list[int], u_bound: float) -> str:
     return f"; no controller tracks {'; nor '.join(out)}" if out else ""
 
 
-# -- one candidate -----------------------------------------------------------------------------
-@dataclass(frozen=True)
-class Evaluation:
-    p: np.ndarray
-    cost: float
-    feasible: bool
-    reason: str  # "" when feasible, else the first failed constraint
-    run: parametric.Run | None = None  # the nominal scenario's
-    rightmost: float = math.nan  # largest real part of the linearized loop
-    runs: tuple[parametric.Run, ...] = ()  # every scenario's, in order (fewer when one failed: the rest not run)
-    worst: str = ""  # the scenario that sets the cost, or that failed
-
-    def _late(self, name: str) -> float:
-        return max((getattr(r, name) for r in self.runs or (self.run,) if r is not None), default=math.nan)
-
-    @property
-    def rms(self) -> float:
-        """The worst rms_2nd_half over the scenarios run (the nominal's alone when there is one)."""
-        return self._late("rms")
-
-    @property
-    def peak(self) -> float:
-        return self._late("peak")
-
-    @property
-    def peak_u(self) -> float:
-        return self._late("peak_u")
-
-    def summary(self) -> str:
-        if self.run is None or not self.run.completed:
-            return f"cost {self.cost:.6g} ({self.reason})"
-        tail = "" if self.feasible else f"; {self.reason}"
-        where = f", worst of {len(self.runs)} scenarios: {self.worst}" if len(self.runs) > 1 else ""
-        return (f"cost {self.cost:.6g} (rms {self.rms:.4g}, peak {self.peak:.4g}, peak|u| {self.peak_u:.4g}"
-                f"{where}{tail})")
-
-
 def dt_failure(eigs: np.ndarray, sigma: np.ndarray, dt: float, names: tuple[str, ...]) -> float:
     """0 when every integrator `names` is stable at dt on the loop's eigenvalues (`eigs`, and the estimates'
     -sigma), else the worst excess (> 0): |R(dt lambda)| - 1 by the integrator's own stability function
@@ -175,7 +136,7 @@ def dt_failure(eigs: np.ndarray, sigma: np.ndarray, dt: float, names: tuple[str,
     return max(worst, 0.0) if worst > 0 else 0.0
 
 
-def rbf_overlap(layout: parametric.ParameterLayout, p: np.ndarray, nodes: int) -> bool:
+def rbf_overlap(layout: ParameterLayout, p: np.ndarray, nodes: int) -> bool:
     """The ranges of p ordered (lo < hi) and its widths overlapping as spec.py accepts them
     (limits.narrow_width)."""
     cw = [layout.coordinate(p, k) for k in range(layout.n)]

@@ -21,7 +21,7 @@ from cfgen import spec as specmod
 from cfgen.app import cli
 from cfgen.core.errors import SpecError
 from cfgen.oracle.simulation import simulate_sampled
-from cfgen.tune import parametric
+from cfgen.tune import parameters, parametric
 from cfgen.tune import search as tune
 from cfgen.verify.binding import CController
 
@@ -218,7 +218,7 @@ def test_a_loop_that_tracks_worse_never_replaces_the_spec_s_own(paper_spec):
     text = tune.render("paper.toml", problems[kept.design], only_worse, kept)
     assert "# Verdict: the spec's own parameters and design (paper/filter) track best" in text
     assert f"# The spec's own (paper/filter): cost {out.own.cost:.6g}; rms_2nd_half {rms:.6g}" in text
-    assert np.array_equal(parametric.layout_of(paper_spec).values(specmod.from_dict(tomllib.loads(text))),
+    assert np.array_equal(parameters.layout_of(paper_spec).values(specmod.from_dict(tomllib.loads(text))),
                           out.own.p)
 
 
@@ -350,8 +350,8 @@ def test_the_design_rule_start_is_the_family_s_rule_scaled_to_the_spec(paper_spe
     from cfgen import family
     from cfgen.tune import space as tunespace
 
-    lay = parametric.layout_of(paper_spec)
-    p = tunespace.rule_point(paper_spec, lay, 10.0, 2.0)  # y_r about 10 +- 2: the range follows it
+    lay = parameters.layout_of(paper_spec)
+    p = tunespace.rule_point(paper_spec, lay, family.design(2), 10.0, 2.0)  # y_r about 10 +- 2: the range follows it
     rule = family.design(2)
     got = dict(zip([f"{k}[{i}]" for k, i in lay.keys], p, strict=True))
     assert got["filter.beta[1]"] == rule["filter"]["beta"] and got["control.k[0]"] == rule["control"]["k"]
@@ -379,7 +379,7 @@ def test_a_tune_that_cannot_meet_the_verdict_exits_with_its_own_status(paper_dic
 def test_tune_scores_over_cfgen_robusts_window_by_default(tmp_path, capsys):
     """Without --duration a tune runs each closed loop over cfgen robust's window (cfgen verify's: the
     compressor's y_r = 0.5 sin(0.1 t) over 2 periods, 125.7 s, not 20 s) and says so; --duration still wins."""
-    from cfgen.campaign.run import duration_of
+    from cfgen.verify.check import duration_of
 
     src = ROOT / "examples" / "compressor.toml"
     want, why = duration_of(specmod.load(src))
