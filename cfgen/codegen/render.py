@@ -84,7 +84,7 @@ def context(spec: Spec, kernels: Kernels, target: Target, sizes: SizeReport | No
         "zero": cprint.literal(0.0, real),
         "u_zero": cprint.literal(u_zero, real),
         "u_zero_text": fmt(u_zero),
-        "guard": _guard(spec, u_zero),
+        "guard": guard_context(spec, u_zero),
         "actuator": _actuator(spec),
         "rate_hz": _rate(spec.codegen.dt),
         **_clock(spec),
@@ -156,8 +156,9 @@ def _state_words(spec: Spec, nw: int) -> int:
     return nw + 1 + (1 if gd.restart_after else 0) + (spec.n + 2 if gd.stale_after else 0)
 
 
-def _guard(spec: Spec, u_zero: float) -> dict:
-    """The guard settings: the floor literal and how the safe u reads in C and in comments."""
+def guard_context(spec: Spec, u_zero: float = 0.0) -> dict:
+    """The guard settings: the floor literal and how the safe u (u_zero with safe_u = "zero") reads in C and in
+    comments (templates/guard.c.j2 reads them too, for NAME.c and the tune loop)."""
     gd, real, p = spec.guard, spec.codegen.real, spec.name
     hold = gd.safe_u == "hold"
     if hold:

@@ -44,9 +44,10 @@ import casadi as ca
 import numpy as np
 
 from cfgen.campaign import loop as campaign_loop
-from cfgen.codegen import cprint, discretize, kernels
+from cfgen.codegen import cprint, discretize, kernels, render
 from cfgen.core import toolchain
 from cfgen.core.errors import SpecError
+from cfgen.core.status import STATUS as C_STATUS
 from cfgen.core.templating import environment
 from cfgen.design import designs, model
 from cfgen.spec import Compensation, Filter, Spec, from_dict
@@ -251,18 +252,17 @@ class Loop:
         gains = ca.Function("gains", [numeric.x], [ca.vertcat(*numeric.g)], {"cse": True})
         plant = campaign_loop.plant_function(spec)  # the plant that may be: parameters, f scale, disturbance
         ref = ctrl.reference_input
-        gd, act = spec.guard, spec.actuator
+        act = spec.actuator
         lit = lambda v: "INFINITY" if v == math.inf else "-INFINITY" if v == -math.inf else repr(float(v))  # noqa: E731
-        x_lo = gd.x_min if gd.x_min is not None else (-math.inf,) * n
-        x_hi = gd.x_max if gd.x_max is not None else (math.inf,) * n
+        as_tune = replace(spec, name="tune", codegen=replace(spec.codegen, real="double"))  # the checks' names, doubles
         return environment().get_template("tune_loop.c.j2").render(
             name=spec.name, integrator=self.integrator, dt=repr(float(spec.codegen.dt)), np=self.layout.size,
             npp=len(spec.plant.parameters), max_delay=MAX_DELAY,
             np_names=", ".join(q.name for q in spec.plant.parameters) or "none",
             n=n, nw=ctrl.layout.size, nr=ctrl.nr, design=spec.design, x0=", ".join(map(lit, self.x0)),
             s0=", ".join(map(lit, self.s0)),
-            x_lo=", ".join(map(lit, x_lo)), x_hi=", ".join(map(lit, x_hi)), g_floor=lit(gd.g_floor),
-            u_abs_max=lit(gd.u_abs_max), u_min=lit(act.u_min), u_max=lit(act.u_max),
+            guard=render.guard_context(as_tune), rin=render.reference_input(as_tune), status=C_STATUS,
+            u_min=lit(act.u_min), u_max=lit(act.u_max),
             step=kern(step, "step_kernel", f"{sig}, double *u, double *next", [lambda k: "*u", lambda k: f"next[{k}]"]),
             output=kern(output, "output_kernel", f"{sig}, double *u", [lambda k: "*u"]),
             start=kern(start, "start_kernel", "const double *p, const double *x, const double *r, double *s",

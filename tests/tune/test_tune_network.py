@@ -166,3 +166,25 @@ def test_the_weights_arm_of_a_norm_spec_confirms_and_writes_its_network(small):
     d = tomllib.loads(text)
     assert d["design"]["network"] == "weights" and "theta" not in d["initial"]
     assert specmod.from_dict(d).design.network == "weights"
+
+
+@pytest.mark.parametrize("reference", ["filter", "exact"])
+def test_the_tune_loop_checks_its_inputs_and_u_with_the_product_s_guard_text(paper_dict, reference):
+    """Issue #19: the tune loop's input and output checks are NAME.c's (templates/guard.c.j2), the same C
+    with the prefix tune_ in place of NAME's: plausibility limits, the gain floor and |u| <= u_abs_max."""
+    import re
+
+    from cfgen import generate
+
+    d = {**paper_dict, "guard": {"u_abs_max": 100, "x_min": -5, "x_max": [4, 6]},
+         "design": {"compensation": "standard", "reference": reference}}
+    sp = specmod.from_dict(d)
+    product = generate.generate(sp).rendered.files["paper.c"]
+    product = product if isinstance(product, str) else product.decode()
+    tune_src = parametric.Loop(sp, "rk4").source
+
+    def checks(src: str, p: str) -> list[str]:
+        found = [m.group(0) for m in re.finditer(rf"static {p}_status {p}_check_(inputs|u)\(.*?\n}}\n", src, re.S)]
+        return [f.replace(f"{p.upper()}_", "@_").replace(f"{p}_", "@_") for f in found]
+
+    assert len(checks(product, "paper")) == 2 and checks(tune_src, "tune") == checks(product, "paper")
