@@ -27,6 +27,10 @@ class Value:
     requires: dict[str, str] = field(default_factory=dict)  # other options' values it is implemented with
     state: str | None = None  # compensation: the [initial] key of the state it alone owns ("xi"), if any
     vector: bool = False  # network: each step's estimate is a weight vector (nodes + 1), not a scalar
+    # parameters its design leaves unread, as "section.key" (every entry) or "section.key[i]" (one entry):
+    # `cfgen tune` leaves them at the spec's values and its file says so (cfgen.tune.space.unused)
+    ignores: tuple[str, ...] = ()
+    absorbs_saturation: bool = False  # compensation: its state takes up u beyond the actuator limits
 
     @property
     def theta_max(self) -> float:
@@ -57,11 +61,24 @@ def get(option: str, name: str) -> Value:
     return OPTIONS[option].get(name)
 
 
-for _option, _value in (("compensation", Value("paper")), ("compensation", Value("standard", state="xi")),
-                        ("compensation", Value("none")), ("reference", Value("filter")), ("reference", Value("exact")),
+_ABC = ("compensation.a", "compensation.b", "compensation.c")  # eq. 23's coupling, the paper's compensation only
+for _option, _value in (("compensation", Value("paper")),
+                        ("compensation", Value("standard", state="xi", ignores=_ABC, absorbs_saturation=True)),
+                        ("compensation", Value("none", ignores=_ABC)), ("reference", Value("filter")),
+                        ("reference", Value("exact", ignores=("filter.beta[0]", "filter.gamma[0]"))),
                         ("network", Value("norm")),
                         ("network", Value("weights", requires={"compensation": "paper", "reference": "filter"},
-                                          vector=True))):
+                                          vector=True, ignores=("control.eps",)))):
     add(_option, _value)
 for _registry in OPTIONS.values():
     _registry.seal()
+
+
+def of(spec, option: str) -> Value:
+    """The spec's value of `option` (spec.design.OPTION), as registered."""
+    return get(option, getattr(spec.design, option))
+
+
+def ignored(spec) -> tuple[str, ...]:
+    """What the spec's three option values leave unread ("section.key" or "section.key[i]"), in option order."""
+    return tuple(k for o in DESIGN_OPTIONS for k in of(spec, o).ignores)

@@ -4,6 +4,7 @@ against the spec as given, the escaping of text in its comments, and the atomic 
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from pathlib import Path
 from typing import Any
@@ -13,7 +14,9 @@ import numpy as np
 from cfgen.codegen.render import reference_input
 from cfgen.core import text
 from cfgen.core.errors import SpecError
+from cfgen.core.options import DESIGN_OPTIONS
 from cfgen.plan import plan
+from cfgen.spec import options
 from cfgen.spec.schema import Spec
 
 
@@ -47,15 +50,28 @@ def api_changes(own: Spec, tuned: Spec) -> list[str]:
 
 
 def unread(spec: Spec) -> list[str]:
-    """The keys of the tuned file that its design does not read but the spec format requires, for a note."""
-    n, out = spec.n, []
-    if spec.design.compensation != "paper":
-        out.append(f"[compensation] a, b, c (compensation = \"{spec.design.compensation}\")")
-    if plan.of(spec).exact:
-        out.append("[filter] beta_1, gamma_1 and [initial] z_1 (reference = \"exact\" has no filter 1)")
-    if spec.design.network == "weights":
-        out.append(f"[control] eps_1..eps_{n} (network = \"weights\")")
+    """The keys of the tuned file that its design does not read but the spec format requires, for a note:
+    each option value's `ignores` (cfgen.spec.options), as "[compensation] a, b, c (compensation = "none")"."""
+    out = []
+    for option in (f.name for f in dataclasses.fields(spec.design) if f.name in DESIGN_OPTIONS):  # [design]'s order
+        value = options.of(spec, option)
+        by_section: dict[str, list[str]] = {}
+        for key in value.ignores:
+            section, name = key.split(".")
+            by_section.setdefault(section, []).append(_entry_name(spec, section, name))
+        if by_section:
+            keys = " and ".join(f"[{sec}] {', '.join(names)}" for sec, names in by_section.items())
+            out.append(f"{keys} ({option} = \"{value.name}\")")
     return out
+
+
+def _entry_name(spec: Spec, section: str, name: str) -> str:
+    """"a" (a scalar), "beta_1" (name[0]), "eps_1..eps_n" (every entry of a per-step key)."""
+    if name.endswith("]"):
+        key, index = name[:-1].split("[")
+        return f"{key}_{int(index) + 1}"
+    value = getattr(getattr(spec, section), name)
+    return f"{name}_1..{name}_{len(value)}" if isinstance(value, tuple) else name
 
 
 def tuned_dict(spec: Spec) -> dict[str, Any]:
@@ -66,7 +82,7 @@ def tuned_dict(spec: Spec) -> dict[str, Any]:
                    "reference": spec.design.reference}
     if spec.design.compensation != "paper":
         d["initial"].pop("phi", None)
-    if spec.design.network == "weights" and not np.any(np.asarray(spec.initial.theta)):
+    if options.of(spec, "network").vector and not np.any(np.asarray(spec.initial.theta)):
         d["initial"].pop("theta", None)  # zeros, the default of the weights (n rows of nodes + 1)
     return d
 

@@ -61,6 +61,7 @@ import numpy as np
 from cfgen import family
 from cfgen.campaign import loop as campaign_loop
 from cfgen.core.errors import SpecError
+from cfgen.spec import options
 from cfgen.spec.schema import Spec
 from cfgen.tune import parametric
 from cfgen.tune import score as tunescore
@@ -80,7 +81,7 @@ def absorbs_saturation(spec: Spec) -> bool:
     """The design absorbs the actuator clamp: the standard compensation's xi_n' = ... + g_n (sat(u0) - u0)
     (docs/designs.md) takes up u0 beyond the [actuator] limits, so only the applied u is bounded. Without
     limits the C does not clamp, and the applied u is the commanded one."""
-    return spec.design.compensation == "standard" and spec.actuator.limited
+    return options.of(spec, "compensation").absorbs_saturation and spec.actuator.limited
 
 
 def refuse_unsupported(spec: Spec) -> None:

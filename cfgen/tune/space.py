@@ -15,9 +15,9 @@ from typing import Any
 import numpy as np
 
 from cfgen.core.errors import SpecError
-from cfgen.plan import plan
+from cfgen.spec import options
 from cfgen.spec.limits import RANGES
-from cfgen.spec.schema import COMPENSATIONS, REFERENCES, THETA_MAX_NORM, THETA_MAX_WEIGHTS, Spec, from_dict
+from cfgen.spec.schema import Spec, from_dict
 from cfgen.tune.parameters import ParameterLayout
 
 DIGITS = 6  # significant digits of every tuned number
@@ -34,55 +34,68 @@ def label(spec: Spec) -> str:
 
 
 def with_network(spec: Spec, network: str) -> Spec:
-    """The spec with another [design] network, validated: [initial] theta zeros (the shape differs) and
-    theta_max at the other network's default when it was at this one's (40 for norm, 1000 for weights)."""
+    """The spec with another [design] network, validated: [initial] theta zeros when the estimates' shape
+    differs, and theta_max at the other network's default when it was at this one's (40 for a scalar
+    estimate, 1000 for a weight vector: options.Value.theta_max)."""
     if spec.design.network == network:
         return spec
     d = spec.to_dict()
     d.setdefault("design", {})["network"] = network
-    d.get("initial", {}).pop("theta", None)
-    own_default = THETA_MAX_WEIGHTS if spec.design.network == "weights" else THETA_MAX_NORM
-    if spec.control.theta_max == (own_default,) * spec.n:
+    own, other = options.of(spec, "network"), options.get("network", network)
+    if own.vector != other.vector:
+        d.get("initial", {}).pop("theta", None)
+    if spec.control.theta_max == (own.theta_max,) * spec.n:
         d["control"].pop("theta_max", None)
     return from_dict(d, source=spec.source)
 
 
+def with_options(spec: Spec, compensation: str, reference: str, network: str) -> Spec:
+    """The spec with these [design] values; the [initial] state of another compensation (its Value.state)
+    dropped. SpecError when that spec is not valid (a value's `requires`, the generation budget)."""
+    owned = [v.state for c in options.names("compensation") if c != compensation
+             and (v := options.get("compensation", c)).state]
+    initial = replace(spec.initial, **{k: None for k in owned})  # optional, and refused without its owner
+    sp = replace(spec, design=replace(spec.design, compensation=compensation, reference=reference), initial=initial)
+    return with_network(sp, network) if network != spec.design.network else from_dict(sp.to_dict(), source=spec.source)
+
+
 def design_choices(spec: Spec, keep_design: bool) -> list[tuple[str, Spec]]:
-    """The designs searched, as (label, the spec with that design): the spec's own first, then the other
-    combinations of COMPENSATIONS x REFERENCES with network = "norm" in order, and "paper/filter/weights"
-    (the spec's own only, with --keep-design). network = "weights" is implemented with the paper's
-    compensation and filter only (spec.py refuses the others); it is left out when that spec is not valid."""
-    if keep_design:
-        return [(label(spec), spec)]
+    """The designs searched, as (label, the spec with that design): the spec's own first, then every other
+    combination of the registered values (cfgen.spec.options), network by network and in registration
+    order, that a value's `requires` allows: compensation x reference with network = "norm", then
+    "paper/filter/weights" (the weights require the paper's compensation and filter). A combination whose
+    spec is not valid (e.g. beyond the generation budget with the weights' larger state) is no arm.
+    --keep-design: the spec's own only."""
     own = (spec.design.compensation, spec.design.reference, spec.design.network)
-    norm = with_network(spec, "norm")
     out = [(label(spec), spec)]
-    for c in COMPENSATIONS:
-        for r in REFERENCES:
-            if (c, r, "norm") != own:
-                sp = replace(norm, design=replace(norm.design, compensation=c, reference=r))
-                if c != "standard":  # [initial] xi is the standard compensation's state
-                    sp = replace(sp, initial=replace(sp.initial, xi=None))
+    if keep_design:
+        return out
+    for net in options.names("network"):
+        needs = options.get("network", net).requires
+        for c in options.names("compensation"):
+            for r in options.names("reference"):
+                if (c, r, net) == own or any({"compensation": c, "reference": r}.get(k, v) != v
+                                             for k, v in needs.items()):
+                    continue
+                try:
+                    sp = with_options(spec, c, r, net)
+                except SpecError:
+                    continue
                 out.append((label(sp), sp))
-    if own != ("paper", "filter", "weights"):
-        try:
-            sp = with_network(replace(spec, design=replace(spec.design, compensation="paper", reference="filter"),
-                                      initial=replace(spec.initial, xi=None)),
-                              "weights")
-        except SpecError:  # e.g. beyond the generation budget with the weights' larger state: not an arm
-            return out
-        out.append((label(sp), sp))
     return out
 
 
 def unused(spec: Spec) -> set[str]:
-    """Parameters the spec's design does not read, as "key[i]": they stay at the spec's values."""
-    out = set() if spec.design.compensation == "paper" else {"compensation.a[0]", "compensation.b[0]",
-                                                              "compensation.c[0]"}
-    if plan.of(spec).exact:
-        out |= {"filter.beta[0]", "filter.gamma[0]"}
-    if spec.design.network == "weights":  # the weights' laws have no eps_i
-        out |= {f"control.eps[{i}]" for i in range(spec.n)}
+    """Parameters the spec's design does not read, as "key[i]" (its values' `ignores`, every entry of a
+    "section.key"): they stay at the spec's values."""
+    out: set[str] = set()
+    for key in options.ignored(spec):
+        if key.endswith("]"):
+            out.add(key)
+            continue
+        section, name = key.split(".")
+        value = getattr(getattr(spec, section), name)
+        out |= {f"{key}[{i}]" for i in range(len(value) if isinstance(value, tuple) else 1)}
     return out
 
 

@@ -108,3 +108,17 @@ def test_toy_option_generates_compiles_and_agrees_with_its_twin(toy, paper_dict,
     diff = max(np.max(np.abs(c.derivative(s, x, y) - paper.derivative(s, x, y))[c.layout.slice("phi")])
                for s, x, y in zip(states, xs, yrs, strict=True))
     assert diff > 1e-3
+
+
+def test_cfgen_tune_searches_a_registered_value_with_its_facts(toy, paper_dict):
+    """The tune stage reads the registry, not a list of names: the toy is an arm of its design search, and
+    a value's facts (spec.options.Value: what it leaves unread) decide what tune freezes."""
+    from cfgen.spec import options
+    from cfgen.tune import space
+
+    sp = specmod.from_dict(paper_dict)
+    labels = [label for label, _ in space.design_choices(sp, keep_design=False)]
+    assert "toy/filter" in labels and "toy/exact" in labels and labels[0] == "paper/filter"
+    toy_spec = dict(space.design_choices(sp, False))["toy/exact"]
+    assert space.unused(toy_spec) == {"filter.beta[0]", "filter.gamma[0]"}  # the toy reads a, b, c
+    assert options.get("compensation", "toy").ignores == ()

@@ -266,7 +266,7 @@ def test_the_tuned_file_leaves_out_or_marks_what_its_design_does_not_read(paper_
     text = dst.read_text()
     assert "phi" not in tomllib.loads(text)["initial"]
     assert ('# Not read by design standard/exact (kept: the spec requires them): [compensation] a, b, c '
-            '(compensation = "standard"); [filter] beta_1, gamma_1 and [initial] z_1') in text
+            '(compensation = "standard"); [filter] beta_1, gamma_1 (reference = "exact")') in text
 
 
 def test_tune_has_no_default_time_limit():
