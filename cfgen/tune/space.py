@@ -54,7 +54,8 @@ def with_options(spec: Spec, compensation: str, reference: str, network: str) ->
     dropped. SpecError when that spec is not valid (a value's `requires`, the generation budget)."""
     owned = [v.state for c in options.names("compensation") if c != compensation
              and (v := options.get("compensation", c)).state]
-    initial = replace(spec.initial, **{k: None for k in owned})  # optional, and refused without its owner
+    dropped: dict[str, Any] = {k: None for k in owned}  # optional, and refused without its owner
+    initial = replace(spec.initial, **dropped)
     sp = replace(spec, design=replace(spec.design, compensation=compensation, reference=reference), initial=initial)
     return with_network(sp, network) if network != spec.design.network else from_dict(sp.to_dict(), source=spec.source)
 
