@@ -39,6 +39,7 @@ BEFORE_4 = RESULTS / "suite-before-4.md"  # before issue #19's test tiers (its s
 BEFORES = [(RESULTS / "suite-before-3.txt", "before (commit 2b71461, xdist on 2 cores)", 425.0),
            (RESULTS / "suite-before-2.txt", "before (commit 2242a35, xdist on 2 cores)", 506.0),
            (RESULTS / "suite-before.txt", "before (commit 509a965, one process)", None)]
+TARGET = 150.0  # s of wall time: issue #19's bound on the complete suite (it replaced the 60 s of an earlier issue)
 LINE = re.compile(r"^\s*([\d.]+)s (setup|call|teardown)\s+(\S+)")
 # checks that issues put in the README's test command, by test id prefix, with the issue's words
 REQUIRED = [
@@ -113,8 +114,9 @@ def by_check(per: dict[str, float], cpu: float) -> str:
             f"| pytest itself (start, collection, workers), not in a test | | {pytest_own:.1f} |", "",
             f"The required checks are {required / cpu:.0%} of this run's CPU: on {cores} cores they alone take "
             f"at least {required / cores:.0f} s of wall time. "
-            f"A 60 s suite leaves {max(0.0, 60 * cores - required - pytest_own):.0f} s of CPU "
-            f"for the other {len(left)} tests, which take {rest:.0f} s now."]
+            f"A {TARGET:g} s suite (issue #19's target) leaves "
+            f"{max(0.0, TARGET * cores - required - pytest_own):.0f} s of CPU for the other {len(left)} tests, "
+            f"which take {rest:.0f} s now."]
     return "\n".join(out) + "\n"
 
 
