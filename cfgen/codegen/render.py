@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 from cfgen import __version__
 from cfgen.codegen import cprint
@@ -17,6 +18,7 @@ from cfgen.codegen.printed import Kernels
 from cfgen.core import status, text
 from cfgen.core.numbers import fmt
 from cfgen.core.templating import environment
+from cfgen.design import controller, designs
 from cfgen.plan import plan
 from cfgen.plan.layout import StateLayout
 from cfgen.spec.folder import spec_file, spec_hash
@@ -83,6 +85,7 @@ def context(spec: Spec, kernels: Kernels, target: Target, sizes: SizeReport | No
         "target": target,
         "rin": reference_input(spec),
         "design": {"compensation": spec.design.compensation, "reference": spec.design.reference},
+        "equations": equations(spec),
     }
 
 
@@ -133,6 +136,19 @@ def _params(spec: Spec) -> dict:
         "centers": centers,
         "dt": fmt(spec.codegen.dt), "integrator": spec.codegen.integrator,
     }
+
+
+def equations(spec: Spec) -> dict:
+    """The comment text of the spec's design, from its strategy classes (cfgen.design: each value documents
+    its own equations), and whether it is the paper's design as printed (the paper's compensation with the
+    command filter, which the comments show in the paper's own notation)."""
+    st = designs.strategies_of(spec)
+    ref: Any = st.reference  # a strategy class of cfgen.design.command
+    comp: Any = st.compensation  # of cfgen.design.compensation
+    printed = (ref, comp) == (controller.PAPER.reference, controller.PAPER.compensation)  # either network
+    return {"printed": printed, "commands": ref.commands_doc, "start_reference": ref.start_doc,
+            "chain": comp.chain_doc, "rates": comp.rates_doc, "start_compensation": comp.start_doc,
+            "saturation": comp.saturation_doc}
 
 
 def reference_input(spec: Spec) -> dict:

@@ -24,6 +24,10 @@ class Filter:
     """reference = "filter": y_r through command filter 1, alpha_{i-1} through filter i."""
 
     lag = 0  # the steps before the first filtered one (row r of z is filter r + 1 + lag)
+    # its equations in the generated C's comments (templates/controller.c.j2 and .h.j2): the commands of
+    # the chain, and what NAME_init_at's comment adds
+    commands_doc = ("x_i^c = z_{i,1}, x_i^c' = beta_i z_{i,2}",)
+    start_doc = ""
 
     def __init__(self, model: Any, layout: Any):
         self.model, self.layout, self.fp = model, layout, model.spec.filter
@@ -72,6 +76,9 @@ class Exact(Filter):
     """reference = "exact": step 1 takes r = (y_r, y_r') directly; filter 1 is absent (docs/designs.md)."""
 
     lag = 1
+    commands_doc = ("x_1^c = r[0] = y_r, x_1^c' = r[1] = y_r' (no filter 1);  x_i^c = z_{i,1}, x_i^c' = beta_i z_{i,2} "
+                    "(i >= 2)",)
+    start_doc = " (no filter 1: x_1^c = r[0], x_1^c' = r[1])"
 
     def symbol(self) -> ca.SX:
         return ca.SX.sym("r", 2)

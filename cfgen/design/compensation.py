@@ -22,6 +22,13 @@ class NoCompensation:
     """compensation = "none": S_i = x_i - x_i^c, nothing added, no state."""
 
     block: str | None = None  # the state block it owns
+    # its equations in the generated C's comments (templates/controller.c.j2 and .h.j2): the error and
+    # alpha_i of step i, its state's rates, what NAME_init_at starts it at, and how it takes the clamp
+    chain_doc: tuple[str, ...] = ("S_i     = x_i - x_i^c",
+                                  "alpha_i = (-k_i S_i - N_i(S_i) + x_i^c') / g_i(xbar_i),  u = alpha_n")
+    rates_doc: tuple[str, ...] = ()
+    start_doc = "no compensation signal (S_i = x_i - x_i^c)"
+    saturation_doc: tuple[str, ...] = ()  # (): its state's update does not see the clamp
 
     def __init__(self, model: Any, layout: Any):
         self.model, self.layout, self.cp, self.k = model, layout, model.spec.compensation, model.spec.control.k
@@ -52,6 +59,11 @@ class Paper(NoCompensation):
     """compensation = "paper" (eq. 23): phi_1..phi_{n+1}, S_i = x_i - x_i^c - phi_i, extra_i = dphi_i."""
 
     block = "phi"
+    chain_doc = ("dphi_i  = a phi_{i+1} + b (z_{i,1} - v_i) - a phi_{i-1} - c phi_i  (phi_0 = 0) eq. 23",
+                 "S_i     = x_i - x_i^c - phi_i",
+                 "alpha_i = (-k_i S_i - N_i(S_i) + x_i^c' + dphi_i) / g_i(xbar_i),  u = alpha_n")
+    rates_doc = ("phi_i' = dphi_i,  phi_{n+1}' = -c phi_{n+1} - a phi_n                          eq. 23",)
+    start_doc = "phi_i = x_i - z_{i,1}, so that S_i = 0\n * (eq. 23; phi_{n+1} = 0)"
 
     def rate(self, phi, i: int, fe):
         """Eq. 23, row i (0-based): dphi_i = a phi_{i+1} + b (z_{i,1} - v_i) - a phi_{i-1} - c phi_i, phi_0 = 0."""
@@ -81,6 +93,13 @@ class Standard(NoCompensation):
     extra_i = -g_{i-1} s_{i-1}; xi is outside the linear block."""
 
     block = "xi"
+    chain_doc = ("ztilde_i = x_i - x_i^c,  s_i = ztilde_i - xi_i                                Farrell et al. 2009",
+                 "alpha_i = (-k_i ztilde_i - N_i(s_i) + x_i^c' - g_{i-1} s_{i-1}) / g_i(xbar_i),  u0 = alpha_n")
+    rates_doc = ("xi_i' = -k_i xi_i + g_i (z_{i+1,1} - v_{i+1}) + g_i xi_{i+1},  "
+                 "xi_n' = -k_n xi_n + g_n (sat(u0) - u0)",)
+    start_doc = "xi_i = x_i - x_i^c, so that the\n * compensated error s_i = 0"
+    saturation_doc = ("unclamped u, except xi_n, which absorbs the clamped part: xi_n' = -k_n xi_n + g_n (u - u0)",
+                      "(standard compensation: no adaptation windup), and set u_last = u.")
 
     def step(self, c, i: int) -> tuple[Any, Any, Any]:
         e = c.x[i] - c.xc[i]

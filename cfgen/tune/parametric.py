@@ -50,6 +50,7 @@ from cfgen.core.errors import SpecError
 from cfgen.core.status import STATUS as C_STATUS
 from cfgen.core.templating import environment
 from cfgen.design import designs, model
+from cfgen.plan import plan
 from cfgen.spec.limits import MAX_DELAY
 from cfgen.spec.schema import Compensation, Filter, Spec, grid_point
 from cfgen.spec.uncertainty import Scenario
@@ -146,7 +147,8 @@ class Loop:
             name=spec.name, integrator=self.integrator, dt=repr(float(spec.codegen.dt)), np=self.layout.size,
             npp=len(spec.plant.parameters), max_delay=MAX_DELAY,
             np_names=", ".join(q.name for q in spec.plant.parameters) or "none",
-            n=n, nw=ctrl.layout.size, nr=ctrl.nr, design=spec.design, x0=", ".join(map(lit, self.x0)),
+            n=n, nw=ctrl.layout.size, nr=ctrl.nr, design=spec.design, vector=plan.of(spec).vector_estimates,
+            x0=", ".join(map(lit, self.x0)),
             s0=", ".join(map(lit, self.s0)),
             guard=render.guard_context(as_tune), rin=render.reference_input(as_tune), status=C_STATUS,
             u_min=lit(act.u_min), u_max=lit(act.u_max),

@@ -29,6 +29,9 @@ from cfgen.verify.binding import CController
 class ToyCompensation(sx_compensation.Paper):
     """SX: eq. 23 with the damping c of phi_i doubled in rows 1..n."""
 
+    chain_doc = ("dphi_i  = a phi_{i+1} + b (z_{i,1} - v_i) - a phi_{i-1} - 2 c phi_i  (the toy)",
+                 *sx_compensation.Paper.chain_doc[1:])
+
     def rate(self, phi, i, fe):
         a, b, c = self.cp.a, self.cp.b, self.cp.c
         below = phi[i - 1] if i > 0 else 0.0
@@ -95,6 +98,9 @@ def test_toy_option_generates_compiles_and_agrees_with_its_twin(toy, paper_dict,
     sp = _toy_spec(paper_dict)
     folder = tmp_path / "toy"
     generate.build(sp, folder)
+    # its equations in the C's comments are its class's (the templates name no value)
+    assert " *   dphi_i  = a phi_{i+1} + b (z_{i,1} - v_i) - a phi_{i-1} - 2 c phi_i  (the toy)\n" in \
+        (folder / f"{sp.name}.c").read_text()
     c = CController(folder, workdir=tmp_path)
     twin = twins.of(sp)
     assert isinstance(twin.comp, ToyCompensationTwin)
