@@ -321,10 +321,11 @@ class SXProblem:
     derivative, and for the exact linear block its zero-order-hold solution (matrices in mpmath).
     With `psi` (the symbols of `ctrl.lean`), the RBF features are that input, not expressions in x."""
 
-    def __init__(self, ctrl: Controller, s, x, y_r, psi=None):
+    def __init__(self, ctrl: Controller, s, x, y_r, psi=None, zoh: dict | None = None):
         self.ctrl, self.x, self.y_r, self.m = ctrl, x, y_r, ctrl.layout.linear_size
         self.s0 = s
         self._AB: tuple[np.ndarray, np.ndarray] | None = None
+        self.zoh = zoh  # None: the ZOH matrices as numbers; a dict: as symbols, tau -> (P, Q), filled here
         self._fns: Any = ctrl if psi is None else ctrl.lean
         self._extra: tuple = () if psi is None else (psi,)
 
@@ -343,32 +344,40 @@ class SXProblem:
     def linear_exact(self, tau: float):
         if self.m == 0:  # no linear block (reference = exact, n = 1, no phi)
             return self.s0[:0, :]
+        lin = self.s0[:self.m]
+        v = self._call("signals", self.s0, self.x, self.y_r)[0]
+        if self.zoh is not None:  # the parametric loop of cfgen tune: P and Q are inputs, per candidate
+            P, Q = self.zoh.setdefault(tau, (ca.SX.sym(f"zoh{len(self.zoh)}P", self.m, self.m),
+                                             ca.SX.sym(f"zoh{len(self.zoh)}Q", self.m, v.numel())))
+            return lin + ca.mtimes(P, lin) + ca.mtimes(Q, v)
         if self._AB is None:
             self._AB = linear_block(self.ctrl)
-            self._v = self._call("signals", self.s0, self.x, self.y_r)[0]
         A, B = self._AB
-        lin = self.s0[:self.m]
         P, Q = zoh_matrices(A, B, tau, smallest_normal(self.ctrl.model.spec.codegen.real))
-        return lin + ca.mtimes(ca.sparsify(ca.DM(P)), lin) + ca.mtimes(ca.sparsify(ca.DM(Q)), self._v)
+        return lin + ca.mtimes(ca.sparsify(ca.DM(P)), lin) + ca.mtimes(ca.sparsify(ca.DM(Q)), v)
 
     def rest_rate(self, lin, rest):
         return self._call("adaptive", lin, rest, self.x, self.y_r)
 
 
 def step_function(ctrl: Controller, dt: float, integrator: str, lean: bool = False,
-                  params: ca.SX | None = None) -> ca.Function:
+                  params: ca.SX | None = None, zoh: dict | None = None) -> ca.Function:
     """The SX Function (state, x, y_r) -> (u, next state) for one sample of length dt; lean: with the
     RBF features as a fourth input psi (ctrl.lean), (state, x, y_r, psi) -> (u, next state); params:
     the symbols of a controller built with its parameters as SX (cfgen.tune.parametric), then the first
-    input, (p, state, x, y_r) -> (u, next state)."""
+    input, (p, state, x, y_r) -> (u, next state). zoh (with params, a zoh-* integrator): an empty dict that
+    the step fills with the symbols (P, Q) of the ZOH matrices of each sub-interval tau it solves exactly,
+    in its order; the first input is then p followed by each P and Q, column by column."""
     s, x, y_r = ctrl.state, ctrl.x, ctrl.y_r
     psi = ctrl.lean.psi if lean and ctrl.lean is not None else None
-    prob = SXProblem(ctrl, s, x, y_r, psi)
+    prob = SXProblem(ctrl, s, x, y_r, psi, zoh)
     u = prob._call("output", s, x, y_r)
     nxt = integrators.get(integrator).step(prob, s, dt)
     if ctrl.project is not None:  # docs/designs.md: the estimates' projection, after the whole step
         nxt = ctrl.project(nxt)
     extra, names = ([], []) if psi is None else ([psi], ["psi"])
+    if params is not None and zoh:
+        params = ca.vertcat(params, *(ca.vec(M) for pq in zoh.values() for M in pq))
     first, first_names = ([], []) if params is None else ([params], ["p"])
     return ca.Function("step", [*first, s, x, y_r, *extra], [u, nxt], [*first_names, "state", "x", "y_r", *names],
                        ["u", "next"], {"cse": True})

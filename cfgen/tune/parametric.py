@@ -9,7 +9,7 @@ RK4, and returns the metrics the tuner's cost needs. The plant is a scenario of 
 uncertainty given as runtime data (`cfgen.campaign.loop.row`: the f scale, the sensor noise, the delay on
 u, the x(0) offsets, the plant parameters, the disturbance; `cfgen.campaign.loop.plant_function`), so the
 same compile serves every candidate on every scenario. The step is the product's own,
-`discretize.step_function` (euler or rk4, and the estimates' projection of [control] theta_max),
+`discretize.step_function` (the spec's integrator, and the estimates' projection of [control] theta_max),
 with p as its first input: one code path, not a copy. The controller is the
 spec's design (`designs.build_controller`: its [design] compensation and reference, its state
 layout); the reference input is what that design reads, y_r or r = (y_r, y_r'), from
@@ -26,8 +26,10 @@ width (or one width per coordinate, when the spec gives them so), and, when the 
 from a range, its low and high ends (or lo_k, hi_k per coordinate k; centers
 lo_k + (hi_k - lo_k) j / (N - 1), by the spec's own spec.schema.grid_point). Both networks: network = "weights"
 has the design's own layout (an n x (N + 1) theta block) and RBF nodes on the mapped centers.
-Only the ZOH forms need numeric matrices; the tuner uses euler or rk4 here and confirms the
-result with the spec's own integrator.
+The zoh-* forms solve the linear block exactly with matrices that depend on the parameters: the step
+takes them as inputs after p (`discretize.step_function(..., zoh=...)`), and `Loop.with_zoh` computes
+them per candidate by the product's own `discretize.zoh_matrices`, so the tune loop is the product's
+step for every integrator.
 """
 
 from __future__ import annotations
@@ -100,9 +102,8 @@ _TMP = tempfile.TemporaryDirectory(prefix="cfgen-tune-")  # the loops' sources
 class Loop:
     """The parametric controller of a spec compiled with its plant into a closed loop."""
 
-    def __init__(self, spec: Spec, integrator: str):
-        if integrator not in ("euler", "rk4"):
-            raise ValueError(f"the parametric loop integrates by euler or rk4, not {integrator!r}")
+    def __init__(self, spec: Spec, integrator: str | None = None):
+        integrator = integrator or spec.codegen.integrator  # the product's own by default
         self.spec, self.integrator, self.layout = spec, integrator, layout_of(spec)
         dt = float(spec.codegen.dt)
         p = ca.SX.sym("p", self.layout.size)
@@ -111,8 +112,11 @@ class Loop:
         ctrl = designs.build_controller(sym, replace(numeric, spec=sym), center_map)
         self.state_layout = ctrl.layout
         s, x, r = ctrl.state, ctrl.x, ctrl.y_r
-        step = discretize.step_function(ctrl, dt, integrator, params=p)  # the product's step (its projection too)
-        output = ca.Function("output", [p, s, x, r], [step(p, s, x, r)[0]], {"cse": True})
+        zoh: dict = {}  # zoh-*: the ZOH matrices of each sub-interval, inputs after p (numbers per candidate)
+        step = discretize.step_function(ctrl, dt, integrator, params=p, zoh=zoh)  # the product's step
+        self.zoh_taus = tuple(zoh)
+        p_all = step.sx_in(0)
+        output = ca.Function("output", [p_all, s, x, r], [step(p_all, s, x, r)[0]], {"cse": True})
         # NAME_init_at's start (the product's start_function), its RBF features computed from x
         first, lean = kernels.start_function(ctrl, params=p), ctrl.lean
         assert lean is not None  # start_function needs it (controller.build makes it)
@@ -124,6 +128,8 @@ class Loop:
         ml = ctrl.layout.linear_size
         lin, v = ca.SX.sym("lin", ml), ca.SX.sym("v", ctrl.nf)
         self._lin = ca.Function("linear_block", [p, lin, v], [ca.jacobian(ctrl.linear(lin, v), lin)])
+        self._lin_b = ca.Function("linear_input", [p, lin, v], [ca.jacobian(ctrl.linear(lin, v), v)])
+        self._zoh_memo: dict[bytes, np.ndarray] = {}
         ini = spec.initial
         self.x0 = np.array(ini.x, dtype=float)
         self.s0 = np.array(ctrl.layout.initial(spec), dtype=float)
@@ -193,6 +199,7 @@ class Loop:
         pa = np.ascontiguousarray(p, dtype=np.float64)
         if pa.shape != (self.layout.size,):
             raise ValueError(f"expected {self.layout.size} parameters, got shape {pa.shape}")
+        pa = self.with_zoh(pa)
         out = np.zeros(METRICS)
         traj = np.full((steps + 1, self.spec.n + 1), np.nan) if trajectory else None
         dp = ctypes.POINTER(ctypes.c_double)
@@ -204,6 +211,27 @@ class Loop:
         f = [float(v) for v in out]
         return Run(int(f[0]), done, f[2], f[3], f[4], f[5], f[6], f[7], int(f[8]), f[9], f[10],
                    traj[:done] if traj is not None else None)
+
+    def with_zoh(self, p: np.ndarray) -> np.ndarray:
+        """p followed by the ZOH matrices (P, Q) of each of the step's sub-intervals at p, column by column:
+        the product's own (discretize.zoh_matrices: mpmath, the same bits on every machine), computed once
+        per candidate (the scenarios of one candidate share them). p itself with an explicit integrator."""
+        if not self.zoh_taus:
+            return p
+        key = p.tobytes()
+        if key not in self._zoh_memo:
+            m = self.state_layout.linear_size
+            A, B = (np.array(f(p, np.zeros(m), np.zeros(f.size1_in(2)))) for f in (self._lin, self._lin_b))
+            tiny = cprint.smallest_normal(self.spec.codegen.real)
+            mats = []
+            for tau in self.zoh_taus:
+                try:
+                    P, Q = discretize.zoh_matrices(A, B, tau, tiny)
+                except SpecError:  # a candidate whose linear block is not finite: NaN, refused by the loop
+                    P, Q = np.full((m, m), np.nan), np.full(B.shape, np.nan)
+                mats += [P.ravel(order="F"), Q.ravel(order="F")]
+            self._zoh_memo = {key: np.ascontiguousarray(np.concatenate([p, *mats]))}  # the last candidate's
+        return self._zoh_memo[key]
 
     def jacobian(self, p: np.ndarray) -> np.ndarray:
         """The continuous loop linearized at the initial state over [x; z; phi], theta frozen."""

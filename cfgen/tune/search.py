@@ -227,11 +227,11 @@ class TuneProblem:
 
 def problem(spec: Spec, duration: float, u_max: float | None, w_u: float = W_U,
             u_ref: float | None = None, robust: bool = False) -> TuneProblem:
-    """The tuning problem of a spec with its design: its loop (euler for euler and zoh-euler, rk4 for
-    rk4 and zoh-rk4), its scenarios (the corners of its uncertainty when robust, else the nominal plant)
+    """The tuning problem of a spec with its design: its loop (the product's step, the spec's integrator),
+    its scenarios (the corners of its uncertainty when robust, else the nominal plant)
     and cost (u_ref: given, so that the costs of several designs compare, else as the module states)."""
     integ = spec.codegen.integrator
-    tuning = "euler" if integ in ("euler", "zoh-euler") else "rk4"  # the explicit method of the same order
+    tuning = integ  # the product's own step, zoh-* included (its ZOH matrices per candidate)
     loop = parametric.Loop(spec, tuning)
     lo, hi = spec.actuator.u_min, spec.actuator.u_max
     if u_max is not None:

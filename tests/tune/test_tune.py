@@ -46,11 +46,16 @@ def _other(d: dict) -> dict:
 
 
 @pytest.mark.slow
-def test_parametric_loop_agrees_with_a_generated_build(paper_dict, tmp_path):
-    """One compile of the parametric loop, run with other parameters, against the normal build of those."""
+@pytest.mark.parametrize("integrator", ["euler", "zoh-rk4", "zoh-euler"])
+def test_parametric_loop_agrees_with_a_generated_build(paper_dict, tmp_path, integrator):
+    """One compile of the parametric loop, run with other parameters, against the normal build of those:
+    the product's own step, the zoh forms included (their ZOH matrices computed per candidate; the tune
+    loop used rk4 for zoh-rk4 before, so its candidates were not the product's)."""
+    paper_dict["codegen"] = {**paper_dict["codegen"], "integrator": integrator}
     base = specmod.from_dict(paper_dict)
     other = specmod.from_dict(_other(paper_dict))
-    loop = parametric.Loop(base, "euler")  # compiled for the paper; the parameters are inputs
+    loop = parametric.Loop(base)  # the spec's integrator, compiled for the paper; the parameters are inputs
+    assert len(loop.zoh_taus) == {"euler": 0, "zoh-euler": 1, "zoh-rk4": 2}[integrator]
     p = loop.layout.values(other)
     assert not np.array_equal(p, loop.layout.values(base))
     r = loop.run(p, 5.0, trajectory=True)
@@ -161,14 +166,12 @@ def test_tune_refuses_another_registered_design(paper_spec):
     assert "cfgen tune" in str(exc.value) and "\n" not in str(exc.value)
 
 
-@pytest.mark.parametrize("integrator, searched", [("euler", "euler"), ("zoh-euler", "euler"), ("rk4", "rk4"),
-                                                  ("zoh-rk4", "rk4")])
-def test_the_search_runs_the_explicit_method_of_the_spec_s_order(paper_spec, integrator, searched):
-    """zoh-* specs are searched with the explicit method of the same order, and both must be stable at dt
-    (searched with rk4, the compressor's zoh-euler candidates diverged under zoh-euler)."""
+@pytest.mark.parametrize("integrator", ["euler", "zoh-euler", "rk4", "zoh-rk4"])
+def test_the_search_runs_the_spec_s_own_integrator(paper_spec, integrator):
+    """Issue #19: the tune loop is the product's step, the zoh forms too (they were searched with the explicit
+    method of the same order, whose best candidates could exploit it and fail under the spec's own)."""
     prob = tune.problem(paper_spec.with_codegen(integrator=integrator), 2.0, None)
-    assert prob.loop.integrator == searched
-    assert prob.integrators == tuple(dict.fromkeys((integrator, searched)))
+    assert prob.loop.integrator == integrator and prob.integrators == (integrator,)
 
 
 def test_confirmation_tries_the_best_then_further_down_the_ranking():
