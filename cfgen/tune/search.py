@@ -451,7 +451,7 @@ def confirm(prob: TuneProblem, ev: Evaluation, design: str) -> Confirmation | st
     lin = check.linearize(tuned)
     if not lin.stable:
         return f"linearized loop not stable ({lin.describe()})"
-    traj = simulate_sampled(tuned, prob.duration, start="init_at")  # started as the tune loop and a firmware
+    traj = simulate_sampled(tuned, prob.duration)
     m = metrics.compute(tuned, traj, prob.duration)
     if m["diverged"]:
         return f"the reference loop diverged ({m['message']})"
@@ -536,8 +536,7 @@ def render(source: str, prob: TuneProblem, out: Outcome, conf: Confirmation) -> 
         f"design {conf.design}; linearized loop's {conf.rightmost}.",
         f"# The spec's own ({out.designs[0]}): cost {own.cost:.6g}; {figures(own)}"
         f"{'' if own.feasible else f'; infeasible: {own.reason}'}.",
-        f"# Reference (cfgen.oracle.reference, sampled at dt, {spec.codegen.integrator}, started by init_at): "
-        f"rms_2nd_half "
+        f"# Reference (cfgen.oracle.reference, sampled at dt, {spec.codegen.integrator}): rms_2nd_half "
         f"{number_text(ref['rms_error_2nd_half'])}, peak_2nd_half {number_text(ref['peak_abs_error_2nd_half'])}, "
         f"peak|u| {number_text(ref['peak_abs_u'])}; {spec.codegen.integrator} dt limit {conf.dt_limit:.4g} s.",
         *(f"# {line}" for line in notes(out, conf, prob)),
