@@ -451,6 +451,8 @@ def confirm(prob: TuneProblem, ev: Evaluation, design: str) -> Confirmation | st
     lin = check.linearize(tuned)
     if not lin.stable:
         return f"linearized loop not stable ({lin.describe()})"
+    # from the spec's [initial] state (NAME_init's), though the search scored the start by init_at: the tuned
+    # spec must hold from both (the paper's best candidates of the search need |u| 783 from [initial])
     traj = simulate_sampled(tuned, prob.duration)
     m = metrics.compute(tuned, traj, prob.duration)
     if m["diverged"]:
