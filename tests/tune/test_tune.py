@@ -288,7 +288,9 @@ def test_the_tuning_doc_states_what_works_and_what_was_measured():
     assert "width = [w_1, ..., w_n]" in doc.split("## Scaling and units")[1]
     rows = re.findall(r"^\| (.+?) \| (\d+) s \| (\d+) s \| (.+?) \|", (ROOT / "benchmarks" / "results" /
                                                                       "tune_time.md").read_text(), re.M)
-    assert len(rows) == 2 and all("the evaluation budget (1500 evaluations)" in r[3] for r in rows)
+    # the default budget: 1500 evaluations, or fewer when --max-work's default allows fewer (it says so)
+    assert len(rows) == 2 and all(re.search(r"the evaluation budget \((\d+) evaluations\)", r[3])
+                                  and int(r[3].split()[0]) <= 1500 for r in rows)
     for spec, wall, _, _ in rows:
         assert f"{spec}: {wall} s" in doc
 
