@@ -325,6 +325,7 @@ class SXProblem:
         self.ctrl, self.x, self.y_r, self.m = ctrl, x, y_r, ctrl.layout.linear_size
         self.s0 = s
         self._AB: tuple[np.ndarray, np.ndarray] | None = None
+        self._v: Any = None
         self.zoh = zoh  # None: the ZOH matrices as numbers; a dict: as symbols, tau -> (P, Q), filled here
         self._fns: Any = ctrl if psi is None else ctrl.lean
         self._extra: tuple = () if psi is None else (psi,)
@@ -345,7 +346,9 @@ class SXProblem:
         if self.m == 0:  # no linear block (reference = exact, n = 1, no phi)
             return self.s0[:0, :]
         lin = self.s0[:self.m]
-        v = self._call("signals", self.s0, self.x, self.y_r)[0]
+        if self._v is None:  # the filters' inputs v, built once for every sub-interval
+            self._v = self._call("signals", self.s0, self.x, self.y_r)[0]
+        v = self._v
         if self.zoh is not None:  # the parametric loop of cfgen tune: P and Q are inputs, per candidate
             P, Q = self.zoh.setdefault(tau, (ca.SX.sym(f"zoh{len(self.zoh)}P", self.m, self.m),
                                              ca.SX.sym(f"zoh{len(self.zoh)}Q", self.m, v.numel())))
